@@ -1,0 +1,24 @@
+//! Print the worst-case bus load of every network from the DBCs.
+//!
+//! Usage: `cargo run -p dbc --bin busload`. Exit code 1 when a network is over
+//! the 40 % bound.
+
+fn main() {
+    if std::env::args().skip(1).any(|a| a == "-h" || a == "--help") {
+        println!(
+            "busload: worst-case load of each CAN network, from its DBC\n\n\
+             Usage: busload\n\n\
+             Per message: ID, DLC, cycle time, worst-case frame bits with bit stuffing and bit/s;\n\
+             per network: total load against its bitrate and the 40 % bound.\n\
+             Exit codes: 0 every network within the bound, 1 a network over it."
+        );
+        return;
+    }
+    print!("{}", dbc::load::report());
+    let over = dbc::Network::ALL
+        .iter()
+        .any(|&n| dbc::load::network_load(n) > dbc::load::MAX_LOAD);
+    if over {
+        std::process::exit(1);
+    }
+}

@@ -1,0 +1,76 @@
+//! The CAN networks of ehb-emu, and their codec.
+//!
+//! The DBC files beside this crate (`vehicle.dbc`, `io.dbc`) are the one
+//! source of truth for IDs, layouts, scales, ranges, cycle times, transmitters
+//! and E2E protection. `build.rs` parses them and generates, per network, a
+//! module with one typed struct per message ([`CanMessage`]), an enum per
+//! value table, and static metadata ([`MessageInfo`], [`SignalInfo`]).
+//!
+//! Architecture invariants:
+//! - No ID, bit position, scale or cycle time is written by hand anywhere in
+//!   the project: everything comes from the generated code.
+//! - This crate does no IO and reads no clock.
+//! - Decoding never panics: a frame is checked for its length once, then every
+//!   signal is extracted with shifts and masks; values outside the DBC's
+//!   `[min|max]` and raw values without a `VAL_` entry are errors.
+//! - Encoding rounds half to even, exactly as cantools does, and rejects values
+//!   outside `[min|max]` (with cantools' tolerance of `|factor| * 1e-6`).
+
+#![cfg_attr(not(test), warn(clippy::unwrap_used))]
+
+mod codec;
+pub mod e2e;
+mod frame;
+pub mod load;
+mod meta;
+
+pub use codec::{phys_to_raw, CanMessage, DecodeError, EncodeError, Payload};
+pub use e2e::{E2eConfig, E2eStatus};
+pub use frame::Frame;
+pub use meta::{ByteOrder, E2eRole, MessageInfo, NetworkInfo, SignalInfo};
+
+/// Re-exported so that users name one `Id` type.
+pub use embedded_can::{ExtendedId, Id, StandardId};
+
+include!(concat!(env!("OUT_DIR"), "/generated.rs"));
+
+impl NodeId {
+    /// Look a node up by its DBC name (case-insensitive).
+    pub fn from_name(name: &str) -> Option<NodeId> {
+        NodeId::ALL
+            .iter()
+            .copied()
+            .find(|n| n.name().eq_ignore_ascii_case(name))
+    }
+
+    /// Messages this node transmits, on every network.
+    pub fn tx_messages(self) -> impl Iterator<Item = &'static MessageInfo> {
+        ALL_MESSAGES
+            .iter()
+            .copied()
+            .filter(move |m| m.transmitter == self)
+    }
+
+    /// Messages with at least one signal this node receives, on every network.
+    pub fn rx_messages(self) -> impl Iterator<Item = &'static MessageInfo> {
+        ALL_MESSAGES
+            .iter()
+            .copied()
+            .filter(move |m| m.receivers.contains(&self))
+    }
+}
+
+impl Network {
+    /// Look a network up by its DBC name (`DBName`).
+    pub fn from_name(name: &str) -> Option<Network> {
+        Network::ALL
+            .iter()
+            .copied()
+            .find(|n| n.info().name.eq_ignore_ascii_case(name))
+    }
+}
+
+/// Find a message by network and CAN ID.
+pub fn lookup(network: Network, id: Id) -> Option<&'static MessageInfo> {
+    network.info().messages.iter().copied().find(|m| m.can_id() == id)
+}

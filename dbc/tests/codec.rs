@@ -1,0 +1,117 @@
+//! Behaviour of the generated codec at its edges.
+
+use dbc::vehicle::{self, vcu_brake_cmd::BrakeMode, VcuBrakeCmd};
+use dbc::{e2e, CanMessage, DecodeError, EncodeError, Network, NodeId, ALL_MESSAGES};
+
+#[test]
+fn constants_come_from_the_dbc() {
+    assert_eq!(VcuBrakeCmd::INFO.id, 0x080);
+    assert_eq!(VcuBrakeCmd::INFO.dlc, 8);
+    assert_eq!(VcuBrakeCmd::INFO.cycle_time_ms, 10);
+    assert_eq!(VcuBrakeCmd::INFO.transmitter, NodeId::Vcu);
+    assert_eq!(VcuBrakeCmd::INFO.network, Network::Vehicle);
+    assert!(VcuBrakeCmd::INFO.e2e.is_some());
+    assert_eq!(vehicle::NETWORK.bitrate, 500_000);
+    assert_eq!(vehicle::NETWORK.default_interface, "vcan0");
+}
+
+#[test]
+fn out_of_range_and_nan_are_rejected() {
+    let mut m = VcuBrakeCmd::default();
+    m.front_hyd_force_tgt_n = 30_000.5;
+    assert!(matches!(m.encode(), Err(EncodeError::OutOfRange { signal: "FrontHydForceTgt", .. })));
+    m.front_hyd_force_tgt_n = f64::NAN;
+    assert!(matches!(m.encode(), Err(EncodeError::NotFinite { .. })));
+    m.front_hyd_force_tgt_n = -0.1;
+    assert!(m.encode().is_err());
+    // Within cantools' tolerance of |factor| * 1e-6 beyond the maximum: accepted.
+    m.front_hyd_force_tgt_n = 30_000.0 + 0.4e-6;
+    assert!(m.encode().is_ok());
+}
+
+#[test]
+fn wrong_length_is_an_error_not_a_panic() {
+    for len in 0..=8usize {
+        let data = [0u8; 8];
+        let r = VcuBrakeCmd::decode(&data[..len]);
+        if len == 8 {
+            assert!(r.is_ok());
+        } else {
+            assert_eq!(r.unwrap_err(), DecodeError::WrongLength { message: "VCU_BrakeCmd", expected: 8, got: len });
+        }
+    }
+    assert!(VcuBrakeCmd::decode(&[0u8; 12]).is_err());
+}
+
+#[test]
+fn undefined_enum_value_and_raw_out_of_range_are_errors() {
+    // BrakeMode is 2 bits at 12; raw 2 has no VAL_ entry.
+    let mut d = [0u8; 8];
+    d[1] = 0x20;
+    assert!(matches!(VcuBrakeCmd::decode(&d), Err(DecodeError::UnknownValue { signal: "BrakeMode", raw: 2, .. })));
+    // BrakeStrengthReq is 10 bits at 48, factor 0.001, max 1: raw 1023 is 1.023 > 1.
+    let mut d = [0u8; 8];
+    d[6] = 0xFF;
+    d[7] = 0x03;
+    assert!(matches!(VcuBrakeCmd::decode(&d), Err(DecodeError::OutOfRange { signal: "BrakeStrengthReq", .. })));
+}
+
+#[test]
+fn roundtrip_through_frame_with_e2e() {
+    let m = VcuBrakeCmd {
+        brake_mode: BrakeMode::Regenerative,
+        front_hyd_force_tgt_n: 1234.5,
+        rear_hyd_force_tgt_n: 99.0,
+        brake_strength_req: 0.31,
+        ..VcuBrakeCmd::default()
+    };
+    let f = m.to_frame(9).expect("in range");
+    let cfg = VcuBrakeCmd::INFO.e2e.expect("protected");
+    assert_eq!(e2e::counter_of(f.data()), Some(9));
+    assert_eq!(f.data()[0], e2e::crc_p11(cfg.data_id, f.data()));
+    let back = VcuBrakeCmd::decode(f.data()).expect("decodes");
+    assert_eq!(back, m);
+}
+
+#[test]
+fn default_uses_gen_sig_start_value() {
+    let t = vehicle::TcuStatus::default();
+    assert_eq!(t.cvt_ratio_act, 1.0);
+    let v = dbc::io::HcuValveDriveFront::default();
+    assert_eq!(v.pwm_freq_hz, 90.0);
+    // Every message's default encodes (start values lie inside [min|max]).
+    for m in ALL_MESSAGES {
+        let mut get = |sig: &'static str| {
+            let s = m.signal(sig).expect("signal");
+            s.to_physical(s.initial_raw)
+        };
+        dbc::encode_values(m.name, &mut get).expect("known").expect("start values encode");
+    }
+}
+
+#[test]
+fn ids_are_ordered_by_priority_brake_commands_first() {
+    // On each network, commands that brake the car have the lowest IDs.
+    let veh = vehicle::NETWORK.messages;
+    let lowest = veh.iter().min_by_key(|m| m.id).expect("messages");
+    assert_eq!(lowest.name, "VCU_BrakeCmd");
+    let io = dbc::io::NETWORK.messages;
+    let mut ids: Vec<_> = io.iter().map(|m| (m.id, m.name)).collect();
+    ids.sort();
+    assert_eq!(ids[0].1, "HCU_ValveDriveFront");
+    assert_eq!(ids[1].1, "HCU_ValveDriveRear");
+    // Safety-relevant (E2E-protected) messages all have higher priority than unprotected ones.
+    for net in [veh, io] {
+        let max_prot = net.iter().filter(|m| m.e2e.is_some()).map(|m| m.id).max().unwrap_or(0);
+        let min_unprot = net.iter().filter(|m| m.e2e.is_none()).map(|m| m.id).min().unwrap_or(u32::MAX);
+        assert!(max_prot < min_unprot);
+    }
+}
+
+#[test]
+fn every_command_and_status_it_depends_on_is_protected() {
+    for m in ALL_MESSAGES {
+        let informational = m.name.ends_with("_MotorSpeed") && m.network == Network::Vehicle || m.name == "VCU_Status";
+        assert_eq!(m.e2e.is_none(), informational, "{}", m.name);
+    }
+}
