@@ -13,13 +13,16 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use can_dbc::{AttributeValue, ByteOrder, Dbc, MessageId, MultiplexIndicator, NumericValue, ValueType};
+use can_dbc::{
+    AttributeValue, ByteOrder, Dbc, MessageId, MultiplexIndicator, NumericValue, ValueType,
+};
 
 /// Tolerance cantools applies to range checks: `|factor| * 1e-6`.
 const RANGE_TOLERANCE: f64 = 1e-6;
 
 fn main() {
-    let dir = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR"));
+    let dir =
+        PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR"));
     let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
         .expect("read dbc folder")
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -44,7 +47,8 @@ fn main() {
         panic!("{e}");
     }
     let code = generate(&networks);
-    let out = PathBuf::from(std::env::var("OUT_DIR").expect("cargo sets OUT_DIR")).join("generated.rs");
+    let out =
+        PathBuf::from(std::env::var("OUT_DIR").expect("cargo sets OUT_DIR")).join("generated.rs");
     std::fs::write(out, code).expect("write generated.rs");
 }
 
@@ -152,7 +156,9 @@ fn enum_label(dbc: &Dbc, attr: &str, v: Option<&AttributeValue>) -> Option<Strin
     }
     let idx = usize::try_from(attr_int(Some(v))?).ok()?;
     dbc.attribute_definitions.iter().find_map(|def| match def {
-        can_dbc::AttributeDefinition::Message(name, can_dbc::AttributeValueType::Enum(labels)) if name == attr => {
+        can_dbc::AttributeDefinition::Message(name, can_dbc::AttributeValueType::Enum(labels))
+            if name == attr =>
+        {
             labels.get(idx).cloned()
         }
         _ => None,
@@ -162,9 +168,17 @@ fn enum_label(dbc: &Dbc, attr: &str, v: Option<&AttributeValue>) -> Option<Strin
 fn load_network(path: &Path) -> Result<Network, String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read: {e}"))?;
     let dbc = Dbc::try_from(text.as_str()).map_err(|e| format!("cannot parse: {e:?}"))?;
-    let file = path.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-    let name = attr_str(db_attr(&dbc, "DBName")).filter(|s| !s.is_empty()).ok_or("no DBName attribute")?;
-    if !name.chars().all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_') {
+    let file = path
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let name = attr_str(db_attr(&dbc, "DBName"))
+        .filter(|s| !s.is_empty())
+        .ok_or("no DBName attribute")?;
+    if !name
+        .chars()
+        .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
+    {
         return Err(format!("DBName {name:?} must be a lower-case identifier"));
     }
     let bitrate = attr_int(db_attr(&dbc, "Baudrate")).ok_or("no Baudrate attribute")? as u64;
@@ -206,24 +220,42 @@ fn load_network(path: &Path) -> Result<Network, String> {
         if m.size > 8 {
             return Err(ctx("DLC above 8 (CAN FD is not supported)"));
         }
-        let transmitter = m.transmitter.clone().ok_or_else(|| ctx("no transmitter node"))?;
+        let transmitter = m
+            .transmitter
+            .clone()
+            .ok_or_else(|| ctx("no transmitter node"))?;
         if !nodes.iter().any(|(n, _)| *n == transmitter) {
             return Err(ctx(&format!("transmitter {transmitter} is not in BU_")));
         }
-        let cycle_ms = attr_int(dbc.resolved_message_attribute(m.id, "GenMsgCycleTime")).unwrap_or(0);
+        let cycle_ms =
+            attr_int(dbc.resolved_message_attribute(m.id, "GenMsgCycleTime")).unwrap_or(0);
         if cycle_ms <= 0 {
-            return Err(ctx("every message is cyclic here: GenMsgCycleTime must be > 0"));
+            return Err(ctx(
+                "every message is cyclic here: GenMsgCycleTime must be > 0",
+            ));
         }
-        let comment = dbc.message_comment(m.id).ok_or_else(|| ctx("no comment"))?.to_string();
-        let profile = enum_label(&dbc, "E2E_Profile", dbc.resolved_message_attribute(m.id, "E2E_Profile"))
-            .unwrap_or_else(|| "None".into());
+        let comment = dbc
+            .message_comment(m.id)
+            .ok_or_else(|| ctx("no comment"))?
+            .to_string();
+        let profile = enum_label(
+            &dbc,
+            "E2E_Profile",
+            dbc.resolved_message_attribute(m.id, "E2E_Profile"),
+        )
+        .unwrap_or_else(|| "None".into());
         let e2e = match profile.as_str() {
             "None" => None,
             "P11" => {
-                let data_id = attr_int(dbc.message_attribute(m.id, "E2E_DataID")).ok_or_else(|| ctx("E2E_Profile P11 needs E2E_DataID"))?;
-                let max_delta = attr_int(dbc.resolved_message_attribute(m.id, "E2E_MaxDeltaCounter")).unwrap_or(1);
+                let data_id = attr_int(dbc.message_attribute(m.id, "E2E_DataID"))
+                    .ok_or_else(|| ctx("E2E_Profile P11 needs E2E_DataID"))?;
+                let max_delta =
+                    attr_int(dbc.resolved_message_attribute(m.id, "E2E_MaxDeltaCounter"))
+                        .unwrap_or(1);
                 if !(0..=0xFFFF).contains(&data_id) || !(1..=14).contains(&max_delta) {
-                    return Err(ctx("E2E_DataID must fit 16 bits and E2E_MaxDeltaCounter 1..14"));
+                    return Err(ctx(
+                        "E2E_DataID must fit 16 bits and E2E_MaxDeltaCounter 1..14",
+                    ));
                 }
                 Some((data_id as u16, max_delta as u8))
             }
@@ -234,13 +266,16 @@ fn load_network(path: &Path) -> Result<Network, String> {
         for s in &m.signals {
             let sctx = |t: &str| format!("message {} signal {}: {t}", m.name, s.name);
             if s.multiplexer_indicator != MultiplexIndicator::Plain {
-                return Err(sctx("multiplexed signals are not supported by this generator"));
+                return Err(sctx(
+                    "multiplexed signals are not supported by this generator",
+                ));
             }
             if s.size == 0 || s.size > 63 {
                 return Err(sctx("length must be 1..63 bits"));
             }
             let big_endian = matches!(s.byte_order, ByteOrder::BigEndian);
-            let mask = bit_mask(s.start_bit, s.size, big_endian).ok_or_else(|| sctx("does not fit in 8 bytes"))?;
+            let mask = bit_mask(s.start_bit, s.size, big_endian)
+                .ok_or_else(|| sctx("does not fit in 8 bytes"))?;
             if m.size < 8 && mask >> (8 * m.size) != 0 {
                 return Err(sctx("lies outside the DLC"));
             }
@@ -255,8 +290,13 @@ fn load_network(path: &Path) -> Result<Network, String> {
                 .value_descriptions_for_signal(m.id, &s.name)
                 .map(|v| v.iter().map(|d| (d.id, d.description.clone())).collect())
                 .unwrap_or_default();
-            let comment = dbc.signal_comment(m.id, &s.name).ok_or_else(|| sctx("no comment"))?.to_string();
-            let initial_raw = attr_int(dbc.resolved_signal_attribute(m.id, &s.name, "GenSigStartValue")).unwrap_or(0);
+            let comment = dbc
+                .signal_comment(m.id, &s.name)
+                .ok_or_else(|| sctx("no comment"))?
+                .to_string();
+            let initial_raw =
+                attr_int(dbc.resolved_signal_attribute(m.id, &s.name, "GenSigStartValue"))
+                    .unwrap_or(0);
             let sig = Signal {
                 name: s.name.clone(),
                 start: s.start_bit,
@@ -269,7 +309,12 @@ fn load_network(path: &Path) -> Result<Network, String> {
                 max: num(&s.max),
                 unit: s.unit.clone(),
                 comment,
-                receivers: s.receivers.iter().filter(|r| *r != "Vector__XXX").cloned().collect(),
+                receivers: s
+                    .receivers
+                    .iter()
+                    .filter(|r| *r != "Vector__XXX")
+                    .cloned()
+                    .collect(),
                 values,
                 initial_raw,
                 e2e_role: None,
@@ -282,10 +327,17 @@ fn load_network(path: &Path) -> Result<Network, String> {
             if initial_raw < rlo || initial_raw > rhi {
                 return Err(sctx("GenSigStartValue lies outside [min|max]"));
             }
-            unit_suffix(&sig.unit).ok_or_else(|| sctx(&format!("unit {:?} has no field suffix; add it to unit_suffix()", sig.unit)))?;
+            unit_suffix(&sig.unit).ok_or_else(|| {
+                sctx(&format!(
+                    "unit {:?} has no field suffix; add it to unit_suffix()",
+                    sig.unit
+                ))
+            })?;
             for (v, d) in &sig.values {
                 if *v < rlo || *v > rhi {
-                    return Err(sctx(&format!("VAL_ entry {v} {d:?} lies outside [min|max]")));
+                    return Err(sctx(&format!(
+                        "VAL_ entry {v} {d:?} lies outside [min|max]"
+                    )));
                 }
             }
             if sig.len == 1 && sig.values.is_empty() {
@@ -319,7 +371,15 @@ fn load_network(path: &Path) -> Result<Network, String> {
             return Err(format!("message {}: ID 0x{:X} used twice", m.name, m.id));
         }
     }
-    Ok(Network { file, name, comment, bitrate, default_interface, nodes, messages })
+    Ok(Network {
+        file,
+        name,
+        comment,
+        bitrate,
+        default_interface,
+        nodes,
+        messages,
+    })
 }
 
 /// Mask of the payload bits a signal occupies, as bits of the little-endian u64.
@@ -365,7 +425,12 @@ fn check_e2e_layout(signals: &mut [Signal]) -> Result<(), String> {
                 s.e2e_role = Some("counter");
                 ctr = true;
             }
-            "CRC" | "Counter" => return Err(format!("E2E signal {} must be Intel unsigned (1,0): CRC 0|8, Counter 8|4 [0|14]", s.name)),
+            "CRC" | "Counter" => {
+                return Err(format!(
+                    "E2E signal {} must be Intel unsigned (1,0): CRC 0|8, Counter 8|4 [0|14]",
+                    s.name
+                ))
+            }
             _ => {}
         }
     }
@@ -382,16 +447,25 @@ fn check_across(nets: &[Network]) -> Result<(), String> {
     let mut iface = BTreeMap::new();
     for n in nets {
         if let Some(other) = iface.insert(n.default_interface.clone(), n.file.clone()) {
-            return Err(format!("{} and {other} both default to interface {}", n.file, n.default_interface));
+            return Err(format!(
+                "{} and {other} both default to interface {}",
+                n.file, n.default_interface
+            ));
         }
         for m in &n.messages {
             if let Some((id, _)) = m.e2e {
                 if let Some(other) = data_ids.insert(id, m.name.clone()) {
-                    return Err(format!("{}: E2E_DataID {id} already used by {other}", m.name));
+                    return Err(format!(
+                        "{}: E2E_DataID {id} already used by {other}",
+                        m.name
+                    ));
                 }
             }
             if let Some(other) = names.insert(m.name.clone(), n.file.clone()) {
-                return Err(format!("message name {} used in {} and {other}", m.name, n.file));
+                return Err(format!(
+                    "message name {} used in {} and {other}",
+                    m.name, n.file
+                ));
             }
         }
     }
@@ -413,7 +487,9 @@ fn snake(name: &str) -> String {
         if c.is_ascii_uppercase() && i > 0 {
             let prev = chars[i - 1];
             let next_lower = chars.get(i + 1).is_some_and(|n| n.is_ascii_lowercase());
-            if (prev.is_ascii_lowercase() || prev.is_ascii_digit() || (prev.is_ascii_uppercase() && next_lower))
+            if (prev.is_ascii_lowercase()
+                || prev.is_ascii_digit()
+                || (prev.is_ascii_uppercase() && next_lower))
                 && !out.ends_with('_')
             {
                 out.push('_');
@@ -439,7 +515,10 @@ fn camel(name: &str) -> String {
 }
 
 fn variant(desc: &str) -> String {
-    let cleaned: String = desc.chars().map(|c| if c.is_ascii_alphanumeric() { c } else { '_' }).collect();
+    let cleaned: String = desc
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .collect();
     let v = camel(&cleaned);
     if v.chars().next().is_some_and(|c| c.is_ascii_digit()) || v.is_empty() {
         format!("V{v}")
@@ -496,17 +575,26 @@ fn esc(s: &str) -> String {
 
 fn generate(nets: &[Network]) -> String {
     let mut o = String::new();
-    let all_nodes: BTreeSet<String> = nets.iter().flat_map(|n| n.nodes.iter().map(|(n, _)| n.clone())).collect();
+    let all_nodes: BTreeSet<String> = nets
+        .iter()
+        .flat_map(|n| n.nodes.iter().map(|(n, _)| n.clone()))
+        .collect();
     let mut node_comment = BTreeMap::new();
     for n in nets {
         for (name, c) in &n.nodes {
-            node_comment.entry(name.clone()).or_insert_with(|| c.clone());
+            node_comment
+                .entry(name.clone())
+                .or_insert_with(|| c.clone());
         }
     }
 
     // Nodes.
     writeln!(o, "/// Every node that any network's DBC names (`BU_`).").ok();
-    writeln!(o, "#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]\npub enum NodeId {{").ok();
+    writeln!(
+        o,
+        "#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]\npub enum NodeId {{"
+    )
+    .ok();
     for n in &all_nodes {
         writeln!(o, "    /// {}\n    {},", esc(&node_comment[n]), camel(n)).ok();
     }
@@ -520,16 +608,33 @@ fn generate(nets: &[Network]) -> String {
     // Networks.
     writeln!(o, "/// The CAN networks, one per DBC file.\n#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]\npub enum Network {{").ok();
     for n in nets {
-        writeln!(o, "    /// `{}`: {}\n    {},", n.file, esc(&n.comment), camel(&n.name)).ok();
+        writeln!(
+            o,
+            "    /// `{}`: {}\n    {},",
+            n.file,
+            esc(&n.comment),
+            camel(&n.name)
+        )
+        .ok();
     }
     writeln!(o, "}}\nimpl Network {{\n    /// Every network.\n    pub const ALL: &'static [Network] = &[{}];", nets.iter().map(|n| format!("Network::{}", camel(&n.name))).collect::<Vec<_>>().join(", ")).ok();
     writeln!(o, "    /// The network's description from its DBC.\n    pub const fn info(self) -> &'static NetworkInfo {{\n        match self {{").ok();
     for n in nets {
-        writeln!(o, "            Network::{} => &{}::NETWORK,", camel(&n.name), n.name).ok();
+        writeln!(
+            o,
+            "            Network::{} => &{}::NETWORK,",
+            camel(&n.name),
+            n.name
+        )
+        .ok();
     }
     writeln!(o, "        }}\n    }}\n}}\n").ok();
 
-    writeln!(o, "/// Every message of every network.\npub static ALL_MESSAGES: &[&MessageInfo] = &[").ok();
+    writeln!(
+        o,
+        "/// Every message of every network.\npub static ALL_MESSAGES: &[&MessageInfo] = &["
+    )
+    .ok();
     for n in nets {
         for m in &n.messages {
             writeln!(o, "    &{}::{}::INFO,", n.name, snake(&m.name)).ok();
@@ -541,7 +646,14 @@ fn generate(nets: &[Network]) -> String {
     writeln!(o, "pub fn encode_values(name: &str, get: &mut dyn FnMut(&'static str) -> f64) -> Option<Result<Payload, EncodeError>> {{\n    match name {{").ok();
     for n in nets {
         for m in &n.messages {
-            writeln!(o, "        \"{}\" => Some({}::{}::from_values(get).and_then(|m| m.encode())),", m.name, n.name, camel(&m.name)).ok();
+            writeln!(
+                o,
+                "        \"{}\" => Some({}::{}::from_values(get).and_then(|m| m.encode())),",
+                m.name,
+                n.name,
+                camel(&m.name)
+            )
+            .ok();
         }
     }
     writeln!(o, "        _ => None,\n    }}\n}}\n").ok();
@@ -564,7 +676,12 @@ fn gen_network(o: &mut String, n: &Network) {
     let net = camel(&n.name);
     writeln!(o, "/// Messages of `{}`: {}\n#[allow(clippy::all, clippy::pedantic, clippy::unreadable_literal)]\npub mod {} {{", n.file, esc(&n.comment), n.name).ok();
     writeln!(o, "    use super::*;").ok();
-    let msg_list = n.messages.iter().map(|m| format!("&{}::INFO", snake(&m.name))).collect::<Vec<_>>().join(", ");
+    let msg_list = n
+        .messages
+        .iter()
+        .map(|m| format!("&{}::INFO", snake(&m.name)))
+        .collect::<Vec<_>>()
+        .join(", ");
     writeln!(
         o,
         "    /// This network.\n    pub static NETWORK: NetworkInfo = NetworkInfo {{ network: Network::{net}, name: \"{}\", file: \"{}\", bitrate: {}, default_interface: \"{}\", messages: &[{msg_list}] }};",
@@ -582,25 +699,52 @@ fn gen_message(o: &mut String, n: &Network, m: &Message) {
     let ty = camel(&m.name);
     let modname = snake(&m.name);
     let net = camel(&n.name);
-    writeln!(o, "    /// `{}` (0x{:X}): {}\n    pub mod {modname} {{\n        use super::*;", m.name, m.id, esc(&m.comment)).ok();
+    writeln!(
+        o,
+        "    /// `{}` (0x{:X}): {}\n    pub mod {modname} {{\n        use super::*;",
+        m.name,
+        m.id,
+        esc(&m.comment)
+    )
+    .ok();
 
     // Enums.
-    for s in m.signals.iter().filter(|s| !s.values.is_empty() && s.e2e_role.is_none()) {
+    for s in m
+        .signals
+        .iter()
+        .filter(|s| !s.values.is_empty() && s.e2e_role.is_none())
+    {
         let en = camel(&s.name);
         writeln!(o, "        /// Values of `{}`: {}\n        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]\n        pub enum {en} {{", s.name, esc(&s.comment)).ok();
         for (v, d) in &s.values {
-            writeln!(o, "            /// `{v}` \"{}\"\n            {} = {v},", esc(d), variant(d)).ok();
+            writeln!(
+                o,
+                "            /// `{v}` \"{}\"\n            {} = {v},",
+                esc(d),
+                variant(d)
+            )
+            .ok();
         }
         writeln!(o, "        }}\n        impl {en} {{").ok();
         writeln!(o, "            /// The variant for a raw value, if the DBC defines one.\n            #[inline]\n            pub const fn from_raw(raw: i64) -> Option<Self> {{\n                match raw {{").ok();
         for (v, d) in &s.values {
             writeln!(o, "                    {v} => Some(Self::{}),", variant(d)).ok();
         }
-        writeln!(o, "                    _ => None,\n                }}\n            }}").ok();
+        writeln!(
+            o,
+            "                    _ => None,\n                }}\n            }}"
+        )
+        .ok();
         writeln!(o, "            /// The raw value.\n            #[inline]\n            pub const fn raw(self) -> i64 {{ self as i64 }}").ok();
         writeln!(o, "            /// The DBC's text for this value.\n            pub const fn label(self) -> &'static str {{\n                match self {{").ok();
         for (_, d) in &s.values {
-            writeln!(o, "                    Self::{} => \"{}\",", variant(d), esc(d)).ok();
+            writeln!(
+                o,
+                "                    Self::{} => \"{}\",",
+                variant(d),
+                esc(d)
+            )
+            .ok();
         }
         writeln!(o, "                }}\n            }}\n        }}").ok();
     }
@@ -609,8 +753,18 @@ fn gen_message(o: &mut String, n: &Network, m: &Message) {
     writeln!(o, "        /// Signals of the message, in DBC order.\n        pub static SIGNALS: &[SignalInfo] = &[").ok();
     for s in &m.signals {
         let (rlo, rhi) = s.raw_range();
-        let vals = s.values.iter().map(|(v, d)| format!("({v}, \"{}\")", esc(d))).collect::<Vec<_>>().join(", ");
-        let rx = s.receivers.iter().map(|r| format!("NodeId::{}", camel(r))).collect::<Vec<_>>().join(", ");
+        let vals = s
+            .values
+            .iter()
+            .map(|(v, d)| format!("({v}, \"{}\")", esc(d)))
+            .collect::<Vec<_>>()
+            .join(", ");
+        let rx = s
+            .receivers
+            .iter()
+            .map(|r| format!("NodeId::{}", camel(r)))
+            .collect::<Vec<_>>()
+            .join(", ");
         writeln!(
             o,
             "            SignalInfo {{ name: \"{}\", start_bit: {}, len: {}, byte_order: ByteOrder::{}, signed: {}, factor: {}, offset: {}, min: {}, max: {}, raw_min: {rlo}, raw_max: {rhi}, unit: \"{}\", initial_raw: {}, comment: \"{}\", values: &[{vals}], receivers: &[{rx}], e2e_role: {} }},",
@@ -640,7 +794,11 @@ fn gen_message(o: &mut String, n: &Network, m: &Message) {
         None => "None".into(),
     };
     let receivers: BTreeSet<&String> = m.signals.iter().flat_map(|s| s.receivers.iter()).collect();
-    let rx = receivers.iter().map(|r| format!("NodeId::{}", camel(r))).collect::<Vec<_>>().join(", ");
+    let rx = receivers
+        .iter()
+        .map(|r| format!("NodeId::{}", camel(r)))
+        .collect::<Vec<_>>()
+        .join(", ");
     writeln!(
         o,
         "        /// Description of `{}`.\n        pub static INFO: MessageInfo = MessageInfo {{ name: \"{}\", id: {}, extended: {}, dlc: {}, cycle_time_ms: {}, network: Network::{net}, transmitter: NodeId::{}, receivers: &[{rx}], e2e: {e2e}, comment: \"{}\", signals: SIGNALS }};",
@@ -651,14 +809,22 @@ fn gen_message(o: &mut String, n: &Network, m: &Message) {
     // Struct.
     writeln!(o, "        /// {}\n        ///\n        /// Physical values; the E2E counter and CRC are not fields, the E2E layer writes them.\n        #[derive(Clone, Copy, Debug, PartialEq)]\n        pub struct {ty} {{", esc(&m.comment)).ok();
     for s in m.signals.iter().filter(|s| s.e2e_role.is_none()) {
-        let fty = if s.values.is_empty() { "f64".to_string() } else { camel(&s.name) };
+        let fty = if s.values.is_empty() {
+            "f64".to_string()
+        } else {
+            camel(&s.name)
+        };
         writeln!(
             o,
             "            /// {} [{}..{}] {}, factor {}, offset {}.\n            pub {}: {fty},",
             esc(&s.comment),
             s.min,
             s.max,
-            if s.unit.is_empty() { "(no unit)".into() } else { esc(&s.unit) },
+            if s.unit.is_empty() {
+                "(no unit)".into()
+            } else {
+                esc(&s.unit)
+            },
             s.factor,
             s.offset,
             field_name(s)
@@ -671,15 +837,34 @@ fn gen_message(o: &mut String, n: &Network, m: &Message) {
     writeln!(o, "        impl Default for {ty} {{\n            /// Values from each signal's `GenSigStartValue` (raw 0 where none is set).\n            fn default() -> Self {{\n                Self {{").ok();
     for s in m.signals.iter().filter(|s| s.e2e_role.is_none()) {
         if s.values.is_empty() {
-            writeln!(o, "                    {}: {}_f64 * {} + {},", field_name(s), s.initial_raw, f64_lit(s.factor), f64_lit(s.offset)).ok();
+            writeln!(
+                o,
+                "                    {}: {}_f64 * {} + {},",
+                field_name(s),
+                s.initial_raw,
+                f64_lit(s.factor),
+                f64_lit(s.offset)
+            )
+            .ok();
         } else {
             let d = s
                 .values
                 .iter()
                 .find(|(v, _)| *v == s.initial_raw)
                 .map(|(_, d)| variant(d))
-                .unwrap_or_else(|| panic!("message {} signal {}: GenSigStartValue {} has no VAL_ entry", m.name, s.name, s.initial_raw));
-            writeln!(o, "                    {}: {}::{d},", field_name(s), camel(&s.name)).ok();
+                .unwrap_or_else(|| {
+                    panic!(
+                        "message {} signal {}: GenSigStartValue {} has no VAL_ entry",
+                        m.name, s.name, s.initial_raw
+                    )
+                });
+            writeln!(
+                o,
+                "                    {}: {}::{d},",
+                field_name(s),
+                camel(&s.name)
+            )
+            .ok();
         }
     }
     writeln!(o, "                }}\n            }}\n        }}").ok();
@@ -691,7 +876,13 @@ fn gen_message(o: &mut String, n: &Network, m: &Message) {
     writeln!(o, "                Ok(Self {{").ok();
     for s in &fields {
         if s.values.is_empty() {
-            writeln!(o, "                    {}: get(\"{}\"),", field_name(s), s.name).ok();
+            writeln!(
+                o,
+                "                    {}: get(\"{}\"),",
+                field_name(s),
+                s.name
+            )
+            .ok();
         } else {
             writeln!(o, "                    {}: {{ let v = get(\"{}\"); {}::from_raw(v as i64).filter(|_| v.fract() == 0.0).ok_or(EncodeError::OutOfRange {{ message: \"{}\", signal: \"{}\", value: v, min: {}, max: {} }})? }},", field_name(s), s.name, camel(&s.name), m.name, s.name, f64_lit(s.min), f64_lit(s.max)).ok();
         }
@@ -700,21 +891,48 @@ fn gen_message(o: &mut String, n: &Network, m: &Message) {
     writeln!(o, "            /// (signal, physical value) pairs, enums as raw values, E2E signals left out.\n            pub fn values(&self) -> [(&'static str, f64); {}] {{\n                [", fields.len()).ok();
     for s in &fields {
         if s.values.is_empty() {
-            writeln!(o, "                    (\"{}\", self.{}),", s.name, field_name(s)).ok();
+            writeln!(
+                o,
+                "                    (\"{}\", self.{}),",
+                s.name,
+                field_name(s)
+            )
+            .ok();
         } else {
-            writeln!(o, "                    (\"{}\", self.{}.raw() as f64),", s.name, field_name(s)).ok();
+            writeln!(
+                o,
+                "                    (\"{}\", self.{}.raw() as f64),",
+                s.name,
+                field_name(s)
+            )
+            .ok();
         }
     }
     writeln!(o, "                ]\n            }}\n        }}").ok();
 
     // Codec.
-    let has_be = m.signals.iter().any(|s| s.big_endian && s.e2e_role.is_none());
-    let has_le = m.signals.iter().any(|s| !s.big_endian && s.e2e_role.is_none());
+    let has_be = m
+        .signals
+        .iter()
+        .any(|s| s.big_endian && s.e2e_role.is_none());
+    let has_le = m
+        .signals
+        .iter()
+        .any(|s| !s.big_endian && s.e2e_role.is_none());
     writeln!(o, "        impl CanMessage for {ty} {{\n            const INFO: &'static MessageInfo = &INFO;").ok();
     // decode
-    writeln!(o, "            #[inline]\n            fn decode(data: &[u8]) -> Result<Self, DecodeError> {{").ok();
+    writeln!(
+        o,
+        "            #[inline]\n            fn decode(data: &[u8]) -> Result<Self, DecodeError> {{"
+    )
+    .ok();
     writeln!(o, "                if data.len() != {} {{ return Err(DecodeError::WrongLength {{ message: \"{}\", expected: {}, got: data.len() }}); }}", m.dlc, m.name, m.dlc).ok();
-    writeln!(o, "                let mut b = [0u8; 8];\n                b[..{}].copy_from_slice(data);", m.dlc).ok();
+    writeln!(
+        o,
+        "                let mut b = [0u8; 8];\n                b[..{}].copy_from_slice(data);",
+        m.dlc
+    )
+    .ok();
     if has_le {
         writeln!(o, "                let le = u64::from_le_bytes(b);").ok();
     }
@@ -722,13 +940,25 @@ fn gen_message(o: &mut String, n: &Network, m: &Message) {
         writeln!(o, "                let be = u64::from_be_bytes(b);").ok();
     }
     for s in m.signals.iter().filter(|s| s.e2e_role.is_none()) {
-        let (src, shift) = if s.big_endian { ("be", be_index(s.start) + 1 - s.len) } else { ("le", s.start) };
-        let mask = if s.len == 64 { u64::MAX } else { (1u64 << s.len) - 1 };
+        let (src, shift) = if s.big_endian {
+            ("be", be_index(s.start) + 1 - s.len)
+        } else {
+            ("le", s.start)
+        };
+        let mask = if s.len == 64 {
+            u64::MAX
+        } else {
+            (1u64 << s.len) - 1
+        };
         let fname = field_name(s);
         if s.signed {
             writeln!(o, "                let r_{fname} = (((({src} >> {shift}) & 0x{mask:X}) as i64) << {sh}) >> {sh};", sh = 64 - s.len).ok();
         } else {
-            writeln!(o, "                let r_{fname} = (({src} >> {shift}) & 0x{mask:X}) as i64;").ok();
+            writeln!(
+                o,
+                "                let r_{fname} = (({src} >> {shift}) & 0x{mask:X}) as i64;"
+            )
+            .ok();
         }
         if s.values.is_empty() {
             let (rlo, rhi) = s.raw_range();
@@ -751,14 +981,24 @@ fn gen_message(o: &mut String, n: &Network, m: &Message) {
     for s in m.signals.iter().filter(|s| s.e2e_role.is_none()) {
         let fname = field_name(s);
         if s.values.is_empty() {
-            writeln!(o, "                    {fname}: r_{fname} as f64 * {} + {},", f64_lit(s.factor), f64_lit(s.offset)).ok();
+            writeln!(
+                o,
+                "                    {fname}: r_{fname} as f64 * {} + {},",
+                f64_lit(s.factor),
+                f64_lit(s.offset)
+            )
+            .ok();
         } else {
             writeln!(o, "                    {fname}: v_{fname},").ok();
         }
     }
     writeln!(o, "                }})\n            }}").ok();
     // encode
-    writeln!(o, "            #[inline]\n            fn encode(&self) -> Result<Payload, EncodeError> {{").ok();
+    writeln!(
+        o,
+        "            #[inline]\n            fn encode(&self) -> Result<Payload, EncodeError> {{"
+    )
+    .ok();
     if has_le {
         writeln!(o, "                let mut le = 0u64;").ok();
     }
@@ -767,8 +1007,16 @@ fn gen_message(o: &mut String, n: &Network, m: &Message) {
     }
     for s in m.signals.iter().filter(|s| s.e2e_role.is_none()) {
         let fname = field_name(s);
-        let (dst, shift) = if s.big_endian { ("be", be_index(s.start) + 1 - s.len) } else { ("le", s.start) };
-        let mask = if s.len == 64 { u64::MAX } else { (1u64 << s.len) - 1 };
+        let (dst, shift) = if s.big_endian {
+            ("be", be_index(s.start) + 1 - s.len)
+        } else {
+            ("le", s.start)
+        };
+        let mask = if s.len == 64 {
+            u64::MAX
+        } else {
+            (1u64 << s.len) - 1
+        };
         if s.values.is_empty() {
             writeln!(
                 o,
@@ -784,7 +1032,11 @@ fn gen_message(o: &mut String, n: &Network, m: &Message) {
         } else {
             writeln!(o, "                let r_{fname} = self.{fname}.raw();").ok();
         }
-        writeln!(o, "                {dst} |= ((r_{fname} as u64) & 0x{mask:X}) << {shift};").ok();
+        writeln!(
+            o,
+            "                {dst} |= ((r_{fname} as u64) & 0x{mask:X}) << {shift};"
+        )
+        .ok();
     }
     let expr = match (has_le, has_be) {
         (true, true) => "(le | be.swap_bytes()).to_le_bytes()",
@@ -792,6 +1044,11 @@ fn gen_message(o: &mut String, n: &Network, m: &Message) {
         (false, true) => "be.to_be_bytes()",
         (false, false) => "[0u8; 8]",
     };
-    writeln!(o, "                Ok(Payload::new({expr}, {}))\n            }}\n        }}", m.dlc).ok();
+    writeln!(
+        o,
+        "                Ok(Payload::new({expr}, {}))\n            }}\n        }}",
+        m.dlc
+    )
+    .ok();
     writeln!(o, "    }}").ok();
 }

@@ -12,7 +12,10 @@ use dbc::ALL_MESSAGES;
 struct Lcg(u64);
 impl Lcg {
     fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         self.0 >> 33
     }
 }
@@ -49,11 +52,14 @@ fn main() {
                 f[byte] ^= 1 << (rng.next() % 8);
             }
             let status = rx.check(&cfg, &f);
-            stream.push(format!("{{\"data\":\"{}\",\"status\":\"{status:?}\"}}", hex(&f)));
+            stream.push(format!(
+                "{{\"data\":\"{}\",\"status\":\"{status:?}\"}}",
+                hex(&f)
+            ));
             i += match rng.next() % 8 {
-                0 => 0,                                 // repeat
-                1 => 2,                                 // one lost
-                2 => 2 + (rng.next() as usize % 5),     // several lost
+                0 => 0,                             // repeat
+                1 => 2,                             // one lost
+                2 => 2 + (rng.next() as usize % 5), // several lost
                 _ => 1,
             };
         }

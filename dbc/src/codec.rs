@@ -67,13 +67,28 @@ pub enum DecodeError {
 impl core::fmt::Display for DecodeError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
-            DecodeError::WrongLength { message, expected, got } => {
+            DecodeError::WrongLength {
+                message,
+                expected,
+                got,
+            } => {
                 write!(f, "{message}: length {got}, the DBC says {expected}")
             }
-            DecodeError::OutOfRange { message, signal, raw } => {
-                write!(f, "{message}.{signal}: raw value {raw} is outside the DBC range")
+            DecodeError::OutOfRange {
+                message,
+                signal,
+                raw,
+            } => {
+                write!(
+                    f,
+                    "{message}.{signal}: raw value {raw} is outside the DBC range"
+                )
             }
-            DecodeError::UnknownValue { message, signal, raw } => {
+            DecodeError::UnknownValue {
+                message,
+                signal,
+                raw,
+            } => {
                 write!(f, "{message}.{signal}: raw value {raw} has no VAL_ entry")
             }
         }
@@ -110,10 +125,18 @@ pub enum EncodeError {
 impl core::fmt::Display for EncodeError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
-            EncodeError::OutOfRange { message, signal, value, min, max } => {
+            EncodeError::OutOfRange {
+                message,
+                signal,
+                value,
+                min,
+                max,
+            } => {
                 write!(f, "{message}.{signal}: {value} is outside [{min}, {max}]")
             }
-            EncodeError::NotFinite { message, signal } => write!(f, "{message}.{signal}: value is not finite"),
+            EncodeError::NotFinite { message, signal } => {
+                write!(f, "{message}.{signal}: value is not finite")
+            }
         }
     }
 }
@@ -137,7 +160,13 @@ pub fn phys_to_raw(
     }
     let tol = factor.abs() * 1e-6;
     if value < min - tol || value > max + tol {
-        return Err(EncodeError::OutOfRange { message, signal, value, min, max });
+        return Err(EncodeError::OutOfRange {
+            message,
+            signal,
+            value,
+            min,
+            max,
+        });
     }
     Ok(((value - offset) / factor).round_ties_even() as i64)
 }
@@ -161,6 +190,7 @@ pub trait CanMessage: Sized + Copy + Default + core::fmt::Debug {
             e2e::protect(&cfg, p.as_mut_bytes(), counter);
         }
         // The generator guarantees DLC <= 8, so Frame::new cannot fail.
-        Ok(Frame::new(Self::INFO.can_id(), p.as_bytes()).unwrap_or_else(|| unreachable!("DLC <= 8")))
+        Ok(Frame::new(Self::INFO.can_id(), p.as_bytes())
+            .unwrap_or_else(|| unreachable!("DLC <= 8")))
     }
 }

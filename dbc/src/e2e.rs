@@ -30,7 +30,11 @@ const fn make_table() -> [u8; 256] {
         let mut c = i as u8;
         let mut k = 0;
         while k < 8 {
-            c = if c & 0x80 != 0 { (c << 1) ^ 0x1D } else { c << 1 };
+            c = if c & 0x80 != 0 {
+                (c << 1) ^ 0x1D
+            } else {
+                c << 1
+            };
             k += 1;
         }
         t[i] = c;
@@ -138,7 +142,10 @@ pub enum E2eStatus {
 impl E2eStatus {
     /// Statuses whose data may be used.
     pub fn is_usable(self) -> bool {
-        matches!(self, E2eStatus::Ok | E2eStatus::Initial | E2eStatus::OkSomeLost)
+        matches!(
+            self,
+            E2eStatus::Ok | E2eStatus::Initial | E2eStatus::OkSomeLost
+        )
     }
 }
 
@@ -201,7 +208,14 @@ mod tests {
     #[test]
     fn p11_crc_matches_autosar_e2e_vector() {
         let mut p = [0x00, 0x00, 0x11, 0x22, 0x33, 0x44, 0x55, 0x66];
-        protect(&E2eConfig { data_id: 0x123, max_delta_counter: 1 }, &mut p, 0);
+        protect(
+            &E2eConfig {
+                data_id: 0x123,
+                max_delta_counter: 1,
+            },
+            &mut p,
+            0,
+        );
         assert_eq!(p[0], 0xDD);
     }
 
@@ -215,7 +229,10 @@ mod tests {
 
     #[test]
     fn classification() {
-        let cfg = E2eConfig { data_id: 7, max_delta_counter: 2 };
+        let cfg = E2eConfig {
+            data_id: 7,
+            max_delta_counter: 2,
+        };
         let mut chk = Checker::default();
         let frame = |c: u8| {
             let mut p = [0u8, 0, 1, 2];
@@ -229,11 +246,19 @@ mod tests {
         assert_eq!(chk.check(&cfg, &frame(12)), E2eStatus::WrongSequence);
         assert_eq!(chk.check(&cfg, &frame(13)), E2eStatus::Ok);
         assert_eq!(chk.check(&cfg, &frame(14)), E2eStatus::Ok);
-        assert_eq!(chk.check(&cfg, &frame(0)), E2eStatus::Ok, "14 -> 0 is a step of one");
+        assert_eq!(
+            chk.check(&cfg, &frame(0)),
+            E2eStatus::Ok,
+            "14 -> 0 is a step of one"
+        );
         let mut bad = frame(1);
         bad[3] ^= 0x10;
         assert_eq!(chk.check(&cfg, &bad), E2eStatus::WrongCrc);
-        assert_eq!(chk.check(&cfg, &frame(1)), E2eStatus::Ok, "a bad CRC leaves the state alone");
+        assert_eq!(
+            chk.check(&cfg, &frame(1)),
+            E2eStatus::Ok,
+            "a bad CRC leaves the state alone"
+        );
         assert_eq!(chk.check(&cfg, &[0u8]), E2eStatus::WrongCrc);
     }
 }

@@ -72,5 +72,10 @@ impl Network {
 
 /// Find a message by network and CAN ID.
 pub fn lookup(network: Network, id: Id) -> Option<&'static MessageInfo> {
-    network.info().messages.iter().copied().find(|m| m.can_id() == id)
+    network
+        .info()
+        .messages
+        .iter()
+        .copied()
+        .find(|m| m.can_id() == id)
 }

@@ -26,7 +26,11 @@ pub fn message_bits_per_second(m: &MessageInfo) -> f64 {
 /// Worst-case load of a network as a fraction of its bitrate.
 pub fn network_load(net: Network) -> f64 {
     let info = net.info();
-    let bps: f64 = info.messages.iter().map(|m| message_bits_per_second(m)).sum();
+    let bps: f64 = info
+        .messages
+        .iter()
+        .map(|m| message_bits_per_second(m))
+        .sum();
     bps / f64::from(info.bitrate)
 }
 
@@ -44,7 +48,11 @@ pub fn report() -> String {
             "network {} ({}, {} bit/s, default interface {})",
             info.name, info.file, info.bitrate, info.default_interface
         );
-        let _ = writeln!(s, "  {:<22} {:>6} {:>4} {:>7} {:>5} {:>10}", "message", "id", "dlc", "cycle", "bits", "bit/s");
+        let _ = writeln!(
+            s,
+            "  {:<22} {:>6} {:>4} {:>7} {:>5} {:>10}",
+            "message", "id", "dlc", "cycle", "bits", "bit/s"
+        );
         for m in info.messages {
             let _ = writeln!(
                 s,

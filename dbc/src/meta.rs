@@ -142,7 +142,11 @@ pub struct SignalInfo {
 impl SignalInfo {
     fn shift_and_mask(&self) -> (u32, u64) {
         let len = u32::from(self.len);
-        let mask = if len >= 64 { u64::MAX } else { (1u64 << len) - 1 };
+        let mask = if len >= 64 {
+            u64::MAX
+        } else {
+            (1u64 << len) - 1
+        };
         let shift = match self.byte_order {
             ByteOrder::LittleEndian => u32::from(self.start_bit),
             ByteOrder::BigEndian => {
@@ -201,6 +205,8 @@ impl SignalInfo {
 
     /// True when the raw value is inside `[min|max]` (and in the `VAL_` table, if it has one).
     pub fn raw_is_valid(&self, raw: i64) -> bool {
-        raw >= self.raw_min && raw <= self.raw_max && (self.values.is_empty() || self.label(raw).is_some())
+        raw >= self.raw_min
+            && raw <= self.raw_max
+            && (self.values.is_empty() || self.label(raw).is_some())
     }
 }

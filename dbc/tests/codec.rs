@@ -17,9 +17,17 @@ fn constants_come_from_the_dbc() {
 
 #[test]
 fn out_of_range_and_nan_are_rejected() {
-    let mut m = VcuBrakeCmd::default();
-    m.front_hyd_force_tgt_n = 30_000.5;
-    assert!(matches!(m.encode(), Err(EncodeError::OutOfRange { signal: "FrontHydForceTgt", .. })));
+    let mut m = VcuBrakeCmd {
+        front_hyd_force_tgt_n: 30_000.5,
+        ..VcuBrakeCmd::default()
+    };
+    assert!(matches!(
+        m.encode(),
+        Err(EncodeError::OutOfRange {
+            signal: "FrontHydForceTgt",
+            ..
+        })
+    ));
     m.front_hyd_force_tgt_n = f64::NAN;
     assert!(matches!(m.encode(), Err(EncodeError::NotFinite { .. })));
     m.front_hyd_force_tgt_n = -0.1;
@@ -37,7 +45,14 @@ fn wrong_length_is_an_error_not_a_panic() {
         if len == 8 {
             assert!(r.is_ok());
         } else {
-            assert_eq!(r.unwrap_err(), DecodeError::WrongLength { message: "VCU_BrakeCmd", expected: 8, got: len });
+            assert_eq!(
+                r.unwrap_err(),
+                DecodeError::WrongLength {
+                    message: "VCU_BrakeCmd",
+                    expected: 8,
+                    got: len
+                }
+            );
         }
     }
     assert!(VcuBrakeCmd::decode(&[0u8; 12]).is_err());
@@ -48,12 +63,25 @@ fn undefined_enum_value_and_raw_out_of_range_are_errors() {
     // BrakeMode is 2 bits at 12; raw 2 has no VAL_ entry.
     let mut d = [0u8; 8];
     d[1] = 0x20;
-    assert!(matches!(VcuBrakeCmd::decode(&d), Err(DecodeError::UnknownValue { signal: "BrakeMode", raw: 2, .. })));
+    assert!(matches!(
+        VcuBrakeCmd::decode(&d),
+        Err(DecodeError::UnknownValue {
+            signal: "BrakeMode",
+            raw: 2,
+            ..
+        })
+    ));
     // BrakeStrengthReq is 10 bits at 48, factor 0.001, max 1: raw 1023 is 1.023 > 1.
     let mut d = [0u8; 8];
     d[6] = 0xFF;
     d[7] = 0x03;
-    assert!(matches!(VcuBrakeCmd::decode(&d), Err(DecodeError::OutOfRange { signal: "BrakeStrengthReq", .. })));
+    assert!(matches!(
+        VcuBrakeCmd::decode(&d),
+        Err(DecodeError::OutOfRange {
+            signal: "BrakeStrengthReq",
+            ..
+        })
+    ));
 }
 
 #[test]
@@ -85,7 +113,9 @@ fn default_uses_gen_sig_start_value() {
             let s = m.signal(sig).expect("signal");
             s.to_physical(s.initial_raw)
         };
-        dbc::encode_values(m.name, &mut get).expect("known").expect("start values encode");
+        dbc::encode_values(m.name, &mut get)
+            .expect("known")
+            .expect("start values encode");
     }
 }
 
@@ -102,8 +132,18 @@ fn ids_are_ordered_by_priority_brake_commands_first() {
     assert_eq!(ids[1].1, "HCU_ValveDriveRear");
     // Safety-relevant (E2E-protected) messages all have higher priority than unprotected ones.
     for net in [veh, io] {
-        let max_prot = net.iter().filter(|m| m.e2e.is_some()).map(|m| m.id).max().unwrap_or(0);
-        let min_unprot = net.iter().filter(|m| m.e2e.is_none()).map(|m| m.id).min().unwrap_or(u32::MAX);
+        let max_prot = net
+            .iter()
+            .filter(|m| m.e2e.is_some())
+            .map(|m| m.id)
+            .max()
+            .unwrap_or(0);
+        let min_unprot = net
+            .iter()
+            .filter(|m| m.e2e.is_none())
+            .map(|m| m.id)
+            .min()
+            .unwrap_or(u32::MAX);
         assert!(max_prot < min_unprot);
     }
 }
@@ -111,7 +151,8 @@ fn ids_are_ordered_by_priority_brake_commands_first() {
 #[test]
 fn every_command_and_status_it_depends_on_is_protected() {
     for m in ALL_MESSAGES {
-        let informational = m.name.ends_with("_MotorSpeed") && m.network == Network::Vehicle || m.name == "VCU_Status";
+        let informational = m.name.ends_with("_MotorSpeed") && m.network == Network::Vehicle
+            || m.name == "VCU_Status";
         assert_eq!(m.e2e.is_none(), informational, "{}", m.name);
     }
 }

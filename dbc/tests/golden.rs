@@ -33,9 +33,17 @@ fn every_message_has_vectors() {
         .map(|v| v["message"].as_str().unwrap_or_default().to_string())
         .collect();
     for m in ALL_MESSAGES {
-        assert!(have.contains(m.name), "no golden vectors for {}: run scripts/golden.py", m.name);
+        assert!(
+            have.contains(m.name),
+            "no golden vectors for {}: run scripts/golden.py",
+            m.name
+        );
     }
-    assert_eq!(have.len(), ALL_MESSAGES.len(), "golden.json names messages the DBCs do not have");
+    assert_eq!(
+        have.len(),
+        ALL_MESSAGES.len(),
+        "golden.json names messages the DBCs do not have"
+    );
 }
 
 #[test]
@@ -43,7 +51,10 @@ fn encode_matches_cantools_bytes() {
     let mut n = 0;
     for v in vectors() {
         let name = v["message"].as_str().expect("name");
-        let info = ALL_MESSAGES.iter().find(|m| m.name == name).expect("known message");
+        let info = ALL_MESSAGES
+            .iter()
+            .find(|m| m.name == name)
+            .expect("known message");
         let values = v["values"].as_object().expect("values");
         let mut get = |sig: &'static str| values[sig].as_f64().expect("number");
         let payload = encode_values(name, &mut get)
@@ -67,7 +78,10 @@ fn encode_matches_cantools_bytes() {
 fn decode_matches_cantools_values() {
     for v in vectors() {
         let name = v["message"].as_str().expect("name");
-        let info = ALL_MESSAGES.iter().find(|m| m.name == name).expect("known message");
+        let info = ALL_MESSAGES
+            .iter()
+            .find(|m| m.name == name)
+            .expect("known message");
         let data = unhex(v["data"].as_str().expect("data"));
         let decoded = decode_values(name, &data).expect("known").expect("decodes");
         let want = v["decoded"].as_object().expect("decoded");
@@ -75,7 +89,12 @@ fn decode_matches_cantools_values() {
         for (sig, phys) in decoded {
             let s = info.signal(sig).expect("signal");
             // cantools and we both compute raw * factor + offset in f64: equal to the bit.
-            assert_eq!(phys, want[sig].as_f64().expect("number"), "{name}.{sig} {}", v["data"]);
+            assert_eq!(
+                phys,
+                want[sig].as_f64().expect("number"),
+                "{name}.{sig} {}",
+                v["data"]
+            );
             // And within half an LSB of the value that was encoded.
             let asked = given[sig].as_f64().expect("number");
             assert!(
@@ -85,7 +104,12 @@ fn decode_matches_cantools_values() {
         }
         for s in info.signals.iter().filter(|s| s.e2e_role.is_some()) {
             let raw = s.extract_raw(&data) as f64;
-            assert_eq!(raw, want[s.name].as_f64().expect("number"), "{name}.{}", s.name);
+            assert_eq!(
+                raw,
+                want[s.name].as_f64().expect("number"),
+                "{name}.{}",
+                s.name
+            );
             let role = s.e2e_role.expect("role");
             assert!(matches!(role, E2eRole::Crc | E2eRole::Counter));
         }
@@ -96,12 +120,20 @@ fn decode_matches_cantools_values() {
 fn generic_metadata_agrees_with_typed_codec() {
     for v in vectors() {
         let name = v["message"].as_str().expect("name");
-        let info = ALL_MESSAGES.iter().find(|m| m.name == name).expect("known message");
+        let info = ALL_MESSAGES
+            .iter()
+            .find(|m| m.name == name)
+            .expect("known message");
         let data = unhex(v["data"].as_str().expect("data"));
         let want = v["decoded"].as_object().expect("decoded");
         for s in info.signals {
             let phys = s.to_physical(s.extract_raw(&data));
-            assert_eq!(phys, want[s.name].as_f64().expect("number"), "{name}.{}", s.name);
+            assert_eq!(
+                phys,
+                want[s.name].as_f64().expect("number"),
+                "{name}.{}",
+                s.name
+            );
         }
     }
 }

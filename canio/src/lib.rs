@@ -1,0 +1,280 @@
+//! The IO side: runs a sans-IO [`Node`] on SocketCAN interfaces in real time.
+//!
+//! This is the only crate that opens sockets and reads the clock (the
+//! monotonic clock, once per event). Node libraries never depend on it; their
+//! thin binaries do.
+//!
+//! The loop ([`run`]) waits for whichever comes first: a frame on any attached
+//! interface (handed to `Node::handle_frame` with the arrival time), the node's
+//! `poll_at` deadline (then `Node::poll` and every frame it queued is written),
+//! or the shutdown signal. Deadlines are absolute, so cyclic messages do not
+//! drift; the timer's resolution (1 ms in tokio) shows up as jitter, not drift.
+
+use std::future::Future;
+use std::io;
+use std::pin::Pin;
+use std::time::Duration as StdDuration;
+
+use dbc::{Frame, Network};
+use runtime::{Instant, Node, Outbox};
+use socketcan::tokio::CanSocket;
+use socketcan::{CanFrame, EmbeddedFrame};
+
+/// One network the node is attached to, and the interface that carries it.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Attach {
+    /// The network.
+    pub network: Network,
+    /// The SocketCAN interface, e.g. `vcan0` or `can0`.
+    pub iface: String,
+}
+
+impl Attach {
+    /// The network on its DBC's default interface.
+    pub fn default_for(network: Network) -> Attach {
+        Attach {
+            network,
+            iface: network.info().default_interface.to_string(),
+        }
+    }
+}
+
+/// Why the driver stopped.
+#[derive(Debug)]
+pub enum CanioError {
+    /// An interface could not be opened.
+    Open {
+        /// Interface name.
+        iface: String,
+        /// The OS error.
+        source: io::Error,
+    },
+    /// Reading or writing an interface failed for good.
+    Io {
+        /// Interface name.
+        iface: String,
+        /// The OS error.
+        source: io::Error,
+    },
+}
+
+const ENODEV: i32 = 19;
+const EAFNOSUPPORT: i32 = 97;
+const ENETDOWN: i32 = 100;
+
+impl core::fmt::Display for CanioError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            CanioError::Open { iface, source } => match source.raw_os_error() {
+                Some(ENODEV) => write!(
+                    f,
+                    "there is no CAN interface named {iface}: create it with `sudo scripts/vcan-up.sh {iface}` \
+                     (or `ip link add dev {iface} type vcan && ip link set up {iface}`), or name another with --iface"
+                ),
+                Some(EAFNOSUPPORT) => write!(
+                    f,
+                    "cannot open {iface}: this kernel has no SocketCAN support (AF_CAN); load the can and vcan \
+                     modules, or run the in-process simulation, or the vcan tests in the QEMU guest (scripts/guest-test.sh)"
+                ),
+                Some(ENETDOWN) => write!(f, "CAN interface {iface} is down: `sudo ip link set up {iface}`"),
+                _ => write!(f, "cannot open CAN interface {iface}: {source}"),
+            },
+            CanioError::Io { iface, source } => write!(f, "CAN interface {iface} failed: {source}"),
+        }
+    }
+}
+
+impl std::error::Error for CanioError {}
+
+/// Traffic counts of a driver run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct DriverStats {
+    /// Frames received and handed to the node.
+    pub received: u64,
+    /// Frames written.
+    pub sent: u64,
+    /// Frames the node queued that could not be written (transmit queue full).
+    pub send_dropped: u64,
+    /// Error, remote or FD frames received and ignored.
+    pub ignored: u64,
+}
+
+type Recv<'a> = Pin<Box<dyn Future<Output = (Network, &'a str, io::Result<CanFrame>)> + 'a>>;
+
+struct Port {
+    network: Network,
+    iface: String,
+    sock: CanSocket,
+}
+
+/// Open every interface, or say clearly which one failed and why.
+fn open_all(attach: &[Attach]) -> Result<Vec<Port>, CanioError> {
+    attach
+        .iter()
+        .map(|a| {
+            CanSocket::open(&a.iface)
+                .map(|sock| Port {
+                    network: a.network,
+                    iface: a.iface.clone(),
+                    sock,
+                })
+                .map_err(|source| CanioError::Open {
+                    iface: a.iface.clone(),
+                    source,
+                })
+        })
+        .collect()
+}
+
+fn to_socketcan(f: &Frame) -> Option<CanFrame> {
+    CanFrame::new(f.id(), f.data())
+}
+
+fn from_socketcan(f: &CanFrame) -> Option<Frame> {
+    match f {
+        CanFrame::Data(d) => Frame::new(d.id(), d.data()),
+        _ => None,
+    }
+}
+
+/// Run `node` on the interfaces until `shutdown` resolves.
+///
+/// The node's time origin is the moment this is called: `Instant::ZERO` is
+/// the start, on the monotonic clock.
+pub async fn run<N: Node + ?Sized>(
+    node: &mut N,
+    attach: &[Attach],
+    shutdown: impl Future<Output = ()>,
+) -> Result<DriverStats, CanioError> {
+    let ports = open_all(attach)?;
+    for p in &ports {
+        tracing::info!(node = node.id().name(), network = p.network.info().name, iface = %p.iface, "attached");
+    }
+    let origin = tokio::time::Instant::now();
+    let now = || Instant::from_micros(origin.elapsed().as_micros() as u64);
+    let mut out = Outbox::new();
+    let mut stats = DriverStats::default();
+    tokio::pin!(shutdown);
+    loop {
+        let deadline = origin + StdDuration::from_micros(node.poll_at().as_micros());
+        let recv = futures::future::select_all(ports.iter().map(|p| {
+            let fut: Recv<'_> =
+                Box::pin(async move { (p.network, p.iface.as_str(), p.sock.read_frame().await) });
+            fut
+        }));
+        tokio::select! {
+            biased;
+            () = &mut shutdown => {
+                tracing::info!(node = node.id().name(), received = stats.received, sent = stats.sent, dropped = stats.send_dropped, "stopping");
+                return Ok(stats);
+            }
+            ((network, iface, r), _, _) = recv => {
+                match r {
+                    Ok(cf) => match from_socketcan(&cf) {
+                        Some(f) => {
+                            stats.received += 1;
+                            node.handle_frame(now(), network, &f);
+                        }
+                        None => stats.ignored += 1,
+                    },
+                    Err(e) if e.kind() == io::ErrorKind::WouldBlock || e.kind() == io::ErrorKind::Interrupted => {}
+                    Err(source) => return Err(CanioError::Io { iface: iface.to_string(), source }),
+                }
+            }
+            () = tokio::time::sleep_until(deadline) => {
+                node.poll(now(), &mut out);
+            }
+        }
+        for (network, f) in out.drain() {
+            let Some(port) = ports.iter().find(|p| p.network == network) else {
+                stats.send_dropped += 1;
+                continue;
+            };
+            let Some(cf) = to_socketcan(&f) else {
+                stats.send_dropped += 1;
+                continue;
+            };
+            match port.sock.try_write_frame(cf) {
+                Ok(()) => stats.sent += 1,
+                Err(e)
+                    if e.kind() == io::ErrorKind::WouldBlock || e.raw_os_error() == Some(105) =>
+                {
+                    // ENOBUFS / EAGAIN: the interface's transmit queue is full. A real
+                    // controller would lose arbitration or overflow too; count it.
+                    stats.send_dropped += 1;
+                    if stats.send_dropped.is_power_of_two() {
+                        tracing::warn!(iface = %port.iface, dropped = stats.send_dropped, "transmit queue full: frame dropped");
+                    }
+                }
+                Err(source) => {
+                    return Err(CanioError::Io {
+                        iface: port.iface.clone(),
+                        source,
+                    })
+                }
+            }
+        }
+    }
+}
+
+/// Resolves on SIGINT or SIGTERM.
+pub async fn shutdown_signal() {
+    use tokio::signal::unix::{signal, SignalKind};
+    let term = signal(SignalKind::terminate());
+    let int = signal(SignalKind::interrupt());
+    match (term, int) {
+        (Ok(mut t), Ok(mut i)) => {
+            tokio::select! {
+                _ = t.recv() => tracing::info!("SIGTERM"),
+                _ = i.recv() => tracing::info!("SIGINT"),
+            }
+        }
+        _ => {
+            let _ = tokio::signal::ctrl_c().await;
+        }
+    }
+}
+
+/// Set up `tracing` to stderr: `RUST_LOG` if set, else `info`, `debug` with
+/// `-v`, `trace` with `-vv`, `warn` with `-q`.
+pub fn init_logging(verbose: u8, quiet: bool) {
+    use tracing_subscriber::EnvFilter;
+    let level = match (quiet, verbose) {
+        (true, _) => "warn",
+        (false, 0) => "info",
+        (false, 1) => "debug",
+        _ => "trace",
+    };
+    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(level));
+    use std::io::IsTerminal as _;
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
+        .with_target(false)
+        .try_init();
+}
+
+/// Run a node on its interfaces until SIGINT/SIGTERM: the body of every node binary.
+///
+/// Returns the process exit code: 0 after a clean stop, 1 when an interface
+/// failed (the error is logged as one sentence).
+pub fn main_loop<N: Node + ?Sized>(node: &mut N, attach: &[Attach]) -> std::process::ExitCode {
+    let rt = match tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+    {
+        Ok(rt) => rt,
+        Err(e) => {
+            tracing::error!("cannot start the async runtime: {e}");
+            return std::process::ExitCode::from(1);
+        }
+    };
+    match rt.block_on(run(node, attach, shutdown_signal())) {
+        Ok(_) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            std::process::ExitCode::from(1)
+        }
+    }
+}

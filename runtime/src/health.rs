@@ -1,0 +1,284 @@
+//! Health of each received message: E2E check, timeout, validity.
+//!
+//! As opendbc's CAN parser keeps per message its expected period, timeout and
+//! counter and checksum failures, an [`Rx`] keeps them for one message and
+//! rolls them into a [`Validity`]. A consumer only gets a value together with
+//! its validity ([`Rx::get`] is `None` unless valid).
+//!
+//! Rules (the same for every message and node):
+//! - A frame is rejected, and counted, when its length is not the DBC's DLC,
+//!   its CRC is wrong, its counter did not advance (repeated: replay or frozen
+//!   sender) or jumped too far (wrong sequence), or a signal is out of range.
+//!   A rejected frame changes no value and does not refresh the timeout.
+//! - The message becomes valid after [`VALID_AFTER`] consecutive accepted
+//!   frames (the first one's counter cannot be judged alone).
+//! - It becomes invalid when no frame was accepted for [`TIMEOUT_PERIODS`]
+//!   cycle times (also from start: a message never heard is "missing").
+
+use core::marker::PhantomData;
+
+use dbc::e2e::{Checker, E2eStatus};
+use dbc::{CanMessage, DecodeError, Frame, MessageInfo};
+
+use crate::time::{Duration, Instant};
+
+/// Consecutive accepted frames before a message counts as valid.
+pub const VALID_AFTER: u32 = 2;
+/// Cycle times without an accepted frame before a message times out.
+pub const TIMEOUT_PERIODS: u64 = 3;
+
+/// Why a message is not valid.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Validity {
+    /// Accepted frames arrive in time.
+    Valid,
+    /// Not (or no longer) enough accepted frames: waiting to become valid.
+    Pending,
+    /// No accepted frame for [`TIMEOUT_PERIODS`] cycle times.
+    Timeout,
+}
+
+/// A change of validity, reported once by [`Rx::update`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RxEvent {
+    /// The message is valid again (or for the first time).
+    BecameValid,
+    /// The message timed out.
+    TimedOut {
+        /// True when no frame was ever accepted.
+        never_received: bool,
+    },
+}
+
+/// Why one frame was rejected.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Reject {
+    /// E2E check failed with this status.
+    E2e(E2eStatus),
+    /// The payload did not decode.
+    Decode(DecodeError),
+}
+
+/// Counts per received message.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RxCounters {
+    /// Frames accepted.
+    pub accepted: u64,
+    /// Accepted frames whose counter says that frames before them were lost.
+    pub after_gap: u64,
+    /// Frames with an unchanged counter (replayed or frozen sender).
+    pub repeated: u64,
+    /// Frames whose counter jumped too far.
+    pub wrong_sequence: u64,
+    /// Frames with a bad CRC.
+    pub wrong_crc: u64,
+    /// Frames with the wrong length.
+    pub wrong_dlc: u64,
+    /// Frames with a value outside the DBC's range or value table.
+    pub bad_value: u64,
+    /// Times the message timed out.
+    pub timeouts: u64,
+}
+
+impl RxCounters {
+    /// Frames rejected for any reason.
+    pub fn rejected(&self) -> u64 {
+        self.repeated + self.wrong_sequence + self.wrong_crc + self.wrong_dlc + self.bad_value
+    }
+}
+
+/// Health of a received message, seen without its type.
+pub trait Health {
+    /// The message.
+    fn info(&self) -> &'static MessageInfo;
+    /// Re-evaluate at `now`; a change of validity is reported once.
+    fn update(&mut self, now: Instant) -> Option<RxEvent>;
+    /// Validity as of the last `update`.
+    fn validity(&self) -> Validity;
+    /// Counts.
+    fn counters(&self) -> &RxCounters;
+    /// Offer a frame; false when it is not this message.
+    fn offer(&mut self, now: Instant, frame: &Frame) -> bool;
+}
+
+/// One received message: its last accepted value and its health.
+#[derive(Debug)]
+pub struct Rx<M: CanMessage> {
+    value: Option<M>,
+    checker: Checker,
+    counters: RxCounters,
+    streak: u32,
+    last_accepted: Option<Instant>,
+    since: Instant,
+    timeout: Duration,
+    validity: Validity,
+    _m: PhantomData<M>,
+}
+
+impl<M: CanMessage> Rx<M> {
+    /// Expecting the message from `start` on (the timeout runs from there).
+    pub fn new(start: Instant) -> Rx<M> {
+        Rx {
+            value: None,
+            checker: Checker::default(),
+            counters: RxCounters::default(),
+            streak: 0,
+            last_accepted: None,
+            since: start,
+            timeout: Duration::from_micros(M::INFO.cycle_time_us()).times(TIMEOUT_PERIODS),
+            validity: Validity::Pending,
+            _m: PhantomData,
+        }
+    }
+
+    /// True when `frame` carries this message's ID (the network is the caller's to check).
+    pub fn matches(frame: &Frame) -> bool {
+        frame.id() == M::INFO.can_id()
+    }
+
+    /// Check and take a frame of this message.
+    pub fn handle(&mut self, now: Instant, frame: &Frame) -> Result<(), Reject> {
+        let data = frame.data();
+        if data.len() != usize::from(M::INFO.dlc) {
+            self.counters.wrong_dlc += 1;
+            self.streak = 0;
+            return Err(Reject::Decode(DecodeError::WrongLength {
+                message: M::INFO.name,
+                expected: M::INFO.dlc,
+                got: data.len(),
+            }));
+        }
+        if let Some(cfg) = M::INFO.e2e {
+            // Check without committing the counter state until the payload also decodes.
+            let mut probe = self.checker;
+            let status = probe.check(&cfg, data);
+            match status {
+                E2eStatus::Ok | E2eStatus::Initial => {}
+                E2eStatus::OkSomeLost => {}
+                E2eStatus::Repeated => self.counters.repeated += 1,
+                E2eStatus::WrongSequence => self.counters.wrong_sequence += 1,
+                E2eStatus::WrongCrc => self.counters.wrong_crc += 1,
+            }
+            if !status.is_usable() {
+                if status != E2eStatus::WrongCrc {
+                    // Profile 11 follows the counter of every frame with a good CRC.
+                    self.checker = probe;
+                }
+                self.streak = 0;
+                return Err(Reject::E2e(status));
+            }
+            let decoded = M::decode(data);
+            self.checker = probe;
+            match decoded {
+                Ok(v) => {
+                    if status == E2eStatus::OkSomeLost {
+                        self.counters.after_gap += 1;
+                    }
+                    self.accept(now, v);
+                    Ok(())
+                }
+                Err(e) => {
+                    self.counters.bad_value += 1;
+                    self.streak = 0;
+                    Err(Reject::Decode(e))
+                }
+            }
+        } else {
+            match M::decode(data) {
+                Ok(v) => {
+                    self.accept(now, v);
+                    Ok(())
+                }
+                Err(e) => {
+                    self.counters.bad_value += 1;
+                    self.streak = 0;
+                    Err(Reject::Decode(e))
+                }
+            }
+        }
+    }
+
+    fn accept(&mut self, now: Instant, v: M) {
+        self.value = Some(v);
+        self.counters.accepted += 1;
+        self.streak = self.streak.saturating_add(1);
+        self.last_accepted = Some(now);
+    }
+
+    /// The value, when the message is valid.
+    pub fn get(&self) -> Option<&M> {
+        if self.validity == Validity::Valid {
+            self.value.as_ref()
+        } else {
+            None
+        }
+    }
+
+    /// The last accepted value, valid or not (for diagnostics).
+    pub fn last(&self) -> Option<&M> {
+        self.value.as_ref()
+    }
+
+    /// The timeout: [`TIMEOUT_PERIODS`] cycle times.
+    pub fn timeout(&self) -> Duration {
+        self.timeout
+    }
+
+    /// When the message times out unless a frame is accepted before.
+    pub fn deadline(&self) -> Instant {
+        self.last_accepted.unwrap_or(self.since) + self.timeout
+    }
+}
+
+impl<M: CanMessage> Health for Rx<M> {
+    fn info(&self) -> &'static MessageInfo {
+        M::INFO
+    }
+
+    fn update(&mut self, now: Instant) -> Option<RxEvent> {
+        let timed_out = now > self.deadline();
+        let next = if timed_out {
+            Validity::Timeout
+        } else if self.streak >= VALID_AFTER {
+            Validity::Valid
+        } else if self.validity == Validity::Valid {
+            // A rejected frame alone does not invalidate; only the timeout does.
+            Validity::Valid
+        } else {
+            self.validity
+        };
+        let prev = self.validity;
+        self.validity = next;
+        match (prev, next) {
+            (Validity::Timeout, Validity::Timeout) => None,
+            (_, Validity::Timeout) => {
+                self.counters.timeouts += 1;
+                self.streak = 0;
+                self.checker.reset();
+                Some(RxEvent::TimedOut {
+                    never_received: self.last_accepted.is_none(),
+                })
+            }
+            (Validity::Valid, Validity::Valid) => None,
+            (_, Validity::Valid) => Some(RxEvent::BecameValid),
+            _ => None,
+        }
+    }
+
+    fn validity(&self) -> Validity {
+        self.validity
+    }
+
+    fn counters(&self) -> &RxCounters {
+        &self.counters
+    }
+
+    fn offer(&mut self, now: Instant, frame: &Frame) -> bool {
+        if Self::matches(frame) {
+            let _ = self.handle(now, frame);
+            true
+        } else {
+            false
+        }
+    }
+}

@@ -1,0 +1,31 @@
+//! Sans-IO node runtime.
+//!
+//! Every ECU and the plant is a [`Node`]: frames and `now` go in, frames come
+//! out. Nothing in this crate opens a socket, spawns a thread or reads a clock;
+//! time is the value [`Instant`] that the caller passes. The same node code
+//! runs on the deterministic [`MemoryBus`] (tests, sweeps, the in-process run)
+//! and, through the `canio` crate, on SocketCAN.
+//!
+//! - [`time`]: microsecond [`Instant`] and [`Duration`].
+//! - [`node`]: the [`Node`] trait and the [`Outbox`] a node writes frames to.
+//! - [`cyclic`]: [`Ticker`] (deadline scheduling without drift) and [`Tx`], a
+//!   message sent at its DBC cycle time with its E2E counter.
+//! - [`health`]: [`Rx`], a received message with E2E check, timeout and
+//!   validity.
+//! - [`membus`]: many nodes on virtual time in one process.
+//! - [`candump`]: the `candump -L` log format, written and read.
+
+pub mod candump;
+pub mod cyclic;
+pub mod health;
+pub mod membus;
+pub mod node;
+pub mod restbus;
+pub mod time;
+
+pub use cyclic::{Ticker, Tx};
+pub use health::{Rx, RxCounters, RxEvent, Validity};
+pub use membus::MemoryBus;
+pub use node::{Node, Outbox};
+pub use restbus::Restbus;
+pub use time::{Duration, Instant};

@@ -1,0 +1,102 @@
+//! The node interface: frames and `now` in, frames out.
+
+use dbc::{Frame, MessageInfo, Network, NodeId};
+
+use crate::time::Instant;
+
+/// Frames a node hands out during one `poll`, each tagged with its network.
+///
+/// Reused across polls: it never shrinks, so a running system does not allocate.
+#[derive(Debug, Default)]
+pub struct Outbox {
+    frames: Vec<(Network, Frame)>,
+}
+
+impl Outbox {
+    /// An empty outbox.
+    pub fn new() -> Outbox {
+        Outbox {
+            frames: Vec::with_capacity(32),
+        }
+    }
+
+    /// Queue a frame for `network`.
+    pub fn push(&mut self, network: Network, frame: Frame) {
+        self.frames.push((network, frame));
+    }
+
+    /// Take every queued frame, oldest first.
+    pub fn drain(&mut self) -> impl Iterator<Item = (Network, Frame)> + '_ {
+        self.frames.drain(..)
+    }
+
+    /// Queued frames.
+    pub fn frames(&self) -> &[(Network, Frame)] {
+        &self.frames
+    }
+
+    /// Number of queued frames.
+    pub fn len(&self) -> usize {
+        self.frames.len()
+    }
+
+    /// True when nothing is queued.
+    pub fn is_empty(&self) -> bool {
+        self.frames.is_empty()
+    }
+
+    /// Drop every queued frame.
+    pub fn clear(&mut self) {
+        self.frames.clear();
+    }
+}
+
+/// A sans-IO CAN node: an ECU or the plant.
+///
+/// The driver (memory bus or SocketCAN loop) calls `handle_frame` for every
+/// frame received on a network the node is on, and `poll` no later than
+/// `poll_at`. A node never reads a clock: `now` is all it knows of time, and
+/// `now` never goes backwards between calls.
+pub trait Node {
+    /// The DBC node this is, for logs and for the transmitter check.
+    fn id(&self) -> NodeId;
+
+    /// The networks the node is attached to.
+    fn networks(&self) -> &'static [Network];
+
+    /// A frame arrived on `network` at `now`.
+    fn handle_frame(&mut self, now: Instant, network: Network, frame: &Frame);
+
+    /// Advance to `now`: run due tasks, write frames to `out`.
+    fn poll(&mut self, now: Instant, out: &mut Outbox);
+
+    /// When `poll` has work next. After `poll(now)` this must be later than `now`.
+    fn poll_at(&self) -> Instant;
+
+    /// True when the DBC assigns `message` to this node (a node standing in
+    /// for several DBC nodes, like the plant, says so here).
+    fn transmits(&self, message: &MessageInfo) -> bool {
+        message.transmitter == self.id()
+    }
+}
+
+impl<N: Node + ?Sized> Node for Box<N> {
+    fn id(&self) -> NodeId {
+        (**self).id()
+    }
+    fn networks(&self) -> &'static [Network] {
+        (**self).networks()
+    }
+    fn handle_frame(&mut self, now: Instant, network: Network, frame: &Frame) {
+        (**self).handle_frame(now, network, frame);
+    }
+    fn poll(&mut self, now: Instant, out: &mut Outbox) {
+        (**self).poll(now, out);
+    }
+    fn poll_at(&self) -> Instant {
+        (**self).poll_at()
+    }
+    fn transmits(&self, message: &MessageInfo) -> bool {
+        (**self).transmits(message)
+    }
+}

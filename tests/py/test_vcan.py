@@ -1,0 +1,100 @@
+"""The VCU on real vcan (in the QEMU guest where the host kernel has no CAN).
+
+scripts/vcan-run.sh runs tests/vcan/vcu-periods.sh: vcan-up.sh, the `vcu`
+release binary on vcan0 for about 3 s with `candump -L` recording, a SIGINT
+stop, and a start on a missing interface. The checks here read what came back.
+"""
+import pathlib
+import re
+import statistics
+import subprocess
+import sys
+
+import can
+import cantools
+import pytest
+from e2e import p11
+
+PERIOD_TOLERANCE = 0.05  # issue 2: median period within ±5 % of the DBC's GenMsgCycleTime
+
+
+@pytest.fixture(scope="module")
+def run(root, tmp_path_factory):
+    out = tmp_path_factory.mktemp("vcan-vcu")
+    subprocess.run(["cargo", "build", "--release", "-q", "-p", "vcu"], cwd=root, check=True)
+    r = subprocess.run([str(root / "scripts" / "vcan-run.sh"), str(root / "tests" / "vcan" / "vcu-periods.sh"), str(out)],
+                       cwd=root, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr + r.stdout
+    return out
+
+
+@pytest.fixture(scope="module")
+def db(root):
+    return cantools.database.load_file(str(root / "dbc" / "vehicle.dbc"))
+
+
+def vcu_messages(db):
+    return [m for m in db.messages if m.senders == ["VCU"]]
+
+
+def test_log_decodes_with_cantools(root, run):
+    log = (run / "vcu.log").read_text()
+    r = subprocess.run([sys.executable, "-m", "cantools", "decode", "--single-line", str(root / "dbc" / "vehicle.dbc")],
+                       input=log, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    lines = [l for l in r.stdout.splitlines() if l.strip()]
+    assert len(lines) == len(log.splitlines()) > 500
+    for l in lines:
+        assert "::" in l and "Unknown" not in l, l
+
+
+def test_every_vcu_message_at_its_dbc_period(run, db):
+    frames = list(can.CanutilsLogReader(str(run / "vcu.log")))
+    assert frames, "python-can read no frame"
+    by_id = {}
+    for f in frames:
+        by_id.setdefault(f.arbitration_id, []).append(f)
+    for m in vcu_messages(db):
+        got = by_id.get(m.frame_id)
+        assert got and len(got) > 10, f"{m.name} missing from the bus"
+        for f in got:
+            db.decode_message(m.frame_id, bytes(f.data), decode_choices=False)  # raises if it does not decode
+        periods = [b.timestamp - a.timestamp for a, b in zip(got, got[1:])]
+        median = statistics.median(periods)
+        want = m.cycle_time / 1000.0
+        assert abs(median - want) <= PERIOD_TOLERANCE * want, f"{m.name}: median {median * 1000:.2f} ms, DBC {m.cycle_time} ms"
+    # Nothing else: the VCU sends only what the DBC assigns to it.
+    assert set(by_id) == {m.frame_id for m in vcu_messages(db)}
+
+
+def test_e2e_counters_and_crcs_on_the_wire(root, run, db):
+    ids = {}
+    for path in ["vehicle.dbc"]:
+        text = (root / "dbc" / path).read_text()
+        for mid, did in re.findall(r'BA_ "E2E_DataID" BO_ (\d+) (\d+);', text):
+            ids[int(mid)] = int(did)
+    frames = list(can.CanutilsLogReader(str(run / "vcu.log")))
+    last = {}
+    for f in frames:
+        if f.arbitration_id not in ids:
+            continue
+        data = bytearray(f.data)
+        assert p11.e2e_p11_check(data, ids[f.arbitration_id], length=len(data)), hex(f.arbitration_id)
+        c = data[1] & 0x0F
+        if f.arbitration_id in last:
+            assert c == (last[f.arbitration_id] + 1) % 15, "counter must advance by one, 14 -> 0"
+        last[f.arbitration_id] = c
+
+
+def test_stop_and_errors(run):
+    assert (run / "vcu.exit").read_text().split()[-1] == "0", "SIGINT stops the VCU cleanly"
+    err = (run / "vcu.stderr").read_text()
+    # Every input it waited for is logged missing exactly once (nothing sends them in this test).
+    for name in ["SNS_Pedal", "SNS_Speed", "BCU_Status", "TCU_Status", "HCU_Status", "HCU_WheelPressure",
+                 "HCU_WheelSpeed", "MCU_Status", "MCU_RegenAvail"]:
+        assert len(re.findall(rf'input missing.*"{name}"', err)) == 1, name
+    assert "\x1b[" not in err, "no colour codes when stderr is not a terminal"
+    missing = (run / "missing.stderr").read_text().strip().splitlines()
+    assert len(missing) == 1 and "vcan9" in missing[0] and "vcan-up.sh" in missing[0], missing
+    assert (run / "missing.exit").read_text().split()[-1] == "1"
+    assert "Examples:" in (run / "help.txt").read_text()

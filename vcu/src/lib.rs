@@ -1,0 +1,356 @@
+//! The vehicle control unit (VCU), as a sans-IO node.
+//!
+//! Paper §2 and Figure 1: the VCU reads pedal travel, vehicle speed, SOC and
+//! the CVT ratio from the vehicle network, the motors' available regenerative
+//! torque from the MCU and the hydraulic state from the HCU, and sends the
+//! braking command to the HCU, the torque command to the MCU and the CVT
+//! target ratio to the TCU.
+//!
+//! Architecture invariants:
+//! - No IO and no clock: [`Vcu`] is driven through [`runtime::Node`].
+//! - Parse, decide, emit: [`Inputs`] (validated values from the bus) →
+//!   [`decide`] (a plain function) → [`Outputs`] → the DBC's typed messages.
+//! - An input that is not valid is `None` in [`Inputs`]; [`decide`] uses its
+//!   documented substitute.
+//!
+//! Until the control strategy lands, [`decide`] gives the VCU's safe state
+//! in every case: conventional mode, mode valves de-energised (the master
+//! cylinder brakes the car), pump off, no motor torque, no regeneration, CVT
+//! target holding the actual ratio.
+
+use dbc::vehicle::{
+    vcu_brake_cmd, vcu_motor_cmd, vcu_status, BcuStatus, HcuStatus, HcuWheelPressure,
+    HcuWheelSpeed, McuRegenAvail, McuStatus, SnsPedal, SnsSpeed, TcuStatus, VcuBrakeCmd, VcuCvtCmd,
+    VcuMotorCmd, VcuStatus,
+};
+use dbc::{Frame, Network, NodeId};
+use runtime::health::{Health, RxEvent};
+use runtime::{Instant, Node, Outbox, Rx, Tx};
+
+/// CVT ratio the VCU asks for while it has never heard the TCU (the DBC's
+/// start value of `TCU_Status.CvtRatioAct`, so the request changes nothing).
+fn cvt_ratio_default() -> f64 {
+    TcuStatus::default().cvt_ratio_act
+}
+
+/// Validated inputs of one control step. `None`: not valid now.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Inputs {
+    /// Brake pedal.
+    pub pedal: Option<SnsPedal>,
+    /// Vehicle speed.
+    pub speed: Option<SnsSpeed>,
+    /// Battery.
+    pub battery: Option<BcuStatus>,
+    /// Transmission.
+    pub transmission: Option<TcuStatus>,
+    /// HCU state.
+    pub hcu: Option<HcuStatus>,
+    /// Wheel-cylinder pressures.
+    pub pressures: Option<HcuWheelPressure>,
+    /// Wheel speeds.
+    pub wheel_speeds: Option<HcuWheelSpeed>,
+    /// Motor state.
+    pub mcu: Option<McuStatus>,
+    /// Available regenerative torque.
+    pub regen: Option<McuRegenAvail>,
+}
+
+/// What the VCU commands in one control step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Outputs {
+    /// To the HCU.
+    pub brake: VcuBrakeCmd,
+    /// To the MCU.
+    pub motor: VcuMotorCmd,
+    /// To the TCU.
+    pub cvt: VcuCvtCmd,
+}
+
+/// The safe state: the master cylinder brakes the car, motors produce no torque.
+pub fn safe_outputs(inputs: &Inputs) -> Outputs {
+    Outputs {
+        brake: VcuBrakeCmd {
+            brake_mode: vcu_brake_cmd::BrakeMode::Conventional,
+            mode_valve_cmd: vcu_brake_cmd::ModeValveCmd::MasterCylinder,
+            pump_cmd: vcu_brake_cmd::PumpCmd::Off,
+            front_hyd_force_tgt_n: 0.0,
+            rear_hyd_force_tgt_n: 0.0,
+            brake_strength_req: 0.0,
+            clutch_cmd: vcu_brake_cmd::ClutchCmd::Disengaged,
+        },
+        motor: VcuMotorCmd {
+            regen_enable: vcu_motor_cmd::RegenEnable::Disabled,
+            front_motor_trq_tgt_nm: 0.0,
+            rear_motor_trq_tgt_nm: 0.0,
+        },
+        cvt: VcuCvtCmd {
+            cvt_ratio_tgt: inputs
+                .transmission
+                .map_or_else(cvt_ratio_default, |t| t.cvt_ratio_act),
+        },
+    }
+}
+
+/// The control step: inputs to outputs.
+pub fn decide(inputs: &Inputs) -> Outputs {
+    safe_outputs(inputs)
+}
+
+/// The VCU's received messages and their health.
+#[derive(Debug)]
+struct Receivers {
+    pedal: Rx<SnsPedal>,
+    speed: Rx<SnsSpeed>,
+    battery: Rx<BcuStatus>,
+    transmission: Rx<TcuStatus>,
+    hcu: Rx<HcuStatus>,
+    pressures: Rx<HcuWheelPressure>,
+    wheel_speeds: Rx<HcuWheelSpeed>,
+    mcu: Rx<McuStatus>,
+    regen: Rx<McuRegenAvail>,
+}
+
+impl Receivers {
+    fn new(start: Instant) -> Receivers {
+        Receivers {
+            pedal: Rx::new(start),
+            speed: Rx::new(start),
+            battery: Rx::new(start),
+            transmission: Rx::new(start),
+            hcu: Rx::new(start),
+            pressures: Rx::new(start),
+            wheel_speeds: Rx::new(start),
+            mcu: Rx::new(start),
+            regen: Rx::new(start),
+        }
+    }
+
+    fn all(&mut self) -> [&mut dyn Health; 9] {
+        [
+            &mut self.pedal,
+            &mut self.speed,
+            &mut self.battery,
+            &mut self.transmission,
+            &mut self.hcu,
+            &mut self.pressures,
+            &mut self.wheel_speeds,
+            &mut self.mcu,
+            &mut self.regen,
+        ]
+    }
+
+    fn inputs(&self) -> Inputs {
+        Inputs {
+            pedal: self.pedal.get().copied(),
+            speed: self.speed.get().copied(),
+            battery: self.battery.get().copied(),
+            transmission: self.transmission.get().copied(),
+            hcu: self.hcu.get().copied(),
+            pressures: self.pressures.get().copied(),
+            wheel_speeds: self.wheel_speeds.get().copied(),
+            mcu: self.mcu.get().copied(),
+            regen: self.regen.get().copied(),
+        }
+    }
+}
+
+/// Counts the VCU keeps about its inputs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct VcuCounters {
+    /// Frames with an ID the vehicle network's DBC does not define.
+    pub unknown: u64,
+    /// Frames of messages the VCU does not consume.
+    pub not_mine: u64,
+    /// Frames of VCU inputs that were rejected (DLC, E2E, range).
+    pub rejected: u64,
+}
+
+/// The VCU node.
+#[derive(Debug)]
+pub struct Vcu {
+    rx: Receivers,
+    brake_tx: Tx<VcuBrakeCmd>,
+    motor_tx: Tx<VcuMotorCmd>,
+    cvt_tx: Tx<VcuCvtCmd>,
+    status_tx: Tx<VcuStatus>,
+    counters: VcuCounters,
+    outputs: Option<Outputs>,
+    ever_all_valid: bool,
+}
+
+impl Vcu {
+    /// A VCU whose first transmissions and input timeouts start at `start`.
+    pub fn new(start: Instant) -> Vcu {
+        Vcu {
+            rx: Receivers::new(start),
+            brake_tx: Tx::new(start),
+            motor_tx: Tx::new(start),
+            cvt_tx: Tx::new(start),
+            status_tx: Tx::new(start),
+            counters: VcuCounters::default(),
+            outputs: None,
+            ever_all_valid: false,
+        }
+    }
+
+    /// Input counters.
+    pub fn counters(&self) -> VcuCounters {
+        self.counters
+    }
+
+    /// Health of every input message, for reports.
+    pub fn input_health(&mut self) -> Vec<(&'static str, runtime::Validity, runtime::RxCounters)> {
+        self.rx
+            .all()
+            .iter()
+            .map(|h| (h.info().name, h.validity(), *h.counters()))
+            .collect()
+    }
+
+    /// The inputs as the last control step saw them.
+    pub fn inputs(&self) -> Inputs {
+        self.rx.inputs()
+    }
+
+    /// The last outputs.
+    pub fn outputs(&self) -> Option<Outputs> {
+        self.outputs
+    }
+
+    fn update_health(&mut self, now: Instant) {
+        for h in self.rx.all() {
+            match h.update(now) {
+                Some(RxEvent::TimedOut {
+                    never_received: true,
+                }) => {
+                    tracing::warn!(node = "VCU", input = h.info().name, from = ?h.info().transmitter, "input missing: never received")
+                }
+                Some(RxEvent::TimedOut {
+                    never_received: false,
+                }) => {
+                    tracing::warn!(node = "VCU", input = h.info().name, from = ?h.info().transmitter, "input stale: timed out")
+                }
+                Some(RxEvent::BecameValid) => {
+                    tracing::info!(node = "VCU", input = h.info().name, "input valid")
+                }
+                None => {}
+            }
+        }
+    }
+
+    fn status(&self, inputs: &Inputs) -> VcuStatus {
+        use vcu_status::*;
+        let hcu =
+            inputs.hcu.is_some() && inputs.pressures.is_some() && inputs.wheel_speeds.is_some();
+        let mcu = inputs.mcu.is_some() && inputs.regen.is_some();
+        let bcu = inputs.battery.is_some();
+        let tcu = inputs.transmission.is_some();
+        let sns = inputs.pedal.is_some() && inputs.speed.is_some();
+        let vcu_state = if hcu && mcu && bcu && tcu && sns {
+            VcuState::Run
+        } else if self.ever_all_valid {
+            VcuState::Degraded
+        } else {
+            VcuState::Init
+        };
+        VcuStatus {
+            vcu_state,
+            hcu_inputs_valid: if hcu {
+                HcuInputsValid::Valid
+            } else {
+                HcuInputsValid::Invalid
+            },
+            mcu_inputs_valid: if mcu {
+                McuInputsValid::Valid
+            } else {
+                McuInputsValid::Invalid
+            },
+            bcu_inputs_valid: if bcu {
+                BcuInputsValid::Valid
+            } else {
+                BcuInputsValid::Invalid
+            },
+            tcu_inputs_valid: if tcu {
+                TcuInputsValid::Valid
+            } else {
+                TcuInputsValid::Invalid
+            },
+            sns_inputs_valid: if sns {
+                SnsInputsValid::Valid
+            } else {
+                SnsInputsValid::Invalid
+            },
+            // The safe state requests no braking force of its own: the master cylinder brakes.
+            brake_force_req_n: 0.0,
+            regen_force_req_n: 0.0,
+            rx_reject_count: self.counters.rejected.min(65_535) as f64,
+        }
+    }
+}
+
+const NETWORKS: &[Network] = &[Network::Vehicle];
+
+impl Node for Vcu {
+    fn id(&self) -> NodeId {
+        NodeId::Vcu
+    }
+
+    fn networks(&self) -> &'static [Network] {
+        NETWORKS
+    }
+
+    fn handle_frame(&mut self, now: Instant, network: Network, frame: &Frame) {
+        if network != Network::Vehicle {
+            return;
+        }
+        let mut taken = false;
+        for h in self.rx.all() {
+            if h.offer(now, frame) {
+                taken = true;
+                break;
+            }
+        }
+        if taken {
+            self.counters.rejected = self.rx.all().iter().map(|h| h.counters().rejected()).sum();
+        } else if dbc::lookup(network, frame.id()).is_some() {
+            self.counters.not_mine += 1;
+        } else {
+            self.counters.unknown += 1;
+            if self.counters.unknown.is_power_of_two() {
+                tracing::debug!(node = "VCU", frame = ?frame, count = self.counters.unknown, "frame with an ID the DBC does not define");
+            }
+        }
+    }
+
+    fn poll(&mut self, now: Instant, out: &mut Outbox) {
+        self.update_health(now);
+        let inputs = self.rx.inputs();
+        let outputs = decide(&inputs);
+        let status = self.status(&inputs);
+        if status.vcu_state == vcu_status::VcuState::Run {
+            self.ever_all_valid = true;
+        }
+        if self.brake_tx.due(now) {
+            let _ = self.brake_tx.send(&outputs.brake, out);
+        }
+        if self.motor_tx.due(now) {
+            let _ = self.motor_tx.send(&outputs.motor, out);
+        }
+        if self.cvt_tx.due(now) {
+            let _ = self.cvt_tx.send(&outputs.cvt, out);
+        }
+        if self.status_tx.due(now) {
+            let _ = self.status_tx.send(&status, out);
+        }
+        self.outputs = Some(outputs);
+    }
+
+    fn poll_at(&self) -> Instant {
+        self.brake_tx
+            .poll_at()
+            .min(self.motor_tx.poll_at())
+            .min(self.cvt_tx.poll_at())
+            .min(self.status_tx.poll_at())
+    }
+}

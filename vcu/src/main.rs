@@ -1,0 +1,49 @@
+//! `vcu`: the vehicle control unit on a SocketCAN interface.
+
+use std::process::ExitCode;
+
+use canio::Attach;
+use clap::Parser;
+use dbc::Network;
+use runtime::Instant;
+
+const EXAMPLES: &str = "\
+Examples:
+  scripts/vcan-up.sh && cargo run -p vcu      run on vcan0 (the vehicle network's default)
+  vcu --iface can0                              run on a real CAN interface
+  RUST_LOG=debug vcu                            log every input change
+  candump -L vcan0 | cantools decode dbc/vehicle.dbc   watch what it sends
+
+Sends VCU_BrakeCmd, VCU_MotorCmd (10 ms), VCU_CvtCmd (20 ms) and VCU_Status (100 ms)
+as dbc/vehicle.dbc defines them, with E2E counters and CRCs; logs once when an input
+goes missing or stale and once when it returns. Stops on SIGINT/SIGTERM.
+
+Exit codes: 0 stopped by a signal, 1 the CAN interface failed, 2 bad usage.";
+
+/// Vehicle control unit of the ehb-emu electro-hydraulic brake emulator.
+#[derive(Debug, Parser)]
+#[command(version, about, after_help = EXAMPLES)]
+struct Args {
+    /// SocketCAN interface of the vehicle network.
+    #[arg(long, default_value_t = Network::Vehicle.info().default_interface.to_string())]
+    iface: String,
+    /// More log output (-v debug, -vv trace). RUST_LOG overrides.
+    #[arg(short, long, action = clap::ArgAction::Count)]
+    verbose: u8,
+    /// Only warnings and errors.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    canio::init_logging(args.verbose, args.quiet);
+    let mut node = vcu::Vcu::new(Instant::ZERO);
+    canio::main_loop(
+        &mut node,
+        &[Attach {
+            network: Network::Vehicle,
+            iface: args.iface,
+        }],
+    )
+}
