@@ -1,1 +1,309 @@
+//! The hydraulic control unit (HCU), as a sans-IO node.
+//!
+//! Paper §2.1 and Figure 5: the HCU is the ABS hydraulic unit's controller.
+//! On the hardware I/O network it drives the inlet and outlet valves, the
+//! mode-switching valves and the reflux pump, and reads the wheel-cylinder
+//! and master-cylinder pressure sensors and the wheel-speed sensors. On the
+//! vehicle network it takes the VCU's braking command and reports its state,
+//! the wheel pressures and the wheel speeds.
+//!
+//! Architecture invariants:
+//! - No IO and no clock: [`Hcu`] is driven through [`runtime::Node`].
+//! - Sensor values are forwarded only while their source message is valid: a
+//!   vehicle-network message whose input is stale is not sent at all, so its
+//!   receivers time out instead of reading a frozen value.
+//!
+//! Safe state (documented in the README): the valve drivers are disabled,
+//! i.e. every valve de-energised (inlets open, outlets closed, valves 2/3
+//! open, valve 1 closed) and the pump off; the master cylinder brakes the car.
+//! Until the pressure controller and ABS land, the HCU stays in it.
 
+use dbc::io::{
+    hcu_valve_drive_front, hcu_valve_drive_rear, HcuValveDriveFront, HcuValveDriveRear, HuStatus,
+    HuWheelPressure, WssWheelSpeed,
+};
+use dbc::vehicle::{
+    hcu_status, HcuStatus, HcuWheelPressure, HcuWheelSpeed, SnsPedal, SnsSpeed, VcuBrakeCmd,
+};
+use dbc::{CanMessage, Frame, Network, NodeId};
+use runtime::health::{Health, RxEvent};
+use runtime::{Instant, Node, Outbox, Rx, Tx};
+
+/// Brake and wheel geometry the HCU needs to turn pressures into forces.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BrakeGeometry {
+    /// Wheel rolling radius, m. Paper Table 1 (0.36, as read in model-notes.md).
+    pub wheel_radius_m: f64,
+    /// Front wheel-cylinder diameter, m. Paper Table 2, front and rear swapped as model-notes.md explains (60.12 mm).
+    pub front_cylinder_diameter_m: f64,
+    /// Rear wheel-cylinder diameter, m. Paper Table 2, corrected (38.34 mm).
+    pub rear_cylinder_diameter_m: f64,
+    /// Front effective disc radius, m. Paper Table 2 (120 mm).
+    pub front_disc_radius_m: f64,
+    /// Rear effective disc radius, m. Paper Table 2 (128 mm).
+    pub rear_disc_radius_m: f64,
+    /// Pad friction coefficient, dimensionless. Proposed (model-notes.md: 0.35–0.40).
+    pub pad_friction: f64,
+}
+
+impl Default for BrakeGeometry {
+    fn default() -> Self {
+        BrakeGeometry {
+            wheel_radius_m: 0.36,
+            front_cylinder_diameter_m: 60.12e-3,
+            rear_cylinder_diameter_m: 38.34e-3,
+            front_disc_radius_m: 0.120,
+            rear_disc_radius_m: 0.128,
+            pad_friction: 0.38,
+        }
+    }
+}
+
+impl BrakeGeometry {
+    /// Braking force at the tyre of one wheel per pascal, N/Pa:
+    /// T = p · A · μ_pad · r_disc · 2 (two pad faces), F = T / R.
+    pub fn wheel_gain_n_per_pa(&self, front: bool) -> f64 {
+        let (d, r) = if front {
+            (self.front_cylinder_diameter_m, self.front_disc_radius_m)
+        } else {
+            (self.rear_cylinder_diameter_m, self.rear_disc_radius_m)
+        };
+        let area = core::f64::consts::PI * d * d / 4.0;
+        area * self.pad_friction * r * 2.0 / self.wheel_radius_m
+    }
+
+    /// Axle braking forces, N, from the four wheel-cylinder pressures, MPa.
+    pub fn axle_forces_n(&self, p: &HuWheelPressure) -> (f64, f64) {
+        let f = self.wheel_gain_n_per_pa(true) * (p.pressure_fl_mpa + p.pressure_fr_mpa) * 1e6;
+        let r = self.wheel_gain_n_per_pa(false) * (p.pressure_rl_mpa + p.pressure_rr_mpa) * 1e6;
+        (f, r)
+    }
+}
+
+/// Largest force the DBC can carry in `HCU_Status`, N (its `[min|max]`).
+fn force_max() -> f64 {
+    HcuStatus::INFO
+        .signal("FrontHydForceAct")
+        .map_or(0.0, |s| s.max)
+}
+
+/// The HCU node.
+#[derive(Debug)]
+pub struct Hcu {
+    geometry: BrakeGeometry,
+    vcu_cmd: Rx<VcuBrakeCmd>,
+    pedal: Rx<SnsPedal>,
+    speed: Rx<SnsSpeed>,
+    wheel_pressure: Rx<HuWheelPressure>,
+    wheel_speed: Rx<WssWheelSpeed>,
+    hu_status: Rx<HuStatus>,
+    status_tx: Tx<HcuStatus>,
+    pressure_tx: Tx<HcuWheelPressure>,
+    wheel_speed_tx: Tx<HcuWheelSpeed>,
+    front_tx: Tx<HcuValveDriveFront>,
+    rear_tx: Tx<HcuValveDriveRear>,
+    unknown: u64,
+}
+
+const NETWORKS: &[Network] = &[Network::Vehicle, Network::Io];
+
+impl Hcu {
+    /// An HCU starting at `start`.
+    pub fn new(start: Instant, geometry: BrakeGeometry) -> Hcu {
+        Hcu {
+            geometry,
+            vcu_cmd: Rx::new(start),
+            pedal: Rx::new(start),
+            speed: Rx::new(start),
+            wheel_pressure: Rx::new(start),
+            wheel_speed: Rx::new(start),
+            hu_status: Rx::new(start),
+            status_tx: Tx::new(start),
+            pressure_tx: Tx::new(start),
+            wheel_speed_tx: Tx::new(start),
+            front_tx: Tx::new(start),
+            rear_tx: Tx::new(start),
+            unknown: 0,
+        }
+    }
+
+    fn inputs(&mut self) -> [&mut dyn Health; 6] {
+        [
+            &mut self.vcu_cmd,
+            &mut self.pedal,
+            &mut self.speed,
+            &mut self.wheel_pressure,
+            &mut self.wheel_speed,
+            &mut self.hu_status,
+        ]
+    }
+
+    /// Frames rejected by any input (DLC, E2E, range).
+    pub fn rejected(&mut self) -> u64 {
+        self.inputs().iter().map(|h| h.counters().rejected()).sum()
+    }
+
+    /// Frames with IDs no DBC defines.
+    pub fn unknown(&self) -> u64 {
+        self.unknown
+    }
+
+    /// The valve drive of the safe state: drivers disabled, every valve de-energised, pump off.
+    pub fn safe_valve_drive() -> (HcuValveDriveFront, HcuValveDriveRear) {
+        (
+            HcuValveDriveFront {
+                drive_enable: hcu_valve_drive_front::DriveEnable::Disabled,
+                mode_valve2: hcu_valve_drive_front::ModeValve2::Deenergised,
+                inlet_duty_fl_pct: 0.0,
+                outlet_duty_fl_pct: 0.0,
+                inlet_duty_fr_pct: 0.0,
+                outlet_duty_fr_pct: 0.0,
+                ..HcuValveDriveFront::default()
+            },
+            HcuValveDriveRear {
+                drive_enable: hcu_valve_drive_rear::DriveEnable::Disabled,
+                mode_valve1: hcu_valve_drive_rear::ModeValve1::Deenergised,
+                mode_valve3: hcu_valve_drive_rear::ModeValve3::Deenergised,
+                pump_cmd: hcu_valve_drive_rear::PumpCmd::Off,
+                inlet_duty_rl_pct: 0.0,
+                outlet_duty_rl_pct: 0.0,
+                inlet_duty_rr_pct: 0.0,
+                outlet_duty_rr_pct: 0.0,
+                ..HcuValveDriveRear::default()
+            },
+        )
+    }
+
+    fn status(&self) -> HcuStatus {
+        use hcu_status::*;
+        let (front, rear) = self
+            .wheel_pressure
+            .get()
+            .map_or((0.0, 0.0), |p| self.geometry.axle_forces_n(p));
+        HcuStatus {
+            hcu_mode: HcuMode::Conventional,
+            abs_active: AbsActive::Inactive,
+            mode_valve_state: ModeValveState::MasterCylinder,
+            abs_active_fl: AbsActiveFl::Inactive,
+            abs_active_fr: AbsActiveFr::Inactive,
+            abs_active_rl: AbsActiveRl::Inactive,
+            abs_active_rr: AbsActiveRr::Inactive,
+            pump_state: PumpState::Off,
+            vcu_cmd_valid: if self.vcu_cmd.get().is_some() {
+                VcuCmdValid::Valid
+            } else {
+                VcuCmdValid::Invalid
+            },
+            front_hyd_force_act_n: front.clamp(0.0, force_max()),
+            rear_hyd_force_act_n: rear.clamp(0.0, force_max()),
+        }
+    }
+}
+
+impl Node for Hcu {
+    fn id(&self) -> NodeId {
+        NodeId::Hcu
+    }
+
+    fn networks(&self) -> &'static [Network] {
+        NETWORKS
+    }
+
+    fn handle_frame(&mut self, now: Instant, network: Network, frame: &Frame) {
+        let taken = match network {
+            Network::Vehicle => {
+                self.vcu_cmd.offer(now, frame)
+                    || self.pedal.offer(now, frame)
+                    || self.speed.offer(now, frame)
+            }
+            Network::Io => {
+                self.wheel_pressure.offer(now, frame)
+                    || self.wheel_speed.offer(now, frame)
+                    || self.hu_status.offer(now, frame)
+            }
+        };
+        if !taken && dbc::lookup(network, frame.id()).is_none() {
+            self.unknown += 1;
+        }
+    }
+
+    fn poll(&mut self, now: Instant, out: &mut Outbox) {
+        for h in self.inputs() {
+            match h.update(now) {
+                Some(RxEvent::TimedOut { never_received }) => tracing::warn!(
+                    node = "HCU",
+                    input = h.info().name,
+                    "input {}",
+                    if never_received {
+                        "missing: never received"
+                    } else {
+                        "stale: timed out"
+                    }
+                ),
+                Some(RxEvent::BecameValid) => {
+                    tracing::info!(node = "HCU", input = h.info().name, "input valid")
+                }
+                None => {}
+            }
+        }
+        let (front, rear) = Self::safe_valve_drive();
+        if self.front_tx.due(now) {
+            let _ = self.front_tx.send(&front, out);
+        }
+        if self.rear_tx.due(now) {
+            let _ = self.rear_tx.send(&rear, out);
+        }
+        if self.status_tx.due(now) {
+            let s = self.status();
+            let _ = self.status_tx.send(&s, out);
+        }
+        if self.pressure_tx.due(now) {
+            if let Some(p) = self.wheel_pressure.get() {
+                let m = HcuWheelPressure {
+                    pressure_fl_mpa: p.pressure_fl_mpa,
+                    pressure_fr_mpa: p.pressure_fr_mpa,
+                    pressure_rl_mpa: p.pressure_rl_mpa,
+                    pressure_rr_mpa: p.pressure_rr_mpa,
+                };
+                let _ = self.pressure_tx.send(&m, out);
+            }
+        }
+        if self.wheel_speed_tx.due(now) {
+            if let Some(w) = self.wheel_speed.get() {
+                let k = self.geometry.wheel_radius_m * 3.6;
+                let cap = |v: f64| (v * k).clamp(0.0, 255.0);
+                let m = HcuWheelSpeed {
+                    wheel_speed_fl_kmh: cap(w.wheel_speed_fl_radps),
+                    wheel_speed_fr_kmh: cap(w.wheel_speed_fr_radps),
+                    wheel_speed_rl_kmh: cap(w.wheel_speed_rl_radps),
+                    wheel_speed_rr_kmh: cap(w.wheel_speed_rr_radps),
+                };
+                let _ = self.wheel_speed_tx.send(&m, out);
+            }
+        }
+    }
+
+    fn poll_at(&self) -> Instant {
+        self.front_tx
+            .poll_at()
+            .min(self.rear_tx.poll_at())
+            .min(self.status_tx.poll_at())
+            .min(self.pressure_tx.poll_at())
+            .min(self.wheel_speed_tx.poll_at())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn front_share_of_brake_gain_is_the_beta_line() {
+        // model-notes.md: with the corrected diameters the front share is 0.697, the paper's β = 0.7.
+        let g = BrakeGeometry::default();
+        let f = g.wheel_gain_n_per_pa(true);
+        let r = g.wheel_gain_n_per_pa(false);
+        let beta = f / (f + r);
+        assert!((beta - 0.697).abs() < 0.001, "{beta}");
+    }
+}

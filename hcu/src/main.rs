@@ -1,0 +1,56 @@
+//! `hcu`: the hydraulic control unit on SocketCAN.
+
+use std::process::ExitCode;
+
+use canio::Attach;
+use clap::Parser;
+use dbc::Network;
+use runtime::Instant;
+
+const EXAMPLES: &str = "\
+Examples:
+  scripts/vcan-up.sh && cargo run -p hcu        vehicle network on vcan0, I/O network on vcan1
+  hcu --iface can0 --io-iface can1              real interfaces
+
+Receives VCU_BrakeCmd and the sensors; sends HCU_Status, HCU_WheelPressure and
+HCU_WheelSpeed (10 ms) on the vehicle network and HCU_ValveDriveFront/Rear (5 ms)
+on the I/O network, as dbc/vehicle.dbc and dbc/io.dbc define them.
+
+Exit codes: 0 stopped by a signal, 1 a CAN interface failed, 2 bad usage.";
+
+/// Hydraulic control unit of the ehb-emu electro-hydraulic brake emulator.
+#[derive(Debug, Parser)]
+#[command(version, about, after_help = EXAMPLES)]
+struct Args {
+    /// SocketCAN interface of the vehicle network.
+    #[arg(long, default_value_t = Network::Vehicle.info().default_interface.to_string())]
+    iface: String,
+    /// SocketCAN interface of the hardware I/O network.
+    #[arg(long, default_value_t = Network::Io.info().default_interface.to_string())]
+    io_iface: String,
+    /// More log output (-v debug, -vv trace). RUST_LOG overrides.
+    #[arg(short, long, action = clap::ArgAction::Count)]
+    verbose: u8,
+    /// Only warnings and errors.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    canio::init_logging(args.verbose, args.quiet);
+    let mut node = hcu::Hcu::new(Instant::ZERO, hcu::BrakeGeometry::default());
+    canio::main_loop(
+        &mut node,
+        &[
+            Attach {
+                network: Network::Vehicle,
+                iface: args.iface,
+            },
+            Attach {
+                network: Network::Io,
+                iface: args.io_iface,
+            },
+        ],
+    )
+}

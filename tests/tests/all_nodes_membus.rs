@@ -1,0 +1,98 @@
+//! Every node on the memory bus: VCU, HCU, MCU and the plant.
+
+use dbc::vehicle::{HcuStatus, HcuWheelPressure, McuRegenAvail};
+use dbc::ALL_MESSAGES;
+use runtime::membus::MemoryBus;
+use runtime::Instant;
+use system_tests::Probe;
+
+fn run(
+    ms: u64,
+    record: Option<std::sync::Arc<std::sync::Mutex<Vec<u8>>>>,
+) -> (Probe, runtime::membus::BusStats, vcu::Vcu) {
+    let mut vcu = vcu::Vcu::new(Instant::ZERO);
+    let mut hcu = hcu::Hcu::new(Instant::ZERO, hcu::BrakeGeometry::default());
+    let mut mcu = mcu::Mcu::new(Instant::ZERO);
+    let mut plant = plant::stand_in(Instant::ZERO);
+    let mut probe = Probe::default();
+    let mut bus = MemoryBus::new();
+    if let Some(buf) = record {
+        bus.record_to(Box::new(Shared(buf)));
+    }
+    bus.run_until(
+        &mut [&mut vcu, &mut hcu, &mut mcu, &mut plant, &mut probe],
+        Instant::from_millis(ms),
+    )
+    .expect("runs");
+    bus.finish().expect("flush");
+    (probe, bus.stats(), vcu)
+}
+
+struct Shared(std::sync::Arc<std::sync::Mutex<Vec<u8>>>);
+impl std::io::Write for Shared {
+    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+        self.0
+            .lock()
+            .map_err(|_| std::io::Error::other("poisoned"))?
+            .extend_from_slice(b);
+        Ok(b.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+#[test]
+fn every_dbc_message_is_on_the_bus_from_its_transmitter_only() {
+    let (probe, stats, mut vcu) = run(1000, None);
+    assert_eq!(
+        stats.foreign, 0,
+        "a node sent a message the DBC does not assign to it"
+    );
+    for m in ALL_MESSAGES {
+        let times = probe.times_of(m);
+        let full = 1000 / u64::from(m.cycle_time_ms) + 1;
+        // Messages that forward a sensor start once their source is valid (two source frames).
+        let n = times.len() as u64;
+        assert!(
+            n <= full && full - n <= 2,
+            "{} ({:?}): {n} of {full}",
+            m.name,
+            m.transmitter
+        );
+        for w in times.windows(2) {
+            assert_eq!((w[1] - w[0]).as_micros(), m.cycle_time_us(), "{}", m.name);
+        }
+    }
+    // Everything the VCU receives is valid.
+    for (name, v, c) in vcu.input_health() {
+        assert_eq!(v, runtime::Validity::Valid, "{name}");
+        assert_eq!(c.rejected(), 0, "{name}");
+    }
+    // The HCU and MCU report their safe state.
+    let hs = probe.decoded::<HcuStatus>();
+    assert!(hs
+        .iter()
+        .all(|(_, s)| s.hcu_mode == dbc::vehicle::hcu_status::HcuMode::Conventional));
+    let r = probe.decoded::<McuRegenAvail>();
+    assert!(r.iter().all(|(_, s)| s.front_regen_trq_max_nm == 0.0));
+    assert!(!probe.decoded::<HcuWheelPressure>().is_empty());
+}
+
+#[test]
+fn runs_are_deterministic_to_the_byte() {
+    let a = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let b = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    run(500, Some(a.clone()));
+    run(500, Some(b.clone()));
+    let a = a.lock().expect("lock").clone();
+    let b = b.lock().expect("lock").clone();
+    assert!(a.len() > 10_000);
+    assert_eq!(a, b);
+    // And the recording is a valid candump -L log.
+    let text = String::from_utf8(a).expect("utf8");
+    let lines = runtime::candump::parse(&text).expect("parses");
+    assert!(lines
+        .iter()
+        .all(|l| l.iface == "vcan0" || l.iface == "vcan1"));
+}
