@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Run a test script on real vcan inside a small QEMU guest.
 #
-#   scripts/guest-test.sh TEST_SCRIPT OUT_DIR
+#   scripts/guest-test.sh TEST_SCRIPT OUT_DIR [IN_DIR]
 #
 # Why: the development and CI machines run a kernel without CAN, so SocketCAN
 # and vcan tests need a kernel of their own. This boots Debian's stock kernel
@@ -13,6 +13,7 @@
 #   /mnt/bin/       the project's release binaries (target/release/{vcu,hcu,mcu,plant})
 #   /mnt/scripts/   this folder (vcan-up.sh, ...)
 #   /mnt/dbc/       the DBC files
+#   /mnt/in/        a copy of IN_DIR, when given
 #   /mnt/out/       whatever the test writes; copied to OUT_DIR afterwards
 #
 # The guest's console is saved to OUT_DIR/console.log. Exit status: the test
@@ -26,10 +27,12 @@ set -euo pipefail
 
 die() { echo "guest-test: $*" >&2; exit 1; }
 
-[ $# -eq 2 ] || die "usage: scripts/guest-test.sh TEST_SCRIPT OUT_DIR"
+[ $# -eq 2 ] || [ $# -eq 3 ] || die "usage: scripts/guest-test.sh TEST_SCRIPT OUT_DIR [IN_DIR]"
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 TEST=$(realpath "$1") || die "no test script $1"
 OUT=$2
+IN=${3:-}
+[ -z "$IN" ] || [ -d "$IN" ] || die "no input folder $IN"
 [ -f "$TEST" ] || die "no test script $TEST"
 CACHE=${EHB_GUEST_CACHE:-$ROOT/.cache/guest}
 TIMEOUT=${EHB_GUEST_TIMEOUT:-300}
@@ -129,6 +132,7 @@ for b in "$ROOT"/target/release/{vcu,hcu,mcu,plant}; do
 done
 cp -r "$ROOT/scripts" "$ROOT/dbc" "$SHARE/"
 cp "$TEST" "$SHARE/test.sh"
+[ -z "$IN" ] || cp -r "$IN" "$SHARE/in"
 
 # 4. Boot. TCG: /dev/kvm exists on these machines but a KVM guest hangs.
 mkdir -p "$OUT"

@@ -1,17 +1,19 @@
 #!/usr/bin/env bash
 # Run a vcan test script natively where the host has vcan, else in the QEMU guest.
 #
-#   scripts/vcan-run.sh TEST_SCRIPT OUT_DIR
+#   scripts/vcan-run.sh TEST_SCRIPT OUT_DIR [IN_DIR]
 #
 # The script runs as `sh test.sh` in a folder laid out as in the guest
-# (bin/ release binaries, scripts/, dbc/, out/); OUT_DIR receives out/.
+# (bin/ release binaries, scripts/, dbc/, in/ a copy of IN_DIR, out/);
+# OUT_DIR receives out/.
 # EHB_VCAN=guest forces the guest, EHB_VCAN=native forbids it.
 set -euo pipefail
 die() { echo "vcan-run: $*" >&2; exit 1; }
-[ $# -eq 2 ] || die "usage: scripts/vcan-run.sh TEST_SCRIPT OUT_DIR"
+[ $# -eq 2 ] || [ $# -eq 3 ] || die "usage: scripts/vcan-run.sh TEST_SCRIPT OUT_DIR [IN_DIR]"
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 TEST=$(realpath "$1")
 OUT=$2
+IN=${3:-}
 
 native_ok() {
   [ "$(id -u)" -eq 0 ] || return 1
@@ -30,6 +32,7 @@ if [ "$mode" != guest ] && native_ok; then
   for b in "$ROOT"/target/release/{vcu,hcu,mcu,plant}; do [ -x "$b" ] && cp "$b" "$WORK/bin/"; done
   cp -r "$ROOT/scripts" "$ROOT/dbc" "$WORK/"
   cp "$TEST" "$WORK/test.sh"
+  [ -z "$IN" ] || cp -r "$IN" "$WORK/in"
   mkdir -p "$OUT"
   set +e
   (cd "$WORK" && sh ./test.sh > out/test.log 2>&1)
@@ -40,4 +43,4 @@ if [ "$mode" != guest ] && native_ok; then
   exit $rc
 fi
 [ "$mode" = native ] && die "EHB_VCAN=native, but this kernel cannot create vcan interfaces (or we are not root)"
-exec "$ROOT/scripts/guest-test.sh" "$TEST" "$OUT"
+exec "$ROOT/scripts/guest-test.sh" "$TEST" "$OUT" ${IN:+"$IN"}

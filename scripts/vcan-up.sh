@@ -18,7 +18,7 @@ if [ $# -eq 0 ]; then
   [ $# -gt 0 ] || { say "no EhbDefaultInterface found in $here/dbc/*.dbc; name the interfaces: scripts/vcan-up.sh vcan0 vcan1"; exit 2; }
 fi
 for i in "$@"; do
-  case $i in -h|--help) sed -n '2,11p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;; esac
+  case $i in -h|--help) sed -n '2,10p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;; esac
 done
 
 command -v ip >/dev/null 2>&1 || { say "the ip command is missing: install iproute2"; exit 1; }

@@ -68,8 +68,9 @@ impl core::fmt::Display for CanioError {
             CanioError::Open { iface, source } => match source.raw_os_error() {
                 Some(ENODEV) => write!(
                     f,
-                    "there is no CAN interface named {iface}: create it with `sudo scripts/vcan-up.sh {iface}` \
-                     (or `ip link add dev {iface} type vcan && ip link set up {iface}`), or name another with --iface"
+                    "there is no CAN interface named {iface}{}: create it with `sudo scripts/vcan-up.sh {iface}` \
+                     (or `ip link add dev {iface} type vcan && ip link set up {iface}`), or name another with --iface",
+                    if can_loaded() { "" } else { " (and this kernel has no CAN support loaded)" }
                 ),
                 Some(EAFNOSUPPORT) => write!(
                     f,
@@ -85,6 +86,11 @@ impl core::fmt::Display for CanioError {
 }
 
 impl std::error::Error for CanioError {}
+
+/// True when the kernel's CAN core is loaded (`/proc/net/can` exists).
+fn can_loaded() -> bool {
+    std::path::Path::new("/proc/net/can").exists()
+}
 
 /// Traffic counts of a driver run.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]

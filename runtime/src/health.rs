@@ -136,8 +136,21 @@ impl<M: CanMessage> Rx<M> {
         frame.id() == M::INFO.can_id()
     }
 
-    /// Check and take a frame of this message.
+    /// Check and take a frame of this message. A rejected frame is counted,
+    /// and logged at the 1st, 2nd, 4th, 8th, ... rejection of this message, so
+    /// that a flood of bad frames cannot flood the log.
     pub fn handle(&mut self, now: Instant, frame: &Frame) -> Result<(), Reject> {
+        let r = self.check_frame(now, frame);
+        if let Err(reason) = &r {
+            let n = self.counters.rejected();
+            if n.is_power_of_two() {
+                tracing::warn!(message = M::INFO.name, reason = ?reason, rejected = n, "frame rejected");
+            }
+        }
+        r
+    }
+
+    fn check_frame(&mut self, now: Instant, frame: &Frame) -> Result<(), Reject> {
         let data = frame.data();
         if data.len() != usize::from(M::INFO.dlc) {
             self.counters.wrong_dlc += 1;
@@ -280,5 +293,122 @@ impl<M: CanMessage> Health for Rx<M> {
         } else {
             false
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use dbc::vehicle::SnsPedal;
+
+    fn frame(counter: u8, travel: f64) -> Frame {
+        SnsPedal {
+            pedal_travel_mm: travel,
+            ..SnsPedal::default()
+        }
+        .to_frame(counter)
+        .expect("encodes")
+    }
+
+    #[test]
+    fn valid_after_two_frames_then_timeout_after_three_periods() {
+        let mut rx = Rx::<SnsPedal>::new(Instant::ZERO);
+        assert_eq!(rx.update(Instant::ZERO), None);
+        rx.handle(Instant::from_millis(1), &frame(0, 10.0))
+            .expect("accepted");
+        assert_eq!(
+            rx.update(Instant::from_millis(1)),
+            None,
+            "one frame is not enough"
+        );
+        assert!(rx.get().is_none());
+        rx.handle(Instant::from_millis(11), &frame(1, 11.0))
+            .expect("accepted");
+        assert_eq!(
+            rx.update(Instant::from_millis(11)),
+            Some(RxEvent::BecameValid)
+        );
+        assert_eq!(rx.get().map(|m| m.pedal_travel_mm), Some(11.0));
+        // Timeout: 3 × 10 ms after the last accepted frame.
+        assert_eq!(rx.update(Instant::from_millis(41)), None);
+        assert_eq!(
+            rx.update(Instant::from_millis(42)),
+            Some(RxEvent::TimedOut {
+                never_received: false
+            })
+        );
+        assert!(rx.get().is_none());
+        assert_eq!(rx.update(Instant::from_millis(50)), None, "reported once");
+        assert_eq!(rx.counters().timeouts, 1);
+    }
+
+    #[test]
+    fn never_received_is_reported_as_missing() {
+        let mut rx = Rx::<SnsPedal>::new(Instant::from_millis(100));
+        assert_eq!(rx.update(Instant::from_millis(130)), None);
+        assert_eq!(
+            rx.update(Instant::from_millis(131)),
+            Some(RxEvent::TimedOut {
+                never_received: true
+            })
+        );
+    }
+
+    #[test]
+    fn replayed_and_frozen_frames_do_not_keep_a_message_alive() {
+        let mut rx = Rx::<SnsPedal>::new(Instant::ZERO);
+        rx.handle(Instant::ZERO, &frame(0, 1.0)).expect("accepted");
+        rx.handle(Instant::from_millis(10), &frame(1, 2.0))
+            .expect("accepted");
+        assert_eq!(
+            rx.update(Instant::from_millis(10)),
+            Some(RxEvent::BecameValid)
+        );
+        // The same frame again and again (replay, or a sender whose counter froze).
+        let frozen = frame(1, 99.0);
+        assert_eq!(
+            rx.handle(Instant::from_millis(20), &frozen),
+            Err(Reject::E2e(E2eStatus::Repeated))
+        );
+        assert_eq!(
+            rx.last().map(|m| m.pedal_travel_mm),
+            Some(2.0),
+            "the rejected value was not taken"
+        );
+        for k in 3..200 {
+            let _ = rx.handle(Instant::from_millis(10 * k), &frozen);
+            rx.update(Instant::from_millis(10 * k));
+        }
+        // Timed out 30 ms after the last good frame; after the timeout the checker
+        // re-synchronises once (one Initial frame), but a frozen counter never
+        // gives the second good frame that validity needs.
+        assert_eq!(rx.validity(), Validity::Timeout);
+        assert!(rx.get().is_none());
+        assert_eq!(rx.counters().timeouts, 1);
+        assert!(rx.counters().repeated >= 190, "{:?}", rx.counters());
+    }
+
+    #[test]
+    fn corrupt_and_short_frames_are_rejected_and_counted() {
+        let mut rx = Rx::<SnsPedal>::new(Instant::ZERO);
+        let good = frame(0, 5.0);
+        let mut bad = [0u8; 4];
+        bad.copy_from_slice(good.data());
+        bad[3] ^= 0x01;
+        let bad = Frame::new(good.id(), &bad).expect("frame");
+        assert_eq!(
+            rx.handle(Instant::ZERO, &bad),
+            Err(Reject::E2e(E2eStatus::WrongCrc))
+        );
+        let short = Frame::new(good.id(), &good.data()[..2]).expect("frame");
+        assert!(matches!(
+            rx.handle(Instant::ZERO, &short),
+            Err(Reject::Decode(DecodeError::WrongLength { .. }))
+        ));
+        assert_eq!(rx.counters().wrong_crc, 1);
+        assert_eq!(rx.counters().wrong_dlc, 1);
+        assert!(rx.last().is_none());
+        // A good frame after them is still the first one (Initial).
+        rx.handle(Instant::ZERO, &good).expect("accepted");
     }
 }

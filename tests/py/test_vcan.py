@@ -98,3 +98,27 @@ def test_stop_and_errors(run):
     assert len(missing) == 1 and "vcan9" in missing[0] and "vcan-up.sh" in missing[0], missing
     assert (run / "missing.exit").read_text().split()[-1] == "1"
     assert "Examples:" in (run / "help.txt").read_text()
+
+
+@pytest.fixture(scope="module")
+def replay(root, tmp_path_factory):
+    src = tmp_path_factory.mktemp("replay-in")
+    subprocess.run(["cargo", "run", "-q", "--release", "-p", "system-tests", "--example", "membus_log", "--",
+                    str(src / "membus.log"), "1.0"], cwd=root, check=True)
+    out = tmp_path_factory.mktemp("replay-out")
+    r = subprocess.run([str(root / "scripts" / "vcan-run.sh"), str(root / "tests" / "vcan" / "replay.sh"), str(out), str(src)],
+                       cwd=root, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr + r.stdout
+    return src / "membus.log", out
+
+
+def test_recorder_log_replays_with_canplayer(replay):
+    """The recorder's candump -L output is what canplayer, candump and python-can agree on."""
+    src, out = replay
+    sent = [(m.channel, m.arbitration_id, bytes(m.data)) for m in can.CanutilsLogReader(str(src))]
+    assert len(sent) > 2000
+    for iface in ["vcan0", "vcan1"]:
+        want = [s for s in sent if s[0] == iface]
+        got = [(m.channel, m.arbitration_id, bytes(m.data)) for m in can.CanutilsLogReader(str(out / f"replay-{iface}.log"))]
+        # Every frame, in order: canplayer paces the replay at the recorded times, so nothing is dropped.
+        assert got == want, f"{iface}: {len(got)} of {len(want)} frames came back"
