@@ -13,10 +13,20 @@
 //!   vehicle-network message whose input is stale is not sent at all, so its
 //!   receivers time out instead of reading a frozen value.
 //!
-//! Safe state (documented in the README): the valve drivers are disabled,
-//! i.e. every valve de-energised (inlets open, outlets closed, valves 2/3
-//! open, valve 1 closed) and the pump off; the master cylinder brakes the car.
-//! Until the pressure controller and ABS land, the HCU stays in it.
+//! Modes:
+//! - Coordinated: the VCU commands the decoupled mode (`ModeValveCmd`
+//!   Decoupled) and the wheel-pressure sensors are valid. Valve 1 opens to the
+//!   stroke simulator, valves 2/3 close, the pump runs as the VCU asks, and
+//!   each wheel's pressure follows the target made from the VCU's axle force
+//!   ([`pressure`], eqs. 31–32).
+//! - Conventional: anything else with valid sensors. Every valve
+//!   de-energised, drivers powered (ready for ABS); the master cylinder brakes.
+//! - Fault, the safe state (documented in the README): the wheel-pressure
+//!   sensors are not valid. The valve drivers are disabled: every valve
+//!   de-energised (inlets open, outlets closed, valves 2/3 open, valve 1
+//!   closed), pump off; the master cylinder brakes the car.
+
+pub mod pressure;
 
 use dbc::io::{
     hcu_valve_drive_front, hcu_valve_drive_rear, HcuValveDriveFront, HcuValveDriveRear, HuStatus,
@@ -87,10 +97,34 @@ fn force_max() -> f64 {
         .map_or(0.0, |s| s.max)
 }
 
+/// Everything the HCU is calibrated with.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct HcuParams {
+    /// Brake geometry (force <-> pressure).
+    pub geometry: BrakeGeometry,
+    /// Wheel-pressure controller.
+    pub pressure: pressure::PressureControlParams,
+}
+
+/// The HCU's operating mode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Mode {
+    /// Valves de-energised, drivers powered; the master cylinder brakes.
+    Conventional,
+    /// Pressure-coordinated control of every wheel.
+    Coordinated,
+    /// Safe state: drivers off.
+    Fault,
+}
+
 /// The HCU node.
 #[derive(Debug)]
 pub struct Hcu {
     geometry: BrakeGeometry,
+    control: pressure::PressureControlParams,
+    controllers: [pressure::PressureController; 4],
+    mode: Mode,
+    targets_mpa: [f64; 4],
     vcu_cmd: Rx<VcuBrakeCmd>,
     pedal: Rx<SnsPedal>,
     speed: Rx<SnsSpeed>,
@@ -109,9 +143,13 @@ const NETWORKS: &[Network] = &[Network::Vehicle, Network::Io];
 
 impl Hcu {
     /// An HCU starting at `start`.
-    pub fn new(start: Instant, geometry: BrakeGeometry) -> Hcu {
+    pub fn new(start: Instant, params: HcuParams) -> Hcu {
         Hcu {
-            geometry,
+            geometry: params.geometry,
+            control: params.pressure,
+            controllers: [pressure::PressureController::default(); 4],
+            mode: Mode::Fault,
+            targets_mpa: [0.0; 4],
             vcu_cmd: Rx::new(start),
             pedal: Rx::new(start),
             speed: Rx::new(start),
@@ -148,6 +186,101 @@ impl Hcu {
         self.unknown
     }
 
+    /// The mode of the last control step.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// Wheel-pressure targets of the last control step (FL, FR, RL, RR), MPa.
+    pub fn targets_mpa(&self) -> [f64; 4] {
+        self.targets_mpa
+    }
+
+    fn next_mode(&self) -> Mode {
+        if self.wheel_pressure.get().is_none() {
+            return Mode::Fault;
+        }
+        match self.vcu_cmd.get() {
+            Some(c) if c.mode_valve_cmd == dbc::vehicle::vcu_brake_cmd::ModeValveCmd::Decoupled => {
+                Mode::Coordinated
+            }
+            _ => Mode::Conventional,
+        }
+    }
+
+    /// One control step: valve drive for the next period.
+    fn control(&mut self) -> (HcuValveDriveFront, HcuValveDriveRear) {
+        let mode = self.next_mode();
+        if mode != self.mode {
+            tracing::info!(node = "HCU", from = ?self.mode, to = ?mode, "mode change");
+            for c in &mut self.controllers {
+                c.reset();
+            }
+            self.mode = mode;
+        }
+        let (mut front, mut rear) = Self::safe_valve_drive();
+        let hz = self.control.pwm_hz.clamp(10.0, 250.0).round();
+        front.pwm_freq_hz = hz;
+        rear.pwm_freq_hz = hz;
+        match mode {
+            Mode::Fault => {
+                self.targets_mpa = [0.0; 4];
+            }
+            Mode::Conventional => {
+                self.targets_mpa = [0.0; 4];
+                front.drive_enable = hcu_valve_drive_front::DriveEnable::Enabled;
+                rear.drive_enable = hcu_valve_drive_rear::DriveEnable::Enabled;
+            }
+            Mode::Coordinated => {
+                let (Some(cmd), Some(p)) = (
+                    self.vcu_cmd.get().copied(),
+                    self.wheel_pressure.get().copied(),
+                ) else {
+                    return (front, rear);
+                };
+                let gf = self.geometry.wheel_gain_n_per_pa(true) * 2.0 * 1e6;
+                let gr = self.geometry.wheel_gain_n_per_pa(false) * 2.0 * 1e6;
+                let tf = cmd.front_hyd_force_tgt_n / gf;
+                let tr = cmd.rear_hyd_force_tgt_n / gr;
+                self.targets_mpa = [tf, tf, tr, tr];
+                let measured = [
+                    p.pressure_fl_mpa,
+                    p.pressure_fr_mpa,
+                    p.pressure_rl_mpa,
+                    p.pressure_rr_mpa,
+                ];
+                let dt = HcuValveDriveFront::INFO.cycle_time_us() as f64 * 1e-6;
+                let mut duty = [pressure::ValveDuty::HOLD; 4];
+                let rear_params = self.control.scaled(self.control.rear_gain_scale);
+                for k in 0..4 {
+                    let params = if k < 2 { &self.control } else { &rear_params };
+                    duty[k] =
+                        self.controllers[k].update(params, self.targets_mpa[k], measured[k], dt);
+                }
+                let pct = |x: f64| (x * 200.0).round() / 2.0;
+                front.drive_enable = hcu_valve_drive_front::DriveEnable::Enabled;
+                front.mode_valve2 = hcu_valve_drive_front::ModeValve2::Energised;
+                front.inlet_duty_fl_pct = pct(duty[0].inlet);
+                front.outlet_duty_fl_pct = pct(duty[0].outlet);
+                front.inlet_duty_fr_pct = pct(duty[1].inlet);
+                front.outlet_duty_fr_pct = pct(duty[1].outlet);
+                rear.drive_enable = hcu_valve_drive_rear::DriveEnable::Enabled;
+                rear.mode_valve1 = hcu_valve_drive_rear::ModeValve1::Energised;
+                rear.mode_valve3 = hcu_valve_drive_rear::ModeValve3::Energised;
+                rear.pump_cmd = if cmd.pump_cmd == dbc::vehicle::vcu_brake_cmd::PumpCmd::On {
+                    hcu_valve_drive_rear::PumpCmd::On
+                } else {
+                    hcu_valve_drive_rear::PumpCmd::Off
+                };
+                rear.inlet_duty_rl_pct = pct(duty[2].inlet);
+                rear.outlet_duty_rl_pct = pct(duty[2].outlet);
+                rear.inlet_duty_rr_pct = pct(duty[3].inlet);
+                rear.outlet_duty_rr_pct = pct(duty[3].outlet);
+            }
+        }
+        (front, rear)
+    }
+
     /// The valve drive of the safe state: drivers disabled, every valve de-energised, pump off.
     pub fn safe_valve_drive() -> (HcuValveDriveFront, HcuValveDriveRear) {
         (
@@ -180,15 +313,31 @@ impl Hcu {
             .wheel_pressure
             .get()
             .map_or((0.0, 0.0), |p| self.geometry.axle_forces_n(p));
+        let coordinated = self.mode == Mode::Coordinated;
         HcuStatus {
-            hcu_mode: HcuMode::Conventional,
+            hcu_mode: match self.mode {
+                Mode::Conventional => HcuMode::Conventional,
+                Mode::Coordinated => HcuMode::Coordinated,
+                Mode::Fault => HcuMode::Fault,
+            },
             abs_active: AbsActive::Inactive,
-            mode_valve_state: ModeValveState::MasterCylinder,
+            mode_valve_state: if coordinated {
+                ModeValveState::Decoupled
+            } else {
+                ModeValveState::MasterCylinder
+            },
             abs_active_fl: AbsActiveFl::Inactive,
             abs_active_fr: AbsActiveFr::Inactive,
             abs_active_rl: AbsActiveRl::Inactive,
             abs_active_rr: AbsActiveRr::Inactive,
-            pump_state: PumpState::Off,
+            pump_state: match self.vcu_cmd.get() {
+                Some(c)
+                    if coordinated && c.pump_cmd == dbc::vehicle::vcu_brake_cmd::PumpCmd::On =>
+                {
+                    PumpState::On
+                }
+                _ => PumpState::Off,
+            },
             vcu_cmd_valid: if self.vcu_cmd.get().is_some() {
                 VcuCmdValid::Valid
             } else {
@@ -246,11 +395,17 @@ impl Node for Hcu {
                 None => {}
             }
         }
-        let (front, rear) = Self::safe_valve_drive();
-        if self.front_tx.due(now) {
+        let front_due = self.front_tx.due(now);
+        let rear_due = self.rear_tx.due(now);
+        let (front, rear) = if front_due || rear_due {
+            self.control()
+        } else {
+            Self::safe_valve_drive()
+        };
+        if front_due {
             let _ = self.front_tx.send(&front, out);
         }
-        if self.rear_tx.due(now) {
+        if rear_due {
             let _ = self.rear_tx.send(&rear, out);
         }
         if self.status_tx.due(now) {

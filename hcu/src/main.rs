@@ -39,7 +39,7 @@ struct Args {
 fn main() -> ExitCode {
     let args = Args::parse();
     canio::init_logging(args.verbose, args.quiet);
-    let mut node = hcu::Hcu::new(Instant::ZERO, hcu::BrakeGeometry::default());
+    let mut node = hcu::Hcu::new(Instant::ZERO, hcu::HcuParams::default());
     canio::main_loop(
         &mut node,
         &[

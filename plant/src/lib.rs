@@ -15,6 +15,11 @@
 //! carrying the DBC's start values, with correct E2E counters and CRCs. That
 //! is enough for the ECUs to see valid inputs; it models nothing.
 
+pub mod bench;
+pub mod hydraulic_node;
+pub mod hydraulics;
+pub mod params;
+
 use dbc::NodeId;
 use runtime::{Instant, Restbus};
 

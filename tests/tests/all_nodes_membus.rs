@@ -11,7 +11,7 @@ fn run(
     record: Option<std::sync::Arc<std::sync::Mutex<Vec<u8>>>>,
 ) -> (Probe, runtime::membus::BusStats, vcu::Vcu) {
     let mut vcu = vcu::Vcu::new(Instant::ZERO);
-    let mut hcu = hcu::Hcu::new(Instant::ZERO, hcu::BrakeGeometry::default());
+    let mut hcu = hcu::Hcu::new(Instant::ZERO, hcu::HcuParams::default());
     let mut mcu = mcu::Mcu::new(Instant::ZERO);
     let mut plant = plant::stand_in(Instant::ZERO);
     let mut probe = Probe::default();
@@ -71,9 +71,17 @@ fn every_dbc_message_is_on_the_bus_from_its_transmitter_only() {
     }
     // The HCU and MCU report their safe state.
     let hs = probe.decoded::<HcuStatus>();
+    // Fault (drivers off) until its pressure sensors are valid, then conventional: the
+    // VCU's safe state asks for no decoupling.
+    let settled = Instant::from_millis(50);
     assert!(hs
         .iter()
+        .filter(|(t, _)| *t >= settled)
         .all(|(_, s)| s.hcu_mode == dbc::vehicle::hcu_status::HcuMode::Conventional));
+    assert!(hs
+        .iter()
+        .take(1)
+        .all(|(_, s)| s.hcu_mode == dbc::vehicle::hcu_status::HcuMode::Fault));
     let r = probe.decoded::<McuRegenAvail>();
     assert!(r.iter().all(|(_, s)| s.front_regen_trq_max_nm == 0.0));
     assert!(!probe.decoded::<HcuWheelPressure>().is_empty());

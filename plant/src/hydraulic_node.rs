@@ -1,0 +1,229 @@
+//! The hydraulic unit as a node on the hardware I/O network (DBC node HU).
+//!
+//! It takes the HCU's valve-drive frames and sends the pressure sensors'
+//! readings. When valve-drive frames stop arriving (or fail their E2E
+//! check) for three cycle times, it de-energises every valve by itself: the
+//! hardware fail-safe, in which the master cylinder brakes the car.
+
+use dbc::io::{HcuValveDriveFront, HcuValveDriveRear, HuStatus, HuWheelPressure};
+use dbc::{Frame, MessageInfo, Network, NodeId};
+use runtime::health::{Health, RxEvent};
+use runtime::{Instant, Node, Outbox, Rx, Tx};
+
+use crate::hydraulics::{Commands, HydraulicParams, HydraulicUnit, NonFinite};
+
+/// One recorded sample of the hydraulic unit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sample {
+    /// Time, µs.
+    pub t_us: u64,
+    /// True wheel-cylinder pressures (FL, FR, RL, RR), Pa.
+    pub wheel_pa: [f64; 4],
+    /// Master-cylinder pressure, Pa.
+    pub master_pa: f64,
+}
+
+/// The HU node.
+#[derive(Debug)]
+pub struct HydraulicNode {
+    unit: HydraulicUnit,
+    front: Rx<HcuValveDriveFront>,
+    rear: Rx<HcuValveDriveRear>,
+    pressure_tx: Tx<HuWheelPressure>,
+    status_tx: Tx<HuStatus>,
+    failsafe: bool,
+    error: Option<NonFinite>,
+    trace: Vec<Sample>,
+    trace_every_us: u64,
+    trace_next_us: u64,
+}
+
+const NETWORKS: &[Network] = &[Network::Io];
+
+impl HydraulicNode {
+    /// A de-energised unit at rest; `trace_every_us` > 0 records a [`Sample`]
+    /// that often, with room reserved for `trace_capacity` samples.
+    pub fn new(
+        start: Instant,
+        params: HydraulicParams,
+        trace_every_us: u64,
+        trace_capacity: usize,
+    ) -> HydraulicNode {
+        HydraulicNode {
+            unit: HydraulicUnit::new(params),
+            front: Rx::new(start),
+            rear: Rx::new(start),
+            pressure_tx: Tx::new(start),
+            status_tx: Tx::new(start),
+            failsafe: true,
+            error: None,
+            trace: Vec::with_capacity(if trace_every_us > 0 {
+                trace_capacity
+            } else {
+                0
+            }),
+            trace_every_us,
+            trace_next_us: 0,
+        }
+    }
+
+    /// The hydraulic unit.
+    pub fn unit(&self) -> &HydraulicUnit {
+        &self.unit
+    }
+
+    /// The driver's force on the pedal, N.
+    pub fn set_pedal_force(&mut self, force_n: f64) {
+        self.unit.set_pedal_force(force_n);
+    }
+
+    /// True while the valves are de-energised because no valid valve drive arrives.
+    pub fn in_failsafe(&self) -> bool {
+        self.failsafe
+    }
+
+    /// The error that stopped the integration, if any.
+    pub fn error(&self) -> Option<NonFinite> {
+        self.error
+    }
+
+    /// Recorded samples.
+    pub fn trace(&self) -> &[Sample] {
+        &self.trace
+    }
+
+    fn advance(&mut self, now: Instant) {
+        if self.error.is_some() {
+            return;
+        }
+        let target = now.as_micros();
+        while self.unit.now_us() + self.unit.step_us() <= target {
+            if let Err(e) = self.unit.step() {
+                tracing::error!(node = "HU", "{e}");
+                self.error = Some(e);
+                return;
+            }
+            let t = self.unit.now_us();
+            if self.trace_every_us > 0 && t >= self.trace_next_us {
+                self.trace_next_us = t + self.trace_every_us;
+                self.trace.push(Sample {
+                    t_us: t,
+                    wheel_pa: self.unit.wheel_pressures_pa(),
+                    master_pa: self.unit.master_pa(),
+                });
+            }
+        }
+    }
+
+    fn commands(&self) -> Option<Commands> {
+        use dbc::io::{hcu_valve_drive_front as f, hcu_valve_drive_rear as r};
+        let (a, b) = (self.front.get()?, self.rear.get()?);
+        Some(Commands {
+            front_enabled: a.drive_enable == f::DriveEnable::Enabled,
+            rear_enabled: b.drive_enable == r::DriveEnable::Enabled,
+            inlet_duty: [
+                a.inlet_duty_fl_pct / 100.0,
+                a.inlet_duty_fr_pct / 100.0,
+                b.inlet_duty_rl_pct / 100.0,
+                b.inlet_duty_rr_pct / 100.0,
+            ],
+            outlet_duty: [
+                a.outlet_duty_fl_pct / 100.0,
+                a.outlet_duty_fr_pct / 100.0,
+                b.outlet_duty_rl_pct / 100.0,
+                b.outlet_duty_rr_pct / 100.0,
+            ],
+            valve1: b.mode_valve1 == r::ModeValve1::Energised,
+            valve2: a.mode_valve2 == f::ModeValve2::Energised,
+            valve3: b.mode_valve3 == r::ModeValve3::Energised,
+            pump: b.pump_cmd == r::PumpCmd::On,
+            pwm_hz: a.pwm_freq_hz,
+        })
+    }
+
+    fn refresh(&mut self, now: Instant) {
+        for h in [&mut self.front as &mut dyn Health, &mut self.rear] {
+            match h.update(now) {
+                Some(RxEvent::TimedOut { .. }) => {
+                    tracing::warn!(
+                        node = "HU",
+                        input = h.info().name,
+                        "valve drive lost: valves de-energised (hardware fail-safe)"
+                    )
+                }
+                Some(RxEvent::BecameValid) => {
+                    tracing::info!(node = "HU", input = h.info().name, "valve drive valid")
+                }
+                None => {}
+            }
+        }
+        match self.commands() {
+            Some(c) => {
+                self.failsafe = false;
+                if c != *self.unit.commands() {
+                    self.unit.apply(&c);
+                }
+            }
+            None => {
+                if !self.failsafe || *self.unit.commands() != Commands::DEENERGISED {
+                    self.unit.apply(&Commands::DEENERGISED);
+                }
+                self.failsafe = true;
+            }
+        }
+    }
+}
+
+impl Node for HydraulicNode {
+    fn id(&self) -> NodeId {
+        NodeId::Hu
+    }
+
+    fn networks(&self) -> &'static [Network] {
+        NETWORKS
+    }
+
+    fn handle_frame(&mut self, now: Instant, network: Network, frame: &Frame) {
+        if network != Network::Io {
+            return;
+        }
+        self.advance(now);
+        if self.front.offer(now, frame) || self.rear.offer(now, frame) {
+            self.refresh(now);
+        }
+    }
+
+    fn poll(&mut self, now: Instant, out: &mut Outbox) {
+        self.advance(now);
+        self.refresh(now);
+        if self.pressure_tx.due(now) {
+            let s = self.unit.sensors_pa();
+            let mpa = |pa: f64| (pa * 1e-6).clamp(0.0, 20.0);
+            let m = HuWheelPressure {
+                pressure_fl_mpa: mpa(s[0]),
+                pressure_fr_mpa: mpa(s[1]),
+                pressure_rl_mpa: mpa(s[2]),
+                pressure_rr_mpa: mpa(s[3]),
+            };
+            let _ = self.pressure_tx.send(&m, out);
+        }
+        if self.status_tx.due(now) {
+            let s = self.unit.sensors_pa();
+            let m = HuStatus {
+                master_cyl_pressure_mpa: (s[4] * 1e-6).clamp(0.0, 20.0),
+                pump_speed_rpm: self.unit.pump_rpm().round().clamp(0.0, 4000.0),
+                accumulator_volume_cm3: (self.unit.accumulator_m3() * 1e6).clamp(0.0, 10.0),
+                simulator_travel_mm: (self.unit.simulator_travel_m() * 1e3).clamp(0.0, 50.0),
+            };
+            let _ = self.status_tx.send(&m, out);
+        }
+    }
+
+    fn poll_at(&self) -> Instant {
+        self.pressure_tx.poll_at().min(self.status_tx.poll_at())
+    }
+
+    fn transmits(&self, message: &MessageInfo) -> bool {
+        message.transmitter == NodeId::Hu
+    }
+}

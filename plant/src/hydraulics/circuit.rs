@@ -1,0 +1,269 @@
+//! One brake circuit: supply node, two wheels with inlet and outlet valves,
+//! the mode (isolation) valve to the master cylinder, the pump element, the
+//! regulating valve and the low-pressure accumulator (Figure 5, eqs. 23–25).
+//!
+//! The stiff part of the hydraulic unit is orifice flow into small volumes
+//! (model-notes.md, "Numerics"): the supply line of 2 cm³ behind an open
+//! valve has a time constant of tens of microseconds. The three pressures of
+//! a circuit (supply, two wheels) are therefore integrated with backward Euler,
+//! the nonlinear system solved by Newton's method (the Jacobian is an arrow
+//! matrix: wheels couple only through the supply node, so each iteration is
+//! O(n)). Valve areas are the valves' exact means over the step; the
+//! accumulator, the pump and the master cylinder enter explicitly (they are
+//! slow or are pressure sources).
+
+use super::caliper::PvCurve;
+use super::orifice::flow;
+use super::params::{FluidParams, HydraulicParams, PumpParams};
+use super::valve::{Kind, Valve};
+
+/// Largest Newton correction per iteration, Pa.
+const MAX_STEP_PA: f64 = 2e6;
+/// Newton stops when every correction is below this, Pa.
+const TOL_PA: f64 = 1.0;
+/// Newton iterations before a step is counted as not converged.
+const MAX_ITER: usize = 40;
+
+/// A wheel's brake: inlet (normally open) and outlet (normally closed) valve, caliper.
+#[derive(Clone, Copy, Debug)]
+pub struct Wheel {
+    /// Inlet valve, supply to caliper.
+    pub inlet: Valve,
+    /// Outlet valve, caliper to accumulator.
+    pub outlet: Valve,
+    pv: PvCurve,
+    /// Wheel-cylinder pressure, Pa.
+    pub pressure_pa: f64,
+}
+
+impl Wheel {
+    /// Fluid volume in the caliper and hose, m³.
+    pub fn volume_m3(&self) -> f64 {
+        self.pv.volume(self.pressure_pa).0
+    }
+}
+
+/// Flows of the last step, m³/s (means over the step).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CircuitFlows {
+    /// From the master cylinder through the isolation valve.
+    pub from_master: f64,
+    /// Delivered by the pump element.
+    pub pump: f64,
+    /// Part of the pump flow drawn from the reservoir (accumulator empty).
+    pub pump_from_reservoir: f64,
+    /// Through the regulating valve to the reservoir.
+    pub relief: f64,
+    /// Through the inlet valves.
+    pub inlet: [f64; 2],
+    /// Through the outlet valves.
+    pub outlet: [f64; 2],
+}
+
+/// Cumulative fluid volumes through a circuit's boundaries, m³.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FluidTotals {
+    /// In from the master cylinder.
+    pub from_master: f64,
+    /// In from the reservoir (pump priming path).
+    pub from_reservoir: f64,
+    /// Out through the regulating valve.
+    pub relief: f64,
+}
+
+/// One circuit.
+#[derive(Clone, Copy, Debug)]
+pub struct Circuit {
+    /// The two wheels.
+    pub wheels: [Wheel; 2],
+    /// Mode valve 2 (front) or 3 (rear), normally open.
+    pub isolation: Valve,
+    /// Supply node pressure, Pa.
+    pub supply_pa: f64,
+    /// Fluid in the low-pressure accumulator, m³.
+    pub accumulator_m3: f64,
+    /// Flows of the last step.
+    pub flows: CircuitFlows,
+    /// Steps whose Newton iteration did not converge.
+    pub unconverged_steps: u64,
+    /// Fluid balance since start, m³.
+    pub totals: FluidTotals,
+    supply_compliance: f64,
+    fluid: FluidParams,
+    pump: PumpParams,
+}
+
+impl Circuit {
+    /// A circuit at zero pressure; `front` chooses the caliper size.
+    pub fn new(p: &HydraulicParams, front: bool) -> Circuit {
+        let scale = if front {
+            p.brakes.front_caliper_volume_scale
+        } else {
+            p.brakes.rear_caliper_volume_scale
+        };
+        let pv = PvCurve::new(
+            scale,
+            p.brakes.hose_volume_m3,
+            &p.fluid,
+            p.fluid.hose_bulk_modulus_pa,
+        );
+        let wheel = Wheel {
+            inlet: Valve::new(Kind::NormallyOpen, p.solenoid, p.inlet_valve),
+            outlet: Valve::new(Kind::NormallyClosed, p.solenoid, p.outlet_valve),
+            pv,
+            pressure_pa: 0.0,
+        };
+        Circuit {
+            wheels: [wheel, wheel],
+            isolation: Valve::new(Kind::NormallyOpen, p.solenoid, p.isolation_valve),
+            supply_pa: 0.0,
+            accumulator_m3: 0.0,
+            flows: CircuitFlows::default(),
+            unconverged_steps: 0,
+            totals: FluidTotals::default(),
+            supply_compliance: p.pump.supply_volume_m3 / p.fluid.bulk_modulus_pa,
+            fluid: p.fluid,
+            pump: p.pump,
+        }
+    }
+
+    /// Accumulator pressure, Pa: a spring accumulator, linear up to its capacity, then stiff.
+    pub fn accumulator_pa(&self) -> f64 {
+        let cap = self.pump.accumulator_capacity_m3;
+        let full = self.pump.accumulator_full_pressure_pa;
+        if self.accumulator_m3 <= cap {
+            full * self.accumulator_m3 / cap
+        } else {
+            // Beyond capacity the piston is on its stop: fluid compressibility only.
+            full + (self.accumulator_m3 - cap) * self.fluid.bulk_modulus_pa / cap
+        }
+    }
+
+    /// Advance by one step [t0, t1] with master-cylinder pressure `master_pa`
+    /// and pump speed `pump_rpm`.
+    pub fn step(&mut self, t0: f64, t1: f64, master_pa: f64, pump_rpm: f64, substep: f64) {
+        let h = t1 - t0;
+        let f = self.fluid;
+        // Valves over the step, with the pressures at its start.
+        let a_iso = self
+            .isolation
+            .advance(t0, t1, master_pa - self.supply_pa, substep);
+        let p_acc = self.accumulator_pa();
+        let mut a_in = [0.0; 2];
+        let mut a_out = [0.0; 2];
+        for (k, w) in self.wheels.iter_mut().enumerate() {
+            a_in[k] = w
+                .inlet
+                .advance(t0, t1, self.supply_pa - w.pressure_pa, substep);
+            a_out[k] = w.outlet.advance(t0, t1, w.pressure_pa - p_acc, substep);
+        }
+        // Pump element, eq. 25: q n, corrected by the density at the equivalent pressure.
+        let pm = &self.pump;
+        let p_eq =
+            pm.effective_coefficient * p_acc + (1.0 - pm.effective_coefficient) * self.supply_pa;
+        let q_pump = pm.displacement_ml_per_rev * 1e-6 * pump_rpm / 60.0
+            * pm.volumetric_efficiency
+            * (1.0 + p_eq / f.bulk_modulus_pa);
+        let from_acc = q_pump.min(self.accumulator_m3 / h).max(0.0);
+
+        let (iso, w0, w1) = (self.isolation, self.wheels[0], self.wheels[1]);
+        let v0 = [w0.volume_m3(), w1.volume_m3()];
+        let s0 = self.supply_pa;
+        let mut ps = s0;
+        let mut pw = [w0.pressure_pa, w1.pressure_pa];
+        let wheels = [w0, w1];
+        let mut converged = false;
+        let mut q = CircuitFlows::default();
+        for _ in 0..MAX_ITER {
+            let (q_iso, d_iso) = flow(a_iso, iso.perimeter_m(), iso.cq(), master_pa - ps, &f);
+            let over = ps - pm.relief_pressure_pa;
+            let (q_rel, d_rel) = if over > 0.0 {
+                (
+                    pm.relief_conductance_m3ps_per_pa * over,
+                    pm.relief_conductance_m3ps_per_pa,
+                )
+            } else {
+                (0.0, 0.0)
+            };
+            let mut r_s = self.supply_compliance * (ps - s0) / h - (q_iso + q_pump - q_rel);
+            let mut j_ss = self.supply_compliance / h + d_iso + d_rel;
+            let mut j_sk = [0.0; 2];
+            let mut j_kk = [0.0; 2];
+            let mut r_k = [0.0; 2];
+            for k in 0..2 {
+                let w = &wheels[k];
+                let (q_in, d_in) =
+                    flow(a_in[k], w.inlet.perimeter_m(), w.inlet.cq(), ps - pw[k], &f);
+                let (q_out, d_out) = flow(
+                    a_out[k],
+                    w.outlet.perimeter_m(),
+                    w.outlet.cq(),
+                    pw[k] - p_acc,
+                    &f,
+                );
+                let (v, dv) = w.pv.volume(pw[k]);
+                r_s += q_in;
+                j_ss += d_in;
+                j_sk[k] = -d_in;
+                r_k[k] = (v - v0[k]) / h - (q_in - q_out);
+                j_kk[k] = dv / h + d_in + d_out;
+                q.inlet[k] = q_in;
+                q.outlet[k] = q_out;
+            }
+            q.from_master = q_iso;
+            q.relief = q_rel;
+            // Arrow-matrix solve: J_ks = J_sk (symmetric coupling through the inlet valve).
+            let mut schur = j_ss;
+            let mut rhs = -r_s;
+            for k in 0..2 {
+                schur -= j_sk[k] * j_sk[k] / j_kk[k];
+                rhs += j_sk[k] * r_k[k] / j_kk[k];
+            }
+            let ds = (rhs / schur).clamp(-MAX_STEP_PA, MAX_STEP_PA);
+            let mut worst = ds.abs();
+            ps += ds;
+            for k in 0..2 {
+                let dk = ((-r_k[k] - j_sk[k] * ds) / j_kk[k]).clamp(-MAX_STEP_PA, MAX_STEP_PA);
+                pw[k] += dk;
+                worst = worst.max(dk.abs());
+            }
+            if worst < TOL_PA {
+                converged = true;
+                break;
+            }
+        }
+        if !converged {
+            self.unconverged_steps += 1;
+        }
+        self.supply_pa = ps;
+        for k in 0..2 {
+            self.wheels[k].pressure_pa = pw[k];
+        }
+        q.pump = q_pump;
+        q.pump_from_reservoir = q_pump - from_acc;
+        self.accumulator_m3 =
+            (self.accumulator_m3 + h * (q.outlet[0] + q.outlet[1] - from_acc)).max(0.0);
+        self.totals.from_master += h * q.from_master;
+        self.totals.from_reservoir += h * q.pump_from_reservoir;
+        self.totals.relief += h * q.relief;
+        self.flows = q;
+    }
+
+    /// Fluid stored in the circuit: calipers, accumulator and the compression of the supply line, m³.
+    pub fn stored_m3(&self) -> f64 {
+        self.wheels.iter().map(Wheel::volume_m3).sum::<f64>()
+            + self.accumulator_m3
+            + self.supply_compliance * self.supply_pa
+    }
+
+    /// True when every number of the state is finite.
+    pub fn is_finite(&self) -> bool {
+        self.supply_pa.is_finite()
+            && self.accumulator_m3.is_finite()
+            && self.isolation.is_finite()
+            && self
+                .wheels
+                .iter()
+                .all(|w| w.pressure_pa.is_finite() && w.inlet.is_finite() && w.outlet.is_finite())
+    }
+}
