@@ -1,0 +1,725 @@
+//! The car: longitudinal dynamics with load transfer, four wheels on a slip
+//! tyre, the two motors behind the CVT and final drive (front) and the
+//! reducer (rear), and the battery (paper §2, §4.2; model-notes.md).
+//!
+//! Numerics (model-notes.md, "Numerics"): the tyre's slip dynamics are stiff
+//! at low speed (time constants of tens of µs at 1 m/s), so each wheel's speed
+//! is found by backward Euler (a scalar equation, safeguarded Newton) with the
+//! vehicle speed of the step's start; the body, motors, CVT and battery are
+//! slow and step explicitly at the chassis step. Every work term of the
+//! energy ledger is computed with the same step-mean speeds as the kinetic
+//! energy changes, so the ledger closes to rounding except for the small
+//! inertia the CVT ratio change shifts (reported as the closure error).
+
+pub mod params;
+
+use params::{BatteryParams, BodyParams, DrivelineParams, MotorParams, WheelParams};
+
+use crate::hydraulics::params::BrakeParams;
+use crate::hydraulics::NonFinite;
+
+/// Everything the car is made of.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CarParams {
+    /// `[body]`
+    pub body: BodyParams,
+    /// `[wheel]`
+    pub wheel: WheelParams,
+    /// `[front_motor]`
+    pub front_motor: MotorParams,
+    /// `[rear_motor]`
+    pub rear_motor: MotorParams,
+    /// `[driveline]`
+    pub driveline: DrivelineParams,
+    /// `[battery]`
+    pub battery: BatteryParams,
+}
+
+impl Default for CarParams {
+    fn default() -> Self {
+        CarParams {
+            body: BodyParams::default(),
+            wheel: WheelParams::default(),
+            front_motor: MotorParams::front(),
+            rear_motor: MotorParams::rear(),
+            driveline: DrivelineParams::default(),
+            battery: BatteryParams::default(),
+        }
+    }
+}
+
+impl CarParams {
+    /// The sections as TOML tables.
+    pub fn sections(&mut self) -> [(&'static str, &mut dyn crate::params::Section); 6] {
+        [
+            ("body", &mut self.body),
+            ("wheel", &mut self.wheel),
+            ("front_motor", &mut self.front_motor),
+            ("rear_motor", &mut self.rear_motor),
+            ("driveline", &mut self.driveline),
+            ("battery", &mut self.battery),
+        ]
+    }
+
+    /// Checks across fields.
+    pub fn check(&self) -> Result<(), String> {
+        let b = &self.body;
+        if b.cog_to_rear_axle_m >= b.wheelbase_m {
+            return Err("body.cog_to_rear_axle_m must be shorter than body.wheelbase_m".into());
+        }
+        if self.driveline.cvt_ratio_min >= self.driveline.cvt_ratio_max {
+            return Err("driveline.cvt_ratio_min must be below driveline.cvt_ratio_max".into());
+        }
+        if self.battery.ocv_at_empty_v >= self.battery.ocv_at_full_v {
+            return Err("battery.ocv_at_empty_v must be below battery.ocv_at_full_v".into());
+        }
+        Ok(())
+    }
+}
+
+/// Where the run starts.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Initial {
+    /// Vehicle speed, m/s.
+    pub speed_mps: f64,
+    /// State of charge, 1.
+    pub soc: f64,
+    /// CVT ratio, 1.
+    pub cvt_ratio: f64,
+}
+
+/// Road adhesion per wheel (FL, FR, RL, RR): the tyre curve's peak.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Road {
+    /// Peak friction coefficient per wheel, 1 (≤ 2).
+    pub mu: [f64; 4],
+}
+
+impl Road {
+    /// The same μ under every wheel.
+    pub fn uniform(mu: f64) -> Road {
+        Road { mu: [mu; 4] }
+    }
+}
+
+/// The energy ledger, J, from the start of the run.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Ledger {
+    /// Kinetic energy at the start (body, wheels, motors).
+    pub initial_kinetic_j: f64,
+    /// Kinetic energy now.
+    pub kinetic_j: f64,
+    /// Friction work of each brake (FL, FR, RL, RR).
+    pub friction_j: [f64; 4],
+    /// Work lost in tyre slip.
+    pub slip_j: f64,
+    /// Rolling resistance.
+    pub rolling_j: f64,
+    /// Aerodynamic drag.
+    pub aero_j: f64,
+    /// Losses of CVT, final drive and reducer.
+    pub driveline_loss_j: f64,
+    /// Losses of the motors and inverters.
+    pub motor_loss_j: f64,
+    /// Mechanical work the motors took from the wheels (regenerative), at their shafts.
+    pub regen_shaft_j: f64,
+    /// Regenerative work at the wheels (what the axles gave the drivelines).
+    pub regen_wheel_j: f64,
+    /// Electrical energy into the battery's terminals (negative: drawn).
+    pub battery_terminal_j: f64,
+    /// Of that, lost in the internal resistance.
+    pub battery_loss_j: f64,
+}
+
+impl Ledger {
+    /// Energy not accounted for, as a fraction of the initial kinetic energy:
+    /// (E_kin,0 − E_kin − friction − slip − rolling − aero − driveline − motor − battery terminal) / E_kin,0.
+    pub fn closure_error(&self) -> f64 {
+        let out = self.friction_j.iter().sum::<f64>()
+            + self.slip_j
+            + self.rolling_j
+            + self.aero_j
+            + self.driveline_loss_j
+            + self.motor_loss_j
+            + self.battery_terminal_j;
+        if self.initial_kinetic_j > 0.0 {
+            (self.initial_kinetic_j - self.kinetic_j - out) / self.initial_kinetic_j
+        } else {
+            0.0
+        }
+    }
+}
+
+/// Motor torque commands, N·m at the shaft (negative: generating).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct MotorCommand {
+    /// Inverters enabled.
+    pub enabled: bool,
+    /// Front.
+    pub front_nm: f64,
+    /// Rear.
+    pub rear_nm: f64,
+}
+
+/// The car's state and outputs.
+#[derive(Clone, Debug)]
+pub struct Car {
+    p: CarParams,
+    brakes: BrakeParams,
+    road: Road,
+    /// Distance travelled, m.
+    pub distance_m: f64,
+    /// Vehicle speed, m/s.
+    pub speed_mps: f64,
+    /// Longitudinal acceleration of the last step, m/s².
+    pub accel_mps2: f64,
+    /// Wheel angular speeds (FL, FR, RL, RR), rad/s.
+    pub omega_radps: [f64; 4],
+    /// Tyre slip per wheel, 1.
+    pub slip: [f64; 4],
+    /// Tyre braking force per wheel (positive decelerates), N.
+    pub tyre_force_n: [f64; 4],
+    /// Brake torque per wheel, N·m.
+    pub brake_torque_nm: [f64; 4],
+    /// Actual motor torques (front, rear), N·m.
+    pub motor_torque_nm: [f64; 2],
+    /// Motor speeds (front, rear), rad/s.
+    pub motor_speed_radps: [f64; 2],
+    /// CVT ratio.
+    pub cvt_ratio: f64,
+    /// CVT target ratio.
+    pub cvt_target: f64,
+    /// State of charge.
+    pub soc: f64,
+    /// Battery terminal voltage, V.
+    pub battery_voltage_v: f64,
+    /// Battery current, A (positive: discharging).
+    pub battery_current_a: f64,
+    /// Load-transfer braking strength (filtered deceleration / g).
+    z_load: f64,
+    command: MotorCommand,
+    /// Energy ledger.
+    pub ledger: Ledger,
+    time_s: f64,
+}
+
+fn burckhardt(p: &WheelParams, mu_road: f64, s: f64) -> (f64, f64) {
+    let k = mu_road / p.burckhardt_peak;
+    let a = s.abs();
+    let e = (-p.burckhardt_c2 * a).exp();
+    let mu = k * (p.burckhardt_c1 * (1.0 - e) - p.burckhardt_c3 * a);
+    let dmu = k * (p.burckhardt_c1 * p.burckhardt_c2 * e - p.burckhardt_c3);
+    (mu.copysign(s), dmu)
+}
+
+impl Car {
+    /// A car at `init`, on `road`.
+    pub fn new(p: CarParams, brakes: BrakeParams, init: Initial, road: Road) -> Car {
+        let omega = init.speed_mps / p.wheel.radius_m;
+        let mut car = Car {
+            p,
+            brakes,
+            road,
+            distance_m: 0.0,
+            speed_mps: init.speed_mps,
+            accel_mps2: 0.0,
+            omega_radps: [omega; 4],
+            slip: [0.0; 4],
+            tyre_force_n: [0.0; 4],
+            brake_torque_nm: [0.0; 4],
+            motor_torque_nm: [0.0; 2],
+            motor_speed_radps: [0.0; 2],
+            cvt_ratio: init
+                .cvt_ratio
+                .clamp(p.driveline.cvt_ratio_min, p.driveline.cvt_ratio_max),
+            cvt_target: init.cvt_ratio,
+            soc: init.soc,
+            battery_voltage_v: 0.0,
+            battery_current_a: 0.0,
+            z_load: 0.0,
+            command: MotorCommand::default(),
+            ledger: Ledger::default(),
+            time_s: 0.0,
+        };
+        car.update_motor_speeds();
+        car.battery_voltage_v = car.ocv();
+        car.ledger.initial_kinetic_j = car.kinetic_energy();
+        car.ledger.kinetic_j = car.ledger.initial_kinetic_j;
+        car
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &CarParams {
+        &self.p
+    }
+
+    /// The road.
+    pub fn road(&self) -> &Road {
+        &self.road
+    }
+
+    /// Set the motor torque commands (from the inverter command).
+    pub fn set_motor_command(&mut self, c: MotorCommand) {
+        self.command = c;
+    }
+
+    /// Set the CVT target ratio (from the TCU).
+    pub fn set_cvt_target(&mut self, ratio: f64) {
+        if ratio.is_finite() {
+            self.cvt_target = ratio.clamp(
+                self.p.driveline.cvt_ratio_min,
+                self.p.driveline.cvt_ratio_max,
+            );
+        }
+    }
+
+    /// Open-circuit voltage now, V.
+    pub fn ocv(&self) -> f64 {
+        let b = &self.p.battery;
+        b.ocv_at_empty_v + (b.ocv_at_full_v - b.ocv_at_empty_v) * self.soc.clamp(0.0, 1.0)
+    }
+
+    /// Total kinetic energy: body, wheels, motor rotors, J.
+    pub fn kinetic_energy(&self) -> f64 {
+        let w = &self.p.wheel;
+        0.5 * self.p.body.mass_kg * self.speed_mps * self.speed_mps
+            + self
+                .omega_radps
+                .iter()
+                .map(|o| 0.5 * w.inertia_kgm2 * o * o)
+                .sum::<f64>()
+            + 0.5 * self.p.front_motor.inertia_kgm2 * self.motor_speed_radps[0].powi(2)
+            + 0.5 * self.p.rear_motor.inertia_kgm2 * self.motor_speed_radps[1].powi(2)
+    }
+
+    fn front_ratio(&self) -> f64 {
+        self.cvt_ratio * self.p.driveline.front_final_drive_ratio
+    }
+
+    fn front_efficiency(&self) -> f64 {
+        let d = &self.p.driveline;
+        let e = d.cvt_efficiency_peak - d.cvt_efficiency_curvature * (self.cvt_ratio - 1.0).powi(2);
+        e.clamp(d.cvt_efficiency_min, d.cvt_efficiency_peak) * d.front_final_drive_efficiency
+    }
+
+    fn update_motor_speeds(&mut self) {
+        let o = &self.omega_radps;
+        self.motor_speed_radps = [
+            0.5 * (o[0] + o[1]) * self.front_ratio(),
+            0.5 * (o[2] + o[3]) * self.p.driveline.rear_reducer_ratio,
+        ];
+    }
+
+    /// Brake torque per wheel at the given wheel-cylinder pressures, N·m: T = p A μ r 2.
+    pub fn brake_torques(&self, pressures_pa: &[f64; 4]) -> [f64; 4] {
+        let b = &self.brakes;
+        let gain = |d: f64, r: f64| core::f64::consts::PI * d * d / 4.0 * b.pad_friction * r * 2.0;
+        let gf = gain(b.front_cylinder_diameter_m, b.front_disc_radius_m);
+        let gr = gain(b.rear_cylinder_diameter_m, b.rear_disc_radius_m);
+        [
+            gf * pressures_pa[0].max(0.0),
+            gf * pressures_pa[1].max(0.0),
+            gr * pressures_pa[2].max(0.0),
+            gr * pressures_pa[3].max(0.0),
+        ]
+    }
+
+    /// True when the car has stopped: body and wheels at rest.
+    pub fn stopped(&self) -> bool {
+        self.speed_mps <= 0.0 && self.omega_radps.iter().all(|&o| o <= 0.0)
+    }
+
+    /// Advance by `h` seconds with the given wheel-cylinder pressures.
+    pub fn step(&mut self, h: f64, pressures_pa: &[f64; 4]) -> Result<(), NonFinite> {
+        let p = self.p;
+        let (w, body, dl) = (&p.wheel, &p.body, &p.driveline);
+        let r = w.radius_m;
+        let g = body.mass_kg * body.gravity_mps2;
+
+        // CVT ratio: rate-limited towards its target.
+        let max_step = dl.cvt_rate_per_s * h;
+        self.cvt_ratio += (self.cvt_target - self.cvt_ratio).clamp(-max_step, max_step);
+
+        // Motors: first-order torque response towards the limited command.
+        let limits = |m: &MotorParams, omega: f64| {
+            let by_power = if omega.abs() > 1e-3 {
+                m.peak_power_w / omega.abs()
+            } else {
+                f64::INFINITY
+            };
+            let over_speed = omega.abs() > m.max_speed_rpm * core::f64::consts::PI / 30.0;
+            if over_speed {
+                0.0
+            } else {
+                m.peak_torque_nm.min(by_power)
+            }
+        };
+        let cmds = if self.command.enabled {
+            [self.command.front_nm, self.command.rear_nm]
+        } else {
+            [0.0, 0.0]
+        };
+        let motors = [p.front_motor, p.rear_motor];
+        for k in 0..2 {
+            let lim = limits(&motors[k], self.motor_speed_radps[k]);
+            let target = if cmds[k].is_finite() {
+                cmds[k].clamp(-lim, lim)
+            } else {
+                0.0
+            };
+            let a = 1.0 - (-h / motors[k].torque_lag_s).exp();
+            self.motor_torque_nm[k] += (target - self.motor_torque_nm[k]) * a;
+        }
+
+        // Axle torques through the drivelines; power flowing from the wheels loses on the way to the motor.
+        let i_f = self.front_ratio();
+        let i_r = dl.rear_reducer_ratio;
+        let eta_f = self.front_efficiency();
+        let eta_r = dl.rear_reducer_efficiency;
+        let axle = |t_m: f64, i: f64, eta: f64, omega_m: f64| {
+            if t_m * omega_m >= 0.0 {
+                t_m * i * eta
+            } else {
+                t_m * i / eta
+            }
+        };
+        let t_front_axle = axle(
+            self.motor_torque_nm[0],
+            i_f,
+            eta_f,
+            self.motor_speed_radps[0],
+        );
+        let t_rear_axle = axle(
+            self.motor_torque_nm[1],
+            i_r,
+            eta_r,
+            self.motor_speed_radps[1],
+        );
+        let drive = [
+            0.5 * t_front_axle,
+            0.5 * t_front_axle,
+            0.5 * t_rear_axle,
+            0.5 * t_rear_axle,
+        ];
+        // Reflected rotor inertia, shared by the axle's two wheels.
+        let j = [
+            w.inertia_kgm2 + 0.5 * p.front_motor.inertia_kgm2 * i_f * i_f,
+            w.inertia_kgm2 + 0.5 * p.front_motor.inertia_kgm2 * i_f * i_f,
+            w.inertia_kgm2 + 0.5 * p.rear_motor.inertia_kgm2 * i_r * i_r,
+            w.inertia_kgm2 + 0.5 * p.rear_motor.inertia_kgm2 * i_r * i_r,
+        ];
+
+        // Load transfer.
+        let z_now = -self.accel_mps2 / body.gravity_mps2;
+        let a_lt = if body.pitch_lag_s > 0.0 {
+            1.0 - (-h / body.pitch_lag_s).exp()
+        } else {
+            1.0
+        };
+        self.z_load += (z_now - self.z_load) * a_lt;
+        let a_front = body.wheelbase_m - body.cog_to_rear_axle_m;
+        let fzf = (g * (body.cog_to_rear_axle_m + self.z_load * body.cog_height_m)
+            / body.wheelbase_m)
+            .max(0.0)
+            / 2.0;
+        let fzr =
+            (g * (a_front - self.z_load * body.cog_height_m) / body.wheelbase_m).max(0.0) / 2.0;
+        let fz = [fzf, fzf, fzr, fzr];
+
+        let tb = self.brake_torques(pressures_pa);
+        let v0 = self.speed_mps;
+        let vref = v0.max(w.slip_speed_floor_mps);
+        let mut fx = [0.0; 4];
+        let mut omega_avg = [0.0; 4];
+        for k in 0..4 {
+            let o0 = self.omega_radps[k];
+            let mu = self.road.mu[k];
+            let resid = |o: f64| {
+                let s = (v0 - o * r) / vref;
+                let (m, dm) = burckhardt(w, mu, s);
+                let f = m * fz[k];
+                let df_do = dm * fz[k] * (-r / vref);
+                (
+                    j[k] * (o - o0) / h - drive[k] + tb[k] - r * f,
+                    j[k] / h - r * df_do,
+                    f,
+                )
+            };
+            // The brake is friction: it stops the wheel but never turns it backwards.
+            let (g0, _, f0) = resid(0.0);
+            let o_new = if g0 >= 0.0 {
+                fx[k] = f0;
+                0.0
+            } else {
+                let mut lo = 0.0;
+                let mut hi = (o0 + h / j[k] * (drive[k].max(0.0) + r * fz[k] * 2.0) + 1.0)
+                    .max(v0 / r * 1.5 + 1.0);
+                let mut o = o0.clamp(lo, hi);
+                for _ in 0..50 {
+                    let (gv, dg, _) = resid(o);
+                    if gv > 0.0 {
+                        hi = o;
+                    } else {
+                        lo = o;
+                    }
+                    let mut next = if dg > 0.0 {
+                        o - gv / dg
+                    } else {
+                        0.5 * (lo + hi)
+                    };
+                    if !(next > lo && next < hi) {
+                        next = 0.5 * (lo + hi);
+                    }
+                    if (next - o).abs() < 1e-10 * (1.0 + o.abs()) {
+                        o = next;
+                        break;
+                    }
+                    o = next;
+                }
+                fx[k] = resid(o).2;
+                o
+            };
+            omega_avg[k] = 0.5 * (o0 + o_new);
+            self.omega_radps[k] = o_new;
+            self.slip[k] = (v0 - o_new * r) / vref;
+        }
+        self.tyre_force_n = fx;
+        self.brake_torque_nm = tb;
+
+        // Body.
+        let f_roll = if v0 > 0.0 {
+            body.rolling_resistance * g
+        } else {
+            0.0
+        };
+        let f_aero =
+            0.5 * body.air_density_kgm3 * body.drag_coefficient * body.frontal_area_m2 * v0 * v0;
+        let f_total: f64 = fx.iter().sum::<f64>() + f_roll + f_aero;
+        let mut v1 = v0 - h * f_total / body.mass_kg;
+        if v1 < 0.0 {
+            v1 = 0.0;
+        }
+        let v_avg = 0.5 * (v0 + v1);
+        self.accel_mps2 = (v1 - v0) / h;
+        self.speed_mps = v1;
+        self.distance_m += v_avg * h;
+
+        // Motors follow the wheels.
+        let om0 = self.motor_speed_radps;
+        self.update_motor_speeds();
+        let om_avg = [
+            0.5 * (om0[0] + self.motor_speed_radps[0]),
+            0.5 * (om0[1] + self.motor_speed_radps[1]),
+        ];
+
+        // Energy ledger, with the step-mean speeds the kinetic energy changes were made with.
+        let ocv = self.ocv();
+        let l = &mut self.ledger;
+        for k in 0..4 {
+            l.friction_j[k] += tb[k] * omega_avg[k] * h;
+            l.slip_j += fx[k] * (v_avg - r * omega_avg[k]) * h;
+        }
+        l.rolling_j += f_roll * v_avg * h;
+        l.aero_j += f_aero * v_avg * h;
+        let axle_avg = [
+            0.5 * (omega_avg[0] + omega_avg[1]),
+            0.5 * (omega_avg[2] + omega_avg[3]),
+        ];
+        let axle_t = [t_front_axle, t_rear_axle];
+        let mut p_elec = 0.0;
+        for k in 0..2 {
+            let shaft = self.motor_torque_nm[k] * om_avg[k];
+            let wheel = axle_t[k] * axle_avg[k];
+            // Motoring: shaft -> wheel loses; generating: wheel -> shaft loses.
+            l.driveline_loss_j += (shaft - wheel).abs() * h;
+            if shaft < 0.0 {
+                l.regen_shaft_j += -shaft * h;
+                l.regen_wheel_j += -wheel * h;
+            }
+            let m = &motors[k];
+            let active = self.command.enabled || self.motor_torque_nm[k].abs() > 0.5;
+            let loss = m.copper_loss_w_per_nm2 * self.motor_torque_nm[k].powi(2)
+                + if active {
+                    m.iron_loss_w_per_radps * om_avg[k].abs() + m.standby_loss_w
+                } else {
+                    0.0
+                };
+            l.motor_loss_j += loss * h;
+            p_elec += shaft + loss;
+        }
+
+        // Battery, Rint: P = (OCV − I R) I.
+        let b = &p.battery;
+        let disc = (ocv * ocv - 4.0 * b.resistance_ohm * p_elec).max(0.0);
+        let i = (ocv - disc.sqrt()) / (2.0 * b.resistance_ohm);
+        self.battery_current_a = i;
+        self.battery_voltage_v = ocv - i * b.resistance_ohm;
+        self.soc -= i * h / (3600.0 * b.capacity_ah);
+        self.ledger.battery_terminal_j += -self.battery_voltage_v * i * h;
+        self.ledger.battery_loss_j += i * i * b.resistance_ohm * h;
+
+        self.ledger.kinetic_j = self.kinetic_energy();
+        self.time_s += h;
+        self.check()
+    }
+
+    fn check(&self) -> Result<(), NonFinite> {
+        let at_us = (self.time_s * 1e6) as u64;
+        let bad = |component| Err(NonFinite { component, at_us });
+        if !(self.speed_mps.is_finite()
+            && self.distance_m.is_finite()
+            && self.accel_mps2.is_finite())
+        {
+            return bad("vehicle body");
+        }
+        if !self.omega_radps.iter().all(|o| o.is_finite()) {
+            return bad("wheels and tyres");
+        }
+        if !(self.motor_torque_nm.iter().all(|t| t.is_finite()) && self.cvt_ratio.is_finite()) {
+            return bad("motors and driveline");
+        }
+        if !(self.soc.is_finite() && self.battery_current_a.is_finite()) {
+            return bad("battery");
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn car(v: f64) -> Car {
+        Car::new(
+            CarParams::default(),
+            BrakeParams::default(),
+            Initial {
+                speed_mps: v,
+                soc: 0.7,
+                cvt_ratio: 1.55,
+            },
+            Road::uniform(0.8),
+        )
+    }
+
+    #[test]
+    fn coasting_matches_the_analytic_deceleration() {
+        // No brakes, no motor torque: dv/dt = -(f g + ρ Cd A v² / (2 M)) (the wheels' inertia aside).
+        let mut c = car(20.0);
+        let p = *c.params();
+        let h = 1e-3;
+        for _ in 0..1000 {
+            c.step(h, &[0.0; 4]).expect("finite");
+        }
+        let b = &p.body;
+        // Integrate the analytic ODE with an effective mass that includes the rotating inertias.
+        let i_f = 1.55 * p.driveline.front_final_drive_ratio;
+        let j_rot = 4.0 * p.wheel.inertia_kgm2
+            + p.front_motor.inertia_kgm2 * i_f * i_f
+            + p.rear_motor.inertia_kgm2 * p.driveline.rear_reducer_ratio.powi(2);
+        let m_eff = b.mass_kg + j_rot / p.wheel.radius_m.powi(2);
+        let mut v = 20.0;
+        for _ in 0..100_000 {
+            let f = b.rolling_resistance * b.mass_kg * b.gravity_mps2
+                + 0.5 * b.air_density_kgm3 * b.drag_coefficient * b.frontal_area_m2 * v * v;
+            v -= 1e-5 * f / m_eff;
+        }
+        assert!((c.speed_mps - v).abs() < 0.002, "{} vs {v}", c.speed_mps);
+        assert!(c.ledger.closure_error().abs() < 1e-6);
+    }
+
+    #[test]
+    fn hard_braking_locks_the_wheels_on_ice_and_not_on_dry() {
+        let mut dry = car(20.0);
+        let mut ice = Car::new(
+            CarParams::default(),
+            BrakeParams::default(),
+            Initial {
+                speed_mps: 20.0,
+                soc: 0.7,
+                cvt_ratio: 1.55,
+            },
+            Road::uniform(0.15),
+        );
+        // Rear wheel on ice: brake 449 N·m against at most 0.15 · 4 kN · 0.36 m = 216 N·m of tyre
+        // torque, with 2.6 kg·m² (wheel + reflected rotor): locked within 0.7 s.
+        for _ in 0..1000 {
+            dry.step(1e-3, &[4e6; 4]).expect("finite");
+            ice.step(1e-3, &[4e6; 4]).expect("finite");
+        }
+        assert!(
+            ice.omega_radps.iter().all(|&o| o == 0.0),
+            "locked on ice: {:?}",
+            ice.omega_radps
+        );
+        assert!(dry.slip.iter().all(|&s| s < 0.15), "dry: {:?}", dry.slip);
+        // Locked on ice, the car decelerates at about μ g (sliding friction of the tyre curve at s = 1).
+        let w = &dry.params().wheel;
+        let mu_slide = 0.15 / w.burckhardt_peak
+            * (w.burckhardt_c1 * (1.0 - (-w.burckhardt_c2).exp()) - w.burckhardt_c3);
+        let b = &ice.params().body;
+        let v = ice.speed_mps;
+        let road = b.rolling_resistance * b.gravity_mps2
+            + 0.5 * b.air_density_kgm3 * b.drag_coefficient * b.frontal_area_m2 * v * v / b.mass_kg;
+        let want = mu_slide * b.gravity_mps2 + road;
+        assert!(
+            (-ice.accel_mps2 - want).abs() < 0.01,
+            "{} vs {want}",
+            ice.accel_mps2
+        );
+        assert!(ice.ledger.closure_error().abs() < 1e-6);
+    }
+
+    #[test]
+    fn braking_to_a_stop_balances_the_ledger() {
+        let mut c = car(16.67);
+        let mut t = 0.0;
+        while !c.stopped() && t < 20.0 {
+            c.step(1e-3, &[3e6, 3e6, 2e6, 2e6]).expect("finite");
+            t += 1e-3;
+        }
+        assert!(c.stopped());
+        let l = c.ledger;
+        let friction: f64 = l.friction_j.iter().sum();
+        assert!(
+            friction > 0.9 * l.initial_kinetic_j,
+            "friction {friction} of {}",
+            l.initial_kinetic_j
+        );
+        assert!(l.closure_error().abs() < 1e-6, "{}", l.closure_error());
+        assert!(l.kinetic_j.abs() < 1e-6);
+    }
+
+    #[test]
+    fn regenerative_torque_charges_the_battery() {
+        let mut c = car(16.67);
+        let soc0 = c.soc;
+        c.set_motor_command(MotorCommand {
+            enabled: true,
+            front_nm: -60.0,
+            rear_nm: -100.0,
+        });
+        for _ in 0..100 {
+            c.step(1e-3, &[0.0; 4]).expect("finite");
+        }
+        // Above base speed the rear motor is held to its peak power: T = 27 kW / ω.
+        let limit = c.params().rear_motor.peak_power_w / c.motor_speed_radps[1];
+        assert!(
+            (c.motor_torque_nm[1] + limit).abs() < 0.02 * limit,
+            "{:?} vs {limit}",
+            c.motor_torque_nm
+        );
+        for _ in 0..1900 {
+            c.step(1e-3, &[0.0; 4]).expect("finite");
+        }
+        assert!(c.soc > soc0);
+        let l = c.ledger;
+        assert!(
+            l.battery_terminal_j > 0.0
+                && l.regen_wheel_j > l.regen_shaft_j
+                && l.regen_shaft_j > l.battery_terminal_j
+        );
+        // The CVT ratio change shifts the front rotor's inertia: the ledger still closes to 0.5 %.
+        assert!(l.closure_error().abs() < 0.005, "{}", l.closure_error());
+    }
+}

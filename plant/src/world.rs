@@ -1,0 +1,574 @@
+//! The whole plant as one node: hydraulic unit, car, driver, and the DBC
+//! nodes that stand for hardware and the car's other units (BCU, TCU, SNS on
+//! the vehicle network; HU, WSS, INV on the hardware I/O network).
+//!
+//! The physics advances in chassis steps (`chassis_step_s`, a whole number
+//! of hydraulic steps); each chassis step runs the hydraulic unit's steps and
+//! then the car with their mean wheel pressures. Inputs from the bus take
+//! effect from the next step after they arrive; outputs are sampled at the
+//! DBC cycle times. No allocation happens in the step loop (the optional
+//! trace is reserved up front).
+//!
+//! Fail-safes of the hardware, applied by the plant itself when a command
+//! message stops arriving (three cycle times):
+//! - valve drive lost: every valve de-energised, pump off (the master cylinder brakes);
+//! - inverter command lost: zero motor torque;
+//! - CVT command lost: the ratio holds.
+
+use dbc::io::{
+    self, HcuValveDriveFront, HcuValveDriveRear, HuStatus, HuWheelPressure, InvSpeed, InvStatus,
+    McuInverterCmd, WssWheelSpeed,
+};
+use dbc::vehicle::{self, BcuStatus, SnsPedal, SnsSpeed, TcuStatus, VcuCvtCmd};
+use dbc::{Frame, MessageInfo, Network, NodeId};
+use runtime::health::{Health, RxEvent};
+use runtime::{Instant, Node, Outbox, Rx, Tx};
+
+use crate::hydraulics::{Commands, HydraulicParams, HydraulicUnit, NonFinite};
+use crate::params::{params, Range, Section};
+use crate::vehicle::{Car, CarParams, Initial, MotorCommand, Road};
+
+params! {
+    /// Numerics of the whole plant.
+    pub struct PlantNumerics {
+        /// Step of the car, powertrain and battery; a whole number of hydraulic steps.
+        chassis_step_s: "s", "proposed (1 ms: the body's and motors' time constants are ≥ 10 ms)", Range::between(1e-5, 0.01), 1e-3;
+    }
+}
+
+/// Every parameter of the plant.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PlantParams {
+    /// Hydraulic unit.
+    pub hydraulics: HydraulicParams,
+    /// Car.
+    pub car: CarParams,
+    /// `[plant_numerics]`
+    pub numerics: PlantNumerics,
+}
+
+impl PlantParams {
+    /// The paper's values with the proposed ones where it has none.
+    pub fn paper() -> PlantParams {
+        PlantParams {
+            hydraulics: HydraulicParams::paper(),
+            car: CarParams::default(),
+            numerics: PlantNumerics::default(),
+        }
+    }
+
+    /// Apply a TOML text (all or nothing) and check the result.
+    pub fn apply_toml(&mut self, text: &str, file: &str) -> Result<(), crate::params::ParamError> {
+        let mut next = *self;
+        {
+            let [a, b, c, d, e, f, g, h, i, j] = next.hydraulics.sections();
+            let [k, l, m, n, o, p] = next.car.sections();
+            let mut all: [(&str, &mut dyn Section); 17] = [
+                a,
+                b,
+                c,
+                d,
+                e,
+                f,
+                g,
+                h,
+                i,
+                j,
+                k,
+                l,
+                m,
+                n,
+                o,
+                p,
+                ("plant_numerics", &mut next.numerics),
+            ];
+            crate::params::apply_toml(text, file, &mut all)?;
+        }
+        let cross = next
+            .hydraulics
+            .check()
+            .and_then(|()| next.car.check())
+            .and_then(|()| next.check());
+        cross.map_err(|reason| crate::params::ParamError {
+            file: file.to_string(),
+            line: 0,
+            field: String::new(),
+            reason,
+        })?;
+        *self = next;
+        Ok(())
+    }
+
+    /// Checks across the plant.
+    pub fn check(&self) -> Result<(), String> {
+        let n = self.numerics.chassis_step_s / self.hydraulics.numerics.hydraulic_step_s;
+        if (n - n.round()).abs() > 1e-9 || n.round() < 1.0 {
+            return Err("plant_numerics.chassis_step_s must be a whole multiple of hydraulic_numerics.hydraulic_step_s".into());
+        }
+        Ok(())
+    }
+}
+
+/// The driver: a braking-strength profile z(t), piecewise linear.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Driver {
+    /// (time s, braking strength z) points, time increasing.
+    pub points: Vec<(f64, f64)>,
+}
+
+impl Driver {
+    /// Braking strength at `t`: linear between points, constant outside.
+    pub fn z_at(&self, t: f64) -> f64 {
+        let p = &self.points;
+        match p.iter().position(|&(tp, _)| tp > t) {
+            None => p.last().map_or(0.0, |&(_, z)| z),
+            Some(0) => p[0].1,
+            Some(k) => {
+                let (t0, z0) = p[k - 1];
+                let (t1, z1) = p[k];
+                z0 + (z1 - z0) * (t - t0) / (t1 - t0)
+            }
+        }
+    }
+}
+
+/// One recorded sample of the plant.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WorldSample {
+    /// Time, s.
+    pub t_s: f64,
+    /// Vehicle speed, m/s.
+    pub speed_mps: f64,
+    /// Distance, m.
+    pub distance_m: f64,
+    /// Acceleration, m/s².
+    pub accel_mps2: f64,
+    /// Driver's braking strength.
+    pub z_demand: f64,
+    /// Wheel-cylinder pressures, Pa.
+    pub wheel_pa: [f64; 4],
+    /// Wheel speeds, rad/s.
+    pub omega_radps: [f64; 4],
+    /// Slip per wheel.
+    pub slip: [f64; 4],
+    /// Motor torques (front, rear), N·m.
+    pub motor_nm: [f64; 2],
+    /// CVT ratio.
+    pub cvt_ratio: f64,
+    /// SOC.
+    pub soc: f64,
+}
+
+/// The plant node.
+#[derive(Debug)]
+pub struct World {
+    hu: HydraulicUnit,
+    car: Car,
+    driver: Driver,
+    pedal_gain_pa_per_n: f64,
+    brake_gain_n_per_pa: f64,
+    hydraulic_per_chassis: u64,
+    chassis_us: u64,
+    t_us: u64,
+    valve_front: Rx<HcuValveDriveFront>,
+    valve_rear: Rx<HcuValveDriveRear>,
+    inverter: Rx<McuInverterCmd>,
+    cvt: Rx<VcuCvtCmd>,
+    bcu_tx: Tx<BcuStatus>,
+    tcu_tx: Tx<TcuStatus>,
+    pedal_tx: Tx<SnsPedal>,
+    speed_tx: Tx<SnsSpeed>,
+    pressure_tx: Tx<HuWheelPressure>,
+    wss_tx: Tx<WssWheelSpeed>,
+    hu_tx: Tx<HuStatus>,
+    inv_status_tx: Tx<InvStatus>,
+    inv_speed_tx: Tx<InvSpeed>,
+    error: Option<NonFinite>,
+    trace: Vec<WorldSample>,
+    trace_every_us: u64,
+    trace_next_us: u64,
+}
+
+const NETWORKS: &[Network] = &[Network::Vehicle, Network::Io];
+const NODES: &[NodeId] = &[
+    NodeId::Bcu,
+    NodeId::Tcu,
+    NodeId::Sns,
+    NodeId::Hu,
+    NodeId::Wss,
+    NodeId::Inv,
+];
+
+impl World {
+    /// A plant at `init` on `road` with `driver`, the first frames at `start`.
+    /// `trace_every_us` > 0 records a sample that often, for `duration_s` (reserved now).
+    pub fn new(
+        start: Instant,
+        p: PlantParams,
+        init: Initial,
+        road: Road,
+        driver: Driver,
+        trace_every_us: u64,
+        duration_s: f64,
+    ) -> World {
+        let hu = HydraulicUnit::new(p.hydraulics);
+        let car = Car::new(p.car, p.hydraulics.brakes, init, road);
+        let m = &p.hydraulics.master;
+        let area = core::f64::consts::PI * m.diameter_m * m.diameter_m / 4.0;
+        let torques = car.brake_torques(&[1.0; 4]);
+        let brake_gain = torques.iter().sum::<f64>() / p.car.wheel.radius_m;
+        let ratio = (p.numerics.chassis_step_s / p.hydraulics.numerics.hydraulic_step_s)
+            .round()
+            .max(1.0) as u64;
+        let cap = if trace_every_us > 0 {
+            (duration_s * 1e6 / trace_every_us as f64) as usize + 2
+        } else {
+            0
+        };
+        World {
+            chassis_us: hu.step_us() * ratio,
+            hydraulic_per_chassis: ratio,
+            hu,
+            car,
+            driver,
+            pedal_gain_pa_per_n: m.pedal_ratio * m.servo_ratio / area,
+            brake_gain_n_per_pa: brake_gain,
+            t_us: 0,
+            valve_front: Rx::new(start),
+            valve_rear: Rx::new(start),
+            inverter: Rx::new(start),
+            cvt: Rx::new(start),
+            bcu_tx: Tx::new(start),
+            tcu_tx: Tx::new(start),
+            pedal_tx: Tx::new(start),
+            speed_tx: Tx::new(start),
+            pressure_tx: Tx::new(start),
+            wss_tx: Tx::new(start),
+            hu_tx: Tx::new(start),
+            inv_status_tx: Tx::new(start),
+            inv_speed_tx: Tx::new(start),
+            error: None,
+            trace: Vec::with_capacity(cap),
+            trace_every_us,
+            trace_next_us: 0,
+        }
+    }
+
+    /// The car.
+    pub fn car(&self) -> &Car {
+        &self.car
+    }
+
+    /// The hydraulic unit.
+    pub fn hydraulics(&self) -> &HydraulicUnit {
+        &self.hu
+    }
+
+    /// The error that stopped the physics, if any.
+    pub fn error(&self) -> Option<NonFinite> {
+        self.error
+    }
+
+    /// Recorded samples.
+    pub fn trace(&self) -> &[WorldSample] {
+        &self.trace
+    }
+
+    /// Simulated time, s.
+    pub fn time_s(&self) -> f64 {
+        self.t_us as f64 * 1e-6
+    }
+
+    /// Pedal force that makes the master cylinder brake the car at strength z in a static, conventional stop, N.
+    pub fn pedal_force_for(&self, z: f64) -> f64 {
+        let g = self.car.params().body.mass_kg * self.car.params().body.gravity_mps2;
+        (g * z / self.brake_gain_n_per_pa) / self.pedal_gain_pa_per_n
+    }
+
+    /// Pedal travel now, m.
+    pub fn pedal_travel_m(&self) -> f64 {
+        let m = &self.hu.params().master;
+        let area = core::f64::consts::PI * m.diameter_m * m.diameter_m / 4.0;
+        (self.hu.master_volume_m3() / area * m.pedal_ratio).max(0.0)
+    }
+
+    /// Advance the physics to `now` in whole chassis steps.
+    pub fn advance(&mut self, now: Instant) {
+        if self.error.is_some() {
+            return;
+        }
+        while self.t_us + self.chassis_us <= now.as_micros() {
+            if let Err(e) = self.chassis_step() {
+                tracing::error!(node = "PLANT", "{e}");
+                self.error = Some(e);
+                return;
+            }
+        }
+    }
+
+    fn chassis_step(&mut self) -> Result<(), NonFinite> {
+        let t = self.t_us as f64 * 1e-6;
+        let z = self.driver.z_at(t).max(0.0);
+        self.hu.set_pedal_force(self.pedal_force_for(z));
+        let mut sum = [0.0; 4];
+        for _ in 0..self.hydraulic_per_chassis {
+            self.hu.step()?;
+            let p = self.hu.wheel_pressures_pa();
+            for k in 0..4 {
+                sum[k] += p[k];
+            }
+        }
+        let n = self.hydraulic_per_chassis as f64;
+        let mean = [sum[0] / n, sum[1] / n, sum[2] / n, sum[3] / n];
+        self.car.step(self.chassis_us as f64 * 1e-6, &mean)?;
+        self.t_us += self.chassis_us;
+        if self.trace_every_us > 0
+            && self.t_us >= self.trace_next_us
+            && self.trace.len() < self.trace.capacity()
+        {
+            self.trace_next_us = self.t_us + self.trace_every_us;
+            let c = &self.car;
+            self.trace.push(WorldSample {
+                t_s: self.t_us as f64 * 1e-6,
+                speed_mps: c.speed_mps,
+                distance_m: c.distance_m,
+                accel_mps2: c.accel_mps2,
+                z_demand: z,
+                wheel_pa: self.hu.wheel_pressures_pa(),
+                omega_radps: c.omega_radps,
+                slip: c.slip,
+                motor_nm: c.motor_torque_nm,
+                cvt_ratio: c.cvt_ratio,
+                soc: c.soc,
+            });
+        }
+        Ok(())
+    }
+
+    fn valve_commands(&self) -> Option<Commands> {
+        use io::{hcu_valve_drive_front as f, hcu_valve_drive_rear as r};
+        let (a, b) = (self.valve_front.get()?, self.valve_rear.get()?);
+        Some(Commands {
+            front_enabled: a.drive_enable == f::DriveEnable::Enabled,
+            rear_enabled: b.drive_enable == r::DriveEnable::Enabled,
+            inlet_duty: [
+                a.inlet_duty_fl_pct / 100.0,
+                a.inlet_duty_fr_pct / 100.0,
+                b.inlet_duty_rl_pct / 100.0,
+                b.inlet_duty_rr_pct / 100.0,
+            ],
+            outlet_duty: [
+                a.outlet_duty_fl_pct / 100.0,
+                a.outlet_duty_fr_pct / 100.0,
+                b.outlet_duty_rl_pct / 100.0,
+                b.outlet_duty_rr_pct / 100.0,
+            ],
+            valve1: b.mode_valve1 == r::ModeValve1::Energised,
+            valve2: a.mode_valve2 == f::ModeValve2::Energised,
+            valve3: b.mode_valve3 == r::ModeValve3::Energised,
+            pump: b.pump_cmd == r::PumpCmd::On,
+            pwm_hz: a.pwm_freq_hz,
+        })
+    }
+
+    fn refresh(&mut self, now: Instant) {
+        let inputs: [&mut dyn Health; 4] = [
+            &mut self.valve_front,
+            &mut self.valve_rear,
+            &mut self.inverter,
+            &mut self.cvt,
+        ];
+        for h in inputs {
+            match h.update(now) {
+                Some(RxEvent::TimedOut { .. }) => {
+                    tracing::warn!(
+                        node = "PLANT",
+                        input = h.info().name,
+                        "command lost: hardware fail-safe applies"
+                    )
+                }
+                Some(RxEvent::BecameValid) => {
+                    tracing::info!(node = "PLANT", input = h.info().name, "command valid")
+                }
+                None => {}
+            }
+        }
+        let cmd = self.valve_commands().unwrap_or(Commands::DEENERGISED);
+        if cmd != *self.hu.commands() {
+            self.hu.apply(&cmd);
+        }
+        let motor = match self.inverter.get() {
+            Some(c) => MotorCommand {
+                enabled: c.inverter_enable == io::mcu_inverter_cmd::InverterEnable::Enabled,
+                front_nm: c.front_trq_cmd_nm,
+                rear_nm: c.rear_trq_cmd_nm,
+            },
+            None => MotorCommand::default(),
+        };
+        self.car.set_motor_command(motor);
+        if let Some(c) = self.cvt.get() {
+            self.car.set_cvt_target(c.cvt_ratio_tgt);
+        } else {
+            let hold = self.car.cvt_ratio;
+            self.car.set_cvt_target(hold);
+        }
+    }
+
+    fn send(&mut self, now: Instant, out: &mut Outbox) {
+        let c = &self.car;
+        let bp = c.params().battery;
+        if self.bcu_tx.due(now) {
+            let allowed = c.soc < bp.charge_soc_limit;
+            let m = BcuStatus {
+                soc_pct: (c.soc * 100.0).clamp(0.0, 100.0),
+                pack_voltage_v: c.battery_voltage_v.clamp(0.0, 1000.0),
+                pack_current_a: c.battery_current_a.clamp(-800.0, 800.0),
+                charge_power_limit_kw: if allowed {
+                    (bp.max_charge_power_w / 1000.0).clamp(0.0, 127.5)
+                } else {
+                    0.0
+                },
+                charge_allowed: if allowed {
+                    vehicle::bcu_status::ChargeAllowed::Allowed
+                } else {
+                    vehicle::bcu_status::ChargeAllowed::NotAllowed
+                },
+            };
+            let _ = self.bcu_tx.send(&m, out);
+        }
+        if self.tcu_tx.due(now) {
+            let m = TcuStatus {
+                clutch_state: vehicle::tcu_status::ClutchState::Disengaged,
+                cvt_ratio_act: c.cvt_ratio.clamp(0.4, 2.6),
+            };
+            let _ = self.tcu_tx.send(&m, out);
+        }
+        if self.pedal_tx.due(now) {
+            let travel_mm = (self.pedal_travel_m() * 1e3).clamp(0.0, 150.0);
+            let m = SnsPedal {
+                brake_switch: if travel_mm > 1.0 {
+                    vehicle::sns_pedal::BrakeSwitch::Pressed
+                } else {
+                    vehicle::sns_pedal::BrakeSwitch::Released
+                },
+                pedal_travel_mm: travel_mm,
+            };
+            let _ = self.pedal_tx.send(&m, out);
+        }
+        if self.speed_tx.due(now) {
+            let m = SnsSpeed {
+                vehicle_speed_kmh: (c.speed_mps * 3.6).clamp(0.0, 250.0),
+                long_accel_mps2: c.accel_mps2.clamp(-20.0, 20.0),
+            };
+            let _ = self.speed_tx.send(&m, out);
+        }
+        if self.pressure_tx.due(now) {
+            let s = self.hu.sensors_pa();
+            let mpa = |pa: f64| (pa * 1e-6).clamp(0.0, 20.0);
+            let m = HuWheelPressure {
+                pressure_fl_mpa: mpa(s[0]),
+                pressure_fr_mpa: mpa(s[1]),
+                pressure_rl_mpa: mpa(s[2]),
+                pressure_rr_mpa: mpa(s[3]),
+            };
+            let _ = self.pressure_tx.send(&m, out);
+        }
+        if self.wss_tx.due(now) {
+            let o = c.omega_radps;
+            let w = |x: f64| x.clamp(0.0, 160.0);
+            let m = WssWheelSpeed {
+                wheel_speed_fl_radps: w(o[0]),
+                wheel_speed_fr_radps: w(o[1]),
+                wheel_speed_rl_radps: w(o[2]),
+                wheel_speed_rr_radps: w(o[3]),
+            };
+            let _ = self.wss_tx.send(&m, out);
+        }
+        if self.hu_tx.due(now) {
+            let m = HuStatus {
+                master_cyl_pressure_mpa: (self.hu.sensors_pa()[4] * 1e-6).clamp(0.0, 20.0),
+                pump_speed_rpm: self.hu.pump_rpm().round().clamp(0.0, 4000.0),
+                accumulator_volume_cm3: (self.hu.accumulator_m3() * 1e6).clamp(0.0, 10.0),
+                simulator_travel_mm: (self.hu.simulator_travel_m() * 1e3).clamp(0.0, 50.0),
+            };
+            let _ = self.hu_tx.send(&m, out);
+        }
+        if self.inv_status_tx.due(now) {
+            let enabled = self.inverter.get().is_some_and(|c| {
+                c.inverter_enable == io::mcu_inverter_cmd::InverterEnable::Enabled
+            });
+            let m = InvStatus {
+                inverter_state: if enabled {
+                    io::inv_status::InverterState::Running
+                } else {
+                    io::inv_status::InverterState::Off
+                },
+                front_trq_act_nm: c.motor_torque_nm[0].clamp(-300.0, 300.0),
+                rear_trq_act_nm: c.motor_torque_nm[1].clamp(-300.0, 300.0),
+                dc_current_a: c.battery_current_a.clamp(-800.0, 800.0),
+            };
+            let _ = self.inv_status_tx.send(&m, out);
+        }
+        if self.inv_speed_tx.due(now) {
+            let rpm = |w: f64| (w * 30.0 / core::f64::consts::PI).clamp(-15_000.0, 15_000.0);
+            let m = InvSpeed {
+                front_motor_speed_rpm: rpm(c.motor_speed_radps[0]),
+                rear_motor_speed_rpm: rpm(c.motor_speed_radps[1]),
+                dc_link_voltage_v: c.battery_voltage_v.clamp(0.0, 1000.0),
+            };
+            let _ = self.inv_speed_tx.send(&m, out);
+        }
+    }
+}
+
+impl Node for World {
+    fn id(&self) -> NodeId {
+        NodeId::Hu
+    }
+
+    fn networks(&self) -> &'static [Network] {
+        NETWORKS
+    }
+
+    fn handle_frame(&mut self, now: Instant, network: Network, frame: &Frame) {
+        self.advance(now);
+        let taken = match network {
+            Network::Io => {
+                self.valve_front.offer(now, frame)
+                    || self.valve_rear.offer(now, frame)
+                    || self.inverter.offer(now, frame)
+            }
+            Network::Vehicle => self.cvt.offer(now, frame),
+        };
+        if taken {
+            self.refresh(now);
+        }
+    }
+
+    fn poll(&mut self, now: Instant, out: &mut Outbox) {
+        self.advance(now);
+        self.refresh(now);
+        self.send(now, out);
+    }
+
+    fn poll_at(&self) -> Instant {
+        [
+            self.bcu_tx.poll_at(),
+            self.tcu_tx.poll_at(),
+            self.pedal_tx.poll_at(),
+            self.speed_tx.poll_at(),
+            self.pressure_tx.poll_at(),
+            self.wss_tx.poll_at(),
+            self.hu_tx.poll_at(),
+            self.inv_status_tx.poll_at(),
+            self.inv_speed_tx.poll_at(),
+        ]
+        .into_iter()
+        .min()
+        .unwrap_or(Instant::ZERO)
+    }
+
+    fn transmits(&self, message: &MessageInfo) -> bool {
+        NODES.contains(&message.transmitter)
+    }
+}
