@@ -264,6 +264,16 @@ impl World {
         &self.hu
     }
 
+    /// The hydraulic unit, to drive it directly (benchmarks, tests).
+    pub fn hydraulics_mut(&mut self) -> &mut HydraulicUnit {
+        &mut self.hu
+    }
+
+    /// The car, to drive it directly (benchmarks, tests).
+    pub fn car_mut(&mut self) -> &mut Car {
+        &mut self.car
+    }
+
     /// The error that stopped the physics, if any.
     pub fn error(&self) -> Option<NonFinite> {
         self.error

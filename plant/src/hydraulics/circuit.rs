@@ -86,6 +86,8 @@ pub struct Circuit {
     pub flows: CircuitFlows,
     /// Steps whose Newton iteration did not converge.
     pub unconverged_steps: u64,
+    /// Newton iterations since start (for profiling).
+    pub newton_iterations: u64,
     /// Fluid balance since start, m³.
     pub totals: FluidTotals,
     supply_compliance: f64,
@@ -120,6 +122,7 @@ impl Circuit {
             accumulator_m3: 0.0,
             flows: CircuitFlows::default(),
             unconverged_steps: 0,
+            newton_iterations: 0,
             totals: FluidTotals::default(),
             supply_compliance: p.pump.supply_volume_m3 / p.fluid.bulk_modulus_pa,
             fluid: p.fluid,
@@ -166,16 +169,30 @@ impl Circuit {
             * (1.0 + p_eq / f.bulk_modulus_pa);
         let from_acc = q_pump.min(self.accumulator_m3 / h).max(0.0);
 
-        let (iso, w0, w1) = (self.isolation, self.wheels[0], self.wheels[1]);
-        let v0 = [w0.volume_m3(), w1.volume_m3()];
+        let (iso_chi, iso_cq) = (self.isolation.perimeter_m(), self.isolation.cq());
+        let chi_in = [
+            self.wheels[0].inlet.perimeter_m(),
+            self.wheels[1].inlet.perimeter_m(),
+        ];
+        let cq_in = [self.wheels[0].inlet.cq(), self.wheels[1].inlet.cq()];
+        let chi_out = [
+            self.wheels[0].outlet.perimeter_m(),
+            self.wheels[1].outlet.perimeter_m(),
+        ];
+        let cq_out = [self.wheels[0].outlet.cq(), self.wheels[1].outlet.cq()];
+        let pv = [&self.wheels[0].pv, &self.wheels[1].pv];
+        let v0 = [
+            pv[0].volume(self.wheels[0].pressure_pa).0,
+            pv[1].volume(self.wheels[1].pressure_pa).0,
+        ];
         let s0 = self.supply_pa;
         let mut ps = s0;
-        let mut pw = [w0.pressure_pa, w1.pressure_pa];
-        let wheels = [w0, w1];
+        let mut pw = [self.wheels[0].pressure_pa, self.wheels[1].pressure_pa];
         let mut converged = false;
         let mut q = CircuitFlows::default();
         for _ in 0..MAX_ITER {
-            let (q_iso, d_iso) = flow(a_iso, iso.perimeter_m(), iso.cq(), master_pa - ps, &f);
+            self.newton_iterations += 1;
+            let (q_iso, d_iso) = flow(a_iso, iso_chi, iso_cq, master_pa - ps, &f);
             let over = ps - pm.relief_pressure_pa;
             let (q_rel, d_rel) = if over > 0.0 {
                 (
@@ -191,17 +208,9 @@ impl Circuit {
             let mut j_kk = [0.0; 2];
             let mut r_k = [0.0; 2];
             for k in 0..2 {
-                let w = &wheels[k];
-                let (q_in, d_in) =
-                    flow(a_in[k], w.inlet.perimeter_m(), w.inlet.cq(), ps - pw[k], &f);
-                let (q_out, d_out) = flow(
-                    a_out[k],
-                    w.outlet.perimeter_m(),
-                    w.outlet.cq(),
-                    pw[k] - p_acc,
-                    &f,
-                );
-                let (v, dv) = w.pv.volume(pw[k]);
+                let (q_in, d_in) = flow(a_in[k], chi_in[k], cq_in[k], ps - pw[k], &f);
+                let (q_out, d_out) = flow(a_out[k], chi_out[k], cq_out[k], pw[k] - p_acc, &f);
+                let (v, dv) = pv[k].volume(pw[k]);
                 r_s += q_in;
                 j_ss += d_in;
                 j_sk[k] = -d_in;

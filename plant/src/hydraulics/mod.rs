@@ -110,6 +110,8 @@ pub struct HydraulicUnit {
     step_index: u64,
     step_us: u64,
     commands: Commands,
+    /// Per-step factors 1 − e^(−h/τ) of the booster, the pump motor and the sensors.
+    decay: [f64; 3],
 }
 
 impl HydraulicUnit {
@@ -133,7 +135,21 @@ impl HydraulicUnit {
             ),
         ];
         let step_us = ((p.numerics.hydraulic_step_s * 1e6).round() as u64).max(1);
+        let h = step_us as f64 * 1e-6;
+        let factor = |tau: f64| {
+            if tau > 0.0 {
+                1.0 - (-h / tau).exp()
+            } else {
+                1.0
+            }
+        };
+        let decay = [
+            factor(p.master.booster_lag_s),
+            factor(p.pump.spin_up_time_constant_s),
+            factor(p.numerics.sensor_lag_s),
+        ];
         HydraulicUnit {
+            decay,
             valve1: Valve::new(Kind::NormallyClosed, p.solenoid, p.simulator_valve),
             front,
             rear,
@@ -282,8 +298,7 @@ impl HydraulicUnit {
         let h = t1 - t0;
         let sub = self.p.numerics.valve_substep_s;
         // Booster and master cylinder: first-order lag (exact for a constant command).
-        let a = 1.0 - (-h / self.p.master.booster_lag_s).exp();
-        self.master_pa += (self.master_cmd_pa - self.master_pa) * a;
+        self.master_pa += (self.master_cmd_pa - self.master_pa) * self.decay[0];
         // Pump motor: first-order spin-up and run-down.
         let target = if self.pump_on {
             self.p.pump.speed_rpm

@@ -163,9 +163,9 @@ params! {
         /// Time constant of the pressure sensors.
         sensor_lag_s: "s", "proposed", Range::NON_NEGATIVE, 1e-3;
         /// Step of the hydraulic network (backward Euler).
-        hydraulic_step_s: "s", "proposed (resolves the PWM period 11.1 ms in 44 steps)", Range::between(1e-6, 2e-3), 2.5e-4;
+        hydraulic_step_s: "s", "proposed (22 steps per 11.1 ms PWM period; the bench figures change by < 0.02 MPa from 0.1 ms, plant/examples/step_study.rs)", Range::between(1e-6, 2e-3), 5e-4;
         /// Sub-step of a valve's coil and spool while it moves.
-        valve_substep_s: "s", "proposed (a tenth of the 0.2–0.5 ms spool travel)", Range::between(1e-7, 1e-4), 1e-5;
+        valve_substep_s: "s", "proposed (about a tenth of the 0.3 ms spool travel; the coil is integrated exactly)", Range::between(1e-7, 1e-4), 2.5e-5;
     }
 }
 

@@ -21,7 +21,7 @@
 //! A valve whose drive is steady, whose current has settled and whose spool
 //! rests on a stop with the force holding it there is not integrated at all.
 
-use super::orifice::{seat_area, seat_perimeter};
+use super::orifice::seat_perimeter;
 use super::params::{SeatParams, SolenoidParams};
 
 const MU0: f64 = 4.0e-7 * core::f64::consts::PI;
@@ -90,12 +90,42 @@ pub struct Valve {
     pwm: Pwm,
     /// Valve drivers powered; when false the coil is de-energised at once.
     enabled: bool,
+    /// At rest under drive `on` (checked at pressure difference `dp`), with this area.
+    rest: Option<(bool, f64, f64)>,
+    /// Constants derived from the parameters once: N² μ0 A_p, the seat hole
+    /// area, eq. 8's area per lift, the seat perimeter.
+    l_const: f64,
+    hole_m2: f64,
+    area_per_lift_m: f64,
+    perimeter: f64,
 }
+
+/// e^(−x) for the small x of a sub-step (x = h/τ ≈ 0.01), by its series to x⁴
+/// (relative error below x⁵/120 ≈ 1e-12 for x < 0.05); `exp` otherwise.
+#[inline]
+fn exp_neg(x: f64) -> f64 {
+    if x < 0.05 {
+        1.0 - x * (1.0 - x / 2.0 * (1.0 - x / 3.0 * (1.0 - x / 4.0)))
+    } else {
+        (-x).exp()
+    }
+}
+
+/// A valve checked to be at rest stays so while the pressure difference it
+/// was checked at moves by less than this, Pa. The margin is large: 0.5 MPa
+/// on the largest seat (1.5 mm) is 0.9 N against the 7 N preload.
+const REST_DP_MARGIN_PA: f64 = 0.5e6;
 
 impl Valve {
     /// A valve at rest, de-energised.
     pub fn new(kind: Kind, sol: SolenoidParams, seat: SeatParams) -> Valve {
+        let d = seat.seat_diameter_m;
+        let r = seat.ball_radius_m;
         Valve {
+            l_const: sol.coil_turns * sol.coil_turns * MU0 * sol.pole_area_m2,
+            hole_m2: core::f64::consts::PI * d * d / 4.0,
+            area_per_lift_m: core::f64::consts::PI * d / r * (r * r - d * d / 4.0).max(0.0).sqrt(),
+            perimeter: seat_perimeter(&seat),
             kind,
             sol,
             seat,
@@ -109,6 +139,7 @@ impl Valve {
                 pending: None,
             },
             enabled: true,
+            rest: None,
         }
     }
 
@@ -167,13 +198,20 @@ impl Valve {
     }
 
     /// Opening area now, m².
+    #[inline]
     pub fn area_m2(&self) -> f64 {
-        seat_area(&self.seat, self.lift_m())
+        // eq. 8, as in `orifice::seat_area`, with its constants precomputed.
+        let lift = self.lift_m();
+        if lift <= 0.0 {
+            0.0
+        } else {
+            (self.area_per_lift_m * lift).min(self.hole_m2)
+        }
     }
 
     /// Wetted perimeter of the opening, m.
     pub fn perimeter_m(&self) -> f64 {
-        seat_perimeter(&self.seat)
+        self.perimeter
     }
 
     /// Maximum flow coefficient.
@@ -191,8 +229,9 @@ impl Valve {
     }
 
     /// N² μ0 A_p: L(x) = c / gap(x).
+    #[inline]
     fn inductance_constant(&self) -> f64 {
-        self.sol.coil_turns * self.sol.coil_turns * MU0 * self.sol.pole_area_m2
+        self.l_const
     }
 
     /// Net force on the armature towards the pole, N.
@@ -200,8 +239,7 @@ impl Valve {
         let g = self.gap(x);
         let fm = 0.5 * i * i * self.inductance_constant() / (g * g);
         let spring = self.sol.spring_preload_n + self.sol.spring_stiffness_n_per_m * x;
-        let seat =
-            core::f64::consts::PI * self.seat.seat_diameter_m * self.seat.seat_diameter_m / 4.0;
+        let seat = self.hole_m2;
         // Pressure across the seat pushes the ball off it: towards opening.
         let hydraulic = match self.kind {
             Kind::NormallyClosed => dp.max(0.0) * seat,
@@ -210,18 +248,81 @@ impl Valve {
         fm - spring + hydraulic - self.sol.damping_ns_per_m * v
     }
 
-    fn settled(&self, on: bool, dp: f64) -> bool {
+    /// With the armature resting on a stop and held there by the net force:
+    /// how long it stays held under this drive (∞ if for good), found from the
+    /// coil's exact exponential. `None` when it is moving or not held.
+    fn hold_time(&self, on: bool, dp: f64) -> Option<f64> {
         if self.v_mps != 0.0 {
-            return false;
+            return None;
+        }
+        let at_rest_side = self.x_m <= 0.0;
+        let at_pole_side = self.x_m >= self.sol.stroke_m;
+        if !(at_rest_side || at_pole_side) {
+            return None;
         }
         let f = self.force(self.current_a, self.x_m, 0.0, dp);
-        if on {
-            let i_ss = self.sol.supply_voltage_v / self.sol.coil_resistance_ohm;
-            (self.current_a - i_ss).abs() <= 1e-9 * i_ss
-                && self.x_m >= self.sol.stroke_m
-                && f >= 0.0
+        let fm = 0.5 * self.current_a * self.current_a * self.inductance_constant()
+            / self.gap(self.x_m).powi(2);
+        // The pull that balances spring and pressure at this stop.
+        let threshold = fm - f;
+        let g = self.gap(self.x_m);
+        let i_star = if threshold > 0.0 {
+            g * (2.0 * threshold / self.inductance_constant()).sqrt()
         } else {
-            self.current_a == 0.0 && self.x_m <= 0.0 && f <= 0.0
+            0.0
+        };
+        let r = self.sol.coil_resistance_ohm;
+        let tau = self.inductance_constant() / g / r;
+        let i_inf = if on {
+            self.sol.supply_voltage_v / r
+        } else {
+            -self.sol.clamp_voltage_v / r
+        };
+        let i0 = self.current_a;
+        let time_to = |target: f64| {
+            let ratio = (target - i_inf) / (i0 - i_inf);
+            if ratio > 0.0 && ratio < 1.0 {
+                -tau * ratio.ln()
+            } else {
+                0.0
+            }
+        };
+        if at_rest_side && f <= 0.0 {
+            // Pulled in once the rising current reaches i*; never if it falls or cannot reach it.
+            if on && i_inf > i_star && i0 < i_star {
+                Some(time_to(i_star))
+            } else if on && i0 >= i_star {
+                Some(0.0)
+            } else {
+                Some(f64::INFINITY)
+            }
+        } else if at_pole_side && f >= 0.0 {
+            // Released once the falling current drops below i*; never while driven.
+            if on || i_star <= 0.0 {
+                Some(f64::INFINITY)
+            } else if i0 <= i_star {
+                Some(0.0)
+            } else if i_inf >= i_star {
+                Some(f64::INFINITY)
+            } else {
+                Some(time_to(i_star))
+            }
+        } else {
+            None
+        }
+    }
+
+    /// The coil current over `dt` with the armature at rest (exact: constant L).
+    fn coil_at_rest(&mut self, dt: f64, on: bool) {
+        let r = self.sol.coil_resistance_ohm;
+        let tau = self.inductance_constant() / self.gap(self.x_m) / r;
+        let decay = (-dt / tau).exp();
+        if on {
+            let i_ss = self.sol.supply_voltage_v / r;
+            self.current_a = i_ss + (self.current_a - i_ss) * decay;
+        } else if self.current_a > 0.0 {
+            let i_inf = -self.sol.clamp_voltage_v / r;
+            self.current_a = (i_inf + (self.current_a - i_inf) * decay).max(0.0);
         }
     }
 
@@ -248,17 +349,51 @@ impl Valve {
     }
 
     /// Integrate `dt` with constant drive; returns ∫ area dt.
+    ///
+    /// While the armature rests on a stop and the force holds it there, only
+    /// the coil current changes, exactly, up to the moment the force lets go
+    /// (or to the end of `dt`); sub-steps are taken only while it moves.
     fn integrate(&mut self, dt: f64, on: bool, dp: f64, substep: f64) -> f64 {
-        if self.settled(on, dp) {
-            return self.area_m2() * dt;
+        if let Some((r_on, r_dp, area)) = self.rest {
+            if r_on == on && (dp - r_dp).abs() < REST_DP_MARGIN_PA {
+                return area * dt;
+            }
         }
-        let n = (dt / substep).ceil().max(1.0);
-        let h = dt / n;
+        self.rest = None;
+        let mut remaining = dt;
         let mut acc = 0.0;
-        for _ in 0..(n as usize) {
+        let mut must_move = false;
+        while remaining > 0.0 {
+            if !must_move {
+                if let Some(hold) = self.hold_time(on, dp) {
+                    let area = self.area_m2();
+                    let adv = hold.min(remaining);
+                    self.coil_at_rest(adv, on);
+                    acc += area * adv;
+                    remaining -= adv;
+                    if hold.is_infinite() {
+                        let i_ss = if on {
+                            self.sol.supply_voltage_v / self.sol.coil_resistance_ohm
+                        } else {
+                            0.0
+                        };
+                        if (self.current_a - i_ss).abs() <= 1e-9 * (1.0 + i_ss) {
+                            self.current_a = i_ss;
+                            self.rest = Some((on, dp, area));
+                        }
+                    }
+                    // The force lets go now: the next sub-step moves the armature.
+                    must_move = true;
+                    continue;
+                }
+            }
+            must_move = false;
+            let h = substep.min(remaining);
             let a0 = self.area_m2();
             self.step(h, on, dp);
-            acc += 0.5 * (a0 + self.area_m2()) * h;
+            let a1 = self.area_m2();
+            acc += 0.5 * (a0 + a1) * h;
+            remaining -= h;
         }
         acc
     }
@@ -275,11 +410,11 @@ impl Valve {
         let i0 = self.current_a;
         if on {
             let i_inf = self.sol.supply_voltage_v / r_eff;
-            self.current_a = i_inf + (i0 - i_inf) * (-h / tau).exp();
+            self.current_a = i_inf + (i0 - i_inf) * exp_neg(h / tau);
         } else if i0 > 0.0 {
             // Clamped: the coil discharges into −U_clamp until the current is zero.
             let i_inf = -self.sol.clamp_voltage_v / r_eff;
-            let i1 = i_inf + (i0 - i_inf) * (-h / tau).exp();
+            let i1 = i_inf + (i0 - i_inf) * exp_neg(h / tau);
             self.current_a = i1.max(0.0);
         } else {
             self.current_a = 0.0;
@@ -448,7 +583,10 @@ mod tests {
             SeatParams::inlet(),
         );
         let a = v.advance(0.0, 0.01, 1e6, 1e-5);
-        let want = seat_area(&SeatParams::inlet(), SolenoidParams::default().stroke_m);
+        let want = crate::hydraulics::orifice::seat_area(
+            &SeatParams::inlet(),
+            SolenoidParams::default().stroke_m,
+        );
         assert!((a - want).abs() <= 1e-12 * want, "{a} vs {want}");
     }
 }
