@@ -1,23 +1,30 @@
-//! `plant`: the plant's nodes on SocketCAN.
+//! `plant`: the physical world and the car's other units on SocketCAN.
 
 use std::process::ExitCode;
 
 use canio::Attach;
 use clap::Parser;
 use dbc::Network;
+use plant::vehicle::{Initial, Road};
+use plant::world::{Driver, PlantParams, World};
 use runtime::Instant;
 
 const EXAMPLES: &str = "\
 Examples:
-  scripts/vcan-up.sh && cargo run -p plant      vehicle network on vcan0, I/O network on vcan1
+  scripts/vcan-up.sh && cargo run -p plant            the car of paper §5.1 on vcan0 and vcan1
+  plant --speed-kmh 40 --brake 0.5:0,4.8:1            paper §5.3's driver: z rises 0.23/s from 0.5 s
+  plant --mu 0.15 --speed-kmh 70                      on a slippery road
+  plant --params my-car.toml                          override any parameter (see plant/src/*/params.rs)
+  plant --restbus                                     only the DBC start values, no physics
 
-Sends the messages of BCU, TCU, SNS (vehicle network) and HU, WSS, INV (I/O
-network) at their DBC cycle times. Until the physical model lands, the values
-are the DBC start values (a restbus).
+Sends BCU_Status, TCU_Status, SNS_Pedal, SNS_Speed (vehicle network) and HU_WheelPressure,
+WSS_WheelSpeed, HU_Status, INV_Status, INV_Speed (I/O network) at their DBC cycle times;
+takes HCU_ValveDriveFront/Rear, MCU_InverterCmd and VCU_CvtCmd. When a command stops
+arriving, the hardware fail-safe applies (valves de-energised, zero motor torque, CVT holds).
 
-Exit codes: 0 stopped by a signal, 1 a CAN interface failed, 2 bad usage.";
+Exit codes: 0 stopped by a signal, 1 a CAN interface failed, 2 bad usage or a bad parameter file.";
 
-/// The plant (hydraulics, car, battery, sensors) of the ehb-emu brake emulator.
+/// The plant (hydraulics, car, battery, driver) of the ehb-emu brake emulator.
 #[derive(Debug, Parser)]
 #[command(version, about, after_help = EXAMPLES)]
 struct Args {
@@ -27,6 +34,27 @@ struct Args {
     /// SocketCAN interface of the hardware I/O network.
     #[arg(long, default_value_t = Network::Io.info().default_interface.to_string())]
     io_iface: String,
+    /// Initial vehicle speed, km/h.
+    #[arg(long, default_value_t = 60.0, value_parser = parse_speed)]
+    speed_kmh: f64,
+    /// Initial state of charge, 0..1.
+    #[arg(long, default_value_t = 0.7, value_parser = parse_fraction)]
+    soc: f64,
+    /// Initial CVT ratio.
+    #[arg(long, default_value_t = 1.55)]
+    cvt: f64,
+    /// Road adhesion under every wheel, 0 < μ ≤ 2.
+    #[arg(long, default_value_t = 0.8, value_parser = parse_mu)]
+    mu: f64,
+    /// Driver's braking strength as TIME:Z points, linear between them (default: paper §5.1, z rises 0.1/s from 0.5 s).
+    #[arg(long, default_value = "0:0,0.5:0,10.5:1", value_parser = parse_profile)]
+    brake: Driver,
+    /// A TOML file overriding any subset of the parameters.
+    #[arg(long)]
+    params: Option<std::path::PathBuf>,
+    /// Send only the DBC start values (a restbus), no physics.
+    #[arg(long)]
+    restbus: bool,
     /// More log output (-v debug, -vv trace). RUST_LOG overrides.
     #[arg(short, long, action = clap::ArgAction::Count)]
     verbose: u8,
@@ -35,21 +63,118 @@ struct Args {
     quiet: bool,
 }
 
+fn parse_speed(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("{s:?} is not a number"))?;
+    if (0.0..=250.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err("the speed must lie in 0..250 km/h".into())
+    }
+}
+
+fn parse_fraction(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("{s:?} is not a number"))?;
+    if (0.0..=1.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err("the value must lie in 0..1".into())
+    }
+}
+
+fn parse_mu(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("{s:?} is not a number"))?;
+    if v > 0.0 && v <= 2.0 {
+        Ok(v)
+    } else {
+        Err("μ must lie in (0, 2]".into())
+    }
+}
+
+fn parse_profile(s: &str) -> Result<Driver, String> {
+    let mut points = Vec::new();
+    for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let (t, z) = part
+            .split_once(':')
+            .ok_or_else(|| format!("{part:?} is not TIME:Z"))?;
+        let t: f64 = t
+            .trim()
+            .parse()
+            .map_err(|_| format!("time {t:?} is not a number"))?;
+        let z: f64 = z
+            .trim()
+            .parse()
+            .map_err(|_| format!("braking strength {z:?} is not a number"))?;
+        if !t.is_finite() || t < 0.0 {
+            return Err(format!("time {t} must be a number ≥ 0"));
+        }
+        if !(0.0..=1.5).contains(&z) {
+            return Err(format!("braking strength {z} must lie in 0..1.5"));
+        }
+        if points.last().is_some_and(|&(tp, _)| t <= tp) {
+            return Err(format!(
+                "times must increase ({t} after {})",
+                points.last().map_or(0.0, |p: &(f64, f64)| p.0)
+            ));
+        }
+        points.push((t, z));
+    }
+    if points.is_empty() {
+        return Err("give at least one TIME:Z point".into());
+    }
+    Ok(Driver { points })
+}
+
 fn main() -> ExitCode {
     let args = Args::parse();
     canio::init_logging(args.verbose, args.quiet);
-    let mut node = plant::stand_in(Instant::ZERO);
-    canio::main_loop(
-        &mut node,
-        &[
-            Attach {
-                network: Network::Vehicle,
-                iface: args.iface,
-            },
-            Attach {
-                network: Network::Io,
-                iface: args.io_iface,
-            },
-        ],
-    )
+    let attach = [
+        Attach {
+            network: Network::Vehicle,
+            iface: args.iface.clone(),
+        },
+        Attach {
+            network: Network::Io,
+            iface: args.io_iface.clone(),
+        },
+    ];
+    if args.restbus {
+        let mut node = plant::stand_in(Instant::ZERO);
+        return canio::main_loop(&mut node, &attach);
+    }
+    let mut params = PlantParams::paper();
+    if let Some(path) = &args.params {
+        let name = path.display().to_string();
+        let text = match std::fs::read_to_string(path) {
+            Ok(t) => t,
+            Err(e) => {
+                eprintln!("error: cannot read the parameter file {name}: {e}");
+                return ExitCode::from(2);
+            }
+        };
+        if let Err(e) = params.apply_toml(&text, &name) {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    }
+    let init = Initial {
+        speed_mps: args.speed_kmh / 3.6,
+        soc: args.soc,
+        cvt_ratio: args.cvt,
+    };
+    tracing::info!(
+        speed_kmh = args.speed_kmh,
+        soc = args.soc,
+        mu = args.mu,
+        "plant starting"
+    );
+    let mut node = World::new(
+        Instant::ZERO,
+        params,
+        init,
+        Road::uniform(args.mu),
+        args.brake,
+        0,
+        0.0,
+    );
+    canio::main_loop(&mut node, &attach)
 }

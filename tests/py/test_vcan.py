@@ -122,3 +122,33 @@ def test_recorder_log_replays_with_canplayer(replay):
         got = [(m.channel, m.arbitration_id, bytes(m.data)) for m in can.CanutilsLogReader(str(out / f"replay-{iface}.log"))]
         # Every frame, in order: canplayer paces the replay at the recorded times, so nothing is dropped.
         assert got == want, f"{iface}: {len(got)} of {len(want)} frames came back"
+
+
+@pytest.fixture(scope="module")
+def all_nodes(root, tmp_path_factory):
+    out = tmp_path_factory.mktemp("vcan-all")
+    subprocess.run(["cargo", "build", "--release", "-q", "-p", "vcu", "-p", "hcu", "-p", "mcu", "-p", "plant"], cwd=root, check=True)
+    r = subprocess.run([str(root / "scripts" / "vcan-run.sh"), str(root / "tests" / "vcan" / "all-nodes.sh"), str(out)],
+                       cwd=root, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr + r.stdout
+    return out
+
+
+def test_four_processes_talk_only_dbc_frames(root, all_nodes):
+    """Every message of both DBCs is on its bus from its own process, decodes, at its period."""
+    assert (all_nodes / "all.exit").read_text().split()[-1] == "0", "every process stopped cleanly on SIGINT"
+    for iface, name in [("vcan0", "vehicle.dbc"), ("vcan1", "io.dbc")]:
+        db = cantools.database.load_file(str(root / "dbc" / name))
+        frames = list(can.CanutilsLogReader(str(all_nodes / f"all-{iface}.log")))
+        by_id = {}
+        for f in frames:
+            by_id.setdefault(f.arbitration_id, []).append(f)
+        assert set(by_id) == {m.frame_id for m in db.messages}, f"{iface}: foreign or missing IDs"
+        for m in db.messages:
+            got = by_id[m.frame_id]
+            for f in got:
+                db.decode_message(m.frame_id, bytes(f.data), decode_choices=False)
+            periods = [b.timestamp - a.timestamp for a, b in zip(got, got[1:])]
+            median = statistics.median(periods)
+            want = m.cycle_time / 1000.0
+            assert abs(median - want) <= PERIOD_TOLERANCE * want, f"{m.name}: median {median * 1000:.2f} ms"
