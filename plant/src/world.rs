@@ -295,6 +295,19 @@ impl World {
         (g * z / self.brake_gain_n_per_pa) / self.pedal_gain_pa_per_n
     }
 
+    /// Pedal travel of a static, conventional application at braking strength z, m:
+    /// the fluid the four calipers take at the master-cylinder pressure that
+    /// brakes the car at z, over the bore, times the lever ratio. The stroke
+    /// simulator is sized to give the same travel in the decoupled mode.
+    pub fn static_pedal_travel_m(&self, z: f64) -> f64 {
+        let g = self.car.params().body.mass_kg * self.car.params().body.gravity_mps2;
+        let p = g * z.max(0.0) / self.brake_gain_n_per_pa;
+        let v: f64 = self.hu.front.wheels.iter().chain(self.hu.rear.wheels.iter()).map(|w| w.volume_at_m3(p)).sum();
+        let m = &self.hu.params().master;
+        let area = core::f64::consts::PI * m.diameter_m * m.diameter_m / 4.0;
+        v / area * m.pedal_ratio
+    }
+
     /// Pedal travel now, m.
     pub fn pedal_travel_m(&self) -> f64 {
         let m = &self.hu.params().master;

@@ -41,6 +41,11 @@ impl Wheel {
     pub fn volume_m3(&self) -> f64 {
         self.pv.volume(self.pressure_pa).0
     }
+
+    /// Fluid volume the caliper and hose take at `pressure_pa`, m³.
+    pub fn volume_at_m3(&self, pressure_pa: f64) -> f64 {
+        self.pv.volume(pressure_pa).0
+    }
 }
 
 /// Flows of the last step, m³/s (means over the step).
