@@ -10,9 +10,20 @@
 //! - Values read from the inverters are forwarded only while valid; a stale
 //!   source means the vehicle-network message is not sent.
 //!
+//! Normal operation: the VCU's torque targets, limited per motor by
+//! [`limits::available`] (peak torque, then peak power; battery charge
+//! allowed and charging power; fade below 20 km/h), go to the inverters;
+//! the available torque is reported to the VCU.
+//!
+//! Degraded: when `VCU_MotorCmd` is lost, the torque command ramps to zero
+//! (`loss_ramp_nm_per_s`). Without valid inverter feedback or battery status
+//! no regeneration is offered.
+//!
 //! Safe state (documented in the README): inverters disabled, zero torque,
-//! no regenerative torque offered (`McuState` Fault, `RegenLimitReason`
-//! Fault). Until the regeneration limits land, the MCU stays in it.
+//! no regenerative torque offered (`McuState` Fault, `RegenLimitReason` Fault):
+//! the inverters' status is not valid.
+
+pub mod limits;
 
 use dbc::io::{mcu_inverter_cmd, InvSpeed, InvStatus, McuInverterCmd};
 use dbc::vehicle::{
@@ -36,14 +47,27 @@ pub struct Mcu {
     speed_tx: Tx<McuMotorSpeed>,
     inverter_tx: Tx<McuInverterCmd>,
     unknown: u64,
+    params: limits::McuParams,
+    command_nm: [f64; 2],
+    available: Option<limits::Available>,
+    last_poll: Option<Instant>,
 }
 
 const NETWORKS: &[Network] = &[Network::Vehicle, Network::Io];
 
 impl Mcu {
-    /// An MCU starting at `start`.
+    /// An MCU with the default calibration, starting at `start`.
     pub fn new(start: Instant) -> Mcu {
+        Mcu::with_params(start, limits::McuParams::default())
+    }
+
+    /// An MCU with calibration `params`.
+    pub fn with_params(start: Instant, params: limits::McuParams) -> Mcu {
         Mcu {
+            params,
+            command_nm: [0.0; 2],
+            available: None,
+            last_poll: None,
             vcu_cmd: Rx::new(start),
             battery: Rx::new(start),
             speed: Rx::new(start),
@@ -75,6 +99,60 @@ impl Mcu {
     /// Frames with IDs no DBC defines.
     pub fn unknown(&self) -> u64 {
         self.unknown
+    }
+
+    /// The torque commands sent to the inverters (front, rear), N·m.
+    pub fn command_nm(&self) -> [f64; 2] {
+        self.command_nm
+    }
+
+    /// One control step: limits, then the inverter command.
+    fn control(&mut self, dt: f64) -> McuInverterCmd {
+        let (Some(_inv), Some(speed)) = (self.inv_status.get(), self.inv_speed.get()) else {
+            self.available = None;
+            self.command_nm = [0.0; 2];
+            return Self::safe_inverter_cmd();
+        };
+        let rpm = core::f64::consts::PI / 30.0;
+        let omega = [
+            speed.front_motor_speed_rpm * rpm,
+            speed.rear_motor_speed_rpm * rpm,
+        ];
+        let v_kmh = self.speed.get().map_or(0.0, |s| s.vehicle_speed_kmh);
+        let charge = self.battery.get().and_then(|b| {
+            (b.charge_allowed == dbc::vehicle::bcu_status::ChargeAllowed::Allowed)
+                .then_some(b.charge_power_limit_kw * 1000.0)
+        });
+        let avail = limits::available(&self.params, omega, v_kmh, charge);
+        self.available = Some(avail);
+        let p = &self.params;
+        let target = match self.vcu_cmd.get() {
+            Some(c) if c.regen_enable == dbc::vehicle::vcu_motor_cmd::RegenEnable::Enabled => [
+                c.front_motor_trq_tgt_nm
+                    .clamp(-avail.front_nm, p.front_peak_torque_nm),
+                c.rear_motor_trq_tgt_nm
+                    .clamp(-avail.rear_nm, p.rear_peak_torque_nm),
+            ],
+            Some(_) => [0.0, 0.0],
+            None => {
+                // Command lost: ramp to zero.
+                let step = p.loss_ramp_nm_per_s * dt;
+                [
+                    self.command_nm[0] - self.command_nm[0].clamp(-step, step),
+                    self.command_nm[1] - self.command_nm[1].clamp(-step, step),
+                ]
+            }
+        };
+        self.command_nm = target;
+        McuInverterCmd {
+            inverter_enable: if target != [0.0, 0.0] || self.vcu_cmd.get().is_some() {
+                mcu_inverter_cmd::InverterEnable::Enabled
+            } else {
+                mcu_inverter_cmd::InverterEnable::Disabled
+            },
+            front_trq_cmd_nm: target[0],
+            rear_trq_cmd_nm: target[1],
+        }
     }
 
     /// The inverter command of the safe state: disabled, zero torque.
@@ -129,13 +207,28 @@ impl Node for Mcu {
                 None => {}
             }
         }
+        let dt = self
+            .last_poll
+            .map_or(0.01, |t| now.saturating_since(t).as_secs_f64());
+        self.last_poll = Some(now);
         if self.inverter_tx.due(now) {
-            let _ = self.inverter_tx.send(&Self::safe_inverter_cmd(), out);
+            let cmd = self.control(dt);
+            let _ = self.inverter_tx.send(&cmd, out);
         }
         if self.status_tx.due(now) {
             if let Some(inv) = self.inv_status.get() {
+                let limited = self.vcu_cmd.get().is_some_and(|c| {
+                    (c.front_motor_trq_tgt_nm - self.command_nm[0]).abs() > 0.5
+                        || (c.rear_motor_trq_tgt_nm - self.command_nm[1]).abs() > 0.5
+                });
                 let m = McuStatus {
-                    mcu_state: mcu_status::McuState::Fault,
+                    mcu_state: if self.available.is_none() {
+                        mcu_status::McuState::Fault
+                    } else if limited {
+                        mcu_status::McuState::Derated
+                    } else {
+                        mcu_status::McuState::Ready
+                    },
                     vcu_cmd_valid: if self.vcu_cmd.get().is_some() {
                         mcu_status::VcuCmdValid::Valid
                     } else {
@@ -148,10 +241,24 @@ impl Node for Mcu {
             }
         }
         if self.regen_tx.due(now) {
-            let m = McuRegenAvail {
-                regen_limit_reason: mcu_regen_avail::RegenLimitReason::Fault,
-                front_regen_trq_max_nm: 0.0,
-                rear_regen_trq_max_nm: 0.0,
+            use mcu_regen_avail::RegenLimitReason as R;
+            let m = match self.available {
+                Some(a) => McuRegenAvail {
+                    regen_limit_reason: match a.limit {
+                        limits::Limit::None => R::None,
+                        limits::Limit::MotorTorque => R::MotorTorque,
+                        limits::Limit::MotorPower => R::MotorPower,
+                        limits::Limit::Battery => R::Battery,
+                        limits::Limit::LowSpeed => R::LowSpeed,
+                    },
+                    front_regen_trq_max_nm: a.front_nm.clamp(0.0, 300.0),
+                    rear_regen_trq_max_nm: a.rear_nm.clamp(0.0, 300.0),
+                },
+                None => McuRegenAvail {
+                    regen_limit_reason: R::Fault,
+                    front_regen_trq_max_nm: 0.0,
+                    rear_regen_trq_max_nm: 0.0,
+                },
             };
             let _ = self.regen_tx.send(&m, out);
         }

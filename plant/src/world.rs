@@ -302,7 +302,14 @@ impl World {
     pub fn static_pedal_travel_m(&self, z: f64) -> f64 {
         let g = self.car.params().body.mass_kg * self.car.params().body.gravity_mps2;
         let p = g * z.max(0.0) / self.brake_gain_n_per_pa;
-        let v: f64 = self.hu.front.wheels.iter().chain(self.hu.rear.wheels.iter()).map(|w| w.volume_at_m3(p)).sum();
+        let v: f64 = self
+            .hu
+            .front
+            .wheels
+            .iter()
+            .chain(self.hu.rear.wheels.iter())
+            .map(|w| w.volume_at_m3(p))
+            .sum();
         let m = &self.hu.params().master;
         let area = core::f64::consts::PI * m.diameter_m * m.diameter_m / 4.0;
         v / area * m.pedal_ratio
@@ -468,8 +475,9 @@ impl World {
         }
         if self.pedal_tx.due(now) {
             let travel_mm = (self.pedal_travel_m() * 1e3).clamp(0.0, 150.0);
+            // The brake-light switch closes at the pedal's first movement (proposed: 0.2 mm at the pad).
             let m = SnsPedal {
-                brake_switch: if travel_mm > 1.0 {
+                brake_switch: if travel_mm > 0.2 {
                     vehicle::sns_pedal::BrakeSwitch::Pressed
                 } else {
                     vehicle::sns_pedal::BrakeSwitch::Released

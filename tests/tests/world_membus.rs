@@ -14,12 +14,12 @@ fn conventional_driver() -> Driver {
 }
 
 #[test]
-fn master_cylinder_brakes_the_car_to_a_stop_through_the_safe_states() {
-    // VCU in its safe state (conventional), HCU conventional: valves de-energised, the pedal
-    // pressure reaches the wheels through the master cylinder: the hardware fail-safe path.
+fn with_a_full_battery_the_master_cylinder_brakes_the_car() {
+    // SOC above the VCU's limit: conventional mode; the HCU keeps the valves de-energised and
+    // the pedal pressure reaches the wheels through the master cylinder (the fail-safe path).
     let init = Initial {
         speed_mps: 40.0 / 3.6,
-        soc: 0.7,
+        soc: 0.95,
         cvt_ratio: 1.55,
     };
     let mut world = World::new(

@@ -9,14 +9,21 @@
 //! Architecture invariants:
 //! - No IO and no clock: [`Vcu`] is driven through [`runtime::Node`].
 //! - Parse, decide, emit: [`Inputs`] (validated values from the bus) →
-//!   [`decide`] (a plain function) → [`Outputs`] → the DBC's typed messages.
-//! - An input that is not valid is `None` in [`Inputs`]; [`decide`] uses its
-//!   documented substitute.
+//!   [`Strategy::step`] (plain functions of [`strategy`]) → [`Outputs`] → the
+//!   DBC's typed messages.
+//! - An input that is not valid is `None` in [`Inputs`]; the strategy uses its
+//!   documented substitute:
+//!   - pedal, speed or HCU status invalid: conventional mode (the safe state);
+//!   - battery status invalid, or charge not allowed: conventional mode;
+//!   - MCU status or available torque invalid: no regenerative request, the
+//!     whole demand goes to the hydraulics (regenerative = pressure-coordinated mode);
+//!   - transmission status invalid: no front-motor regeneration (the ratio is unknown).
 //!
-//! Until the control strategy lands, [`decide`] gives the VCU's safe state
-//! in every case: conventional mode, mode valves de-energised (the master
-//! cylinder brakes the car), pump off, no motor torque, no regeneration, CVT
-//! target holding the actual ratio.
+//! The safe state ([`safe_outputs`]): conventional mode, mode valves
+//! de-energised (the master cylinder brakes the car), pump off, no motor
+//! torque, no regeneration, CVT target holding the actual ratio.
+
+pub mod strategy;
 
 use dbc::vehicle::{
     vcu_brake_cmd, vcu_motor_cmd, vcu_status, BcuStatus, HcuStatus, HcuWheelPressure,
@@ -92,9 +99,159 @@ pub fn safe_outputs(inputs: &Inputs) -> Outputs {
     }
 }
 
-/// The control step: inputs to outputs.
-pub fn decide(inputs: &Inputs) -> Outputs {
-    safe_outputs(inputs)
+/// What the strategy decided in its last step, for reports and tests.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Decision {
+    /// Braking mode.
+    pub mode: strategy::Mode,
+    /// Braking strength read from the pedal.
+    pub z: f64,
+    /// Force split at the tyres, after the shortfall of the motors moved to the hydraulics.
+    pub forces: strategy::Distribution,
+    /// Fraction of the regenerative force still allowed (falls to 0 once ABS acts).
+    pub regen_scale: f64,
+}
+
+/// The braking strategy with its state (mode, regeneration withdrawal).
+#[derive(Clone, Debug)]
+pub struct Strategy {
+    params: strategy::VcuParams,
+    mode: strategy::Mode,
+    regen_scale: f64,
+    decoupled: bool,
+    last: Option<Decision>,
+}
+
+impl Strategy {
+    /// In the conventional mode, regeneration allowed.
+    pub fn new(params: strategy::VcuParams) -> Strategy {
+        Strategy {
+            params,
+            mode: strategy::Mode::Conventional(strategy::ConventionalReason::Released),
+            regen_scale: 1.0,
+            decoupled: false,
+            last: None,
+        }
+    }
+
+    /// The calibration.
+    pub fn params(&self) -> &strategy::VcuParams {
+        &self.params
+    }
+
+    /// The last decision.
+    pub fn last(&self) -> Option<Decision> {
+        self.last
+    }
+
+    /// One control step of `dt` seconds.
+    pub fn step(&mut self, i: &Inputs, dt: f64) -> Outputs {
+        use strategy::*;
+        let p = &self.params;
+        let z = i.pedal.map_or(0.0, |m| pedal_to_z(p, m.pedal_travel_mm));
+        let speed_mps = i.speed.map_or(0.0, |s| s.vehicle_speed_kmh / 3.6);
+        let cvt_act = i.transmission.map(|t| t.cvt_ratio_act);
+        let abs_active = i
+            .hcu
+            .is_some_and(|h| h.abs_active == dbc::vehicle::hcu_status::AbsActive::Active);
+        let mode_inputs = ModeInputs {
+            z,
+            speed_kmh: speed_mps * 3.6,
+            soc: i.battery.map(|b| b.soc_pct / 100.0),
+            charge_allowed: i.battery.is_some_and(|b| {
+                b.charge_allowed == dbc::vehicle::bcu_status::ChargeAllowed::Allowed
+            }),
+            inputs_valid: i.pedal.is_some() && i.speed.is_some() && i.hcu.is_some(),
+            brake_switch: i
+                .pedal
+                .is_some_and(|m| m.brake_switch == dbc::vehicle::sns_pedal::BrakeSwitch::Pressed),
+        };
+        let mode = self.mode.next(&mode_inputs, p);
+        if mode != self.mode {
+            tracing::info!(node = "VCU", from = ?self.mode, to = ?mode, z, speed_kmh = speed_mps * 3.6, "braking mode");
+            self.mode = mode;
+        }
+        // Regeneration is withdrawn gradually once ABS acts, and allowed again after a release.
+        if abs_active {
+            self.regen_scale = (self.regen_scale - dt / p.regen_withdraw_s.max(1e-3)).max(0.0);
+        } else if z <= p.z_release && !mode_inputs.brake_switch {
+            self.regen_scale = 1.0;
+        }
+        // Regenerative force the motors can give at the tyres now.
+        let (front_max, rear_max) = match i.regen {
+            Some(r) => (
+                cvt_act.map_or(0.0, |c| r.front_regen_trq_max_nm * p.front_force_per_nm(c)),
+                r.rear_regen_trq_max_nm * p.rear_force_per_nm(),
+            ),
+            None => (0.0, 0.0),
+        };
+        let (front_max, rear_max) = (front_max * self.regen_scale, rear_max * self.regen_scale);
+        let d = distribute(p, mode, z, front_max, rear_max);
+        let regenerative = mode == Mode::Regenerative;
+        // The mode valves: decoupled in the regenerative mode, and kept decoupled until the
+        // brake is released once an application started decoupled, so that the pedal does not
+        // kick back when the calipers (pressurised by the pump) meet the master cylinder again.
+        // Invalid inputs always return to the master cylinder.
+        let pressed = z > p.z_release || mode_inputs.brake_switch;
+        let decoupled = regenerative || (self.decoupled && mode_inputs.inputs_valid && pressed);
+        self.decoupled = decoupled;
+        let front_trq = if regenerative {
+            cvt_act.map_or(0.0, |c| -d.front_motor_n / p.front_force_per_nm(c))
+        } else {
+            0.0
+        };
+        let rear_trq = if regenerative {
+            -d.rear_motor_n / p.rear_force_per_nm()
+        } else {
+            0.0
+        };
+        let cap = |f: f64| f.clamp(0.0, 30_000.0);
+        let outputs = Outputs {
+            brake: VcuBrakeCmd {
+                brake_mode: if regenerative {
+                    vcu_brake_cmd::BrakeMode::Regenerative
+                } else {
+                    vcu_brake_cmd::BrakeMode::Conventional
+                },
+                mode_valve_cmd: if decoupled {
+                    vcu_brake_cmd::ModeValveCmd::Decoupled
+                } else {
+                    vcu_brake_cmd::ModeValveCmd::MasterCylinder
+                },
+                pump_cmd: if decoupled {
+                    vcu_brake_cmd::PumpCmd::On
+                } else {
+                    vcu_brake_cmd::PumpCmd::Off
+                },
+                front_hyd_force_tgt_n: cap(d.front_hydraulic_n),
+                rear_hyd_force_tgt_n: cap(d.rear_hydraulic_n),
+                brake_strength_req: z.clamp(0.0, 1.0),
+                clutch_cmd: vcu_brake_cmd::ClutchCmd::Disengaged,
+            },
+            motor: VcuMotorCmd {
+                regen_enable: if regenerative {
+                    vcu_motor_cmd::RegenEnable::Enabled
+                } else {
+                    vcu_motor_cmd::RegenEnable::Disabled
+                },
+                front_motor_trq_tgt_nm: front_trq.clamp(-300.0, 300.0),
+                rear_motor_trq_tgt_nm: rear_trq.clamp(-300.0, 300.0),
+            },
+            cvt: VcuCvtCmd {
+                cvt_ratio_tgt: cvt_target(p, speed_mps)
+                    .or(cvt_act)
+                    .unwrap_or_else(cvt_ratio_default)
+                    .clamp(0.4, 2.6),
+            },
+        };
+        self.last = Some(Decision {
+            mode,
+            z,
+            forces: d,
+            regen_scale: self.regen_scale,
+        });
+        outputs
+    }
 }
 
 /// The VCU's received messages and their health.
@@ -177,12 +334,21 @@ pub struct Vcu {
     counters: VcuCounters,
     outputs: Option<Outputs>,
     ever_all_valid: bool,
+    strategy: Strategy,
+    last_poll: Option<Instant>,
 }
 
 impl Vcu {
-    /// A VCU whose first transmissions and input timeouts start at `start`.
+    /// A VCU with the default calibration; first transmissions and input timeouts start at `start`.
     pub fn new(start: Instant) -> Vcu {
+        Vcu::with_params(start, strategy::VcuParams::default())
+    }
+
+    /// A VCU with calibration `params`.
+    pub fn with_params(start: Instant, params: strategy::VcuParams) -> Vcu {
         Vcu {
+            strategy: Strategy::new(params),
+            last_poll: None,
             rx: Receivers::new(start),
             brake_tx: Tx::new(start),
             motor_tx: Tx::new(start),
@@ -192,6 +358,11 @@ impl Vcu {
             outputs: None,
             ever_all_valid: false,
         }
+    }
+
+    /// The strategy's last decision.
+    pub fn decision(&self) -> Option<Decision> {
+        self.strategy.last()
     }
 
     /// Input counters.
@@ -281,9 +452,12 @@ impl Vcu {
             } else {
                 SnsInputsValid::Invalid
             },
-            // The safe state requests no braking force of its own: the master cylinder brakes.
-            brake_force_req_n: 0.0,
-            regen_force_req_n: 0.0,
+            brake_force_req_n: self.strategy.last().map_or(0.0, |d| {
+                (d.z * self.strategy.params().weight_n()).clamp(0.0, 30_000.0)
+            }),
+            regen_force_req_n: self.strategy.last().map_or(0.0, |d| {
+                (d.forces.front_motor_n + d.forces.rear_motor_n).clamp(0.0, 30_000.0)
+            }),
             rx_reject_count: self.counters.rejected.min(65_535) as f64,
         }
     }
@@ -326,7 +500,11 @@ impl Node for Vcu {
     fn poll(&mut self, now: Instant, out: &mut Outbox) {
         self.update_health(now);
         let inputs = self.rx.inputs();
-        let outputs = decide(&inputs);
+        let dt = self
+            .last_poll
+            .map_or(0.01, |t| now.saturating_since(t).as_secs_f64());
+        self.last_poll = Some(now);
+        let outputs = self.strategy.step(&inputs, dt);
         let status = self.status(&inputs);
         if status.vcu_state == vcu_status::VcuState::Run {
             self.ever_all_valid = true;

@@ -338,7 +338,15 @@ impl Car {
 
         // CVT ratio: rate-limited towards its target.
         let max_step = dl.cvt_rate_per_s * h;
+        let cvt0 = self.cvt_ratio;
         self.cvt_ratio += (self.cvt_target - self.cvt_ratio).clamp(-max_step, max_step);
+        // Changing the ratio changes the front rotor's speed at the same wheel speed; the power
+        // for that, J_m i ω_w² di/dt, comes from the front wheels as a torque J_m i ω_w di/dt.
+        let fd = dl.front_final_drive_ratio;
+        let (i0, i1) = (cvt0 * fd, self.cvt_ratio * fd);
+        let omega_front = 0.5 * (self.omega_radps[0] + self.omega_radps[1]);
+        let t_ratio_change =
+            p.front_motor.inertia_kgm2 * 0.5 * (i0 + i1) * omega_front * (i1 - i0) / h;
 
         // Motors: first-order torque response towards the limited command.
         let limits = |m: &MotorParams, omega: f64| {
@@ -395,9 +403,10 @@ impl Car {
             eta_r,
             self.motor_speed_radps[1],
         );
+        let t_front = t_front_axle - t_ratio_change;
         let drive = [
-            0.5 * t_front_axle,
-            0.5 * t_front_axle,
+            0.5 * t_front,
+            0.5 * t_front,
             0.5 * t_rear_axle,
             0.5 * t_rear_axle,
         ];

@@ -1,0 +1,168 @@
+//! Torque limits of the two motors (paper Table 1, model-notes.md).
+//!
+//! Regenerative (braking) torque is limited by the motor (constant torque
+//! up to base speed, then constant power), by the battery (charge allowed,
+//! charging power limit) and faded out at low vehicle speed. Control laws
+//! only: values in, limits out.
+
+/// Calibration of the MCU.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct McuParams {
+    /// Front motor peak torque, N·m. Proposed (130–135, model-notes.md).
+    pub front_peak_torque_nm: f64,
+    /// Front motor peak power, W. Table 1 (28 kW).
+    pub front_peak_power_w: f64,
+    /// Rear motor peak torque, N·m. Proposed.
+    pub rear_peak_torque_nm: f64,
+    /// Rear motor peak power, W. Table 1 (27 kW).
+    pub rear_peak_power_w: f64,
+    /// Vehicle speed below which no regeneration is offered, km/h. Proposed (5, model-notes.md).
+    pub fade_end_kmh: f64,
+    /// Vehicle speed below which regeneration fades linearly, km/h. Proposed (20, model-notes.md; paper §5.1).
+    pub fade_start_kmh: f64,
+    /// Electrical/mechanical efficiency assumed for the battery limit, generating, 1. Proposed (0.85–0.88).
+    pub generating_efficiency: f64,
+    /// Rate at which torque ramps to zero when the VCU's command is lost, N·m/s. Proposed.
+    pub loss_ramp_nm_per_s: f64,
+}
+
+impl Default for McuParams {
+    fn default() -> Self {
+        McuParams {
+            front_peak_torque_nm: 130.0,
+            front_peak_power_w: 28_000.0,
+            rear_peak_torque_nm: 135.0,
+            rear_peak_power_w: 27_000.0,
+            fade_end_kmh: 5.0,
+            fade_start_kmh: 20.0,
+            generating_efficiency: 0.87,
+            loss_ramp_nm_per_s: 500.0,
+        }
+    }
+}
+
+/// What limits the regenerative torque most (the DBC's `RegenLimitReason`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Limit {
+    /// Nothing below the motor's peak torque.
+    None,
+    /// Peak torque.
+    MotorTorque,
+    /// Peak power above base speed.
+    MotorPower,
+    /// Battery: charge not allowed or charging power limit.
+    Battery,
+    /// Low vehicle speed (fade).
+    LowSpeed,
+}
+
+/// Regenerative torque available now, magnitudes (front, rear), N·m.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Available {
+    /// Front motor.
+    pub front_nm: f64,
+    /// Rear motor.
+    pub rear_nm: f64,
+    /// What limits them most.
+    pub limit: Limit,
+}
+
+/// Fade factor k(v) = clamp((v − v_end) / (v_start − v_end), 0, 1).
+pub fn fade(p: &McuParams, speed_kmh: f64) -> f64 {
+    ((speed_kmh - p.fade_end_kmh) / (p.fade_start_kmh - p.fade_end_kmh).max(1e-6)).clamp(0.0, 1.0)
+}
+
+fn motor_limit(peak_nm: f64, peak_w: f64, omega: f64) -> (f64, Limit) {
+    let by_power = if omega.abs() > 1e-3 {
+        peak_w / omega.abs()
+    } else {
+        f64::INFINITY
+    };
+    if by_power < peak_nm {
+        (by_power, Limit::MotorPower)
+    } else {
+        (peak_nm, Limit::MotorTorque)
+    }
+}
+
+/// Available regenerative torque at motor speeds `omega` (rad/s), vehicle
+/// speed `speed_kmh`, and the battery's `charge_limit_w` (None: charge not allowed).
+pub fn available(
+    p: &McuParams,
+    omega: [f64; 2],
+    speed_kmh: f64,
+    charge_limit_w: Option<f64>,
+) -> Available {
+    let (f, lf) = motor_limit(p.front_peak_torque_nm, p.front_peak_power_w, omega[0]);
+    let (r, lr) = motor_limit(p.rear_peak_torque_nm, p.rear_peak_power_w, omega[1]);
+    let mut limit = if lf == Limit::MotorPower || lr == Limit::MotorPower {
+        Limit::MotorPower
+    } else {
+        Limit::MotorTorque
+    };
+    let k = fade(p, speed_kmh);
+    let (mut f, mut r) = (f * k, r * k);
+    if k < 1.0 {
+        limit = Limit::LowSpeed;
+    }
+    match charge_limit_w {
+        None => {
+            f = 0.0;
+            r = 0.0;
+            limit = Limit::Battery;
+        }
+        Some(lim) => {
+            let power = (f * omega[0].abs() + r * omega[1].abs()) * p.generating_efficiency;
+            if power > lim.max(0.0) {
+                let s = if power > 0.0 {
+                    lim.max(0.0) / power
+                } else {
+                    0.0
+                };
+                f *= s;
+                r *= s;
+                limit = Limit::Battery;
+            }
+        }
+    }
+    Available {
+        front_nm: f,
+        rear_nm: r,
+        limit,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn constant_torque_then_constant_power() {
+        let p = McuParams::default();
+        let a = available(&p, [100.0, 100.0], 60.0, Some(1e9));
+        assert_eq!((a.front_nm, a.rear_nm), (130.0, 135.0));
+        let a = available(&p, [400.0, 400.0], 60.0, Some(1e9));
+        assert!((a.front_nm - 70.0).abs() < 1e-9 && (a.rear_nm - 67.5).abs() < 1e-9);
+        assert_eq!(a.limit, Limit::MotorPower);
+    }
+
+    #[test]
+    fn fades_below_20_kmh_and_stops_at_5() {
+        let p = McuParams::default();
+        assert_eq!(fade(&p, 25.0), 1.0);
+        assert!((fade(&p, 12.5) - 0.5).abs() < 1e-12);
+        assert_eq!(fade(&p, 4.0), 0.0);
+        assert_eq!(available(&p, [50.0, 50.0], 4.0, Some(1e9)).front_nm, 0.0);
+    }
+
+    #[test]
+    fn battery_limits() {
+        let p = McuParams::default();
+        assert_eq!(available(&p, [300.0, 300.0], 60.0, None).rear_nm, 0.0);
+        let a = available(&p, [300.0, 300.0], 60.0, Some(10_000.0));
+        assert!(
+            ((a.front_nm + a.rear_nm) * 300.0 * p.generating_efficiency - 10_000.0).abs() < 1e-6
+        );
+        assert_eq!(a.limit, Limit::Battery);
+    }
+}

@@ -1,0 +1,452 @@
+//! The braking strategy of paper §2.2 and §4.1, as plain functions.
+//!
+//! - [`Mode::next`]: braking-mode discrimination, one transition function.
+//! - [`distribute`]: Figure 3 — rear motor first, then front motor, then
+//!   hydraulics (front first), along O–A–B–C–D–E; the β-line (eq. 1) in the
+//!   conventional mode.
+//! - [`cvt_target`]: eq. 33, the CVT ratio that runs the front motor at the
+//!   speed where its regenerative force is largest.
+//! - [`pedal_to_z`]: the driver's braking strength from pedal travel.
+//!
+//! No bit-packing and no time source here: inputs in, decisions out.
+
+/// Calibration of the VCU. Values cite the paper or are marked proposed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VcuParams {
+    /// Vehicle mass, kg. Table 1.
+    pub mass_kg: f64,
+    /// Gravitational acceleration, m/s².
+    pub gravity_mps2: f64,
+    /// Wheel rolling radius, m. Table 1 (R_f in eq. 33).
+    pub wheel_radius_m: f64,
+    /// Wheelbase L, m. Proposed (model-notes.md).
+    pub wheelbase_m: f64,
+    /// Centre-of-gravity height h, m. Proposed.
+    pub cog_height_m: f64,
+    /// Centre of gravity to rear axle b, m. Proposed.
+    pub cog_to_rear_axle_m: f64,
+    /// β of the conventional β-line, 1. Eq. 1 (0.7).
+    pub beta: f64,
+    /// Braking strength of point D (on the I curve), 1. §2.2 (0.4).
+    pub z_d: f64,
+    /// Braking strength of point E; above it, emergency braking, 1. §2.2 (0.7).
+    pub z_e: f64,
+    /// Speed below which braking is conventional, km/h. Proposed: where the motors' regeneration has faded out (5 km/h).
+    pub low_speed_kmh: f64,
+    /// Hysteresis on the low-speed threshold, km/h. Proposed.
+    pub low_speed_hysteresis_kmh: f64,
+    /// SOC above which the battery must not be charged, 1. Proposed (0.9, model-notes.md).
+    pub soc_max: f64,
+    /// Braking strength below which the brakes are released, 1. Proposed.
+    pub z_release: f64,
+    /// Rear reducer ratio, 1. Proposed (9.0).
+    pub rear_reducer_ratio: f64,
+    /// Rear reducer efficiency, 1. Proposed (0.97).
+    pub rear_reducer_efficiency: f64,
+    /// Front final drive ratio i_f, 1. Proposed (5.5), eq. 33.
+    pub front_final_drive_ratio: f64,
+    /// Front final drive efficiency, 1. Proposed (0.97).
+    pub front_final_drive_efficiency: f64,
+    /// CVT efficiency model η(i) = peak − curvature (i − 1)², clipped to [min, peak]. Proposed (model-notes.md).
+    pub cvt_efficiency: (f64, f64, f64),
+    /// CVT ratio limits, 1. Proposed (0.45–2.5).
+    pub cvt_ratio_range: (f64, f64),
+    /// Front motor speed the CVT aims for in regeneration (n in eq. 33), r/min. Proposed (3770, model-notes.md: gives the paper's initial 1.55).
+    pub cvt_motor_speed_rpm: f64,
+    /// Time over which regeneration is withdrawn once ABS acts, s. Proposed (≈ 1 s, model-notes.md).
+    pub regen_withdraw_s: f64,
+    /// Pedal characteristic (travel mm, braking strength z), increasing. Proposed:
+    /// the static characteristic of the default plant (plant/examples/pedal_map.rs);
+    /// a test checks the two agree.
+    pub pedal_map: Vec<(f64, f64)>,
+}
+
+impl Default for VcuParams {
+    fn default() -> Self {
+        VcuParams {
+            mass_kg: 1800.0,
+            gravity_mps2: 9.81,
+            wheel_radius_m: 0.36,
+            wheelbase_m: 2.70,
+            cog_height_m: 0.55,
+            cog_to_rear_axle_m: 1.365,
+            beta: 0.7,
+            z_d: 0.4,
+            z_e: 0.7,
+            low_speed_kmh: 5.0,
+            low_speed_hysteresis_kmh: 1.0,
+            soc_max: 0.9,
+            z_release: 0.005,
+            rear_reducer_ratio: 9.0,
+            rear_reducer_efficiency: 0.97,
+            front_final_drive_ratio: 5.5,
+            front_final_drive_efficiency: 0.97,
+            cvt_efficiency: (0.93, 0.05, 0.82),
+            cvt_ratio_range: (0.45, 2.5),
+            cvt_motor_speed_rpm: 3770.0,
+            regen_withdraw_s: 1.0,
+            pedal_map: vec![
+                (0.0, 0.0),
+                (8.03, 0.02),
+                (11.81, 0.05),
+                (14.31, 0.10),
+                (16.16, 0.15),
+                (17.84, 0.20),
+                (20.77, 0.30),
+                (23.37, 0.40),
+                (25.81, 0.50),
+                (28.11, 0.60),
+                (30.28, 0.70),
+                (32.35, 0.80),
+                (34.33, 0.90),
+                (36.26, 1.00),
+            ],
+        }
+    }
+}
+
+impl VcuParams {
+    /// Vehicle weight G, N.
+    pub fn weight_n(&self) -> f64 {
+        self.mass_kg * self.gravity_mps2
+    }
+
+    /// Distance from the centre of gravity to the front axle a, m.
+    pub fn cog_to_front_axle_m(&self) -> f64 {
+        self.wheelbase_m - self.cog_to_rear_axle_m
+    }
+
+    /// β1, the front share along OD: the I curve's at z_D, (b + z_D h)/L.
+    pub fn beta1(&self) -> f64 {
+        (self.cog_to_rear_axle_m + self.z_d * self.cog_height_m) / self.wheelbase_m
+    }
+
+    /// Front axle braking force on the I curve at strength z, N: G z (b + z h)/L.
+    pub fn i_curve_front_n(&self, z: f64) -> f64 {
+        self.weight_n() * z * (self.cog_to_rear_axle_m + z * self.cog_height_m) / self.wheelbase_m
+    }
+
+    /// CVT efficiency at ratio i.
+    pub fn cvt_efficiency_at(&self, i: f64) -> f64 {
+        let (peak, curv, min) = self.cvt_efficiency;
+        (peak - curv * (i - 1.0).powi(2)).clamp(min, peak)
+    }
+
+    /// Wheel force per N·m of front motor regenerative torque at CVT ratio i, N/(N·m).
+    /// Generating, the wheels supply the losses: T_wheel = T_motor · i / η.
+    pub fn front_force_per_nm(&self, cvt: f64) -> f64 {
+        let eta = self.cvt_efficiency_at(cvt) * self.front_final_drive_efficiency;
+        cvt * self.front_final_drive_ratio / (eta * self.wheel_radius_m)
+    }
+
+    /// Wheel force per N·m of rear motor regenerative torque, N/(N·m).
+    pub fn rear_force_per_nm(&self) -> f64 {
+        self.rear_reducer_ratio / (self.rear_reducer_efficiency * self.wheel_radius_m)
+    }
+}
+
+/// Why braking is conventional.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ConventionalReason {
+    /// Not braking.
+    Released,
+    /// Braking strength above z_E.
+    Emergency,
+    /// Vehicle speed below the low-speed threshold.
+    LowSpeed,
+    /// The battery must not be charged.
+    Battery,
+    /// An input the strategy needs is not valid.
+    InputInvalid,
+}
+
+/// The braking mode (§2.2).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Mode {
+    /// Hydraulics only, on the β-line; the master cylinder brakes.
+    Conventional(ConventionalReason),
+    /// Motors first, hydraulics as supplement, pressure-coordinated.
+    Regenerative,
+}
+
+/// What the mode decision looks at.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ModeInputs {
+    /// Braking strength the driver demands, 1.
+    pub z: f64,
+    /// Vehicle speed, km/h.
+    pub speed_kmh: f64,
+    /// State of charge, 1 (None: not valid).
+    pub soc: Option<f64>,
+    /// The battery accepts charge.
+    pub charge_allowed: bool,
+    /// Speed, pedal, HCU, MCU and TCU inputs all valid.
+    pub inputs_valid: bool,
+    /// The brake-light switch is pressed (the pedal has left its rest).
+    pub brake_switch: bool,
+}
+
+impl Mode {
+    /// The one transition function.
+    pub fn next(self, i: &ModeInputs, p: &VcuParams) -> Mode {
+        use ConventionalReason::*;
+        if !i.inputs_valid {
+            return Mode::Conventional(InputInvalid);
+        }
+        // Braking starts with the brake-light switch, before the strength is measurable: the
+        // mode valves must switch before the master cylinder pushes fluid into the calipers,
+        // or that fluid would later count as pedal travel.
+        if i.z <= p.z_release && !i.brake_switch {
+            return Mode::Conventional(Released);
+        }
+        if i.z > p.z_e {
+            return Mode::Conventional(Emergency);
+        }
+        let battery_ok = i.charge_allowed && i.soc.is_some_and(|s| s < p.soc_max);
+        if !battery_ok {
+            return Mode::Conventional(Battery);
+        }
+        // Low speed, with hysteresis: leave regeneration below the threshold, and only
+        // re-enter it clearly above.
+        let low = match self {
+            Mode::Regenerative => i.speed_kmh < p.low_speed_kmh,
+            Mode::Conventional(_) => i.speed_kmh < p.low_speed_kmh + p.low_speed_hysteresis_kmh,
+        };
+        if low {
+            return Mode::Conventional(LowSpeed);
+        }
+        Mode::Regenerative
+    }
+}
+
+/// Force targets at the tyres, N (braking forces, ≥ 0).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Distribution {
+    /// Front motor (regenerative).
+    pub front_motor_n: f64,
+    /// Rear motor (regenerative).
+    pub rear_motor_n: f64,
+    /// Front axle hydraulic.
+    pub front_hydraulic_n: f64,
+    /// Rear axle hydraulic.
+    pub rear_hydraulic_n: f64,
+}
+
+impl Distribution {
+    /// Total braking force, N.
+    pub fn total_n(&self) -> f64 {
+        self.front_motor_n + self.rear_motor_n + self.front_hydraulic_n + self.rear_hydraulic_n
+    }
+}
+
+/// Figure 3: split the demand G z between the motors and the hydraulics.
+///
+/// `front_max_n`, `rear_max_n`: the motors' regenerative force available at
+/// the tyres now (A and B move with them). In the conventional mode the
+/// whole demand is hydraulic on the β-line (eq. 1).
+pub fn distribute(
+    p: &VcuParams,
+    mode: Mode,
+    z: f64,
+    front_max_n: f64,
+    rear_max_n: f64,
+) -> Distribution {
+    let z = z.max(0.0);
+    let g = p.weight_n();
+    let f_req = g * z;
+    match mode {
+        Mode::Conventional(_) => Distribution {
+            front_hydraulic_n: p.beta * f_req,
+            rear_hydraulic_n: (1.0 - p.beta) * f_req,
+            ..Distribution::default()
+        },
+        Mode::Regenerative => {
+            let fr_max = rear_max_n.max(0.0);
+            let ff_max = front_max_n.max(0.0);
+            let beta1 = p.beta1();
+            // Axle totals along O–A–B–C–D–E.
+            let (front_total, rear_total) = if f_req <= fr_max {
+                (0.0, f_req) // O–A: rear motor alone
+            } else if f_req <= fr_max + ff_max || fr_max >= (1.0 - beta1) * f_req {
+                // A–B: the front motor joins; B–C: then the front hydraulics; the rear stays at A.
+                (f_req - fr_max, fr_max)
+            } else if z <= p.z_d {
+                (beta1 * f_req, (1.0 - beta1) * f_req) // C–D: along OD
+            } else {
+                let f = p.i_curve_front_n(z).min(f_req);
+                (f, f_req - f) // D–E: along the I curve
+            };
+            let front_motor = front_total.min(ff_max);
+            let rear_motor = rear_total.min(fr_max);
+            Distribution {
+                front_motor_n: front_motor,
+                rear_motor_n: rear_motor,
+                front_hydraulic_n: front_total - front_motor,
+                rear_hydraulic_n: rear_total - rear_motor,
+            }
+        }
+    }
+}
+
+/// Eq. 33: the CVT ratio that runs the front motor at `cvt_motor_speed_rpm` at `speed_mps`.
+/// `None` at standstill (hold the ratio).
+pub fn cvt_target(p: &VcuParams, speed_mps: f64) -> Option<f64> {
+    if speed_mps < 0.5 {
+        return None;
+    }
+    let v_kmh = speed_mps * 3.6;
+    let i = 7.2 * p.cvt_motor_speed_rpm * core::f64::consts::PI * p.wheel_radius_m
+        / (60.0 * p.front_final_drive_ratio * v_kmh);
+    Some(i.clamp(p.cvt_ratio_range.0, p.cvt_ratio_range.1))
+}
+
+/// Braking strength from pedal travel (mm), by the pedal map; clamped to the map.
+pub fn pedal_to_z(p: &VcuParams, travel_mm: f64) -> f64 {
+    let m = &p.pedal_map;
+    if m.is_empty() || !travel_mm.is_finite() {
+        return 0.0;
+    }
+    if travel_mm <= m[0].0 {
+        return m[0].1;
+    }
+    for w in m.windows(2) {
+        let ((t0, z0), (t1, z1)) = (w[0], w[1]);
+        if travel_mm <= t1 {
+            return z0 + (z1 - z0) * (travel_mm - t0) / (t1 - t0);
+        }
+    }
+    m[m.len() - 1].1
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn inputs(z: f64, v: f64) -> ModeInputs {
+        ModeInputs {
+            z,
+            speed_kmh: v,
+            soc: Some(0.7),
+            charge_allowed: true,
+            inputs_valid: true,
+            brake_switch: z > 0.0,
+        }
+    }
+
+    #[test]
+    fn mode_discrimination() {
+        let p = VcuParams::default();
+        let m = Mode::Conventional(ConventionalReason::Released);
+        assert_eq!(m.next(&inputs(0.3, 60.0), &p), Mode::Regenerative);
+        assert_eq!(
+            m.next(&inputs(0.8, 60.0), &p),
+            Mode::Conventional(ConventionalReason::Emergency)
+        );
+        assert_eq!(
+            m.next(&inputs(0.3, 3.0), &p),
+            Mode::Conventional(ConventionalReason::LowSpeed)
+        );
+        assert_eq!(
+            m.next(
+                &ModeInputs {
+                    soc: Some(0.95),
+                    ..inputs(0.3, 60.0)
+                },
+                &p
+            ),
+            Mode::Conventional(ConventionalReason::Battery)
+        );
+        assert_eq!(
+            m.next(
+                &ModeInputs {
+                    inputs_valid: false,
+                    ..inputs(0.3, 60.0)
+                },
+                &p
+            ),
+            Mode::Conventional(ConventionalReason::InputInvalid)
+        );
+        // Hysteresis: 5.5 km/h keeps regeneration but does not start it.
+        assert_eq!(
+            Mode::Regenerative.next(&inputs(0.3, 5.5), &p),
+            Mode::Regenerative
+        );
+        assert_eq!(
+            m.next(&inputs(0.3, 5.5), &p),
+            Mode::Conventional(ConventionalReason::LowSpeed)
+        );
+    }
+
+    #[test]
+    fn figure_3_regions() {
+        let p = VcuParams::default();
+        let g = p.weight_n();
+        let (ff, fr) = (1600.0, 2259.0);
+        // O–A.
+        let d = distribute(&p, Mode::Regenerative, 1000.0 / g, ff, fr);
+        assert_eq!(
+            (
+                d.rear_motor_n,
+                d.front_motor_n,
+                d.front_hydraulic_n + d.rear_hydraulic_n
+            ),
+            (1000.0, 0.0, 0.0)
+        );
+        // A–B.
+        let d = distribute(&p, Mode::Regenerative, 3000.0 / g, ff, fr);
+        assert_eq!(d.rear_motor_n, fr);
+        assert!((d.front_motor_n - 741.0).abs() < 1e-9);
+        // B–C: front hydraulics join, rear stays at A.
+        let d = distribute(&p, Mode::Regenerative, 4500.0 / g, ff, fr);
+        assert_eq!(
+            (d.rear_motor_n, d.front_motor_n, d.rear_hydraulic_n),
+            (fr, ff, 0.0)
+        );
+        assert!((d.total_n() - 4500.0).abs() < 1e-9);
+        // C–D: along OD; the rear hydraulics join (eq. 2: z(C) = F_r,max / (G (1 − β1))).
+        let z_c = fr / (g * (1.0 - p.beta1()));
+        let d = distribute(&p, Mode::Regenerative, z_c + 0.05, ff, fr);
+        assert!(d.rear_hydraulic_n > 0.0);
+        assert!(((d.front_motor_n + d.front_hydraulic_n) / d.total_n() - p.beta1()).abs() < 1e-9);
+        // D–E: on the I curve.
+        let d = distribute(&p, Mode::Regenerative, 0.55, ff, fr);
+        assert!(((d.front_motor_n + d.front_hydraulic_n) - p.i_curve_front_n(0.55)).abs() < 1e-6);
+        // Conventional: the β-line.
+        let d = distribute(
+            &p,
+            Mode::Conventional(ConventionalReason::Emergency),
+            0.8,
+            ff,
+            fr,
+        );
+        assert!((d.front_hydraulic_n / d.total_n() - 0.7).abs() < 1e-12 && d.front_motor_n == 0.0);
+        // The demand is always met.
+        for k in 0..=70 {
+            let z = k as f64 / 100.0;
+            assert!((distribute(&p, Mode::Regenerative, z, ff, fr).total_n() - g * z).abs() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn beta1_matches_the_notes() {
+        // model-notes.md: β1 = 0.587 = (b + 0.4 h)/L.
+        assert!((VcuParams::default().beta1() - 0.587).abs() < 0.001);
+    }
+
+    #[test]
+    fn cvt_target_gives_the_papers_initial_ratio() {
+        // Paper §5.1: initial CVT ratio 1.55 at 60 km/h; model-notes.md: eq. 33 with n ≈ 3770 r/min.
+        let i = cvt_target(&VcuParams::default(), 60.0 / 3.6).expect("moving");
+        assert!((i - 1.55).abs() < 0.01, "{i}");
+    }
+
+    #[test]
+    fn pedal_map_interpolates_and_clamps() {
+        let p = VcuParams::default();
+        assert_eq!(pedal_to_z(&p, -1.0), 0.0);
+        assert!((pedal_to_z(&p, 23.37) - 0.4).abs() < 1e-12);
+        assert!((pedal_to_z(&p, (20.77 + 23.37) / 2.0) - 0.35).abs() < 1e-12);
+        assert_eq!(pedal_to_z(&p, 200.0), 1.0);
+        assert_eq!(pedal_to_z(&p, f64::NAN), 0.0);
+    }
+}
