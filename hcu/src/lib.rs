@@ -186,6 +186,12 @@ impl Hcu {
         self.unknown
     }
 
+    /// True while ABS acts on any wheel. The ABS of paper §5.4 is not built
+    /// yet (issue 4), so this is false: the HCU never modulates for slip.
+    pub fn abs_active(&self) -> bool {
+        false
+    }
+
     /// The mode of the last control step.
     pub fn mode(&self) -> Mode {
         self.mode

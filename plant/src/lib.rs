@@ -19,6 +19,7 @@ pub mod bench;
 pub mod hydraulic_node;
 pub mod hydraulics;
 pub mod params;
+pub mod scenario;
 pub mod vehicle;
 pub mod world;
 

@@ -11,6 +11,8 @@ use runtime::Instant;
 
 const EXAMPLES: &str = "\
 Examples:
+  cargo run --release -p plant -- run scenarios/variable-strength.toml --out runs/vs
+                                                      a scenario in one process, no vcan needed
   scripts/vcan-up.sh && cargo run -p plant            the car of paper §5.1 on vcan0 and vcan1
   plant --speed-kmh 40 --brake 0.5:0,4.8:1            paper §5.3's driver: z rises 0.23/s from 0.5 s
   plant --mu 0.15 --speed-kmh 70                      on a slippery road
@@ -28,6 +30,8 @@ Exit codes: 0 stopped by a signal, 1 a CAN interface failed, 2 bad usage or a ba
 #[derive(Debug, Parser)]
 #[command(version, about, after_help = EXAMPLES)]
 struct Args {
+    #[command(subcommand)]
+    command: Option<Command>,
     /// SocketCAN interface of the vehicle network.
     #[arg(long, default_value_t = Network::Vehicle.info().default_interface.to_string())]
     iface: String,
@@ -56,11 +60,76 @@ struct Args {
     #[arg(long)]
     restbus: bool,
     /// More log output (-v debug, -vv trace). RUST_LOG overrides.
-    #[arg(short, long, action = clap::ArgAction::Count)]
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
     verbose: u8,
     /// Only warnings and errors.
-    #[arg(short, long)]
+    #[arg(short, long, global = true)]
     quiet: bool,
+}
+
+#[derive(Debug, clap::Subcommand)]
+enum Command {
+    /// Run a scenario file in one process: VCU, HCU, MCU and the plant on the memory bus.
+    ///
+    /// Prints the results beside the paper's values and writes DIR/summary.json.
+    /// Exit codes: 0 done, 1 the run failed (non-finite model state), 2 bad usage or a bad scenario file.
+    Run {
+        /// The scenario (see scenarios/).
+        scenario: std::path::PathBuf,
+        /// Output folder [default: runs/NAME-UNIXTIME].
+        #[arg(long)]
+        out: Option<std::path::PathBuf>,
+    },
+}
+
+fn run_scenario(path: &std::path::Path, out: Option<std::path::PathBuf>) -> ExitCode {
+    let name = path.display().to_string();
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("error: cannot read the scenario {name}: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let scenario = match plant::scenario::Scenario::parse(&text, &name) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let out = out.unwrap_or_else(|| {
+        let secs = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs());
+        std::path::PathBuf::from("runs").join(format!("{}-{secs}", scenario.name))
+    });
+    let (summary, _trace) = match plant::scenario::run(&scenario) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: the run failed: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    print!("{}", plant::scenario::table(&scenario, &summary));
+    let json = match serde_json::to_string_pretty(&summary) {
+        Ok(j) => j,
+        Err(e) => {
+            eprintln!("error: cannot write the summary: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    if let Err(e) = std::fs::create_dir_all(&out)
+        .and_then(|()| std::fs::write(out.join("summary.json"), json + "\n"))
+    {
+        eprintln!(
+            "error: cannot write {}: {e}",
+            out.join("summary.json").display()
+        );
+        return ExitCode::from(1);
+    }
+    println!("wrote {}", out.join("summary.json").display());
+    ExitCode::SUCCESS
 }
 
 fn parse_speed(s: &str) -> Result<f64, String> {
@@ -125,8 +194,33 @@ fn parse_profile(s: &str) -> Result<Driver, String> {
 }
 
 fn main() -> ExitCode {
-    let args = Args::parse();
+    use clap::{CommandFactory, FromArgMatches};
+    let matches = Args::command().get_matches();
+    let args = match Args::from_arg_matches(&matches) {
+        Ok(a) => a,
+        Err(e) => e.exit(),
+    };
     canio::init_logging(args.verbose, args.quiet);
+    if let Some(Command::Run { scenario, out }) = args.command {
+        // The real-time options have no meaning for a scenario run: refuse them rather than ignore them.
+        for id in [
+            "iface",
+            "io_iface",
+            "speed_kmh",
+            "soc",
+            "cvt",
+            "mu",
+            "brake",
+            "params",
+            "restbus",
+        ] {
+            if matches.value_source(id) == Some(clap::parser::ValueSource::CommandLine) {
+                eprintln!("error: --{} does not apply to `plant run`: a scenario file sets the run (see scenarios/)", id.replace('_', "-"));
+                return ExitCode::from(2);
+            }
+        }
+        return run_scenario(&scenario, out);
+    }
     let attach = [
         Attach {
             network: Network::Vehicle,

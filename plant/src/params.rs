@@ -298,18 +298,48 @@ pub fn apply_toml(
     file: &str,
     sections: &mut [(&str, &mut dyn Section)],
 ) -> Result<(), ParamError> {
+    let doc = parse(text, file)?;
+    apply_table(doc.get_ref(), text, file, "", sections)
+}
+
+/// Parse a TOML text, or say where it is broken.
+pub fn parse<'i>(
+    text: &'i str,
+    file: &str,
+) -> Result<toml::Spanned<toml::de::DeTable<'i>>, ParamError> {
+    toml::de::DeTable::parse(text).map_err(|e| {
+        let line = e.span().map_or(0, |s| line_of(text, s.start));
+        ParamError {
+            file: file.to_string(),
+            line,
+            field: String::new(),
+            reason: e.message().trim().to_string(),
+        }
+    })
+}
+
+/// 1-based line of a byte offset.
+pub fn line_at(text: &str, offset: usize) -> usize {
+    line_of(text, offset)
+}
+
+/// Apply an already parsed table of sections (all or nothing); `prefix` goes
+/// before the field paths in errors (e.g. `params.`).
+pub fn apply_table(
+    doc: &toml::de::DeTable<'_>,
+    text: &str,
+    file: &str,
+    prefix: &str,
+    sections: &mut [(&str, &mut dyn Section)],
+) -> Result<(), ParamError> {
     let err = |line: usize, field: String, reason: String| ParamError {
         file: file.to_string(),
         line,
-        field,
+        field: format!("{prefix}{field}"),
         reason,
     };
-    let doc = toml::de::DeTable::parse(text).map_err(|e| {
-        let line = e.span().map_or(0, |s| line_of(text, s.start));
-        err(line, String::new(), e.message().trim().to_string())
-    })?;
     let mut updates: Vec<(usize, String, f64)> = Vec::new();
-    for (key, value) in doc.get_ref() {
+    for (key, value) in doc {
         let sname = key.get_ref().as_ref();
         let line = line_of(text, key.span().start);
         let Some(idx) = sections.iter().position(|(n, _)| *n == sname) else {

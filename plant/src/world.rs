@@ -59,6 +59,18 @@ impl PlantParams {
 
     /// Apply a TOML text (all or nothing) and check the result.
     pub fn apply_toml(&mut self, text: &str, file: &str) -> Result<(), crate::params::ParamError> {
+        let doc = crate::params::parse(text, file)?;
+        self.apply_table(doc.get_ref(), text, file, "")
+    }
+
+    /// Apply a parsed table of parameter sections (all or nothing) and check the result.
+    pub fn apply_table(
+        &mut self,
+        doc: &toml::de::DeTable<'_>,
+        text: &str,
+        file: &str,
+        prefix: &str,
+    ) -> Result<(), crate::params::ParamError> {
         let mut next = *self;
         {
             let [a, b, c, d, e, f, g, h, i, j] = next.hydraulics.sections();
@@ -82,7 +94,7 @@ impl PlantParams {
                 p,
                 ("plant_numerics", &mut next.numerics),
             ];
-            crate::params::apply_toml(text, file, &mut all)?;
+            crate::params::apply_table(doc, text, file, prefix, &mut all)?;
         }
         let cross = next
             .hydraulics

@@ -186,7 +186,15 @@ impl Strategy {
             None => (0.0, 0.0),
         };
         let (front_max, rear_max) = (front_max * self.regen_scale, rear_max * self.regen_scale);
-        let d = distribute(p, mode, z, front_max, rear_max);
+        // The driver asks for a deceleration g z; the road already gives part of it, so the
+        // brakes supply G z minus the road load (paper eq. 1 takes F_b,req = G z with the
+        // road load left out).
+        let z_brakes = if z > p.z_release {
+            (z - p.road_load_n(speed_mps) / p.weight_n()).max(0.0)
+        } else {
+            0.0
+        };
+        let d = distribute(p, mode, z_brakes, front_max, rear_max);
         let regenerative = mode == Mode::Regenerative;
         // The mode valves: decoupled in the regenerative mode, and kept decoupled until the
         // brake is released once an application started decoupled, so that the pedal does not

@@ -55,6 +55,12 @@ pub struct VcuParams {
     pub cvt_motor_speed_rpm: f64,
     /// Time over which regeneration is withdrawn once ABS acts, s. Proposed (≈ 1 s, model-notes.md).
     pub regen_withdraw_s: f64,
+    /// Rolling resistance coefficient the VCU assumes, 1. Proposed (model-notes.md: 0.010–0.013).
+    pub rolling_resistance: f64,
+    /// C_d · A the VCU assumes, m². Proposed (0.33 × 2.5, model-notes.md).
+    pub drag_area_m2: f64,
+    /// Air density, kg/m³. Proposed (1.206).
+    pub air_density_kgm3: f64,
     /// Pedal characteristic (travel mm, braking strength z), increasing. Proposed:
     /// the static characteristic of the default plant (plant/examples/pedal_map.rs);
     /// a test checks the two agree.
@@ -85,6 +91,9 @@ impl Default for VcuParams {
             cvt_ratio_range: (0.45, 2.5),
             cvt_motor_speed_rpm: 3770.0,
             regen_withdraw_s: 1.0,
+            rolling_resistance: 0.012,
+            drag_area_m2: 0.825,
+            air_density_kgm3: 1.206,
             pedal_map: vec![
                 (0.0, 0.0),
                 (8.03, 0.02),
@@ -114,6 +123,15 @@ impl VcuParams {
     /// Distance from the centre of gravity to the front axle a, m.
     pub fn cog_to_front_axle_m(&self) -> f64 {
         self.wheelbase_m - self.cog_to_rear_axle_m
+    }
+
+    /// Road load the car meets at `speed_mps` without braking, N: f G + ½ ρ C_d A v².
+    pub fn road_load_n(&self, speed_mps: f64) -> f64 {
+        if speed_mps <= 0.0 {
+            return 0.0;
+        }
+        self.rolling_resistance * self.weight_n()
+            + 0.5 * self.air_density_kgm3 * self.drag_area_m2 * speed_mps * speed_mps
     }
 
     /// β1, the front share along OD: the I curve's at z_D, (b + z_D h)/L.

@@ -546,7 +546,9 @@ impl Car {
                 l.regen_wheel_j += -wheel * h;
             }
             let m = &motors[k];
-            let active = self.command.enabled || self.motor_torque_nm[k].abs() > 0.5;
+            // Without torque the inverter idles: its switching and the motor's iron losses are
+            // counted only while it delivers torque (at zero torque a PMSM's drag is small).
+            let active = self.motor_torque_nm[k].abs() > 0.5;
             let loss = m.copper_loss_w_per_nm2 * self.motor_torque_nm[k].powi(2)
                 + if active {
                     m.iron_loss_w_per_radps * om_avg[k].abs() + m.standby_loss_w

@@ -1,0 +1,738 @@
+//! Scenarios as data (`scenarios/*.toml`), and the in-process run.
+//!
+//! A scenario file names the initial state, the road, the driver's braking
+//! strength profile, the paper's values for the results table, and any
+//! parameter overrides (`[params.SECTION]`, the same sections as a
+//! parameter file). A bench scenario (`[bench]`) drives only the HCU and the
+//! hydraulic unit (paper §3.6).
+//!
+//! [`run`] puts the VCU, HCU, MCU and the plant on the memory bus — the same
+//! node code that runs as processes on vcan — until the car stops, and
+//! returns a [`Summary`]; it reads no clock and touches no file.
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+use toml::de::{DeTable, DeValue};
+
+use crate::bench::{BenchConfig, Signal};
+use crate::params::{line_at, ParamError};
+use crate::vehicle::{Initial, Road};
+use crate::world::{Driver, PlantParams, World};
+use runtime::membus::MemoryBus;
+use runtime::Instant;
+
+/// What the scenario runs.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Kind {
+    /// The whole car.
+    Vehicle {
+        /// Initial state.
+        initial: Initial,
+        /// Road.
+        road: Road,
+        /// Driver.
+        driver: Driver,
+        /// Longest run, s.
+        max_time_s: f64,
+        /// Plant parameters (paper values with the file's overrides).
+        params: Box<PlantParams>,
+    },
+    /// The pressure-tracking bench.
+    Bench(Box<BenchConfig>),
+}
+
+/// A scenario.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scenario {
+    /// Name (the file's `name`).
+    pub name: String,
+    /// What it reproduces.
+    pub description: String,
+    /// What runs.
+    pub kind: Kind,
+    /// The paper's values, by summary key, for the results table.
+    pub paper: BTreeMap<String, f64>,
+}
+
+/// Reads fields out of a TOML document, with file/line/field errors.
+struct Reader<'a, 'i> {
+    text: &'a str,
+    file: &'a str,
+    _t: core::marker::PhantomData<&'i ()>,
+}
+
+impl<'a, 'i> Reader<'a, 'i> {
+    fn err(&self, offset: usize, field: &str, reason: impl Into<String>) -> ParamError {
+        ParamError {
+            file: self.file.to_string(),
+            line: line_at(self.text, offset),
+            field: field.to_string(),
+            reason: reason.into(),
+        }
+    }
+
+    fn check_keys(
+        &self,
+        t: &DeTable<'i>,
+        allowed: &[&str],
+        prefix: &str,
+    ) -> Result<(), ParamError> {
+        for (k, _) in t {
+            let name = k.get_ref().as_ref();
+            if !allowed.contains(&name) {
+                return Err(self.err(
+                    k.span().start,
+                    &format!("{prefix}{name}"),
+                    format!("unknown key; expected one of {}", allowed.join(", ")),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn table<'t>(
+        &self,
+        t: &'t DeTable<'i>,
+        key: &str,
+    ) -> Result<Option<&'t DeTable<'i>>, ParamError> {
+        match t.get(key) {
+            None => Ok(None),
+            Some(v) => v
+                .get_ref()
+                .as_table()
+                .map(Some)
+                .ok_or_else(|| self.err(v.span().start, key, "must be a table")),
+        }
+    }
+
+    fn number(
+        &self,
+        t: &DeTable<'i>,
+        key: &str,
+        path: &str,
+    ) -> Result<Option<(f64, usize)>, ParamError> {
+        let Some(v) = t.get(key) else { return Ok(None) };
+        let off = v.span().start;
+        let x = as_number(v.get_ref()).ok_or_else(|| self.err(off, path, "expected a number"))?;
+        if !x.is_finite() {
+            return Err(self.err(off, path, format!("{x} is not a finite number")));
+        }
+        Ok(Some((x, off)))
+    }
+
+    fn string(&self, t: &DeTable<'i>, key: &str, path: &str) -> Result<Option<String>, ParamError> {
+        let Some(v) = t.get(key) else { return Ok(None) };
+        v.get_ref()
+            .as_str()
+            .map(|s| Some(s.to_string()))
+            .ok_or_else(|| self.err(v.span().start, path, "expected a string"))
+    }
+
+    fn in_range(
+        &self,
+        v: Option<(f64, usize)>,
+        path: &str,
+        lo: f64,
+        hi: f64,
+        default: f64,
+    ) -> Result<f64, ParamError> {
+        match v {
+            None => Ok(default),
+            Some((x, off)) if x >= lo && x <= hi => {
+                let _ = off;
+                Ok(x)
+            }
+            Some((x, off)) => Err(self.err(off, path, format!("{x} is outside [{lo}, {hi}]"))),
+        }
+    }
+}
+
+fn as_number(v: &DeValue<'_>) -> Option<f64> {
+    match v {
+        DeValue::Float(f) => f.as_str().replace('_', "").parse().ok(),
+        DeValue::Integer(i) if i.radix() == 10 => i
+            .as_str()
+            .replace('_', "")
+            .parse::<i64>()
+            .ok()
+            .map(|x| x as f64),
+        _ => None,
+    }
+}
+
+impl Scenario {
+    /// Parse a scenario from its TOML text; `file` names it in errors.
+    pub fn parse(text: &str, file: &str) -> Result<Scenario, ParamError> {
+        let doc = crate::params::parse(text, file)?;
+        let r = Reader {
+            text,
+            file,
+            _t: core::marker::PhantomData,
+        };
+        let d = doc.get_ref();
+        r.check_keys(
+            d,
+            &[
+                "name",
+                "description",
+                "initial",
+                "road",
+                "driver",
+                "run",
+                "paper",
+                "params",
+                "bench",
+            ],
+            "",
+        )?;
+        let name = r
+            .string(d, "name", "name")?
+            .ok_or_else(|| r.err(0, "name", "missing"))?;
+        let description = r
+            .string(d, "description", "description")?
+            .unwrap_or_default();
+        let mut paper = BTreeMap::new();
+        if let Some(t) = r.table(d, "paper")? {
+            for (k, v) in t {
+                let key = k.get_ref().as_ref();
+                let x = as_number(v.get_ref())
+                    .filter(|x| x.is_finite())
+                    .ok_or_else(|| {
+                        r.err(
+                            v.span().start,
+                            &format!("paper.{key}"),
+                            "expected a finite number",
+                        )
+                    })?;
+                paper.insert(key.to_string(), x);
+            }
+        }
+        let kind = if let Some(b) = r.table(d, "bench")? {
+            for key in ["initial", "road", "driver", "params"] {
+                if let Some(v) = d.get(key) {
+                    return Err(r.err(v.span().start, key, "a bench scenario drives only the hydraulic unit: no [initial], [road], [driver] or [params]"));
+                }
+            }
+            Kind::Bench(Box::new(parse_bench(&r, b)?))
+        } else {
+            let ini = r
+                .table(d, "initial")?
+                .ok_or_else(|| r.err(0, "initial", "missing (or give [bench])"))?;
+            r.check_keys(ini, &["speed_kmh", "soc", "cvt_ratio"], "initial.")?;
+            let speed = r.in_range(
+                r.number(ini, "speed_kmh", "initial.speed_kmh")?,
+                "initial.speed_kmh",
+                0.0,
+                250.0,
+                f64::NAN,
+            )?;
+            if speed.is_nan() {
+                return Err(r.err(0, "initial.speed_kmh", "missing"));
+            }
+            let soc = r.in_range(
+                r.number(ini, "soc", "initial.soc")?,
+                "initial.soc",
+                0.0,
+                1.0,
+                0.7,
+            )?;
+            let cvt = r.in_range(
+                r.number(ini, "cvt_ratio", "initial.cvt_ratio")?,
+                "initial.cvt_ratio",
+                0.4,
+                2.6,
+                1.55,
+            )?;
+            let mut road = Road::uniform(0.8);
+            if let Some(t) = r.table(d, "road")? {
+                r.check_keys(t, &["mu"], "road.")?;
+                if let Some(v) = t.get("mu") {
+                    let off = v.span().start;
+                    let check = |x: f64| -> Result<f64, ParamError> {
+                        if x > 0.0 && x <= 2.0 {
+                            Ok(x)
+                        } else {
+                            Err(r.err(off, "road.mu", format!("{x} is outside (0, 2]")))
+                        }
+                    };
+                    match v.get_ref() {
+                        DeValue::Array(a) => {
+                            if a.len() != 4 {
+                                return Err(r.err(
+                                    off,
+                                    "road.mu",
+                                    "give one μ or four (FL, FR, RL, RR)",
+                                ));
+                            }
+                            for (k, x) in a.iter().enumerate() {
+                                road.mu[k] = check(as_number(x.get_ref()).ok_or_else(|| {
+                                    r.err(x.span().start, "road.mu", "expected a number")
+                                })?)?;
+                            }
+                        }
+                        other => {
+                            road = Road::uniform(check(
+                                as_number(other)
+                                    .ok_or_else(|| r.err(off, "road.mu", "expected a number"))?,
+                            )?)
+                        }
+                    }
+                }
+            }
+            let drv = r
+                .table(d, "driver")?
+                .ok_or_else(|| r.err(0, "driver", "missing"))?;
+            r.check_keys(drv, &["strength"], "driver.")?;
+            let sv = drv
+                .get("strength")
+                .ok_or_else(|| r.err(0, "driver.strength", "missing: [[time_s, z], ...]"))?;
+            let arr = sv.get_ref().as_array().ok_or_else(|| {
+                r.err(
+                    sv.span().start,
+                    "driver.strength",
+                    "expected [[time_s, z], ...]",
+                )
+            })?;
+            let mut points = Vec::new();
+            for p in arr.iter() {
+                let off = p.span().start;
+                let pair = p
+                    .get_ref()
+                    .as_array()
+                    .filter(|a| a.len() == 2)
+                    .ok_or_else(|| r.err(off, "driver.strength", "each point is [time_s, z]"))?;
+                let t = as_number(pair[0].get_ref())
+                    .ok_or_else(|| r.err(off, "driver.strength", "time is not a number"))?;
+                let z = as_number(pair[1].get_ref())
+                    .ok_or_else(|| r.err(off, "driver.strength", "z is not a number"))?;
+                if !(t.is_finite() && t >= 0.0) || !(0.0..=1.5).contains(&z) {
+                    return Err(r.err(
+                        off,
+                        "driver.strength",
+                        format!("[{t}, {z}]: time must be ≥ 0 and z in [0, 1.5]"),
+                    ));
+                }
+                if points.last().is_some_and(|&(tp, _): &(f64, f64)| t <= tp) {
+                    return Err(r.err(off, "driver.strength", "times must increase"));
+                }
+                points.push((t, z));
+            }
+            if points.is_empty() {
+                return Err(r.err(
+                    sv.span().start,
+                    "driver.strength",
+                    "give at least one point",
+                ));
+            }
+            let mut max_time_s = 60.0;
+            if let Some(t) = r.table(d, "run")? {
+                r.check_keys(t, &["max_time_s"], "run.")?;
+                max_time_s = r.in_range(
+                    r.number(t, "max_time_s", "run.max_time_s")?,
+                    "run.max_time_s",
+                    0.1,
+                    3600.0,
+                    60.0,
+                )?;
+            }
+            let mut params = PlantParams::paper();
+            if let Some(t) = r.table(d, "params")? {
+                params.apply_table(t, text, file, "params.")?;
+            }
+            Kind::Vehicle {
+                initial: Initial {
+                    speed_mps: speed / 3.6,
+                    soc,
+                    cvt_ratio: cvt,
+                },
+                road,
+                driver: Driver { points },
+                max_time_s,
+                params,
+            }
+        };
+        Ok(Scenario {
+            name,
+            description,
+            kind,
+            paper,
+        })
+    }
+}
+
+fn parse_bench(r: &Reader<'_, '_>, b: &DeTable<'_>) -> Result<BenchConfig, ParamError> {
+    r.check_keys(
+        b,
+        &[
+            "signal",
+            "peak_mpa",
+            "freq_hz",
+            "period_s",
+            "levels_mpa",
+            "dwell_s",
+            "level_mpa",
+            "signal_s",
+            "hold_mpa",
+            "hold_s",
+            "pwm_hz",
+        ],
+        "bench.",
+    )?;
+    let num = |k: &str, lo: f64, hi: f64, def: f64| {
+        r.in_range(
+            r.number(b, k, &format!("bench.{k}"))?,
+            &format!("bench.{k}"),
+            lo,
+            hi,
+            def,
+        )
+    };
+    let kind = r
+        .string(b, "signal", "bench.signal")?
+        .unwrap_or_else(|| "sine".into());
+    let signal = match kind.as_str() {
+        "sine" => Signal::Sine {
+            peak_mpa: num("peak_mpa", 0.0, 20.0, 5.0)?,
+            freq_hz: num("freq_hz", 0.01, 50.0, 1.0)?,
+        },
+        "sawtooth" => Signal::Sawtooth {
+            peak_mpa: num("peak_mpa", 0.0, 20.0, 5.0)?,
+            period_s: num("period_s", 0.05, 100.0, 1.0)?,
+        },
+        "constant" => Signal::Constant {
+            level_mpa: num("level_mpa", 0.0, 20.0, 3.0)?,
+        },
+        "steps" => {
+            let v = b
+                .get("levels_mpa")
+                .ok_or_else(|| r.err(0, "bench.levels_mpa", "missing"))?;
+            let a = v.get_ref().as_array().ok_or_else(|| {
+                r.err(
+                    v.span().start,
+                    "bench.levels_mpa",
+                    "expected an array of MPa",
+                )
+            })?;
+            let mut levels = Vec::new();
+            for x in a.iter() {
+                let l = as_number(x.get_ref())
+                    .filter(|l| (0.0..=20.0).contains(l))
+                    .ok_or_else(|| {
+                        r.err(
+                            x.span().start,
+                            "bench.levels_mpa",
+                            "each level is a number in [0, 20] MPa",
+                        )
+                    })?;
+                levels.push(l);
+            }
+            Signal::Steps {
+                levels_mpa: levels,
+                dwell_s: num("dwell_s", 0.01, 100.0, 0.5)?,
+            }
+        }
+        other => {
+            return Err(r.err(
+                b.get("signal").map_or(0, |v| v.span().start),
+                "bench.signal",
+                format!("{other:?}: expected sine, sawtooth, steps or constant"),
+            ))
+        }
+    };
+    let mut cfg = BenchConfig::new(signal, num("signal_s", 0.1, 600.0, 2.0)?);
+    cfg.hold_mpa = num("hold_mpa", 0.0, 20.0, cfg.hold_mpa)?;
+    cfg.hold_s = num("hold_s", 0.1, 600.0, cfg.hold_s)?;
+    cfg.hcu.pressure.pwm_hz = num("pwm_hz", 10.0, 250.0, cfg.hcu.pressure.pwm_hz)?;
+    Ok(cfg)
+}
+
+/// Times of the events the paper reports, s (None: did not happen).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Events {
+    /// The front motor starts regenerating.
+    pub front_motor_on: Option<f64>,
+    /// A front wheel-cylinder pressure first exceeds 0.25 MPa.
+    pub front_hydraulic_on: Option<f64>,
+    /// A rear wheel-cylinder pressure first exceeds 0.25 MPa.
+    pub rear_hydraulic_on: Option<f64>,
+    /// Regenerative torque starts fading (speed below the MCU's fade start while regenerating).
+    pub regen_fade: Option<f64>,
+    /// ABS acts for the first time.
+    pub abs_on: Option<f64>,
+    /// ABS stops acting for the last time.
+    pub abs_off: Option<f64>,
+}
+
+/// Mean slip while ABS acts.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct AbsSlip {
+    /// Front wheels.
+    pub front: Option<f64>,
+    /// Rear wheels.
+    pub rear: Option<f64>,
+}
+
+/// Per-wheel results of a bench scenario.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct BenchSummary {
+    /// Fill delay per wheel (FL, FR, RL, RR), s.
+    pub fill_delay_s: [Option<f64>; 4],
+    /// Mean tracking error per wheel, MPa.
+    pub tracking_error_mean_mpa: [f64; 4],
+    /// Ripple per wheel, MPa peak-to-peak.
+    pub ripple_pp_mpa: [f64; 4],
+}
+
+/// The results of a run, written as `summary.json` (SI units as named).
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Initial speed, km/h.
+    pub initial_speed_kmh: f64,
+    /// Distance until the car stops, m.
+    pub braking_distance_m: f64,
+    /// Time until the car stops, s (from the run's start).
+    pub stop_time_s: f64,
+    /// ½ M v0², kJ: the paper's "total braking energy".
+    pub kinetic_energy_kj: f64,
+    /// Energy into the battery's terminals, kJ.
+    pub energy_recovered_kj: f64,
+    /// energy_recovered / kinetic_energy.
+    pub recovery_rate: f64,
+    /// SOC at the start.
+    pub soc_start: f64,
+    /// SOC at the end.
+    pub soc_end: f64,
+    /// Closure error of the plant's energy ledger, fraction of its initial kinetic energy.
+    pub energy_balance_error: f64,
+    /// Event times.
+    pub events: Events,
+    /// Mean slip in ABS.
+    pub abs_slip_mean: AbsSlip,
+    /// Largest |a + g z| outside ABS, the hydraulic fill plateaus and the last 0.3 s, m/s².
+    pub max_decel_error_mps2: f64,
+    /// True when the car came to a stop within the scenario's time.
+    pub stopped: bool,
+    /// Bench results (bench scenarios only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bench: Option<BenchSummary>,
+}
+
+/// Why a run failed.
+#[derive(Debug)]
+pub enum RunError {
+    /// The memory bus stopped.
+    Bus(runtime::membus::BusError),
+    /// The model went non-finite.
+    Model(crate::hydraulics::NonFinite),
+    /// The bench failed.
+    Bench(crate::bench::BenchError),
+}
+
+impl core::fmt::Display for RunError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            RunError::Bus(e) => write!(f, "{e}"),
+            RunError::Model(e) => write!(f, "{e}"),
+            RunError::Bench(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for RunError {}
+
+/// Pressure above which a circuit counts as braking, MPa (the bench's fill threshold).
+const HYDRAULIC_ON_MPA: f64 = crate::bench::FILL_THRESHOLD_MPA;
+/// Time after each hydraulic onset excluded from the deceleration error (the fill plateau), s. Proposed.
+const FILL_PLATEAU_S: f64 = 0.3;
+/// Speed below which the regenerative torque fades, km/h (the MCU's default; model-notes.md).
+const FADE_START_KMH: f64 = 20.0;
+
+/// Run a scenario in one process.
+pub fn run(s: &Scenario) -> Result<(Summary, Vec<crate::world::WorldSample>), RunError> {
+    match &s.kind {
+        Kind::Bench(cfg) => {
+            let r = crate::bench::run(cfg).map_err(RunError::Bench)?;
+            let b = BenchSummary {
+                fill_delay_s: r.wheels.map(|w| w.fill_delay_s),
+                tracking_error_mean_mpa: r.wheels.map(|w| w.tracking_error_mean_mpa),
+                ripple_pp_mpa: r.wheels.map(|w| w.ripple_pp_mpa),
+            };
+            Ok((
+                Summary {
+                    scenario: s.name.clone(),
+                    bench: Some(b),
+                    ..Summary::default()
+                },
+                Vec::new(),
+            ))
+        }
+        Kind::Vehicle {
+            initial,
+            road,
+            driver,
+            max_time_s,
+            params,
+        } => {
+            let mut world = World::new(
+                Instant::ZERO,
+                *params,
+                *initial,
+                *road,
+                driver.clone(),
+                10_000,
+                *max_time_s,
+            );
+            let mut vcu = vcu::Vcu::new(Instant::ZERO);
+            let mut hcu = hcu::Hcu::new(Instant::ZERO, hcu::HcuParams::default());
+            let mut mcu = mcu::Mcu::new(Instant::ZERO);
+            let mut bus = MemoryBus::new();
+            let step_ms = 10;
+            let mut t_ms = 0;
+            let mut abs_on = None;
+            let mut abs_off = None;
+            let end_ms = (*max_time_s * 1000.0) as u64;
+            while !world.car().stopped() && t_ms < end_ms {
+                t_ms += step_ms;
+                bus.run_until(
+                    &mut [&mut vcu, &mut hcu, &mut mcu, &mut world],
+                    Instant::from_millis(t_ms),
+                )
+                .map_err(RunError::Bus)?;
+                if let Some(e) = world.error() {
+                    return Err(RunError::Model(e));
+                }
+                let abs = hcu.abs_active();
+                if abs && abs_on.is_none() {
+                    abs_on = Some(t_ms as f64 / 1000.0);
+                }
+                if !abs && abs_on.is_some() && abs_off.is_none() {
+                    abs_off = Some(t_ms as f64 / 1000.0);
+                }
+            }
+            let car = world.car();
+            let trace = world.trace().to_vec();
+            let mass = params.car.body.mass_kg;
+            let g = params.car.body.gravity_mps2;
+            let ke = 0.5 * mass * initial.speed_mps * initial.speed_mps;
+            let first = |f: &dyn Fn(&crate::world::WorldSample) -> bool| {
+                trace.iter().find(|x| f(x)).map(|x| x.t_s)
+            };
+            let events = Events {
+                front_motor_on: first(&|x| x.motor_nm[0] < -1.0),
+                front_hydraulic_on: first(&|x| {
+                    x.wheel_pa[0].max(x.wheel_pa[1]) * 1e-6 > HYDRAULIC_ON_MPA
+                }),
+                rear_hydraulic_on: first(&|x| {
+                    x.wheel_pa[2].max(x.wheel_pa[3]) * 1e-6 > HYDRAULIC_ON_MPA
+                }),
+                regen_fade: first(&|x| {
+                    x.speed_mps * 3.6 < FADE_START_KMH
+                        && (x.motor_nm[0] < -1.0 || x.motor_nm[1] < -1.0)
+                }),
+                abs_on,
+                abs_off,
+            };
+            let stop_t = world.time_s();
+            let excluded = |t: f64| {
+                [events.front_hydraulic_on, events.rear_hydraulic_on]
+                    .iter()
+                    .flatten()
+                    .any(|&on| t >= on && t < on + FILL_PLATEAU_S)
+                    || abs_on.is_some_and(|on| t >= on && abs_off.is_none_or(|off| t <= off))
+                    || t > stop_t - 0.3
+            };
+            let max_decel_error = trace
+                .iter()
+                .filter(|x| !excluded(x.t_s) && x.speed_mps > 0.0)
+                .map(|x| (x.accel_mps2 + g * x.z_demand).abs())
+                .fold(0.0, f64::max);
+            let l = car.ledger;
+            let summary = Summary {
+                scenario: s.name.clone(),
+                initial_speed_kmh: initial.speed_mps * 3.6,
+                braking_distance_m: car.distance_m,
+                stop_time_s: stop_t,
+                kinetic_energy_kj: ke / 1e3,
+                energy_recovered_kj: l.battery_terminal_j / 1e3,
+                recovery_rate: if ke > 0.0 {
+                    l.battery_terminal_j / ke
+                } else {
+                    0.0
+                },
+                soc_start: initial.soc,
+                soc_end: car.soc,
+                energy_balance_error: l.closure_error(),
+                events,
+                abs_slip_mean: AbsSlip::default(),
+                max_decel_error_mps2: max_decel_error,
+                stopped: car.stopped(),
+                bench: None,
+            };
+            Ok((summary, trace))
+        }
+    }
+}
+
+/// The results table: this run beside the paper's values.
+pub fn table(s: &Scenario, r: &Summary) -> String {
+    use std::fmt::Write as _;
+    let mut out = String::new();
+    let _ = writeln!(out, "scenario {}: {}", s.name, s.description);
+    let _ = writeln!(out, "  {:<28} {:>12} {:>12}", "", "this run", "paper");
+    let paper = |k: &str| {
+        s.paper
+            .get(k)
+            .map_or("-".to_string(), |v| format!("{v:.4}"))
+    };
+    let row = |out: &mut String, k: &str, v: Option<f64>| {
+        let _ = writeln!(
+            out,
+            "  {:<28} {:>12} {:>12}",
+            k,
+            v.map_or("-".to_string(), |v| format!("{v:.4}")),
+            paper(k)
+        );
+    };
+    if let Some(b) = &r.bench {
+        for (k, w) in ["FL", "FR", "RL", "RR"].iter().enumerate() {
+            row(&mut out, &format!("fill_delay_s {w}"), b.fill_delay_s[k]);
+            row(
+                &mut out,
+                &format!("tracking_error_mean_mpa {w}"),
+                Some(b.tracking_error_mean_mpa[k]),
+            );
+            row(
+                &mut out,
+                &format!("ripple_pp_mpa {w}"),
+                Some(b.ripple_pp_mpa[k]),
+            );
+        }
+        return out;
+    }
+    row(&mut out, "braking_distance_m", Some(r.braking_distance_m));
+    row(&mut out, "stop_time_s", Some(r.stop_time_s));
+    row(&mut out, "kinetic_energy_kj", Some(r.kinetic_energy_kj));
+    row(&mut out, "energy_recovered_kj", Some(r.energy_recovered_kj));
+    row(&mut out, "recovery_rate", Some(r.recovery_rate));
+    row(&mut out, "soc_end", Some(r.soc_end));
+    row(&mut out, "front_motor_on", r.events.front_motor_on);
+    row(&mut out, "front_hydraulic_on", r.events.front_hydraulic_on);
+    row(&mut out, "rear_hydraulic_on", r.events.rear_hydraulic_on);
+    row(&mut out, "regen_fade", r.events.regen_fade);
+    row(&mut out, "abs_on", r.events.abs_on);
+    row(&mut out, "abs_off", r.events.abs_off);
+    row(
+        &mut out,
+        "max_decel_error_mps2",
+        Some(r.max_decel_error_mps2),
+    );
+    row(
+        &mut out,
+        "energy_balance_error",
+        Some(r.energy_balance_error),
+    );
+    out
+}
