@@ -349,7 +349,7 @@ impl Scenario {
                 road,
                 driver: Driver { points },
                 max_time_s,
-                params,
+                params: Box::new(params),
             }
         };
         Ok(Scenario {
@@ -578,7 +578,7 @@ pub fn run(s: &Scenario) -> Result<(Summary, Vec<crate::world::WorldSample>), Ru
         } => {
             let mut world = World::new(
                 Instant::ZERO,
-                *params,
+                **params,
                 *initial,
                 *road,
                 driver.clone(),
