@@ -306,7 +306,7 @@ impl Scenario {
                     .ok_or_else(|| r.err(off, "driver.strength", "time is not a number"))?;
                 let z = as_number(pair[1].get_ref())
                     .ok_or_else(|| r.err(off, "driver.strength", "z is not a number"))?;
-                if !(t.is_finite() && t >= 0.0) || !(0.0..=1.5).contains(&z) {
+                if !(t.is_finite() && t >= 0.0 && (0.0..=1.5).contains(&z)) {
                     return Err(r.err(
                         off,
                         "driver.strength",
