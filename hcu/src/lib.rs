@@ -26,6 +26,7 @@
 //!   de-energised (inlets open, outlets closed, valves 2/3 open, valve 1
 //!   closed), pump off; the master cylinder brakes the car.
 
+pub mod abs;
 pub mod pressure;
 
 use dbc::io::{
@@ -104,6 +105,8 @@ pub struct HcuParams {
     pub geometry: BrakeGeometry,
     /// Wheel-pressure controller.
     pub pressure: pressure::PressureControlParams,
+    /// ABS thresholds.
+    pub abs: abs::AbsParams,
 }
 
 /// The HCU's operating mode.
@@ -123,6 +126,8 @@ pub struct Hcu {
     geometry: BrakeGeometry,
     control: pressure::PressureControlParams,
     controllers: [pressure::PressureController; 4],
+    abs_params: abs::AbsParams,
+    abs: [abs::WheelAbs; 4],
     mode: Mode,
     targets_mpa: [f64; 4],
     vcu_cmd: Rx<VcuBrakeCmd>,
@@ -148,6 +153,8 @@ impl Hcu {
             geometry: params.geometry,
             control: params.pressure,
             controllers: [pressure::PressureController::default(); 4],
+            abs_params: params.abs,
+            abs: [abs::WheelAbs::default(); 4],
             mode: Mode::Fault,
             targets_mpa: [0.0; 4],
             vcu_cmd: Rx::new(start),
@@ -186,10 +193,14 @@ impl Hcu {
         self.unknown
     }
 
-    /// True while ABS acts on any wheel. The ABS of paper §5.4 is not built
-    /// yet (issue 4), so this is false: the HCU never modulates for slip.
+    /// True while ABS acts on any wheel.
     pub fn abs_active(&self) -> bool {
-        false
+        self.abs.iter().any(abs::WheelAbs::active)
+    }
+
+    /// Each wheel's ABS (FL, FR, RL, RR).
+    pub fn abs_wheels(&self) -> &[abs::WheelAbs; 4] {
+        &self.abs
     }
 
     /// The mode of the last control step.
@@ -228,62 +239,118 @@ impl Hcu {
         let hz = self.control.pwm_hz.clamp(10.0, 250.0).round();
         front.pwm_freq_hz = hz;
         rear.pwm_freq_hz = hz;
-        match mode {
-            Mode::Fault => {
-                self.targets_mpa = [0.0; 4];
-            }
-            Mode::Conventional => {
-                self.targets_mpa = [0.0; 4];
-                front.drive_enable = hcu_valve_drive_front::DriveEnable::Enabled;
-                rear.drive_enable = hcu_valve_drive_rear::DriveEnable::Enabled;
-            }
-            Mode::Coordinated => {
-                let (Some(cmd), Some(p)) = (
-                    self.vcu_cmd.get().copied(),
-                    self.wheel_pressure.get().copied(),
-                ) else {
-                    return (front, rear);
-                };
+        let dt = HcuValveDriveFront::INFO.cycle_time_us() as f64 * 1e-6;
+        let Some(p) = self.wheel_pressure.get().copied() else {
+            // Fault: no valid pressure sensors, drivers off, ABS off.
+            self.targets_mpa = [0.0; 4];
+            self.abs = [abs::WheelAbs::default(); 4];
+            return (front, rear);
+        };
+        let measured = [
+            p.pressure_fl_mpa,
+            p.pressure_fr_mpa,
+            p.pressure_rl_mpa,
+            p.pressure_rr_mpa,
+        ];
+        let cmd = self.vcu_cmd.get().copied();
+        // The driver's pressure per wheel: the VCU's target in the coordinated mode, the
+        // master cylinder's in the conventional mode.
+        self.targets_mpa = match (mode, cmd) {
+            (Mode::Coordinated, Some(c)) => {
                 let gf = self.geometry.wheel_gain_n_per_pa(true) * 2.0 * 1e6;
                 let gr = self.geometry.wheel_gain_n_per_pa(false) * 2.0 * 1e6;
-                let tf = cmd.front_hyd_force_tgt_n / gf;
-                let tr = cmd.rear_hyd_force_tgt_n / gr;
-                self.targets_mpa = [tf, tf, tr, tr];
-                let measured = [
-                    p.pressure_fl_mpa,
-                    p.pressure_fr_mpa,
-                    p.pressure_rl_mpa,
-                    p.pressure_rr_mpa,
-                ];
-                let dt = HcuValveDriveFront::INFO.cycle_time_us() as f64 * 1e-6;
-                let mut duty = [pressure::ValveDuty::HOLD; 4];
-                let rear_params = self.control.scaled(self.control.rear_gain_scale);
-                for k in 0..4 {
-                    let params = if k < 2 { &self.control } else { &rear_params };
-                    duty[k] =
-                        self.controllers[k].update(params, self.targets_mpa[k], measured[k], dt);
-                }
-                let pct = |x: f64| (x * 200.0).round() / 2.0;
-                front.drive_enable = hcu_valve_drive_front::DriveEnable::Enabled;
-                front.mode_valve2 = hcu_valve_drive_front::ModeValve2::Energised;
-                front.inlet_duty_fl_pct = pct(duty[0].inlet);
-                front.outlet_duty_fl_pct = pct(duty[0].outlet);
-                front.inlet_duty_fr_pct = pct(duty[1].inlet);
-                front.outlet_duty_fr_pct = pct(duty[1].outlet);
-                rear.drive_enable = hcu_valve_drive_rear::DriveEnable::Enabled;
-                rear.mode_valve1 = hcu_valve_drive_rear::ModeValve1::Energised;
-                rear.mode_valve3 = hcu_valve_drive_rear::ModeValve3::Energised;
-                rear.pump_cmd = if cmd.pump_cmd == dbc::vehicle::vcu_brake_cmd::PumpCmd::On {
-                    hcu_valve_drive_rear::PumpCmd::On
-                } else {
-                    hcu_valve_drive_rear::PumpCmd::Off
-                };
-                rear.inlet_duty_rl_pct = pct(duty[2].inlet);
-                rear.outlet_duty_rl_pct = pct(duty[2].outlet);
-                rear.inlet_duty_rr_pct = pct(duty[3].inlet);
-                rear.outlet_duty_rr_pct = pct(duty[3].outlet);
+                let (tf, tr) = (c.front_hyd_force_tgt_n / gf, c.rear_hyd_force_tgt_n / gr);
+                [tf, tf, tr, tr]
             }
+            _ => {
+                [self.hu_status
+                    .get()
+                    .map_or(0.0, |h| h.master_cyl_pressure_mpa); 4]
+            }
+        };
+        // ABS, on its own sensors, in either mode.
+        let mut actions = [abs::Action::Normal; 4];
+        match (self.wheel_speed.get(), self.speed.get()) {
+            (Some(w), Some(v)) => {
+                let omega = [
+                    w.wheel_speed_fl_radps,
+                    w.wheel_speed_fr_radps,
+                    w.wheel_speed_rl_radps,
+                    w.wheel_speed_rr_radps,
+                ];
+                let v_ref = v.vehicle_speed_kmh / 3.6;
+                // The driver brakes: the VCU asks for strength, or the master cylinder has pressure.
+                let braking = cmd.is_some_and(|c| c.brake_strength_req > 0.005)
+                    || self
+                        .hu_status
+                        .get()
+                        .is_some_and(|h| h.master_cyl_pressure_mpa > 0.05);
+                for k in 0..4 {
+                    let was = self.abs[k].active();
+                    actions[k] = self.abs[k].step(
+                        &self.abs_params,
+                        omega[k],
+                        v_ref,
+                        measured[k],
+                        self.targets_mpa[k],
+                        braking,
+                        dt,
+                    );
+                    if self.abs[k].active() != was {
+                        tracing::debug!(node = "HCU", wheel = k, active = !was, "ABS");
+                        self.controllers[k].reset();
+                    }
+                }
+            }
+            _ => self.abs = [abs::WheelAbs::default(); 4],
         }
+        let any_abs = self.abs.iter().any(abs::WheelAbs::active);
+        let rear_params = self.control.scaled(self.control.rear_gain_scale);
+        let mut duty = [pressure::ValveDuty::DEENERGISED; 4];
+        for k in 0..4 {
+            let params = if k < 2 { &self.control } else { &rear_params };
+            duty[k] = match actions[k] {
+                abs::Action::Hold => pressure::ValveDuty::HOLD,
+                abs::Action::Dump => pressure::ValveDuty {
+                    inlet: 1.0,
+                    outlet: 1.0,
+                },
+                abs::Action::Build => pressure::ValveDuty {
+                    inlet: 0.0,
+                    outlet: 0.0,
+                },
+                abs::Action::Track(t) => self.controllers[k].update(params, t, measured[k], dt),
+                abs::Action::Normal if mode == Mode::Coordinated => {
+                    self.controllers[k].update(params, self.targets_mpa[k], measured[k], dt)
+                }
+                // Conventional: the master cylinder feeds the wheel through its open inlet.
+                abs::Action::Normal => pressure::ValveDuty::DEENERGISED,
+            };
+        }
+        let pct = |x: f64| (x * 200.0).round() / 2.0;
+        front.drive_enable = hcu_valve_drive_front::DriveEnable::Enabled;
+        rear.drive_enable = hcu_valve_drive_rear::DriveEnable::Enabled;
+        front.inlet_duty_fl_pct = pct(duty[0].inlet);
+        front.outlet_duty_fl_pct = pct(duty[0].outlet);
+        front.inlet_duty_fr_pct = pct(duty[1].inlet);
+        front.outlet_duty_fr_pct = pct(duty[1].outlet);
+        rear.inlet_duty_rl_pct = pct(duty[2].inlet);
+        rear.outlet_duty_rl_pct = pct(duty[2].outlet);
+        rear.inlet_duty_rr_pct = pct(duty[3].inlet);
+        rear.outlet_duty_rr_pct = pct(duty[3].outlet);
+        let pump_asked =
+            cmd.is_some_and(|c| c.pump_cmd == dbc::vehicle::vcu_brake_cmd::PumpCmd::On);
+        if mode == Mode::Coordinated {
+            front.mode_valve2 = hcu_valve_drive_front::ModeValve2::Energised;
+            rear.mode_valve1 = hcu_valve_drive_rear::ModeValve1::Energised;
+            rear.mode_valve3 = hcu_valve_drive_rear::ModeValve3::Energised;
+        }
+        // The reflux pump returns what ABS dumps, in either mode.
+        rear.pump_cmd = if (mode == Mode::Coordinated && pump_asked) || any_abs {
+            hcu_valve_drive_rear::PumpCmd::On
+        } else {
+            hcu_valve_drive_rear::PumpCmd::Off
+        };
         (front, rear)
     }
 
@@ -326,16 +393,36 @@ impl Hcu {
                 Mode::Coordinated => HcuMode::Coordinated,
                 Mode::Fault => HcuMode::Fault,
             },
-            abs_active: AbsActive::Inactive,
+            abs_active: if self.abs_active() {
+                AbsActive::Active
+            } else {
+                AbsActive::Inactive
+            },
             mode_valve_state: if coordinated {
                 ModeValveState::Decoupled
             } else {
                 ModeValveState::MasterCylinder
             },
-            abs_active_fl: AbsActiveFl::Inactive,
-            abs_active_fr: AbsActiveFr::Inactive,
-            abs_active_rl: AbsActiveRl::Inactive,
-            abs_active_rr: AbsActiveRr::Inactive,
+            abs_active_fl: if self.abs[0].active() {
+                AbsActiveFl::Active
+            } else {
+                AbsActiveFl::Inactive
+            },
+            abs_active_fr: if self.abs[1].active() {
+                AbsActiveFr::Active
+            } else {
+                AbsActiveFr::Inactive
+            },
+            abs_active_rl: if self.abs[2].active() {
+                AbsActiveRl::Active
+            } else {
+                AbsActiveRl::Inactive
+            },
+            abs_active_rr: if self.abs[3].active() {
+                AbsActiveRr::Active
+            } else {
+                AbsActiveRr::Inactive
+            },
             pump_state: match self.vcu_cmd.get() {
                 Some(c)
                     if coordinated && c.pump_cmd == dbc::vehicle::vcu_brake_cmd::PumpCmd::On =>

@@ -593,6 +593,7 @@ pub fn run(s: &Scenario) -> Result<(Summary, Vec<crate::world::WorldSample>), Ru
             let mut t_ms = 0;
             let mut abs_on = None;
             let mut abs_off = None;
+            let (mut slip_front, mut slip_rear, mut slip_n) = (0.0, 0.0, 0u64);
             let end_ms = (*max_time_s * 1000.0) as u64;
             while !world.car().stopped() && t_ms < end_ms {
                 t_ms += step_ms;
@@ -605,6 +606,12 @@ pub fn run(s: &Scenario) -> Result<(Summary, Vec<crate::world::WorldSample>), Ru
                     return Err(RunError::Model(e));
                 }
                 let abs = hcu.abs_active();
+                if abs {
+                    let s = world.car().slip;
+                    slip_front += 0.5 * (s[0] + s[1]);
+                    slip_rear += 0.5 * (s[2] + s[3]);
+                    slip_n += 1;
+                }
                 if abs && abs_on.is_none() {
                     abs_on = Some(t_ms as f64 / 1000.0);
                 }
@@ -666,7 +673,14 @@ pub fn run(s: &Scenario) -> Result<(Summary, Vec<crate::world::WorldSample>), Ru
                 soc_end: car.soc,
                 energy_balance_error: l.closure_error(),
                 events,
-                abs_slip_mean: AbsSlip::default(),
+                abs_slip_mean: if slip_n > 0 {
+                    AbsSlip {
+                        front: Some(slip_front / slip_n as f64),
+                        rear: Some(slip_rear / slip_n as f64),
+                    }
+                } else {
+                    AbsSlip::default()
+                },
                 max_decel_error_mps2: max_decel_error,
                 stopped: car.stopped(),
                 bench: None,
@@ -724,6 +738,8 @@ pub fn table(s: &Scenario, r: &Summary) -> String {
     row(&mut out, "regen_fade", r.events.regen_fade);
     row(&mut out, "abs_on", r.events.abs_on);
     row(&mut out, "abs_off", r.events.abs_off);
+    row(&mut out, "abs_slip_mean front", r.abs_slip_mean.front);
+    row(&mut out, "abs_slip_mean rear", r.abs_slip_mean.rear);
     row(
         &mut out,
         "max_decel_error_mps2",

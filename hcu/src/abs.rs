@@ -1,0 +1,374 @@
+//! Anti-lock braking by logic thresholds on wheel deceleration and slip
+//! (paper §5.4; Bosch-style cycle as read in model-notes.md).
+//!
+//! Per wheel, every control step (5 ms):
+//! build → (R·dω/dt < −a) hold → (slip > λ1) dump (or dump at once when the
+//! slip passes λ1 without the sharp deceleration) → (R·dω/dt > −a) hold →
+//! (R·dω/dt > +A) boost → (below +A) hold → (below +a) stepped build →
+//! (R·dω/dt < −a or slip > λmax) dump again. Guards: a hold ends after
+//! `hold_max_s`; a dump restarts if the slip stays above λ1 for
+//! `slip_recheck_s` without the wheel reaching +a. ABS ends below
+//! `exit_speed_kmh` (the wheels may then lock, as in the paper), or when the
+//! driver's target falls below the pressure ABS holds.
+//!
+//! Control law only: wheel speed, reference speed, pressures and `dt` in,
+//! phase and valve action out.
+
+/// Thresholds of the ABS (model-notes.md, all proposed).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AbsParams {
+    /// −a: wheel deceleration that starts a hold, m/s² (positive number). Proposed (12).
+    pub decel_threshold_mps2: f64,
+    /// +a: wheel acceleration below which pressure is built in steps, m/s². Proposed (3).
+    pub accel_threshold_mps2: f64,
+    /// +A: wheel acceleration above which pressure is boosted, m/s². Proposed (15).
+    pub boost_threshold_mps2: f64,
+    /// λ1: slip that starts a dump, 1. Proposed (0.12).
+    pub slip_dump: f64,
+    /// λmax: slip that dumps again during the stepped build, 1. Proposed (0.22).
+    pub slip_max: f64,
+    /// Pressure added per step of the stepped build, MPa. Proposed (0.08 MPa / 20 ms).
+    pub step_mpa: f64,
+    /// Pressure added per step while boosting, MPa. Proposed: a fast build that one
+    /// valve pulse can follow (an open inlet would rise the rear caliper by ~5 MPa in 5 ms).
+    pub boost_step_mpa: f64,
+    /// Period of the stepped build, s. Proposed (20 ms).
+    pub step_period_s: f64,
+    /// Longest hold, s. Proposed (50–100 ms).
+    pub hold_max_s: f64,
+    /// Slip above λ1 this long without reaching +a dumps again, s. Proposed (20 ms).
+    pub slip_recheck_s: f64,
+    /// Vehicle speed below which ABS ends, km/h. §5.4 (10 km/h).
+    pub exit_speed_kmh: f64,
+    /// Time constant of the wheel-deceleration filter, s. Proposed (the 0.02 rad/s
+    /// resolution of the wheel-speed sensors is 1.4 m/s² per 5 ms step unfiltered).
+    pub accel_filter_s: f64,
+    /// Wheel rolling radius, m. Table 1.
+    pub wheel_radius_m: f64,
+}
+
+impl Default for AbsParams {
+    fn default() -> Self {
+        AbsParams {
+            decel_threshold_mps2: 12.0,
+            accel_threshold_mps2: 3.0,
+            boost_threshold_mps2: 15.0,
+            slip_dump: 0.12,
+            slip_max: 0.22,
+            step_mpa: 0.08,
+            boost_step_mpa: 0.3,
+            step_period_s: 0.02,
+            hold_max_s: 0.08,
+            slip_recheck_s: 0.02,
+            exit_speed_kmh: 10.0,
+            accel_filter_s: 0.01,
+            wheel_radius_m: 0.36,
+        }
+    }
+}
+
+/// Where a wheel is in the ABS cycle.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    /// ABS not acting: the pressure controller follows its target.
+    Off,
+    /// Holding after the wheel decelerated past −a.
+    HoldDecel,
+    /// Dumping pressure.
+    Dump,
+    /// Holding while the wheel recovers.
+    HoldRecover,
+    /// Building fast: the wheel accelerates past +A.
+    Boost,
+    /// Building in small steps towards the driver's target.
+    StepBuild,
+}
+
+/// What ABS does with a wheel's valves this step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Action {
+    /// Not acting: the normal pressure control applies.
+    Normal,
+    /// Inlet and outlet closed.
+    Hold,
+    /// Inlet closed, outlet open.
+    Dump,
+    /// Inlet open, outlet closed.
+    Build,
+    /// Follow this pressure, MPa, with the pressure controller.
+    Track(f64),
+}
+
+/// One wheel's ABS.
+#[derive(Clone, Copy, Debug)]
+pub struct WheelAbs {
+    phase: Phase,
+    timer_s: f64,
+    slip_timer_s: f64,
+    last_omega: Option<f64>,
+    accel_mps2: f64,
+    step_target_mpa: f64,
+    step_timer_s: f64,
+    reached_accel: bool,
+    last_slip: f64,
+}
+
+impl Default for WheelAbs {
+    fn default() -> Self {
+        WheelAbs {
+            phase: Phase::Off,
+            timer_s: 0.0,
+            slip_timer_s: 0.0,
+            last_omega: None,
+            accel_mps2: 0.0,
+            step_target_mpa: 0.0,
+            step_timer_s: 0.0,
+            reached_accel: false,
+            last_slip: 0.0,
+        }
+    }
+}
+
+impl WheelAbs {
+    /// The phase after the last step.
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+
+    /// True while ABS acts on this wheel.
+    pub fn active(&self) -> bool {
+        self.phase != Phase::Off
+    }
+
+    /// Filtered wheel acceleration R·dω/dt, m/s².
+    pub fn accel_mps2(&self) -> f64 {
+        self.accel_mps2
+    }
+
+    /// Slip of the last step.
+    pub fn slip(&self) -> f64 {
+        self.last_slip
+    }
+
+    fn go(&mut self, phase: Phase) {
+        self.phase = phase;
+        self.timer_s = 0.0;
+    }
+
+    /// One step: wheel speed `omega` (rad/s), reference vehicle speed `v_ref` (m/s),
+    /// the wheel's measured pressure and its hydraulic target, MPa, and whether the
+    /// driver brakes at all (the target may be zero while the motors brake).
+    #[allow(clippy::too_many_arguments)]
+    pub fn step(
+        &mut self,
+        p: &AbsParams,
+        omega: f64,
+        v_ref: f64,
+        pressure_mpa: f64,
+        target_mpa: f64,
+        braking: bool,
+        dt: f64,
+    ) -> Action {
+        if !(omega.is_finite() && v_ref.is_finite() && dt > 0.0) {
+            *self = WheelAbs::default();
+            return Action::Normal;
+        }
+        let r = p.wheel_radius_m;
+        let raw = self.last_omega.map_or(0.0, |o| r * (omega - o) / dt);
+        self.last_omega = Some(omega);
+        let k = if p.accel_filter_s > 0.0 {
+            dt / (dt + p.accel_filter_s)
+        } else {
+            1.0
+        };
+        self.accel_mps2 += (raw - self.accel_mps2) * k;
+        let a = self.accel_mps2;
+        let slip = if v_ref > 0.5 {
+            ((v_ref - omega * r) / v_ref).clamp(-1.0, 1.0)
+        } else {
+            0.0
+        };
+        self.last_slip = slip;
+        self.timer_s += dt;
+        if v_ref * 3.6 < p.exit_speed_kmh || !braking {
+            if self.phase != Phase::Off {
+                self.go(Phase::Off);
+            }
+            return Action::Normal;
+        }
+        match self.phase {
+            Phase::Off => {
+                // A sharp deceleration (−a) starts the cycle with a hold; a wheel that slips
+                // past λ1 without it (a slow lock-up, e.g. under motor torque) dumps at once.
+                if a < -p.decel_threshold_mps2 {
+                    self.go(Phase::HoldDecel);
+                    return Action::Hold;
+                }
+                if slip > p.slip_dump {
+                    self.go(Phase::Dump);
+                    self.slip_timer_s = 0.0;
+                    self.reached_accel = false;
+                    return Action::Dump;
+                }
+                Action::Normal
+            }
+            Phase::HoldDecel => {
+                if slip > p.slip_dump {
+                    self.go(Phase::Dump);
+                    self.slip_timer_s = 0.0;
+                    self.reached_accel = false;
+                    Action::Dump
+                } else if self.timer_s > p.hold_max_s {
+                    // The wheel did not slip: it was a false alarm, build on.
+                    self.go(Phase::StepBuild);
+                    self.step_target_mpa = pressure_mpa;
+                    self.step_timer_s = 0.0;
+                    Action::Track(self.step_target_mpa)
+                } else {
+                    Action::Hold
+                }
+            }
+            Phase::Dump => {
+                if a > -p.decel_threshold_mps2 {
+                    self.go(Phase::HoldRecover);
+                    Action::Hold
+                } else {
+                    Action::Dump
+                }
+            }
+            Phase::HoldRecover => {
+                if a > p.accel_threshold_mps2 {
+                    self.reached_accel = true;
+                }
+                if slip > p.slip_dump && !self.reached_accel {
+                    self.slip_timer_s += dt;
+                } else {
+                    self.slip_timer_s = 0.0;
+                }
+                if a > p.boost_threshold_mps2 {
+                    self.go(Phase::Boost);
+                    self.step_target_mpa = pressure_mpa;
+                    self.step_timer_s = 0.0;
+                    Action::Track(self.step_target_mpa)
+                } else if self.slip_timer_s > p.slip_recheck_s
+                    || a < -p.decel_threshold_mps2 && slip > p.slip_dump
+                {
+                    self.go(Phase::Dump);
+                    self.slip_timer_s = 0.0;
+                    Action::Dump
+                } else if (self.reached_accel && a < p.accel_threshold_mps2)
+                    || self.timer_s > p.hold_max_s && slip < p.slip_dump
+                {
+                    self.go(Phase::StepBuild);
+                    self.step_target_mpa = pressure_mpa;
+                    self.step_timer_s = 0.0;
+                    Action::Track(self.step_target_mpa)
+                } else {
+                    Action::Hold
+                }
+            }
+            Phase::Boost => {
+                if a < p.boost_threshold_mps2 {
+                    self.go(Phase::HoldRecover);
+                    self.reached_accel = true;
+                    Action::Hold
+                } else {
+                    self.step_timer_s += dt;
+                    if self.step_timer_s >= p.step_period_s {
+                        self.step_timer_s = 0.0;
+                        self.step_target_mpa =
+                            (self.step_target_mpa + p.boost_step_mpa).min(target_mpa);
+                    }
+                    Action::Track(self.step_target_mpa)
+                }
+            }
+            Phase::StepBuild => {
+                if a < -p.decel_threshold_mps2 || slip > p.slip_max {
+                    self.go(Phase::Dump);
+                    self.slip_timer_s = 0.0;
+                    self.reached_accel = false;
+                    return Action::Dump;
+                }
+                self.step_timer_s += dt;
+                if self.step_timer_s >= p.step_period_s {
+                    self.step_timer_s = 0.0;
+                    self.step_target_mpa += p.step_mpa;
+                }
+                if self.step_target_mpa >= target_mpa {
+                    // Back at the driver's pressure without a new lock-up: ABS is done.
+                    self.go(Phase::Off);
+                    return Action::Normal;
+                }
+                Action::Track(self.step_target_mpa)
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_locking_wheel_is_held_then_dumped_then_rebuilt() {
+        let p = AbsParams::default();
+        let mut w = WheelAbs::default();
+        let dt = 0.005;
+        let v = 20.0;
+        let mut omega = v / p.wheel_radius_m;
+        assert_eq!(w.step(&p, omega, v, 5.0, 5.0, true, dt), Action::Normal);
+        // The wheel decelerates at 40 m/s²: hold, then dump once the slip passes 0.12.
+        let mut phases = Vec::new();
+        for _ in 0..40 {
+            omega -= 40.0 * dt / p.wheel_radius_m;
+            w.step(&p, omega, v, 5.0, 5.0, true, dt);
+            phases.push(w.phase());
+        }
+        assert!(phases.contains(&Phase::HoldDecel), "{phases:?}");
+        assert!(phases.contains(&Phase::Dump), "{phases:?}");
+        // The wheel spins up again at 30 m/s²: recover, boost, then build in steps.
+        let mut phases = Vec::new();
+        for _ in 0..60 {
+            omega = (omega + 30.0 * dt / p.wheel_radius_m).min(v / p.wheel_radius_m);
+            w.step(&p, omega, v, 3.0, 5.0, true, dt);
+            phases.push(w.phase());
+        }
+        assert!(
+            phases.contains(&Phase::Boost) || phases.contains(&Phase::HoldRecover),
+            "{phases:?}"
+        );
+        assert!(phases.contains(&Phase::StepBuild), "{phases:?}");
+    }
+
+    #[test]
+    fn ends_below_10_kmh() {
+        let p = AbsParams::default();
+        let mut w = WheelAbs {
+            phase: Phase::Dump,
+            ..WheelAbs::default()
+        };
+        assert_eq!(
+            w.step(&p, 5.0, 9.0 / 3.6, 1.0, 5.0, true, 0.005),
+            Action::Normal
+        );
+        assert_eq!(w.phase(), Phase::Off);
+    }
+
+    #[test]
+    fn a_rolling_wheel_never_triggers() {
+        let p = AbsParams::default();
+        let mut w = WheelAbs::default();
+        let mut v: f64 = 20.0;
+        for _ in 0..1000 {
+            v -= 6.0 * 0.005; // 6 m/s², rolling at slip 0.05
+            let omega = v * 0.95 / p.wheel_radius_m;
+            assert_eq!(
+                w.step(&p, omega, v.max(0.0), 5.0, 5.0, true, 0.005),
+                Action::Normal
+            );
+            if v < 3.0 {
+                break;
+            }
+        }
+    }
+}
