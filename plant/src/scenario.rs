@@ -511,7 +511,8 @@ pub struct Summary {
     pub events: Events,
     /// Mean slip in ABS.
     pub abs_slip_mean: AbsSlip,
-    /// Largest |a + g z| outside ABS, the hydraulic fill plateaus and the last 0.3 s, m/s².
+    /// Largest |a + g z| outside ABS, the hydraulic fill plateaus, the last 0.3 s and
+    /// times when z exceeds the road's μ, m/s².
     pub max_decel_error_mps2: f64,
     /// True when the car came to a stop within the scenario's time.
     pub stopped: bool,
@@ -643,7 +644,10 @@ pub fn run(s: &Scenario) -> Result<(Summary, Vec<crate::world::WorldSample>), Ru
                 abs_off,
             };
             let stop_t = world.time_s();
-            let excluded = |t: f64| {
+            let mu_min = road.mu.iter().copied().fold(f64::INFINITY, f64::min);
+            let excluded = |t: f64, z: f64| {
+                // A demand beyond the road's adhesion cannot be followed.
+                z > mu_min ||
                 [events.front_hydraulic_on, events.rear_hydraulic_on]
                     .iter()
                     .flatten()
@@ -653,7 +657,7 @@ pub fn run(s: &Scenario) -> Result<(Summary, Vec<crate::world::WorldSample>), Ru
             };
             let max_decel_error = trace
                 .iter()
-                .filter(|x| !excluded(x.t_s) && x.speed_mps > 0.0)
+                .filter(|x| !excluded(x.t_s, x.z_demand) && x.speed_mps > 0.0)
                 .map(|x| (x.accel_mps2 + g * x.z_demand).abs())
                 .fold(0.0, f64::max);
             let l = car.ledger;
