@@ -553,6 +553,16 @@ const FADE_START_KMH: f64 = 20.0;
 
 /// Run a scenario in one process.
 pub fn run(s: &Scenario) -> Result<(Summary, Vec<crate::world::WorldSample>), RunError> {
+    run_with(s, |_| {})
+}
+
+/// Run a scenario with the HCU's calibration changed by `tune` (for studies).
+pub fn run_with(
+    s: &Scenario,
+    tune: impl FnOnce(&mut hcu::HcuParams),
+) -> Result<(Summary, Vec<crate::world::WorldSample>), RunError> {
+    let mut hcu_params = hcu::HcuParams::default();
+    tune(&mut hcu_params);
     match &s.kind {
         Kind::Bench(cfg) => {
             let r = crate::bench::run(cfg).map_err(RunError::Bench)?;
@@ -587,7 +597,7 @@ pub fn run(s: &Scenario) -> Result<(Summary, Vec<crate::world::WorldSample>), Ru
                 *max_time_s,
             );
             let mut vcu = vcu::Vcu::new(Instant::ZERO);
-            let mut hcu = hcu::Hcu::new(Instant::ZERO, hcu::HcuParams::default());
+            let mut hcu = hcu::Hcu::new(Instant::ZERO, hcu_params);
             let mut mcu = mcu::Mcu::new(Instant::ZERO);
             let mut bus = MemoryBus::new();
             let step_ms = 10;
@@ -647,11 +657,11 @@ pub fn run(s: &Scenario) -> Result<(Summary, Vec<crate::world::WorldSample>), Ru
             let mu_min = road.mu.iter().copied().fold(f64::INFINITY, f64::min);
             let excluded = |t: f64, z: f64| {
                 // A demand beyond the road's adhesion cannot be followed.
-                z > mu_min ||
-                [events.front_hydraulic_on, events.rear_hydraulic_on]
-                    .iter()
-                    .flatten()
-                    .any(|&on| t >= on && t < on + FILL_PLATEAU_S)
+                z > mu_min
+                    || [events.front_hydraulic_on, events.rear_hydraulic_on]
+                        .iter()
+                        .flatten()
+                        .any(|&on| t >= on && t < on + FILL_PLATEAU_S)
                     || abs_on.is_some_and(|on| t >= on && abs_off.is_none_or(|off| t <= off))
                     || t > stop_t - 0.3
             };
