@@ -71,7 +71,8 @@ struct Args {
 enum Command {
     /// Run a scenario file in one process: VCU, HCU, MCU and the plant on the memory bus.
     ///
-    /// Prints the results beside the paper's values and writes DIR/summary.json.
+    /// Prints the results beside the paper's values and writes DIR/summary.json, DIR/summary.md
+    /// and (for the car) DIR/timeseries.csv, sampled every 10 ms, SI units in its header.
     /// Exit codes: 0 done, 1 the run failed (non-finite model state), 2 bad usage or a bad scenario file.
     Run {
         /// The scenario (see scenarios/).
@@ -104,7 +105,7 @@ fn run_scenario(path: &std::path::Path, out: Option<std::path::PathBuf>) -> Exit
             .map_or(0, |d| d.as_secs());
         std::path::PathBuf::from("runs").join(format!("{}-{secs}", scenario.name))
     });
-    let (summary, _trace) = match plant::scenario::run(&scenario) {
+    let (summary, trace) = match plant::scenario::run(&scenario) {
         Ok(r) => r,
         Err(e) => {
             eprintln!("error: the run failed: {e}");
@@ -119,16 +120,31 @@ fn run_scenario(path: &std::path::Path, out: Option<std::path::PathBuf>) -> Exit
             return ExitCode::from(1);
         }
     };
-    if let Err(e) = std::fs::create_dir_all(&out)
-        .and_then(|()| std::fs::write(out.join("summary.json"), json + "\n"))
-    {
-        eprintln!(
-            "error: cannot write {}: {e}",
-            out.join("summary.json").display()
-        );
+    let mut files = vec![
+        ("summary.json", json + "\n"),
+        (
+            "summary.md",
+            plant::scenario::summary_markdown(&scenario, &summary),
+        ),
+    ];
+    if let plant::scenario::Kind::Vehicle { params, .. } = &scenario.kind {
+        files.push((
+            "timeseries.csv",
+            plant::scenario::timeseries_csv(&trace, params),
+        ));
+    }
+    if let Err(e) = std::fs::create_dir_all(&out) {
+        eprintln!("error: cannot create {}: {e}", out.display());
         return ExitCode::from(1);
     }
-    println!("wrote {}", out.join("summary.json").display());
+    let names: Vec<&str> = files.iter().map(|(n, _)| *n).collect();
+    for (name, text) in &files {
+        if let Err(e) = std::fs::write(out.join(name), text) {
+            eprintln!("error: cannot write {}: {e}", out.join(name).display());
+            return ExitCode::from(1);
+        }
+    }
+    println!("wrote {} to {}", names.join(", "), out.display());
     ExitCode::SUCCESS
 }
 

@@ -630,6 +630,7 @@ pub fn run_with(
                     abs_off = Some(t_ms as f64 / 1000.0);
                 }
             }
+            world.record_final();
             let car = world.car();
             let trace = world.trace().to_vec();
             let mass = params.car.body.mass_kg;
@@ -764,5 +765,111 @@ pub fn table(s: &Scenario, r: &Summary) -> String {
         "energy_balance_error",
         Some(r.energy_balance_error),
     );
+    out
+}
+
+/// Sample period of `timeseries.csv`, s (the plant records every 10 ms, and once more at the end).
+pub const TIMESERIES_PERIOD_S: f64 = 0.01;
+
+/// The columns of `timeseries.csv`, SI units in the names.
+pub const TIMESERIES_COLUMNS: &[&str] = &[
+    "time_s",
+    "speed_mps",
+    "distance_m",
+    "accel_mps2",
+    "z_demand",
+    "decel_target_mps2",
+    "p_fl_pa",
+    "p_fr_pa",
+    "p_rl_pa",
+    "p_rr_pa",
+    "omega_fl_radps",
+    "omega_fr_radps",
+    "omega_rl_radps",
+    "omega_rr_radps",
+    "slip_fl",
+    "slip_fr",
+    "slip_rl",
+    "slip_rr",
+    "front_motor_torque_nm",
+    "rear_motor_torque_nm",
+    "front_motor_force_n",
+    "rear_motor_force_n",
+    "front_hydraulic_force_n",
+    "rear_hydraulic_force_n",
+    "total_braking_force_n",
+    "required_braking_force_n",
+    "cvt_ratio",
+    "soc",
+    "energy_recovered_j",
+];
+
+/// The trace as CSV: a header of [`TIMESERIES_COLUMNS`], one row per sample.
+pub fn timeseries_csv(trace: &[crate::world::WorldSample], params: &PlantParams) -> String {
+    use std::fmt::Write as _;
+    let g = params.car.body.gravity_mps2;
+    let weight = params.car.body.mass_kg * g;
+    let mut out = TIMESERIES_COLUMNS.join(",");
+    out.push('\n');
+    for x in trace {
+        let total = x.motor_force_n[0]
+            + x.motor_force_n[1]
+            + x.hydraulic_force_n[0]
+            + x.hydraulic_force_n[1];
+        let v = [
+            x.t_s,
+            x.speed_mps,
+            x.distance_m,
+            x.accel_mps2,
+            x.z_demand,
+            g * x.z_demand,
+            x.wheel_pa[0],
+            x.wheel_pa[1],
+            x.wheel_pa[2],
+            x.wheel_pa[3],
+            x.omega_radps[0],
+            x.omega_radps[1],
+            x.omega_radps[2],
+            x.omega_radps[3],
+            x.slip[0],
+            x.slip[1],
+            x.slip[2],
+            x.slip[3],
+            x.motor_nm[0],
+            x.motor_nm[1],
+            x.motor_force_n[0],
+            x.motor_force_n[1],
+            x.hydraulic_force_n[0],
+            x.hydraulic_force_n[1],
+            total,
+            weight * x.z_demand,
+            x.cvt_ratio,
+            x.soc,
+            x.energy_recovered_j,
+        ];
+        let row: Vec<String> = v.iter().map(|f| format!("{f:.6}")).collect();
+        let _ = writeln!(out, "{}", row.join(","));
+    }
+    out
+}
+
+/// The results table as Markdown (`summary.md`).
+pub fn summary_markdown(s: &Scenario, r: &Summary) -> String {
+    let mut out = format!(
+        "# {}\n\n{}\n\n| quantity | this run | paper |\n|---|---|---|\n",
+        s.name, s.description
+    );
+    for line in table(s, r).lines().skip(2) {
+        let cells: Vec<&str> = line.split_whitespace().collect();
+        if cells.len() >= 3 {
+            let (name, vals) = cells.split_at(cells.len() - 2);
+            out.push_str(&format!(
+                "| {} | {} | {} |\n",
+                name.join(" "),
+                vals[0],
+                vals[1]
+            ));
+        }
+    }
     out
 }

@@ -169,6 +169,12 @@ pub struct WorldSample {
     pub cvt_ratio: f64,
     /// SOC.
     pub soc: f64,
+    /// Hydraulic braking force at the tyres (front axle, rear axle), N.
+    pub hydraulic_force_n: [f64; 2],
+    /// Regenerative braking force at the tyres (front, rear), N.
+    pub motor_force_n: [f64; 2],
+    /// Energy into the battery's terminals so far, J.
+    pub energy_recovered_j: f64,
 }
 
 /// The plant node.
@@ -364,27 +370,55 @@ impl World {
         let mean = [sum[0] / n, sum[1] / n, sum[2] / n, sum[3] / n];
         self.car.step(self.chassis_us as f64 * 1e-6, &mean)?;
         self.t_us += self.chassis_us;
-        if self.trace_every_us > 0
-            && self.t_us >= self.trace_next_us
-            && self.trace.len() < self.trace.capacity()
-        {
+        if self.trace_every_us > 0 && self.t_us >= self.trace_next_us {
             self.trace_next_us = self.t_us + self.trace_every_us;
-            let c = &self.car;
-            self.trace.push(WorldSample {
-                t_s: self.t_us as f64 * 1e-6,
-                speed_mps: c.speed_mps,
-                distance_m: c.distance_m,
-                accel_mps2: c.accel_mps2,
-                z_demand: z,
-                wheel_pa: self.hu.wheel_pressures_pa(),
-                omega_radps: c.omega_radps,
-                slip: c.slip,
-                motor_nm: c.motor_torque_nm,
-                cvt_ratio: c.cvt_ratio,
-                soc: c.soc,
-            });
+            self.record(z);
         }
         Ok(())
+    }
+
+    fn sample(&self, z: f64) -> WorldSample {
+        let c = &self.car;
+        let r = c.params().wheel.radius_m;
+        let tb = c.brake_torque_nm;
+        WorldSample {
+            t_s: self.t_us as f64 * 1e-6,
+            speed_mps: c.speed_mps,
+            distance_m: c.distance_m,
+            accel_mps2: c.accel_mps2,
+            z_demand: z,
+            wheel_pa: self.hu.wheel_pressures_pa(),
+            omega_radps: c.omega_radps,
+            slip: c.slip,
+            motor_nm: c.motor_torque_nm,
+            cvt_ratio: c.cvt_ratio,
+            soc: c.soc,
+            hydraulic_force_n: [(tb[0] + tb[1]) / r, (tb[2] + tb[3]) / r],
+            motor_force_n: [
+                -c.motor_axle_torque_nm[0] / r,
+                -c.motor_axle_torque_nm[1] / r,
+            ],
+            energy_recovered_j: c.ledger.battery_terminal_j,
+        }
+    }
+
+    /// Record a sample, within the reserved capacity (no allocation in the step loop).
+    fn record(&mut self, z: f64) {
+        if self.trace.len() < self.trace.capacity() {
+            let s = self.sample(z);
+            self.trace.push(s);
+        }
+    }
+
+    /// Record the state at the end of a run (once), so the trace ends where the run ends.
+    pub fn record_final(&mut self) {
+        let now = self.t_us as f64 * 1e-6;
+        if self.trace_every_us > 0 && self.trace.last().is_none_or(|s| s.t_s < now) {
+            let z = self.driver.z_at(now).max(0.0);
+            self.trace.reserve(1);
+            let s = self.sample(z);
+            self.trace.push(s);
+        }
     }
 
     fn valve_commands(&self) -> Option<Commands> {

@@ -236,3 +236,31 @@ fn integrated() {
     );
     assert_dsoc(&r, 0.7025);
 }
+
+#[test]
+fn timeseries_matches_the_summary() {
+    let s = load("constant-strength");
+    let (r, trace) = run(&s).expect("runs");
+    let Kind::Vehicle { params, .. } = &s.kind else {
+        panic!("vehicle scenario")
+    };
+    let csv = plant::scenario::timeseries_csv(&trace, params);
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    assert_eq!(header, plant::scenario::TIMESERIES_COLUMNS);
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|c| c.parse().expect("number")).collect())
+        .collect();
+    assert!(rows.iter().all(|r| r.len() == header.len()));
+    let col = |name: &str| header.iter().position(|h| *h == name).expect("column");
+    let last = rows.last().expect("rows");
+    // The last row is where the run ended: its distance is the summary's braking distance
+    // (printed to 6 decimals), its SOC the final SOC.
+    assert!((last[col("distance_m")] - r.braking_distance_m).abs() < 1e-6);
+    assert!((last[col("soc")] - r.soc_end).abs() < 1e-6);
+    assert!((last[col("energy_recovered_j")] / 1e3 - r.energy_recovered_kj).abs() < 1e-6);
+    assert!((last[col("time_s")] - r.stop_time_s).abs() < 1e-6);
+    // 10 ms between samples.
+    let dt = rows[1][col("time_s")] - rows[0][col("time_s")];
+    assert!((dt - plant::scenario::TIMESERIES_PERIOD_S).abs() < 1e-9);
+}

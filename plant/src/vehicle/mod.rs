@@ -183,6 +183,8 @@ pub struct Car {
     pub brake_torque_nm: [f64; 4],
     /// Actual motor torques (front, rear), N·m.
     pub motor_torque_nm: [f64; 2],
+    /// Motor torques at the axles through the drivelines (front, rear), N·m.
+    pub motor_axle_torque_nm: [f64; 2],
     /// Motor speeds (front, rear), rad/s.
     pub motor_speed_radps: [f64; 2],
     /// CVT ratio.
@@ -228,6 +230,7 @@ impl Car {
             tyre_force_n: [0.0; 4],
             brake_torque_nm: [0.0; 4],
             motor_torque_nm: [0.0; 2],
+            motor_axle_torque_nm: [0.0; 2],
             motor_speed_radps: [0.0; 2],
             cvt_ratio: init
                 .cvt_ratio
@@ -403,6 +406,7 @@ impl Car {
             eta_r,
             self.motor_speed_radps[1],
         );
+        self.motor_axle_torque_nm = [t_front_axle, t_rear_axle];
         let t_front = t_front_axle - t_ratio_change;
         let drive = [
             0.5 * t_front,
