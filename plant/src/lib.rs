@@ -19,6 +19,8 @@ pub mod bench;
 pub mod hydraulic_node;
 pub mod hydraulics;
 pub mod params;
+pub mod plot;
+pub mod report;
 pub mod scenario;
 pub mod vehicle;
 pub mod world;

@@ -72,7 +72,9 @@ enum Command {
     /// Run a scenario file in one process: VCU, HCU, MCU and the plant on the memory bus.
     ///
     /// Prints the results beside the paper's values and writes DIR/summary.json, DIR/summary.md
-    /// and (for the car) DIR/timeseries.csv, sampled every 10 ms, SI units in its header.
+    /// and, for the car, DIR/timeseries.csv (every 10 ms, SI units in its header) and six
+    /// figures as PNG and SVG (strength/speed/deceleration, forces by source, CVT ratio and
+    /// distance, pressures, energy and SOC, wheel speeds and slip with ABS shaded).
     /// Exit codes: 0 done, 1 the run failed (non-finite model state), 2 bad usage or a bad scenario file.
     Run {
         /// The scenario (see scenarios/).
@@ -105,41 +107,55 @@ fn run_scenario(path: &std::path::Path, out: Option<std::path::PathBuf>) -> Exit
             .map_or(0, |d| d.as_secs());
         std::path::PathBuf::from("runs").join(format!("{}-{secs}", scenario.name))
     });
-    let (summary, trace) = match plant::scenario::run(&scenario) {
+    let output = match plant::scenario::run_full(&scenario) {
         Ok(r) => r,
         Err(e) => {
             eprintln!("error: the run failed: {e}");
             return ExitCode::from(1);
         }
     };
-    print!("{}", plant::scenario::table(&scenario, &summary));
-    let json = match serde_json::to_string_pretty(&summary) {
+    let summary = &output.summary;
+    print!("{}", plant::scenario::table(&scenario, summary));
+    let json = match serde_json::to_string_pretty(summary) {
         Ok(j) => j,
         Err(e) => {
             eprintln!("error: cannot write the summary: {e}");
             return ExitCode::from(1);
         }
     };
-    let mut files = vec![
-        ("summary.json", json + "\n"),
+    let mut files: Vec<(String, Vec<u8>)> = vec![
+        ("summary.json".into(), (json + "\n").into_bytes()),
         (
-            "summary.md",
-            plant::scenario::summary_markdown(&scenario, &summary),
+            "summary.md".into(),
+            plant::scenario::summary_markdown(&scenario, summary).into_bytes(),
         ),
     ];
     if let plant::scenario::Kind::Vehicle { params, .. } = &scenario.kind {
         files.push((
-            "timeseries.csv",
-            plant::scenario::timeseries_csv(&trace, params),
+            "timeseries.csv".into(),
+            plant::scenario::timeseries_csv(&output.trace, params).into_bytes(),
         ));
+        for (stem, fig) in plant::report::figures(&output, params) {
+            files.push((
+                format!("{stem}.svg"),
+                plant::plot::render_svg(&fig).into_bytes(),
+            ));
+            match plant::plot::render_png(&fig) {
+                Some(png) => files.push((format!("{stem}.png"), png)),
+                None => {
+                    eprintln!("error: cannot render {stem}.png");
+                    return ExitCode::from(1);
+                }
+            }
+        }
     }
     if let Err(e) = std::fs::create_dir_all(&out) {
         eprintln!("error: cannot create {}: {e}", out.display());
         return ExitCode::from(1);
     }
-    let names: Vec<&str> = files.iter().map(|(n, _)| *n).collect();
-    for (name, text) in &files {
-        if let Err(e) = std::fs::write(out.join(name), text) {
+    let names: Vec<&str> = files.iter().map(|(n, _)| n.as_str()).collect();
+    for (name, bytes) in &files {
+        if let Err(e) = std::fs::write(out.join(name), bytes) {
             eprintln!("error: cannot write {}: {e}", out.join(name).display());
             return ExitCode::from(1);
         }

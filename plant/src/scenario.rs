@@ -544,12 +544,38 @@ impl core::fmt::Display for RunError {
 
 impl std::error::Error for RunError {}
 
+fn end_ms_of(max_time_s: f64) -> u64 {
+    (max_time_s * 1000.0) as u64
+}
+
 /// Pressure above which a circuit counts as braking, MPa (the bench's fill threshold).
 const HYDRAULIC_ON_MPA: f64 = crate::bench::FILL_THRESHOLD_MPA;
 /// Time after each hydraulic onset excluded from the deceleration error (the fill plateau), s. Proposed.
 const FILL_PLATEAU_S: f64 = 0.3;
 /// Speed below which the regenerative torque fades, km/h (the MCU's default; model-notes.md).
 const FADE_START_KMH: f64 = 20.0;
+
+/// What the ECUs were doing, sampled every 10 ms of a run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EcuSample {
+    /// Time, s.
+    pub t_s: f64,
+    /// The HCU's wheel-pressure targets (FL, FR, RL, RR), MPa.
+    pub target_mpa: [f64; 4],
+    /// ABS acting per wheel.
+    pub abs: [bool; 4],
+}
+
+/// Everything a run produced.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Output {
+    /// The summary.
+    pub summary: Summary,
+    /// The plant's samples (10 ms, and once at the end).
+    pub trace: Vec<crate::world::WorldSample>,
+    /// The ECUs' samples (10 ms).
+    pub ecu: Vec<EcuSample>,
+}
 
 /// Run a scenario in one process.
 pub fn run(s: &Scenario) -> Result<(Summary, Vec<crate::world::WorldSample>), RunError> {
@@ -561,6 +587,15 @@ pub fn run_with(
     s: &Scenario,
     tune: impl FnOnce(&mut hcu::HcuParams),
 ) -> Result<(Summary, Vec<crate::world::WorldSample>), RunError> {
+    run_full_with(s, tune).map(|o| (o.summary, o.trace))
+}
+
+/// Run a scenario and keep the ECUs' samples too.
+pub fn run_full(s: &Scenario) -> Result<Output, RunError> {
+    run_full_with(s, |_| {})
+}
+
+fn run_full_with(s: &Scenario, tune: impl FnOnce(&mut hcu::HcuParams)) -> Result<Output, RunError> {
     let mut hcu_params = hcu::HcuParams::default();
     tune(&mut hcu_params);
     match &s.kind {
@@ -571,14 +606,15 @@ pub fn run_with(
                 tracking_error_mean_mpa: r.wheels.map(|w| w.tracking_error_mean_mpa),
                 ripple_pp_mpa: r.wheels.map(|w| w.ripple_pp_mpa),
             };
-            Ok((
-                Summary {
+            Ok(Output {
+                summary: Summary {
                     scenario: s.name.clone(),
                     bench: Some(b),
                     ..Summary::default()
                 },
-                Vec::new(),
-            ))
+                trace: Vec::new(),
+                ecu: Vec::new(),
+            })
         }
         Kind::Vehicle {
             initial,
@@ -605,6 +641,7 @@ pub fn run_with(
             let mut abs_on = None;
             let mut abs_off = None;
             let (mut slip_front, mut slip_rear, mut slip_n) = (0.0, 0.0, 0u64);
+            let mut ecu = Vec::with_capacity((end_ms_of(*max_time_s) / 10 + 1) as usize);
             let end_ms = (*max_time_s * 1000.0) as u64;
             while !world.car().stopped() && t_ms < end_ms {
                 t_ms += step_ms;
@@ -617,6 +654,12 @@ pub fn run_with(
                     return Err(RunError::Model(e));
                 }
                 let abs = hcu.abs_active();
+                let w = hcu.abs_wheels();
+                ecu.push(EcuSample {
+                    t_s: t_ms as f64 / 1000.0,
+                    target_mpa: hcu.targets_mpa(),
+                    abs: [w[0].active(), w[1].active(), w[2].active(), w[3].active()],
+                });
                 if abs {
                     let s = world.car().slip;
                     slip_front += 0.5 * (s[0] + s[1]);
@@ -700,7 +743,11 @@ pub fn run_with(
                 stopped: car.stopped(),
                 bench: None,
             };
-            Ok((summary, trace))
+            Ok(Output {
+                summary,
+                trace,
+                ecu,
+            })
         }
     }
 }

@@ -1,0 +1,630 @@
+//! Line plots as SVG and PNG, with no system font or library.
+//!
+//! Text is drawn from the bundled DejaVu Sans (`plant/assets/`) as glyph
+//! outlines, in the SVG as paths and in the PNG rasterised with tiny-skia,
+//! so a plot looks the same everywhere. Curves differ in dash pattern and
+//! grey level as well as width, so that they can be told apart in greyscale.
+//! Returns bytes; writing files is the binary's business.
+
+use std::fmt::Write as _;
+
+static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+
+/// Dash pattern of a curve.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Dash {
+    /// ───
+    Solid,
+    /// ─ ─
+    Dashed,
+    /// ···
+    Dotted,
+    /// ─·─
+    DashDot,
+}
+
+impl Dash {
+    fn pattern(self) -> &'static [f32] {
+        match self {
+            Dash::Solid => &[],
+            Dash::Dashed => &[8.0, 5.0],
+            Dash::Dotted => &[2.0, 4.0],
+            Dash::DashDot => &[9.0, 4.0, 2.0, 4.0],
+        }
+    }
+}
+
+/// One curve.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Series {
+    /// Legend text.
+    pub label: String,
+    /// (x, y) points.
+    pub points: Vec<(f64, f64)>,
+    /// Dash pattern.
+    pub dash: Dash,
+    /// Grey level, 0 (black) to 200.
+    pub grey: u8,
+    /// Line width, px.
+    pub width: f32,
+}
+
+impl Series {
+    /// A curve in the `k`-th style of a fixed cycle (solid black, dashed grey, ...).
+    pub fn styled(label: impl Into<String>, points: Vec<(f64, f64)>, k: usize) -> Series {
+        const STYLES: [(Dash, u8, f32); 6] = [
+            (Dash::Solid, 0, 2.0),
+            (Dash::Dashed, 90, 2.0),
+            (Dash::Dotted, 0, 2.5),
+            (Dash::DashDot, 120, 2.0),
+            (Dash::Solid, 150, 3.5),
+            (Dash::Dashed, 0, 1.2),
+        ];
+        let (dash, grey, width) = STYLES[k % STYLES.len()];
+        Series {
+            label: label.into(),
+            points,
+            dash,
+            grey,
+            width,
+        }
+    }
+}
+
+/// One panel: a y axis with its curves.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Panel {
+    /// Y-axis label with its unit.
+    pub y_label: String,
+    /// Curves.
+    pub series: Vec<Series>,
+    /// X intervals shaded light grey (e.g. ABS active).
+    pub shade: Vec<(f64, f64)>,
+    /// Legend text for the shading.
+    pub shade_label: Option<String>,
+}
+
+/// A figure: panels stacked over a shared x axis.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Figure {
+    /// Title.
+    pub title: String,
+    /// X-axis label with its unit.
+    pub x_label: String,
+    /// Panels, top to bottom.
+    pub panels: Vec<Panel>,
+    /// Width, px.
+    pub width: u32,
+    /// Height, px.
+    pub height: u32,
+}
+
+enum Prim {
+    Line {
+        pts: Vec<(f32, f32)>,
+        grey: u8,
+        width: f32,
+        dash: Dash,
+    },
+    Rect {
+        x: f32,
+        y: f32,
+        w: f32,
+        h: f32,
+        grey: u8,
+    },
+    /// Glyph outlines, already placed: a path in SVG syntax and its commands.
+    Glyphs { cmds: Vec<Cmd> },
+}
+
+#[derive(Clone, Copy)]
+enum Cmd {
+    M(f32, f32),
+    L(f32, f32),
+    Q(f32, f32, f32, f32),
+    C(f32, f32, f32, f32, f32, f32),
+    Z,
+}
+
+struct Outline<'a> {
+    cmds: &'a mut Vec<Cmd>,
+    x: f32,
+    y: f32,
+    scale: f32,
+    rotate: bool,
+}
+
+impl Outline<'_> {
+    fn p(&self, gx: f32, gy: f32) -> (f32, f32) {
+        let (dx, dy) = (gx * self.scale, -gy * self.scale);
+        if self.rotate {
+            (self.x + dy, self.y - dx)
+        } else {
+            (self.x + dx, self.y + dy)
+        }
+    }
+}
+
+impl ttf_parser::OutlineBuilder for Outline<'_> {
+    fn move_to(&mut self, x: f32, y: f32) {
+        let (a, b) = self.p(x, y);
+        self.cmds.push(Cmd::M(a, b));
+    }
+    fn line_to(&mut self, x: f32, y: f32) {
+        let (a, b) = self.p(x, y);
+        self.cmds.push(Cmd::L(a, b));
+    }
+    fn quad_to(&mut self, x1: f32, y1: f32, x: f32, y: f32) {
+        let (a, b) = self.p(x1, y1);
+        let (c, d) = self.p(x, y);
+        self.cmds.push(Cmd::Q(a, b, c, d));
+    }
+    fn curve_to(&mut self, x1: f32, y1: f32, x2: f32, y2: f32, x: f32, y: f32) {
+        let (a, b) = self.p(x1, y1);
+        let (c, d) = self.p(x2, y2);
+        let (e, f) = self.p(x, y);
+        self.cmds.push(Cmd::C(a, b, c, d, e, f));
+    }
+    fn close(&mut self) {
+        self.cmds.push(Cmd::Z);
+    }
+}
+
+/// Where text sits against its anchor point.
+#[derive(Clone, Copy)]
+enum Anchor {
+    Start,
+    Middle,
+    End,
+}
+
+fn text(
+    face: &ttf_parser::Face<'_>,
+    s: &str,
+    x: f32,
+    y: f32,
+    size: f32,
+    anchor: Anchor,
+    rotate: bool,
+) -> Prim {
+    let scale = size / f32::from(face.units_per_em());
+    let advance: f32 = s
+        .chars()
+        .filter_map(|c| face.glyph_index(c))
+        .map(|g| f32::from(face.glyph_hor_advance(g).unwrap_or(0)) * scale)
+        .sum();
+    let shift = match anchor {
+        Anchor::Start => 0.0,
+        Anchor::Middle => advance / 2.0,
+        Anchor::End => advance,
+    };
+    let mut cmds = Vec::new();
+    let mut pen = -shift;
+    for c in s.chars() {
+        let Some(g) = face.glyph_index(c).or_else(|| face.glyph_index('?')) else {
+            continue;
+        };
+        let (ox, oy) = if rotate { (x, y - pen) } else { (x + pen, y) };
+        let mut o = Outline {
+            cmds: &mut cmds,
+            x: ox,
+            y: oy,
+            scale,
+            rotate,
+        };
+        let _ = face.outline_glyph(g, &mut o);
+        pen += f32::from(face.glyph_hor_advance(g).unwrap_or(0)) * scale;
+    }
+    Prim::Glyphs { cmds }
+}
+
+/// Round numbers for axis ticks: steps of 1, 2 or 5 × 10^k.
+fn ticks(lo: f64, hi: f64) -> (Vec<f64>, f64) {
+    let span = (hi - lo).abs().max(1e-12);
+    let raw = span / 5.0;
+    let mag = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 5.0, 10.0]
+        .iter()
+        .map(|m| m * mag)
+        .find(|s| *s >= raw)
+        .unwrap_or(10.0 * mag);
+    let mut t = (lo / step).ceil() * step;
+    let mut v = Vec::new();
+    while t <= hi + step * 1e-9 {
+        v.push(if t.abs() < step * 1e-9 { 0.0 } else { t });
+        t += step;
+    }
+    (v, step)
+}
+
+fn label_of(v: f64, step: f64) -> String {
+    let decimals = if step >= 1.0 {
+        0
+    } else {
+        (-step.log10().floor()) as usize
+    };
+    format!("{v:.decimals$}")
+}
+
+fn layout(fig: &Figure) -> Vec<Prim> {
+    let Ok(face) = ttf_parser::Face::parse(FONT, 0) else {
+        return Vec::new();
+    };
+    let (w, h) = (fig.width as f32, fig.height as f32);
+    let mut prims = vec![Prim::Rect {
+        x: 0.0,
+        y: 0.0,
+        w,
+        h,
+        grey: 255,
+    }];
+    prims.push(text(
+        &face,
+        &fig.title,
+        w / 2.0,
+        26.0,
+        17.0,
+        Anchor::Middle,
+        false,
+    ));
+    let (left, right, top, bottom) = (78.0f32, 200.0f32, 44.0f32, 52.0f32);
+    let n = fig.panels.len().max(1) as f32;
+    let gap = 18.0;
+    let ph = (h - top - bottom - gap * (n - 1.0)) / n;
+    let pw = w - left - right;
+    let xs = fig
+        .panels
+        .iter()
+        .flat_map(|p| p.series.iter().flat_map(|s| s.points.iter().map(|q| q.0)));
+    let (mut x0, mut x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+        (a.min(x), b.max(x))
+    });
+    if !(x0.is_finite() && x1.is_finite()) || x1 <= x0 {
+        (x0, x1) = (0.0, 1.0);
+    }
+    let (xt, xstep) = ticks(x0, x1);
+    for (k, panel) in fig.panels.iter().enumerate() {
+        let py = top + k as f32 * (ph + gap);
+        let ys = panel
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter().map(|q| q.1))
+            .filter(|y| y.is_finite());
+        let (mut y0, mut y1) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
+            (a.min(y), b.max(y))
+        });
+        if !(y0.is_finite() && y1.is_finite()) {
+            (y0, y1) = (0.0, 1.0);
+        }
+        if y1 - y0 < 1e-9 {
+            (y0, y1) = (y0 - 0.5, y1 + 0.5);
+        }
+        let pad = (y1 - y0) * 0.05;
+        let (y0, y1) = (y0 - pad, y1 + pad);
+        let fx = |x: f64| left + ((x - x0) / (x1 - x0)) as f32 * pw;
+        let fy = |y: f64| py + ph - ((y - y0) / (y1 - y0)) as f32 * ph;
+        for &(a, b) in &panel.shade {
+            let (a, b) = (fx(a.max(x0)), fx(b.min(x1)));
+            if b > a {
+                prims.push(Prim::Rect {
+                    x: a,
+                    y: py,
+                    w: b - a,
+                    h: ph,
+                    grey: 225,
+                });
+            }
+        }
+        let (yt, ystep) = ticks(y0, y1);
+        for &t in &yt {
+            let y = fy(t);
+            prims.push(Prim::Line {
+                pts: vec![(left, y), (left + pw, y)],
+                grey: 230,
+                width: 1.0,
+                dash: Dash::Solid,
+            });
+            prims.push(text(
+                &face,
+                &label_of(t, ystep),
+                left - 6.0,
+                y + 4.0,
+                11.0,
+                Anchor::End,
+                false,
+            ));
+        }
+        for &t in &xt {
+            let x = fx(t);
+            prims.push(Prim::Line {
+                pts: vec![(x, py), (x, py + ph)],
+                grey: 230,
+                width: 1.0,
+                dash: Dash::Solid,
+            });
+            if k + 1 == fig.panels.len() {
+                prims.push(text(
+                    &face,
+                    &label_of(t, xstep),
+                    x,
+                    py + ph + 16.0,
+                    11.0,
+                    Anchor::Middle,
+                    false,
+                ));
+            }
+        }
+        prims.push(Prim::Line {
+            pts: vec![
+                (left, py),
+                (left + pw, py),
+                (left + pw, py + ph),
+                (left, py + ph),
+                (left, py),
+            ],
+            grey: 0,
+            width: 1.0,
+            dash: Dash::Solid,
+        });
+        prims.push(text(
+            &face,
+            &panel.y_label,
+            18.0,
+            py + ph / 2.0,
+            12.0,
+            Anchor::Middle,
+            true,
+        ));
+        for s in &panel.series {
+            let pts: Vec<(f32, f32)> = s
+                .points
+                .iter()
+                .filter(|q| q.0.is_finite() && q.1.is_finite())
+                .map(|&(x, y)| (fx(x), fy(y)))
+                .collect();
+            if pts.len() >= 2 {
+                prims.push(Prim::Line {
+                    pts,
+                    grey: s.grey,
+                    width: s.width,
+                    dash: s.dash,
+                });
+            }
+        }
+        // Legend, right of the panel.
+        let lx = left + pw + 14.0;
+        let mut ly = py + 14.0;
+        for s in &panel.series {
+            prims.push(Prim::Line {
+                pts: vec![(lx, ly - 4.0), (lx + 30.0, ly - 4.0)],
+                grey: s.grey,
+                width: s.width,
+                dash: s.dash,
+            });
+            prims.push(text(
+                &face,
+                &s.label,
+                lx + 36.0,
+                ly,
+                11.0,
+                Anchor::Start,
+                false,
+            ));
+            ly += 17.0;
+        }
+        if let Some(l) = &panel.shade_label {
+            if !panel.shade.is_empty() {
+                prims.push(Prim::Rect {
+                    x: lx,
+                    y: ly - 10.0,
+                    w: 30.0,
+                    h: 10.0,
+                    grey: 225,
+                });
+                prims.push(text(&face, l, lx + 36.0, ly, 11.0, Anchor::Start, false));
+            }
+        }
+    }
+    prims.push(text(
+        &face,
+        &fig.x_label,
+        left + pw / 2.0,
+        h - 14.0,
+        12.0,
+        Anchor::Middle,
+        false,
+    ));
+    prims
+}
+
+fn grey_hex(g: u8) -> String {
+    format!("#{g:02x}{g:02x}{g:02x}")
+}
+
+/// The figure as an SVG document.
+pub fn render_svg(fig: &Figure) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
+    let _ = writeln!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}">"#,
+        w = fig.width,
+        h = fig.height
+    );
+    for p in layout(fig) {
+        match p {
+            Prim::Rect { x, y, w, h, grey } => {
+                let _ = writeln!(
+                    s,
+                    r#"<rect x="{x:.1}" y="{y:.1}" width="{w:.1}" height="{h:.1}" fill="{}"/>"#,
+                    grey_hex(grey)
+                );
+            }
+            Prim::Line {
+                pts,
+                grey,
+                width,
+                dash,
+            } => {
+                let d: Vec<String> = pts.iter().map(|(x, y)| format!("{x:.1},{y:.1}")).collect();
+                let dash_attr = if dash.pattern().is_empty() {
+                    String::new()
+                } else {
+                    format!(
+                        r#" stroke-dasharray="{}""#,
+                        dash.pattern()
+                            .iter()
+                            .map(|v| v.to_string())
+                            .collect::<Vec<_>>()
+                            .join(",")
+                    )
+                };
+                let _ = writeln!(
+                    s,
+                    r#"<polyline fill="none" stroke="{}" stroke-width="{width}"{dash_attr} points="{}"/>"#,
+                    grey_hex(grey),
+                    d.join(" ")
+                );
+            }
+            Prim::Glyphs { cmds } => {
+                let mut d = String::new();
+                for c in cmds {
+                    let _ = match c {
+                        Cmd::M(x, y) => write!(d, "M{x:.2} {y:.2}"),
+                        Cmd::L(x, y) => write!(d, "L{x:.2} {y:.2}"),
+                        Cmd::Q(a, b, x, y) => write!(d, "Q{a:.2} {b:.2} {x:.2} {y:.2}"),
+                        Cmd::C(a, b, c2, d2, x, y) => {
+                            write!(d, "C{a:.2} {b:.2} {c2:.2} {d2:.2} {x:.2} {y:.2}")
+                        }
+                        Cmd::Z => write!(d, "Z"),
+                    };
+                }
+                if !d.is_empty() {
+                    let _ = writeln!(s, r##"<path fill="#000000" d="{d}"/>"##);
+                }
+            }
+        }
+    }
+    s.push_str("</svg>\n");
+    s
+}
+
+/// The figure as a PNG image.
+pub fn render_png(fig: &Figure) -> Option<Vec<u8>> {
+    use tiny_skia::{FillRule, Paint, PathBuilder, Pixmap, Rect, Stroke, StrokeDash, Transform};
+    let mut pm = Pixmap::new(fig.width, fig.height)?;
+    let paint = |g: u8| {
+        let mut p = Paint::default();
+        p.set_color_rgba8(g, g, g, 255);
+        p.anti_alias = true;
+        p
+    };
+    for p in layout(fig) {
+        match p {
+            Prim::Rect { x, y, w, h, grey } => {
+                if let Some(r) = Rect::from_xywh(x, y, w, h) {
+                    pm.fill_rect(r, &paint(grey), Transform::identity(), None);
+                }
+            }
+            Prim::Line {
+                pts,
+                grey,
+                width,
+                dash,
+            } => {
+                let mut pb = PathBuilder::new();
+                pb.move_to(pts[0].0, pts[0].1);
+                for &(x, y) in &pts[1..] {
+                    pb.line_to(x, y);
+                }
+                if let Some(path) = pb.finish() {
+                    let stroke = Stroke {
+                        width,
+                        dash: StrokeDash::new(dash.pattern().to_vec(), 0.0),
+                        ..Stroke::default()
+                    };
+                    pm.stroke_path(&path, &paint(grey), &stroke, Transform::identity(), None);
+                }
+            }
+            Prim::Glyphs { cmds } => {
+                let mut pb = PathBuilder::new();
+                for c in cmds {
+                    match c {
+                        Cmd::M(x, y) => pb.move_to(x, y),
+                        Cmd::L(x, y) => pb.line_to(x, y),
+                        Cmd::Q(a, b, x, y) => pb.quad_to(a, b, x, y),
+                        Cmd::C(a, b, c2, d2, x, y) => pb.cubic_to(a, b, c2, d2, x, y),
+                        Cmd::Z => pb.close(),
+                    }
+                }
+                if let Some(path) = pb.finish() {
+                    pm.fill_path(
+                        &path,
+                        &paint(0),
+                        FillRule::Winding,
+                        Transform::identity(),
+                        None,
+                    );
+                }
+            }
+        }
+    }
+    pm.encode_png().ok()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fig() -> Figure {
+        Figure {
+            title: "Test".into(),
+            x_label: "time (s)".into(),
+            panels: vec![Panel {
+                y_label: "speed (km/h)".into(),
+                series: vec![
+                    Series::styled("v", vec![(0.0, 60.0), (1.0, 40.0), (2.0, 0.0)], 0),
+                    Series::styled("w", vec![(0.0, 50.0), (2.0, 10.0)], 1),
+                ],
+                shade: vec![(0.5, 1.0)],
+                shade_label: Some("ABS".into()),
+            }],
+            width: 640,
+            height: 360,
+        }
+    }
+
+    #[test]
+    fn png_has_the_signature_and_size() {
+        let png = render_png(&fig()).expect("renders");
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+        // IHDR: width and height, big-endian, at bytes 16..24.
+        assert_eq!(
+            u32::from_be_bytes([png[16], png[17], png[18], png[19]]),
+            640
+        );
+        assert_eq!(
+            u32::from_be_bytes([png[20], png[21], png[22], png[23]]),
+            360
+        );
+    }
+
+    #[test]
+    fn svg_is_a_document_with_glyphs_and_no_font_reference() {
+        let svg = render_svg(&fig());
+        assert!(svg.starts_with("<?xml") && svg.trim_end().ends_with("</svg>"));
+        assert!(svg.contains(r#"width="640" height="360""#));
+        assert!(svg.contains("<path") && !svg.contains("<text") && !svg.contains("font-family"));
+        assert!(
+            svg.contains("stroke-dasharray"),
+            "curves differ in dash pattern"
+        );
+    }
+
+    #[test]
+    fn ticks_are_round() {
+        let (t, step) = ticks(0.0, 74.6);
+        assert_eq!(step, 20.0);
+        assert_eq!(t, vec![0.0, 20.0, 40.0, 60.0]);
+    }
+}

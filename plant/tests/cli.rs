@@ -1,0 +1,141 @@
+//! The `plant` binary: `plant run` writes every file, bad input is refused clearly.
+
+use std::process::Command;
+
+fn plant() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_plant"))
+}
+
+fn scenario(name: &str) -> String {
+    format!("{}/../scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"))
+}
+
+fn tmp(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("ehb-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+#[test]
+fn run_writes_every_file() {
+    let out = tmp("run");
+    let r = plant()
+        .args(["-q", "run", &scenario("constant-strength"), "--out"])
+        .arg(&out)
+        .output()
+        .expect("runs");
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let stdout = String::from_utf8_lossy(&r.stdout);
+    assert!(stdout.contains("braking_distance_m") && stdout.contains("paper"));
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("summary.json")).expect("summary.json"),
+    )
+    .expect("JSON");
+    assert_eq!(summary["scenario"], "constant-strength");
+    assert!(std::fs::read_to_string(out.join("summary.md"))
+        .expect("summary.md")
+        .contains("| braking_distance_m |"));
+    let csv = std::fs::read_to_string(out.join("timeseries.csv")).expect("timeseries.csv");
+    let last = csv.lines().last().expect("rows");
+    let header: Vec<&str> = csv.lines().next().expect("header").split(',').collect();
+    let k = header
+        .iter()
+        .position(|h| *h == "distance_m")
+        .expect("distance column");
+    let d: f64 = last
+        .split(',')
+        .nth(k)
+        .expect("cell")
+        .parse()
+        .expect("number");
+    assert!((d - summary["braking_distance_m"].as_f64().expect("number")).abs() < 1e-5);
+    for stem in [
+        "strength_speed_decel",
+        "forces",
+        "cvt_distance",
+        "pressures",
+        "energy_soc",
+        "wheels_slip",
+    ] {
+        let png = std::fs::read(out.join(format!("{stem}.png"))).expect("png");
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{stem}.png");
+        assert_eq!(
+            u32::from_be_bytes([png[16], png[17], png[18], png[19]]),
+            plant::report::SIZE.0
+        );
+        assert_eq!(
+            u32::from_be_bytes([png[20], png[21], png[22], png[23]]),
+            plant::report::SIZE.1
+        );
+        let svg = std::fs::read_to_string(out.join(format!("{stem}.svg"))).expect("svg");
+        assert!(
+            svg.contains(&format!(
+                r#"width="{}" height="{}""#,
+                plant::report::SIZE.0,
+                plant::report::SIZE.1
+            )),
+            "{stem}.svg"
+        );
+        assert!(svg.trim_end().ends_with("</svg>"));
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn bad_input_is_one_clear_error_and_exit_2() {
+    let dir = tmp("bad");
+    std::fs::create_dir_all(&dir).expect("dir");
+    let bad = dir.join("bad.toml");
+    std::fs::write(
+        &bad,
+        "name = \"x\"\n[initial]\nspeed_kmh = 60\n[road]\nmu = 3\n",
+    )
+    .expect("write");
+    for (args, want) in [
+        (
+            vec!["run".to_string(), bad.display().to_string()],
+            "bad.toml:5: road.mu",
+        ),
+        (
+            vec![
+                "run".to_string(),
+                dir.join("missing.toml").display().to_string(),
+            ],
+            "cannot read the scenario",
+        ),
+        (
+            vec![
+                "--mu".to_string(),
+                "0.3".to_string(),
+                "run".to_string(),
+                scenario("abs"),
+            ],
+            "does not apply to `plant run`",
+        ),
+        (
+            vec!["--mu".to_string(), "5".to_string()],
+            "μ must lie in (0, 2]",
+        ),
+        (
+            vec!["--brake".to_string(), "1:0,0.5:1".to_string()],
+            "times must increase",
+        ),
+    ] {
+        let r = plant().args(&args).output().expect("runs");
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(want), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn help_and_version() {
+    let r = plant().arg("--help").output().expect("runs");
+    assert!(r.status.success());
+    let s = String::from_utf8_lossy(&r.stdout);
+    assert!(s.contains("Examples:") && s.contains("Exit codes"));
+    let r = plant().arg("--version").output().expect("runs");
+    assert!(r.status.success() && String::from_utf8_lossy(&r.stdout).starts_with("plant "));
+}
