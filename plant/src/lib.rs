@@ -22,6 +22,7 @@ pub mod params;
 pub mod plot;
 pub mod report;
 pub mod scenario;
+pub mod sweep;
 pub mod vehicle;
 pub mod world;
 

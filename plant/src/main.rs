@@ -83,6 +83,171 @@ enum Command {
         #[arg(long)]
         out: Option<std::path::PathBuf>,
     },
+    /// Run a grid of scenario variants in parallel (see sweeps/).
+    ///
+    /// Writes DIR/sweep.csv (one row per run) and heatmaps of recovery rate, braking
+    /// distance and peak slip over the first two axes, as PNG and SVG.
+    /// Exit codes: 0 done (runs that failed are rows with an error), 2 bad usage or a bad sweep file.
+    Sweep {
+        /// The sweep file.
+        sweep: std::path::PathBuf,
+        /// Output folder [default: runs/NAME-UNIXTIME].
+        #[arg(long)]
+        out: Option<std::path::PathBuf>,
+        /// Parallel runs [default: the number of cores].
+        #[arg(long)]
+        jobs: Option<usize>,
+    },
+}
+
+/// Print to stdout; a closed pipe (`| head`) is not an error worth a panic.
+macro_rules! say {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($t)*);
+    }};
+}
+
+fn say_raw(s: &str) {
+    use std::io::Write as _;
+    let _ = std::io::stdout().write_all(s.as_bytes());
+}
+
+/// Run every point of a sweep on `jobs` threads; `progress(done, total)` after each run.
+fn run_parallel(
+    sweep: &plant::sweep::Sweep,
+    jobs: usize,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Vec<plant::sweep::Row> {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    use std::sync::Mutex;
+    let n = sweep.len();
+    let next = AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    let rows: Mutex<Vec<Option<plant::sweep::Row>>> = Mutex::new(vec![None; n]);
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.clamp(1, n.max(1)) {
+            scope.spawn(|| loop {
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                if i >= n {
+                    break;
+                }
+                let row = plant::sweep::run_point(sweep, i);
+                if let Ok(mut v) = rows.lock() {
+                    v[i] = Some(row);
+                }
+                progress(done.fetch_add(1, Ordering::Relaxed) + 1, n);
+            });
+        }
+    });
+    rows.into_inner()
+        .unwrap_or_default()
+        .into_iter()
+        .flatten()
+        .collect()
+}
+
+fn default_out(name: &str) -> std::path::PathBuf {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    std::path::PathBuf::from("runs").join(format!("{name}-{secs}"))
+}
+
+fn run_sweep(
+    path: &std::path::Path,
+    out: Option<std::path::PathBuf>,
+    jobs: Option<usize>,
+) -> ExitCode {
+    use std::io::IsTerminal as _;
+    let name = path.display().to_string();
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("error: cannot read the sweep {name}: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let dir = path
+        .parent()
+        .map(std::path::Path::to_path_buf)
+        .unwrap_or_default();
+    let load = |base: &str| {
+        let p = dir.join(base);
+        std::fs::read_to_string(&p)
+            .map(|t| (p.display().to_string(), t))
+            .map_err(|e| format!("cannot read {}: {e}", p.display()))
+    };
+    let sweep = match plant::sweep::Sweep::parse(&text, &name, load) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let jobs = jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from))
+        .max(1);
+    let out = out.unwrap_or_else(|| default_out(&sweep.name));
+    let tty = std::io::stderr().is_terminal();
+    let t0 = std::time::Instant::now();
+    let progress = |done: usize, total: usize| {
+        if tty {
+            let w = 30;
+            let filled = done * w / total.max(1);
+            eprint!(
+                "\r[{}{}] {done}/{total}",
+                "#".repeat(filled),
+                " ".repeat(w - filled)
+            );
+            if done == total {
+                eprintln!();
+            }
+        } else if done == total || done.is_multiple_of((total / 10).max(1)) {
+            eprintln!("{done}/{total} runs");
+        }
+    };
+    let rows = run_parallel(&sweep, jobs, &progress);
+    let wall = t0.elapsed().as_secs_f64();
+    let failed = rows.iter().filter(|r| r.result.is_err()).count();
+    say!(
+        "{} runs on {jobs} threads in {wall:.2} s ({:.1} runs/s), {failed} failed",
+        rows.len(),
+        rows.len() as f64 / wall.max(1e-9)
+    );
+    let mut files: Vec<(String, Vec<u8>)> = vec![(
+        "sweep.csv".into(),
+        plant::sweep::csv(&sweep, &rows).into_bytes(),
+    )];
+    for (m, hm) in plant::sweep::heatmaps(&sweep, &rows) {
+        files.push((
+            format!("{m}.svg"),
+            plant::plot::render_heatmap_svg(&hm).into_bytes(),
+        ));
+        if let Some(png) = plant::plot::render_heatmap_png(&hm) {
+            files.push((format!("{m}.png"), png));
+        }
+    }
+    if let Err(e) = std::fs::create_dir_all(&out) {
+        eprintln!("error: cannot create {}: {e}", out.display());
+        return ExitCode::from(1);
+    }
+    for (n, bytes) in &files {
+        if let Err(e) = std::fs::write(out.join(n), bytes) {
+            eprintln!("error: cannot write {}: {e}", out.join(n).display());
+            return ExitCode::from(1);
+        }
+    }
+    say!(
+        "wrote {} to {}",
+        files
+            .iter()
+            .map(|(n, _)| n.as_str())
+            .collect::<Vec<_>>()
+            .join(", "),
+        out.display()
+    );
+    ExitCode::SUCCESS
 }
 
 fn run_scenario(path: &std::path::Path, out: Option<std::path::PathBuf>) -> ExitCode {
@@ -115,7 +280,7 @@ fn run_scenario(path: &std::path::Path, out: Option<std::path::PathBuf>) -> Exit
         }
     };
     let summary = &output.summary;
-    print!("{}", plant::scenario::table(&scenario, summary));
+    say_raw(&plant::scenario::table(&scenario, summary));
     let json = match serde_json::to_string_pretty(summary) {
         Ok(j) => j,
         Err(e) => {
@@ -160,7 +325,7 @@ fn run_scenario(path: &std::path::Path, out: Option<std::path::PathBuf>) -> Exit
             return ExitCode::from(1);
         }
     }
-    println!("wrote {} to {}", names.join(", "), out.display());
+    say!("wrote {} to {}", names.join(", "), out.display());
     ExitCode::SUCCESS
 }
 
@@ -233,6 +398,9 @@ fn main() -> ExitCode {
         Err(e) => e.exit(),
     };
     canio::init_logging(args.verbose, args.quiet);
+    if let Some(Command::Sweep { sweep, out, jobs }) = args.command {
+        return run_sweep(&sweep, out, jobs);
+    }
     if let Some(Command::Run { scenario, out }) = args.command {
         // The real-time options have no meaning for a scenario run: refuse them rather than ignore them.
         for id in [

@@ -443,15 +443,24 @@ fn grey_hex(g: u8) -> String {
 
 /// The figure as an SVG document.
 pub fn render_svg(fig: &Figure) -> String {
+    to_svg(layout(fig), fig.width, fig.height)
+}
+
+/// The figure as a PNG image.
+pub fn render_png(fig: &Figure) -> Option<Vec<u8>> {
+    to_png(layout(fig), fig.width, fig.height)
+}
+
+fn to_svg(prims: Vec<Prim>, width: u32, height: u32) -> String {
     let mut s = String::new();
     let _ = writeln!(s, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
     let _ = writeln!(
         s,
         r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}">"#,
-        w = fig.width,
-        h = fig.height
+        w = width,
+        h = height
     );
-    for p in layout(fig) {
+    for p in prims {
         match p {
             Prim::Rect { x, y, w, h, grey } => {
                 let _ = writeln!(
@@ -509,17 +518,16 @@ pub fn render_svg(fig: &Figure) -> String {
     s
 }
 
-/// The figure as a PNG image.
-pub fn render_png(fig: &Figure) -> Option<Vec<u8>> {
+fn to_png(prims: Vec<Prim>, width: u32, height: u32) -> Option<Vec<u8>> {
     use tiny_skia::{FillRule, Paint, PathBuilder, Pixmap, Rect, Stroke, StrokeDash, Transform};
-    let mut pm = Pixmap::new(fig.width, fig.height)?;
+    let mut pm = Pixmap::new(width, height)?;
     let paint = |g: u8| {
         let mut p = Paint::default();
         p.set_color_rgba8(g, g, g, 255);
         p.anti_alias = true;
         p
     };
-    for p in layout(fig) {
+    for p in prims {
         match p {
             Prim::Rect { x, y, w, h, grey } => {
                 if let Some(r) = Rect::from_xywh(x, y, w, h) {
@@ -570,6 +578,200 @@ pub fn render_png(fig: &Figure) -> Option<Vec<u8>> {
         }
     }
     pm.encode_png().ok()
+}
+
+/// A heatmap: one value per (x, y) cell, darker = larger, the value printed in the cell.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Heatmap {
+    /// Title.
+    pub title: String,
+    /// X-axis label.
+    pub x_label: String,
+    /// Y-axis label (empty for a single row).
+    pub y_label: String,
+    /// X values (columns).
+    pub x_values: Vec<f64>,
+    /// Y values (rows).
+    pub y_values: Vec<f64>,
+    /// z[row][column]; NaN = no value.
+    pub z: Vec<Vec<f64>>,
+    /// Width, px.
+    pub width: u32,
+    /// Height, px.
+    pub height: u32,
+}
+
+fn short(v: f64) -> String {
+    if v.abs() >= 100.0 {
+        format!("{v:.0}")
+    } else if v.abs() >= 10.0 {
+        format!("{v:.1}")
+    } else {
+        format!("{v:.3}")
+    }
+}
+
+fn layout_heatmap(hm: &Heatmap) -> Vec<Prim> {
+    let Ok(face) = ttf_parser::Face::parse(FONT, 0) else {
+        return Vec::new();
+    };
+    let (w, h) = (hm.width as f32, hm.height as f32);
+    let mut prims = vec![Prim::Rect {
+        x: 0.0,
+        y: 0.0,
+        w,
+        h,
+        grey: 255,
+    }];
+    prims.push(text(
+        &face,
+        &hm.title,
+        w / 2.0,
+        26.0,
+        16.0,
+        Anchor::Middle,
+        false,
+    ));
+    let (left, right, top, bottom) = (90.0f32, 120.0f32, 50.0f32, 60.0f32);
+    let (pw, ph) = (w - left - right, h - top - bottom);
+    let (nx, ny) = (hm.x_values.len().max(1), hm.y_values.len().max(1));
+    let (cw, ch) = (pw / nx as f32, ph / ny as f32);
+    let vals = hm.z.iter().flatten().copied().filter(|v| v.is_finite());
+    let (lo, hi) = vals.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+        (a.min(v), b.max(v))
+    });
+    let grey = |v: f64| -> u8 {
+        if !v.is_finite() {
+            return 255;
+        }
+        let f = if hi > lo { (v - lo) / (hi - lo) } else { 0.5 };
+        (245.0 - 135.0 * f).round() as u8
+    };
+    for (yi, row) in hm.z.iter().enumerate() {
+        for (xi, &v) in row.iter().enumerate() {
+            // Row 0 at the bottom.
+            let x = left + xi as f32 * cw;
+            let y = top + ph - (yi + 1) as f32 * ch;
+            prims.push(Prim::Rect {
+                x,
+                y,
+                w: cw,
+                h: ch,
+                grey: grey(v),
+            });
+            let label = if v.is_finite() {
+                short(v)
+            } else {
+                "–".into()
+            };
+            prims.push(text(
+                &face,
+                &label,
+                x + cw / 2.0,
+                y + ch / 2.0 + 5.0,
+                13.0,
+                Anchor::Middle,
+                false,
+            ));
+        }
+    }
+    prims.push(Prim::Line {
+        pts: vec![
+            (left, top),
+            (left + pw, top),
+            (left + pw, top + ph),
+            (left, top + ph),
+            (left, top),
+        ],
+        grey: 0,
+        width: 1.0,
+        dash: Dash::Solid,
+    });
+    for (xi, v) in hm.x_values.iter().enumerate() {
+        prims.push(text(
+            &face,
+            &format!("{v}"),
+            left + (xi as f32 + 0.5) * cw,
+            top + ph + 18.0,
+            12.0,
+            Anchor::Middle,
+            false,
+        ));
+    }
+    for (yi, v) in hm.y_values.iter().enumerate() {
+        if !hm.y_label.is_empty() {
+            prims.push(text(
+                &face,
+                &format!("{v}"),
+                left - 8.0,
+                top + ph - (yi as f32 + 0.5) * ch + 4.0,
+                12.0,
+                Anchor::End,
+                false,
+            ));
+        }
+    }
+    prims.push(text(
+        &face,
+        &hm.x_label,
+        left + pw / 2.0,
+        h - 16.0,
+        13.0,
+        Anchor::Middle,
+        false,
+    ));
+    prims.push(text(
+        &face,
+        &hm.y_label,
+        22.0,
+        top + ph / 2.0,
+        13.0,
+        Anchor::Middle,
+        true,
+    ));
+    // Scale: light = low, dark = high.
+    let bx = left + pw + 30.0;
+    for k in 0..20 {
+        let f = k as f64 / 19.0;
+        prims.push(Prim::Rect {
+            x: bx,
+            y: top + ph - (k + 1) as f32 * ph / 20.0,
+            w: 20.0,
+            h: ph / 20.0 + 0.5,
+            grey: (245.0 - 135.0 * f).round() as u8,
+        });
+    }
+    if lo.is_finite() {
+        prims.push(text(
+            &face,
+            &short(hi),
+            bx + 26.0,
+            top + 10.0,
+            11.0,
+            Anchor::Start,
+            false,
+        ));
+        prims.push(text(
+            &face,
+            &short(lo),
+            bx + 26.0,
+            top + ph,
+            11.0,
+            Anchor::Start,
+            false,
+        ));
+    }
+    prims
+}
+
+/// The heatmap as an SVG document.
+pub fn render_heatmap_svg(hm: &Heatmap) -> String {
+    to_svg(layout_heatmap(hm), hm.width, hm.height)
+}
+
+/// The heatmap as a PNG image.
+pub fn render_heatmap_png(hm: &Heatmap) -> Option<Vec<u8>> {
+    to_png(layout_heatmap(hm), hm.width, hm.height)
 }
 
 #[cfg(test)]

@@ -516,6 +516,8 @@ pub struct Summary {
     pub max_decel_error_mps2: f64,
     /// True when the car came to a stop within the scenario's time.
     pub stopped: bool,
+    /// Largest wheel slip above 10 km/h, 1.
+    pub peak_slip: f64,
     /// Bench results (bench scenarios only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub bench: Option<BenchSummary>,
@@ -741,6 +743,11 @@ fn run_full_with(s: &Scenario, tune: impl FnOnce(&mut hcu::HcuParams)) -> Result
                 },
                 max_decel_error_mps2: max_decel_error,
                 stopped: car.stopped(),
+                peak_slip: trace
+                    .iter()
+                    .filter(|x| x.speed_mps * 3.6 > 10.0)
+                    .flat_map(|x| x.slip.iter().copied())
+                    .fold(0.0, f64::max),
                 bench: None,
             };
             Ok(Output {

@@ -139,3 +139,39 @@ fn help_and_version() {
     let r = plant().arg("--version").output().expect("runs");
     assert!(r.status.success() && String::from_utf8_lossy(&r.stdout).starts_with("plant "));
 }
+
+#[test]
+fn sweep_writes_its_table_and_heatmaps() {
+    let dir = tmp("sweep");
+    std::fs::create_dir_all(&dir).expect("dir");
+    let file = dir.join("s.toml");
+    std::fs::write(&file, format!("name = \"s\"\nbase = \"{}\"\n[grid]\n\"road.mu\" = [0.4, 0.8]\n\"initial.soc\" = [0.6, 0.7]\n", scenario("constant-strength"))).expect("write");
+    let out = dir.join("out");
+    let r = plant()
+        .args(["-q", "sweep"])
+        .arg(&file)
+        .arg("--out")
+        .arg(&out)
+        .args(["--jobs", "2"])
+        .output()
+        .expect("runs");
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert!(String::from_utf8_lossy(&r.stdout).contains("4 runs on 2 threads"));
+    assert_eq!(
+        std::fs::read_to_string(out.join("sweep.csv"))
+            .expect("csv")
+            .lines()
+            .count(),
+        5
+    );
+    for m in ["recovery_rate", "braking_distance_m", "peak_slip"] {
+        assert_eq!(
+            &std::fs::read(out.join(format!("{m}.png"))).expect("png")[..8],
+            b"\x89PNG\r\n\x1a\n"
+        );
+        assert!(std::fs::read_to_string(out.join(format!("{m}.svg")))
+            .expect("svg")
+            .contains("<svg"));
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

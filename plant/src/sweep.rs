@@ -1,0 +1,413 @@
+//! Parameter sweeps: a grid of scenario variants, run in parallel.
+//!
+//! A sweep file names a base scenario and the grid:
+//!
+//! ```toml
+//! name = "speed-mu"
+//! base = "integrated.toml"          # relative to the sweep file
+//! [grid]
+//! "initial.speed_kmh" = [40, 60, 80]
+//! "road.mu" = [0.2, 0.4, 0.8]
+//! "initial.soc" = [0.7]
+//! "driver.scale" = [0.5, 1.0]       # the braking-strength profile, scaled
+//! "params.pump.speed_rpm" = [2500]  # any parameter-file field
+//! ```
+//!
+//! Every combination is one run of [`crate::scenario::run`]; cost grows
+//! linearly with the grid. The first two axes are the heatmaps' x and y.
+//! This module runs one point at a time ([`run_point`]); spreading points
+//! over threads is the binary's business (the library starts no thread).
+
+use crate::params::{line_at, ParamError, Section};
+use crate::scenario::{Kind, Scenario, Summary};
+
+/// One axis of the grid.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Axis {
+    /// Dotted key, e.g. `road.mu`.
+    pub key: String,
+    /// Values.
+    pub values: Vec<f64>,
+}
+
+/// A sweep.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Sweep {
+    /// Name.
+    pub name: String,
+    /// The base scenario.
+    pub base: Scenario,
+    /// The grid, in file order.
+    pub axes: Vec<Axis>,
+}
+
+/// Keys an axis may name besides `params.SECTION.FIELD`.
+pub const KEYS: &[&str] = &[
+    "initial.speed_kmh",
+    "initial.soc",
+    "initial.cvt_ratio",
+    "road.mu",
+    "driver.scale",
+];
+
+impl Sweep {
+    /// Parse a sweep; `load_base` reads the base scenario's text by the name the file gives.
+    pub fn parse(
+        text: &str,
+        file: &str,
+        load_base: impl FnOnce(&str) -> Result<(String, String), String>,
+    ) -> Result<Sweep, ParamError> {
+        let err = |offset: usize, field: &str, reason: String| ParamError {
+            file: file.into(),
+            line: line_at(text, offset),
+            field: field.into(),
+            reason,
+        };
+        let doc = crate::params::parse(text, file)?;
+        let d = doc.get_ref();
+        for (k, _) in d {
+            let name = k.get_ref().as_ref();
+            if !["name", "base", "grid"].contains(&name) {
+                return Err(err(
+                    k.span().start,
+                    name,
+                    "unknown key; expected name, base, grid".into(),
+                ));
+            }
+        }
+        let name = d
+            .get("name")
+            .and_then(|v| v.get_ref().as_str())
+            .ok_or_else(|| err(0, "name", "missing (a string)".into()))?
+            .to_string();
+        let base_v = d
+            .get("base")
+            .ok_or_else(|| err(0, "base", "missing: the scenario file to vary".into()))?;
+        let base_name = base_v
+            .get_ref()
+            .as_str()
+            .ok_or_else(|| err(base_v.span().start, "base", "expected a file name".into()))?;
+        let (base_file, base_text) =
+            load_base(base_name).map_err(|e| err(base_v.span().start, "base", e))?;
+        let base = Scenario::parse(&base_text, &base_file)?;
+        if !matches!(base.kind, Kind::Vehicle { .. }) {
+            return Err(err(
+                base_v.span().start,
+                "base",
+                "a sweep varies a car scenario, not a bench".into(),
+            ));
+        }
+        let grid_v = d
+            .get("grid")
+            .ok_or_else(|| err(0, "grid", "missing: [grid] with at least one axis".into()))?;
+        let grid = grid_v
+            .get_ref()
+            .as_table()
+            .ok_or_else(|| err(grid_v.span().start, "grid", "must be a table".into()))?;
+        let mut axes = Vec::new();
+        // In file order (the table iterates by key).
+        let mut entries: Vec<_> = grid.iter().collect();
+        entries.sort_by_key(|(k, _)| k.span().start);
+        for (k, v) in entries {
+            let key = k.get_ref().as_ref().to_string();
+            let path = format!("grid.{key}");
+            let off = v.span().start;
+            if !KEYS.contains(&key.as_str()) && !key.starts_with("params.") {
+                return Err(err(
+                    k.span().start,
+                    &path,
+                    format!(
+                        "unknown axis; use {} or params.SECTION.FIELD",
+                        KEYS.join(", ")
+                    ),
+                ));
+            }
+            let arr = v
+                .get_ref()
+                .as_array()
+                .ok_or_else(|| err(off, &path, "expected an array of numbers".into()))?;
+            let mut values = Vec::new();
+            for x in arr.iter() {
+                let n = match x.get_ref() {
+                    toml::de::DeValue::Float(f) => f.as_str().replace('_', "").parse::<f64>().ok(),
+                    toml::de::DeValue::Integer(i) => i
+                        .as_str()
+                        .replace('_', "")
+                        .parse::<i64>()
+                        .ok()
+                        .map(|i| i as f64),
+                    _ => None,
+                };
+                let n = n.filter(|n| n.is_finite()).ok_or_else(|| {
+                    err(
+                        x.span().start,
+                        &path,
+                        "each value must be a finite number".into(),
+                    )
+                })?;
+                values.push(n);
+            }
+            if values.is_empty() {
+                return Err(err(off, &path, "give at least one value".into()));
+            }
+            let axis = Axis { key, values };
+            // Every value must make a valid scenario: check each now, before any run.
+            for &x in &axis.values {
+                let mut s = base.clone();
+                apply(&mut s, &axis.key, x).map_err(|e| err(off, &path, e))?;
+            }
+            axes.push(axis);
+        }
+        if axes.is_empty() {
+            return Err(err(
+                grid_v.span().start,
+                "grid",
+                "give at least one axis".into(),
+            ));
+        }
+        Ok(Sweep { name, base, axes })
+    }
+
+    /// Number of runs.
+    pub fn len(&self) -> usize {
+        self.axes.iter().map(|a| a.values.len()).product()
+    }
+
+    /// True for an empty grid.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The axis values of run `i` (row-major, the last axis fastest).
+    pub fn point(&self, mut i: usize) -> Vec<f64> {
+        let mut v = vec![0.0; self.axes.len()];
+        for (k, a) in self.axes.iter().enumerate().rev() {
+            v[k] = a.values[i % a.values.len()];
+            i /= a.values.len();
+        }
+        v
+    }
+
+    /// The scenario of run `i`.
+    pub fn scenario(&self, i: usize) -> Result<Scenario, String> {
+        let mut s = self.base.clone();
+        for (a, x) in self.axes.iter().zip(self.point(i)) {
+            apply(&mut s, &a.key, x)?;
+        }
+        Ok(s)
+    }
+}
+
+/// Set one axis value in a scenario, with the same checks a scenario file gets.
+fn apply(s: &mut Scenario, key: &str, x: f64) -> Result<(), String> {
+    let Kind::Vehicle {
+        initial,
+        road,
+        driver,
+        params,
+        ..
+    } = &mut s.kind
+    else {
+        return Err("not a car scenario".into());
+    };
+    let check = |ok: bool, what: &str| {
+        if ok {
+            Ok(())
+        } else {
+            Err(format!("{x} is outside {what}"))
+        }
+    };
+    match key {
+        "initial.speed_kmh" => {
+            check((0.0..=250.0).contains(&x), "[0, 250] km/h")?;
+            initial.speed_mps = x / 3.6;
+        }
+        "initial.soc" => {
+            check((0.0..=1.0).contains(&x), "[0, 1]")?;
+            initial.soc = x;
+        }
+        "initial.cvt_ratio" => {
+            check((0.4..=2.6).contains(&x), "[0.4, 2.6]")?;
+            initial.cvt_ratio = x;
+        }
+        "road.mu" => {
+            check(x > 0.0 && x <= 2.0, "(0, 2]")?;
+            road.mu = [x; 4];
+        }
+        "driver.scale" => {
+            check(
+                x >= 0.0 && driver.points.iter().all(|p| p.1 * x <= 1.5),
+                "a scale keeping z ≤ 1.5",
+            )?;
+            for p in &mut driver.points {
+                p.1 *= x;
+            }
+        }
+        other => {
+            let rest = other
+                .strip_prefix("params.")
+                .ok_or_else(|| format!("unknown axis {other}"))?;
+            let (section, field) = rest
+                .split_once('.')
+                .ok_or_else(|| format!("{other}: expected params.SECTION.FIELD"))?;
+            let mut p = **params;
+            {
+                let [a, b, c, d, e, f, g, h, i, j] = p.hydraulics.sections();
+                let [k, l, m, n, o, q] = p.car.sections();
+                let mut all: [(&str, &mut dyn Section); 17] = [
+                    a,
+                    b,
+                    c,
+                    d,
+                    e,
+                    f,
+                    g,
+                    h,
+                    i,
+                    j,
+                    k,
+                    l,
+                    m,
+                    n,
+                    o,
+                    q,
+                    ("plant_numerics", &mut p.numerics),
+                ];
+                let (_, sec) = all
+                    .iter_mut()
+                    .find(|(n, _)| *n == section)
+                    .ok_or_else(|| format!("{other}: unknown section {section}"))?;
+                let info = sec
+                    .fields()
+                    .iter()
+                    .find(|fi| fi.name == field)
+                    .ok_or_else(|| format!("{other}: unknown parameter {field}"))?;
+                if !info.range.contains(x) {
+                    return Err(format!(
+                        "{x} {} is outside {} {}",
+                        info.unit, info.range, info.unit
+                    ));
+                }
+                if let Some(v) = sec.field_mut(field) {
+                    *v = x;
+                }
+            }
+            p.hydraulics
+                .check()
+                .and_then(|()| p.car.check())
+                .and_then(|()| p.check())?;
+            **params = p;
+        }
+    }
+    Ok(())
+}
+
+/// One run's results.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Row {
+    /// Axis values.
+    pub point: Vec<f64>,
+    /// The run's summary, or why it failed.
+    pub result: Result<Summary, String>,
+}
+
+/// Run point `i` of the grid (one scenario run; the binary spreads points over threads).
+pub fn run_point(sweep: &Sweep, i: usize) -> Row {
+    let result = sweep.scenario(i).and_then(|s| {
+        crate::scenario::run(&s)
+            .map(|(r, _)| r)
+            .map_err(|e| e.to_string())
+    });
+    Row {
+        point: sweep.point(i),
+        result,
+    }
+}
+
+/// Metrics written per run and drawn as heatmaps.
+pub const METRICS: &[&str] = &[
+    "recovery_rate",
+    "braking_distance_m",
+    "peak_slip",
+    "energy_recovered_kj",
+    "stop_time_s",
+    "soc_end",
+];
+
+fn metric(s: &Summary, name: &str) -> f64 {
+    match name {
+        "recovery_rate" => s.recovery_rate,
+        "braking_distance_m" => s.braking_distance_m,
+        "peak_slip" => s.peak_slip,
+        "energy_recovered_kj" => s.energy_recovered_kj,
+        "stop_time_s" => s.stop_time_s,
+        "soc_end" => s.soc_end,
+        _ => f64::NAN,
+    }
+}
+
+/// The table: one row per run, axis values then metrics.
+pub fn csv(sweep: &Sweep, rows: &[Row]) -> String {
+    let mut out: Vec<String> = sweep.axes.iter().map(|a| a.key.clone()).collect();
+    out.extend(METRICS.iter().map(|m| m.to_string()));
+    out.push("error".into());
+    let mut s = out.join(",") + "\n";
+    for r in rows {
+        let mut cells: Vec<String> = r.point.iter().map(|v| format!("{v}")).collect();
+        match &r.result {
+            Ok(sum) => {
+                cells.extend(METRICS.iter().map(|m| format!("{:.6}", metric(sum, m))));
+                cells.push(String::new());
+            }
+            Err(e) => {
+                cells.extend(METRICS.iter().map(|_| String::new()));
+                cells.push(format!("\"{}\"", e.replace('"', "'")));
+            }
+        }
+        s.push_str(&cells.join(","));
+        s.push('\n');
+    }
+    s
+}
+
+/// Heatmaps of the first two axes (the mean over any others) for recovery rate, distance and peak slip.
+pub fn heatmaps(sweep: &Sweep, rows: &[Row]) -> Vec<(String, crate::plot::Heatmap)> {
+    let x_axis = &sweep.axes[0];
+    let y_axis = sweep.axes.get(1);
+    let ys: Vec<f64> = y_axis.map_or(vec![0.0], |a| a.values.clone());
+    let mut out = Vec::new();
+    for m in ["recovery_rate", "braking_distance_m", "peak_slip"] {
+        let mut z = vec![vec![f64::NAN; x_axis.values.len()]; ys.len()];
+        for (yi, y) in ys.iter().enumerate() {
+            for (xi, x) in x_axis.values.iter().enumerate() {
+                let vals: Vec<f64> = rows
+                    .iter()
+                    .filter(|r| r.point[0] == *x && (y_axis.is_none() || r.point[1] == *y))
+                    .filter_map(|r| r.result.as_ref().ok().map(|s| metric(s, m)))
+                    .collect();
+                if !vals.is_empty() {
+                    z[yi][xi] = vals.iter().sum::<f64>() / vals.len() as f64;
+                }
+            }
+        }
+        let title = if sweep.axes.len() > 2 {
+            format!("{}: {m} (mean over the other axes)", sweep.name)
+        } else {
+            format!("{}: {m}", sweep.name)
+        };
+        out.push((
+            m.to_string(),
+            crate::plot::Heatmap {
+                title,
+                x_label: x_axis.key.clone(),
+                y_label: y_axis.map_or(String::new(), |a| a.key.clone()),
+                x_values: x_axis.values.clone(),
+                y_values: ys.clone(),
+                z,
+                width: 800,
+                height: 600,
+            },
+        ));
+    }
+    out
+}
