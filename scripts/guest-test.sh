@@ -10,9 +10,10 @@
 # shares a folder with the guest over 9p, and runs TEST_SCRIPT there as
 # `sh test.sh` with /mnt as its working directory:
 #
-#   /mnt/bin/       the project's release binaries (target/release/{vcu,hcu,mcu,plant})
+#   /mnt/bin/       the project's release binaries (target/release/{vcu,hcu,mcu,plant,conformance})
 #   /mnt/scripts/   this folder (vcan-up.sh, ...)
 #   /mnt/dbc/       the DBC files
+#   /mnt/scenarios/ the scenario files
 #   /mnt/in/        a copy of IN_DIR, when given
 #   /mnt/out/       whatever the test writes; copied to OUT_DIR afterwards
 #
@@ -80,11 +81,11 @@ for m in $MODS; do
   case $f in *.xz) xz -dc "$f" > "$IRD/lib/modules/$m.ko" ;; *) cp "$f" "$IRD/lib/modules/$m.ko" ;; esac
 done
 BINS=""
-for tool in candump cansend cangen canplayer cangw canbusload; do
+for tool in candump cansend cangen canplayer cangw canbusload bash; do
   cp "$(command -v $tool)" "$IRD/usr/bin/"
   BINS="$BINS $(command -v $tool)"
 done
-for b in "$ROOT"/target/release/{vcu,hcu,mcu,plant}; do
+for b in "$ROOT"/target/release/{vcu,hcu,mcu,plant,conformance}; do
   [ -x "$b" ] && BINS="$BINS $b"
 done
 for lib in $(ldd $BINS 2>/dev/null | awk '/=> \// {print $3} /^[ \t]*\/[^ ]*ld-linux/ {print $1}' | sort -u); do
@@ -127,10 +128,10 @@ chmod +x "$IRD/init"
 # 3. The shared folder.
 SHARE=$WORK/share
 mkdir -p "$SHARE"/{bin,out}
-for b in "$ROOT"/target/release/{vcu,hcu,mcu,plant}; do
+for b in "$ROOT"/target/release/{vcu,hcu,mcu,plant,conformance}; do
   [ -x "$b" ] && cp "$b" "$SHARE/bin/"
 done
-cp -r "$ROOT/scripts" "$ROOT/dbc" "$SHARE/"
+cp -r "$ROOT/scripts" "$ROOT/dbc" "$ROOT/scenarios" "$SHARE/"
 cp "$TEST" "$SHARE/test.sh"
 [ -z "$IN" ] || cp -r "$IN" "$SHARE/in"
 

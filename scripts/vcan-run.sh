@@ -29,8 +29,8 @@ if [ "$mode" != guest ] && native_ok; then
   WORK=$(mktemp -d "${TMPDIR:-/tmp}/ehb-vcan.XXXXXX")
   trap 'rm -rf "$WORK"' EXIT
   mkdir -p "$WORK"/{bin,out}
-  for b in "$ROOT"/target/release/{vcu,hcu,mcu,plant}; do [ -x "$b" ] && cp "$b" "$WORK/bin/"; done
-  cp -r "$ROOT/scripts" "$ROOT/dbc" "$WORK/"
+  for b in "$ROOT"/target/release/{vcu,hcu,mcu,plant,conformance}; do [ -x "$b" ] && cp "$b" "$WORK/bin/"; done
+  cp -r "$ROOT/scripts" "$ROOT/dbc" "$ROOT/scenarios" "$WORK/"
   cp "$TEST" "$WORK/test.sh"
   [ -z "$IN" ] || cp -r "$IN" "$WORK/in"
   mkdir -p "$OUT"

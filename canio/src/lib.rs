@@ -152,6 +152,16 @@ pub async fn run<N: Node + ?Sized>(
     attach: &[Attach],
     shutdown: impl Future<Output = ()>,
 ) -> Result<DriverStats, CanioError> {
+    run_until(node, attach, shutdown, |_| false).await
+}
+
+/// As [`run`], and also stops once `done(node)` is true (checked after every event).
+pub async fn run_until<N: Node + ?Sized>(
+    node: &mut N,
+    attach: &[Attach],
+    shutdown: impl Future<Output = ()>,
+    done: impl Fn(&N) -> bool,
+) -> Result<DriverStats, CanioError> {
     let ports = open_all(attach)?;
     for p in &ports {
         tracing::info!(node = node.id().name(), network = p.network.info().name, iface = %p.iface, "attached");
@@ -219,6 +229,41 @@ pub async fn run<N: Node + ?Sized>(
                     })
                 }
             }
+        }
+        if done(node) {
+            tracing::info!(
+                node = node.id().name(),
+                received = stats.received,
+                sent = stats.sent,
+                dropped = stats.send_dropped,
+                "done"
+            );
+            return Ok(stats);
+        }
+    }
+}
+
+/// Run a node until SIGINT/SIGTERM or until `done(node)`; the exit code as [`main_loop`]'s.
+pub fn main_loop_until<N: Node + ?Sized>(
+    node: &mut N,
+    attach: &[Attach],
+    done: impl Fn(&N) -> bool,
+) -> std::process::ExitCode {
+    let rt = match tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+    {
+        Ok(rt) => rt,
+        Err(e) => {
+            tracing::error!("cannot start the async runtime: {e}");
+            return std::process::ExitCode::from(1);
+        }
+    };
+    match rt.block_on(run_until(node, attach, shutdown_signal(), done)) {
+        Ok(_) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            std::process::ExitCode::from(1)
         }
     }
 }

@@ -16,6 +16,7 @@
 //! is enough for the ECUs to see valid inputs; it models nothing.
 
 pub mod bench;
+pub mod conductor;
 pub mod hydraulic_node;
 pub mod hydraulics;
 pub mod params;

@@ -56,6 +56,19 @@ struct Args {
     /// A TOML file overriding any subset of the parameters.
     #[arg(long)]
     params: Option<std::path::PathBuf>,
+    /// Run this scenario in real time on the bus instead of the options above; the ECUs are
+    /// other processes or real units (scripts/run.sh starts them).
+    #[arg(long)]
+    scenario: Option<std::path::PathBuf>,
+    /// With --scenario: where to write the results [default: runs/NAME-UNIXTIME].
+    #[arg(long)]
+    out: Option<std::path::PathBuf>,
+    /// With --scenario: the nodes whose frames start the scenario clock.
+    #[arg(long, default_value = "VCU,HCU,MCU", value_parser = parse_nodes)]
+    expect: Nodes,
+    /// With --scenario: start anyway after this long without every expected node, s.
+    #[arg(long, default_value_t = 10.0)]
+    start_timeout: f64,
     /// Send only the DBC start values (a restbus), no physics.
     #[arg(long)]
     restbus: bool,
@@ -250,28 +263,24 @@ fn run_sweep(
     ExitCode::SUCCESS
 }
 
-fn run_scenario(path: &std::path::Path, out: Option<std::path::PathBuf>) -> ExitCode {
+fn load_scenario(path: &std::path::Path) -> Result<plant::scenario::Scenario, ExitCode> {
     let name = path.display().to_string();
-    let text = match std::fs::read_to_string(path) {
-        Ok(t) => t,
-        Err(e) => {
-            eprintln!("error: cannot read the scenario {name}: {e}");
-            return ExitCode::from(2);
-        }
-    };
-    let scenario = match plant::scenario::Scenario::parse(&text, &name) {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        eprintln!("error: cannot read the scenario {name}: {e}");
+        ExitCode::from(2)
+    })?;
+    plant::scenario::Scenario::parse(&text, &name).map_err(|e| {
+        eprintln!("error: {e}");
+        ExitCode::from(2)
+    })
+}
+
+fn run_scenario(path: &std::path::Path, out: Option<std::path::PathBuf>) -> ExitCode {
+    let scenario = match load_scenario(path) {
         Ok(s) => s,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(2);
-        }
+        Err(code) => return code,
     };
-    let out = out.unwrap_or_else(|| {
-        let secs = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.as_secs());
-        std::path::PathBuf::from("runs").join(format!("{}-{secs}", scenario.name))
-    });
+    let out = out.unwrap_or_else(|| default_out(&scenario.name));
     let output = match plant::scenario::run_full(&scenario) {
         Ok(r) => r,
         Err(e) => {
@@ -279,8 +288,72 @@ fn run_scenario(path: &std::path::Path, out: Option<std::path::PathBuf>) -> Exit
             return ExitCode::from(1);
         }
     };
+    write_outputs(&scenario, &output, &out)
+}
+
+/// A scenario in real time on the bus, the other nodes being processes (or real ECUs).
+fn run_realtime(
+    path: &std::path::Path,
+    out: Option<std::path::PathBuf>,
+    attach: &[Attach],
+    expect: &[dbc::NodeId],
+    start_timeout_s: f64,
+) -> ExitCode {
+    let scenario = match load_scenario(path) {
+        Ok(s) => s,
+        Err(code) => return code,
+    };
+    let plant::scenario::Kind::Vehicle {
+        initial,
+        road,
+        driver,
+        max_time_s,
+        params,
+    } = &scenario.kind
+    else {
+        eprintln!(
+            "error: {} is a bench scenario; run it with `plant run`",
+            path.display()
+        );
+        return ExitCode::from(2);
+    };
+    let out = out.unwrap_or_else(|| default_out(&scenario.name));
+    let world = World::new(
+        Instant::ZERO,
+        **params,
+        *initial,
+        *road,
+        driver.clone(),
+        10_000,
+        *max_time_s,
+    );
+    let mut node = plant::conductor::Conductor::new(
+        world,
+        expect,
+        runtime::Duration::from_micros((start_timeout_s * 1e6) as u64),
+        runtime::Duration::from_micros((*max_time_s * 1e6) as u64),
+    );
+    tracing::info!(scenario = %scenario.name, expect = ?expect.iter().map(|n| n.name()).collect::<Vec<_>>(), "waiting for the nodes");
+    let code = canio::main_loop_until(&mut node, attach, plant::conductor::Conductor::finished);
+    if code != ExitCode::SUCCESS {
+        return code;
+    }
+    if node.started().is_none() {
+        eprintln!("error: stopped before the scenario started");
+        return ExitCode::from(1);
+    }
+    let ecu = node.take_ecu();
+    let output = plant::scenario::summarize(&scenario, node.world_mut(), ecu);
+    write_outputs(&scenario, &output, &out)
+}
+
+fn write_outputs(
+    scenario: &plant::scenario::Scenario,
+    output: &plant::scenario::Output,
+    out: &std::path::Path,
+) -> ExitCode {
     let summary = &output.summary;
-    say_raw(&plant::scenario::table(&scenario, summary));
+    say_raw(&plant::scenario::table(scenario, summary));
     let json = match serde_json::to_string_pretty(summary) {
         Ok(j) => j,
         Err(e) => {
@@ -292,7 +365,7 @@ fn run_scenario(path: &std::path::Path, out: Option<std::path::PathBuf>) -> Exit
         ("summary.json".into(), (json + "\n").into_bytes()),
         (
             "summary.md".into(),
-            plant::scenario::summary_markdown(&scenario, summary).into_bytes(),
+            plant::scenario::summary_markdown(scenario, summary).into_bytes(),
         ),
     ];
     if let plant::scenario::Kind::Vehicle { params, .. } = &scenario.kind {
@@ -300,7 +373,7 @@ fn run_scenario(path: &std::path::Path, out: Option<std::path::PathBuf>) -> Exit
             "timeseries.csv".into(),
             plant::scenario::timeseries_csv(&output.trace, params).into_bytes(),
         ));
-        for (stem, fig) in plant::report::figures(&output, params) {
+        for (stem, fig) in plant::report::figures(output, params) {
             files.push((
                 format!("{stem}.svg"),
                 plant::plot::render_svg(&fig).into_bytes(),
@@ -314,7 +387,7 @@ fn run_scenario(path: &std::path::Path, out: Option<std::path::PathBuf>) -> Exit
             }
         }
     }
-    if let Err(e) = std::fs::create_dir_all(&out) {
+    if let Err(e) = std::fs::create_dir_all(out) {
         eprintln!("error: cannot create {}: {e}", out.display());
         return ExitCode::from(1);
     }
@@ -327,6 +400,27 @@ fn run_scenario(path: &std::path::Path, out: Option<std::path::PathBuf>) -> Exit
     }
     say!("wrote {} to {}", names.join(", "), out.display());
     ExitCode::SUCCESS
+}
+
+/// A list of DBC nodes.
+#[derive(Clone, Debug)]
+struct Nodes(Vec<dbc::NodeId>);
+
+fn parse_nodes(s: &str) -> Result<Nodes, String> {
+    let mut v = Vec::new();
+    for name in s.split(',').map(str::trim).filter(|n| !n.is_empty()) {
+        match dbc::NodeId::from_name(name) {
+            Some(n) if [dbc::NodeId::Vcu, dbc::NodeId::Hcu, dbc::NodeId::Mcu].contains(&n) => {
+                v.push(n)
+            }
+            _ => {
+                return Err(format!(
+                    "{name:?} is not an ECU of the DBCs (VCU, HCU, MCU)"
+                ))
+            }
+        }
+    }
+    Ok(Nodes(v))
 }
 
 fn parse_speed(s: &str) -> Result<f64, String> {
@@ -431,6 +525,36 @@ fn main() -> ExitCode {
             iface: args.io_iface.clone(),
         },
     ];
+    if let Some(path) = &args.scenario {
+        for id in [
+            "speed_kmh",
+            "soc",
+            "cvt",
+            "mu",
+            "brake",
+            "params",
+            "restbus",
+        ] {
+            if matches.value_source(id) == Some(clap::parser::ValueSource::CommandLine) {
+                eprintln!(
+                    "error: --{} does not apply with --scenario: the scenario file sets the run",
+                    id.replace('_', "-")
+                );
+                return ExitCode::from(2);
+            }
+        }
+        if !(args.start_timeout.is_finite() && args.start_timeout >= 0.0) {
+            eprintln!("error: --start-timeout must be a number of seconds ≥ 0");
+            return ExitCode::from(2);
+        }
+        return run_realtime(
+            path,
+            args.out.clone(),
+            &attach,
+            &args.expect.0,
+            args.start_timeout,
+        );
+    }
     if args.restbus {
         let mut node = plant::stand_in(Instant::ZERO);
         return canio::main_loop(&mut node, &attach);

@@ -640,11 +640,8 @@ fn run_full_with(s: &Scenario, tune: impl FnOnce(&mut hcu::HcuParams)) -> Result
             let mut bus = MemoryBus::new();
             let step_ms = 10;
             let mut t_ms = 0;
-            let mut abs_on = None;
-            let mut abs_off = None;
-            let (mut slip_front, mut slip_rear, mut slip_n) = (0.0, 0.0, 0u64);
             let mut ecu = Vec::with_capacity((end_ms_of(*max_time_s) / 10 + 1) as usize);
-            let end_ms = (*max_time_s * 1000.0) as u64;
+            let end_ms = end_ms_of(*max_time_s);
             while !world.car().stopped() && t_ms < end_ms {
                 t_ms += step_ms;
                 bus.run_until(
@@ -655,107 +652,113 @@ fn run_full_with(s: &Scenario, tune: impl FnOnce(&mut hcu::HcuParams)) -> Result
                 if let Some(e) = world.error() {
                     return Err(RunError::Model(e));
                 }
-                let abs = hcu.abs_active();
                 let w = hcu.abs_wheels();
                 ecu.push(EcuSample {
                     t_s: t_ms as f64 / 1000.0,
                     target_mpa: hcu.targets_mpa(),
                     abs: [w[0].active(), w[1].active(), w[2].active(), w[3].active()],
                 });
-                if abs {
-                    let s = world.car().slip;
-                    slip_front += 0.5 * (s[0] + s[1]);
-                    slip_rear += 0.5 * (s[2] + s[3]);
-                    slip_n += 1;
-                }
-                if abs && abs_on.is_none() {
-                    abs_on = Some(t_ms as f64 / 1000.0);
-                }
-                if !abs && abs_on.is_some() && abs_off.is_none() {
-                    abs_off = Some(t_ms as f64 / 1000.0);
-                }
             }
-            world.record_final();
-            let car = world.car();
-            let trace = world.trace().to_vec();
-            let mass = params.car.body.mass_kg;
-            let g = params.car.body.gravity_mps2;
-            let ke = 0.5 * mass * initial.speed_mps * initial.speed_mps;
-            let first = |f: &dyn Fn(&crate::world::WorldSample) -> bool| {
-                trace.iter().find(|x| f(x)).map(|x| x.t_s)
-            };
-            let events = Events {
-                front_motor_on: first(&|x| x.motor_nm[0] < -1.0),
-                front_hydraulic_on: first(&|x| {
-                    x.wheel_pa[0].max(x.wheel_pa[1]) * 1e-6 > HYDRAULIC_ON_MPA
-                }),
-                rear_hydraulic_on: first(&|x| {
-                    x.wheel_pa[2].max(x.wheel_pa[3]) * 1e-6 > HYDRAULIC_ON_MPA
-                }),
-                regen_fade: first(&|x| {
-                    x.speed_mps * 3.6 < FADE_START_KMH
-                        && (x.motor_nm[0] < -1.0 || x.motor_nm[1] < -1.0)
-                }),
-                abs_on,
-                abs_off,
-            };
-            let stop_t = world.time_s();
-            let mu_min = road.mu.iter().copied().fold(f64::INFINITY, f64::min);
-            let excluded = |t: f64, z: f64| {
-                // A demand beyond the road's adhesion cannot be followed.
-                z > mu_min
-                    || [events.front_hydraulic_on, events.rear_hydraulic_on]
-                        .iter()
-                        .flatten()
-                        .any(|&on| t >= on && t < on + FILL_PLATEAU_S)
-                    || abs_on.is_some_and(|on| t >= on && abs_off.is_none_or(|off| t <= off))
-                    || t > stop_t - 0.3
-            };
-            let max_decel_error = trace
-                .iter()
-                .filter(|x| !excluded(x.t_s, x.z_demand) && x.speed_mps > 0.0)
-                .map(|x| (x.accel_mps2 + g * x.z_demand).abs())
-                .fold(0.0, f64::max);
-            let l = car.ledger;
-            let summary = Summary {
-                scenario: s.name.clone(),
-                initial_speed_kmh: initial.speed_mps * 3.6,
-                braking_distance_m: car.distance_m,
-                stop_time_s: stop_t,
-                kinetic_energy_kj: ke / 1e3,
-                energy_recovered_kj: l.battery_terminal_j / 1e3,
-                recovery_rate: if ke > 0.0 {
-                    l.battery_terminal_j / ke
-                } else {
-                    0.0
-                },
-                soc_start: initial.soc,
-                soc_end: car.soc,
-                energy_balance_error: l.closure_error(),
-                events,
-                abs_slip_mean: if slip_n > 0 {
-                    AbsSlip {
-                        front: Some(slip_front / slip_n as f64),
-                        rear: Some(slip_rear / slip_n as f64),
-                    }
-                } else {
-                    AbsSlip::default()
-                },
-                max_decel_error_mps2: max_decel_error,
-                stopped: car.stopped(),
-                peak_slip: trace
-                    .iter()
-                    .filter(|x| x.speed_mps * 3.6 > 10.0)
-                    .flat_map(|x| x.slip.iter().copied())
-                    .fold(0.0, f64::max),
-                bench: None,
-            };
-            Ok(Output {
-                summary,
-                trace,
-                ecu,
-            })
+            Ok(summarize(s, &mut world, ecu))
         }
+    }
+}
+
+/// The summary of a car scenario from the plant and the ECUs' samples (in-process or over vcan).
+pub fn summarize(s: &Scenario, world: &mut World, ecu: Vec<EcuSample>) -> Output {
+    world.record_final();
+    let params = world.params();
+    let initial = world.initial();
+    let road = *world.car().road();
+    let car = world.car();
+    let trace = world.trace().to_vec();
+    let g = params.car.body.gravity_mps2;
+    let ke = 0.5 * params.car.body.mass_kg * initial.speed_mps * initial.speed_mps;
+    let abs_any = |e: &EcuSample| e.abs.iter().any(|&a| a);
+    let abs_on = ecu.iter().find(|e| abs_any(e)).map(|e| e.t_s);
+    let abs_off = abs_on.and_then(|on| {
+        ecu.iter()
+            .find(|e| e.t_s > on && !abs_any(e))
+            .map(|e| e.t_s)
+    });
+    // ABS state at a plant sample: the last ECU sample at or before it.
+    let abs_at = |t: f64| {
+        let k = ecu.partition_point(|e| e.t_s <= t + 1e-9);
+        k > 0 && abs_any(&ecu[k - 1])
+    };
+    let (mut slip_front, mut slip_rear, mut slip_n) = (0.0, 0.0, 0u64);
+    for x in trace.iter().filter(|x| abs_at(x.t_s)) {
+        slip_front += 0.5 * (x.slip[0] + x.slip[1]);
+        slip_rear += 0.5 * (x.slip[2] + x.slip[3]);
+        slip_n += 1;
+    }
+    let first =
+        |f: &dyn Fn(&crate::world::WorldSample) -> bool| trace.iter().find(|x| f(x)).map(|x| x.t_s);
+    let events = Events {
+        front_motor_on: first(&|x| x.motor_nm[0] < -1.0),
+        front_hydraulic_on: first(&|x| x.wheel_pa[0].max(x.wheel_pa[1]) * 1e-6 > HYDRAULIC_ON_MPA),
+        rear_hydraulic_on: first(&|x| x.wheel_pa[2].max(x.wheel_pa[3]) * 1e-6 > HYDRAULIC_ON_MPA),
+        regen_fade: first(&|x| {
+            x.speed_mps * 3.6 < FADE_START_KMH && (x.motor_nm[0] < -1.0 || x.motor_nm[1] < -1.0)
+        }),
+        abs_on,
+        abs_off,
+    };
+    let stop_t = world.time_s();
+    let mu_min = road.mu.iter().copied().fold(f64::INFINITY, f64::min);
+    let excluded = |t: f64, z: f64| {
+        // A demand beyond the road's adhesion cannot be followed.
+        z > mu_min
+            || [events.front_hydraulic_on, events.rear_hydraulic_on]
+                .iter()
+                .flatten()
+                .any(|&on| t >= on && t < on + FILL_PLATEAU_S)
+            || abs_on.is_some_and(|on| t >= on && abs_off.is_none_or(|off| t <= off))
+            || t > stop_t - 0.3
+    };
+    let max_decel_error = trace
+        .iter()
+        .filter(|x| !excluded(x.t_s, x.z_demand) && x.speed_mps > 0.0)
+        .map(|x| (x.accel_mps2 + g * x.z_demand).abs())
+        .fold(0.0, f64::max);
+    let l = car.ledger;
+    let summary = Summary {
+        scenario: s.name.clone(),
+        initial_speed_kmh: initial.speed_mps * 3.6,
+        braking_distance_m: car.distance_m,
+        stop_time_s: stop_t,
+        kinetic_energy_kj: ke / 1e3,
+        energy_recovered_kj: l.battery_terminal_j / 1e3,
+        recovery_rate: if ke > 0.0 {
+            l.battery_terminal_j / ke
+        } else {
+            0.0
+        },
+        soc_start: initial.soc,
+        soc_end: car.soc,
+        energy_balance_error: l.closure_error(),
+        events,
+        abs_slip_mean: if slip_n > 0 {
+            AbsSlip {
+                front: Some(slip_front / slip_n as f64),
+                rear: Some(slip_rear / slip_n as f64),
+            }
+        } else {
+            AbsSlip::default()
+        },
+        max_decel_error_mps2: max_decel_error,
+        stopped: car.stopped(),
+        peak_slip: trace
+            .iter()
+            .filter(|x| x.speed_mps * 3.6 > 10.0)
+            .flat_map(|x| x.slip.iter().copied())
+            .fold(0.0, f64::max),
+        bench: None,
+    };
+    Output {
+        summary,
+        trace,
+        ecu,
     }
 }
 

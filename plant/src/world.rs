@@ -180,6 +180,8 @@ pub struct WorldSample {
 /// The plant node.
 #[derive(Debug)]
 pub struct World {
+    params: PlantParams,
+    initial: Initial,
     hu: HydraulicUnit,
     car: Car,
     driver: Driver,
@@ -244,6 +246,8 @@ impl World {
             0
         };
         World {
+            params: p,
+            initial: init,
             chassis_us: hu.step_us() * ratio,
             hydraulic_per_chassis: ratio,
             hu,
@@ -270,6 +274,16 @@ impl World {
             trace_every_us,
             trace_next_us: 0,
         }
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &PlantParams {
+        &self.params
+    }
+
+    /// The initial state.
+    pub fn initial(&self) -> Initial {
+        self.initial
     }
 
     /// The car.

@@ -1,0 +1,190 @@
+//! The plant as the conductor of a distributed run: it starts the
+//! scenario's clock only once it has heard every node it expects (or after
+//! a timeout), so that start order never changes a result, and it says when
+//! the run is over.
+//!
+//! Before the start it sends nothing and only listens; afterwards it is the
+//! [`World`] on a clock whose zero is the start. It samples the HCU's ABS
+//! flags from `HCU_Status` (the only way a process learns them: CAN) for the
+//! summary.
+
+use dbc::vehicle::HcuStatus;
+use dbc::{CanMessage, Frame, MessageInfo, Network, NodeId};
+use runtime::{Duration, Instant, Node, Outbox};
+
+use crate::scenario::EcuSample;
+use crate::world::World;
+
+/// How long the car stands before the run is over, so that the last frames are logged.
+const LINGER: Duration = Duration::from_millis(200);
+
+/// The conductor.
+#[derive(Debug)]
+pub struct Conductor {
+    world: World,
+    expect: Vec<NodeId>,
+    heard: Vec<NodeId>,
+    start_timeout: Duration,
+    started: Option<Instant>,
+    last_now: Instant,
+    stopped_at: Option<Instant>,
+    max_time: Duration,
+    abs: [bool; 4],
+    ecu: Vec<EcuSample>,
+    next_sample: Instant,
+}
+
+impl Conductor {
+    /// Wait for `expect` (the ECUs that will run) up to `start_timeout`, then run `world`
+    /// for at most `max_time`.
+    pub fn new(
+        world: World,
+        expect: &[NodeId],
+        start_timeout: Duration,
+        max_time: Duration,
+    ) -> Conductor {
+        let cap = (max_time.as_micros() / 10_000 + 2) as usize;
+        Conductor {
+            world,
+            expect: expect.to_vec(),
+            heard: Vec::new(),
+            start_timeout,
+            started: None,
+            last_now: Instant::ZERO,
+            stopped_at: None,
+            max_time,
+            abs: [false; 4],
+            ecu: Vec::with_capacity(cap),
+            next_sample: Instant::ZERO,
+        }
+    }
+
+    /// The world.
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// The world, to summarise it.
+    pub fn world_mut(&mut self) -> &mut World {
+        &mut self.world
+    }
+
+    /// The ECU samples taken from the bus.
+    pub fn take_ecu(&mut self) -> Vec<EcuSample> {
+        std::mem::take(&mut self.ecu)
+    }
+
+    /// When the scenario clock started (driver time).
+    pub fn started(&self) -> Option<Instant> {
+        self.started
+    }
+
+    /// True once the car has stood still for a moment, or the scenario's time is up.
+    pub fn finished(&self) -> bool {
+        let Some(t0) = self.started else { return false };
+        let run = self.last_now.saturating_since(t0);
+        run >= self.max_time
+            || self
+                .stopped_at
+                .is_some_and(|s| self.last_now.saturating_since(s) >= LINGER)
+    }
+
+    fn local(&self, now: Instant) -> Instant {
+        Instant::from_micros(
+            now.saturating_since(self.started.unwrap_or(now))
+                .as_micros(),
+        )
+    }
+}
+
+impl Node for Conductor {
+    fn id(&self) -> NodeId {
+        self.world.id()
+    }
+
+    fn networks(&self) -> &'static [Network] {
+        self.world.networks()
+    }
+
+    fn handle_frame(&mut self, now: Instant, network: Network, frame: &Frame) {
+        self.last_now = now;
+        if let Some(m) = dbc::lookup(network, frame.id()) {
+            if !self.heard.contains(&m.transmitter) {
+                self.heard.push(m.transmitter);
+                if self.expect.contains(&m.transmitter) {
+                    tracing::info!(node = "PLANT", heard = m.transmitter.name(), "node heard");
+                }
+            }
+            if m.name == HcuStatus::INFO.name {
+                if let Ok(s) = HcuStatus::decode(frame.data()) {
+                    use dbc::vehicle::hcu_status::*;
+                    self.abs = [
+                        s.abs_active_fl == AbsActiveFl::Active,
+                        s.abs_active_fr == AbsActiveFr::Active,
+                        s.abs_active_rl == AbsActiveRl::Active,
+                        s.abs_active_rr == AbsActiveRr::Active,
+                    ];
+                }
+            }
+        }
+        if self.started.is_some() {
+            let t = self.local(now);
+            self.world.handle_frame(t, network, frame);
+        }
+    }
+
+    fn poll(&mut self, now: Instant, out: &mut Outbox) {
+        self.last_now = now;
+        if self.started.is_none() {
+            let all = self.expect.iter().all(|n| self.heard.contains(n));
+            if all || now >= Instant::ZERO + self.start_timeout {
+                if all {
+                    tracing::info!(
+                        node = "PLANT",
+                        "every expected node heard: the scenario clock starts"
+                    );
+                } else {
+                    let missing: Vec<&str> = self
+                        .expect
+                        .iter()
+                        .filter(|n| !self.heard.contains(n))
+                        .map(|n| n.name())
+                        .collect();
+                    tracing::warn!(node = "PLANT", missing = ?missing, "start timeout: the scenario clock starts without them");
+                }
+                self.started = Some(now);
+                self.next_sample = now;
+            } else {
+                return;
+            }
+        }
+        let t = self.local(now);
+        self.world.poll(t, out);
+        if now >= self.next_sample {
+            self.next_sample = now + Duration::from_millis(10);
+            self.ecu.push(EcuSample {
+                t_s: t.as_secs_f64(),
+                target_mpa: [f64::NAN; 4],
+                abs: self.abs,
+            });
+        }
+        if self.stopped_at.is_none() && self.world.car().stopped() {
+            self.stopped_at = Some(now);
+            tracing::info!(node = "PLANT", t = %t, distance_m = self.world.car().distance_m, "the car stands");
+        }
+    }
+
+    fn poll_at(&self) -> Instant {
+        match self.started {
+            None => self.last_now + Duration::from_millis(1),
+            Some(t0) => (t0 + Duration::from_micros(self.world.poll_at().as_micros())).min(
+                self.next_sample
+                    .max(self.last_now + Duration::from_micros(1)),
+            ),
+        }
+    }
+
+    fn transmits(&self, message: &MessageInfo) -> bool {
+        self.world.transmits(message)
+    }
+}

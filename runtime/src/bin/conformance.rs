@@ -1,0 +1,269 @@
+//! `conformance`: check a `candump -L` log against the DBCs.
+//!
+//!     conformance BUS.LOG [--map IFACE=NETWORK]... [--tolerance 0.05]
+//!
+//! Per network and message: frames, median period against `GenMsgCycleTime`,
+//! p99 of the period's deviation (jitter), E2E counter and CRC errors, DLC
+//! and value errors; frames with IDs the network's DBC does not define
+//! (foreign); messages of the DBC never seen (missing); the measured bus load.
+//! Interfaces map to networks by the DBCs' default interfaces (vcan0, vcan1)
+//! unless `--map` says otherwise (e.g. `--map can0=vehicle`).
+//!
+//! Exit codes: 0 no problem, 1 problems found (listed), 2 bad usage or an
+//! unreadable log.
+
+use std::collections::BTreeMap;
+use std::process::ExitCode;
+
+use dbc::e2e::{Checker, E2eStatus};
+use dbc::{MessageInfo, Network};
+use runtime::candump;
+
+const USAGE: &str =
+    "usage: conformance BUS.LOG [--map IFACE=NETWORK]... [--tolerance FRACTION]\n\n\
+Checks a candump -L log against dbc/*.dbc: periods, jitter, E2E counters and CRCs,\n\
+foreign and missing messages, bus load.\n\n\
+Example:\n  conformance runs/integrated/bus.log\n\n\
+Exit codes: 0 no problem, 1 problems found, 2 bad usage or an unreadable log.";
+
+#[derive(Default)]
+struct Stats {
+    times_us: Vec<u64>,
+    checker: Checker,
+    counter_errors: u64,
+    crc_errors: u64,
+    dlc_errors: u64,
+    value_errors: u64,
+}
+
+fn percentile(v: &mut [f64], p: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let k = ((v.len() - 1) as f64 * p).round() as usize;
+    v[k]
+}
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.is_empty() || args.iter().any(|a| a == "-h" || a == "--help") {
+        println!("{USAGE}");
+        return if args.is_empty() {
+            ExitCode::from(2)
+        } else {
+            ExitCode::SUCCESS
+        };
+    }
+    if args.iter().any(|a| a == "-V" || a == "--version") {
+        println!("conformance {}", env!("CARGO_PKG_VERSION"));
+        return ExitCode::SUCCESS;
+    }
+    let mut map: BTreeMap<String, Network> = Network::ALL
+        .iter()
+        .map(|&n| (n.info().default_interface.to_string(), n))
+        .collect();
+    let mut tolerance = 0.05;
+    let mut file = None;
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--map" => {
+                let Some((iface, net)) = it.next().and_then(|v| v.split_once('=')) else {
+                    eprintln!("error: --map takes IFACE=NETWORK, e.g. can0=vehicle");
+                    return ExitCode::from(2);
+                };
+                let Some(n) = Network::from_name(net) else {
+                    eprintln!(
+                        "error: no network {net:?}; the networks are {}",
+                        Network::ALL
+                            .iter()
+                            .map(|n| n.info().name)
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    );
+                    return ExitCode::from(2);
+                };
+                map.insert(iface.to_string(), n);
+            }
+            "--tolerance" => match it
+                .next()
+                .and_then(|v| v.parse::<f64>().ok())
+                .filter(|t| *t > 0.0 && *t < 1.0)
+            {
+                Some(t) => tolerance = t,
+                None => {
+                    eprintln!("error: --tolerance takes a fraction between 0 and 1");
+                    return ExitCode::from(2);
+                }
+            },
+            other if file.is_none() && !other.starts_with('-') => file = Some(other.to_string()),
+            other => {
+                eprintln!("error: unexpected argument {other:?} (try --help)");
+                return ExitCode::from(2);
+            }
+        }
+    }
+    let Some(file) = file else {
+        eprintln!("error: give the log file (try --help)");
+        return ExitCode::from(2);
+    };
+    let text = match std::fs::read_to_string(&file) {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("error: cannot read {file}: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let lines = match candump::parse(&text) {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("error: {file}: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let mut stats: BTreeMap<(Network, &'static str), Stats> = BTreeMap::new();
+    let mut foreign: BTreeMap<(String, String), u64> = BTreeMap::new();
+    let mut bits: BTreeMap<Network, u64> = BTreeMap::new();
+    let (t_first, t_last) = (
+        lines.first().map_or(0, |l| l.time_us),
+        lines.last().map_or(0, |l| l.time_us),
+    );
+    for l in &lines {
+        let Some(&net) = map.get(&l.iface) else {
+            *foreign
+                .entry((
+                    l.iface.clone(),
+                    "interface of no network (use --map)".into(),
+                ))
+                .or_default() += 1;
+            continue;
+        };
+        *bits.entry(net).or_default() += u64::from(dbc::load::frame_bits_worst_case(
+            l.frame.is_extended(),
+            l.frame.len() as u8,
+        ));
+        let Some(m) = dbc::lookup(net, l.frame.id()) else {
+            *foreign
+                .entry((
+                    l.iface.clone(),
+                    format!("{:?}", l.frame)
+                        .split('#')
+                        .next()
+                        .unwrap_or("")
+                        .to_string(),
+                ))
+                .or_default() += 1;
+            continue;
+        };
+        let s = stats.entry((net, m.name)).or_default();
+        s.times_us.push(l.time_us);
+        let data = l.frame.data();
+        if data.len() != usize::from(m.dlc) {
+            s.dlc_errors += 1;
+            continue;
+        }
+        if let Some(cfg) = m.e2e {
+            match s.checker.check(&cfg, data) {
+                E2eStatus::WrongCrc => s.crc_errors += 1,
+                E2eStatus::Repeated | E2eStatus::WrongSequence | E2eStatus::OkSomeLost => {
+                    s.counter_errors += 1
+                }
+                E2eStatus::Ok | E2eStatus::Initial => {}
+            }
+        }
+        if m.signals
+            .iter()
+            .any(|sig| !sig.raw_is_valid(sig.extract_raw(data)))
+        {
+            s.value_errors += 1;
+        }
+    }
+    let mut problems = 0;
+    let span_s = (t_last.saturating_sub(t_first)) as f64 * 1e-6;
+    println!(
+        "conformance of {file}: {} frames over {span_s:.2} s",
+        lines.len()
+    );
+    for &net in Network::ALL {
+        let info = net.info();
+        let load = bits.get(&net).map_or(0.0, |b| {
+            *b as f64 / span_s.max(1e-9) / f64::from(info.bitrate)
+        });
+        println!(
+            "\nnetwork {} (measured worst-case load {:.1} % of {} bit/s)",
+            info.name,
+            load * 100.0,
+            info.bitrate
+        );
+        println!(
+            "  {:<22} {:>6} {:>7} {:>9} {:>10} {:>5} {:>5} {:>5}  verdict",
+            "message", "frames", "cycle", "median", "p99 jitter", "ctr", "crc", "dlc"
+        );
+        for m in info.messages {
+            let m: &MessageInfo = m;
+            let Some(s) = stats.get(&(net, m.name)) else {
+                println!(
+                    "  {:<22} {:>6} {:>5}ms {:>9} {:>10} {:>5} {:>5} {:>5}  MISSING (from {})",
+                    m.name,
+                    0,
+                    m.cycle_time_ms,
+                    "-",
+                    "-",
+                    "-",
+                    "-",
+                    "-",
+                    m.transmitter.name()
+                );
+                problems += 1;
+                continue;
+            };
+            let mut periods: Vec<f64> = s
+                .times_us
+                .windows(2)
+                .map(|w| (w[1] - w[0]) as f64 * 1e-3)
+                .collect();
+            let median = percentile(&mut periods.clone(), 0.5);
+            let cycle = f64::from(m.cycle_time_ms);
+            let mut dev: Vec<f64> = periods.iter_mut().map(|p| (*p - cycle).abs()).collect();
+            let p99 = percentile(&mut dev, 0.99);
+            let period_ok = (median - cycle).abs() <= tolerance * cycle;
+            let ok = period_ok
+                && s.crc_errors == 0
+                && s.counter_errors == 0
+                && s.dlc_errors == 0
+                && s.value_errors == 0;
+            if !ok {
+                problems += 1;
+            }
+            println!(
+                "  {:<22} {:>6} {:>5}ms {:>7.2}ms {:>8.2}ms {:>5} {:>5} {:>5}  {}",
+                m.name,
+                s.times_us.len(),
+                m.cycle_time_ms,
+                median,
+                p99,
+                s.counter_errors,
+                s.crc_errors,
+                s.dlc_errors,
+                if ok {
+                    "ok".to_string()
+                } else if !period_ok {
+                    format!("PERIOD off by more than {:.0} %", tolerance * 100.0)
+                } else {
+                    "E2E/DLC/value errors".to_string()
+                }
+            );
+        }
+    }
+    for ((iface, what), n) in &foreign {
+        println!("FOREIGN: {n} frames on {iface}: {what}");
+        problems += 1;
+    }
+    println!("\nconformance: {problems} problems");
+    if problems > 0 {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    }
+}

@@ -1,0 +1,120 @@
+#!/usr/bin/env bash
+# Run a scenario with the plant and every ECU as separate processes on vcan.
+#
+#   scripts/run.sh SCENARIO [--out DIR] [--clock realtime] [--without NODE]... [--bin DIR]
+#
+# Brings up vcan0/vcan1 (scripts/vcan-up.sh), records both buses to DIR/bus.log
+# (candump -L), starts `plant --scenario` and the ECUs (vcu, hcu, mcu; leave one
+# out with --without to put a real unit in its place), waits for the plant to
+# finish the scenario, then stops everything, runs the conformance report
+# (DIR/conformance.txt) and prints the results table. The plant starts the
+# scenario clock once it has heard every ECU it expects, so start order does
+# not matter. No process is left behind: on Ctrl-C, on a crash of any node,
+# on any error.
+#
+# --clock lockstep is not built yet; realtime is the default and the only clock.
+# --bin DIR: where the release binaries are (default target/release, built if missing).
+# Exit codes: 0 done, 1 a node failed or the run failed, 2 bad usage.
+set -uo pipefail
+
+die() { echo "run.sh: $1" >&2; exit "${2:-1}"; }
+usage() { sed -n '2,18p' "$0" | sed 's/^# \{0,1\}//'; }
+
+ROOT=$(cd "$(dirname "$0")/.." && pwd)
+SCENARIO=""
+OUT=""
+CLOCK=realtime
+BIN=""
+WITHOUT=()
+while [ $# -gt 0 ]; do
+  case $1 in
+    -h|--help) usage; exit 0 ;;
+    --out) OUT=${2:-}; shift 2 || die "--out needs a folder" 2 ;;
+    --clock) CLOCK=${2:-}; shift 2 || die "--clock needs realtime or lockstep" 2 ;;
+    --without) WITHOUT+=("$(echo "${2:-}" | tr 'A-Z' 'a-z')"); shift 2 || die "--without needs a node" 2 ;;
+    --bin) BIN=${2:-}; shift 2 || die "--bin needs a folder" 2 ;;
+    -*) die "unknown option $1 (see --help)" 2 ;;
+    *) [ -z "$SCENARIO" ] || die "give one scenario (see --help)" 2; SCENARIO=$1; shift ;;
+  esac
+done
+[ -n "$SCENARIO" ] || { usage >&2; exit 2; }
+[ -f "$SCENARIO" ] || die "no scenario file $SCENARIO" 2
+case $CLOCK in
+  realtime) ;;
+  lockstep) die "the lockstep clock is not built yet: use --clock realtime" 2 ;;
+  *) die "--clock is realtime or lockstep, not $CLOCK" 2 ;;
+esac
+ECUS=()
+for n in vcu hcu mcu; do
+  skip=0
+  for w in "${WITHOUT[@]:-}"; do [ "$w" = "$n" ] && skip=1; done
+  [ $skip -eq 1 ] || ECUS+=("$n")
+done
+for w in "${WITHOUT[@]:-}"; do
+  case $w in vcu|hcu|mcu|"") ;; *) die "--without takes vcu, hcu or mcu, not $w" 2 ;; esac
+done
+
+if [ -z "$BIN" ]; then
+  BIN=$ROOT/target/release
+  if [ ! -x "$BIN/plant" ] || [ ! -x "$BIN/vcu" ] || [ ! -x "$BIN/conformance" ]; then
+    (cd "$ROOT" && cargo build --release -q -p vcu -p hcu -p mcu -p plant -p runtime) || die "cargo build failed"
+  fi
+fi
+for b in plant conformance "${ECUS[@]}"; do [ -x "$BIN/$b" ] || die "no binary $BIN/$b"; done
+command -v candump >/dev/null || die "candump is missing: install can-utils"
+NAME=$(sed -n 's/^name *= *"\(.*\)".*/\1/p' "$SCENARIO" | head -1)
+[ -n "$OUT" ] || OUT=runs/${NAME:-run}-$(date +%s)
+mkdir -p "$OUT" || die "cannot create $OUT"
+
+sh "$ROOT/scripts/vcan-up.sh" || die "the vcan interfaces are not up (see above)"
+
+PIDS=()
+cleanup() {
+  for p in "${PIDS[@]:-}"; do [ -n "$p" ] && kill -INT "$p" 2>/dev/null; done
+  sleep 0.3
+  for p in "${PIDS[@]:-}"; do [ -n "$p" ] && kill -KILL "$p" 2>/dev/null; done
+  wait 2>/dev/null
+}
+trap 'cleanup; exit 130' INT TERM
+trap cleanup EXIT
+
+candump -L vcan0 vcan1 > "$OUT/bus.log" 2> "$OUT/candump.stderr" &
+PIDS+=($!)
+sleep 0.2
+EXPECT=$(IFS=,; echo "${ECUS[*]:-}" | tr 'a-z' 'A-Z')
+"$BIN/plant" --scenario "$SCENARIO" --out "$OUT" --expect "$EXPECT" > "$OUT/plant.stdout" 2> "$OUT/plant.stderr" &
+PLANT=$!
+PIDS+=($PLANT)
+declare -A ECU_PID
+for n in "${ECUS[@]:-}"; do
+  [ -n "$n" ] || continue
+  "$BIN/$n" 2> "$OUT/$n.stderr" &
+  ECU_PID[$n]=$!
+  PIDS+=($!)
+done
+
+status=0
+while kill -0 "$PLANT" 2>/dev/null; do
+  for n in "${!ECU_PID[@]}"; do
+    if ! kill -0 "${ECU_PID[$n]}" 2>/dev/null; then
+      wait "${ECU_PID[$n]}"; rc=$?
+      echo "run.sh: $n exited with status $rc before the scenario ended; stopping (its log: $OUT/$n.stderr)" >&2
+      status=1
+      break 2
+    fi
+  done
+  sleep 0.2
+done
+if [ $status -eq 0 ]; then
+  wait "$PLANT"; prc=$?
+  if [ $prc -ne 0 ]; then
+    echo "run.sh: the plant failed with status $prc (its log: $OUT/plant.stderr)" >&2
+    status=1
+  fi
+fi
+cleanup
+trap - EXIT INT TERM
+cat "$OUT/plant.stdout"
+"$BIN/conformance" "$OUT/bus.log" > "$OUT/conformance.txt"
+echo "conformance report: $OUT/conformance.txt ($(tail -1 "$OUT/conformance.txt"))"
+exit $status
