@@ -71,3 +71,30 @@ def test_classification_matches(vectors):
             seen.add(want)
     # The stream exercised every status.
     assert seen == {"Initial", "Ok", "OkSomeLost", "Repeated", "WrongSequence", "WrongCrc"}
+
+
+@pytest.mark.parametrize("length,undetected", [(4, 18), (6, 87), (8, 198)])
+def test_crc8_undetected_3_bit_errors(length, undetected):
+    """The reference counts of tests/tests/hostile.rs, from autosar-e2e's own check.
+
+    Every 1- and 2-bit error fails the Profile 11 CRC; of the 3-bit errors, the
+    given number pass (CRC-8 poly 0x1D has Hamming distance 3 at 4-8 bytes).
+    The CRC is linear, so one payload stands for all.
+    """
+    from itertools import combinations
+
+    data_id = 0x123
+    good = bytearray(bytes(range(0x31, 0x31 + length)))
+    # Counter 0: no 3 flips reach 15, which autosar-e2e's check refuses before its CRC.
+    good[1] = good[1] & 0xF0
+    p11.e2e_p11_protect(good, data_id, length=length, increment_counter=False)
+    assert p11.e2e_p11_check(bytearray(good), data_id, length=length)
+    passed = {1: 0, 2: 0, 3: 0}
+    for k in (1, 2, 3):
+        for bits in combinations(range(8 * length), k):
+            bad = bytearray(good)
+            for b in bits:
+                bad[b // 8] ^= 1 << (b % 8)
+            passed[k] += p11.e2e_p11_check(bad, data_id, length=length)
+    assert passed[1] == 0 and passed[2] == 0
+    assert passed[3] == undetected

@@ -152,18 +152,22 @@ def test_four_processes_talk_only_dbc_frames(root, all_nodes):
             got = by_id[m.frame_id]
             for f in got:
                 db.decode_message(m.frame_id, bytes(f.data), decode_choices=False)
-            periods = [b.timestamp - a.timestamp for a, b in zip(got, got[1:])]
-            median = statistics.median(periods)
             want = m.cycle_time / 1000.0
-            if m.cycle_time < 10:
-                # Four processes on two emulated CPUs (TCG): 5 ms deadlines are missed by more
-                # than a period often enough that the skipped ticks (runtime::Ticker) move the
-                # median (measured 5.5–5.9 ms). Real-time jitter is issue 5's benchmark; here
-                # the 5 ms messages must at least keep most of their rate.
-                assert len(got) >= 0.6 * (got[-1].timestamp - got[0].timestamp) / want, f"{m.name}: {len(got)} frames"
-                continue
-            tol = PERIOD_TOLERANCE
-            assert abs(median - want) <= tol * want, f"{m.name}: median {median * 1000:.2f} ms"
+            # Four processes and two candumps on two emulated CPUs (TCG) miss deadlines by
+            # more than a period often enough (measured: medians of all gaps 5.5-5.9 ms for
+            # the 5 ms messages, 10.55 ms once for a 10 ms one) that the ticks the drift-free
+            # runtime::Ticker skips (gaps of two periods) move the median. So the period is
+            # the median of the gaps that span one tick (0.5 to 1.5 periods): a late frame
+            # gives a long and a short gap around the period, a wrong period (11 ms for 10)
+            # still fails, and at least 60 % of the elapsed ticks must carry a frame (a
+            # doubled period fails there). Real-time jitter is measured by issue 5's benchmark.
+            gaps = [b.timestamp - a.timestamp for a, b in zip(got, got[1:])]
+            single = [g for g in gaps if 0.5 * want < g < 1.5 * want]
+            assert single, f"{m.name}: no gap near {m.cycle_time} ms"
+            median = statistics.median(single)
+            assert abs(median - want) <= PERIOD_TOLERANCE * want, f"{m.name}: median {median * 1000:.2f} ms"
+            ticks = (got[-1].timestamp - got[0].timestamp) / want
+            assert len(got) - 1 >= 0.6 * ticks, f"{m.name}: {len(got)} frames in {ticks:.0f} periods"
 
 
 @pytest.fixture(scope="module")
