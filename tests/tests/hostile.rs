@@ -103,7 +103,7 @@ fn script(start: Instant) -> Vec<(Instant, Network, Frame)> {
             for len in 0..=8 {
                 if let Some(f) = hostile_frame(&mut rng, *net, id, len) {
                     out.push((t, *net, f));
-                    t = t + runtime::Duration::from_micros(10);
+                    t += runtime::Duration::from_micros(10);
                 }
             }
         }
