@@ -351,3 +351,116 @@ fn every_one_and_two_bit_error_is_caught_and_three_bit_errors_as_counted() {
         share * 100.0
     );
 }
+
+/// Counts of one message's trials, by number of flipped bits (index 1..=3).
+#[derive(Default)]
+struct FlipCounts {
+    tried: [u64; 4],
+    accepted: [u64; 4],
+}
+
+/// `n` trials on recorded frames of `M`: a receiver takes frame i−1, then frame i
+/// with 1–3 random bits flipped. Accepted means its value reached the consumer.
+fn flip_trials<M: CanMessage>(
+    traffic: &[(Instant, Network, Frame)],
+    n: u64,
+    rng: &mut Rng,
+    counts: &mut FlipCounts,
+) {
+    let frames: Vec<Frame> = traffic
+        .iter()
+        .filter(|(_, net, f)| *net == M::INFO.network && f.id() == M::INFO.can_id())
+        .map(|(_, _, f)| *f)
+        .collect();
+    assert!(
+        frames.len() > 10,
+        "{}: {} frames",
+        M::INFO.name,
+        frames.len()
+    );
+    let bits = frames[0].len() * 8;
+    for _ in 0..n {
+        let i = 1 + (rng.next() as usize) % (frames.len() - 1);
+        let mut rx = runtime::Rx::<M>::new(Instant::ZERO);
+        rx.handle(Instant::ZERO, &frames[i - 1])
+            .expect("a recorded frame is accepted");
+        let flips = 1 + (rng.next() % 3) as usize;
+        let mut data = frames[i].data().to_vec();
+        let mut chosen = [usize::MAX; 3];
+        for k in 0..flips {
+            let b = loop {
+                let b = (rng.next() as usize) % bits;
+                if !chosen.contains(&b) {
+                    break b;
+                }
+            };
+            chosen[k] = b;
+            data[b / 8] ^= 1 << (b % 8);
+        }
+        let bad = Frame::new(frames[i].id(), &data).expect("same length");
+        counts.tried[flips] += 1;
+        counts.accepted[flips] += u64::from(rx.handle(Instant::ZERO, &bad).is_ok());
+    }
+}
+
+/// Issue 6: 10⁶ recorded frames of every protected message with 1–3 random bit
+/// flips, through the receivers' full check (length, CRC, counter, range). No
+/// 1- or 2-bit error is accepted. Some 3-bit errors are: no more than pass the CRC
+/// alone (at most 0.50 % of patterns, counted exhaustively above) plus 5 binomial
+/// standard deviations of the sample.
+#[test]
+fn a_million_bit_flipped_frames() {
+    use dbc::io::*;
+    use dbc::vehicle::*;
+    let traffic = brake(Vec::new(), 1500).seen;
+    let mut rng = Rng(0xB17F_11B5);
+    let mut c = FlipCounts::default();
+    const N: u64 = 50_000; // × 20 protected messages = 10⁶ frames
+    flip_trials::<VcuBrakeCmd>(&traffic, N, &mut rng, &mut c);
+    flip_trials::<VcuMotorCmd>(&traffic, N, &mut rng, &mut c);
+    flip_trials::<VcuCvtCmd>(&traffic, N, &mut rng, &mut c);
+    flip_trials::<HcuStatus>(&traffic, N, &mut rng, &mut c);
+    flip_trials::<HcuWheelPressure>(&traffic, N, &mut rng, &mut c);
+    flip_trials::<HcuWheelSpeed>(&traffic, N, &mut rng, &mut c);
+    flip_trials::<McuStatus>(&traffic, N, &mut rng, &mut c);
+    flip_trials::<McuRegenAvail>(&traffic, N, &mut rng, &mut c);
+    flip_trials::<BcuStatus>(&traffic, N, &mut rng, &mut c);
+    flip_trials::<TcuStatus>(&traffic, N, &mut rng, &mut c);
+    flip_trials::<SnsPedal>(&traffic, N, &mut rng, &mut c);
+    flip_trials::<SnsSpeed>(&traffic, N, &mut rng, &mut c);
+    flip_trials::<HcuValveDriveFront>(&traffic, N, &mut rng, &mut c);
+    flip_trials::<HcuValveDriveRear>(&traffic, N, &mut rng, &mut c);
+    flip_trials::<HuWheelPressure>(&traffic, N, &mut rng, &mut c);
+    flip_trials::<WssWheelSpeed>(&traffic, N, &mut rng, &mut c);
+    flip_trials::<HuStatus>(&traffic, N, &mut rng, &mut c);
+    flip_trials::<McuInverterCmd>(&traffic, N, &mut rng, &mut c);
+    flip_trials::<InvStatus>(&traffic, N, &mut rng, &mut c);
+    flip_trials::<InvSpeed>(&traffic, N, &mut rng, &mut c);
+    let protected = ALL_MESSAGES.iter().filter(|m| m.e2e.is_some()).count() as u64;
+    assert_eq!(
+        c.tried.iter().sum::<u64>(),
+        N * protected,
+        "every protected message"
+    );
+    for k in 1..=3 {
+        eprintln!(
+            "{k}-bit errors: {} tried, {} caught, {} accepted",
+            c.tried[k],
+            c.tried[k] - c.accepted[k],
+            c.accepted[k]
+        );
+    }
+    assert_eq!(c.accepted[1], 0);
+    assert_eq!(c.accepted[2], 0);
+    let n3 = c.tried[3] as f64;
+    // The largest share of 3-bit patterns that pass the CRC, of the 4-, 6- and 8-byte frames.
+    let p = [18.0 / 4960.0, 87.0 / 17_296.0, 198.0 / 41_664.0]
+        .into_iter()
+        .fold(0.0, f64::max);
+    let bound = p + 5.0 * (p * (1.0 - p) / n3).sqrt();
+    assert!(
+        (c.accepted[3] as f64) / n3 <= bound,
+        "3-bit: {} of {n3} accepted",
+        c.accepted[3]
+    );
+}
