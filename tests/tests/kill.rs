@@ -226,3 +226,141 @@ fn any_one_ecu_stopped_during_braking_the_car_still_stops() {
     }
     assert!(cases >= 40, "{cases} cases");
 }
+
+/// A node stopped at 2.0 s and started again (a fresh instance, as a restarted
+/// process) at 2.5 s: the others accept it again within 5 of its frames, and the
+/// run finishes like one without the fault (within 10 %).
+#[test]
+fn a_restarted_ecu_rejoins_within_five_frames() {
+    let kill_at = Instant::from_millis(2000);
+    let back_at = Instant::from_millis(2500);
+    for name in ["variable-strength", "integrated"] {
+        let s = scenario(name);
+        let clean = run(&s, None, None);
+        for victim in [NodeId::Vcu, NodeId::Hcu, NodeId::Mcu] {
+            let Kind::Vehicle {
+                initial,
+                road,
+                driver,
+                max_time_s,
+                params,
+            } = &s.kind
+            else {
+                unreachable!()
+            };
+            let mut world = World::new(
+                Instant::ZERO,
+                **params,
+                *initial,
+                *road,
+                driver.clone(),
+                0,
+                *max_time_s,
+            );
+            let mut vcu = vcu::Vcu::new(Instant::ZERO);
+            let mut hcu = hcu::Hcu::new(Instant::ZERO, hcu::HcuParams::default());
+            let mut mcu = mcu::Mcu::new(Instant::ZERO);
+            let mut probe = Probe::default();
+            let mut bus = MemoryBus::new();
+            // When the VCU accepts the restarted node's messages again (VCU restarts:
+            // when the HCU and MCU say its command is valid again).
+            let mut rejoined: Option<Instant> = None;
+            // For HCU and MCU: when the VCU holds each of their messages valid again.
+            let mut valid_again: std::collections::BTreeMap<&'static str, Instant> =
+                Default::default();
+            let end_ms = (*max_time_s * 1000.0) as u64;
+            let mut t_ms = 0;
+            while !world.car().stopped() && t_ms < end_ms {
+                t_ms += 1;
+                let now = Instant::from_millis(t_ms);
+                if now == back_at + runtime::Duration::from_millis(1) {
+                    // The fresh process: its own clock starts now, its counters at zero.
+                    match victim {
+                        NodeId::Vcu => vcu = vcu::Vcu::new(back_at),
+                        NodeId::Hcu => hcu = hcu::Hcu::new(back_at, hcu::HcuParams::default()),
+                        _ => mcu = mcu::Mcu::new(back_at),
+                    }
+                }
+                let dead = kill_at < now && now <= back_at + runtime::Duration::from_millis(1);
+                let mut nodes: Vec<&mut dyn Node> = Vec::with_capacity(5);
+                if !(dead && victim == NodeId::Vcu) {
+                    nodes.push(&mut vcu);
+                }
+                if !(dead && victim == NodeId::Hcu) {
+                    nodes.push(&mut hcu);
+                }
+                if !(dead && victim == NodeId::Mcu) {
+                    nodes.push(&mut mcu);
+                }
+                nodes.push(&mut world);
+                nodes.push(&mut probe);
+                bus.run_until(&mut nodes, now).expect("runs");
+                if rejoined.is_none() && now > back_at {
+                    let ok = match victim {
+                        NodeId::Vcu => {
+                            let h = probe.decoded::<HcuStatus>();
+                            let m = probe.decoded::<McuStatus>();
+                            h.last().is_some_and(|(t, s)| {
+                                *t > back_at && s.vcu_cmd_valid == hcu_status::VcuCmdValid::Valid
+                            }) && m.last().is_some_and(|(t, s)| {
+                                *t > back_at && s.vcu_cmd_valid == mcu_status::VcuCmdValid::Valid
+                            })
+                        }
+                        other => {
+                            let mut all = true;
+                            for (n, v, _) in vcu.input_health() {
+                                if !dbc::ALL_MESSAGES
+                                    .iter()
+                                    .any(|m| m.name == n && m.transmitter == other)
+                                {
+                                    continue;
+                                }
+                                if v == runtime::Validity::Valid {
+                                    valid_again.entry(n).or_insert(now);
+                                } else {
+                                    all = false;
+                                }
+                            }
+                            all
+                        }
+                    };
+                    if ok {
+                        rejoined = Some(now);
+                    }
+                }
+            }
+            assert!(world.error().is_none());
+            let at = rejoined.unwrap_or_else(|| panic!("{name}: {victim:?} never rejoined"));
+            // Frames of each of its messages it sent from the restart until the others
+            // accepted that message again (VCU: until HCU and MCU say its command is valid).
+            let sent = |m: &&dbc::MessageInfo| {
+                let until = valid_again.get(m.name).copied().unwrap_or(at);
+                probe
+                    .frames
+                    .iter()
+                    .filter(|(t, n, f)| {
+                        *t > back_at && *t <= until && *n == m.network && f.id() == m.can_id()
+                    })
+                    .count()
+            };
+            let most = dbc::ALL_MESSAGES
+                .iter()
+                .filter(|m| m.transmitter == victim && m.cycle_time_ms <= 10)
+                .filter(|m| victim == NodeId::Vcu || m.receivers.contains(&NodeId::Vcu))
+                .map(sent)
+                .max()
+                .unwrap_or(0);
+            let d = world.car().distance_m;
+            eprintln!(
+                "{name}: {} back at 2.5 s, all accepted {:.0} ms later, each message after at most \
+                 {most} of its frames; {d:.1} m (no fault {:.1} m)",
+                victim.name(),
+                (at - back_at).as_micros() as f64 / 1000.0,
+                clean.distance_m
+            );
+            assert!(most <= 5, "{name}: {victim:?} needed {most} frames");
+            assert!(world.car().stopped());
+            assert!((d - clean.distance_m).abs() <= 0.10 * clean.distance_m);
+        }
+    }
+}

@@ -18,6 +18,10 @@
 //!   - MCU status or available torque invalid: no regenerative request, the
 //!     whole demand goes to the hydraulics (regenerative = pressure-coordinated mode);
 //!   - transmission status invalid: no front-motor regeneration (the ratio is unknown).
+//! - An application that began on the master cylinder, or that was under way
+//!   when the VCU started (a restart), stays on it until the pedal is released:
+//!   decoupling mid-application would strand the driver's fluid in the calipers
+//!   and read the pedal on the stroke simulator's characteristic.
 //!
 //! The safe state ([`safe_outputs`]): conventional mode, mode valves
 //! de-energised (the master cylinder brakes the car), pump off, no motor
@@ -119,6 +123,9 @@ pub struct Strategy {
     mode: strategy::Mode,
     regen_scale: f64,
     decoupled: bool,
+    /// See [`strategy::ModeInputs::master_cylinder_application`]; true at start
+    /// until the pedal is seen at rest.
+    master_cylinder_application: bool,
     last: Option<Decision>,
 }
 
@@ -130,6 +137,7 @@ impl Strategy {
             mode: strategy::Mode::Conventional(strategy::ConventionalReason::Released),
             regen_scale: 1.0,
             decoupled: false,
+            master_cylinder_application: true,
             last: None,
         }
     }
@@ -165,6 +173,28 @@ impl Strategy {
             brake_switch: i
                 .pedal
                 .is_some_and(|m| m.brake_switch == dbc::vehicle::sns_pedal::BrakeSwitch::Pressed),
+            master_cylinder_application: self.master_cylinder_application,
+        };
+        // The application has ended when the pedal is at rest and the calipers are empty.
+        // The pedal alone does not say it: on the master cylinder, caliper pressure can
+        // push the pedal back to its rest while the driver still brakes.
+        // Unknown pressures (a restarted HCU before its sensors are valid) are not empty.
+        let calipers_empty = i.pressures.is_some_and(|w| {
+            [
+                w.pressure_fl_mpa,
+                w.pressure_fr_mpa,
+                w.pressure_rl_mpa,
+                w.pressure_rr_mpa,
+            ]
+            .iter()
+            .all(|&x| x <= p.caliper_rest_mpa)
+        });
+        if i.pedal.is_some() && z <= p.z_release && !mode_inputs.brake_switch && calipers_empty {
+            self.master_cylinder_application = false;
+        }
+        let mode_inputs = strategy::ModeInputs {
+            master_cylinder_application: self.master_cylinder_application,
+            ..mode_inputs
         };
         let mode = self.mode.next(&mode_inputs, p);
         if mode != self.mode {
@@ -203,6 +233,10 @@ impl Strategy {
         let pressed = z > p.z_release || mode_inputs.brake_switch;
         let decoupled = regenerative || (self.decoupled && mode_inputs.inputs_valid && pressed);
         self.decoupled = decoupled;
+        if pressed && !decoupled {
+            // Braking on the master cylinder: stay there until the pedal is released.
+            self.master_cylinder_application = true;
+        }
         let front_trq = if regenerative {
             cvt_act.map_or(0.0, |c| -d.front_motor_n / p.front_force_per_nm(c))
         } else {

@@ -39,6 +39,10 @@ pub struct VcuParams {
     pub soc_max: f64,
     /// Braking strength below which the brakes are released, 1. Proposed.
     pub z_release: f64,
+    /// Wheel-cylinder pressure (HCU_WheelPressure, every wheel) below which the
+    /// calipers count as empty, so that an application on the master cylinder has
+    /// ended, MPa. Proposed (0.05 MPa, the HCU's brake-detection threshold).
+    pub caliper_rest_mpa: f64,
     /// Rear reducer ratio, 1. Proposed (9.0).
     pub rear_reducer_ratio: f64,
     /// Rear reducer efficiency, 1. Proposed (0.97).
@@ -83,6 +87,7 @@ impl Default for VcuParams {
             low_speed_hysteresis_kmh: 1.0,
             soc_max: 0.9,
             z_release: 0.005,
+            caliper_rest_mpa: 0.05,
             rear_reducer_ratio: 9.0,
             rear_reducer_efficiency: 0.97,
             front_final_drive_ratio: 5.5,
@@ -176,6 +181,9 @@ pub enum ConventionalReason {
     Battery,
     /// An input the strategy needs is not valid.
     InputInvalid,
+    /// This application began on the master cylinder (or was under way when the
+    /// VCU started): it stays there until the pedal is released.
+    MasterCylinderApplication,
 }
 
 /// The braking mode (§2.2).
@@ -202,6 +210,11 @@ pub struct ModeInputs {
     pub inputs_valid: bool,
     /// The brake-light switch is pressed (the pedal has left its rest).
     pub brake_switch: bool,
+    /// The application under way began with the master cylinder feeding the
+    /// wheels, or the VCU has not yet seen the pedal at rest since it started.
+    /// Decoupling now would strand the fluid already in the calipers (the
+    /// driver's braking) and read the pedal on the wrong characteristic.
+    pub master_cylinder_application: bool,
 }
 
 impl Mode {
@@ -216,6 +229,9 @@ impl Mode {
         // or that fluid would later count as pedal travel.
         if i.z <= p.z_release && !i.brake_switch {
             return Mode::Conventional(Released);
+        }
+        if i.master_cylinder_application && self != Mode::Regenerative {
+            return Mode::Conventional(MasterCylinderApplication);
         }
         if i.z > p.z_e {
             return Mode::Conventional(Emergency);
@@ -348,6 +364,7 @@ mod tests {
             charge_allowed: true,
             inputs_valid: true,
             brake_switch: z > 0.0,
+            master_cylinder_application: false,
         }
     }
 
@@ -383,6 +400,26 @@ mod tests {
                 &p
             ),
             Mode::Conventional(ConventionalReason::InputInvalid)
+        );
+        // An application that began on the master cylinder stays there; a release ends it.
+        let mc = ModeInputs {
+            master_cylinder_application: true,
+            ..inputs(0.3, 60.0)
+        };
+        assert_eq!(
+            m.next(&mc, &p),
+            Mode::Conventional(ConventionalReason::MasterCylinderApplication)
+        );
+        assert_eq!(
+            m.next(
+                &ModeInputs {
+                    z: 0.0,
+                    brake_switch: false,
+                    ..mc
+                },
+                &p
+            ),
+            Mode::Conventional(ConventionalReason::Released)
         );
         // Hysteresis: 5.5 km/h keeps regeneration but does not start it.
         assert_eq!(
