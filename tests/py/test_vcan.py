@@ -11,6 +11,7 @@ import subprocess
 import sys
 
 import can
+import datetime
 import json
 import cantools
 import pytest
@@ -204,3 +205,63 @@ def test_run_sh_runs_a_scenario_as_separate_processes(root, distributed):
     # Every process stopped: the plant said it finished, the ECUs logged their stop.
     for node in ["vcu", "hcu", "mcu"]:
         assert "stopping" in (run / f"{node}.stderr").read_text(), node
+
+
+@pytest.fixture(scope="module")
+def flood(root, tmp_path_factory):
+    out = tmp_path_factory.mktemp("vcan-flood")
+    subprocess.run(["cargo", "build", "--release", "-q", "-p", "vcu", "-p", "hcu", "-p", "mcu", "-p", "plant"], cwd=root, check=True)
+    r = subprocess.run([str(root / "scripts" / "vcan-run.sh"), str(root / "tests" / "vcan" / "flood.sh"), str(out)],
+                       cwd=root, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr + r.stdout
+    return out
+
+
+def test_a_cangen_flood_does_not_stop_control(root, flood):
+    """Issue 6: random frames as fast as cangen can send them, while the car brakes.
+
+    Every process survives and stops cleanly, memory stays bounded, the VCU keeps
+    commanding, and it counts the rejected frames in VCU_Status.RxRejectCount.
+    """
+    assert (flood / "alive.txt").read_text().strip() == "4", "a process died under the flood"
+    assert (flood / "flood.exit").read_text().split()[-1] == "0", "every process stopped cleanly on SIGINT"
+    before = dict(l.split() for l in (flood / "rss-before.txt").read_text().splitlines())
+    after = dict(l.split() for l in (flood / "rss-after.txt").read_text().splitlines())
+    for pid, kb in before.items():
+        # Bounded: no buffer grows with the frames received. The bound is proposed:
+        # 2 MiB is well above allocator noise (measured growth is printed) and below
+        # what a leak of a few bytes per frame over the flood would take.
+        print(f"pid {pid}: VmRSS {kb} kB before the flood, {after[pid]} kB after")
+        assert int(after[pid]) - int(kb) < 2048, f"pid {pid}: {kb} kB -> {after[pid]} kB"
+    db = cantools.database.load_file(str(root / "dbc" / "vehicle.dbc"))
+    frames = list(can.CanutilsLogReader(str(flood / "flood-vcan0.log")))
+    marks = [f.timestamp for f in frames if f.is_extended_id and f.arbitration_id == 0x1FFFFFF0]
+    assert len(marks) == 2, f"{len(marks)} marker frames"
+    t0, t1 = marks
+    during = [f for f in frames if t0 < f.timestamp < t1 and not f.is_extended_id]
+    ours = {m.frame_id for m in db.messages}
+    junk = sum(1 for f in during if f.arbitration_id not in ours)
+    # candump cannot keep up under emulation (it writes every frame to a file), so the
+    # nodes' own counts tell what reached them: each logs "stopping ... received= sent=".
+    text = (flood / "vcu.stderr").read_text()
+    stop = re.search(r"^(\S+)Z .*stopping node=\"VCU\" received=(\d+) sent=(\d+) dropped=(\d+)", text, re.M)
+    first = re.search(r"^(\S+)Z ", text, re.M)
+    assert stop and first, "the VCU logged its start and stop"
+    life = (datetime.datetime.fromisoformat(stop.group(1)) - datetime.datetime.fromisoformat(first.group(1))).total_seconds()
+    received, sent, dropped = (int(stop.group(k)) for k in (2, 3, 4))
+    own_rate = sum(1000.0 / m.cycle_time for m in db.messages if "VCU" in m.senders)
+    others_rate = sum(1000.0 / m.cycle_time for m in db.messages if "VCU" not in m.senders)
+    print(f"flood: candump logged {len(during)} frames in {t1 - t0:.1f} s ({junk} not the DBC's); "
+          f"the VCU received {received} and sent {sent} in {life:.1f} s (DBC rates: {others_rate:.0f}/s in, "
+          f"{own_rate:.0f}/s out), {dropped} frames it could not send")
+    # A flood: over the VCU's life the junk at least equals the car's own traffic, though
+    # it runs for 3 of about 5.5 s (measured in the TCG guest: about 10 times).
+    assert received >= 2 * others_rate * life, "the flood was a flood"
+    # Control continues: the VCU sent at least half of its DBC rate over its life, flood
+    # included (measured in the TCG guest: about 70 %; ticks it cannot make in time are
+    # skipped, not queued).
+    assert sent >= 0.5 * own_rate * life, f"VCU sent {sent} in {life:.1f} s"
+    # And it reports what it rejected.
+    status = db.get_message_by_name("VCU_Status")
+    rejects = [db.decode_message(f.arbitration_id, bytes(f.data))["RxRejectCount"] for f in frames if f.arbitration_id == status.frame_id]
+    assert rejects and rejects[-1] > 0, rejects[-5:]
