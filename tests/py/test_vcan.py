@@ -261,7 +261,70 @@ def test_a_cangen_flood_does_not_stop_control(root, flood):
     # included (measured in the TCG guest: about 70 %; ticks it cannot make in time are
     # skipped, not queued).
     assert sent >= 0.5 * own_rate * life, f"VCU sent {sent} in {life:.1f} s"
-    # And it reports what it rejected.
+    # And it reports what it rejected, in VCU_Status after the flood (during it, cangen
+    # also sends frames with VCU_Status's ID).
     status = db.get_message_by_name("VCU_Status")
-    rejects = [db.decode_message(f.arbitration_id, bytes(f.data))["RxRejectCount"] for f in frames if f.arbitration_id == status.frame_id]
-    assert rejects and rejects[-1] > 0, rejects[-5:]
+    rejects = [db.decode_message(f.arbitration_id, bytes(f.data))["RxRejectCount"] for f in frames
+               if f.arbitration_id == status.frame_id and not f.is_extended_id and f.timestamp > t1]
+    # cangen picks IDs uniformly from 0..0x7FF, so about inputs/2048 of the junk carries
+    # one of the VCU's input IDs, and nearly all of that fails its DLC or CRC check.
+    inputs = sum(1 for m in db.messages if "VCU" in m.receivers and "VCU" not in m.senders)
+    expected = (received - others_rate * life) * inputs / 2048
+    print(f"VCU_Status.RxRejectCount after the flood: {rejects[-1:]}, expected about {expected:.0f}")
+    # Half to one and a half times: binomial noise is about sqrt(expected), ±7 % at 200.
+    assert rejects and 0.5 * expected <= rejects[-1] <= 1.5 * expected, rejects[-5:]
+
+
+@pytest.fixture(scope="module")
+def killed(root, tmp_path_factory):
+    out = tmp_path_factory.mktemp("vcan-kill")
+    subprocess.run(["cargo", "build", "--release", "-q", "-p", "vcu", "-p", "hcu", "-p", "mcu", "-p", "plant"], cwd=root, check=True)
+    r = subprocess.run([str(root / "scripts" / "vcan-run.sh"), str(root / "tests" / "vcan" / "kill.sh"), str(out)],
+                       cwd=root, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr + r.stdout
+    return out
+
+
+# Bound for the guest: issue 6's 50 ms (3 periods of 10 ms + one control step, held
+# in process by tests/tests/kill.rs) plus the p99 jitter measured in the TCG guest
+# (up to 80 ms, README), rounded up.
+GUEST_SAFE_STATE_S = 0.15
+
+
+def test_hcu_killed_and_restarted_over_vcan(root, killed):
+    """Issue 6: SIGKILL the HCU while the car brakes, start a new one 0.5 s later."""
+    assert (killed / "alive.txt").read_text().strip() == "4"
+    assert (killed / "kill.exit").read_text().split()[-1] == "0", "every process stopped cleanly on SIGINT"
+    db = cantools.database.load_file(str(root / "dbc" / "vehicle.dbc"))
+    frames = list(can.CanutilsLogReader(str(killed / "kill-vcan0.log")))
+    marks = [f.timestamp for f in frames if f.is_extended_id and f.arbitration_id == 0x1FFFFFF1]
+    assert len(marks) == 2, f"{len(marks)} marker frames"
+    t_kill, t_restart = marks
+    hcu_ids = {m.frame_id for m in db.messages if "HCU" in m.senders}
+    hcu_times = [f.timestamp for f in frames if not f.is_extended_id and f.arbitration_id in hcu_ids]
+    last = max(t for t in hcu_times if t < t_restart)
+    assert t_kill - 0.05 < last, "the HCU was sending until it was killed"
+    # The VCU's safe state for a lost HCU: conventional, mode valves de-energised, no regeneration.
+    cmd = db.get_message_by_name("VCU_BrakeCmd")
+    safe = None
+    for f in frames:
+        if f.arbitration_id == cmd.frame_id and not f.is_extended_id and f.timestamp > last:
+            s = db.decode_message(f.arbitration_id, bytes(f.data), decode_choices=False)
+            if s["BrakeMode"] == 0 and s["ModeValveCmd"] == 0:
+                safe = f.timestamp
+                break
+    assert safe is not None, "the VCU never went to its safe state"
+    print(f"kill: HCU's last frame {1000 * (last - t_kill):+.0f} ms from the kill, VCU safe {1000 * (safe - last):.0f} ms after it")
+    assert safe - last <= GUEST_SAFE_STATE_S
+    # The new HCU is heard and accepted: the VCU logs HCU_Status valid again after the restart.
+    status_times = [f.timestamp for f in frames if f.arbitration_id == db.get_message_by_name("HCU_Status").frame_id
+                    and not f.is_extended_id and f.timestamp > t_restart]
+    assert status_times, "the restarted HCU sends HCU_Status"
+    text = (killed / "vcu.stderr").read_text()
+    valid = [datetime.datetime.fromisoformat(m.group(1)).replace(tzinfo=datetime.timezone.utc).timestamp()
+             for m in re.finditer(r'^(\S+)Z .*input valid node="VCU" input="HCU_Status"', text, re.M)]
+    again = [t for t in valid if t > t_restart]
+    assert again, "the VCU accepted the restarted HCU"
+    n = sum(1 for t in status_times if t <= again[0])
+    print(f"restart: the VCU accepted HCU_Status after {n} frames of the new HCU")
+    assert n <= 5
