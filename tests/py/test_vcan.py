@@ -291,40 +291,61 @@ def killed(root, tmp_path_factory):
 GUEST_SAFE_STATE_S = 0.15
 
 
-def test_hcu_killed_and_restarted_over_vcan(root, killed):
-    """Issue 6: SIGKILL the HCU while the car brakes, start a new one 0.5 s later."""
+def test_each_ecu_killed_and_restarted_over_vcan(root, killed):
+    """Issue 6: SIGKILL the HCU, then the MCU, then the VCU while the car brakes; each
+    time a new process starts 0.5 s later."""
     assert (killed / "alive.txt").read_text().strip() == "4"
     assert (killed / "kill.exit").read_text().split()[-1] == "0", "every process stopped cleanly on SIGINT"
     db = cantools.database.load_file(str(root / "dbc" / "vehicle.dbc"))
-    frames = list(can.CanutilsLogReader(str(killed / "kill-vcan0.log")))
-    marks = [f.timestamp for f in frames if f.is_extended_id and f.arbitration_id == 0x1FFFFFF1]
-    assert len(marks) == 2, f"{len(marks)} marker frames"
-    t_kill, t_restart = marks
-    hcu_ids = {m.frame_id for m in db.messages if "HCU" in m.senders}
-    hcu_times = [f.timestamp for f in frames if not f.is_extended_id and f.arbitration_id in hcu_ids]
-    last = max(t for t in hcu_times if t < t_restart)
-    assert t_kill - 0.05 < last, "the HCU was sending until it was killed"
-    # The VCU's safe state for a lost HCU: conventional, mode valves de-energised, no regeneration.
-    cmd = db.get_message_by_name("VCU_BrakeCmd")
-    safe = None
-    for f in frames:
-        if f.arbitration_id == cmd.frame_id and not f.is_extended_id and f.timestamp > last:
-            s = db.decode_message(f.arbitration_id, bytes(f.data), decode_choices=False)
-            if s["BrakeMode"] == 0 and s["ModeValveCmd"] == 0:
-                safe = f.timestamp
-                break
-    assert safe is not None, "the VCU never went to its safe state"
-    print(f"kill: HCU's last frame {1000 * (last - t_kill):+.0f} ms from the kill, VCU safe {1000 * (safe - last):.0f} ms after it")
-    assert safe - last <= GUEST_SAFE_STATE_S
-    # The new HCU is heard and accepted: the VCU logs HCU_Status valid again after the restart.
-    status_times = [f.timestamp for f in frames if f.arbitration_id == db.get_message_by_name("HCU_Status").frame_id
-                    and not f.is_extended_id and f.timestamp > t_restart]
-    assert status_times, "the restarted HCU sends HCU_Status"
-    text = (killed / "vcu.stderr").read_text()
-    valid = [datetime.datetime.fromisoformat(m.group(1)).replace(tzinfo=datetime.timezone.utc).timestamp()
-             for m in re.finditer(r'^(\S+)Z .*input valid node="VCU" input="HCU_Status"', text, re.M)]
-    again = [t for t in valid if t > t_restart]
-    assert again, "the VCU accepted the restarted HCU"
-    n = sum(1 for t in status_times if t <= again[0])
-    print(f"restart: the VCU accepted HCU_Status after {n} frames of the new HCU")
-    assert n <= 5
+    frames = [f for f in can.CanutilsLogReader(str(killed / "kill-vcan0.log"))]
+    marks = {f.data[0]: f.timestamp for f in frames if f.is_extended_id and f.arbitration_id == 0x1FFFFFF1}
+    assert sorted(marks) == [0x11, 0x12, 0x21, 0x22, 0x31, 0x32], marks
+    ours = [f for f in frames if not f.is_extended_id]
+
+    def decoded(name, after):
+        m = db.get_message_by_name(name)
+        return [(f.timestamp, db.decode_message(m.frame_id, bytes(f.data), decode_choices=False))
+                for f in ours if f.arbitration_id == m.frame_id and f.timestamp > after]
+
+    def first(name, after, pred):
+        return next((t for t, s in decoded(name, after) if pred(s)), None)
+
+    def log_times(path, message):
+        text = path.read_text()
+        return [datetime.datetime.fromisoformat(m.group(1)).replace(tzinfo=datetime.timezone.utc).timestamp()
+                for m in re.finditer(r'^(\S+)Z .*input valid node="VCU" input="' + message + '"', text, re.M)]
+
+    for k, node in [(1, "HCU"), (2, "MCU"), (3, "VCU")]:
+        t_kill, t_restart = marks[16 * k + 1], marks[16 * k + 2]
+        ids = {m.frame_id for m in db.messages if node in m.senders}
+        last = max(f.timestamp for f in ours if f.arbitration_id in ids and f.timestamp < t_restart)
+        assert t_kill - 0.05 < last <= t_kill + 0.05, f"{node} was sending until it was killed"
+        # The others' safe state, as the issue's table and README "Safe states" give it.
+        if node == "HCU":
+            reached = [first("VCU_BrakeCmd", last, lambda s: s["BrakeMode"] == 0 and s["ModeValveCmd"] == 0)]
+        elif node == "MCU":
+            reached = [first("VCU_MotorCmd", last, lambda s: s["FrontMotorTrqTgt"] == 0 and s["RearMotorTrqTgt"] == 0)]
+        else:
+            reached = [first("HCU_Status", last, lambda s: s["HcuMode"] == 0 and s["VcuCmdValid"] == 0),
+                       first("MCU_Status", last, lambda s: s["VcuCmdValid"] == 0)]
+        assert None not in reached, f"{node} killed: a receiver never reached its safe state"
+        delays = [1000 * (t - last) for t in reached]
+        # The new process is accepted again.
+        if node == "VCU":
+            back = [first("HCU_Status", t_restart, lambda s: s["VcuCmdValid"] == 1),
+                    first("MCU_Status", t_restart, lambda s: s["VcuCmdValid"] == 1)]
+            assert None not in back, "the HCU and MCU accept the new VCU"
+            sent = "VCU_BrakeCmd"
+        else:
+            status = f"{node}_Status"
+            back = [t for t in log_times(killed / "vcu.stderr", status) if t > t_restart]
+            assert back, f"the VCU accepted the new {node}"
+            back = back[:1]
+            sent = status
+        n = sum(1 for t, _ in decoded(sent, t_restart) if t <= max(back))
+        print(f"{node} killed: its last frame {1000 * (last - t_kill):+.0f} ms from the kill, safe states "
+              f"{', '.join(f'{d:.0f}' for d in delays)} ms after it; new {node} accepted after {n} {sent} frames")
+        assert max(delays) <= 1000 * GUEST_SAFE_STATE_S
+        # Issue 6: within 5 valid frames; one more for the receiver's own reporting cycle
+        # (the HCU and MCU say so in their next status frame, every 10 ms).
+        assert n <= 5 + (1 if node == "VCU" else 0), f"{n} frames"
