@@ -42,7 +42,8 @@ struct Outcome {
 }
 
 /// Run `s`; at `kill` the node `victim` stops (is no longer polled and hears nothing).
-fn run(s: &Scenario, soc: Option<f64>, kill: Option<(NodeId, Instant)>) -> Outcome {
+/// The scenario's car (with another initial SOC if given) and its longest run, ms.
+fn car(s: &Scenario, soc: Option<f64>) -> (World, u64) {
     let Kind::Vehicle {
         initial,
         road,
@@ -57,7 +58,7 @@ fn run(s: &Scenario, soc: Option<f64>, kill: Option<(NodeId, Instant)>) -> Outco
     if let Some(soc) = soc {
         init.soc = soc;
     }
-    let mut world = World::new(
+    let world = World::new(
         Instant::ZERO,
         **params,
         init,
@@ -66,12 +67,16 @@ fn run(s: &Scenario, soc: Option<f64>, kill: Option<(NodeId, Instant)>) -> Outco
         0,
         *max_time_s,
     );
+    (world, (*max_time_s * 1000.0) as u64)
+}
+
+fn run(s: &Scenario, soc: Option<f64>, kill: Option<(NodeId, Instant)>) -> Outcome {
+    let (mut world, end_ms) = car(s, soc);
     let mut vcu = vcu::Vcu::new(Instant::ZERO);
     let mut hcu = hcu::Hcu::new(Instant::ZERO, hcu::HcuParams::default());
     let mut mcu = mcu::Mcu::new(Instant::ZERO);
     let mut probe = Probe::default();
     let mut bus = MemoryBus::new();
-    let end_ms = (*max_time_s * 1000.0) as u64;
     let mut t_ms = 0;
     while !world.car().stopped() && t_ms < end_ms {
         t_ms += 10;
@@ -238,25 +243,7 @@ fn a_restarted_ecu_rejoins_within_five_frames() {
         let s = scenario(name);
         let clean = run(&s, None, None);
         for victim in [NodeId::Vcu, NodeId::Hcu, NodeId::Mcu] {
-            let Kind::Vehicle {
-                initial,
-                road,
-                driver,
-                max_time_s,
-                params,
-            } = &s.kind
-            else {
-                unreachable!()
-            };
-            let mut world = World::new(
-                Instant::ZERO,
-                **params,
-                *initial,
-                *road,
-                driver.clone(),
-                0,
-                *max_time_s,
-            );
+            let (mut world, end_ms) = car(&s, None);
             let mut vcu = vcu::Vcu::new(Instant::ZERO);
             let mut hcu = hcu::Hcu::new(Instant::ZERO, hcu::HcuParams::default());
             let mut mcu = mcu::Mcu::new(Instant::ZERO);
@@ -268,7 +255,6 @@ fn a_restarted_ecu_rejoins_within_five_frames() {
             // For HCU and MCU: when the VCU holds each of their messages valid again.
             let mut valid_again: std::collections::BTreeMap<&'static str, Instant> =
                 Default::default();
-            let end_ms = (*max_time_s * 1000.0) as u64;
             let mut t_ms = 0;
             while !world.car().stopped() && t_ms < end_ms {
                 t_ms += 1;
