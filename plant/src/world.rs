@@ -436,29 +436,8 @@ impl World {
     }
 
     fn valve_commands(&self) -> Option<Commands> {
-        use io::{hcu_valve_drive_front as f, hcu_valve_drive_rear as r};
         let (a, b) = (self.valve_front.get()?, self.valve_rear.get()?);
-        Some(Commands {
-            front_enabled: a.drive_enable == f::DriveEnable::Enabled,
-            rear_enabled: b.drive_enable == r::DriveEnable::Enabled,
-            inlet_duty: [
-                a.inlet_duty_fl_pct / 100.0,
-                a.inlet_duty_fr_pct / 100.0,
-                b.inlet_duty_rl_pct / 100.0,
-                b.inlet_duty_rr_pct / 100.0,
-            ],
-            outlet_duty: [
-                a.outlet_duty_fl_pct / 100.0,
-                a.outlet_duty_fr_pct / 100.0,
-                b.outlet_duty_rl_pct / 100.0,
-                b.outlet_duty_rr_pct / 100.0,
-            ],
-            valve1: b.mode_valve1 == r::ModeValve1::Energised,
-            valve2: a.mode_valve2 == f::ModeValve2::Energised,
-            valve3: b.mode_valve3 == r::ModeValve3::Energised,
-            pump: b.pump_cmd == r::PumpCmd::On,
-            pwm_hz: a.pwm_freq_hz,
-        })
+        Some(Commands::from_drive(a, b))
     }
 
     fn refresh(&mut self, now: Instant) {

@@ -16,28 +16,20 @@ m=$!
 bin/vcu 2> out/vcu.stderr &
 v=$!
 sleep 2
-# Marker frames (29-bit, no node sends one) put each kill (#k1) and restart (#k2) in the log.
-cansend vcan0 1FFFFFF1#11
-kill -KILL $h; wait $h 2>/dev/null
-sleep 0.5
-cansend vcan0 1FFFFFF1#12
-bin/hcu 2> out/hcu2.stderr &
-h=$!
-sleep 1
-cansend vcan0 1FFFFFF1#21
-kill -KILL $m; wait $m 2>/dev/null
-sleep 0.5
-cansend vcan0 1FFFFFF1#22
-bin/mcu 2> out/mcu2.stderr &
-m=$!
-sleep 1
-cansend vcan0 1FFFFFF1#31
-kill -KILL $v; wait $v 2>/dev/null
-sleep 0.5
-cansend vcan0 1FFFFFF1#32
-bin/vcu 2> out/vcu2.stderr &
-v=$!
-sleep 1
+# Kill one ECU with SIGKILL, start a new process 0.5 s later. Marker frames (29-bit,
+# no node sends one) put each kill (#k1) and restart (#k2) in the log.
+# Runs in this shell (not a subshell), so that the new process stays our child.
+cycle() { # NUMBER NAME PID; sets $new to the new process's PID
+  cansend vcan0 1FFFFFF1#${1}1
+  kill -KILL $3; wait $3 2>/dev/null
+  sleep 0.5
+  cansend vcan0 1FFFFFF1#${1}2
+  bin/$2 2> out/${2}2.stderr &
+  new=$!
+}
+cycle 1 hcu $h; h=$new; sleep 1
+cycle 2 mcu $m; m=$new; sleep 1
+cycle 3 vcu $v; v=$new; sleep 1
 alive=0
 for pid in $v $h $m $p; do kill -0 $pid 2>/dev/null && alive=$((alive + 1)); done
 echo "$alive" > out/alive.txt
