@@ -37,7 +37,7 @@ use dbc::vehicle::{
     hcu_status, HcuStatus, HcuWheelPressure, HcuWheelSpeed, SnsPedal, SnsSpeed, VcuBrakeCmd,
 };
 use dbc::{CanMessage, Frame, Network, NodeId};
-use runtime::health::{Health, RxEvent};
+use runtime::health::Health;
 use runtime::{Instant, Node, Outbox, Rx, Tx};
 
 /// Brake and wheel geometry the HCU needs to turn pressures into forces.
@@ -470,24 +470,7 @@ impl Node for Hcu {
     }
 
     fn poll(&mut self, now: Instant, out: &mut Outbox) {
-        for h in self.inputs() {
-            match h.update(now) {
-                Some(RxEvent::TimedOut { never_received }) => tracing::warn!(
-                    node = "HCU",
-                    input = h.info().name,
-                    "input {}",
-                    if never_received {
-                        "missing: never received"
-                    } else {
-                        "stale: timed out"
-                    }
-                ),
-                Some(RxEvent::BecameValid) => {
-                    tracing::info!(node = "HCU", input = h.info().name, "input valid")
-                }
-                None => {}
-            }
-        }
+        runtime::health::update_all("HCU", self.inputs(), now);
         let front_due = self.front_tx.due(now);
         let rear_due = self.rear_tx.due(now);
         let (front, rear) = if front_due || rear_due {

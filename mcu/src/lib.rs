@@ -31,7 +31,7 @@ use dbc::vehicle::{
     VcuMotorCmd,
 };
 use dbc::{Frame, Network, NodeId};
-use runtime::health::{Health, RxEvent};
+use runtime::health::Health;
 use runtime::{Instant, Node, Outbox, Rx, Tx};
 
 /// The MCU node.
@@ -189,24 +189,7 @@ impl Node for Mcu {
     }
 
     fn poll(&mut self, now: Instant, out: &mut Outbox) {
-        for h in self.inputs() {
-            match h.update(now) {
-                Some(RxEvent::TimedOut { never_received }) => tracing::warn!(
-                    node = "MCU",
-                    input = h.info().name,
-                    "input {}",
-                    if never_received {
-                        "missing: never received"
-                    } else {
-                        "stale: timed out"
-                    }
-                ),
-                Some(RxEvent::BecameValid) => {
-                    tracing::info!(node = "MCU", input = h.info().name, "input valid")
-                }
-                None => {}
-            }
-        }
+        runtime::health::update_all("MCU", self.inputs(), now);
         let dt = self
             .last_poll
             .map_or(0.01, |t| now.saturating_since(t).as_secs_f64());

@@ -87,6 +87,35 @@ impl RxCounters {
     }
 }
 
+/// Re-evaluate every input of `node` at `now`, logging each change of validity
+/// once, in the same words for every node ("input valid", "input missing: never
+/// received", "input stale: timed out").
+pub fn update_all<'a>(
+    node: &'static str,
+    inputs: impl IntoIterator<Item = &'a mut dyn Health>,
+    now: Instant,
+) {
+    for h in inputs {
+        match h.update(now) {
+            Some(RxEvent::TimedOut { never_received }) => tracing::warn!(
+                node,
+                input = h.info().name,
+                from = ?h.info().transmitter,
+                "input {}",
+                if never_received {
+                    "missing: never received"
+                } else {
+                    "stale: timed out"
+                }
+            ),
+            Some(RxEvent::BecameValid) => {
+                tracing::info!(node, input = h.info().name, "input valid")
+            }
+            None => {}
+        }
+    }
+}
+
 /// Health of a received message, seen without its type.
 pub trait Health {
     /// The message.

@@ -35,7 +35,7 @@ use dbc::vehicle::{
     VcuMotorCmd, VcuStatus,
 };
 use dbc::{Frame, Network, NodeId};
-use runtime::health::{Health, RxEvent};
+use runtime::health::Health;
 use runtime::{Instant, Node, Outbox, Rx, Tx};
 
 /// CVT ratio the VCU asks for while it has never heard the TCU (the DBC's
@@ -432,24 +432,7 @@ impl Vcu {
     }
 
     fn update_health(&mut self, now: Instant) {
-        for h in self.rx.all() {
-            match h.update(now) {
-                Some(RxEvent::TimedOut {
-                    never_received: true,
-                }) => {
-                    tracing::warn!(node = "VCU", input = h.info().name, from = ?h.info().transmitter, "input missing: never received")
-                }
-                Some(RxEvent::TimedOut {
-                    never_received: false,
-                }) => {
-                    tracing::warn!(node = "VCU", input = h.info().name, from = ?h.info().transmitter, "input stale: timed out")
-                }
-                Some(RxEvent::BecameValid) => {
-                    tracing::info!(node = "VCU", input = h.info().name, "input valid")
-                }
-                None => {}
-            }
-        }
+        runtime::health::update_all("VCU", self.rx.all(), now);
     }
 
     fn status(&self, inputs: &Inputs) -> VcuStatus {
