@@ -71,6 +71,7 @@ struct Message {
     extended: bool,
     dlc: u8,
     cycle_ms: u64,
+    lockstep_only: bool,
     transmitter: String,
     comment: String,
     e2e: Option<(u16, u8)>,
@@ -238,6 +239,17 @@ fn load_network(path: &Path) -> Result<Network, String> {
             .message_comment(m.id)
             .ok_or_else(|| ctx("no comment"))?
             .to_string();
+        let lockstep_only = match enum_label(
+            &dbc,
+            "EhbLockstepOnly",
+            dbc.resolved_message_attribute(m.id, "EhbLockstepOnly"),
+        )
+        .as_deref()
+        {
+            None | Some("No") => false,
+            Some("Yes") => true,
+            Some(other) => return Err(ctx(&format!("unknown EhbLockstepOnly {other}"))),
+        };
         let profile = enum_label(
             &dbc,
             "E2E_Profile",
@@ -359,6 +371,7 @@ fn load_network(path: &Path) -> Result<Network, String> {
             extended,
             dlc: m.size as u8,
             cycle_ms: cycle_ms as u64,
+            lockstep_only,
             transmitter,
             comment,
             e2e,
@@ -801,8 +814,8 @@ fn gen_message(o: &mut String, n: &Network, m: &Message) {
         .join(", ");
     writeln!(
         o,
-        "        /// Description of `{}`.\n        pub static INFO: MessageInfo = MessageInfo {{ name: \"{}\", id: {}, extended: {}, dlc: {}, cycle_time_ms: {}, network: Network::{net}, transmitter: NodeId::{}, receivers: &[{rx}], e2e: {e2e}, comment: \"{}\", signals: SIGNALS }};",
-        m.name, m.name, m.id, m.extended, m.dlc, m.cycle_ms, camel(&m.transmitter), esc(&m.comment)
+        "        /// Description of `{}`.\n        pub static INFO: MessageInfo = MessageInfo {{ name: \"{}\", id: {}, extended: {}, dlc: {}, cycle_time_ms: {}, lockstep_only: {}, network: Network::{net}, transmitter: NodeId::{}, receivers: &[{rx}], e2e: {e2e}, comment: \"{}\", signals: SIGNALS }};",
+        m.name, m.name, m.id, m.extended, m.dlc, m.cycle_ms, m.lockstep_only, camel(&m.transmitter), esc(&m.comment)
     )
     .ok();
 

@@ -43,20 +43,22 @@ impl NodeId {
             .find(|n| n.name().eq_ignore_ascii_case(name))
     }
 
-    /// Messages this node transmits, on every network.
+    /// Messages this node's application transmits, on every network (not the
+    /// lockstep clock's messages, which the driver sends: [`MessageInfo::lockstep_only`]).
     pub fn tx_messages(self) -> impl Iterator<Item = &'static MessageInfo> {
         ALL_MESSAGES
             .iter()
             .copied()
-            .filter(move |m| m.transmitter == self)
+            .filter(move |m| m.transmitter == self && !m.lockstep_only)
     }
 
-    /// Messages with at least one signal this node receives, on every network.
+    /// Messages with at least one signal this node's application receives, on every
+    /// network (not the lockstep clock's messages).
     pub fn rx_messages(self) -> impl Iterator<Item = &'static MessageInfo> {
         ALL_MESSAGES
             .iter()
             .copied()
-            .filter(move |m| m.receivers.contains(&self))
+            .filter(move |m| m.receivers.contains(&self) && !m.lockstep_only)
     }
 }
 

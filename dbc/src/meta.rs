@@ -56,6 +56,9 @@ pub struct MessageInfo {
     pub dlc: u8,
     /// `GenMsgCycleTime`, ms.
     pub cycle_time_ms: u32,
+    /// `EhbLockstepOnly` attribute: sent only by the lockstep clock (virtual time), never
+    /// by a node's application nor on a real car.
+    pub lockstep_only: bool,
     /// The network it is on.
     pub network: Network,
     /// The one node that transmits it.

@@ -151,8 +151,10 @@ fn ids_are_ordered_by_priority_brake_commands_first() {
 #[test]
 fn every_command_and_status_it_depends_on_is_protected() {
     for m in ALL_MESSAGES {
+        // The lockstep clock's messages exist only in virtual time, never on a car.
         let informational = m.name.ends_with("_MotorSpeed") && m.network == Network::Vehicle
-            || m.name == "VCU_Status";
+            || m.name == "VCU_Status"
+            || m.lockstep_only;
         assert_eq!(m.e2e.is_none(), informational, "{}", m.name);
     }
 }

@@ -5,8 +5,9 @@
 //!
 //! Before the start it sends nothing and only listens; afterwards it is the
 //! [`World`] on a clock whose zero is the start. It samples the HCU's ABS
-//! flags from `HCU_Status` (the only way a process learns them: CAN) for the
-//! summary.
+//! flags from each `HCU_Status` (the only way a process learns them: CAN) for
+//! the summary. The in-process run and the lockstep run use it too (with
+//! nothing to wait for and no linger), so that all three summarise the same way.
 
 use dbc::vehicle::HcuStatus;
 use dbc::{CanMessage, Frame, MessageInfo, Network, NodeId};
@@ -15,8 +16,11 @@ use runtime::{Duration, Instant, Node, Outbox};
 use crate::scenario::EcuSample;
 use crate::world::World;
 
-/// How long the car stands before the run is over, so that the last frames are logged.
-const LINGER: Duration = Duration::from_millis(200);
+/// How long the car stands before a real-time run is over, so that the last frames are logged.
+pub const LINGER: Duration = Duration::from_millis(200);
+
+/// The run's end is checked at whole multiples of this (the in-process run's step).
+const CHECK_EVERY: Duration = Duration::from_millis(10);
 
 /// The conductor.
 #[derive(Debug)]
@@ -29,14 +33,14 @@ pub struct Conductor {
     last_now: Instant,
     stopped_at: Option<Instant>,
     max_time: Duration,
-    abs: [bool; 4],
+    linger: Duration,
+    check_at: Instant,
     ecu: Vec<EcuSample>,
-    next_sample: Instant,
 }
 
 impl Conductor {
     /// Wait for `expect` (the ECUs that will run) up to `start_timeout`, then run `world`
-    /// for at most `max_time`.
+    /// for at most `max_time`. With nothing to expect, the clock starts at once (at zero).
     pub fn new(
         world: World,
         expect: &[NodeId],
@@ -49,14 +53,20 @@ impl Conductor {
             expect: expect.to_vec(),
             heard: Vec::new(),
             start_timeout,
-            started: None,
+            started: expect.is_empty().then_some(Instant::ZERO),
             last_now: Instant::ZERO,
             stopped_at: None,
             max_time,
-            abs: [false; 4],
+            linger: LINGER,
+            check_at: Instant::ZERO,
             ecu: Vec::with_capacity(cap),
-            next_sample: Instant::ZERO,
         }
+    }
+
+    /// How long the car stands before the run is over ([`LINGER`] unless told).
+    pub fn with_linger(mut self, linger: Duration) -> Conductor {
+        self.linger = linger;
+        self
     }
 
     /// The world.
@@ -79,14 +89,11 @@ impl Conductor {
         self.started
     }
 
-    /// True once the car has stood still for a moment, or the scenario's time is up.
+    /// True once the car has stood still (checked every 10 ms of scenario time) for the
+    /// linger time, or the scenario's time is up.
     pub fn finished(&self) -> bool {
-        let Some(t0) = self.started else { return false };
-        let run = self.last_now.saturating_since(t0);
-        run >= self.max_time
-            || self
-                .stopped_at
-                .is_some_and(|s| self.last_now.saturating_since(s) >= LINGER)
+        self.stopped_at
+            .is_some_and(|s| self.last_now.saturating_since(s) >= self.linger)
     }
 
     fn local(&self, now: Instant) -> Instant {
@@ -115,15 +122,19 @@ impl Node for Conductor {
                     tracing::info!(node = "PLANT", heard = m.transmitter.name(), "node heard");
                 }
             }
-            if m.name == HcuStatus::INFO.name {
+            if m.name == HcuStatus::INFO.name && self.started.is_some() {
                 if let Ok(s) = HcuStatus::decode(frame.data()) {
                     use dbc::vehicle::hcu_status::*;
-                    self.abs = [
-                        s.abs_active_fl == AbsActiveFl::Active,
-                        s.abs_active_fr == AbsActiveFr::Active,
-                        s.abs_active_rl == AbsActiveRl::Active,
-                        s.abs_active_rr == AbsActiveRr::Active,
-                    ];
+                    self.ecu.push(EcuSample {
+                        t_s: self.local(now).as_secs_f64(),
+                        target_mpa: [f64::NAN; 4],
+                        abs: [
+                            s.abs_active_fl == AbsActiveFl::Active,
+                            s.abs_active_fr == AbsActiveFr::Active,
+                            s.abs_active_rl == AbsActiveRl::Active,
+                            s.abs_active_rr == AbsActiveRr::Active,
+                        ],
+                    });
                 }
             }
         }
@@ -153,34 +164,30 @@ impl Node for Conductor {
                     tracing::warn!(node = "PLANT", missing = ?missing, "start timeout: the scenario clock starts without them");
                 }
                 self.started = Some(now);
-                self.next_sample = now;
             } else {
                 return;
             }
         }
         let t = self.local(now);
         self.world.poll(t, out);
-        if now >= self.next_sample {
-            self.next_sample = now + Duration::from_millis(10);
-            self.ecu.push(EcuSample {
-                t_s: t.as_secs_f64(),
-                target_mpa: [f64::NAN; 4],
-                abs: self.abs,
-            });
-        }
-        if self.stopped_at.is_none() && self.world.car().stopped() {
-            self.stopped_at = Some(now);
-            tracing::info!(node = "PLANT", t = %t, distance_m = self.world.car().distance_m, "the car stands");
+        if self.stopped_at.is_none() && t >= self.check_at {
+            while self.check_at <= t {
+                self.check_at += CHECK_EVERY;
+            }
+            if self.world.car().stopped() {
+                self.stopped_at = Some(now);
+                tracing::info!(node = "PLANT", t = %t, distance_m = self.world.car().distance_m, "the car stands");
+            } else if t.saturating_since(Instant::ZERO) >= self.max_time {
+                self.stopped_at = Some(now);
+                tracing::info!(node = "PLANT", t = %t, distance_m = self.world.car().distance_m, "the scenario's time is up");
+            }
         }
     }
 
     fn poll_at(&self) -> Instant {
         match self.started {
             None => self.last_now + Duration::from_millis(1),
-            Some(t0) => (t0 + Duration::from_micros(self.world.poll_at().as_micros())).min(
-                self.next_sample
-                    .max(self.last_now + Duration::from_micros(1)),
-            ),
+            Some(t0) => t0 + Duration::from_micros(self.world.poll_at().as_micros()),
         }
     }
 

@@ -589,15 +589,79 @@ pub fn run_with(
     s: &Scenario,
     tune: impl FnOnce(&mut hcu::HcuParams),
 ) -> Result<(Summary, Vec<crate::world::WorldSample>), RunError> {
-    run_full_with(s, tune).map(|o| (o.summary, o.trace))
+    run_full_with(s, tune, None).map(|o| (o.summary, o.trace))
 }
 
 /// Run a scenario and keep the ECUs' samples too.
 pub fn run_full(s: &Scenario) -> Result<Output, RunError> {
-    run_full_with(s, |_| {})
+    run_full_with(s, |_| {}, None)
 }
 
-fn run_full_with(s: &Scenario, tune: impl FnOnce(&mut hcu::HcuParams)) -> Result<Output, RunError> {
+/// As [`run_full`], and write every frame to `log` in `candump -L` format.
+pub fn run_logged(s: &Scenario, log: Box<dyn std::io::Write>) -> Result<Output, RunError> {
+    run_full_with(s, |_| {}, Some(log))
+}
+
+impl Scenario {
+    /// The plant of this car scenario at time zero, sampling every 10 ms (`None` for a bench).
+    pub fn world(&self) -> Option<World> {
+        match &self.kind {
+            Kind::Bench(_) => None,
+            Kind::Vehicle {
+                initial,
+                road,
+                driver,
+                max_time_s,
+                params,
+            } => Some(car_world(params, initial, road, driver, *max_time_s)),
+        }
+    }
+
+    /// The plant of this car scenario on virtual time (in process, or the lockstep
+    /// master): see [`in_process_conductor`].
+    pub fn conductor(&self) -> Option<crate::conductor::Conductor> {
+        let Kind::Vehicle { max_time_s, .. } = &self.kind else {
+            return None;
+        };
+        Some(in_process_conductor(self.world()?, *max_time_s))
+    }
+}
+
+fn car_world(
+    params: &PlantParams,
+    initial: &Initial,
+    road: &Road,
+    driver: &Driver,
+    max_time_s: f64,
+) -> World {
+    World::new(
+        Instant::ZERO,
+        *params,
+        *initial,
+        *road,
+        driver.clone(),
+        10_000,
+        max_time_s,
+    )
+}
+
+/// The plant of a run on virtual time (in process, or the lockstep master over a bus):
+/// nothing to wait for, the end checked every 10 ms, no linger.
+pub fn in_process_conductor(world: World, max_time_s: f64) -> crate::conductor::Conductor {
+    crate::conductor::Conductor::new(
+        world,
+        &[],
+        runtime::Duration::ZERO,
+        runtime::Duration::from_millis(end_ms_of(max_time_s)),
+    )
+    .with_linger(runtime::Duration::ZERO)
+}
+
+fn run_full_with(
+    s: &Scenario,
+    tune: impl FnOnce(&mut hcu::HcuParams),
+    log: Option<Box<dyn std::io::Write>>,
+) -> Result<Output, RunError> {
     let mut hcu_params = hcu::HcuParams::default();
     tune(&mut hcu_params);
     match &s.kind {
@@ -625,41 +689,40 @@ fn run_full_with(s: &Scenario, tune: impl FnOnce(&mut hcu::HcuParams)) -> Result
             max_time_s,
             params,
         } => {
-            let mut world = World::new(
-                Instant::ZERO,
-                **params,
-                *initial,
-                *road,
-                driver.clone(),
-                10_000,
-                *max_time_s,
-            );
+            let world = car_world(params, initial, road, driver, *max_time_s);
+            let mut plant = in_process_conductor(world, *max_time_s);
             let mut vcu = vcu::Vcu::new(Instant::ZERO);
             let mut hcu = hcu::Hcu::new(Instant::ZERO, hcu_params);
             let mut mcu = mcu::Mcu::new(Instant::ZERO);
             let mut bus = MemoryBus::new();
+            if let Some(w) = log {
+                bus.record_to(w);
+            }
             let step_ms = 10;
             let mut t_ms = 0;
-            let mut ecu = Vec::with_capacity((end_ms_of(*max_time_s) / 10 + 1) as usize);
-            let end_ms = end_ms_of(*max_time_s);
-            while !world.car().stopped() && t_ms < end_ms {
+            let mut targets = Vec::with_capacity((end_ms_of(*max_time_s) / 10 + 1) as usize);
+            while !plant.finished() {
                 t_ms += step_ms;
                 bus.run_until(
-                    &mut [&mut vcu, &mut hcu, &mut mcu, &mut world],
+                    &mut [&mut vcu, &mut hcu, &mut mcu, &mut plant],
                     Instant::from_millis(t_ms),
                 )
                 .map_err(RunError::Bus)?;
-                if let Some(e) = world.error() {
+                if let Some(e) = plant.world().error() {
                     return Err(RunError::Model(e));
                 }
-                let w = hcu.abs_wheels();
-                ecu.push(EcuSample {
-                    t_s: t_ms as f64 / 1000.0,
-                    target_mpa: hcu.targets_mpa(),
-                    abs: [w[0].active(), w[1].active(), w[2].active(), w[3].active()],
-                });
+                targets.push((t_ms * 1000, hcu.targets_mpa()));
             }
-            Ok(summarize(s, &mut world, ecu))
+            bus.finish().map_err(RunError::Bus)?;
+            // The HCU's targets (not on the bus) beside the ABS flags it reported, for the figures.
+            let mut ecu = plant.take_ecu();
+            for e in &mut ecu {
+                let us = (e.t_s * 1e6).round() as u64;
+                if let Ok(k) = targets.binary_search_by_key(&us, |(t, _)| *t) {
+                    e.target_mpa = targets[k].1;
+                }
+            }
+            Ok(summarize(s, plant.world_mut(), ecu))
         }
     }
 }

@@ -89,7 +89,8 @@ impl Default for MemoryBus {
     }
 }
 
-fn arbitration_key(id: Id) -> (u32, u8, u32) {
+/// Order of frames sent at one instant: CAN arbitration.
+pub(crate) fn arbitration_key(id: Id) -> (u32, u8, u32) {
     match id {
         Id::Standard(s) => (u32::from(s.as_raw()), 0, 0),
         // An extended frame's first 11 bits arbitrate first; its SRR/IDE bits lose to a standard frame.

@@ -4,7 +4,7 @@ use dbc::vehicle::{HcuStatus, HcuWheelPressure, McuRegenAvail};
 use dbc::ALL_MESSAGES;
 use runtime::membus::MemoryBus;
 use runtime::Instant;
-use system_tests::Probe;
+use system_tests::{Probe, Shared};
 
 fn run(
     ms: u64,
@@ -28,20 +28,6 @@ fn run(
     (probe, bus.stats(), vcu)
 }
 
-struct Shared(std::sync::Arc<std::sync::Mutex<Vec<u8>>>);
-impl std::io::Write for Shared {
-    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
-        self.0
-            .lock()
-            .map_err(|_| std::io::Error::other("poisoned"))?
-            .extend_from_slice(b);
-        Ok(b.len())
-    }
-    fn flush(&mut self) -> std::io::Result<()> {
-        Ok(())
-    }
-}
-
 #[test]
 fn every_dbc_message_is_on_the_bus_from_its_transmitter_only() {
     let (probe, stats, mut vcu) = run(1000, None);
@@ -49,7 +35,8 @@ fn every_dbc_message_is_on_the_bus_from_its_transmitter_only() {
         stats.foreign, 0,
         "a node sent a message the DBC does not assign to it"
     );
-    for m in ALL_MESSAGES {
+    // The lockstep clock's messages are the drivers', not the nodes' (tests/tests/lockstep.rs).
+    for m in ALL_MESSAGES.iter().filter(|m| !m.lockstep_only) {
         let times = probe.times_of(m);
         let full = 1000 / u64::from(m.cycle_time_ms) + 1;
         // Messages that forward a sensor start once their source is valid (two source frames).
