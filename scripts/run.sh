@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Run a scenario with the plant and every ECU as separate processes on vcan.
 #
-#   scripts/run.sh SCENARIO [--out DIR] [--clock realtime] [--without NODE]... [--bin DIR]
+#   scripts/run.sh SCENARIO [--out DIR] [--clock realtime|lockstep] [--without NODE]... [--bin DIR]
 #
 # Brings up vcan0/vcan1 (scripts/vcan-up.sh), records both buses to DIR/bus.log
 # (candump -L), starts `plant --scenario` and the ECUs (vcu, hcu, mcu; leave one
@@ -12,13 +12,16 @@
 # not matter. No process is left behind: on Ctrl-C, on a crash of any node,
 # on any error.
 #
-# --clock lockstep is not built yet; realtime is the default and the only clock.
+# --clock realtime (default): every node on the monotonic clock, as a real ECU runs.
+# --clock lockstep: the plant is the time master (SIM_Sync per 5 ms tick); the
+#   summary is the in-process run's (`plant run`), bit for bit, as fast as the
+#   machine allows; the ECUs stop by themselves when the plant ends the run.
 # --bin DIR: where the release binaries are (default target/release, built if missing).
 # Exit codes: 0 done, 1 a node failed or the run failed, 2 bad usage.
 set -uo pipefail
 
 die() { echo "run.sh: $1" >&2; exit "${2:-1}"; }
-usage() { sed -n '2,18p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,20p' "$0" | sed 's/^# \{0,1\}//'; }
 
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 SCENARIO=""
@@ -40,8 +43,7 @@ done
 [ -n "$SCENARIO" ] || { usage >&2; exit 2; }
 [ -f "$SCENARIO" ] || die "no scenario file $SCENARIO" 2
 case $CLOCK in
-  realtime) ;;
-  lockstep) die "the lockstep clock is not built yet: use --clock realtime" 2 ;;
+  realtime|lockstep) ;;
   *) die "--clock is realtime or lockstep, not $CLOCK" 2 ;;
 esac
 ECUS=()
@@ -78,17 +80,30 @@ cleanup() {
 trap 'cleanup; exit 130' INT TERM
 trap cleanup EXIT
 
-candump -L vcan0 vcan1 > "$OUT/bus.log" 2> "$OUT/candump.stderr" &
-PIDS+=($!)
+# A large receive buffer (-r, 32 MiB; root may exceed rmem_max): a lockstep run is as
+# fast as the machine, and candump, writing a file, must not drop what it cannot keep up with.
+candump -r 33554432 -L vcan0 vcan1 > "$OUT/bus.log" 2> "$OUT/candump.stderr" &
+CANDUMP=$!
+PIDS+=($CANDUMP)
+# Let candump write out its backlog: wait until bus.log stops growing (at most 20 s).
+drain_log() {
+  prev=-1
+  for _ in $(seq 1 100); do
+    cur=$(wc -c < "$OUT/bus.log")
+    [ "$cur" = "$prev" ] && return
+    prev=$cur
+    sleep 0.2
+  done
+}
 sleep 0.2
 EXPECT=$(IFS=,; echo "${ECUS[*]:-}" | tr 'a-z' 'A-Z')
-"$BIN/plant" --scenario "$SCENARIO" --out "$OUT" --expect "$EXPECT" > "$OUT/plant.stdout" 2> "$OUT/plant.stderr" &
+"$BIN/plant" --scenario "$SCENARIO" --out "$OUT" --expect "$EXPECT" --clock "$CLOCK" > "$OUT/plant.stdout" 2> "$OUT/plant.stderr" &
 PLANT=$!
 PIDS+=($PLANT)
 declare -A ECU_PID
 for n in "${ECUS[@]:-}"; do
   [ -n "$n" ] || continue
-  "$BIN/$n" 2> "$OUT/$n.stderr" &
+  "$BIN/$n" --clock "$CLOCK" 2> "$OUT/$n.stderr" &
   ECU_PID[$n]=$!
   PIDS+=($!)
 done
@@ -98,6 +113,11 @@ while kill -0 "$PLANT" 2>/dev/null; do
   for n in "${!ECU_PID[@]}"; do
     if ! kill -0 "${ECU_PID[$n]}" 2>/dev/null; then
       wait "${ECU_PID[$n]}"; rc=$?
+      if [ "$CLOCK" = lockstep ] && [ $rc -eq 0 ]; then
+        # On the lockstep clock an ECU stops by itself when the plant ends the run.
+        unset "ECU_PID[$n]"
+        continue
+      fi
       echo "run.sh: $n exited with status $rc before the scenario ended; stopping (its log: $OUT/$n.stderr)" >&2
       status=1
       break 2
@@ -112,6 +132,7 @@ if [ $status -eq 0 ]; then
     status=1
   fi
 fi
+drain_log
 cleanup
 trap - EXIT INT TERM
 cat "$OUT/plant.stdout"

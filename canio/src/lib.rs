@@ -16,6 +16,7 @@ use std::pin::Pin;
 use std::time::Duration as StdDuration;
 
 use dbc::{Frame, Network};
+use runtime::lockstep::{Drive, Lockstep};
 use runtime::{Instant, Node, Outbox};
 use socketcan::tokio::CanSocket;
 use socketcan::{CanFrame, EmbeddedFrame};
@@ -243,6 +244,185 @@ pub async fn run_until<N: Node + ?Sized>(
     }
 }
 
+/// Which clock a node runs on.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Clock {
+    /// The monotonic clock: cyclic tasks at the DBC periods (the mode a real ECU can join).
+    #[default]
+    Realtime,
+    /// Virtual time from the plant's `SIM_Sync` (runtime::lockstep): bit-identical to the
+    /// in-process run, as fast as the machine allows.
+    Lockstep,
+}
+
+impl core::str::FromStr for Clock {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Clock, String> {
+        match s {
+            "realtime" => Ok(Clock::Realtime),
+            "lockstep" => Ok(Clock::Lockstep),
+            other => Err(format!("{other:?} is not a clock: realtime or lockstep")),
+        }
+    }
+}
+
+impl core::fmt::Display for Clock {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            Clock::Realtime => "realtime",
+            Clock::Lockstep => "lockstep",
+        })
+    }
+}
+
+/// How long a lockstep write waits for room in a full transmit queue before it fails.
+const LOCKSTEP_WRITE_PATIENCE: StdDuration = StdDuration::from_secs(2);
+
+/// Run a lockstep participant (runtime::lockstep) until the run ends or `shutdown` resolves.
+///
+/// Unlike the real-time loop, a full transmit queue is waited out, not dropped: a lost
+/// frame would stop the clock.
+pub async fn run_lockstep<L: Lockstep + ?Sized>(
+    l: &mut L,
+    attach: &[Attach],
+    shutdown: impl Future<Output = ()>,
+) -> Result<DriverStats, CanioError> {
+    let ports = open_all(attach)?;
+    for p in &ports {
+        tracing::info!(node = l.name(), network = p.network.info().name, iface = %p.iface, "attached (lockstep clock)");
+    }
+    let origin = tokio::time::Instant::now();
+    let wall = || Instant::from_micros(origin.elapsed().as_micros() as u64);
+    let mut out = Outbox::new();
+    let mut stats = DriverStats::default();
+    tokio::pin!(shutdown);
+    loop {
+        let drive = l.drive(wall(), &mut out);
+        for (network, f) in out.drain() {
+            let Some(port) = ports.iter().find(|p| p.network == network) else {
+                stats.send_dropped += 1;
+                continue;
+            };
+            let Some(cf) = to_socketcan(&f) else {
+                stats.send_dropped += 1;
+                continue;
+            };
+            let give_up = tokio::time::Instant::now() + LOCKSTEP_WRITE_PATIENCE;
+            loop {
+                match port.sock.try_write_frame(cf) {
+                    Ok(()) => {
+                        stats.sent += 1;
+                        break;
+                    }
+                    Err(e)
+                        if (e.kind() == io::ErrorKind::WouldBlock
+                            || e.raw_os_error() == Some(105))
+                            && tokio::time::Instant::now() < give_up =>
+                    {
+                        tokio::time::sleep(StdDuration::from_micros(200)).await;
+                    }
+                    Err(source) => {
+                        return Err(CanioError::Io {
+                            iface: port.iface.clone(),
+                            source,
+                        })
+                    }
+                }
+            }
+        }
+        if drive == Drive::Ended {
+            tracing::info!(
+                node = l.name(),
+                received = stats.received,
+                sent = stats.sent,
+                "lockstep run over"
+            );
+            return Ok(stats);
+        }
+        let wake = l.wake_at();
+        let sleep = async {
+            match wake {
+                Some(t) => {
+                    tokio::time::sleep_until(origin + StdDuration::from_micros(t.as_micros())).await
+                }
+                None => futures::future::pending().await,
+            }
+        };
+        let recv = futures::future::select_all(ports.iter().map(|p| {
+            let fut: Recv<'_> =
+                Box::pin(async move { (p.network, p.iface.as_str(), p.sock.read_frame().await) });
+            fut
+        }));
+        tokio::select! {
+            biased;
+            () = &mut shutdown => {
+                tracing::info!(node = l.name(), received = stats.received, sent = stats.sent, "stopping");
+                return Ok(stats);
+            }
+            ((network, iface, r), _, _) = recv => {
+                match r {
+                    Ok(cf) => match from_socketcan(&cf) {
+                        Some(f) => {
+                            stats.received += 1;
+                            l.handle_frame(network, &f);
+                        }
+                        None => stats.ignored += 1,
+                    },
+                    Err(e) if e.kind() == io::ErrorKind::WouldBlock || e.kind() == io::ErrorKind::Interrupted => {}
+                    Err(source) => return Err(CanioError::Io { iface: iface.to_string(), source }),
+                }
+            }
+            () = sleep => {}
+        }
+    }
+}
+
+/// Run a node on `clock` until SIGINT/SIGTERM (or, on the lockstep clock, until the
+/// plant ends the run): the body of every ECU binary. Exit codes as [`main_loop`]'s.
+pub fn main_loop_on<N: Node>(node: N, attach: &[Attach], clock: Clock) -> std::process::ExitCode {
+    let mut node = node;
+    match clock {
+        Clock::Realtime => main_loop(&mut node, attach),
+        Clock::Lockstep => {
+            let name = node.id().name();
+            let Some(mut f) = runtime::lockstep::Follower::new(node) else {
+                eprintln!("error: {name} has no lockstep acknowledgement message in the DBC");
+                return std::process::ExitCode::from(2);
+            };
+            tracing::info!(
+                node = name,
+                "waiting for SIM_Sync from the plant (plant --clock lockstep)"
+            );
+            block_on_lockstep(&mut f, attach)
+        }
+    }
+}
+
+/// Run a lockstep participant until the run ends or SIGINT/SIGTERM; exit 0, or 1 when an
+/// interface failed.
+pub fn block_on_lockstep<L: Lockstep + ?Sized>(
+    l: &mut L,
+    attach: &[Attach],
+) -> std::process::ExitCode {
+    let rt = match tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+    {
+        Ok(rt) => rt,
+        Err(e) => {
+            tracing::error!("cannot start the async runtime: {e}");
+            return std::process::ExitCode::from(1);
+        }
+    };
+    match rt.block_on(run_lockstep(l, attach, shutdown_signal())) {
+        Ok(_) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            std::process::ExitCode::from(1)
+        }
+    }
+}
+
 /// Run a node until SIGINT/SIGTERM or until `done(node)`; the exit code as [`main_loop`]'s.
 pub fn main_loop_until<N: Node + ?Sized>(
     node: &mut N,
@@ -283,6 +463,28 @@ pub async fn shutdown_signal() {
         _ => {
             let _ = tokio::signal::ctrl_c().await;
         }
+    }
+}
+
+/// The options every node binary shares (flatten into its `clap` arguments).
+#[derive(Clone, Debug, clap::Args)]
+pub struct CommonArgs {
+    /// realtime: cyclic tasks on the monotonic clock at the DBC periods (a real ECU can
+    /// join); lockstep: step on the plant's SIM_Sync, bit-identical to the in-process run.
+    #[arg(long, default_value_t = Clock::Realtime)]
+    pub clock: Clock,
+    /// More log output (-v debug, -vv trace). RUST_LOG overrides.
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    pub verbose: u8,
+    /// Only warnings and errors.
+    #[arg(short, long, global = true)]
+    pub quiet: bool,
+}
+
+impl CommonArgs {
+    /// Set up logging as the options say.
+    pub fn init_logging(&self) {
+        init_logging(self.verbose, self.quiet);
     }
 }
 

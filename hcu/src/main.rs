@@ -16,7 +16,10 @@ Receives VCU_BrakeCmd and the sensors; sends HCU_Status, HCU_WheelPressure and
 HCU_WheelSpeed (10 ms) on the vehicle network and HCU_ValveDriveFront/Rear (5 ms)
 on the I/O network, as dbc/vehicle.dbc and dbc/io.dbc define them.
 
-Exit codes: 0 stopped by a signal, 1 a CAN interface failed, 2 bad usage.";
+With --clock lockstep it waits for the plant's SIM_Sync (plant --scenario FILE --clock
+lockstep), runs one tick per SYNC and stops when the plant ends the run.
+
+Exit codes: 0 stopped by a signal or the run ended, 1 a CAN interface failed, 2 bad usage.";
 
 /// Hydraulic control unit of the ehb-emu electro-hydraulic brake emulator.
 #[derive(Debug, Parser)]
@@ -28,20 +31,16 @@ struct Args {
     /// SocketCAN interface of the hardware I/O network.
     #[arg(long, default_value_t = Network::Io.info().default_interface.to_string())]
     io_iface: String,
-    /// More log output (-v debug, -vv trace). RUST_LOG overrides.
-    #[arg(short, long, action = clap::ArgAction::Count)]
-    verbose: u8,
-    /// Only warnings and errors.
-    #[arg(short, long)]
-    quiet: bool,
+    #[command(flatten)]
+    common: canio::CommonArgs,
 }
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    canio::init_logging(args.verbose, args.quiet);
-    let mut node = hcu::Hcu::new(Instant::ZERO, hcu::HcuParams::default());
-    canio::main_loop(
-        &mut node,
+    args.common.init_logging();
+    let node = hcu::Hcu::new(Instant::ZERO, hcu::HcuParams::default());
+    canio::main_loop_on(
+        node,
         &[
             Attach {
                 network: Network::Vehicle,
@@ -52,5 +51,6 @@ fn main() -> ExitCode {
                 iface: args.io_iface,
             },
         ],
+        args.common.clock,
     )
 }

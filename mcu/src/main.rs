@@ -16,7 +16,10 @@ Receives VCU_MotorCmd, BCU_Status, SNS_Speed and the inverters' status; sends
 MCU_Status, MCU_RegenAvail (10 ms) and MCU_MotorSpeed (50 ms) on the vehicle
 network and MCU_InverterCmd (10 ms) on the I/O network.
 
-Exit codes: 0 stopped by a signal, 1 a CAN interface failed, 2 bad usage.";
+With --clock lockstep it waits for the plant's SIM_Sync (plant --scenario FILE --clock
+lockstep), runs one tick per SYNC and stops when the plant ends the run.
+
+Exit codes: 0 stopped by a signal or the run ended, 1 a CAN interface failed, 2 bad usage.";
 
 /// Motor control unit of the ehb-emu electro-hydraulic brake emulator.
 #[derive(Debug, Parser)]
@@ -28,20 +31,16 @@ struct Args {
     /// SocketCAN interface of the hardware I/O network.
     #[arg(long, default_value_t = Network::Io.info().default_interface.to_string())]
     io_iface: String,
-    /// More log output (-v debug, -vv trace). RUST_LOG overrides.
-    #[arg(short, long, action = clap::ArgAction::Count)]
-    verbose: u8,
-    /// Only warnings and errors.
-    #[arg(short, long)]
-    quiet: bool,
+    #[command(flatten)]
+    common: canio::CommonArgs,
 }
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    canio::init_logging(args.verbose, args.quiet);
-    let mut node = mcu::Mcu::new(Instant::ZERO);
-    canio::main_loop(
-        &mut node,
+    args.common.init_logging();
+    let node = mcu::Mcu::new(Instant::ZERO);
+    canio::main_loop_on(
+        node,
         &[
             Attach {
                 network: Network::Vehicle,
@@ -52,5 +51,6 @@ fn main() -> ExitCode {
                 iface: args.io_iface,
             },
         ],
+        args.common.clock,
     )
 }

@@ -176,10 +176,10 @@ impl Node for Conductor {
             }
             if self.world.car().stopped() {
                 self.stopped_at = Some(now);
-                tracing::info!(node = "PLANT", t = %t, distance_m = self.world.car().distance_m, "the car stands");
+                tracing::debug!(node = "PLANT", t = %t, distance_m = self.world.car().distance_m, "the car stands");
             } else if t.saturating_since(Instant::ZERO) >= self.max_time {
                 self.stopped_at = Some(now);
-                tracing::info!(node = "PLANT", t = %t, distance_m = self.world.car().distance_m, "the scenario's time is up");
+                tracing::debug!(node = "PLANT", t = %t, distance_m = self.world.car().distance_m, "the scenario's time is up");
             }
         }
     }

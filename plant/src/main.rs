@@ -69,6 +69,15 @@ struct Args {
     /// With --scenario: start anyway after this long without every expected node, s.
     #[arg(long, default_value_t = 10.0)]
     start_timeout: f64,
+    /// With --scenario: realtime (the scenario on the monotonic clock; a real ECU can join)
+    /// or lockstep (the plant sends SIM_Sync per 5 ms tick and waits for every node: the
+    /// same summary as `plant run`, bit for bit, as fast as the machine allows).
+    #[arg(long, default_value_t = canio::Clock::Realtime)]
+    clock: canio::Clock,
+    /// With --clock lockstep: continue without a node that has not finished a tick after
+    /// this long (wall clock), s.
+    #[arg(long, default_value_t = 2.0)]
+    answer_timeout: f64,
     /// Send only the DBC start values (a restbus), no physics.
     #[arg(long)]
     restbus: bool,
@@ -85,7 +94,8 @@ enum Command {
     /// Run a scenario file in one process: VCU, HCU, MCU and the plant on the memory bus.
     ///
     /// Prints the results beside the paper's values and writes DIR/summary.json, DIR/summary.md
-    /// and, for the car, DIR/timeseries.csv (every 10 ms, SI units in its header) and six
+    /// and, for the car, DIR/bus.log (every frame, `candump -L` format, interfaces named as
+    /// the DBCs' defaults), DIR/timeseries.csv (every 10 ms, SI units in its header) and six
     /// figures as PNG and SVG (strength/speed/deceleration, forces by source, CVT ratio and
     /// distance, pressures, energy and SOC, wheel speeds and slip with ABS shaded).
     /// Exit codes: 0 done, 1 the run failed (non-finite model state), 2 bad usage or a bad scenario file.
@@ -281,35 +291,43 @@ fn run_scenario(path: &std::path::Path, out: Option<std::path::PathBuf>) -> Exit
         Err(code) => return code,
     };
     let out = out.unwrap_or_else(|| default_out(&scenario.name));
-    let output = match plant::scenario::run_full(&scenario) {
+    let log = LogBuffer::default();
+    let t0 = std::time::Instant::now();
+    let output = match plant::scenario::run_logged(&scenario, Box::new(log.clone())) {
         Ok(r) => r,
         Err(e) => {
             eprintln!("error: the run failed: {e}");
             return ExitCode::from(1);
         }
     };
-    write_outputs(&scenario, &output, &out)
+    tracing::info!(
+        scenario = %scenario.name,
+        wall_s = format!("{:.3}", t0.elapsed().as_secs_f64()),
+        "in-process run done"
+    );
+    let mut extra = Vec::new();
+    if matches!(scenario.kind, plant::scenario::Kind::Vehicle { .. }) {
+        extra.push(("bus.log".to_string(), log.take()));
+    }
+    write_outputs(&scenario, &output, &out, extra)
 }
 
-/// A scenario in real time on the bus, the other nodes being processes (or real ECUs).
-fn run_realtime(
+/// A scenario on the bus, the other nodes being processes (or real ECUs), in real time
+/// or on the lockstep clock.
+fn run_on_bus(
     path: &std::path::Path,
     out: Option<std::path::PathBuf>,
     attach: &[Attach],
     expect: &[dbc::NodeId],
-    start_timeout_s: f64,
+    clock: canio::Clock,
+    (start_timeout_s, answer_timeout_s): (f64, f64),
 ) -> ExitCode {
     let scenario = match load_scenario(path) {
         Ok(s) => s,
         Err(code) => return code,
     };
-    let plant::scenario::Kind::Vehicle {
-        initial,
-        road,
-        driver,
-        max_time_s,
-        params,
-    } = &scenario.kind
+    let (Some(world), plant::scenario::Kind::Vehicle { max_time_s, .. }) =
+        (scenario.world(), &scenario.kind)
     else {
         eprintln!(
             "error: {} is a bench scenario; run it with `plant run`",
@@ -318,21 +336,47 @@ fn run_realtime(
         return ExitCode::from(2);
     };
     let out = out.unwrap_or_else(|| default_out(&scenario.name));
-    let world = World::new(
-        Instant::ZERO,
-        **params,
-        *initial,
-        *road,
-        driver.clone(),
-        10_000,
-        *max_time_s,
-    );
-    let mut node = plant::conductor::Conductor::new(
-        world,
-        expect,
-        runtime::Duration::from_micros((start_timeout_s * 1e6) as u64),
-        runtime::Duration::from_micros((*max_time_s * 1e6) as u64),
-    );
+    let secs = |s: f64| runtime::Duration::from_micros((s * 1e6) as u64);
+    if clock == canio::Clock::Lockstep {
+        let conductor = plant::scenario::in_process_conductor(world, *max_time_s);
+        let mut master = runtime::lockstep::Master::new(
+            conductor,
+            expect,
+            plant::conductor::Conductor::finished,
+            secs(start_timeout_s),
+            secs(answer_timeout_s),
+        );
+        tracing::info!(scenario = %scenario.name, expect = ?expect.iter().map(|n| n.name()).collect::<Vec<_>>(), "lockstep: waiting for the nodes' Ready");
+        let t0 = std::time::Instant::now();
+        let code = canio::block_on_lockstep(&mut master, attach);
+        if code != ExitCode::SUCCESS {
+            return code;
+        }
+        if !master.started() {
+            eprintln!("error: stopped before the scenario started");
+            return ExitCode::from(1);
+        }
+        let wall = t0.elapsed().as_secs_f64();
+        let ticks = master.ticks();
+        tracing::info!(
+            ticks,
+            wall_s = format!("{wall:.3}"),
+            ticks_per_s = format!("{:.0}", ticks as f64 / wall.max(1e-9)),
+            "lockstep: done"
+        );
+        for (n, t) in master.dropped() {
+            eprintln!(
+                "warning: {} stopped answering at tick {t}; the run went on without it",
+                n.name()
+            );
+        }
+        let cond = master.node_mut();
+        let ecu = cond.take_ecu();
+        let output = plant::scenario::summarize(&scenario, cond.world_mut(), ecu);
+        return write_outputs(&scenario, &output, &out, Vec::new());
+    }
+    let mut node =
+        plant::conductor::Conductor::new(world, expect, secs(start_timeout_s), secs(*max_time_s));
     tracing::info!(scenario = %scenario.name, expect = ?expect.iter().map(|n| n.name()).collect::<Vec<_>>(), "waiting for the nodes");
     let code = canio::main_loop_until(&mut node, attach, plant::conductor::Conductor::finished);
     if code != ExitCode::SUCCESS {
@@ -344,13 +388,40 @@ fn run_realtime(
     }
     let ecu = node.take_ecu();
     let output = plant::scenario::summarize(&scenario, node.world_mut(), ecu);
-    write_outputs(&scenario, &output, &out)
+    write_outputs(&scenario, &output, &out, Vec::new())
+}
+
+/// The in-process run's `candump -L` log, kept in memory until the outputs are written.
+#[derive(Clone, Default)]
+struct LogBuffer(std::sync::Arc<std::sync::Mutex<Vec<u8>>>);
+
+impl LogBuffer {
+    fn take(&self) -> Vec<u8> {
+        self.0
+            .lock()
+            .map(|mut b| std::mem::take(&mut *b))
+            .unwrap_or_default()
+    }
+}
+
+impl std::io::Write for LogBuffer {
+    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+        self.0
+            .lock()
+            .map_err(|_| std::io::Error::other("poisoned"))?
+            .extend_from_slice(b);
+        Ok(b.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
 }
 
 fn write_outputs(
     scenario: &plant::scenario::Scenario,
     output: &plant::scenario::Output,
     out: &std::path::Path,
+    extra: Vec<(String, Vec<u8>)>,
 ) -> ExitCode {
     let summary = &output.summary;
     say_raw(&plant::scenario::table(scenario, summary));
@@ -368,6 +439,7 @@ fn write_outputs(
             plant::scenario::summary_markdown(scenario, summary).into_bytes(),
         ),
     ];
+    files.extend(extra);
     if let plant::scenario::Kind::Vehicle { params, .. } = &scenario.kind {
         files.push((
             "timeseries.csv".into(),
@@ -543,16 +615,22 @@ fn main() -> ExitCode {
                 return ExitCode::from(2);
             }
         }
-        if !(args.start_timeout.is_finite() && args.start_timeout >= 0.0) {
-            eprintln!("error: --start-timeout must be a number of seconds ≥ 0");
-            return ExitCode::from(2);
+        for (name, v) in [
+            ("start-timeout", args.start_timeout),
+            ("answer-timeout", args.answer_timeout),
+        ] {
+            if !(v.is_finite() && (0.0..=86_400.0).contains(&v)) {
+                eprintln!("error: --{name} must be a number of seconds from 0 to 86400, not {v}");
+                return ExitCode::from(2);
+            }
         }
-        return run_realtime(
+        return run_on_bus(
             path,
             args.out.clone(),
             &attach,
             &args.expect.0,
-            args.start_timeout,
+            args.clock,
+            (args.start_timeout, args.answer_timeout),
         );
     }
     if args.restbus {

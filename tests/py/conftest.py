@@ -14,3 +14,12 @@ def root():
 def cargo_run(*args):
     """Run a cargo target of this workspace and return its stdout."""
     return subprocess.run(["cargo", "run", "-q", *args], cwd=ROOT, check=True, capture_output=True, text=True).stdout
+
+
+def app_messages(db):
+    """The messages the nodes' applications send: not the lockstep clock's (EhbLockstepOnly),
+    which only a lockstep run carries."""
+    def lockstep_only(m):
+        a = m.dbc.attributes.get("EhbLockstepOnly") if m.dbc else None
+        return a is not None and a.value == 1
+    return [m for m in db.messages if not lockstep_only(m)]

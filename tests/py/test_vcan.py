@@ -17,6 +17,8 @@ import cantools
 import pytest
 from e2e import p11
 
+from conftest import app_messages
+
 PERIOD_TOLERANCE = 0.05  # issue 2: median period within ±5 % of the DBC's GenMsgCycleTime
 
 
@@ -36,7 +38,7 @@ def db(root):
 
 
 def vcu_messages(db):
-    return [m for m in db.messages if m.senders == ["VCU"]]
+    return [m for m in app_messages(db) if m.senders == ["VCU"]]
 
 
 def test_log_decodes_with_cantools(root, run):
@@ -148,8 +150,8 @@ def test_four_processes_talk_only_dbc_frames(root, all_nodes):
         by_id = {}
         for f in frames:
             by_id.setdefault(f.arbitration_id, []).append(f)
-        assert set(by_id) == {m.frame_id for m in db.messages}, f"{iface}: foreign or missing IDs"
-        for m in db.messages:
+        assert set(by_id) == {m.frame_id for m in app_messages(db)}, f"{iface}: foreign or missing IDs"
+        for m in app_messages(db):
             got = by_id[m.frame_id]
             for f in got:
                 db.decode_message(m.frame_id, bytes(f.data), decode_choices=False)
@@ -249,8 +251,8 @@ def test_a_cangen_flood_does_not_stop_control(root, flood):
     assert stop and first, "the VCU logged its start and stop"
     life = (datetime.datetime.fromisoformat(stop.group(1)) - datetime.datetime.fromisoformat(first.group(1))).total_seconds()
     received, sent, dropped = (int(stop.group(k)) for k in (2, 3, 4))
-    own_rate = sum(1000.0 / m.cycle_time for m in db.messages if "VCU" in m.senders)
-    others_rate = sum(1000.0 / m.cycle_time for m in db.messages if "VCU" not in m.senders)
+    own_rate = sum(1000.0 / m.cycle_time for m in app_messages(db) if "VCU" in m.senders)
+    others_rate = sum(1000.0 / m.cycle_time for m in app_messages(db) if "VCU" not in m.senders)
     print(f"flood: candump logged {len(during)} frames in {t1 - t0:.1f} s ({junk} not the DBC's); "
           f"the VCU received {received} and sent {sent} in {life:.1f} s (DBC rates: {others_rate:.0f}/s in, "
           f"{own_rate:.0f}/s out), {dropped} frames it could not send")
@@ -268,7 +270,7 @@ def test_a_cangen_flood_does_not_stop_control(root, flood):
                if f.arbitration_id == status.frame_id and not f.is_extended_id and f.timestamp > t1]
     # cangen picks IDs uniformly from 0..0x7FF, so about inputs/2048 of the junk carries
     # one of the VCU's input IDs, and nearly all of that fails its DLC or CRC check.
-    inputs = sum(1 for m in db.messages if "VCU" in m.receivers and "VCU" not in m.senders)
+    inputs = sum(1 for m in app_messages(db) if "VCU" in m.receivers and "VCU" not in m.senders)
     expected = (received - others_rate * life) * inputs / 2048
     print(f"VCU_Status.RxRejectCount after the flood: {rejects[-1:]}, expected about {expected:.0f}")
     # Half to one and a half times: binomial noise is about sqrt(expected), ±7 % at 200.
@@ -317,7 +319,7 @@ def test_each_ecu_killed_and_restarted_over_vcan(root, killed):
 
     for k, node in [(1, "HCU"), (2, "MCU"), (3, "VCU")]:
         t_kill, t_restart = marks[16 * k + 1], marks[16 * k + 2]
-        ids = {m.frame_id for m in db.messages if node in m.senders}
+        ids = {m.frame_id for m in app_messages(db) if node in m.senders}
         last = max(f.timestamp for f in ours if f.arbitration_id in ids and f.timestamp < t_restart)
         assert t_kill - 0.05 < last <= t_kill + 0.05, f"{node} was sending until it was killed"
         # The others' safe state, as the issue's table and README "Safe states" give it.
@@ -349,3 +351,80 @@ def test_each_ecu_killed_and_restarted_over_vcan(root, killed):
         # Issue 6: within 5 valid frames; one more for the receiver's own reporting cycle
         # (the HCU and MCU say so in their next status frame, every 10 ms).
         assert n <= 5 + (1 if node == "VCU" else 0), f"{n} frames"
+
+
+SCENARIOS = ["variable-strength", "constant-strength", "conventional", "abs", "integrated"]
+
+
+@pytest.fixture(scope="module")
+def lockstep(root, tmp_path_factory):
+    out = tmp_path_factory.mktemp("vcan-lockstep")
+    subprocess.run(["cargo", "build", "--release", "-q", "-p", "vcu", "-p", "hcu", "-p", "mcu", "-p", "plant", "-p", "runtime"],
+                   cwd=root, check=True)
+    r = subprocess.run([str(root / "scripts" / "vcan-run.sh"), str(root / "tests" / "vcan" / "lockstep.sh"), str(out)],
+                       cwd=root, capture_output=True, text=True, timeout=1200)
+    assert r.returncode == 0, r.stderr + r.stdout
+    return out
+
+
+def payload_sequences(path, skip_ids):
+    """Per (interface, ID), the payloads in the order logged."""
+    seq = {}
+    for f in can.CanutilsLogReader(str(path)):
+        if f.arbitration_id in skip_ids and not f.is_extended_id:
+            continue
+        seq.setdefault((f.channel, f.arbitration_id), []).append(bytes(f.data))
+    return seq
+
+
+def test_lockstep_over_vcan_is_the_in_process_run(root, lockstep):
+    """Issue 5: every §5 scenario over vcan on the lockstep clock gives the in-process summary, to the bit,
+    and the same frames (per message, the same payloads in the same order)."""
+    exits = (lockstep / "lockstep.exit").read_text().split("\n")
+    assert all(l.split()[-1] == "0" for l in exits if l.strip()), exits
+    vehicle = cantools.database.load_file(str(root / "dbc" / "vehicle.dbc"))
+    clock_ids = {m.frame_id for m in vehicle.messages} - {m.frame_id for m in app_messages(vehicle)}
+    assert len(clock_ids) == 4, "SIM_Sync and three acknowledgements"
+    for s in SCENARIOS:
+        ip, ls = lockstep / f"ip-{s}", lockstep / f"ls-{s}"
+        assert (ls / "summary.json").read_text() == (ip / "summary.json").read_text(), s
+        # The table printed beside the paper's values, too.
+        assert (ip / "summary.md").read_text() == (ls / "summary.md").read_text(), s
+        want = payload_sequences(ip / "bus.log", clock_ids)
+        got = payload_sequences(ls / "bus.log", clock_ids)
+        assert sorted(got) == sorted(want), f"{s}: messages on the buses"
+        for k in want:
+            assert got[k] == want[k], f"{s}: {k} differs ({len(got[k])} vs {len(want[k])} frames)"
+        conf = (ls / "conformance.txt").read_text()
+        assert conf.strip().endswith("conformance: 0 problems"), conf
+        assert "a lockstep log" in conf
+
+
+def test_lockstep_log_decodes_with_cantools(root, lockstep):
+    log = (lockstep / "ls-integrated" / "bus.log").read_text()
+    vehicle = "\n".join(l for l in log.splitlines() if " vcan0 " in l) + "\n"
+    r = subprocess.run([sys.executable, "-m", "cantools", "decode", "--single-line", str(root / "dbc" / "vehicle.dbc")],
+                       input=vehicle, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    lines = [l for l in r.stdout.splitlines() if l.strip()]
+    assert len(lines) == len(vehicle.splitlines()) > 1000
+    assert not [l for l in lines if "Unknown" in l or "::" not in l]
+    assert any("SIM_Sync(" in l for l in lines)
+
+
+def test_lockstep_speed_against_in_process(lockstep):
+    """Issue 5's speed goal (lockstep within 5x of in-process, same guest) is reported here, not asserted:
+    timing in an emulated guest on a shared host is a measurement, not a test."""
+    rows = []
+    for s in SCENARIOS:
+        ip = re.search(r'in-process run done .*wall_s="([0-9.]+)"', (lockstep / f"ip-{s}.stderr").read_text())
+        ls = re.search(r'lockstep: done ticks=(\d+) wall_s="([0-9.]+)" ticks_per_s="(\d+)"',
+                       (lockstep / f"ls-{s}" / "plant.stderr").read_text())
+        assert ip and ls, s
+        t_ip, ticks, t_ls = float(ip.group(1)), int(ls.group(1)), float(ls.group(2))
+        rows.append((s, ticks, t_ip, t_ls))
+        print(f"{s}: {ticks} ticks; in-process {t_ip:.3f} s, lockstep over vcan {t_ls:.3f} s "
+              f"({ticks / t_ls:.0f} ticks/s, {t_ls / t_ip:.1f}x in-process)")
+    total_ip = sum(r[2] for r in rows)
+    total_ls = sum(r[3] for r in rows)
+    print(f"all five: in-process {total_ip:.2f} s, lockstep {total_ls:.2f} s: {total_ls / total_ip:.1f}x")

@@ -18,7 +18,10 @@ Sends VCU_BrakeCmd, VCU_MotorCmd (10 ms), VCU_CvtCmd (20 ms) and VCU_Status (100
 as dbc/vehicle.dbc defines them, with E2E counters and CRCs; logs once when an input
 goes missing or stale and once when it returns. Stops on SIGINT/SIGTERM.
 
-Exit codes: 0 stopped by a signal, 1 the CAN interface failed, 2 bad usage.";
+With --clock lockstep it waits for the plant's SIM_Sync (plant --scenario FILE --clock
+lockstep), runs one tick per SYNC and stops when the plant ends the run.
+
+Exit codes: 0 stopped by a signal or the run ended, 1 the CAN interface failed, 2 bad usage.";
 
 /// Vehicle control unit of the ehb-emu electro-hydraulic brake emulator.
 #[derive(Debug, Parser)]
@@ -27,23 +30,20 @@ struct Args {
     /// SocketCAN interface of the vehicle network.
     #[arg(long, default_value_t = Network::Vehicle.info().default_interface.to_string())]
     iface: String,
-    /// More log output (-v debug, -vv trace). RUST_LOG overrides.
-    #[arg(short, long, action = clap::ArgAction::Count)]
-    verbose: u8,
-    /// Only warnings and errors.
-    #[arg(short, long)]
-    quiet: bool,
+    #[command(flatten)]
+    common: canio::CommonArgs,
 }
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    canio::init_logging(args.verbose, args.quiet);
-    let mut node = vcu::Vcu::new(Instant::ZERO);
-    canio::main_loop(
-        &mut node,
+    args.common.init_logging();
+    let node = vcu::Vcu::new(Instant::ZERO);
+    canio::main_loop_on(
+        node,
         &[Attach {
             network: Network::Vehicle,
             iface: args.iface,
         }],
+        args.common.clock,
     )
 }

@@ -9,6 +9,13 @@
 //! Interfaces map to networks by the DBCs' default interfaces (vcan0, vcan1)
 //! unless `--map` says otherwise (e.g. `--map can0=vehicle`).
 //!
+//! A log of a lockstep run (it holds `SIM_Sync` frames) is read on virtual
+//! time: lines are put in timestamp order (the kernel's receive times), and
+//! each frame is timed by the tick of the last `SIM_Sync` before it; frames
+//! before the first SYNC (Ready beacons) are not timed; bus load has no
+//! meaning there and is not given. In a real-time log, the lockstep-only
+//! messages are not expected.
+//!
 //! Exit codes: 0 no problem, 1 problems found (listed), 2 bad usage or an
 //! unreadable log.
 
@@ -115,13 +122,22 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let lines = match candump::parse(&text) {
+    let mut lines = match candump::parse(&text) {
         Ok(l) => l,
         Err(e) => {
             eprintln!("error: {file}: {e}");
             return ExitCode::from(2);
         }
     };
+    let sync = runtime::lockstep::sync_message();
+    let lockstep = lines
+        .iter()
+        .any(|l| map.get(&l.iface) == Some(&sync.network) && l.frame.id() == sync.can_id());
+    if lockstep {
+        lines.sort_by_key(|l| l.time_us);
+    }
+    let tick_us = runtime::lockstep::tick_period().as_micros();
+    let mut tick: Option<u64> = None;
     let mut stats: BTreeMap<(Network, &'static str), Stats> = BTreeMap::new();
     let mut foreign: BTreeMap<(String, String), u64> = BTreeMap::new();
     let mut bits: BTreeMap<Network, u64> = BTreeMap::new();
@@ -157,7 +173,16 @@ fn main() -> ExitCode {
             continue;
         };
         let s = stats.entry((net, m.name)).or_default();
-        s.times_us.push(l.time_us);
+        if lockstep {
+            if m.id == sync.id && net == sync.network {
+                tick = runtime::lockstep::Clock::decode(sync, &l.frame).map(|c| u64::from(c.tick));
+            }
+            if let Some(t) = tick {
+                s.times_us.push(t * tick_us);
+            }
+        } else {
+            s.times_us.push(l.time_us);
+        }
         let data = l.frame.data();
         if data.len() != usize::from(m.dlc) {
             s.dlc_errors += 1;
@@ -181,27 +206,43 @@ fn main() -> ExitCode {
     }
     let mut problems = 0;
     let span_s = (t_last.saturating_sub(t_first)) as f64 * 1e-6;
-    println!(
-        "conformance of {file}: {} frames over {span_s:.2} s",
-        lines.len()
-    );
+    if lockstep {
+        println!(
+            "conformance of {file}: {} frames over {} ticks of {} ms (a lockstep log: periods on virtual time)",
+            lines.len(),
+            tick.unwrap_or(0),
+            tick_us / 1000
+        );
+    } else {
+        println!(
+            "conformance of {file}: {} frames over {span_s:.2} s",
+            lines.len()
+        );
+    }
     for &net in Network::ALL {
         let info = net.info();
         let load = bits.get(&net).map_or(0.0, |b| {
             *b as f64 / span_s.max(1e-9) / f64::from(info.bitrate)
         });
-        println!(
-            "\nnetwork {} (measured worst-case load {:.1} % of {} bit/s)",
-            info.name,
-            load * 100.0,
-            info.bitrate
-        );
+        if lockstep {
+            println!("\nnetwork {} (bus load: none on virtual time)", info.name);
+        } else {
+            println!(
+                "\nnetwork {} (measured worst-case load {:.1} % of {} bit/s)",
+                info.name,
+                load * 100.0,
+                info.bitrate
+            );
+        }
         println!(
             "  {:<22} {:>6} {:>7} {:>9} {:>10} {:>5} {:>5} {:>5}  verdict",
             "message", "frames", "cycle", "median", "p99 jitter", "ctr", "crc", "dlc"
         );
         for m in info.messages {
             let m: &MessageInfo = m;
+            if m.lockstep_only && !lockstep {
+                continue;
+            }
             let Some(s) = stats.get(&(net, m.name)) else {
                 println!(
                     "  {:<22} {:>6} {:>5}ms {:>9} {:>10} {:>5} {:>5} {:>5}  MISSING (from {})",
