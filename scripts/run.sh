@@ -97,13 +97,17 @@ drain_log() {
 }
 sleep 0.2
 EXPECT=$(IFS=,; echo "${ECUS[*]:-}" | tr 'a-z' 'A-Z')
+# A scenario with scripted faults: every ECU applies its own (--faults); a scripted
+# crash kills that process with SIGKILL, and the run goes on without it.
+FAULTS=()
+grep -q '^\[\[fault\]\]' "$SCENARIO" && FAULTS=(--faults "$SCENARIO")
 "$BIN/plant" --scenario "$SCENARIO" --out "$OUT" --expect "$EXPECT" --clock "$CLOCK" > "$OUT/plant.stdout" 2> "$OUT/plant.stderr" &
 PLANT=$!
 PIDS+=($PLANT)
 declare -A ECU_PID
 for n in "${ECUS[@]:-}"; do
   [ -n "$n" ] || continue
-  "$BIN/$n" --clock "$CLOCK" 2> "$OUT/$n.stderr" &
+  "$BIN/$n" --clock "$CLOCK" "${FAULTS[@]}" 2> "$OUT/$n.stderr" &
   ECU_PID[$n]=$!
   PIDS+=($!)
 done
@@ -115,6 +119,11 @@ while kill -0 "$PLANT" 2>/dev/null; do
       wait "${ECU_PID[$n]}"; rc=$?
       if [ "$CLOCK" = lockstep ] && [ $rc -eq 0 ]; then
         # On the lockstep clock an ECU stops by itself when the plant ends the run.
+        unset "ECU_PID[$n]"
+        continue
+      fi
+      if [ ${#FAULTS[@]} -gt 0 ] && [ $rc -eq 137 ] && grep -q "scripted crash" "$OUT/$n.stderr"; then
+        echo "run.sh: $n was killed by its scripted crash; the run goes on without it" >&2
         unset "ECU_PID[$n]"
         continue
       fi

@@ -286,6 +286,7 @@ pub async fn run_lockstep<L: Lockstep + ?Sized>(
     l: &mut L,
     attach: &[Attach],
     shutdown: impl Future<Output = ()>,
+    done: impl Fn(&L) -> bool,
 ) -> Result<DriverStats, CanioError> {
     let ports = open_all(attach)?;
     for p in &ports {
@@ -330,7 +331,7 @@ pub async fn run_lockstep<L: Lockstep + ?Sized>(
                 }
             }
         }
-        if drive == Drive::Ended {
+        if drive == Drive::Ended || done(l) {
             tracing::info!(
                 node = l.name(),
                 received = stats.received,
@@ -398,11 +399,91 @@ pub fn main_loop_on<N: Node>(node: N, attach: &[Attach], clock: Clock) -> std::p
     }
 }
 
+/// The body of every ECU binary: build the node with `make` (its clock starting at the
+/// given instant), wrap it with its scripted faults when `--faults FILE` says so, and
+/// run it on `--clock`.
+///
+/// A crash without restart kills the process with SIGKILL, as a real crash would end
+/// it. A crash with a restart keeps the process and starts a fresh node inside it after
+/// the delay (so that a lockstep run stays the in-process run, bit for bit).
+/// Exit codes: 0 stopped or the run ended, 1 an interface failed, 2 a bad fault file.
+pub fn run_ecu<N: Node + 'static>(
+    make: impl Fn(Instant) -> N + 'static,
+    attach: &[Attach],
+    common: &CommonArgs,
+) -> std::process::ExitCode {
+    let Some(path) = &common.faults else {
+        return main_loop_on(make(Instant::ZERO), attach, common.clock);
+    };
+    let name = path.display().to_string();
+    let plan = match std::fs::read_to_string(path)
+        .map_err(|e| format!("cannot read the fault file {name}: {e}"))
+        .and_then(|t| runtime::fault::parse(&t, &name).map_err(|e| e.to_string()))
+    {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return std::process::ExitCode::from(2);
+        }
+    };
+    let first = make(Instant::ZERO);
+    let id = first.id();
+    let node = runtime::fault::Faulty::new(
+        Box::new(first),
+        Some(Box::new(move |at| Box::new(make(at)) as Box<dyn Node>)),
+        &plan.faults,
+        plan.seed,
+    );
+    for f in node.faults() {
+        tracing::info!(node = id.name(), fault = %f.describe(), "scripted fault");
+    }
+    let fatal = |n: &runtime::fault::Faulty| n.crashed() && !n.restarts();
+    let code = match common.clock {
+        Clock::Realtime => {
+            let mut node = node;
+            let code = main_loop_until(&mut node, attach, fatal);
+            if !fatal(&node) {
+                return code;
+            }
+            code
+        }
+        Clock::Lockstep => {
+            let Some(mut f) = runtime::lockstep::Follower::new(node) else {
+                eprintln!(
+                    "error: {} has no lockstep acknowledgement message in the DBC",
+                    id.name()
+                );
+                return std::process::ExitCode::from(2);
+            };
+            let code = block_on_lockstep_until(&mut f, attach, |f| fatal(f.node()));
+            if !fatal(f.node()) {
+                return code;
+            }
+            code
+        }
+    };
+    tracing::warn!(
+        node = id.name(),
+        "scripted crash: the process kills itself with SIGKILL"
+    );
+    let _ = nix::sys::signal::raise(nix::sys::signal::Signal::SIGKILL);
+    code
+}
+
 /// Run a lockstep participant until the run ends or SIGINT/SIGTERM; exit 0, or 1 when an
 /// interface failed.
 pub fn block_on_lockstep<L: Lockstep + ?Sized>(
     l: &mut L,
     attach: &[Attach],
+) -> std::process::ExitCode {
+    block_on_lockstep_until(l, attach, |_| false)
+}
+
+/// As [`block_on_lockstep`], and also stops once `done(l)` is true.
+pub fn block_on_lockstep_until<L: Lockstep + ?Sized>(
+    l: &mut L,
+    attach: &[Attach],
+    done: impl Fn(&L) -> bool,
 ) -> std::process::ExitCode {
     let rt = match tokio::runtime::Builder::new_current_thread()
         .enable_all()
@@ -414,7 +495,7 @@ pub fn block_on_lockstep<L: Lockstep + ?Sized>(
             return std::process::ExitCode::from(1);
         }
     };
-    match rt.block_on(run_lockstep(l, attach, shutdown_signal())) {
+    match rt.block_on(run_lockstep(l, attach, shutdown_signal(), done)) {
         Ok(_) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
@@ -479,6 +560,10 @@ pub struct CommonArgs {
     /// Only warnings and errors.
     #[arg(short, long, global = true)]
     pub quiet: bool,
+    /// Apply the scripted faults of this scenario file (its [[fault]] entries for this
+    /// node, seeded by run.seed), as the in-process run does.
+    #[arg(long, value_name = "SCENARIO")]
+    pub faults: Option<std::path::PathBuf>,
 }
 
 impl CommonArgs {

@@ -5,7 +5,6 @@ use std::process::ExitCode;
 use canio::Attach;
 use clap::Parser;
 use dbc::Network;
-use runtime::Instant;
 
 const EXAMPLES: &str = "\
 Examples:
@@ -38,9 +37,8 @@ struct Args {
 fn main() -> ExitCode {
     let args = Args::parse();
     args.common.init_logging();
-    let node = hcu::Hcu::new(Instant::ZERO, hcu::HcuParams::default());
-    canio::main_loop_on(
-        node,
+    canio::run_ecu(
+        |at| hcu::Hcu::new(at, hcu::HcuParams::default()),
         &[
             Attach {
                 network: Network::Vehicle,
@@ -51,6 +49,6 @@ fn main() -> ExitCode {
                 iface: args.io_iface,
             },
         ],
-        args.common.clock,
+        &args.common,
     )
 }

@@ -19,6 +19,8 @@ use crate::bench::{BenchConfig, Signal};
 use crate::params::{line_at, ParamError};
 use crate::vehicle::{Initial, Road};
 use crate::world::{Driver, PlantParams, World};
+use dbc::NodeId;
+use runtime::fault::Fault;
 use runtime::membus::MemoryBus;
 use runtime::Instant;
 
@@ -53,6 +55,10 @@ pub struct Scenario {
     pub kind: Kind,
     /// The paper's values, by summary key, for the results table.
     pub paper: BTreeMap<String, f64>,
+    /// Scripted faults (`[[fault]]`), applied to the ECUs' output.
+    pub faults: Vec<Fault>,
+    /// Seed of the faults' random choices (`run.seed`).
+    pub seed: u64,
 }
 
 /// Reads fields out of a TOML document, with file/line/field errors.
@@ -183,6 +189,7 @@ impl Scenario {
                 "paper",
                 "params",
                 "bench",
+                "fault",
             ],
             "",
         )?;
@@ -209,7 +216,7 @@ impl Scenario {
             }
         }
         let kind = if let Some(b) = r.table(d, "bench")? {
-            for key in ["initial", "road", "driver", "params"] {
+            for key in ["initial", "road", "driver", "params", "fault"] {
                 if let Some(v) = d.get(key) {
                     return Err(r.err(v.span().start, key, "a bench scenario drives only the hydraulic unit: no [initial], [road], [driver] or [params]"));
                 }
@@ -327,7 +334,7 @@ impl Scenario {
             }
             let mut max_time_s = 60.0;
             if let Some(t) = r.table(d, "run")? {
-                r.check_keys(t, &["max_time_s"], "run.")?;
+                r.check_keys(t, &["max_time_s", "seed"], "run.")?;
                 max_time_s = r.in_range(
                     r.number(t, "max_time_s", "run.max_time_s")?,
                     "run.max_time_s",
@@ -352,11 +359,20 @@ impl Scenario {
                 params: Box::new(params),
             }
         };
+        // `[[fault]]` and `run.seed`: the ECU binaries read them with the same parser.
+        let plan = runtime::fault::parse(text, file).map_err(|e| ParamError {
+            file: e.file,
+            line: e.line,
+            field: e.field,
+            reason: e.reason,
+        })?;
         Ok(Scenario {
             name,
             description,
             kind,
             paper,
+            faults: plan.faults,
+            seed: plan.seed,
         })
     }
 }
@@ -521,6 +537,9 @@ pub struct Summary {
     /// Bench results (bench scenarios only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub bench: Option<BenchSummary>,
+    /// The scripted faults of the run, described (none: omitted).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub faults: Vec<String>,
 }
 
 /// Why a run failed.
@@ -589,17 +608,22 @@ pub fn run_with(
     s: &Scenario,
     tune: impl FnOnce(&mut hcu::HcuParams),
 ) -> Result<(Summary, Vec<crate::world::WorldSample>), RunError> {
-    run_full_with(s, tune, None).map(|o| (o.summary, o.trace))
+    run_full_with(s, tune, None, None).map(|o| (o.summary, o.trace))
 }
 
 /// Run a scenario and keep the ECUs' samples too.
 pub fn run_full(s: &Scenario) -> Result<Output, RunError> {
-    run_full_with(s, |_| {}, None)
+    run_full_with(s, |_| {}, None, None)
 }
 
 /// As [`run_full`], and write every frame to `log` in `candump -L` format.
 pub fn run_logged(s: &Scenario, log: Box<dyn std::io::Write>) -> Result<Output, RunError> {
-    run_full_with(s, |_| {}, Some(log))
+    run_full_with(s, |_| {}, Some(log), None)
+}
+
+/// As [`run_full`], with `tap` on both networks too (a node that listens: tests, the fault table).
+pub fn run_tapped(s: &Scenario, tap: &mut dyn runtime::Node) -> Result<Output, RunError> {
+    run_full_with(s, |_| {}, None, Some(tap))
 }
 
 impl Scenario {
@@ -661,7 +685,9 @@ fn run_full_with(
     s: &Scenario,
     tune: impl FnOnce(&mut hcu::HcuParams),
     log: Option<Box<dyn std::io::Write>>,
+    mut tap: Option<&mut dyn runtime::Node>,
 ) -> Result<Output, RunError> {
+    let mut no_tap = Silent;
     let mut hcu_params = hcu::HcuParams::default();
     tune(&mut hcu_params);
     match &s.kind {
@@ -691,9 +717,6 @@ fn run_full_with(
         } => {
             let world = car_world(params, initial, road, driver, *max_time_s);
             let mut plant = in_process_conductor(world, *max_time_s);
-            let mut vcu = vcu::Vcu::new(Instant::ZERO);
-            let mut hcu = hcu::Hcu::new(Instant::ZERO, hcu_params);
-            let mut mcu = mcu::Mcu::new(Instant::ZERO);
             let mut bus = MemoryBus::new();
             if let Some(w) = log {
                 bus.record_to(w);
@@ -701,17 +724,42 @@ fn run_full_with(
             let step_ms = 10;
             let mut t_ms = 0;
             let mut targets = Vec::with_capacity((end_ms_of(*max_time_s) / 10 + 1) as usize);
-            while !plant.finished() {
-                t_ms += step_ms;
-                bus.run_until(
-                    &mut [&mut vcu, &mut hcu, &mut mcu, &mut plant],
-                    Instant::from_millis(t_ms),
-                )
-                .map_err(RunError::Bus)?;
-                if let Some(e) = plant.world().error() {
-                    return Err(RunError::Model(e));
+            let faulty = |n: NodeId| s.faults.iter().any(|f| f.node == n);
+            if faulty(NodeId::Vcu) || faulty(NodeId::Hcu) || faulty(NodeId::Mcu) {
+                let mut ecus = ecus_with_faults(&s.faults, s.seed, &hcu_params);
+                while !plant.finished() {
+                    t_ms += step_ms;
+                    let [a, b, c] = &mut ecus;
+                    let t: &mut dyn runtime::Node = match tap.as_deref_mut() {
+                        Some(t) => t,
+                        None => &mut no_tap,
+                    };
+                    bus.run_until(&mut [a, b, c, &mut plant, t], Instant::from_millis(t_ms))
+                        .map_err(RunError::Bus)?;
+                    if let Some(e) = plant.world().error() {
+                        return Err(RunError::Model(e));
+                    }
                 }
-                targets.push((t_ms * 1000, hcu.targets_mpa()));
+            } else {
+                let mut vcu = vcu::Vcu::new(Instant::ZERO);
+                let mut hcu = hcu::Hcu::new(Instant::ZERO, hcu_params);
+                let mut mcu = mcu::Mcu::new(Instant::ZERO);
+                while !plant.finished() {
+                    t_ms += step_ms;
+                    let t: &mut dyn runtime::Node = match tap.as_deref_mut() {
+                        Some(t) => t,
+                        None => &mut no_tap,
+                    };
+                    bus.run_until(
+                        &mut [&mut vcu, &mut hcu, &mut mcu, &mut plant, t],
+                        Instant::from_millis(t_ms),
+                    )
+                    .map_err(RunError::Bus)?;
+                    if let Some(e) = plant.world().error() {
+                        return Err(RunError::Model(e));
+                    }
+                    targets.push((t_ms * 1000, hcu.targets_mpa()));
+                }
             }
             bus.finish().map_err(RunError::Bus)?;
             // The HCU's targets (not on the bus) beside the ABS flags it reported, for the figures.
@@ -725,6 +773,55 @@ fn run_full_with(
             Ok(summarize(s, plant.world_mut(), ecu))
         }
     }
+}
+
+/// A node that hears nothing and says nothing (the place of an absent tap).
+struct Silent;
+
+impl runtime::Node for Silent {
+    fn id(&self) -> NodeId {
+        NodeId::Sim
+    }
+    fn networks(&self) -> &'static [dbc::Network] {
+        &[]
+    }
+    fn handle_frame(&mut self, _: Instant, _: dbc::Network, _: &dbc::Frame) {}
+    fn poll(&mut self, _: Instant, _: &mut runtime::Outbox) {}
+    fn poll_at(&self) -> Instant {
+        Instant::from_micros(u64::MAX)
+    }
+}
+
+/// VCU, HCU and MCU, each wrapped with its scripted faults ([`runtime::fault::Faulty`]);
+/// a restart makes a fresh node whose clock starts then. The ECU binaries do the same
+/// with `--faults FILE`.
+pub fn ecus_with_faults(
+    faults: &[Fault],
+    seed: u64,
+    hcu_params: &hcu::HcuParams,
+) -> [runtime::fault::Faulty; 3] {
+    use runtime::fault::Faulty;
+    let hp = *hcu_params;
+    [
+        Faulty::new(
+            Box::new(vcu::Vcu::new(Instant::ZERO)),
+            Some(Box::new(|at| Box::new(vcu::Vcu::new(at)))),
+            faults,
+            seed,
+        ),
+        Faulty::new(
+            Box::new(hcu::Hcu::new(Instant::ZERO, hp)),
+            Some(Box::new(move |at| Box::new(hcu::Hcu::new(at, hp)))),
+            faults,
+            seed,
+        ),
+        Faulty::new(
+            Box::new(mcu::Mcu::new(Instant::ZERO)),
+            Some(Box::new(|at| Box::new(mcu::Mcu::new(at)))),
+            faults,
+            seed,
+        ),
+    ]
 }
 
 /// The summary of a car scenario from the plant and the ECUs' samples (in-process or over vcan).
@@ -817,6 +914,7 @@ pub fn summarize(s: &Scenario, world: &mut World, ecu: Vec<EcuSample>) -> Output
             .flat_map(|x| x.slip.iter().copied())
             .fold(0.0, f64::max),
         bench: None,
+        faults: s.faults.iter().map(Fault::describe).collect(),
     };
     Output {
         summary,

@@ -13,11 +13,13 @@
 //! - [`health`]: [`Rx`], a received message with E2E check, timeout and
 //!   validity.
 //! - [`membus`]: many nodes on virtual time in one process.
+//! - [`fault`]: scripted faults on an ECU's output ([`fault::Faulty`]).
 //! - [`lockstep`]: the same virtual time across processes on a real bus.
 //! - [`candump`]: the `candump -L` log format, written and read.
 
 pub mod candump;
 pub mod cyclic;
+pub mod fault;
 pub mod health;
 pub mod lockstep;
 pub mod membus;

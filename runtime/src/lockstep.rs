@@ -778,3 +778,62 @@ impl<N: Node> Lockstep for Master<N> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_cycle_time_is_a_whole_number_of_ticks() {
+        // Else a node's poll_at would fall between ticks and lockstep would differ
+        // from the memory bus.
+        let tick = tick_period().as_micros();
+        assert!(tick > 0);
+        for m in ALL_MESSAGES {
+            assert_eq!(m.cycle_time_us() % tick, 0, "{}", m.name);
+        }
+    }
+
+    #[test]
+    fn every_ecu_has_an_acknowledgement_and_the_stand_ins_belong_to_the_master() {
+        for n in [NodeId::Vcu, NodeId::Hcu, NodeId::Mcu] {
+            let a = ack_message(n).expect("an acknowledgement");
+            assert!(a.lockstep_only && a.network == sync_message().network);
+            assert_eq!(party_of(n), n);
+        }
+        for n in [
+            NodeId::Bcu,
+            NodeId::Tcu,
+            NodeId::Sns,
+            NodeId::Hu,
+            NodeId::Wss,
+            NodeId::Inv,
+        ] {
+            assert!(ack_message(n).is_none());
+            assert_eq!(party_of(n), NodeId::Sim);
+        }
+    }
+
+    #[test]
+    fn clock_messages_round_trip_and_reject_bad_frames() {
+        let c = Clock {
+            tick: 4_000_000_123,
+            flag: true,
+            acks: 3,
+            frames: [7, 255],
+        };
+        let f = c.encode(sync_message()).expect("encodes");
+        assert_eq!(Clock::decode(sync_message(), &f), Some(c));
+        let ack = ack_message(NodeId::Hcu).expect("HCU_Tick");
+        let a = Clock { acks: 0, ..c };
+        let f = a.encode(ack).expect("encodes");
+        assert_eq!(Clock::decode(ack, &f), Some(a));
+        // Wrong length: not a clock message.
+        let short = Frame::new(ack.can_id(), &f.data()[..4]).expect("frame");
+        assert_eq!(Clock::decode(ack, &short), None);
+        // A message without the clock's signals does not encode as one.
+        assert!(c
+            .encode(<dbc::vehicle::VcuBrakeCmd as CanMessage>::INFO)
+            .is_none());
+    }
+}

@@ -354,6 +354,8 @@ def test_each_ecu_killed_and_restarted_over_vcan(root, killed):
 
 
 SCENARIOS = ["variable-strength", "constant-strength", "conventional", "abs", "integrated"]
+# scenarios/faults/: scripted faults, applied by each ECU process itself (--faults).
+FAULT_SCENARIOS = ["integrated-faults", "variable-strength-hcu-crash"]
 
 
 @pytest.fixture(scope="module")
@@ -385,7 +387,7 @@ def test_lockstep_over_vcan_is_the_in_process_run(root, lockstep):
     vehicle = cantools.database.load_file(str(root / "dbc" / "vehicle.dbc"))
     clock_ids = {m.frame_id for m in vehicle.messages} - {m.frame_id for m in app_messages(vehicle)}
     assert len(clock_ids) == 4, "SIM_Sync and three acknowledgements"
-    for s in SCENARIOS:
+    for s in SCENARIOS + FAULT_SCENARIOS:
         ip, ls = lockstep / f"ip-{s}", lockstep / f"ls-{s}"
         assert (ls / "summary.json").read_text() == (ip / "summary.json").read_text(), s
         # The table printed beside the paper's values, too.
@@ -396,8 +398,29 @@ def test_lockstep_over_vcan_is_the_in_process_run(root, lockstep):
         for k in want:
             assert got[k] == want[k], f"{s}: {k} differs ({len(got[k])} vs {len(want[k])} frames)"
         conf = (ls / "conformance.txt").read_text()
-        assert conf.strip().endswith("conformance: 0 problems"), conf
         assert "a lockstep log" in conf
+        if s in FAULT_SCENARIOS:
+            continue
+        assert conf.strip().endswith("conformance: 0 problems"), conf
+
+
+def test_scripted_faults_over_vcan(lockstep):
+    """Issue 6: the scenario file's faults, applied by the ECU processes, give the in-process run
+    (checked above, bit for bit); a scripted crash is a SIGKILL of the process, and the run goes on."""
+    ls = lockstep / "ls-variable-strength-hcu-crash"
+    assert "scripted crash: the process kills itself with SIGKILL" in (ls / "hcu.stderr").read_text()
+    assert "killed by its scripted crash" in (lockstep / "ls-variable-strength-hcu-crash.stderr").read_text()
+    plant = (ls / "plant.stderr").read_text()
+    assert re.search(r'silent="HCU"', plant), "the plant reports the node that stopped answering"
+    summary = json.loads((ls / "summary.json").read_text())
+    assert summary["stopped"] and summary["faults"] == ["crash HCU from 3.000 s"], summary
+    # The conformance report sees the injected errors: the frozen counter and the corrupted CRCs.
+    conf = (lockstep / "ls-integrated-faults" / "conformance.txt").read_text()
+    row = lambda name: next(l.split() for l in conf.splitlines() if l.split()[:1] == [name])
+    assert int(row("MCU_Status")[5]) > 0, "counter errors on MCU_Status"
+    assert int(row("HCU_Status")[6]) > 0, "CRC errors on HCU_Status"
+    restart = (lockstep / "ls-integrated-faults" / "mcu.stderr").read_text()
+    assert "fault: the node crashes" in restart and "fault: the node restarts" in restart
 
 
 def test_lockstep_log_decodes_with_cantools(root, lockstep):

@@ -102,14 +102,12 @@ fn lockstep(s: &Scenario, seed: u64) -> (Summary, Sequences, u64) {
         Duration::from_millis(10_000),
         Duration::from_millis(10_000),
     );
-    let followers: Vec<Box<dyn Lockstep>> = vec![
-        Box::new(Follower::new(vcu::Vcu::new(Instant::ZERO)).expect("VCU follows")),
-        Box::new(
-            Follower::new(hcu::Hcu::new(Instant::ZERO, hcu::HcuParams::default()))
-                .expect("HCU follows"),
-        ),
-        Box::new(Follower::new(mcu::Mcu::new(Instant::ZERO)).expect("MCU follows")),
-    ];
+    // The ECUs as their binaries build them: with the scenario's scripted faults.
+    let followers: Vec<Box<dyn Lockstep>> =
+        plant::scenario::ecus_with_faults(&s.faults, s.seed, &hcu::HcuParams::default())
+            .into_iter()
+            .map(|n| Box::new(Follower::new(n).expect("an ECU follows")) as Box<dyn Lockstep>)
+            .collect();
     let n = 1 + followers.len();
     let mut run = Run {
         master,
@@ -172,7 +170,13 @@ fn lockstep(s: &Scenario, seed: u64) -> (Summary, Sequences, u64) {
 
 #[test]
 fn lockstep_over_fifo_queues_is_the_in_process_run_bit_for_bit() {
-    for (name, seed) in [("variable-strength", 1), ("abs", 2), ("integrated", 3)] {
+    for (name, seed) in [
+        ("variable-strength", 1),
+        ("abs", 2),
+        ("integrated", 3),
+        ("faults/integrated-faults", 4),
+        ("faults/variable-strength-hcu-crash", 5),
+    ] {
         let s = scenario(name);
         let (want, want_seq) = in_process(&s);
         let (got, got_seq, ticks) = lockstep(&s, seed);

@@ -2,10 +2,13 @@
 # (`plant run`) and over vcan on the lockstep clock (scripts/run.sh --clock
 # lockstep: plant, VCU, HCU, MCU as processes). Checked by tests/py/test_vcan.py:
 # the summaries must be identical and the bus logs equal up to timestamps.
+# Then two scenarios with scripted faults (scenarios/faults/): each ECU applies
+# its own (--faults); the HCU's scripted crash kills its process with SIGKILL.
 set -u
-for s in variable-strength constant-strength conventional abs integrated; do
-  bin/plant run scenarios/$s.toml --out out/ip-$s > out/ip-$s.stdout 2> out/ip-$s.stderr
-  echo "ip $s $?" >> out/lockstep.exit
-  bash scripts/run.sh scenarios/$s.toml --out out/ls-$s --clock lockstep --bin bin > out/ls-$s.stdout 2> out/ls-$s.stderr
-  echo "ls $s $?" >> out/lockstep.exit
+for s in variable-strength constant-strength conventional abs integrated \
+         faults/integrated-faults faults/variable-strength-hcu-crash; do
+  bin/plant run scenarios/$s.toml --out out/ip-$(basename $s) > out/ip-$(basename $s).stdout 2> out/ip-$(basename $s).stderr
+  echo "ip $(basename $s) $?" >> out/lockstep.exit
+  bash scripts/run.sh scenarios/$s.toml --out out/ls-$(basename $s) --clock lockstep --bin bin > out/ls-$(basename $s).stdout 2> out/ls-$(basename $s).stderr
+  echo "ls $(basename $s) $?" >> out/lockstep.exit
 done

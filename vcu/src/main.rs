@@ -5,7 +5,6 @@ use std::process::ExitCode;
 use canio::Attach;
 use clap::Parser;
 use dbc::Network;
-use runtime::Instant;
 
 const EXAMPLES: &str = "\
 Examples:
@@ -37,13 +36,12 @@ struct Args {
 fn main() -> ExitCode {
     let args = Args::parse();
     args.common.init_logging();
-    let node = vcu::Vcu::new(Instant::ZERO);
-    canio::main_loop_on(
-        node,
+    canio::run_ecu(
+        vcu::Vcu::new,
         &[Attach {
             network: Network::Vehicle,
             iface: args.iface,
         }],
-        args.common.clock,
+        &args.common,
     )
 }

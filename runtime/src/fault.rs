@@ -1,0 +1,847 @@
+//! Scripted fault injection, sans-IO: a [`Faulty`] node wraps an ECU and
+//! changes what it sends, as a scenario's `[[fault]]` entries say.
+//!
+//! The same wrapper runs in process (on the memory bus) and in the ECU's own
+//! process over vcan (`--faults FILE`), so a fault is the same fault
+//! everywhere; on the lockstep clock the run is the in-process run, bit for
+//! bit. Randomness (a fault's `probability`) comes from a seeded generator per
+//! node, so a run is reproducible.
+//!
+//! Every time a fault acts on is a poll of the node, so faults begin and end
+//! on the node's own schedule (whole 5 ms ticks); delays and babble bursts are
+//! whole ticks too, which keeps in-process and lockstep runs identical.
+
+use std::collections::VecDeque;
+
+use dbc::{E2eRole, Frame, MessageInfo, Network, NodeId, SignalInfo};
+use toml::de::{DeTable, DeValue};
+
+use crate::lockstep::tick_period;
+use crate::node::{Node, Outbox};
+use crate::time::{Duration, Instant};
+
+/// What a fault does to the frames of its message (or of every message of its node).
+#[derive(Clone, Copy, Debug)]
+pub enum Action {
+    /// Not sent.
+    Drop,
+    /// Sent this much later (whole ticks).
+    Delay(Duration),
+    /// The E2E CRC byte inverted.
+    CorruptCrc,
+    /// The E2E counter stays at the value it had when the fault began; the CRC is
+    /// recomputed, so each frame looks valid but repeated.
+    FreezeCounter,
+    /// One signal held at a raw value; the CRC is recomputed (a valid frame that lies).
+    Stuck {
+        /// The signal.
+        signal: &'static SignalInfo,
+        /// Its raw value.
+        raw: i64,
+    },
+    /// The message's ID flooded: this many copies of its last frame per tick.
+    Babble {
+        /// Copies per tick.
+        per_tick: u32,
+    },
+    /// The node stops: it sends nothing and hears nothing. Over vcan the process is
+    /// killed with SIGKILL.
+    Crash {
+        /// A fresh node starts this long after the crash, if given.
+        restart_after: Option<Duration>,
+    },
+}
+
+impl PartialEq for Action {
+    fn eq(&self, other: &Action) -> bool {
+        match (self, other) {
+            (Action::Stuck { signal: a, raw: x }, Action::Stuck { signal: b, raw: y }) => {
+                a.name == b.name && x == y
+            }
+            (a, b) => {
+                core::mem::discriminant(a) == core::mem::discriminant(b)
+                    && format!("{a:?}") == format!("{b:?}")
+            }
+        }
+    }
+}
+
+impl PartialEq for Fault {
+    fn eq(&self, o: &Fault) -> bool {
+        self.node == o.node
+            && self.message.map(|m| (m.network, m.id)) == o.message.map(|m| (m.network, m.id))
+            && self.action == o.action
+            && self.from == o.from
+            && self.until == o.until
+            && self.probability.to_bits() == o.probability.to_bits()
+    }
+}
+
+impl Action {
+    /// The scenario-file name of the action.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Action::Drop => "drop",
+            Action::Delay(_) => "delay",
+            Action::CorruptCrc => "corrupt_crc",
+            Action::FreezeCounter => "freeze_counter",
+            Action::Stuck { .. } => "stuck",
+            Action::Babble { .. } => "babble",
+            Action::Crash { .. } => "crash",
+        }
+    }
+}
+
+/// One scripted fault.
+#[derive(Clone, Copy, Debug)]
+pub struct Fault {
+    /// The node whose output it changes.
+    pub node: NodeId,
+    /// The message it acts on; `None`: every message of the node (crash: the node).
+    pub message: Option<&'static MessageInfo>,
+    /// What it does.
+    pub action: Action,
+    /// From when (scenario time).
+    pub from: Instant,
+    /// Until when; `None`: to the end.
+    pub until: Option<Instant>,
+    /// Chance that it acts on a given frame (drop, corrupt_crc), 0..1; 1 otherwise.
+    pub probability: f64,
+}
+
+impl Fault {
+    fn active(&self, now: Instant) -> bool {
+        now >= self.from && self.until.is_none_or(|u| now < u)
+    }
+
+    fn matches(&self, m: Option<&'static MessageInfo>) -> bool {
+        match (self.message, m) {
+            (None, _) => true,
+            (Some(a), Some(b)) => core::ptr::eq(a, b) || (a.network == b.network && a.id == b.id),
+            (Some(_), None) => false,
+        }
+    }
+
+    /// One line describing it, for logs and tables.
+    pub fn describe(&self) -> String {
+        let what = self.message.map_or(self.node.name(), |m| m.name);
+        let until = self.until.map_or(String::new(), |u| {
+            format!(" until {:.3} s", u.as_secs_f64())
+        });
+        let extra = match self.action {
+            Action::Delay(d) => format!(" by {} ms", d.as_micros() / 1000),
+            Action::Stuck { signal, raw } => {
+                format!(" {} = {}", signal.name, signal.to_physical(raw))
+            }
+            Action::Babble { per_tick } => format!(" {per_tick} frames per tick"),
+            Action::Crash {
+                restart_after: Some(d),
+            } => format!(", restart after {} ms", d.as_micros() / 1000),
+            _ => String::new(),
+        };
+        let p = if self.probability < 1.0 {
+            format!(" (p = {})", self.probability)
+        } else {
+            String::new()
+        };
+        format!(
+            "{} {what}{extra} from {:.3} s{until}{p}",
+            self.action.name(),
+            self.from.as_secs_f64()
+        )
+    }
+}
+
+/// Makes a fresh node (a restarted process) whose clock starts at the given instant.
+pub type Factory = Box<dyn FnMut(Instant) -> Box<dyn Node>>;
+
+/// What the faults did, counted.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct FaultStats {
+    /// Frames not sent.
+    pub dropped: u64,
+    /// Frames sent late.
+    pub delayed: u64,
+    /// Frames changed (CRC, counter, signal).
+    pub altered: u64,
+    /// Extra frames sent (babble).
+    pub babbled: u64,
+    /// Crashes and restarts.
+    pub crashes: u32,
+    /// Restarts.
+    pub restarts: u32,
+}
+
+/// An ECU with scripted faults.
+pub struct Faulty {
+    inner: Box<dyn Node>,
+    id: NodeId,
+    networks: &'static [Network],
+    make: Option<Factory>,
+    faults: Vec<Fault>,
+    /// Per fault: applied (crash), or the frozen counter (freeze_counter).
+    state: Vec<Option<u8>>,
+    rng: u64,
+    scratch: Outbox,
+    delayed: VecDeque<(Instant, Network, Frame)>,
+    /// The last frame sent per message (for babble).
+    last: Vec<(&'static MessageInfo, Frame)>,
+    dead: bool,
+    restart_at: Option<Instant>,
+    next_babble: Option<Instant>,
+    stats: FaultStats,
+}
+
+impl core::fmt::Debug for Faulty {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Faulty")
+            .field("node", &self.id)
+            .field("faults", &self.faults)
+            .field("dead", &self.dead)
+            .field("stats", &self.stats)
+            .finish()
+    }
+}
+
+fn mix(seed: u64, node: NodeId) -> u64 {
+    // splitmix64 of the seed and the node's name: one independent stream per node.
+    let mut x = seed
+        ^ node
+            .name()
+            .bytes()
+            .fold(0u64, |h, b| h.wrapping_mul(31).wrapping_add(u64::from(b)));
+    x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    (x ^ (x >> 31)) | 1
+}
+
+fn signal_of(m: &'static MessageInfo, role: E2eRole) -> Option<&'static SignalInfo> {
+    m.signals.iter().find(|s| s.e2e_role == Some(role))
+}
+
+/// Recompute a frame's E2E CRC with `counter` (or its own) after a change.
+fn reprotect(m: &'static MessageInfo, data: &mut [u8; 8], len: usize, counter: Option<u8>) {
+    let Some(cfg) = m.e2e else { return };
+    let c = counter
+        .or_else(|| dbc::e2e::counter_of(&data[..len]))
+        .unwrap_or(0);
+    dbc::e2e::protect(&cfg, &mut data[..len], c);
+}
+
+impl Faulty {
+    /// Wrap `inner` (whose DBC node the faults name); `make` builds a fresh node for a
+    /// restart. Faults of other nodes are ignored.
+    pub fn new(inner: Box<dyn Node>, make: Option<Factory>, faults: &[Fault], seed: u64) -> Faulty {
+        let id = inner.id();
+        let networks = inner.networks();
+        let faults: Vec<Fault> = faults.iter().copied().filter(|f| f.node == id).collect();
+        Faulty {
+            state: vec![None; faults.len()],
+            inner,
+            id,
+            networks,
+            make,
+            faults,
+            rng: mix(seed, id),
+            scratch: Outbox::new(),
+            delayed: VecDeque::new(),
+            last: Vec::new(),
+            dead: false,
+            restart_at: None,
+            next_babble: None,
+            stats: FaultStats::default(),
+        }
+    }
+
+    /// What the faults did so far.
+    pub fn stats(&self) -> FaultStats {
+        self.stats
+    }
+
+    /// True while the node is crashed.
+    pub fn crashed(&self) -> bool {
+        self.dead
+    }
+
+    /// True when one of its faults restarts it after a crash.
+    pub fn restarts(&self) -> bool {
+        self.faults.iter().any(|f| {
+            matches!(
+                f.action,
+                Action::Crash {
+                    restart_after: Some(_)
+                }
+            )
+        })
+    }
+
+    /// The faults this node carries.
+    pub fn faults(&self) -> &[Fault] {
+        &self.faults
+    }
+
+    fn chance(&mut self, p: f64) -> bool {
+        if p >= 1.0 {
+            return true;
+        }
+        self.rng ^= self.rng >> 12;
+        self.rng ^= self.rng << 25;
+        self.rng ^= self.rng >> 27;
+        let x = self.rng.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11;
+        (x as f64) * (1.0 / (1u64 << 53) as f64) < p
+    }
+
+    /// Crash (and restart) as the faults say, at `now`.
+    fn lifecycle(&mut self, now: Instant) {
+        for i in 0..self.faults.len() {
+            let f = self.faults[i];
+            if let Action::Crash { restart_after } = f.action {
+                if self.state[i].is_none() && now >= f.from {
+                    self.state[i] = Some(1);
+                    self.dead = true;
+                    self.stats.crashes += 1;
+                    self.restart_at = restart_after.map(|d| f.from + d);
+                    self.delayed.clear();
+                    tracing::warn!(node = self.id.name(), fault = %f.describe(), "fault: the node crashes");
+                }
+            }
+        }
+        if self.dead {
+            if let (Some(at), Some(make)) = (self.restart_at, self.make.as_mut()) {
+                if now >= at {
+                    self.inner = make(at);
+                    self.dead = false;
+                    self.restart_at = None;
+                    self.stats.restarts += 1;
+                    self.last.clear();
+                    tracing::warn!(node = self.id.name(), "fault: the node restarts");
+                }
+            }
+        }
+    }
+
+    fn transform(&mut self, now: Instant, net: Network, frame: Frame, out: &mut Outbox) {
+        let info = dbc::lookup(net, frame.id());
+        let mut data = [0u8; 8];
+        let len = frame.len();
+        data[..len].copy_from_slice(frame.data());
+        let mut changed = false;
+        let mut delay = Duration::ZERO;
+        for i in 0..self.faults.len() {
+            let f = self.faults[i];
+            if !f.active(now) || !f.matches(info) {
+                if matches!(f.action, Action::FreezeCounter) && !f.active(now) {
+                    self.state[i] = None;
+                }
+                continue;
+            }
+            match f.action {
+                Action::Drop => {
+                    if self.chance(f.probability) {
+                        self.stats.dropped += 1;
+                        return;
+                    }
+                }
+                Action::Delay(d) => delay = delay.max(d),
+                Action::CorruptCrc => {
+                    if let Some(s) = info.and_then(|m| signal_of(m, E2eRole::Crc)) {
+                        if self.chance(f.probability) {
+                            let raw = s.extract_raw(&data[..len]);
+                            s.insert_raw(&mut data, raw ^ 0xFF);
+                            changed = true;
+                        }
+                    }
+                }
+                Action::FreezeCounter => {
+                    if let Some(m) = info.filter(|m| m.e2e.is_some()) {
+                        let c = *self.state[i]
+                            .get_or_insert_with(|| dbc::e2e::counter_of(&data[..len]).unwrap_or(0));
+                        reprotect(m, &mut data, len, Some(c));
+                        changed = true;
+                    }
+                }
+                Action::Stuck { signal, raw } => {
+                    if let Some(m) = info {
+                        signal.insert_raw(&mut data, raw);
+                        reprotect(m, &mut data, len, None);
+                        changed = true;
+                    }
+                }
+                Action::Babble { .. } | Action::Crash { .. } => {}
+            }
+        }
+        let Some(frame) = Frame::new(frame.id(), &data[..len]) else {
+            return;
+        };
+        if changed {
+            self.stats.altered += 1;
+        }
+        if let Some(m) = info {
+            match self.last.iter_mut().find(|(k, _)| core::ptr::eq(*k, m)) {
+                Some(e) => e.1 = frame,
+                None => self.last.push((m, frame)),
+            }
+        }
+        if delay > Duration::ZERO {
+            self.stats.delayed += 1;
+            self.delayed.push_back((now + delay, net, frame));
+        } else {
+            out.push(net, frame);
+        }
+    }
+
+    fn babble(&mut self, now: Instant, out: &mut Outbox) {
+        let tick = tick_period();
+        let mut any = false;
+        for f in &self.faults {
+            let Action::Babble { per_tick } = f.action else {
+                continue;
+            };
+            if !f.active(now) {
+                continue;
+            }
+            any = true;
+            for (m, frame) in &self.last {
+                if f.matches(Some(m)) {
+                    for _ in 0..per_tick {
+                        out.push(m.network, *frame);
+                    }
+                    self.stats.babbled += u64::from(per_tick);
+                }
+            }
+        }
+        self.next_babble = any.then(|| {
+            Instant::from_micros((now.as_micros() / tick.as_micros() + 1) * tick.as_micros())
+        });
+    }
+}
+
+impl Node for Faulty {
+    fn id(&self) -> NodeId {
+        self.id
+    }
+
+    fn networks(&self) -> &'static [Network] {
+        self.networks
+    }
+
+    fn handle_frame(&mut self, now: Instant, network: Network, frame: &Frame) {
+        if !self.dead {
+            self.inner.handle_frame(now, network, frame);
+        }
+    }
+
+    fn poll(&mut self, now: Instant, out: &mut Outbox) {
+        self.lifecycle(now);
+        while let Some(&(t, net, f)) = self.delayed.front() {
+            if t > now {
+                break;
+            }
+            self.delayed.pop_front();
+            out.push(net, f);
+        }
+        if self.dead {
+            return;
+        }
+        if self.inner.poll_at() <= now {
+            let mut scratch = std::mem::take(&mut self.scratch);
+            self.inner.poll(now, &mut scratch);
+            for (net, f) in scratch.drain() {
+                self.transform(now, net, f, out);
+            }
+            self.scratch = scratch;
+        }
+        self.babble(now, out);
+    }
+
+    fn poll_at(&self) -> Instant {
+        let mut t = if self.dead {
+            self.restart_at.unwrap_or(Instant::from_micros(u64::MAX))
+        } else {
+            self.inner.poll_at()
+        };
+        if let Some(&(d, _, _)) = self.delayed.front() {
+            t = t.min(d);
+        }
+        if let Some(b) = self.next_babble {
+            t = t.min(b);
+        }
+        // A crash must happen on time even if the node has nothing due then.
+        for (f, s) in self.faults.iter().zip(&self.state) {
+            if matches!(f.action, Action::Crash { .. }) && s.is_none() {
+                t = t.min(f.from);
+            }
+        }
+        t
+    }
+
+    fn transmits(&self, message: &MessageInfo) -> bool {
+        self.inner.transmits(message)
+    }
+}
+
+/// A bad `[[fault]]` entry: where and why.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct FaultFileError {
+    /// The file.
+    pub file: String,
+    /// 1-based line (0: the file as a whole).
+    pub line: usize,
+    /// The field, e.g. `fault[0].at_s`.
+    pub field: String,
+    /// What is wrong.
+    pub reason: String,
+}
+
+impl core::fmt::Display for FaultFileError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(
+            f,
+            "{}:{}: {}: {}",
+            self.file, self.line, self.field, self.reason
+        )
+    }
+}
+
+impl std::error::Error for FaultFileError {}
+
+/// The faults of a scenario file and the seed of their random choices.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct FaultPlan {
+    /// The `[[fault]]` entries.
+    pub faults: Vec<Fault>,
+    /// `run.seed` (0 when absent).
+    pub seed: u64,
+}
+
+/// Read the `[[fault]]` entries and `run.seed` of a scenario file (the rest of the
+/// file is the plant's to check): what an ECU binary's `--faults FILE` takes.
+pub fn parse(text: &str, file: &str) -> Result<FaultPlan, FaultFileError> {
+    let doc = toml::de::DeTable::parse(text).map_err(|e| FaultFileError {
+        file: file.to_string(),
+        line: e.span().map_or(0, |s| line_of(text, s.start)),
+        field: String::new(),
+        reason: e.message().trim().to_string(),
+    })?;
+    let r = Reader { text, file };
+    let d = doc.get_ref();
+    let mut plan = FaultPlan::default();
+    if let Some(v) = d.get("fault") {
+        plan.faults = parse_faults(&r, v)?;
+    }
+    if let Some(run) = d.get("run").and_then(|v| v.get_ref().as_table()) {
+        plan.seed = r.in_range(
+            r.number(run, "seed", "run.seed")?,
+            "run.seed",
+            0.0,
+            9.007_199_254_740_991e15,
+            0.0,
+        )? as u64;
+    }
+    Ok(plan)
+}
+
+fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())]
+        .bytes()
+        .filter(|&b| b == b'\n')
+        .count()
+        + 1
+}
+
+struct Reader<'a> {
+    text: &'a str,
+    file: &'a str,
+}
+
+impl Reader<'_> {
+    fn err(&self, offset: usize, field: &str, reason: impl Into<String>) -> FaultFileError {
+        FaultFileError {
+            file: self.file.to_string(),
+            line: line_of(self.text, offset),
+            field: field.to_string(),
+            reason: reason.into(),
+        }
+    }
+
+    fn check_keys(
+        &self,
+        t: &DeTable<'_>,
+        allowed: &[&str],
+        prefix: &str,
+    ) -> Result<(), FaultFileError> {
+        for (k, _) in t {
+            let name = k.get_ref().as_ref();
+            if !allowed.contains(&name) {
+                return Err(self.err(
+                    k.span().start,
+                    &format!("{prefix}{name}"),
+                    format!("unknown key; expected one of {}", allowed.join(", ")),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn number(
+        &self,
+        t: &DeTable<'_>,
+        key: &str,
+        path: &str,
+    ) -> Result<Option<(f64, usize)>, FaultFileError> {
+        let Some(v) = t.get(key) else { return Ok(None) };
+        let off = v.span().start;
+        let x = match v.get_ref() {
+            DeValue::Float(f) => f.as_str().replace('_', "").parse::<f64>().ok(),
+            DeValue::Integer(i) if i.radix() == 10 => i
+                .as_str()
+                .replace('_', "")
+                .parse::<i64>()
+                .ok()
+                .map(|x| x as f64),
+            _ => None,
+        }
+        .ok_or_else(|| self.err(off, path, "expected a number"))?;
+        if !x.is_finite() {
+            return Err(self.err(off, path, format!("{x} is not a finite number")));
+        }
+        Ok(Some((x, off)))
+    }
+
+    fn string(
+        &self,
+        t: &DeTable<'_>,
+        key: &str,
+        path: &str,
+    ) -> Result<Option<String>, FaultFileError> {
+        let Some(v) = t.get(key) else { return Ok(None) };
+        v.get_ref()
+            .as_str()
+            .map(|s| Some(s.to_string()))
+            .ok_or_else(|| self.err(v.span().start, path, "expected a string"))
+    }
+
+    fn in_range(
+        &self,
+        v: Option<(f64, usize)>,
+        path: &str,
+        lo: f64,
+        hi: f64,
+        default: f64,
+    ) -> Result<f64, FaultFileError> {
+        match v {
+            None => Ok(default),
+            Some((x, _)) if x >= lo && x <= hi => Ok(x),
+            Some((x, off)) => Err(self.err(off, path, format!("{x} is outside [{lo}, {hi}]"))),
+        }
+    }
+}
+
+/// Seconds as a whole number of lockstep ticks (5 ms), or why not.
+fn on_tick_grid(x: f64) -> Option<Instant> {
+    let tick = tick_period().as_micros();
+    let us = (x * 1e6).round();
+    ((0.0..1e15).contains(&us) && (us - x * 1e6).abs() < 1e-3 && (us as u64).is_multiple_of(tick))
+        .then(|| Instant::from_micros(us as u64))
+}
+
+/// `[[fault]]` entries: node, message, action and its options, with file/line/field errors.
+fn parse_faults(
+    r: &Reader<'_>,
+    v: &toml::Spanned<DeValue<'_>>,
+) -> Result<Vec<Fault>, FaultFileError> {
+    let arr = v
+        .get_ref()
+        .as_array()
+        .ok_or_else(|| r.err(v.span().start, "fault", "expected [[fault]] tables"))?;
+    let mut out = Vec::new();
+    for (i, e) in arr.iter().enumerate() {
+        let path = |k: &str| format!("fault[{i}].{k}");
+        let off = e.span().start;
+        let t = e
+            .get_ref()
+            .as_table()
+            .ok_or_else(|| r.err(off, &format!("fault[{i}]"), "expected a table"))?;
+        r.check_keys(
+            t,
+            &[
+                "node",
+                "message",
+                "action",
+                "at_s",
+                "until_s",
+                "probability",
+                "delay_ms",
+                "signal",
+                "value",
+                "per_tick",
+                "restart_after_s",
+            ],
+            &format!("fault[{i}]."),
+        )?;
+        let ecus = [NodeId::Vcu, NodeId::Hcu, NodeId::Mcu];
+        let node_name = r
+            .string(t, "node", &path("node"))?
+            .ok_or_else(|| r.err(off, &path("node"), "missing: VCU, HCU or MCU"))?;
+        let node = NodeId::from_name(&node_name)
+            .filter(|n| ecus.contains(n))
+            .ok_or_else(|| {
+                r.err(
+                    off,
+                    &path("node"),
+                    format!("{node_name:?} is not an ECU: VCU, HCU or MCU"),
+                )
+            })?;
+        let message = match r.string(t, "message", &path("message"))? {
+            None => None,
+            Some(m) => Some(node.tx_messages().find(|x| x.name == m).ok_or_else(|| {
+                r.err(
+                    off,
+                    &path("message"),
+                    format!(
+                        "{} sends no message {m:?}; it sends {}",
+                        node.name(),
+                        node.tx_messages()
+                            .map(|x| x.name)
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                )
+            })?),
+        };
+        let tick_time = |key: &str, need: bool| -> Result<Option<Instant>, FaultFileError> {
+            match r.number(t, key, &path(key))? {
+                None if need => Err(r.err(off, &path(key), "missing")),
+                None => Ok(None),
+                Some((x, o)) => on_tick_grid(x).map(Some).ok_or_else(|| {
+                    r.err(
+                        o,
+                        &path(key),
+                        format!("{x} s: give a time ≥ 0 on the 5 ms tick grid"),
+                    )
+                }),
+            }
+        };
+        let from = tick_time("at_s", true)?.unwrap_or(Instant::ZERO);
+        let until = tick_time("until_s", false)?;
+        if until.is_some_and(|u| u <= from) {
+            return Err(r.err(off, &path("until_s"), "must be later than at_s"));
+        }
+        let action_name = r
+            .string(t, "action", &path("action"))?
+            .ok_or_else(|| r.err(off, &path("action"), "missing"))?;
+        let only = |keys: &[&str]| -> Result<(), FaultFileError> {
+            for k in [
+                "probability",
+                "delay_ms",
+                "signal",
+                "value",
+                "per_tick",
+                "restart_after_s",
+            ] {
+                if !keys.contains(&k) {
+                    if let Some(v) = t.get(k) {
+                        return Err(r.err(
+                            v.span().start,
+                            &path(k),
+                            format!("does not apply to {action_name}"),
+                        ));
+                    }
+                }
+            }
+            Ok(())
+        };
+        let e2e_only = |what: &str| -> Result<(), FaultFileError> {
+            match message {
+                Some(m) if m.e2e.is_none() => Err(r.err(
+                    off,
+                    &path("message"),
+                    format!("{} carries no E2E counter and CRC to {what}", m.name),
+                )),
+                _ => Ok(()),
+            }
+        };
+        let action = match action_name.as_str() {
+            "drop" => {
+                only(&["probability"])?;
+                Action::Drop
+            }
+            "delay" => {
+                only(&["delay_ms"])?;
+                let (ms, o) = r
+                    .number(t, "delay_ms", &path("delay_ms"))?
+                    .ok_or_else(|| r.err(off, &path("delay_ms"), "missing"))?;
+                let d = on_tick_grid(ms / 1000.0)
+                    .filter(|d| *d > Instant::ZERO && d.as_micros() <= 10_000_000)
+                    .ok_or_else(|| r.err(o, &path("delay_ms"), format!("{ms} ms: give 5..10000 ms in whole ticks of 5 ms")))?;
+                Action::Delay(Duration::from_micros(d.as_micros()))
+            }
+            "corrupt_crc" => {
+                only(&["probability"])?;
+                e2e_only("corrupt")?;
+                Action::CorruptCrc
+            }
+            "freeze_counter" => {
+                only(&[])?;
+                e2e_only("freeze")?;
+                Action::FreezeCounter
+            }
+            "stuck" => {
+                only(&["signal", "value"])?;
+                let m = message.ok_or_else(|| r.err(off, &path("message"), "stuck needs the message"))?;
+                let sname = r
+                    .string(t, "signal", &path("signal"))?
+                    .ok_or_else(|| r.err(off, &path("signal"), "missing"))?;
+                let sig = m
+                    .signal(&sname)
+                    .filter(|s| s.e2e_role.is_none())
+                    .ok_or_else(|| r.err(off, &path("signal"), format!("{} has no signal {sname:?}", m.name)))?;
+                let (x, o) = r
+                    .number(t, "value", &path("value"))?
+                    .ok_or_else(|| r.err(off, &path("value"), "missing"))?;
+                let raw = dbc::phys_to_raw(x, sig.factor, sig.offset, sig.min, sig.max, m.name, sig.name)
+                    .map_err(|e| r.err(o, &path("value"), e.to_string()))?;
+                Action::Stuck { signal: sig, raw }
+            }
+            "babble" => {
+                only(&["per_tick"])?;
+                let n = r.in_range(r.number(t, "per_tick", &path("per_tick"))?, &path("per_tick"), 1.0, 100.0, 20.0)?;
+                Action::Babble { per_tick: n as u32 }
+            }
+            "crash" => {
+                only(&["restart_after_s"])?;
+                if message.is_some() {
+                    return Err(r.err(off, &path("message"), "a crash stops the whole node: no message"));
+                }
+                let restart_after = tick_time("restart_after_s", false)?
+                    .filter(|d| *d > Instant::ZERO)
+                    .map(|d| Duration::from_micros(d.as_micros()));
+                Action::Crash { restart_after }
+            }
+            other => {
+                return Err(r.err(
+                    off,
+                    &path("action"),
+                    format!("unknown action {other:?}: drop, delay, corrupt_crc, freeze_counter, stuck, babble or crash"),
+                ))
+            }
+        };
+        let probability = r.in_range(
+            r.number(t, "probability", &path("probability"))?,
+            &path("probability"),
+            0.0,
+            1.0,
+            1.0,
+        )?;
+        out.push(Fault {
+            node,
+            message,
+            action,
+            from,
+            until,
+            probability,
+        });
+    }
+    Ok(out)
+}
