@@ -9,14 +9,15 @@
 //! - No IO and no clock: the plant is a [`runtime::Node`] like the ECUs.
 //! - It transmits exactly the messages the DBCs assign to the nodes it stands in for.
 //!
-//! State of this crate: the physical model (hydraulic unit, car, powertrain,
-//! battery, driver; paper §3) is not built yet. Until it is, the plant is a
-//! restbus ([`stand_in`]): every message of its nodes at its DBC cycle time,
-//! carrying the DBC's start values, with correct E2E counters and CRCs. That
-//! is enough for the ECUs to see valid inputs; it models nothing.
+//! The physical model is [`world::World`] (hydraulic unit of paper §3, car,
+//! powertrain, battery, driver); [`scenario`] runs it with the ECUs on the
+//! memory bus, [`conductor`] on a real bus, [`faults`] under scripted faults.
+//! [`stand_in`] is a restbus for when only the ECUs matter: every message of
+//! the plant's nodes at its DBC cycle time, with the DBC's start values.
 
 pub mod bench;
 pub mod conductor;
+pub mod faults;
 pub mod hydraulic_node;
 pub mod hydraulics;
 pub mod params;

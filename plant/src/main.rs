@@ -106,6 +106,21 @@ enum Command {
         #[arg(long)]
         out: Option<std::path::PathBuf>,
     },
+    /// The fault table (issue 6): each scenario run in process with each of a set of
+    /// scripted faults from 2 s (crashes, a restart, dropped frames, corrupt CRCs, a frozen
+    /// counter, babble, a delay, a stuck value), judged against the required outcomes:
+    /// the car stops; receivers reach their safe state within 50 ms of the last valid
+    /// frame; a restarted node is accepted again; the stopping distance within 10 % of the
+    /// reference (conventional mode, or the fault-free run for faults control rides
+    /// through). Prints one row per run.
+    /// Exit codes: 0 every row passes, 1 a row fails or a run failed, 2 a bad scenario file.
+    Faults {
+        /// The scenarios [default: the five of paper §5 in scenarios/].
+        scenarios: Vec<std::path::PathBuf>,
+        /// Parallel runs [default: the number of cores].
+        #[arg(long)]
+        jobs: Option<usize>,
+    },
     /// Run a grid of scenario variants in parallel (see sweeps/).
     ///
     /// Writes DIR/sweep.csv (one row per run) and heatmaps of recovery rate, braking
@@ -271,6 +286,60 @@ fn run_sweep(
         out.display()
     );
     ExitCode::SUCCESS
+}
+
+fn run_fault_table(paths: Vec<std::path::PathBuf>, jobs: Option<usize>) -> ExitCode {
+    let paths = if paths.is_empty() {
+        [
+            "variable-strength",
+            "constant-strength",
+            "conventional",
+            "abs",
+            "integrated",
+        ]
+        .iter()
+        .map(|n| std::path::PathBuf::from(format!("scenarios/{n}.toml")))
+        .collect()
+    } else {
+        paths
+    };
+    let mut scenarios = Vec::new();
+    for p in &paths {
+        match load_scenario(p) {
+            Ok(s) if matches!(s.kind, plant::scenario::Kind::Vehicle { .. }) => scenarios.push(s),
+            Ok(_) => {
+                eprintln!(
+                    "error: {} is a bench scenario: the fault table needs the car",
+                    p.display()
+                );
+                return ExitCode::from(2);
+            }
+            Err(code) => return code,
+        }
+    }
+    let jobs = jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from))
+        .max(1);
+    let t0 = std::time::Instant::now();
+    match plant::faults::table(&scenarios, jobs) {
+        Ok(rows) => {
+            say_raw(&plant::faults::render(&rows));
+            tracing::info!(
+                runs = rows.len(),
+                wall_s = format!("{:.2}", t0.elapsed().as_secs_f64()),
+                "fault table done"
+            );
+            if rows.iter().all(|r| r.pass) {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
+            }
+        }
+        Err(e) => {
+            eprintln!("error: a run failed: {e}");
+            ExitCode::from(1)
+        }
+    }
 }
 
 fn load_scenario(path: &std::path::Path) -> Result<plant::scenario::Scenario, ExitCode> {
@@ -563,9 +632,18 @@ fn main() -> ExitCode {
         Ok(a) => a,
         Err(e) => e.exit(),
     };
+    if matches!(args.command, Some(Command::Faults { .. })) && args.verbose == 0 {
+        // The faults make the nodes warn by the hundred; the table is the output.
+        if std::env::var_os("RUST_LOG").is_none() {
+            std::env::set_var("RUST_LOG", "error");
+        }
+    }
     canio::init_logging(args.verbose, args.quiet);
     if let Some(Command::Sweep { sweep, out, jobs }) = args.command {
         return run_sweep(&sweep, out, jobs);
+    }
+    if let Some(Command::Faults { scenarios, jobs }) = args.command {
+        return run_fault_table(scenarios, jobs);
     }
     if let Some(Command::Run { scenario, out }) = args.command {
         // The real-time options have no meaning for a scenario run: refuse them rather than ignore them.

@@ -1,0 +1,47 @@
+//! The ECU binaries' bad command lines and fault files: one clear error, exit 2,
+//! before any CAN interface is opened (so this runs without vcan).
+
+use std::process::Command;
+
+fn vcu() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_vcu"))
+}
+
+#[test]
+fn a_bad_fault_file_is_one_error_naming_file_and_line() {
+    let dir = std::env::temp_dir().join(format!("ehb-vcu-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("tmp");
+    let f = dir.join("bad.toml");
+    std::fs::write(
+        &f,
+        "name = \"x\"\n\n[[fault]]\nnode = \"VCU\"\naction = \"drop\"\nat_s = -1\n",
+    )
+    .expect("write");
+    let out = vcu().arg("--faults").arg(&f).output().expect("runs");
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    let line = err
+        .lines()
+        .find(|l| l.starts_with("error:"))
+        .expect("an error line");
+    assert!(
+        line.contains(&format!("{}:6: fault[0].at_s", f.display())),
+        "{line}"
+    );
+    let out = vcu()
+        .arg("--faults")
+        .arg(dir.join("missing.toml"))
+        .output()
+        .expect("runs");
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read the fault file"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_bad_clock_is_a_usage_error() {
+    let out = vcu().args(["--clock", "sundial"]).output().expect("runs");
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr)
+        .contains("\"sundial\" is not a clock: realtime or lockstep"));
+}
