@@ -431,36 +431,17 @@ fn ms(d: Duration) -> f64 {
     d.as_micros() as f64 / 1000.0
 }
 
-/// `f` over `items` on `jobs` threads, results in order.
-fn par_map<T: Sync, R: Send>(items: &[T], jobs: usize, f: impl Fn(&T) -> R + Sync) -> Vec<R> {
-    use std::sync::atomic::{AtomicUsize, Ordering};
-    let next = AtomicUsize::new(0);
-    let out: std::sync::Mutex<Vec<Option<R>>> =
-        std::sync::Mutex::new((0..items.len()).map(|_| None).collect());
-    std::thread::scope(|sc| {
-        for _ in 0..jobs.clamp(1, items.len().max(1)) {
-            sc.spawn(|| loop {
-                let i = next.fetch_add(1, Ordering::Relaxed);
-                if i >= items.len() {
-                    break;
-                }
-                let r = f(&items[i]);
-                if let Ok(mut g) = out.lock() {
-                    g[i] = Some(r);
-                }
-            });
-        }
-    });
-    out.into_inner()
-        .unwrap_or_default()
-        .into_iter()
-        .flatten()
-        .collect()
+/// Distances of a scenario's references, m.
+#[derive(Clone, Copy, Debug)]
+pub struct References {
+    clean: f64,
+    conventional: f64,
+    hcu_dead: f64,
 }
 
 /// Distances of the references of one scenario: fault-free, conventional mode, HCU dead
 /// from the start.
-fn references(s: &Scenario) -> Result<(f64, f64, f64), String> {
+pub fn references(s: &Scenario) -> Result<References, String> {
     let err = |e: RunError| format!("{}: {e}", s.name);
     let clean = run(s).map_err(err)?.distance_m;
     let conventional = run(&with_soc(s, 0.95)).map_err(err)?.distance_m;
@@ -476,30 +457,34 @@ fn references(s: &Scenario) -> Result<(f64, f64, f64), String> {
         )
     };
     let hcu_dead = run(&with_faults(s, vec![dead])).map_err(err)?.distance_m;
-    Ok((clean, conventional, hcu_dead))
-}
-
-/// Run every case on every scenario, on `jobs` threads (runs are independent).
-pub fn table(scenarios: &[Scenario], jobs: usize) -> Result<Vec<Row>, String> {
-    let cases = cases();
-    let refs = par_map(scenarios, jobs, references);
-    let work: Vec<(usize, usize)> = (0..scenarios.len())
-        .flat_map(|s| (0..cases.len()).map(move |c| (s, c)))
-        .collect();
-    par_map(&work, jobs, |&(si, ci)| {
-        let r = refs[si].clone()?;
-        judge(&scenarios[si], &cases[ci], r).map_err(|e| format!("{}: {e}", scenarios[si].name))
+    Ok(References {
+        clean,
+        conventional,
+        hcu_dead,
     })
-    .into_iter()
-    .collect()
 }
 
-fn judge(
-    s: &Scenario,
-    case: &Case,
-    (clean, conventional, hcu_dead): (f64, f64, f64),
-) -> Result<Row, RunError> {
-    let o = run(&with_faults(s, vec![case.fault]))?;
+/// Run every case on every scenario, one after the other (`plant faults` runs the same
+/// [`references`] and [`judge`] on several threads).
+pub fn table(scenarios: &[Scenario]) -> Result<Vec<Row>, String> {
+    let mut rows = Vec::new();
+    for s in scenarios {
+        let r = references(s)?;
+        for c in cases() {
+            rows.push(judge(s, &c, r)?);
+        }
+    }
+    Ok(rows)
+}
+
+/// Run one case on one scenario and judge it.
+pub fn judge(s: &Scenario, case: &Case, refs: References) -> Result<Row, String> {
+    let References {
+        clean,
+        conventional,
+        hcu_dead,
+    } = refs;
+    let o = run(&with_faults(s, vec![case.fault])).map_err(|e| format!("{}: {e}", s.name))?;
     let mut pass = o.stopped;
     let mut outcome = if o.stopped {
         "stops".to_string()

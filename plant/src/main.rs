@@ -288,6 +288,33 @@ fn run_sweep(
     ExitCode::SUCCESS
 }
 
+/// `f` over `items` on `jobs` threads, results in order.
+fn par_map<T: Sync, R: Send>(items: &[T], jobs: usize, f: impl Fn(&T) -> R + Sync) -> Vec<R> {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let next = AtomicUsize::new(0);
+    let out: std::sync::Mutex<Vec<Option<R>>> =
+        std::sync::Mutex::new((0..items.len()).map(|_| None).collect());
+    std::thread::scope(|sc| {
+        for _ in 0..jobs.clamp(1, items.len().max(1)) {
+            sc.spawn(|| loop {
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                if i >= items.len() {
+                    break;
+                }
+                let r = f(&items[i]);
+                if let Ok(mut g) = out.lock() {
+                    g[i] = Some(r);
+                }
+            });
+        }
+    });
+    out.into_inner()
+        .unwrap_or_default()
+        .into_iter()
+        .flatten()
+        .collect()
+}
+
 fn run_fault_table(paths: Vec<std::path::PathBuf>, jobs: Option<usize>) -> ExitCode {
     let paths = if paths.is_empty() {
         [
@@ -321,7 +348,17 @@ fn run_fault_table(paths: Vec<std::path::PathBuf>, jobs: Option<usize>) -> ExitC
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from))
         .max(1);
     let t0 = std::time::Instant::now();
-    match plant::faults::table(&scenarios, jobs) {
+    let refs = par_map(&scenarios, jobs, plant::faults::references);
+    let cases = plant::faults::cases();
+    let work: Vec<(usize, usize)> = (0..scenarios.len())
+        .flat_map(|s| (0..cases.len()).map(move |c| (s, c)))
+        .collect();
+    let rows: Result<Vec<_>, String> = par_map(&work, jobs, |&(si, ci)| {
+        plant::faults::judge(&scenarios[si], &cases[ci], refs[si].clone()?)
+    })
+    .into_iter()
+    .collect();
+    match rows {
         Ok(rows) => {
             say_raw(&plant::faults::render(&rows));
             tracing::info!(

@@ -21,8 +21,7 @@ fn every_row_of_the_fault_table_passes() {
         Scenario::parse(&text, &path).expect("parses")
     })
     .collect();
-    let jobs = std::thread::available_parallelism().map_or(1, usize::from);
-    let rows = plant::faults::table(&scenarios, jobs).expect("every run finishes");
+    let rows = plant::faults::table(&scenarios).expect("every run finishes");
     eprintln!("{}", plant::faults::render(&rows));
     assert_eq!(rows.len(), scenarios.len() * plant::faults::cases().len());
     assert!(rows.len() >= 50);
