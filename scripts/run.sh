@@ -96,7 +96,9 @@ drain_log() {
   done
 }
 sleep 0.2
-EXPECT=$(IFS=,; echo "${ECUS[*]:-}" | tr 'a-z' 'A-Z')
+# The plant waits for every ECU, emulated or not: one left out with --without is
+# expected from the bus (a real unit), up to the plant's --start-timeout.
+EXPECT=VCU,HCU,MCU
 # A scenario with scripted faults: every ECU applies its own (--faults); a scripted
 # crash kills that process with SIGKILL, and the run goes on without it.
 FAULTS=()

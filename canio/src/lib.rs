@@ -372,6 +372,26 @@ pub async fn run_lockstep<L: Lockstep + ?Sized>(
                     Err(e) if e.kind() == io::ErrorKind::WouldBlock || e.kind() == io::ErrorKind::Interrupted => {}
                     Err(source) => return Err(CanioError::Io { iface: iface.to_string(), source }),
                 }
+                // Take whatever else is already queued before driving: one drive per batch,
+                // not per frame (fewer wake-ups; the order per socket is kept).
+                loop {
+                    let mut any = false;
+                    for p in &ports {
+                        while let Ok(cf) = p.sock.try_read_frame() {
+                            any = true;
+                            match from_socketcan(&cf) {
+                                Some(f) => {
+                                    stats.received += 1;
+                                    l.handle_frame(p.network, &f);
+                                }
+                                None => stats.ignored += 1,
+                            }
+                        }
+                    }
+                    if !any {
+                        break;
+                    }
+                }
             }
             () = sleep => {}
         }

@@ -451,3 +451,41 @@ def test_lockstep_speed_against_in_process(lockstep):
     total_ip = sum(r[2] for r in rows)
     total_ls = sum(r[3] for r in rows)
     print(f"all five: in-process {total_ip:.2f} s, lockstep {total_ls:.2f} s: {total_ls / total_ip:.1f}x")
+
+
+@pytest.fixture(scope="module")
+def swap(root, tmp_path_factory):
+    out = tmp_path_factory.mktemp("vcan-swap")
+    subprocess.run(["cargo", "build", "--release", "-q", "-p", "vcu", "-p", "hcu", "-p", "mcu", "-p", "plant", "-p", "runtime"],
+                   cwd=root, check=True)
+    r = subprocess.run([str(root / "scripts" / "vcan-run.sh"), str(root / "tests" / "vcan" / "swap.sh"), str(out)],
+                       cwd=root, capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr + r.stdout
+    return out
+
+
+def test_an_hcu_on_another_bus_bridged_with_cangw_takes_the_emulated_ones_place(root, swap):
+    """Issue 5: the HCU as a real unit would join, on its own interfaces bridged with cangw;
+    run.sh --without hcu runs the rest, in real time, and expects the HCU's frames from the bus."""
+    exits = (swap / "swap.exit").read_text().split("\n")
+    assert exits[0].split()[-1] == "0", (swap / "swap.stderr").read_text()
+    assert exits[1].split()[-1] == "0", "the HCU stopped cleanly"
+    assert "vcan0" in (swap / "cangw.txt").read_text() and "vcan3" in (swap / "cangw.txt").read_text()
+    run = swap / "swap"
+    plant = (run / "plant.stderr").read_text()
+    assert 'heard="HCU"' in plant and "every expected node heard" in plant, "the plant heard the HCU over the bridge"
+    assert not (run / "hcu.stderr").exists(), "run.sh started no HCU of its own"
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["stopped"] and summary["energy_balance_error"] < 0.005, summary
+    # The HCU's frames crossed the bridge: on vcan0/vcan1 in the run's bus log, decodable,
+    # and nothing foreign (the bridge adds no frames).
+    report = (run / "conformance.txt").read_text()
+    assert "FOREIGN" not in report and "MISSING" not in report, report
+    vehicle = cantools.database.load_file(str(root / "dbc" / "vehicle.dbc"))
+    hcu_ids = {m.frame_id for m in app_messages(vehicle) if "HCU" in m.senders}
+    seen = {f.arbitration_id for f in can.CanutilsLogReader(str(run / "bus.log")) if f.channel == "vcan0"}
+    assert hcu_ids <= seen
+    # What the control issue's targets say about this run is reported, not asserted: in the TCG
+    # guest real-time runs are not on time (README), with or without the bridge.
+    print("swap run:", {k: summary[k] for k in ["braking_distance_m", "recovery_rate", "stop_time_s", "max_decel_error_mps2"]},
+          summary["events"])

@@ -4,4 +4,3 @@
 set -u
 bash scripts/run.sh scenarios/integrated.toml --out out/run --bin bin > out/run.stdout 2> out/run.stderr
 echo "run.sh exit status $?" > out/run.exit
-# And without the HCU: the run goes on (the plant starts after its timeout) and says so.
