@@ -74,6 +74,11 @@ struct Args {
     /// same summary as `plant run`, bit for bit, as fast as the machine allows).
     #[arg(long, default_value_t = canio::Clock::Realtime)]
     clock: canio::Clock,
+    /// With --scenario, for a real HCU with its own hydraulic unit: brake the car with the
+    /// wheel pressures the HCU reports (HCU_WheelPressure) instead of the plant's hydraulic
+    /// model; they hold at the last report if it stops.
+    #[arg(long)]
+    external_hydraulics: bool,
     /// With --clock lockstep: continue without a node that has not finished a tick after
     /// this long (wall clock), s.
     #[arg(long, default_value_t = 2.0)]
@@ -427,6 +432,7 @@ fn run_on_bus(
     expect: &[dbc::NodeId],
     clock: canio::Clock,
     (start_timeout_s, answer_timeout_s): (f64, f64),
+    external_hydraulics: bool,
 ) -> ExitCode {
     let scenario = match load_scenario(path) {
         Ok(s) => s,
@@ -440,6 +446,14 @@ fn run_on_bus(
             path.display()
         );
         return ExitCode::from(2);
+    };
+    let world = if external_hydraulics {
+        tracing::info!(
+            "wheel pressures from the HCU's HCU_WheelPressure; the hydraulic model stands idle"
+        );
+        world.with_external_hydraulics(Instant::ZERO)
+    } else {
+        world
     };
     let out = out.unwrap_or_else(|| default_out(&scenario.name));
     let secs = |s: f64| runtime::Duration::from_micros((s * 1e6) as u64);
@@ -694,6 +708,9 @@ fn main() -> ExitCode {
             "brake",
             "params",
             "restbus",
+            "clock",
+            "answer_timeout",
+            "external_hydraulics",
         ] {
             if matches.value_source(id) == Some(clap::parser::ValueSource::CommandLine) {
                 eprintln!("error: --{} does not apply to `plant run`: a scenario file sets the run (see scenarios/)", id.replace('_', "-"));
@@ -712,6 +729,14 @@ fn main() -> ExitCode {
             iface: args.io_iface.clone(),
         },
     ];
+    if args.scenario.is_none() {
+        for id in ["clock", "answer_timeout", "external_hydraulics", "out"] {
+            if matches.value_source(id) == Some(clap::parser::ValueSource::CommandLine) {
+                eprintln!("error: --{} needs --scenario FILE", id.replace('_', "-"));
+                return ExitCode::from(2);
+            }
+        }
+    }
     if let Some(path) = &args.scenario {
         for id in [
             "speed_kmh",
@@ -746,6 +771,7 @@ fn main() -> ExitCode {
             &args.expect.0,
             args.clock,
             (args.start_timeout, args.answer_timeout),
+            args.external_hydraulics,
         );
     }
     if args.restbus {

@@ -194,6 +194,9 @@ pub struct World {
     valve_rear: Rx<HcuValveDriveRear>,
     inverter: Rx<McuInverterCmd>,
     cvt: Rx<VcuCvtCmd>,
+    /// With a real HCU and its own hydraulics: the wheel pressures it reports, and the
+    /// last valid ones, Pa (`None`: the plant's own hydraulic model brakes the car).
+    external: Option<(Rx<dbc::vehicle::HcuWheelPressure>, [f64; 4])>,
     bcu_tx: Tx<BcuStatus>,
     tcu_tx: Tx<TcuStatus>,
     pedal_tx: Tx<SnsPedal>,
@@ -260,6 +263,7 @@ impl World {
             valve_rear: Rx::new(start),
             inverter: Rx::new(start),
             cvt: Rx::new(start),
+            external: None,
             bcu_tx: Tx::new(start),
             tcu_tx: Tx::new(start),
             pedal_tx: Tx::new(start),
@@ -274,6 +278,21 @@ impl World {
             trace_every_us,
             trace_next_us: 0,
         }
+    }
+
+    /// For a real HCU with its own hydraulic unit: brake the car with the wheel pressures
+    /// the HCU reports in `HCU_WheelPressure` instead of the plant's hydraulic model (which
+    /// then stands idle). When the report times out, the last valid pressures hold: the
+    /// plant cannot know better. The I/O network is then not the HCU's (it has wires); the
+    /// plant's I/O frames carry the idle model.
+    pub fn with_external_hydraulics(mut self, start: Instant) -> World {
+        self.external = Some((Rx::new(start), [0.0; 4]));
+        self
+    }
+
+    /// True when the wheel pressures come from the HCU's reports.
+    pub fn external_hydraulics(&self) -> bool {
+        self.external.is_some()
     }
 
     /// The parameters.
@@ -371,6 +390,24 @@ impl World {
     fn chassis_step(&mut self) -> Result<(), NonFinite> {
         let t = self.t_us as f64 * 1e-6;
         let z = self.driver.z_at(t).max(0.0);
+        if let Some((rx, held)) = &mut self.external {
+            if let Some(p) = rx.get() {
+                *held = [
+                    p.pressure_fl_mpa * 1e6,
+                    p.pressure_fr_mpa * 1e6,
+                    p.pressure_rl_mpa * 1e6,
+                    p.pressure_rr_mpa * 1e6,
+                ];
+            }
+            let mean = *held;
+            self.car.step(self.chassis_us as f64 * 1e-6, &mean)?;
+            self.t_us += self.chassis_us;
+            if self.trace_every_us > 0 && self.t_us >= self.trace_next_us {
+                self.trace_next_us = self.t_us + self.trace_every_us;
+                self.record(z);
+            }
+            return Ok(());
+        }
         self.hu.set_pedal_force(self.pedal_force_for(z));
         let mut sum = [0.0; 4];
         for _ in 0..self.hydraulic_per_chassis {
@@ -401,7 +438,10 @@ impl World {
             distance_m: c.distance_m,
             accel_mps2: c.accel_mps2,
             z_demand: z,
-            wheel_pa: self.hu.wheel_pressures_pa(),
+            wheel_pa: match &self.external {
+                Some((_, held)) => *held,
+                None => self.hu.wheel_pressures_pa(),
+            },
             omega_radps: c.omega_radps,
             slip: c.slip,
             motor_nm: c.motor_torque_nm,
@@ -458,6 +498,18 @@ impl World {
                 }
                 Some(RxEvent::BecameValid) => {
                     tracing::info!(node = "PLANT", input = h.info().name, "command valid")
+                }
+                None => {}
+            }
+        }
+        if let Some((rx, _)) = &mut self.external {
+            match rx.update(now) {
+                Some(RxEvent::TimedOut { .. }) => tracing::warn!(
+                    node = "PLANT",
+                    "HCU_WheelPressure lost: the wheel pressures hold at the last report"
+                ),
+                Some(RxEvent::BecameValid) => {
+                    tracing::info!(node = "PLANT", "wheel pressures from HCU_WheelPressure")
                 }
                 None => {}
             }
@@ -608,7 +660,13 @@ impl Node for World {
                     || self.valve_rear.offer(now, frame)
                     || self.inverter.offer(now, frame)
             }
-            Network::Vehicle => self.cvt.offer(now, frame),
+            Network::Vehicle => {
+                self.cvt.offer(now, frame)
+                    || self
+                        .external
+                        .as_mut()
+                        .is_some_and(|(rx, _)| rx.offer(now, frame))
+            }
         };
         if taken {
             self.refresh(now);
