@@ -417,8 +417,8 @@ def test_scripted_faults_over_vcan(lockstep):
     # The conformance report sees the injected errors: the frozen counter and the corrupted CRCs.
     conf = (lockstep / "ls-integrated-faults" / "conformance.txt").read_text()
     row = lambda name: next(l.split() for l in conf.splitlines() if l.split()[:1] == [name])
-    assert int(row("MCU_Status")[5]) > 0, "counter errors on MCU_Status"
-    assert int(row("HCU_Status")[6]) > 0, "CRC errors on HCU_Status"
+    assert int(row("MCU_Status")[6]) > 0, "counter errors on MCU_Status"
+    assert int(row("HCU_Status")[7]) > 0, "CRC errors on HCU_Status"
     restart = (lockstep / "ls-integrated-faults" / "mcu.stderr").read_text()
     assert "fault: the node crashes" in restart and "fault: the node restarts" in restart
 
@@ -489,3 +489,23 @@ def test_an_hcu_on_another_bus_bridged_with_cangw_takes_the_emulated_ones_place(
     # guest real-time runs are not on time (README), with or without the bridge.
     print("swap run:", {k: summary[k] for k in ["braking_distance_m", "recovery_rate", "stop_time_s", "max_decel_error_mps2"]},
           summary["events"])
+
+
+@pytest.fixture(scope="module")
+def crash(root, tmp_path_factory):
+    out = tmp_path_factory.mktemp("vcan-crash")
+    subprocess.run(["cargo", "build", "--release", "-q", "-p", "vcu", "-p", "hcu", "-p", "mcu", "-p", "plant", "-p", "runtime"],
+                   cwd=root, check=True)
+    r = subprocess.run([str(root / "scripts" / "vcan-run.sh"), str(root / "tests" / "vcan" / "crash.sh"), str(out)],
+                       cwd=root, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr + r.stdout
+    return out
+
+
+def test_a_node_killed_under_run_sh_ends_it_clearly_with_no_leftovers(crash):
+    """Issue 5: killing a node's process ends scripts/run.sh with a clear message and no leftovers."""
+    status, left = (crash / "crash.exit").read_text().splitlines()
+    assert status.split()[-1] == "1", status
+    assert left == "left: 0", "no plant, ECU or candump process survives run.sh"
+    err = (crash / "crash.stderr").read_text()
+    assert re.search(r"run.sh: hcu exited with status 137 before the scenario ended; stopping \(its log: .*hcu.stderr\)", err), err

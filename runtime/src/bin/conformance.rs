@@ -3,7 +3,7 @@
 //!     conformance BUS.LOG [--map IFACE=NETWORK]... [--tolerance 0.05]
 //!
 //! Per network and message: frames, median period against `GenMsgCycleTime`,
-//! p99 of the period's deviation (jitter), E2E counter and CRC errors, DLC
+//! p50 and p99 of the period's deviation (jitter), E2E counter and CRC errors, DLC
 //! and value errors; frames with IDs the network's DBC does not define
 //! (foreign); messages of the DBC never seen (missing); the measured bus load.
 //! Interfaces map to networks by the DBCs' default interfaces (vcan0, vcan1)
@@ -235,8 +235,8 @@ fn main() -> ExitCode {
             );
         }
         println!(
-            "  {:<22} {:>6} {:>7} {:>9} {:>10} {:>5} {:>5} {:>5}  verdict",
-            "message", "frames", "cycle", "median", "p99 jitter", "ctr", "crc", "dlc"
+            "  {:<22} {:>6} {:>7} {:>9} {:>10} {:>10} {:>5} {:>5} {:>5}  verdict",
+            "message", "frames", "cycle", "median", "p50 jitter", "p99 jitter", "ctr", "crc", "dlc"
         );
         for m in info.messages {
             let m: &MessageInfo = m;
@@ -245,10 +245,11 @@ fn main() -> ExitCode {
             }
             let Some(s) = stats.get(&(net, m.name)) else {
                 println!(
-                    "  {:<22} {:>6} {:>5}ms {:>9} {:>10} {:>5} {:>5} {:>5}  MISSING (from {})",
+                    "  {:<22} {:>6} {:>5}ms {:>9} {:>10} {:>10} {:>5} {:>5} {:>5}  MISSING (from {})",
                     m.name,
                     0,
                     m.cycle_time_ms,
+                    "-",
                     "-",
                     "-",
                     "-",
@@ -268,6 +269,7 @@ fn main() -> ExitCode {
             let cycle = f64::from(m.cycle_time_ms);
             let mut dev: Vec<f64> = periods.iter_mut().map(|p| (*p - cycle).abs()).collect();
             let p99 = percentile(&mut dev, 0.99);
+            let p50 = percentile(&mut dev, 0.5);
             let period_ok = (median - cycle).abs() <= tolerance * cycle;
             let ok = period_ok
                 && s.crc_errors == 0
@@ -278,11 +280,12 @@ fn main() -> ExitCode {
                 problems += 1;
             }
             println!(
-                "  {:<22} {:>6} {:>5}ms {:>7.2}ms {:>8.2}ms {:>5} {:>5} {:>5}  {}",
+                "  {:<22} {:>6} {:>5}ms {:>7.2}ms {:>8.2}ms {:>8.2}ms {:>5} {:>5} {:>5}  {}",
                 m.name,
                 s.times_us.len(),
                 m.cycle_time_ms,
                 median,
+                p50,
                 p99,
                 s.counter_errors,
                 s.crc_errors,

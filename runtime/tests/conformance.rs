@@ -1,0 +1,129 @@
+//! The conformance report on logs with known content: a restbus of every node
+//! (every message at its period, valid E2E) passes; a corrupted CRC, a missing
+//! message and a foreign ID are each reported and make the exit status 1.
+
+use std::process::Command;
+
+use dbc::{Network, NodeId};
+use runtime::{Instant, MemoryBus, Node, Restbus};
+
+fn restbus_log(ms: u64, nodes: &[NodeId]) -> String {
+    let mut all = Restbus::new(Instant::ZERO, nodes);
+    let buf = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    struct W(std::sync::Arc<std::sync::Mutex<Vec<u8>>>);
+    impl std::io::Write for W {
+        fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+            self.0
+                .lock()
+                .map_err(|_| std::io::Error::other("poisoned"))?
+                .extend_from_slice(b);
+            Ok(b.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+    let mut bus = MemoryBus::new();
+    bus.record_to(Box::new(W(buf.clone())));
+    let mut nodes: [&mut dyn Node; 1] = [&mut all];
+    bus.run_until(&mut nodes, Instant::from_millis(ms))
+        .expect("runs");
+    bus.finish().expect("flush");
+    let text = String::from_utf8(buf.lock().expect("lock").clone()).expect("utf8");
+    text
+}
+
+fn conformance(log: &str, tag: &str) -> (Option<i32>, String) {
+    let dir = std::env::temp_dir().join(format!("ehb-conf-{}-{tag}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("tmp");
+    let f = dir.join("bus.log");
+    std::fs::write(&f, log).expect("write");
+    let out = Command::new(env!("CARGO_BIN_EXE_conformance"))
+        .arg(&f)
+        .output()
+        .expect("runs");
+    let _ = std::fs::remove_dir_all(&dir);
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+    )
+}
+
+const ALL: &[NodeId] = &[
+    NodeId::Vcu,
+    NodeId::Hcu,
+    NodeId::Mcu,
+    NodeId::Bcu,
+    NodeId::Tcu,
+    NodeId::Sns,
+    NodeId::Hu,
+    NodeId::Wss,
+    NodeId::Inv,
+];
+
+#[test]
+fn a_restbus_of_every_node_conforms() {
+    let log = restbus_log(2000, ALL);
+    let (code, report) = conformance(&log, "ok");
+    assert_eq!(code, Some(0), "{report}");
+    assert!(
+        report.trim_end().ends_with("conformance: 0 problems"),
+        "{report}"
+    );
+    // A real-time log: the lockstep clock's messages are not expected.
+    assert!(!report.contains("SIM_Sync"), "{report}");
+    let row = report
+        .lines()
+        .find(|l| l.trim_start().starts_with("VCU_BrakeCmd"))
+        .expect("row");
+    assert!(
+        row.contains("10.00ms") && row.trim_end().ends_with("ok"),
+        "{row}"
+    );
+}
+
+#[test]
+fn corrupt_missing_and_foreign_frames_are_reported() {
+    let log = restbus_log(1000, ALL);
+    // Flip the CRC byte of the 10th VCU_BrakeCmd frame.
+    let id = format!(
+        "{:03X}#",
+        <dbc::vehicle::VcuBrakeCmd as dbc::CanMessage>::INFO.id
+    );
+    let mut n = 0;
+    let bad: Vec<String> = log
+        .lines()
+        .map(|l| {
+            if l.contains(&format!(" {id}")) {
+                n += 1;
+                if n == 10 {
+                    let (head, data) = l.split_once('#').expect("frame");
+                    let crc = u8::from_str_radix(&data[..2], 16).expect("hex") ^ 0xFF;
+                    return format!("{head}#{crc:02X}{}", &data[2..]);
+                }
+            }
+            l.to_string()
+        })
+        .collect();
+    let (code, report) = conformance(&(bad.join("\n") + "\n"), "crc");
+    assert_eq!(code, Some(1));
+    let row = report
+        .lines()
+        .find(|l| l.trim_start().starts_with("VCU_BrakeCmd"))
+        .expect("row");
+    assert!(row.contains("E2E/DLC/value errors"), "{row}");
+    // Without the MCU: its messages are missing.
+    let no_mcu: Vec<NodeId> = ALL.iter().copied().filter(|n| *n != NodeId::Mcu).collect();
+    let (code, report) = conformance(&restbus_log(1000, &no_mcu), "missing");
+    assert_eq!(code, Some(1));
+    assert!(
+        report.contains("MCU_Status") && report.contains("MISSING (from MCU)"),
+        "{report}"
+    );
+    // A foreign ID on the vehicle network.
+    let iface = Network::Vehicle.info().default_interface;
+    let foreign = format!("{log}(1.000000) {iface} 7AB#00\n");
+    let (code, report) = conformance(&foreign, "foreign");
+    assert_eq!(code, Some(1));
+    assert!(report.contains("FOREIGN: 1 frames on vcan0"), "{report}");
+}
