@@ -183,6 +183,7 @@ pub async fn run_until<N: Node + ?Sized>(
             biased;
             () = &mut shutdown => {
                 tracing::info!(node = node.id().name(), received = stats.received, sent = stats.sent, dropped = stats.send_dropped, "stopping");
+                report_inputs(node);
                 return Ok(stats);
             }
             ((network, iface, r), _, _) = recv => {
@@ -239,8 +240,27 @@ pub async fn run_until<N: Node + ?Sized>(
                 dropped = stats.send_dropped,
                 "done"
             );
+            report_inputs(node);
             return Ok(stats);
         }
+    }
+}
+
+/// Log, once at the end, what each received message went through: frames accepted,
+/// accepted after a counter gap (frames lost on the way or in a full receive queue),
+/// rejected, and timeouts.
+fn report_inputs<N: Node + ?Sized>(node: &mut N) {
+    let name = node.id().name();
+    for (input, c) in node.input_counters() {
+        tracing::info!(
+            node = name,
+            input,
+            accepted = c.accepted,
+            after_gap = c.after_gap,
+            rejected = c.rejected(),
+            timeouts = c.timeouts,
+            "input counts"
+        );
     }
 }
 

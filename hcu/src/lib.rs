@@ -522,6 +522,13 @@ impl Node for Hcu {
             .min(self.pressure_tx.poll_at())
             .min(self.wheel_speed_tx.poll_at())
     }
+
+    fn input_counters(&mut self) -> Vec<(&'static str, runtime::RxCounters)> {
+        self.inputs()
+            .iter()
+            .map(|h| (h.info().name, *h.counters()))
+            .collect()
+    }
 }
 
 #[cfg(test)]

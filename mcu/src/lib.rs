@@ -264,4 +264,11 @@ impl Node for Mcu {
             .min(self.regen_tx.poll_at())
             .min(self.speed_tx.poll_at())
     }
+
+    fn input_counters(&mut self) -> Vec<(&'static str, runtime::RxCounters)> {
+        self.inputs()
+            .iter()
+            .map(|h| (h.info().name, *h.counters()))
+            .collect()
+    }
 }

@@ -479,6 +479,10 @@ impl Node for Faulty {
     fn transmits(&self, message: &MessageInfo) -> bool {
         self.inner.transmits(message)
     }
+
+    fn input_counters(&mut self) -> Vec<(&'static str, crate::health::RxCounters)> {
+        self.inner.input_counters()
+    }
 }
 
 /// A bad `[[fault]]` entry: where and why.

@@ -78,6 +78,12 @@ pub trait Node {
     fn transmits(&self, message: &MessageInfo) -> bool {
         message.transmitter == self.id()
     }
+
+    /// Each received message's counts (accepted, lost before an accepted frame,
+    /// rejected, timeouts), for the driver's report when the node stops.
+    fn input_counters(&mut self) -> Vec<(&'static str, crate::health::RxCounters)> {
+        Vec::new()
+    }
 }
 
 impl<N: Node + ?Sized> Node for Box<N> {
@@ -98,5 +104,8 @@ impl<N: Node + ?Sized> Node for Box<N> {
     }
     fn transmits(&self, message: &MessageInfo) -> bool {
         (**self).transmits(message)
+    }
+    fn input_counters(&mut self) -> Vec<(&'static str, crate::health::RxCounters)> {
+        (**self).input_counters()
     }
 }

@@ -275,6 +275,17 @@ def test_a_cangen_flood_does_not_stop_control(root, flood):
     print(f"VCU_Status.RxRejectCount after the flood: {rejects[-1:]}, expected about {expected:.0f}")
     # Half to one and a half times: binomial noise is about sqrt(expected), ±7 % at 200.
     assert rejects and 0.5 * expected <= rejects[-1] <= 1.5 * expected, rejects[-5:]
+    # Drops on the receive side are counted too: at its stop the VCU reports per input the
+    # frames accepted and those accepted after a counter gap (frames lost on the way or in
+    # its full receive queue), one line per input it has.
+    counts = re.findall(r'input counts node="VCU" input="(\w+)" accepted=(\d+) after_gap=(\d+) rejected=(\d+)', text)
+    received = {m.name for m in app_messages(db) if "VCU" in m.receivers and "VCU" not in m.senders}
+    # Every input the VCU reads (all the DBC gives it but the informational, unprotected
+    # MCU_MotorSpeed, which no emulated ECU reads: README), once.
+    assert {c[0] for c in counts} == received - {"MCU_MotorSpeed"} and len(counts) == len(received) - 1, counts
+    gaps = sum(int(c[2]) for c in counts)
+    print(f"VCU at its stop: {sum(int(c[1]) for c in counts)} input frames accepted, {gaps} after a gap (lost before them), "
+          f"{sum(int(c[3]) for c in counts)} rejected")
 
 
 @pytest.fixture(scope="module")
@@ -451,6 +462,13 @@ def test_lockstep_speed_against_in_process(lockstep):
     total_ip = sum(r[2] for r in rows)
     total_ls = sum(r[3] for r in rows)
     print(f"all five: in-process {total_ip:.2f} s, lockstep {total_ls:.2f} s: {total_ls / total_ip:.1f}x")
+    # The same integrated run without candump and run.sh: the lockstep clock's own cost.
+    bare = re.search(r'lockstep: done ticks=(\d+) wall_s="([0-9.]+)" ticks_per_s="(\d+)"', (lockstep / "bare.stderr").read_text())
+    assert bare, "the bare lockstep run finished"
+    assert (lockstep / "bare" / "summary.json").read_text() == (lockstep / "ip-integrated" / "summary.json").read_text()
+    t_ip = next(r[2] for r in rows if r[0] == "integrated")
+    print(f"integrated without recording: {bare.group(1)} ticks in {float(bare.group(2)):.3f} s "
+          f"({bare.group(3)} ticks/s, {float(bare.group(2)) / t_ip:.1f}x in-process)")
 
 
 @pytest.fixture(scope="module")

@@ -12,3 +12,9 @@ for s in variable-strength constant-strength conventional abs integrated \
   bash scripts/run.sh scenarios/$s.toml --out out/ls-$(basename $s) --clock lockstep --bin bin > out/ls-$(basename $s).stdout 2> out/ls-$(basename $s).stderr
   echo "ls $(basename $s) $?" >> out/lockstep.exit
 done
+# The speed benchmark without recording: the four processes alone (no candump,
+# no run.sh), the integrated scenario on the lockstep clock.
+for n in vcu hcu mcu; do bin/$n --clock lockstep 2> out/bare-$n.stderr & done
+bin/plant --scenario scenarios/integrated.toml --clock lockstep --out out/bare > out/bare.stdout 2> out/bare.stderr
+echo "bare $?" >> out/lockstep.exit
+wait

@@ -556,4 +556,12 @@ impl Node for Vcu {
             .min(self.cvt_tx.poll_at())
             .min(self.status_tx.poll_at())
     }
+
+    fn input_counters(&mut self) -> Vec<(&'static str, runtime::RxCounters)> {
+        self.rx
+            .all()
+            .iter()
+            .map(|h| (h.info().name, *h.counters()))
+            .collect()
+    }
 }
