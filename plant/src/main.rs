@@ -18,6 +18,8 @@ Examples:
   plant --mu 0.15 --speed-kmh 70                      on a slippery road
   plant --params my-car.toml                          override any parameter (see plant/src/*/params.rs)
   plant --restbus                                     only the DBC start values, no physics
+  plant faults                                        the fault table: five scenarios x ten faults
+  plant --scenario scenarios/abs.toml --clock lockstep   the time master of a lockstep run (scripts/run.sh)
 
 Sends BCU_Status, TCU_Status, SNS_Pedal, SNS_Speed (vehicle network) and HU_WheelPressure,
 WSS_WheelSpeed, HU_Status, INV_Status, INV_Speed (I/O network) at their DBC cycle times;
