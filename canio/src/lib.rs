@@ -525,23 +525,7 @@ pub fn block_on_lockstep_until<L: Lockstep + ?Sized>(
     attach: &[Attach],
     done: impl Fn(&L) -> bool,
 ) -> std::process::ExitCode {
-    let rt = match tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-    {
-        Ok(rt) => rt,
-        Err(e) => {
-            tracing::error!("cannot start the async runtime: {e}");
-            return std::process::ExitCode::from(1);
-        }
-    };
-    match rt.block_on(run_lockstep(l, attach, shutdown_signal(), done)) {
-        Ok(_) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e}");
-            std::process::ExitCode::from(1)
-        }
-    }
+    block_on(run_lockstep(l, attach, shutdown_signal(), done))
 }
 
 /// Run a node until SIGINT/SIGTERM or until `done(node)`; the exit code as [`main_loop`]'s.
@@ -550,6 +534,12 @@ pub fn main_loop_until<N: Node + ?Sized>(
     attach: &[Attach],
     done: impl Fn(&N) -> bool,
 ) -> std::process::ExitCode {
+    block_on(run_until(node, attach, shutdown_signal(), done))
+}
+
+/// Run a driver future on a single-threaded runtime: exit 0 when it ends well, 1 (and
+/// one sentence on stderr) when an interface failed or the runtime cannot start.
+fn block_on<T>(fut: impl Future<Output = Result<T, CanioError>>) -> std::process::ExitCode {
     let rt = match tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
@@ -560,7 +550,7 @@ pub fn main_loop_until<N: Node + ?Sized>(
             return std::process::ExitCode::from(1);
         }
     };
-    match rt.block_on(run_until(node, attach, shutdown_signal(), done)) {
+    match rt.block_on(fut) {
         Ok(_) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
@@ -638,21 +628,5 @@ pub fn init_logging(verbose: u8, quiet: bool) {
 /// Returns the process exit code: 0 after a clean stop, 1 when an interface
 /// failed (the error is logged as one sentence).
 pub fn main_loop<N: Node + ?Sized>(node: &mut N, attach: &[Attach]) -> std::process::ExitCode {
-    let rt = match tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-    {
-        Ok(rt) => rt,
-        Err(e) => {
-            tracing::error!("cannot start the async runtime: {e}");
-            return std::process::ExitCode::from(1);
-        }
-    };
-    match rt.block_on(run(node, attach, shutdown_signal())) {
-        Ok(_) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e}");
-            std::process::ExitCode::from(1)
-        }
-    }
+    block_on(run(node, attach, shutdown_signal()))
 }

@@ -404,7 +404,7 @@ fn run_scenario(path: &std::path::Path, out: Option<std::path::PathBuf>) -> Exit
         Err(code) => return code,
     };
     let out = out.unwrap_or_else(|| default_out(&scenario.name));
-    let log = LogBuffer::default();
+    let log = runtime::candump::MemoryLog::new();
     let t0 = std::time::Instant::now();
     let output = match plant::scenario::run_logged(&scenario, Box::new(log.clone())) {
         Ok(r) => r,
@@ -511,32 +511,6 @@ fn run_on_bus(
     let ecu = node.take_ecu();
     let output = plant::scenario::summarize(&scenario, node.world_mut(), ecu);
     write_outputs(&scenario, &output, &out, Vec::new())
-}
-
-/// The in-process run's `candump -L` log, kept in memory until the outputs are written.
-#[derive(Clone, Default)]
-struct LogBuffer(std::sync::Arc<std::sync::Mutex<Vec<u8>>>);
-
-impl LogBuffer {
-    fn take(&self) -> Vec<u8> {
-        self.0
-            .lock()
-            .map(|mut b| std::mem::take(&mut *b))
-            .unwrap_or_default()
-    }
-}
-
-impl std::io::Write for LogBuffer {
-    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
-        self.0
-            .lock()
-            .map_err(|_| std::io::Error::other("poisoned"))?
-            .extend_from_slice(b);
-        Ok(b.len())
-    }
-    fn flush(&mut self) -> std::io::Result<()> {
-        Ok(())
-    }
 }
 
 fn write_outputs(

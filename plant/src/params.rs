@@ -161,34 +161,8 @@ macro_rules! params {
 }
 pub(crate) use params;
 
-/// A parameter file that cannot be used.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ParamError {
-    /// File name as given.
-    pub file: String,
-    /// 1-based line (0 when unknown).
-    pub line: usize,
-    /// Dotted key, e.g. `outlet_valve.seat_diameter_m` (empty for syntax errors).
-    pub field: String,
-    /// What is wrong, one sentence.
-    pub reason: String,
-}
-
-impl fmt::Display for ParamError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        if self.field.is_empty() {
-            write!(f, "{}:{}: {}", self.file, self.line, self.reason)
-        } else {
-            write!(
-                f,
-                "{}:{}: {}: {}",
-                self.file, self.line, self.field, self.reason
-            )
-        }
-    }
-}
-
-impl std::error::Error for ParamError {}
+/// A parameter file that cannot be used (file, line, field, reason).
+pub use runtime::toml_read::FileError as ParamError;
 
 /// Unit suffixes a field name may end in, to tell a wrong unit from a typo.
 const UNIT_SUFFIXES: &[&str] = &[
@@ -253,13 +227,7 @@ fn split_unit(name: &str) -> (&str, &str) {
     best
 }
 
-fn line_of(text: &str, offset: usize) -> usize {
-    text[..offset.min(text.len())]
-        .bytes()
-        .filter(|&b| b == b'\n')
-        .count()
-        + 1
-}
+use runtime::toml_read::line_of;
 
 fn number(v: &toml::de::DeValue<'_>) -> Result<f64, String> {
     let parse = |s: &str, radix: u32| -> Result<f64, String> {
@@ -303,20 +271,7 @@ pub fn apply_toml(
 }
 
 /// Parse a TOML text, or say where it is broken.
-pub fn parse<'i>(
-    text: &'i str,
-    file: &str,
-) -> Result<toml::Spanned<toml::de::DeTable<'i>>, ParamError> {
-    toml::de::DeTable::parse(text).map_err(|e| {
-        let line = e.span().map_or(0, |s| line_of(text, s.start));
-        ParamError {
-            file: file.to_string(),
-            line,
-            field: String::new(),
-            reason: e.message().trim().to_string(),
-        }
-    })
-}
+pub use runtime::toml_read::parse;
 
 /// 1-based line of a byte offset.
 pub fn line_at(text: &str, offset: usize) -> usize {

@@ -16,12 +16,13 @@ use serde::Serialize;
 use toml::de::{DeTable, DeValue};
 
 use crate::bench::{BenchConfig, Signal};
-use crate::params::{line_at, ParamError};
+use crate::params::ParamError;
 use crate::vehicle::{Initial, Road};
 use crate::world::{Driver, PlantParams, World};
 use dbc::NodeId;
 use runtime::fault::Fault;
 use runtime::membus::MemoryBus;
+use runtime::toml_read::{as_number, Reader};
 use runtime::Instant;
 
 /// What the scenario runs.
@@ -44,6 +45,15 @@ pub enum Kind {
     Bench(Box<BenchConfig>),
 }
 
+/// The five scenarios of paper §5, by file stem in `scenarios/`.
+pub const PAPER_SCENARIOS: [&str; 5] = [
+    "variable-strength",
+    "constant-strength",
+    "conventional",
+    "abs",
+    "integrated",
+];
+
 /// A scenario.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Scenario {
@@ -61,121 +71,11 @@ pub struct Scenario {
     pub seed: u64,
 }
 
-/// Reads fields out of a TOML document, with file/line/field errors.
-struct Reader<'a, 'i> {
-    text: &'a str,
-    file: &'a str,
-    _t: core::marker::PhantomData<&'i ()>,
-}
-
-impl<'a, 'i> Reader<'a, 'i> {
-    fn err(&self, offset: usize, field: &str, reason: impl Into<String>) -> ParamError {
-        ParamError {
-            file: self.file.to_string(),
-            line: line_at(self.text, offset),
-            field: field.to_string(),
-            reason: reason.into(),
-        }
-    }
-
-    fn check_keys(
-        &self,
-        t: &DeTable<'i>,
-        allowed: &[&str],
-        prefix: &str,
-    ) -> Result<(), ParamError> {
-        for (k, _) in t {
-            let name = k.get_ref().as_ref();
-            if !allowed.contains(&name) {
-                return Err(self.err(
-                    k.span().start,
-                    &format!("{prefix}{name}"),
-                    format!("unknown key; expected one of {}", allowed.join(", ")),
-                ));
-            }
-        }
-        Ok(())
-    }
-
-    fn table<'t>(
-        &self,
-        t: &'t DeTable<'i>,
-        key: &str,
-    ) -> Result<Option<&'t DeTable<'i>>, ParamError> {
-        match t.get(key) {
-            None => Ok(None),
-            Some(v) => v
-                .get_ref()
-                .as_table()
-                .map(Some)
-                .ok_or_else(|| self.err(v.span().start, key, "must be a table")),
-        }
-    }
-
-    fn number(
-        &self,
-        t: &DeTable<'i>,
-        key: &str,
-        path: &str,
-    ) -> Result<Option<(f64, usize)>, ParamError> {
-        let Some(v) = t.get(key) else { return Ok(None) };
-        let off = v.span().start;
-        let x = as_number(v.get_ref()).ok_or_else(|| self.err(off, path, "expected a number"))?;
-        if !x.is_finite() {
-            return Err(self.err(off, path, format!("{x} is not a finite number")));
-        }
-        Ok(Some((x, off)))
-    }
-
-    fn string(&self, t: &DeTable<'i>, key: &str, path: &str) -> Result<Option<String>, ParamError> {
-        let Some(v) = t.get(key) else { return Ok(None) };
-        v.get_ref()
-            .as_str()
-            .map(|s| Some(s.to_string()))
-            .ok_or_else(|| self.err(v.span().start, path, "expected a string"))
-    }
-
-    fn in_range(
-        &self,
-        v: Option<(f64, usize)>,
-        path: &str,
-        lo: f64,
-        hi: f64,
-        default: f64,
-    ) -> Result<f64, ParamError> {
-        match v {
-            None => Ok(default),
-            Some((x, off)) if x >= lo && x <= hi => {
-                let _ = off;
-                Ok(x)
-            }
-            Some((x, off)) => Err(self.err(off, path, format!("{x} is outside [{lo}, {hi}]"))),
-        }
-    }
-}
-
-fn as_number(v: &DeValue<'_>) -> Option<f64> {
-    match v {
-        DeValue::Float(f) => f.as_str().replace('_', "").parse().ok(),
-        DeValue::Integer(i) if i.radix() == 10 => i
-            .as_str()
-            .replace('_', "")
-            .parse::<i64>()
-            .ok()
-            .map(|x| x as f64),
-        _ => None,
-    }
-}
-
 impl Scenario {
     /// Parse a scenario from its TOML text; `file` names it in errors.
     pub fn parse(text: &str, file: &str) -> Result<Scenario, ParamError> {
         let doc = crate::params::parse(text, file)?;
-        let r = Reader {
-            text,
-            file,
-            _t: core::marker::PhantomData,
-        };
+        let r = Reader { text, file };
         let d = doc.get_ref();
         r.check_keys(
             d,
@@ -360,12 +260,7 @@ impl Scenario {
             }
         };
         // `[[fault]]` and `run.seed`: the ECU binaries read them with the same parser.
-        let plan = runtime::fault::parse(text, file).map_err(|e| ParamError {
-            file: e.file,
-            line: e.line,
-            field: e.field,
-            reason: e.reason,
-        })?;
+        let plan = runtime::fault::parse(text, file)?;
         Ok(Scenario {
             name,
             description,
@@ -377,7 +272,7 @@ impl Scenario {
     }
 }
 
-fn parse_bench(r: &Reader<'_, '_>, b: &DeTable<'_>) -> Result<BenchConfig, ParamError> {
+fn parse_bench(r: &Reader<'_>, b: &DeTable<'_>) -> Result<BenchConfig, ParamError> {
     r.check_keys(
         b,
         &[

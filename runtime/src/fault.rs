@@ -13,8 +13,9 @@
 
 use std::collections::VecDeque;
 
+use crate::toml_read::Reader;
 use dbc::{E2eRole, Frame, MessageInfo, Network, NodeId, SignalInfo};
-use toml::de::{DeTable, DeValue};
+use toml::de::DeValue;
 
 use crate::lockstep::tick_period;
 use crate::node::{Node, Outbox};
@@ -486,29 +487,7 @@ impl Node for Faulty {
 }
 
 /// A bad `[[fault]]` entry: where and why.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct FaultFileError {
-    /// The file.
-    pub file: String,
-    /// 1-based line (0: the file as a whole).
-    pub line: usize,
-    /// The field, e.g. `fault[0].at_s`.
-    pub field: String,
-    /// What is wrong.
-    pub reason: String,
-}
-
-impl core::fmt::Display for FaultFileError {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        write!(
-            f,
-            "{}:{}: {}: {}",
-            self.file, self.line, self.field, self.reason
-        )
-    }
-}
-
-impl std::error::Error for FaultFileError {}
+pub type FaultFileError = crate::toml_read::FileError;
 
 /// The faults of a scenario file and the seed of their random choices.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -522,12 +501,7 @@ pub struct FaultPlan {
 /// Read the `[[fault]]` entries and `run.seed` of a scenario file (the rest of the
 /// file is the plant's to check): what an ECU binary's `--faults FILE` takes.
 pub fn parse(text: &str, file: &str) -> Result<FaultPlan, FaultFileError> {
-    let doc = toml::de::DeTable::parse(text).map_err(|e| FaultFileError {
-        file: file.to_string(),
-        line: e.span().map_or(0, |s| line_of(text, s.start)),
-        field: String::new(),
-        reason: e.message().trim().to_string(),
-    })?;
+    let doc = crate::toml_read::parse(text, file)?;
     let r = Reader { text, file };
     let d = doc.get_ref();
     let mut plan = FaultPlan::default();
@@ -544,102 +518,6 @@ pub fn parse(text: &str, file: &str) -> Result<FaultPlan, FaultFileError> {
         )? as u64;
     }
     Ok(plan)
-}
-
-fn line_of(text: &str, offset: usize) -> usize {
-    text[..offset.min(text.len())]
-        .bytes()
-        .filter(|&b| b == b'\n')
-        .count()
-        + 1
-}
-
-struct Reader<'a> {
-    text: &'a str,
-    file: &'a str,
-}
-
-impl Reader<'_> {
-    fn err(&self, offset: usize, field: &str, reason: impl Into<String>) -> FaultFileError {
-        FaultFileError {
-            file: self.file.to_string(),
-            line: line_of(self.text, offset),
-            field: field.to_string(),
-            reason: reason.into(),
-        }
-    }
-
-    fn check_keys(
-        &self,
-        t: &DeTable<'_>,
-        allowed: &[&str],
-        prefix: &str,
-    ) -> Result<(), FaultFileError> {
-        for (k, _) in t {
-            let name = k.get_ref().as_ref();
-            if !allowed.contains(&name) {
-                return Err(self.err(
-                    k.span().start,
-                    &format!("{prefix}{name}"),
-                    format!("unknown key; expected one of {}", allowed.join(", ")),
-                ));
-            }
-        }
-        Ok(())
-    }
-
-    fn number(
-        &self,
-        t: &DeTable<'_>,
-        key: &str,
-        path: &str,
-    ) -> Result<Option<(f64, usize)>, FaultFileError> {
-        let Some(v) = t.get(key) else { return Ok(None) };
-        let off = v.span().start;
-        let x = match v.get_ref() {
-            DeValue::Float(f) => f.as_str().replace('_', "").parse::<f64>().ok(),
-            DeValue::Integer(i) if i.radix() == 10 => i
-                .as_str()
-                .replace('_', "")
-                .parse::<i64>()
-                .ok()
-                .map(|x| x as f64),
-            _ => None,
-        }
-        .ok_or_else(|| self.err(off, path, "expected a number"))?;
-        if !x.is_finite() {
-            return Err(self.err(off, path, format!("{x} is not a finite number")));
-        }
-        Ok(Some((x, off)))
-    }
-
-    fn string(
-        &self,
-        t: &DeTable<'_>,
-        key: &str,
-        path: &str,
-    ) -> Result<Option<String>, FaultFileError> {
-        let Some(v) = t.get(key) else { return Ok(None) };
-        v.get_ref()
-            .as_str()
-            .map(|s| Some(s.to_string()))
-            .ok_or_else(|| self.err(v.span().start, path, "expected a string"))
-    }
-
-    fn in_range(
-        &self,
-        v: Option<(f64, usize)>,
-        path: &str,
-        lo: f64,
-        hi: f64,
-        default: f64,
-    ) -> Result<f64, FaultFileError> {
-        match v {
-            None => Ok(default),
-            Some((x, _)) if x >= lo && x <= hi => Ok(x),
-            Some((x, off)) => Err(self.err(off, path, format!("{x} is outside [{lo}, {hi}]"))),
-        }
-    }
 }
 
 /// Seconds as a whole number of lockstep ticks (5 ms), or why not.

@@ -15,6 +15,7 @@
 //! - [`membus`]: many nodes on virtual time in one process.
 //! - [`fault`]: scripted faults on an ECU's output ([`fault::Faulty`]).
 //! - [`lockstep`]: the same virtual time across processes on a real bus.
+//! - [`toml_read`]: TOML files with file/line/field errors.
 //! - [`candump`]: the `candump -L` log format, written and read.
 
 pub mod candump;
@@ -26,6 +27,7 @@ pub mod membus;
 pub mod node;
 pub mod restbus;
 pub mod time;
+pub mod toml_read;
 
 pub use cyclic::{Ticker, Tx};
 pub use health::{Rx, RxCounters, RxEvent, Validity};

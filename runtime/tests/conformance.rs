@@ -9,28 +9,14 @@ use runtime::{Instant, MemoryBus, Node, Restbus};
 
 fn restbus_log(ms: u64, nodes: &[NodeId]) -> String {
     let mut all = Restbus::new(Instant::ZERO, nodes);
-    let buf = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
-    struct W(std::sync::Arc<std::sync::Mutex<Vec<u8>>>);
-    impl std::io::Write for W {
-        fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
-            self.0
-                .lock()
-                .map_err(|_| std::io::Error::other("poisoned"))?
-                .extend_from_slice(b);
-            Ok(b.len())
-        }
-        fn flush(&mut self) -> std::io::Result<()> {
-            Ok(())
-        }
-    }
+    let log = runtime::candump::MemoryLog::new();
     let mut bus = MemoryBus::new();
-    bus.record_to(Box::new(W(buf.clone())));
+    bus.record_to(Box::new(log.clone()));
     let mut nodes: [&mut dyn Node; 1] = [&mut all];
     bus.run_until(&mut nodes, Instant::from_millis(ms))
         .expect("runs");
     bus.finish().expect("flush");
-    let text = String::from_utf8(buf.lock().expect("lock").clone()).expect("utf8");
-    text
+    log.text()
 }
 
 fn conformance(log: &str, tag: &str) -> (Option<i32>, String) {
@@ -49,21 +35,18 @@ fn conformance(log: &str, tag: &str) -> (Option<i32>, String) {
     )
 }
 
-const ALL: &[NodeId] = &[
-    NodeId::Vcu,
-    NodeId::Hcu,
-    NodeId::Mcu,
-    NodeId::Bcu,
-    NodeId::Tcu,
-    NodeId::Sns,
-    NodeId::Hu,
-    NodeId::Wss,
-    NodeId::Inv,
-];
+/// Every DBC node but the lockstep clock's.
+fn all() -> Vec<NodeId> {
+    NodeId::ALL
+        .iter()
+        .copied()
+        .filter(|n| *n != NodeId::Sim)
+        .collect()
+}
 
 #[test]
 fn a_restbus_of_every_node_conforms() {
-    let log = restbus_log(2000, ALL);
+    let log = restbus_log(2000, &all());
     let (code, report) = conformance(&log, "ok");
     assert_eq!(code, Some(0), "{report}");
     assert!(
@@ -84,7 +67,7 @@ fn a_restbus_of_every_node_conforms() {
 
 #[test]
 fn corrupt_missing_and_foreign_frames_are_reported() {
-    let log = restbus_log(1000, ALL);
+    let log = restbus_log(1000, &all());
     // Flip the CRC byte of the 10th VCU_BrakeCmd frame.
     let id = format!(
         "{:03X}#",
@@ -113,7 +96,7 @@ fn corrupt_missing_and_foreign_frames_are_reported() {
         .expect("row");
     assert!(row.contains("E2E/DLC/value errors"), "{row}");
     // Without the MCU: its messages are missing.
-    let no_mcu: Vec<NodeId> = ALL.iter().copied().filter(|n| *n != NodeId::Mcu).collect();
+    let no_mcu: Vec<NodeId> = all().into_iter().filter(|n| *n != NodeId::Mcu).collect();
     let (code, report) = conformance(&restbus_log(1000, &no_mcu), "missing");
     assert_eq!(code, Some(1));
     assert!(

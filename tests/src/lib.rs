@@ -47,29 +47,24 @@ impl Node for Probe {
     }
 }
 
-/// A `Write` into a shared buffer (a bus log to read after the run).
-#[derive(Clone, Debug, Default)]
-pub struct Shared(pub std::sync::Arc<std::sync::Mutex<Vec<u8>>>);
+/// A bus log to read after the run.
+pub use runtime::candump::MemoryLog as Shared;
 
-impl Shared {
-    /// Everything written so far, as text.
-    pub fn text(&self) -> String {
-        self.0
-            .lock()
-            .map(|b| String::from_utf8_lossy(&b).into_owned())
-            .unwrap_or_default()
-    }
-}
+/// xorshift64*, seeded: random but reproducible test input.
+#[derive(Clone, Debug)]
+pub struct Rng(pub u64);
 
-impl std::io::Write for Shared {
-    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
-        self.0
-            .lock()
-            .map_err(|_| std::io::Error::other("poisoned"))?
-            .extend_from_slice(b);
-        Ok(b.len())
+impl Rng {
+    /// The next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
     }
-    fn flush(&mut self) -> std::io::Result<()> {
-        Ok(())
+
+    /// A number in `0..n` (0 when `n` is 0).
+    pub fn below(&mut self, n: usize) -> usize {
+        (self.next_u64() % n.max(1) as u64) as usize
     }
 }

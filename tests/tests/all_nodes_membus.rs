@@ -6,10 +6,7 @@ use runtime::membus::MemoryBus;
 use runtime::Instant;
 use system_tests::{Probe, Shared};
 
-fn run(
-    ms: u64,
-    record: Option<std::sync::Arc<std::sync::Mutex<Vec<u8>>>>,
-) -> (Probe, runtime::membus::BusStats, vcu::Vcu) {
+fn run(ms: u64, record: Option<Shared>) -> (Probe, runtime::membus::BusStats, vcu::Vcu) {
     let mut vcu = vcu::Vcu::new(Instant::ZERO);
     let mut hcu = hcu::Hcu::new(Instant::ZERO, hcu::HcuParams::default());
     let mut mcu = mcu::Mcu::new(Instant::ZERO);
@@ -17,7 +14,7 @@ fn run(
     let mut probe = Probe::default();
     let mut bus = MemoryBus::new();
     if let Some(buf) = record {
-        bus.record_to(Box::new(Shared(buf)));
+        bus.record_to(Box::new(buf));
     }
     bus.run_until(
         &mut [&mut vcu, &mut hcu, &mut mcu, &mut plant, &mut probe],
@@ -76,12 +73,10 @@ fn every_dbc_message_is_on_the_bus_from_its_transmitter_only() {
 
 #[test]
 fn runs_are_deterministic_to_the_byte() {
-    let a = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
-    let b = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let (a, b) = (Shared::new(), Shared::new());
     run(500, Some(a.clone()));
     run(500, Some(b.clone()));
-    let a = a.lock().expect("lock").clone();
-    let b = b.lock().expect("lock").clone();
+    let (a, b) = (a.take(), b.take());
     assert!(a.len() > 10_000);
     assert_eq!(a, b);
     // And the recording is a valid candump -L log.

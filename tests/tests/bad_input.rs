@@ -9,20 +9,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use dbc::e2e::Checker;
 use plant::scenario::Scenario;
-
-/// xorshift64*, seeded: every run mutates the same way.
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n.max(1) as u64) as usize
-    }
-}
+use system_tests::Rng;
 
 fn scenario_files() -> Vec<(String, String)> {
     let mut out = Vec::new();
@@ -198,7 +185,7 @@ fn random_frames_never_panic_a_decoder_or_the_e2e_check() {
             let len = rng.below(9);
             let mut data = [0u8; 8];
             for b in &mut data[..len] {
-                *b = rng.next() as u8;
+                *b = rng.next_u64() as u8;
             }
             let r = catch_unwind(AssertUnwindSafe(|| {
                 let ok = dbc::decode_values(m.name, &data[..len]).is_some_and(|v| v.is_ok());

@@ -7,20 +7,14 @@ use plant::scenario::Scenario;
 
 #[test]
 fn every_row_of_the_fault_table_passes() {
-    let scenarios: Vec<Scenario> = [
-        "variable-strength",
-        "constant-strength",
-        "conventional",
-        "abs",
-        "integrated",
-    ]
-    .iter()
-    .map(|n| {
-        let path = format!("{}/../scenarios/{n}.toml", env!("CARGO_MANIFEST_DIR"));
-        let text = std::fs::read_to_string(&path).expect("scenario file");
-        Scenario::parse(&text, &path).expect("parses")
-    })
-    .collect();
+    let scenarios: Vec<Scenario> = plant::scenario::PAPER_SCENARIOS
+        .iter()
+        .map(|n| {
+            let path = format!("{}/../scenarios/{n}.toml", env!("CARGO_MANIFEST_DIR"));
+            let text = std::fs::read_to_string(&path).expect("scenario file");
+            Scenario::parse(&text, &path).expect("parses")
+        })
+        .collect();
     let rows = plant::faults::table(&scenarios).expect("every run finishes");
     eprintln!("{}", plant::faults::render(&rows));
     assert_eq!(rows.len(), scenarios.len() * plant::faults::cases().len());

@@ -20,13 +20,7 @@ use runtime::membus::MemoryBus;
 use runtime::{Instant, Node};
 use system_tests::Probe;
 
-const SCENARIOS: [&str; 5] = [
-    "variable-strength",
-    "constant-strength",
-    "conventional",
-    "abs",
-    "integrated",
-];
+const SCENARIOS: [&str; 5] = plant::scenario::PAPER_SCENARIOS;
 
 fn scenario(name: &str) -> Scenario {
     let path = format!("{}/../scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"));

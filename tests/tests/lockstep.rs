@@ -11,7 +11,7 @@ use plant::conductor::Conductor;
 use plant::scenario::{Scenario, Summary};
 use runtime::lockstep::{Drive, Follower, Lockstep, Master};
 use runtime::{Duration, Instant, Outbox};
-use system_tests::Shared;
+use system_tests::{Rng, Shared};
 
 fn scenario(name: &str) -> Scenario {
     let path = format!("{}/../scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"));
@@ -40,17 +40,6 @@ fn in_process(s: &Scenario) -> (Summary, Sequences) {
         add(&mut seq, net, &l.frame);
     }
     (out.summary, seq)
-}
-
-/// xorshift64*, seeded: the interleaving is random but reproducible.
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
 }
 
 struct Run {
@@ -144,11 +133,11 @@ fn lockstep(s: &Scenario, seed: u64) -> (Summary, Sequences, u64) {
             );
             break;
         }
-        let (a, b, k) = busy[(rng.next() % busy.len() as u64) as usize];
+        let (a, b, k) = busy[(rng.next_u64() % busy.len() as u64) as usize];
         let f = run.queues[a][b][k].pop_front().expect("non-empty");
         run.party(b).handle_frame(Network::ALL[k], &f);
         // Not every frame is followed by a drive: frames pile up as on a loaded machine.
-        if !rng.next().is_multiple_of(3)
+        if !rng.next_u64().is_multiple_of(3)
             || run
                 .queues
                 .iter()
