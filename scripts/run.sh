@@ -16,12 +16,14 @@
 # --clock lockstep: the plant is the time master (SIM_Sync per 5 ms tick); the
 #   summary is the in-process run's (`plant run`), bit for bit, as fast as the
 #   machine allows; the ECUs stop by themselves when the plant ends the run.
+# A scenario with [[fault]] entries: each ECU applies its own (--faults FILE); a
+#   scripted crash kills that process with SIGKILL and the run goes on without it.
 # --bin DIR: where the release binaries are (default target/release, built if missing).
 # Exit codes: 0 done, 1 a node failed or the run failed, 2 bad usage.
 set -uo pipefail
 
 die() { echo "run.sh: $1" >&2; exit "${2:-1}"; }
-usage() { sed -n '2,20p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,22p' "$0" | sed 's/^# \{0,1\}//'; }
 
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 SCENARIO=""

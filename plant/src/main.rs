@@ -113,7 +113,7 @@ enum Command {
         #[arg(long)]
         out: Option<std::path::PathBuf>,
     },
-    /// The fault table (issue 6): each scenario run in process with each of a set of
+    /// The fault table: each scenario run in process with each of a set of
     /// scripted faults from 2 s (crashes, a restart, dropped frames, corrupt CRCs, a frozen
     /// counter, babble, a delay, a stuck value), judged against the required outcomes:
     /// the car stops; receivers reach their safe state within 50 ms of the last valid
