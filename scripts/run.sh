@@ -145,6 +145,17 @@ if [ $status -eq 0 ]; then
     status=1
   fi
 fi
+# Stop the nodes first (the log stops growing), then let candump write out its
+# backlog, then stop candump.
+NODES=()
+for p in "${PIDS[@]:-}"; do [ -n "$p" ] && [ "$p" != "$CANDUMP" ] && NODES+=("$p"); done
+for p in "${NODES[@]:-}"; do [ -n "$p" ] && kill -INT "$p" 2>/dev/null; done
+for _ in $(seq 1 30); do
+  alive=0
+  for p in "${NODES[@]:-}"; do [ -n "$p" ] && kill -0 "$p" 2>/dev/null && alive=1; done
+  [ $alive -eq 0 ] && break
+  sleep 0.1
+done
 drain_log
 cleanup
 trap - EXIT INT TERM
