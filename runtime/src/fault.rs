@@ -55,14 +55,16 @@ pub enum Action {
 
 impl PartialEq for Action {
     fn eq(&self, other: &Action) -> bool {
+        use Action::*;
         match (self, other) {
-            (Action::Stuck { signal: a, raw: x }, Action::Stuck { signal: b, raw: y }) => {
+            (Drop, Drop) | (CorruptCrc, CorruptCrc) | (FreezeCounter, FreezeCounter) => true,
+            (Delay(a), Delay(b)) => a == b,
+            (Stuck { signal: a, raw: x }, Stuck { signal: b, raw: y }) => {
                 a.name == b.name && x == y
             }
-            (a, b) => {
-                core::mem::discriminant(a) == core::mem::discriminant(b)
-                    && format!("{a:?}") == format!("{b:?}")
-            }
+            (Babble { per_tick: a }, Babble { per_tick: b }) => a == b,
+            (Crash { restart_after: a }, Crash { restart_after: b }) => a == b,
+            _ => false,
         }
     }
 }
