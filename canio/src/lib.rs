@@ -191,7 +191,9 @@ pub async fn run_until<N: Node + ?Sized>(
                     Ok(cf) => match from_socketcan(&cf) {
                         Some(f) => {
                             stats.received += 1;
-                            node.handle_frame(now(), network, &f);
+                            let t = now();
+                            let _at = tracing::info_span!("at", t = %t).entered();
+                            node.handle_frame(t, network, &f);
                         }
                         None => stats.ignored += 1,
                     },
@@ -200,7 +202,9 @@ pub async fn run_until<N: Node + ?Sized>(
                 }
             }
             () = tokio::time::sleep_until(deadline) => {
-                node.poll(now(), &mut out);
+                let t = now();
+                let _at = tracing::info_span!("at", t = %t).entered();
+                node.poll(t, &mut out);
             }
         }
         for (network, f) in out.drain() {

@@ -388,6 +388,7 @@ impl<N: Node> Follower<N> {
     fn step(&mut self, tick: u32, out: &mut Outbox) {
         let origin = self.origin.unwrap_or(tick);
         let now = tick_time(origin, tick);
+        let _at = tracing::info_span!("at", t = %now).entered();
         let frames = poll_counted(&mut self.node, now, out);
         let ack = Clock {
             tick,
@@ -490,7 +491,11 @@ impl<N: Node> Lockstep for Follower<N> {
                 return Drive::Waiting;
             }
             self.syncs.pop_front();
-            self.inbox.deliver(&mut self.node, tick_time(origin, prev));
+            {
+                let t = tick_time(origin, prev);
+                let _at = tracing::info_span!("at", t = %t).entered();
+                self.inbox.deliver(&mut self.node, t);
+            }
             self.step(sync.tick, out);
         }
         Drive::Waiting
@@ -635,7 +640,9 @@ impl<N: Node> Master<N> {
             }
         }
         self.sync(tick, false, acks, prev_frames, out);
-        self.own = poll_counted(&mut self.node, tick_time(0, tick), out);
+        let t = tick_time(0, tick);
+        let _at = tracing::info_span!("at", t = %t).entered();
+        self.own = poll_counted(&mut self.node, t, out);
         self.ticks += 1;
         let ending = (self.done)(&self.node);
         self.phase = Phase::Collect {
@@ -751,7 +758,11 @@ impl<N: Node> Lockstep for Master<N> {
                             );
                         }
                     }
-                    self.inbox.deliver(&mut self.node, tick_time(0, tick));
+                    {
+                        let t = tick_time(0, tick);
+                        let _at = tracing::info_span!("at", t = %t).entered();
+                        self.inbox.deliver(&mut self.node, t);
+                    }
                     let acks = self.members.iter().filter(|m| m.member).count() as u8;
                     let own = self.own;
                     if ending {
