@@ -121,21 +121,17 @@ impl HydraulicNode {
     }
 
     fn refresh(&mut self, now: Instant) {
-        for h in [&mut self.front as &mut dyn Health, &mut self.rear] {
-            match h.update(now) {
-                Some(RxEvent::TimedOut { .. }) => {
-                    tracing::warn!(
-                        node = "HU",
-                        input = h.info().name,
-                        "valve drive lost: valves de-energised (hardware fail-safe)"
-                    )
-                }
-                Some(RxEvent::BecameValid) => {
-                    tracing::info!(node = "HU", input = h.info().name, "valve drive valid")
-                }
-                None => {}
+        let inputs = [&mut self.front as &mut dyn Health, &mut self.rear];
+        runtime::health::update_each(inputs, now, |h, e| match e {
+            RxEvent::TimedOut { .. } => tracing::warn!(
+                node = "HU",
+                input = h.info().name,
+                "valve drive lost: valves de-energised (hardware fail-safe)"
+            ),
+            RxEvent::BecameValid => {
+                tracing::info!(node = "HU", input = h.info().name, "valve drive valid")
             }
-        }
+        });
         match self.commands() {
             Some(c) => {
                 self.failsafe = false;

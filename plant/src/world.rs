@@ -487,32 +487,27 @@ impl World {
             &mut self.inverter,
             &mut self.cvt,
         ];
-        for h in inputs {
-            match h.update(now) {
-                Some(RxEvent::TimedOut { .. }) => {
-                    tracing::warn!(
-                        node = "PLANT",
-                        input = h.info().name,
-                        "command lost: hardware fail-safe applies"
-                    )
-                }
-                Some(RxEvent::BecameValid) => {
-                    tracing::info!(node = "PLANT", input = h.info().name, "command valid")
-                }
-                None => {}
+        runtime::health::update_each(inputs, now, |h, e| match e {
+            RxEvent::TimedOut { .. } => tracing::warn!(
+                node = "PLANT",
+                input = h.info().name,
+                "command lost: hardware fail-safe applies"
+            ),
+            RxEvent::BecameValid => {
+                tracing::info!(node = "PLANT", input = h.info().name, "command valid")
             }
-        }
+        });
         if let Some((rx, _)) = &mut self.external {
-            match rx.update(now) {
-                Some(RxEvent::TimedOut { .. }) => tracing::warn!(
+            let report = [rx as &mut dyn Health];
+            runtime::health::update_each(report, now, |_, e| match e {
+                RxEvent::TimedOut { .. } => tracing::warn!(
                     node = "PLANT",
                     "HCU_WheelPressure lost: the wheel pressures hold at the last report"
                 ),
-                Some(RxEvent::BecameValid) => {
+                RxEvent::BecameValid => {
                     tracing::info!(node = "PLANT", "wheel pressures from HCU_WheelPressure")
                 }
-                None => {}
-            }
+            });
         }
         let cmd = self.valve_commands().unwrap_or(Commands::DEENERGISED);
         if cmd != *self.hu.commands() {

@@ -95,23 +95,32 @@ pub fn update_all<'a>(
     inputs: impl IntoIterator<Item = &'a mut dyn Health>,
     now: Instant,
 ) {
-    for h in inputs {
-        match h.update(now) {
-            Some(RxEvent::TimedOut { never_received }) => tracing::warn!(
-                node,
-                input = h.info().name,
-                from = ?h.info().transmitter,
-                "input {}",
-                if never_received {
-                    "missing: never received"
-                } else {
-                    "stale: timed out"
-                }
-            ),
-            Some(RxEvent::BecameValid) => {
-                tracing::info!(node, input = h.info().name, "input valid")
+    update_each(inputs, now, |h, e| match e {
+        RxEvent::TimedOut { never_received } => tracing::warn!(
+            node,
+            input = h.info().name,
+            from = ?h.info().transmitter,
+            "input {}",
+            if never_received {
+                "missing: never received"
+            } else {
+                "stale: timed out"
             }
-            None => {}
+        ),
+        RxEvent::BecameValid => tracing::info!(node, input = h.info().name, "input valid"),
+    });
+}
+
+/// Update each input at `now` and hand every change of validity to `on_change`
+/// (for nodes whose log lines say what the change means, like the plant's fail-safes).
+pub fn update_each<'a>(
+    inputs: impl IntoIterator<Item = &'a mut dyn Health>,
+    now: Instant,
+    mut on_change: impl FnMut(&dyn Health, RxEvent),
+) {
+    for h in inputs {
+        if let Some(e) = h.update(now) {
+            on_change(h, e);
         }
     }
 }

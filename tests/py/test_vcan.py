@@ -22,14 +22,20 @@ from conftest import app_messages
 PERIOD_TOLERANCE = 0.05  # issue 2: median period within ±5 % of the DBC's GenMsgCycleTime
 
 
-@pytest.fixture(scope="module")
-def run(root, tmp_path_factory):
-    out = tmp_path_factory.mktemp("vcan-vcu")
-    subprocess.run(["cargo", "build", "--release", "-q", "-p", "vcu"], cwd=root, check=True)
-    r = subprocess.run([str(root / "scripts" / "vcan-run.sh"), str(root / "tests" / "vcan" / "vcu-periods.sh"), str(out)],
-                       cwd=root, capture_output=True, text=True, timeout=600)
+def in_guest(root, tmp_path_factory, name, script, packages, timeout):
+    """Build the release binaries of `packages`, run tests/vcan/SCRIPT on vcan (natively or in the
+    QEMU guest, scripts/vcan-run.sh), and return the folder it wrote its out/ into."""
+    out = tmp_path_factory.mktemp(name)
+    subprocess.run(["cargo", "build", "--release", "-q", *[a for p in packages for a in ("-p", p)]], cwd=root, check=True)
+    r = subprocess.run([str(root / "scripts" / "vcan-run.sh"), str(root / "tests" / "vcan" / script), str(out)],
+                       cwd=root, capture_output=True, text=True, timeout=timeout)
     assert r.returncode == 0, r.stderr + r.stdout
     return out
+
+
+@pytest.fixture(scope="module")
+def run(root, tmp_path_factory):
+    return in_guest(root, tmp_path_factory, "vcan-vcu", "vcu-periods.sh", ["vcu"], 600)
 
 
 @pytest.fixture(scope="module")
@@ -133,12 +139,7 @@ def test_recorder_log_replays_with_canplayer(replay):
 
 @pytest.fixture(scope="module")
 def all_nodes(root, tmp_path_factory):
-    out = tmp_path_factory.mktemp("vcan-all")
-    subprocess.run(["cargo", "build", "--release", "-q", "-p", "vcu", "-p", "hcu", "-p", "mcu", "-p", "plant"], cwd=root, check=True)
-    r = subprocess.run([str(root / "scripts" / "vcan-run.sh"), str(root / "tests" / "vcan" / "all-nodes.sh"), str(out)],
-                       cwd=root, capture_output=True, text=True, timeout=600)
-    assert r.returncode == 0, r.stderr + r.stdout
-    return out
+    return in_guest(root, tmp_path_factory, "vcan-all", "all-nodes.sh", ["vcu", "hcu", "mcu", "plant"], 600)
 
 
 def test_four_processes_talk_only_dbc_frames(root, all_nodes):
@@ -179,13 +180,7 @@ def test_four_processes_talk_only_dbc_frames(root, all_nodes):
 
 @pytest.fixture(scope="module")
 def distributed(root, tmp_path_factory):
-    out = tmp_path_factory.mktemp("vcan-run")
-    subprocess.run(["cargo", "build", "--release", "-q", "-p", "vcu", "-p", "hcu", "-p", "mcu", "-p", "plant", "-p", "runtime"],
-                   cwd=root, check=True)
-    r = subprocess.run([str(root / "scripts" / "vcan-run.sh"), str(root / "tests" / "vcan" / "run-integrated.sh"), str(out)],
-                       cwd=root, capture_output=True, text=True, timeout=900)
-    assert r.returncode == 0, r.stderr + r.stdout
-    return out
+    return in_guest(root, tmp_path_factory, "vcan-run", "run-integrated.sh", ["vcu", "hcu", "mcu", "plant", "runtime"], 900)
 
 
 def test_run_sh_runs_a_scenario_as_separate_processes(root, distributed):
@@ -215,12 +210,7 @@ def test_run_sh_runs_a_scenario_as_separate_processes(root, distributed):
 
 @pytest.fixture(scope="module")
 def flood(root, tmp_path_factory):
-    out = tmp_path_factory.mktemp("vcan-flood")
-    subprocess.run(["cargo", "build", "--release", "-q", "-p", "vcu", "-p", "hcu", "-p", "mcu", "-p", "plant"], cwd=root, check=True)
-    r = subprocess.run([str(root / "scripts" / "vcan-run.sh"), str(root / "tests" / "vcan" / "flood.sh"), str(out)],
-                       cwd=root, capture_output=True, text=True, timeout=600)
-    assert r.returncode == 0, r.stderr + r.stdout
-    return out
+    return in_guest(root, tmp_path_factory, "vcan-flood", "flood.sh", ["vcu", "hcu", "mcu", "plant"], 600)
 
 
 def test_a_cangen_flood_does_not_stop_control(root, flood):
@@ -294,12 +284,7 @@ def test_a_cangen_flood_does_not_stop_control(root, flood):
 
 @pytest.fixture(scope="module")
 def killed(root, tmp_path_factory):
-    out = tmp_path_factory.mktemp("vcan-kill")
-    subprocess.run(["cargo", "build", "--release", "-q", "-p", "vcu", "-p", "hcu", "-p", "mcu", "-p", "plant"], cwd=root, check=True)
-    r = subprocess.run([str(root / "scripts" / "vcan-run.sh"), str(root / "tests" / "vcan" / "kill.sh"), str(out)],
-                       cwd=root, capture_output=True, text=True, timeout=600)
-    assert r.returncode == 0, r.stderr + r.stdout
-    return out
+    return in_guest(root, tmp_path_factory, "vcan-kill", "kill.sh", ["vcu", "hcu", "mcu", "plant"], 600)
 
 
 # Bound for the guest: issue 6's 50 ms (3 periods of 10 ms + one control step, held
@@ -375,13 +360,7 @@ FAULT_SCENARIOS = ["integrated-faults", "variable-strength-hcu-crash"]
 
 @pytest.fixture(scope="module")
 def lockstep(root, tmp_path_factory):
-    out = tmp_path_factory.mktemp("vcan-lockstep")
-    subprocess.run(["cargo", "build", "--release", "-q", "-p", "vcu", "-p", "hcu", "-p", "mcu", "-p", "plant", "-p", "runtime"],
-                   cwd=root, check=True)
-    r = subprocess.run([str(root / "scripts" / "vcan-run.sh"), str(root / "tests" / "vcan" / "lockstep.sh"), str(out)],
-                       cwd=root, capture_output=True, text=True, timeout=1200)
-    assert r.returncode == 0, r.stderr + r.stdout
-    return out
+    return in_guest(root, tmp_path_factory, "vcan-lockstep", "lockstep.sh", ["vcu", "hcu", "mcu", "plant", "runtime"], 1200)
 
 
 def payload_sequences(path, skip_ids):
@@ -477,13 +456,7 @@ def test_lockstep_speed_against_in_process(lockstep):
 
 @pytest.fixture(scope="module")
 def swap(root, tmp_path_factory):
-    out = tmp_path_factory.mktemp("vcan-swap")
-    subprocess.run(["cargo", "build", "--release", "-q", "-p", "vcu", "-p", "hcu", "-p", "mcu", "-p", "plant", "-p", "runtime"],
-                   cwd=root, check=True)
-    r = subprocess.run([str(root / "scripts" / "vcan-run.sh"), str(root / "tests" / "vcan" / "swap.sh"), str(out)],
-                       cwd=root, capture_output=True, text=True, timeout=900)
-    assert r.returncode == 0, r.stderr + r.stdout
-    return out
+    return in_guest(root, tmp_path_factory, "vcan-swap", "swap.sh", ["vcu", "hcu", "mcu", "plant", "runtime"], 900)
 
 
 def test_an_hcu_on_another_bus_bridged_with_cangw_takes_the_emulated_ones_place(root, swap):
@@ -515,13 +488,7 @@ def test_an_hcu_on_another_bus_bridged_with_cangw_takes_the_emulated_ones_place(
 
 @pytest.fixture(scope="module")
 def crash(root, tmp_path_factory):
-    out = tmp_path_factory.mktemp("vcan-crash")
-    subprocess.run(["cargo", "build", "--release", "-q", "-p", "vcu", "-p", "hcu", "-p", "mcu", "-p", "plant", "-p", "runtime"],
-                   cwd=root, check=True)
-    r = subprocess.run([str(root / "scripts" / "vcan-run.sh"), str(root / "tests" / "vcan" / "crash.sh"), str(out)],
-                       cwd=root, capture_output=True, text=True, timeout=600)
-    assert r.returncode == 0, r.stderr + r.stdout
-    return out
+    return in_guest(root, tmp_path_factory, "vcan-crash", "crash.sh", ["vcu", "hcu", "mcu", "plant", "runtime"], 600)
 
 
 def test_a_node_killed_under_run_sh_ends_it_clearly_with_no_leftovers(crash):
