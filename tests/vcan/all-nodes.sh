@@ -3,9 +3,9 @@
 set -u
 fail() { echo "FAIL: $*"; exit 1; }
 sh scripts/vcan-up.sh || fail "vcan-up.sh"
-candump -L vcan0 > out/all-vcan0.log &
+candump -r 33554432 -L vcan0 > out/all-vcan0.log &
 d0=$!
-candump -L vcan1 > out/all-vcan1.log &
+candump -r 33554432 -L vcan1 > out/all-vcan1.log &
 d1=$!
 sleep 0.3
 bin/plant --speed-kmh 40 --brake 0:0,0.5:0,4.8:1 2> out/plant.stderr &

@@ -4,7 +4,7 @@
 set -u
 fail() { echo "FAIL: $*"; exit 1; }
 sh scripts/vcan-up.sh || fail "vcan-up.sh"
-candump -L vcan0 > out/kill-vcan0.log &
+candump -r 33554432 -L vcan0 > out/kill-vcan0.log &
 d0=$!
 sleep 0.3
 bin/plant --speed-kmh 60 --brake 0:0,0.5:0,1.5:0.3 2> out/plant.stderr &

@@ -12,7 +12,7 @@ for pair in "vcan0 vcan2" "vcan1 vcan3"; do
   cangw -A -s $2 -d $1 -e || fail "cangw $2 -> $1"
 done
 cangw -L > out/cangw.txt 2>&1
-candump -L vcan2 vcan3 > out/hcu-side.log &
+candump -r 33554432 -L vcan2 vcan3 > out/hcu-side.log &
 d=$!
 bin/hcu --iface vcan2 --io-iface vcan3 2> out/hcu.stderr &
 h=$!

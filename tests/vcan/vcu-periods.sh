@@ -8,7 +8,7 @@ sh scripts/vcan-up.sh || fail "vcan-up.sh"
 sh scripts/vcan-up.sh || fail "vcan-up.sh is not idempotent"
 ip link show vcan0 | grep -q UP || fail "vcan0 is not up"
 
-candump -L vcan0 > out/vcu.log &
+candump -r 33554432 -L vcan0 > out/vcu.log &
 dump=$!
 sleep 0.3
 RUST_LOG=info bin/vcu --iface vcan0 2> out/vcu.stderr &
