@@ -5,7 +5,10 @@ set -u
 fail() { echo "FAIL: $*"; exit 1; }
 rss() { awk '/^VmRSS:/ {print $2}' "/proc/$1/status" 2>/dev/null || echo 0; }
 sh scripts/vcan-up.sh || fail "vcan-up.sh"
-candump -r 33554432 -L vcan0 > out/flood-vcan0.log &
+# candump keeps its default receive buffer here: under the flood it cannot keep up and
+# drops (the nodes' own counts are what the test reads); a 32 MiB buffer made it fall
+# seconds behind instead, and the stop cut off the second marker and what followed it.
+candump -L vcan0 > out/flood-vcan0.log &
 d0=$!
 sleep 0.3
 bin/plant --speed-kmh 40 --brake 0:0,0.5:0,6:0.5 2> out/plant.stderr &
