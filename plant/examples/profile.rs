@@ -5,6 +5,20 @@ use plant::world::{Driver, PlantParams, World};
 use runtime::Instant;
 
 fn main() {
+    // The best of REPEAT runs (default 1): a short run on a busy machine is noisy.
+    let repeat: usize = std::env::var("REPEAT")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1);
+    let mut best = f64::INFINITY;
+    for _ in 0..repeat.max(1) {
+        best = best.min(once());
+    }
+    println!("best of {repeat}: {:.0}x real time", 1.0 / best);
+}
+
+/// One run; returns wall seconds per simulated second.
+fn once() -> f64 {
     let pwm = std::env::args().any(|a| a == "--pwm");
     let init = Initial {
         speed_mps: 100.0 / 3.6,
@@ -13,7 +27,18 @@ fn main() {
     };
     let mut w = World::new(
         Instant::ZERO,
-        PlantParams::paper(),
+        {
+            // STEP_S / SUBSTEP_S override the hydraulic step and the valve sub-step (studies).
+            let mut p = PlantParams::paper();
+            let env = |k: &str| std::env::var(k).ok().and_then(|s| s.parse::<f64>().ok());
+            if let Some(h) = env("STEP_S") {
+                p.hydraulics.numerics.hydraulic_step_s = h;
+            }
+            if let Some(h) = env("SUBSTEP_S") {
+                p.hydraulics.numerics.valve_substep_s = h;
+            }
+            p
+        },
         init,
         Road::uniform(0.8),
         Driver {
@@ -40,10 +65,18 @@ fn main() {
         front_nm: -40.0,
         rear_nm: -60.0,
     });
+    let ms: u64 = std::env::var("PROFILE_MS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(2000);
     let t0 = std::time::Instant::now();
-    w.advance(Instant::from_millis(2000));
+    w.advance(Instant::from_millis(ms));
     let wall = t0.elapsed().as_secs_f64();
-    println!("2 s simulated in {wall:.4} s: {:.0}x real time", 2.0 / wall);
+    let sim = ms as f64 / 1000.0;
+    println!(
+        "{sim} s simulated in {wall:.4} s: {:.0}x real time",
+        sim / wall
+    );
     let h = w.hydraulics();
     let steps = h.now_us() / h.step_us();
     println!(
@@ -51,4 +84,5 @@ fn main() {
         h.front.newton_iterations as f64 / steps as f64,
         h.rear.newton_iterations as f64 / steps as f64
     );
+    wall / sim
 }

@@ -331,8 +331,7 @@ impl HydraulicUnit {
         } else {
             0.0
         };
-        self.pump_rpm +=
-            (target - self.pump_rpm) * (1.0 - (-h / self.p.pump.spin_up_time_constant_s).exp());
+        self.pump_rpm += (target - self.pump_rpm) * self.decay[1];
 
         self.front.step(t0, t1, self.master_pa, self.pump_rpm, sub);
         self.rear.step(t0, t1, self.master_pa, self.pump_rpm, sub);
@@ -341,12 +340,7 @@ impl HydraulicUnit {
             h * (self.front.flows.from_master + self.rear.flows.from_master + q_sim);
 
         // Pressure sensors: first-order lag.
-        let tau = self.p.numerics.sensor_lag_s;
-        let k = if tau > 0.0 {
-            1.0 - (-h / tau).exp()
-        } else {
-            1.0
-        };
+        let k = self.decay[2];
         let truth = self.wheel_pressures_pa();
         for i in 0..4 {
             self.sensors_pa[i] += (truth[i] - self.sensors_pa[i]) * k;

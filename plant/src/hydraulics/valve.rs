@@ -93,8 +93,10 @@ pub struct Valve {
     /// At rest under drive `on` (checked at pressure difference `dp`), with this area.
     rest: Option<(bool, f64, f64)>,
     /// Constants derived from the parameters once: N² μ0 A_p, the seat hole
-    /// area, eq. 8's area per lift, the seat perimeter.
+    /// area, eq. 8's area per lift, the seat perimeter; 1/(N² μ0 A_p) and 1/m.
     l_const: f64,
+    inv_l_const: f64,
+    inv_mass: f64,
     hole_m2: f64,
     area_per_lift_m: f64,
     perimeter: f64,
@@ -105,7 +107,7 @@ pub struct Valve {
 #[inline]
 fn exp_neg(x: f64) -> f64 {
     if x < 0.05 {
-        1.0 - x * (1.0 - x / 2.0 * (1.0 - x / 3.0 * (1.0 - x / 4.0)))
+        1.0 - x * (1.0 - x * 0.5 * (1.0 - x * (1.0 / 3.0) * (1.0 - x * 0.25)))
     } else {
         (-x).exp()
     }
@@ -123,6 +125,8 @@ impl Valve {
         let r = seat.ball_radius_m;
         Valve {
             l_const: sol.coil_turns * sol.coil_turns * MU0 * sol.pole_area_m2,
+            inv_l_const: 1.0 / (sol.coil_turns * sol.coil_turns * MU0 * sol.pole_area_m2),
+            inv_mass: 1.0 / sol.armature_mass_kg,
             hole_m2: core::f64::consts::PI * d * d / 4.0,
             area_per_lift_m: core::f64::consts::PI * d / r * (r * r - d * d / 4.0).max(0.0).sqrt(),
             perimeter: seat_perimeter(&seat),
@@ -398,29 +402,41 @@ impl Valve {
         acc
     }
 
+    /// One spool sub-step of `h` seconds. Two divisions (1/gap and the current's asymptote);
+    /// every other quotient uses the reciprocals fixed at construction.
     fn step(&mut self, h: f64, on: bool, dp: f64) {
         let r = self.sol.coil_resistance_ohm;
         let g = self.gap(self.x_m);
+        let inv_g = 1.0 / g;
         let c = self.inductance_constant();
-        let l = c / g;
-        let dl_dx = c / (g * g);
+        // L = c/g, ∂L/∂x = c/g².
+        let dl_dx = c * inv_g * inv_g;
         // Back-EMF ∂L/∂x · v · i acts as an extra resistance while the armature moves.
         let r_eff = (r + dl_dx * self.v_mps).max(0.1 * r);
-        let tau = l / r_eff;
+        // h/τ with τ = L / R_eff = c / (g R_eff).
+        let h_over_tau = h * r_eff * g * self.inv_l_const;
         let i0 = self.current_a;
         if on {
             let i_inf = self.sol.supply_voltage_v / r_eff;
-            self.current_a = i_inf + (i0 - i_inf) * exp_neg(h / tau);
+            self.current_a = i_inf + (i0 - i_inf) * exp_neg(h_over_tau);
         } else if i0 > 0.0 {
             // Clamped: the coil discharges into −U_clamp until the current is zero.
             let i_inf = -self.sol.clamp_voltage_v / r_eff;
-            let i1 = i_inf + (i0 - i_inf) * exp_neg(h / tau);
+            let i1 = i_inf + (i0 - i_inf) * exp_neg(h_over_tau);
             self.current_a = i1.max(0.0);
         } else {
             self.current_a = 0.0;
         }
-        let f = self.force(self.current_a, self.x_m, self.v_mps, dp);
-        self.v_mps += h * f / self.sol.armature_mass_kg;
+        // Net force towards the pole (as `force`, with ∂L/∂x from above): F_m = ½ i² ∂L/∂x.
+        let i = self.current_a;
+        let fm = 0.5 * i * i * dl_dx;
+        let spring = self.sol.spring_preload_n + self.sol.spring_stiffness_n_per_m * self.x_m;
+        let hydraulic = match self.kind {
+            Kind::NormallyClosed => dp.max(0.0) * self.hole_m2,
+            Kind::NormallyOpen => -dp.max(0.0) * self.hole_m2,
+        };
+        let f = fm - spring + hydraulic - self.sol.damping_ns_per_m * self.v_mps;
+        self.v_mps += h * f * self.inv_mass;
         self.x_m += h * self.v_mps;
         if self.x_m <= 0.0 {
             self.x_m = 0.0;
@@ -457,6 +473,65 @@ mod tests {
             }
         }
         None
+    }
+
+    /// One drive pulse of `t_pulse` from the state that holds a pressure (inlet energised,
+    /// outlet not), advanced in 0.5 ms steps split at the edges: ∫ area dt / hole area, s.
+    fn pulse_open_time(kind: Kind, seat: SeatParams, dp: f64, t_pulse: f64, sub: f64) -> f64 {
+        let mut v = Valve::new(kind, SolenoidParams::default(), seat);
+        let rest_on = kind == Kind::NormallyOpen;
+        v.set(rest_on, 0.0);
+        let step = 5e-4;
+        let mut t = 0.0;
+        while t < 0.05 {
+            v.advance(t, t + step, dp, sub);
+            t += step;
+        }
+        let (t_off, end) = (t + t_pulse, t + 0.02);
+        v.set(!rest_on, t);
+        let (mut acc, mut switched) = (0.0, false);
+        while t < end {
+            let mut next = (t + step).min(end);
+            if !switched && next >= t_off {
+                next = t_off;
+            }
+            acc += v.advance(t, next, dp, sub) * (next - t);
+            t = next;
+            if !switched && t >= t_off {
+                v.set(rest_on, t);
+                switched = true;
+            }
+        }
+        acc / v.hole_m2
+    }
+
+    #[test]
+    fn default_substep_keeps_pulse_open_times_within_0_03_ms() {
+        // The default sub-step's stated accuracy (params.rs, valve_substep_s: 0.025 ms against
+        // a 1 µs sub-step, plant/examples/pulse_map.rs), with 0.005 ms of margin. 100 µs
+        // misses it (0.06 ms on the outlet at 8 MPa).
+        let sub = crate::hydraulics::params::HydraulicNumerics::default().valve_substep_s;
+        let mut worst: f64 = 0.0;
+        for (kind, seat) in [
+            (Kind::NormallyOpen, SeatParams::inlet()),
+            (Kind::NormallyClosed, SeatParams::outlet()),
+        ] {
+            for dp in [2e6, 8e6] {
+                for tp in [1.0e-3, 1.25e-3, 1.5e-3, 2.0e-3, 3.0e-3] {
+                    let fine = pulse_open_time(kind, seat, dp, tp, 1e-6);
+                    let ours = pulse_open_time(kind, seat, dp, tp, sub);
+                    assert!(fine > 0.0);
+                    worst = worst.max((ours - fine).abs());
+                }
+            }
+        }
+        assert!(worst < 0.03e-3, "worst {:.4} ms", worst * 1e3);
+        let coarse = pulse_open_time(Kind::NormallyClosed, SeatParams::outlet(), 8e6, 3e-3, 1e-4);
+        let fine = pulse_open_time(Kind::NormallyClosed, SeatParams::outlet(), 8e6, 3e-3, 1e-6);
+        assert!(
+            (coarse - fine).abs() > 0.03e-3,
+            "the check can fail: 100 µs is off by more"
+        );
     }
 
     #[test]
