@@ -34,6 +34,10 @@ pub struct AbsParams {
     pub boost_step_mpa: f64,
     /// Period of the stepped build, s. Proposed (20 ms).
     pub step_period_s: f64,
+    /// During the stepped build, −a alone dumps (true: Bosch's rule as model-notes.md
+    /// writes it), or it only holds until the slip passes λ1, as in the first cycle
+    /// (false). Proposed (true); the README's ABS study compares both.
+    pub step_build_decel_dumps: bool,
     /// Longest hold, s. Proposed (50–100 ms).
     pub hold_max_s: f64,
     /// Slip above λ1 this long without reaching +a dumps again, s. Proposed (20 ms).
@@ -58,6 +62,7 @@ impl Default for AbsParams {
             step_mpa: 0.08,
             boost_step_mpa: 0.3,
             step_period_s: 0.02,
+            step_build_decel_dumps: true,
             hold_max_s: 0.08,
             slip_recheck_s: 0.02,
             exit_speed_kmh: 10.0,
@@ -283,11 +288,17 @@ impl WheelAbs {
                 }
             }
             Phase::StepBuild => {
-                if a < -p.decel_threshold_mps2 || slip > p.slip_max {
+                let decel = a < -p.decel_threshold_mps2;
+                if slip > p.slip_max || decel && (p.step_build_decel_dumps || slip > p.slip_dump) {
                     self.go(Phase::Dump);
                     self.slip_timer_s = 0.0;
                     self.reached_accel = false;
                     return Action::Dump;
+                }
+                if decel {
+                    // The variant: −a alone starts a new cycle with a hold, as the first does.
+                    self.go(Phase::HoldDecel);
+                    return Action::Hold;
                 }
                 self.step_timer_s += dt;
                 if self.step_timer_s >= p.step_period_s {
@@ -308,6 +319,41 @@ impl WheelAbs {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sharp_deceleration_in_the_stepped_build_dumps_or_holds_by_the_rule() {
+        // A wheel in the stepped build decelerates at 40 m/s² while its slip is still small
+        // (a pressure step jolts it): Bosch's rule dumps at −a; the variant holds and dumps
+        // only once the slip passes λ1.
+        for dumps in [true, false] {
+            let p = AbsParams {
+                step_build_decel_dumps: dumps,
+                ..AbsParams::default()
+            };
+            let mut w = WheelAbs {
+                phase: Phase::StepBuild,
+                ..WheelAbs::default()
+            };
+            let (dt, v) = (0.005, 20.0);
+            let mut omega = v / p.wheel_radius_m;
+            let mut first = None;
+            for _ in 0..6 {
+                let action = w.step(&p, omega, v, 2.0, 5.0, true, dt);
+                if w.phase() != Phase::StepBuild && first.is_none() {
+                    first = Some((action, w.slip()));
+                }
+                omega -= 40.0 * dt / p.wheel_radius_m;
+            }
+            let (action, slip) = first.expect("left the stepped build");
+            assert!(slip < p.slip_dump, "slip {slip}");
+            if dumps {
+                assert_eq!(action, Action::Dump);
+            } else {
+                assert_eq!(action, Action::Hold);
+                assert_eq!(w.phase(), Phase::HoldDecel);
+            }
+        }
+    }
 
     #[test]
     fn a_locking_wheel_is_held_then_dumped_then_rebuilt() {
