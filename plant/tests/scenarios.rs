@@ -208,8 +208,10 @@ fn abs() {
             x.speed_mps * 3.6
         );
     }
-    // Issue 4 asks for a mean slip of 0.15–0.25 in ABS; this ABS holds 0.09–0.11 (it dumps at
-    // λ1 = 0.12, and the 11 MPa supply overshoots the low lock-up pressure on μ 0.15). Regression bound:
+    // Issue 4 asks for a mean slip of 0.15–0.25 in ABS; this ABS holds 0.09–0.11: each pressure
+    // step of the stepped build jolts the wheel past −a while its slip is small, and the notes'
+    // rule dumps there. The next test shows why the slip target and the distance target cannot
+    // both hold with this tyre (README, results). Regression bound:
     let (f, rr) = (
         r.abs_slip_mean.front.expect("front"),
         r.abs_slip_mean.rear.expect("rear"),
@@ -263,4 +265,67 @@ fn timeseries_matches_the_summary() {
     // 10 ms between samples.
     let dt = rows[1][col("time_s")] - rows[0][col("time_s")];
     assert!((dt - plant::scenario::TIMESERIES_PERIOD_S).abs() < 1e-9);
+}
+
+#[test]
+fn abs_slip_near_the_papers_means_a_shorter_stop_than_the_papers() {
+    // README, results: on the notes' tyre curve (Burckhardt dry scaled to the road's μ) the
+    // adhesion is within 5 % of its peak for slips 0.1–0.25, so an ABS that holds the paper's
+    // slip brakes harder than the paper's 166 m allow.
+    let w = plant::world::PlantParams::paper().car.wheel;
+    let mu = |s: f64| w.burckhardt_c1 * (1.0 - (-w.burckhardt_c2 * s).exp()) - w.burckhardt_c3 * s;
+    let peak = (1..=1000).map(|k| mu(k as f64 * 1e-3)).fold(0.0, f64::max);
+    for k in 100..=250 {
+        let s = k as f64 * 1e-3;
+        assert!(mu(s) / peak >= 0.95, "μ({s}) = {:.3} of the peak", mu(s) / peak);
+    }
+    // The variant that holds at −a and dumps at λ1 = 0.18 (plant/examples/abs_tune.rs).
+    let (r, _) = plant::scenario::run_with(&load("abs"), |h| {
+        h.abs.slip_dump = 0.18;
+        h.abs.slip_max = 0.28;
+        h.abs.step_build_decel_dumps = false;
+    })
+    .expect("runs");
+    let f = r.abs_slip_mean.front.expect("front");
+    assert!((0.15..=0.25).contains(&f), "front slip {f}");
+    assert!(
+        r.braking_distance_m < 0.9 * 166.0,
+        "{} m: inside the paper's ±10 % after all",
+        r.braking_distance_m
+    );
+}
+
+#[test]
+fn variable_strength_onsets_differ_from_the_papers_by_the_driveline_losses() {
+    // README, results: the paper's front hydraulic onset (2.7 s) is where the demand G z meets
+    // the motors' peak power over speed, (28 + 27) kW / v (Table 1); here, generating, the
+    // tyres also carry the driveline's losses, so the motors brake with more than P / v and
+    // the hydraulics are not needed then.
+    let (r, trace) = run(&load("variable-strength")).expect("runs");
+    let p = plant::world::PlantParams::paper().car;
+    let power = p.front_motor.peak_power_w + p.rear_motor.peak_power_w;
+    let at = |t: f64| {
+        trace
+            .iter()
+            .find(|x| x.t_s >= t - 1e-9)
+            .copied()
+            .expect("sample")
+    };
+    let x = at(2.7);
+    let demand = p.body.mass_kg * p.body.gravity_mps2 * x.z_demand;
+    let paper_line = power / x.speed_mps;
+    // Within 5 %: the paper's curves are read off its Figure 12 to about that.
+    assert!(
+        (demand / paper_line - 1.0).abs() < 0.05,
+        "at 2.7 s: demand {demand:.0} N, P/v {paper_line:.0} N"
+    );
+    let x = at(3.6);
+    let motors = x.motor_force_n[0] + x.motor_force_n[1];
+    // η = CVT · final drive 0.86–0.87, reducer 0.97: at least 5 % above P / v.
+    assert!(
+        motors > 1.05 * power / x.speed_mps,
+        "at 3.6 s the motors give {motors:.0} N, P/v is {:.0} N",
+        power / x.speed_mps
+    );
+    assert!(r.events.front_hydraulic_on.expect("front hydraulics join") > 3.6);
 }
