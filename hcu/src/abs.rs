@@ -49,6 +49,12 @@ pub struct AbsParams {
     pub accel_filter_s: f64,
     /// Wheel rolling radius, m. Table 1.
     pub wheel_radius_m: f64,
+    /// Braking strength above which the VCU's request counts as the driver braking (ABS may
+    /// act), 1. Proposed: the VCU's `z_release` (0.005).
+    pub braking_strength_min: f64,
+    /// Master-cylinder pressure above which the driver brakes without a VCU request (the
+    /// conventional mode), MPa. Proposed: the VCU's `caliper_rest_mpa` (0.05).
+    pub braking_master_min_mpa: f64,
 }
 
 impl Default for AbsParams {
@@ -68,6 +74,8 @@ impl Default for AbsParams {
             exit_speed_kmh: 10.0,
             accel_filter_s: 0.01,
             wheel_radius_m: 0.36,
+            braking_strength_min: 0.005,
+            braking_master_min_mpa: 0.05,
         }
     }
 }

@@ -280,11 +280,12 @@ impl Hcu {
                 ];
                 let v_ref = v.vehicle_speed_kmh / 3.6;
                 // The driver brakes: the VCU asks for strength, or the master cylinder has pressure.
-                let braking = cmd.is_some_and(|c| c.brake_strength_req > 0.005)
+                let ap = &self.abs_params;
+                let braking = cmd.is_some_and(|c| c.brake_strength_req > ap.braking_strength_min)
                     || self
                         .hu_status
                         .get()
-                        .is_some_and(|h| h.master_cyl_pressure_mpa > 0.05);
+                        .is_some_and(|h| h.master_cyl_pressure_mpa > ap.braking_master_min_mpa);
                 for k in 0..4 {
                     let was = self.abs[k].active();
                     actions[k] = self.abs[k].step(

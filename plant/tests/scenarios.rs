@@ -277,7 +277,11 @@ fn abs_slip_near_the_papers_means_a_shorter_stop_than_the_papers() {
     let peak = (1..=1000).map(|k| mu(k as f64 * 1e-3)).fold(0.0, f64::max);
     for k in 100..=250 {
         let s = k as f64 * 1e-3;
-        assert!(mu(s) / peak >= 0.95, "μ({s}) = {:.3} of the peak", mu(s) / peak);
+        assert!(
+            mu(s) / peak >= 0.95,
+            "μ({s}) = {:.3} of the peak",
+            mu(s) / peak
+        );
     }
     // The variant that holds at −a and dumps at λ1 = 0.18 (plant/examples/abs_tune.rs).
     let (r, _) = plant::scenario::run_with(&load("abs"), |h| {

@@ -23,6 +23,8 @@ PERIOD_TOLERANCE = 0.05  # issue 2: median period within ±5 % of the DBC's GenM
 # Four processes on two emulated CPUs: ±20 % still tells every DBC cycle time from the next
 # one (5, 10, 20, 50, 100 ms: a factor of 2 or more apart); see test_four_processes_talk_only_dbc_frames.
 GUEST_PERIOD_TOLERANCE = 0.20
+# Longest silence of any message in the four-process guest test, s: a stalled or dead node.
+STALL_S = 0.5
 
 
 def in_guest(root, tmp_path_factory, name, script, packages, timeout):
@@ -167,11 +169,11 @@ def test_four_processes_talk_only_dbc_frames(root, all_nodes):
             # the median of the gaps that span one tick (0.5 to 1.5 periods): a late frame
             # gives a long and a short gap around the period, and a wrong period (11 ms for
             # 10, or 10 for 5: its few gaps inside the window sit near 1.4 periods) fails the
-            # median. And at least 40 % of the elapsed ticks must carry a frame: a node that
-            # stalls or sends in bursts fails. (Measured in the TCG guest: 60-75 % for the
-            # plant's 5 ms messages, sent by the process that also integrates the car in real
-            # time; the plant skips the ticks it overran, runtime::Ticker. An earlier 60 % bound
-            # failed once at 59.9 %.) Real-time jitter is measured by the conformance report.
+            # median. And no message falls silent for half a second (STALL_S): a node that
+            # stalls or dies fails. How many of the elapsed ticks carry a frame is the guest's
+            # speed, not the node's: measured 60-75 % for the plant's 5 ms messages on an idle
+            # host, 35 % (gaps up to 0.1 s) with the host compiling at the same time; the
+            # real-time figures are the conformance report's (README, issue 5).
             gaps = [b.timestamp - a.timestamp for a, b in zip(got, got[1:])]
             single = [g for g in gaps if 0.5 * want < g < 1.5 * want]
             assert single, f"{m.name}: no gap near {m.cycle_time} ms"
@@ -183,8 +185,7 @@ def test_four_processes_talk_only_dbc_frames(root, all_nodes):
             # (measured: 5.36 ms for WSS_WheelSpeed, +7.2 %). The exact period of every
             # message is asserted on virtual time in tests/tests/all_nodes_membus.rs.
             assert abs(median - want) <= GUEST_PERIOD_TOLERANCE * want, f"{m.name}: median {median * 1000:.2f} ms"
-            ticks = (got[-1].timestamp - got[0].timestamp) / want
-            assert len(got) - 1 >= 0.4 * ticks, f"{m.name}: {len(got)} frames in {ticks:.0f} periods"
+            assert max(gaps) < STALL_S, f"{m.name}: silent for {max(gaps):.2f} s"
 
 
 @pytest.fixture(scope="module")

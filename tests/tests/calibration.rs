@@ -70,3 +70,13 @@ fn vcu_and_hcu_geometry_match_the_plant() {
         )
     );
 }
+
+#[test]
+fn hcu_braking_thresholds_are_the_vcus() {
+    // The HCU lets ABS act while the driver brakes by the same thresholds the VCU uses for
+    // "no demand" and "caliper at rest" (hcu::abs::AbsParams).
+    let v = vcu::strategy::VcuParams::default();
+    let a = hcu::abs::AbsParams::default();
+    assert_eq!(a.braking_strength_min, v.z_release);
+    assert_eq!(a.braking_master_min_mpa, v.caliper_rest_mpa);
+}

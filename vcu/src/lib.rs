@@ -34,7 +34,7 @@ use dbc::vehicle::{
     HcuWheelSpeed, McuRegenAvail, McuStatus, SnsPedal, SnsSpeed, TcuStatus, VcuBrakeCmd, VcuCvtCmd,
     VcuMotorCmd, VcuStatus,
 };
-use dbc::{Frame, Network, NodeId};
+use dbc::{CanMessage, Frame, MessageInfo, Network, NodeId};
 use runtime::health::Health;
 use runtime::{Instant, Node, Outbox, Rx, Tx};
 
@@ -276,14 +276,21 @@ impl Strategy {
                 } else {
                     vcu_motor_cmd::RegenEnable::Disabled
                 },
-                front_motor_trq_tgt_nm: front_trq.clamp(-300.0, 300.0),
-                rear_motor_trq_tgt_nm: rear_trq.clamp(-300.0, 300.0),
+                front_motor_trq_tgt_nm: in_dbc_range(
+                    VcuMotorCmd::INFO,
+                    "FrontMotorTrqTgt",
+                    front_trq,
+                ),
+                rear_motor_trq_tgt_nm: in_dbc_range(VcuMotorCmd::INFO, "RearMotorTrqTgt", rear_trq),
             },
             cvt: VcuCvtCmd {
-                cvt_ratio_tgt: cvt_target(p, speed_mps)
-                    .or(cvt_act)
-                    .unwrap_or_else(cvt_ratio_default)
-                    .clamp(0.4, 2.6),
+                cvt_ratio_tgt: in_dbc_range(
+                    VcuCvtCmd::INFO,
+                    "CvtRatioTgt",
+                    cvt_target(p, speed_mps)
+                        .or(cvt_act)
+                        .unwrap_or_else(cvt_ratio_default),
+                ),
             },
         };
         self.last = Some(Decision {
@@ -564,4 +571,11 @@ impl Node for Vcu {
             .map(|h| (h.info().name, *h.counters()))
             .collect()
     }
+}
+/// `x` clamped to the `[min|max]` the DBC gives `signal` of `message`.
+fn in_dbc_range(message: &MessageInfo, signal: &str, x: f64) -> f64 {
+    let s = message
+        .signal(signal)
+        .unwrap_or_else(|| panic!("{} has no signal {signal} in the DBC", message.name));
+    x.clamp(s.min, s.max)
 }
