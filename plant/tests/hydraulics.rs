@@ -10,7 +10,8 @@ fn run(u: &mut HydraulicUnit, seconds: f64) {
 }
 
 /// |fluid delivered − fluid stored|, m³. Backward Euler conserves volume to the
-/// Newton tolerance (1 Pa on pressures of MPa), so this stays near 1e-12 m³.
+/// square of Newton's last correction (the flows are carried to the accepted pressures,
+/// plant/src/hydraulics/circuit.rs), so this stays far below the 0.1 mm³ bound.
 fn fluid_balance_error(u: &HydraulicUnit) -> f64 {
     let t = [u.front.totals, u.rear.totals];
     let delivered: f64 = t

@@ -19,8 +19,11 @@ use super::valve::{Kind, Valve};
 
 /// Largest Newton correction per iteration, Pa.
 const MAX_STEP_PA: f64 = 2e6;
-/// Newton stops when every correction is below this, Pa.
-const TOL_PA: f64 = 1.0;
+/// Newton stops when every correction is below this, Pa: a fiftieth of the wheel-pressure
+/// sensors' 5 kPa resolution (io.dbc). The flows are carried to the accepted pressures to first
+/// order, so the fluid balance closes to the square of the last correction (tests/hydraulics.rs:
+/// < 0.1 mm³), not to the tolerance.
+const TOL_PA: f64 = 100.0;
 /// Newton iterations before a step is counted as not converged.
 const MAX_ITER: usize = 40;
 
@@ -96,6 +99,8 @@ pub struct Circuit {
     /// Fluid balance since start, m³.
     pub totals: FluidTotals,
     supply_compliance: f64,
+    /// The last step's change of supply and wheel pressures, Pa (Newton's start).
+    last_change_pa: [f64; 3],
     fluid: FluidParams,
     pump: PumpParams,
 }
@@ -130,6 +135,7 @@ impl Circuit {
             newton_iterations: 0,
             totals: FluidTotals::default(),
             supply_compliance: p.pump.supply_volume_m3 / p.fluid.bulk_modulus_pa,
+            last_change_pa: [0.0; 3],
             fluid: p.fluid,
             pump: p.pump,
         }
@@ -191,8 +197,13 @@ impl Circuit {
             pv[1].volume(self.wheels[1].pressure_pa).0,
         ];
         let s0 = self.supply_pa;
-        let mut ps = s0;
-        let mut pw = [self.wheels[0].pressure_pa, self.wheels[1].pressure_pa];
+        // Newton starts from the last step's change carried on (pressures move smoothly
+        // between valve edges); it converges to the same tolerance from anywhere near.
+        let mut ps = s0 + self.last_change_pa[0];
+        let mut pw = [
+            self.wheels[0].pressure_pa + self.last_change_pa[1],
+            self.wheels[1].pressure_pa + self.last_change_pa[2],
+        ];
         let mut converged = false;
         let mut q = CircuitFlows::default();
         for _ in 0..MAX_ITER {
@@ -212,6 +223,7 @@ impl Circuit {
             let mut j_sk = [0.0; 2];
             let mut j_kk = [0.0; 2];
             let mut r_k = [0.0; 2];
+            let (mut d_in_k, mut d_out_k) = ([0.0; 2], [0.0; 2]);
             for k in 0..2 {
                 let (q_in, d_in) = flow(a_in[k], chi_in[k], cq_in[k], ps - pw[k], &f);
                 let (q_out, d_out) = flow(a_out[k], chi_out[k], cq_out[k], pw[k] - p_acc, &f);
@@ -223,6 +235,8 @@ impl Circuit {
                 j_kk[k] = dv / h + d_in + d_out;
                 q.inlet[k] = q_in;
                 q.outlet[k] = q_out;
+                d_in_k[k] = d_in;
+                d_out_k[k] = d_out;
             }
             q.from_master = q_iso;
             q.relief = q_rel;
@@ -236,12 +250,21 @@ impl Circuit {
             let ds = (rhs / schur).clamp(-MAX_STEP_PA, MAX_STEP_PA);
             let mut worst = ds.abs();
             ps += ds;
+            let mut dk = [0.0; 2];
             for k in 0..2 {
-                let dk = ((-r_k[k] - j_sk[k] * ds) / j_kk[k]).clamp(-MAX_STEP_PA, MAX_STEP_PA);
-                pw[k] += dk;
-                worst = worst.max(dk.abs());
+                dk[k] = ((-r_k[k] - j_sk[k] * ds) / j_kk[k]).clamp(-MAX_STEP_PA, MAX_STEP_PA);
+                pw[k] += dk[k];
+                worst = worst.max(dk[k].abs());
             }
             if worst < TOL_PA {
+                // The flows at the accepted pressures, to first order in this last correction,
+                // so that the fluid books close whatever the correction was.
+                q.from_master -= d_iso * ds;
+                q.relief += d_rel * ds;
+                for k in 0..2 {
+                    q.inlet[k] += d_in_k[k] * (ds - dk[k]);
+                    q.outlet[k] += d_out_k[k] * dk[k];
+                }
                 converged = true;
                 break;
             }
@@ -249,6 +272,11 @@ impl Circuit {
         if !converged {
             self.unconverged_steps += 1;
         }
+        self.last_change_pa = [
+            ps - self.supply_pa,
+            pw[0] - self.wheels[0].pressure_pa,
+            pw[1] - self.wheels[1].pressure_pa,
+        ];
         self.supply_pa = ps;
         for k in 0..2 {
             self.wheels[k].pressure_pa = pw[k];
