@@ -333,7 +333,27 @@ impl Valve {
     /// Integrate from `t0` to `t1` (s) with the pressure difference `dp` (Pa)
     /// across the seat held constant, and return the mean opening area (m²).
     /// `substep` is the spool sub-step while it moves.
+    #[inline]
     pub fn advance(&mut self, t0: f64, t1: f64, dp: f64, substep: f64) -> f64 {
+        // At rest, with no drive edge in the span: what the general loop below computes, in
+        // a few instructions (the loop's frame alone is ~200; most calls are these).
+        if let Some((r_on, r_dp, area)) = self.rest {
+            let p = &self.pwm;
+            let quiet = t1 > t0
+                && t0 < p.period_start_s + p.period_s
+                && p.next_event(t0) >= t1
+                && (self.enabled && p.on_at(t0)) == r_on
+                && (dp - r_dp).abs() < REST_DP_MARGIN_PA;
+            if quiet {
+                let span = t1 - t0;
+                return area * span / span;
+            }
+        }
+        self.advance_general(t0, t1, dp, substep)
+    }
+
+    #[inline(never)]
+    fn advance_general(&mut self, t0: f64, t1: f64, dp: f64, substep: f64) -> f64 {
         let mut t = t0;
         let mut area_time = 0.0;
         while t < t1 {
