@@ -11,42 +11,9 @@
 //! Then, in the whole hydraulic unit (pump on, valves 2/3 closed, the §3.6 bench's state):
 //! the pressure step one inlet pulse of one 90 Hz PWM period makes in a held front and
 //! rear caliper, by the time the inlet is not driven (the HCU's smallest build).
-use plant::hydraulics::params::{SeatParams, SolenoidParams};
-use plant::hydraulics::valve::{Kind, Valve};
+use plant::hydraulics::params::SeatParams;
+use plant::hydraulics::valve::{pulse_open_time, Kind};
 use plant::hydraulics::{Commands, HydraulicParams, HydraulicUnit};
-
-const STEP_S: f64 = 5e-4;
-
-fn pulse(kind: Kind, seat: SeatParams, dp: f64, t_pulse: f64, sub: f64) -> f64 {
-    let sol = SolenoidParams::default();
-    let mut v = Valve::new(kind, sol, seat);
-    let rest_on = kind == Kind::NormallyOpen;
-    v.set(rest_on, 0.0);
-    // Settle the coil (50 ms, several time constants).
-    let mut t = 0.0;
-    while t < 0.05 {
-        v.advance(t, t + STEP_S, dp, sub);
-        t += STEP_S;
-    }
-    let hole = core::f64::consts::PI * seat.seat_diameter_m * seat.seat_diameter_m / 4.0;
-    let (t_on, t_off, end) = (t, t + t_pulse, t + 0.02);
-    v.set(!rest_on, t_on);
-    let mut acc = 0.0;
-    let mut switched = false;
-    while t < end {
-        let mut next = (t + STEP_S).min(end);
-        if !switched && next >= t_off {
-            next = t_off;
-        }
-        acc += v.advance(t, next, dp, sub) * (next - t);
-        t = next;
-        if !switched && t >= t_off {
-            v.set(rest_on, t);
-            switched = true;
-        }
-    }
-    acc / hole
-}
 
 fn run(u: &mut HydraulicUnit, seconds: f64) {
     let end = u.now_us() + (seconds * 1e6) as u64;
@@ -118,7 +85,7 @@ fn main() {
         for t_off in [0.7, 0.75, 0.8, 0.85, 0.875, 0.9, 1.0, 1.25, 1.5, 2.0] {
             let (d, p0) = unit_pulse(t_off * 1e-3, level);
             println!(
-                "unit, inlet undriven {t_off:.3} ms: FL {:.2} -> +{:.3} MPa, RL {:.2} -> +{:.3} MPa",
+                "unit, inlet undriven {t_off:.3} ms: FL {:.2} -> {:+.3} MPa, RL {:.2} -> {:+.3} MPa",
                 p0[0], d[0], p0[1], d[1]
             );
         }
@@ -131,7 +98,7 @@ fn main() {
             for tp in [0.75, 0.875, 1.0, 1.25, 1.5, 2.0, 3.0] {
                 let mut line = format!("{name:6} Δp {:.0} MPa, pulse {tp:.3} ms: open", dp / 1e6);
                 for sub in [1e-6, 1e-5, 2.5e-5, 5e-5, 1e-4] {
-                    let eff = pulse(kind, seat, dp, tp * 1e-3, sub);
+                    let eff = pulse_open_time(kind, seat, dp, tp * 1e-3, sub);
                     line += &format!(" {:.3} ms ({:.0} µs)", eff * 1e3, sub * 1e6);
                 }
                 println!("{line}");

@@ -473,6 +473,39 @@ impl Valve {
     }
 }
 
+/// One drive pulse of `t_pulse` seconds from the state that holds a wheel's pressure (an
+/// inlet energised, an outlet not), with `dp` across the seat, advanced in 0.5 ms steps split
+/// exactly at the edges with spool sub-step `substep`: the pulse's equivalent fully-open
+/// time, ∫ area dt / seat-hole area, s. For studies (plant/examples/pulse_map.rs) and tests.
+pub fn pulse_open_time(kind: Kind, seat: SeatParams, dp: f64, t_pulse: f64, substep: f64) -> f64 {
+    let mut v = Valve::new(kind, SolenoidParams::default(), seat);
+    let rest_on = kind == Kind::NormallyOpen;
+    v.set(rest_on, 0.0);
+    let step = 5e-4;
+    // Settle the coil (50 ms, several time constants).
+    let mut t = 0.0;
+    while t < 0.05 {
+        v.advance(t, t + step, dp, substep);
+        t += step;
+    }
+    let (t_off, end) = (t + t_pulse, t + 0.02);
+    v.set(!rest_on, t);
+    let (mut acc, mut switched) = (0.0, false);
+    while t < end {
+        let mut next = (t + step).min(end);
+        if !switched && next >= t_off {
+            next = t_off;
+        }
+        acc += v.advance(t, next, dp, substep) * (next - t);
+        t = next;
+        if !switched && t >= t_off {
+            v.set(rest_on, t);
+            switched = true;
+        }
+    }
+    acc / v.hole_m2
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -493,36 +526,6 @@ mod tests {
             }
         }
         None
-    }
-
-    /// One drive pulse of `t_pulse` from the state that holds a pressure (inlet energised,
-    /// outlet not), advanced in 0.5 ms steps split at the edges: ∫ area dt / hole area, s.
-    fn pulse_open_time(kind: Kind, seat: SeatParams, dp: f64, t_pulse: f64, sub: f64) -> f64 {
-        let mut v = Valve::new(kind, SolenoidParams::default(), seat);
-        let rest_on = kind == Kind::NormallyOpen;
-        v.set(rest_on, 0.0);
-        let step = 5e-4;
-        let mut t = 0.0;
-        while t < 0.05 {
-            v.advance(t, t + step, dp, sub);
-            t += step;
-        }
-        let (t_off, end) = (t + t_pulse, t + 0.02);
-        v.set(!rest_on, t);
-        let (mut acc, mut switched) = (0.0, false);
-        while t < end {
-            let mut next = (t + step).min(end);
-            if !switched && next >= t_off {
-                next = t_off;
-            }
-            acc += v.advance(t, next, dp, sub) * (next - t);
-            t = next;
-            if !switched && t >= t_off {
-                v.set(rest_on, t);
-                switched = true;
-            }
-        }
-        acc / v.hole_m2
     }
 
     #[test]
