@@ -362,6 +362,11 @@ impl HydraulicUnit {
             self.master_pa - self.simulator_pa,
             self.p.numerics.valve_substep_s,
         );
+        if a1 <= 0.0 && self.simulator_pa <= self.master_pa {
+            // Valve 1 closed and the return check valve shut: nothing flows, and the Newton
+            // iteration below would return the pressure unchanged after one pass.
+            return 0.0;
+        }
         let v0 = self.simulator_volume_m3();
         let check_area = orifice::seat_area(&self.p.simulator_valve, 1.0);
         let chi = orifice::seat_perimeter(&self.p.simulator_valve);

@@ -468,8 +468,9 @@ impl Car {
                 let mut hi = (o0 + h / j[k] * (drive[k].max(0.0) + r * fz[k] * 2.0) + 1.0)
                     .max(v0 / r * 1.5 + 1.0);
                 let mut o = o0.clamp(lo, hi);
+                let mut force = None;
                 for _ in 0..50 {
-                    let (gv, dg, _) = resid(o);
+                    let (gv, dg, fv) = resid(o);
                     if gv > 0.0 {
                         hi = o;
                     } else {
@@ -484,12 +485,15 @@ impl Car {
                         next = 0.5 * (lo + hi);
                     }
                     if (next - o).abs() < 1e-10 * (1.0 + o.abs()) {
+                        // The tyre force at the converged speed, to first order in this last
+                        // correction (below 1e-10 relative): dg/do = j/h − r df/do.
+                        force = Some(fv + (j[k] / h - dg) / r * (next - o));
                         o = next;
                         break;
                     }
                     o = next;
                 }
-                fx[k] = resid(o).2;
+                fx[k] = force.unwrap_or_else(|| resid(o).2);
                 o
             };
             omega_avg[k] = 0.5 * (o0 + o_new);
