@@ -500,6 +500,31 @@ pub struct FaultPlan {
     pub seed: u64,
 }
 
+/// Fields some actions take and others refuse (`does not apply to ACTION`).
+const ACTION_FIELDS: [&str; 6] = [
+    "probability",
+    "delay_ms",
+    "signal",
+    "value",
+    "per_tick",
+    "restart_after_s",
+];
+
+/// Every field a `[[fault]]` entry may have.
+const ENTRY_FIELDS: [&str; 11] = [
+    "node",
+    "message",
+    "action",
+    "at_s",
+    "until_s",
+    ACTION_FIELDS[0],
+    ACTION_FIELDS[1],
+    ACTION_FIELDS[2],
+    ACTION_FIELDS[3],
+    ACTION_FIELDS[4],
+    ACTION_FIELDS[5],
+];
+
 /// Read the `[[fault]]` entries and `run.seed` of a scenario file (the rest of the
 /// file is the plant's to check): what an ECU binary's `--faults FILE` takes.
 pub fn parse(text: &str, file: &str) -> Result<FaultPlan, FaultFileError> {
@@ -547,23 +572,7 @@ fn parse_faults(
             .get_ref()
             .as_table()
             .ok_or_else(|| r.err(off, &format!("fault[{i}]"), "expected a table"))?;
-        r.check_keys(
-            t,
-            &[
-                "node",
-                "message",
-                "action",
-                "at_s",
-                "until_s",
-                "probability",
-                "delay_ms",
-                "signal",
-                "value",
-                "per_tick",
-                "restart_after_s",
-            ],
-            &format!("fault[{i}]."),
-        )?;
+        r.check_keys(t, &ENTRY_FIELDS, &format!("fault[{i}]."))?;
         let ecus = [NodeId::Vcu, NodeId::Hcu, NodeId::Mcu];
         let node_name = r
             .string(t, "node", &path("node"))?
@@ -616,14 +625,7 @@ fn parse_faults(
             .string(t, "action", &path("action"))?
             .ok_or_else(|| r.err(off, &path("action"), "missing"))?;
         let only = |keys: &[&str]| -> Result<(), FaultFileError> {
-            for k in [
-                "probability",
-                "delay_ms",
-                "signal",
-                "value",
-                "per_tick",
-                "restart_after_s",
-            ] {
+            for k in ACTION_FIELDS {
                 if !keys.contains(&k) {
                     if let Some(v) = t.get(k) {
                         return Err(r.err(
