@@ -213,14 +213,6 @@ pub struct World {
 }
 
 const NETWORKS: &[Network] = &[Network::Vehicle, Network::Io];
-const NODES: &[NodeId] = &[
-    NodeId::Bcu,
-    NodeId::Tcu,
-    NodeId::Sns,
-    NodeId::Hu,
-    NodeId::Wss,
-    NodeId::Inv,
-];
 
 impl World {
     /// A plant at `init` on `road` with `driver`, the first frames at `start`.
@@ -692,6 +684,6 @@ impl Node for World {
     }
 
     fn transmits(&self, message: &MessageInfo) -> bool {
-        NODES.contains(&message.transmitter)
+        crate::PLANT_NODES.contains(&message.transmitter)
     }
 }
