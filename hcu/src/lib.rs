@@ -306,10 +306,16 @@ impl Hcu {
             _ => self.abs = [abs::WheelAbs::default(); 4],
         }
         let any_abs = self.abs.iter().any(abs::WheelAbs::active);
-        let rear_params = self.control.scaled(self.control.rear_gain_scale);
         let mut duty = [pressure::ValveDuty::DEENERGISED; 4];
         for k in 0..4 {
-            let params = if k < 2 { &self.control } else { &rear_params };
+            let (params, front) = (&self.control, k < 2);
+            let tracking = matches!(actions[k], abs::Action::Track(_))
+                || actions[k] == abs::Action::Normal && mode == Mode::Coordinated;
+            if !tracking {
+                // A controller that does not drive its wheel this step starts afresh when it
+                // does again: its target's history and integrator belong to another phase.
+                self.controllers[k].reset();
+            }
             duty[k] = match actions[k] {
                 abs::Action::Hold => pressure::ValveDuty::HOLD,
                 abs::Action::Dump => pressure::ValveDuty {
@@ -320,9 +326,11 @@ impl Hcu {
                     inlet: 0.0,
                     outlet: 0.0,
                 },
-                abs::Action::Track(t) => self.controllers[k].update(params, t, measured[k], dt),
+                abs::Action::Track(t) => {
+                    self.controllers[k].update(params, front, t, measured[k], dt)
+                }
                 abs::Action::Normal if mode == Mode::Coordinated => {
-                    self.controllers[k].update(params, self.targets_mpa[k], measured[k], dt)
+                    self.controllers[k].update(params, front, self.targets_mpa[k], measured[k], dt)
                 }
                 // Conventional: the master cylinder feeds the wheel through its open inlet.
                 abs::Action::Normal => pressure::ValveDuty::DEENERGISED,

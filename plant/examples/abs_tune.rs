@@ -9,7 +9,7 @@ use plant::scenario::Scenario;
 
 fn main() {
     for decel_dumps in [true, false] {
-        for (l1, lmax) in [(0.12, 0.22), (0.15, 0.25), (0.18, 0.28)] {
+        for (l1, lmax) in [(0.12, 0.22), (0.15, 0.25), (0.18, 0.28), (0.2, 0.3)] {
             for name in ["abs", "integrated"] {
                 let path = format!("{}/../scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"));
                 let text = std::fs::read_to_string(&path).expect("read");

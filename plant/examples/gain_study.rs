@@ -1,46 +1,97 @@
-//! The pressure controller's gains against the §3.6 bench: a study.
+//! The pressure controller's tuning against the §3.6 bench: a study.
 //!
 //!     cargo run --release -p plant --example gain_study
 //!
-//! Every gain scaled by k (`PressureControlParams::scaled`), with and without the target
-//! lead: mean tracking error on the 0–5 MPa 1 Hz sine and the 1 s sawtooth, fill delay,
-//! hold ripple, front (FL) and rear (RL). The README's bench section quotes it.
+//! Each row changes one of the controller's proposed values (hcu::pressure) from its
+//! default and runs the bench's sine at 0–4, 0–5 and 0–6 MPa, each started at five phases
+//! of the PWM against the 5 ms control step (a bench run is deterministic, so one run says
+//! little about a loop whose smallest pulses dither), at 60, 90 and 150 Hz. Printed per
+//! frequency: mean and largest tracking error over the fifteen runs, front (FL) and rear
+//! (RL), and the largest |hold − 3 MPa| or hold ripple. The parameters' docs quote it.
+use hcu::pressure::PressureControlParams;
 use plant::bench::{run, BenchConfig, Signal};
 
-fn main() {
-    for k in [0.5, 0.7, 1.0, 1.5, 2.0] {
-        for lead in [0.0, 0.01] {
-            let mut cfg = BenchConfig::new(
-                Signal::Sine {
-                    peak_mpa: 5.0,
-                    freq_hz: 1.0,
-                },
-                2.0,
-            );
-            cfg.hcu.pressure = cfg.hcu.pressure.scaled(k);
-            cfg.hcu.pressure.target_lead_s = lead;
-            let r = run(&cfg).expect("bench runs");
-            let mut saw = BenchConfig::new(
-                Signal::Sawtooth {
-                    peak_mpa: 5.0,
-                    period_s: 1.0,
-                },
-                2.0,
-            );
-            saw.hcu.pressure = cfg.hcu.pressure;
-            let s = run(&saw).expect("bench runs");
-            let (w, sw) = (&r.wheels, &s.wheels);
-            println!(
-                "k {k} lead {lead}: sine FL {:.3} RL {:.3} MPa, fill {:.3}/{:.3} s, ripple {:.3}/{:.3} MPa; sawtooth FL {:.3} RL {:.3} MPa",
-                w[0].tracking_error_mean_mpa,
-                w[2].tracking_error_mean_mpa,
-                w[0].fill_delay_s.unwrap_or(f64::NAN),
-                w[2].fill_delay_s.unwrap_or(f64::NAN),
-                w[0].ripple_pp_mpa,
-                w[2].ripple_pp_mpa,
-                sw[0].tracking_error_mean_mpa,
-                sw[2].tracking_error_mean_mpa
-            );
+fn row(name: &str, q: PressureControlParams) {
+    let mut line = format!("{name:<28}");
+    for hz in [60.0, 90.0, 150.0] {
+        let (mut sf, mut sr, mut mf, mut mr, mut hold, mut n) =
+            (0.0, 0.0, 0.0f64, 0.0f64, 0.0f64, 0.0);
+        for lead_s in [0.1, 0.1033, 0.1071, 0.1102, 0.0957] {
+            for peak_mpa in [4.0, 5.0, 6.0] {
+                let mut cfg = BenchConfig::new(
+                    Signal::Sine {
+                        peak_mpa,
+                        freq_hz: 1.0,
+                    },
+                    2.0,
+                );
+                cfg.lead_s = lead_s;
+                cfg.hcu.pressure = PressureControlParams { pwm_hz: hz, ..q };
+                let r = run(&cfg).expect("bench runs");
+                let (f, b) = (&r.wheels[0], &r.wheels[2]);
+                sf += f.tracking_error_mean_mpa;
+                sr += b.tracking_error_mean_mpa;
+                mf = mf.max(f.tracking_error_mean_mpa);
+                mr = mr.max(b.tracking_error_mean_mpa);
+                for w in [f, b] {
+                    hold = hold
+                        .max(w.ripple_pp_mpa)
+                        .max((w.hold_mean_mpa - cfg.hold_mpa).abs());
+                }
+                n += 1.0;
+            }
         }
+        line += &format!(
+            " | {hz:>3} Hz: mean {:.3}/{:.3} max {:.3}/{:.3} hold {:.2}",
+            sf / n,
+            sr / n,
+            mf,
+            mr,
+            hold
+        );
     }
+    println!("{line}");
+}
+
+fn main() {
+    let d = PressureControlParams::default();
+    row("default", d);
+    for tau in [0.018, 0.022, 0.035] {
+        row(
+            &format!("error_time_constant {tau} s"),
+            PressureControlParams {
+                error_time_constant_s: tau,
+                ..d
+            },
+        );
+    }
+    for w in [1.0, 2.0] {
+        row(
+            &format!("small_pulse_wait {w} periods"),
+            PressureControlParams {
+                small_pulse_wait_periods: w,
+                ..d
+            },
+        );
+    }
+    for f in [0.3, 0.5] {
+        row(
+            &format!("min_build_fraction {f}"),
+            PressureControlParams {
+                min_build_fraction: f,
+                ..d
+            },
+        );
+    }
+    row(
+        "no target lead",
+        PressureControlParams {
+            target_lead_s: 0.0,
+            ..d
+        },
+    );
+    row(
+        "no integrator",
+        PressureControlParams { ki_per_s: 0.0, ..d },
+    );
 }
