@@ -193,8 +193,8 @@ fn abs() {
     assert!(r.stopped);
     assert!(r.events.abs_on.is_some() && r.events.abs_off.is_some());
     // Paper §5.4: 166 m. This ABS stops in 146.9 m, 11.5 % short, since the pressure loop
-    // follows the stepped build (issue 3; it stopped in 153 m while the loop lagged it by
-    // ≈ 0.3 MPa): it brakes with ≈ 88 % of the road's adhesion where the paper's 166 m
+    // follows the stepped build closely (issue 3; with the first pressure controller, 0.27 MPa
+    // mean tracking error on the bench, it stopped in 153 m): it brakes with ≈ 88 % of the road's adhesion where the paper's 166 m
     // implies ≈ 75 % (README, results). Bounds: not longer than the paper's +10 %, and not
     // shorter than a stop from the ABS onset with every tyre at its peak μ and the largest
     // road load of the stop (its value at the onset speed): physics, not a calibration.
