@@ -23,7 +23,7 @@ const MAX_STEP_PA: f64 = 2e6;
 /// sensors' 5 kPa resolution (io.dbc). The flows are carried to the accepted pressures to first
 /// order, so the fluid balance closes to the square of the last correction (tests/hydraulics.rs:
 /// < 0.1 mm³), not to the tolerance.
-const TOL_PA: f64 = 100.0;
+pub(crate) const TOL_PA: f64 = 100.0;
 /// Newton iterations before a step is counted as not converged.
 const MAX_ITER: usize = 40;
 

@@ -125,8 +125,10 @@ pub struct HydraulicUnit {
     /// Rear circuit (RL, RR).
     pub rear: Circuit,
     valve1: Valve,
-    simulator_pv: [PvCurve; 2],
+    simulator_pv: PvCurve,
     simulator_pa: f64,
+    /// The simulator pressure's change in the last step it was solved, Pa (Newton's start).
+    simulator_change_pa: f64,
     master_pa: f64,
     master_cmd_pa: f64,
     master_volume_m3: f64,
@@ -146,20 +148,14 @@ impl HydraulicUnit {
         let front = Circuit::new(&p, true);
         let rear = Circuit::new(&p, false);
         let sim_scale = p.master.simulator_volume_scale * 2.0;
-        let simulator_pv = [
-            PvCurve::new(
-                p.brakes.front_caliper_volume_scale * sim_scale,
-                p.brakes.hose_volume_m3 * sim_scale,
-                &p.fluid,
-                p.fluid.hose_bulk_modulus_pa,
-            ),
-            PvCurve::new(
-                p.brakes.rear_caliper_volume_scale * sim_scale,
-                p.brakes.hose_volume_m3 * sim_scale,
-                &p.fluid,
-                p.fluid.hose_bulk_modulus_pa,
-            ),
-        ];
+        // The four calipers' curves are one shape scaled (front 1, rear 0.4, twice each), and
+        // PCHIP is linear in the scale: one curve with the summed scale is their sum.
+        let simulator_pv = PvCurve::new(
+            (p.brakes.front_caliper_volume_scale + p.brakes.rear_caliper_volume_scale) * sim_scale,
+            2.0 * p.brakes.hose_volume_m3 * sim_scale,
+            &p.fluid,
+            p.fluid.hose_bulk_modulus_pa,
+        );
         let step_us = ((p.numerics.hydraulic_step_s * 1e6).round() as u64).max(1);
         let h = step_us as f64 * 1e-6;
         let factor = |tau: f64| {
@@ -180,6 +176,7 @@ impl HydraulicUnit {
             front,
             rear,
             simulator_pv,
+            simulator_change_pa: 0.0,
             simulator_pa: 0.0,
             master_pa: 0.0,
             master_cmd_pa: 0.0,
@@ -307,8 +304,7 @@ impl HydraulicUnit {
     }
 
     fn simulator_volume_m3(&self) -> f64 {
-        self.simulator_pv[0].volume(self.simulator_pa).0
-            + self.simulator_pv[1].volume(self.simulator_pa).0
+        self.simulator_pv.volume(self.simulator_pa).0
     }
 
     /// Newton steps that did not converge, in both circuits.
@@ -365,13 +361,16 @@ impl HydraulicUnit {
         if a1 <= 0.0 && self.simulator_pa <= self.master_pa {
             // Valve 1 closed and the return check valve shut: nothing flows, and the Newton
             // iteration below would return the pressure unchanged after one pass.
+            self.simulator_change_pa = 0.0;
             return 0.0;
         }
         let v0 = self.simulator_volume_m3();
         let check_area = orifice::seat_area(&self.p.simulator_valve, 1.0);
         let chi = orifice::seat_perimeter(&self.p.simulator_valve);
         let cq = self.p.simulator_valve.max_flow_coefficient;
-        let mut ps = self.simulator_pa;
+        // Newton from the last step's change carried on, to the circuits' tolerance; the
+        // flow is carried to the accepted pressure to first order (as in the circuits).
+        let mut ps = self.simulator_pa + self.simulator_change_pa;
         let mut q = 0.0;
         for _ in 0..40 {
             let (q1, d1) = orifice::flow(a1, chi, cq, self.master_pa - ps, &f);
@@ -380,17 +379,17 @@ impl HydraulicUnit {
             } else {
                 (0.0, 0.0)
             };
-            let (va, da) = self.simulator_pv[0].volume(ps);
-            let (vb, db) = self.simulator_pv[1].volume(ps);
-            let r = (va + vb - v0) / h - (q1 - qr);
-            let j = (da + db) / h + d1 + dr;
+            let (v, dv) = self.simulator_pv.volume(ps);
+            let r = (v - v0) / h - (q1 - qr);
+            let j = dv / h + d1 + dr;
             let d = (-r / j).clamp(-2e6, 2e6);
             ps += d;
-            q = q1 - qr;
-            if d.abs() < 1.0 {
+            q = q1 - qr - (d1 + dr) * d;
+            if d.abs() < circuit::TOL_PA {
                 break;
             }
         }
+        self.simulator_change_pa = ps - self.simulator_pa;
         self.simulator_pa = ps;
         q
     }
