@@ -37,6 +37,9 @@ pub struct Wheel {
     pv: PvCurve,
     /// Wheel-cylinder pressure, Pa.
     pub pressure_pa: f64,
+    /// The volume the last step booked at the pressure it left (to first order in its
+    /// last Newton correction), and that pressure: the next step's starting volume.
+    booked: (f64, f64),
 }
 
 impl Wheel {
@@ -124,6 +127,7 @@ impl Circuit {
             outlet: Valve::new(Kind::NormallyClosed, p.solenoid, p.outlet_valve),
             pv,
             pressure_pa: 0.0,
+            booked: (0.0, pv.volume(0.0).0),
         };
         Circuit {
             wheels: [wheel, wheel],
@@ -192,10 +196,16 @@ impl Circuit {
         ];
         let cq_out = [self.wheels[0].outlet.cq(), self.wheels[1].outlet.cq()];
         let pv = [&self.wheels[0].pv, &self.wheels[1].pv];
-        let v0 = [
-            pv[0].volume(self.wheels[0].pressure_pa).0,
-            pv[1].volume(self.wheels[1].pressure_pa).0,
-        ];
+        // The starting volumes: what the last step booked, unless the pressure was set since.
+        let v0 = [0, 1].map(|k| {
+            let w = &self.wheels[k];
+            if w.booked.0 == w.pressure_pa {
+                w.booked.1
+            } else {
+                w.pv.volume(w.pressure_pa).0
+            }
+        });
+        let mut booked = v0;
         let s0 = self.supply_pa;
         // Newton starts from the last step's change carried on (pressures move smoothly
         // between valve edges); it converges to the same tolerance from anywhere near.
@@ -224,6 +234,7 @@ impl Circuit {
             let mut j_kk = [0.0; 2];
             let mut r_k = [0.0; 2];
             let (mut d_in_k, mut d_out_k) = ([0.0; 2], [0.0; 2]);
+            let mut dv_k = [0.0; 2];
             for k in 0..2 {
                 let (q_in, d_in) = flow(a_in[k], chi_in[k], cq_in[k], ps - pw[k], &f);
                 let (q_out, d_out) = flow(a_out[k], chi_out[k], cq_out[k], pw[k] - p_acc, &f);
@@ -235,6 +246,8 @@ impl Circuit {
                 j_kk[k] = dv / h + d_in + d_out;
                 q.inlet[k] = q_in;
                 q.outlet[k] = q_out;
+                booked[k] = v;
+                dv_k[k] = dv;
                 d_in_k[k] = d_in;
                 d_out_k[k] = d_out;
             }
@@ -264,6 +277,7 @@ impl Circuit {
                 for k in 0..2 {
                     q.inlet[k] += d_in_k[k] * (ds - dk[k]);
                     q.outlet[k] += d_out_k[k] * dk[k];
+                    booked[k] += dv_k[k] * dk[k];
                 }
                 converged = true;
                 break;
@@ -271,6 +285,7 @@ impl Circuit {
         }
         if !converged {
             self.unconverged_steps += 1;
+            booked = [0, 1].map(|k| self.wheels[k].pv.volume(pw[k]).0);
         }
         self.last_change_pa = [
             ps - self.supply_pa,
@@ -280,6 +295,7 @@ impl Circuit {
         self.supply_pa = ps;
         for k in 0..2 {
             self.wheels[k].pressure_pa = pw[k];
+            self.wheels[k].booked = (pw[k], booked[k]);
         }
         q.pump = q_pump;
         q.pump_from_reservoir = q_pump - from_acc;

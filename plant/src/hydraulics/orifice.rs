@@ -21,7 +21,7 @@ pub fn flow(area: f64, perimeter: f64, cq: f64, dp: f64, fluid: &FluidParams) ->
     let a = dp.abs();
     let v = (2.0 * a / rho).sqrt();
     let kv = k * v;
-    let th = kv.tanh();
+    let th = tanh_nonneg(kv);
     let q = cq * area * v * th;
     // dQ/da = cq A (1/(ρ v)) [tanh(kv) + kv sech²(kv)]; as v -> 0 that tends to 2 cq A k / ρ.
     let dq = if kv < 1e-6 {
@@ -31,6 +31,21 @@ pub fn flow(area: f64, perimeter: f64, cq: f64, dp: f64, fluid: &FluidParams) ->
         cq * area / (rho * v) * (th + kv * sech2)
     };
     (q.copysign(dp), dq)
+}
+
+/// tanh for x ≥ 0, with one `exp` where libm's tanh takes an `expm1` and more:
+/// 1 − 2/(e^{2x} + 1) from x = 0.5 on (within two units in the last place there, as
+/// the result stays above 0.46), exactly 1 beyond 19.1 (where tanh rounds to 1),
+/// libm's tanh below 0.5 (where the difference would cancel).
+#[inline]
+fn tanh_nonneg(x: f64) -> f64 {
+    if x > 19.1 {
+        1.0
+    } else if x >= 0.5 {
+        1.0 - 2.0 / ((2.0 * x).exp() + 1.0)
+    } else {
+        x.tanh()
+    }
 }
 
 /// Opening area of a ball seat at `lift` (m), eq. 8, capped at the seat hole's area.
@@ -54,6 +69,16 @@ pub fn seat_perimeter(seat: &SeatParams) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn tanh_nonneg_is_tanh() {
+        let mut x = 0.0;
+        while x < 25.0 {
+            let (a, b) = (tanh_nonneg(x), x.tanh());
+            assert!((a - b).abs() <= 2.0 * f64::EPSILON * b, "{x}: {a} vs {b}");
+            x += 0.001_37;
+        }
+    }
 
     #[test]
     fn turbulent_limit_is_bernoulli() {
