@@ -205,6 +205,9 @@ pub struct Car {
     time_s: f64,
 }
 
+/// The wheel-speed Newton stops at a correction below this, relative (1 + |ω| rad/s).
+const WHEEL_TOL: f64 = 1e-7;
+
 fn burckhardt(p: &WheelParams, mu_road: f64, s: f64) -> (f64, f64) {
     let k = mu_road / p.burckhardt_peak;
     let a = s.abs();
@@ -484,9 +487,11 @@ impl Car {
                     if !(next > lo && next < hi) {
                         next = 0.5 * (lo + hi);
                     }
-                    if (next - o).abs() < 1e-10 * (1.0 + o.abs()) {
+                    // Newton converges quadratically here (the residual is smooth in o): a
+                    // correction below 1e-7 relative leaves an error of order its square.
+                    if (next - o).abs() < WHEEL_TOL * (1.0 + o.abs()) {
                         // The tyre force at the converged speed, to first order in this last
-                        // correction (below 1e-10 relative): dg/do = j/h − r df/do.
+                        // correction: dg/do = j/h − r df/do.
                         force = Some(fv + (j[k] / h - dg) / r * (next - o));
                         o = next;
                         break;
