@@ -387,9 +387,11 @@ impl Valve {
         let mut remaining = dt;
         let mut acc = 0.0;
         let mut must_move = false;
+        let mut area_here: Option<f64> = None;
         while remaining > 0.0 {
             if !must_move {
                 if let Some(hold) = self.hold_time(on, dp) {
+                    area_here = None;
                     let area = self.area_m2();
                     let adv = hold.min(remaining);
                     self.coil_at_rest(adv, on);
@@ -413,9 +415,14 @@ impl Valve {
             }
             must_move = false;
             let h = substep.min(remaining);
-            let a0 = self.area_m2();
+            // The area where the last sub-step left the armature, unless a hold came between.
+            let a0 = match area_here {
+                Some(a) => a,
+                None => self.area_m2(),
+            };
             self.step(h, on, dp);
             let a1 = self.area_m2();
+            area_here = Some(a1);
             acc += 0.5 * (a0 + a1) * h;
             remaining -= h;
         }
