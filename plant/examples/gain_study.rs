@@ -4,42 +4,32 @@
 //!
 //! Each row changes one of the controller's proposed values (hcu::pressure) from its
 //! default and runs the bench's sine at 0–4, 0–5 and 0–6 MPa, each started at five phases
-//! of the PWM against the 5 ms control step (a bench run is deterministic, so one run says
-//! little about a loop whose smallest pulses dither), at 60, 90 and 150 Hz. Printed per
+//! of the PWM against the 5 ms control step (`plant::bench::sine_variants`), at 60, 90 and
+//! 150 Hz. Printed per
 //! frequency: mean and largest tracking error over the fifteen runs, front (FL) and rear
 //! (RL), and the largest |hold − 3 MPa| or hold ripple. The parameters' docs quote it.
 use hcu::pressure::PressureControlParams;
-use plant::bench::{run, BenchConfig, Signal};
+use plant::bench::run;
 
 fn row(name: &str, q: PressureControlParams) {
     let mut line = format!("{name:<28}");
     for hz in [60.0, 90.0, 150.0] {
         let (mut sf, mut sr, mut mf, mut mr, mut hold, mut n) =
             (0.0, 0.0, 0.0f64, 0.0f64, 0.0f64, 0.0);
-        for lead_s in [0.1, 0.1033, 0.1071, 0.1102, 0.0957] {
-            for peak_mpa in [4.0, 5.0, 6.0] {
-                let mut cfg = BenchConfig::new(
-                    Signal::Sine {
-                        peak_mpa,
-                        freq_hz: 1.0,
-                    },
-                    2.0,
-                );
-                cfg.lead_s = lead_s;
-                cfg.hcu.pressure = PressureControlParams { pwm_hz: hz, ..q };
-                let r = run(&cfg).expect("bench runs");
-                let (f, b) = (&r.wheels[0], &r.wheels[2]);
-                sf += f.tracking_error_mean_mpa;
-                sr += b.tracking_error_mean_mpa;
-                mf = mf.max(f.tracking_error_mean_mpa);
-                mr = mr.max(b.tracking_error_mean_mpa);
-                for w in [f, b] {
-                    hold = hold
-                        .max(w.ripple_pp_mpa)
-                        .max((w.hold_mean_mpa - cfg.hold_mpa).abs());
-                }
-                n += 1.0;
+        for mut cfg in plant::bench::sine_variants() {
+            cfg.hcu.pressure = PressureControlParams { pwm_hz: hz, ..q };
+            let r = run(&cfg).expect("bench runs");
+            let (f, b) = (&r.wheels[0], &r.wheels[2]);
+            sf += f.tracking_error_mean_mpa;
+            sr += b.tracking_error_mean_mpa;
+            mf = mf.max(f.tracking_error_mean_mpa);
+            mr = mr.max(b.tracking_error_mean_mpa);
+            for w in [f, b] {
+                hold = hold
+                    .max(w.ripple_pp_mpa)
+                    .max((w.hold_mean_mpa - cfg.hold_mpa).abs());
             }
+            n += 1.0;
         }
         line += &format!(
             " | {hz:>3} Hz: mean {:.3}/{:.3} max {:.3}/{:.3} hold {:.2}",

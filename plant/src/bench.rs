@@ -135,6 +135,28 @@ impl BenchConfig {
     }
 }
 
+/// The §3.6 sine at 0–4, 0–5 and 0–6 MPa, 1 Hz, each started at five phases of the
+/// 11.1 ms PWM period against the 5 ms control step: one bench run is deterministic, and a
+/// loop whose smallest pulses dither can meet a bound at one phase by luck. Fifteen
+/// configurations with the paper's parameters.
+pub fn sine_variants() -> impl Iterator<Item = BenchConfig> {
+    [0.1, 0.1033, 0.1071, 0.1102, 0.0957]
+        .into_iter()
+        .flat_map(|lead_s| {
+            [4.0, 5.0, 6.0].into_iter().map(move |peak_mpa| {
+                let mut cfg = BenchConfig::new(
+                    Signal::Sine {
+                        peak_mpa,
+                        freq_hz: 1.0,
+                    },
+                    2.0,
+                );
+                cfg.lead_s = lead_s;
+                cfg
+            })
+        })
+}
+
 /// Results for one wheel.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct WheelReport {

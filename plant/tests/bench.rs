@@ -77,30 +77,19 @@ fn tracking_improves_as_the_pwm_frequency_rises_to_90_hz_and_holds_beyond() {
 
 #[test]
 fn the_tracking_target_holds_over_amplitudes_and_phases() {
-    // One bench run is deterministic, and a loop whose smallest pulses dither can meet a
-    // bound at one phase by luck: the sine at 0–4, 0–5 and 0–6 MPa, each started at five
-    // phases of the 11.1 ms PWM period against the 5 ms control step, all within issue 3's
-    // 0.2 MPa (measured: mean 0.123 front / 0.156 rear, largest 0.158 / 0.174;
+    // `sine_variants`: three amplitudes, five PWM phases; all within issue 3's 0.2 MPa (measured: mean 0.123 front / 0.156 rear, largest 0.158 / 0.174;
     // plant/examples/gain_study.rs).
-    for lead_s in [0.1, 0.1033, 0.1071, 0.1102, 0.0957] {
-        for peak_mpa in [4.0, 5.0, 6.0] {
-            let mut cfg = BenchConfig::new(
-                Signal::Sine {
-                    peak_mpa,
-                    freq_hz: 1.0,
-                },
-                2.0,
+    for cfg in plant::bench::sine_variants() {
+        let r = run(&cfg).expect("runs");
+        for (k, w) in r.wheels.iter().enumerate() {
+            assert!(
+                w.tracking_error_mean_mpa <= 0.2,
+                "{:?} from {} s, wheel {k}: {}",
+                cfg.signal,
+                cfg.lead_s,
+                w.tracking_error_mean_mpa
             );
-            cfg.lead_s = lead_s;
-            let r = run(&cfg).expect("runs");
-            for (k, w) in r.wheels.iter().enumerate() {
-                assert!(
-                    w.tracking_error_mean_mpa <= 0.2,
-                    "0–{peak_mpa} MPa from {lead_s} s, wheel {k}: {}",
-                    w.tracking_error_mean_mpa
-                );
-                assert!((w.hold_mean_mpa - 3.0).abs() < 0.1 && w.ripple_pp_mpa <= 0.3);
-            }
+            assert!((w.hold_mean_mpa - 3.0).abs() < 0.1 && w.ripple_pp_mpa <= 0.3);
         }
     }
 }
