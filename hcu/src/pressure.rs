@@ -353,13 +353,15 @@ impl PressureController {
         }
         let rate = self.target_rate(p, target_mpa, dt);
         let e = target_mpa + rate * p.target_lead_s - measured_mpa;
+        self.small_pulse_wait_s -= dt;
         if e.abs() < p.error_band_mpa && rate.abs() * p.target_lead_s < p.error_band_mpa {
+            // There: a smallest pulse still being commanded is not needed any more.
+            self.small_pulse_steps = 0;
             self.last_dp = 0.0;
             return ValveDuty::HOLD;
         }
         let period = 1.0 / p.pwm_hz.max(1.0);
         let dp = rate * period + p.error_fraction() * e + p.ki_per_s * self.integral * period;
-        self.small_pulse_wait_s -= dt;
         let (mut duty, saturated) = duty_for(p, front, measured_mpa, dp);
         if duty == ValveDuty::HOLD && dp > 0.0 {
             // A build below the inlet's smallest pulse: pulse once when the whole
@@ -570,6 +572,20 @@ mod tests {
             true, true, false, false, true, true, false, false, true, true, false, false,
         ];
         assert_eq!(pulses, expect);
+    }
+
+    #[test]
+    fn a_smallest_pulse_ends_once_the_wheel_is_there_and_the_wait_still_counts() {
+        let p = PressureControlParams::default();
+        let mut c = PressureController::default();
+        assert!(c.update(&p, true, 3.2, 3.0, DT).inlet < 1.0, "pulse starts");
+        // The wheel is at its target: hold, and the pulse's second step is dropped.
+        assert_eq!(c.update(&p, true, 3.2, 3.2, DT), ValveDuty::HOLD);
+        // Short again before the wait (1.5 periods, 16.7 ms) is over: still no pulse.
+        assert_eq!(c.update(&p, true, 3.2, 3.0, DT), ValveDuty::HOLD);
+        assert_eq!(c.update(&p, true, 3.2, 3.0, DT), ValveDuty::HOLD);
+        // 20 ms after the start: the next pulse.
+        assert!(c.update(&p, true, 3.2, 3.0, DT).inlet < 1.0);
     }
 
     #[test]

@@ -192,9 +192,9 @@ fn abs() {
     let (r, trace) = run(&s).expect("runs");
     assert!(r.stopped);
     assert!(r.events.abs_on.is_some() && r.events.abs_off.is_some());
-    // Paper §5.4: 166 m. This ABS stops in 146.9 m, 11.5 % short, since the pressure loop
+    // Paper §5.4: 166 m. This ABS stops in 146.6 m, 11.7 % short, since the pressure loop
     // follows the stepped build closely (issue 3; with the first pressure controller, 0.27 MPa
-    // mean tracking error on the bench, it stopped in 153 m): it brakes with ≈ 88 % of the road's adhesion where the paper's 166 m
+    // mean tracking error on the bench, it stopped in 153 m): it brakes with ≈ 89 % of the road's adhesion where the paper's 166 m
     // implies ≈ 75 % (README, results). Bounds: not longer than the paper's +10 %, and not
     // shorter than a stop from the ABS onset with every tyre at its peak μ and the largest
     // road load of the stop (its value at the onset speed): physics, not a calibration.
@@ -214,7 +214,7 @@ fn abs() {
         r.braking_distance_m
     );
     // How much of the adhesion the ABS uses, with the road load at its mean over the stop:
-    // 0.883 (README; the paper's 166 m would be 0.75).
+    // 0.885 (README; the paper's 166 m would be 0.75).
     let mean_road = b.gravity_mps2 * b.rolling_resistance
         + 0.5 * b.air_density_kgm3 * b.drag_coefficient * b.frontal_area_m2 * v * v
             / (3.0 * b.mass_kg);
