@@ -216,16 +216,6 @@ pub struct PressureControlParams {
 }
 
 impl PressureControlParams {
-    /// The same controller with its feedback gains scaled by `k`.
-    pub fn scaled(&self, k: f64) -> PressureControlParams {
-        PressureControlParams {
-            error_time_constant_s: self.error_time_constant_s / k,
-            max_error_fraction: self.max_error_fraction * k,
-            ki_per_s: self.ki_per_s * k,
-            ..*self
-        }
-    }
-
     /// The fraction of the error asked for per PWM period, 1.
     pub fn error_fraction(&self) -> f64 {
         let period = 1.0 / self.pwm_hz.max(1.0);
@@ -284,8 +274,6 @@ pub struct PressureController {
     since_change_s: f64,
     /// The target's rate of change at its last change, MPa/s.
     target_rate: f64,
-    /// The last pressure change asked for, MPa per period.
-    last_dp: f64,
     /// Control steps for which the inlet's smallest pulse is still commanded.
     small_pulse_steps: u32,
     /// Time until the next smallest pulse may be started, s.
@@ -296,11 +284,6 @@ impl PressureController {
     /// Forget the integrator and the target's history.
     pub fn reset(&mut self) {
         *self = PressureController::default();
-    }
-
-    /// The pressure change the last step asked for, MPa per PWM period.
-    pub fn command(&self) -> f64 {
-        self.last_dp
     }
 
     /// The target's rate of change, MPa/s. The target arrives in frames
@@ -345,7 +328,6 @@ impl PressureController {
         }
         if target_mpa < p.release_below_mpa {
             self.reset();
-            self.last_dp = -measured_mpa;
             return ValveDuty {
                 inlet: 1.0,
                 outlet: 1.0,
@@ -357,7 +339,6 @@ impl PressureController {
         if e.abs() < p.error_band_mpa && rate.abs() * p.target_lead_s < p.error_band_mpa {
             // There: a smallest pulse still being commanded is not needed any more.
             self.small_pulse_steps = 0;
-            self.last_dp = 0.0;
             return ValveDuty::HOLD;
         }
         let period = 1.0 / p.pwm_hz.max(1.0);
@@ -396,7 +377,6 @@ impl PressureController {
         if !(saturated && dp * e > 0.0) {
             self.integral += e * dt;
         }
-        self.last_dp = dp;
         duty
     }
 }
