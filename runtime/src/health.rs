@@ -85,11 +85,22 @@ impl RxCounters {
     pub fn rejected(&self) -> u64 {
         self.repeated + self.wrong_sequence + self.wrong_crc + self.wrong_dlc + self.bad_value
     }
+
+    /// Frames received: accepted or rejected.
+    pub fn received(&self) -> u64 {
+        self.accepted + self.rejected()
+    }
 }
 
 /// Re-evaluate every input of `node` at `now`, logging each change of validity
 /// once, in the same words for every node ("input valid", "input missing: never
 /// received", "input stale: timed out").
+///
+/// Each line carries `frames`, the frames of that message received (accepted or
+/// rejected): at a timeout, so far; at "input valid", up to the one that made it
+/// valid ([`Health::received_at_streak`]). The difference between a timeout's line
+/// and the next "input valid" is how many frames of a restarted sender the
+/// receiver needed, whatever the scheduler did to the time between them.
 pub fn update_all<'a>(
     node: &'static str,
     inputs: impl IntoIterator<Item = &'a mut dyn Health>,
@@ -97,9 +108,10 @@ pub fn update_all<'a>(
 ) {
     update_each(inputs, now, |h, e| match e {
         RxEvent::TimedOut { never_received } => tracing::warn!(
-            node,
-            input = h.info().name,
-            from = ?h.info().transmitter,
+        node,
+        input = h.info().name,
+        from = ?h.info().transmitter,
+        frames = h.counters().received(),
             "input {}",
             if never_received {
                 "missing: never received"
@@ -107,7 +119,12 @@ pub fn update_all<'a>(
                 "stale: timed out"
             }
         ),
-        RxEvent::BecameValid => tracing::info!(node, input = h.info().name, "input valid"),
+        RxEvent::BecameValid => tracing::info!(
+            node,
+            input = h.info().name,
+            frames = h.received_at_streak(),
+            "input valid"
+        ),
     });
 }
 
@@ -135,6 +152,10 @@ pub trait Health {
     fn validity(&self) -> Validity;
     /// Counts.
     fn counters(&self) -> &RxCounters;
+    /// Frames received (accepted or rejected) up to and including the one that
+    /// completed the last run of [`VALID_AFTER`] accepted frames: what a
+    /// "became valid" took, however late the receiver's next update came.
+    fn received_at_streak(&self) -> u64;
     /// Offer a frame; false when it is not this message.
     fn offer(&mut self, now: Instant, frame: &Frame) -> bool;
 }
@@ -146,6 +167,8 @@ pub struct Rx<M: CanMessage> {
     checker: Checker,
     counters: RxCounters,
     streak: u32,
+    /// Frames received (accepted or rejected) when the last streak reached [`VALID_AFTER`].
+    received_at_streak: u64,
     last_accepted: Option<Instant>,
     since: Instant,
     timeout: Duration,
@@ -161,6 +184,7 @@ impl<M: CanMessage> Rx<M> {
             checker: Checker::default(),
             counters: RxCounters::default(),
             streak: 0,
+            received_at_streak: 0,
             last_accepted: None,
             since: start,
             timeout: Duration::from_micros(M::INFO.cycle_time_us()).times(TIMEOUT_PERIODS),
@@ -253,6 +277,9 @@ impl<M: CanMessage> Rx<M> {
         self.value = Some(v);
         self.counters.accepted += 1;
         self.streak = self.streak.saturating_add(1);
+        if self.streak == VALID_AFTER {
+            self.received_at_streak = self.counters.received();
+        }
         self.last_accepted = Some(now);
     }
 
@@ -322,6 +349,10 @@ impl<M: CanMessage> Health for Rx<M> {
 
     fn counters(&self) -> &RxCounters {
         &self.counters
+    }
+
+    fn received_at_streak(&self) -> u64 {
+        self.received_at_streak
     }
 
     fn offer(&mut self, now: Instant, frame: &Frame) -> bool {
@@ -448,5 +479,42 @@ mod tests {
         assert!(rx.last().is_none());
         // A good frame after them is still the first one (Initial).
         rx.handle(Instant::ZERO, &good).expect("accepted");
+    }
+
+    #[test]
+    fn frames_to_valid_count_up_to_the_frame_that_completed_the_streak() {
+        let mut rx = Rx::<SnsPedal>::new(Instant::ZERO);
+        let good = frame(0, 5.0);
+        let short = Frame::new(good.id(), &good.data()[..2]).expect("frame");
+        assert!(rx.handle(Instant::ZERO, &short).is_err());
+        rx.handle(Instant::from_millis(1), &good).expect("accepted");
+        rx.handle(Instant::from_millis(11), &frame(1, 5.0))
+            .expect("accepted");
+        // A late update (the receiver was not scheduled): two more frames came first.
+        rx.handle(Instant::from_millis(21), &frame(2, 5.0))
+            .expect("accepted");
+        rx.handle(Instant::from_millis(31), &frame(3, 5.0))
+            .expect("accepted");
+        assert_eq!(
+            rx.update(Instant::from_millis(32)),
+            Some(RxEvent::BecameValid)
+        );
+        assert_eq!(rx.counters().received(), 5);
+        assert_eq!(rx.received_at_streak(), 3, "the reject and two good frames");
+        // After a timeout the count goes on: a restarted sender's frames to valid are
+        // the difference.
+        assert!(matches!(
+            rx.update(Instant::from_millis(100)),
+            Some(RxEvent::TimedOut { .. })
+        ));
+        rx.handle(Instant::from_millis(500), &frame(0, 5.0))
+            .expect("accepted");
+        rx.handle(Instant::from_millis(510), &frame(1, 5.0))
+            .expect("accepted");
+        assert_eq!(
+            rx.update(Instant::from_millis(510)),
+            Some(RxEvent::BecameValid)
+        );
+        assert_eq!(rx.received_at_streak() - 5, 2);
     }
 }

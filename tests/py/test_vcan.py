@@ -318,11 +318,22 @@ def test_each_ecu_killed_and_restarted_over_vcan(root, killed):
     def first(name, after, pred):
         return next((t for t, s in decoded(name, after) if pred(s)), None)
 
-    def log_times(path, message):
+    def validity_lines(path, node, message):
+        """(time, event, frames) of each change of `message`'s validity in `node`'s log
+        (runtime::health::update_all: "frames" counts the frames of it received)."""
         text = path.read_text()
-        return [datetime.datetime.fromisoformat(m.group(1)).replace(tzinfo=datetime.timezone.utc).timestamp()
-                for m in re.finditer(r'^(\S+)Z .*input valid node="VCU" input="' + message + '"', text, re.M)]
+        return [(datetime.datetime.fromisoformat(m.group(1)).replace(tzinfo=datetime.timezone.utc).timestamp(),
+                 m.group(2), int(m.group(3)))
+                for m in re.finditer(r'^(\S+)Z .*input (valid|stale: timed out) node="' + node + '" input="'
+                                     + message + r'".* frames=(\d+)', text, re.M)]
 
+    # Who reads what of the restarted node: (receiver, its log, input). The VCU is
+    # restarted last, so its readers are the HCU and MCU started earlier (kill.sh).
+    readers = {
+        "HCU": [("VCU", "vcu.stderr", "HCU_Status")],
+        "MCU": [("VCU", "vcu.stderr", "MCU_Status")],
+        "VCU": [("HCU", "hcu2.stderr", "VCU_BrakeCmd"), ("MCU", "mcu2.stderr", "VCU_MotorCmd")],
+    }
     for k, node in [(1, "HCU"), (2, "MCU"), (3, "VCU")]:
         t_kill, t_restart = marks[16 * k + 1], marks[16 * k + 2]
         ids = {m.frame_id for m in app_messages(db) if node in m.senders}
@@ -338,25 +349,37 @@ def test_each_ecu_killed_and_restarted_over_vcan(root, killed):
                        first("MCU_Status", last, lambda s: s["VcuCmdValid"] == 0)]
         assert None not in reached, f"{node} killed: a receiver never reached its safe state"
         delays = [1000 * (t - last) for t in reached]
-        # The new process is accepted again.
+        assert max(delays) <= 1000 * GUEST_SAFE_STATE_S, delays
+        # The new process is accepted again. Issue 6: within 5 valid frames. Counted by
+        # each receiver (frames of the input it received from its timeout to "input
+        # valid"), so that a receiver the guest's scheduler left waiting does not count
+        # the frames that queued meanwhile.
+        needed = []
+        for receiver, log, message in readers[node]:
+            lines = validity_lines(killed / log, receiver, message)
+            stale = [f for t, e, f in lines if e == "stale: timed out" and last < t < t_restart]
+            valid = [(t, f) for t, e, f in lines if e == "valid" and t > t_restart]
+            assert stale and valid, f"{receiver}: {message} timed out after the kill and was valid again: {lines}"
+            needed.append((receiver, message, valid[0][1] - stale[-1], valid[0][0]))
+        # And on the bus: from the new process's first frame to the receivers' reporting
+        # it (the VCU in its log, the HCU and MCU in their status frames' VcuCmdValid).
+        first_new = min(f.timestamp for f in ours if f.arbitration_id in ids and f.timestamp > t_restart)
         if node == "VCU":
             back = [first("HCU_Status", t_restart, lambda s: s["VcuCmdValid"] == 1),
                     first("MCU_Status", t_restart, lambda s: s["VcuCmdValid"] == 1)]
             assert None not in back, "the HCU and MCU accept the new VCU"
-            sent = "VCU_BrakeCmd"
         else:
-            status = f"{node}_Status"
-            back = [t for t in log_times(killed / "vcu.stderr", status) if t > t_restart]
-            assert back, f"the VCU accepted the new {node}"
-            back = back[:1]
-            sent = status
-        n = sum(1 for t, _ in decoded(sent, t_restart) if t <= max(back))
+            back = [t for _, _, _, t in needed]
+        sent = readers[node][0][2]
+        on_bus = sum(1 for t, _ in decoded(sent, t_restart) if t <= max(back))
         print(f"{node} killed: its last frame {1000 * (last - t_kill):+.0f} ms from the kill, safe states "
-              f"{', '.join(f'{d:.0f}' for d in delays)} ms after it; new {node} accepted after {n} {sent} frames")
-        assert max(delays) <= 1000 * GUEST_SAFE_STATE_S
-        # Issue 6: within 5 valid frames; one more for the receiver's own reporting cycle
-        # (the HCU and MCU say so in their next status frame, every 10 ms).
-        assert n <= 5 + (1 if node == "VCU" else 0), f"{n} frames"
+              f"{', '.join(f'{d:.0f}' for d in delays)} ms after it; new {node} accepted after "
+              + ", ".join(f"{n} {msg} frames by the {r}" for r, msg, n, _ in needed)
+              + f"; reported {1000 * (max(back) - first_new):.0f} ms after its first frame ({on_bus} {sent} frames on the bus)")
+        assert all(n <= 5 for _, _, n, _ in needed), needed
+        # Two frames 10 ms apart (VALID_AFTER), the receiver's next 10 ms report, and
+        # the guest's scheduling jitter: the same bound as the safe state's.
+        assert max(back) - first_new <= GUEST_SAFE_STATE_S
 
 
 SCENARIOS = ["variable-strength", "constant-strength", "conventional", "abs", "integrated"]
