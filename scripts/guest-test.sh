@@ -23,7 +23,12 @@
 # Where the host kernel itself has vcan (`ip link add type vcan` works, as
 # root), the same test script runs natively instead: scripts/vcan-run.sh
 # decides. Environment: EHB_GUEST_CACHE (default .cache/guest),
-# EHB_GUEST_TIMEOUT seconds (default 300), EHB_GUEST_MEM MiB (default 1024).
+# EHB_GUEST_TIMEOUT seconds (default 300), EHB_GUEST_MEM MiB (default 1024),
+# EHB_GUEST_ACCEL (default tcg; kvm where a KVM guest works, which it does not
+# on our machines) and EHB_GUEST_QEMU_ARGS (more qemu-system-x86_64 options).
+# Tried here for issue 5's real-time timing: `-icount shift=0,sleep=on` and
+# `-icount shift=auto,sleep=off` (an instruction-counted guest clock, immune
+# to the host's scheduling): the guest did not boot within 800 s and 100 s.
 set -euo pipefail
 
 die() { echo "guest-test: $*" >&2; exit 1; }
@@ -140,7 +145,7 @@ mkdir -p "$OUT"
 CONSOLE=$OUT/console.log
 echo "guest-test: booting $KPKG for $(basename "$TEST") (timeout ${TIMEOUT}s)" >&2
 set +e
-timeout --foreground -k 10 "$TIMEOUT" qemu-system-x86_64 -accel tcg -m "$MEM" -smp 2 -nographic -no-reboot \
+timeout --foreground -k 10 "$TIMEOUT" qemu-system-x86_64 -accel "${EHB_GUEST_ACCEL:-tcg}" ${EHB_GUEST_QEMU_ARGS:-} -m "$MEM" -smp 2 -nographic -no-reboot \
   -kernel "$VMLINUZ" -initrd "$WORK/initrd.gz" \
   -append "console=ttyS0 quiet panic=-1" \
   -virtfs "local,path=$SHARE,mount_tag=host0,security_model=none,id=host0" \
