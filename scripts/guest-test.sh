@@ -25,7 +25,9 @@
 # decides. Environment: EHB_GUEST_CACHE (default .cache/guest),
 # EHB_GUEST_TIMEOUT seconds (default 300), EHB_GUEST_MEM MiB (default 1024),
 # EHB_GUEST_ACCEL (default tcg; kvm where a KVM guest works, which it does not
-# on our machines) and EHB_GUEST_QEMU_ARGS (more qemu-system-x86_64 options).
+# on our machines), EHB_GUEST_QEMU_ARGS (more qemu-system-x86_64 options) and
+# EHB_GUEST_KERNEL_ARGS (more kernel command line, e.g. "clocksource=tsc
+# tsc=reliable": the guest picks hpet otherwise; it changed nothing measurable).
 # Tried here for issue 5's real-time timing: `-icount shift=0,sleep=on` and
 # `-icount shift=auto,sleep=off` (an instruction-counted guest clock, immune
 # to the host's scheduling): the guest did not boot within 800 s and 100 s.
@@ -147,7 +149,7 @@ echo "guest-test: booting $KPKG for $(basename "$TEST") (timeout ${TIMEOUT}s)" >
 set +e
 timeout --foreground -k 10 "$TIMEOUT" qemu-system-x86_64 -accel "${EHB_GUEST_ACCEL:-tcg}" ${EHB_GUEST_QEMU_ARGS:-} -m "$MEM" -smp 2 -nographic -no-reboot \
   -kernel "$VMLINUZ" -initrd "$WORK/initrd.gz" \
-  -append "console=ttyS0 quiet panic=-1" \
+  -append "console=ttyS0 quiet panic=-1 ${EHB_GUEST_KERNEL_ARGS:-}" \
   -virtfs "local,path=$SHARE,mount_tag=host0,security_model=none,id=host0" \
   </dev/null >"$CONSOLE" 2>&1
 qrc=$?
