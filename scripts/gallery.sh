@@ -5,4 +5,4 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo run --release -q -p plant -- -q run scenarios/integrated.toml --out docs/gallery
-rm -f docs/gallery/*.svg docs/gallery/timeseries.csv
+rm -f docs/gallery/*.svg docs/gallery/timeseries.csv docs/gallery/bus.log

@@ -268,6 +268,58 @@ fn integrated() {
         r.recovery_rate
     );
     assert_dsoc(&r, 0.7025);
+    gallery_is_this_run(&r);
+}
+
+/// The README's gallery (docs/gallery, written by scripts/gallery.sh) is the
+/// integrated scenario as the model runs it now. Numbers to 1e-9 relative: the
+/// run is deterministic, but glibc's `exp` takes an FMA or a non-FMA path by
+/// CPU, which may differ in the last bit; strings, flags and absent values
+/// exactly.
+fn gallery_is_this_run(r: &Summary) {
+    fn same(a: &serde_json::Value, b: &serde_json::Value, at: &str) -> Result<(), String> {
+        use serde_json::Value::{Array, Number, Object};
+        match (a, b) {
+            (Number(x), Number(y)) => {
+                let (x, y) = (
+                    x.as_f64().unwrap_or(f64::NAN),
+                    y.as_f64().unwrap_or(f64::NAN),
+                );
+                if (x - y).abs() <= 1e-9 * x.abs().max(y.abs()).max(1e-12) {
+                    Ok(())
+                } else {
+                    Err(format!("{at}: {x} in docs/gallery, {y} now"))
+                }
+            }
+            (Object(x), Object(y)) => {
+                if let Some(k) = y.keys().find(|k| !x.contains_key(*k)) {
+                    return Err(format!("{at}.{k}: not in docs/gallery"));
+                }
+                x.iter().try_for_each(|(k, v)| {
+                    y.get(k)
+                        .ok_or(format!("{at}.{k}: not in this run"))
+                        .and_then(|w| same(v, w, &format!("{at}.{k}")))
+                })
+            }
+            (Array(x), Array(y)) if x.len() == y.len() => x
+                .iter()
+                .zip(y)
+                .enumerate()
+                .try_for_each(|(i, (v, w))| same(v, w, &format!("{at}[{i}]"))),
+            _ if a == b => Ok(()),
+            _ => Err(format!("{at}: {a} in docs/gallery, {b} now")),
+        }
+    }
+    let path = format!(
+        "{}/../docs/gallery/summary.json",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let text = std::fs::read_to_string(&path).expect("docs/gallery/summary.json");
+    let gallery: serde_json::Value = serde_json::from_str(&text).expect("JSON");
+    let now = serde_json::to_value(r).expect("serialises");
+    if let Err(e) = same(&gallery, &now, "summary") {
+        panic!("docs/gallery is stale ({e}): run scripts/gallery.sh");
+    }
 }
 
 #[test]
