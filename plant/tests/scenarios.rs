@@ -88,8 +88,10 @@ fn conventional() {
 #[test]
 fn deceleration_follows_the_demand_within_a_bound() {
     // Issue 4's target is 0.3 m/s² outside ABS and the fill plateau; this model reaches
-    // 0.6–0.9 m/s² (the pedal reading lags the driver by the booster, and the hydraulics take
-    // over slowly when the regeneration fades): a regression bound, see the issue note.
+    // 0.46–0.77 m/s² (the pedal reading lags the driver by the booster, the hydraulics take
+    // over in the pressure loop's steps when the regeneration fades, and fluid the master
+    // cylinder pushed into the calipers before decoupling stays in the pedal travel): a
+    // regression bound, see README "Deceleration error".
     for name in ["variable-strength", "constant-strength", "conventional"] {
         let r = summary(name);
         assert!(
@@ -98,6 +100,17 @@ fn deceleration_follows_the_demand_within_a_bound() {
             r.max_decel_error_mps2
         );
     }
+    // With the motors alone braking (variable strength, 1.0–3.5 s) the car follows g z: the
+    // VCU's demand includes the rotating parts (VcuParams::rotating_mass_kg). Mean |error|
+    // 0.042 m/s²; 0.108 when the demand leaves them out, so the bound (0.07) tells the two apart.
+    let (_, trace) = run(&load("variable-strength")).expect("runs");
+    let errors: Vec<f64> = trace
+        .iter()
+        .filter(|x| (1.0..=3.5).contains(&x.t_s))
+        .map(|x| (x.accel_mps2 + 9.81 * x.z_demand).abs())
+        .collect();
+    let mean = errors.iter().sum::<f64>() / errors.len() as f64;
+    assert!(mean < 0.07, "mean |error| {mean:.3} m/s²");
 }
 
 #[test]
@@ -192,10 +205,10 @@ fn abs() {
     let (r, trace) = run(&s).expect("runs");
     assert!(r.stopped);
     assert!(r.events.abs_on.is_some() && r.events.abs_off.is_some());
-    // Paper §5.4: 166 m. This ABS stops in 146.6 m, 11.7 % short, since the pressure loop
-    // follows the stepped build closely (issue 3; with the first pressure controller, 0.27 MPa
-    // mean tracking error on the bench, it stopped in 153 m): it brakes with ≈ 89 % of the road's adhesion where the paper's 166 m
-    // implies ≈ 75 % (README, results). Bounds: not longer than the paper's +10 %, and not
+    // Paper §5.4: 166 m. This ABS stops in 151.0 m, 9.0 % short (146.6 m before the VCU's
+    // demand included the rotating parts; 153 m with issue 3's first pressure controller):
+    // it brakes with ≈ 85 % of the road's adhesion where the paper's 166 m implies ≈ 75 %
+    // (README, results). Bounds: not longer than the paper's +10 %, and not
     // shorter than a stop from the ABS onset with every tyre at its peak μ and the largest
     // road load of the stop (its value at the onset speed): physics, not a calibration.
     let car = plant::world::PlantParams::paper().car;
@@ -214,7 +227,7 @@ fn abs() {
         r.braking_distance_m
     );
     // How much of the adhesion the ABS uses, with the road load at its mean over the stop:
-    // 0.885 (README; the paper's 166 m would be 0.75).
+    // 0.851 (README; the paper's 166 m would be 0.75).
     let mean_road = b.gravity_mps2 * b.rolling_resistance
         + 0.5 * b.air_density_kgm3 * b.drag_coefficient * b.frontal_area_m2 * v * v
             / (3.0 * b.mass_kg);
@@ -239,7 +252,7 @@ fn abs() {
             x.speed_mps * 3.6
         );
     }
-    // Issue 4 asks for a mean slip of 0.15–0.25 in ABS; this ABS holds 0.09–0.11: each pressure
+    // Issue 4 asks for a mean slip of 0.15–0.25 in ABS; this ABS holds 0.09–0.12: each pressure
     // step of the stepped build jolts the wheel past −a while its slip is small, and the notes'
     // rule dumps there. The next test shows why the slip target and the distance target cannot
     // both hold with this tyre (README, results). Regression bound:
@@ -388,7 +401,7 @@ fn variable_strength_onsets_differ_from_the_papers_by_the_driveline_losses() {
     // README, results: the paper's front hydraulic onset (2.7 s) is where the demand G z meets
     // the motors' peak power over speed, (28 + 27) kW / v (Table 1); here, generating, the
     // tyres also carry the driveline's losses, so the motors brake with more than P / v and
-    // the hydraulics are not needed then.
+    // the hydraulics are not needed until the demand (with the rotating parts) outgrows them.
     let (r, trace) = run(&load("variable-strength")).expect("runs");
     let p = plant::world::PlantParams::paper().car;
     let power = p.front_motor.peak_power_w + p.rear_motor.peak_power_w;
@@ -415,5 +428,6 @@ fn variable_strength_onsets_differ_from_the_papers_by_the_driveline_losses() {
         "at 3.6 s the motors give {motors:.0} N, P/v is {:.0} N",
         power / x.speed_mps
     );
-    assert!(r.events.front_hydraulic_on.expect("front hydraulics join") > 3.6);
+    // Not at the paper's 2.7 s (±0.3 s): the demand outgrows the motors at 3.7 s.
+    assert!(r.events.front_hydraulic_on.expect("front hydraulics join") > 2.7 + 0.3);
 }

@@ -40,6 +40,14 @@ fn vcu_and_hcu_geometry_match_the_plant() {
     assert_eq!(v.wheelbase_m, plant.car.body.wheelbase_m);
     assert_eq!(v.cog_height_m, plant.car.body.cog_height_m);
     assert_eq!(v.rear_reducer_ratio, plant.car.driveline.rear_reducer_ratio);
+    assert_eq!(v.wheel_inertia_kgm2, plant.car.wheel.inertia_kgm2);
+    assert_eq!(
+        (v.front_motor_inertia_kgm2, v.rear_motor_inertia_kgm2),
+        (
+            plant.car.front_motor.inertia_kgm2,
+            plant.car.rear_motor.inertia_kgm2
+        )
+    );
     assert_eq!(
         v.front_final_drive_ratio,
         plant.car.driveline.front_final_drive_ratio

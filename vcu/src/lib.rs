@@ -216,11 +216,12 @@ impl Strategy {
             None => (0.0, 0.0),
         };
         let (front_max, rear_max) = (front_max * self.regen_scale, rear_max * self.regen_scale);
-        // The driver asks for a deceleration g z; the road already gives part of it, so the
-        // brakes supply G z minus the road load (paper eq. 1 takes F_b,req = G z with the
-        // road load left out).
+        // The driver asks for a deceleration g z of the car, rotating parts and all; the road
+        // already gives part of it, so the brakes supply (m + m_rot) g z minus the road load
+        // (paper eq. 1 takes F_b,req = G z, with neither).
         let z_brakes = if z > p.z_release {
-            (z - p.road_load_n(speed_mps) / p.weight_n()).max(0.0)
+            let inertia = 1.0 + p.rotating_mass_kg(cvt_act) / p.mass_kg;
+            (z * inertia - p.road_load_n(speed_mps) / p.weight_n()).max(0.0)
         } else {
             0.0
         };

@@ -65,6 +65,13 @@ pub struct VcuParams {
     pub drag_area_m2: f64,
     /// Air density, kg/m³. Proposed (1.206).
     pub air_density_kgm3: f64,
+    /// Rotational inertia of one wheel with hub and disc, kg·m². Proposed (≈ 1.0,
+    /// model-notes.md): with the motors' rotors, what the brakes decelerate besides the body.
+    pub wheel_inertia_kgm2: f64,
+    /// Front motor rotor inertia, kg·m². Proposed (0.04).
+    pub front_motor_inertia_kgm2: f64,
+    /// Rear motor rotor inertia, kg·m². Proposed (0.04).
+    pub rear_motor_inertia_kgm2: f64,
     /// Pedal characteristic (travel mm, braking strength z), increasing. Proposed:
     /// the static characteristic of the default plant (plant/examples/pedal_map.rs);
     /// a test checks the two agree.
@@ -99,6 +106,9 @@ impl Default for VcuParams {
             rolling_resistance: 0.012,
             drag_area_m2: 0.825,
             air_density_kgm3: 1.206,
+            wheel_inertia_kgm2: 1.0,
+            front_motor_inertia_kgm2: 0.04,
+            rear_motor_inertia_kgm2: 0.04,
             pedal_map: vec![
                 (0.0, 0.0),
                 (8.03, 0.02),
@@ -137,6 +147,19 @@ impl VcuParams {
         }
         self.rolling_resistance * self.weight_n()
             + 0.5 * self.air_density_kgm3 * self.drag_area_m2 * speed_mps * speed_mps
+    }
+
+    /// Mass equivalent of the rotating parts at the tyres, kg: (4 J_wheel + J_front
+    /// (i_cvt i_f)² + J_rear i_r²) / r². To decelerate the car at g z the brakes
+    /// decelerate these too: the demand is (m + this) g z, not G z. The front rotor
+    /// counts at CVT ratio `cvt` (none when the ratio is unknown).
+    pub fn rotating_mass_kg(&self, cvt: Option<f64>) -> f64 {
+        let front = cvt.map_or(0.0, |i| {
+            let n = i * self.front_final_drive_ratio;
+            self.front_motor_inertia_kgm2 * n * n
+        });
+        let rear = self.rear_motor_inertia_kgm2 * self.rear_reducer_ratio * self.rear_reducer_ratio;
+        (4.0 * self.wheel_inertia_kgm2 + front + rear) / (self.wheel_radius_m * self.wheel_radius_m)
     }
 
     /// β1, the front share along OD: the I curve's at z_D, (b + z_D h)/L.
@@ -480,6 +503,16 @@ mod tests {
             let z = k as f64 / 100.0;
             assert!((distribute(&p, Mode::Regenerative, z, ff, fr).total_n() - g * z).abs() < 1e-6);
         }
+    }
+
+    #[test]
+    fn rotating_mass_by_hand() {
+        let p = VcuParams::default();
+        // (4 · 1.0 + 0.04 · (1.55 · 5.5)² + 0.04 · 9²) / 0.36² = (4 + 2.907 + 3.24) / 0.1296 kg.
+        let m = p.rotating_mass_kg(Some(1.55));
+        assert!((m - 78.30).abs() < 0.01, "{m}");
+        // Without a CVT ratio the front rotor is left out.
+        assert!((p.rotating_mass_kg(None) - 55.86).abs() < 0.01);
     }
 
     #[test]
