@@ -104,10 +104,11 @@ fn deceleration_follows_the_demand_within_a_bound() {
     // VCU's demand includes the rotating parts (VcuParams::rotating_mass_kg). Mean |error|
     // 0.042 m/s²; 0.108 when the demand leaves them out, so the bound (0.07) tells the two apart.
     let (_, trace) = run(&load("variable-strength")).expect("runs");
+    let g = plant::world::PlantParams::paper().car.body.gravity_mps2;
     let errors: Vec<f64> = trace
         .iter()
         .filter(|x| (1.0..=3.5).contains(&x.t_s))
-        .map(|x| (x.accel_mps2 + 9.81 * x.z_demand).abs())
+        .map(|x| (x.accel_mps2 + g * x.z_demand).abs())
         .collect();
     let mean = errors.iter().sum::<f64>() / errors.len() as f64;
     assert!(mean < 0.07, "mean |error| {mean:.3} m/s²");
