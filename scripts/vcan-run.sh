@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
-# Run a vcan test script natively where the host has vcan, else in the QEMU guest.
+# Run a vcan test script natively where the host has vcan, else in User-Mode Linux.
 #
 #   scripts/vcan-run.sh TEST_SCRIPT OUT_DIR [IN_DIR]
 #
 # The script runs as `sh test.sh` in a folder laid out as in the guest
 # (bin/ release binaries, scripts/, dbc/, in/ a copy of IN_DIR, out/);
 # OUT_DIR receives out/.
-# EHB_VCAN=guest forces the guest, EHB_VCAN=native forbids it.
+# EHB_VCAN=uml forces User-Mode Linux (scripts/uml.sh), EHB_VCAN=native forbids it.
+# Exit status: the test script's; 77 (one line why) when neither native vcan nor
+# User-Mode Linux can be had here, so that a test runner can skip.
 set -euo pipefail
 die() { echo "vcan-run: $*" >&2; exit 1; }
 [ $# -eq 2 ] || [ $# -eq 3 ] || die "usage: scripts/vcan-run.sh TEST_SCRIPT OUT_DIR [IN_DIR]"
@@ -24,7 +26,7 @@ native_ok() {
 }
 
 mode=${EHB_VCAN:-auto}
-if [ "$mode" != guest ] && native_ok; then
+if [ "$mode" != uml ] && native_ok; then
   echo "vcan-run: this kernel has vcan: running $(basename "$TEST") natively" >&2
   WORK=$(mktemp -d "${TMPDIR:-/tmp}/ehb-vcan.XXXXXX")
   trap 'rm -rf "$WORK"' EXIT
@@ -43,4 +45,14 @@ if [ "$mode" != guest ] && native_ok; then
   exit $rc
 fi
 [ "$mode" = native ] && die "EHB_VCAN=native, but this kernel cannot create vcan interfaces (or we are not root)"
-exec "$ROOT/scripts/guest-test.sh" "$TEST" "$OUT" ${IN:+"$IN"}
+if ! why=$("$ROOT/scripts/uml.sh" --check); then
+  echo "vcan-run: skipped: this kernel has no vcan (or we are not root), and User-Mode Linux cannot run here: $why" >&2
+  exit 77
+fi
+echo "vcan-run: this kernel has no vcan: running $(basename "$TEST") in User-Mode Linux" >&2
+set +e
+EHB_VCAN=native "$ROOT/scripts/uml.sh" "$ROOT/scripts/vcan-run.sh" "$TEST" "$OUT" ${IN:+"$IN"}
+rc=$?
+set -e
+[ $rc -ne 125 ] || { echo "vcan-run: skipped: User-Mode Linux could not run (see above)" >&2; exit 77; }
+exit $rc

@@ -7,7 +7,7 @@
 # (attribute EhbDefaultInterface: vcan0 for the vehicle network, vcan1 for the
 # hardware I/O network). Loads the vcan module where it can. Exits non-zero
 # with one sentence saying why, and what to do instead, when it cannot.
-# POSIX sh, so that it runs in the test guest's busybox too.
+# POSIX sh.
 set -u
 
 say() { echo "vcan-up: $*" >&2; }
@@ -42,7 +42,7 @@ for i in $missing; do
   if [ ! -e "/sys/class/net/$i" ]; then
     if ! err=$(ip link add dev "$i" type vcan 2>&1); then
       if [ ! -d /sys/module/vcan ] && ! grep -qw vcan /proc/modules 2>/dev/null; then
-        say "this kernel has no vcan support (modprobe vcan failed, and ip says: $err): use a kernel with CONFIG_CAN_VCAN (any stock distribution kernel), or run the vcan tests in the QEMU guest with scripts/vcan-run.sh"
+        say "this kernel has no vcan support (modprobe vcan failed, and ip says: $err): use a kernel with CONFIG_CAN_VCAN (any stock distribution kernel), or run it all in User-Mode Linux: scripts/uml.sh scripts/run.sh SCENARIO (no root needed)"
       else
         say "cannot create $i: $err"
       fi
