@@ -4,16 +4,23 @@
 //! monotonic clock, once per event). Node libraries never depend on it; their
 //! thin binaries do.
 //!
-//! The loop ([`run`]) waits for whichever comes first: a frame on any attached
-//! interface (handed to `Node::handle_frame` with the arrival time), the node's
-//! `poll_at` deadline (then `Node::poll` and every frame it queued is written),
-//! or the shutdown signal. Deadlines are absolute, so cyclic messages do not
-//! drift; the timer's resolution (1 ms in tokio) shows up as jitter, not drift.
+//! The real-time loop ([`rt::run_until`]) waits for whichever comes first: frames on
+//! any attached interface (all that are queued, handed to `Node::handle_frame` with the
+//! time of the wake-up), the node's `poll_at` deadline (then `Node::poll`, and the
+//! frames it queued are written), or SIGINT/SIGTERM. Deadlines are absolute, on a
+//! timerfd, so cyclic messages neither drift nor round to a millisecond. The lockstep
+//! participant ([`run_lockstep`]) runs on tokio.
 
 use std::future::Future;
 use std::io;
 use std::pin::Pin;
 use std::time::Duration as StdDuration;
+
+pub mod log;
+pub mod raw;
+pub mod rt;
+
+pub use log::init as init_logging;
 
 use dbc::{Frame, Network};
 use runtime::lockstep::{Drive, Lockstep};
@@ -50,6 +57,20 @@ pub enum CanioError {
         /// The OS error.
         source: io::Error,
     },
+    /// The loop could not set itself up (signals, timer).
+    Setup {
+        /// What it tried.
+        what: &'static str,
+        /// The OS error.
+        source: io::Error,
+    },
+    /// An interface went away and did not come back.
+    Gone {
+        /// Interface name.
+        iface: String,
+        /// How long it was waited for.
+        after: StdDuration,
+    },
     /// Reading or writing an interface failed for good.
     Io {
         /// Interface name.
@@ -76,12 +97,18 @@ impl core::fmt::Display for CanioError {
                 Some(EAFNOSUPPORT) => write!(
                     f,
                     "cannot open {iface}: this kernel has no SocketCAN support (AF_CAN); load the can and vcan \
-                     modules, or run the in-process simulation, or the vcan tests in the QEMU guest (scripts/guest-test.sh)"
+                     modules, or run on a Linux kernel with vcan as a process: scripts/uml.sh (User-Mode Linux)"
                 ),
                 Some(ENETDOWN) => write!(f, "CAN interface {iface} is down: `sudo ip link set up {iface}`"),
                 _ => write!(f, "cannot open CAN interface {iface}: {source}"),
             },
             CanioError::Io { iface, source } => write!(f, "CAN interface {iface} failed: {source}"),
+            CanioError::Setup { what, source } => write!(f, "cannot {what}: {source}"),
+            CanioError::Gone { iface, after } => write!(
+                f,
+                "CAN interface {iface} disappeared and did not come back within {} s",
+                after.as_secs()
+            ),
         }
     }
 }
@@ -144,116 +171,10 @@ fn from_socketcan(f: &CanFrame) -> Option<Frame> {
     }
 }
 
-/// Run `node` on the interfaces until `shutdown` resolves.
-///
-/// The node's time origin is the moment this is called: `Instant::ZERO` is
-/// the start, on the monotonic clock.
-pub async fn run<N: Node + ?Sized>(
-    node: &mut N,
-    attach: &[Attach],
-    shutdown: impl Future<Output = ()>,
-) -> Result<DriverStats, CanioError> {
-    run_until(node, attach, shutdown, |_| false).await
-}
-
-/// As [`run`], and also stops once `done(node)` is true (checked after every event).
-pub async fn run_until<N: Node + ?Sized>(
-    node: &mut N,
-    attach: &[Attach],
-    shutdown: impl Future<Output = ()>,
-    done: impl Fn(&N) -> bool,
-) -> Result<DriverStats, CanioError> {
-    let ports = open_all(attach)?;
-    for p in &ports {
-        tracing::info!(node = node.id().name(), network = p.network.info().name, iface = %p.iface, "attached");
-    }
-    let origin = tokio::time::Instant::now();
-    let now = || Instant::from_micros(origin.elapsed().as_micros() as u64);
-    let mut out = Outbox::new();
-    let mut stats = DriverStats::default();
-    tokio::pin!(shutdown);
-    loop {
-        let deadline = origin + StdDuration::from_micros(node.poll_at().as_micros());
-        let recv = futures::future::select_all(ports.iter().map(|p| {
-            let fut: Recv<'_> =
-                Box::pin(async move { (p.network, p.iface.as_str(), p.sock.read_frame().await) });
-            fut
-        }));
-        tokio::select! {
-            biased;
-            () = &mut shutdown => {
-                tracing::info!(node = node.id().name(), received = stats.received, sent = stats.sent, dropped = stats.send_dropped, "stopping");
-                report_inputs(node);
-                return Ok(stats);
-            }
-            ((network, iface, r), _, _) = recv => {
-                match r {
-                    Ok(cf) => match from_socketcan(&cf) {
-                        Some(f) => {
-                            stats.received += 1;
-                            let t = now();
-                            let _at = tracing::info_span!("at", t = %t).entered();
-                            node.handle_frame(t, network, &f);
-                        }
-                        None => stats.ignored += 1,
-                    },
-                    Err(e) if e.kind() == io::ErrorKind::WouldBlock || e.kind() == io::ErrorKind::Interrupted => {}
-                    Err(source) => return Err(CanioError::Io { iface: iface.to_string(), source }),
-                }
-            }
-            () = tokio::time::sleep_until(deadline) => {
-                let t = now();
-                let _at = tracing::info_span!("at", t = %t).entered();
-                node.poll(t, &mut out);
-            }
-        }
-        for (network, f) in out.drain() {
-            let Some(port) = ports.iter().find(|p| p.network == network) else {
-                stats.send_dropped += 1;
-                continue;
-            };
-            let Some(cf) = to_socketcan(&f) else {
-                stats.send_dropped += 1;
-                continue;
-            };
-            match port.sock.try_write_frame(cf) {
-                Ok(()) => stats.sent += 1,
-                Err(e)
-                    if e.kind() == io::ErrorKind::WouldBlock || e.raw_os_error() == Some(105) =>
-                {
-                    // ENOBUFS / EAGAIN: the interface's transmit queue is full. A real
-                    // controller would lose arbitration or overflow too; count it.
-                    stats.send_dropped += 1;
-                    if stats.send_dropped.is_power_of_two() {
-                        tracing::warn!(iface = %port.iface, dropped = stats.send_dropped, "transmit queue full: frame dropped");
-                    }
-                }
-                Err(source) => {
-                    return Err(CanioError::Io {
-                        iface: port.iface.clone(),
-                        source,
-                    })
-                }
-            }
-        }
-        if done(node) {
-            tracing::info!(
-                node = node.id().name(),
-                received = stats.received,
-                sent = stats.sent,
-                dropped = stats.send_dropped,
-                "done"
-            );
-            report_inputs(node);
-            return Ok(stats);
-        }
-    }
-}
-
 /// Log, once at the end, what each received message went through: frames accepted,
 /// accepted after a counter gap (frames lost on the way or in a full receive queue),
 /// rejected, and timeouts.
-fn report_inputs<N: Node + ?Sized>(node: &mut N) {
+pub(crate) fn report_inputs<N: Node + ?Sized>(node: &mut N) {
     let name = node.id().name();
     for (input, c) in node.input_counters() {
         tracing::info!(
@@ -456,6 +377,12 @@ pub fn run_ecu<N: Node + 'static>(
     attach: &[Attach],
     common: &CommonArgs,
 ) -> std::process::ExitCode {
+    if let Some(p) = common.rt_priority {
+        if let Err(e) = set_rt_priority(p) {
+            eprintln!("error: {e}");
+            return std::process::ExitCode::from(1);
+        }
+    }
     let Some(path) = &common.faults else {
         return main_loop_on(make(Instant::ZERO), attach, common.clock);
     };
@@ -538,7 +465,13 @@ pub fn main_loop_until<N: Node + ?Sized>(
     attach: &[Attach],
     done: impl Fn(&N) -> bool,
 ) -> std::process::ExitCode {
-    block_on(run_until(node, attach, shutdown_signal(), done))
+    match rt::run_until(node, attach, done) {
+        Ok(_) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            std::process::ExitCode::from(1)
+        }
+    }
 }
 
 /// Run a driver future on a single-threaded runtime: exit 0 when it ends well, 1 (and
@@ -561,6 +494,34 @@ fn block_on<T>(fut: impl Future<Output = Result<T, CanioError>>) -> std::process
             std::process::ExitCode::from(1)
         }
     }
+}
+
+/// Put this thread on SCHED_FIFO at `priority` (1-99) and lock the process's memory
+/// (so that a page fault does not stall a cycle). One sentence when the system refuses.
+pub fn set_rt_priority(priority: u8) -> Result<(), String> {
+    use thread_priority::{
+        set_thread_priority_and_policy, thread_native_id, RealtimeThreadSchedulePolicy,
+        ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy,
+    };
+    let value = ThreadPriorityValue::try_from(priority)
+        .map_err(|e| format!("--rt-priority {priority}: {e}"))?;
+    set_thread_priority_and_policy(
+        thread_native_id(),
+        ThreadPriority::Crossplatform(value),
+        ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo),
+    )
+    .map_err(|e| {
+        format!(
+            "--rt-priority {priority}: SCHED_FIFO is not permitted here ({e:?}): run as root, \
+             grant CAP_SYS_NICE, or raise the real-time priority limit (`ulimit -r {priority}`)"
+        )
+    })?;
+    use nix::sys::mman::{mlockall, MlockAllFlags};
+    if let Err(e) = mlockall(MlockAllFlags::MCL_CURRENT | MlockAllFlags::MCL_FUTURE) {
+        tracing::warn!("--rt-priority: memory not locked ({e}); page faults may stall a cycle");
+    }
+    tracing::info!(priority, "running on SCHED_FIFO");
+    Ok(())
 }
 
 /// Resolves on SIGINT or SIGTERM.
@@ -594,6 +555,10 @@ pub struct CommonArgs {
     /// Only warnings and errors.
     #[arg(short, long, global = true)]
     pub quiet: bool,
+    /// Run on SCHED_FIFO at this priority (1-99) with memory locked: needs root,
+    /// CAP_SYS_NICE or an RLIMIT_RTPRIO (`ulimit -r`) at least this high.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u8).range(1..=99))]
+    pub rt_priority: Option<u8>,
     /// Apply the scripted faults of this scenario file (its [[fault]] entries for this
     /// node, seeded by run.seed), as the in-process run does.
     #[arg(long, value_name = "SCENARIO")]
@@ -607,30 +572,10 @@ impl CommonArgs {
     }
 }
 
-/// Set up `tracing` to stderr: `RUST_LOG` if set, else `info`, `debug` with
-/// `-v`, `trace` with `-vv`, `warn` with `-q`.
-pub fn init_logging(verbose: u8, quiet: bool) {
-    use tracing_subscriber::EnvFilter;
-    let level = match (quiet, verbose) {
-        (true, _) => "warn",
-        (false, 0) => "info",
-        (false, 1) => "debug",
-        _ => "trace",
-    };
-    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(level));
-    use std::io::IsTerminal as _;
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::stderr().is_terminal())
-        .with_target(false)
-        .try_init();
-}
-
 /// Run a node on its interfaces until SIGINT/SIGTERM: the body of every node binary.
 ///
 /// Returns the process exit code: 0 after a clean stop, 1 when an interface
 /// failed (the error is logged as one sentence).
 pub fn main_loop<N: Node + ?Sized>(node: &mut N, attach: &[Attach]) -> std::process::ExitCode {
-    block_on(run(node, attach, shutdown_signal()))
+    main_loop_until(node, attach, |_| false)
 }

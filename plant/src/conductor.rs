@@ -194,4 +194,14 @@ impl Node for Conductor {
     fn transmits(&self, message: &MessageInfo) -> bool {
         self.world.transmits(message)
     }
+
+    /// Everything the other nodes send: the world's inputs, every ECU's first frame (to
+    /// start the clock) and `HCU_Status` (the ABS flags for the summary).
+    fn receives(&self, message: &MessageInfo) -> bool {
+        !message.lockstep_only && !self.transmits(message)
+    }
+
+    fn input_counters(&mut self) -> Vec<(&'static str, runtime::RxCounters)> {
+        self.world.input_counters()
+    }
 }

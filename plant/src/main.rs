@@ -88,6 +88,10 @@ struct Args {
     /// Send only the DBC start values (a restbus), no physics.
     #[arg(long)]
     restbus: bool,
+    /// On the bus: run on SCHED_FIFO at this priority (1-99) with memory locked; needs
+    /// root, CAP_SYS_NICE or an RLIMIT_RTPRIO (`ulimit -r`) at least this high.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u8).range(1..=99))]
+    rt_priority: Option<u8>,
     /// More log output (-v debug, -vv trace). RUST_LOG overrides.
     #[arg(short, long, action = clap::ArgAction::Count, global = true)]
     verbose: u8,
@@ -486,16 +490,40 @@ fn run_on_bus(
             ticks_per_s = format!("{:.0}", ticks as f64 / wall.max(1e-9)),
             "lockstep: done"
         );
-        for (n, t) in master.dropped() {
+        // A node lost from a lockstep run makes its result not the in-process one, unless
+        // the scenario scripts that node's crash.
+        let mut lost = false;
+        if master.foreign_syncs() > 0 {
             eprintln!(
-                "warning: {} stopped answering at tick {t}; the run went on without it",
-                n.name()
+                "error: another time master sent {} SIM_Sync frames on the bus: this is not the in-process result",
+                master.foreign_syncs()
             );
+            lost = true;
+        }
+        for (n, t) in master.dropped() {
+            let scripted = scenario
+                .faults
+                .iter()
+                .any(|f| f.node == *n && matches!(f.action, runtime::fault::Action::Crash { .. }));
+            if scripted {
+                eprintln!(
+                    "warning: {} stopped answering at tick {t} (its scripted crash); the run went on without it",
+                    n.name()
+                );
+            } else {
+                eprintln!(
+                    "error: {} stopped answering at tick {t}: the lockstep run lost it, so this is not the \
+                     in-process result (another SIM_Sync sender or a flood on the bus?)",
+                    n.name()
+                );
+                lost = true;
+            }
         }
         let cond = master.node_mut();
         let ecu = cond.take_ecu();
         let output = plant::scenario::summarize(&scenario, cond.world_mut(), ecu);
-        return write_outputs(&scenario, &output, &out, Vec::new());
+        let code = write_outputs(&scenario, &output, &out, Vec::new());
+        return if lost { ExitCode::from(1) } else { code };
     }
     let mut node =
         plant::conductor::Conductor::new(world, expect, secs(start_timeout_s), secs(*max_time_s));
@@ -687,6 +715,7 @@ fn main() -> ExitCode {
             "clock",
             "answer_timeout",
             "external_hydraulics",
+            "rt_priority",
         ] {
             if matches.value_source(id) == Some(clap::parser::ValueSource::CommandLine) {
                 eprintln!("error: --{} does not apply to `plant run`: a scenario file sets the run (see scenarios/)", id.replace('_', "-"));
@@ -694,6 +723,12 @@ fn main() -> ExitCode {
             }
         }
         return run_scenario(&scenario, out);
+    }
+    if let Some(p) = args.rt_priority {
+        if let Err(e) = canio::set_rt_priority(p) {
+            eprintln!("error: {e}");
+            return ExitCode::from(1);
+        }
     }
     let attach = [
         Attach {

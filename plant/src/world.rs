@@ -686,4 +686,28 @@ impl Node for World {
     fn transmits(&self, message: &MessageInfo) -> bool {
         crate::PLANT_NODES.contains(&message.transmitter)
     }
+
+    fn receives(&self, message: &MessageInfo) -> bool {
+        !message.lockstep_only
+            && message
+                .receivers
+                .iter()
+                .any(|r| crate::PLANT_NODES.contains(r))
+    }
+
+    fn input_counters(&mut self) -> Vec<(&'static str, runtime::RxCounters)> {
+        let mut inputs: Vec<&dyn runtime::health::Health> = vec![
+            &self.valve_front,
+            &self.valve_rear,
+            &self.inverter,
+            &self.cvt,
+        ];
+        if let Some((rx, _)) = &self.external {
+            inputs.push(rx);
+        }
+        inputs
+            .into_iter()
+            .map(|h| (h.info().name, *h.counters()))
+            .collect()
+    }
 }

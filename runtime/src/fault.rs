@@ -483,6 +483,10 @@ impl Node for Faulty {
         self.inner.transmits(message)
     }
 
+    fn receives(&self, message: &MessageInfo) -> bool {
+        self.inner.receives(message)
+    }
+
     fn input_counters(&mut self) -> Vec<(&'static str, crate::health::RxCounters)> {
         self.inner.input_counters()
     }

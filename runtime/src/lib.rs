@@ -23,6 +23,7 @@ pub mod cyclic;
 pub mod fault;
 pub mod health;
 pub mod lockstep;
+pub mod logtime;
 pub mod membus;
 pub mod node;
 pub mod restbus;

@@ -388,7 +388,7 @@ impl<N: Node> Follower<N> {
     fn step(&mut self, tick: u32, out: &mut Outbox) {
         let origin = self.origin.unwrap_or(tick);
         let now = tick_time(origin, tick);
-        let _at = tracing::info_span!("at", t = %now).entered();
+        crate::logtime::set(now);
         let frames = poll_counted(&mut self.node, now, out);
         let ack = Clock {
             tick,
@@ -493,7 +493,7 @@ impl<N: Node> Lockstep for Follower<N> {
             self.syncs.pop_front();
             {
                 let t = tick_time(origin, prev);
-                let _at = tracing::info_span!("at", t = %t).entered();
+                crate::logtime::set(t);
                 self.inbox.deliver(&mut self.node, t);
             }
             self.step(sync.tick, out);
@@ -544,6 +544,7 @@ pub struct Master<N> {
     own: [u8; 2],
     ticks: u64,
     dropped: Vec<(NodeId, u32)>,
+    foreign_syncs: u64,
 }
 
 impl<N: Node> Master<N> {
@@ -577,6 +578,7 @@ impl<N: Node> Master<N> {
             own: [0; 2],
             ticks: 0,
             dropped: Vec::new(),
+            foreign_syncs: 0,
         }
     }
 
@@ -603,6 +605,11 @@ impl<N: Node> Master<N> {
     /// Followers dropped for not answering: (node, tick).
     pub fn dropped(&self) -> &[(NodeId, u32)] {
         &self.dropped
+    }
+
+    /// `SIM_Sync` frames another time master put on the bus (a clean run has none).
+    pub fn foreign_syncs(&self) -> u64 {
+        self.foreign_syncs
     }
 
     fn sync(&mut self, tick: u32, end: bool, acks: u8, frames: [u8; 2], out: &mut Outbox) {
@@ -641,7 +648,7 @@ impl<N: Node> Master<N> {
         }
         self.sync(tick, false, acks, prev_frames, out);
         let t = tick_time(0, tick);
-        let _at = tracing::info_span!("at", t = %t).entered();
+        crate::logtime::set(t);
         self.own = poll_counted(&mut self.node, t, out);
         self.ticks += 1;
         let ending = (self.done)(&self.node);
@@ -683,6 +690,7 @@ impl<N: Node> Lockstep for Master<N> {
                 }
             }
             Incoming::Sync(_) => {
+                self.foreign_syncs += 1;
                 tracing::warn!(
                     node = "PLANT",
                     "another time master is on the bus (SIM_Sync received)"
@@ -760,7 +768,7 @@ impl<N: Node> Lockstep for Master<N> {
                     }
                     {
                         let t = tick_time(0, tick);
-                        let _at = tracing::info_span!("at", t = %t).entered();
+                        crate::logtime::set(t);
                         self.inbox.deliver(&mut self.node, t);
                     }
                     let acks = self.members.iter().filter(|m| m.member).count() as u8;

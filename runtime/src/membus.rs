@@ -154,7 +154,7 @@ impl MemoryBus {
     fn settle(&mut self, nodes: &mut [&mut dyn Node]) -> Result<(), BusError> {
         let now = self.now;
         // Every log line of the nodes at this instant says when it is (virtual time).
-        let _at = tracing::info_span!("at", t = %now).entered();
+        crate::logtime::set(now);
         for _ in 0..MAX_ROUNDS_PER_INSTANT {
             for (i, n) in nodes.iter_mut().enumerate() {
                 if n.poll_at() <= now {

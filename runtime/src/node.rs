@@ -79,6 +79,12 @@ pub trait Node {
         message.transmitter == self.id()
     }
 
+    /// True when this node takes `message` from the bus: by default when the DBC names it
+    /// a receiver of one of its signals. A driver may have the kernel filter out the rest.
+    fn receives(&self, message: &MessageInfo) -> bool {
+        !message.lockstep_only && message.receivers.contains(&self.id())
+    }
+
     /// Each received message's counts (accepted, lost before an accepted frame,
     /// rejected, timeouts), for the driver's report when the node stops.
     fn input_counters(&mut self) -> Vec<(&'static str, crate::health::RxCounters)> {
@@ -104,6 +110,9 @@ impl<N: Node + ?Sized> Node for Box<N> {
     }
     fn transmits(&self, message: &MessageInfo) -> bool {
         (**self).transmits(message)
+    }
+    fn receives(&self, message: &MessageInfo) -> bool {
+        (**self).receives(message)
     }
     fn input_counters(&mut self) -> Vec<(&'static str, crate::health::RxCounters)> {
         (**self).input_counters()

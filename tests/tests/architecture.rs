@@ -69,8 +69,9 @@ fn node_libraries_are_sans_io() {
 fn no_hand_written_can_ids() {
     for krate in ["vcu", "hcu", "mcu", "plant", "runtime", "canio"] {
         for f in rust_files(&root().join(krate).join("src")) {
-            // The candump parser builds IDs from the log text it reads, not by hand.
-            if f.ends_with("runtime/src/candump.rs") {
+            // The candump parser builds IDs from the log text it reads, and the raw socket
+            // from the kernel's frames it receives: not by hand.
+            if f.ends_with("runtime/src/candump.rs") || f.ends_with("canio/src/raw.rs") {
                 continue;
             }
             let text = std::fs::read_to_string(&f).expect("read");
