@@ -168,14 +168,20 @@ impl WheelAbs {
         self.timer_s = 0.0;
     }
 
-    /// One step: wheel speed `omega` (rad/s), reference vehicle speed `v_ref` (m/s),
-    /// the wheel's measured pressure and its hydraulic target, MPa, and whether the
-    /// driver brakes at all (the target may be zero while the motors brake).
+    /// One control step of `dt` s: wheel speed `omega` (rad/s) sampled `sample_dt` s after
+    /// the sample of the last step (0 when no new sample came: the wheel's acceleration
+    /// is then kept, not read as zero), reference vehicle speed `v_ref` (m/s), the
+    /// wheel's measured pressure and its hydraulic target, MPa, and whether the driver
+    /// brakes at all (the target may be zero while the motors brake).
+    ///
+    /// The acceleration is differenced over the samples' own spacing, so that a sample
+    /// late on the bus (or two in one control step) does not read as a spike.
     #[allow(clippy::too_many_arguments)]
     pub fn step(
         &mut self,
         p: &AbsParams,
         omega: f64,
+        sample_dt: f64,
         v_ref: f64,
         pressure_mpa: f64,
         target_mpa: f64,
@@ -187,14 +193,19 @@ impl WheelAbs {
             return Action::Normal;
         }
         let r = p.wheel_radius_m;
-        let raw = self.last_omega.map_or(0.0, |o| r * (omega - o) / dt);
-        self.last_omega = Some(omega);
-        let k = if p.accel_filter_s > 0.0 {
-            dt / (dt + p.accel_filter_s)
-        } else {
-            1.0
-        };
-        self.accel_mps2 += (raw - self.accel_mps2) * k;
+        if sample_dt > 0.0 || self.last_omega.is_none() {
+            let raw = match self.last_omega {
+                Some(o) if sample_dt > 0.0 => r * (omega - o) / sample_dt,
+                _ => 0.0,
+            };
+            self.last_omega = Some(omega);
+            let k = if p.accel_filter_s > 0.0 {
+                sample_dt / (sample_dt + p.accel_filter_s)
+            } else {
+                1.0
+            };
+            self.accel_mps2 += (raw - self.accel_mps2) * k;
+        }
         let a = self.accel_mps2;
         let slip = if v_ref > 0.5 {
             ((v_ref - omega * r) / v_ref).clamp(-1.0, 1.0)
@@ -346,7 +357,7 @@ mod tests {
             let mut omega = v / p.wheel_radius_m;
             let mut first = None;
             for _ in 0..6 {
-                let action = w.step(&p, omega, v, 2.0, 5.0, true, dt);
+                let action = w.step(&p, omega, dt, v, 2.0, 5.0, true, dt);
                 if w.phase() != Phase::StepBuild && first.is_none() {
                     first = Some((action, w.slip()));
                 }
@@ -370,12 +381,12 @@ mod tests {
         let dt = 0.005;
         let v = 20.0;
         let mut omega = v / p.wheel_radius_m;
-        assert_eq!(w.step(&p, omega, v, 5.0, 5.0, true, dt), Action::Normal);
+        assert_eq!(w.step(&p, omega, dt, v, 5.0, 5.0, true, dt), Action::Normal);
         // The wheel decelerates at 40 m/s²: hold, then dump once the slip passes 0.12.
         let mut phases = Vec::new();
         for _ in 0..40 {
             omega -= 40.0 * dt / p.wheel_radius_m;
-            w.step(&p, omega, v, 5.0, 5.0, true, dt);
+            w.step(&p, omega, dt, v, 5.0, 5.0, true, dt);
             phases.push(w.phase());
         }
         assert!(phases.contains(&Phase::HoldDecel), "{phases:?}");
@@ -384,7 +395,7 @@ mod tests {
         let mut phases = Vec::new();
         for _ in 0..60 {
             omega = (omega + 30.0 * dt / p.wheel_radius_m).min(v / p.wheel_radius_m);
-            w.step(&p, omega, v, 3.0, 5.0, true, dt);
+            w.step(&p, omega, dt, v, 3.0, 5.0, true, dt);
             phases.push(w.phase());
         }
         assert!(
@@ -402,7 +413,7 @@ mod tests {
             ..WheelAbs::default()
         };
         assert_eq!(
-            w.step(&p, 5.0, 9.0 / 3.6, 1.0, 5.0, true, 0.005),
+            w.step(&p, 5.0, 0.005, 9.0 / 3.6, 1.0, 5.0, true, 0.005),
             Action::Normal
         );
         assert_eq!(w.phase(), Phase::Off);
@@ -417,12 +428,58 @@ mod tests {
             v -= 6.0 * 0.005; // 6 m/s², rolling at slip 0.05
             let omega = v * 0.95 / p.wheel_radius_m;
             assert_eq!(
-                w.step(&p, omega, v.max(0.0), 5.0, 5.0, true, 0.005),
+                w.step(&p, omega, 0.005, v.max(0.0), 5.0, 5.0, true, 0.005),
                 Action::Normal
             );
             if v < 3.0 {
                 break;
             }
         }
+    }
+
+    #[test]
+    fn a_late_or_repeated_wheel_speed_sample_is_no_deceleration_spike() {
+        // A wheel decelerating at 8 m/s² (below −a = 12), sampled every 5 ms. On the bus a
+        // sample may come late: the step then sees no new sample (sample_dt 0), and the
+        // next one two samples on (sample_dt 10 ms). Differenced per control step, that is
+        // 0 then 16 m/s²: a false −a trigger. Over the samples' spacing it is 8 throughout.
+        let p = AbsParams::default();
+        let r = p.wheel_radius_m;
+        let v0 = 20.0;
+        let omega = |t: f64| (v0 - 8.0 * t) / r;
+        let mut regular = WheelAbs::default();
+        let mut late = WheelAbs::default();
+        let dt = 0.005;
+        for k in 0..40 {
+            let t = k as f64 * dt;
+            regular.step(&p, omega(t), dt, v0 - 8.0 * t, 5.0, 5.0, true, dt);
+            let (sample_t, sample_dt) = match k % 4 {
+                2 => (t - dt, 0.0),
+                3 => (t, 2.0 * dt),
+                _ => (t, dt),
+            };
+            let action = late.step(
+                &p,
+                omega(sample_t),
+                sample_dt,
+                v0 - 8.0 * t,
+                5.0,
+                5.0,
+                true,
+                dt,
+            );
+            assert_eq!(action, Action::Normal, "step {k}: no ABS on a late sample");
+            assert!(
+                late.accel_mps2() > -8.5,
+                "step {k}: {} m/s²",
+                late.accel_mps2()
+            );
+        }
+        assert!((regular.accel_mps2() + 8.0).abs() < 0.1);
+        assert!(
+            (late.accel_mps2() + 8.0).abs() < 0.1,
+            "{}",
+            late.accel_mps2()
+        );
     }
 }

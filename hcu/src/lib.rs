@@ -128,6 +128,8 @@ pub struct Hcu {
     controllers: [pressure::PressureController; 4],
     abs_params: abs::AbsParams,
     abs: [abs::WheelAbs; 4],
+    /// When the wheel-speed sample the ABS last used arrived.
+    wheel_sample_at: Option<Instant>,
     mode: Mode,
     targets_mpa: [f64; 4],
     vcu_cmd: Rx<VcuBrakeCmd>,
@@ -155,6 +157,7 @@ impl Hcu {
             controllers: [pressure::PressureController::default(); 4],
             abs_params: params.abs,
             abs: [abs::WheelAbs::default(); 4],
+            wheel_sample_at: None,
             mode: Mode::Fault,
             targets_mpa: [0.0; 4],
             vcu_cmd: Rx::new(start),
@@ -244,6 +247,7 @@ impl Hcu {
             // Fault: no valid pressure sensors, drivers off, ABS off.
             self.targets_mpa = [0.0; 4];
             self.abs = [abs::WheelAbs::default(); 4];
+            self.wheel_sample_at = None;
             return (front, rear);
         };
         let measured = [
@@ -279,6 +283,13 @@ impl Hcu {
                     w.wheel_speed_rr_radps,
                 ];
                 let v_ref = v.vehicle_speed_kmh / 3.6;
+                // The wheel speeds' own spacing: 0 when no new sample came since the last step.
+                let sample_at = self.wheel_speed.accepted_at();
+                let sample_dt = match (sample_at, self.wheel_sample_at) {
+                    (Some(a), Some(b)) => a.saturating_since(b).as_micros() as f64 * 1e-6,
+                    _ => dt,
+                };
+                self.wheel_sample_at = sample_at;
                 // The driver brakes: the VCU asks for strength, or the master cylinder has pressure.
                 let ap = &self.abs_params;
                 let braking = cmd.is_some_and(|c| c.brake_strength_req > ap.braking_strength_min)
@@ -291,6 +302,7 @@ impl Hcu {
                     actions[k] = self.abs[k].step(
                         &self.abs_params,
                         omega[k],
+                        sample_dt,
                         v_ref,
                         measured[k],
                         self.targets_mpa[k],
@@ -303,7 +315,10 @@ impl Hcu {
                     }
                 }
             }
-            _ => self.abs = [abs::WheelAbs::default(); 4],
+            _ => {
+                self.abs = [abs::WheelAbs::default(); 4];
+                self.wheel_sample_at = None;
+            }
         }
         let any_abs = self.abs.iter().any(abs::WheelAbs::active);
         let mut duty = [pressure::ValveDuty::DEENERGISED; 4];

@@ -193,6 +193,11 @@ impl<M: CanMessage> Rx<M> {
         }
     }
 
+    /// When the newest accepted frame arrived: the time of the sample [`Rx::get`] gives.
+    pub fn accepted_at(&self) -> Option<Instant> {
+        self.last_accepted
+    }
+
     /// True when `frame` carries this message's ID (the network is the caller's to check).
     pub fn matches(frame: &Frame) -> bool {
         frame.id() == M::INFO.can_id()
