@@ -2,6 +2,7 @@
 # Run a scenario with the plant and every ECU as separate processes on vcan.
 #
 #   scripts/run.sh SCENARIO [--out DIR] [--clock realtime|lockstep] [--without NODE]... [--bin DIR]
+#                  [--rt|--no-rt] [--allow-degraded]
 #
 # Brings up vcan0/vcan1 (scripts/vcan-up.sh), records both buses to DIR/bus.log
 # (candump -L), starts `plant --scenario` and the ECUs (vcu, hcu, mcu; leave one
@@ -19,17 +20,27 @@
 # A scenario with [[fault]] entries: each ECU applies its own (--faults FILE); a
 #   scripted crash kills that process with SIGKILL and the run goes on without it.
 # --bin DIR: where the release binaries are (default target/release, built if missing).
-# Exit codes: 0 done, 1 a node failed or the run failed, 2 bad usage.
+# --rt: every node on SCHED_FIFO (--rt-priority 50; the plant 51), memory locked: the
+#   default in real time where this user may (root, CAP_SYS_NICE or `ulimit -r`);
+#   --no-rt: the ordinary scheduler.
+# After the results, a table per node: inputs timed out, fall-backs to a degraded mode,
+# cyclic-task overruns. A run in which any node timed an input out or fell back is not a
+# clean result: run.sh then exits 1, unless --allow-degraded (or the scenario scripts
+# faults, which are meant to degrade it).
+# Exit codes: 0 done (and clean), 1 a node failed, the run failed or was not clean,
+# 2 bad usage.
 set -uo pipefail
 
 die() { echo "run.sh: $1" >&2; exit "${2:-1}"; }
-usage() { sed -n '2,22p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,30p' "$0" | sed 's/^# \{0,1\}//'; }
 
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 SCENARIO=""
 OUT=""
 CLOCK=realtime
 BIN=""
+RT=auto
+ALLOW_DEGRADED=0
 WITHOUT=()
 while [ $# -gt 0 ]; do
   case $1 in
@@ -38,6 +49,9 @@ while [ $# -gt 0 ]; do
     --clock) CLOCK=${2:-}; shift 2 || die "--clock needs realtime or lockstep" 2 ;;
     --without) WITHOUT+=("$(echo "${2:-}" | tr 'A-Z' 'a-z')"); shift 2 || die "--without needs a node" 2 ;;
     --bin) BIN=${2:-}; shift 2 || die "--bin needs a folder" 2 ;;
+    --rt) RT=1; shift ;;
+    --no-rt) RT=0; shift ;;
+    --allow-degraded) ALLOW_DEGRADED=1; shift ;;
     -*) die "unknown option $1 (see --help)" 2 ;;
     *) [ -z "$SCENARIO" ] || die "give one scenario (see --help)" 2; SCENARIO=$1; shift ;;
   esac
@@ -105,13 +119,20 @@ EXPECT=VCU,HCU,MCU
 # crash kills that process with SIGKILL, and the run goes on without it.
 FAULTS=()
 grep -q '^\[\[fault\]\]' "$SCENARIO" && FAULTS=(--faults "$SCENARIO")
-"$BIN/plant" --scenario "$SCENARIO" --out "$OUT" --expect "$EXPECT" --clock "$CLOCK" > "$OUT/plant.stdout" 2> "$OUT/plant.stderr" &
+PRIO_PLANT=(); PRIO_ECU=()
+if [ "$RT" = auto ]; then
+  RT=0
+  [ "$CLOCK" = realtime ] && command -v chrt >/dev/null && chrt -f 51 true 2>/dev/null && RT=1
+  [ $RT -eq 1 ] && echo "run.sh: real time on SCHED_FIFO (--no-rt for the ordinary scheduler)" >&2
+fi
+[ "$RT" = 1 ] && { PRIO_PLANT=(--rt-priority 51); PRIO_ECU=(--rt-priority 50); }
+"$BIN/plant" --scenario "$SCENARIO" --out "$OUT" --expect "$EXPECT" --clock "$CLOCK" "${PRIO_PLANT[@]}" > "$OUT/plant.stdout" 2> "$OUT/plant.stderr" &
 PLANT=$!
 PIDS+=($PLANT)
 declare -A ECU_PID
 for n in "${ECUS[@]:-}"; do
   [ -n "$n" ] || continue
-  "$BIN/$n" --clock "$CLOCK" "${FAULTS[@]}" 2> "$OUT/$n.stderr" &
+  "$BIN/$n" --clock "$CLOCK" "${FAULTS[@]}" "${PRIO_ECU[@]}" 2> "$OUT/$n.stderr" &
   ECU_PID[$n]=$!
   PIDS+=($!)
 done
@@ -162,4 +183,37 @@ trap - EXIT INT TERM
 cat "$OUT/plant.stdout"
 "$BIN/conformance" "$OUT/bus.log" > "$OUT/conformance.txt"
 echo "conformance report: $OUT/conformance.txt ($(tail -1 "$OUT/conformance.txt"))"
+
+# How each node fared while the plant ran the scenario (up to the plant's "done": after
+# it the plant is silent and the ECUs time it out, as they should), from each node's own
+# log: the lines it showed plus those it held back ("N more ... not shown").
+END_TS=$(grep -m1 -E 'Z( t=[^ ]*)?  INFO done ' "$OUT/plant.stderr" | cut -d' ' -f1)
+[ -n "$END_TS" ] || END_TS=9999
+count() { # FILE PATTERN: lines with PATTERN, plus N of 'N more "PATTERN' lines
+  awk -v pat="$2" -v end="$END_TS" '$1 < end && index($0, pat) { if (match($0, /[0-9]+ more "/)) { split(substr($0, RSTART), a, " "); n += a[1] } else n++ } END { print n + 0 }' "$1"
+}
+before_end() { awk -v end="$END_TS" '$1 < end' "$1"; }
+degraded=0
+printf '\n  %-6s %9s %10s %9s\n' node timeouts fallbacks overruns
+for n in plant "${ECUS[@]:-}"; do
+  [ -n "$n" ] && [ -f "$OUT/$n.stderr" ] || continue
+  f=$OUT/$n.stderr
+  t=$(count "$f" 'input stale: timed out')
+  case $n in
+    vcu) fb=$(before_end "$f" | grep 'braking mode' | tail -n +2 | grep -c 'to=Conventional(InputInvalid)') ;;
+    hcu) fb=$(before_end "$f" | grep -c 'mode change.*to=Fault') ;;
+    *) fb=0 ;;
+  esac
+  o=$(count "$f" 'cyclic task overran')
+  printf '  %-6s %9s %10s %9s\n' "$n" "$t" "$fb" "$o"
+  [ "$t" -eq 0 ] && [ "$fb" -eq 0 ] || degraded=1
+done
+if [ $degraded -eq 1 ]; then
+  if [ ${#FAULTS[@]} -gt 0 ] || [ $ALLOW_DEGRADED -eq 1 ]; then
+    echo "run.sh: degraded run (inputs timed out or a node fell back), as allowed"
+  else
+    echo "run.sh: NOT A CLEAN RUN: inputs timed out or a node fell back (table above); the results are not the car's. --allow-degraded to accept it" >&2
+    [ $status -ne 0 ] || status=1
+  fi
+fi
 exit $status

@@ -1,4 +1,4 @@
-"""The VCU on real vcan (in the QEMU guest where the host kernel has no CAN).
+"""The nodes on real vcan (in User-Mode Linux where the host kernel has no CAN).
 
 scripts/vcan-run.sh runs tests/vcan/vcu-periods.sh: vcan-up.sh, the `vcu`
 release binary on vcan0 for about 3 s with `candump -L` recording, a SIGINT
@@ -28,12 +28,15 @@ STALL_S = 1.5
 
 
 def in_guest(root, tmp_path_factory, name, script, packages, timeout):
-    """Build the release binaries of `packages`, run tests/vcan/SCRIPT on vcan (natively or in the
-    QEMU guest, scripts/vcan-run.sh), and return the folder it wrote its out/ into."""
+    """Build the release binaries of `packages`, run tests/vcan/SCRIPT on vcan (natively or in
+    User-Mode Linux, scripts/vcan-run.sh), and return the folder it wrote its out/ into.
+    Skips, with vcan-run.sh's one line, where neither can be had (its exit status 77)."""
     out = tmp_path_factory.mktemp(name)
     subprocess.run(["cargo", "build", "--release", "-q", *[a for p in packages for a in ("-p", p)]], cwd=root, check=True)
     r = subprocess.run([str(root / "scripts" / "vcan-run.sh"), str(root / "tests" / "vcan" / script), str(out)],
                        cwd=root, capture_output=True, text=True, timeout=timeout)
+    if r.returncode == 77:
+        pytest.skip(r.stderr.strip().splitlines()[-1])
     assert r.returncode == 0, r.stderr + r.stdout
     return out
 
@@ -189,13 +192,33 @@ def distributed(root, tmp_path_factory):
     return in_guest(root, tmp_path_factory, "vcan-run", "run-integrated.sh", ["vcu", "hcu", "mcu", "plant", "runtime"], 900)
 
 
+# The control targets of the real-time run (issue "Real time that brakes like the in-process
+# car"): the in-process integrated run gives 79.35 m, 0.478 recovered, ABS on at 4.07 s
+# (plant/tests/scenarios.rs); the real-time run must be within 10 % of its distance, recover
+# 0.40-0.54 and switch ABS on at 3.8-4.4 s.
+RT_DISTANCE_M = (79.35 * 0.9, 79.35 * 1.1)
+RT_RECOVERY = (0.40, 0.54)
+RT_ABS_ON_S = (3.8, 4.4)
+
+
 def test_run_sh_runs_a_scenario_as_separate_processes(root, distributed):
-    """scripts/run.sh: plant, VCU, HCU, MCU as processes on vcan, in real time, to the end."""
+    """scripts/run.sh: plant, VCU, HCU, MCU as processes on vcan, in real time, to the end, clean
+    (no input timed out, no fall-back) and within the in-process run's control targets. One
+    retry at most (a run that was not clean), said in the output."""
+    retry = distributed / "retry"
+    if retry.exists():
+        print("RETRY USED:", retry.read_text().strip(), "; its table:", (distributed / "run-first.stdout").read_text()[-400:])
+    print((distributed / "run.stdout").read_text()[-400:])
     assert (distributed / "run.exit").read_text().split()[-1] == "0", (distributed / "run.stderr").read_text()
     run = distributed / "run"
     summary = json.loads((run / "summary.json").read_text())
     assert summary["scenario"] == "integrated" and summary["stopped"], summary
     assert summary["energy_balance_error"] < 0.005
+    abs_on = summary["events"]["abs_on"]
+    print(f"real time in this kernel: {summary['braking_distance_m']:.2f} m, recovery {summary['recovery_rate']:.3f}, ABS on {abs_on} s")
+    assert RT_DISTANCE_M[0] <= summary["braking_distance_m"] <= RT_DISTANCE_M[1], summary["braking_distance_m"]
+    assert RT_RECOVERY[0] <= summary["recovery_rate"] <= RT_RECOVERY[1], summary["recovery_rate"]
+    assert abs_on is not None and RT_ABS_ON_S[0] <= abs_on <= RT_ABS_ON_S[1], summary["events"]
     for f in ["summary.md", "timeseries.csv", "forces.png", "wheels_slip.svg", "bus.log", "conformance.txt"]:
         assert (run / f).stat().st_size > 0, f
     # The bus log decodes with cantools, and nothing foreign or missing is on the buses.
@@ -243,8 +266,13 @@ def test_a_cangen_flood_does_not_stop_control(root, flood):
     during = [f for f in frames if t0 < f.timestamp < t1 and not f.is_extended_id]
     ours = {m.frame_id for m in db.messages}
     junk = sum(1 for f in during if f.arbitration_id not in ours)
-    # candump cannot keep up under emulation (it writes every frame to a file), so the
-    # nodes' own counts tell what reached them: each logs "stopping ... received= sent=".
+    # The interface's own count tells how many frames the flood put on the bus (candump
+    # cannot keep up: it writes every frame to a file).
+    def tx_packets(name):
+        lines = (flood / name).read_text().splitlines()
+        i = next(k for k, l in enumerate(lines) if l.strip().startswith("TX:"))
+        return int(lines[i + 1].split()[1])
+    on_bus = tx_packets("vcan0-after.txt") - tx_packets("vcan0-before.txt")
     text = (flood / "vcu.stderr").read_text()
     stop = re.search(r"^(\S+)Z .*stopping node=\"VCU\" received=(\d+) sent=(\d+) dropped=(\d+)", text, re.M)
     first = re.search(r"^(\S+)Z ", text, re.M)
@@ -253,12 +281,19 @@ def test_a_cangen_flood_does_not_stop_control(root, flood):
     received, sent, dropped = (int(stop.group(k)) for k in (2, 3, 4))
     own_rate = sum(1000.0 / m.cycle_time for m in app_messages(db) if "VCU" in m.senders)
     others_rate = sum(1000.0 / m.cycle_time for m in app_messages(db) if "VCU" not in m.senders)
-    print(f"flood: candump logged {len(during)} frames in {t1 - t0:.1f} s ({junk} not the DBC's); "
+    flood_s = t1 - t0
+    print(f"flood: {on_bus} frames on vcan0 in {flood_s:.1f} s, candump logged {len(during)} ({junk} not the DBC's); "
           f"the VCU received {received} and sent {sent} in {life:.1f} s (DBC rates: {others_rate:.0f}/s in, "
           f"{own_rate:.0f}/s out), {dropped} frames it could not send")
-    # A flood: over the VCU's life the junk at least equals the car's own traffic, though
-    # it runs for 3 of about 5.5 s (measured in the TCG guest: about 10 times).
-    assert received >= 2 * others_rate * life, "the flood was a flood"
+    car_rate = sum(1000.0 / m.cycle_time for m in app_messages(db))
+    # A flood: the junk on the bus is at least twice the car's own traffic over its 3 s.
+    flood_frames = on_bus - car_rate * flood_s
+    assert flood_frames >= 2 * car_rate * flood_s, "the flood was a flood"
+    # The kernel's receive filter (the DBC's inputs of the VCU) keeps the rest of the junk
+    # away: the VCU receives its inputs plus the junk that carries one of their IDs.
+    inputs = sum(1 for m in app_messages(db) if "VCU" in m.receivers and "VCU" not in m.senders)
+    with_input_ids = flood_frames * inputs / 2048
+    assert received <= others_rate * life + 3 * with_input_ids + 100, "the kernel filtered the junk"
     # Control continues: the VCU sent at least half of its DBC rate over its life, flood
     # included (measured in the TCG guest: about 70 %; ticks it cannot make in time are
     # skipped, not queued).
@@ -270,8 +305,7 @@ def test_a_cangen_flood_does_not_stop_control(root, flood):
                if f.arbitration_id == status.frame_id and not f.is_extended_id and f.timestamp > t1]
     # cangen picks IDs uniformly from 0..0x7FF, so about inputs/2048 of the junk carries
     # one of the VCU's input IDs, and nearly all of that fails its DLC or CRC check.
-    inputs = sum(1 for m in app_messages(db) if "VCU" in m.receivers and "VCU" not in m.senders)
-    expected = (received - others_rate * life) * inputs / 2048
+    expected = with_input_ids
     print(f"VCU_Status.RxRejectCount after the flood: {rejects[-1:]}, expected about {expected:.0f}")
     # Half to one and a half times: binomial noise is about sqrt(expected), ±7 % at 200.
     assert rejects and 0.5 * expected <= rejects[-1] <= 1.5 * expected, rejects[-5:]
@@ -527,3 +561,28 @@ def test_a_node_killed_under_run_sh_ends_it_clearly_with_no_leftovers(crash):
     assert left == "left: 0", "no plant, ECU or candump process survives run.sh"
     err = (crash / "crash.stderr").read_text()
     assert re.search(r"run.sh: hcu exited with status 137 before the scenario ended; stopping \(its log: .*hcu.stderr\)", err), err
+
+
+@pytest.fixture(scope="module")
+def ifdown(root, tmp_path_factory):
+    return in_guest(root, tmp_path_factory, "vcan-ifdown", "ifdown.sh", ["vcu", "hcu", "mcu", "plant"], 600)
+
+
+def test_a_node_survives_its_interface_going_down_and_coming_back(ifdown):
+    """`ip link set vcan1 down; sleep 1; ip link set vcan1 up` mid-run, as after a bus-off: every
+    process runs on (safe state while its inputs are gone), reopens the interface, logs both
+    events, and stops cleanly; the I/O network carries traffic again afterwards."""
+    assert (ifdown / "alive.txt").read_text().strip() == "4", "a process died when vcan1 went down"
+    assert (ifdown / "ifdown.exit").read_text().split()[-1] == "0", "every process stopped cleanly on SIGINT"
+    for node in ["plant", "hcu", "mcu"]:
+        text = (ifdown / f"{node}.stderr").read_text()
+        assert re.search(r"CAN interface down .*iface=vcan1", text), (node, text[-2000:])
+        back = re.search(r"CAN interface back up: reopened .*iface=vcan1 down_ms=(\d+)", text)
+        assert back, (node, text[-2000:])
+        # Down for about 1 s; reopened within a retry period (100 ms) of coming back.
+        assert 800 <= int(back.group(1)) <= 1600, back.group(0)
+        assert re.search(r'interface counts .*iface=vcan1 rx_queue_overflow=\d+ down=1', text), node
+    # The VCU is not on vcan1: it saw nothing of it.
+    assert "CAN interface down" not in (ifdown / "vcu.stderr").read_text()
+    frames = (ifdown / "vcan1-after.log").read_text().splitlines()
+    assert len(frames) >= 20, "traffic on vcan1 after it came back"

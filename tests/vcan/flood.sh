@@ -22,6 +22,7 @@ v=$!
 sleep 1.5
 for pid in $v $h $m $p; do echo "$pid $(rss $pid)"; done > out/rss-before.txt
 # 29-bit marker frames (cangen -I r sends 11-bit IDs only) mark the flood in the log.
+ip -s link show vcan0 > out/vcan0-before.txt
 cansend vcan0 1FFFFFF0#01
 cangen vcan0 -g 0 -i -I r -L r -D r 2> out/cangen.stderr &
 g=$!
@@ -29,6 +30,7 @@ sleep 3
 kill $g
 wait $g 2>/dev/null
 cansend vcan0 1FFFFFF0#02
+ip -s link show vcan0 > out/vcan0-after.txt
 for pid in $v $h $m $p; do echo "$pid $(rss $pid)"; done > out/rss-after.txt
 sleep 1
 alive=0

@@ -14,9 +14,10 @@ done
 cangw -L > out/cangw.txt 2>&1
 candump -r 33554432 -L vcan2 vcan3 > out/hcu-side.log &
 d=$!
-bin/hcu --iface vcan2 --io-iface vcan3 2> out/hcu.stderr &
+RT=""; chrt -f 50 true 2>/dev/null && RT="--rt-priority 50"
+bin/hcu --iface vcan2 --io-iface vcan3 $RT 2> out/hcu.stderr &
 h=$!
-bash scripts/run.sh scenarios/integrated.toml --without hcu --out out/swap --bin bin > out/swap.stdout 2> out/swap.stderr
+bash scripts/run.sh scenarios/integrated.toml --without hcu --allow-degraded --out out/swap --bin bin > out/swap.stdout 2> out/swap.stderr
 echo "run.sh exit status $?" > out/swap.exit
 kill -INT $h; wait $h; echo "hcu exit status $?" >> out/swap.exit
 kill $d; wait $d 2>/dev/null
