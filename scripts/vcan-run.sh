@@ -34,6 +34,8 @@ if [ "$mode" != uml ] && native_ok; then
   for b in "$ROOT"/target/release/{vcu,hcu,mcu,plant,conformance}; do [ -x "$b" ] && cp "$b" "$WORK/bin/"; done
   cp -r "$ROOT/scripts" "$ROOT/dbc" "$ROOT/scenarios" "$WORK/"
   cp "$TEST" "$WORK/test.sh"
+  # Helpers the test scripts share, when beside them.
+  [ ! -f "$(dirname "$TEST")/lib.sh" ] || cp "$(dirname "$TEST")/lib.sh" "$WORK/lib.sh"
   [ -z "$IN" ] || cp -r "$IN" "$WORK/in"
   mkdir -p "$OUT"
   set +e

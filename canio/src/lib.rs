@@ -80,9 +80,9 @@ pub enum CanioError {
     },
 }
 
-const ENODEV: i32 = 19;
+pub(crate) const ENODEV: i32 = 19;
 const EAFNOSUPPORT: i32 = 97;
-const ENETDOWN: i32 = 100;
+pub(crate) const ENETDOWN: i32 = 100;
 
 impl core::fmt::Display for CanioError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {

@@ -31,7 +31,7 @@ use nix::sys::timerfd::{ClockId, Expiration, TimerFd, TimerFlags, TimerSetTimeFl
 use runtime::{Instant, Node, Outbox};
 
 use crate::raw::{self, RawCan};
-use crate::{Attach, CanioError, DriverStats};
+use crate::{Attach, CanioError, DriverStats, ENETDOWN, ENODEV};
 
 /// How often a node tries to reopen an interface that went down.
 pub const REOPEN_EVERY: StdDuration = StdDuration::from_millis(100);
@@ -41,8 +41,6 @@ pub const GONE_AFTER: StdDuration = StdDuration::from_secs(10);
 /// A node is on at most both networks.
 const MAX_PORTS: usize = 2;
 
-const ENETDOWN: i32 = 100;
-const ENODEV: i32 = 19;
 const ENXIO: i32 = 6;
 
 /// One attached interface.

@@ -2,6 +2,7 @@
 # cangen floods vcan0 with random 11-bit IDs, DLCs and payloads as fast as it
 # can (-g 0, -i: keep going when the queue is full) from 1.5 s to 4.5 s. Checked by tests/py/test_vcan.py.
 set -u
+. ./lib.sh
 fail() { echo "FAIL: $*"; exit 1; }
 rss() { awk '/^VmRSS:/ {print $2}' "/proc/$1/status" 2>/dev/null || echo 0; }
 sh scripts/vcan-up.sh || fail "vcan-up.sh"
@@ -11,14 +12,7 @@ sh scripts/vcan-up.sh || fail "vcan-up.sh"
 candump -L vcan0 > out/flood-vcan0.log &
 d0=$!
 sleep 0.3
-bin/plant --speed-kmh 40 --brake 0:0,0.5:0,6:0.5 2> out/plant.stderr &
-p=$!
-bin/hcu 2> out/hcu.stderr &
-h=$!
-bin/mcu 2> out/mcu.stderr &
-m=$!
-bin/vcu 2> out/vcu.stderr &
-v=$!
+start_car --speed-kmh 40 --brake 0:0,0.5:0,6:0.5
 sleep 1.5
 for pid in $v $h $m $p; do echo "$pid $(rss $pid)"; done > out/rss-before.txt
 # 29-bit marker frames (cangen -I r sends 11-bit IDs only) mark the flood in the log.
@@ -33,13 +27,8 @@ cansend vcan0 1FFFFFF0#02
 ip -s link show vcan0 > out/vcan0-after.txt
 for pid in $v $h $m $p; do echo "$pid $(rss $pid)"; done > out/rss-after.txt
 sleep 1
-alive=0
-for pid in $v $h $m $p; do kill -0 $pid 2>/dev/null && alive=$((alive + 1)); done
-echo "$alive" > out/alive.txt
-for pid in $v $h $m $p; do kill -INT $pid; done
-rc=0
-for pid in $v $h $m $p; do wait $pid || rc=1; done
-echo "exit statuses ok: $rc" > out/flood.exit
+count_alive out/alive.txt
+stop_car out/flood.exit
 sleep 0.2
 kill $d0
 wait $d0 2>/dev/null

@@ -2,19 +2,13 @@
 # each ECU in turn is killed with SIGKILL and a new process started 0.5 s later:
 # the HCU at 2 s, the MCU at 3.5 s, the VCU at 5 s. Checked by tests/py/test_vcan.py.
 set -u
+. ./lib.sh
 fail() { echo "FAIL: $*"; exit 1; }
 sh scripts/vcan-up.sh || fail "vcan-up.sh"
 candump -r 33554432 -L vcan0 > out/kill-vcan0.log &
 d0=$!
 sleep 0.3
-bin/plant --speed-kmh 60 --brake 0:0,0.5:0,1.5:0.3 2> out/plant.stderr &
-p=$!
-bin/hcu 2> out/hcu.stderr &
-h=$!
-bin/mcu 2> out/mcu.stderr &
-m=$!
-bin/vcu 2> out/vcu.stderr &
-v=$!
+start_car --speed-kmh 60 --brake 0:0,0.5:0,1.5:0.3
 sleep 2
 # Kill one ECU with SIGKILL, start a new process 0.5 s later. Marker frames (29-bit,
 # no node sends one) put each kill (#k1) and restart (#k2) in the log.
@@ -30,13 +24,8 @@ cycle() { # NUMBER NAME PID; sets $new to the new process's PID
 cycle 1 hcu $h; h=$new; sleep 1
 cycle 2 mcu $m; m=$new; sleep 1
 cycle 3 vcu $v; v=$new; sleep 1
-alive=0
-for pid in $v $h $m $p; do kill -0 $pid 2>/dev/null && alive=$((alive + 1)); done
-echo "$alive" > out/alive.txt
-for pid in $v $h $m $p; do kill -INT $pid; done
-rc=0
-for pid in $v $h $m $p; do wait $pid || rc=1; done
-echo "exit statuses ok: $rc" > out/kill.exit
+count_alive out/alive.txt
+stop_car out/kill.exit
 sleep 0.2
 kill $d0
 wait $d0 2>/dev/null
