@@ -163,6 +163,7 @@ if [ $status -eq 0 ]; then
   wait "$PLANT"; prc=$?
   if [ $prc -ne 0 ]; then
     echo "run.sh: the plant failed with status $prc (its log: $OUT/plant.stderr)" >&2
+    grep '^error: ' "$OUT/plant.stderr" | sed 's/^/run.sh: plant: /' >&2
     status=1
   fi
 fi

@@ -8,12 +8,10 @@
 //! any attached interface (all that are queued, handed to `Node::handle_frame` with the
 //! time of the wake-up), the node's `poll_at` deadline (then `Node::poll`, and the
 //! frames it queued are written), or SIGINT/SIGTERM. Deadlines are absolute, on a
-//! timerfd, so cyclic messages neither drift nor round to a millisecond. The lockstep
-//! participant ([`run_lockstep`]) runs on tokio.
+//! timerfd, so cyclic messages neither drift nor round to a millisecond. A lockstep
+//! participant runs on the same loop ([`rt::run_lockstep_until`]).
 
-use std::future::Future;
 use std::io;
-use std::pin::Pin;
 use std::time::Duration as StdDuration;
 
 pub mod log;
@@ -22,11 +20,9 @@ pub mod rt;
 
 pub use log::init as init_logging;
 
-use dbc::{Frame, Network};
-use runtime::lockstep::{Drive, Lockstep};
-use runtime::{Instant, Node, Outbox};
-use socketcan::tokio::CanSocket;
-use socketcan::{CanFrame, EmbeddedFrame};
+use dbc::Network;
+use runtime::lockstep::Lockstep;
+use runtime::{Instant, Node};
 
 /// One network the node is attached to, and the interface that carries it.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -133,44 +129,6 @@ pub struct DriverStats {
     pub ignored: u64,
 }
 
-type Recv<'a> = Pin<Box<dyn Future<Output = (Network, &'a str, io::Result<CanFrame>)> + 'a>>;
-
-struct Port {
-    network: Network,
-    iface: String,
-    sock: CanSocket,
-}
-
-/// Open every interface, or say clearly which one failed and why.
-fn open_all(attach: &[Attach]) -> Result<Vec<Port>, CanioError> {
-    attach
-        .iter()
-        .map(|a| {
-            CanSocket::open(&a.iface)
-                .map(|sock| Port {
-                    network: a.network,
-                    iface: a.iface.clone(),
-                    sock,
-                })
-                .map_err(|source| CanioError::Open {
-                    iface: a.iface.clone(),
-                    source,
-                })
-        })
-        .collect()
-}
-
-fn to_socketcan(f: &Frame) -> Option<CanFrame> {
-    CanFrame::new(f.id(), f.data())
-}
-
-fn from_socketcan(f: &CanFrame) -> Option<Frame> {
-    match f {
-        CanFrame::Data(d) => Frame::new(d.id(), d.data()),
-        _ => None,
-    }
-}
-
 /// Log, once at the end, what each received message went through: frames accepted,
 /// accepted after a counter gap (frames lost on the way or in a full receive queue),
 /// rejected, and timeouts.
@@ -217,129 +175,6 @@ impl core::fmt::Display for Clock {
             Clock::Realtime => "realtime",
             Clock::Lockstep => "lockstep",
         })
-    }
-}
-
-/// How long a lockstep write waits for room in a full transmit queue before it fails.
-const LOCKSTEP_WRITE_PATIENCE: StdDuration = StdDuration::from_secs(2);
-
-/// Run a lockstep participant (runtime::lockstep) until the run ends or `shutdown` resolves.
-///
-/// Unlike the real-time loop, a full transmit queue is waited out, not dropped: a lost
-/// frame would stop the clock.
-pub async fn run_lockstep<L: Lockstep + ?Sized>(
-    l: &mut L,
-    attach: &[Attach],
-    shutdown: impl Future<Output = ()>,
-    done: impl Fn(&L) -> bool,
-) -> Result<DriverStats, CanioError> {
-    let ports = open_all(attach)?;
-    for p in &ports {
-        tracing::info!(node = l.name(), network = p.network.info().name, iface = %p.iface, "attached (lockstep clock)");
-    }
-    let origin = tokio::time::Instant::now();
-    let wall = || Instant::from_micros(origin.elapsed().as_micros() as u64);
-    let mut out = Outbox::new();
-    let mut stats = DriverStats::default();
-    tokio::pin!(shutdown);
-    loop {
-        let drive = l.drive(wall(), &mut out);
-        for (network, f) in out.drain() {
-            let Some(port) = ports.iter().find(|p| p.network == network) else {
-                stats.send_dropped += 1;
-                continue;
-            };
-            let Some(cf) = to_socketcan(&f) else {
-                stats.send_dropped += 1;
-                continue;
-            };
-            let give_up = tokio::time::Instant::now() + LOCKSTEP_WRITE_PATIENCE;
-            loop {
-                match port.sock.try_write_frame(cf) {
-                    Ok(()) => {
-                        stats.sent += 1;
-                        break;
-                    }
-                    Err(e)
-                        if (e.kind() == io::ErrorKind::WouldBlock
-                            || e.raw_os_error() == Some(105))
-                            && tokio::time::Instant::now() < give_up =>
-                    {
-                        tokio::time::sleep(StdDuration::from_micros(200)).await;
-                    }
-                    Err(source) => {
-                        return Err(CanioError::Io {
-                            iface: port.iface.clone(),
-                            source,
-                        })
-                    }
-                }
-            }
-        }
-        if drive == Drive::Ended || done(l) {
-            tracing::info!(
-                node = l.name(),
-                received = stats.received,
-                sent = stats.sent,
-                "lockstep run over"
-            );
-            return Ok(stats);
-        }
-        let wake = l.wake_at();
-        let sleep = async {
-            match wake {
-                Some(t) => {
-                    tokio::time::sleep_until(origin + StdDuration::from_micros(t.as_micros())).await
-                }
-                None => futures::future::pending().await,
-            }
-        };
-        let recv = futures::future::select_all(ports.iter().map(|p| {
-            let fut: Recv<'_> =
-                Box::pin(async move { (p.network, p.iface.as_str(), p.sock.read_frame().await) });
-            fut
-        }));
-        tokio::select! {
-            biased;
-            () = &mut shutdown => {
-                tracing::info!(node = l.name(), received = stats.received, sent = stats.sent, "stopping");
-                return Ok(stats);
-            }
-            ((network, iface, r), _, _) = recv => {
-                match r {
-                    Ok(cf) => match from_socketcan(&cf) {
-                        Some(f) => {
-                            stats.received += 1;
-                            l.handle_frame(network, &f);
-                        }
-                        None => stats.ignored += 1,
-                    },
-                    Err(e) if e.kind() == io::ErrorKind::WouldBlock || e.kind() == io::ErrorKind::Interrupted => {}
-                    Err(source) => return Err(CanioError::Io { iface: iface.to_string(), source }),
-                }
-                // Take whatever else is already queued before driving: one drive per batch,
-                // not per frame (fewer wake-ups; the order per socket is kept).
-                loop {
-                    let mut any = false;
-                    for p in &ports {
-                        while let Ok(cf) = p.sock.try_read_frame() {
-                            any = true;
-                            match from_socketcan(&cf) {
-                                Some(f) => {
-                                    stats.received += 1;
-                                    l.handle_frame(p.network, &f);
-                                }
-                                None => stats.ignored += 1,
-                            }
-                        }
-                    }
-                    if !any {
-                        break;
-                    }
-                }
-            }
-            () = sleep => {}
-        }
     }
 }
 
@@ -456,7 +291,13 @@ pub fn block_on_lockstep_until<L: Lockstep + ?Sized>(
     attach: &[Attach],
     done: impl Fn(&L) -> bool,
 ) -> std::process::ExitCode {
-    block_on(run_lockstep(l, attach, shutdown_signal(), done))
+    match rt::run_lockstep_until(l, attach, done) {
+        Ok(_) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            std::process::ExitCode::from(1)
+        }
+    }
 }
 
 /// Run a node until SIGINT/SIGTERM or until `done(node)`; the exit code as [`main_loop`]'s.
@@ -466,28 +307,6 @@ pub fn main_loop_until<N: Node + ?Sized>(
     done: impl Fn(&N) -> bool,
 ) -> std::process::ExitCode {
     match rt::run_until(node, attach, done) {
-        Ok(_) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e}");
-            std::process::ExitCode::from(1)
-        }
-    }
-}
-
-/// Run a driver future on a single-threaded runtime: exit 0 when it ends well, 1 (and
-/// one sentence on stderr) when an interface failed or the runtime cannot start.
-fn block_on<T>(fut: impl Future<Output = Result<T, CanioError>>) -> std::process::ExitCode {
-    let rt = match tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-    {
-        Ok(rt) => rt,
-        Err(e) => {
-            tracing::error!("cannot start the async runtime: {e}");
-            return std::process::ExitCode::from(1);
-        }
-    };
-    match rt.block_on(fut) {
         Ok(_) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
@@ -522,24 +341,6 @@ pub fn set_rt_priority(priority: u8) -> Result<(), String> {
     }
     tracing::info!(priority, "running on SCHED_FIFO");
     Ok(())
-}
-
-/// Resolves on SIGINT or SIGTERM.
-pub async fn shutdown_signal() {
-    use tokio::signal::unix::{signal, SignalKind};
-    let term = signal(SignalKind::terminate());
-    let int = signal(SignalKind::interrupt());
-    match (term, int) {
-        (Ok(mut t), Ok(mut i)) => {
-            tokio::select! {
-                _ = t.recv() => tracing::info!("SIGTERM"),
-                _ = i.recv() => tracing::info!("SIGINT"),
-            }
-        }
-        _ => {
-            let _ = tokio::signal::ctrl_c().await;
-        }
-    }
 }
 
 /// The options every node binary shares (flatten into its `clap` arguments).

@@ -28,6 +28,7 @@ use nix::sys::signal::{SigSet, Signal};
 use nix::sys::signalfd::{SfdFlags, SignalFd};
 use nix::sys::time::TimeSpec;
 use nix::sys::timerfd::{ClockId, Expiration, TimerFd, TimerFlags, TimerSetTimeFlags};
+use runtime::lockstep::{Drive, Lockstep};
 use runtime::{Instant, Node, Outbox};
 
 use crate::raw::{self, RawCan};
@@ -47,7 +48,8 @@ const ENXIO: i32 = 6;
 struct Port {
     network: Network,
     iface: String,
-    ids: Vec<(u32, bool)>,
+    /// The identifiers the kernel lets through (`None`: all).
+    ids: Option<Vec<(u32, bool)>>,
     sock: Option<RawCan>,
     /// Since when it is down, monotonic.
     down_since: Option<StdDuration>,
@@ -71,8 +73,8 @@ fn is_down(e: &io::Error) -> bool {
 }
 
 impl Port {
-    fn open(a: &Attach, ids: Vec<(u32, bool)>) -> Result<Port, CanioError> {
-        let sock = RawCan::open(&a.iface, Some(&ids)).map_err(|source| CanioError::Open {
+    fn open(a: &Attach, ids: Option<Vec<(u32, bool)>>) -> Result<Port, CanioError> {
+        let sock = RawCan::open(&a.iface, ids.as_deref()).map_err(|source| CanioError::Open {
             iface: a.iface.clone(),
             source,
         })?;
@@ -130,7 +132,7 @@ impl Port {
             }
             return Ok(());
         }
-        match RawCan::open(&self.iface, Some(&self.ids)) {
+        match RawCan::open(&self.iface, self.ids.as_deref()) {
             Ok(s) => {
                 self.sock = Some(s);
                 self.down_since = None;
@@ -183,65 +185,71 @@ struct Counts {
     max_late_us: u64,
 }
 
-/// Run `node` on the interfaces until SIGINT/SIGTERM, or until `done(node)` is true
-/// (checked after every wake-up). The node's time origin is the moment this is called.
-pub fn run_until<N: Node + ?Sized>(
-    node: &mut N,
-    attach: &[Attach],
-    done: impl Fn(&N) -> bool,
-) -> Result<DriverStats, CanioError> {
-    let name = node.id().name();
-    let sys = |what: &'static str| {
-        move |e: nix::errno::Errno| CanioError::Setup {
-            what,
-            source: e.into(),
-        }
-    };
-    // Signals first, so that a Ctrl-C during the set-up is not lost.
-    let mut mask = SigSet::empty();
-    mask.add(Signal::SIGINT);
-    mask.add(Signal::SIGTERM);
-    mask.thread_block()
-        .map_err(sys("block SIGINT and SIGTERM"))?;
-    let signals = SignalFd::with_flags(&mask, SfdFlags::SFD_NONBLOCK | SfdFlags::SFD_CLOEXEC)
-        .map_err(sys("create a signalfd"))?;
-    let timer = TimerFd::new(
-        ClockId::CLOCK_MONOTONIC,
-        TimerFlags::TFD_NONBLOCK | TimerFlags::TFD_CLOEXEC,
-    )
-    .map_err(sys("create a timerfd"))?;
+/// What the loop waits on besides the sockets: SIGINT/SIGTERM on a signalfd, and a
+/// timerfd on an absolute `CLOCK_MONOTONIC` deadline (re-armed only when it changes).
+struct Waiter {
+    signals: SignalFd,
+    timer: TimerFd,
+    armed: Option<Option<StdDuration>>,
+}
 
-    if attach.len() > MAX_PORTS {
-        return Err(CanioError::Setup {
-            what: "attach more than two interfaces",
-            source: io::Error::from(io::ErrorKind::InvalidInput),
-        });
+/// Why [`Waiter::wait`] returned.
+struct Woke {
+    /// SIGINT or SIGTERM came (its name).
+    signal: Option<&'static str>,
+    /// The monotonic clock at the wake-up: the one read of it per wake-up.
+    wall: StdDuration,
+}
+
+fn setup_error(what: &'static str) -> impl Fn(nix::errno::Errno) -> CanioError {
+    move |e| CanioError::Setup {
+        what,
+        source: e.into(),
     }
-    let mut ports = Vec::with_capacity(attach.len());
-    for a in attach {
-        let ids = raw::receive_ids(a.network, |m| node.receives(m));
-        let p = Port::open(a, ids)?;
-        tracing::info!(node = name, network = a.network.info().name, iface = %a.iface, filter = p.ids.len(), "attached");
-        ports.push(p);
+}
+
+impl Waiter {
+    /// Block SIGINT/SIGTERM (so that a Ctrl-C during the set-up is not lost) and make the
+    /// descriptors.
+    fn new() -> Result<Waiter, CanioError> {
+        let mut mask = SigSet::empty();
+        mask.add(Signal::SIGINT);
+        mask.add(Signal::SIGTERM);
+        mask.thread_block()
+            .map_err(setup_error("block SIGINT and SIGTERM"))?;
+        let signals = SignalFd::with_flags(&mask, SfdFlags::SFD_NONBLOCK | SfdFlags::SFD_CLOEXEC)
+            .map_err(setup_error("create a signalfd"))?;
+        let timer = TimerFd::new(
+            ClockId::CLOCK_MONOTONIC,
+            TimerFlags::TFD_NONBLOCK | TimerFlags::TFD_CLOEXEC,
+        )
+        .map_err(setup_error("create a timerfd"))?;
+        Ok(Waiter {
+            signals,
+            timer,
+            armed: None,
+        })
     }
-    let origin = monotonic();
-    let node_time =
-        |wall: StdDuration| Instant::from_micros(wall.saturating_sub(origin).as_micros() as u64);
-    let mut out = Outbox::new();
-    let mut c = Counts::default();
-    let mut armed: Option<Instant> = None;
-    let mut readable = [false; MAX_PORTS];
-    loop {
-        let due = node.poll_at();
-        if armed != Some(due) {
-            let at = origin + StdDuration::from_micros(due.as_micros());
-            timer
-                .set(
+
+    /// Wait until a socket in `ports` has frames (marked in `readable`), the monotonic
+    /// clock reaches `deadline` (none: no deadline), a signal comes, or, while a port is
+    /// down, [`REOPEN_EVERY`] has passed.
+    fn wait(
+        &mut self,
+        ports: &[Port],
+        deadline: Option<StdDuration>,
+        readable: &mut [bool; MAX_PORTS],
+    ) -> Result<Woke, CanioError> {
+        if self.armed != Some(deadline) {
+            match deadline {
+                Some(at) => self.timer.set(
                     Expiration::OneShot(TimeSpec::from_duration(at)),
                     TimerSetTimeFlags::TFD_TIMER_ABSTIME,
-                )
-                .map_err(sys("arm the timerfd"))?;
-            armed = Some(due);
+                ),
+                None => self.timer.unset(),
+            }
+            .map_err(setup_error("arm the timerfd"))?;
+            self.armed = Some(deadline);
         }
         let any_down = ports.iter().any(|p| p.sock.is_none());
         let (sig_ready, timer_ready) = {
@@ -250,12 +258,12 @@ pub fn run_until<N: Node + ?Sized>(
                 let f = ports
                     .get(i)
                     .and_then(|p| p.sock.as_ref())
-                    .map_or(timer.as_fd(), |s| s.fd());
+                    .map_or(self.timer.as_fd(), |s| s.fd());
                 PollFd::new(f, PollFlags::POLLIN)
             };
             let mut fds = [
-                PollFd::new(signals.as_fd(), PollFlags::POLLIN),
-                PollFd::new(timer.as_fd(), PollFlags::POLLIN),
+                PollFd::new(self.signals.as_fd(), PollFlags::POLLIN),
+                PollFd::new(self.timer.as_fd(), PollFlags::POLLIN),
                 fd(0),
                 fd(1),
             ];
@@ -266,7 +274,7 @@ pub fn run_until<N: Node + ?Sized>(
             };
             match nix::poll::poll(&mut fds, timeout) {
                 Ok(_) | Err(nix::errno::Errno::EINTR) => {}
-                Err(e) => return Err(sys("poll")(e)),
+                Err(e) => return Err(setup_error("poll")(e)),
             }
             let ready = |f: &PollFd<'_>| f.revents().is_some_and(|r| !r.is_empty());
             for (i, p) in ports.iter().enumerate() {
@@ -274,49 +282,117 @@ pub fn run_until<N: Node + ?Sized>(
             }
             (ready(&fds[0]), ready(&fds[1]))
         };
-        c.wakeups += 1;
+        if timer_ready {
+            // Fired: the next wait re-arms it, which also clears it.
+            self.armed = None;
+        }
         let wall = monotonic();
+        let signal = if sig_ready {
+            Some(match self.signals.read_signal() {
+                Ok(Some(si)) => {
+                    Signal::try_from(si.ssi_signo as i32).map_or("a signal", |s| s.as_str())
+                }
+                _ => "a signal",
+            })
+        } else {
+            None
+        };
+        Ok(Woke { signal, wall })
+    }
+}
+
+/// Open every interface, each socket taking only the identifiers `ids` gives for its
+/// network (`None`: everything).
+fn open_ports(
+    name: &str,
+    attach: &[Attach],
+    ids: impl Fn(Network) -> Option<Vec<(u32, bool)>>,
+) -> Result<Vec<Port>, CanioError> {
+    if attach.len() > MAX_PORTS {
+        return Err(CanioError::Setup {
+            what: "attach more than two interfaces",
+            source: io::Error::from(io::ErrorKind::InvalidInput),
+        });
+    }
+    attach
+        .iter()
+        .map(|a| {
+            let p = Port::open(a, ids(a.network))?;
+            tracing::info!(node = name, network = a.network.info().name, iface = %a.iface, filter = p.ids.as_ref().map_or(0, Vec::len), "attached");
+            Ok(p)
+        })
+        .collect()
+}
+
+/// Take everything queued on port `p` (`recvmmsg` until a batch is not full), handing
+/// each frame to `f`.
+fn drain(
+    name: &str,
+    p: &mut Port,
+    stats: &mut DriverStats,
+    wall: StdDuration,
+    mut f: impl FnMut(Network, &dbc::Frame),
+) -> Result<(), CanioError> {
+    let network = p.network;
+    while let Some(sock) = p.sock.as_mut() {
+        match sock.recv(|frame| f(network, &frame)) {
+            Ok(r) => {
+                stats.received += r.frames as u64;
+                stats.ignored += r.ignored as u64;
+                if let Some(total) = r.overflow_total {
+                    p.overflowed(name, total);
+                }
+                if r.frames + r.ignored < raw::BATCH {
+                    break;
+                }
+            }
+            Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+            Err(e) => {
+                p.failed(name, e, wall)?;
+                break;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Run `node` on the interfaces until SIGINT/SIGTERM, or until `done(node)` is true
+/// (checked after every wake-up). The node's time origin is the moment this is called.
+pub fn run_until<N: Node + ?Sized>(
+    node: &mut N,
+    attach: &[Attach],
+    done: impl Fn(&N) -> bool,
+) -> Result<DriverStats, CanioError> {
+    let name = node.id().name();
+    let mut waiter = Waiter::new()?;
+    let mut ports = open_ports(name, attach, |network| {
+        Some(raw::receive_ids(network, |m| node.receives(m)))
+    })?;
+    let origin = monotonic();
+    let node_time =
+        |wall: StdDuration| Instant::from_micros(wall.saturating_sub(origin).as_micros() as u64);
+    let mut out = Outbox::new();
+    let mut c = Counts::default();
+    let mut readable = [false; MAX_PORTS];
+    loop {
+        let deadline = origin + StdDuration::from_micros(node.poll_at().as_micros());
+        let woke = waiter.wait(&ports, Some(deadline), &mut readable)?;
+        c.wakeups += 1;
+        let wall = woke.wall;
         let t = node_time(wall);
         runtime::logtime::set(t);
-        if sig_ready {
-            if let Ok(Some(si)) = signals.read_signal() {
-                let sig = Signal::try_from(si.ssi_signo as i32).map_or("a signal", |s| s.as_str());
-                tracing::info!(node = name, "{sig}");
-            }
+        if let Some(sig) = woke.signal {
+            tracing::info!(node = name, "{sig}");
             stop_report(node, &ports, &c, "stopping");
             return Ok(c.stats);
-        }
-        if timer_ready {
-            armed = None;
         }
         for (i, p) in ports.iter_mut().enumerate() {
             if p.sock.is_none() {
                 p.try_reopen(name, wall)?;
-                continue;
-            }
-            if !readable[i] {
-                continue;
-            }
-            // Drain: a full batch means more may be waiting.
-            let network = p.network;
-            while let Some(sock) = p.sock.as_mut() {
-                match sock.recv(|f| node.handle_frame(t, network, &f)) {
-                    Ok(r) => {
-                        c.stats.received += r.frames as u64;
-                        c.stats.ignored += r.ignored as u64;
-                        if let Some(total) = r.overflow_total {
-                            p.overflowed(name, total);
-                        }
-                        if r.frames + r.ignored < raw::BATCH {
-                            break;
-                        }
-                    }
-                    Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
-                    Err(e) => {
-                        p.failed(name, e, wall)?;
-                        break;
-                    }
-                }
+            } else if readable[i] {
+                drain(name, p, &mut c.stats, wall, |network, f| {
+                    node.handle_frame(t, network, f)
+                })?;
             }
         }
         let due = node.poll_at();
@@ -334,6 +410,136 @@ pub fn run_until<N: Node + ?Sized>(
             return Ok(c.stats);
         }
     }
+}
+
+/// How long a lockstep write waits for room in a full transmit queue before it fails.
+const LOCKSTEP_WRITE_PATIENCE: StdDuration = StdDuration::from_secs(2);
+
+/// Run a lockstep participant (`runtime::lockstep`) until the run ends, `done(l)` is
+/// true, or SIGINT/SIGTERM. The same loop as [`run_until`], but every frame of every
+/// network is taken (a participant counts the others' frames to assign them to ticks),
+/// a full transmit queue is waited out rather than dropped (a lost frame would stop the
+/// clock), and an interface that fails ends the run.
+pub fn run_lockstep_until<L: Lockstep + ?Sized>(
+    l: &mut L,
+    attach: &[Attach],
+    done: impl Fn(&L) -> bool,
+) -> Result<DriverStats, CanioError> {
+    let name = l.name();
+    let mut waiter = Waiter::new()?;
+    let mut ports = open_ports(name, attach, |_| None)?;
+    let origin = monotonic();
+    let wall_time =
+        |wall: StdDuration| Instant::from_micros(wall.saturating_sub(origin).as_micros() as u64);
+    let mut out = Outbox::new();
+    let mut stats = DriverStats::default();
+    let mut readable = [false; MAX_PORTS];
+    let mut wall = origin;
+    loop {
+        let drive = l.drive(wall_time(wall), &mut out);
+        send_waiting(&mut ports, &mut out, &mut stats)?;
+        if drive == Drive::Ended || done(l) {
+            tracing::info!(
+                node = name,
+                received = stats.received,
+                sent = stats.sent,
+                "lockstep run over"
+            );
+            return Ok(stats);
+        }
+        let deadline = l
+            .wake_at()
+            .map(|t| origin + StdDuration::from_micros(t.as_micros()));
+        let woke = waiter.wait(&ports, deadline, &mut readable)?;
+        wall = woke.wall;
+        if let Some(sig) = woke.signal {
+            tracing::info!(
+                node = name,
+                received = stats.received,
+                sent = stats.sent,
+                "{sig}: stopping"
+            );
+            return Ok(stats);
+        }
+        for (i, p) in ports.iter_mut().enumerate() {
+            if readable[i] {
+                drain(name, p, &mut stats, wall, |network, f| {
+                    l.handle_frame(network, f)
+                })?;
+            }
+            if p.sock.is_none() {
+                return Err(CanioError::Io {
+                    iface: p.iface.clone(),
+                    source: io::Error::from_raw_os_error(ENETDOWN),
+                });
+            }
+        }
+    }
+}
+
+/// Write the outbox for a lockstep participant: what the transmit queue cannot take now
+/// is retried every 200 µs, for at most [`LOCKSTEP_WRITE_PATIENCE`].
+fn send_waiting(
+    ports: &mut [Port],
+    out: &mut Outbox,
+    stats: &mut DriverStats,
+) -> Result<(), CanioError> {
+    for p in ports.iter_mut() {
+        let network = p.network;
+        let frames: &[(Network, dbc::Frame)] = out.frames();
+        let mut it = frames.iter().filter(|(n, _)| *n == network).map(|(_, f)| f);
+        let Some(first) = it.next() else {
+            continue;
+        };
+        let mut batch = [first; raw::BATCH];
+        let mut n = 1;
+        let mut more = true;
+        while more {
+            for f in it.by_ref() {
+                batch[n] = f;
+                n += 1;
+                if n == raw::BATCH {
+                    break;
+                }
+            }
+            let give_up = monotonic() + LOCKSTEP_WRITE_PATIENCE;
+            let mut done = 0;
+            while done < n {
+                let Some(sock) = p.sock.as_mut() else {
+                    return Err(CanioError::Io {
+                        iface: p.iface.clone(),
+                        source: io::Error::from_raw_os_error(ENETDOWN),
+                    });
+                };
+                let sent = sock
+                    .send(&batch[done..n])
+                    .map_err(|source| CanioError::Io {
+                        iface: p.iface.clone(),
+                        source,
+                    })?;
+                done += sent;
+                stats.sent += sent as u64;
+                if done < n {
+                    if monotonic() >= give_up {
+                        return Err(CanioError::Io {
+                            iface: p.iface.clone(),
+                            source: io::Error::from_raw_os_error(105),
+                        });
+                    }
+                    std::thread::sleep(StdDuration::from_micros(200));
+                }
+            }
+            match it.next() {
+                Some(f) => {
+                    batch[0] = f;
+                    n = 1;
+                }
+                None => more = false,
+            }
+        }
+    }
+    out.clear();
+    Ok(())
 }
 
 /// Write the outbox, one `sendmmsg` per interface and batch; what does not fit in the

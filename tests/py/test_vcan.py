@@ -586,3 +586,19 @@ def test_a_node_survives_its_interface_going_down_and_coming_back(ifdown):
     assert "CAN interface down" not in (ifdown / "vcu.stderr").read_text()
     frames = (ifdown / "vcan1-after.log").read_text().splitlines()
     assert len(frames) >= 20, "traffic on vcan1 after it came back"
+
+
+@pytest.fixture(scope="module")
+def foreign_master(root, tmp_path_factory):
+    return in_guest(root, tmp_path_factory, "vcan-foreign", "lockstep-foreign.sh", ["vcu", "hcu", "mcu", "plant", "runtime"], 600)
+
+
+def test_a_foreign_sim_sync_on_a_lockstep_run_fails_it_loudly(foreign_master):
+    """Another SIM_Sync sender on a lockstep run: the result cannot be the in-process one, so
+    the plant exits 1 saying what was on the bus, run.sh passes that on and exits 1, and
+    nothing is left running."""
+    status, left = (foreign_master / "foreign.exit").read_text().splitlines()
+    assert status.split()[-1] == "1", status
+    assert left == "left: 0"
+    err = (foreign_master / "foreign.stderr").read_text()
+    assert re.search(r"run.sh: plant: error: another time master sent \d+ SIM_Sync frames on the bus", err), err
