@@ -130,6 +130,8 @@ pub struct Hcu {
     abs: [abs::WheelAbs; 4],
     /// When the wheel-speed sample the ABS last used arrived.
     wheel_sample_at: Option<Instant>,
+    /// The reflux pump as last commanded (HCU_ValveDriveRear.PumpCmd).
+    pump_on: bool,
     mode: Mode,
     targets_mpa: [f64; 4],
     vcu_cmd: Rx<VcuBrakeCmd>,
@@ -158,6 +160,7 @@ impl Hcu {
             abs_params: params.abs,
             abs: [abs::WheelAbs::default(); 4],
             wheel_sample_at: None,
+            pump_on: false,
             mode: Mode::Fault,
             targets_mpa: [0.0; 4],
             vcu_cmd: Rx::new(start),
@@ -239,6 +242,7 @@ impl Hcu {
             self.mode = mode;
         }
         let (mut front, mut rear) = Self::safe_valve_drive();
+        self.pump_on = false;
         let hz = self.control.pwm_hz.clamp(10.0, 250.0).round();
         front.pwm_freq_hz = hz;
         rear.pwm_freq_hz = hz;
@@ -375,6 +379,7 @@ impl Hcu {
         } else {
             hcu_valve_drive_rear::PumpCmd::Off
         };
+        self.pump_on = rear.pump_cmd == hcu_valve_drive_rear::PumpCmd::On;
         (front, rear)
     }
 
@@ -447,13 +452,11 @@ impl Hcu {
             } else {
                 AbsActiveRr::Inactive
             },
-            pump_state: match self.vcu_cmd.get() {
-                Some(c)
-                    if coordinated && c.pump_cmd == dbc::vehicle::vcu_brake_cmd::PumpCmd::On =>
-                {
-                    PumpState::On
-                }
-                _ => PumpState::Off,
+            // As commanded to the hydraulic unit (HCU_ValveDriveRear.PumpCmd), ABS included.
+            pump_state: if self.pump_on {
+                PumpState::On
+            } else {
+                PumpState::Off
             },
             vcu_cmd_valid: if self.vcu_cmd.get().is_some() {
                 VcuCmdValid::Valid

@@ -1,0 +1,75 @@
+//! What the HCU reports is what it commands: `HCU_Status.PumpState` is "as commanded by the
+//! HCU" (DBC), so it follows `HCU_ValveDriveRear.PumpCmd`, ABS included, in either mode.
+
+use dbc::io::{hcu_valve_drive_rear, HcuValveDriveRear};
+use dbc::vehicle::{hcu_status, HcuStatus};
+use plant::scenario::{Kind, Scenario};
+use plant::world::World;
+use runtime::membus::MemoryBus;
+use runtime::{Instant, Node};
+use system_tests::Probe;
+
+fn probe_run(name: &str, soc: Option<f64>) -> Probe {
+    let path = format!("{}/../scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).expect("scenario file");
+    let s = Scenario::parse(&text, &path).expect("parses");
+    let Kind::Vehicle {
+        initial,
+        road,
+        driver,
+        max_time_s,
+        params,
+    } = &s.kind
+    else {
+        panic!("not a car scenario")
+    };
+    let mut init = *initial;
+    if let Some(soc) = soc {
+        init.soc = soc;
+    }
+    let mut world = World::new(
+        Instant::ZERO,
+        **params,
+        init,
+        *road,
+        driver.clone(),
+        0,
+        *max_time_s,
+    );
+    let mut vcu = vcu::Vcu::new(Instant::ZERO);
+    let mut hcu = hcu::Hcu::new(Instant::ZERO, hcu::HcuParams::default());
+    let mut mcu = mcu::Mcu::new(Instant::ZERO);
+    let mut probe = Probe::default();
+    let mut bus = MemoryBus::new();
+    let mut t_ms = 0;
+    while !world.car().stopped() && t_ms < (*max_time_s * 1000.0) as u64 {
+        t_ms += 10;
+        let mut nodes: [&mut dyn Node; 5] = [&mut vcu, &mut hcu, &mut mcu, &mut world, &mut probe];
+        bus.run_until(&mut nodes, Instant::from_millis(t_ms))
+            .expect("runs");
+    }
+    probe
+}
+
+#[test]
+fn pump_state_is_the_pump_as_commanded_abs_and_conventional_mode_included() {
+    // The ABS scenario (μ 0.15) as the paper runs it, and with the SOC above the VCU's
+    // regeneration limit (conventional mode: the master cylinder brakes, ABS pumps).
+    for soc in [None, Some(0.95)] {
+        let p = probe_run("abs", soc);
+        let drives = p.decoded::<HcuValveDriveRear>();
+        let status = p.decoded::<HcuStatus>();
+        let (mut on, mut checked) = (0, 0);
+        for (t, s) in &status {
+            let Some((_, d)) = drives.iter().rev().find(|(td, _)| td <= t) else {
+                continue;
+            };
+            let commanded = d.pump_cmd == hcu_valve_drive_rear::PumpCmd::On;
+            let reported = s.pump_state == hcu_status::PumpState::On;
+            assert_eq!(reported, commanded, "soc {soc:?}, t {t}: status vs the last drive");
+            on += usize::from(commanded);
+            checked += 1;
+        }
+        assert!(checked > 500 && on > 50, "soc {soc:?}: {on} of {checked} with the pump on");
+    }
+}
