@@ -25,6 +25,13 @@ pub struct AbsParams {
     pub boost_threshold_mps2: f64,
     /// λ1: slip that starts a dump, 1. Proposed (0.12).
     pub slip_dump: f64,
+    /// Slip without which a sharp deceleration (−a) starts no hold and no dump: the
+    /// deceleration predicts a lock-up only on a wheel that already slips, 1. Proposed
+    /// (λ1/2 = 0.06: a pressure step decelerates a wheel far past −a at slip 0.02).
+    pub slip_predict: f64,
+    /// After a dump, the pressure is first re-applied at once to this fraction of the
+    /// pressure the wheel locked at, then built in steps, 1. Proposed (0.8).
+    pub reapply_fraction: f64,
     /// λmax: slip that dumps again during the stepped build, 1. Proposed (0.22).
     pub slip_max: f64,
     /// Pressure added per step of the stepped build, MPa. Proposed (0.08 MPa / 20 ms).
@@ -34,9 +41,11 @@ pub struct AbsParams {
     pub boost_step_mpa: f64,
     /// Period of the stepped build, s. Proposed (20 ms).
     pub step_period_s: f64,
-    /// During the stepped build, −a alone dumps (true: Bosch's rule as model-notes.md
-    /// writes it), or it only holds until the slip passes λ1, as in the first cycle
-    /// (false). Proposed (true); the README's ABS study compares both.
+    /// During the stepped build, −a (on a wheel past `slip_predict`) dumps (true: Bosch's
+    /// rule as model-notes.md writes it), or it only holds until the slip passes λ1, as in
+    /// the first cycle (false). Proposed (false): dumping on −a kept the build from ever
+    /// reaching the lock-up pressure (emergency stops 1.3-1.5 × the adhesion limit on
+    /// μ 0.5-1.0, `plant/tests/emergency.rs`, against 1.15-1.26 × with false).
     pub step_build_decel_dumps: bool,
     /// Longest hold, s. Proposed (50–100 ms).
     pub hold_max_s: f64,
@@ -64,11 +73,13 @@ impl Default for AbsParams {
             accel_threshold_mps2: 3.0,
             boost_threshold_mps2: 15.0,
             slip_dump: 0.12,
+            slip_predict: 0.06,
+            reapply_fraction: 0.8,
             slip_max: 0.22,
             step_mpa: 0.08,
             boost_step_mpa: 0.3,
             step_period_s: 0.02,
-            step_build_decel_dumps: true,
+            step_build_decel_dumps: false,
             hold_max_s: 0.08,
             slip_recheck_s: 0.02,
             exit_speed_kmh: 10.0,
@@ -124,6 +135,8 @@ pub struct WheelAbs {
     step_timer_s: f64,
     reached_accel: bool,
     last_slip: f64,
+    /// The pressure at the last dump's start (where the wheel locked), MPa.
+    lock_mpa: f64,
 }
 
 impl Default for WheelAbs {
@@ -138,6 +151,7 @@ impl Default for WheelAbs {
             step_timer_s: 0.0,
             reached_accel: false,
             last_slip: 0.0,
+            lock_mpa: 0.0,
         }
     }
 }
@@ -166,6 +180,28 @@ impl WheelAbs {
     fn go(&mut self, phase: Phase) {
         self.phase = phase;
         self.timer_s = 0.0;
+        if phase == Phase::Off {
+            self.lock_mpa = 0.0;
+        }
+    }
+
+    /// Dump a wheel that is locking up at `pressure_mpa` (remembered for the re-apply).
+    fn lock_up(&mut self, pressure_mpa: f64) -> Action {
+        self.go(Phase::Dump);
+        self.slip_timer_s = 0.0;
+        self.reached_accel = false;
+        self.lock_mpa = pressure_mpa;
+        Action::Dump
+    }
+
+    /// Build again: at once to a fraction of the pressure the wheel locked at (never
+    /// below what it has), then in steps towards the driver's target.
+    fn rebuild(&mut self, p: &AbsParams, pressure_mpa: f64, target_mpa: f64) -> Action {
+        self.go(Phase::StepBuild);
+        let reapply = (p.reapply_fraction * self.lock_mpa).min(target_mpa);
+        self.step_target_mpa = pressure_mpa.max(reapply);
+        self.step_timer_s = 0.0;
+        Action::Track(self.step_target_mpa)
     }
 
     /// One control step of `dt` s: wheel speed `omega` (rad/s) sampled `sample_dt` s after
@@ -222,32 +258,25 @@ impl WheelAbs {
         }
         match self.phase {
             Phase::Off => {
-                // A sharp deceleration (−a) starts the cycle with a hold; a wheel that slips
-                // past λ1 without it (a slow lock-up, e.g. under motor torque) dumps at once.
-                if a < -p.decel_threshold_mps2 {
+                // ABS starts on slip: past λ1 it dumps at once; a sharp deceleration (−a)
+                // on a wheel that already slips past `slip_predict` predicts the lock-up and
+                // starts the cycle with a hold. Deceleration alone (a pressure step on a
+                // gripping tyre) starts nothing.
+                if slip > p.slip_dump {
+                    return self.lock_up(pressure_mpa);
+                }
+                if a < -p.decel_threshold_mps2 && slip > p.slip_predict {
                     self.go(Phase::HoldDecel);
                     return Action::Hold;
-                }
-                if slip > p.slip_dump {
-                    self.go(Phase::Dump);
-                    self.slip_timer_s = 0.0;
-                    self.reached_accel = false;
-                    return Action::Dump;
                 }
                 Action::Normal
             }
             Phase::HoldDecel => {
                 if slip > p.slip_dump {
-                    self.go(Phase::Dump);
-                    self.slip_timer_s = 0.0;
-                    self.reached_accel = false;
-                    Action::Dump
+                    self.lock_up(pressure_mpa)
                 } else if self.timer_s > p.hold_max_s {
                     // The wheel did not slip: it was a false alarm, build on.
-                    self.go(Phase::StepBuild);
-                    self.step_target_mpa = pressure_mpa;
-                    self.step_timer_s = 0.0;
-                    Action::Track(self.step_target_mpa)
+                    self.rebuild(p, pressure_mpa, target_mpa)
                 } else {
                     Action::Hold
                 }
@@ -283,10 +312,7 @@ impl WheelAbs {
                 } else if (self.reached_accel && a < p.accel_threshold_mps2)
                     || self.timer_s > p.hold_max_s && slip < p.slip_dump
                 {
-                    self.go(Phase::StepBuild);
-                    self.step_target_mpa = pressure_mpa;
-                    self.step_timer_s = 0.0;
-                    Action::Track(self.step_target_mpa)
+                    self.rebuild(p, pressure_mpa, target_mpa)
                 } else {
                     Action::Hold
                 }
@@ -307,12 +333,10 @@ impl WheelAbs {
                 }
             }
             Phase::StepBuild => {
-                let decel = a < -p.decel_threshold_mps2;
+                // −a counts only on a wheel that slips (as at the start of the cycle).
+                let decel = a < -p.decel_threshold_mps2 && slip > p.slip_predict;
                 if slip > p.slip_max || decel && (p.step_build_decel_dumps || slip > p.slip_dump) {
-                    self.go(Phase::Dump);
-                    self.slip_timer_s = 0.0;
-                    self.reached_accel = false;
-                    return Action::Dump;
+                    return self.lock_up(pressure_mpa);
                 }
                 if decel {
                     // The variant: −a alone starts a new cycle with a hold, as the first does.
@@ -341,9 +365,9 @@ mod tests {
 
     #[test]
     fn sharp_deceleration_in_the_stepped_build_dumps_or_holds_by_the_rule() {
-        // A wheel in the stepped build decelerates at 40 m/s² while its slip is still small
-        // (a pressure step jolts it): Bosch's rule dumps at −a; the variant holds and dumps
-        // only once the slip passes λ1.
+        // A wheel in the stepped build decelerates at 40 m/s²: −a counts once the slip
+        // passes `slip_predict` (not before: a pressure step alone); then Bosch's rule
+        // dumps at −a, the variant holds and dumps only once the slip passes λ1.
         for dumps in [true, false] {
             let p = AbsParams {
                 step_build_decel_dumps: dumps,
@@ -356,7 +380,7 @@ mod tests {
             let (dt, v) = (0.005, 20.0);
             let mut omega = v / p.wheel_radius_m;
             let mut first = None;
-            for _ in 0..6 {
+            for _ in 0..12 {
                 let action = w.step(&p, omega, dt, v, 2.0, 5.0, true, dt);
                 if w.phase() != Phase::StepBuild && first.is_none() {
                     first = Some((action, w.slip()));
@@ -364,7 +388,7 @@ mod tests {
                 omega -= 40.0 * dt / p.wheel_radius_m;
             }
             let (action, slip) = first.expect("left the stepped build");
-            assert!(slip < p.slip_dump, "slip {slip}");
+            assert!(p.slip_predict < slip && slip < p.slip_dump, "slip {slip}");
             if dumps {
                 assert_eq!(action, Action::Dump);
             } else {
@@ -481,5 +505,34 @@ mod tests {
             "{}",
             late.accel_mps2()
         );
+    }
+
+    #[test]
+    fn a_pressure_step_without_slip_starts_no_abs() {
+        // The driver stamps on the pedal: the wheels decelerate at −31 m/s² (past −a = 12)
+        // while they still grip (slip 0.02, below λ1/2). That is no lock-up.
+        let p = AbsParams::default();
+        let r = p.wheel_radius_m;
+        let dt = 0.005;
+        let mut w = WheelAbs::default();
+        let v = 27.0;
+        let mut omega = v * 0.98 / r;
+        for k in 0..10 {
+            let a = w.step(&p, omega, dt, v, 2.0 + k as f64, 8.0, true, dt);
+            assert_eq!(a, Action::Normal, "step {k}: {} m/s²", w.accel_mps2());
+            omega -= 31.0 * dt / r;
+            // The vehicle decelerates too, so the slip stays small.
+            let v_now = v - 0.5 * k as f64 * dt;
+            omega = omega.max(v_now * 0.97 / r);
+        }
+        // The same deceleration on a wheel that slips past λ1/2 predicts the lock-up.
+        let mut w = WheelAbs::default();
+        let mut omega = v * 0.92 / r;
+        let mut held = false;
+        for _ in 0..6 {
+            held |= w.step(&p, omega, dt, v, 5.0, 8.0, true, dt) == Action::Hold;
+            omega -= 31.0 * dt / r;
+        }
+        assert!(held, "a slipping wheel decelerating past −a is held");
     }
 }

@@ -66,10 +66,16 @@ fn pump_state_is_the_pump_as_commanded_abs_and_conventional_mode_included() {
             };
             let commanded = d.pump_cmd == hcu_valve_drive_rear::PumpCmd::On;
             let reported = s.pump_state == hcu_status::PumpState::On;
-            assert_eq!(reported, commanded, "soc {soc:?}, t {t}: status vs the last drive");
+            assert_eq!(
+                reported, commanded,
+                "soc {soc:?}, t {t}: status vs the last drive"
+            );
             on += usize::from(commanded);
             checked += 1;
         }
-        assert!(checked > 500 && on > 50, "soc {soc:?}: {on} of {checked} with the pump on");
+        assert!(
+            checked > 500 && on > 50,
+            "soc {soc:?}: {on} of {checked} with the pump on"
+        );
     }
 }

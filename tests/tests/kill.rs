@@ -152,7 +152,7 @@ fn any_one_ecu_stopped_during_braking_the_car_still_stops() {
             if name == "abs" && victim == NodeId::Hcu {
                 // The ABS lives in the HCU: without it the master cylinder brakes
                 // (issue 6's chart: controller lost → master-cylinder braking) and
-                // locks the wheels on μ 0.15, 9–14 % farther than conventional mode
+                // locks the wheels on μ 0.15, 12–20 % farther than conventional mode
                 // with ABS. The reference is then the car whose HCU is dead from
                 // the start, within the same 10 %.
                 let dead0 = run(&s, None, Some((victim, Instant::ZERO))).distance_m;
