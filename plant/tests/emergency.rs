@@ -76,6 +76,41 @@ fn emergency_stops_use_the_road() {
                 "μ {mu}, {v0} km/h, z {z}: {:.3} × the adhesion limit",
                 s.ratio
             );
+            assert!(
+                s.locked_s <= 0.1,
+                "μ {mu}, {v0} km/h: a wheel locked {:.2} s",
+                s.locked_s
+            );
+        }
+    }
+}
+
+/// On ice the motors must not lock the wheels: μ 0.1, the demand rising to 0.5 over 1 s
+/// from 50 km/h. With regeneration withdrawn over 1 s from its limit (while the demand
+/// still rose under it) the motors held all four wheels at slip ≥ 0.95 for up to 0.69 s
+/// with no hydraulic pressure for the HCU to release.
+#[test]
+fn the_motors_do_not_lock_the_wheels_on_ice() {
+    let text = "name = \"ice\"\ndescription = \"ramp\"\n[initial]\nspeed_kmh = 50.0\nsoc = 0.7\ncvt_ratio = 1.55\n\
+                [road]\nmu = 0.1\n[driver]\nstrength = [[0.0, 0.0], [0.5, 0.0], [1.5, 0.5]]\n[run]\nmax_time_s = 60.0\n";
+    let s = Scenario::parse(text, "ice.toml").expect("parses");
+    let (summary, trace) = run(&s).expect("runs");
+    assert!(summary.stopped);
+    let dt = trace[1].t_s - trace[0].t_s;
+    let mut run_s = [0.0f64; 4];
+    for x in &trace {
+        for k in 0..4 {
+            run_s[k] = if x.slip[k] >= 0.95 && x.speed_mps > 10.0 / 3.6 {
+                run_s[k] + dt
+            } else {
+                0.0
+            };
+            assert!(
+                run_s[k] <= 0.1,
+                "wheel {k} locked {:.2} s at {:.2} s",
+                run_s[k],
+                x.t_s
+            );
         }
     }
 }

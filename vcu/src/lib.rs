@@ -215,7 +215,18 @@ impl Strategy {
             ),
             None => (0.0, 0.0),
         };
-        let (front_max, rear_max) = (front_max * self.regen_scale, rear_max * self.regen_scale);
+        let (mut front_max, mut rear_max) =
+            (front_max * self.regen_scale, rear_max * self.regen_scale);
+        if abs_active {
+            // Withdrawn from the force in use, not from the limit: under ABS the motors'
+            // share never grows (on ice a rising demand under a falling limit locked the
+            // wheels on motor torque alone, which the HCU cannot release).
+            let in_use = self.last.map_or((0.0, 0.0), |l| {
+                (l.forces.front_motor_n, l.forces.rear_motor_n)
+            });
+            front_max = front_max.min(in_use.0);
+            rear_max = rear_max.min(in_use.1);
+        }
         // The driver asks for a deceleration g z of the car, rotating parts and all; the road
         // already gives part of it, so the brakes supply (m + m_rot) g z minus the road load
         // (paper eq. 1 takes F_b,req = G z, with neither).

@@ -57,7 +57,9 @@ pub struct VcuParams {
     pub cvt_ratio_range: (f64, f64),
     /// Front motor speed the CVT aims for in regeneration (n in eq. 33), r/min. Proposed (3770, model-notes.md: gives the paper's initial 1.55).
     pub cvt_motor_speed_rpm: f64,
-    /// Time over which regeneration is withdrawn once ABS acts, s. Proposed (≈ 1 s, model-notes.md).
+    /// Time over which regeneration is withdrawn once ABS acts, s, from the force in use
+    /// (never more than it). Proposed (0.4 s: model-notes.md's ≈ 1 s let a motor hold a
+    /// wheel locked on ice for up to 0.7 s, `plant/tests/emergency.rs`).
     pub regen_withdraw_s: f64,
     /// Rolling resistance coefficient the VCU assumes, 1. Proposed (model-notes.md: 0.010–0.013).
     pub rolling_resistance: f64,
@@ -102,7 +104,7 @@ impl Default for VcuParams {
             cvt_efficiency: (0.93, 0.05, 0.82),
             cvt_ratio_range: (0.45, 2.5),
             cvt_motor_speed_rpm: 3770.0,
-            regen_withdraw_s: 1.0,
+            regen_withdraw_s: 0.4,
             rolling_resistance: 0.012,
             drag_area_m2: 0.825,
             air_density_kgm3: 1.206,
