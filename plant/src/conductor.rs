@@ -134,6 +134,7 @@ impl Node for Conductor {
                             s.abs_active_rl == AbsActiveRl::Active,
                             s.abs_active_rr == AbsActiveRr::Active,
                         ],
+                        hcu_mode: s.hcu_mode,
                     });
                 }
             }

@@ -567,7 +567,7 @@ fn write_outputs(
     if let plant::scenario::Kind::Vehicle { params, .. } = &scenario.kind {
         files.push((
             "timeseries.csv".into(),
-            plant::scenario::timeseries_csv(&output.trace, params).into_bytes(),
+            plant::scenario::timeseries_csv(&output.trace, &output.ecu, params).into_bytes(),
         ));
         for (stem, fig) in plant::report::figures(output, params) {
             files.push((

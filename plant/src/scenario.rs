@@ -480,6 +480,8 @@ pub struct EcuSample {
     pub target_mpa: [f64; 4],
     /// ABS acting per wheel.
     pub abs: [bool; 4],
+    /// The HCU's mode (`HCU_Status.HcuMode`): who brakes.
+    pub hcu_mode: dbc::vehicle::hcu_status::HcuMode,
 }
 
 /// Everything a run produced.
@@ -915,10 +917,22 @@ pub const TIMESERIES_COLUMNS: &[&str] = &[
     "cvt_ratio",
     "soc",
     "energy_recovered_j",
+    "hcu_mode",
+    "abs_fl",
+    "abs_fr",
+    "abs_rl",
+    "abs_rr",
 ];
 
-/// The trace as CSV: a header of [`TIMESERIES_COLUMNS`], one row per sample.
-pub fn timeseries_csv(trace: &[crate::world::WorldSample], params: &PlantParams) -> String {
+/// The trace as CSV: a header of [`TIMESERIES_COLUMNS`], one row per sample. The braking
+/// mode (`hcu_mode`: Conventional, Coordinated or Fault; empty before the first
+/// `HCU_Status`) and the ABS flags per wheel (0/1) are the last `HCU_Status` seen on the
+/// bus at the row's time.
+pub fn timeseries_csv(
+    trace: &[crate::world::WorldSample],
+    ecu: &[EcuSample],
+    params: &PlantParams,
+) -> String {
     use std::fmt::Write as _;
     let g = params.car.body.gravity_mps2;
     let weight = params.car.body.mass_kg * g;
@@ -960,7 +974,16 @@ pub fn timeseries_csv(trace: &[crate::world::WorldSample], params: &PlantParams)
             x.soc,
             x.energy_recovered_j,
         ];
-        let row: Vec<String> = v.iter().map(|f| format!("{f:.6}")).collect();
+        let mut row: Vec<String> = v.iter().map(|f| format!("{f:.6}")).collect();
+        // The HCU's last status at this time (samples are in time order).
+        let seen = ecu.partition_point(|e| e.t_s <= x.t_s + 1e-9);
+        match seen.checked_sub(1).map(|i| &ecu[i]) {
+            Some(e) => {
+                row.push(format!("{:?}", e.hcu_mode));
+                row.extend(e.abs.iter().map(|&a| u8::from(a).to_string()));
+            }
+            None => row.extend(std::iter::repeat_n(String::new(), 5)),
+        }
         let _ = writeln!(out, "{}", row.join(","));
     }
     out

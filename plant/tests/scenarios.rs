@@ -338,19 +338,28 @@ fn gallery_is_this_run(r: &Summary) {
 #[test]
 fn timeseries_matches_the_summary() {
     let s = load("constant-strength");
-    let (r, trace) = run(&s).expect("runs");
+    let out = plant::scenario::run_full(&s).expect("runs");
+    let (r, trace) = (&out.summary, &out.trace);
     let Kind::Vehicle { params, .. } = &s.kind else {
         panic!("vehicle scenario")
     };
-    let csv = plant::scenario::timeseries_csv(&trace, params);
+    let csv = plant::scenario::timeseries_csv(trace, &out.ecu, params);
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().expect("header").split(',').collect();
     assert_eq!(header, plant::scenario::TIMESERIES_COLUMNS);
-    let rows: Vec<Vec<f64>> = lines
-        .map(|l| l.split(',').map(|c| c.parse().expect("number")).collect())
-        .collect();
-    assert!(rows.iter().all(|r| r.len() == header.len()));
+    let cells: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert!(cells.iter().all(|r| r.len() == header.len()));
     let col = |name: &str| header.iter().position(|h| *h == name).expect("column");
+    let mode = col("hcu_mode");
+    let rows: Vec<Vec<f64>> = cells
+        .iter()
+        .map(|r| {
+            r[..mode]
+                .iter()
+                .map(|c| c.parse().expect("number"))
+                .collect()
+        })
+        .collect();
     let last = rows.last().expect("rows");
     // The last row is where the run ended: its distance is the summary's braking distance
     // (printed to 6 decimals), its SOC the final SOC.
@@ -361,6 +370,57 @@ fn timeseries_matches_the_summary() {
     // 10 ms between samples.
     let dt = rows[1][col("time_s")] - rows[0][col("time_s")];
     assert!((dt - plant::scenario::TIMESERIES_PERIOD_S).abs() < 1e-9);
+    // Who brakes: the HCU coordinates once the VCU decouples the pedal (regeneration), no ABS.
+    assert!(cells.iter().any(|r| r[mode] == "Coordinated"));
+    assert!(cells
+        .iter()
+        .all(|r| ["", "Conventional", "Coordinated", "Fault"].contains(&r[mode])));
+    assert!(cells
+        .iter()
+        .all(|r| r[mode + 1..].iter().all(|a| *a == "0" || a.is_empty())));
+}
+
+#[test]
+fn timeseries_shows_each_wheels_abs() {
+    let s = load("abs");
+    let out = plant::scenario::run_full(&s).expect("runs");
+    let Kind::Vehicle { params, .. } = &s.kind else {
+        panic!("vehicle scenario")
+    };
+    let csv = plant::scenario::timeseries_csv(&out.trace, &out.ecu, params);
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).expect("column");
+    let (on, off) = (
+        out.summary.events.abs_on.expect("ABS acted"),
+        out.summary.events.abs_off.expect("ABS ended"),
+    );
+    let mut during = [0usize; 4];
+    let mut rows = 0;
+    for l in lines {
+        let r: Vec<&str> = l.split(',').collect();
+        let t: f64 = r[col("time_s")].parse().expect("number");
+        let abs: Vec<&str> = ["abs_fl", "abs_fr", "abs_rl", "abs_rr"]
+            .iter()
+            .map(|c| r[col(c)])
+            .collect();
+        if t < on - 0.02 || t > off + 0.02 {
+            assert!(
+                abs.iter().all(|a| *a != "1"),
+                "t {t}: ABS flagged outside {on}-{off} s"
+            );
+        } else {
+            rows += 1;
+            for k in 0..4 {
+                during[k] += usize::from(abs[k] == "1");
+            }
+        }
+    }
+    // Every wheel cycles in ABS on μ 0.15 for some of the time.
+    assert!(
+        during.iter().all(|&n| n > rows / 10),
+        "{during:?} of {rows}"
+    );
 }
 
 #[test]
