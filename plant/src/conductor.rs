@@ -22,6 +22,36 @@ pub const LINGER: Duration = Duration::from_millis(200);
 /// The run's end is checked at whole multiples of this (the in-process run's step).
 const CHECK_EVERY: Duration = Duration::from_millis(10);
 
+/// When a scenario's run is over (`[run] until`); in every case at `max_time_s` at the latest.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum RunEnd {
+    /// Once the car stands (the default: a stop).
+    #[default]
+    Stopped,
+    /// Once the car stands and the driver's demand is zero (a held pedal at standstill
+    /// keeps the run going).
+    Released,
+    /// At `max_time_s` only.
+    MaxTime,
+}
+
+impl RunEnd {
+    /// The names a scenario file uses.
+    pub const NAMES: [(&'static str, RunEnd); 3] = [
+        ("stopped", RunEnd::Stopped),
+        ("released", RunEnd::Released),
+        ("max_time", RunEnd::MaxTime),
+    ];
+
+    /// From its name in a scenario file.
+    pub fn from_name(name: &str) -> Option<RunEnd> {
+        RunEnd::NAMES
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, e)| *e)
+    }
+}
+
 /// The conductor.
 #[derive(Debug)]
 pub struct Conductor {
@@ -35,6 +65,7 @@ pub struct Conductor {
     max_time: Duration,
     linger: Duration,
     check_at: Instant,
+    end: RunEnd,
     ecu: Vec<EcuSample>,
 }
 
@@ -59,8 +90,15 @@ impl Conductor {
             max_time,
             linger: LINGER,
             check_at: Instant::ZERO,
+            end: RunEnd::Stopped,
             ecu: Vec::with_capacity(cap),
         }
+    }
+
+    /// End the run as `end` says (at the car's stop unless told).
+    pub fn with_end(mut self, end: RunEnd) -> Conductor {
+        self.end = end;
+        self
     }
 
     /// How long the car stands before the run is over ([`LINGER`] unless told).
@@ -175,7 +213,13 @@ impl Node for Conductor {
             while self.check_at <= t {
                 self.check_at += CHECK_EVERY;
             }
-            if self.world.car().stopped() {
+            let stands = self.world.car().stopped();
+            let over = match self.end {
+                RunEnd::Stopped => stands,
+                RunEnd::Released => stands && self.world.demand(t) <= 0.0,
+                RunEnd::MaxTime => false,
+            };
+            if over {
                 self.stopped_at = Some(now);
                 tracing::debug!(node = "PLANT", t = %t, distance_m = self.world.car().distance_m, "the car stands");
             } else if t.saturating_since(Instant::ZERO) >= self.max_time {

@@ -464,7 +464,8 @@ fn run_on_bus(
     let out = out.unwrap_or_else(|| default_out(&scenario.name));
     let secs = |s: f64| runtime::Duration::from_micros((s * 1e6) as u64);
     if clock == canio::Clock::Lockstep {
-        let conductor = plant::scenario::in_process_conductor(world, *max_time_s);
+        let conductor =
+            plant::scenario::in_process_conductor(world, *max_time_s).with_end(scenario.end);
         let mut master = runtime::lockstep::Master::new(
             conductor,
             expect,
@@ -526,7 +527,8 @@ fn run_on_bus(
         return if lost { ExitCode::from(1) } else { code };
     }
     let mut node =
-        plant::conductor::Conductor::new(world, expect, secs(start_timeout_s), secs(*max_time_s));
+        plant::conductor::Conductor::new(world, expect, secs(start_timeout_s), secs(*max_time_s))
+            .with_end(scenario.end);
     tracing::info!(scenario = %scenario.name, expect = ?expect.iter().map(|n| n.name()).collect::<Vec<_>>(), "waiting for the nodes");
     let code = canio::main_loop_until(&mut node, attach, plant::conductor::Conductor::finished);
     if code != ExitCode::SUCCESS {

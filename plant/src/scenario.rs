@@ -69,6 +69,8 @@ pub struct Scenario {
     pub faults: Vec<Fault>,
     /// Seed of the faults' random choices (`run.seed`).
     pub seed: u64,
+    /// When the run is over (`run.until`: stopped, released or max_time).
+    pub end: crate::conductor::RunEnd,
 }
 
 impl Scenario {
@@ -115,6 +117,7 @@ impl Scenario {
                 paper.insert(key.to_string(), x);
             }
         }
+        let mut end = crate::conductor::RunEnd::Stopped;
         let kind = if let Some(b) = r.table(d, "bench")? {
             for key in ["initial", "road", "driver", "params", "fault"] {
                 if let Some(v) = d.get(key) {
@@ -234,7 +237,17 @@ impl Scenario {
             }
             let mut max_time_s = 60.0;
             if let Some(t) = r.table(d, "run")? {
-                r.check_keys(t, &["max_time_s", "seed"], "run.")?;
+                r.check_keys(t, &["max_time_s", "seed", "until"], "run.")?;
+                if let Some(v) = t.get("until") {
+                    let name = r.string(t, "until", "run.until")?.unwrap_or_default();
+                    end = crate::conductor::RunEnd::from_name(&name).ok_or_else(|| {
+                        r.err(
+                            v.span().start,
+                            "run.until",
+                            format!("{name:?} is not an end: stopped, released or max_time"),
+                        )
+                    })?;
+                }
                 max_time_s = r.in_range(
                     r.number(t, "max_time_s", "run.max_time_s")?,
                     "run.max_time_s",
@@ -268,6 +281,7 @@ impl Scenario {
             paper,
             faults: plan.faults,
             seed: plan.seed,
+            end,
         })
     }
 }
@@ -544,7 +558,7 @@ impl Scenario {
         let Kind::Vehicle { max_time_s, .. } = &self.kind else {
             return None;
         };
-        Some(in_process_conductor(self.world()?, *max_time_s))
+        Some(in_process_conductor(self.world()?, *max_time_s).with_end(self.end))
     }
 }
 
@@ -613,7 +627,7 @@ fn run_full_with(
             params,
         } => {
             let world = car_world(params, initial, road, driver, *max_time_s);
-            let mut plant = in_process_conductor(world, *max_time_s);
+            let mut plant = in_process_conductor(world, *max_time_s).with_end(s.end);
             let mut bus = MemoryBus::new();
             if let Some(w) = log {
                 bus.record_to(w);

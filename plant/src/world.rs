@@ -420,6 +420,11 @@ impl World {
         Ok(())
     }
 
+    /// The driver's braking demand z at `now` (node time).
+    pub fn demand(&self, now: Instant) -> f64 {
+        self.driver.z_at(now.as_secs_f64()).max(0.0)
+    }
+
     fn sample(&self, z: f64) -> WorldSample {
         let c = &self.car;
         let r = c.params().wheel.radius_m;

@@ -491,3 +491,58 @@ fn variable_strength_onsets_differ_from_the_papers_by_the_driveline_losses() {
     // Not at the paper's 2.7 s (±0.3 s): the demand outgrows the motors at 3.7 s.
     assert!(r.events.front_hydraulic_on.expect("front hydraulics join") > 2.7 + 0.3);
 }
+
+fn held_pedal(until: &str) -> Scenario {
+    let text = format!(
+        "name = \"held\"\ndescription = \"a stop, the pedal held at standstill, released at 6 s\"\n\
+         [initial]\nspeed_kmh = 20.0\nsoc = 0.7\ncvt_ratio = 1.55\n[road]\nmu = 0.8\n\
+         [driver]\nstrength = [[0.0, 0.0], [0.5, 0.0], [1.0, 0.3], [6.0, 0.3], [6.5, 0.0]]\n\
+         [run]\nmax_time_s = 8.0\nuntil = \"{until}\"\n"
+    );
+    Scenario::parse(&text, "held.toml").expect("parses")
+}
+
+#[test]
+fn a_run_can_last_past_the_stop() {
+    // Stopped (the default) ends at the stop; released once the pedal is up at 6.5 s;
+    // max_time at 8 s. At standstill with the pedal held the car stands, braked.
+    let (stop, _) = run(&held_pedal("stopped")).expect("runs");
+    let (released, trace_r) = run(&held_pedal("released")).expect("runs");
+    let (max, trace_m) = run(&held_pedal("max_time")).expect("runs");
+    assert!(stop.stopped && released.stopped && max.stopped);
+    let end = |t: &[plant::world::WorldSample]| t.last().expect("samples").t_s;
+    assert!(stop.stop_time_s < 4.0, "{}", stop.stop_time_s);
+    assert!((6.5..7.0).contains(&end(&trace_r)), "{}", end(&trace_r));
+    assert!(end(&trace_m) >= 7.99, "{}", end(&trace_m));
+    // The stop itself is the same: the distance does not grow while the car stands.
+    assert!((max.braking_distance_m - stop.braking_distance_m).abs() < 0.01);
+    let standing: Vec<_> = trace_m
+        .iter()
+        .filter(|x| x.t_s > stop.stop_time_s + 0.5 && x.t_s < 6.0)
+        .collect();
+    assert!(!standing.is_empty());
+    for x in standing {
+        assert!(x.speed_mps == 0.0, "t {}: {} m/s", x.t_s, x.speed_mps);
+        assert!(
+            x.wheel_pa.iter().all(|&p| p > 0.2e6),
+            "t {}: held pedal, pressures {:?}",
+            x.t_s,
+            x.wheel_pa
+        );
+    }
+}
+
+#[test]
+fn run_until_names_its_three_ends() {
+    let bad = "name = \"x\"\ndescription = \"x\"\n[initial]\nspeed_kmh = 20.0\nsoc = 0.7\ncvt_ratio = 1.55\n\
+               [road]\nmu = 0.8\n[driver]\nstrength = [[0.0, 0.3]]\n[run]\nuntil = \"forever\"\n";
+    let e = Scenario::parse(bad, "bad.toml")
+        .expect_err("refused")
+        .to_string();
+    assert!(
+        e.contains("bad.toml:12")
+            && e.contains("run.until")
+            && e.contains("stopped, released or max_time"),
+        "{e}"
+    );
+}
