@@ -1,5 +1,6 @@
-//! What the HCU reports is what it commands: `HCU_Status.PumpState` is "as commanded by the
-//! HCU" (DBC), so it follows `HCU_ValveDriveRear.PumpCmd`, ABS included, in either mode.
+//! What the nodes report is what is: `HCU_Status.PumpState` is "as commanded by the HCU"
+//! (DBC), so it follows `HCU_ValveDriveRear.PumpCmd`, ABS included, in either mode; the
+//! pedal sensor reads the pedal the driver holds, ABS or not.
 
 use dbc::io::{hcu_valve_drive_rear, HcuValveDriveRear};
 use dbc::vehicle::{hcu_status, HcuStatus};
@@ -12,7 +13,11 @@ use system_tests::Probe;
 fn probe_run(name: &str, soc: Option<f64>) -> Probe {
     let path = format!("{}/../scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"));
     let text = std::fs::read_to_string(&path).expect("scenario file");
-    let s = Scenario::parse(&text, &path).expect("parses");
+    probe_text(&text, &path, soc)
+}
+
+fn probe_text(text: &str, path: &str, soc: Option<f64>) -> Probe {
+    let s = Scenario::parse(text, path).expect("parses");
     let Kind::Vehicle {
         initial,
         road,
@@ -76,6 +81,39 @@ fn pump_state_is_the_pump_as_commanded_abs_and_conventional_mode_included() {
         assert!(
             checked > 500 && on > 50,
             "soc {soc:?}: {on} of {checked} with the pump on"
+        );
+    }
+}
+
+#[test]
+fn the_pedal_reads_held_while_abs_acts_on_the_master_cylinder() {
+    // Conventional mode (SOC 0.95), μ 0.3, the demand rising to 0.5 over 1 s and held: ABS
+    // acts on the master cylinder's pressure. The pump returned reservoir fluid into the
+    // master cylinder, so the pedal read 0.0 mm, switch released, from 1.25 s on.
+    let text = "name = \"held\"\ndescription = \"conventional ABS\"\n[initial]\nspeed_kmh = 70.0\nsoc = 0.95\n\
+                cvt_ratio = 1.55\n[road]\nmu = 0.3\n[driver]\nstrength = [[0.0, 0.0], [0.5, 0.0], [1.5, 0.5]]\n\
+                [run]\nmax_time_s = 20.0\n";
+    let p = probe_text(text, "held.toml", None);
+    let status = p.decoded::<HcuStatus>();
+    assert!(
+        status
+            .iter()
+            .any(|(_, s)| s.abs_active == hcu_status::AbsActive::Active),
+        "ABS acted"
+    );
+    let pedal = p.decoded::<dbc::vehicle::SnsPedal>();
+    let held: Vec<_> = pedal
+        .iter()
+        .filter(|(t, _)| (1.2..6.0).contains(&t.as_secs_f64()))
+        .collect();
+    assert!(held.len() > 400);
+    for (t, m) in held {
+        // The static travel at z 0.5 is about 25 mm; with ABS taking fluid it stays well off 0.
+        assert!(m.pedal_travel_mm > 10.0, "t {t}: {} mm", m.pedal_travel_mm);
+        assert_eq!(
+            m.brake_switch,
+            dbc::vehicle::sns_pedal::BrakeSwitch::Pressed,
+            "t {t}"
         );
     }
 }

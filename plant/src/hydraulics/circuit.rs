@@ -183,6 +183,12 @@ impl Circuit {
             * pm.volumetric_efficiency
             * (1.0 + p_eq / f.bulk_modulus_pa);
         let from_acc = q_pump.min(self.accumulator_m3 / h).max(0.0);
+        // The reservoir primes the pump only while the circuit is shut off from the master
+        // cylinder (the decoupled mode builds pressure that way). With the isolation valve
+        // open the pump returns only what the accumulator holds, as a conventional ABS unit
+        // does: reservoir fluid pumped back into the master cylinder read as the pedal
+        // coming back to rest while the driver held it.
+        let q_pump = if a_iso > 0.0 { from_acc } else { q_pump };
 
         let (iso_chi, iso_cq) = (self.isolation.perimeter_m(), self.isolation.cq());
         let chi_in = [
