@@ -68,3 +68,31 @@ impl Rng {
         (self.next_u64() % n.max(1) as u64) as usize
     }
 }
+
+/// A scenario's car (with another initial SOC if given) and its longest run, ms.
+pub fn car(s: &plant::scenario::Scenario, soc: Option<f64>) -> (plant::world::World, u64) {
+    let plant::scenario::Kind::Vehicle {
+        initial,
+        road,
+        driver,
+        max_time_s,
+        params,
+    } = &s.kind
+    else {
+        panic!("{}: not a car scenario", s.name)
+    };
+    let mut init = *initial;
+    if let Some(soc) = soc {
+        init.soc = soc;
+    }
+    let world = plant::world::World::new(
+        Instant::ZERO,
+        **params,
+        init,
+        *road,
+        driver.clone(),
+        0,
+        *max_time_s,
+    );
+    (world, (*max_time_s * 1000.0) as u64)
+}

@@ -14,11 +14,10 @@
 use dbc::vehicle::{hcu_status, mcu_status, vcu_brake_cmd, vcu_motor_cmd};
 use dbc::vehicle::{HcuStatus, McuStatus, VcuBrakeCmd, VcuMotorCmd};
 use dbc::{CanMessage, NodeId};
-use plant::scenario::{Kind, Scenario};
-use plant::world::World;
+use plant::scenario::Scenario;
 use runtime::membus::MemoryBus;
 use runtime::{Instant, Node};
-use system_tests::Probe;
+use system_tests::{car, Probe};
 
 const SCENARIOS: [&str; 5] = plant::scenario::PAPER_SCENARIOS;
 
@@ -36,34 +35,6 @@ struct Outcome {
 }
 
 /// Run `s`; at `kill` the node `victim` stops (is no longer polled and hears nothing).
-/// The scenario's car (with another initial SOC if given) and its longest run, ms.
-fn car(s: &Scenario, soc: Option<f64>) -> (World, u64) {
-    let Kind::Vehicle {
-        initial,
-        road,
-        driver,
-        max_time_s,
-        params,
-    } = &s.kind
-    else {
-        panic!("{}: not a car scenario", s.name)
-    };
-    let mut init = *initial;
-    if let Some(soc) = soc {
-        init.soc = soc;
-    }
-    let world = World::new(
-        Instant::ZERO,
-        **params,
-        init,
-        *road,
-        driver.clone(),
-        0,
-        *max_time_s,
-    );
-    (world, (*max_time_s * 1000.0) as u64)
-}
-
 fn run(s: &Scenario, soc: Option<f64>, kill: Option<(NodeId, Instant)>) -> Outcome {
     let (mut world, end_ms) = car(s, soc);
     let mut vcu = vcu::Vcu::new(Instant::ZERO);

@@ -4,11 +4,10 @@
 
 use dbc::io::{hcu_valve_drive_rear, HcuValveDriveRear};
 use dbc::vehicle::{hcu_status, HcuStatus};
-use plant::scenario::{Kind, Scenario};
-use plant::world::World;
+use plant::scenario::Scenario;
 use runtime::membus::MemoryBus;
 use runtime::{Instant, Node};
-use system_tests::Probe;
+use system_tests::{car, Probe};
 
 fn probe_run(name: &str, soc: Option<f64>) -> Probe {
     let path = format!("{}/../scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"));
@@ -18,36 +17,14 @@ fn probe_run(name: &str, soc: Option<f64>) -> Probe {
 
 fn probe_text(text: &str, path: &str, soc: Option<f64>) -> Probe {
     let s = Scenario::parse(text, path).expect("parses");
-    let Kind::Vehicle {
-        initial,
-        road,
-        driver,
-        max_time_s,
-        params,
-    } = &s.kind
-    else {
-        panic!("not a car scenario")
-    };
-    let mut init = *initial;
-    if let Some(soc) = soc {
-        init.soc = soc;
-    }
-    let mut world = World::new(
-        Instant::ZERO,
-        **params,
-        init,
-        *road,
-        driver.clone(),
-        0,
-        *max_time_s,
-    );
+    let (mut world, end_ms) = car(&s, soc);
     let mut vcu = vcu::Vcu::new(Instant::ZERO);
     let mut hcu = hcu::Hcu::new(Instant::ZERO, hcu::HcuParams::default());
     let mut mcu = mcu::Mcu::new(Instant::ZERO);
     let mut probe = Probe::default();
     let mut bus = MemoryBus::new();
     let mut t_ms = 0;
-    while !world.car().stopped() && t_ms < (*max_time_s * 1000.0) as u64 {
+    while !world.car().stopped() && t_ms < end_ms {
         t_ms += 10;
         let mut nodes: [&mut dyn Node; 5] = [&mut vcu, &mut hcu, &mut mcu, &mut world, &mut probe];
         bus.run_until(&mut nodes, Instant::from_millis(t_ms))
