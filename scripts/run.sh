@@ -132,7 +132,8 @@ PIDS+=($PLANT)
 declare -A ECU_PID
 for n in "${ECUS[@]:-}"; do
   [ -n "$n" ] || continue
-  "$BIN/$n" --clock "$CLOCK" "${FAULTS[@]}" "${PRIO_ECU[@]}" 2> "$OUT/$n.stderr" &
+  # --params: each ECU's calibration from the scenario ([params.vcu|hcu|mcu], the car's mass).
+  "$BIN/$n" --clock "$CLOCK" --params "$SCENARIO" "${FAULTS[@]}" "${PRIO_ECU[@]}" 2> "$OUT/$n.stderr" &
   ECU_PID[$n]=$!
   PIDS+=($!)
 done

@@ -364,12 +364,41 @@ pub struct CommonArgs {
     /// node, seeded by run.seed), as the in-process run does.
     #[arg(long, value_name = "SCENARIO")]
     pub faults: Option<std::path::PathBuf>,
+    /// Calibrate this ECU from a scenario file: its [params.vcu], [params.hcu] or
+    /// [params.mcu] table (the VCU's mass and the HCU's wheel radius follow the car's
+    /// [params.body] mass_kg and [params.wheel] radius_m unless set), as the in-process
+    /// run does.
+    #[arg(long, value_name = "SCENARIO")]
+    pub params: Option<std::path::PathBuf>,
 }
 
 impl CommonArgs {
     /// Set up logging as the options say.
     pub fn init_logging(&self) {
         init_logging(self.verbose, self.quiet);
+    }
+
+    /// This ECU's calibration: `from(text, file)` on the `--params` file, the
+    /// default without one. A file that cannot be read or used is one line on
+    /// stderr and exit status 2.
+    pub fn calibration<P: Default>(
+        &self,
+        from: impl Fn(&str, &str) -> Result<P, runtime::params::ParamError>,
+    ) -> Result<P, std::process::ExitCode> {
+        let Some(path) = &self.params else {
+            return Ok(P::default());
+        };
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            eprintln!("error: cannot read the parameter file {name}: {e}");
+            std::process::ExitCode::from(2)
+        })?;
+        let p = from(&text, &name).map_err(|e| {
+            eprintln!("error: {e}");
+            std::process::ExitCode::from(2)
+        })?;
+        tracing::info!(file = %name, "calibration from the scenario file");
+        Ok(p)
     }
 }
 

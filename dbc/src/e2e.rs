@@ -261,4 +261,101 @@ mod tests {
         );
         assert_eq!(chk.check(&cfg, &[0u8]), E2eStatus::WrongCrc);
     }
+
+    const CFG: E2eConfig = E2eConfig {
+        data_id: 0x2A,
+        max_delta_counter: 2,
+    };
+
+    #[test]
+    fn the_shortest_protected_payload_is_two_bytes_and_shorter_ones_are_never_good() {
+        let mut p = [0u8, 0xA0];
+        protect(&CFG, &mut p, 3);
+        assert_eq!(
+            p[1], 0xA3,
+            "the counter in the low nibble, the high nibble kept"
+        );
+        assert_eq!(p[0], crc_p11(CFG.data_id, &p));
+        assert_ne!(p[0], 0, "this payload's CRC is not the zero it started as");
+        assert_eq!(Checker::default().check(&CFG, &p), E2eStatus::Initial);
+        // Shorter payloads carry no CRC: protect leaves them alone, check calls them bad,
+        // even a byte that equals the CRC of the data ID alone.
+        let mut one = [0x55u8];
+        protect(&CFG, &mut one, 3);
+        assert_eq!(one, [0x55]);
+        let mut none: [u8; 0] = [];
+        protect(&CFG, &mut none, 3);
+        let id_only = [crc_p11(CFG.data_id, &[0])];
+        let mut chk = Checker::default();
+        assert_eq!(chk.check(&CFG, &id_only), E2eStatus::WrongCrc);
+        assert_eq!(chk.check(&CFG, &[]), E2eStatus::WrongCrc);
+    }
+
+    #[test]
+    fn a_protector_counts_0_to_14_wraps_and_protects_every_frame() {
+        let mut tx = Protector::default();
+        let mut rx = Checker::default();
+        for k in 0..32u8 {
+            assert_eq!(tx.counter(), k % 15, "frame {k}");
+            let mut p = [0u8, 0, k, 0x5A];
+            tx.protect(&CFG, &mut p);
+            assert_eq!(counter_of(&p), Some(k % 15));
+            assert_eq!(p[0], crc_p11(CFG.data_id, &p));
+            let want = if k == 0 {
+                E2eStatus::Initial
+            } else {
+                E2eStatus::Ok
+            };
+            assert_eq!(rx.check(&CFG, &p), want, "frame {k}");
+        }
+        let mut t = Protector::default();
+        let taken: Vec<u8> = (0..16).map(|_| t.take()).collect();
+        assert_eq!(taken, [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 0]);
+        assert_eq!(t.counter(), 1);
+    }
+
+    #[test]
+    fn only_ok_initial_and_some_lost_are_usable() {
+        use E2eStatus::*;
+        for (s, usable) in [
+            (Ok, true),
+            (Initial, true),
+            (OkSomeLost, true),
+            (Repeated, false),
+            (WrongSequence, false),
+            (WrongCrc, false),
+        ] {
+            assert_eq!(s.is_usable(), usable, "{s:?}");
+        }
+    }
+
+    #[test]
+    fn reset_forgets_the_reference_counter() {
+        let frame = |c: u8| {
+            let mut p = [0u8, 0, 1, 2];
+            protect(&CFG, &mut p, c);
+            p
+        };
+        let mut chk = Checker::default();
+        assert_eq!(chk.check(&CFG, &frame(5)), E2eStatus::Initial);
+        assert_eq!(
+            chk.check(&CFG, &frame(9)),
+            E2eStatus::WrongSequence,
+            "a jump of 4 > 2"
+        );
+        chk.reset();
+        assert_eq!(
+            chk.check(&CFG, &frame(2)),
+            E2eStatus::Initial,
+            "any counter after a reset"
+        );
+        assert_eq!(chk.check(&CFG, &frame(3)), E2eStatus::Ok);
+    }
+
+    #[test]
+    fn the_counter_nibble_15_is_a_wrong_sequence_even_with_a_good_crc() {
+        let mut p = [0u8, 0x0F, 1, 2];
+        p[0] = crc_p11(CFG.data_id, &p);
+        assert_eq!(Checker::default().check(&CFG, &p), E2eStatus::WrongSequence);
+    }
 }

@@ -109,6 +109,76 @@ pub struct HcuParams {
     pub abs: abs::AbsParams,
 }
 
+use runtime::params::Range;
+
+// `[params.hcu]` in a scenario file: the ABS thresholds, the pressure
+// controller's gains and the brake geometry, as one flat table (the ABS uses
+// the geometry's wheel radius; the valve calibration is a table, set in code).
+runtime::section! {
+    HcuParams {
+        wheel_radius_m => geometry.wheel_radius_m: "m", "Table 1 (0.36); follows the car's [params.wheel] radius_m unless set", Range::POSITIVE;
+        front_cylinder_diameter_m => geometry.front_cylinder_diameter_m: "m", "Table 2, corrected (60.12 mm)", Range::POSITIVE;
+        rear_cylinder_diameter_m => geometry.rear_cylinder_diameter_m: "m", "Table 2, corrected (38.34 mm)", Range::POSITIVE;
+        front_disc_radius_m => geometry.front_disc_radius_m: "m", "Table 2 (120 mm)", Range::POSITIVE;
+        rear_disc_radius_m => geometry.rear_disc_radius_m: "m", "Table 2 (128 mm)", Range::POSITIVE;
+        pad_friction => geometry.pad_friction: "1", "proposed (0.38)", Range::FRACTION;
+        decel_threshold_mps2 => abs.decel_threshold_mps2: "m/s²", "proposed (12), §5.4 -a", Range::POSITIVE;
+        accel_threshold_mps2 => abs.accel_threshold_mps2: "m/s²", "proposed (3), §5.4 +a", Range::POSITIVE;
+        boost_threshold_mps2 => abs.boost_threshold_mps2: "m/s²", "proposed (15), §5.4 +A", Range::POSITIVE;
+        slip_dump => abs.slip_dump: "1", "proposed (0.12), §5.4 λ1", Range::FRACTION;
+        slip_predict => abs.slip_predict: "1", "proposed (0.06 = λ1/2)", Range::FRACTION;
+        reapply_fraction => abs.reapply_fraction: "1", "proposed (0.8)", Range::between(0.0, 1.0);
+        slip_max => abs.slip_max: "1", "proposed (0.22), §5.4 λmax", Range::FRACTION;
+        step_mpa => abs.step_mpa: "MPa", "proposed (0.08)", Range::POSITIVE;
+        boost_step_mpa => abs.boost_step_mpa: "MPa", "proposed (0.3)", Range::POSITIVE;
+        step_period_s => abs.step_period_s: "s", "proposed (0.02)", Range::above(0.0, 1.0);
+        hold_max_s => abs.hold_max_s: "s", "proposed (0.08)", Range::above(0.0, 1.0);
+        slip_recheck_s => abs.slip_recheck_s: "s", "proposed (0.02)", Range::above(0.0, 1.0);
+        exit_speed_kmh => abs.exit_speed_kmh: "km/h", "§5.4 (10)", Range::NON_NEGATIVE;
+        accel_filter_s => abs.accel_filter_s: "s", "proposed (0.01)", Range::between(0.0, 1.0);
+        braking_strength_min => abs.braking_strength_min: "1", "proposed (0.005)", Range::between(0.0, 1.0);
+        braking_master_min_mpa => abs.braking_master_min_mpa: "MPa", "proposed (0.05)", Range::NON_NEGATIVE;
+        error_time_constant_s => pressure.error_time_constant_s: "s", "proposed (0.028)", Range::above(0.0, 1.0);
+        max_error_fraction => pressure.max_error_fraction: "1", "proposed (0.8)", Range::FRACTION;
+        ki_per_s => pressure.ki_per_s: "1/s", "proposed (2)", Range::NON_NEGATIVE;
+        target_lead_s => pressure.target_lead_s: "s", "proposed (0.01)", Range::between(0.0, 1.0);
+        target_rate_hold_s => pressure.target_rate_hold_s: "s", "proposed (0.015)", Range::between(0.0, 1.0);
+        error_band_mpa => pressure.error_band_mpa: "MPa", "proposed (0.05)", Range::NON_NEGATIVE;
+        min_build_fraction => pressure.min_build_fraction: "1", "proposed (0.4)", Range::FRACTION;
+        small_pulse_hold_periods => pressure.small_pulse_hold_periods: "1", "proposed (0.9)", Range::above(0.0, 10.0);
+        small_pulse_wait_periods => pressure.small_pulse_wait_periods: "1", "proposed (1.5)", Range::NON_NEGATIVE;
+        small_pulse_wait_min_s => pressure.small_pulse_wait_min_s: "s", "proposed (0.015)", Range::NON_NEGATIVE;
+        pwm_hz => pressure.pwm_hz: "Hz", "Table 2 (90); the DBC carries 10-250", Range::between(10.0, 250.0);
+        release_below_mpa => pressure.release_below_mpa: "MPa", "proposed (0.05)", Range::NON_NEGATIVE;
+    }
+}
+
+impl HcuParams {
+    /// The HCU's calibration for a scenario file's car: the defaults, the car's
+    /// wheel radius (`[params.wheel] radius_m`), then `[params.hcu]`; the ABS
+    /// takes the geometry's wheel radius. Errors name the file, the line and the
+    /// field.
+    pub fn from_scenario(text: &str, file: &str) -> Result<HcuParams, runtime::params::ParamError> {
+        let mut p = HcuParams::default();
+        if let Some(r) = runtime::params::scenario_number(text, "wheel", "radius_m") {
+            if r > 0.0 {
+                p.geometry.wheel_radius_m = r;
+            }
+        }
+        runtime::params::apply_scenario_section(text, file, "hcu", &mut p)?;
+        p.abs.wheel_radius_m = p.geometry.wheel_radius_m;
+        if p.abs.slip_dump > p.abs.slip_max {
+            return Err(runtime::params::ParamError {
+                file: file.to_string(),
+                line: 0,
+                field: "params.hcu".into(),
+                reason: "slip_dump (λ1) must not be above slip_max (λmax)".into(),
+            });
+        }
+        Ok(p)
+    }
+}
+
 /// The HCU's operating mode.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Mode {

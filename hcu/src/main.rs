@@ -37,8 +37,12 @@ struct Args {
 fn main() -> ExitCode {
     let args = Args::parse();
     args.common.init_logging();
+    let params = match args.common.calibration(hcu::HcuParams::from_scenario) {
+        Ok(p) => p,
+        Err(code) => return code,
+    };
     canio::run_ecu(
-        |at| hcu::Hcu::new(at, hcu::HcuParams::default()),
+        move |at| hcu::Hcu::new(at, params),
         &[
             Attach {
                 network: Network::Vehicle,

@@ -41,6 +41,40 @@ impl Default for McuParams {
     }
 }
 
+use runtime::params::Range;
+
+// `[params.mcu]` in a scenario file.
+runtime::section! {
+    McuParams {
+        front_peak_torque_nm => front_peak_torque_nm: "N·m", "proposed (130)", Range::POSITIVE;
+        front_peak_power_w => front_peak_power_w: "W", "Table 1 (28 kW)", Range::POSITIVE;
+        rear_peak_torque_nm => rear_peak_torque_nm: "N·m", "proposed (135)", Range::POSITIVE;
+        rear_peak_power_w => rear_peak_power_w: "W", "Table 1 (27 kW)", Range::POSITIVE;
+        fade_end_kmh => fade_end_kmh: "km/h", "proposed (5)", Range::NON_NEGATIVE;
+        fade_start_kmh => fade_start_kmh: "km/h", "proposed (20), §5.1", Range::NON_NEGATIVE;
+        generating_efficiency => generating_efficiency: "1", "proposed (0.87)", Range::FRACTION;
+        loss_ramp_nm_per_s => loss_ramp_nm_per_s: "N·m/s", "proposed (500)", Range::POSITIVE;
+    }
+}
+
+impl McuParams {
+    /// The MCU's calibration from a scenario file's `[params.mcu]`. Errors name
+    /// the file, the line and the field.
+    pub fn from_scenario(text: &str, file: &str) -> Result<McuParams, runtime::params::ParamError> {
+        let mut p = McuParams::default();
+        runtime::params::apply_scenario_section(text, file, "mcu", &mut p)?;
+        if p.fade_end_kmh > p.fade_start_kmh {
+            return Err(runtime::params::ParamError {
+                file: file.to_string(),
+                line: 0,
+                field: "params.mcu".into(),
+                reason: "fade_end_kmh must not be above fade_start_kmh".into(),
+            });
+        }
+        Ok(p)
+    }
+}
+
 /// What limits the regenerative torque most (the DBC's `RegenLimitReason`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Limit {

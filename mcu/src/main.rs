@@ -37,8 +37,15 @@ struct Args {
 fn main() -> ExitCode {
     let args = Args::parse();
     args.common.init_logging();
+    let params = match args
+        .common
+        .calibration(mcu::limits::McuParams::from_scenario)
+    {
+        Ok(p) => p,
+        Err(code) => return code,
+    };
     canio::run_ecu(
-        mcu::Mcu::new,
+        move |at| mcu::Mcu::with_params(at, params),
         &[
             Attach {
                 network: Network::Vehicle,

@@ -40,10 +40,62 @@ pub enum Kind {
         max_time_s: f64,
         /// Plant parameters (paper values with the file's overrides).
         params: Box<PlantParams>,
+        /// The ECUs' calibrations (`[params.vcu]`, `[params.hcu]`, `[params.mcu]`).
+        ecus: Box<EcuParams>,
     },
     /// The pressure-tracking bench.
     Bench(Box<BenchConfig>),
 }
+
+/// The ECUs' calibrations of a car scenario: the defaults with the file's
+/// `[params.vcu]`, `[params.hcu]` and `[params.mcu]`. Where the file does not set
+/// them, the VCU's vehicle mass and the HCU's wheel radius follow the car's
+/// (`[params.body] mass_kg`, `[params.wheel] radius_m`), also when a sweep
+/// changes the car. The ECU binaries read the same tables with `--params FILE`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct EcuParams {
+    /// The VCU's.
+    pub vcu: vcu::strategy::VcuParams,
+    /// The HCU's.
+    pub hcu: hcu::HcuParams,
+    /// The MCU's.
+    pub mcu: mcu::limits::McuParams,
+    /// `[params.vcu] mass_kg` was given: the VCU's mass does not follow the car's.
+    pub vcu_mass_given: bool,
+    /// `[params.hcu] wheel_radius_m` was given: the HCU's radius does not follow the car's.
+    pub hcu_radius_given: bool,
+}
+
+impl EcuParams {
+    /// The tables of a scenario text (the plant's sections are the plant's to check).
+    pub fn from_scenario(text: &str, file: &str) -> Result<EcuParams, ParamError> {
+        let given =
+            |section, field| runtime::params::scenario_number(text, section, field).is_some();
+        Ok(EcuParams {
+            vcu: vcu::strategy::VcuParams::from_scenario(text, file)?,
+            hcu: hcu::HcuParams::from_scenario(text, file)?,
+            mcu: mcu::limits::McuParams::from_scenario(text, file)?,
+            vcu_mass_given: given("vcu", "mass_kg"),
+            hcu_radius_given: given("hcu", "wheel_radius_m"),
+        })
+    }
+
+    /// The calibrations for the car `plant` (mass and wheel radius followed unless given).
+    pub fn for_car(&self, plant: &PlantParams) -> EcuParams {
+        let mut e = self.clone();
+        if !e.vcu_mass_given {
+            e.vcu.mass_kg = plant.car.body.mass_kg;
+        }
+        if !e.hcu_radius_given {
+            e.hcu.geometry.wheel_radius_m = plant.car.wheel.radius_m;
+            e.hcu.abs.wheel_radius_m = plant.car.wheel.radius_m;
+        }
+        e
+    }
+}
+
+/// The sections of `[params]` that are the ECUs' (the rest are the plant's).
+pub const ECU_SECTIONS: [&str; 3] = ["vcu", "hcu", "mcu"];
 
 /// The five scenarios of paper §5, by file stem in `scenarios/`.
 pub const PAPER_SCENARIOS: [&str; 5] = [
@@ -258,8 +310,22 @@ impl Scenario {
             }
             let mut params = PlantParams::paper();
             if let Some(t) = r.table(d, "params")? {
-                params.apply_table(t, text, file, "params.")?;
+                let mut plant_only = toml::de::DeTable::new();
+                for (k, v) in t {
+                    if !ECU_SECTIONS.contains(&k.get_ref().as_ref()) {
+                        plant_only.insert(k.clone(), v.clone());
+                    }
+                }
+                params
+                    .apply_table(&plant_only, text, file, "params.")
+                    .map_err(|mut e| {
+                        if e.reason.starts_with("unknown section") {
+                            e.reason = format!("{}, {}", e.reason, ECU_SECTIONS.join(", "));
+                        }
+                        e
+                    })?;
             }
+            let ecus = EcuParams::from_scenario(text, file)?;
             Kind::Vehicle {
                 initial: Initial {
                     speed_mps: speed / 3.6,
@@ -270,6 +336,7 @@ impl Scenario {
                 driver: Driver { points },
                 max_time_s,
                 params: Box::new(params),
+                ecus: Box::new(ecus),
             }
         };
         // `[[fault]]` and `run.seed`: the ECU binaries read them with the same parser.
@@ -548,7 +615,16 @@ impl Scenario {
                 driver,
                 max_time_s,
                 params,
+                ..
             } => Some(car_world(params, initial, road, driver, *max_time_s)),
+        }
+    }
+
+    /// The ECUs' calibrations for this car scenario (`None` for a bench): see [`EcuParams`].
+    pub fn ecu_params(&self) -> Option<EcuParams> {
+        match &self.kind {
+            Kind::Bench(_) => None,
+            Kind::Vehicle { params, ecus, .. } => Some(ecus.for_car(params)),
         }
     }
 
@@ -599,8 +675,6 @@ fn run_full_with(
     mut tap: Option<&mut dyn runtime::Node>,
 ) -> Result<Output, RunError> {
     let mut no_tap = Silent;
-    let mut hcu_params = hcu::HcuParams::default();
-    tune(&mut hcu_params);
     match &s.kind {
         Kind::Bench(cfg) => {
             let r = crate::bench::run(cfg).map_err(RunError::Bench)?;
@@ -625,7 +699,10 @@ fn run_full_with(
             driver,
             max_time_s,
             params,
+            ecus,
         } => {
+            let mut ecus = ecus.for_car(params);
+            tune(&mut ecus.hcu);
             let world = car_world(params, initial, road, driver, *max_time_s);
             let mut plant = in_process_conductor(world, *max_time_s).with_end(s.end);
             let mut bus = MemoryBus::new();
@@ -637,7 +714,7 @@ fn run_full_with(
             let mut targets = Vec::with_capacity((end_ms_of(*max_time_s) / 10 + 1) as usize);
             let faulty = |n: NodeId| s.faults.iter().any(|f| f.node == n);
             if faulty(NodeId::Vcu) || faulty(NodeId::Hcu) || faulty(NodeId::Mcu) {
-                let mut ecus = ecus_with_faults(&s.faults, s.seed, &hcu_params);
+                let mut ecus = ecus_with_faults(&s.faults, s.seed, &ecus);
                 while !plant.finished() {
                     t_ms += step_ms;
                     let [a, b, c] = &mut ecus;
@@ -652,9 +729,9 @@ fn run_full_with(
                     }
                 }
             } else {
-                let mut vcu = vcu::Vcu::new(Instant::ZERO);
-                let mut hcu = hcu::Hcu::new(Instant::ZERO, hcu_params);
-                let mut mcu = mcu::Mcu::new(Instant::ZERO);
+                let mut vcu = vcu::Vcu::with_params(Instant::ZERO, ecus.vcu.clone());
+                let mut hcu = hcu::Hcu::new(Instant::ZERO, ecus.hcu);
+                let mut mcu = mcu::Mcu::with_params(Instant::ZERO, ecus.mcu);
                 while !plant.finished() {
                     t_ms += step_ms;
                     let t: &mut dyn runtime::Node = match tap.as_deref_mut() {
@@ -709,14 +786,17 @@ impl runtime::Node for Silent {
 pub fn ecus_with_faults(
     faults: &[Fault],
     seed: u64,
-    hcu_params: &hcu::HcuParams,
+    ecus: &EcuParams,
 ) -> [runtime::fault::Faulty; 3] {
     use runtime::fault::Faulty;
-    let hp = *hcu_params;
+    let (vp, hp, mp) = (ecus.vcu.clone(), ecus.hcu, ecus.mcu);
+    let vp2 = vp.clone();
     [
         Faulty::new(
-            Box::new(vcu::Vcu::new(Instant::ZERO)),
-            Some(Box::new(|at| Box::new(vcu::Vcu::new(at)))),
+            Box::new(vcu::Vcu::with_params(Instant::ZERO, vp)),
+            Some(Box::new(move |at| {
+                Box::new(vcu::Vcu::with_params(at, vp2.clone()))
+            })),
             faults,
             seed,
         ),
@@ -727,8 +807,8 @@ pub fn ecus_with_faults(
             seed,
         ),
         Faulty::new(
-            Box::new(mcu::Mcu::new(Instant::ZERO)),
-            Some(Box::new(|at| Box::new(mcu::Mcu::new(at)))),
+            Box::new(mcu::Mcu::with_params(Instant::ZERO, mp)),
+            Some(Box::new(move |at| Box::new(mcu::Mcu::with_params(at, mp)))),
             faults,
             seed,
         ),

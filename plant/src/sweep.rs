@@ -288,9 +288,7 @@ fn apply(s: &mut Scenario, key: &str, x: f64) -> Result<(), String> {
                         info.unit, info.range, info.unit
                     ));
                 }
-                if let Some(v) = sec.field_mut(field) {
-                    *v = x;
-                }
+                sec.set(field, x);
             }
             p.hydraulics
                 .check()

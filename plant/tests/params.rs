@@ -82,3 +82,165 @@ fn every_field_documents_unit_source_and_range() {
         }
     }
 }
+
+fn integrated_with(extra: &str) -> Result<plant::scenario::Scenario, String> {
+    let path = format!(
+        "{}/../scenarios/integrated.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let text = std::fs::read_to_string(&path).expect("scenario file") + extra;
+    plant::scenario::Scenario::parse(&text, "car.toml").map_err(|e| e.to_string())
+}
+
+#[test]
+fn the_ecus_calibrations_come_from_the_scenario_file() {
+    let s = integrated_with(
+        "\n[params.vcu]\nz_e = 0.75\n\n[params.hcu]\nslip_dump = 0.1\npwm_hz = 60\n\n[params.mcu]\nfront_peak_power_w = 20000\n",
+    )
+    .expect("parses");
+    let e = s.ecu_params().expect("a car");
+    assert_eq!(e.vcu.z_e, 0.75);
+    assert_eq!(e.hcu.abs.slip_dump, 0.1);
+    assert_eq!(e.hcu.pressure.pwm_hz, 60.0);
+    assert_eq!(e.mcu.front_peak_power_w, 20_000.0);
+    assert_eq!(
+        e.vcu.z_d,
+        vcu::strategy::VcuParams::default().z_d,
+        "the rest keep their defaults"
+    );
+    // The ECU binaries read the same tables from the same file (--params FILE).
+    let path = format!(
+        "{}/../scenarios/integrated.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let text = std::fs::read_to_string(path).expect("scenario file")
+        + "\n[params.vcu]\nz_e = 0.75\n\n[params.hcu]\nslip_dump = 0.1\npwm_hz = 60\n\n[params.mcu]\nfront_peak_power_w = 20000\n";
+    assert_eq!(
+        vcu::strategy::VcuParams::from_scenario(&text, "car.toml").expect("vcu"),
+        e.vcu
+    );
+    assert_eq!(
+        hcu::HcuParams::from_scenario(&text, "car.toml").expect("hcu"),
+        e.hcu
+    );
+    assert_eq!(
+        mcu::limits::McuParams::from_scenario(&text, "car.toml").expect("mcu"),
+        e.mcu
+    );
+}
+
+#[test]
+fn the_vcus_mass_and_the_hcus_wheel_radius_follow_the_car_unless_set() {
+    let e = integrated_with("\n[params.body]\nmass_kg = 2400\n\n[params.wheel]\nradius_m = 0.33\n")
+        .expect("parses")
+        .ecu_params()
+        .expect("a car");
+    assert_eq!(e.vcu.mass_kg, 2400.0);
+    assert_eq!(
+        (e.hcu.geometry.wheel_radius_m, e.hcu.abs.wheel_radius_m),
+        (0.33, 0.33)
+    );
+    let e = integrated_with("\n[params.body]\nmass_kg = 2400\n\n[params.vcu]\nmass_kg = 2000\n\n[params.hcu]\nwheel_radius_m = 0.35\n")
+        .expect("parses")
+        .ecu_params()
+        .expect("a car");
+    assert_eq!(
+        e.vcu.mass_kg, 2000.0,
+        "a VCU calibrated for another mass keeps it"
+    );
+    assert_eq!(e.hcu.abs.wheel_radius_m, 0.35);
+    // The binaries follow the car the same way.
+    let path = format!(
+        "{}/../scenarios/integrated.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let text =
+        std::fs::read_to_string(path).expect("scenario file") + "\n[params.body]\nmass_kg = 2400\n";
+    assert_eq!(
+        vcu::strategy::VcuParams::from_scenario(&text, "car.toml")
+            .expect("vcu")
+            .mass_kg,
+        2400.0
+    );
+}
+
+#[test]
+fn ecu_parameter_errors_name_file_line_and_field() {
+    // The integrated scenario's text ends at line 35; the appended tables start at 37.
+    let base_lines = std::fs::read_to_string(format!(
+        "{}/../scenarios/integrated.toml",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .expect("scenario file")
+    .lines()
+    .count();
+    let cases = [
+        (
+            "[params.vcu]\nmass_g = 2000\n",
+            "params.vcu.mass_g: wrong unit: this parameter is mass_kg in kg",
+        ),
+        (
+            "[params.vcu]\nmas_kg = 2000\n",
+            "params.vcu.mas_kg: unknown parameter",
+        ),
+        (
+            "[params.vcu]\nmass_kg = nan\n",
+            "params.vcu.mass_kg: NaN is not a finite number",
+        ),
+        (
+            "[params.vcu]\nmass_kg = -5\n",
+            "params.vcu.mass_kg: -5 kg is outside (0, ∞) kg",
+        ),
+        (
+            "[params.hcu]\nslip_dump = \"low\"\n",
+            "params.hcu.slip_dump: expected a number, found the string \"low\"",
+        ),
+        (
+            "[params.hcu]\npwm_hz = 500\n",
+            "params.hcu.pwm_hz: 500 Hz is outside [10, 250] Hz",
+        ),
+        (
+            "[params.mcu]\nfront_peak_torque_nm = 0\n",
+            "params.mcu.front_peak_torque_nm: 0 N·m is outside (0, ∞) N·m",
+        ),
+    ];
+    for (extra, want) in cases {
+        let e = integrated_with(&format!("\n{extra}")).expect_err(extra);
+        let want = format!("car.toml:{}: {want}", base_lines + 3);
+        assert_eq!(e, want, "{extra:?}");
+    }
+    // Checks across fields name the table.
+    let e = integrated_with("\n[params.hcu]\nslip_dump = 0.3\n").expect_err("λ1 above λmax");
+    assert!(e.starts_with("car.toml:0: params.hcu: slip_dump"), "{e}");
+    let e = integrated_with("\n[params.vcu]\nz_d = 0.8\n").expect_err("z_d above z_e");
+    assert!(
+        e.starts_with("car.toml:0: params.vcu: z_d must be below z_e"),
+        "{e}"
+    );
+}
+
+#[test]
+fn every_ecu_field_documents_unit_source_and_range() {
+    use plant::params::Section;
+    let v = vcu::strategy::VcuParams::default();
+    let h = hcu::HcuParams::default();
+    let m = mcu::limits::McuParams::default();
+    let sections: [(&str, &dyn Section); 3] = [("vcu", &v), ("hcu", &h), ("mcu", &m)];
+    for (name, s) in sections {
+        assert!(!s.fields().is_empty());
+        for f in s.fields() {
+            assert!(
+                !f.unit.is_empty() && !f.source.is_empty(),
+                "{name}.{}",
+                f.name
+            );
+            let d = s.field(f.name).expect("field");
+            assert!(
+                f.range.contains(d),
+                "{name}.{} default {d} outside {}",
+                f.name,
+                f.range
+            );
+        }
+    }
+}

@@ -522,4 +522,211 @@ mod tests {
         );
         assert_eq!(rx.received_at_streak() - 5, 2);
     }
+
+    /// A raw SNS_Pedal payload with the E2E protection of the DBC.
+    fn raw_pedal(counter: u8, travel_raw: u16) -> Frame {
+        let mut p = [
+            0u8,
+            0,
+            (travel_raw & 0xFF) as u8,
+            ((travel_raw >> 8) & 0x0F) as u8,
+        ];
+        let cfg = SnsPedal::INFO.e2e.expect("SNS_Pedal is protected");
+        dbc::e2e::protect(&cfg, &mut p, counter);
+        Frame::new(SnsPedal::INFO.can_id(), &p).expect("frame")
+    }
+
+    #[test]
+    fn every_kind_of_rejection_is_counted_once_per_frame() {
+        let c = RxCounters {
+            accepted: 32,
+            after_gap: 64,
+            repeated: 1,
+            wrong_sequence: 2,
+            wrong_crc: 4,
+            wrong_dlc: 8,
+            bad_value: 16,
+            timeouts: 128,
+        };
+        assert_eq!(c.rejected(), 31);
+        assert_eq!(c.received(), 63);
+        let mut rx = Rx::<SnsPedal>::new(Instant::ZERO);
+        rx.handle(Instant::ZERO, &frame(0, 1.0)).expect("accepted");
+        rx.handle(Instant::ZERO, &frame(1, 1.0)).expect("accepted");
+        // Counters 1 -> 3 skip one frame (within E2E_MaxDeltaCounter 2): accepted, after a gap.
+        rx.handle(Instant::ZERO, &frame(3, 1.0))
+            .expect("accepted after a gap");
+        rx.handle(Instant::ZERO, &frame(4, 1.0)).expect("accepted");
+        // 4 -> 10 is too far: rejected, and the reference follows the good CRC to 10.
+        assert_eq!(
+            rx.handle(Instant::ZERO, &frame(10, 1.0)),
+            Err(Reject::E2e(E2eStatus::WrongSequence))
+        );
+        rx.handle(Instant::ZERO, &frame(11, 1.0))
+            .expect("the receiver followed the counter of the frame with a good CRC");
+        assert_eq!(
+            rx.handle(Instant::ZERO, &frame(3, 1.0)),
+            Err(Reject::E2e(E2eStatus::WrongSequence))
+        );
+        // A good CRC and counter, but 200 mm of travel: outside the DBC's [0|150].
+        assert!(matches!(
+            rx.handle(Instant::ZERO, &raw_pedal(4, 4000)),
+            Err(Reject::Decode(DecodeError::OutOfRange { .. }))
+        ));
+        assert!(matches!(
+            rx.handle(Instant::ZERO, &raw_pedal(5, 4001)),
+            Err(Reject::Decode(DecodeError::OutOfRange { .. }))
+        ));
+        let c = *rx.counters();
+        assert_eq!(
+            (
+                c.accepted,
+                c.after_gap,
+                c.wrong_sequence,
+                c.bad_value,
+                c.repeated,
+                c.wrong_crc
+            ),
+            (5, 1, 2, 2, 0, 0),
+            "{c:?}"
+        );
+        assert_eq!(
+            rx.last().map(|m| m.pedal_travel_mm),
+            Some(1.0),
+            "no rejected value was taken"
+        );
+    }
+
+    #[test]
+    fn a_bad_crc_moves_nothing_not_even_the_counter_reference() {
+        let mut rx = Rx::<SnsPedal>::new(Instant::ZERO);
+        rx.handle(Instant::ZERO, &frame(0, 1.0)).expect("accepted");
+        let mut bad = [0u8; 4];
+        bad.copy_from_slice(frame(9, 2.0).data());
+        bad[0] ^= 0x01;
+        let bad = Frame::new(SnsPedal::INFO.can_id(), &bad).expect("frame");
+        assert_eq!(
+            rx.handle(Instant::ZERO, &bad),
+            Err(Reject::E2e(E2eStatus::WrongCrc))
+        );
+        rx.handle(Instant::ZERO, &frame(1, 3.0))
+            .expect("the reference is still 0: 1 is the next");
+        assert_eq!(rx.counters().wrong_crc, 1);
+    }
+
+    #[test]
+    fn offer_takes_only_its_own_message() {
+        let mut rx = Rx::<SnsPedal>::new(Instant::ZERO);
+        let other = Frame::new(dbc::vehicle::SnsSpeed::INFO.can_id(), &[0; 6]).expect("frame");
+        assert!(!Rx::<SnsPedal>::matches(&other));
+        assert!(Rx::<SnsPedal>::matches(&frame(0, 1.0)));
+        assert!(!rx.offer(Instant::ZERO, &other), "not this message");
+        assert_eq!(rx.counters().received(), 0, "and not counted");
+        assert!(rx.offer(Instant::from_millis(3), &frame(0, 1.0)));
+        assert!(rx.offer(Instant::from_millis(7), &frame(1, 2.0)));
+        assert_eq!(rx.counters().accepted, 2);
+        assert_eq!(rx.last().map(|m| m.pedal_travel_mm), Some(2.0));
+    }
+
+    #[test]
+    fn the_sample_time_is_when_the_newest_frame_was_accepted() {
+        let mut rx = Rx::<SnsPedal>::new(Instant::ZERO);
+        assert_eq!(rx.accepted_at(), None);
+        rx.handle(Instant::from_millis(4), &frame(0, 1.0))
+            .expect("accepted");
+        assert_eq!(rx.accepted_at(), Some(Instant::from_millis(4)));
+        let _ = rx.handle(Instant::from_millis(9), &frame(0, 1.0));
+        assert_eq!(
+            rx.accepted_at(),
+            Some(Instant::from_millis(4)),
+            "a rejected frame is no sample"
+        );
+        assert_eq!(
+            rx.timeout(),
+            Duration::from_millis(30),
+            "3 × SNS_Pedal's 10 ms"
+        );
+        assert_eq!(rx.deadline(), Instant::from_millis(34));
+    }
+
+    #[test]
+    fn update_all_and_update_each_update_every_input_and_report_each_change() {
+        let mut a = Rx::<SnsPedal>::new(Instant::ZERO);
+        let mut b = Rx::<SnsPedal>::new(Instant::ZERO);
+        a.handle(Instant::ZERO, &frame(0, 1.0)).expect("accepted");
+        a.handle(Instant::from_millis(10), &frame(1, 1.0))
+            .expect("accepted");
+        let mut seen = Vec::new();
+        update_each(
+            [&mut a as &mut dyn Health, &mut b],
+            Instant::from_millis(20),
+            |h, e| seen.push((h.counters().accepted, e)),
+        );
+        assert_eq!(seen, [(2, RxEvent::BecameValid)]);
+        assert_eq!(a.validity(), Validity::Valid);
+        update_all(
+            "TEST",
+            [&mut a as &mut dyn Health, &mut b],
+            Instant::from_millis(45),
+        );
+        assert_eq!(a.validity(), Validity::Timeout);
+        assert_eq!(b.validity(), Validity::Timeout);
+        assert_eq!((a.counters().timeouts, b.counters().timeouts), (1, 1));
+    }
+
+    /// A message without E2E (as the lockstep frames are), whose one byte must be ≤ 100.
+    #[derive(Clone, Copy, Debug, Default)]
+    struct Plain(u8);
+
+    static PLAIN: MessageInfo = MessageInfo {
+        name: "Plain",
+        id: 0x7A,
+        extended: false,
+        dlc: 1,
+        cycle_time_ms: 10,
+        lockstep_only: false,
+        network: dbc::Network::Vehicle,
+        transmitter: dbc::NodeId::Sim,
+        receivers: &[],
+        e2e: None,
+        comment: "",
+        signals: &[],
+    };
+
+    impl CanMessage for Plain {
+        const INFO: &'static MessageInfo = &PLAIN;
+        fn decode(data: &[u8]) -> Result<Self, DecodeError> {
+            match data[0] {
+                v @ 0..=100 => Ok(Plain(v)),
+                v => Err(DecodeError::OutOfRange {
+                    message: "Plain",
+                    signal: "Value",
+                    raw: i64::from(v),
+                }),
+            }
+        }
+        fn encode(&self) -> Result<dbc::Payload, dbc::EncodeError> {
+            Ok(dbc::Payload::new([self.0, 0, 0, 0, 0, 0, 0, 0], 1))
+        }
+    }
+
+    #[test]
+    fn a_message_without_e2e_is_checked_for_length_and_range() {
+        let mut rx = Rx::<Plain>::new(Instant::ZERO);
+        let f = |v: u8| Frame::new(PLAIN.can_id(), &[v]).expect("frame");
+        rx.handle(Instant::ZERO, &f(7)).expect("accepted");
+        rx.handle(Instant::ZERO, &f(7))
+            .expect("no counter: the same frame again is accepted");
+        assert!(rx.handle(Instant::ZERO, &f(200)).is_err());
+        assert!(rx.handle(Instant::ZERO, &f(201)).is_err());
+        assert!(rx
+            .handle(
+                Instant::ZERO,
+                &Frame::new(PLAIN.can_id(), &[1, 2]).expect("frame")
+            )
+            .is_err());
+        let c = *rx.counters();
+        assert_eq!((c.accepted, c.bad_value, c.wrong_dlc), (2, 2, 1), "{c:?}");
+        assert_eq!(rx.last().map(|m| m.0), Some(7));
+    }
 }

@@ -16,6 +16,7 @@
 //! - [`fault`]: scripted faults on an ECU's output ([`fault::Faulty`]).
 //! - [`lockstep`]: the same virtual time across processes on a real bus.
 //! - [`toml_read`]: TOML files with file/line/field errors.
+//! - [`params`]: parameter tables with units, sources and ranges, from TOML.
 //! - [`candump`]: the `candump -L` log format, written and read.
 
 pub mod candump;
@@ -26,6 +27,7 @@ pub mod lockstep;
 pub mod logtime;
 pub mod membus;
 pub mod node;
+pub mod params;
 pub mod restbus;
 pub mod time;
 pub mod toml_read;

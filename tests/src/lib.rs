@@ -77,6 +77,7 @@ pub fn car(s: &plant::scenario::Scenario, soc: Option<f64>) -> (plant::world::Wo
         driver,
         max_time_s,
         params,
+        ..
     } = &s.kind
     else {
         panic!("{}: not a car scenario", s.name)

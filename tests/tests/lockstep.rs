@@ -93,7 +93,7 @@ fn lockstep(s: &Scenario, seed: u64) -> (Summary, Sequences, u64) {
     );
     // The ECUs as their binaries build them: with the scenario's scripted faults.
     let followers: Vec<Box<dyn Lockstep>> =
-        plant::scenario::ecus_with_faults(&s.faults, s.seed, &hcu::HcuParams::default())
+        plant::scenario::ecus_with_faults(&s.faults, s.seed, &s.ecu_params().expect("a car"))
             .into_iter()
             .map(|n| Box::new(Follower::new(n).expect("an ECU follows")) as Box<dyn Lockstep>)
             .collect();

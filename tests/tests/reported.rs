@@ -18,9 +18,10 @@ fn probe_run(name: &str, soc: Option<f64>) -> Probe {
 fn probe_text(text: &str, path: &str, soc: Option<f64>) -> Probe {
     let s = Scenario::parse(text, path).expect("parses");
     let (mut world, end_ms) = car(&s, soc);
-    let mut vcu = vcu::Vcu::new(Instant::ZERO);
-    let mut hcu = hcu::Hcu::new(Instant::ZERO, hcu::HcuParams::default());
-    let mut mcu = mcu::Mcu::new(Instant::ZERO);
+    let ecus = s.ecu_params().expect("a car");
+    let mut vcu = vcu::Vcu::with_params(Instant::ZERO, ecus.vcu);
+    let mut hcu = hcu::Hcu::new(Instant::ZERO, ecus.hcu);
+    let mut mcu = mcu::Mcu::with_params(Instant::ZERO, ecus.mcu);
     let mut probe = Probe::default();
     let mut bus = MemoryBus::new();
     let mut t_ms = 0;
@@ -91,6 +92,52 @@ fn the_pedal_reads_held_while_abs_acts_on_the_master_cylinder() {
             m.brake_switch,
             dbc::vehicle::sns_pedal::BrakeSwitch::Pressed,
             "t {t}"
+        );
+    }
+}
+
+/// The VCU reads the driver's strength from the pedal for the car it brakes: a heavier
+/// car needs more pedal for the same z, and the VCU, whose mass follows the car's, reads
+/// the same z (the pedal map is a force map taken on the 1800 kg car).
+#[test]
+fn the_vcu_reads_the_drivers_strength_for_the_cars_mass() {
+    let path = format!(
+        "{}/../scenarios/constant-strength.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let base = std::fs::read_to_string(&path).expect("scenario file");
+    // Conventional mode (SOC above the VCU's limit): the pedal is on the master cylinder,
+    // z is read from the pedal the whole stop.
+    let mut worst = Vec::new();
+    for mass in [1800.0, 2400.0, 1400.0] {
+        let text = format!(
+            "{}\n[params.body]\nmass_kg = {mass}\n",
+            base.replace(
+                "[[0.0, 0.0], [0.5, 0.0], [1.5, 0.4]]",
+                "[[0.0, 0.0], [0.5, 0.0], [1.0, 0.35]]"
+            )
+            .replace("soc = 0.7", "soc = 0.95")
+        );
+        let p = probe_text(&text, &path, None);
+        let cmds = p.decoded::<dbc::vehicle::VcuBrakeCmd>();
+        // After the pedal has settled (0.5 s past the end of the ramp), above 15 km/h.
+        let held: Vec<f64> = cmds
+            .iter()
+            .filter(|(t, _)| *t > Instant::from_millis(1500) && *t < Instant::from_millis(3000))
+            .map(|(_, c)| c.brake_strength_req)
+            .collect();
+        assert!(held.len() > 100, "{mass} kg: {} frames", held.len());
+        let err = held.iter().map(|z| (z - 0.35).abs()).fold(0.0, f64::max);
+        worst.push((mass, err));
+    }
+    // 0.02: four times the 1800 kg car's own error (0.005: the pedal map is the static
+    // characteristic, piecewise linear between points 0.05-0.1 apart, read on a pedal the
+    // master cylinder's flow still moves); a VCU that assumed 1800 kg is off by 0.12 at
+    // 2400 kg and 0.08 at 1400 kg.
+    for (mass, err) in &worst {
+        assert!(
+            *err < 0.02,
+            "{mass} kg: the VCU's z is off the driver's 0.35 by up to {err:.3} ({worst:?})"
         );
     }
 }

@@ -36,8 +36,15 @@ struct Args {
 fn main() -> ExitCode {
     let args = Args::parse();
     args.common.init_logging();
+    let params = match args
+        .common
+        .calibration(vcu::strategy::VcuParams::from_scenario)
+    {
+        Ok(p) => p,
+        Err(code) => return code,
+    };
     canio::run_ecu(
-        vcu::Vcu::new,
+        move |at| vcu::Vcu::with_params(at, params.clone()),
         &[Attach {
             network: Network::Vehicle,
             iface: args.iface,

@@ -78,6 +78,11 @@ pub struct VcuParams {
     /// the static characteristic of the default plant (plant/examples/pedal_map.rs);
     /// a test checks the two agree.
     pub pedal_map: Vec<(f64, f64)>,
+    /// Mass of the car `pedal_map` was taken on, kg. The pedal's travel sets a
+    /// master-cylinder pressure, so a brake force: the map's z times this mass is the
+    /// force the driver asks for, and z for this car is that over `mass_kg`.
+    /// Proposed: the default plant's 1800 kg (Table 1).
+    pub pedal_map_mass_kg: f64,
 }
 
 impl Default for VcuParams {
@@ -127,11 +132,80 @@ impl Default for VcuParams {
                 (34.33, 0.90),
                 (36.26, 1.00),
             ],
+            pedal_map_mass_kg: 1800.0,
         }
     }
 }
 
+use runtime::params::Range;
+
+// `[params.vcu]` in a scenario file: the scalar calibration (the pedal map and
+// the CVT's curves are tables, set in code).
+runtime::section! {
+    VcuParams {
+        mass_kg => mass_kg: "kg", "Table 1 (1800); follows the car's [params.body] mass_kg unless set", Range::POSITIVE;
+        gravity_mps2 => gravity_mps2: "m/s²", "9.81", Range::POSITIVE;
+        wheel_radius_m => wheel_radius_m: "m", "Table 1 (0.36)", Range::POSITIVE;
+        wheelbase_m => wheelbase_m: "m", "proposed (2.70)", Range::POSITIVE;
+        cog_height_m => cog_height_m: "m", "proposed (0.55)", Range::POSITIVE;
+        cog_to_rear_axle_m => cog_to_rear_axle_m: "m", "proposed (1.365)", Range::POSITIVE;
+        beta => beta: "1", "eq. 1 (0.7)", Range::FRACTION;
+        z_d => z_d: "1", "§2.2 (0.4)", Range::FRACTION;
+        z_e => z_e: "1", "§2.2 (0.7)", Range::above(0.0, 2.0);
+        low_speed_kmh => low_speed_kmh: "km/h", "proposed (5)", Range::NON_NEGATIVE;
+        low_speed_hysteresis_kmh => low_speed_hysteresis_kmh: "km/h", "proposed (1)", Range::NON_NEGATIVE;
+        soc_max => soc_max: "1", "proposed (0.9)", Range::FRACTION;
+        z_release => z_release: "1", "proposed (0.005)", Range::between(0.0, 0.5);
+        caliper_rest_mpa => caliper_rest_mpa: "MPa", "proposed (0.05)", Range::NON_NEGATIVE;
+        rear_reducer_ratio => rear_reducer_ratio: "1", "proposed (9.0)", Range::POSITIVE;
+        rear_reducer_efficiency => rear_reducer_efficiency: "1", "proposed (0.97)", Range::FRACTION;
+        front_final_drive_ratio => front_final_drive_ratio: "1", "proposed (5.5), eq. 33", Range::POSITIVE;
+        front_final_drive_efficiency => front_final_drive_efficiency: "1", "proposed (0.97)", Range::FRACTION;
+        cvt_motor_speed_rpm => cvt_motor_speed_rpm: "r/min", "proposed (3770), eq. 33", Range::POSITIVE;
+        regen_withdraw_s => regen_withdraw_s: "s", "proposed (0.4)", Range::between(0.0, 5.0);
+        rolling_resistance => rolling_resistance: "1", "proposed (0.012)", Range::between(0.0, 0.1);
+        drag_area_m2 => drag_area_m2: "m²", "proposed (0.825)", Range::NON_NEGATIVE;
+        air_density_kgm3 => air_density_kgm3: "kg/m³", "proposed (1.206)", Range::NON_NEGATIVE;
+        wheel_inertia_kgm2 => wheel_inertia_kgm2: "kg·m²", "proposed (1.0)", Range::NON_NEGATIVE;
+        front_motor_inertia_kgm2 => front_motor_inertia_kgm2: "kg·m²", "proposed (0.04)", Range::NON_NEGATIVE;
+        rear_motor_inertia_kgm2 => rear_motor_inertia_kgm2: "kg·m²", "proposed (0.04)", Range::NON_NEGATIVE;
+        pedal_map_mass_kg => pedal_map_mass_kg: "kg", "proposed: the mass of the car the pedal map was taken on (1800, Table 1)", Range::POSITIVE;
+    }
+}
+
 impl VcuParams {
+    /// The VCU's calibration for a scenario file's car: the defaults, the car's
+    /// mass (`[params.body] mass_kg`: the VCU turns the driver's strength into
+    /// force with it), then `[params.vcu]`. Errors name the file, the line and
+    /// the field.
+    pub fn from_scenario(text: &str, file: &str) -> Result<VcuParams, runtime::params::ParamError> {
+        let mut p = VcuParams::default();
+        if let Some(m) = runtime::params::scenario_number(text, "body", "mass_kg") {
+            if m > 0.0 {
+                p.mass_kg = m;
+            }
+        }
+        runtime::params::apply_scenario_section(text, file, "vcu", &mut p)?;
+        p.check().map_err(|reason| runtime::params::ParamError {
+            file: file.to_string(),
+            line: 0,
+            field: "params.vcu".into(),
+            reason,
+        })?;
+        Ok(p)
+    }
+
+    /// Checks across fields.
+    pub fn check(&self) -> Result<(), String> {
+        if self.cog_to_rear_axle_m >= self.wheelbase_m {
+            return Err("cog_to_rear_axle_m must be shorter than wheelbase_m".into());
+        }
+        if self.z_d >= self.z_e {
+            return Err("z_d must be below z_e".into());
+        }
+        Ok(())
+    }
+
     /// Vehicle weight G, N.
     pub fn weight_n(&self) -> f64 {
         self.mass_kg * self.gravity_mps2
@@ -359,22 +433,25 @@ pub fn cvt_target(p: &VcuParams, speed_mps: f64) -> Option<f64> {
     Some(i.clamp(p.cvt_ratio_range.0, p.cvt_ratio_range.1))
 }
 
-/// Braking strength from pedal travel (mm), by the pedal map; clamped to the map.
+/// Braking strength from pedal travel (mm), by the pedal map (clamped to it), for this
+/// car's mass: the map's strength times `pedal_map_mass_kg / mass_kg`.
 pub fn pedal_to_z(p: &VcuParams, travel_mm: f64) -> f64 {
     let m = &p.pedal_map;
     if m.is_empty() || !travel_mm.is_finite() {
         return 0.0;
     }
+    // The map's strength is the map car's: the same force on this car's weight.
+    let scale = p.pedal_map_mass_kg / p.mass_kg;
     if travel_mm <= m[0].0 {
-        return m[0].1;
+        return m[0].1 * scale;
     }
     for w in m.windows(2) {
         let ((t0, z0), (t1, z1)) = (w[0], w[1]);
         if travel_mm <= t1 {
-            return z0 + (z1 - z0) * (travel_mm - t0) / (t1 - t0);
+            return (z0 + (z1 - z0) * (travel_mm - t0) / (t1 - t0)) * scale;
         }
     }
-    m[m.len() - 1].1
+    m[m.len() - 1].1 * scale
 }
 
 #[cfg(test)]

@@ -45,3 +45,34 @@ fn a_bad_clock_is_a_usage_error() {
     assert!(String::from_utf8_lossy(&out.stderr)
         .contains("\"sundial\" is not a clock: realtime or lockstep"));
 }
+
+#[test]
+fn a_bad_parameter_table_is_one_error_naming_file_line_and_field() {
+    let dir = std::env::temp_dir().join(format!("ehb-vcu-params-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("tmp");
+    let f = dir.join("car.toml");
+    // The plant's sections are the plant's: the VCU reads [params.vcu] (and the car's mass).
+    std::fs::write(
+        &f,
+        "name = \"x\"\n\n[params.body]\nmass_kg = 2400\n\n[params.vcu]\nz_e = 3\n",
+    )
+    .expect("write");
+    let out = vcu().arg("--params").arg(&f).output().expect("runs");
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains(&format!(
+            "error: {}:7: params.vcu.z_e: 3 1 is outside (0, 2] 1",
+            f.display()
+        )),
+        "{err}"
+    );
+    let out = vcu()
+        .arg("--params")
+        .arg(dir.join("missing.toml"))
+        .output()
+        .expect("runs");
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read the parameter file"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
