@@ -64,6 +64,15 @@ pub struct AbsParams {
     /// Master-cylinder pressure above which the driver brakes without a VCU request (the
     /// conventional mode), MPa. Proposed: the VCU's `caliper_rest_mpa` (0.05).
     pub braking_master_min_mpa: f64,
+    /// Without the over-ground speed sensor and with ABS on all four wheels, the
+    /// reference speed falls at the deceleration it learnt plus this, m/s²
+    /// (`reference.rs`). Proposed (2: the car's deceleration changes by less while the
+    /// driver holds the pedal; the reference then trails the car by at most 2 m/s² ×
+    /// the time until a wheel spins back up).
+    pub reference_margin_mps2: f64,
+    /// The fastest the reference falls without the ground sensor, m/s². Proposed (11:
+    /// μ 1.1, the most a tyre gives on dry asphalt).
+    pub reference_max_decel_mps2: f64,
 }
 
 impl Default for AbsParams {
@@ -87,6 +96,8 @@ impl Default for AbsParams {
             wheel_radius_m: 0.36,
             braking_strength_min: 0.005,
             braking_master_min_mpa: 0.05,
+            reference_margin_mps2: 2.0,
+            reference_max_decel_mps2: 11.0,
         }
     }
 }

@@ -21,6 +21,10 @@
 //!   ([`pressure`], eqs. 31–32).
 //! - Conventional: anything else with valid sensors. Every valve
 //!   de-energised, drivers powered (ready for ABS); the master cylinder brakes.
+//! - ABS ([`abs`]) acts in the coordinated and the conventional mode, on the
+//!   HCU's own wheel-speed sensors, against a reference speed ([`reference`])
+//!   that takes the over-ground speed sensor while it is valid and goes on
+//!   from the wheels without it: losing `SNS_Speed` does not switch ABS off.
 //! - Fault, the safe state (documented in the README): the wheel-pressure
 //!   sensors are not valid. The valve drivers are disabled: every valve
 //!   de-energised (inlets open, outlets closed, valves 2/3 open, valve 1
@@ -28,6 +32,7 @@
 
 pub mod abs;
 pub mod pressure;
+pub mod reference;
 
 use dbc::io::{
     hcu_valve_drive_front, hcu_valve_drive_rear, HcuValveDriveFront, HcuValveDriveRear, HuStatus,
@@ -138,6 +143,8 @@ runtime::section! {
         accel_filter_s => abs.accel_filter_s: "s", "proposed (0.01)", Range::between(0.0, 1.0);
         braking_strength_min => abs.braking_strength_min: "1", "proposed (0.005)", Range::between(0.0, 1.0);
         braking_master_min_mpa => abs.braking_master_min_mpa: "MPa", "proposed (0.05)", Range::NON_NEGATIVE;
+        reference_margin_mps2 => abs.reference_margin_mps2: "m/s²", "proposed (2)", Range::NON_NEGATIVE;
+        reference_max_decel_mps2 => abs.reference_max_decel_mps2: "m/s²", "proposed (11)", Range::POSITIVE;
         error_time_constant_s => pressure.error_time_constant_s: "s", "proposed (0.028)", Range::above(0.0, 1.0);
         max_error_fraction => pressure.max_error_fraction: "1", "proposed (0.8)", Range::FRACTION;
         ki_per_s => pressure.ki_per_s: "1/s", "proposed (2)", Range::NON_NEGATIVE;
@@ -198,6 +205,7 @@ pub struct Hcu {
     controllers: [pressure::PressureController; 4],
     abs_params: abs::AbsParams,
     abs: [abs::WheelAbs; 4],
+    reference: reference::Reference,
     /// When the wheel-speed sample the ABS last used arrived.
     wheel_sample_at: Option<Instant>,
     /// The reflux pump as last commanded (HCU_ValveDriveRear.PumpCmd).
@@ -229,6 +237,7 @@ impl Hcu {
             controllers: [pressure::PressureController::default(); 4],
             abs_params: params.abs,
             abs: [abs::WheelAbs::default(); 4],
+            reference: reference::Reference::default(),
             wheel_sample_at: None,
             pump_on: false,
             mode: Mode::Fault,
@@ -302,7 +311,7 @@ impl Hcu {
     }
 
     /// One control step: valve drive for the next period.
-    fn control(&mut self) -> (HcuValveDriveFront, HcuValveDriveRear) {
+    fn control(&mut self, now: Instant) -> (HcuValveDriveFront, HcuValveDriveRear) {
         let mode = self.next_mode();
         if mode != self.mode {
             tracing::info!(node = "HCU", from = ?self.mode, to = ?mode, "mode change");
@@ -348,15 +357,33 @@ impl Hcu {
         };
         // ABS, on its own sensors, in either mode.
         let mut actions = [abs::Action::Normal; 4];
-        match (self.wheel_speed.get(), self.speed.get()) {
-            (Some(w), Some(v)) => {
+        // The ABS runs on the HCU's own wheel-speed sensors; the reference speed takes the
+        // over-ground sensor while it is valid and goes on from the wheels without it.
+        match self.wheel_speed.get().copied() {
+            Some(w) => {
                 let omega = [
                     w.wheel_speed_fl_radps,
                     w.wheel_speed_fr_radps,
                     w.wheel_speed_rl_radps,
                     w.wheel_speed_rr_radps,
                 ];
-                let v_ref = v.vehicle_speed_kmh / 3.6;
+                let ground = self.speed.get().map(|v| reference::Ground {
+                    speed_mps: v.vehicle_speed_kmh / 3.6,
+                    accel_mps2: v.long_accel_mps2,
+                    age_s: self
+                        .speed
+                        .accepted_at()
+                        .map_or(0.0, |at| now.saturating_since(at).as_micros() as f64 * 1e-6),
+                });
+                let r = self.abs_params.wheel_radius_m;
+                let all_in_abs = self.abs.iter().all(abs::WheelAbs::active);
+                let v_ref = self.reference.step(
+                    &self.abs_params,
+                    ground,
+                    omega.map(|o| o * r),
+                    all_in_abs,
+                    dt,
+                );
                 // The wheel speeds' own spacing: 0 when no new sample came since the last step.
                 let sample_at = self.wheel_speed.accepted_at();
                 let sample_dt = match (sample_at, self.wheel_sample_at) {
@@ -389,8 +416,9 @@ impl Hcu {
                     }
                 }
             }
-            _ => {
+            None => {
                 self.abs = [abs::WheelAbs::default(); 4];
+                self.reference = reference::Reference::default();
                 self.wheel_sample_at = None;
             }
         }
@@ -571,7 +599,7 @@ impl Node for Hcu {
         let front_due = self.front_tx.due(now);
         let rear_due = self.rear_tx.due(now);
         let (front, rear) = if front_due || rear_due {
-            self.control()
+            self.control(now)
         } else {
             Self::safe_valve_drive()
         };

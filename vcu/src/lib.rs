@@ -114,6 +114,8 @@ pub struct Decision {
     pub forces: strategy::Distribution,
     /// Fraction of the regenerative force still allowed (falls to 0 once ABS acts).
     pub regen_scale: f64,
+    /// A handover from the regenerative mode is under way ([`strategy::Handover`]).
+    pub handover: bool,
 }
 
 /// The braking strategy with its state (mode, regeneration withdrawal).
@@ -122,6 +124,7 @@ pub struct Strategy {
     params: strategy::VcuParams,
     mode: strategy::Mode,
     regen_scale: f64,
+    handover: Option<strategy::Handover>,
     decoupled: bool,
     /// See [`strategy::ModeInputs::master_cylinder_application`]; true at start
     /// until the pedal is seen at rest.
@@ -136,6 +139,7 @@ impl Strategy {
             params,
             mode: strategy::Mode::Conventional(strategy::ConventionalReason::Released),
             regen_scale: 1.0,
+            handover: None,
             decoupled: false,
             master_cylinder_application: true,
             last: None,
@@ -199,6 +203,15 @@ impl Strategy {
         let mode = self.mode.next(&mode_inputs, p);
         if mode != self.mode {
             tracing::info!(node = "VCU", from = ?self.mode, to = ?mode, z, speed_kmh = speed_mps * 3.6, "braking mode");
+            // Leaving regeneration with the pedal held: hand the motors' share over.
+            self.handover = match (self.mode, mode) {
+                (Mode::Regenerative, Mode::Conventional(r))
+                    if r != ConventionalReason::Released =>
+                {
+                    self.last.and_then(|l| Handover::start(&l.forces))
+                }
+                _ => None,
+            };
             self.mode = mode;
         }
         // Regeneration is withdrawn gradually once ABS acts, and allowed again after a release.
@@ -236,7 +249,7 @@ impl Strategy {
         } else {
             0.0
         };
-        let d = distribute(p, mode, z_brakes, front_max, rear_max);
+        let mut d = distribute(p, mode, z_brakes, front_max, rear_max);
         let regenerative = mode == Mode::Regenerative;
         // The mode valves: decoupled in the regenerative mode, and kept decoupled until the
         // brake is released once an application started decoupled, so that the pedal does not
@@ -249,12 +262,26 @@ impl Strategy {
             // Braking on the master cylinder: stay there until the pedal is released.
             self.master_cylinder_application = true;
         }
-        let front_trq = if regenerative {
+        // The handover blends the hydraulics the VCU commands into the motors' share; back on
+        // the master cylinder the driver's pedal brakes the whole demand at once, and the
+        // motors stop at once.
+        if !decoupled {
+            self.handover = None;
+        }
+        if let Some(h) = &mut self.handover {
+            d = h.step(p, &d, front_max, rear_max, dt);
+            if h.done(p) {
+                self.handover = None;
+            }
+        }
+        // The motors brake in the regenerative mode and while they hand their share over.
+        let motors = regenerative || d.front_motor_n + d.rear_motor_n > 0.0;
+        let front_trq = if motors {
             cvt_act.map_or(0.0, |c| -d.front_motor_n / p.front_force_per_nm(c))
         } else {
             0.0
         };
-        let rear_trq = if regenerative {
+        let rear_trq = if motors {
             -d.rear_motor_n / p.rear_force_per_nm()
         } else {
             0.0
@@ -283,7 +310,7 @@ impl Strategy {
                 clutch_cmd: vcu_brake_cmd::ClutchCmd::Disengaged,
             },
             motor: VcuMotorCmd {
-                regen_enable: if regenerative {
+                regen_enable: if motors {
                     vcu_motor_cmd::RegenEnable::Enabled
                 } else {
                     vcu_motor_cmd::RegenEnable::Disabled
@@ -310,6 +337,7 @@ impl Strategy {
             z,
             forces: d,
             regen_scale: self.regen_scale,
+            handover: self.handover.is_some(),
         });
         outputs
     }

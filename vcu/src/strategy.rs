@@ -61,6 +61,13 @@ pub struct VcuParams {
     /// (never more than it). Proposed (0.4 s: model-notes.md's ≈ 1 s let a motor hold a
     /// wheel locked on ice for up to 0.7 s, `plant/tests/emergency.rs`).
     pub regen_withdraw_s: f64,
+    /// Handover: when braking leaves the regenerative mode with the pedal held (emergency,
+    /// full battery, low speed, an input lost), the motors' share is handed to the
+    /// hydraulics over this time, s ([`Handover`]). Proposed (0.15 s: the pressure loop
+    /// follows a ramp of the motors' share, ~4 kN, over 0.15 s within its band; a step
+    /// made the front calipers overshoot by 11 % and ABS start on the front wheels at
+    /// z 0.72 on μ 0.85, `tests/tests/handover.rs`).
+    pub handover_s: f64,
     /// Rolling resistance coefficient the VCU assumes, 1. Proposed (model-notes.md: 0.010–0.013).
     pub rolling_resistance: f64,
     /// C_d · A the VCU assumes, m². Proposed (0.33 × 2.5, model-notes.md).
@@ -110,6 +117,7 @@ impl Default for VcuParams {
             cvt_ratio_range: (0.45, 2.5),
             cvt_motor_speed_rpm: 3770.0,
             regen_withdraw_s: 0.4,
+            handover_s: 0.15,
             rolling_resistance: 0.012,
             drag_area_m2: 0.825,
             air_density_kgm3: 1.206,
@@ -163,6 +171,7 @@ runtime::section! {
         front_final_drive_efficiency => front_final_drive_efficiency: "1", "proposed (0.97)", Range::FRACTION;
         cvt_motor_speed_rpm => cvt_motor_speed_rpm: "r/min", "proposed (3770), eq. 33", Range::POSITIVE;
         regen_withdraw_s => regen_withdraw_s: "s", "proposed (0.4)", Range::between(0.0, 5.0);
+        handover_s => handover_s: "s", "proposed (0.15)", Range::between(0.0, 2.0);
         rolling_resistance => rolling_resistance: "1", "proposed (0.012)", Range::between(0.0, 0.1);
         drag_area_m2 => drag_area_m2: "m²", "proposed (0.825)", Range::NON_NEGATIVE;
         air_density_kgm3 => air_density_kgm3: "kg/m³", "proposed (1.206)", Range::NON_NEGATIVE;
@@ -369,6 +378,78 @@ impl Distribution {
     /// Total braking force, N.
     pub fn total_n(&self) -> f64 {
         self.front_motor_n + self.rear_motor_n + self.front_hydraulic_n + self.rear_hydraulic_n
+    }
+}
+
+/// The handover: a change of who brakes, made as a blend over time instead of a step.
+///
+/// When braking leaves the regenerative mode while the driver still brakes, the
+/// split in use (its shares of the total) is blended into the new mode's split over
+/// `handover_s`, the total following the demand throughout; the motors' part never
+/// exceeds what they can give now, the rest goes to the hydraulics at once. So no
+/// axle sees its force jump by the motors' share, which the calipers would overshoot
+/// and an ABS read as a lock-up. A release (`Released`) ends braking at once, and so
+/// does a return to the master cylinder (invalid inputs): the driver's pedal then
+/// brakes the whole demand at once, and motors still braking would add to it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Handover {
+    /// Shares of the total force (front motor, rear motor, front and rear hydraulic) at the change.
+    from: [f64; 4],
+    /// Time since the change, s.
+    elapsed_s: f64,
+}
+
+impl Handover {
+    /// A handover from the split `from` (none when it carried no force).
+    pub fn start(from: &Distribution) -> Option<Handover> {
+        let total = from.total_n();
+        (total > 1.0 && from.front_motor_n + from.rear_motor_n > 0.0).then(|| Handover {
+            from: [
+                from.front_motor_n / total,
+                from.rear_motor_n / total,
+                from.front_hydraulic_n / total,
+                from.rear_hydraulic_n / total,
+            ],
+            elapsed_s: 0.0,
+        })
+    }
+
+    /// True once the blend has reached the new split.
+    pub fn done(&self, p: &VcuParams) -> bool {
+        self.elapsed_s >= p.handover_s
+    }
+
+    /// Advance by `dt` and blend `to` (the new mode's split) with the split at the change,
+    /// the motors limited to `front_max_n`, `rear_max_n` (their shortfall moves to the
+    /// hydraulics of the same axle).
+    pub fn step(
+        &mut self,
+        p: &VcuParams,
+        to: &Distribution,
+        front_max_n: f64,
+        rear_max_n: f64,
+        dt: f64,
+    ) -> Distribution {
+        self.elapsed_s += dt.max(0.0);
+        let k = if p.handover_s > 0.0 {
+            (self.elapsed_s / p.handover_s).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        let total = to.total_n();
+        let mix = |share: f64, new: f64| share * total * (1.0 - k) + new * k;
+        let front_motor = mix(self.from[0], to.front_motor_n);
+        let rear_motor = mix(self.from[1], to.rear_motor_n);
+        let (fm, rm) = (
+            front_motor.min(front_max_n.max(0.0)),
+            rear_motor.min(rear_max_n.max(0.0)),
+        );
+        Distribution {
+            front_motor_n: fm,
+            rear_motor_n: rm,
+            front_hydraulic_n: mix(self.from[2], to.front_hydraulic_n) + (front_motor - fm),
+            rear_hydraulic_n: mix(self.from[3], to.rear_hydraulic_n) + (rear_motor - rm),
+        }
     }
 }
 
