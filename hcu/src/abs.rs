@@ -23,16 +23,21 @@ pub struct AbsParams {
     pub accel_threshold_mps2: f64,
     /// +A: wheel acceleration above which pressure is boosted, m/s². Proposed (15).
     pub boost_threshold_mps2: f64,
-    /// λ1: slip that starts a dump, 1. Proposed (0.12).
+    /// λ1: slip that starts a dump, 1. Proposed (0.18, where model-notes.md reads 0.12:
+    /// the plant's tyre, a Burckhardt curve scaled to the road's μ, peaks at slip ≈ 0.17
+    /// on every road, and a dump at 0.12 kept the tyres at a mean slip of 0.08-0.11,
+    /// below it; over the 95 emergency stops of `plant/tests/emergency.rs` the stop after
+    /// the step was 1.158 × the adhesion limit on average with 0.12, 1.116 with 0.18).
     pub slip_dump: f64,
     /// Slip without which a sharp deceleration (−a) starts no hold and no dump: the
     /// deceleration predicts a lock-up only on a wheel that already slips, 1. Proposed
-    /// (λ1/2 = 0.06: a pressure step decelerates a wheel far past −a at slip 0.02).
+    /// (λ1/2 = 0.09: a pressure step decelerates a wheel far past −a at slip 0.02).
     pub slip_predict: f64,
     /// After a dump, the pressure is first re-applied at once to this fraction of the
     /// pressure the wheel locked at, then built in steps, 1. Proposed (0.8).
     pub reapply_fraction: f64,
-    /// λmax: slip that dumps again during the stepped build, 1. Proposed (0.22).
+    /// λmax: slip that dumps again during the stepped build, 1. Proposed (0.28: λ1 + 0.1,
+    /// as model-notes.md's 0.12 / 0.22).
     pub slip_max: f64,
     /// Pressure added per step of the stepped build, MPa. Proposed (0.08 MPa / 20 ms).
     pub step_mpa: f64,
@@ -64,15 +69,17 @@ pub struct AbsParams {
     /// Master-cylinder pressure above which the driver brakes without a VCU request (the
     /// conventional mode), MPa. Proposed: the VCU's `caliper_rest_mpa` (0.05).
     pub braking_master_min_mpa: f64,
-    /// Without the over-ground speed sensor and with ABS on all four wheels, the
-    /// reference speed falls at the deceleration it learnt plus this, m/s²
-    /// (`reference.rs`). Proposed (2: the car's deceleration changes by less while the
-    /// driver holds the pedal; the reference then trails the car by at most 2 m/s² ×
-    /// the time until a wheel spins back up).
+    /// Without the over-ground speed sensor the reference speed falls at the car's
+    /// deceleration as the HCU sees it plus this, m/s² (`reference.rs`). Proposed (0.5:
+    /// a reference that leads the car is never corrected by a wheel, one that trails it
+    /// is, by every wheel that spins back up; on ice 0.5 m/s² is half the car's own).
     pub reference_margin_mps2: f64,
     /// The fastest the reference falls without the ground sensor, m/s². Proposed (11:
     /// μ 1.1, the most a tyre gives on dry asphalt).
     pub reference_max_decel_mps2: f64,
+    /// Vehicle mass, kg, for the brakes' deceleration in the reference speed. Table 1
+    /// (1800).
+    pub vehicle_mass_kg: f64,
 }
 
 impl Default for AbsParams {
@@ -81,10 +88,10 @@ impl Default for AbsParams {
             decel_threshold_mps2: 12.0,
             accel_threshold_mps2: 3.0,
             boost_threshold_mps2: 15.0,
-            slip_dump: 0.12,
-            slip_predict: 0.06,
+            slip_dump: 0.18,
+            slip_predict: 0.09,
             reapply_fraction: 0.8,
-            slip_max: 0.22,
+            slip_max: 0.28,
             step_mpa: 0.08,
             boost_step_mpa: 0.3,
             step_period_s: 0.02,
@@ -96,8 +103,9 @@ impl Default for AbsParams {
             wheel_radius_m: 0.36,
             braking_strength_min: 0.005,
             braking_master_min_mpa: 0.05,
-            reference_margin_mps2: 2.0,
+            reference_margin_mps2: 0.5,
             reference_max_decel_mps2: 11.0,
+            vehicle_mass_kg: 1800.0,
         }
     }
 }

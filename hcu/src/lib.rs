@@ -130,10 +130,10 @@ runtime::section! {
         decel_threshold_mps2 => abs.decel_threshold_mps2: "m/s²", "proposed (12), §5.4 -a", Range::POSITIVE;
         accel_threshold_mps2 => abs.accel_threshold_mps2: "m/s²", "proposed (3), §5.4 +a", Range::POSITIVE;
         boost_threshold_mps2 => abs.boost_threshold_mps2: "m/s²", "proposed (15), §5.4 +A", Range::POSITIVE;
-        slip_dump => abs.slip_dump: "1", "proposed (0.12), §5.4 λ1", Range::FRACTION;
-        slip_predict => abs.slip_predict: "1", "proposed (0.06 = λ1/2)", Range::FRACTION;
+        slip_dump => abs.slip_dump: "1", "proposed (0.18), §5.4 λ1", Range::FRACTION;
+        slip_predict => abs.slip_predict: "1", "proposed (0.09 = λ1/2)", Range::FRACTION;
         reapply_fraction => abs.reapply_fraction: "1", "proposed (0.8)", Range::between(0.0, 1.0);
-        slip_max => abs.slip_max: "1", "proposed (0.22), §5.4 λmax", Range::FRACTION;
+        slip_max => abs.slip_max: "1", "proposed (0.28), §5.4 λmax", Range::FRACTION;
         step_mpa => abs.step_mpa: "MPa", "proposed (0.08)", Range::POSITIVE;
         boost_step_mpa => abs.boost_step_mpa: "MPa", "proposed (0.3)", Range::POSITIVE;
         step_period_s => abs.step_period_s: "s", "proposed (0.02)", Range::above(0.0, 1.0);
@@ -143,8 +143,9 @@ runtime::section! {
         accel_filter_s => abs.accel_filter_s: "s", "proposed (0.01)", Range::between(0.0, 1.0);
         braking_strength_min => abs.braking_strength_min: "1", "proposed (0.005)", Range::between(0.0, 1.0);
         braking_master_min_mpa => abs.braking_master_min_mpa: "MPa", "proposed (0.05)", Range::NON_NEGATIVE;
-        reference_margin_mps2 => abs.reference_margin_mps2: "m/s²", "proposed (2)", Range::NON_NEGATIVE;
+        reference_margin_mps2 => abs.reference_margin_mps2: "m/s²", "proposed (0.5)", Range::NON_NEGATIVE;
         reference_max_decel_mps2 => abs.reference_max_decel_mps2: "m/s²", "proposed (11)", Range::POSITIVE;
+        vehicle_mass_kg => abs.vehicle_mass_kg: "kg", "Table 1 (1800); follows the car's [params.body] mass_kg unless set", Range::POSITIVE;
         error_time_constant_s => pressure.error_time_constant_s: "s", "proposed (0.028)", Range::above(0.0, 1.0);
         max_error_fraction => pressure.max_error_fraction: "1", "proposed (0.8)", Range::FRACTION;
         ki_per_s => pressure.ki_per_s: "1/s", "proposed (2)", Range::NON_NEGATIVE;
@@ -162,7 +163,8 @@ runtime::section! {
 
 impl HcuParams {
     /// The HCU's calibration for a scenario file's car: the defaults, the car's
-    /// wheel radius (`[params.wheel] radius_m`), then `[params.hcu]`; the ABS
+    /// wheel radius (`[params.wheel] radius_m`) and mass (`[params.body] mass_kg`),
+    /// then `[params.hcu]`; the ABS
     /// takes the geometry's wheel radius. Errors name the file, the line and the
     /// field.
     pub fn from_scenario(text: &str, file: &str) -> Result<HcuParams, runtime::params::ParamError> {
@@ -170,6 +172,11 @@ impl HcuParams {
         if let Some(r) = runtime::params::scenario_number(text, "wheel", "radius_m") {
             if r > 0.0 {
                 p.geometry.wheel_radius_m = r;
+            }
+        }
+        if let Some(m) = runtime::params::scenario_number(text, "body", "mass_kg") {
+            if m > 0.0 {
+                p.abs.vehicle_mass_kg = m;
             }
         }
         runtime::params::apply_scenario_section(text, file, "hcu", &mut p)?;
@@ -283,6 +290,11 @@ impl Hcu {
         self.abs.iter().any(abs::WheelAbs::active)
     }
 
+    /// The ABS's reference speed of the last control step, m/s ([`reference`]).
+    pub fn reference_mps(&self) -> Option<f64> {
+        self.reference.speed_mps()
+    }
+
     /// Each wheel's ABS (FL, FR, RL, RR).
     pub fn abs_wheels(&self) -> &[abs::WheelAbs; 4] {
         &self.abs
@@ -377,11 +389,20 @@ impl Hcu {
                 });
                 let r = self.abs_params.wheel_radius_m;
                 let all_in_abs = self.abs.iter().all(abs::WheelAbs::active);
+                // The deceleration the calipers impose: Σ force per pascal × pressure over m.
+                let (gf, gr) = (
+                    self.geometry.wheel_gain_n_per_pa(true),
+                    self.geometry.wheel_gain_n_per_pa(false),
+                );
+                let brakes_mps2 =
+                    (gf * (measured[0] + measured[1]) + gr * (measured[2] + measured[3])) * 1e6
+                        / self.abs_params.vehicle_mass_kg;
                 let v_ref = self.reference.step(
                     &self.abs_params,
                     ground,
                     omega.map(|o| o * r),
                     all_in_abs,
+                    brakes_mps2,
                     dt,
                 );
                 // The wheel speeds' own spacing: 0 when no new sample came since the last step.

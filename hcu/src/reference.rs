@@ -7,12 +7,16 @@
 //!   slip of 1.6 % at 36 km/h that no wheel has.
 //! - Never below the fastest wheel: a braked wheel does not turn faster than
 //!   the car moves.
-//! - Without the sensor (lost, timed out, never heard), from the wheels: the
-//!   fastest wheel, but never falling faster than a tyre can decelerate a car
-//!   (`reference_max_decel_mps2`), so that four wheels locking together do not
-//!   pull it down with them. While ABS acts on all four wheels (none of them is
-//!   a stable reference), it falls at the slope it had while it followed the
-//!   wheels, plus a margin, and every wheel that spins back up re-anchors it.
+//! - Without the sensor (lost, timed out, never heard), from the wheels and the
+//!   brakes: the fastest wheel, but falling no faster than the car can be
+//!   decelerating, plus a margin. The car's deceleration is the larger of the
+//!   slope the reference had while it followed the wheels (which steepens only
+//!   gradually) and the deceleration the brakes impose, Σ(force per pascal ×
+//!   measured wheel pressure) over the vehicle mass: under ABS the tyres
+//!   transmit on average what the calipers clamp, whatever the road. So four
+//!   wheels pulled down together (motor torque on ice, a pressure step) read as
+//!   slip, and with every wheel in ABS (none of them a reference) the reference
+//!   still falls with the car.
 //!
 //! Control law only: samples and `dt` in, speed out.
 
@@ -33,14 +37,23 @@ pub struct Ground {
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Reference {
     speed_mps: Option<f64>,
-    /// The car's deceleration as last seen (the ground sensor's, or the reference's
-    /// own while it followed the wheels), m/s² (positive braking).
+    /// The car's deceleration as last seen (the ground sensor's, or the reference's own
+    /// while it followed the wheels), m/s² (positive braking).
     slope_mps2: f64,
+    /// The brakes' deceleration, filtered, m/s².
+    brakes_mps2: f64,
 }
 
 /// Time constant of the slope the reference learns from the wheels, s. Proposed
 /// (0.1 s: longer than a lock-up's deceleration spike, shorter than a driver's change).
 const SLOPE_FILTER_S: f64 = 0.1;
+/// The fastest the learnt slope steepens, m/s³. Proposed (40: a driver's step to full
+/// braking takes the car from 0 to 9 m/s² in ~0.15 s, hydraulics included; a wheel
+/// locking decelerates at 30-60 m/s² within 20 ms).
+const SLOPE_RISE_MPS3: f64 = 40.0;
+/// Time constant of the brakes' deceleration, s. Proposed (50 ms: averages the
+/// pressure over a dump and its re-apply, ABS cycles of 0.1-0.3 s still show).
+const BRAKES_FILTER_S: f64 = 0.05;
 
 impl Reference {
     /// The reference of the last step, m/s (none before the first).
@@ -48,20 +61,22 @@ impl Reference {
         self.speed_mps
     }
 
-    /// The deceleration the reference falls at while every wheel is in ABS without the
-    /// ground sensor, before the margin, m/s².
-    pub fn slope_mps2(&self) -> f64 {
-        self.slope_mps2
+    /// The car's deceleration the reference assumes without the ground sensor, before
+    /// the margin, m/s².
+    pub fn decel_mps2(&self) -> f64 {
+        self.slope_mps2.max(self.brakes_mps2)
     }
 
     /// One step of `dt` s: the ground sensor's sample if it is valid, the four wheels'
-    /// circumferential speeds (ω R), m/s, and whether ABS acts on all four.
+    /// circumferential speeds (ω R), m/s, whether ABS acts on all four, and the
+    /// deceleration the brakes impose (Σ wheel brake force over the vehicle mass), m/s².
     pub fn step(
         &mut self,
         p: &AbsParams,
         ground: Option<Ground>,
         wheels_mps: [f64; 4],
         all_in_abs: bool,
+        brakes_mps2: f64,
         dt: f64,
     ) -> f64 {
         let fastest = wheels_mps
@@ -70,6 +85,10 @@ impl Reference {
             .filter(|v| v.is_finite())
             .fold(0.0_f64, f64::max);
         let dt = dt.max(0.0);
+        if brakes_mps2.is_finite() && dt > 0.0 {
+            let b = brakes_mps2.clamp(0.0, p.reference_max_decel_mps2);
+            self.brakes_mps2 += (b - self.brakes_mps2) * dt / (dt + BRAKES_FILTER_S);
+        }
         let v = match ground.filter(|g| g.speed_mps.is_finite() && g.accel_mps2.is_finite()) {
             Some(g) => {
                 self.slope_mps2 = (-g.accel_mps2).clamp(0.0, p.reference_max_decel_mps2);
@@ -80,16 +99,18 @@ impl Reference {
             None => match self.speed_mps {
                 None => fastest,
                 Some(last) => {
-                    let fall = if all_in_abs {
-                        (self.slope_mps2 + p.reference_margin_mps2).min(p.reference_max_decel_mps2)
-                    } else {
-                        p.reference_max_decel_mps2
-                    };
+                    let fall = (self.decel_mps2() + p.reference_margin_mps2)
+                        .min(p.reference_max_decel_mps2);
                     let v = fastest.max(last - fall * dt);
-                    if v == fastest && !all_in_abs && dt > 0.0 {
-                        // Following a wheel: learn the car's deceleration from it.
+                    if !all_in_abs && dt > 0.0 {
+                        // Following a wheel that is not in ABS: learn the car's
+                        // deceleration from it, steepening gradually.
                         let seen = ((last - v) / dt).clamp(0.0, p.reference_max_decel_mps2);
-                        self.slope_mps2 += (seen - self.slope_mps2) * dt / (dt + SLOPE_FILTER_S);
+                        self.slope_mps2 = if seen > self.slope_mps2 {
+                            seen.min(self.slope_mps2 + SLOPE_RISE_MPS3 * dt)
+                        } else {
+                            self.slope_mps2 + (seen - self.slope_mps2) * dt / (dt + SLOPE_FILTER_S)
+                        };
                     }
                     v
                 }
@@ -115,17 +136,17 @@ mod tests {
             accel_mps2: -8.0,
             age_s: 0.02,
         };
-        let v = r.step(&p, Some(g), [19.0; 4], false, DT);
+        let v = r.step(&p, Some(g), [19.0; 4], false, 0.0, DT);
         assert!((v - 19.84).abs() < 1e-12, "{v}");
         // Never below the fastest wheel.
-        let v = r.step(&p, Some(g), [19.0, 19.95, 19.0, 19.0], false, DT);
+        let v = r.step(&p, Some(g), [19.0, 19.95, 19.0, 19.0], false, 0.0, DT);
         assert!((v - 19.95).abs() < 1e-12, "{v}");
     }
 
     #[test]
-    fn four_wheels_locking_without_the_ground_sensor_do_not_pull_the_reference_down() {
+    fn four_wheels_pulled_down_together_read_as_slip() {
         // The ground sensor is lost at 15 m/s with the car decelerating at 1 m/s² (ice);
-        // then all four wheels lock within 0.25 s (60 m/s²), before ABS acts.
+        // then all four wheels fall at 60 m/s² (motor torque), the calipers still empty.
         let p = AbsParams::default();
         let mut r = Reference::default();
         let g = Ground {
@@ -133,23 +154,41 @@ mod tests {
             accel_mps2: -1.0,
             age_s: 0.0,
         };
-        r.step(&p, Some(g), [14.9; 4], false, DT);
+        r.step(&p, Some(g), [14.9; 4], false, 0.0, DT);
         let mut wheel = 14.9;
         let mut v = 0.0;
         for _ in 0..20 {
-            wheel = (wheel - 60.0 * DT).max(0.0);
-            v = r.step(&p, None, [wheel; 4], false, DT);
+            wheel -= 60.0 * DT;
+            v = r.step(&p, None, [wheel; 4], false, 0.0, DT);
         }
-        // After 0.1 s the reference has fallen at most 11 m/s² × 0.1 s; the wheels 6 m/s.
-        assert!((v - (15.0 - 1.1)).abs() < 1e-9, "{v}");
+        // After 0.1 s the learnt slope has risen by at most 40 m/s³ × 0.1 s: the reference
+        // fell by less than (1 + 4 + margin) × 0.1 s, the wheels by 6 m/s.
+        assert!(
+            15.0 - v < (1.0 + 4.0 + p.reference_margin_mps2) * 0.1,
+            "{v}"
+        );
         assert!((v - wheel) / v > p.slip_dump, "ABS sees the lock-up");
-        // With ABS on all four, it falls at the slope it learnt plus the margin.
-        let slope = r.slope_mps2();
+    }
+
+    #[test]
+    fn with_every_wheel_in_abs_it_falls_at_the_brakes_deceleration() {
+        let p = AbsParams::default();
+        let mut r = Reference::default();
+        r.step(&p, None, [20.0; 4], false, 0.0, DT);
+        // Calipers clamping for 6 m/s², the wheels deep in slip.
+        let mut v = 20.0;
+        for _ in 0..200 {
+            v = r.step(&p, None, [10.0; 4], true, 6.0, DT);
+        }
+        assert!((r.decel_mps2() - 6.0).abs() < 1e-6, "{}", r.decel_mps2());
         let before = v;
-        v = r.step(&p, None, [0.0; 4], true, DT);
-        assert!((before - v - (slope + p.reference_margin_mps2).min(11.0) * DT).abs() < 1e-12);
+        let v = r.step(&p, None, [10.0; 4], true, 6.0, DT);
+        assert!((before - v - (6.0 + p.reference_margin_mps2) * DT).abs() < 1e-9);
         // A wheel spun back up re-anchors it.
-        assert_eq!(r.step(&p, None, [13.95, 0.0, 0.0, 0.0], true, DT), 13.95);
+        assert_eq!(
+            r.step(&p, None, [v + 0.05, 0.0, 0.0, 0.0], true, 6.0, DT),
+            v + 0.05
+        );
     }
 
     #[test]
@@ -164,30 +203,12 @@ mod tests {
                 None,
                 [wheel, wheel - 0.5, wheel - 0.2, wheel - 1.0],
                 false,
+                0.0,
                 DT,
             );
         }
-        assert!((r.slope_mps2() - 5.0).abs() < 0.01, "{}", r.slope_mps2());
+        assert!((r.decel_mps2() - 5.0).abs() < 0.01, "{}", r.decel_mps2());
         assert_eq!(r.speed_mps(), Some(wheel));
-    }
-
-    #[test]
-    fn never_measured_the_reference_falls_at_the_most_a_tyre_gives() {
-        let p = AbsParams::default();
-        let mut r = Reference::default();
-        assert_eq!(
-            r.step(&p, None, [10.0, 9.0, 9.5, 8.0], false, DT),
-            10.0,
-            "the fastest wheel"
-        );
-        let v = r.step(&p, None, [0.0; 4], false, DT);
-        assert!(
-            (v - (10.0 - p.reference_max_decel_mps2 * DT)).abs() < 1e-12,
-            "{v}"
-        );
-        // A wheel that spins up again lifts it.
-        assert_eq!(r.step(&p, None, [9.99, 0.0, 0.0, 0.0], false, DT), 9.99);
-        assert_eq!(r.speed_mps(), Some(9.99));
     }
 
     #[test]
@@ -200,7 +221,14 @@ mod tests {
             age_s: 0.0,
         };
         assert_eq!(
-            r.step(&p, Some(bad), [5.0, f64::NAN, 4.0, 4.0], false, DT),
+            r.step(
+                &p,
+                Some(bad),
+                [5.0, f64::NAN, 4.0, 4.0],
+                false,
+                f64::NAN,
+                DT
+            ),
             5.0
         );
     }

@@ -49,7 +49,7 @@ pub enum Kind {
 
 /// The ECUs' calibrations of a car scenario: the defaults with the file's
 /// `[params.vcu]`, `[params.hcu]` and `[params.mcu]`. Where the file does not set
-/// them, the VCU's vehicle mass and the HCU's wheel radius follow the car's
+/// them, the VCU's and the HCU's vehicle mass and the HCU's wheel radius follow the car's
 /// (`[params.body] mass_kg`, `[params.wheel] radius_m`), also when a sweep
 /// changes the car. The ECU binaries read the same tables with `--params FILE`.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -64,6 +64,8 @@ pub struct EcuParams {
     pub vcu_mass_given: bool,
     /// `[params.hcu] wheel_radius_m` was given: the HCU's radius does not follow the car's.
     pub hcu_radius_given: bool,
+    /// `[params.hcu] vehicle_mass_kg` was given: the HCU's mass does not follow the car's.
+    pub hcu_mass_given: bool,
 }
 
 impl EcuParams {
@@ -77,6 +79,7 @@ impl EcuParams {
             mcu: mcu::limits::McuParams::from_scenario(text, file)?,
             vcu_mass_given: given("vcu", "mass_kg"),
             hcu_radius_given: given("hcu", "wheel_radius_m"),
+            hcu_mass_given: given("hcu", "vehicle_mass_kg"),
         })
     }
 
@@ -85,6 +88,9 @@ impl EcuParams {
         let mut e = self.clone();
         if !e.vcu_mass_given {
             e.vcu.mass_kg = plant.car.body.mass_kg;
+        }
+        if !e.hcu_mass_given {
+            e.hcu.abs.vehicle_mass_kg = plant.car.body.mass_kg;
         }
         if !e.hcu_radius_given {
             e.hcu.geometry.wheel_radius_m = plant.car.wheel.radius_m;

@@ -189,10 +189,10 @@ def test_four_processes_talk_only_dbc_frames(root, all_nodes):
 
 
 # The control targets of the real-time run (issue "Real time that brakes like the in-process
-# car"): the in-process integrated run gives 81.01 m, 0.441 recovered, ABS on at 4.05 s
+# car"): the in-process integrated run gives 81.43 m, 0.434 recovered, ABS on at 4.20 s
 # (plant/tests/scenarios.rs); the real-time run must be within 10 % of its distance, recover
 # 0.40-0.54 and switch ABS on at 3.8-4.4 s.
-RT_DISTANCE_M = (81.01 * 0.9, 81.01 * 1.1)
+RT_DISTANCE_M = (81.43 * 0.9, 81.43 * 1.1)
 RT_RECOVERY = (0.40, 0.54)
 RT_ABS_ON_S = (3.8, 4.4)
 

@@ -21,31 +21,56 @@ fn abs_seen(o: &plant::scenario::Output) -> bool {
     o.ecu.iter().any(|e| e.abs.iter().any(|&a| a))
 }
 
-#[test]
-fn emergency_braking_takes_over_from_the_motors_without_starting_abs() {
-    // z 0.75 passes z_E (0.7): the VCU leaves regeneration for the β-line (§2.2). On
-    // μ 1.0 the front axle then uses ~0.8 of its grip: no lock-up is near.
-    let o = stop(80.0, 1.0, 0.75, "");
-    assert!(o.summary.stopped);
-    assert!(!abs_seen(&o), "ABS acted: {:?}", o.summary.events);
-    let front_motor_at_change = o
+/// The largest wheel deceleration (R dω/dt between 10 ms samples) from 50 ms before to
+/// 300 ms after the motors start handing over, m/s².
+fn wheel_decel_at_the_change(o: &plant::scenario::Output) -> f64 {
+    let motors = |x: &plant::world::WorldSample| x.motor_nm[0].abs() + x.motor_nm[1].abs();
+    let most = o
         .trace
         .iter()
         .filter(|x| x.t_s > 0.9)
-        .map(|x| x.motor_nm[0].abs())
+        .map(motors)
         .fold(0.0, f64::max);
-    assert!(
-        front_motor_at_change > 50.0,
-        "the motors braked before the change"
-    );
-    // The same stop with the motors' share stepped over (handover_s = 0): the front
-    // calipers overshoot the step and ABS starts on a wheel far from its limit. This is
-    // what the handover is for; if it stops being so, the test above proves nothing.
-    let stepped = stop(80.0, 1.0, 0.75, "[params.vcu]\nhandover_s = 0\n");
-    assert!(
-        abs_seen(&stepped),
-        "a step no longer starts ABS: this test needs a harder case"
-    );
+    let change = o
+        .trace
+        .iter()
+        .find(|x| x.t_s > 1.0 && motors(x) < 0.9 * most)
+        .expect("the motors hand over")
+        .t_s;
+    let r = plant::world::PlantParams::paper().car.wheel.radius_m;
+    o.trace
+        .windows(2)
+        .filter(|w| (change - 0.05..=change + 0.3).contains(&w[1].t_s))
+        .flat_map(|w| {
+            (0..4).map(move |k| {
+                -(w[1].omega_radps[k] - w[0].omega_radps[k]) * r / (w[1].t_s - w[0].t_s)
+            })
+        })
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn emergency_braking_takes_over_from_the_motors_without_a_jolt() {
+    // z passes z_E (0.7): the VCU leaves regeneration for the β-line (§2.2). The front
+    // axle then uses 0.8-0.9 of its grip: no lock-up is near.
+    for (mu, z) in [(1.0, 0.75), (0.85, 0.72), (0.9, 0.74)] {
+        let o = stop(80.0, mu, z, "");
+        assert!(o.summary.stopped);
+        assert!(!abs_seen(&o), "μ {mu}: ABS acted: {:?}", o.summary.events);
+        let blended = wheel_decel_at_the_change(&o);
+        // The same stop with the motors' share stepped over (handover_s = 0): the calipers
+        // overshoot the step (ABS started on μ 0.85 while λ1 was 0.12).
+        let stepped =
+            wheel_decel_at_the_change(&stop(80.0, mu, z, "[params.vcu]\nhandover_s = 0\n"));
+        // 20 m/s²: the wheels decelerate at 8-10 m/s² before the change, and the pressure
+        // loop builds in lumps of the inlet's smallest opening (~0.3 MPa front), each a
+        // jolt of a few m/s² over 10 ms. Measured 15.8-16.5 blended, 33-41 stepped.
+        assert!(blended < 20.0, "μ {mu}: {blended:.1} m/s² at the handover");
+        assert!(
+            stepped > 25.0,
+            "μ {mu}: the step gives only {stepped:.1} m/s²: this test needs a harder case"
+        );
+    }
 }
 
 #[test]

@@ -116,6 +116,8 @@ pub struct Decision {
     pub regen_scale: f64,
     /// A handover from the regenerative mode is under way ([`strategy::Handover`]).
     pub handover: bool,
+    /// Brake assist asks for full braking ([`strategy::BrakeAssist`]).
+    pub assisted: bool,
 }
 
 /// The braking strategy with its state (mode, regeneration withdrawal).
@@ -124,6 +126,7 @@ pub struct Strategy {
     params: strategy::VcuParams,
     mode: strategy::Mode,
     regen_scale: f64,
+    assist: strategy::BrakeAssist,
     handover: Option<strategy::Handover>,
     decoupled: bool,
     /// See [`strategy::ModeInputs::master_cylinder_application`]; true at start
@@ -139,6 +142,7 @@ impl Strategy {
             params,
             mode: strategy::Mode::Conventional(strategy::ConventionalReason::Released),
             regen_scale: 1.0,
+            assist: strategy::BrakeAssist::default(),
             handover: None,
             decoupled: false,
             master_cylinder_application: true,
@@ -161,6 +165,12 @@ impl Strategy {
         use strategy::*;
         let p = &self.params;
         let z = i.pedal.map_or(0.0, |m| pedal_to_z(p, m.pedal_travel_mm));
+        // A panic stop (the pedal pressed fast) asks for full braking at once.
+        let assisted = self.assist.step(p, i.pedal.map(|m| m.pedal_travel_mm), dt);
+        if assisted && !self.last.is_some_and(|l| l.assisted) {
+            tracing::info!(node = "VCU", z, "brake assist: a panic stop, full braking");
+        }
+        let z = if assisted { z.max(1.0) } else { z };
         let speed_mps = i.speed.map_or(0.0, |s| s.vehicle_speed_kmh / 3.6);
         let cvt_act = i.transmission.map(|t| t.cvt_ratio_act);
         let abs_active = i
@@ -338,6 +348,7 @@ impl Strategy {
             forces: d,
             regen_scale: self.regen_scale,
             handover: self.handover.is_some(),
+            assisted,
         });
         outputs
     }

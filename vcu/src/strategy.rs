@@ -58,8 +58,10 @@ pub struct VcuParams {
     /// Front motor speed the CVT aims for in regeneration (n in eq. 33), r/min. Proposed (3770, model-notes.md: gives the paper's initial 1.55).
     pub cvt_motor_speed_rpm: f64,
     /// Time over which regeneration is withdrawn once ABS acts, s, from the force in use
-    /// (never more than it). Proposed (0.4 s: model-notes.md's ≈ 1 s let a motor hold a
-    /// wheel locked on ice for up to 0.7 s, `plant/tests/emergency.rs`).
+    /// (never more than it). Proposed (0.01 s, one VCU period: the motors' torque on a
+    /// slipping axle is a brake the HCU cannot release; withdrawn over 0.4 s, the front
+    /// motor alone held both front wheels at slip 0.6-0.7 for 0.4 s on μ 0.1 with the
+    /// demand stepped to 0.4, `plant/tests/emergency.rs`).
     pub regen_withdraw_s: f64,
     /// Handover: when braking leaves the regenerative mode with the pedal held (emergency,
     /// full battery, low speed, an input lost), the motors' share is handed to the
@@ -68,6 +70,18 @@ pub struct VcuParams {
     /// made the front calipers overshoot by 11 % and ABS start on the front wheels at
     /// z 0.72 on μ 0.85, `tests/tests/handover.rs`).
     pub handover_s: f64,
+    /// Brake assist: a pedal pressed faster than this is a panic stop, mm/s
+    /// ([`BrakeAssist`]). Proposed (150 mm/s: a step to full braking within 50 ms moves
+    /// the pedal at ~200 mm/s once past its free travel; the paper's ramps, 0.1-0.4 per
+    /// second, at 5-25 mm/s).
+    pub brake_assist_rate_mm_per_s: f64,
+    /// Brake assist acts only past this travel, mm. Proposed (8 mm: past the free
+    /// travel and the brake-light switch, where the pedal map gives z 0.02).
+    pub brake_assist_min_travel_mm: f64,
+    /// Brake assist ends when the pedal comes back this far from its deepest travel
+    /// since it began, mm. Proposed (5 mm: the driver easing off, not the pedal's own
+    /// ripple under ABS).
+    pub brake_assist_release_mm: f64,
     /// Rolling resistance coefficient the VCU assumes, 1. Proposed (model-notes.md: 0.010–0.013).
     pub rolling_resistance: f64,
     /// C_d · A the VCU assumes, m². Proposed (0.33 × 2.5, model-notes.md).
@@ -116,8 +130,11 @@ impl Default for VcuParams {
             cvt_efficiency: (0.93, 0.05, 0.82),
             cvt_ratio_range: (0.45, 2.5),
             cvt_motor_speed_rpm: 3770.0,
-            regen_withdraw_s: 0.4,
+            regen_withdraw_s: 0.01,
             handover_s: 0.15,
+            brake_assist_rate_mm_per_s: 150.0,
+            brake_assist_min_travel_mm: 8.0,
+            brake_assist_release_mm: 5.0,
             rolling_resistance: 0.012,
             drag_area_m2: 0.825,
             air_density_kgm3: 1.206,
@@ -170,8 +187,11 @@ runtime::section! {
         front_final_drive_ratio => front_final_drive_ratio: "1", "proposed (5.5), eq. 33", Range::POSITIVE;
         front_final_drive_efficiency => front_final_drive_efficiency: "1", "proposed (0.97)", Range::FRACTION;
         cvt_motor_speed_rpm => cvt_motor_speed_rpm: "r/min", "proposed (3770), eq. 33", Range::POSITIVE;
-        regen_withdraw_s => regen_withdraw_s: "s", "proposed (0.4)", Range::between(0.0, 5.0);
+        regen_withdraw_s => regen_withdraw_s: "s", "proposed (0.01, one VCU period)", Range::between(0.0, 5.0);
         handover_s => handover_s: "s", "proposed (0.15)", Range::between(0.0, 2.0);
+        brake_assist_rate_mm_per_s => brake_assist_rate_mm_per_s: "mm/s", "proposed (150)", Range::POSITIVE;
+        brake_assist_min_travel_mm => brake_assist_min_travel_mm: "mm", "proposed (8)", Range::NON_NEGATIVE;
+        brake_assist_release_mm => brake_assist_release_mm: "mm", "proposed (5)", Range::POSITIVE;
         rolling_resistance => rolling_resistance: "1", "proposed (0.012)", Range::between(0.0, 0.1);
         drag_area_m2 => drag_area_m2: "m²", "proposed (0.825)", Range::NON_NEGATIVE;
         air_density_kgm3 => air_density_kgm3: "kg/m³", "proposed (1.206)", Range::NON_NEGATIVE;
@@ -378,6 +398,53 @@ impl Distribution {
     /// Total braking force, N.
     pub fn total_n(&self) -> f64 {
         self.front_motor_n + self.rear_motor_n + self.front_hydraulic_n + self.rear_hydraulic_n
+    }
+}
+
+/// Brake assist: a panic stop read from the pedal's speed.
+///
+/// Drivers in an emergency press the pedal fast but, at first, not far enough; the
+/// pedal's travel (and so z) lags their intent by the simulator's fill, 0.1-0.2 s.
+/// A pedal moving faster than `brake_assist_rate_mm_per_s` past
+/// `brake_assist_min_travel_mm` asks for full braking (z 1: the emergency mode, the
+/// hydraulics at once, ABS holding each wheel at the road's limit) until the driver
+/// eases off by `brake_assist_release_mm` or releases the pedal.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct BrakeAssist {
+    last_mm: Option<f64>,
+    /// Deepest travel since assist began, mm; `None` while not assisting.
+    deepest_mm: Option<f64>,
+}
+
+impl BrakeAssist {
+    /// True while assisting.
+    pub fn active(&self) -> bool {
+        self.deepest_mm.is_some()
+    }
+
+    /// One VCU step of `dt` s with the pedal's travel (none when the sensor is not valid:
+    /// assist ends).
+    pub fn step(&mut self, p: &VcuParams, travel_mm: Option<f64>, dt: f64) -> bool {
+        let Some(x) = travel_mm.filter(|x| x.is_finite()) else {
+            *self = BrakeAssist::default();
+            return false;
+        };
+        let rate = match self.last_mm {
+            Some(l) if dt > 0.0 => (x - l) / dt,
+            _ => 0.0,
+        };
+        self.last_mm = Some(x);
+        self.deepest_mm = match self.deepest_mm {
+            Some(d) if x > d - p.brake_assist_release_mm && x > p.brake_assist_min_travel_mm => {
+                Some(d.max(x))
+            }
+            Some(_) => None,
+            None if rate > p.brake_assist_rate_mm_per_s && x > p.brake_assist_min_travel_mm => {
+                Some(x)
+            }
+            None => None,
+        };
+        self.active()
     }
 }
 
@@ -696,5 +763,117 @@ mod tests {
         assert!((pedal_to_z(&p, (20.77 + 23.37) / 2.0) - 0.35).abs() < 1e-12);
         assert_eq!(pedal_to_z(&p, 200.0), 1.0);
         assert_eq!(pedal_to_z(&p, f64::NAN), 0.0);
+    }
+
+    #[test]
+    fn pedal_to_z_is_the_maps_force_over_this_cars_weight() {
+        let p = VcuParams {
+            mass_kg: 2400.0,
+            ..VcuParams::default()
+        };
+        assert!((pedal_to_z(&p, 23.37) - 0.4 * 1800.0 / 2400.0).abs() < 1e-12);
+        assert!(
+            (pedal_to_z(&p, 200.0) - 0.75).abs() < 1e-12,
+            "clamped at the map's end, scaled"
+        );
+        assert!((pedal_to_z(&p, 0.0)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn brake_assist_takes_a_fast_pedal_for_a_panic_stop_until_the_driver_eases_off() {
+        let p = VcuParams::default();
+        let dt = 0.01;
+        // A normal application: 25 mm/s to 30 mm: never.
+        let mut ba = BrakeAssist::default();
+        for k in 0..120 {
+            assert!(
+                !ba.step(&p, Some(0.25 * k as f64), dt),
+                "slow pedal at step {k}"
+            );
+        }
+        // A panic stop: 200 mm/s. Not within the free travel, then at once.
+        let mut ba = BrakeAssist::default();
+        let mut on_at = None;
+        for k in 0..15 {
+            let x = 2.0 * k as f64;
+            if ba.step(&p, Some(x), dt) && on_at.is_none() {
+                on_at = Some(x);
+            }
+        }
+        let on_at = on_at.expect("assist");
+        assert!(
+            on_at > p.brake_assist_min_travel_mm && on_at <= 10.0,
+            "{on_at}"
+        );
+        // Held (and rippling by 2 mm under ABS): on. Eased off by 5 mm from the deepest: off.
+        assert!(
+            ba.step(&p, Some(28.0), dt)
+                && ba.step(&p, Some(27.0), dt)
+                && ba.step(&p, Some(29.0), dt)
+        );
+        assert!(ba.step(&p, Some(26.5), dt), "2.5 mm below the deepest 29");
+        assert!(!ba.step(&p, Some(23.9), dt), "5.1 mm below the deepest");
+        assert!(
+            !ba.step(&p, Some(24.0), dt),
+            "and not again without a new fast stroke"
+        );
+        // A pedal sensor lost ends it.
+        let mut ba = BrakeAssist::default();
+        ba.step(&p, Some(0.0), dt);
+        assert!(ba.step(&p, Some(10.0), dt), "1000 mm/s past 8 mm");
+        assert!(!ba.step(&p, None, dt));
+        assert!(!ba.active());
+        // Fast but within the free travel (below 8 mm): no.
+        let mut ba = BrakeAssist::default();
+        ba.step(&p, Some(0.0), dt);
+        assert!(!ba.step(&p, Some(7.5), dt));
+    }
+
+    #[test]
+    fn a_handover_blends_the_split_in_use_into_the_new_one() {
+        let p = VcuParams::default();
+        // Regeneration: 3 kN motors, 1 kN front hydraulics. The new split: 7 kN front, 3 kN rear.
+        let from = Distribution {
+            front_motor_n: 2000.0,
+            rear_motor_n: 1000.0,
+            front_hydraulic_n: 1000.0,
+            rear_hydraulic_n: 0.0,
+        };
+        let to = Distribution {
+            front_hydraulic_n: 7000.0,
+            rear_hydraulic_n: 3000.0,
+            ..Distribution::default()
+        };
+        let mut h = Handover::start(&from).expect("motors were braking");
+        let dt = 0.01;
+        let first = h.step(&p, &to, 1e6, 1e6, dt);
+        // 1/15 of the way: the shares of the old split (0.5, 0.25, 0.25, 0) of the new total.
+        let k = dt / p.handover_s;
+        assert!(
+            (first.front_motor_n - 5000.0 * (1.0 - k)).abs() < 1e-9,
+            "{first:?}"
+        );
+        assert!((first.rear_motor_n - 2500.0 * (1.0 - k)).abs() < 1e-9);
+        assert!((first.front_hydraulic_n - (2500.0 * (1.0 - k) + 7000.0 * k)).abs() < 1e-9);
+        assert!(
+            (first.total_n() - to.total_n()).abs() < 1e-9,
+            "the total follows the demand"
+        );
+        assert!(!h.done(&p));
+        // Motors that can give less now: their shortfall goes to their axle's hydraulics.
+        let mut h2 = Handover::start(&from).expect("motors");
+        let limited = h2.step(&p, &to, 1000.0, 0.0, dt);
+        assert_eq!((limited.front_motor_n, limited.rear_motor_n), (1000.0, 0.0));
+        assert!((limited.total_n() - to.total_n()).abs() < 1e-9);
+        // After handover_s the new split alone.
+        let mut last = first;
+        for _ in 0..20 {
+            last = h.step(&p, &to, 1e6, 1e6, dt);
+        }
+        assert!(h.done(&p));
+        assert_eq!(last, to);
+        // No handover from a split without motors, or without force.
+        assert!(Handover::start(&to).is_none());
+        assert!(Handover::start(&Distribution::default()).is_none());
     }
 }
