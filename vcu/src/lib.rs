@@ -126,6 +126,8 @@ pub struct Strategy {
     params: strategy::VcuParams,
     mode: strategy::Mode,
     regen_scale: f64,
+    /// Time since ABS last acted, s.
+    abs_quiet_s: f64,
     assist: strategy::BrakeAssist,
     handover: Option<strategy::Handover>,
     decoupled: bool,
@@ -142,6 +144,7 @@ impl Strategy {
             params,
             mode: strategy::Mode::Conventional(strategy::ConventionalReason::Released),
             regen_scale: 1.0,
+            abs_quiet_s: 0.0,
             assist: strategy::BrakeAssist::default(),
             handover: None,
             decoupled: false,
@@ -224,11 +227,19 @@ impl Strategy {
             };
             self.mode = mode;
         }
-        // Regeneration is withdrawn gradually once ABS acts, and allowed again after a release.
+        // Regeneration is withdrawn once ABS acts; it is allowed again after a release, or
+        // ramped back in once ABS has been quiet for `regen_resume_s` (a wheel that slipped
+        // once, on a patch or a jolt, does not cost the rest of the stop's recovery).
         if abs_active {
+            self.abs_quiet_s = 0.0;
             self.regen_scale = (self.regen_scale - dt / p.regen_withdraw_s.max(1e-3)).max(0.0);
         } else if z <= p.z_release && !mode_inputs.brake_switch {
             self.regen_scale = 1.0;
+        } else {
+            self.abs_quiet_s += dt;
+            if self.abs_quiet_s >= p.regen_resume_s {
+                self.regen_scale = (self.regen_scale + dt / p.handover_s.max(1e-3)).min(1.0);
+            }
         }
         // Regenerative force the motors can give at the tyres now.
         let (front_max, rear_max) = match i.regen {
@@ -629,4 +640,111 @@ fn in_dbc_range(message: &MessageInfo, signal: &str, x: f64) -> f64 {
         .signal(signal)
         .unwrap_or_else(|| panic!("{} has no signal {signal} in the DBC", message.name));
     x.clamp(s.min, s.max)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use dbc::vehicle::{bcu_status, hcu_status};
+
+    /// A car at 60 km/h, battery at 0.7 accepting charge, the pedal at `travel_mm`.
+    fn inputs(travel_mm: f64, abs: bool) -> Inputs {
+        Inputs {
+            pedal: Some(SnsPedal {
+                pedal_travel_mm: travel_mm,
+                brake_switch: if travel_mm > 0.2 {
+                    dbc::vehicle::sns_pedal::BrakeSwitch::Pressed
+                } else {
+                    dbc::vehicle::sns_pedal::BrakeSwitch::Released
+                },
+            }),
+            speed: Some(SnsSpeed {
+                vehicle_speed_kmh: 60.0,
+                long_accel_mps2: -3.0,
+            }),
+            battery: Some(BcuStatus {
+                soc_pct: 70.0,
+                charge_allowed: bcu_status::ChargeAllowed::Allowed,
+                ..BcuStatus::default()
+            }),
+            transmission: Some(TcuStatus {
+                cvt_ratio_act: 1.5,
+                ..TcuStatus::default()
+            }),
+            hcu: Some(HcuStatus {
+                abs_active: if abs {
+                    hcu_status::AbsActive::Active
+                } else {
+                    hcu_status::AbsActive::Inactive
+                },
+                ..HcuStatus::default()
+            }),
+            pressures: Some(HcuWheelPressure::default()),
+            wheel_speeds: Some(HcuWheelSpeed::default()),
+            mcu: Some(McuStatus::default()),
+            regen: Some(McuRegenAvail {
+                front_regen_trq_max_nm: 100.0,
+                rear_regen_trq_max_nm: 100.0,
+                ..McuRegenAvail::default()
+            }),
+        }
+    }
+
+    #[test]
+    fn regeneration_goes_within_a_period_of_abs_and_comes_back_after_a_quiet_half_second() {
+        let mut s = Strategy::new(strategy::VcuParams::default());
+        let dt = 0.01;
+        // Slow application to 20 mm (z ≈ 0.26): regenerative, the motors brake.
+        for k in 0..=80 {
+            s.step(&inputs(0.25 * k as f64, false), dt);
+        }
+        let before = s.last().expect("decided");
+        assert_eq!(before.mode, strategy::Mode::Regenerative);
+        assert!(before.forces.rear_motor_n > 1000.0, "{before:?}");
+        // ABS acts: within one VCU period the motors' share is gone, never more than in use.
+        s.step(&inputs(20.0, true), dt);
+        let d = s.last().expect("decided");
+        assert_eq!(d.regen_scale, 0.0);
+        assert_eq!(d.forces.front_motor_n + d.forces.rear_motor_n, 0.0, "{d:?}");
+        // ABS quiet for 0.49 s: still none; then it ramps back over handover_s.
+        for _ in 0..49 {
+            s.step(&inputs(20.0, false), dt);
+        }
+        assert_eq!(s.last().expect("decided").regen_scale, 0.0);
+        for _ in 0..5 {
+            s.step(&inputs(20.0, false), dt);
+        }
+        let back = s.last().expect("decided").regen_scale;
+        assert!(back > 0.0 && back < 1.0, "ramping back: {back}");
+        for _ in 0..20 {
+            s.step(&inputs(20.0, false), dt);
+        }
+        let d = s.last().expect("decided");
+        assert_eq!(d.regen_scale, 1.0);
+        assert!(d.forces.rear_motor_n > 1000.0, "{d:?}");
+        // ABS again, briefly: quiet resets.
+        s.step(&inputs(20.0, true), dt);
+        s.step(&inputs(20.0, false), dt);
+        assert_eq!(s.last().expect("decided").regen_scale, 0.0);
+    }
+
+    #[test]
+    fn a_panic_stop_asks_for_full_braking_and_leaves_regeneration() {
+        let mut s = Strategy::new(strategy::VcuParams::default());
+        let dt = 0.01;
+        s.step(&inputs(0.0, false), dt);
+        let mut assisted_at = None;
+        for k in 1..=15 {
+            let out = s.step(&inputs(2.0 * k as f64, false), dt);
+            if s.last().expect("decided").assisted && assisted_at.is_none() {
+                assisted_at = Some(k);
+                assert_eq!(out.brake.brake_strength_req, 1.0);
+                assert_eq!(
+                    s.last().expect("decided").mode,
+                    strategy::Mode::Conventional(strategy::ConventionalReason::Emergency)
+                );
+            }
+        }
+        assert!(assisted_at.is_some_and(|k| k <= 5), "{assisted_at:?}");
+    }
 }

@@ -63,6 +63,12 @@ pub struct VcuParams {
     /// motor alone held both front wheels at slip 0.6-0.7 for 0.4 s on μ 0.1 with the
     /// demand stepped to 0.4, `plant/tests/emergency.rs`).
     pub regen_withdraw_s: f64,
+    /// Once ABS has not acted for this long, regeneration comes back (over `handover_s`),
+    /// s. Proposed (0.5 s: ABS cycles every 0.1-0.3 s while it holds a wheel, so a pause
+    /// this long means the wheels grip again; in real time a 12 ms stall of the HCU once
+    /// let the calipers see the master cylinder, ABS caught the jolt at 2.6 s and the
+    /// stop recovered 22 % instead of 43 %).
+    pub regen_resume_s: f64,
     /// Handover: when braking leaves the regenerative mode with the pedal held (emergency,
     /// full battery, low speed, an input lost), the motors' share is handed to the
     /// hydraulics over this time, s ([`Handover`]). Proposed (0.15 s: the pressure loop
@@ -78,6 +84,11 @@ pub struct VcuParams {
     /// Brake assist acts only past this travel, mm. Proposed (8 mm: past the free
     /// travel and the brake-light switch, where the pedal map gives z 0.02).
     pub brake_assist_min_travel_mm: f64,
+    /// Brake assist starts only this soon after the pedal left its rest, s. Proposed
+    /// (0.3 s: a panic stop is fast from its first millimetres, within 0.1 s here; a
+    /// pedal that sinks later, as when the mode valves return the calipers to the
+    /// master cylinder, is not the driver).
+    pub brake_assist_window_s: f64,
     /// Brake assist ends when the pedal comes back this far from its deepest travel
     /// since it began, mm. Proposed (5 mm: the driver easing off, not the pedal's own
     /// ripple under ABS).
@@ -131,9 +142,11 @@ impl Default for VcuParams {
             cvt_ratio_range: (0.45, 2.5),
             cvt_motor_speed_rpm: 3770.0,
             regen_withdraw_s: 0.01,
+            regen_resume_s: 0.5,
             handover_s: 0.15,
             brake_assist_rate_mm_per_s: 150.0,
             brake_assist_min_travel_mm: 8.0,
+            brake_assist_window_s: 0.3,
             brake_assist_release_mm: 5.0,
             rolling_resistance: 0.012,
             drag_area_m2: 0.825,
@@ -188,9 +201,11 @@ runtime::section! {
         front_final_drive_efficiency => front_final_drive_efficiency: "1", "proposed (0.97)", Range::FRACTION;
         cvt_motor_speed_rpm => cvt_motor_speed_rpm: "r/min", "proposed (3770), eq. 33", Range::POSITIVE;
         regen_withdraw_s => regen_withdraw_s: "s", "proposed (0.01, one VCU period)", Range::between(0.0, 5.0);
+        regen_resume_s => regen_resume_s: "s", "proposed (0.5)", Range::between(0.0, 60.0);
         handover_s => handover_s: "s", "proposed (0.15)", Range::between(0.0, 2.0);
         brake_assist_rate_mm_per_s => brake_assist_rate_mm_per_s: "mm/s", "proposed (150)", Range::POSITIVE;
         brake_assist_min_travel_mm => brake_assist_min_travel_mm: "mm", "proposed (8)", Range::NON_NEGATIVE;
+        brake_assist_window_s => brake_assist_window_s: "s", "proposed (0.3)", Range::NON_NEGATIVE;
         brake_assist_release_mm => brake_assist_release_mm: "mm", "proposed (5)", Range::POSITIVE;
         rolling_resistance => rolling_resistance: "1", "proposed (0.012)", Range::between(0.0, 0.1);
         drag_area_m2 => drag_area_m2: "m²", "proposed (0.825)", Range::NON_NEGATIVE;
@@ -406,12 +421,15 @@ impl Distribution {
 /// Drivers in an emergency press the pedal fast but, at first, not far enough; the
 /// pedal's travel (and so z) lags their intent by the simulator's fill, 0.1-0.2 s.
 /// A pedal moving faster than `brake_assist_rate_mm_per_s` past
-/// `brake_assist_min_travel_mm` asks for full braking (z 1: the emergency mode, the
+/// `brake_assist_min_travel_mm`, within `brake_assist_window_s` of leaving its rest,
+/// asks for full braking (z 1: the emergency mode, the
 /// hydraulics at once, ABS holding each wheel at the road's limit) until the driver
 /// eases off by `brake_assist_release_mm` or releases the pedal.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct BrakeAssist {
     last_mm: Option<f64>,
+    /// Time since the pedal left its rest, s.
+    pressed_s: f64,
     /// Deepest travel since assist began, mm; `None` while not assisting.
     deepest_mm: Option<f64>,
 }
@@ -434,12 +452,18 @@ impl BrakeAssist {
             _ => 0.0,
         };
         self.last_mm = Some(x);
+        // The pedal at rest: the brake-light switch's 0.2 mm (plant), with a margin.
+        self.pressed_s = if x > 0.5 { self.pressed_s + dt } else { 0.0 };
+        let early = self.pressed_s <= p.brake_assist_window_s;
         self.deepest_mm = match self.deepest_mm {
             Some(d) if x > d - p.brake_assist_release_mm && x > p.brake_assist_min_travel_mm => {
                 Some(d.max(x))
             }
             Some(_) => None,
-            None if rate > p.brake_assist_rate_mm_per_s && x > p.brake_assist_min_travel_mm => {
+            None if early
+                && rate > p.brake_assist_rate_mm_per_s
+                && x > p.brake_assist_min_travel_mm =>
+            {
                 Some(x)
             }
             None => None,
@@ -827,6 +851,17 @@ mod tests {
         let mut ba = BrakeAssist::default();
         ba.step(&p, Some(0.0), dt);
         assert!(!ba.step(&p, Some(7.5), dt));
+        // A pedal held at 18 mm for a second that then sinks fast (the mode valves back on
+        // the master cylinder): not the driver.
+        let mut ba = BrakeAssist::default();
+        for _ in 0..100 {
+            ba.step(&p, Some(18.0), dt);
+        }
+        assert!(
+            !ba.step(&p, Some(24.0), dt),
+            "600 mm/s, 1 s into the application"
+        );
+        assert!(!ba.step(&p, Some(30.0), dt));
     }
 
     #[test]
