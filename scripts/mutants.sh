@@ -10,7 +10,8 @@
 #
 # Output in target/mutants/ (cargo mutants' mutants.out). Exit 0 when nothing but the
 # listed equivalents was missed, 1 otherwise (the unlisted ones printed), 2 bad usage.
-# Installs cargo-mutants (crates.io) when it is not there.
+# Installs cargo-mutants (crates.io) when it is not there. EHB_MUTANTS_JOBS=N runs N
+# mutants at once (cargo mutants -j).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 die() { echo "mutants.sh: $*" >&2; exit 2; }
@@ -43,7 +44,7 @@ if [ -n "$DIFF_BASE" ]; then
 fi
 start=$(date +%s)
 set +e
-cargo mutants --no-shuffle --test-workspace=false "${ARGS[@]}" -o "$OUT" > "$OUT/log.txt" 2>&1
+cargo mutants --no-shuffle --test-workspace=false ${EHB_MUTANTS_JOBS:+-j "$EHB_MUTANTS_JOBS"} "${ARGS[@]}" -o "$OUT" > "$OUT/log.txt" 2>&1
 rc=$?
 set -e
 secs=$(( $(date +%s) - start ))

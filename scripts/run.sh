@@ -125,6 +125,9 @@ if [ "$RT" = auto ]; then
   [ "$CLOCK" = realtime ] && command -v chrt >/dev/null && chrt -f 51 true 2>/dev/null && RT=1
   [ $RT -eq 1 ] && echo "run.sh: real time on SCHED_FIFO (--no-rt for the ordinary scheduler)" >&2
 fi
+# The plant above the ECUs: every ECU waits for its sensor frames (with the ECUs above
+# it, UML's one CPU held the plant back until the HCU timed out its pressure sensors,
+# 4 of 6 runs).
 [ "$RT" = 1 ] && { PRIO_PLANT=(--rt-priority 51); PRIO_ECU=(--rt-priority 50); }
 "$BIN/plant" --scenario "$SCENARIO" --out "$OUT" --expect "$EXPECT" --clock "$CLOCK" "${PRIO_PLANT[@]}" > "$OUT/plant.stdout" 2> "$OUT/plant.stderr" &
 PLANT=$!
@@ -204,6 +207,7 @@ for n in plant "${ECUS[@]:-}"; do
   case $n in
     vcu) fb=$(before_end "$f" | grep 'braking mode' | tail -n +2 | grep -c 'to=Conventional(InputInvalid)') ;;
     hcu) fb=$(before_end "$f" | grep -c 'mode change.*to=Fault') ;;
+    plant) fb=$(count "$f" 'hardware fail-safe applies') ;;
     *) fb=0 ;;
   esac
   o=$(count "$f" 'cyclic task overran')
