@@ -22,6 +22,9 @@ struct Stop {
     locked_s: f64,
     /// Mean deceleration while ABS acted above 10 km/h, over μ g (None: ABS never acted).
     abs_decel: Option<f64>,
+    /// The largest wheel slip from 30 ms before ABS first acted to the plant's next 10 ms
+    /// sample (None: it never did).
+    slip_at_onset: Option<f64>,
 }
 
 /// The calipers' fill delay on the §3.6 bench (0.100 s to 0.25 MPa, README) plus half the
@@ -80,10 +83,23 @@ fn stop(v0_kmh: f64, mu: f64, z: f64) -> Stop {
             }
         }
     }
+    let onset = o
+        .ecu
+        .iter()
+        .find(|e| e.abs.iter().any(|&a| a))
+        .map(|e| e.t_s);
+    let slip_at_onset = onset.map(|t| {
+        trace
+            .iter()
+            .filter(|x| x.t_s > t - 0.03 && x.t_s <= t + 0.01 + 1e-9)
+            .flat_map(|x| x.slip)
+            .fold(0.0, f64::max)
+    });
     Stop {
         v0_kmh,
         mu,
         z,
+        slip_at_onset,
         ratio: after / limit,
         ratio_after_fill: (after - v * FILL_S) / limit,
         locked_s,
@@ -182,6 +198,17 @@ fn emergency_stops_use_the_road() {
                 "{what}: {:.3} × the limit after the fill delay (goal {goal})",
                 s.ratio_after_fill
             ));
+        }
+        // No ABS while every wheel's slip is below λ1/2 (a pressure step alone starts
+        // nothing). 0.9: the HCU measures slip against its reference speed from sensors of
+        // 0.02 rad/s and 0.01 km/h, the plant's is the true one, 10 ms apart.
+        let lambda_half = hcu::abs::AbsParams::default().slip_predict;
+        if let Some(slip) = s.slip_at_onset {
+            if slip < 0.9 * lambda_half {
+                bad.push(format!(
+                    "{what}: ABS started with every wheel's slip at or below {slip:.3}"
+                ));
+            }
         }
         if s.locked_s > 0.1 {
             bad.push(format!("{what}: a wheel locked {:.2} s", s.locked_s));
