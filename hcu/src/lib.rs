@@ -168,28 +168,23 @@ impl HcuParams {
     /// takes the geometry's wheel radius. Errors name the file, the line and the
     /// field.
     pub fn from_scenario(text: &str, file: &str) -> Result<HcuParams, runtime::params::ParamError> {
-        let mut p = HcuParams::default();
-        if let Some(r) = runtime::params::scenario_number(text, "wheel", "radius_m") {
-            if r > 0.0 {
-                p.geometry.wheel_radius_m = r;
-            }
-        }
-        if let Some(m) = runtime::params::scenario_number(text, "body", "mass_kg") {
-            if m > 0.0 {
-                p.abs.vehicle_mass_kg = m;
-            }
-        }
-        runtime::params::apply_scenario_section(text, file, "hcu", &mut p)?;
-        p.abs.wheel_radius_m = p.geometry.wheel_radius_m;
-        if p.abs.slip_dump > p.abs.slip_max {
-            return Err(runtime::params::ParamError {
-                file: file.to_string(),
-                line: 0,
-                field: "params.hcu".into(),
-                reason: "slip_dump (λ1) must not be above slip_max (λmax)".into(),
-            });
-        }
-        Ok(p)
+        runtime::params::scenario_calibration(
+            text,
+            file,
+            "hcu",
+            HcuParams::default(),
+            &[
+                ("wheel", "radius_m", "wheel_radius_m"),
+                ("body", "mass_kg", "vehicle_mass_kg"),
+            ],
+            |p| {
+                p.abs.wheel_radius_m = p.geometry.wheel_radius_m;
+                if p.abs.slip_dump > p.abs.slip_max {
+                    return Err("slip_dump (λ1) must not be above slip_max (λmax)".into());
+                }
+                Ok(())
+            },
+        )
     }
 }
 

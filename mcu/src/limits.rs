@@ -61,17 +61,12 @@ impl McuParams {
     /// The MCU's calibration from a scenario file's `[params.mcu]`. Errors name
     /// the file, the line and the field.
     pub fn from_scenario(text: &str, file: &str) -> Result<McuParams, runtime::params::ParamError> {
-        let mut p = McuParams::default();
-        runtime::params::apply_scenario_section(text, file, "mcu", &mut p)?;
-        if p.fade_end_kmh > p.fade_start_kmh {
-            return Err(runtime::params::ParamError {
-                file: file.to_string(),
-                line: 0,
-                field: "params.mcu".into(),
-                reason: "fade_end_kmh must not be above fade_start_kmh".into(),
-            });
-        }
-        Ok(p)
+        runtime::params::scenario_calibration(text, file, "mcu", McuParams::default(), &[], |p| {
+            if p.fade_end_kmh > p.fade_start_kmh {
+                return Err("fade_end_kmh must not be above fade_start_kmh".into());
+            }
+            Ok(())
+        })
     }
 }
 

@@ -425,6 +425,34 @@ pub fn apply_scenario_section(
     apply_table(&only, text, file, "params.", &mut [(name, section)])
 }
 
+/// An ECU's calibration from a scenario text: `p` (its defaults), then each
+/// `(section, field, key)` of `follow` that the file sets for the car
+/// (`params.section.field`, e.g. the body's mass) into the calibration's `key`,
+/// then `[params.NAME]`, then `finish` (cross-field checks, derived fields), whose
+/// error is reported against `params.NAME`.
+pub fn scenario_calibration<P: Section>(
+    text: &str,
+    file: &str,
+    name: &str,
+    mut p: P,
+    follow: &[(&str, &str, &str)],
+    finish: impl FnOnce(&mut P) -> Result<(), String>,
+) -> Result<P, ParamError> {
+    for (section, field, key) in follow {
+        if let Some(v) = scenario_number(text, section, field).filter(|v| *v > 0.0) {
+            p.set(key, v);
+        }
+    }
+    apply_scenario_section(text, file, name, &mut p)?;
+    finish(&mut p).map_err(|reason| ParamError {
+        file: file.to_string(),
+        line: 0,
+        field: format!("params.{name}"),
+        reason,
+    })?;
+    Ok(p)
+}
+
 /// A number under `params.SECTION.FIELD` of a scenario text, if present and a
 /// number (not range-checked: the section that owns it checks it).
 pub fn scenario_number(text: &str, section: &str, field: &str) -> Option<f64> {

@@ -223,20 +223,14 @@ impl VcuParams {
     /// force with it), then `[params.vcu]`. Errors name the file, the line and
     /// the field.
     pub fn from_scenario(text: &str, file: &str) -> Result<VcuParams, runtime::params::ParamError> {
-        let mut p = VcuParams::default();
-        if let Some(m) = runtime::params::scenario_number(text, "body", "mass_kg") {
-            if m > 0.0 {
-                p.mass_kg = m;
-            }
-        }
-        runtime::params::apply_scenario_section(text, file, "vcu", &mut p)?;
-        p.check().map_err(|reason| runtime::params::ParamError {
-            file: file.to_string(),
-            line: 0,
-            field: "params.vcu".into(),
-            reason,
-        })?;
-        Ok(p)
+        runtime::params::scenario_calibration(
+            text,
+            file,
+            "vcu",
+            VcuParams::default(),
+            &[("body", "mass_kg", "mass_kg")],
+            |p| p.check(),
+        )
     }
 
     /// Checks across fields.
