@@ -56,11 +56,10 @@ if [ $rc -ne 0 ] && [ $rc -ne 2 ] && [ $rc -ne 3 ]; then
   exit 1
 fi
 count() { [ -f "$R/$1.txt" ] && grep -c . "$R/$1.txt" || echo 0; }
-# A mutant as cargo mutants names it, without its line and column.
-name() { sed -E 's/^([^:]+):[0-9]+:[0-9]+: /\1: /'; }
-listed=$(grep -v '^\s*#' mutants/equivalent.txt | sed -E 's/\s*#.*$//' | grep -v '^\s*$' || true)
-unlisted=$( { cat "$R/missed.txt" "$R/timeout.txt" 2>/dev/null || true; } | name | sort -u | grep -vxF -f <(printf '%s\n' "$listed") || true)
-missed=$(count missed); equivalent=$(( missed - $(printf '%s' "$unlisted" | grep -c . || true) ))
+# The listed equivalents, as cargo mutants names them (FILE:LINE:COL: MUTATION).
+listed=$(grep -v '^\s*#' mutants/equivalent.txt | sed -E 's/\s+#.*$//' | grep -v '^\s*$' || true)
+unlisted=$( { cat "$R/missed.txt" "$R/timeout.txt" 2>/dev/null || true; } | grep -vxF -f <(printf '%s\n' "$listed") || true)
+missed=$(count missed); equivalent=$(( missed + $(count timeout) - $(printf '%s' "$unlisted" | grep -c . || true) ))
 echo "mutants.sh: $(count caught) caught, $missed missed ($equivalent listed as equivalent), $(count timeout) timed out, $(count unviable) unviable, in ${secs} s (${#FILES[@]} files${DIFF_BASE:+, changed since $DIFF_BASE})"
 if [ -n "$unlisted" ]; then
   echo "mutants.sh: not caught and not listed in mutants/equivalent.txt:"

@@ -554,4 +554,351 @@ mod tests {
         }
         assert!(held, "a slipping wheel decelerating past −a is held");
     }
+
+    // The state machine at its thresholds, with numbers that are exact in binary: R 0.5 m,
+    // v 8 m/s, steps of 1/128 s, no acceleration filter. Slip s is ω = 16 (1 − s); an
+    // acceleration a is Δω = a / 64 between two samples.
+    const DT: f64 = 1.0 / 128.0;
+    const V: f64 = 8.0;
+
+    fn exact() -> AbsParams {
+        AbsParams {
+            wheel_radius_m: 0.5,
+            accel_filter_s: 0.0,
+            decel_threshold_mps2: 8.0,
+            accel_threshold_mps2: 2.0,
+            boost_threshold_mps2: 16.0,
+            slip_dump: 0.25,
+            slip_predict: 0.125,
+            slip_max: 0.375,
+            hold_max_s: 8.0 * DT,
+            slip_recheck_s: 2.0 * DT,
+            step_period_s: 2.0 * DT,
+            step_mpa: 0.125,
+            boost_step_mpa: 0.5,
+            reapply_fraction: 0.75,
+            exit_speed_kmh: 10.0,
+            ..AbsParams::default()
+        }
+    }
+
+    fn omega(slip: f64) -> f64 {
+        16.0 * (1.0 - slip)
+    }
+
+    fn at(phase: Phase) -> WheelAbs {
+        WheelAbs {
+            phase,
+            ..WheelAbs::default()
+        }
+    }
+
+    /// One step at slip `slip` with acceleration `a`, pressure 4 MPa, target 10 MPa.
+    fn go(w: &mut WheelAbs, p: &AbsParams, slip: f64, a: f64) -> Action {
+        let o = omega(slip);
+        w.last_omega = Some(o - a / 64.0);
+        w.step(p, o, DT, V, 4.0, 10.0, true, DT)
+    }
+
+    #[test]
+    fn off_starts_on_slip_past_lambda1_or_on_minus_a_past_the_prediction() {
+        let p = exact();
+        assert_eq!(
+            go(&mut at(Phase::Off), &p, 0.25, 0.0),
+            Action::Normal,
+            "at λ1 exactly"
+        );
+        assert_eq!(go(&mut at(Phase::Off), &p, 0.375, 0.0), Action::Dump);
+        assert_eq!(
+            go(&mut at(Phase::Off), &p, 0.2, -8.0),
+            Action::Normal,
+            "at −a exactly"
+        );
+        assert_eq!(go(&mut at(Phase::Off), &p, 0.2, -16.0), Action::Hold);
+        assert_eq!(
+            go(&mut at(Phase::Off), &p, 0.125, -16.0),
+            Action::Normal,
+            "at λ1/2 exactly"
+        );
+        assert_eq!(
+            go(&mut at(Phase::Off), &p, 0.2, 0.0),
+            Action::Normal,
+            "slip alone, below λ1"
+        );
+        assert_eq!(
+            go(&mut at(Phase::Off), &p, 0.0, -16.0),
+            Action::Normal,
+            "−a alone"
+        );
+    }
+
+    #[test]
+    fn hold_after_minus_a_dumps_past_lambda1_and_builds_after_hold_max() {
+        let p = exact();
+        assert_eq!(go(&mut at(Phase::HoldDecel), &p, 0.25, 0.0), Action::Hold);
+        assert_eq!(go(&mut at(Phase::HoldDecel), &p, 0.375, 0.0), Action::Dump);
+        // hold_max is 8 steps: the 8th holds, the 9th builds.
+        let mut w = at(Phase::HoldDecel);
+        for k in 1..=8 {
+            assert_eq!(go(&mut w, &p, 0.1, 0.0), Action::Hold, "step {k}");
+        }
+        assert!(matches!(go(&mut w, &p, 0.1, 0.0), Action::Track(_)));
+        assert_eq!(w.phase(), Phase::StepBuild);
+    }
+
+    #[test]
+    fn a_dump_lasts_while_the_wheel_decelerates_past_minus_a() {
+        let p = exact();
+        assert_eq!(
+            go(&mut at(Phase::Dump), &p, 0.3, -8.0),
+            Action::Dump,
+            "at −a exactly"
+        );
+        assert_eq!(go(&mut at(Phase::Dump), &p, 0.3, -16.0), Action::Dump);
+        let mut w = at(Phase::Dump);
+        assert_eq!(go(&mut w, &p, 0.3, -4.0), Action::Hold);
+        assert_eq!(w.phase(), Phase::HoldRecover);
+    }
+
+    #[test]
+    fn the_lock_up_pressure_is_remembered_through_the_cycle_and_forgotten_at_the_end() {
+        let p = exact();
+        let mut w = at(Phase::Off);
+        assert_eq!(go(&mut w, &p, 0.375, 0.0), Action::Dump, "locks at 4 MPa");
+        assert_eq!(go(&mut w, &p, 0.3, -4.0), Action::Hold, "recovering");
+        assert_eq!(go(&mut w, &p, 0.2, 4.0), Action::Hold, "past +a");
+        // Below +a again: re-applied at once to 0.75 of 4 MPa, above the 1 MPa it has.
+        let o = omega(0.1);
+        w.last_omega = Some(o);
+        assert_eq!(
+            w.step(&p, o, DT, V, 1.0, 10.0, true, DT),
+            Action::Track(3.0)
+        );
+        // Released: the next cycle starts without a memory.
+        w.step(&p, o, DT, V, 1.0, 10.0, false, DT);
+        assert!(!w.active());
+        assert_eq!(w.lock_mpa, 0.0);
+    }
+
+    #[test]
+    fn recovering_the_wheel_is_held_dumped_again_boosted_or_rebuilt_by_the_thresholds() {
+        let p = exact();
+        // +a: exactly +a is not reached; above it, and then below it, rebuilds.
+        let mut w = at(Phase::HoldRecover);
+        assert_eq!(go(&mut w, &p, 0.1, 2.0), Action::Hold);
+        assert_eq!(go(&mut w, &p, 0.1, 0.0), Action::Hold, "+a never reached");
+        let mut w = at(Phase::HoldRecover);
+        assert_eq!(go(&mut w, &p, 0.1, 4.0), Action::Hold);
+        assert_eq!(
+            go(&mut w, &p, 0.1, 2.0),
+            Action::Hold,
+            "at +a exactly: not below it"
+        );
+        assert!(matches!(go(&mut w, &p, 0.1, 0.0), Action::Track(_)));
+        // +A: exactly +A holds, above it boosts from the pressure it has.
+        assert_eq!(go(&mut at(Phase::HoldRecover), &p, 0.1, 16.0), Action::Hold);
+        let mut w = at(Phase::HoldRecover);
+        assert_eq!(go(&mut w, &p, 0.1, 32.0), Action::Track(4.0));
+        assert_eq!(w.phase(), Phase::Boost);
+        // Still past λ1 without reaching +a: dumps after slip_recheck (2 steps), on the 3rd.
+        let mut w = at(Phase::HoldRecover);
+        assert_eq!(go(&mut w, &p, 0.375, 0.0), Action::Hold);
+        assert_eq!(go(&mut w, &p, 0.375, 0.0), Action::Hold);
+        assert_eq!(go(&mut w, &p, 0.375, 0.0), Action::Dump);
+        // At λ1 exactly, the recheck never runs.
+        let mut w = at(Phase::HoldRecover);
+        for _ in 0..6 {
+            assert_eq!(go(&mut w, &p, 0.25, 0.0), Action::Hold);
+        }
+        // Once +a was reached the recheck does not count.
+        let mut w = at(Phase::HoldRecover);
+        for _ in 0..10 {
+            assert_eq!(go(&mut w, &p, 0.375, 4.0), Action::Hold);
+        }
+        // −a past λ1 dumps at once; not at −a exactly, not at λ1 exactly, not below λ1.
+        assert_eq!(
+            go(&mut at(Phase::HoldRecover), &p, 0.375, -16.0),
+            Action::Dump
+        );
+        assert_eq!(
+            go(&mut at(Phase::HoldRecover), &p, 0.375, -8.0),
+            Action::Hold
+        );
+        assert_eq!(
+            go(&mut at(Phase::HoldRecover), &p, 0.25, -16.0),
+            Action::Hold
+        );
+        assert_eq!(
+            go(&mut at(Phase::HoldRecover), &p, 0.1, -16.0),
+            Action::Hold
+        );
+        // Below λ1 for hold_max (8 steps) without reaching +a: builds on the 9th; at λ1
+        // exactly it holds on.
+        let mut w = at(Phase::HoldRecover);
+        for k in 1..=8 {
+            assert_eq!(go(&mut w, &p, 0.1, 0.0), Action::Hold, "step {k}");
+        }
+        assert!(matches!(go(&mut w, &p, 0.1, 0.0), Action::Track(_)));
+        let mut w = at(Phase::HoldRecover);
+        for _ in 0..12 {
+            assert_eq!(go(&mut w, &p, 0.25, 0.0), Action::Hold);
+        }
+    }
+
+    #[test]
+    fn boost_builds_fast_while_the_wheel_accelerates_past_plus_a_big() {
+        let p = exact();
+        let mut w = WheelAbs {
+            phase: Phase::Boost,
+            step_target_mpa: 4.0,
+            ..WheelAbs::default()
+        };
+        assert_eq!(go(&mut w, &p, 0.1, 32.0), Action::Track(4.0));
+        assert_eq!(
+            go(&mut w, &p, 0.1, 16.0),
+            Action::Track(4.5),
+            "at +A exactly: on, a step per 2"
+        );
+        assert_eq!(go(&mut w, &p, 0.1, 32.0), Action::Track(4.5));
+        assert_eq!(go(&mut w, &p, 0.1, 32.0), Action::Track(5.0));
+        assert_eq!(go(&mut w, &p, 0.1, 4.0), Action::Hold);
+        assert_eq!(w.phase(), Phase::HoldRecover);
+        assert!(w.reached_accel);
+        // Never past the driver's target.
+        let mut w = WheelAbs {
+            phase: Phase::Boost,
+            step_target_mpa: 9.75,
+            ..WheelAbs::default()
+        };
+        go(&mut w, &p, 0.1, 32.0);
+        assert_eq!(go(&mut w, &p, 0.1, 32.0), Action::Track(10.0));
+    }
+
+    #[test]
+    fn the_stepped_build_climbs_a_step_per_period_and_dumps_by_its_rules() {
+        let p = exact();
+        let build = || WheelAbs {
+            phase: Phase::StepBuild,
+            step_target_mpa: 2.0,
+            ..WheelAbs::default()
+        };
+        let mut w = build();
+        assert_eq!(go(&mut w, &p, 0.1, 0.0), Action::Track(2.0));
+        assert_eq!(go(&mut w, &p, 0.1, 0.0), Action::Track(2.125));
+        assert_eq!(go(&mut w, &p, 0.1, 0.0), Action::Track(2.125));
+        assert_eq!(go(&mut w, &p, 0.1, 0.0), Action::Track(2.25));
+        // λmax: exactly λmax builds on, past it dumps.
+        assert!(matches!(go(&mut build(), &p, 0.375, 0.0), Action::Track(_)));
+        assert_eq!(go(&mut build(), &p, 0.5, 0.0), Action::Dump);
+        // −a on a wheel past λ1/2: holds (the variant); past λ1 dumps; at −a exactly, at
+        // λ1/2 exactly, or with no deceleration, it builds on.
+        let mut w = build();
+        assert_eq!(go(&mut w, &p, 0.2, -16.0), Action::Hold);
+        assert_eq!(w.phase(), Phase::HoldDecel);
+        assert_eq!(
+            go(&mut build(), &p, 0.25, -16.0),
+            Action::Hold,
+            "at λ1 exactly: hold"
+        );
+        assert_eq!(go(&mut build(), &p, 0.3, -16.0), Action::Dump);
+        assert!(matches!(go(&mut build(), &p, 0.2, -8.0), Action::Track(_)));
+        assert!(matches!(
+            go(&mut build(), &p, 0.125, -16.0),
+            Action::Track(_)
+        ));
+        assert!(matches!(go(&mut build(), &p, 0.2, 0.0), Action::Track(_)));
+    }
+
+    #[test]
+    fn bad_samples_reset_the_wheel() {
+        let p = exact();
+        let dumping = || WheelAbs {
+            phase: Phase::Dump,
+            lock_mpa: 4.0,
+            ..WheelAbs::default()
+        };
+        let mut w = dumping();
+        assert_eq!(
+            w.step(&p, f64::NAN, DT, V, 4.0, 10.0, true, DT),
+            Action::Normal
+        );
+        assert_eq!(w.phase(), Phase::Off);
+        // and the next good samples give a finite acceleration again
+        w.step(&p, 12.0, DT, V, 4.0, 10.0, true, DT);
+        w.step(&p, 11.0, DT, V, 4.0, 10.0, true, DT);
+        assert!(w.accel_mps2().is_finite() && w.accel_mps2() < 0.0);
+        let mut w = dumping();
+        assert_eq!(
+            w.step(&p, 12.0, DT, f64::NAN, 4.0, 10.0, true, DT),
+            Action::Normal
+        );
+        assert_eq!(w.phase(), Phase::Off);
+        let mut w = dumping();
+        assert_eq!(
+            w.step(&p, 12.0, DT, V, 4.0, 10.0, true, 0.0),
+            Action::Normal
+        );
+        assert_eq!(w.phase(), Phase::Off);
+        assert!(!WheelAbs::default().active());
+        assert!(dumping().active());
+    }
+
+    #[test]
+    fn the_acceleration_is_filtered_over_the_samples_own_spacing_and_kept_without_one() {
+        // No sample this step: the last acceleration is kept.
+        let p = exact();
+        let mut w = WheelAbs {
+            accel_mps2: -20.0,
+            last_omega: Some(12.0),
+            ..WheelAbs::default()
+        };
+        w.step(&p, 12.0, 0.0, V, 4.0, 10.0, true, DT);
+        assert_eq!(w.accel_mps2(), -20.0);
+        // The very first sample, even without a spacing, is no acceleration.
+        let mut w = WheelAbs::default();
+        w.step(&p, 12.0, 0.0, V, 4.0, 10.0, true, DT);
+        assert_eq!(w.accel_mps2(), 0.0);
+        // Filtered: τ 10 ms on samples 5 ms apart takes a third of a −12 m/s² step.
+        let q = AbsParams {
+            accel_filter_s: 0.01,
+            ..exact()
+        };
+        let mut w = WheelAbs {
+            last_omega: Some(12.0),
+            ..WheelAbs::default()
+        };
+        w.step(
+            &q,
+            12.0 - 12.0 * 0.005 / 0.5,
+            0.005,
+            V,
+            4.0,
+            10.0,
+            true,
+            0.005,
+        );
+        assert!((w.accel_mps2() + 4.0).abs() < 1e-9, "{}", w.accel_mps2());
+    }
+
+    #[test]
+    fn abs_acts_down_to_the_exit_speed_and_no_slip_is_read_below_half_a_metre_a_second() {
+        // At the exit speed exactly ABS still acts (8 m/s is 28.8 km/h, exactly).
+        let p = AbsParams {
+            exit_speed_kmh: V * 3.6,
+            ..exact()
+        };
+        assert_eq!(go(&mut at(Phase::Dump), &p, 0.3, -16.0), Action::Dump);
+        let p = AbsParams {
+            exit_speed_kmh: 20.0,
+            ..exact()
+        };
+        assert_eq!(
+            go(&mut at(Phase::Dump), &p, 0.3, -16.0),
+            Action::Dump,
+            "28.8 km/h above 20"
+        );
+        let mut w = WheelAbs::default();
+        w.step(&exact(), 0.0, DT, 0.5, 4.0, 10.0, true, DT);
+        assert_eq!(w.slip(), 0.0);
+    }
 }

@@ -232,4 +232,45 @@ mod tests {
             5.0
         );
     }
+
+    #[test]
+    fn a_ground_sample_teaches_the_slope_and_a_half_sample_is_no_sample() {
+        let p = AbsParams::default();
+        let mut r = Reference::default();
+        let g = Ground {
+            speed_mps: 20.0,
+            accel_mps2: -8.0,
+            age_s: 0.0,
+        };
+        r.step(&p, Some(g), [19.0; 4], false, 0.0, DT);
+        assert_eq!(r.decel_mps2(), 8.0, "braking at 8 m/s² is a slope of 8");
+        // A sample whose acceleration is not a number is not used at all.
+        let mut r = Reference::default();
+        r.step(&p, None, [10.0; 4], false, 0.0, DT);
+        let half = Ground {
+            speed_mps: 20.0,
+            accel_mps2: f64::NAN,
+            age_s: 0.0,
+        };
+        let v = r.step(&p, Some(half), [9.9; 4], false, 0.0, DT);
+        assert!(
+            (v - (10.0 - p.reference_margin_mps2 * DT)).abs() < 1e-12,
+            "{v}"
+        );
+    }
+
+    #[test]
+    fn a_brake_reading_that_is_not_a_number_is_skipped_and_a_step_of_no_time_changes_nothing() {
+        let p = AbsParams::default();
+        let mut r = Reference::default();
+        r.step(&p, None, [20.0; 4], false, 0.0, DT);
+        r.step(&p, None, [10.0; 4], true, f64::NAN, DT);
+        for _ in 0..200 {
+            r.step(&p, None, [10.0; 4], true, 6.0, DT);
+        }
+        assert!((r.decel_mps2() - 6.0).abs() < 1e-6, "{}", r.decel_mps2());
+        let (v, d) = (r.speed_mps(), r.decel_mps2());
+        r.step(&p, None, [0.0; 4], false, 0.0, 0.0);
+        assert_eq!((r.speed_mps(), r.decel_mps2()), (v, d));
+    }
 }

@@ -194,4 +194,86 @@ mod tests {
         );
         assert_eq!(a.limit, Limit::Battery);
     }
+
+    #[test]
+    fn at_base_speed_the_torque_limit_holds_and_either_motor_on_power_says_power() {
+        let p = McuParams {
+            front_peak_torque_nm: 100.0,
+            front_peak_power_w: 10_000.0,
+            rear_peak_torque_nm: 100.0,
+            rear_peak_power_w: 10_000.0,
+            ..McuParams::default()
+        };
+        // 100 rad/s: power and torque limits meet (100 N·m); the torque limit it is.
+        let a = available(&p, [100.0, 100.0], 60.0, Some(1e9));
+        assert_eq!(
+            (a.front_nm, a.rear_nm, a.limit),
+            (100.0, 100.0, Limit::MotorTorque)
+        );
+        // One motor above base speed is enough for "motor power", front or rear.
+        assert_eq!(
+            available(&p, [200.0, 50.0], 60.0, Some(1e9)).limit,
+            Limit::MotorPower
+        );
+        assert_eq!(
+            available(&p, [50.0, 200.0], 60.0, Some(1e9)).limit,
+            Limit::MotorPower
+        );
+    }
+
+    #[test]
+    fn the_fade_scales_both_motors_and_says_low_speed() {
+        let p = McuParams::default();
+        let a = available(&p, [50.0, 50.0], 12.5, Some(1e9));
+        assert!(
+            (a.front_nm - 65.0).abs() < 1e-9 && (a.rear_nm - 67.5).abs() < 1e-9,
+            "{a:?}"
+        );
+        assert_eq!(a.limit, Limit::LowSpeed);
+        assert_eq!(
+            available(&p, [50.0, 50.0], 60.0, Some(1e9)).limit,
+            Limit::MotorTorque
+        );
+    }
+
+    #[test]
+    fn exactly_at_the_battery_limit_the_battery_does_not_limit() {
+        let p = McuParams {
+            front_peak_torque_nm: 100.0,
+            rear_peak_torque_nm: 100.0,
+            generating_efficiency: 1.0,
+            ..McuParams::default()
+        };
+        // (100 + 100) N·m × 100 rad/s = 20 kW generated, 20 kW allowed.
+        let a = available(&p, [100.0, 100.0], 60.0, Some(20_000.0));
+        assert_eq!(
+            (a.front_nm, a.rear_nm, a.limit),
+            (100.0, 100.0, Limit::MotorTorque)
+        );
+        let a = available(&p, [100.0, 100.0], 60.0, Some(10_000.0));
+        assert_eq!(
+            (a.front_nm, a.rear_nm, a.limit),
+            (50.0, 50.0, Limit::Battery)
+        );
+        // A negative charge limit is no charge at all.
+        let a = available(&p, [100.0, 100.0], 60.0, Some(-5.0));
+        assert_eq!((a.front_nm, a.rear_nm, a.limit), (0.0, 0.0, Limit::Battery));
+    }
+
+    #[test]
+    fn the_calibration_from_a_scenario() {
+        let p = McuParams::from_scenario(
+            "name = \"x\"\n[params.mcu]\nfront_peak_power_w = 20000\nfade_end_kmh = 20\n",
+            "x.toml",
+        )
+        .expect("a fade that ends where it starts is a step");
+        assert_eq!((p.front_peak_power_w, p.fade_end_kmh), (20_000.0, 20.0));
+        let e = McuParams::from_scenario("[params.mcu]\nfade_end_kmh = 21\n", "x.toml")
+            .expect_err("fade ends above its start");
+        assert_eq!(e.field, "params.mcu");
+        assert_eq!(
+            McuParams::from_scenario("", "x.toml"),
+            Ok(McuParams::default())
+        );
+    }
 }

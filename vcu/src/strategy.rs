@@ -905,4 +905,204 @@ mod tests {
         assert!(Handover::start(&to).is_none());
         assert!(Handover::start(&Distribution::default()).is_none());
     }
+
+    #[test]
+    fn the_calibrations_cross_checks() {
+        let ok = VcuParams::default();
+        assert_eq!(ok.check(), Ok(()));
+        let p = VcuParams {
+            cog_to_rear_axle_m: ok.wheelbase_m,
+            ..VcuParams::default()
+        };
+        assert!(
+            p.check().is_err(),
+            "the centre of gravity on the front axle"
+        );
+        let p = VcuParams {
+            cog_to_rear_axle_m: ok.wheelbase_m - 0.01,
+            ..VcuParams::default()
+        };
+        assert_eq!(p.check(), Ok(()));
+        let p = VcuParams {
+            z_d: ok.z_e,
+            ..VcuParams::default()
+        };
+        assert!(p.check().is_err(), "D at E");
+        let p = VcuParams {
+            z_d: ok.z_e - 0.01,
+            ..VcuParams::default()
+        };
+        assert_eq!(p.check(), Ok(()));
+    }
+
+    #[test]
+    fn vehicle_quantities_by_hand() {
+        let p = VcuParams::default();
+        assert!((p.cog_to_front_axle_m() - 1.335).abs() < 1e-12);
+        // f G + ½ ρ C_d A v²: 0.012 · 1800 · 9.81 + 0.5 · 1.206 · 0.825 · 20².
+        assert!(
+            (p.road_load_n(20.0) - (211.896 + 198.99)).abs() < 1e-9,
+            "{}",
+            p.road_load_n(20.0)
+        );
+        assert_eq!(p.road_load_n(0.0), 0.0);
+        assert_eq!(p.road_load_n(-3.0), 0.0);
+        // The I curve's front force: G z (b + z h) / L at z 0.5.
+        let f = 17_658.0 * 0.5 * (1.365 + 0.5 * 0.55) / 2.7;
+        assert!((p.i_curve_front_n(0.5) - f).abs() < 1e-9);
+        // CVT efficiency: 0.93 − 0.05 (i − 1)², within [0.82, 0.93].
+        assert!((p.cvt_efficiency_at(1.0) - 0.93).abs() < 1e-12);
+        assert!((p.cvt_efficiency_at(2.0) - 0.88).abs() < 1e-12);
+        assert!((p.cvt_efficiency_at(3.0) - 0.82).abs() < 1e-12, "clamped");
+        // Wheel force per N·m of front motor torque: i i_f / (η_cvt η_fd R).
+        let k = 2.0 * 5.5 / (0.88 * 0.97 * 0.36);
+        assert!((p.front_force_per_nm(2.0) - k).abs() < 1e-9);
+        let k = 9.0 / (0.97 * 0.36);
+        assert!((p.rear_force_per_nm() - k).abs() < 1e-9);
+        // The rotating parts with heavier wheels: (4 · 2 + 0.04 (1.55 · 5.5)² + 0.04 · 81) / 0.36².
+        let q = VcuParams {
+            wheel_inertia_kgm2: 2.0,
+            ..VcuParams::default()
+        };
+        let m = (8.0 + 0.04 * (1.55f64 * 5.5).powi(2) + 0.04 * 81.0) / (0.36 * 0.36);
+        assert!((q.rotating_mass_kg(Some(1.55)) - m).abs() < 1e-9);
+    }
+
+    #[test]
+    fn mode_thresholds_are_strict() {
+        let p = VcuParams::default();
+        // At z_E exactly: still regenerative; emergency above it.
+        let at = ModeInputs {
+            z: p.z_e,
+            ..inputs(0.0, 60.0)
+        };
+        assert_eq!(Mode::Regenerative.next(&at, &p), Mode::Regenerative);
+        // The battery at soc_max exactly must not be charged.
+        let full = ModeInputs {
+            soc: Some(p.soc_max),
+            ..inputs(0.3, 60.0)
+        };
+        assert_eq!(
+            Mode::Regenerative.next(&full, &p),
+            Mode::Conventional(ConventionalReason::Battery)
+        );
+        // Low speed: regeneration stays down to 5 km/h, and is entered again from 6 km/h.
+        let five = inputs(0.3, p.low_speed_kmh);
+        assert_eq!(Mode::Regenerative.next(&five, &p), Mode::Regenerative);
+        let six = inputs(0.3, p.low_speed_kmh + p.low_speed_hysteresis_kmh);
+        assert_eq!(
+            Mode::Conventional(ConventionalReason::LowSpeed).next(&six, &p),
+            Mode::Regenerative
+        );
+        let below = inputs(0.3, p.low_speed_kmh + p.low_speed_hysteresis_kmh - 0.01);
+        assert_eq!(
+            Mode::Conventional(ConventionalReason::LowSpeed).next(&below, &p),
+            Mode::Conventional(ConventionalReason::LowSpeed)
+        );
+    }
+
+    #[test]
+    fn brake_assist_thresholds_are_strict() {
+        let p = VcuParams::default();
+        // Exactly 150 mm/s (dyadic numbers, so the rate is exact): no.
+        let dt = 0.0078125;
+        let mut ba = BrakeAssist::default();
+        ba.step(&p, Some(9.0), dt);
+        assert!(!ba.step(&p, Some(9.0 + 150.0 * dt), dt));
+        // A step of no time is no rate.
+        let mut ba = BrakeAssist::default();
+        ba.step(&p, Some(0.0), 0.0);
+        assert!(!ba.step(&p, Some(20.0), 0.0));
+        // A pedal resting at 0.5 mm is at rest: a fast stroke from there is a panic stop.
+        let mut ba = BrakeAssist::default();
+        for _ in 0..100 {
+            ba.step(&p, Some(0.5), 0.01);
+        }
+        assert!(!ba.step(&p, Some(5.0), 0.01));
+        assert!(
+            ba.step(&p, Some(10.0), 0.01),
+            "500 mm/s past 8 mm, 20 ms after leaving the rest"
+        );
+        // Eased off by exactly 5 mm from the deepest: off. Back at exactly 8 mm: off.
+        assert!(ba.step(&p, Some(29.0), 0.01));
+        assert!(!ba.step(&p, Some(24.0), 0.01));
+        let mut ba = BrakeAssist::default();
+        ba.step(&p, Some(0.0), 0.01);
+        assert!(ba.step(&p, Some(9.0), 0.01));
+        assert!(
+            !ba.step(&p, Some(8.0), 0.01),
+            "at the least travel it acts past"
+        );
+    }
+
+    #[test]
+    fn handover_edges() {
+        let p = VcuParams::default();
+        // No handover for a split of a newton or less, or without motors; any motor is one.
+        let tiny = Distribution {
+            front_motor_n: 0.5,
+            rear_hydraulic_n: 0.5,
+            ..Distribution::default()
+        };
+        assert!(Handover::start(&tiny).is_none());
+        let rear_only = Distribution {
+            rear_motor_n: 100.0,
+            front_hydraulic_n: 300.0,
+            rear_hydraulic_n: 500.0,
+            ..Distribution::default()
+        };
+        let mut h = Handover::start(&rear_only).expect("the rear motor brakes");
+        let to = Distribution {
+            front_hydraulic_n: 630.0,
+            rear_hydraulic_n: 270.0,
+            ..Distribution::default()
+        };
+        // At once (no time yet): the old shares of the new total, the rear hydraulics 5/9.
+        let d = h.step(&p, &to, 1e6, 1e6, 0.0);
+        assert!((d.rear_hydraulic_n - 500.0).abs() < 1e-9, "{d:?}");
+        assert!((d.rear_motor_n - 100.0).abs() < 1e-9);
+        // A handover of no time is the new split at once, even in a step of no time.
+        let q = VcuParams {
+            handover_s: 0.0,
+            ..VcuParams::default()
+        };
+        let mut h = Handover::start(&rear_only).expect("motor");
+        assert_eq!(h.step(&q, &to, 1e6, 1e6, 0.0), to);
+        assert!(h.done(&q));
+    }
+
+    #[test]
+    fn distribute_front_motor_joins_before_the_hydraulics() {
+        // A–B of Figure 3: the rear motor at its limit, the front motor takes the rest while
+        // it can, though the rear's share is below (1 − β1) of the demand.
+        let p = VcuParams::default();
+        let z = 3500.0 / p.weight_n();
+        let d = distribute(&p, Mode::Regenerative, z, 3000.0, 1000.0);
+        assert!((d.rear_motor_n - 1000.0).abs() < 1e-9, "{d:?}");
+        assert!((d.front_motor_n - 2500.0).abs() < 1e-6);
+        assert!(d.front_hydraulic_n.abs() < 1e-6 && d.rear_hydraulic_n == 0.0);
+    }
+
+    #[test]
+    fn cvt_target_holds_only_below_half_a_metre_a_second() {
+        let p = VcuParams::default();
+        assert_eq!(cvt_target(&p, 0.49), None);
+        assert_eq!(
+            cvt_target(&p, 0.5),
+            Some(p.cvt_ratio_range.1),
+            "moving: the lowest gear"
+        );
+    }
+
+    #[test]
+    fn pedal_to_z_scales_the_maps_first_point_too() {
+        let p = VcuParams {
+            pedal_map: vec![(5.0, 0.1), (10.0, 0.5)],
+            mass_kg: 3600.0,
+            ..VcuParams::default()
+        };
+        assert!((pedal_to_z(&p, 2.0) - 0.05).abs() < 1e-12);
+        assert!((pedal_to_z(&p, 7.5) - 0.15).abs() < 1e-12);
+        assert!((pedal_to_z(&p, 20.0) - 0.25).abs() < 1e-12);
+    }
 }
