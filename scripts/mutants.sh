@@ -34,6 +34,10 @@ ARGS=()
 for f in "${FILES[@]}"; do ARGS+=(-f "$f"); done
 OUT=target/mutants
 mkdir -p "$OUT"
+if [ -n "$DIFF_BASE" ] && ! git cat-file -e "$DIFF_BASE^{commit}" 2>/dev/null; then
+  echo "mutants.sh: $DIFF_BASE is not a commit of this clone (shallow?): testing every safety file" >&2
+  DIFF_BASE=""
+fi
 if [ -n "$DIFF_BASE" ]; then
   git diff "$DIFF_BASE" -- "${FILES[@]}" > "$OUT/changes.diff"
   if [ ! -s "$OUT/changes.diff" ]; then

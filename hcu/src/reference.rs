@@ -272,5 +272,16 @@ mod tests {
         let (v, d) = (r.speed_mps(), r.decel_mps2());
         r.step(&p, None, [0.0; 4], false, 0.0, 0.0);
         assert_eq!((r.speed_mps(), r.decel_mps2()), (v, d));
+        // The same for the slope learnt from the wheels (the brakes idle).
+        let mut r = Reference::default();
+        let mut wheel = 20.0;
+        for _ in 0..200 {
+            wheel -= 5.0 * DT;
+            r.step(&p, None, [wheel; 4], false, 0.0, DT);
+        }
+        let d = r.decel_mps2();
+        assert!(d > 4.0, "{d}");
+        r.step(&p, None, [wheel; 4], false, 0.0, 0.0);
+        assert_eq!(r.decel_mps2(), d);
     }
 }
