@@ -30,7 +30,8 @@ Exit codes: 0 stopped by a signal, 1 a CAN interface failed, 2 bad usage or a ba
 
 /// The plant (hydraulics, car, battery, driver) of the ehb-emu brake emulator.
 #[derive(Debug, Parser)]
-#[command(version, about, after_help = EXAMPLES)]
+// Negative numbers reach the range checks ("-50 km/h is not a speed"), not the option parser.
+#[command(version, about, after_help = EXAMPLES, allow_negative_numbers = true)]
 struct Args {
     #[command(subcommand)]
     command: Option<Command>,
@@ -203,6 +204,28 @@ fn default_out(name: &str) -> std::path::PathBuf {
     std::path::PathBuf::from("runs").join(format!("{name}-{secs}"))
 }
 
+/// Check before a run that `out` can take its files: the folder exists or can be made,
+/// and a file can be written in it. A folder made only for the check is removed again,
+/// so a run that fails later leaves nothing behind. One line and exit status 2 if not.
+fn check_out(out: &std::path::Path) -> Result<(), ExitCode> {
+    let fail = |e: std::io::Error| {
+        eprintln!(
+            "error: cannot write to the output folder {}: {e}",
+            out.display()
+        );
+        ExitCode::from(2)
+    };
+    let existed = out.is_dir();
+    std::fs::create_dir_all(out).map_err(fail)?;
+    let probe = out.join(".ehb-write-check");
+    let written = std::fs::write(&probe, b"");
+    let _ = std::fs::remove_file(&probe);
+    if !existed {
+        let _ = std::fs::remove_dir(out);
+    }
+    written.map_err(fail)
+}
+
 fn run_sweep(
     path: &std::path::Path,
     out: Option<std::path::PathBuf>,
@@ -238,6 +261,9 @@ fn run_sweep(
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from))
         .max(1);
     let out = out.unwrap_or_else(|| default_out(&sweep.name));
+    if let Err(code) = check_out(&out) {
+        return code;
+    }
     let tty = std::io::stderr().is_terminal();
     let t0 = std::time::Instant::now();
     let progress = |done: usize, total: usize| {
@@ -408,6 +434,9 @@ fn run_scenario(path: &std::path::Path, out: Option<std::path::PathBuf>) -> Exit
         Err(code) => return code,
     };
     let out = out.unwrap_or_else(|| default_out(&scenario.name));
+    if let Err(code) = check_out(&out) {
+        return code;
+    }
     let log = runtime::candump::MemoryLog::new();
     let t0 = std::time::Instant::now();
     let output = match plant::scenario::run_logged(&scenario, Box::new(log.clone())) {
@@ -462,6 +491,9 @@ fn run_on_bus(
         world
     };
     let out = out.unwrap_or_else(|| default_out(&scenario.name));
+    if let Err(code) = check_out(&out) {
+        return code;
+    }
     let secs = |s: f64| runtime::Duration::from_micros((s * 1e6) as u64);
     if clock == canio::Clock::Lockstep {
         let conductor =
@@ -551,7 +583,7 @@ fn write_outputs(
 ) -> ExitCode {
     let summary = &output.summary;
     say_raw(&plant::scenario::table(scenario, summary));
-    let json = match serde_json::to_string_pretty(summary) {
+    let json = match plant::scenario::summary_json(summary) {
         Ok(j) => j,
         Err(e) => {
             eprintln!("error: cannot write the summary: {e}");
@@ -559,7 +591,7 @@ fn write_outputs(
         }
     };
     let mut files: Vec<(String, Vec<u8>)> = vec![
-        ("summary.json".into(), (json + "\n").into_bytes()),
+        ("summary.json".into(), json.into_bytes()),
         (
             "summary.md".into(),
             plant::scenario::summary_markdown(scenario, summary).into_bytes(),
@@ -689,13 +721,19 @@ fn main() -> ExitCode {
         Ok(a) => a,
         Err(e) => e.exit(),
     };
-    if matches!(args.command, Some(Command::Faults { .. })) && args.verbose == 0 {
-        // The faults make the nodes warn by the hundred; the table is the output.
-        if std::env::var_os("RUST_LOG").is_none() {
-            std::env::set_var("RUST_LOG", "error");
-        }
+    // Batch commands are quiet by default (-v for the nodes' INFO lines): a run shows
+    // warnings and its results; sweeps and the fault table, whose nodes warn by the hundred
+    // by design, only errors beside their progress and table.
+    let batch = matches!(args.command, Some(Command::Run { .. }));
+    if matches!(
+        args.command,
+        Some(Command::Faults { .. } | Command::Sweep { .. })
+    ) && args.verbose == 0
+        && std::env::var_os("RUST_LOG").is_none()
+    {
+        std::env::set_var("RUST_LOG", "error");
     }
-    canio::init_logging(args.verbose, args.quiet);
+    canio::init_logging(args.verbose, args.quiet || (batch && args.verbose == 0));
     if let Some(Command::Sweep { sweep, out, jobs }) = args.command {
         return run_sweep(&sweep, out, jobs);
     }

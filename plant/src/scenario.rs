@@ -482,6 +482,17 @@ pub struct BenchSummary {
     pub ripple_pp_mpa: [f64; 4],
 }
 
+/// `summary.json` of a run: the summary, with no braking distance or stop time (null)
+/// for a car that did not stop.
+pub fn summary_json(r: &Summary) -> serde_json::Result<String> {
+    let mut v = serde_json::to_value(r)?;
+    if !r.stopped {
+        v["braking_distance_m"] = serde_json::Value::Null;
+        v["stop_time_s"] = serde_json::Value::Null;
+    }
+    serde_json::to_string_pretty(&v).map(|j| j + "\n")
+}
+
 /// The results of a run, written as `summary.json` (SI units as named).
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct Summary {
@@ -512,8 +523,11 @@ pub struct Summary {
     /// Largest |a + g z| outside ABS, the hydraulic fill plateaus, the last 0.3 s and
     /// times when z exceeds the road's μ, m/s².
     pub max_decel_error_mps2: f64,
-    /// True when the car came to a stop within the scenario's time.
+    /// True when the car came to a stop within the scenario's time. When it did not,
+    /// `summary.json` has no braking distance or stop time (null), and the table says so.
     pub stopped: bool,
+    /// Speed at the end of the run, km/h (0 when the car stopped).
+    pub end_speed_kmh: f64,
     /// Largest wheel slip above 10 km/h, 1.
     pub peak_slip: f64,
     /// Bench results (bench scenarios only).
@@ -883,6 +897,7 @@ pub fn summarize(s: &Scenario, world: &mut World, ecu: Vec<EcuSample>) -> Output
         scenario: s.name.clone(),
         initial_speed_kmh: initial.speed_mps * 3.6,
         braking_distance_m: car.distance_m,
+        end_speed_kmh: car.speed_mps * 3.6,
         stop_time_s: stop_t,
         kinetic_energy_kj: ke / 1e3,
         energy_recovered_kj: l.battery_terminal_j / 1e3,
@@ -956,8 +971,15 @@ pub fn table(s: &Scenario, r: &Summary) -> String {
         }
         return out;
     }
-    row(&mut out, "braking_distance_m", Some(r.braking_distance_m));
-    row(&mut out, "stop_time_s", Some(r.stop_time_s));
+    if r.stopped {
+        row(&mut out, "braking_distance_m", Some(r.braking_distance_m));
+        row(&mut out, "stop_time_s", Some(r.stop_time_s));
+    } else {
+        out.push_str(&format!(
+            "  did not stop within {:.1} s: still {:.1} km/h after {:.1} m\n",
+            r.stop_time_s, r.end_speed_kmh, r.braking_distance_m
+        ));
+    }
     row(&mut out, "kinetic_energy_kj", Some(r.kinetic_energy_kj));
     row(&mut out, "energy_recovered_kj", Some(r.energy_recovered_kj));
     row(&mut out, "recovery_rate", Some(r.recovery_rate));
@@ -1095,7 +1117,12 @@ pub fn summary_markdown(s: &Scenario, r: &Summary) -> String {
         "# {}\n\n{}\n\n| quantity | this run | paper |\n|---|---|---|\n",
         s.name, s.description
     );
+    let mut notes = String::new();
     for line in table(s, r).lines().skip(2) {
+        if line.trim_start().starts_with("did not stop") {
+            notes.push_str(&format!("\n{}\n", line.trim()));
+            continue;
+        }
         let cells: Vec<&str> = line.split_whitespace().collect();
         if cells.len() >= 3 {
             let (name, vals) = cells.split_at(cells.len() - 2);
@@ -1107,5 +1134,5 @@ pub fn summary_markdown(s: &Scenario, r: &Summary) -> String {
             ));
         }
     }
-    out
+    out + &notes
 }

@@ -332,7 +332,12 @@ pub const METRICS: &[&str] = &[
     "soc_end",
 ];
 
+/// A run's metric (NaN where it has none: no braking distance or stop time for a car
+/// that did not stop).
 fn metric(s: &Summary, name: &str) -> f64 {
+    if !s.stopped && matches!(name, "braking_distance_m" | "stop_time_s") {
+        return f64::NAN;
+    }
     match name {
         "recovery_rate" => s.recovery_rate,
         "braking_distance_m" => s.braking_distance_m,
@@ -347,18 +352,31 @@ fn metric(s: &Summary, name: &str) -> f64 {
 /// The table: one row per run, axis values then metrics.
 pub fn csv(sweep: &Sweep, rows: &[Row]) -> String {
     let mut out: Vec<String> = sweep.axes.iter().map(|a| a.key.clone()).collect();
+    out.push("stopped".into());
     out.extend(METRICS.iter().map(|m| m.to_string()));
+    out.push("end_speed_kmh".into());
     out.push("error".into());
     let mut s = out.join(",") + "\n";
     for r in rows {
         let mut cells: Vec<String> = r.point.iter().map(|v| format!("{v}")).collect();
         match &r.result {
             Ok(sum) => {
-                cells.extend(METRICS.iter().map(|m| format!("{:.6}", metric(sum, m))));
+                cells.push(sum.stopped.to_string());
+                cells.extend(METRICS.iter().map(|m| {
+                    let v = metric(sum, m);
+                    if v.is_finite() {
+                        format!("{v:.6}")
+                    } else {
+                        String::new()
+                    }
+                }));
+                cells.push(format!("{:.6}", sum.end_speed_kmh));
                 cells.push(String::new());
             }
             Err(e) => {
+                cells.push(String::new());
                 cells.extend(METRICS.iter().map(|_| String::new()));
+                cells.push(String::new());
                 cells.push(format!("\"{}\"", e.replace('"', "'")));
             }
         }

@@ -175,3 +175,116 @@ fn sweep_writes_its_table_and_heatmaps() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_car_that_did_not_stop_has_no_braking_distance() {
+    let dir = tmp("notstopped");
+    std::fs::create_dir_all(&dir).expect("dir");
+    let text = std::fs::read_to_string(scenario("integrated"))
+        .expect("scenario")
+        .replace("max_time_s = 30.0", "max_time_s = 1.0");
+    assert!(
+        text.contains("max_time_s = 1.0"),
+        "the scenario's max_time_s line moved"
+    );
+    let file = dir.join("short.toml");
+    std::fs::write(&file, text).expect("write");
+    let out = dir.join("out");
+    let r = plant()
+        .args(["-q", "run"])
+        .arg(&file)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .expect("runs");
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let table = String::from_utf8_lossy(&r.stdout);
+    assert!(
+        table.contains("did not stop within 1.0 s: still"),
+        "{table}"
+    );
+    assert!(!table.contains("braking_distance_m"), "{table}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).expect("json"))
+            .expect("parses");
+    assert_eq!(json["stopped"], false);
+    assert!(
+        json["braking_distance_m"].is_null() && json["stop_time_s"].is_null(),
+        "{json}"
+    );
+    assert!(
+        json["end_speed_kmh"].as_f64().is_some_and(|v| v > 50.0),
+        "{json}"
+    );
+    let md = std::fs::read_to_string(out.join("summary.md")).expect("md");
+    assert!(md.contains("\ndid not stop within 1.0 s"), "{md}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_bad_output_folder_and_negative_numbers_are_refused_before_anything_runs() {
+    let t0 = std::time::Instant::now();
+    let r = plant()
+        .args(["-q", "run"])
+        .arg(scenario("variable-strength"))
+        .args(["--out", "/proc/no-such-place"])
+        .output()
+        .expect("runs");
+    assert_eq!(r.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        err.contains("error: cannot write to the output folder /proc/no-such-place"),
+        "{err}"
+    );
+    assert!(r.stdout.is_empty(), "no run, no results table");
+    assert!(t0.elapsed().as_secs_f64() < 30.0);
+    // A folder that does not exist yet is not left behind by the check.
+    let dir = tmp("checked");
+    let r = plant()
+        .args(["-q", "run", "/no/such/scenario.toml", "--out"])
+        .arg(&dir)
+        .output()
+        .expect("runs");
+    assert_eq!(r.status.code(), Some(2));
+    assert!(!dir.exists());
+    for (flag, value, says) in [
+        ("--speed-kmh", "-50", "the speed must lie in 0..250 km/h"),
+        ("--mu", "-1", "μ must lie in (0, 2]"),
+    ] {
+        let r = plant().args([flag, value]).output().expect("runs");
+        assert_eq!(r.status.code(), Some(2), "{flag} {value}");
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(err.contains(says), "{flag} {value}: {err}");
+    }
+}
+
+#[test]
+fn batch_runs_are_quiet_unless_asked() {
+    let dir = tmp("quiet");
+    let r = plant()
+        .arg("run")
+        .arg(scenario("constant-strength"))
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .expect("runs");
+    assert!(r.status.success());
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(!err.contains(" INFO "), "no INFO lines by default:\n{err}");
+    assert!(
+        String::from_utf8_lossy(&r.stdout).contains("braking_distance_m"),
+        "the results"
+    );
+    let r = plant()
+        .args(["-v", "run"])
+        .arg(scenario("constant-strength"))
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .expect("runs");
+    assert!(
+        String::from_utf8_lossy(&r.stderr).contains(" INFO "),
+        "-v shows them"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
