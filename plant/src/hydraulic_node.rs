@@ -3,14 +3,14 @@
 //! It takes the HCU's valve-drive frames and sends the pressure sensors'
 //! readings. When valve-drive frames stop arriving (or fail their E2E
 //! check) for three cycle times, it de-energises every valve by itself: the
-//! hardware fail-safe, in which the master cylinder brakes the car.
+//! hardware fail-safe, in which the master cylinder brakes the car
+//! ([`crate::valve_drive`], shared with the car's plant).
 
-use dbc::io::{HcuValveDriveFront, HcuValveDriveRear, HuStatus, HuWheelPressure};
+use dbc::io::{HuStatus, HuWheelPressure};
 use dbc::{Frame, MessageInfo, Network, NodeId};
-use runtime::health::{Health, RxEvent};
-use runtime::{Instant, Node, Outbox, Rx, Tx};
+use runtime::{Instant, Node, Outbox, Tx};
 
-use crate::hydraulics::{Commands, HydraulicParams, HydraulicUnit, NonFinite};
+use crate::hydraulics::{HydraulicParams, HydraulicUnit, NonFinite};
 
 /// One recorded sample of the hydraulic unit.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -27,11 +27,9 @@ pub struct Sample {
 #[derive(Debug)]
 pub struct HydraulicNode {
     unit: HydraulicUnit,
-    front: Rx<HcuValveDriveFront>,
-    rear: Rx<HcuValveDriveRear>,
+    drive: crate::valve_drive::ValveDrive,
     pressure_tx: Tx<HuWheelPressure>,
     status_tx: Tx<HuStatus>,
-    failsafe: bool,
     error: Option<NonFinite>,
     trace: Vec<Sample>,
     trace_every_us: u64,
@@ -51,11 +49,9 @@ impl HydraulicNode {
     ) -> HydraulicNode {
         HydraulicNode {
             unit: HydraulicUnit::new(params),
-            front: Rx::new(start),
-            rear: Rx::new(start),
+            drive: crate::valve_drive::ValveDrive::new(start),
             pressure_tx: Tx::new(start),
             status_tx: Tx::new(start),
-            failsafe: true,
             error: None,
             trace: Vec::with_capacity(if trace_every_us > 0 {
                 trace_capacity
@@ -79,7 +75,7 @@ impl HydraulicNode {
 
     /// True while the valves are de-energised because no valid valve drive arrives.
     pub fn in_failsafe(&self) -> bool {
-        self.failsafe
+        self.drive.in_failsafe()
     }
 
     /// The error that stopped the integration, if any.
@@ -115,36 +111,11 @@ impl HydraulicNode {
         }
     }
 
-    fn commands(&self) -> Option<Commands> {
-        let (a, b) = (self.front.get()?, self.rear.get()?);
-        Some(Commands::from_drive(a, b))
-    }
-
     fn refresh(&mut self, now: Instant) {
-        let inputs = [&mut self.front as &mut dyn Health, &mut self.rear];
-        runtime::health::update_each(inputs, now, |h, e| match e {
-            RxEvent::TimedOut { .. } => tracing::warn!(
-                node = "HU",
-                input = h.info().name,
-                "valve drive lost: valves de-energised (hardware fail-safe)"
-            ),
-            RxEvent::BecameValid => {
-                tracing::info!(node = "HU", input = h.info().name, "valve drive valid")
-            }
-        });
-        match self.commands() {
-            Some(c) => {
-                self.failsafe = false;
-                if c != *self.unit.commands() {
-                    self.unit.apply(&c);
-                }
-            }
-            None => {
-                if !self.failsafe || *self.unit.commands() != Commands::DEENERGISED {
-                    self.unit.apply(&Commands::DEENERGISED);
-                }
-                self.failsafe = true;
-            }
+        self.drive.update("HU", now);
+        let c = self.drive.commands();
+        if c != *self.unit.commands() {
+            self.unit.apply(&c);
         }
     }
 }
@@ -163,7 +134,7 @@ impl Node for HydraulicNode {
             return;
         }
         self.advance(now);
-        if self.front.offer(now, frame) || self.rear.offer(now, frame) {
+        if self.drive.offer(now, frame) {
             self.refresh(now);
         }
     }

@@ -25,6 +25,7 @@ pub mod plot;
 pub mod report;
 pub mod scenario;
 pub mod sweep;
+pub mod valve_drive;
 pub mod vehicle;
 pub mod world;
 

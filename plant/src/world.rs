@@ -16,15 +16,14 @@
 //! - CVT command lost: the ratio holds.
 
 use dbc::io::{
-    self, HcuValveDriveFront, HcuValveDriveRear, HuStatus, HuWheelPressure, InvSpeed, InvStatus,
-    McuInverterCmd, WssWheelSpeed,
+    self, HuStatus, HuWheelPressure, InvSpeed, InvStatus, McuInverterCmd, WssWheelSpeed,
 };
 use dbc::vehicle::{self, BcuStatus, SnsPedal, SnsSpeed, TcuStatus, VcuCvtCmd};
 use dbc::{Frame, MessageInfo, Network, NodeId};
 use runtime::health::{Health, RxEvent};
 use runtime::{Instant, Node, Outbox, Rx, Tx};
 
-use crate::hydraulics::{Commands, HydraulicParams, HydraulicUnit, NonFinite};
+use crate::hydraulics::{HydraulicParams, HydraulicUnit, NonFinite};
 use crate::params::{params, Range, Section};
 use crate::vehicle::{Car, CarParams, Initial, MotorCommand, Road};
 
@@ -190,8 +189,7 @@ pub struct World {
     hydraulic_per_chassis: u64,
     chassis_us: u64,
     t_us: u64,
-    valve_front: Rx<HcuValveDriveFront>,
-    valve_rear: Rx<HcuValveDriveRear>,
+    valve_drive: crate::valve_drive::ValveDrive,
     inverter: Rx<McuInverterCmd>,
     cvt: Rx<VcuCvtCmd>,
     /// With a real HCU and its own hydraulics: the wheel pressures it reports, and the
@@ -251,8 +249,7 @@ impl World {
             pedal_gain_pa_per_n: m.pedal_ratio * m.servo_ratio / area,
             brake_gain_n_per_pa: brake_gain,
             t_us: 0,
-            valve_front: Rx::new(start),
-            valve_rear: Rx::new(start),
+            valve_drive: crate::valve_drive::ValveDrive::new(start),
             inverter: Rx::new(start),
             cvt: Rx::new(start),
             external: None,
@@ -472,18 +469,10 @@ impl World {
         }
     }
 
-    fn valve_commands(&self) -> Option<Commands> {
-        let (a, b) = (self.valve_front.get()?, self.valve_rear.get()?);
-        Some(Commands::from_drive(a, b))
-    }
-
     fn refresh(&mut self, now: Instant) {
-        let inputs: [&mut dyn Health; 4] = [
-            &mut self.valve_front,
-            &mut self.valve_rear,
-            &mut self.inverter,
-            &mut self.cvt,
-        ];
+        // The valve drive and its hardware fail-safe (`valve_drive`), then the other commands.
+        self.valve_drive.update("PLANT", now);
+        let inputs: [&mut dyn Health; 2] = [&mut self.inverter, &mut self.cvt];
         runtime::health::update_each(inputs, now, |h, e| match e {
             RxEvent::TimedOut { .. } => tracing::warn!(
                 node = "PLANT",
@@ -506,7 +495,7 @@ impl World {
                 }
             });
         }
-        let cmd = self.valve_commands().unwrap_or(Commands::DEENERGISED);
+        let cmd = self.valve_drive.commands();
         if cmd != *self.hu.commands() {
             self.hu.apply(&cmd);
         }
@@ -647,11 +636,7 @@ impl Node for World {
     fn handle_frame(&mut self, now: Instant, network: Network, frame: &Frame) {
         self.advance(now);
         let taken = match network {
-            Network::Io => {
-                self.valve_front.offer(now, frame)
-                    || self.valve_rear.offer(now, frame)
-                    || self.inverter.offer(now, frame)
-            }
+            Network::Io => self.valve_drive.offer(now, frame) || self.inverter.offer(now, frame),
             Network::Vehicle => {
                 self.cvt.offer(now, frame)
                     || self
@@ -701,12 +686,9 @@ impl Node for World {
     }
 
     fn input_counters(&mut self) -> Vec<(&'static str, runtime::RxCounters)> {
-        let mut inputs: Vec<&dyn runtime::health::Health> = vec![
-            &self.valve_front,
-            &self.valve_rear,
-            &self.inverter,
-            &self.cvt,
-        ];
+        let [front, rear] = self.valve_drive.health();
+        let mut inputs: Vec<&dyn runtime::health::Health> =
+            vec![front, rear, &self.inverter, &self.cvt];
         if let Some((rx, _)) = &self.external {
             inputs.push(rx);
         }

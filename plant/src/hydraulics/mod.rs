@@ -66,32 +66,6 @@ impl Commands {
         pump: false,
         pwm_hz: 90.0,
     };
-
-    /// The commands the two valve-drive messages carry.
-    pub fn from_drive(a: &dbc::io::HcuValveDriveFront, b: &dbc::io::HcuValveDriveRear) -> Commands {
-        use dbc::io::{hcu_valve_drive_front as f, hcu_valve_drive_rear as r};
-        Commands {
-            front_enabled: a.drive_enable == f::DriveEnable::Enabled,
-            rear_enabled: b.drive_enable == r::DriveEnable::Enabled,
-            inlet_duty: [
-                a.inlet_duty_fl_pct / 100.0,
-                a.inlet_duty_fr_pct / 100.0,
-                b.inlet_duty_rl_pct / 100.0,
-                b.inlet_duty_rr_pct / 100.0,
-            ],
-            outlet_duty: [
-                a.outlet_duty_fl_pct / 100.0,
-                a.outlet_duty_fr_pct / 100.0,
-                b.outlet_duty_rl_pct / 100.0,
-                b.outlet_duty_rr_pct / 100.0,
-            ],
-            valve1: b.mode_valve1 == r::ModeValve1::Energised,
-            valve2: a.mode_valve2 == f::ModeValve2::Energised,
-            valve3: b.mode_valve3 == r::ModeValve3::Energised,
-            pump: b.pump_cmd == r::PumpCmd::On,
-            pwm_hz: a.pwm_freq_hz,
-        }
-    }
 }
 
 /// A state that went NaN or infinite: the run stops, naming the component.
