@@ -19,7 +19,8 @@
 #   machine allows; the ECUs stop by themselves when the plant ends the run.
 # A scenario with [[fault]] entries: each ECU applies its own (--faults FILE); a
 #   scripted crash kills that process with SIGKILL and the run goes on without it.
-# --bin DIR: where the release binaries are (default target/release, built if missing).
+# --bin DIR: where the release binaries are (default $CARGO_TARGET_DIR/release or
+#   target/release, built if missing, after the vcan interfaces are checked).
 # --rt: every node on SCHED_FIFO (--rt-priority 50; the plant 51), memory locked: the
 #   default in real time where this user may (root, CAP_SYS_NICE or `ulimit -r`);
 #   --no-rt: the ordinary scheduler.
@@ -72,19 +73,19 @@ for w in "${WITHOUT[@]:-}"; do
   case $w in vcu|hcu|mcu|"") ;; *) die "--without takes vcu, hcu or mcu, not $w" 2 ;; esac
 done
 
+# What can fail without a build or a folder first: the tools, then the interfaces.
+command -v candump >/dev/null || die "candump is missing: install can-utils"
+sh "$ROOT/scripts/vcan-up.sh" || die "the vcan interfaces are not up (see above)"
 if [ -z "$BIN" ]; then
-  BIN=$ROOT/target/release
+  BIN=${CARGO_TARGET_DIR:-$ROOT/target}/release
   if [ ! -x "$BIN/plant" ] || [ ! -x "$BIN/vcu" ] || [ ! -x "$BIN/conformance" ]; then
     (cd "$ROOT" && cargo build --release -q -p vcu -p hcu -p mcu -p plant -p runtime) || die "cargo build failed"
   fi
 fi
 for b in plant conformance "${ECUS[@]}"; do [ -x "$BIN/$b" ] || die "no binary $BIN/$b"; done
-command -v candump >/dev/null || die "candump is missing: install can-utils"
 NAME=$(sed -n 's/^name *= *"\(.*\)".*/\1/p' "$SCENARIO" | head -1)
 [ -n "$OUT" ] || OUT=runs/${NAME:-run}-$(date +%s)
 mkdir -p "$OUT" || die "cannot create $OUT"
-
-sh "$ROOT/scripts/vcan-up.sh" || die "the vcan interfaces are not up (see above)"
 
 PIDS=()
 cleanup() {
