@@ -84,6 +84,12 @@ impl core::fmt::Display for CanioError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
             CanioError::Open { iface, source } => match source.raw_os_error() {
+                Some(ENODEV) if net_device_exists(iface) => write!(
+                    f,
+                    "{iface} is not a CAN interface (link type {}): name a CAN interface with --iface \
+                     (vcan0, can0, ...; `ip -details link show type can` and `type vcan` list them)",
+                    link_type(iface).map_or_else(|| "unknown".to_string(), |t| t.to_string())
+                ),
                 Some(ENODEV) => write!(
                     f,
                     "there is no CAN interface named {iface}{}: create it with `sudo scripts/vcan-up.sh {iface}` \
@@ -110,6 +116,24 @@ impl core::fmt::Display for CanioError {
 }
 
 impl std::error::Error for CanioError {}
+
+/// True when a network device of this name exists, CAN or not.
+fn net_device_exists(iface: &str) -> bool {
+    !iface.contains('/') && std::path::Path::new("/sys/class/net").join(iface).exists()
+}
+
+/// The ARPHRD link type of a network device (280 is CAN).
+fn link_type(iface: &str) -> Option<u32> {
+    std::fs::read_to_string(
+        std::path::Path::new("/sys/class/net")
+            .join(iface)
+            .join("type"),
+    )
+    .ok()?
+    .trim()
+    .parse()
+    .ok()
+}
 
 /// True when the kernel's CAN core is loaded (`/proc/net/can` exists).
 fn can_loaded() -> bool {
@@ -226,6 +250,12 @@ pub fn run_ecu<N: Node + 'static>(
         .map_err(|e| format!("cannot read the fault file {name}: {e}"))
         .and_then(|t| runtime::fault::parse(&t, &name).map_err(|e| e.to_string()))
     {
+        Ok(p) if p.faults.is_empty() => {
+            eprintln!(
+                "error: {name} has no [[fault]] entries: nothing to apply (leave out --faults)"
+            );
+            return std::process::ExitCode::from(2);
+        }
         Ok(p) => p,
         Err(e) => {
             eprintln!("error: {e}");
@@ -408,4 +438,30 @@ impl CommonArgs {
 /// failed (the error is logged as one sentence).
 pub fn main_loop<N: Node + ?Sized>(node: &mut N, attach: &[Attach]) -> std::process::ExitCode {
     main_loop_until(node, attach, |_| false)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `--iface lo` is a device, but not a CAN one: the error says so instead of
+    /// suggesting to create it as a vcan (Linux: loopback's link type is 772).
+    #[test]
+    fn a_device_that_is_not_can_is_named_as_such() {
+        if !std::path::Path::new("/sys/class/net/lo").exists() {
+            return; // not Linux with sysfs: nothing to check
+        }
+        assert!(net_device_exists("lo"));
+        assert!(!net_device_exists("no-such-if0") && !net_device_exists("../lo"));
+        assert_eq!(link_type("lo"), Some(772));
+        let e = CanioError::Open {
+            iface: "lo".into(),
+            source: io::Error::from_raw_os_error(ENODEV),
+        };
+        assert!(
+            e.to_string()
+                .starts_with("lo is not a CAN interface (link type 772)"),
+            "{e}"
+        );
+    }
 }

@@ -28,8 +28,16 @@ fn a_small_grid_runs_every_point_and_writes_its_table() {
     assert!(d(0) < d(1) && d(2) < d(3));
     let table = csv(&s, &rows);
     assert_eq!(table.lines().count(), 5);
-    assert!(table.starts_with("road.mu,initial.speed_kmh,params.pump.speed_rpm,stopped,recovery_rate"));
-    assert!(table.lines().skip(1).all(|l| l.split(',').nth(3) == Some("true")), "{table}");
+    assert!(
+        table.starts_with("road.mu,initial.speed_kmh,params.pump.speed_rpm,stopped,recovery_rate")
+    );
+    assert!(
+        table
+            .lines()
+            .skip(1)
+            .all(|l| l.split(',').nth(3) == Some("true")),
+        "{table}"
+    );
     let maps = heatmaps(&s, &rows);
     assert_eq!(maps.len(), 3);
     for (_, m) in &maps {

@@ -536,8 +536,20 @@ pub fn parse(text: &str, file: &str) -> Result<FaultPlan, FaultFileError> {
     let r = Reader { text, file };
     let d = doc.get_ref();
     let mut plan = FaultPlan::default();
+    // The run's end, to refuse a fault that would never act (the plant's default: 60 s).
+    let end_s = d
+        .get("run")
+        .and_then(|v| v.get_ref().get("max_time_s"))
+        .and_then(|v| crate::toml_read::as_number(v.get_ref()))
+        .unwrap_or(60.0);
     if let Some(v) = d.get("fault") {
-        plan.faults = parse_faults(&r, v)?;
+        plan.faults = parse_faults(&r, v, end_s)?;
+    } else if let Some(v) = d.get("faults") {
+        return Err(r.err(
+            v.span().start,
+            "faults",
+            "unknown table: the faults are [[fault]] entries",
+        ));
     }
     if let Some(run) = d.get("run").and_then(|v| v.get_ref().as_table()) {
         plan.seed = r.in_range(
@@ -563,6 +575,7 @@ fn on_tick_grid(x: f64) -> Option<Instant> {
 fn parse_faults(
     r: &Reader<'_>,
     v: &toml::Spanned<DeValue<'_>>,
+    end_s: f64,
 ) -> Result<Vec<Fault>, FaultFileError> {
     let arr = v
         .get_ref()
@@ -621,6 +634,14 @@ fn parse_faults(
             }
         };
         let from = tick_time("at_s", true)?.unwrap_or(Instant::ZERO);
+        if from.as_micros() as f64 * 1e-6 >= end_s {
+            let o = t.get("at_s").map_or(off, |v| v.span().start);
+            return Err(r.err(
+                o,
+                &path("at_s"),
+                format!("{} s is not before the run's end (run.max_time_s {end_s} s): it would never act", from.as_micros() as f64 * 1e-6),
+            ));
+        }
         let until = tick_time("until_s", false)?;
         if until.is_some_and(|u| u <= from) {
             return Err(r.err(off, &path("until_s"), "must be later than at_s"));

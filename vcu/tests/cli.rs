@@ -76,3 +76,32 @@ fn a_bad_parameter_table_is_one_error_naming_file_line_and_field() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read the parameter file"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_fault_file_that_would_apply_nothing_is_refused() {
+    let dir = std::env::temp_dir().join(format!("ehb-vcu-nofaults-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("tmp");
+    let cases = [
+        (
+            "name = \"x\"\n",
+            "has no [[fault]] entries: nothing to apply",
+        ),
+        (
+            "name = \"x\"\n\n[[faults]]\nnode = \"VCU\"\naction = \"drop\"\nat_s = 1\n",
+            ":3: faults: unknown table: the faults are [[fault]] entries",
+        ),
+        (
+            "[run]\nmax_time_s = 5\n\n[[fault]]\nnode = \"VCU\"\naction = \"drop\"\nat_s = 6\n",
+            ":7: fault[0].at_s: 6 s is not before the run's end (run.max_time_s 5 s)",
+        ),
+    ];
+    for (k, (text, want)) in cases.iter().enumerate() {
+        let f = dir.join(format!("f{k}.toml"));
+        std::fs::write(&f, text).expect("write");
+        let out = vcu().arg("--faults").arg(&f).output().expect("runs");
+        assert_eq!(out.status.code(), Some(2), "{text}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(want), "{text:?}\n{err}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
