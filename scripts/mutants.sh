@@ -59,7 +59,7 @@ if [ $rc -ne 0 ] && [ $rc -ne 2 ] && [ $rc -ne 3 ]; then
   echo "mutants.sh: cargo mutants failed (status $rc); log: $OUT/log.txt" >&2
   exit 1
 fi
-count() { [ -f "$R/$1.txt" ] && grep -c . "$R/$1.txt" || echo 0; }
+count() { local n; n=$(grep -c . "$R/$1.txt" 2>/dev/null) || true; echo "${n:-0}"; }
 # The listed equivalents, as cargo mutants names them (FILE:LINE:COL: MUTATION).
 listed=$(grep -v '^\s*#' mutants/equivalent.txt | sed -E 's/\s+#.*$//' | grep -v '^\s*$' || true)
 unlisted=$( { cat "$R/missed.txt" "$R/timeout.txt" 2>/dev/null || true; } | grep -vxF -f <(printf '%s\n' "$listed") || true)

@@ -875,7 +875,15 @@ pub fn summarize(s: &Scenario, world: &mut World, ecu: Vec<EcuSample>) -> Output
         abs_on,
         abs_off,
     };
-    let stop_t = world.time_s();
+    // The car stands still at the end: its body at rest (a run to max_time or to the
+    // pedal's release goes on after the stop). It stopped when it last came to rest.
+    let stopped = car.speed_mps <= 0.0;
+    let stop_t = match trace.iter().rposition(|x| x.speed_mps > 0.0) {
+        Some(k) if stopped && s.end != crate::conductor::RunEnd::Stopped => {
+            trace.get(k + 1).map_or(world.time_s(), |x| x.t_s)
+        }
+        _ => world.time_s(),
+    };
     let mu_min = road.mu.iter().copied().fold(f64::INFINITY, f64::min);
     let excluded = |t: f64, z: f64| {
         // A demand beyond the road's adhesion cannot be followed.
@@ -919,7 +927,7 @@ pub fn summarize(s: &Scenario, world: &mut World, ecu: Vec<EcuSample>) -> Output
             AbsSlip::default()
         },
         max_decel_error_mps2: max_decel_error,
-        stopped: car.stopped(),
+        stopped,
         peak_slip: trace
             .iter()
             .filter(|x| x.speed_mps * 3.6 > 10.0)

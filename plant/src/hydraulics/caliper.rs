@@ -96,7 +96,13 @@ impl PvCurve {
                 k += 1;
             }
             let h = self.p[k + 1] - self.p[k];
+            // Within a billionth of a segment of its knot (h ~ 0.1-1 MPa: below a
+            // millipascal) the pressure is at the knot: as a released caliper decays toward
+            // the knot, t would otherwise shrink through the subnormal floats (t³ below
+            // 1e-308), which the FPU computes a hundred times slower. The volume error is
+            // h m t < 1e-9 h m, far below the fluid's own.
             let t = (pa - self.p[k]) / h;
+            let t = if t < 1e-9 { 0.0 } else { t };
             let (h00, h10, h01, h11) = (
                 2.0 * t * t * t - 3.0 * t * t + 1.0,
                 t * t * t - 2.0 * t * t + t,
