@@ -877,8 +877,10 @@ pub fn summarize(s: &Scenario, world: &mut World, ecu: Vec<EcuSample>) -> Output
     };
     // The car stands still at the end: its body at rest (a run to max_time or to the
     // pedal's release goes on after the stop). It stopped when it last came to rest.
-    let stopped = car.speed_mps <= 0.0;
-    let stop_t = match trace.iter().rposition(|x| x.speed_mps > 0.0) {
+    // At rest: below 1 mm/s (a car standing on released brakes creeps at 1e-17 m/s).
+    const REST_MPS: f64 = 1e-3;
+    let stopped = car.speed_mps <= REST_MPS;
+    let stop_t = match trace.iter().rposition(|x| x.speed_mps > REST_MPS) {
         Some(k) if stopped && s.end != crate::conductor::RunEnd::Stopped => {
             trace.get(k + 1).map_or(world.time_s(), |x| x.t_s)
         }

@@ -546,3 +546,25 @@ fn run_until_names_its_three_ends() {
         "{e}"
     );
 }
+
+/// A run that goes on after the stop (until = "max_time") reports when the car came to
+/// rest, not the run's end: 100 km/h, a short brake, then rolling on released brakes.
+#[test]
+fn the_stop_time_of_a_run_that_goes_on_is_when_the_car_came_to_rest() {
+    let text = "name = \"roll\"\ndescription = \"roll out\"\n[initial]\nspeed_kmh = 40.0\nsoc = 0.7\ncvt_ratio = 1.55\n\
+                [road]\nmu = 0.8\n[driver]\nstrength = [[0.0, 0.0], [0.5, 0.0], [1.0, 0.3], [6.0, 0.3], [6.5, 0.0]]\n\
+                [run]\nmax_time_s = 10.0\nuntil = \"max_time\"\n";
+    let s = Scenario::parse(text, "roll.toml").expect("parses");
+    let (r, trace) = run(&s).expect("runs");
+    assert!(r.stopped);
+    let rest = trace
+        .iter()
+        .find(|x| x.speed_mps <= 1e-3)
+        .expect("comes to rest")
+        .t_s;
+    assert!(
+        r.stop_time_s < 9.0 && (r.stop_time_s - rest).abs() < 0.011,
+        "{} vs {rest}",
+        r.stop_time_s
+    );
+}
