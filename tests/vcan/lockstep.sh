@@ -7,7 +7,8 @@
 set -u
 for s in variable-strength constant-strength conventional abs integrated \
          faults/integrated-faults faults/variable-strength-hcu-crash; do
-  bin/plant run scenarios/$s.toml --out out/ip-$(basename $s) > out/ip-$(basename $s).stdout 2> out/ip-$(basename $s).stderr
+  # -v: the "in-process run done" line with its wall time (plant run is quiet by default).
+  bin/plant -v run scenarios/$s.toml --out out/ip-$(basename $s) > out/ip-$(basename $s).stdout 2> out/ip-$(basename $s).stderr
   echo "ip $(basename $s) $?" >> out/lockstep.exit
   bash scripts/run.sh scenarios/$s.toml --out out/ls-$(basename $s) --clock lockstep --bin bin > out/ls-$(basename $s).stdout 2> out/ls-$(basename $s).stderr
   echo "ls $(basename $s) $?" >> out/lockstep.exit
