@@ -110,3 +110,40 @@ fn corrupt_missing_and_foreign_frames_are_reported() {
     assert_eq!(code, Some(1));
     assert!(report.contains("FOREIGN: 1 frames on vcan0"), "{report}");
 }
+
+#[test]
+fn fd_remote_error_and_endless_lines_are_reported_not_refused() {
+    // A clean restbus log with the lines candump itself writes for CAN FD, remote and
+    // error frames, a line that is not candump -L, and one of a million characters.
+    let mut log = restbus_log(500, &all());
+    log.push_str("(0.501000) vcan0 123##0112233445566778899AABBCCDDEEFF\n");
+    log.push_str("(0.502000) vcan0 123#R\n");
+    log.push_str("(0.503000) vcan0 20000080#0000000000000000\n");
+    log.push_str("this is not a candump line\n");
+    log.push_str(&"0".repeat(1_000_000));
+    log.push('\n');
+    let (code, out) = conformance(&log, "odd");
+    assert_eq!(code, Some(1), "{out}");
+    for want in [
+        "NOT CLASSIC CAN DATA: 1 CAN FD frames",
+        "NOT CLASSIC CAN DATA: 1 remote frames",
+        "NOT CLASSIC CAN DATA: 1 error frames",
+        "NOT CLASSIC CAN DATA: 1 lines longer than 256 characters",
+        "UNREADABLE: 1 lines that are not candump -L (the first, line",
+        "conformance: 5 problems",
+    ] {
+        assert!(out.contains(want), "{want}\n{out}");
+    }
+    // A line that runs past 1 MiB without an end (`/dev/zero`) is no log: one line, exit 2.
+    let dir = std::env::temp_dir().join(format!("ehb-conf-{}-endless", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("tmp");
+    let f = dir.join("zero.log");
+    std::fs::write(&f, vec![0u8; 3 << 20]).expect("write");
+    let out = Command::new(env!("CARGO_BIN_EXE_conformance"))
+        .arg(&f)
+        .output()
+        .expect("runs");
+    let _ = std::fs::remove_dir_all(&dir);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("runs past 1 MiB without an end"));
+}

@@ -16,8 +16,12 @@
 //! meaning there and is not given. In a real-time log, the lockstep-only
 //! messages are not expected.
 //!
-//! Exit codes: 0 no problem, 1 problems found (listed), 2 bad usage or an
-//! unreadable log.
+//! The log is read line by line, each line bounded (256 characters); CAN FD,
+//! remote and error frames, overlong and unreadable lines are counted and
+//! reported as problems, not refused.
+//!
+//! Exit codes: 0 no problem, 1 problems found (listed), 2 bad usage or a log
+//! that cannot be opened.
 
 use std::collections::BTreeMap;
 use std::process::ExitCode;
@@ -31,7 +35,7 @@ const USAGE: &str =
 Checks a candump -L log against dbc/*.dbc: periods, jitter, E2E counters and CRCs,\n\
 foreign and missing messages, bus load.\n\n\
 Example:\n  conformance runs/integrated/bus.log\n\n\
-Exit codes: 0 no problem, 1 problems found, 2 bad usage or an unreadable log.";
+Exit codes: 0 no problem, 1 problems found, 2 bad usage or a log that cannot be opened.";
 
 #[derive(Default)]
 struct Stats {
@@ -41,6 +45,125 @@ struct Stats {
     crc_errors: u64,
     dlc_errors: u64,
     value_errors: u64,
+}
+
+/// One frame of the log, its interface by index.
+struct Line {
+    time_us: u64,
+    iface: u16,
+    frame: dbc::Frame,
+}
+
+/// Lines of the log that are not classic CAN data frames, by kind.
+#[derive(Default)]
+struct Odd {
+    fd: u64,
+    remote: u64,
+    error: u64,
+    overlong: u64,
+    unreadable: u64,
+    first_unreadable: Option<(u64, String)>,
+}
+
+/// The longest line read, bytes; longer ones are skipped (a log of `/dev/zero` is one
+/// endless line). candump -L writes at most about 160 for a 64-byte CAN FD frame.
+const MAX_LINE: usize = 256;
+/// A line that runs this long without a newline ends the reading (`/dev/zero`).
+const GIVE_UP: usize = 1 << 20;
+
+/// Read a `candump -L` log line by line, each line bounded: the frames (interfaces
+/// interned), the interface names, and what was not a classic data frame.
+fn read_log(mut r: impl std::io::BufRead) -> std::io::Result<(Vec<Line>, Vec<String>, Odd)> {
+    let mut lines = Vec::new();
+    let mut ifaces: Vec<String> = Vec::new();
+    let mut odd = Odd::default();
+    let mut buf = Vec::with_capacity(MAX_LINE);
+    let mut number = 0u64;
+    loop {
+        // One line, keeping at most MAX_LINE bytes of it.
+        buf.clear();
+        let mut len = 0usize;
+        let mut ended = false;
+        loop {
+            let chunk = r.fill_buf()?;
+            if chunk.is_empty() {
+                break;
+            }
+            let (take, newline) = match chunk.iter().position(|&b| b == b'\n') {
+                Some(k) => (k + 1, true),
+                None => (chunk.len(), false),
+            };
+            let room = MAX_LINE.saturating_sub(buf.len()).min(take);
+            buf.extend_from_slice(&chunk[..room]);
+            len += take;
+            r.consume(take);
+            if len > GIVE_UP {
+                return Err(std::io::Error::new(
+                    std::io::ErrorKind::InvalidData,
+                    format!(
+                        "line {} runs past 1 MiB without an end: not a candump -L log",
+                        number + 1
+                    ),
+                ));
+            }
+            if newline {
+                ended = true;
+                break;
+            }
+        }
+        if len == 0 {
+            break;
+        }
+        number += 1;
+        if len > MAX_LINE + 1 || (!ended && len > MAX_LINE) {
+            odd.overlong += 1;
+            continue;
+        }
+        let text = String::from_utf8_lossy(&buf);
+        let line = text.trim();
+        if line.is_empty() {
+            continue;
+        }
+        let body = line.split_whitespace().nth(2).unwrap_or("");
+        match candump::parse_line(line) {
+            Ok(l) => {
+                let k = match ifaces.iter().position(|i| *i == l.iface) {
+                    Some(k) => k,
+                    None => {
+                        ifaces.push(l.iface);
+                        ifaces.len() - 1
+                    }
+                };
+                lines.push(Line {
+                    time_us: l.time_us,
+                    iface: k as u16,
+                    frame: l.frame,
+                });
+            }
+            Err(_) if body.contains("##") => odd.fd += 1,
+            Err(_)
+                if body
+                    .split_once('#')
+                    .is_some_and(|(_, d)| d.starts_with('R')) =>
+            {
+                odd.remote += 1
+            }
+            Err(_)
+                if body.split_once('#').is_some_and(|(id, _)| {
+                    id.len() == 8 && u32::from_str_radix(id, 16).is_ok_and(|v| v & 0x2000_0000 != 0)
+                }) =>
+            {
+                odd.error += 1
+            }
+            Err(e) => {
+                odd.unreadable += 1;
+                if odd.first_unreadable.is_none() {
+                    odd.first_unreadable = Some((number, e.reason.to_string()));
+                }
+            }
+        }
+    }
+    Ok((lines, ifaces, odd))
 }
 
 fn percentile(v: &mut [f64], p: f64) -> f64 {
@@ -115,24 +238,25 @@ fn main() -> ExitCode {
         eprintln!("error: give the log file (try --help)");
         return ExitCode::from(2);
     };
-    let text = match std::fs::read_to_string(&file) {
-        Ok(t) => t,
+    let f = match std::fs::File::open(&file) {
+        Ok(f) => f,
         Err(e) => {
             eprintln!("error: cannot read {file}: {e}");
             return ExitCode::from(2);
         }
     };
-    let mut lines = match candump::parse(&text) {
-        Ok(l) => l,
+    let (mut lines, ifaces, odd) = match read_log(std::io::BufReader::new(f)) {
+        Ok(r) => r,
         Err(e) => {
-            eprintln!("error: {file}: {e}");
+            eprintln!("error: cannot read {file}: {e}");
             return ExitCode::from(2);
         }
     };
     let sync = runtime::lockstep::sync_message();
+    let net_of = |l: &Line| map.get(&ifaces[usize::from(l.iface)]).copied();
     let lockstep = lines
         .iter()
-        .any(|l| map.get(&l.iface) == Some(&sync.network) && l.frame.id() == sync.can_id());
+        .any(|l| net_of(l) == Some(sync.network) && l.frame.id() == sync.can_id());
     if lockstep {
         lines.sort_by_key(|l| l.time_us);
     }
@@ -146,12 +270,10 @@ fn main() -> ExitCode {
         lines.last().map_or(0, |l| l.time_us),
     );
     for l in &lines {
-        let Some(&net) = map.get(&l.iface) else {
+        let iface = &ifaces[usize::from(l.iface)];
+        let Some(net) = net_of(l) else {
             *foreign
-                .entry((
-                    l.iface.clone(),
-                    "interface of no network (use --map)".into(),
-                ))
+                .entry((iface.clone(), "interface of no network (use --map)".into()))
                 .or_default() += 1;
             continue;
         };
@@ -162,7 +284,7 @@ fn main() -> ExitCode {
         let Some(m) = dbc::lookup(net, l.frame.id()) else {
             *foreign
                 .entry((
-                    l.iface.clone(),
+                    iface.clone(),
                     format!("{:?}", l.frame)
                         .split('#')
                         .next()
@@ -302,6 +424,28 @@ fn main() -> ExitCode {
     }
     for ((iface, what), n) in &foreign {
         println!("FOREIGN: {n} frames on {iface}: {what}");
+        problems += 1;
+    }
+    // Lines that are not classic CAN data frames: reported, not refused.
+    for (n, what) in [
+        (odd.fd, "CAN FD frames (the DBCs' networks are classic CAN)"),
+        (
+            odd.remote,
+            "remote frames (no message of the DBCs is requested)",
+        ),
+        (odd.error, "error frames (the bus reported errors)"),
+        (odd.overlong, "lines longer than 256 characters (skipped)"),
+    ] {
+        if n > 0 {
+            println!("NOT CLASSIC CAN DATA: {n} {what}");
+            problems += 1;
+        }
+    }
+    if let Some((line, reason)) = &odd.first_unreadable {
+        println!(
+            "UNREADABLE: {} lines that are not candump -L (the first, line {line}: {reason})",
+            odd.unreadable
+        );
         problems += 1;
     }
     println!("\nconformance: {problems} problems");
