@@ -39,6 +39,13 @@ impl core::fmt::Display for ParseError {
 
 impl std::error::Error for ParseError {}
 
+/// Where virtual time 0 sits on the calendar in a recorded log: 2018-01-01T00:00:00Z
+/// (the paper's year), µs since the Unix epoch. A log of virtual time then reads as
+/// one day's recording to the tools that convert it (`log2asc` starts a new header at
+/// every jump back to 1970), and a real-time log (candump's wall clock) is never
+/// mistaken for it.
+pub const VIRTUAL_EPOCH_US: u64 = 1_514_764_800_000_000;
+
 /// Format one frame as a `candump -L` line (without newline).
 pub fn format_line(time_us: u64, iface: &str, frame: &Frame) -> String {
     let mut s = String::with_capacity(48);

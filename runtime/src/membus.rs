@@ -112,7 +112,7 @@ impl MemoryBus {
 
     /// Record every frame in `candump -L` format, interfaces named as the DBCs' defaults.
     pub fn record_to(&mut self, w: Box<dyn Write>) {
-        self.recorder = Some(Recorder::new(w, 0));
+        self.recorder = Some(Recorder::new(w, crate::candump::VIRTUAL_EPOCH_US));
     }
 
     /// Flush the recorder, if any.
