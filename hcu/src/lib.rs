@@ -214,6 +214,7 @@ pub struct Hcu {
     pump_on: bool,
     mode: Mode,
     targets_mpa: [f64; 4],
+    setpoints_mpa: [f64; 4],
     vcu_cmd: Rx<VcuBrakeCmd>,
     pedal: Rx<SnsPedal>,
     speed: Rx<SnsSpeed>,
@@ -244,6 +245,7 @@ impl Hcu {
             pump_on: false,
             mode: Mode::Fault,
             targets_mpa: [0.0; 4],
+            setpoints_mpa: [0.0; 4],
             vcu_cmd: Rx::new(start),
             pedal: Rx::new(start),
             speed: Rx::new(start),
@@ -305,6 +307,13 @@ impl Hcu {
         self.targets_mpa
     }
 
+    /// The pressure each wheel was driven towards in the last control step (FL, FR, RL,
+    /// RR), MPa: the driver's target ([`Hcu::targets_mpa`]), or under ABS the ABS's own:
+    /// its re-apply target, 0 while it dumps, the present pressure while it holds.
+    pub fn setpoints_mpa(&self) -> [f64; 4] {
+        self.setpoints_mpa
+    }
+
     fn next_mode(&self) -> Mode {
         if self.wheel_pressure.get().is_none() {
             return Mode::Fault;
@@ -336,6 +345,7 @@ impl Hcu {
         let Some(p) = self.wheel_pressure.get().copied() else {
             // Fault: no valid pressure sensors, drivers off, ABS off.
             self.targets_mpa = [0.0; 4];
+            self.setpoints_mpa = [0.0; 4];
             self.abs = [abs::WheelAbs::default(); 4];
             self.wheel_sample_at = None;
             return (front, rear);
@@ -439,6 +449,14 @@ impl Hcu {
             }
         }
         let any_abs = self.abs.iter().any(abs::WheelAbs::active);
+        for k in 0..4 {
+            self.setpoints_mpa[k] = match actions[k] {
+                abs::Action::Hold => measured[k],
+                abs::Action::Dump => 0.0,
+                abs::Action::Track(t) => t,
+                abs::Action::Build | abs::Action::Normal => self.targets_mpa[k],
+            };
+        }
         let mut duty = [pressure::ValveDuty::DEENERGISED; 4];
         for k in 0..4 {
             let (params, front) = (&self.control, k < 2);

@@ -1,7 +1,7 @@
 //! The pressure-tracking bench of paper §3.6 (Figure 11).
 //!
 //! Only the hydraulic unit and the HCU, on the memory bus, talking the
-//! DBC's messages: a bench node standing in for the VCU sends
+//! DBC's messages: the car's sensors read a car at rest, and a bench node standing in for the VCU sends
 //! `VCU_BrakeCmd` in the decoupled mode with axle force targets made from a
 //! target-pressure signal; the HCU's pressure controller drives the valves
 //! over `HCU_ValveDriveFront/Rear`; the hydraulic unit answers with
@@ -251,6 +251,66 @@ impl Node for BenchVcu {
     }
 }
 
+/// Stands in for the sensors of a car at rest on the bench: wheel speeds, the
+/// over-ground speed and the pedal all read zero, so that the HCU's inputs are all alive
+/// (its ABS has nothing to do at standstill).
+#[derive(Debug)]
+struct BenchSensors {
+    wss: Tx<dbc::io::WssWheelSpeed>,
+    speed: Tx<dbc::vehicle::SnsSpeed>,
+    pedal: Tx<dbc::vehicle::SnsPedal>,
+}
+
+impl Node for BenchSensors {
+    fn id(&self) -> NodeId {
+        NodeId::Sim
+    }
+    fn networks(&self) -> &'static [Network] {
+        &[Network::Vehicle, Network::Io]
+    }
+    fn handle_frame(&mut self, _now: Instant, _network: Network, _frame: &Frame) {}
+    fn poll(&mut self, now: Instant, out: &mut Outbox) {
+        if self.wss.due(now) {
+            let _ = self.wss.send(
+                &dbc::io::WssWheelSpeed {
+                    wheel_speed_fl_radps: 0.0,
+                    wheel_speed_fr_radps: 0.0,
+                    wheel_speed_rl_radps: 0.0,
+                    wheel_speed_rr_radps: 0.0,
+                },
+                out,
+            );
+        }
+        if self.speed.due(now) {
+            let _ = self.speed.send(
+                &dbc::vehicle::SnsSpeed {
+                    vehicle_speed_kmh: 0.0,
+                    long_accel_mps2: 0.0,
+                },
+                out,
+            );
+        }
+        if self.pedal.due(now) {
+            let _ = self.pedal.send(
+                &dbc::vehicle::SnsPedal {
+                    brake_switch: dbc::vehicle::sns_pedal::BrakeSwitch::Released,
+                    pedal_travel_mm: 0.0,
+                },
+                out,
+            );
+        }
+    }
+    fn poll_at(&self) -> Instant {
+        self.wss
+            .poll_at()
+            .min(self.speed.poll_at())
+            .min(self.pedal.poll_at())
+    }
+    fn transmits(&self, m: &MessageInfo) -> bool {
+        matches!(m.transmitter, NodeId::Sns | NodeId::Wss)
+    }
+}
+
 /// Run the bench.
 pub fn run(cfg: &BenchConfig) -> Result<BenchReport, BenchError> {
     run_traced(cfg).map(|(r, _)| r)
@@ -267,13 +327,18 @@ pub fn run_traced(
         cfg: cfg.clone(),
         tx: Tx::new(Instant::ZERO),
     };
+    let mut sensors = BenchSensors {
+        wss: Tx::new(Instant::ZERO),
+        speed: Tx::new(Instant::ZERO),
+        pedal: Tx::new(Instant::ZERO),
+    };
     let mut hcu = Hcu::new(Instant::ZERO, cfg.hcu);
     let every_us = 500;
     let n = (cfg.duration_s() * 1e6 / every_us as f64) as usize + 2;
     let mut hu = HydraulicNode::new(Instant::ZERO, cfg.hydraulics, every_us, n);
     let mut bus = MemoryBus::new();
     let end = Instant::from_micros((cfg.duration_s() * 1e6) as u64);
-    bus.run_until(&mut [&mut vcu, &mut hcu, &mut hu], end)
+    bus.run_until(&mut [&mut vcu, &mut sensors, &mut hcu, &mut hu], end)
         .map_err(BenchError::Bus)?;
     if let Some(e) = hu.error() {
         return Err(BenchError::Model(e));

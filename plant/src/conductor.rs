@@ -166,6 +166,7 @@ impl Node for Conductor {
                     self.ecu.push(EcuSample {
                         t_s: self.local(now).as_secs_f64(),
                         target_mpa: [f64::NAN; 4],
+                        setpoint_mpa: [f64::NAN; 4],
                         abs: [
                             s.abs_active_fl == AbsActiveFl::Active,
                             s.abs_active_fr == AbsActiveFr::Active,

@@ -107,9 +107,11 @@ enum Command {
     ///
     /// Prints the results beside the paper's values and writes DIR/summary.json, DIR/summary.md
     /// and, for the car, DIR/bus.log (every frame, `candump -L` format, interfaces named as
-    /// the DBCs' defaults), DIR/timeseries.csv (every 10 ms, SI units in its header) and six
+    /// the DBCs' defaults), DIR/timeseries.csv (every 10 ms, SI units in its header) and nine
     /// figures as PNG and SVG (strength/speed/deceleration, forces by source, CVT ratio and
-    /// distance, pressures, energy and SOC, wheel speeds and slip with ABS shaded).
+    /// distance, pressures, energy and SOC, wheel speeds and slip with ABS shaded, motors and
+    /// battery, braking modes, valves and pump); for a bench scenario its timeseries.csv and
+    /// the pressure-tracking figure (paper Fig. 11).
     /// Exit codes: 0 done, 1 the run failed (non-finite model state), 2 bad usage or a bad scenario file.
     Run {
         /// The scenario (see scenarios/).
@@ -598,22 +600,32 @@ fn write_outputs(
         ),
     ];
     files.extend(extra);
-    if let plant::scenario::Kind::Vehicle { params, .. } = &scenario.kind {
-        files.push((
-            "timeseries.csv".into(),
-            plant::scenario::timeseries_csv(&output.trace, &output.ecu, params).into_bytes(),
-        ));
-        for (stem, fig) in plant::report::figures(output, params) {
+    let figures = match &scenario.kind {
+        plant::scenario::Kind::Vehicle { params, .. } => {
             files.push((
-                format!("{stem}.svg"),
-                plant::plot::render_svg(&fig).into_bytes(),
+                "timeseries.csv".into(),
+                plant::scenario::timeseries_csv(&output.trace, &output.ecu, params).into_bytes(),
             ));
-            match plant::plot::render_png(&fig) {
-                Some(png) => files.push((format!("{stem}.png"), png)),
-                None => {
-                    eprintln!("error: cannot render {stem}.png");
-                    return ExitCode::from(1);
-                }
+            plant::report::figures(output, params)
+        }
+        plant::scenario::Kind::Bench(cfg) => {
+            files.push((
+                "timeseries.csv".into(),
+                plant::scenario::bench_csv(cfg, &output.bench).into_bytes(),
+            ));
+            plant::report::bench_figures(cfg, &output.bench)
+        }
+    };
+    for (stem, fig) in figures {
+        files.push((
+            format!("{stem}.svg"),
+            plant::plot::render_svg(&fig).into_bytes(),
+        ));
+        match plant::plot::render_png(&fig) {
+            Some(png) => files.push((format!("{stem}.png"), png)),
+            None => {
+                eprintln!("error: cannot render {stem}.png");
+                return ExitCode::from(1);
             }
         }
     }

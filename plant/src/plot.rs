@@ -2,9 +2,13 @@
 //!
 //! Text is drawn from the bundled DejaVu Sans (`plant/assets/`) as glyph
 //! outlines, in the SVG as paths and in the PNG rasterised with tiny-skia,
-//! so a plot looks the same everywhere. Curves differ in dash pattern and
-//! grey level as well as width, so that they can be told apart in greyscale.
-//! Returns bytes; writing files is the binary's business.
+//! so a plot looks the same everywhere. Curves differ in colour (the
+//! Okabe–Ito palette, which readers with any of the common colour-vision
+//! deficiencies can tell apart) and in dash pattern, so that they can be told
+//! apart in greyscale too. A curve is thinned to what its pixels can show
+//! (per pixel column: the first, lowest, highest and last point), and a
+//! non-finite value breaks it. Returns bytes; writing files is the binary's
+//! business.
 
 use std::fmt::Write as _;
 
@@ -34,39 +38,81 @@ impl Dash {
     }
 }
 
+/// An sRGB colour.
+pub type Rgb = [u8; 3];
+
+/// The Okabe–Ito palette (Okabe & Ito, *Color Universal Design*, 2008), yellow left out
+/// (too light on white): black, blue, vermillion, bluish green, orange, reddish purple,
+/// sky blue.
+pub const PALETTE: [Rgb; 7] = [
+    [0, 0, 0],
+    [0, 114, 178],
+    [213, 94, 0],
+    [0, 158, 115],
+    [230, 159, 0],
+    [204, 121, 167],
+    [86, 180, 233],
+];
+
 /// One curve.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Series {
     /// Legend text.
     pub label: String,
-    /// (x, y) points.
+    /// (x, y) points; a non-finite y breaks the curve.
     pub points: Vec<(f64, f64)>,
     /// Dash pattern.
     pub dash: Dash,
-    /// Grey level, 0 (black) to 200.
-    pub grey: u8,
+    /// Colour.
+    pub color: Rgb,
     /// Line width, px.
     pub width: f32,
 }
 
+/// The styles [`Series::styled`] cycles through: no two share both colour and dash.
+const STYLES: [(Dash, usize, f32); 7] = [
+    (Dash::Solid, 0, 2.0),
+    (Dash::Dashed, 1, 2.2),
+    (Dash::Dotted, 2, 2.8),
+    (Dash::DashDot, 3, 2.2),
+    (Dash::Solid, 4, 3.2),
+    (Dash::Dashed, 5, 2.0),
+    (Dash::Dotted, 6, 2.8),
+];
+
 impl Series {
-    /// A curve in the `k`-th style of a fixed cycle (solid black, dashed grey, ...).
+    /// A curve in the `k`-th style of a fixed cycle (solid black, dashed blue, dotted
+    /// vermillion, ...).
     pub fn styled(label: impl Into<String>, points: Vec<(f64, f64)>, k: usize) -> Series {
-        const STYLES: [(Dash, u8, f32); 6] = [
-            (Dash::Solid, 0, 2.0),
-            (Dash::Dashed, 90, 2.0),
-            (Dash::Dotted, 0, 2.5),
-            (Dash::DashDot, 120, 2.0),
-            (Dash::Solid, 150, 3.5),
-            (Dash::Dashed, 0, 1.2),
-        ];
-        let (dash, grey, width) = STYLES[k % STYLES.len()];
+        let (dash, c, width) = STYLES[k % STYLES.len()];
         Series {
             label: label.into(),
             points,
             dash,
-            grey,
+            color: PALETTE[c],
             width,
+        }
+    }
+
+    /// A lane of a timeline: a thick bar at height `lane` wherever `on` holds.
+    pub fn lane(
+        label: impl Into<String>,
+        times: &[f64],
+        on: impl Fn(usize) -> bool,
+        lane: f64,
+        k: usize,
+    ) -> Series {
+        let points = times
+            .iter()
+            .enumerate()
+            .map(|(i, &t)| (t, if on(i) { lane } else { f64::NAN }))
+            .collect();
+        Series {
+            label: label.into(),
+            points,
+            dash: Dash::Solid,
+            color: PALETTE[k % PALETTE.len()],
+            width: 7.0,
         }
     }
 }
@@ -82,6 +128,8 @@ pub struct Panel {
     pub shade: Vec<(f64, f64)>,
     /// Legend text for the shading.
     pub shade_label: Option<String>,
+    /// Named levels in place of numeric ticks (a timeline's lanes), bottom to top.
+    pub categories: Vec<(f64, String)>,
 }
 
 /// A figure: panels stacked over a shared x axis.
@@ -102,7 +150,7 @@ pub struct Figure {
 enum Prim {
     Line {
         pts: Vec<(f32, f32)>,
-        grey: u8,
+        color: Rgb,
         width: f32,
         dash: Dash,
     },
@@ -111,10 +159,10 @@ enum Prim {
         y: f32,
         w: f32,
         h: f32,
-        grey: u8,
+        color: Rgb,
     },
     /// Glyph outlines, already placed: a path in SVG syntax and its commands.
-    Glyphs { cmds: Vec<Cmd> },
+    Glyphs { cmds: Vec<Cmd>, color: Rgb },
 }
 
 #[derive(Clone, Copy)]
@@ -187,6 +235,33 @@ fn text(
     anchor: Anchor,
     rotate: bool,
 ) -> Prim {
+    glyphs(face, s, x, y, size, anchor, rotate, BLACK)
+}
+
+/// Horizontal text in a colour.
+fn text_in(
+    face: &ttf_parser::Face<'_>,
+    s: &str,
+    x: f32,
+    y: f32,
+    size: f32,
+    anchor: Anchor,
+    color: Rgb,
+) -> Prim {
+    glyphs(face, s, x, y, size, anchor, false, color)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn glyphs(
+    face: &ttf_parser::Face<'_>,
+    s: &str,
+    x: f32,
+    y: f32,
+    size: f32,
+    anchor: Anchor,
+    rotate: bool,
+    color: Rgb,
+) -> Prim {
     let scale = size / f32::from(face.units_per_em());
     let advance: f32 = s
         .chars()
@@ -215,7 +290,7 @@ fn text(
         let _ = face.outline_glyph(g, &mut o);
         pen += f32::from(face.glyph_hor_advance(g).unwrap_or(0)) * scale;
     }
-    Prim::Glyphs { cmds }
+    Prim::Glyphs { cmds, color }
 }
 
 /// Round numbers for axis ticks: steps of 1, 2 or 5 × 10^k.
@@ -246,6 +321,105 @@ fn label_of(v: f64, step: f64) -> String {
     format!("{v:.decimals$}")
 }
 
+const WHITE: Rgb = [255, 255, 255];
+const BLACK: Rgb = [0, 0, 0];
+const GRID: Rgb = [230, 230, 230];
+const SHADE: Rgb = [228, 228, 228];
+
+/// The points of one pixel column: the first, the lowest, the highest and the last, each
+/// with its index in the curve.
+#[derive(Clone, Copy)]
+struct Column {
+    x: i64,
+    first: (usize, (f32, f32)),
+    low: (usize, (f32, f32)),
+    high: (usize, (f32, f32)),
+    last: (usize, (f32, f32)),
+}
+
+impl Column {
+    fn new(x: i64, i: usize, p: (f32, f32)) -> Column {
+        Column {
+            x,
+            first: (i, p),
+            low: (i, p),
+            high: (i, p),
+            last: (i, p),
+        }
+    }
+
+    fn add(&mut self, i: usize, p: (f32, f32)) {
+        if p.1 > self.low.1 .1 {
+            self.low = (i, p);
+        }
+        if p.1 < self.high.1 .1 {
+            self.high = (i, p);
+        }
+        self.last = (i, p);
+    }
+
+    /// Its points in curve order, each once.
+    fn emit(&self, out: &mut Vec<(f32, f32)>) {
+        let mut v = [self.first, self.low, self.high, self.last];
+        v.sort_by_key(|q| q.0);
+        let mut prev = None;
+        for (i, p) in v {
+            if prev != Some(i) {
+                out.push(p);
+                prev = Some(i);
+            }
+        }
+    }
+}
+
+/// The polylines of one curve in pixels: broken at non-finite values, and thinned to
+/// what a pixel column can show (its first, lowest, highest and last point, in order).
+fn polylines(
+    points: &[(f64, f64)],
+    fx: impl Fn(f64) -> f32,
+    fy: impl Fn(f64) -> f32,
+) -> Vec<Vec<(f32, f32)>> {
+    fn close(col: &mut Option<Column>, cur: &mut Vec<(f32, f32)>) {
+        if let Some(c) = col.take() {
+            c.emit(cur);
+        }
+    }
+    fn finish(cur: &mut Vec<(f32, f32)>, lines: &mut Vec<Vec<(f32, f32)>>) {
+        match cur.len() {
+            0 => {}
+            // A lone point: a pixel-wide dash, so that it shows.
+            1 => {
+                let (x, y) = cur[0];
+                lines.push(vec![(x - 0.5, y), (x + 0.5, y)]);
+                cur.clear();
+            }
+            _ => lines.push(std::mem::take(cur)),
+        }
+    }
+    let mut lines = Vec::new();
+    let mut cur = Vec::new();
+    let mut col: Option<Column> = None;
+    for (i, &(x, y)) in points.iter().enumerate() {
+        if !(x.is_finite() && y.is_finite()) {
+            close(&mut col, &mut cur);
+            finish(&mut cur, &mut lines);
+            continue;
+        }
+        let p = (fx(x), fy(y));
+        let c = p.0.floor() as i64;
+        match &mut col {
+            Some(k) if k.x == c => k.add(i, p),
+            _ => {
+                close(&mut col, &mut cur);
+                col = Some(Column::new(c, i, p));
+            }
+        }
+    }
+    close(&mut col, &mut cur);
+    finish(&mut cur, &mut lines);
+    lines
+}
+
 fn layout(fig: &Figure) -> Vec<Prim> {
     let Ok(face) = ttf_parser::Face::parse(FONT, 0) else {
         return Vec::new();
@@ -256,7 +430,7 @@ fn layout(fig: &Figure) -> Vec<Prim> {
         y: 0.0,
         w,
         h,
-        grey: 255,
+        color: WHITE,
     }];
     prims.push(text(
         &face,
@@ -267,7 +441,14 @@ fn layout(fig: &Figure) -> Vec<Prim> {
         Anchor::Middle,
         false,
     ));
-    let (left, right, top, bottom) = (78.0f32, 200.0f32, 44.0f32, 52.0f32);
+    let timeline = fig.panels.iter().any(|p| !p.categories.is_empty());
+    let left = if timeline { 150.0f32 } else { 78.0f32 };
+    let right = if fig.panels.iter().all(|p| !p.categories.is_empty()) {
+        40.0f32
+    } else {
+        200.0f32
+    };
+    let (top, bottom) = (44.0f32, 52.0f32);
     let n = fig.panels.len().max(1) as f32;
     let gap = 18.0;
     let ph = (h - top - bottom - gap * (n - 1.0)) / n;
@@ -285,22 +466,29 @@ fn layout(fig: &Figure) -> Vec<Prim> {
     let (xt, xstep) = ticks(x0, x1);
     for (k, panel) in fig.panels.iter().enumerate() {
         let py = top + k as f32 * (ph + gap);
-        let ys = panel
-            .series
-            .iter()
-            .flat_map(|s| s.points.iter().map(|q| q.1))
-            .filter(|y| y.is_finite());
-        let (mut y0, mut y1) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
-            (a.min(y), b.max(y))
-        });
-        if !(y0.is_finite() && y1.is_finite()) {
-            (y0, y1) = (0.0, 1.0);
-        }
-        if y1 - y0 < 1e-9 {
-            (y0, y1) = (y0 - 0.5, y1 + 0.5);
-        }
-        let pad = (y1 - y0) * 0.05;
-        let (y0, y1) = (y0 - pad, y1 + pad);
+        let (y0, y1) = if panel.categories.is_empty() {
+            let ys = panel
+                .series
+                .iter()
+                .flat_map(|s| s.points.iter().map(|q| q.1))
+                .filter(|y| y.is_finite());
+            let (mut y0, mut y1) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
+                (a.min(y), b.max(y))
+            });
+            if !(y0.is_finite() && y1.is_finite()) {
+                (y0, y1) = (0.0, 1.0);
+            }
+            if y1 - y0 < 1e-9 {
+                (y0, y1) = (y0 - 0.5, y1 + 0.5);
+            }
+            let pad = (y1 - y0) * 0.05;
+            (y0 - pad, y1 + pad)
+        } else {
+            let levels = panel.categories.iter().map(|c| c.0);
+            let lo = levels.clone().fold(f64::INFINITY, f64::min);
+            let hi = levels.fold(f64::NEG_INFINITY, f64::max);
+            (lo - 0.7, hi + 0.7)
+        };
         let fx = |x: f64| left + ((x - x0) / (x1 - x0)) as f32 * pw;
         let fy = |y: f64| py + ph - ((y - y0) / (y1 - y0)) as f32 * ph;
         for &(a, b) in &panel.shade {
@@ -311,22 +499,27 @@ fn layout(fig: &Figure) -> Vec<Prim> {
                     y: py,
                     w: b - a,
                     h: ph,
-                    grey: 225,
+                    color: SHADE,
                 });
             }
         }
-        let (yt, ystep) = ticks(y0, y1);
-        for &t in &yt {
-            let y = fy(t);
+        let yticks: Vec<(f64, String)> = if panel.categories.is_empty() {
+            let (yt, ystep) = ticks(y0, y1);
+            yt.into_iter().map(|t| (t, label_of(t, ystep))).collect()
+        } else {
+            panel.categories.clone()
+        };
+        for (t, label) in &yticks {
+            let y = fy(*t);
             prims.push(Prim::Line {
                 pts: vec![(left, y), (left + pw, y)],
-                grey: 230,
+                color: GRID,
                 width: 1.0,
                 dash: Dash::Solid,
             });
             prims.push(text(
                 &face,
-                &label_of(t, ystep),
+                label,
                 left - 6.0,
                 y + 4.0,
                 11.0,
@@ -338,7 +531,7 @@ fn layout(fig: &Figure) -> Vec<Prim> {
             let x = fx(t);
             prims.push(Prim::Line {
                 pts: vec![(x, py), (x, py + ph)],
-                grey: 230,
+                color: GRID,
                 width: 1.0,
                 dash: Dash::Solid,
             });
@@ -362,43 +555,44 @@ fn layout(fig: &Figure) -> Vec<Prim> {
                 (left, py + ph),
                 (left, py),
             ],
-            grey: 0,
+            color: BLACK,
             width: 1.0,
             dash: Dash::Solid,
         });
-        prims.push(text(
-            &face,
-            &panel.y_label,
-            18.0,
-            py + ph / 2.0,
-            12.0,
-            Anchor::Middle,
-            true,
-        ));
+        if !panel.y_label.is_empty() {
+            prims.push(text(
+                &face,
+                &panel.y_label,
+                18.0,
+                py + ph / 2.0,
+                12.0,
+                Anchor::Middle,
+                true,
+            ));
+        }
         for s in &panel.series {
-            let pts: Vec<(f32, f32)> = s
-                .points
-                .iter()
-                .filter(|q| q.0.is_finite() && q.1.is_finite())
-                .map(|&(x, y)| (fx(x), fy(y)))
-                .collect();
-            if pts.len() >= 2 {
+            for pts in polylines(&s.points, fx, fy) {
                 prims.push(Prim::Line {
                     pts,
-                    grey: s.grey,
+                    color: s.color,
                     width: s.width,
                     dash: s.dash,
                 });
             }
         }
-        // Legend, right of the panel.
+        // Legend, right of the panel (a timeline's lanes are named on its axis).
         let lx = left + pw + 14.0;
         let mut ly = py + 14.0;
-        for s in &panel.series {
+        let legend = if panel.categories.is_empty() {
+            &panel.series[..]
+        } else {
+            &[]
+        };
+        for s in legend {
             prims.push(Prim::Line {
                 pts: vec![(lx, ly - 4.0), (lx + 30.0, ly - 4.0)],
-                grey: s.grey,
-                width: s.width,
+                color: s.color,
+                width: s.width.min(4.0),
                 dash: s.dash,
             });
             prims.push(text(
@@ -419,7 +613,7 @@ fn layout(fig: &Figure) -> Vec<Prim> {
                     y: ly - 10.0,
                     w: 30.0,
                     h: 10.0,
-                    grey: 225,
+                    color: SHADE,
                 });
                 prims.push(text(&face, l, lx + 36.0, ly, 11.0, Anchor::Start, false));
             }
@@ -437,8 +631,8 @@ fn layout(fig: &Figure) -> Vec<Prim> {
     prims
 }
 
-fn grey_hex(g: u8) -> String {
-    format!("#{g:02x}{g:02x}{g:02x}")
+fn hex(c: Rgb) -> String {
+    format!("#{:02x}{:02x}{:02x}", c[0], c[1], c[2])
 }
 
 /// The figure as an SVG document.
@@ -462,16 +656,16 @@ fn to_svg(prims: Vec<Prim>, width: u32, height: u32) -> String {
     );
     for p in prims {
         match p {
-            Prim::Rect { x, y, w, h, grey } => {
+            Prim::Rect { x, y, w, h, color } => {
                 let _ = writeln!(
                     s,
                     r#"<rect x="{x:.1}" y="{y:.1}" width="{w:.1}" height="{h:.1}" fill="{}"/>"#,
-                    grey_hex(grey)
+                    hex(color)
                 );
             }
             Prim::Line {
                 pts,
-                grey,
+                color,
                 width,
                 dash,
             } => {
@@ -491,11 +685,11 @@ fn to_svg(prims: Vec<Prim>, width: u32, height: u32) -> String {
                 let _ = writeln!(
                     s,
                     r#"<polyline fill="none" stroke="{}" stroke-width="{width}"{dash_attr} points="{}"/>"#,
-                    grey_hex(grey),
+                    hex(color),
                     d.join(" ")
                 );
             }
-            Prim::Glyphs { cmds } => {
+            Prim::Glyphs { cmds, color } => {
                 let mut d = String::new();
                 for c in cmds {
                     let _ = match c {
@@ -509,7 +703,7 @@ fn to_svg(prims: Vec<Prim>, width: u32, height: u32) -> String {
                     };
                 }
                 if !d.is_empty() {
-                    let _ = writeln!(s, r##"<path fill="#000000" d="{d}"/>"##);
+                    let _ = writeln!(s, r#"<path fill="{}" d="{d}"/>"#, hex(color));
                 }
             }
         }
@@ -521,22 +715,22 @@ fn to_svg(prims: Vec<Prim>, width: u32, height: u32) -> String {
 fn to_png(prims: Vec<Prim>, width: u32, height: u32) -> Option<Vec<u8>> {
     use tiny_skia::{FillRule, Paint, PathBuilder, Pixmap, Rect, Stroke, StrokeDash, Transform};
     let mut pm = Pixmap::new(width, height)?;
-    let paint = |g: u8| {
+    let paint = |c: Rgb| {
         let mut p = Paint::default();
-        p.set_color_rgba8(g, g, g, 255);
+        p.set_color_rgba8(c[0], c[1], c[2], 255);
         p.anti_alias = true;
         p
     };
     for p in prims {
         match p {
-            Prim::Rect { x, y, w, h, grey } => {
+            Prim::Rect { x, y, w, h, color } => {
                 if let Some(r) = Rect::from_xywh(x, y, w, h) {
-                    pm.fill_rect(r, &paint(grey), Transform::identity(), None);
+                    pm.fill_rect(r, &paint(color), Transform::identity(), None);
                 }
             }
             Prim::Line {
                 pts,
-                grey,
+                color,
                 width,
                 dash,
             } => {
@@ -551,10 +745,10 @@ fn to_png(prims: Vec<Prim>, width: u32, height: u32) -> Option<Vec<u8>> {
                         dash: StrokeDash::new(dash.pattern().to_vec(), 0.0),
                         ..Stroke::default()
                     };
-                    pm.stroke_path(&path, &paint(grey), &stroke, Transform::identity(), None);
+                    pm.stroke_path(&path, &paint(color), &stroke, Transform::identity(), None);
                 }
             }
-            Prim::Glyphs { cmds } => {
+            Prim::Glyphs { cmds, color } => {
                 let mut pb = PathBuilder::new();
                 for c in cmds {
                     match c {
@@ -568,7 +762,7 @@ fn to_png(prims: Vec<Prim>, width: u32, height: u32) -> Option<Vec<u8>> {
                 if let Some(path) = pb.finish() {
                     pm.fill_path(
                         &path,
-                        &paint(0),
+                        &paint(color),
                         FillRule::Winding,
                         Transform::identity(),
                         None,
@@ -580,7 +774,9 @@ fn to_png(prims: Vec<Prim>, width: u32, height: u32) -> Option<Vec<u8>> {
     pm.encode_png().ok()
 }
 
-/// A heatmap: one value per (x, y) cell, darker = larger, the value printed in the cell.
+/// A heatmap: one value per (x, y) cell, coloured on the viridis scale (dark = low,
+/// yellow = high; readable with the common colour-vision deficiencies and in greyscale),
+/// the value printed in the cell.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Heatmap {
     /// Title.
@@ -595,10 +791,40 @@ pub struct Heatmap {
     pub y_values: Vec<f64>,
     /// z[row][column]; NaN = no value.
     pub z: Vec<Vec<f64>>,
+    /// What z is, with its unit (the colour scale's label).
+    pub z_label: String,
     /// Width, px.
     pub width: u32,
     /// Height, px.
     pub height: u32,
+}
+
+/// The viridis colour map (van der Walt & Smith, matplotlib 2.0) at `f` in [0, 1], from
+/// nine of its stops.
+pub fn viridis(f: f64) -> Rgb {
+    const STOPS: [Rgb; 9] = [
+        [68, 1, 84],
+        [71, 45, 123],
+        [59, 82, 139],
+        [44, 114, 142],
+        [33, 145, 140],
+        [39, 173, 129],
+        [92, 200, 99],
+        [170, 220, 50],
+        [253, 231, 37],
+    ];
+    let f = if f.is_finite() {
+        f.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let x = f * (STOPS.len() - 1) as f64;
+    let k = (x.floor() as usize).min(STOPS.len() - 2);
+    let t = x - k as f64;
+    let (a, b) = (STOPS[k], STOPS[k + 1]);
+    core::array::from_fn(|i| {
+        (f64::from(a[i]) + t * (f64::from(b[i]) - f64::from(a[i]))).round() as u8
+    })
 }
 
 fn short(v: f64) -> String {
@@ -621,7 +847,7 @@ fn layout_heatmap(hm: &Heatmap) -> Vec<Prim> {
         y: 0.0,
         w,
         h,
-        grey: 255,
+        color: WHITE,
     }];
     prims.push(text(
         &face,
@@ -640,38 +866,38 @@ fn layout_heatmap(hm: &Heatmap) -> Vec<Prim> {
     let (lo, hi) = vals.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
         (a.min(v), b.max(v))
     });
-    let grey = |v: f64| -> u8 {
-        if !v.is_finite() {
-            return 255;
-        }
-        let f = if hi > lo { (v - lo) / (hi - lo) } else { 0.5 };
-        (245.0 - 135.0 * f).round() as u8
-    };
+    let frac = |v: f64| if hi > lo { (v - lo) / (hi - lo) } else { 0.5 };
     for (yi, row) in hm.z.iter().enumerate() {
         for (xi, &v) in row.iter().enumerate() {
             // Row 0 at the bottom.
             let x = left + xi as f32 * cw;
             let y = top + ph - (yi + 1) as f32 * ch;
+            let (color, ink) = if v.is_finite() {
+                let f = frac(v);
+                (viridis(f), if f < 0.55 { WHITE } else { BLACK })
+            } else {
+                (WHITE, BLACK)
+            };
             prims.push(Prim::Rect {
                 x,
                 y,
                 w: cw,
                 h: ch,
-                grey: grey(v),
+                color,
             });
             let label = if v.is_finite() {
                 short(v)
             } else {
                 "–".into()
             };
-            prims.push(text(
+            prims.push(text_in(
                 &face,
                 &label,
                 x + cw / 2.0,
                 y + ch / 2.0 + 5.0,
                 13.0,
                 Anchor::Middle,
-                false,
+                ink,
             ));
         }
     }
@@ -683,7 +909,7 @@ fn layout_heatmap(hm: &Heatmap) -> Vec<Prim> {
             (left, top + ph),
             (left, top),
         ],
-        grey: 0,
+        color: BLACK,
         width: 1.0,
         dash: Dash::Solid,
     });
@@ -729,7 +955,7 @@ fn layout_heatmap(hm: &Heatmap) -> Vec<Prim> {
         Anchor::Middle,
         true,
     ));
-    // Scale: light = low, dark = high.
+    // The colour scale, low at the bottom, with its label.
     let bx = left + pw + 30.0;
     for k in 0..20 {
         let f = k as f64 / 19.0;
@@ -738,9 +964,18 @@ fn layout_heatmap(hm: &Heatmap) -> Vec<Prim> {
             y: top + ph - (k + 1) as f32 * ph / 20.0,
             w: 20.0,
             h: ph / 20.0 + 0.5,
-            grey: (245.0 - 135.0 * f).round() as u8,
+            color: viridis(f),
         });
     }
+    prims.push(text(
+        &face,
+        &hm.z_label,
+        bx + 80.0,
+        top + ph / 2.0,
+        12.0,
+        Anchor::Middle,
+        true,
+    ));
     if lo.is_finite() {
         prims.push(text(
             &face,
@@ -790,6 +1025,7 @@ mod tests {
                 ],
                 shade: vec![(0.5, 1.0)],
                 shade_label: Some("ABS".into()),
+                ..Panel::default()
             }],
             width: 640,
             height: 360,
@@ -821,6 +1057,80 @@ mod tests {
             svg.contains("stroke-dasharray"),
             "curves differ in dash pattern"
         );
+    }
+
+    #[test]
+    fn no_two_styles_look_alike_and_each_has_its_own_colour() {
+        for (i, a) in STYLES.iter().enumerate() {
+            for b in &STYLES[i + 1..] {
+                assert_ne!(a.1, b.1, "colour repeats");
+                assert_ne!((a.0, a.1), (b.0, b.1));
+            }
+        }
+        // Consecutive styles differ in dash too, so that greyscale prints tell them apart.
+        for w in STYLES.windows(2) {
+            assert_ne!(w[0].0, w[1].0);
+        }
+    }
+
+    #[test]
+    fn a_non_finite_value_breaks_the_curve() {
+        let pts = [
+            (0.0, 1.0),
+            (1.0, 2.0),
+            (2.0, f64::NAN),
+            (3.0, 1.0),
+            (4.0, 0.0),
+        ];
+        let lines = polylines(&pts, |x| x as f32 * 100.0, |y| y as f32);
+        assert_eq!(lines.len(), 2);
+        assert_eq!(lines[0], vec![(0.0, 1.0), (100.0, 2.0)]);
+        assert_eq!(lines[1], vec![(300.0, 1.0), (400.0, 0.0)]);
+        // A lone point between gaps still shows.
+        let lone = polylines(
+            &[(0.0, f64::NAN), (1.0, 3.0), (2.0, f64::NAN)],
+            |x| x as f32,
+            |y| y as f32,
+        );
+        assert_eq!(lone.len(), 1);
+    }
+
+    #[test]
+    fn thinning_keeps_each_columns_first_extremes_and_last() {
+        // 1,000 points in one pixel column: a spike up and one down in the middle.
+        let pts: Vec<(f64, f64)> = (0..1000)
+            .map(|i| {
+                let y = match i {
+                    300 => 9.0,
+                    600 => -9.0,
+                    _ => (i % 7) as f64 * 0.1,
+                };
+                (i as f64 * 1e-4, y)
+            })
+            .collect();
+        let lines = polylines(&pts, |x| x as f32, |y| -(y as f32));
+        assert_eq!(lines.len(), 1);
+        let l = &lines[0];
+        assert!(l.len() <= 4, "{l:?}");
+        assert_eq!(l.first(), Some(&(0.0, -0.0)));
+        assert!(l.contains(&(0.03, -9.0)) && l.contains(&(0.06, 9.0)));
+        assert_eq!(l.last().map(|p| p.0), Some(0.0999));
+        // Many columns: at most four points per column.
+        let wide: Vec<(f64, f64)> = (0..100_000).map(|i| (i as f64, (i as f64).sin())).collect();
+        let l = polylines(&wide, |x| (x / 100_000.0 * 800.0) as f32, |y| y as f32);
+        assert!(l[0].len() <= 4 * 801, "{}", l[0].len());
+    }
+
+    #[test]
+    fn viridis_runs_from_dark_purple_to_yellow() {
+        assert_eq!(viridis(0.0), [68, 1, 84]);
+        assert_eq!(viridis(1.0), [253, 231, 37]);
+        assert_eq!(viridis(f64::NAN), [68, 1, 84]);
+        // Lightness grows along the scale (readable in greyscale).
+        let luma =
+            |c: Rgb| 0.2126 * f64::from(c[0]) + 0.7152 * f64::from(c[1]) + 0.0722 * f64::from(c[2]);
+        let l: Vec<f64> = (0..=10).map(|k| luma(viridis(k as f64 / 10.0))).collect();
+        assert!(l.windows(2).all(|w| w[1] > w[0]), "{l:?}");
     }
 
     #[test]

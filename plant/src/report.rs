@@ -1,19 +1,27 @@
 //! The figures of a run (paper Figures 11, 14–22), as [`plot::Figure`]s.
+//!
+//! Curves are told apart by colour and dash ([`plot::Series::styled`]); dimensionless
+//! quantities say what they are a fraction of, forces say where they act.
 
+use crate::bench::BenchConfig;
+use crate::hydraulic_node::Sample as BenchSample;
 use crate::plot::{Figure, Panel, Series};
-use crate::scenario::Output;
-use crate::world::PlantParams;
+use crate::scenario::{EcuSample, Output, HYDRAULIC_ON_MPA, REGEN_ON_NM};
+use crate::world::{PlantParams, WorldSample};
 
-/// Width and height of every figure, px.
+/// Width and height of a figure, px.
 pub const SIZE: (u32, u32) = (960, 640);
+/// Height of a figure with four panels, px.
+pub const TALL: u32 = 860;
 
 fn fig(title: &str, panels: Vec<Panel>) -> Figure {
+    let height = if panels.len() >= 4 { TALL } else { SIZE.1 };
     Figure {
         title: title.into(),
         x_label: "time (s)".into(),
         panels,
         width: SIZE.0,
-        height: SIZE.1,
+        height,
     }
 }
 
@@ -25,13 +33,15 @@ fn panel(y_label: &str, series: Vec<Series>) -> Panel {
     }
 }
 
-/// Time intervals with ABS acting on any wheel.
-fn abs_intervals(o: &Output) -> Vec<(f64, f64)> {
+const WHEELS: [&str; 4] = ["front-left", "front-right", "rear-left", "rear-right"];
+const SHORT: [&str; 4] = ["FL", "FR", "RL", "RR"];
+
+/// Time intervals in which `on` holds for the ECU samples.
+fn intervals(o: &Output, on: impl Fn(&EcuSample) -> bool) -> Vec<(f64, f64)> {
     let mut v = Vec::new();
     let mut start = None;
     for e in &o.ecu {
-        let on = e.abs.iter().any(|&a| a);
-        match (on, start) {
+        match (on(e), start) {
             (true, None) => start = Some(e.t_s),
             (false, Some(s)) => {
                 v.push((s, e.t_s));
@@ -46,24 +56,25 @@ fn abs_intervals(o: &Output) -> Vec<(f64, f64)> {
     v
 }
 
-/// The six figures, by file stem.
+fn shaded(mut p: Panel, abs: &[(f64, f64)]) -> Panel {
+    p.shade = abs.to_vec();
+    p.shade_label = Some("ABS acting".into());
+    p
+}
+
+/// The figures of a car run, by file stem.
 pub fn figures(o: &Output, params: &PlantParams) -> Vec<(&'static str, Figure)> {
     let t = &o.trace;
     let g = params.car.body.gravity_mps2;
     let weight = params.car.body.mass_kg * g;
     let r = params.car.wheel.radius_m;
-    let col = |f: &dyn Fn(&crate::world::WorldSample) -> f64| -> Vec<(f64, f64)> {
+    let col = |f: &dyn Fn(&WorldSample) -> f64| -> Vec<(f64, f64)> {
         t.iter().map(|x| (x.t_s, f(x))).collect()
     };
-    let ecu = |f: &dyn Fn(&crate::scenario::EcuSample) -> f64| -> Vec<(f64, f64)> {
+    let ecu = |f: &dyn Fn(&EcuSample) -> f64| -> Vec<(f64, f64)> {
         o.ecu.iter().map(|x| (x.t_s, f(x))).collect()
     };
-    let abs = abs_intervals(o);
-    let shaded = |mut p: Panel| {
-        p.shade = abs.clone();
-        p.shade_label = Some("ABS acting".into());
-        p
-    };
+    let abs = intervals(o, |e| e.abs.iter().any(|&a| a));
     vec![
         (
             "strength_speed_decel",
@@ -78,15 +89,18 @@ pub fn figures(o: &Output, params: &PlantParams) -> Vec<(&'static str, Figure)> 
                             0,
                         )],
                     ),
-                    shaded(panel(
-                        "deceleration (m/s²)",
-                        vec![
-                            Series::styled("deceleration", col(&|x| -x.accel_mps2), 0),
-                            Series::styled("target g·z", col(&|x| g * x.z_demand), 1),
-                        ],
-                    )),
+                    shaded(
+                        panel(
+                            "deceleration (m/s²)",
+                            vec![
+                                Series::styled("deceleration", col(&|x| -x.accel_mps2), 0),
+                                Series::styled("target g·z", col(&|x| g * x.z_demand), 1),
+                            ],
+                        ),
+                        &abs,
+                    ),
                     panel(
-                        "braking strength z (1)",
+                        "braking strength z (decel. / g)",
                         vec![Series::styled("z (driver)", col(&|x| x.z_demand), 0)],
                     ),
                 ],
@@ -95,27 +109,39 @@ pub fn figures(o: &Output, params: &PlantParams) -> Vec<(&'static str, Figure)> 
         (
             "forces",
             fig(
-                "Braking force by source (paper Fig. 14b, 16b, 21b)",
-                vec![shaded(panel(
-                    "braking force (N)",
-                    vec![
-                        Series::styled("front motor", col(&|x| x.motor_force_n[0]), 1),
-                        Series::styled("rear motor", col(&|x| x.motor_force_n[1]), 2),
-                        Series::styled("front hydraulic", col(&|x| x.hydraulic_force_n[0]), 3),
-                        Series::styled("rear hydraulic", col(&|x| x.hydraulic_force_n[1]), 5),
-                        Series::styled(
-                            "total",
-                            col(&|x| {
-                                x.motor_force_n[0]
-                                    + x.motor_force_n[1]
-                                    + x.hydraulic_force_n[0]
-                                    + x.hydraulic_force_n[1]
-                            }),
-                            0,
-                        ),
-                        Series::styled("required G·z", col(&|x| weight * x.z_demand), 4),
-                    ],
-                ))],
+                "Braking force by source at the wheels, and at the road (paper Fig. 14b, 16b, 21b)",
+                vec![shaded(
+                    panel(
+                        "braking force (N)",
+                        vec![
+                            Series::styled("front motor", col(&|x| x.motor_force_n[0]), 1),
+                            Series::styled("rear motor", col(&|x| x.motor_force_n[1]), 2),
+                            Series::styled(
+                                "front hydraulic",
+                                col(&|x| x.hydraulic_force_n[0]),
+                                3,
+                            ),
+                            Series::styled("rear hydraulic", col(&|x| x.hydraulic_force_n[1]), 5),
+                            Series::styled(
+                                "brakes' total",
+                                col(&|x| {
+                                    x.motor_force_n[0]
+                                        + x.motor_force_n[1]
+                                        + x.hydraulic_force_n[0]
+                                        + x.hydraulic_force_n[1]
+                                }),
+                                0,
+                            ),
+                            Series::styled(
+                                "tyre–road total",
+                                col(&|x| x.tyre_force_n.iter().sum()),
+                                6,
+                            ),
+                            Series::styled("required G·z", col(&|x| weight * x.z_demand), 4),
+                        ],
+                    ),
+                    &abs,
+                )],
             ),
         ),
         (
@@ -124,7 +150,7 @@ pub fn figures(o: &Output, params: &PlantParams) -> Vec<(&'static str, Figure)> 
                 "CVT ratio and braking distance (paper Fig. 14c, 16c)",
                 vec![
                     panel(
-                        "CVT ratio (1)",
+                        "CVT ratio (input / output speed)",
                         vec![Series::styled("CVT ratio", col(&|x| x.cvt_ratio), 0)],
                     ),
                     panel(
@@ -141,23 +167,37 @@ pub fn figures(o: &Output, params: &PlantParams) -> Vec<(&'static str, Figure)> 
         (
             "pressures",
             fig(
-                "Wheel-cylinder pressure, target and actual (paper Fig. 11, 14d, 16d)",
-                vec![
-                    shaded(panel(
-                        "front pressure (MPa)",
-                        vec![
-                            Series::styled("FL actual", col(&|x| x.wheel_pa[0] * 1e-6), 0),
-                            Series::styled("FL target", ecu(&|e| e.target_mpa[0]), 1),
-                        ],
-                    )),
-                    shaded(panel(
-                        "rear pressure (MPa)",
-                        vec![
-                            Series::styled("RL actual", col(&|x| x.wheel_pa[2] * 1e-6), 0),
-                            Series::styled("RL target", ecu(&|e| e.target_mpa[2]), 1),
-                        ],
-                    )),
-                ],
+                "Wheel-cylinder pressure: actual, driver's target, ABS set-point (paper Fig. 14d, 16d)",
+                (0..4)
+                    .map(|k| {
+                        let own = intervals(o, |e| e.abs[k]);
+                        shaded(
+                            panel(
+                                &format!("{} (MPa)", SHORT[k]),
+                                vec![
+                                    Series::styled("actual", col(&|x| x.wheel_pa[k] * 1e-6), 0),
+                                    Series::styled(
+                                        "driver's target",
+                                        ecu(&|e| e.target_mpa[k]),
+                                        1,
+                                    ),
+                                    Series::styled(
+                                        "ABS set-point",
+                                        ecu(&|e| {
+                                            if e.abs[k] {
+                                                e.setpoint_mpa[k]
+                                            } else {
+                                                f64::NAN
+                                            }
+                                        }),
+                                        2,
+                                    ),
+                                ],
+                            ),
+                            &own,
+                        )
+                    })
+                    .collect(),
             ),
         ),
         (
@@ -173,7 +213,10 @@ pub fn figures(o: &Output, params: &PlantParams) -> Vec<(&'static str, Figure)> 
                             0,
                         )],
                     ),
-                    panel("SOC (1)", vec![Series::styled("SOC", col(&|x| x.soc), 0)]),
+                    panel(
+                        "state of charge (%)",
+                        vec![Series::styled("SOC", col(&|x| x.soc * 100.0), 0)],
+                    ),
                 ],
             ),
         ),
@@ -182,31 +225,283 @@ pub fn figures(o: &Output, params: &PlantParams) -> Vec<(&'static str, Figure)> 
             fig(
                 "Wheel speeds and slip, ABS shaded (paper Fig. 19, 20, 21a)",
                 vec![
-                    shaded(panel(
-                        "speed (km/h)",
+                    shaded(
+                        panel("speed (km/h)", {
+                            let mut v = vec![Series::styled(
+                                "vehicle",
+                                col(&|x| x.speed_mps * 3.6),
+                                0,
+                            )];
+                            v.extend((0..4).map(|k| {
+                                Series::styled(
+                                    WHEELS[k],
+                                    col(&|x| x.omega_radps[k] * r * 3.6),
+                                    k + 1,
+                                )
+                            }));
+                            v
+                        }),
+                        &abs,
+                    ),
+                    shaded(
+                        panel(
+                            "slip (speed lost / vehicle speed)",
+                            (0..4)
+                                .map(|k| Series::styled(WHEELS[k], col(&|x| x.slip[k]), k + 1))
+                                .collect(),
+                        ),
+                        &abs,
+                    ),
+                ],
+            ),
+        ),
+        (
+            "powertrain",
+            fig(
+                "Motors and battery while braking (paper Fig. 15, 17)",
+                vec![
+                    panel(
+                        "motor torque (N·m)",
                         vec![
-                            Series::styled("vehicle", col(&|x| x.speed_mps * 3.6), 0),
+                            Series::styled("front motor", col(&|x| x.motor_nm[0]), 1),
+                            Series::styled("rear motor", col(&|x| x.motor_nm[1]), 2),
+                        ],
+                    ),
+                    panel(
+                        "motor power (kW, < 0 generating)",
+                        vec![
                             Series::styled(
-                                "front-left wheel",
-                                col(&|x| x.omega_radps[0] * r * 3.6),
+                                "front motor",
+                                col(&|x| x.motor_nm[0] * x.motor_speed_radps[0] / 1e3),
                                 1,
                             ),
                             Series::styled(
-                                "rear-left wheel",
-                                col(&|x| x.omega_radps[2] * r * 3.6),
+                                "rear motor",
+                                col(&|x| x.motor_nm[1] * x.motor_speed_radps[1] / 1e3),
                                 2,
                             ),
                         ],
-                    )),
-                    shaded(panel(
-                        "slip (1)",
-                        vec![
-                            Series::styled("front-left", col(&|x| x.slip[0]), 0),
-                            Series::styled("rear-left", col(&|x| x.slip[2]), 1),
+                    ),
+                    panel(
+                        "battery current (A, < 0 charging)",
+                        vec![Series::styled(
+                            "battery current",
+                            col(&|x| x.battery_current_a),
+                            0,
+                        )],
+                    ),
+                    panel(
+                        "battery power (kW, < 0 charging)",
+                        vec![Series::styled(
+                            "at the terminals",
+                            col(&|x| x.battery_voltage_v * x.battery_current_a / 1e3),
+                            0,
+                        )],
+                    ),
+                ],
+            ),
+        ),
+        ("modes", modes(o)),
+        (
+            "valves",
+            fig(
+                "Hydraulic unit: valves and pump (paper Fig. 4)",
+                vec![
+                    panel(
+                        "inlet valve closed (duty)",
+                        (0..4)
+                            .map(|k| {
+                                Series::styled(SHORT[k], col(&|x| x.inlet_duty[k]), k + 1)
+                            })
+                            .collect(),
+                    ),
+                    panel(
+                        "outlet valve open (duty)",
+                        (0..4)
+                            .map(|k| {
+                                Series::styled(SHORT[k], col(&|x| x.outlet_duty[k]), k + 1)
+                            })
+                            .collect(),
+                    ),
+                    panel(
+                        "pump (r/min)",
+                        vec![Series::styled("pump motor", col(&|x| x.pump_rpm), 0)],
+                    ),
+                    Panel {
+                        y_label: String::new(),
+                        series: [
+                            "valve 1 (simulator) open",
+                            "valve 2 (front isolation) closed",
+                            "valve 3 (rear isolation) closed",
+                        ]
+                        .iter()
+                        .enumerate()
+                        .map(|(k, name)| {
+                            Series::lane(
+                                *name,
+                                &times(t),
+                                |i| t[i].mode_valves[k],
+                                (2 - k) as f64,
+                                k + 1,
+                            )
+                        })
+                        .collect(),
+                        categories: vec![
+                            (0.0, "valve 3 closed".into()),
+                            (1.0, "valve 2 closed".into()),
+                            (2.0, "valve 1 open".into()),
                         ],
-                    )),
+                        ..Panel::default()
+                    },
                 ],
             ),
         ),
     ]
+}
+
+fn times(t: &[WorldSample]) -> Vec<f64> {
+    t.iter().map(|x| x.t_s).collect()
+}
+
+/// Who brakes over time: each motor regenerating, each axle's hydraulics, the HCU's
+/// mode and each wheel's ABS, one lane each.
+fn modes(o: &Output) -> Figure {
+    use dbc::vehicle::hcu_status::HcuMode;
+    let t = &o.trace;
+    let tt = times(t);
+    let et: Vec<f64> = o.ecu.iter().map(|e| e.t_s).collect();
+    let on_mpa = |x: &WorldSample, a: usize| {
+        x.wheel_pa[2 * a].max(x.wheel_pa[2 * a + 1]) * 1e-6 > HYDRAULIC_ON_MPA
+    };
+    let mut series = vec![
+        Series::lane(
+            "front motor regenerating",
+            &tt,
+            |i| t[i].motor_nm[0] < -REGEN_ON_NM,
+            9.0,
+            1,
+        ),
+        Series::lane(
+            "rear motor regenerating",
+            &tt,
+            |i| t[i].motor_nm[1] < -REGEN_ON_NM,
+            8.0,
+            2,
+        ),
+        Series::lane(
+            "front hydraulics pressurised",
+            &tt,
+            |i| on_mpa(&t[i], 0),
+            7.0,
+            3,
+        ),
+        Series::lane(
+            "rear hydraulics pressurised",
+            &tt,
+            |i| on_mpa(&t[i], 1),
+            6.0,
+            5,
+        ),
+        Series::lane(
+            "HCU coordinated (decoupled)",
+            &et,
+            |i| o.ecu[i].hcu_mode == HcuMode::Coordinated,
+            5.0,
+            0,
+        ),
+        Series::lane(
+            "HCU fault (fail-safe)",
+            &et,
+            |i| o.ecu[i].hcu_mode == HcuMode::Fault,
+            4.0,
+            4,
+        ),
+    ];
+    for k in 0..4 {
+        series.push(Series::lane(
+            format!("ABS {}", SHORT[k]),
+            &et,
+            |i| o.ecu[i].abs[k],
+            (3 - k) as f64,
+            2,
+        ));
+    }
+    let names = [
+        "ABS RR",
+        "ABS RL",
+        "ABS FR",
+        "ABS FL",
+        "HCU fault (fail-safe)",
+        "HCU coordinated",
+        "rear hydraulic",
+        "front hydraulic",
+        "rear motor",
+        "front motor",
+    ];
+    fig(
+        "Braking modes over time: who brakes (paper §4)",
+        vec![Panel {
+            y_label: String::new(),
+            series,
+            categories: names
+                .iter()
+                .enumerate()
+                .map(|(k, n)| (k as f64, (*n).to_string()))
+                .collect(),
+            ..Panel::default()
+        }],
+    )
+}
+
+/// The pressure-tracking bench (paper §3.6, Fig. 11): each wheel's pressure against the
+/// target, and the tracking error.
+pub fn bench_figures(cfg: &BenchConfig, trace: &[BenchSample]) -> Vec<(&'static str, Figure)> {
+    let ts = |s: &BenchSample| s.t_us as f64 * 1e-6;
+    let target: Vec<(f64, f64)> = trace
+        .iter()
+        .map(|s| (ts(s), cfg.target_at(ts(s))))
+        .collect();
+    let axle = |name: &str, ks: [usize; 2]| {
+        let mut v = vec![Series::styled("target", target.clone(), 0)];
+        v.extend(ks.iter().map(|&k| {
+            Series::styled(
+                format!("{} actual", SHORT[k]),
+                trace
+                    .iter()
+                    .map(|s| (ts(s), s.wheel_pa[k] * 1e-6))
+                    .collect(),
+                k + 1,
+            )
+        }));
+        panel(name, v)
+    };
+    vec![(
+        "bench_pressures",
+        fig(
+            "Pressure tracking on the bench: target and wheel-cylinder pressure (paper Fig. 11)",
+            vec![
+                axle("front pressure (MPa)", [0, 1]),
+                axle("rear pressure (MPa)", [2, 3]),
+                panel(
+                    "actual − target (MPa)",
+                    (0..4)
+                        .map(|k| {
+                            Series::styled(
+                                SHORT[k],
+                                trace
+                                    .iter()
+                                    .map(|s| {
+                                        let t = ts(s);
+                                        let e = s.wheel_pa[k] * 1e-6 - cfg.target_at(t);
+                                        (t, if t >= cfg.lead_s { e } else { f64::NAN })
+                                    })
+                                    .collect(),
+                                k + 1,
+                            )
+                        })
+                        .collect(),
+                ),
+            ],
+        ),
+    )]
 }

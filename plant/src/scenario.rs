@@ -566,7 +566,9 @@ fn end_ms_of(max_time_s: f64) -> u64 {
 }
 
 /// Pressure above which a circuit counts as braking, MPa (the bench's fill threshold).
-const HYDRAULIC_ON_MPA: f64 = crate::bench::FILL_THRESHOLD_MPA;
+pub const HYDRAULIC_ON_MPA: f64 = crate::bench::FILL_THRESHOLD_MPA;
+/// Braking torque above which a motor counts as regenerating, N·m. Proposed.
+pub const REGEN_ON_NM: f64 = 1.0;
 /// Time after each hydraulic onset excluded from the deceleration error (the fill plateau), s. Proposed.
 const FILL_PLATEAU_S: f64 = 0.3;
 /// Speed below which the regenerative torque fades, km/h (the MCU's default; model-notes.md).
@@ -577,8 +579,12 @@ const FADE_START_KMH: f64 = 20.0;
 pub struct EcuSample {
     /// Time, s.
     pub t_s: f64,
-    /// The HCU's wheel-pressure targets (FL, FR, RL, RR), MPa.
+    /// The HCU's wheel-pressure targets from the driver (FL, FR, RL, RR), MPa (NaN when
+    /// the HCU is not in this process).
     pub target_mpa: [f64; 4],
+    /// The pressures the HCU drove the wheels towards, ABS included
+    /// ([`hcu::Hcu::setpoints_mpa`]), MPa (NaN when the HCU is not in this process).
+    pub setpoint_mpa: [f64; 4],
     /// ABS acting per wheel.
     pub abs: [bool; 4],
     /// The HCU's mode (`HCU_Status.HcuMode`): who brakes.
@@ -594,6 +600,8 @@ pub struct Output {
     pub trace: Vec<crate::world::WorldSample>,
     /// The ECUs' samples (10 ms).
     pub ecu: Vec<EcuSample>,
+    /// A bench run's hydraulic samples (0.5 ms); empty for a car.
+    pub bench: Vec<crate::hydraulic_node::Sample>,
 }
 
 /// Run a scenario in one process.
@@ -697,7 +705,7 @@ fn run_full_with(
     let mut no_tap = Silent;
     match &s.kind {
         Kind::Bench(cfg) => {
-            let r = crate::bench::run(cfg).map_err(RunError::Bench)?;
+            let (r, bench) = crate::bench::run_traced(cfg).map_err(RunError::Bench)?;
             let b = BenchSummary {
                 fill_delay_s: r.wheels.map(|w| w.fill_delay_s),
                 tracking_error_mean_mpa: r.wheels.map(|w| w.tracking_error_mean_mpa),
@@ -711,6 +719,7 @@ fn run_full_with(
                 },
                 trace: Vec::new(),
                 ecu: Vec::new(),
+                bench,
             })
         }
         Kind::Vehicle {
@@ -766,7 +775,7 @@ fn run_full_with(
                     if let Some(e) = plant.world().error() {
                         return Err(RunError::Model(e));
                     }
-                    targets.push((t_ms * 1000, hcu.targets_mpa()));
+                    targets.push((t_ms * 1000, hcu.targets_mpa(), hcu.setpoints_mpa()));
                 }
             }
             bus.finish().map_err(RunError::Bus)?;
@@ -774,8 +783,9 @@ fn run_full_with(
             let mut ecu = plant.take_ecu();
             for e in &mut ecu {
                 let us = (e.t_s * 1e6).round() as u64;
-                if let Ok(k) = targets.binary_search_by_key(&us, |(t, _)| *t) {
+                if let Ok(k) = targets.binary_search_by_key(&us, |(t, _, _)| *t) {
                     e.target_mpa = targets[k].1;
+                    e.setpoint_mpa = targets[k].2;
                 }
             }
             Ok(summarize(s, plant.world_mut(), ecu))
@@ -866,11 +876,12 @@ pub fn summarize(s: &Scenario, world: &mut World, ecu: Vec<EcuSample>) -> Output
     let first =
         |f: &dyn Fn(&crate::world::WorldSample) -> bool| trace.iter().find(|x| f(x)).map(|x| x.t_s);
     let events = Events {
-        front_motor_on: first(&|x| x.motor_nm[0] < -1.0),
+        front_motor_on: first(&|x| x.motor_nm[0] < -REGEN_ON_NM),
         front_hydraulic_on: first(&|x| x.wheel_pa[0].max(x.wheel_pa[1]) * 1e-6 > HYDRAULIC_ON_MPA),
         rear_hydraulic_on: first(&|x| x.wheel_pa[2].max(x.wheel_pa[3]) * 1e-6 > HYDRAULIC_ON_MPA),
         regen_fade: first(&|x| {
-            x.speed_mps * 3.6 < FADE_START_KMH && (x.motor_nm[0] < -1.0 || x.motor_nm[1] < -1.0)
+            x.speed_mps * 3.6 < FADE_START_KMH
+                && (x.motor_nm[0] < -REGEN_ON_NM || x.motor_nm[1] < -REGEN_ON_NM)
         }),
         abs_on,
         abs_off,
@@ -942,6 +953,7 @@ pub fn summarize(s: &Scenario, world: &mut World, ecu: Vec<EcuSample>) -> Output
         summary,
         trace,
         ecu,
+        bench: Vec::new(),
     }
 }
 
@@ -1049,17 +1061,73 @@ pub const TIMESERIES_COLUMNS: &[&str] = &[
     "cvt_ratio",
     "soc",
     "energy_recovered_j",
+    "tyre_force_fl_n",
+    "tyre_force_fr_n",
+    "tyre_force_rl_n",
+    "tyre_force_rr_n",
+    "road_braking_force_n",
+    "front_motor_speed_radps",
+    "rear_motor_speed_radps",
+    "front_motor_power_w",
+    "rear_motor_power_w",
+    "battery_voltage_v",
+    "battery_current_a",
+    "battery_power_w",
+    "inlet_duty_fl",
+    "inlet_duty_fr",
+    "inlet_duty_rl",
+    "inlet_duty_rr",
+    "outlet_duty_fl",
+    "outlet_duty_fr",
+    "outlet_duty_rl",
+    "outlet_duty_rr",
+    "pump_rpm",
+    "mode_valve1",
+    "mode_valve2",
+    "mode_valve3",
     "hcu_mode",
     "abs_fl",
     "abs_fr",
     "abs_rl",
     "abs_rr",
+    "p_target_fl_pa",
+    "p_target_fr_pa",
+    "p_target_rl_pa",
+    "p_target_rr_pa",
+    "p_setpoint_fl_pa",
+    "p_setpoint_fr_pa",
+    "p_setpoint_rl_pa",
+    "p_setpoint_rr_pa",
 ];
 
-/// The trace as CSV: a header of [`TIMESERIES_COLUMNS`], one row per sample. The braking
-/// mode (`hcu_mode`: Conventional, Coordinated or Fault; empty before the first
-/// `HCU_Status`) and the ABS flags per wheel (0/1) are the last `HCU_Status` seen on the
-/// bus at the row's time.
+/// A bench run's samples as CSV: time, the target and each wheel's pressure, and the
+/// master cylinder's, SI units in the header.
+pub fn bench_csv(cfg: &BenchConfig, trace: &[crate::hydraulic_node::Sample]) -> String {
+    use std::fmt::Write as _;
+    let mut out = String::from("time_s,p_target_pa,p_fl_pa,p_fr_pa,p_rl_pa,p_rr_pa,p_master_pa\n");
+    for s in trace {
+        let t = s.t_us as f64 * 1e-6;
+        let _ = writeln!(
+            out,
+            "{t:.4},{:.1},{:.1},{:.1},{:.1},{:.1},{:.1}",
+            cfg.target_at(t) * 1e6,
+            s.wheel_pa[0],
+            s.wheel_pa[1],
+            s.wheel_pa[2],
+            s.wheel_pa[3],
+            s.master_pa
+        );
+    }
+    out
+}
+
+/// The trace as CSV: a header of [`TIMESERIES_COLUMNS`], one row per sample. Powers are
+/// positive when driving (motor) or discharging (battery); valve duties are energised
+/// fractions (inlet 1 = closed, outlet 1 = open); mode valves are 0/1. The braking mode
+/// (`hcu_mode`: Conventional, Coordinated or Fault; empty before the first `HCU_Status`)
+/// and the ABS flags per wheel (0/1) are the last `HCU_Status` seen on the bus at the
+/// row's time; the HCU's pressure targets (the driver's) and set-points (ABS included)
+/// are its last control step's, empty when the HCU ran in another process.
 pub fn timeseries_csv(
     trace: &[crate::world::WorldSample],
     ecu: &[EcuSample],
@@ -1105,16 +1173,47 @@ pub fn timeseries_csv(
             x.cvt_ratio,
             x.soc,
             x.energy_recovered_j,
+            x.tyre_force_n[0],
+            x.tyre_force_n[1],
+            x.tyre_force_n[2],
+            x.tyre_force_n[3],
+            x.tyre_force_n.iter().sum(),
+            x.motor_speed_radps[0],
+            x.motor_speed_radps[1],
+            x.motor_nm[0] * x.motor_speed_radps[0],
+            x.motor_nm[1] * x.motor_speed_radps[1],
+            x.battery_voltage_v,
+            x.battery_current_a,
+            x.battery_voltage_v * x.battery_current_a,
+            x.inlet_duty[0],
+            x.inlet_duty[1],
+            x.inlet_duty[2],
+            x.inlet_duty[3],
+            x.outlet_duty[0],
+            x.outlet_duty[1],
+            x.outlet_duty[2],
+            x.outlet_duty[3],
+            x.pump_rpm,
         ];
         let mut row: Vec<String> = v.iter().map(|f| format!("{f:.6}")).collect();
+        row.extend(x.mode_valves.iter().map(|&b| u8::from(b).to_string()));
         // The HCU's last status at this time (samples are in time order).
         let seen = ecu.partition_point(|e| e.t_s <= x.t_s + 1e-9);
         match seen.checked_sub(1).map(|i| &ecu[i]) {
             Some(e) => {
                 row.push(format!("{:?}", e.hcu_mode));
                 row.extend(e.abs.iter().map(|&a| u8::from(a).to_string()));
+                let pa = |v: f64| {
+                    if v.is_finite() {
+                        format!("{:.1}", v * 1e6)
+                    } else {
+                        String::new()
+                    }
+                };
+                row.extend(e.target_mpa.iter().map(|&v| pa(v)));
+                row.extend(e.setpoint_mpa.iter().map(|&v| pa(v)));
             }
-            None => row.extend(std::iter::repeat_n(String::new(), 5)),
+            None => row.extend(std::iter::repeat_n(String::new(), 13)),
         }
         let _ = writeln!(out, "{}", row.join(","));
     }

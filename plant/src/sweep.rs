@@ -386,13 +386,69 @@ pub fn csv(sweep: &Sweep, rows: &[Row]) -> String {
     s
 }
 
+/// An axis key as a reader names it, with its unit: `initial.speed_kmh` → "initial speed
+/// (km/h)"; a `params.` key keeps its field name and the unit its suffix gives.
+pub fn axis_label(key: &str) -> String {
+    match key {
+        "initial.speed_kmh" => "initial speed (km/h)".into(),
+        "initial.soc" => "initial state of charge".into(),
+        "initial.cvt_ratio" => "initial CVT ratio".into(),
+        "road.mu" => "road adhesion μ".into(),
+        "driver.scale" => "braking strength, × the scenario's".into(),
+        _ => {
+            let field = key.rsplit('.').next().unwrap_or(key);
+            const UNITS: &[(&str, &str)] = &[
+                ("_kmh", "km/h"),
+                ("_mps2", "m/s²"),
+                ("_mps", "m/s"),
+                ("_mpa", "MPa"),
+                ("_pa", "Pa"),
+                ("_rpm", "r/min"),
+                ("_kg", "kg"),
+                ("_mm", "mm"),
+                ("_m", "m"),
+                ("_s", "s"),
+                ("_hz", "Hz"),
+                ("_nm", "N·m"),
+                ("_n", "N"),
+                ("_kw", "kW"),
+                ("_w", "W"),
+                ("_v", "V"),
+                ("_a", "A"),
+            ];
+            match UNITS.iter().find(|(sfx, _)| field.ends_with(sfx)) {
+                Some((sfx, unit)) => format!(
+                    "{} ({unit})",
+                    field[..field.len() - sfx.len()].replace('_', " ")
+                ),
+                None => key.to_string(),
+            }
+        }
+    }
+}
+
+/// The heatmaps' metrics: key, title and the colour scale's label.
+const HEATMAPS: [(&str, &str, &str); 3] = [
+    (
+        "recovery_rate",
+        "Braking energy recovered",
+        "recovered / kinetic energy (fraction)",
+    ),
+    (
+        "braking_distance_m",
+        "Braking distance",
+        "braking distance (m)",
+    ),
+    ("peak_slip", "Peak wheel slip", "peak slip (fraction)"),
+];
+
 /// Heatmaps of the first two axes (the mean over any others) for recovery rate, distance and peak slip.
 pub fn heatmaps(sweep: &Sweep, rows: &[Row]) -> Vec<(String, crate::plot::Heatmap)> {
     let x_axis = &sweep.axes[0];
     let y_axis = sweep.axes.get(1);
     let ys: Vec<f64> = y_axis.map_or(vec![0.0], |a| a.values.clone());
     let mut out = Vec::new();
-    for m in ["recovery_rate", "braking_distance_m", "peak_slip"] {
+    for (m, what, z_label) in HEATMAPS {
         let mut z = vec![vec![f64::NAN; x_axis.values.len()]; ys.len()];
         for (yi, y) in ys.iter().enumerate() {
             for (xi, x) in x_axis.values.iter().enumerate() {
@@ -407,19 +463,20 @@ pub fn heatmaps(sweep: &Sweep, rows: &[Row]) -> Vec<(String, crate::plot::Heatma
             }
         }
         let title = if sweep.axes.len() > 2 {
-            format!("{}: {m} (mean over the other axes)", sweep.name)
+            format!("{what}, sweep {} (mean over the other axes)", sweep.name)
         } else {
-            format!("{}: {m}", sweep.name)
+            format!("{what}, sweep {}", sweep.name)
         };
         out.push((
             m.to_string(),
             crate::plot::Heatmap {
                 title,
-                x_label: x_axis.key.clone(),
-                y_label: y_axis.map_or(String::new(), |a| a.key.clone()),
+                x_label: axis_label(&x_axis.key),
+                y_label: y_axis.map_or(String::new(), |a| axis_label(&a.key)),
                 x_values: x_axis.values.clone(),
                 y_values: ys.clone(),
                 z,
+                z_label: z_label.into(),
                 width: 800,
                 height: 600,
             },

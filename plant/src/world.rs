@@ -174,6 +174,24 @@ pub struct WorldSample {
     pub motor_force_n: [f64; 2],
     /// Energy into the battery's terminals so far, J.
     pub energy_recovered_j: f64,
+    /// Tyre–road braking force per wheel (FL, FR, RL, RR; positive decelerates), N.
+    pub tyre_force_n: [f64; 4],
+    /// Motor speeds (front, rear), rad/s.
+    pub motor_speed_radps: [f64; 2],
+    /// Battery terminal voltage, V.
+    pub battery_voltage_v: f64,
+    /// Battery current (positive: discharging), A.
+    pub battery_current_a: f64,
+    /// Inlet valves' energised fraction per wheel (FL, FR, RL, RR; 1 = closed), with
+    /// their driver powered, 0–1.
+    pub inlet_duty: [f64; 4],
+    /// Outlet valves' energised fraction per wheel (1 = open), 0–1.
+    pub outlet_duty: [f64; 4],
+    /// Reflux pump motor speed, r/min.
+    pub pump_rpm: f64,
+    /// Mode valves 1 (simulator, energised = open), 2 and 3 (front and rear isolation,
+    /// energised = closed) energised, with their driver powered (paper Fig. 4).
+    pub mode_valves: [bool; 3],
 }
 
 /// The plant node.
@@ -426,6 +444,13 @@ impl World {
         let c = &self.car;
         let r = c.params().wheel.radius_m;
         let tb = c.brake_torque_nm;
+        let cmd = self.hu.commands();
+        let powered = [
+            cmd.front_enabled,
+            cmd.front_enabled,
+            cmd.rear_enabled,
+            cmd.rear_enabled,
+        ];
         WorldSample {
             t_s: self.t_us as f64 * 1e-6,
             speed_mps: c.speed_mps,
@@ -447,6 +472,26 @@ impl World {
                 -c.motor_axle_torque_nm[1] / r,
             ],
             energy_recovered_j: c.ledger.battery_terminal_j,
+            tyre_force_n: c.tyre_force_n,
+            motor_speed_radps: c.motor_speed_radps,
+            battery_voltage_v: c.battery_voltage_v,
+            battery_current_a: c.battery_current_a,
+            inlet_duty: core::array::from_fn(|k| if powered[k] { cmd.inlet_duty[k] } else { 0.0 }),
+            outlet_duty: core::array::from_fn(
+                |k| {
+                    if powered[k] {
+                        cmd.outlet_duty[k]
+                    } else {
+                        0.0
+                    }
+                },
+            ),
+            pump_rpm: self.hu.pump_rpm(),
+            mode_valves: [
+                cmd.valve1 && cmd.rear_enabled,
+                cmd.valve2 && cmd.front_enabled,
+                cmd.valve3 && cmd.rear_enabled,
+            ],
         }
     }
 

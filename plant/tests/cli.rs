@@ -56,24 +56,22 @@ fn run_writes_every_file() {
         "pressures",
         "energy_soc",
         "wheels_slip",
+        "powertrain",
+        "modes",
+        "valves",
     ] {
         let png = std::fs::read(out.join(format!("{stem}.png"))).expect("png");
         assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{stem}.png");
-        assert_eq!(
+        let (w, h) = (
             u32::from_be_bytes([png[16], png[17], png[18], png[19]]),
-            plant::report::SIZE.0
-        );
-        assert_eq!(
             u32::from_be_bytes([png[20], png[21], png[22], png[23]]),
-            plant::report::SIZE.1
         );
+        // Four-panel figures are taller.
+        assert_eq!(w, plant::report::SIZE.0, "{stem}");
+        assert!([plant::report::SIZE.1, plant::report::TALL].contains(&h), "{stem}: {h}");
         let svg = std::fs::read_to_string(out.join(format!("{stem}.svg"))).expect("svg");
         assert!(
-            svg.contains(&format!(
-                r#"width="{}" height="{}""#,
-                plant::report::SIZE.0,
-                plant::report::SIZE.1
-            )),
+            svg.contains(&format!(r#"width="{w}" height="{h}""#)),
             "{stem}.svg"
         );
         assert!(svg.trim_end().ends_with("</svg>"));
