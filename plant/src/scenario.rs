@@ -624,7 +624,23 @@ pub fn run_full(s: &Scenario) -> Result<Output, RunError> {
 
 /// As [`run_full`], and write every frame to `log` in `candump -L` format.
 pub fn run_logged(s: &Scenario, log: Box<dyn std::io::Write>) -> Result<Output, RunError> {
-    run_full_with(s, |_| {}, Some(log), None)
+    run_full_with(
+        s,
+        |_| {},
+        Some(Box::new(runtime::candump::Recorder::new(
+            log,
+            runtime::candump::VIRTUAL_EPOCH_US,
+        ))),
+        None,
+    )
+}
+
+/// As [`run_full`], and hand every frame to `sink`.
+pub fn run_recorded(
+    s: &Scenario,
+    sink: Box<dyn runtime::candump::FrameSink>,
+) -> Result<Output, RunError> {
+    run_full_with(s, |_| {}, Some(sink), None)
 }
 
 /// As [`run_full`], with `tap` on both networks too (a node that listens: tests, the fault table).
@@ -699,7 +715,7 @@ pub fn in_process_conductor(world: World, max_time_s: f64) -> crate::conductor::
 fn run_full_with(
     s: &Scenario,
     tune: impl FnOnce(&mut hcu::HcuParams),
-    log: Option<Box<dyn std::io::Write>>,
+    log: Option<Box<dyn runtime::candump::FrameSink>>,
     mut tap: Option<&mut dyn runtime::Node>,
 ) -> Result<Output, RunError> {
     let mut no_tap = Silent;
@@ -736,7 +752,7 @@ fn run_full_with(
             let mut plant = in_process_conductor(world, *max_time_s).with_end(s.end);
             let mut bus = MemoryBus::new();
             if let Some(w) = log {
-                bus.record_to(w);
+                bus.record_with(w);
             }
             let step_ms = 10;
             let mut t_ms = 0;
@@ -1133,12 +1149,27 @@ pub fn timeseries_csv(
     ecu: &[EcuSample],
     params: &PlantParams,
 ) -> String {
+    let mut v = Vec::new();
+    // Writing to memory cannot fail.
+    let _ = write_timeseries(&mut v, trace, ecu, params);
+    String::from_utf8(v).unwrap_or_default()
+}
+
+/// [`timeseries_csv`], written to `out` row by row.
+pub fn write_timeseries(
+    out: &mut dyn std::io::Write,
+    trace: &[crate::world::WorldSample],
+    ecu: &[EcuSample],
+    params: &PlantParams,
+) -> std::io::Result<()> {
     use std::fmt::Write as _;
     let g = params.car.body.gravity_mps2;
     let weight = params.car.body.mass_kg * g;
-    let mut out = TIMESERIES_COLUMNS.join(",");
-    out.push('\n');
+    let mut line = TIMESERIES_COLUMNS.join(",");
+    line.push('\n');
+    out.write_all(line.as_bytes())?;
     for x in trace {
+        line.clear();
         let total = x.motor_force_n[0]
             + x.motor_force_n[1]
             + x.hydraulic_force_n[0]
@@ -1195,29 +1226,36 @@ pub fn timeseries_csv(
             x.outlet_duty[3],
             x.pump_rpm,
         ];
-        let mut row: Vec<String> = v.iter().map(|f| format!("{f:.6}")).collect();
-        row.extend(x.mode_valves.iter().map(|&b| u8::from(b).to_string()));
+        // Writing to a String cannot fail.
+        for f in v {
+            let _ = write!(line, "{f:.6},");
+        }
+        for b in x.mode_valves {
+            line.push(if b { '1' } else { '0' });
+            line.push(',');
+        }
         // The HCU's last status at this time (samples are in time order).
         let seen = ecu.partition_point(|e| e.t_s <= x.t_s + 1e-9);
         match seen.checked_sub(1).map(|i| &ecu[i]) {
             Some(e) => {
-                row.push(format!("{:?}", e.hcu_mode));
-                row.extend(e.abs.iter().map(|&a| u8::from(a).to_string()));
-                let pa = |v: f64| {
+                let _ = write!(line, "{:?}", e.hcu_mode);
+                for a in e.abs {
+                    line.push(',');
+                    line.push(if a { '1' } else { '0' });
+                }
+                for v in e.target_mpa.iter().chain(&e.setpoint_mpa) {
+                    line.push(',');
                     if v.is_finite() {
-                        format!("{:.1}", v * 1e6)
-                    } else {
-                        String::new()
+                        let _ = write!(line, "{:.1}", v * 1e6);
                     }
-                };
-                row.extend(e.target_mpa.iter().map(|&v| pa(v)));
-                row.extend(e.setpoint_mpa.iter().map(|&v| pa(v)));
+                }
             }
-            None => row.extend(std::iter::repeat_n(String::new(), 13)),
+            None => line.push_str(",,,,,,,,,,,,"),
         }
-        let _ = writeln!(out, "{}", row.join(","));
+        line.push('\n');
+        out.write_all(line.as_bytes())?;
     }
-    out
+    Ok(())
 }
 
 /// The results table as Markdown (`summary.md`).

@@ -68,7 +68,10 @@ fn run_writes_every_file() {
         );
         // Four-panel figures are taller.
         assert_eq!(w, plant::report::SIZE.0, "{stem}");
-        assert!([plant::report::SIZE.1, plant::report::TALL].contains(&h), "{stem}: {h}");
+        assert!(
+            [plant::report::SIZE.1, plant::report::TALL].contains(&h),
+            "{stem}: {h}"
+        );
         let svg = std::fs::read_to_string(out.join(format!("{stem}.svg"))).expect("svg");
         assert!(
             svg.contains(&format!(r#"width="{w}" height="{h}""#)),
@@ -285,4 +288,56 @@ fn batch_runs_are_quiet_unless_asked() {
         "-v shows them"
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The streamed bus log is the frames the run carried, in the same bytes as the
+/// library's in-memory recorder; split per network it is the same lines, each on its
+/// interface's file.
+#[test]
+fn the_bus_log_streams_whole_and_splits_per_network() {
+    let path = scenario("integrated");
+    let text = std::fs::read_to_string(&path).expect("scenario");
+    let s = plant::scenario::Scenario::parse(&text, &path).expect("parses");
+    let mem = runtime::candump::MemoryLog::new();
+    plant::scenario::run_logged(&s, Box::new(mem.clone())).expect("runs");
+    let want = mem.text();
+    assert!(want.lines().count() > 10_000);
+
+    let one = tmp("log-one");
+    let r = plant()
+        .args(["run", &path, "--no-figures", "--out"])
+        .arg(&one)
+        .output()
+        .expect("runs");
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert_eq!(std::fs::read_to_string(one.join("bus.log")).expect("bus.log"), want);
+    // --no-figures: the summaries, the log and the time series, no figure.
+    let names: Vec<String> = std::fs::read_dir(&one)
+        .expect("dir")
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(!names.iter().any(|n| n.ends_with(".png") || n.ends_with(".svg")), "{names:?}");
+    assert!(names.contains(&"timeseries.csv".to_string()));
+
+    let split = tmp("log-split");
+    let r = plant()
+        .args(["run", &path, "--no-figures", "--log-per-network", "--out"])
+        .arg(&split)
+        .output()
+        .expect("runs");
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert!(!split.join("bus.log").exists());
+    for iface in ["vcan0", "vcan1"] {
+        let got = std::fs::read_to_string(split.join(format!("bus-{iface}.log"))).expect("log");
+        let mine: String = want
+            .lines()
+            .filter(|l| l.split_whitespace().nth(1) == Some(iface))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        assert!(!mine.is_empty());
+        assert_eq!(got, mine, "{iface}");
+    }
+    let _ = std::fs::remove_dir_all(&one);
+    let _ = std::fs::remove_dir_all(&split);
 }

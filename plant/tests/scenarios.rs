@@ -375,13 +375,15 @@ fn timeseries_matches_the_summary() {
     assert!(cells
         .iter()
         .all(|r| ["", "Conventional", "Coordinated", "Fault"].contains(&r[mode])));
-    assert!(cells
+    assert!(cells.iter().all(|r| r[mode + 1..mode + 5]
         .iter()
-        .all(|r| r[mode + 1..mode + 5].iter().all(|a| *a == "0" || a.is_empty())));
+        .all(|a| *a == "0" || a.is_empty())));
     // The HCU's pressure targets follow the VCU's once it reports; with no ABS the
     // set-points are the targets.
     let (target, setpoint) = (col("p_target_fl_pa"), col("p_setpoint_fl_pa"));
-    assert!(cells.iter().any(|r| r[target].parse::<f64>().is_ok_and(|p| p > 1e5)));
+    assert!(cells
+        .iter()
+        .any(|r| r[target].parse::<f64>().is_ok_and(|p| p > 1e5)));
     assert!(cells.iter().all(|r| r[target] == r[setpoint]));
     // The battery charges while the motors regenerate: negative power at both.
     let (mp, bp) = (col("front_motor_power_w"), col("battery_power_w"));

@@ -11,7 +11,7 @@ use std::io::Write;
 
 use dbc::{Frame, Id, Network};
 
-use crate::candump::Recorder;
+use crate::candump::{FrameSink, Recorder};
 use crate::node::{Node, Outbox};
 use crate::time::Instant;
 
@@ -70,7 +70,7 @@ pub struct MemoryBus {
     now: Instant,
     out: Outbox,
     batch: Vec<(Network, Frame, usize)>,
-    recorder: Option<Recorder<Box<dyn Write>>>,
+    recorder: Option<Box<dyn FrameSink>>,
     stats: BusStats,
 }
 
@@ -110,15 +110,22 @@ impl MemoryBus {
         }
     }
 
-    /// Record every frame in `candump -L` format, interfaces named as the DBCs' defaults.
+    /// Record every frame in `candump -L` format, interfaces named as the DBCs' defaults,
+    /// time 0 at [`VIRTUAL_EPOCH_US`](crate::candump::VIRTUAL_EPOCH_US).
     pub fn record_to(&mut self, w: Box<dyn Write>) {
-        self.recorder = Some(Recorder::new(w, crate::candump::VIRTUAL_EPOCH_US));
+        self.record_with(Box::new(Recorder::new(w, crate::candump::VIRTUAL_EPOCH_US)));
+    }
+
+    /// Hand every frame to `sink` (e.g. a [`Batcher`](crate::candump::Batcher) that
+    /// formats elsewhere).
+    pub fn record_with(&mut self, sink: Box<dyn FrameSink>) {
+        self.recorder = Some(sink);
     }
 
     /// Flush the recorder, if any.
     pub fn finish(&mut self) -> Result<(), BusError> {
-        if let Some(r) = self.recorder.take() {
-            r.into_inner().map_err(BusError::Record)?;
+        if let Some(mut r) = self.recorder.take() {
+            r.finish().map_err(BusError::Record)?;
         }
         Ok(())
     }
@@ -182,8 +189,7 @@ impl MemoryBus {
                     _ => self.stats.foreign += 1,
                 }
                 if let Some(r) = &mut self.recorder {
-                    r.record(now, net.info().default_interface, &f)
-                        .map_err(BusError::Record)?;
+                    r.record(now, net, &f).map_err(BusError::Record)?;
                 }
                 for (j, n) in nodes.iter_mut().enumerate() {
                     if j != src && n.networks().contains(&net) {

@@ -26,7 +26,7 @@ fn rust_files(dir: &Path) -> Vec<PathBuf> {
 }
 
 /// Node and runtime libraries do no IO and read no clock: sockets, threads and
-/// the wall clock live only in the thin binaries (`src/main.rs`) and in `canio`.
+/// the wall clock live only in the thin binaries (`src/main.rs`, `src/bin/`) and in `canio`.
 #[test]
 fn node_libraries_are_sans_io() {
     let forbidden = [

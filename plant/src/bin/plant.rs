@@ -119,6 +119,13 @@ enum Command {
         /// Output folder [default: runs/NAME-UNIXTIME].
         #[arg(long)]
         out: Option<std::path::PathBuf>,
+        /// One bus log per network (bus-vcan0.log with vehicle.dbc's frames, bus-vcan1.log
+        /// with io.dbc's), as `cantools decode` wants them, instead of bus.log.
+        #[arg(long)]
+        log_per_network: bool,
+        /// Write no figures (for batch use: the summaries, the log and the time series only).
+        #[arg(long)]
+        no_figures: bool,
     },
     /// The fault table: each scenario run in process with each of a set of
     /// scripted faults from 2 s (crashes, a restart, dropped frames, corrupt CRCs, a frozen
@@ -151,6 +158,9 @@ enum Command {
         jobs: Option<usize>,
     },
 }
+
+#[path = "plant/buslog.rs"]
+mod buslog;
 
 /// Print to stdout; a closed pipe (`| head`) is not an error worth a panic.
 macro_rules! say {
@@ -430,7 +440,18 @@ fn load_scenario(path: &std::path::Path) -> Result<plant::scenario::Scenario, Ex
     })
 }
 
-fn run_scenario(path: &std::path::Path, out: Option<std::path::PathBuf>) -> ExitCode {
+/// What `plant run` writes besides the summaries.
+#[derive(Clone, Copy, Debug)]
+struct RunOptions {
+    log_per_network: bool,
+    figures: bool,
+}
+
+fn run_scenario(
+    path: &std::path::Path,
+    out: Option<std::path::PathBuf>,
+    opts: RunOptions,
+) -> ExitCode {
     let scenario = match load_scenario(path) {
         Ok(s) => s,
         Err(code) => return code,
@@ -439,12 +460,38 @@ fn run_scenario(path: &std::path::Path, out: Option<std::path::PathBuf>) -> Exit
     if let Err(code) = check_out(&out) {
         return code;
     }
-    let log = runtime::candump::MemoryLog::new();
     let t0 = std::time::Instant::now();
-    let output = match plant::scenario::run_logged(&scenario, Box::new(log.clone())) {
+    // A car's frames stream to the log as the run goes (a bench has no bus log).
+    let (result, log) = if matches!(scenario.kind, plant::scenario::Kind::Vehicle { .. }) {
+        let started =
+            std::fs::create_dir_all(&out).and_then(|()| buslog::start(&out, opts.log_per_network));
+        let (sink, log) = match started {
+            Ok(s) => s,
+            Err(e) => {
+                eprintln!("error: cannot write the bus log in {}: {e}", out.display());
+                return ExitCode::from(1);
+            }
+        };
+        (plant::scenario::run_recorded(&scenario, sink), Some(log))
+    } else {
+        (plant::scenario::run_full(&scenario), None)
+    };
+    let mut written = Vec::new();
+    if let Some(log) = log {
+        let files = log.files.clone();
+        if let Err(e) = log.finish() {
+            eprintln!("error: cannot write the bus log: {e}");
+            return ExitCode::from(1);
+        }
+        written.extend(files);
+    }
+    let output = match result {
         Ok(r) => r,
         Err(e) => {
             eprintln!("error: the run failed: {e}");
+            for f in &written {
+                eprintln!("note: {} holds the frames up to the failure", f.display());
+            }
             return ExitCode::from(1);
         }
     };
@@ -453,11 +500,7 @@ fn run_scenario(path: &std::path::Path, out: Option<std::path::PathBuf>) -> Exit
         wall_s = format!("{:.3}", t0.elapsed().as_secs_f64()),
         "in-process run done"
     );
-    let mut extra = Vec::new();
-    if matches!(scenario.kind, plant::scenario::Kind::Vehicle { .. }) {
-        extra.push(("bus.log".to_string(), log.take()));
-    }
-    write_outputs(&scenario, &output, &out, extra)
+    write_outputs(&scenario, &output, &out, written, opts.figures)
 }
 
 /// A scenario on the bus, the other nodes being processes (or real ECUs), in real time
@@ -557,7 +600,7 @@ fn run_on_bus(
         let cond = master.node_mut();
         let ecu = cond.take_ecu();
         let output = plant::scenario::summarize(&scenario, cond.world_mut(), ecu);
-        let code = write_outputs(&scenario, &output, &out, Vec::new());
+        let code = write_outputs(&scenario, &output, &out, Vec::new(), true);
         return if lost { ExitCode::from(1) } else { code };
     }
     let mut node =
@@ -574,15 +617,19 @@ fn run_on_bus(
     }
     let ecu = node.take_ecu();
     let output = plant::scenario::summarize(&scenario, node.world_mut(), ecu);
-    write_outputs(&scenario, &output, &out, Vec::new())
+    write_outputs(&scenario, &output, &out, Vec::new(), true)
 }
 
+/// Write the summaries, the time series and the figures to `out` (besides the files
+/// `already` written there), and print the results table and what was written.
 fn write_outputs(
     scenario: &plant::scenario::Scenario,
     output: &plant::scenario::Output,
     out: &std::path::Path,
-    extra: Vec<(String, Vec<u8>)>,
+    already: Vec<std::path::PathBuf>,
+    figures: bool,
 ) -> ExitCode {
+    use std::io::Write as _;
     let summary = &output.summary;
     say_raw(&plant::scenario::table(scenario, summary));
     let json = match plant::scenario::summary_json(summary) {
@@ -592,56 +639,99 @@ fn write_outputs(
             return ExitCode::from(1);
         }
     };
-    let mut files: Vec<(String, Vec<u8>)> = vec![
-        ("summary.json".into(), json.into_bytes()),
-        (
-            "summary.md".into(),
-            plant::scenario::summary_markdown(scenario, summary).into_bytes(),
-        ),
-    ];
-    files.extend(extra);
-    let figures = match &scenario.kind {
-        plant::scenario::Kind::Vehicle { params, .. } => {
-            files.push((
-                "timeseries.csv".into(),
-                plant::scenario::timeseries_csv(&output.trace, &output.ecu, params).into_bytes(),
-            ));
-            plant::report::figures(output, params)
-        }
-        plant::scenario::Kind::Bench(cfg) => {
-            files.push((
-                "timeseries.csv".into(),
-                plant::scenario::bench_csv(cfg, &output.bench).into_bytes(),
-            ));
-            plant::report::bench_figures(cfg, &output.bench)
-        }
-    };
-    for (stem, fig) in figures {
-        files.push((
-            format!("{stem}.svg"),
-            plant::plot::render_svg(&fig).into_bytes(),
-        ));
-        match plant::plot::render_png(&fig) {
-            Some(png) => files.push((format!("{stem}.png"), png)),
-            None => {
-                eprintln!("error: cannot render {stem}.png");
-                return ExitCode::from(1);
-            }
-        }
-    }
     if let Err(e) = std::fs::create_dir_all(out) {
         eprintln!("error: cannot create {}: {e}", out.display());
         return ExitCode::from(1);
     }
-    let names: Vec<&str> = files.iter().map(|(n, _)| n.as_str()).collect();
-    for (name, bytes) in &files {
-        if let Err(e) = std::fs::write(out.join(name), bytes) {
+    let mut names: Vec<String> = already
+        .iter()
+        .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+        .collect();
+    // The time series streams to its file.
+    let csv = out.join("timeseries.csv");
+    let streamed = std::fs::File::create(&csv).and_then(|f| {
+        let mut w = std::io::BufWriter::with_capacity(1 << 16, f);
+        match &scenario.kind {
+            plant::scenario::Kind::Vehicle { params, .. } => {
+                plant::scenario::write_timeseries(&mut w, &output.trace, &output.ecu, params)?
+            }
+            plant::scenario::Kind::Bench(cfg) => {
+                w.write_all(plant::scenario::bench_csv(cfg, &output.bench).as_bytes())?
+            }
+        }
+        w.flush()
+    });
+    if let Err(e) = streamed {
+        eprintln!("error: cannot write {}: {e}", csv.display());
+        return ExitCode::from(1);
+    }
+    names.push("timeseries.csv".into());
+    let mut write = |name: &str, bytes: &[u8]| -> Result<(), ExitCode> {
+        std::fs::write(out.join(name), bytes).map_err(|e| {
             eprintln!("error: cannot write {}: {e}", out.join(name).display());
-            return ExitCode::from(1);
+            ExitCode::from(1)
+        })?;
+        names.push(name.to_string());
+        Ok(())
+    };
+    let md = plant::scenario::summary_markdown(scenario, summary);
+    if let Err(c) =
+        write("summary.json", json.as_bytes()).and_then(|()| write("summary.md", md.as_bytes()))
+    {
+        return c;
+    }
+    if figures {
+        let figs = match &scenario.kind {
+            plant::scenario::Kind::Vehicle { params, .. } => plant::report::figures(output, params),
+            plant::scenario::Kind::Bench(cfg) => plant::report::bench_figures(cfg, &output.bench),
+        };
+        for (stem, svg, png) in render_all(figs) {
+            let Some(png) = png else {
+                eprintln!("error: cannot render {stem}.png");
+                return ExitCode::from(1);
+            };
+            if let Err(c) = write(&format!("{stem}.svg"), svg.as_bytes())
+                .and_then(|()| write(&format!("{stem}.png"), &png))
+            {
+                return c;
+            }
         }
     }
     say!("wrote {} to {}", names.join(", "), out.display());
     ExitCode::SUCCESS
+}
+
+/// Render figures as SVG and PNG, spread over the machine's cores.
+fn render_all(
+    figs: Vec<(&'static str, plant::plot::Figure)>,
+) -> Vec<(&'static str, String, Option<Vec<u8>>)> {
+    let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let done = std::sync::Mutex::new(Vec::with_capacity(figs.len()));
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.min(figs.len()) {
+            scope.spawn(|| loop {
+                let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                let Some((stem, fig)) = figs.get(i) else {
+                    break;
+                };
+                let r = (
+                    i,
+                    *stem,
+                    plant::plot::render_svg(fig),
+                    plant::plot::render_png(fig),
+                );
+                if let Ok(mut d) = done.lock() {
+                    d.push(r);
+                }
+            });
+        }
+    });
+    let mut v = done.into_inner().unwrap_or_default();
+    v.sort_by_key(|r| r.0);
+    v.into_iter()
+        .map(|(_, s, svg, png)| (s, svg, png))
+        .collect()
 }
 
 /// A list of DBC nodes.
@@ -752,7 +842,13 @@ fn main() -> ExitCode {
     if let Some(Command::Faults { scenarios, jobs }) = args.command {
         return run_fault_table(scenarios, jobs);
     }
-    if let Some(Command::Run { scenario, out }) = args.command {
+    if let Some(Command::Run {
+        scenario,
+        out,
+        log_per_network,
+        no_figures,
+    }) = args.command
+    {
         // The real-time options have no meaning for a scenario run: refuse them rather than ignore them.
         for id in [
             "iface",
@@ -774,7 +870,14 @@ fn main() -> ExitCode {
                 return ExitCode::from(2);
             }
         }
-        return run_scenario(&scenario, out);
+        return run_scenario(
+            &scenario,
+            out,
+            RunOptions {
+                log_per_network,
+                figures: !no_figures,
+            },
+        );
     }
     if let Some(p) = args.rt_priority {
         if let Err(e) = canio::set_rt_priority(p) {
