@@ -771,7 +771,30 @@ fn to_png(prims: Vec<Prim>, width: u32, height: u32) -> Option<Vec<u8>> {
             }
         }
     }
-    pm.encode_png().ok()
+    encode_rgb(&pm)
+}
+
+/// The pixmap as an 8-bit RGB PNG, compressed for speed. Every figure is drawn on an
+/// opaque white background, so its premultiplied pixels are its colours and the alpha
+/// channel carries nothing.
+fn encode_rgb(pm: &tiny_skia::Pixmap) -> Option<Vec<u8>> {
+    let rgb: Vec<u8> = pm
+        .data()
+        .chunks_exact(4)
+        .flat_map(|p| [p[0], p[1], p[2]])
+        .collect();
+    let mut out = Vec::with_capacity(rgb.len() / 8);
+    {
+        let mut enc = png::Encoder::new(&mut out, pm.width(), pm.height());
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        enc.set_compression(png::Compression::Fast);
+        enc.set_filter(png::FilterType::Sub);
+        let mut w = enc.write_header().ok()?;
+        w.write_image_data(&rgb).ok()?;
+        w.finish().ok()?;
+    }
+    Some(out)
 }
 
 /// A heatmap: one value per (x, y) cell, coloured on the viridis scale (dark = low,

@@ -310,14 +310,22 @@ fn the_bus_log_streams_whole_and_splits_per_network() {
         .output()
         .expect("runs");
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    assert_eq!(std::fs::read_to_string(one.join("bus.log")).expect("bus.log"), want);
+    assert_eq!(
+        std::fs::read_to_string(one.join("bus.log")).expect("bus.log"),
+        want
+    );
     // --no-figures: the summaries, the log and the time series, no figure.
     let names: Vec<String> = std::fs::read_dir(&one)
         .expect("dir")
         .flatten()
         .map(|e| e.file_name().to_string_lossy().into_owned())
         .collect();
-    assert!(!names.iter().any(|n| n.ends_with(".png") || n.ends_with(".svg")), "{names:?}");
+    assert!(
+        !names
+            .iter()
+            .any(|n| n.ends_with(".png") || n.ends_with(".svg")),
+        "{names:?}"
+    );
     assert!(names.contains(&"timeseries.csv".to_string()));
 
     let split = tmp("log-split");
