@@ -33,6 +33,7 @@
 pub mod abs;
 pub mod pressure;
 pub mod reference;
+pub mod split;
 
 use dbc::io::{
     hcu_valve_drive_front, hcu_valve_drive_rear, HcuValveDriveFront, HcuValveDriveRear, HuStatus,
@@ -112,6 +113,8 @@ pub struct HcuParams {
     pub pressure: pressure::PressureControlParams,
     /// ABS thresholds.
     pub abs: abs::AbsParams,
+    /// How far an axle's wheels may part under ABS (split μ).
+    pub split: split::SplitParams,
 }
 
 use runtime::params::Range;
@@ -145,6 +148,8 @@ runtime::section! {
         braking_master_min_mpa => abs.braking_master_min_mpa: "MPa", "proposed (0.05)", Range::NON_NEGATIVE;
         reference_margin_mps2 => abs.reference_margin_mps2: "m/s²", "proposed (0.5)", Range::NON_NEGATIVE;
         reference_max_decel_mps2 => abs.reference_max_decel_mps2: "m/s²", "proposed (11)", Range::POSITIVE;
+        rear_split_max_mpa => split.rear_split_max_mpa: "MPa", "proposed (1: select-low on the rear axle)", Range::NON_NEGATIVE;
+        front_split_rate_mpa_per_s => split.front_split_rate_mpa_per_s: "MPa/s", "proposed (1: the front's yaw-moment build-up delay)", Range::POSITIVE;
         vehicle_mass_kg => abs.vehicle_mass_kg: "kg", "Table 1 (1800); follows the car's [params.body] mass_kg unless set", Range::POSITIVE;
         error_time_constant_s => pressure.error_time_constant_s: "s", "proposed (0.028)", Range::above(0.0, 1.0);
         max_error_fraction => pressure.max_error_fraction: "1", "proposed (0.8)", Range::FRACTION;
@@ -207,6 +212,8 @@ pub struct Hcu {
     controllers: [pressure::PressureController; 4],
     abs_params: abs::AbsParams,
     abs: [abs::WheelAbs; 4],
+    split_params: split::SplitParams,
+    split: split::Split,
     reference: reference::Reference,
     /// When the wheel-speed sample the ABS last used arrived.
     wheel_sample_at: Option<Instant>,
@@ -240,6 +247,8 @@ impl Hcu {
             controllers: [pressure::PressureController::default(); 4],
             abs_params: params.abs,
             abs: [abs::WheelAbs::default(); 4],
+            split_params: params.split,
+            split: split::Split::default(),
             reference: reference::Reference::default(),
             wheel_sample_at: None,
             pump_on: false,
@@ -449,14 +458,25 @@ impl Hcu {
             }
         }
         let any_abs = self.abs.iter().any(abs::WheelAbs::active);
-        for k in 0..4 {
-            self.setpoints_mpa[k] = match actions[k] {
+        let setpoints = |actions: &[abs::Action; 4], targets: &[f64; 4]| {
+            core::array::from_fn(|k| match actions[k] {
                 abs::Action::Hold => measured[k],
                 abs::Action::Dump => 0.0,
                 abs::Action::Track(t) => t,
-                abs::Action::Build | abs::Action::Normal => self.targets_mpa[k],
-            };
-        }
+                abs::Action::Build | abs::Action::Normal => targets[k],
+            })
+        };
+        // Split μ: an axle's wheels part only as far and as fast as the yaw allows.
+        let active = self.abs.map(|a| a.active());
+        self.split.step(
+            &self.split_params,
+            active,
+            measured,
+            setpoints(&actions, &self.targets_mpa),
+            &mut actions,
+            dt,
+        );
+        self.setpoints_mpa = setpoints(&actions, &self.targets_mpa);
         let mut duty = [pressure::ValveDuty::DEENERGISED; 4];
         for k in 0..4 {
             let (params, front) = (&self.control, k < 2);

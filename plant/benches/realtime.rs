@@ -24,6 +24,7 @@ fn world(pwm: bool) -> World {
         Road::uniform(0.8),
         Driver {
             points: vec![(0.0, 0.3)],
+            ..Driver::default()
         },
         0,
         0.0,

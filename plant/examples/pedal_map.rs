@@ -15,6 +15,7 @@ fn main() {
         Road::uniform(0.8),
         Driver {
             points: vec![(0.0, 0.0)],
+            ..Driver::default()
         },
         0,
         0.0,

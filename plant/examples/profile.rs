@@ -43,6 +43,7 @@ fn once() -> f64 {
         Road::uniform(0.8),
         Driver {
             points: vec![(0.0, 0.3)],
+            ..Driver::default()
         },
         0,
         0.0,

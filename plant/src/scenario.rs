@@ -251,7 +251,17 @@ impl Scenario {
             let drv = r
                 .table(d, "driver")?
                 .ok_or_else(|| r.err(0, "driver", "missing"))?;
-            r.check_keys(drv, &["strength"], "driver.")?;
+            r.check_keys(
+                drv,
+                &[
+                    "strength",
+                    "steer_deg",
+                    "hold_lane",
+                    "preview_s",
+                    "steer_rate_degps",
+                ],
+                "driver.",
+            )?;
             let sv = drv
                 .get("strength")
                 .ok_or_else(|| r.err(0, "driver.strength", "missing: [[time_s, z], ...]"))?;
@@ -293,6 +303,7 @@ impl Scenario {
                     "give at least one point",
                 ));
             }
+            let (steer, steer_points) = parse_steering(&r, drv)?;
             let mut max_time_s = 60.0;
             if let Some(t) = r.table(d, "run")? {
                 r.check_keys(t, &["max_time_s", "seed", "until"], "run.")?;
@@ -331,6 +342,17 @@ impl Scenario {
                         e
                     })?;
             }
+            // The steering within the car's steering range.
+            let max = params.car.body.steer_max_deg;
+            if let Some((off, deg)) = steer_points.iter().find(|p| p.1.abs() > max) {
+                return Err(r.err(
+                    *off,
+                    "driver.steer_deg",
+                    format!(
+                        "{deg}° is outside the steering range ±{max}° (params.body.steer_max_deg)"
+                    ),
+                ));
+            }
             let ecus = EcuParams::from_scenario(text, file)?;
             Kind::Vehicle {
                 initial: Initial {
@@ -339,7 +361,7 @@ impl Scenario {
                     cvt_ratio: cvt,
                 },
                 road,
-                driver: Driver { points },
+                driver: Driver { points, steer },
                 max_time_s,
                 params: Box::new(params),
                 ecus: Box::new(ecus),
@@ -357,6 +379,106 @@ impl Scenario {
             end,
         })
     }
+}
+
+/// The lane-holding driver's look-ahead time, s. Proposed.
+const PREVIEW_S: f64 = 1.0;
+/// The lane-holding driver's fastest road-wheel angle change, °/s (≈ 450 °/s at the
+/// steering wheel through a 15:1 steering). Proposed.
+const STEER_RATE_DEGPS: f64 = 30.0;
+
+/// `[driver]`'s steering: `steer_deg = [[time_s, angle], ...]` (road-wheel angle,
+/// positive left) or `hold_lane = true` (with `preview_s`, `steer_rate_degps`); straight
+/// ahead without either. Returns the steering and each point's (offset, degrees).
+fn parse_steering(
+    r: &Reader<'_>,
+    drv: &DeTable<'_>,
+) -> Result<(crate::world::Steering, Vec<(usize, f64)>), ParamError> {
+    use crate::world::Steering;
+    let hold = match drv.get("hold_lane") {
+        None => false,
+        Some(v) => v
+            .get_ref()
+            .as_bool()
+            .ok_or_else(|| r.err(v.span().start, "driver.hold_lane", "expected true or false"))?,
+    };
+    let mut points = Vec::new();
+    let mut offsets = Vec::new();
+    if let Some(sv) = drv.get("steer_deg") {
+        if hold {
+            return Err(r.err(
+                sv.span().start,
+                "driver.steer_deg",
+                "give steer_deg or hold_lane = true, not both",
+            ));
+        }
+        let arr = sv.get_ref().as_array().ok_or_else(|| {
+            r.err(
+                sv.span().start,
+                "driver.steer_deg",
+                "expected [[time_s, degrees], ...]",
+            )
+        })?;
+        for p in arr.iter() {
+            let off = p.span().start;
+            let pair = p
+                .get_ref()
+                .as_array()
+                .filter(|a| a.len() == 2)
+                .ok_or_else(|| r.err(off, "driver.steer_deg", "each point is [time_s, degrees]"))?;
+            let t = as_number(pair[0].get_ref())
+                .ok_or_else(|| r.err(off, "driver.steer_deg", "time is not a number"))?;
+            let deg = as_number(pair[1].get_ref())
+                .ok_or_else(|| r.err(off, "driver.steer_deg", "angle is not a number"))?;
+            if !(t.is_finite() && t >= 0.0 && deg.is_finite()) {
+                return Err(r.err(
+                    off,
+                    "driver.steer_deg",
+                    format!("[{t}, {deg}]: time must be ≥ 0 and the angle a finite number"),
+                ));
+            }
+            if points.last().is_some_and(|&(tp, _): &(f64, f64)| t <= tp) {
+                return Err(r.err(off, "driver.steer_deg", "times must increase"));
+            }
+            points.push((t, deg.to_radians()));
+            offsets.push((off, deg));
+        }
+    }
+    for key in ["preview_s", "steer_rate_degps"] {
+        if let Some(v) = drv.get(key) {
+            if !hold {
+                return Err(r.err(
+                    v.span().start,
+                    &format!("driver.{key}"),
+                    "applies only with hold_lane = true",
+                ));
+            }
+        }
+    }
+    if !hold {
+        return Ok((Steering::Points(points), offsets));
+    }
+    let preview_s = r.in_range(
+        r.number(drv, "preview_s", "driver.preview_s")?,
+        "driver.preview_s",
+        0.1,
+        5.0,
+        PREVIEW_S,
+    )?;
+    let rate = r.in_range(
+        r.number(drv, "steer_rate_degps", "driver.steer_rate_degps")?,
+        "driver.steer_rate_degps",
+        1.0,
+        200.0,
+        STEER_RATE_DEGPS,
+    )?;
+    Ok((
+        Steering::HoldLane {
+            preview_s,
+            rate_radps: rate.to_radians(),
+        },
+        offsets,
+    ))
 }
 
 fn parse_bench(r: &Reader<'_>, b: &DeTable<'_>) -> Result<BenchConfig, ParamError> {
@@ -906,8 +1028,11 @@ pub fn summarize(s: &Scenario, world: &mut World, ecu: Vec<EcuSample>) -> Output
     // pedal's release goes on after the stop). It stopped when it last came to rest.
     // At rest: below 1 mm/s (a car standing on released brakes creeps at 1e-17 m/s).
     const REST_MPS: f64 = 1e-3;
-    let stopped = car.speed_mps <= REST_MPS;
-    let stop_t = match trace.iter().rposition(|x| x.speed_mps > REST_MPS) {
+    let stopped = car.ground_speed_mps() <= REST_MPS;
+    let stop_t = match trace
+        .iter()
+        .rposition(|x| x.speed_mps.hypot(x.lateral_mps) > REST_MPS)
+    {
         Some(k) if stopped && s.end != crate::conductor::RunEnd::Stopped => {
             trace.get(k + 1).map_or(world.time_s(), |x| x.t_s)
         }
@@ -1098,6 +1223,21 @@ pub const TIMESERIES_COLUMNS: &[&str] = &[
     "outlet_duty_rl",
     "outlet_duty_rr",
     "pump_rpm",
+    "steer_rad",
+    "yaw_rate_radps",
+    "heading_rad",
+    "x_m",
+    "y_m",
+    "lateral_mps",
+    "lateral_accel_mps2",
+    "tyre_lateral_force_fl_n",
+    "tyre_lateral_force_fr_n",
+    "tyre_lateral_force_rl_n",
+    "tyre_lateral_force_rr_n",
+    "wheel_load_fl_n",
+    "wheel_load_fr_n",
+    "wheel_load_rl_n",
+    "wheel_load_rr_n",
     "mode_valve1",
     "mode_valve2",
     "mode_valve3",
@@ -1225,6 +1365,21 @@ pub fn write_timeseries(
             x.outlet_duty[2],
             x.outlet_duty[3],
             x.pump_rpm,
+            x.steer_rad,
+            x.yaw_rate_radps,
+            x.heading_rad,
+            x.x_m,
+            x.y_m,
+            x.lateral_mps,
+            x.lateral_accel_mps2,
+            x.tyre_lateral_force_n[0],
+            x.tyre_lateral_force_n[1],
+            x.tyre_lateral_force_n[2],
+            x.tyre_lateral_force_n[3],
+            x.wheel_load_n[0],
+            x.wheel_load_n[1],
+            x.wheel_load_n[2],
+            x.wheel_load_n[3],
         ];
         // Writing to a String cannot fail.
         for f in v {

@@ -120,26 +120,93 @@ impl PlantParams {
     }
 }
 
-/// The driver: a braking-strength profile z(t), piecewise linear.
-#[derive(Clone, Debug, PartialEq)]
+/// The driver: a braking-strength profile z(t), piecewise linear, and the steering.
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Driver {
     /// (time s, braking strength z) points, time increasing.
     pub points: Vec<(f64, f64)>,
+    /// How the driver steers.
+    pub steer: Steering,
+}
+
+/// How the driver steers the front wheels.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Steering {
+    /// Road-wheel angle (time s, angle rad, positive left) points, linear between them,
+    /// constant outside; none: straight ahead.
+    Points(Vec<(f64, f64)>),
+    /// Hold the lane the car started in: steer towards a point on the lane's centre line
+    /// `preview_s` ahead (pure pursuit), at most `rate_radps` of road-wheel angle a second.
+    HoldLane {
+        /// Look-ahead time, s.
+        preview_s: f64,
+        /// Fastest road-wheel angle change, rad/s.
+        rate_radps: f64,
+    },
+}
+
+impl Default for Steering {
+    fn default() -> Self {
+        Steering::Points(Vec::new())
+    }
+}
+
+/// The shortest look-ahead of the lane-holding driver, m. Proposed.
+pub const PREVIEW_MIN_M: f64 = 5.0;
+
+impl Steering {
+    /// The road-wheel angle at `t` for a car at `pose` (x, y, heading) moving at
+    /// `speed_mps`, from the angle `last` one step `h` ago, rad.
+    pub fn angle(
+        &self,
+        t: f64,
+        pose: (f64, f64, f64),
+        speed_mps: f64,
+        wheelbase_m: f64,
+        last: f64,
+        h: f64,
+    ) -> f64 {
+        match self {
+            Steering::Points(p) if p.is_empty() => 0.0,
+            Steering::Points(p) => interpolate(p, t),
+            &Steering::HoldLane {
+                preview_s,
+                rate_radps,
+            } => {
+                let (_, y, psi) = pose;
+                let ld = (speed_mps * preview_s).max(PREVIEW_MIN_M);
+                // The lane's centre line ld ahead, in body axes.
+                let (dx, dy) = (ld, -y);
+                let (xb, yb) = (
+                    dx * psi.cos() + dy * psi.sin(),
+                    -dx * psi.sin() + dy * psi.cos(),
+                );
+                let alpha = yb.atan2(xb);
+                let want = (2.0 * wheelbase_m * alpha.sin() / ld).atan();
+                let step = rate_radps * h;
+                last + (want - last).clamp(-step, step)
+            }
+        }
+    }
+}
+
+/// Linear between points, constant outside.
+fn interpolate(p: &[(f64, f64)], t: f64) -> f64 {
+    match p.iter().position(|&(tp, _)| tp > t) {
+        None => p.last().map_or(0.0, |&(_, z)| z),
+        Some(0) => p[0].1,
+        Some(k) => {
+            let (t0, z0) = p[k - 1];
+            let (t1, z1) = p[k];
+            z0 + (z1 - z0) * (t - t0) / (t1 - t0)
+        }
+    }
 }
 
 impl Driver {
     /// Braking strength at `t`: linear between points, constant outside.
     pub fn z_at(&self, t: f64) -> f64 {
-        let p = &self.points;
-        match p.iter().position(|&(tp, _)| tp > t) {
-            None => p.last().map_or(0.0, |&(_, z)| z),
-            Some(0) => p[0].1,
-            Some(k) => {
-                let (t0, z0) = p[k - 1];
-                let (t1, z1) = p[k];
-                z0 + (z1 - z0) * (t - t0) / (t1 - t0)
-            }
-        }
+        interpolate(&self.points, t)
     }
 }
 
@@ -192,6 +259,24 @@ pub struct WorldSample {
     /// Mode valves 1 (simulator, energised = open), 2 and 3 (front and rear isolation,
     /// energised = closed) energised, with their driver powered (paper Fig. 4).
     pub mode_valves: [bool; 3],
+    /// Road-wheel steering angle (positive left), rad.
+    pub steer_rad: f64,
+    /// Yaw rate (positive left), rad/s.
+    pub yaw_rate_radps: f64,
+    /// Heading from the start's direction (positive left), rad.
+    pub heading_rad: f64,
+    /// Position along the start's direction, m.
+    pub x_m: f64,
+    /// Lateral offset from the start's line (positive left), m.
+    pub y_m: f64,
+    /// Lateral velocity in body axes (positive left), m/s.
+    pub lateral_mps: f64,
+    /// Lateral acceleration in body axes (positive left), m/s².
+    pub lateral_accel_mps2: f64,
+    /// Tyre lateral force per wheel in wheel axes (positive left), N.
+    pub tyre_lateral_force_n: [f64; 4],
+    /// Vertical load per wheel, N.
+    pub wheel_load_n: [f64; 4],
 }
 
 /// The plant node.
@@ -397,6 +482,16 @@ impl World {
     fn chassis_step(&mut self) -> Result<(), NonFinite> {
         let t = self.t_us as f64 * 1e-6;
         let z = self.driver.z_at(t).max(0.0);
+        let c = &self.car;
+        let steer = self.driver.steer.angle(
+            t,
+            (c.x_m, c.y_m, c.heading_rad),
+            c.speed_mps,
+            c.params().body.wheelbase_m,
+            c.steer_rad,
+            self.chassis_us as f64 * 1e-6,
+        );
+        self.car.set_steer(steer);
         if let Some((rx, held)) = &mut self.external {
             if let Some(p) = rx.get() {
                 *held = [
@@ -492,6 +587,15 @@ impl World {
                 cmd.valve2 && cmd.front_enabled,
                 cmd.valve3 && cmd.rear_enabled,
             ],
+            steer_rad: c.steer_rad,
+            yaw_rate_radps: c.yaw_rate_radps,
+            heading_rad: c.heading_rad,
+            x_m: c.x_m,
+            y_m: c.y_m,
+            lateral_mps: c.lateral_mps,
+            lateral_accel_mps2: c.lateral_accel_mps2,
+            tyre_lateral_force_n: c.tyre_lateral_force_n,
+            wheel_load_n: c.wheel_load_n,
         }
     }
 

@@ -147,3 +147,76 @@ fn fd_remote_error_and_endless_lines_are_reported_not_refused() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("runs past 1 MiB without an end"));
 }
+
+#[test]
+fn a_log_streams_from_standard_input_and_quiet_prints_only_problems() {
+    use std::io::Write as _;
+    let log = restbus_log(1000, &all());
+    // Drop one message entirely: one MISSING problem.
+    let id = format!(
+        " {:03X}#",
+        <dbc::vehicle::VcuBrakeCmd as dbc::CanMessage>::INFO.id
+    );
+    let without: String = log
+        .lines()
+        .filter(|l| !l.contains(&id))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    for (quiet, tag) in [(false, "loud"), (true, "quiet")] {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_conformance"));
+        cmd.arg("-");
+        if quiet {
+            cmd.arg("-q");
+        }
+        let mut child = cmd
+            .stdin(std::process::Stdio::piped())
+            .stdout(std::process::Stdio::piped())
+            .spawn()
+            .expect("runs");
+        child
+            .stdin
+            .take()
+            .expect("stdin")
+            .write_all(without.as_bytes())
+            .expect("write");
+        let out = child.wait_with_output().expect("waits");
+        let report = String::from_utf8_lossy(&out.stdout);
+        assert_eq!(out.status.code(), Some(1), "{tag}: {report}");
+        assert!(
+            report.contains("VCU_BrakeCmd") && report.contains("MISSING"),
+            "{tag}: {report}"
+        );
+        assert!(
+            report.trim_end().ends_with("conformance: 1 problems"),
+            "{tag}: {report}"
+        );
+        // Quiet: the problem and the count, no table of good messages.
+        assert_eq!(report.contains("HCU_Status"), !quiet, "{tag}: {report}");
+    }
+}
+
+#[test]
+fn usage_errors_exit_2_and_help_exits_0() {
+    let run = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_conformance"))
+            .args(args)
+            .output()
+            .expect("runs")
+    };
+    let help = run(&["--help"]);
+    assert_eq!(help.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&help.stdout).contains("Exit codes"));
+    for bad in [
+        &["x.log", "--map", "can0"][..],
+        &["x.log", "--map", "can0=chassis"],
+        &["x.log", "--tolerance", "2"],
+        &[],
+    ] {
+        let out = run(bad);
+        assert_eq!(out.status.code(), Some(2), "{bad:?}");
+        assert!(!out.stderr.is_empty(), "{bad:?}: says why");
+    }
+    let missing = run(&["/nonexistent/bus.log"]);
+    assert_eq!(missing.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("cannot read"));
+}

@@ -17,6 +17,7 @@ fn vcu_pedal_map_matches_the_plants_pedal_characteristic() {
         Road::uniform(0.8),
         Driver {
             points: vec![(0.0, 0.0)],
+            ..Driver::default()
         },
         0,
         0.0,

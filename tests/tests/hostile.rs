@@ -129,6 +129,7 @@ fn brake(script: Vec<(Instant, Network, Frame)>, end_ms: u64) -> Run {
     // Pedal from 0.2 s to z = 0.3 at 0.7 s: coordinated braking, both motors and the HCU active.
     let driver = Driver {
         points: vec![(0.0, 0.0), (0.2, 0.0), (0.7, 0.3)],
+        ..Driver::default()
     };
     let mut world = World::new(
         Instant::ZERO,

@@ -10,6 +10,7 @@ use runtime::Instant;
 fn conventional_driver() -> Driver {
     Driver {
         points: vec![(0.0, 0.0), (0.5, 0.0), (0.5 + 1.0 / 0.23, 1.0)],
+        ..Driver::default()
     }
 }
 

@@ -813,7 +813,10 @@ fn parse_profile(s: &str) -> Result<Driver, String> {
     if points.is_empty() {
         return Err("give at least one TIME:Z point".into());
     }
-    Ok(Driver { points })
+    Ok(Driver {
+        points,
+        ..Driver::default()
+    })
 }
 
 fn main() -> ExitCode {

@@ -1,6 +1,20 @@
-//! The car: longitudinal dynamics with load transfer, four wheels on a slip
-//! tyre, the two motors behind the CVT and final drive (front) and the
-//! reducer (rear), and the battery (paper §2, §4.2; model-notes.md).
+//! The car: a two-track body (longitudinal, lateral and yaw motion, with
+//! front/rear and left/right load transfer as quasi-static load shifts), four
+//! wheels on a combined-slip tyre, front-wheel steering, the two motors behind
+//! the CVT and final drive (front) and the reducer (rear), and the battery
+//! (paper §2, §4.2; model-notes.md).
+//!
+//! Tyres: Burckhardt's curve (scaled to the road's μ) of the resultant slip
+//! (Kiencke & Nielsen, *Automotive Control Systems*, 2nd ed. 2005, §7.2), the
+//! lateral slip tan α weighted by C_α / C_x (C_x the curve's slope at zero slip)
+//! so that the linear lateral force is C_α F_z tan α, and the force directed
+//! against the contact patch's sliding velocity (proposed: a sliding tyre's
+//! friction opposes its sliding, so the tyres only ever take energy). No tyre
+//! force exceeds μ F_z (the friction circle); beyond slip 1 (a tyre sliding
+//! faster than it rolls) the tyre slides at its locked-wheel friction. On a
+//! split-μ road (left wheels' μ ≠ right wheels') the split runs along the line the
+//! car starts on, and each wheel takes the μ of the half it is on; otherwise each
+//! wheel keeps its own μ. Body axes: x forward, y left, yaw positive to the left.
 //!
 //! Numerics (model-notes.md, "Numerics"): the tyre's slip dynamics are stiff
 //! at low speed (time constants of tens of µs at 1 m/s), so each wheel's speed
@@ -100,6 +114,30 @@ impl Road {
     pub fn uniform(mu: f64) -> Road {
         Road { mu: [mu; 4] }
     }
+
+    /// A split-μ road: the left wheels' μ on the left of the line the car starts on,
+    /// the right wheels' on the right (FL = RL and FR = RR, the two differing).
+    pub fn split(&self) -> Option<(f64, f64)> {
+        let m = self.mu;
+        (m[0] == m[2] && m[1] == m[3] && m[0] != m[1]).then_some((m[0], m[1]))
+    }
+
+    /// The μ under wheel `k` at lateral road position `y_m` (positive left of the start
+    /// line): on a split road the half it is on, else the wheel's own.
+    pub fn mu_at(&self, k: usize, y_m: f64) -> f64 {
+        match self.split() {
+            Some((left, right)) => {
+                if y_m > 0.0 {
+                    left
+                } else if y_m < 0.0 {
+                    right
+                } else {
+                    self.mu[k]
+                }
+            }
+            None => self.mu[k],
+        }
+    }
 }
 
 /// The energy ledger, J, from the start of the run.
@@ -197,8 +235,28 @@ pub struct Car {
     pub battery_voltage_v: f64,
     /// Battery current, A (positive: discharging).
     pub battery_current_a: f64,
+    /// Lateral velocity of the centre of gravity in body axes (positive left), m/s.
+    pub lateral_mps: f64,
+    /// Yaw rate (positive turning left), rad/s.
+    pub yaw_rate_radps: f64,
+    /// Heading from the start's direction (positive left), rad.
+    pub heading_rad: f64,
+    /// Position of the centre of gravity on the road: along the start's direction, m.
+    pub x_m: f64,
+    /// Position across the start's direction (positive left), m.
+    pub y_m: f64,
+    /// Lateral acceleration of the last step in body axes (positive left), m/s².
+    pub lateral_accel_mps2: f64,
+    /// Road-wheel steering angle of the front wheels (positive left), rad.
+    pub steer_rad: f64,
+    /// Tyre lateral force per wheel in wheel axes (positive left), N.
+    pub tyre_lateral_force_n: [f64; 4],
+    /// Vertical load per wheel, N.
+    pub wheel_load_n: [f64; 4],
     /// Load-transfer braking strength (filtered deceleration / g).
     z_load: f64,
+    /// Load-transfer lateral acceleration (filtered), m/s².
+    ay_load: f64,
     command: MotorCommand,
     /// Energy ledger.
     pub ledger: Ledger,
@@ -207,6 +265,52 @@ pub struct Car {
 
 /// The wheel-speed Newton stops at a correction below this, relative (1 + |ω| rad/s).
 const WHEEL_TOL: f64 = 1e-7;
+
+/// Sideways speed and yaw rate below which a car whose longitudinal speed passes zero
+/// is at rest, m/s and rad/s. Proposed (walking pace; the tyres stop the rest in a step).
+const REST_LATERAL_MPS: f64 = 0.1;
+const REST_YAW_RADPS: f64 = 0.1;
+/// Speed over the ground below which a turning or sliding car is at rest, m/s. Proposed.
+const REST_CREEP_MPS: f64 = 0.01;
+
+/// Below this resultant slip the combined tyre is taken as linear (its limit at zero).
+const SLIP_LINEAR: f64 = 1e-9;
+
+/// Burckhardt's curve of the resultant slip `q` ≥ 0 and its slope. The curve holds for
+/// slips up to 1 (a locked wheel); beyond, as when a tyre slides sideways faster than it
+/// rolls, the tyre slides at its locked-wheel friction μ(1).
+fn resultant(p: &WheelParams, mu_road: f64, q: f64) -> (f64, f64) {
+    if q > 1.0 {
+        (burckhardt(p, mu_road, 1.0).0, 0.0)
+    } else {
+        burckhardt(p, mu_road, q)
+    }
+}
+
+/// The combined tyre's longitudinal force per unit load at longitudinal slip `s` with
+/// lateral slip `t` = tan α and stiffness ratio `k` = C_α / C_x, and its derivative in `s`:
+/// μ(q) s / |σ|, with q = √(s² + k² t²) the stiffness-normalised resultant slip and
+/// |σ| = √(s² + t²) the sliding velocity's (over the rolling speed).
+fn combined_x(p: &WheelParams, mu_road: f64, s: f64, t: f64, k: f64) -> (f64, f64) {
+    let q = s.hypot(k * t);
+    let n = s.hypot(t);
+    let (mu, dmu) = resultant(p, mu_road, q);
+    if q < SLIP_LINEAR || n < SLIP_LINEAR {
+        return (dmu * s, dmu);
+    }
+    (mu * s / n, dmu * s * s / (q * n) + mu * t * t / (n * n * n))
+}
+
+/// The combined tyre's lateral force per unit load (along +t) at the same slips.
+fn combined_y(p: &WheelParams, mu_road: f64, s: f64, t: f64, k: f64) -> f64 {
+    let q = s.hypot(k * t);
+    let n = s.hypot(t);
+    let (mu, dmu) = resultant(p, mu_road, q);
+    if q < SLIP_LINEAR || n < SLIP_LINEAR {
+        return dmu * k * t;
+    }
+    mu * t / n
+}
 
 fn burckhardt(p: &WheelParams, mu_road: f64, s: f64) -> (f64, f64) {
     let k = mu_road / p.burckhardt_peak;
@@ -242,7 +346,17 @@ impl Car {
             soc: init.soc,
             battery_voltage_v: 0.0,
             battery_current_a: 0.0,
+            lateral_mps: 0.0,
+            yaw_rate_radps: 0.0,
+            heading_rad: 0.0,
+            x_m: 0.0,
+            y_m: 0.0,
+            lateral_accel_mps2: 0.0,
+            steer_rad: 0.0,
+            tyre_lateral_force_n: [0.0; 4],
+            wheel_load_n: [0.0; 4],
             z_load: 0.0,
+            ay_load: 0.0,
             command: MotorCommand::default(),
             ledger: Ledger::default(),
             time_s: 0.0,
@@ -279,16 +393,40 @@ impl Car {
         }
     }
 
+    /// Set the front wheels' steering angle (positive left), rad; held within the
+    /// steering's range.
+    pub fn set_steer(&mut self, rad: f64) {
+        if rad.is_finite() {
+            let max = self.p.body.steer_max_deg.to_radians();
+            self.steer_rad = rad.clamp(-max, max);
+        }
+    }
+
+    /// Each wheel's position from the centre of gravity (x forward, y left), m.
+    pub fn wheel_positions(&self) -> [(f64, f64); 4] {
+        let b = &self.p.body;
+        let a = b.wheelbase_m - b.cog_to_rear_axle_m;
+        let (tf, tr) = (0.5 * b.track_front_m, 0.5 * b.track_rear_m);
+        [
+            (a, tf),
+            (a, -tf),
+            (-b.cog_to_rear_axle_m, tr),
+            (-b.cog_to_rear_axle_m, -tr),
+        ]
+    }
+
     /// Open-circuit voltage now, V.
     pub fn ocv(&self) -> f64 {
         let b = &self.p.battery;
         b.ocv_at_empty_v + (b.ocv_at_full_v - b.ocv_at_empty_v) * self.soc.clamp(0.0, 1.0)
     }
 
-    /// Total kinetic energy: body, wheels, motor rotors, J.
+    /// Total kinetic energy: body (translation and yaw), wheels, motor rotors, J.
     pub fn kinetic_energy(&self) -> f64 {
         let w = &self.p.wheel;
         0.5 * self.p.body.mass_kg * self.speed_mps * self.speed_mps
+            + 0.5 * self.p.body.mass_kg * self.lateral_mps * self.lateral_mps
+            + 0.5 * self.p.body.yaw_inertia_kgm2 * self.yaw_rate_radps * self.yaw_rate_radps
             + self
                 .omega_radps
                 .iter()
@@ -332,7 +470,15 @@ impl Car {
 
     /// True when the car has stopped: body and wheels at rest.
     pub fn stopped(&self) -> bool {
-        self.speed_mps <= 0.0 && self.omega_radps.iter().all(|&o| o <= 0.0)
+        self.speed_mps == 0.0
+            && self.lateral_mps == 0.0
+            && self.yaw_rate_radps == 0.0
+            && self.omega_radps.iter().all(|&o| o <= 0.0)
+    }
+
+    /// Speed over the ground: of the centre of gravity, whichever way it moves, m/s.
+    pub fn ground_speed_mps(&self) -> f64 {
+        self.speed_mps.hypot(self.lateral_mps)
     }
 
     /// Advance by `h` seconds with the given wheel-cylinder pressures.
@@ -425,7 +571,8 @@ impl Car {
             w.inertia_kgm2 + 0.5 * p.rear_motor.inertia_kgm2 * i_r * i_r,
         ];
 
-        // Load transfer.
+        // Load transfer: front/rear from the deceleration (pitch), left/right from the lateral
+        // acceleration (roll), each quasi-static behind its own lag.
         let z_now = -self.accel_mps2 / body.gravity_mps2;
         let a_lt = if body.pitch_lag_s > 0.0 {
             1.0 - (-h / body.pitch_lag_s).exp()
@@ -433,6 +580,12 @@ impl Car {
             1.0
         };
         self.z_load += (z_now - self.z_load) * a_lt;
+        let a_roll = if body.roll_lag_s > 0.0 {
+            1.0 - (-h / body.roll_lag_s).exp()
+        } else {
+            1.0
+        };
+        self.ay_load += (self.lateral_accel_mps2 - self.ay_load) * a_roll;
         let a_front = body.wheelbase_m - body.cog_to_rear_axle_m;
         let fzf = (g * (body.cog_to_rear_axle_m + self.z_load * body.cog_height_m)
             / body.wheelbase_m)
@@ -440,19 +593,66 @@ impl Car {
             / 2.0;
         let fzr =
             (g * (a_front - self.z_load * body.cog_height_m) / body.wheelbase_m).max(0.0) / 2.0;
-        let fz = [fzf, fzf, fzr, fzr];
+        // Turning left (a_y > 0) loads the right wheels.
+        let roll = body.mass_kg * self.ay_load * body.cog_height_m;
+        let dfz_f = roll * body.roll_front_share / body.track_front_m;
+        let dfz_r = roll * (1.0 - body.roll_front_share) / body.track_rear_m;
+        let fz = [
+            (fzf - dfz_f).max(0.0),
+            (fzf + dfz_f).max(0.0),
+            (fzr - dfz_r).max(0.0),
+            (fzr + dfz_r).max(0.0),
+        ];
+        self.wheel_load_n = fz;
+
+        // Each contact point's velocity in its wheel's axes (the front wheels steered).
+        let pos = self.wheel_positions();
+        let (u0, lat0, yaw0) = (self.speed_mps, self.lateral_mps, self.yaw_rate_radps);
+        let steer = [self.steer_rad, self.steer_rad, 0.0, 0.0];
+        let (sin_d, cos_d) = (steer.map(f64::sin), steer.map(f64::cos));
+        let contact = |k: usize, u: f64, lat: f64, yaw: f64| {
+            let (x, y) = pos[k];
+            let (vx, vy) = (u - yaw * y, lat + yaw * x);
+            (
+                vx * cos_d[k] + vy * sin_d[k],
+                -vx * sin_d[k] + vy * cos_d[k],
+            )
+        };
+        // Cornering stiffness over the longitudinal curve's slope at zero slip.
+        let c_x = w.burckhardt_c1 * w.burckhardt_c2 - w.burckhardt_c3;
+        let stiffness_ratio = [
+            w.front_cornering_stiffness_per_load / c_x,
+            w.front_cornering_stiffness_per_load / c_x,
+            w.rear_cornering_stiffness_per_load / c_x,
+            w.rear_cornering_stiffness_per_load / c_x,
+        ];
 
         let tb = self.brake_torques(pressures_pa);
-        let v0 = self.speed_mps;
-        let vref = v0.max(w.slip_speed_floor_mps);
         let mut fx = [0.0; 4];
+        let mut fy = [0.0; 4];
         let mut omega_avg = [0.0; 4];
+        let mut v_long = [0.0; 4];
+        let mut v_lat = [0.0; 4];
         for k in 0..4 {
+            let (v0, vy0) = contact(k, u0, lat0, yaw0);
+            v_long[k] = v0;
+            v_lat[k] = vy0;
+            let vref = v0.max(w.slip_speed_floor_mps);
+            // tan α over the same rolling speed as the longitudinal slip.
+            let s_y = if vy0 == 0.0 { 0.0 } else { vy0 / vref };
+            let ratio = stiffness_ratio[k];
             let o0 = self.omega_radps[k];
-            let mu = self.road.mu[k];
+            // The wheel's place across the road: a spinning car's wheels cross a split.
+            let (x, y) = pos[k];
+            let (sin_h, cos_h) = self.heading_rad.sin_cos();
+            let mu = self.road.mu_at(k, self.y_m + x * sin_h + y * cos_h);
             let resid = |o: f64| {
                 let s = (v0 - o * r) / vref;
-                let (m, dm) = burckhardt(w, mu, s);
+                let (m, dm) = if s_y == 0.0 {
+                    burckhardt(w, mu, s)
+                } else {
+                    combined_x(w, mu, s, s_y, ratio)
+                };
                 let f = m * fz[k];
                 let df_do = dm * fz[k] * (-r / vref);
                 (
@@ -503,28 +703,78 @@ impl Car {
             };
             omega_avg[k] = 0.5 * (o0 + o_new);
             self.omega_radps[k] = o_new;
-            self.slip[k] = (v0 - o_new * r) / vref;
+            let s_x = (v0 - o_new * r) / vref;
+            self.slip[k] = s_x;
+            // The lateral force of the same resultant slip: within the friction circle.
+            if s_y != 0.0 {
+                fy[k] = -combined_y(w, mu, s_x, s_y, ratio) * fz[k];
+            }
         }
         self.tyre_force_n = fx;
+        self.tyre_lateral_force_n = fy;
         self.brake_torque_nm = tb;
 
-        // Body.
+        // Body: the tyre forces in body axes (fx decelerates, fy pushes left in wheel axes).
+        let v0 = u0;
+        // Rolling resistance and drag oppose the longitudinal motion (a spinning car can
+        // slide backwards).
         let f_roll = if v0 > 0.0 {
             body.rolling_resistance * g
+        } else if v0 < 0.0 {
+            -body.rolling_resistance * g
         } else {
             0.0
         };
-        let f_aero =
-            0.5 * body.air_density_kgm3 * body.drag_coefficient * body.frontal_area_m2 * v0 * v0;
-        let f_total: f64 = fx.iter().sum::<f64>() + f_roll + f_aero;
-        let mut v1 = v0 - h * f_total / body.mass_kg;
-        if v1 < 0.0 {
+        let f_aero = 0.5
+            * body.air_density_kgm3
+            * body.drag_coefficient
+            * body.frontal_area_m2
+            * v0
+            * v0.abs();
+        let decel: [f64; 4] = core::array::from_fn(|k| fx[k] * cos_d[k] + fy[k] * sin_d[k]);
+        let side: [f64; 4] = core::array::from_fn(|k| -fx[k] * sin_d[k] + fy[k] * cos_d[k]);
+        let f_total: f64 = decel.iter().sum::<f64>() + f_roll + f_aero;
+        let f_side: f64 = side.iter().sum();
+        // Yaw moment about the centre of gravity: x F_y − y F_x, with F_x = −decel forward.
+        let m_yaw: f64 = (0..4)
+            .map(|k| pos[k].0 * side[k] + pos[k].1 * decel[k])
+            .sum();
+        let mut v1 = v0 - h * f_total / body.mass_kg + h * lat0 * yaw0;
+        let mut lat1 = lat0 + h * (f_side / body.mass_kg - u0 * yaw0);
+        let mut yaw1 = yaw0 + h * m_yaw / body.yaw_inertia_kgm2;
+        // The car comes to rest when its longitudinal speed passes zero with little
+        // sideways motion left, or (turning or sliding) creeps below walking pace: brakes
+        // and tyres hold it there, it does not reverse.
+        let crosses = (v0 >= 0.0 && v1 < 0.0) || (v0 < 0.0 && v1 >= 0.0);
+        let settled = lat1.abs() < REST_LATERAL_MPS && yaw1.abs() < REST_YAW_RADPS;
+        let creeping = (lat1 != 0.0 || yaw1 != 0.0)
+            && v1.hypot(lat1) < REST_CREEP_MPS
+            && yaw1.abs() < REST_YAW_RADPS;
+        if (crosses && settled) || creeping {
             v1 = 0.0;
+            lat1 = 0.0;
+            yaw1 = 0.0;
         }
         let v_avg = 0.5 * (v0 + v1);
+        let lat_avg = 0.5 * (lat0 + lat1);
+        let yaw_avg = 0.5 * (yaw0 + yaw1);
         self.accel_mps2 = (v1 - v0) / h;
+        self.lateral_accel_mps2 = (lat1 - lat0) / h + v_avg * yaw_avg;
         self.speed_mps = v1;
-        self.distance_m += v_avg * h;
+        self.lateral_mps = lat1;
+        self.yaw_rate_radps = yaw1;
+        // The path's length.
+        self.distance_m += v_avg.hypot(lat_avg) * h;
+        let psi_avg = self.heading_rad + 0.5 * h * yaw_avg;
+        self.x_m += (v_avg * psi_avg.cos() - lat_avg * psi_avg.sin()) * h;
+        self.y_m += (v_avg * psi_avg.sin() + lat_avg * psi_avg.cos()) * h;
+        self.heading_rad += yaw_avg * h;
+        // The contact points' step-mean velocities, for the tyres' slip work.
+        for k in 0..4 {
+            let (v1k, vy1k) = contact(k, v1, lat1, yaw1);
+            v_long[k] = 0.5 * (v_long[k] + v1k);
+            v_lat[k] = 0.5 * (v_lat[k] + vy1k);
+        }
 
         // Motors follow the wheels.
         let om0 = self.motor_speed_radps;
@@ -539,7 +789,10 @@ impl Car {
         let l = &mut self.ledger;
         for k in 0..4 {
             l.friction_j[k] += tb[k] * omega_avg[k] * h;
-            l.slip_j += fx[k] * (v_avg - r * omega_avg[k]) * h;
+            l.slip_j += fx[k] * (v_long[k] - r * omega_avg[k]) * h;
+            if fy[k] != 0.0 {
+                l.slip_j -= fy[k] * v_lat[k] * h;
+            }
         }
         l.rolling_j += f_roll * v_avg * h;
         l.aero_j += f_aero * v_avg * h;

@@ -26,6 +26,18 @@ params! {
         gravity_mps2: "m/s²", "standard", Range::between(9.0, 10.5), 9.81;
         /// Time constant of the load transfer (pitch), 0 = instantaneous.
         pitch_lag_s: "s", "proposed (0.1–0.15 s optional, model-notes.md)", Range::NON_NEGATIVE, 0.0;
+        /// Front track width (between the front tyres' centres).
+        track_front_m: "m", "proposed (1.55, a mid-size car; the paper gives none)", Range::POSITIVE, 1.55;
+        /// Rear track width.
+        track_rear_m: "m", "proposed (1.55)", Range::POSITIVE, 1.55;
+        /// Yaw moment of inertia about the centre of gravity.
+        yaw_inertia_kgm2: "kg·m²", "proposed (≈ m·a·b = 3280, dynamic index 1)", Range::POSITIVE, 3280.0;
+        /// Share of the lateral load transfer carried by the front axle (roll stiffness distribution).
+        roll_front_share: "1", "proposed (0.55, front anti-roll bar)", Range::FRACTION, 0.55;
+        /// Time constant of the lateral load transfer (roll), 0 = instantaneous.
+        roll_lag_s: "s", "proposed (0 as the pitch)", Range::NON_NEGATIVE, 0.0;
+        /// Largest road-wheel steering angle either way.
+        steer_max_deg: "°", "proposed (35)", Range::between(1.0, 60.0), 35.0;
     }
 }
 
@@ -46,6 +58,11 @@ params! {
         burckhardt_peak: "1", "proposed (1.17 at s = 0.17, model-notes.md)", Range::POSITIVE, 1.17;
         /// Speed below which slip is taken relative to this speed instead of v.
         slip_speed_floor_mps: "m/s", "proposed (0.5, model-notes.md)", Range::POSITIVE, 0.5;
+        /// Front tyres' cornering stiffness per unit load on the dry reference road, C_α / F_z
+        /// (scaled with the road's μ like the longitudinal curve).
+        front_cornering_stiffness_per_load: "1/rad", "proposed (12: C_α ≈ 54 kN/rad at 4.5 kN)", Range::POSITIVE, 12.0;
+        /// Rear tyres' cornering stiffness per unit load (above the front's: the car understeers).
+        rear_cornering_stiffness_per_load: "1/rad", "proposed (15: understeer gradient ≈ 1°/g on the dry road)", Range::POSITIVE, 15.0;
     }
 }
 
