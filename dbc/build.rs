@@ -557,6 +557,7 @@ fn unit_suffix(unit: &str) -> Option<&'static str> {
         "rpm" => "_rpm",
         "rad/s" => "_radps",
         "Hz" => "_hz",
+        "rad" => "_rad",
         "cm^3" => "_cm3",
         _ => return None,
     })

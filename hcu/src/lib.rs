@@ -150,6 +150,7 @@ runtime::section! {
         reference_max_decel_mps2 => abs.reference_max_decel_mps2: "m/s²", "proposed (11)", Range::POSITIVE;
         rear_split_max_mpa => split.rear_split_max_mpa: "MPa", "proposed (1: select-low on the rear axle)", Range::NON_NEGATIVE;
         front_split_rate_mpa_per_s => split.front_split_rate_mpa_per_s: "MPa/s", "proposed (1: the front's yaw-moment build-up delay)", Range::POSITIVE;
+        yaw_rate_hold_radps => split.yaw_rate_hold_radps: "rad/s", "proposed (0.05 ≈ 3 °/s)", Range::POSITIVE;
         vehicle_mass_kg => abs.vehicle_mass_kg: "kg", "Table 1 (1800); follows the car's [params.body] mass_kg unless set", Range::POSITIVE;
         error_time_constant_s => pressure.error_time_constant_s: "s", "proposed (0.028)", Range::above(0.0, 1.0);
         max_error_fraction => pressure.max_error_fraction: "1", "proposed (0.8)", Range::FRACTION;
@@ -225,6 +226,7 @@ pub struct Hcu {
     vcu_cmd: Rx<VcuBrakeCmd>,
     pedal: Rx<SnsPedal>,
     speed: Rx<SnsSpeed>,
+    inertial: Rx<dbc::vehicle::SnsInertial>,
     wheel_pressure: Rx<HuWheelPressure>,
     wheel_speed: Rx<WssWheelSpeed>,
     hu_status: Rx<HuStatus>,
@@ -258,6 +260,7 @@ impl Hcu {
             vcu_cmd: Rx::new(start),
             pedal: Rx::new(start),
             speed: Rx::new(start),
+            inertial: Rx::new(start),
             wheel_pressure: Rx::new(start),
             wheel_speed: Rx::new(start),
             hu_status: Rx::new(start),
@@ -270,11 +273,12 @@ impl Hcu {
         }
     }
 
-    fn inputs(&mut self) -> [&mut dyn Health; 6] {
+    fn inputs(&mut self) -> [&mut dyn Health; 7] {
         [
             &mut self.vcu_cmd,
             &mut self.pedal,
             &mut self.speed,
+            &mut self.inertial,
             &mut self.wheel_pressure,
             &mut self.wheel_speed,
             &mut self.hu_status,
@@ -474,6 +478,7 @@ impl Hcu {
             measured,
             setpoints(&actions, &self.targets_mpa),
             &mut actions,
+            self.inertial.get().map(|i| i.yaw_rate_radps),
             dt,
         );
         self.setpoints_mpa = setpoints(&actions, &self.targets_mpa);
@@ -636,6 +641,7 @@ impl Node for Hcu {
                 self.vcu_cmd.offer(now, frame)
                     || self.pedal.offer(now, frame)
                     || self.speed.offer(now, frame)
+                    || self.inertial.offer(now, frame)
             }
             Network::Io => {
                 self.wheel_pressure.offer(now, frame)

@@ -10,7 +10,9 @@
 //! - rear: the higher wheel may be at most `rear_split_max_mpa` above the lower one
 //!   (select-low: both near the pressure of the wheel on the lower μ);
 //! - front: the allowed difference starts at 0 when ABS starts acting on the axle and
-//!   grows at `front_split_rate_mpa_per_s` while it acts.
+//!   grows at `front_split_rate_mpa_per_s` while it acts, but not while the inertial
+//!   sensor (`SNS_Inertial`) says the car already yaws, faster than
+//!   `yaw_rate_hold_radps`, the way the front's difference turns it.
 //!
 //! A wheel above its cap dumps; one at the cap holds; one below it goes on as its
 //! own ABS says, its set-point capped. Control law only: actions, pressures and `dt`
@@ -30,6 +32,10 @@ pub struct SplitParams {
     /// the front axle, MPa/s. Proposed (1: on μ 0.8/0.2 from 80 km/h the car turns by
     /// 7° where per-wheel control spins it; at 2 it turns by 15°).
     pub front_split_rate_mpa_per_s: f64,
+    /// Yaw rate, towards the higher-pressure front wheel's side, above which the front's
+    /// allowed difference stops growing, rad/s. Proposed (0.05 ≈ 3 °/s, a driver's
+    /// correction threshold).
+    pub yaw_rate_hold_radps: f64,
 }
 
 impl Default for SplitParams {
@@ -37,6 +43,7 @@ impl Default for SplitParams {
         SplitParams {
             rear_split_max_mpa: 1.0,
             front_split_rate_mpa_per_s: 1.0,
+            yaw_rate_hold_radps: 0.05,
         }
     }
 }
@@ -58,7 +65,9 @@ impl Split {
     }
 
     /// Limit the actions of both axles: `active` per wheel (FL, FR, RL, RR) says where
-    /// ABS acts, `measured` are the wheels' pressures and `set` their set-points, MPa.
+    /// ABS acts, `measured` are the wheels' pressures and `set` their set-points, MPa;
+    /// `yaw_radps` is the inertial sensor's yaw rate (positive left), if valid.
+    #[allow(clippy::too_many_arguments)]
     pub fn step(
         &mut self,
         p: &SplitParams,
@@ -66,10 +75,16 @@ impl Split {
         measured: [f64; 4],
         set: [f64; 4],
         actions: &mut [Action; 4],
+        yaw_radps: Option<f64>,
         dt: f64,
     ) {
         if active[0] || active[1] {
-            self.front_allowed_mpa += p.front_split_rate_mpa_per_s * dt;
+            // FL above FR turns the car left (positive yaw), and the reverse.
+            let towards = (measured[0] - measured[1]).signum();
+            let yawing = yaw_radps.is_some_and(|r| r * towards > p.yaw_rate_hold_radps);
+            if !yawing {
+                self.front_allowed_mpa += p.front_split_rate_mpa_per_s * dt;
+            }
             limit_axle(0, self.front_allowed_mpa, measured, set, actions);
         } else {
             self.front_allowed_mpa = 0.0;
@@ -127,6 +142,7 @@ mod tests {
     const P: SplitParams = SplitParams {
         rear_split_max_mpa: 0.0,
         front_split_rate_mpa_per_s: 4.0,
+        yaw_rate_hold_radps: 0.05,
     };
 
     #[test]
@@ -145,6 +161,7 @@ mod tests {
             [3.0, 3.0, 4.0, 2.0],
             [3.0, 3.0, 5.0, 0.0],
             &mut a,
+            None,
             0.005,
         );
         assert_eq!(
@@ -159,6 +176,7 @@ mod tests {
             [3.0, 3.0, 2.04, 2.0],
             [3.0, 3.0, 5.0, 2.0],
             &mut a,
+            None,
             0.005,
         );
         assert_eq!(a[2], Action::Hold);
@@ -170,6 +188,7 @@ mod tests {
             [3.0, 3.0, 1.0, 2.0],
             [3.0, 3.0, 5.0, 2.0],
             &mut a,
+            None,
             0.005,
         );
         assert_eq!(a[2], Action::Track(2.0));
@@ -186,6 +205,7 @@ mod tests {
             [3.0, 3.0, 1.0, 2.0],
             [3.0, 3.0, 1.5, 2.0],
             &mut a,
+            None,
             0.005,
         );
         assert_eq!(a[2], Action::Track(1.5));
@@ -204,6 +224,7 @@ mod tests {
                 [1.0, 6.0, 0.0, 0.0],
                 [0.0, 8.0, 0.0, 0.0],
                 &mut a,
+                None,
                 0.005,
             );
         }
@@ -217,6 +238,7 @@ mod tests {
             [1.0, 6.0, 0.0, 0.0],
             [0.0, 8.0, 0.0, 0.0],
             &mut a,
+            None,
             0.005,
         );
         assert_eq!(a[1], Action::Dump);
@@ -228,6 +250,7 @@ mod tests {
             [1.0, 2.0, 0.0, 0.0],
             [0.0, 8.0, 0.0, 0.0],
             &mut a,
+            None,
             0.005,
         );
         let cap = 1.0 + s.front_allowed_mpa();
@@ -237,9 +260,36 @@ mod tests {
         );
         // No ABS on the front: the allowance starts again from zero.
         let mut a = idle;
-        s.step(&P, [false; 4], [1.0; 4], [1.0; 4], &mut a, 0.005);
+        s.step(&P, [false; 4], [1.0; 4], [1.0; 4], &mut a, None, 0.005);
         assert_eq!(s.front_allowed_mpa(), 0.0);
         assert_eq!(a, idle);
+    }
+
+    #[test]
+    fn the_front_difference_waits_while_the_car_yaws_its_way() {
+        let idle = [Action::Hold, Action::Normal, Action::Normal, Action::Normal];
+        let run = |yaw: Option<f64>| {
+            let mut s = Split::default();
+            for _ in 0..10 {
+                let mut a = idle;
+                // FR (higher) would turn the car right: a yaw to the right holds the growth.
+                s.step(
+                    &P,
+                    [true, false, false, false],
+                    [1.0, 2.0, 0.0, 0.0],
+                    [1.0, 8.0, 0.0, 0.0],
+                    &mut a,
+                    yaw,
+                    0.005,
+                );
+            }
+            s.front_allowed_mpa()
+        };
+        assert!((run(None) - 0.2).abs() < 1e-12);
+        assert!((run(Some(0.04)) - 0.2).abs() < 1e-12);
+        assert_eq!(run(Some(-0.06)), 0.0);
+        // A yaw the other way (the driver counter-steering past straight) does not hold it.
+        assert!((run(Some(0.06)) - 0.2).abs() < 1e-12);
     }
 
     #[test]
@@ -260,6 +310,7 @@ mod tests {
             [2.0, 2.0, 3.0, 3.0],
             [3.0, 3.0, 4.0, 4.0],
             &mut a,
+            None,
             0.005,
         );
         assert_eq!(a, before);
@@ -276,6 +327,7 @@ mod tests {
             [0.0, 0.0, 3.0, 2.5],
             [0.0, 0.0, 3.0, 4.0],
             &mut a,
+            None,
             0.005,
         );
         assert_eq!(a[3], Action::Track(3.0));
@@ -286,6 +338,7 @@ mod tests {
         let p = SplitParams {
             rear_split_max_mpa: 100.0,
             front_split_rate_mpa_per_s: 1e9,
+            yaw_rate_hold_radps: 0.05,
         };
         let mut s = Split::default();
         let mut a = [
@@ -301,6 +354,7 @@ mod tests {
             [1.0, 6.0, 1.0, 6.0],
             [0.0, 8.0, 0.0, 8.0],
             &mut a,
+            None,
             0.005,
         );
         assert_eq!(a, before);

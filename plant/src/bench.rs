@@ -258,6 +258,7 @@ impl Node for BenchVcu {
 struct BenchSensors {
     wss: Tx<dbc::io::WssWheelSpeed>,
     speed: Tx<dbc::vehicle::SnsSpeed>,
+    inertial: Tx<dbc::vehicle::SnsInertial>,
     pedal: Tx<dbc::vehicle::SnsPedal>,
 }
 
@@ -290,6 +291,16 @@ impl Node for BenchSensors {
                 out,
             );
         }
+        if self.inertial.due(now) {
+            let _ = self.inertial.send(
+                &dbc::vehicle::SnsInertial {
+                    yaw_rate_radps: 0.0,
+                    lat_accel_mps2: 0.0,
+                    steer_angle_rad: 0.0,
+                },
+                out,
+            );
+        }
         if self.pedal.due(now) {
             let _ = self.pedal.send(
                 &dbc::vehicle::SnsPedal {
@@ -304,6 +315,7 @@ impl Node for BenchSensors {
         self.wss
             .poll_at()
             .min(self.speed.poll_at())
+            .min(self.inertial.poll_at())
             .min(self.pedal.poll_at())
     }
     fn transmits(&self, m: &MessageInfo) -> bool {
@@ -330,6 +342,7 @@ pub fn run_traced(
     let mut sensors = BenchSensors {
         wss: Tx::new(Instant::ZERO),
         speed: Tx::new(Instant::ZERO),
+        inertial: Tx::new(Instant::ZERO),
         pedal: Tx::new(Instant::ZERO),
     };
     let mut hcu = Hcu::new(Instant::ZERO, cfg.hcu);

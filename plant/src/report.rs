@@ -303,6 +303,46 @@ pub fn figures(o: &Output, params: &PlantParams) -> Vec<(&'static str, Figure)> 
         ),
         ("modes", modes(o)),
         (
+            "yaw",
+            fig(
+                "Steering, yaw and lateral offset",
+                vec![
+                    panel(
+                        "road-wheel steer (°, + left)",
+                        vec![Series::styled(
+                            "steer",
+                            col(&|x| x.steer_rad.to_degrees()),
+                            0,
+                        )],
+                    ),
+                    shaded(
+                        panel(
+                            "yaw rate (°/s, + left)",
+                            vec![Series::styled(
+                                "yaw rate",
+                                col(&|x| x.yaw_rate_radps.to_degrees()),
+                                0,
+                            )],
+                        ),
+                        &abs,
+                    ),
+                    panel(
+                        "heading (°, + left)",
+                        vec![Series::styled(
+                            "heading",
+                            col(&|x| x.heading_rad.to_degrees()),
+                            0,
+                        )],
+                    ),
+                    panel(
+                        "lateral offset (m, + left)",
+                        vec![Series::styled("centre of gravity", col(&|x| x.y_m), 0)],
+                    ),
+                ],
+            ),
+        ),
+        ("trajectory", trajectory(o)),
+        (
             "valves",
             fig(
                 "Hydraulic unit: valves and pump (paper Fig. 4)",
@@ -357,6 +397,38 @@ pub fn figures(o: &Output, params: &PlantParams) -> Vec<(&'static str, Figure)> 
             ),
         ),
     ]
+}
+
+/// The path of the centre of gravity seen from above, the start's direction to the
+/// right (axes in metres; the two scales differ).
+fn trajectory(o: &Output) -> Figure {
+    let t = &o.trace;
+    let path: Vec<(f64, f64)> = t.iter().map(|x| (x.x_m, x.y_m)).collect();
+    // Where the car points, every second: a short line along its heading.
+    let mut marks = Vec::new();
+    let mut next = 0.0;
+    for x in t {
+        if x.t_s >= next {
+            let (s, c) = x.heading_rad.sin_cos();
+            marks.push((x.x_m, x.y_m));
+            marks.push((x.x_m + 2.0 * c, x.y_m + 2.0 * s));
+            marks.push((f64::NAN, f64::NAN));
+            next += 1.0;
+        }
+    }
+    Figure {
+        title: "Top view: the path of the centre of gravity, heading each second".into(),
+        x_label: "along the start's direction (m)".into(),
+        panels: vec![panel(
+            "across, + left (m)",
+            vec![
+                Series::styled("centre of gravity", path, 0),
+                Series::styled("heading, each 1 s", marks, 2),
+            ],
+        )],
+        width: SIZE.0,
+        height: SIZE.1,
+    }
 }
 
 fn times(t: &[WorldSample]) -> Vec<f64> {

@@ -302,6 +302,7 @@ pub struct World {
     tcu_tx: Tx<TcuStatus>,
     pedal_tx: Tx<SnsPedal>,
     speed_tx: Tx<SnsSpeed>,
+    inertial_tx: Tx<vehicle::SnsInertial>,
     pressure_tx: Tx<HuWheelPressure>,
     wss_tx: Tx<WssWheelSpeed>,
     hu_tx: Tx<HuStatus>,
@@ -360,6 +361,7 @@ impl World {
             tcu_tx: Tx::new(start),
             pedal_tx: Tx::new(start),
             speed_tx: Tx::new(start),
+            inertial_tx: Tx::new(start),
             pressure_tx: Tx::new(start),
             wss_tx: Tx::new(start),
             hu_tx: Tx::new(start),
@@ -714,6 +716,14 @@ impl World {
             };
             let _ = self.speed_tx.send(&m, out);
         }
+        if self.inertial_tx.due(now) {
+            let m = vehicle::SnsInertial {
+                yaw_rate_radps: c.yaw_rate_radps.clamp(-10.0, 10.0),
+                lat_accel_mps2: c.lateral_accel_mps2.clamp(-20.0, 20.0),
+                steer_angle_rad: c.steer_rad.clamp(-1.0, 1.0),
+            };
+            let _ = self.inertial_tx.send(&m, out);
+        }
         if self.pressure_tx.due(now) {
             let s = self.hu.sensors_pa();
             let mpa = |pa: f64| (pa * 1e-6).clamp(0.0, 20.0);
@@ -811,6 +821,7 @@ impl Node for World {
             self.tcu_tx.poll_at(),
             self.pedal_tx.poll_at(),
             self.speed_tx.poll_at(),
+            self.inertial_tx.poll_at(),
             self.pressure_tx.poll_at(),
             self.wss_tx.poll_at(),
             self.hu_tx.poll_at(),

@@ -179,7 +179,7 @@ fn every_scenario_file_parses() {
             n += 1;
         }
     }
-    assert_eq!(n, 7);
+    assert_eq!(n, 9);
 }
 
 #[test]
@@ -192,6 +192,15 @@ fn bad_scenarios_are_refused_with_file_line_and_field() {
         ("name = \"x\"\n[initial]\nspeed_kmh = 60\n[driver]\nstrength = [[0, 0.1]]\n[params.pump]\nspeed_rpm = -5\n", "t.toml:7: params.pump.speed_rpm"),
         ("name = \"x\"\n[bench]\nsignal = \"square\"\n", "t.toml:3: bench.signal"),
         ("name = \"x\"\nwhat = 1\n", "t.toml:2: what"),
+        ("name = \"x\"\n[initial]\nspeed_kmh = 60\n[driver]\nstrength = [[0, 0.1]]\nsteer_deg = [[0, 0], [1, 50]]\n", "t.toml:6: driver.steer_deg"),
+        ("name = \"x\"\n[initial]\nspeed_kmh = 60\n[driver]\nstrength = [[0, 0.1]]\nsteer_deg = [[0, 0], [0, 1]]\n", "t.toml:6: driver.steer_deg"),
+        ("name = \"x\"\n[initial]\nspeed_kmh = 60\n[driver]\nstrength = [[0, 0.1]]\nsteer_deg = [[0, nan]]\n", "t.toml:6: driver.steer_deg"),
+        ("name = \"x\"\n[initial]\nspeed_kmh = 60\n[driver]\nstrength = [[0, 0.1]]\nhold_lane = true\nsteer_deg = [[0, 1]]\n", "t.toml:7: driver.steer_deg"),
+        ("name = \"x\"\n[initial]\nspeed_kmh = 60\n[driver]\nstrength = [[0, 0.1]]\npreview_s = 2\n", "t.toml:6: driver.preview_s"),
+        ("name = \"x\"\n[initial]\nspeed_kmh = 60\n[driver]\nstrength = [[0, 0.1]]\nhold_lane = 1\n", "t.toml:6: driver.hold_lane"),
+        ("name = \"x\"\n[initial]\nspeed_kmh = 60\n[driver]\nstrength = [[0, 0.1]]\n[params.body]\nyaw_inertia_kgm2 = 0\n", "t.toml:7: params.body.yaw_inertia_kgm2"),
+        ("name = \"x\"\n[initial]\nspeed_kmh = 60\n[driver]\nstrength = [[0, 0.1]]\n[params.body]\nyaw_inertia_kgm2 = nan\n", "t.toml:7: params.body.yaw_inertia_kgm2"),
+        ("name = \"x\"\n[initial]\nspeed_kmh = 60\n[road]\nmu = [0.8, 0.2, 2.5, 0.2]\n[driver]\nstrength = [[0, 0.1]]\n", "t.toml:5: road.mu"),
         ("name = \"x\n", "t.toml:1: "),
     ];
     for (text, want) in cases {

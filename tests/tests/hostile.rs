@@ -416,7 +416,7 @@ fn a_million_bit_flipped_frames() {
     let traffic = brake(Vec::new(), 1500).seen;
     let mut rng = Rng(0xB17F_11B5);
     let mut c = FlipCounts::default();
-    const N: u64 = 50_000; // × 20 protected messages = 10⁶ frames
+    const N: u64 = 50_000; // × 21 protected messages ≈ 10⁶ frames
     flip_trials::<VcuBrakeCmd>(&traffic, N, &mut rng, &mut c);
     flip_trials::<VcuMotorCmd>(&traffic, N, &mut rng, &mut c);
     flip_trials::<VcuCvtCmd>(&traffic, N, &mut rng, &mut c);
@@ -429,6 +429,7 @@ fn a_million_bit_flipped_frames() {
     flip_trials::<TcuStatus>(&traffic, N, &mut rng, &mut c);
     flip_trials::<SnsPedal>(&traffic, N, &mut rng, &mut c);
     flip_trials::<SnsSpeed>(&traffic, N, &mut rng, &mut c);
+    flip_trials::<SnsInertial>(&traffic, N, &mut rng, &mut c);
     flip_trials::<HcuValveDriveFront>(&traffic, N, &mut rng, &mut c);
     flip_trials::<HcuValveDriveRear>(&traffic, N, &mut rng, &mut c);
     flip_trials::<HuWheelPressure>(&traffic, N, &mut rng, &mut c);

@@ -708,6 +708,14 @@ impl Car {
             // The lateral force of the same resultant slip: within the friction circle.
             if s_y != 0.0 {
                 fy[k] = -combined_y(w, mu, s_x, s_y, ratio) * fz[k];
+                // The wheel's force came from a first-order correction of its last Newton
+                // step: held to the curve's peak, μ F_z, so the friction circle holds.
+                let limit = mu * fz[k];
+                let f = fx[k].hypot(fy[k]);
+                if f > limit {
+                    fx[k] *= limit / f;
+                    fy[k] *= limit / f;
+                }
             }
         }
         self.tyre_force_n = fx;
@@ -739,8 +747,13 @@ impl Car {
         let m_yaw: f64 = (0..4)
             .map(|k| pos[k].0 * side[k] + pos[k].1 * decel[k])
             .sum();
-        let mut v1 = v0 - h * f_total / body.mass_kg + h * lat0 * yaw0;
-        let mut lat1 = lat0 + h * (f_side / body.mass_kg - u0 * yaw0);
+        // The forces' impulse, then the body axes' turn over the step (an exact rotation of
+        // the velocity: the axes turning under it changes its components, not its size).
+        let ux = v0 - h * f_total / body.mass_kg;
+        let vy = lat0 + h * f_side / body.mass_kg;
+        let (sin_t, cos_t) = (yaw0 * h).sin_cos();
+        let mut v1 = ux * cos_t + vy * sin_t;
+        let mut lat1 = -ux * sin_t + vy * cos_t;
         let mut yaw1 = yaw0 + h * m_yaw / body.yaw_inertia_kgm2;
         // The car comes to rest when its longitudinal speed passes zero with little
         // sideways motion left, or (turning or sliding) creeps below walking pace: brakes
