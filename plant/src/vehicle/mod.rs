@@ -266,6 +266,44 @@ pub struct Car {
 /// The wheel-speed Newton stops at a correction below this, relative (1 + |ω| rad/s).
 const WHEEL_TOL: f64 = 1e-7;
 
+/// One wheel's backward-Euler equation for its new speed o over a step:
+/// J (o − o0)/h = drive − T_brake + R F(o), F the tyre's longitudinal force.
+struct WheelEquation<'a> {
+    w: &'a WheelParams,
+    mu: f64,
+    fz: f64,
+    r: f64,
+    vref: f64,
+    v0: f64,
+    s_y: f64,
+    ratio: f64,
+    j: f64,
+    o0: f64,
+    h: f64,
+    drive: f64,
+    tb: f64,
+}
+
+impl WheelEquation<'_> {
+    /// The residual, its derivative in o, and the tyre force at o.
+    #[inline(always)]
+    fn at(&self, o: f64) -> (f64, f64, f64) {
+        let s = (self.v0 - o * self.r) / self.vref;
+        let (m, dm) = if self.s_y == 0.0 {
+            burckhardt(self.w, self.mu, s)
+        } else {
+            combined_x(self.w, self.mu, s, self.s_y, self.ratio)
+        };
+        let f = m * self.fz;
+        let df_do = dm * self.fz * (-self.r / self.vref);
+        (
+            self.j * (o - self.o0) / self.h - self.drive + self.tb - self.r * f,
+            self.j / self.h - self.r * df_do,
+            f,
+        )
+    }
+}
+
 /// Sideways speed and yaw rate below which a car whose longitudinal speed passes zero
 /// is at rest, m/s and rad/s. Proposed (walking pace; the tyres stop the rest in a step).
 const REST_LATERAL_MPS: f64 = 0.1;
@@ -291,6 +329,7 @@ fn resultant(p: &WheelParams, mu_road: f64, q: f64) -> (f64, f64) {
 /// lateral slip `t` = tan α and stiffness ratio `k` = C_α / C_x, and its derivative in `s`:
 /// μ(q) s / |σ|, with q = √(s² + k² t²) the stiffness-normalised resultant slip and
 /// |σ| = √(s² + t²) the sliding velocity's (over the rolling speed).
+#[inline(never)]
 fn combined_x(p: &WheelParams, mu_road: f64, s: f64, t: f64, k: f64) -> (f64, f64) {
     let q = s.hypot(k * t);
     let n = s.hypot(t);
@@ -302,6 +341,7 @@ fn combined_x(p: &WheelParams, mu_road: f64, s: f64, t: f64, k: f64) -> (f64, f6
 }
 
 /// The combined tyre's lateral force per unit load (along +t) at the same slips.
+#[inline(never)]
 fn combined_y(p: &WheelParams, mu_road: f64, s: f64, t: f64, k: f64) -> f64 {
     let q = s.hypot(k * t);
     let n = s.hypot(t);
@@ -608,8 +648,11 @@ impl Car {
         // Each contact point's velocity in its wheel's axes (the front wheels steered).
         let pos = self.wheel_positions();
         let (u0, lat0, yaw0) = (self.speed_mps, self.lateral_mps, self.yaw_rate_radps);
-        let steer = [self.steer_rad, self.steer_rad, 0.0, 0.0];
-        let (sin_d, cos_d) = (steer.map(f64::sin), steer.map(f64::cos));
+        // Straight ahead costs no trigonometry (the paper's runs never steer).
+        let sc = |a: f64| if a == 0.0 { (0.0, 1.0) } else { a.sin_cos() };
+        let (sf, cf) = sc(self.steer_rad);
+        let (sin_d, cos_d) = ([sf, sf, 0.0, 0.0], [cf, cf, 1.0, 1.0]);
+        let (sin_h, cos_h) = sc(self.heading_rad);
         let contact = |k: usize, u: f64, lat: f64, yaw: f64| {
             let (x, y) = pos[k];
             let (vx, vy) = (u - yaw * y, lat + yaw * x);
@@ -644,23 +687,23 @@ impl Car {
             let o0 = self.omega_radps[k];
             // The wheel's place across the road: a spinning car's wheels cross a split.
             let (x, y) = pos[k];
-            let (sin_h, cos_h) = self.heading_rad.sin_cos();
             let mu = self.road.mu_at(k, self.y_m + x * sin_h + y * cos_h);
-            let resid = |o: f64| {
-                let s = (v0 - o * r) / vref;
-                let (m, dm) = if s_y == 0.0 {
-                    burckhardt(w, mu, s)
-                } else {
-                    combined_x(w, mu, s, s_y, ratio)
-                };
-                let f = m * fz[k];
-                let df_do = dm * fz[k] * (-r / vref);
-                (
-                    j[k] * (o - o0) / h - drive[k] + tb[k] - r * f,
-                    j[k] / h - r * df_do,
-                    f,
-                )
+            let eq = WheelEquation {
+                w,
+                mu,
+                fz: fz[k],
+                r,
+                vref,
+                v0,
+                s_y,
+                ratio,
+                j: j[k],
+                o0,
+                h,
+                drive: drive[k],
+                tb: tb[k],
             };
+            let resid = |o: f64| eq.at(o);
             // The brake is friction: it stops the wheel but never turns it backwards.
             let (g0, _, f0) = resid(0.0);
             let o_new = if g0 >= 0.0 {
@@ -751,7 +794,7 @@ impl Car {
         // the velocity: the axes turning under it changes its components, not its size).
         let ux = v0 - h * f_total / body.mass_kg;
         let vy = lat0 + h * f_side / body.mass_kg;
-        let (sin_t, cos_t) = (yaw0 * h).sin_cos();
+        let (sin_t, cos_t) = sc(yaw0 * h);
         let mut v1 = ux * cos_t + vy * sin_t;
         let mut lat1 = -ux * sin_t + vy * cos_t;
         let mut yaw1 = yaw0 + h * m_yaw / body.yaw_inertia_kgm2;
@@ -777,10 +820,15 @@ impl Car {
         self.lateral_mps = lat1;
         self.yaw_rate_radps = yaw1;
         // The path's length.
-        self.distance_m += v_avg.hypot(lat_avg) * h;
-        let psi_avg = self.heading_rad + 0.5 * h * yaw_avg;
-        self.x_m += (v_avg * psi_avg.cos() - lat_avg * psi_avg.sin()) * h;
-        self.y_m += (v_avg * psi_avg.sin() + lat_avg * psi_avg.cos()) * h;
+        let path = if lat_avg == 0.0 {
+            v_avg.abs()
+        } else {
+            v_avg.hypot(lat_avg)
+        };
+        self.distance_m += path * h;
+        let (sin_p, cos_p) = sc(self.heading_rad + 0.5 * h * yaw_avg);
+        self.x_m += (v_avg * cos_p - lat_avg * sin_p) * h;
+        self.y_m += (v_avg * sin_p + lat_avg * cos_p) * h;
         self.heading_rad += yaw_avg * h;
         // The contact points' step-mean velocities, for the tyres' slip work.
         for k in 0..4 {
