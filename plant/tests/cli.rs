@@ -59,6 +59,8 @@ fn run_writes_every_file() {
         "powertrain",
         "modes",
         "valves",
+        "yaw",
+        "trajectory",
     ] {
         let png = std::fs::read(out.join(format!("{stem}.png"))).expect("png");
         assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{stem}.png");

@@ -53,6 +53,8 @@ fn a_car_run_has_the_papers_figures_and_the_missing_ones() {
         "powertrain",
         "modes",
         "valves",
+        "yaw",
+        "trajectory",
     ] {
         assert!(stems.contains(&want), "{want} in {stems:?}");
     }

@@ -107,11 +107,11 @@ enum Command {
     ///
     /// Prints the results beside the paper's values and writes DIR/summary.json, DIR/summary.md
     /// and, for the car, DIR/bus.log (every frame, `candump -L` format, interfaces named as
-    /// the DBCs' defaults), DIR/timeseries.csv (every 10 ms, SI units in its header) and nine
+    /// the DBCs' defaults), DIR/timeseries.csv (every 10 ms, SI units in its header) and eleven
     /// figures as PNG and SVG (strength/speed/deceleration, forces by source, CVT ratio and
     /// distance, pressures, energy and SOC, wheel speeds and slip with ABS shaded, motors and
-    /// battery, braking modes, valves and pump); for a bench scenario its timeseries.csv and
-    /// the pressure-tracking figure (paper Fig. 11).
+    /// battery, braking modes, valves and pump, steer and yaw, the path from above); for a
+    /// bench scenario its timeseries.csv and the pressure-tracking figure (paper Fig. 11).
     /// Exit codes: 0 done, 1 the run failed (non-finite model state), 2 bad usage or a bad scenario file.
     Run {
         /// The scenario (see scenarios/).
