@@ -79,8 +79,15 @@ impl Split {
         dt: f64,
     ) {
         if active[0] || active[1] {
-            // FL above FR turns the car left (positive yaw), and the reverse.
-            let towards = (measured[0] - measured[1]).signum();
+            // FL above FR turns the car left (positive yaw), and the reverse; level, neither.
+            let d = measured[0] - measured[1];
+            let towards = if d > 0.0 {
+                1.0
+            } else if d < 0.0 {
+                -1.0
+            } else {
+                0.0
+            };
             let yawing = yaw_radps.is_some_and(|r| r * towards > p.yaw_rate_hold_radps);
             if !yawing {
                 self.front_allowed_mpa += p.front_split_rate_mpa_per_s * dt;
@@ -290,6 +297,58 @@ mod tests {
         assert_eq!(run(Some(-0.06)), 0.0);
         // A yaw the other way (the driver counter-steering past straight) does not hold it.
         assert!((run(Some(0.06)) - 0.2).abs() < 1e-12);
+        // Exactly at the threshold it still grows.
+        assert!((run(Some(-0.05)) - 0.2).abs() < 1e-12);
+        // Level front pressures turn the car neither way: any yaw is not theirs.
+        for yaw in [1.0, -1.0] {
+            let mut s = Split::default();
+            let mut a = idle;
+            s.step(
+                &P,
+                [true, false, false, false],
+                [2.0, 2.0, 0.0, 0.0],
+                [2.0, 8.0, 0.0, 0.0],
+                &mut a,
+                Some(yaw),
+                0.005,
+            );
+            assert!(s.front_allowed_mpa() > 0.0, "yaw {yaw}");
+        }
+    }
+
+    #[test]
+    fn the_caps_edges() {
+        let mut s = Split::default();
+        // RL exactly the noise band above RR holding at 2 MPa: held, not dumped.
+        let edge = 2.0 + ABOVE_CAP_MPA;
+        let mut a = [Action::Normal, Action::Normal, Action::Build, Action::Hold];
+        s.step(
+            &P,
+            [false, false, false, true],
+            [0.0, 0.0, edge, 2.0],
+            [0.0, 0.0, 5.0, 2.0],
+            &mut a,
+            None,
+            0.005,
+        );
+        assert_eq!(a[2], Action::Hold);
+        // A set-point exactly at the cap is left as its ABS says.
+        let mut a = [
+            Action::Normal,
+            Action::Normal,
+            Action::Track(2.0),
+            Action::Hold,
+        ];
+        s.step(
+            &P,
+            [false, false, true, true],
+            [0.0, 0.0, 2.02, 2.0],
+            [0.0, 0.0, 2.0, 2.0],
+            &mut a,
+            None,
+            0.005,
+        );
+        assert_eq!(a[2], Action::Track(2.0));
     }
 
     #[test]
