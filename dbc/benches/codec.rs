@@ -1,4 +1,4 @@
-//! Decode + E2E check of one frame (issue 2: aim under 50 ns; opendbc's C++
+//! Decode + E2E check of one frame (goal: under 50 ns; opendbc's C++
 //! parser needs 1.3–5 µs), and the full receive path with message health.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};

@@ -35,7 +35,7 @@ pub fn network_load(net: Network) -> f64 {
     bps / f64::from(info.bitrate)
 }
 
-/// The load bound every network must keep (issue 2: 40 %).
+/// The load bound every network must keep (40 %, the design rule of the DBCs).
 pub const MAX_LOAD: f64 = 0.40;
 
 /// A table of every network's load, one line per message and a total.

@@ -27,7 +27,7 @@ pub struct AbsParams {
     /// the plant's tyre, a Burckhardt curve scaled to the road's μ, peaks at slip ≈ 0.17
     /// on every road, and a dump at 0.12 kept the tyres at a mean slip of 0.08-0.11,
     /// below it; over the 95 emergency stops of `plant/tests/emergency.rs` the stop after
-    /// the step was 1.158 × the adhesion limit on average with 0.12, 1.116 with 0.18).
+    /// the step takes 1.116 × the adhesion limit on average with 0.18, 1.158 with 0.12).
     pub slip_dump: f64,
     /// Slip without which a sharp deceleration (−a) starts no hold and no dump: the
     /// deceleration predicts a lock-up only on a wheel that already slips, 1. Proposed

@@ -12,7 +12,7 @@
 //! inlet not driven for less than 0.75 ms does not open at all) into the
 //! pulse. That inverse is the valve-delay compensation; it also schedules
 //! the loop's gain over the operating range, where a fixed-gain PID on a
-//! duty (the first version of this controller) sees the caliper's
+//! duty would see the caliper's
 //! compliance change twentyfold between 0.1 and 8 MPa and the flow with
 //! √Δp.
 //!
@@ -515,7 +515,7 @@ mod tests {
     fn a_ramp_in_10_ms_frames_gives_one_command_per_frame_not_two() {
         // The target steps every 10 ms (VCU_BrakeCmd) along a 10 MPa/s ramp, the
         // controller runs every 5 ms: both steps of one frame must ask for the same
-        // rate (the first version read the ramp as alternately 20 MPa/s and flat).
+        // rate (not alternately 20 MPa/s and flat).
         let p = PressureControlParams::default();
         let mut c = PressureController::default();
         for k in 0..40 {

@@ -1,4 +1,4 @@
-//! Real-time factor of the full plant (issue 3: goal ≥ 1000×, below 100× not done).
+//! Real-time factor of the full plant (goal ≥ 1000×; docs/performance.md).
 //!
 //! One iteration simulates 1 s of the whole plant: four wheel circuits with
 //! every inlet and outlet valve switching at 90 Hz (duty 0.3/0.2), the pump

@@ -23,7 +23,7 @@ use runtime::{Instant, Node, Outbox, Tx};
 use crate::hydraulic_node::HydraulicNode;
 use crate::hydraulics::HydraulicParams;
 
-/// Pressure above which a wheel counts as filled, MPa (issue 3's definition).
+/// Pressure above which a wheel counts as filled, MPa (the bench's definition).
 pub const FILL_THRESHOLD_MPA: f64 = 0.25;
 
 /// A target-pressure signal, the same for every wheel, from the demand's start.

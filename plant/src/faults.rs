@@ -1,6 +1,6 @@
 //! The fault table: every §5 scenario run with each of a set of scripted faults
-//! (`runtime::fault`), in process, and judged against issue 6's required
-//! outcomes.
+//! (`runtime::fault`), in process, and judged against the required
+//! outcomes (docs/faults.md).
 //!
 //! - The car stops, always.
 //! - A fault that takes a node's messages away (a crash, dropped frames,
@@ -27,11 +27,11 @@ use crate::scenario::{Kind, RunError, Scenario};
 
 /// When the faults begin: every §5 scenario brakes then.
 pub const FAULT_AT: Instant = Instant::from_millis(2000);
-/// Issue 6: the safe state within 50 ms of the last valid frame.
+/// Required: the safe state within 50 ms of the last valid frame.
 pub const SAFE_WITHIN: Duration = Duration::from_millis(50);
-/// Issue 6: stopping distance within 10 % of the reference.
+/// Required: stopping distance within 10 % of the reference.
 pub const DISTANCE_TOLERANCE: f64 = 0.10;
-/// Issue 6: accepted again within 5 valid frames (10 ms each), plus one `VCU_Status`
+/// Required: accepted again within 5 valid frames (10 ms each), plus one `VCU_Status`
 /// period (100 ms) to see it on the bus.
 pub const REJOIN_WITHIN: Duration = Duration::from_millis(5 * 10 + 100);
 

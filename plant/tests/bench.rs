@@ -18,13 +18,13 @@ fn fill_delay_and_hold_ripple_meet_the_targets() {
     let r = run(&sine()).expect("runs");
     assert_eq!(r.unconverged_steps, 0);
     for (k, w) in r.wheels.iter().enumerate() {
-        // Issue 3: fill delay 0.05–0.15 s (paper: "within 0.1 s").
+        // Required: fill delay 0.05–0.15 s (paper: "within 0.1 s").
         let fill = w.fill_delay_s.expect("fills");
         assert!(
             (0.05..=0.15).contains(&fill),
             "wheel {k}: fill delay {fill}"
         );
-        // Issue 3: ripple at 90 Hz ≤ 0.3 MPa peak-to-peak, measured over the second half of a 3 MPa hold.
+        // Required: ripple at 90 Hz ≤ 0.3 MPa peak-to-peak, measured over the second half of a 3 MPa hold.
         assert!(
             w.ripple_pp_mpa <= 0.3,
             "wheel {k}: ripple {}",
@@ -35,7 +35,7 @@ fn fill_delay_and_hold_ripple_meet_the_targets() {
             "wheel {k}: held at {}",
             w.hold_mean_mpa
         );
-        // Issue 3: mean tracking error after fill ≤ 0.2 MPa (measured 0.122 front, 0.164 rear).
+        // Required: mean tracking error after fill ≤ 0.2 MPa (measured 0.122 front, 0.164 rear).
         assert!(
             w.tracking_error_mean_mpa <= 0.2,
             "wheel {k}: tracking {}",
@@ -77,7 +77,7 @@ fn tracking_improves_as_the_pwm_frequency_rises_to_90_hz_and_holds_beyond() {
 
 #[test]
 fn the_tracking_target_holds_over_amplitudes_and_phases() {
-    // `sine_variants`: three amplitudes, five PWM phases; all within issue 3's 0.2 MPa (measured: mean 0.123 front / 0.156 rear, largest 0.158 / 0.174;
+    // `sine_variants`: three amplitudes, five PWM phases; all within the required 0.2 MPa (measured: mean 0.123 front / 0.156 rear, largest 0.158 / 0.174;
     // plant/examples/gain_study.rs).
     for cfg in plant::bench::sine_variants() {
         let r = run(&cfg).expect("runs");

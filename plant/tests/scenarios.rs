@@ -1,5 +1,5 @@
 //! The paper's scenarios (scenarios/*.toml), run in one process, against the
-//! targets of issue 4 (paper §5, consistency-checked in model-notes.md).
+//! targets derived from paper §5 (consistency-checked in model-notes.md).
 
 use plant::scenario::{run, Kind, Scenario, Summary};
 
@@ -13,7 +13,7 @@ fn summary(name: &str) -> Summary {
     let s = load(name);
     let (r, _) = run(&s).expect("runs");
     assert!(r.stopped, "{name}: the car stops");
-    // Issue 3/4: the energy balance closes below 0.5 % of the initial kinetic energy.
+    // The energy balance closes below 0.5 % of the initial kinetic energy.
     assert!(
         r.energy_balance_error.abs() < 0.005,
         "{name}: {}",
@@ -22,7 +22,7 @@ fn summary(name: &str) -> Summary {
     r
 }
 
-/// ΔSOC within ±15 % of the paper's (issue 4).
+/// ΔSOC within ±15 % of the paper's.
 fn assert_dsoc(r: &Summary, paper_soc_end: f64) {
     let (ours, theirs) = (r.soc_end - r.soc_start, paper_soc_end - r.soc_start);
     assert!(
@@ -87,7 +87,7 @@ fn conventional() {
 
 #[test]
 fn deceleration_follows_the_demand_within_a_bound() {
-    // Issue 4's target is 0.3 m/s² outside ABS and the fill plateau; this model reaches
+    // The target is 0.3 m/s² outside ABS and the fill plateau; this model reaches
     // 0.46–0.77 m/s² (the pedal reading lags the driver by the booster, the hydraulics take
     // over in the pressure loop's steps when the regeneration fades, and fluid the master
     // cylinder pushed into the calipers before decoupling stays in the pedal travel): a
@@ -252,7 +252,7 @@ fn abs() {
     );
     assert!((0.75..=1.0).contains(&used), "adhesion used {used:.3}");
     // ABS ends at 10 km/h (paper: "at 14 s, the speed is reduced to 10 km/h ... the ABS exits").
-    // No wheel locks above 10 km/h (issue 4).
+    // No wheel locks above 10 km/h.
     for x in trace.iter().filter(|x| x.speed_mps * 3.6 > 10.0) {
         assert!(
             x.omega_radps.iter().all(|&o| o > 0.0),
@@ -261,7 +261,7 @@ fn abs() {
             x.speed_mps * 3.6
         );
     }
-    // Issue 4 asks for a mean slip of 0.15–0.25 in ABS; this ABS holds 0.09–0.12: each pressure
+    // The target is a mean slip of 0.15–0.25 in ABS; this ABS holds 0.09–0.12: each pressure
     // step of the stepped build jolts the wheel past −a while its slip is small, and the notes'
     // rule dumps there. The next test shows why the slip target and the distance target cannot
     // both hold with this tyre (README, results). Regression bound:

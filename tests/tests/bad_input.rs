@@ -1,4 +1,4 @@
-//! Issue 6, bad files and frames: a seeded mutation fuzzer drives the scenario
+//! Bad files and frames: a seeded mutation fuzzer drives the scenario
 //! and parameter parsers (every file in scenarios/, truncated, with numbers
 //! replaced by NaN, infinities, huge or negative values, wrong types, unknown
 //! keys, random bytes) and the frame decoders and E2E check (random IDs,

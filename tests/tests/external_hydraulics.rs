@@ -1,4 +1,4 @@
-//! Issue 5: for a real HCU with its own hydraulic unit, the plant takes the wheel
+//! For a real HCU with its own hydraulic unit, the plant takes the wheel
 //! pressures from the HCU's `HCU_WheelPressure` reports instead of its model.
 //! A stand-in "real HCU" reports 2 MPa on every wheel until 2 s, then falls silent.
 

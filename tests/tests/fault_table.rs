@@ -1,4 +1,4 @@
-//! Issue 6's "done when": the fault table (`plant faults`) over the five §5
+//! The fault table (`plant faults`) over the five §5
 //! scenarios, every row passing. The table's own checks (plant/src/faults.rs)
 //! include evidence on the bus that each fault acted as scripted, so a fault
 //! that silently does nothing fails its row.
@@ -25,7 +25,7 @@ fn every_row_of_the_fault_table_passes() {
         .map(|r| format!("{} / {}: {}", r.scenario, r.fault, r.outcome))
         .collect();
     assert!(failed.is_empty(), "{failed:#?}");
-    // Every safe state within issue 6's 50 ms, every restart accepted in time.
+    // Every safe state within the required 50 ms, every restart accepted in time.
     for r in &rows {
         if let Some(t) = r.time_ms {
             assert!(t <= 150.0, "{} / {}: {t} ms", r.scenario, r.fault);

@@ -59,7 +59,7 @@ fn emergency_braking_takes_over_from_the_motors_without_a_jolt() {
         assert!(!abs_seen(&o), "μ {mu}: ABS acted: {:?}", o.summary.events);
         let blended = wheel_decel_at_the_change(&o);
         // The same stop with the motors' share stepped over (handover_s = 0): the calipers
-        // overshoot the step (ABS started on μ 0.85 while λ1 was 0.12).
+        // overshoot the step.
         let stepped =
             wheel_decel_at_the_change(&stop(80.0, mu, z, "[params.vcu]\nhandover_s = 0\n"));
         // 20 m/s²: the wheels decelerate at 8-10 m/s² before the change, and the pressure

@@ -404,7 +404,7 @@ fn flip_trials<M: CanMessage>(
     }
 }
 
-/// Issue 6: 10⁶ recorded frames of every protected message with 1–3 random bit
+/// 10⁶ recorded frames of every protected message with 1–3 random bit
 /// flips, through the receivers' full check (length, CRC, counter, range). No
 /// 1- or 2-bit error is accepted. Some 3-bit errors are: no more than pass the CRC
 /// alone (at most 0.50 % of patterns, counted exhaustively above) plus 5 binomial

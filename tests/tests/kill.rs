@@ -1,11 +1,11 @@
-//! Issue 6's required outcomes, in process: any one of VCU, HCU and MCU stops
+//! The fault model's required outcomes (docs/faults.md), in process: any one of VCU, HCU and MCU stops
 //! ("crashes") during a §5 scenario's braking.
 //!
 //! - The car still stops, within 10 % of the distance of the same scenario run
 //!   in conventional mode (the same file with the SOC above the VCU's 0.9 limit,
 //!   which is the VCU's conventional-mode rule; nothing else changes).
 //! - The others reach their safe state, seen on the bus, within 50 ms of the
-//!   dead node's last frame (issue 6; the timeout is 3 periods of 10 ms).
+//!   dead node's last frame (the timeout is 3 periods of 10 ms).
 //!
 //! One exception, stated where it is tested: with the HCU dead on μ 0.15 there
 //! is no ABS, and the distance is compared with the car whose HCU is dead from
@@ -122,7 +122,7 @@ fn any_one_ecu_stopped_during_braking_the_car_still_stops() {
             assert!(o.stopped, "{name}, {victim:?} dead: the car did not stop");
             if name == "abs" && victim == NodeId::Hcu {
                 // The ABS lives in the HCU: without it the master cylinder brakes
-                // (issue 6's chart: controller lost → master-cylinder braking) and
+                // (the fault chart: controller lost → master-cylinder braking) and
                 // locks the wheels on μ 0.15, 12–20 % farther than conventional mode
                 // with ABS. The reference is then the car whose HCU is dead from
                 // the start, within the same 10 %.

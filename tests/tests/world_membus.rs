@@ -57,7 +57,7 @@ fn with_a_full_battery_the_master_cylinder_brakes_the_car() {
     );
     // No regeneration: the motors are in their safe state.
     assert!(car.ledger.regen_wheel_j < 1.0);
-    // Energy ledger closes (issue 3: below 0.5 % of the initial kinetic energy).
+    // Energy ledger closes (required: below 0.5 % of the initial kinetic energy).
     assert!(
         car.ledger.closure_error().abs() < 0.005,
         "{}",

@@ -581,7 +581,7 @@ mod tests {
 
     #[test]
     fn opens_within_1_to_2_ms_of_switch_on() {
-        // Issue 3 target. Outlet (NC) valve with 10 MPa across it, and without.
+        // The valve's required switching time. Outlet (NC) valve with 10 MPa across it, and without.
         for dp in [0.0, 10e6] {
             let mut v = Valve::new(
                 Kind::NormallyClosed,
@@ -604,7 +604,7 @@ mod tests {
         // "Release": the armature leaves the pole once the coil current has fallen so far that
         // the magnet no longer holds it against the spring. model-notes.md: without a clamp that
         // takes ~7.6 ms (L/R = 4 ms at the pole), too slow for 90 Hz PWM; with −48 V, well under
-        // 1.5 ms (issue 3). The ball is back on its seat about one spring-return time later.
+        // 1.5 ms (the requirement). The ball is back on its seat about one spring-return time later.
         let mut sol = SolenoidParams::default();
         for (clamp, lo, hi) in [(48.0, 0.0, 1.5e-3), (0.0, 6.5e-3, 8.5e-3)] {
             sol.clamp_voltage_v = clamp;
