@@ -266,6 +266,71 @@ pub struct Car {
 /// The wheel-speed Newton stops at a correction below this, relative (1 + |ω| rad/s).
 const WHEEL_TOL: f64 = 1e-7;
 
+/// `(sin a, cos a)`; straight ahead costs no trigonometry (the paper's runs never steer).
+fn sin_cos(a: f64) -> (f64, f64) {
+    if a == 0.0 {
+        (0.0, 1.0)
+    } else {
+        a.sin_cos()
+    }
+}
+
+/// The drivelines' torques at the wheels and the inertia each wheel carries, one step.
+struct Drive {
+    /// Torque at each wheel (FL, FR, RL, RR), N·m.
+    at_wheel: [f64; 4],
+    /// Each wheel's inertia with its share of the reflected rotor, kg·m².
+    inertia: [f64; 4],
+    /// The motors' torques at the axles (front, rear), N·m.
+    axle: [f64; 2],
+}
+
+/// Where the wheels are and where they point, one step.
+struct Kinematics {
+    /// Positions from the centre of gravity (x forward, y left), m.
+    pos: [(f64, f64); 4],
+    /// Sine and cosine of each wheel's steer angle.
+    sin_d: [f64; 4],
+    cos_d: [f64; 4],
+    /// Sine and cosine of the heading.
+    sin_h: f64,
+    cos_h: f64,
+}
+
+impl Kinematics {
+    /// Wheel `k`'s contact-point velocity in its own axes (along, across), for a body at
+    /// `u` along, `lat` across and `yaw`, m/s.
+    fn contact(&self, k: usize, u: f64, lat: f64, yaw: f64) -> (f64, f64) {
+        let (x, y) = self.pos[k];
+        let (vx, vy) = (u - yaw * y, lat + yaw * x);
+        (
+            vx * self.cos_d[k] + vy * self.sin_d[k],
+            -vx * self.sin_d[k] + vy * self.cos_d[k],
+        )
+    }
+}
+
+/// The tyres' forces of one step and the wheels' step-mean speeds.
+struct Tyres {
+    /// Longitudinal force per wheel (positive decelerates), N.
+    fx: [f64; 4],
+    /// Lateral force per wheel in wheel axes (positive left), N.
+    fy: [f64; 4],
+    /// Each wheel's step-mean angular speed, rad/s.
+    omega_avg: [f64; 4],
+    /// Each contact point's velocity along and across its wheel: at the step's start from
+    /// the wheels' step, its step mean after the body's, m/s.
+    v_long: [f64; 4],
+    v_lat: [f64; 4],
+}
+
+/// The body's step, for the energy ledger.
+struct BodyStep {
+    f_roll: f64,
+    f_aero: f64,
+    v_avg: f64,
+}
+
 /// One wheel's backward-Euler equation for its new speed o over a step:
 /// J (o − o0)/h = drive − T_brake + R F(o), F the tyre's longitudinal force.
 struct WheelEquation<'a> {
@@ -523,24 +588,47 @@ impl Car {
 
     /// Advance by `h` seconds with the given wheel-cylinder pressures.
     pub fn step(&mut self, h: f64, pressures_pa: &[f64; 4]) -> Result<(), NonFinite> {
-        let p = self.p;
-        let (w, body, dl) = (&p.wheel, &p.body, &p.driveline);
-        let r = w.radius_m;
-        let g = body.mass_kg * body.gravity_mps2;
+        let t_ratio_change = self.step_cvt(h);
+        self.step_motors(h);
+        let drive = self.drive(t_ratio_change);
+        let fz = self.wheel_loads(h);
+        let kin = self.kinematics();
+        let tb = self.brake_torques(pressures_pa);
+        let mut tyres = self.step_wheels(h, &fz, &tb, &drive, &kin);
+        self.tyre_force_n = tyres.fx;
+        self.tyre_lateral_force_n = tyres.fy;
+        self.brake_torque_nm = tb;
+        let body = self.step_body(h, &mut tyres, &kin);
+        // Motors follow the wheels.
+        let om0 = self.motor_speed_radps;
+        self.update_motor_speeds();
+        let om_avg = [
+            0.5 * (om0[0] + self.motor_speed_radps[0]),
+            0.5 * (om0[1] + self.motor_speed_radps[1]),
+        ];
+        let p_elec = self.book_energy(h, &tb, &tyres, &body, &drive, om_avg);
+        self.step_battery(h, p_elec);
+        self.ledger.kinetic_j = self.kinetic_energy();
+        self.time_s += h;
+        self.check()
+    }
 
-        // CVT ratio: rate-limited towards its target.
+    /// The CVT ratio, rate-limited towards its target. Returns the torque the ratio's change
+    /// takes from the front wheels: it changes the front rotor's speed at the same wheel
+    /// speed, and the power for that, J_m i ω_w² di/dt, is a torque J_m i ω_w di/dt.
+    fn step_cvt(&mut self, h: f64) -> f64 {
+        let (p, dl) = (&self.p, &self.p.driveline);
         let max_step = dl.cvt_rate_per_s * h;
         let cvt0 = self.cvt_ratio;
         self.cvt_ratio += (self.cvt_target - self.cvt_ratio).clamp(-max_step, max_step);
-        // Changing the ratio changes the front rotor's speed at the same wheel speed; the power
-        // for that, J_m i ω_w² di/dt, comes from the front wheels as a torque J_m i ω_w di/dt.
         let fd = dl.front_final_drive_ratio;
         let (i0, i1) = (cvt0 * fd, self.cvt_ratio * fd);
         let omega_front = 0.5 * (self.omega_radps[0] + self.omega_radps[1]);
-        let t_ratio_change =
-            p.front_motor.inertia_kgm2 * 0.5 * (i0 + i1) * omega_front * (i1 - i0) / h;
+        p.front_motor.inertia_kgm2 * 0.5 * (i0 + i1) * omega_front * (i1 - i0) / h
+    }
 
-        // Motors: first-order torque response towards the limited command.
+    /// The motors: a first-order torque response towards the limited command.
+    fn step_motors(&mut self, h: f64) {
         let limits = |m: &MotorParams, omega: f64| {
             let by_power = if omega.abs() > 1e-3 {
                 m.peak_power_w / omega.abs()
@@ -559,7 +647,7 @@ impl Car {
         } else {
             [0.0, 0.0]
         };
-        let motors = [p.front_motor, p.rear_motor];
+        let motors = [self.p.front_motor, self.p.rear_motor];
         for k in 0..2 {
             let lim = limits(&motors[k], self.motor_speed_radps[k]);
             let target = if cmds[k].is_finite() {
@@ -570,8 +658,14 @@ impl Car {
             let a = 1.0 - (-h / motors[k].torque_lag_s).exp();
             self.motor_torque_nm[k] += (target - self.motor_torque_nm[k]) * a;
         }
+    }
 
-        // Axle torques through the drivelines; power flowing from the wheels loses on the way to the motor.
+    /// The motors' torques at the wheels through the drivelines (power flowing from the
+    /// wheels loses on the way to the motor), less the CVT's `t_ratio_change`, and each
+    /// wheel's inertia with its share of the reflected rotor.
+    fn drive(&mut self, t_ratio_change: f64) -> Drive {
+        let p = &self.p;
+        let dl = &p.driveline;
         let i_f = self.front_ratio();
         let i_r = dl.rear_reducer_ratio;
         let eta_f = self.front_efficiency();
@@ -595,24 +689,32 @@ impl Car {
             eta_r,
             self.motor_speed_radps[1],
         );
-        self.motor_axle_torque_nm = [t_front_axle, t_rear_axle];
         let t_front = t_front_axle - t_ratio_change;
-        let drive = [
-            0.5 * t_front,
-            0.5 * t_front,
-            0.5 * t_rear_axle,
-            0.5 * t_rear_axle,
-        ];
-        // Reflected rotor inertia, shared by the axle's two wheels.
-        let j = [
-            w.inertia_kgm2 + 0.5 * p.front_motor.inertia_kgm2 * i_f * i_f,
-            w.inertia_kgm2 + 0.5 * p.front_motor.inertia_kgm2 * i_f * i_f,
-            w.inertia_kgm2 + 0.5 * p.rear_motor.inertia_kgm2 * i_r * i_r,
-            w.inertia_kgm2 + 0.5 * p.rear_motor.inertia_kgm2 * i_r * i_r,
-        ];
+        let w = &p.wheel;
+        let drive = Drive {
+            at_wheel: [
+                0.5 * t_front,
+                0.5 * t_front,
+                0.5 * t_rear_axle,
+                0.5 * t_rear_axle,
+            ],
+            inertia: [
+                w.inertia_kgm2 + 0.5 * p.front_motor.inertia_kgm2 * i_f * i_f,
+                w.inertia_kgm2 + 0.5 * p.front_motor.inertia_kgm2 * i_f * i_f,
+                w.inertia_kgm2 + 0.5 * p.rear_motor.inertia_kgm2 * i_r * i_r,
+                w.inertia_kgm2 + 0.5 * p.rear_motor.inertia_kgm2 * i_r * i_r,
+            ],
+            axle: [t_front_axle, t_rear_axle],
+        };
+        self.motor_axle_torque_nm = drive.axle;
+        drive
+    }
 
-        // Load transfer: front/rear from the deceleration (pitch), left/right from the lateral
-        // acceleration (roll), each quasi-static behind its own lag.
+    /// Each wheel's load: front/rear transfer from the deceleration (pitch), left/right
+    /// from the lateral acceleration (roll), each quasi-static behind its own lag.
+    fn wheel_loads(&mut self, h: f64) -> [f64; 4] {
+        let body = &self.p.body;
+        let g = body.mass_kg * body.gravity_mps2;
         let z_now = -self.accel_mps2 / body.gravity_mps2;
         let a_lt = if body.pitch_lag_s > 0.0 {
             1.0 - (-h / body.pitch_lag_s).exp()
@@ -644,23 +746,35 @@ impl Car {
             (fzr + dfz_r).max(0.0),
         ];
         self.wheel_load_n = fz;
+        fz
+    }
 
-        // Each contact point's velocity in its wheel's axes (the front wheels steered).
-        let pos = self.wheel_positions();
+    /// Where the wheels are and where they point this step.
+    fn kinematics(&self) -> Kinematics {
+        let (sf, cf) = sin_cos(self.steer_rad);
+        let (sin_h, cos_h) = sin_cos(self.heading_rad);
+        Kinematics {
+            pos: self.wheel_positions(),
+            sin_d: [sf, sf, 0.0, 0.0],
+            cos_d: [cf, cf, 1.0, 1.0],
+            sin_h,
+            cos_h,
+        }
+    }
+
+    /// Each wheel's speed by backward Euler (a safeguarded Newton on its equation), its
+    /// tyre's longitudinal and lateral forces within the friction circle.
+    fn step_wheels(
+        &mut self,
+        h: f64,
+        fz: &[f64; 4],
+        tb: &[f64; 4],
+        drive: &Drive,
+        kin: &Kinematics,
+    ) -> Tyres {
+        let w = &self.p.wheel;
+        let r = w.radius_m;
         let (u0, lat0, yaw0) = (self.speed_mps, self.lateral_mps, self.yaw_rate_radps);
-        // Straight ahead costs no trigonometry (the paper's runs never steer).
-        let sc = |a: f64| if a == 0.0 { (0.0, 1.0) } else { a.sin_cos() };
-        let (sf, cf) = sc(self.steer_rad);
-        let (sin_d, cos_d) = ([sf, sf, 0.0, 0.0], [cf, cf, 1.0, 1.0]);
-        let (sin_h, cos_h) = sc(self.heading_rad);
-        let contact = |k: usize, u: f64, lat: f64, yaw: f64| {
-            let (x, y) = pos[k];
-            let (vx, vy) = (u - yaw * y, lat + yaw * x);
-            (
-                vx * cos_d[k] + vy * sin_d[k],
-                -vx * sin_d[k] + vy * cos_d[k],
-            )
-        };
         // Cornering stiffness over the longitudinal curve's slope at zero slip.
         let c_x = w.burckhardt_c1 * w.burckhardt_c2 - w.burckhardt_c3;
         let stiffness_ratio = [
@@ -669,25 +783,26 @@ impl Car {
             w.rear_cornering_stiffness_per_load / c_x,
             w.rear_cornering_stiffness_per_load / c_x,
         ];
-
-        let tb = self.brake_torques(pressures_pa);
-        let mut fx = [0.0; 4];
-        let mut fy = [0.0; 4];
-        let mut omega_avg = [0.0; 4];
-        let mut v_long = [0.0; 4];
-        let mut v_lat = [0.0; 4];
+        let mut t = Tyres {
+            fx: [0.0; 4],
+            fy: [0.0; 4],
+            omega_avg: [0.0; 4],
+            v_long: [0.0; 4],
+            v_lat: [0.0; 4],
+        };
+        let j = &drive.inertia;
         for k in 0..4 {
-            let (v0, vy0) = contact(k, u0, lat0, yaw0);
-            v_long[k] = v0;
-            v_lat[k] = vy0;
+            let (v0, vy0) = kin.contact(k, u0, lat0, yaw0);
+            t.v_long[k] = v0;
+            t.v_lat[k] = vy0;
             let vref = v0.max(w.slip_speed_floor_mps);
             // tan α over the same rolling speed as the longitudinal slip.
             let s_y = if vy0 == 0.0 { 0.0 } else { vy0 / vref };
             let ratio = stiffness_ratio[k];
             let o0 = self.omega_radps[k];
             // The wheel's place across the road: a spinning car's wheels cross a split.
-            let (x, y) = pos[k];
-            let mu = self.road.mu_at(k, self.y_m + x * sin_h + y * cos_h);
+            let (x, y) = kin.pos[k];
+            let mu = self.road.mu_at(k, self.y_m + x * kin.sin_h + y * kin.cos_h);
             let eq = WheelEquation {
                 w,
                 mu,
@@ -700,18 +815,18 @@ impl Car {
                 j: j[k],
                 o0,
                 h,
-                drive: drive[k],
+                drive: drive.at_wheel[k],
                 tb: tb[k],
             };
             let resid = |o: f64| eq.at(o);
             // The brake is friction: it stops the wheel but never turns it backwards.
             let (g0, _, f0) = resid(0.0);
             let o_new = if g0 >= 0.0 {
-                fx[k] = f0;
+                t.fx[k] = f0;
                 0.0
             } else {
                 let mut lo = 0.0;
-                let mut hi = (o0 + h / j[k] * (drive[k].max(0.0) + r * fz[k] * 2.0) + 1.0)
+                let mut hi = (o0 + h / j[k] * (drive.at_wheel[k].max(0.0) + r * fz[k] * 2.0) + 1.0)
                     .max(v0 / r * 1.5 + 1.0);
                 let mut o = o0.clamp(lo, hi);
                 let mut force = None;
@@ -741,32 +856,38 @@ impl Car {
                     }
                     o = next;
                 }
-                fx[k] = force.unwrap_or_else(|| resid(o).2);
+                t.fx[k] = force.unwrap_or_else(|| resid(o).2);
                 o
             };
-            omega_avg[k] = 0.5 * (o0 + o_new);
+            t.omega_avg[k] = 0.5 * (o0 + o_new);
             self.omega_radps[k] = o_new;
             let s_x = (v0 - o_new * r) / vref;
             self.slip[k] = s_x;
             // The lateral force of the same resultant slip: within the friction circle.
             if s_y != 0.0 {
-                fy[k] = -combined_y(w, mu, s_x, s_y, ratio) * fz[k];
+                t.fy[k] = -combined_y(w, mu, s_x, s_y, ratio) * fz[k];
                 // The wheel's force came from a first-order correction of its last Newton
                 // step: held to the curve's peak, μ F_z, so the friction circle holds.
                 let limit = mu * fz[k];
-                let f = fx[k].hypot(fy[k]);
+                let f = t.fx[k].hypot(t.fy[k]);
                 if f > limit {
-                    fx[k] *= limit / f;
-                    fy[k] *= limit / f;
+                    t.fx[k] *= limit / f;
+                    t.fy[k] *= limit / f;
                 }
             }
         }
-        self.tyre_force_n = fx;
-        self.tyre_lateral_force_n = fy;
-        self.brake_torque_nm = tb;
+        t
+    }
 
-        // Body: the tyre forces in body axes (fx decelerates, fy pushes left in wheel axes).
-        let v0 = u0;
+    /// The body under the tyre forces (fx decelerates, fy pushes left in wheel axes), the
+    /// rolling resistance and the drag; leaves the contact points' step-mean velocities in
+    /// `tyres`, for their slip work.
+    fn step_body(&mut self, h: f64, tyres: &mut Tyres, kin: &Kinematics) -> BodyStep {
+        let body = &self.p.body;
+        let g = body.mass_kg * body.gravity_mps2;
+        let (v0, lat0, yaw0) = (self.speed_mps, self.lateral_mps, self.yaw_rate_radps);
+        let (fx, fy) = (&tyres.fx, &tyres.fy);
+        let (sin_d, cos_d, pos) = (&kin.sin_d, &kin.cos_d, &kin.pos);
         // Rolling resistance and drag oppose the longitudinal motion (a spinning car can
         // slide backwards).
         let f_roll = if v0 > 0.0 {
@@ -794,7 +915,7 @@ impl Car {
         // the velocity: the axes turning under it changes its components, not its size).
         let ux = v0 - h * f_total / body.mass_kg;
         let vy = lat0 + h * f_side / body.mass_kg;
-        let (sin_t, cos_t) = sc(yaw0 * h);
+        let (sin_t, cos_t) = sin_cos(yaw0 * h);
         let mut v1 = ux * cos_t + vy * sin_t;
         let mut lat1 = -ux * sin_t + vy * cos_t;
         let mut yaw1 = yaw0 + h * m_yaw / body.yaw_inertia_kgm2;
@@ -826,46 +947,54 @@ impl Car {
             v_avg.hypot(lat_avg)
         };
         self.distance_m += path * h;
-        let (sin_p, cos_p) = sc(self.heading_rad + 0.5 * h * yaw_avg);
+        let (sin_p, cos_p) = sin_cos(self.heading_rad + 0.5 * h * yaw_avg);
         self.x_m += (v_avg * cos_p - lat_avg * sin_p) * h;
         self.y_m += (v_avg * sin_p + lat_avg * cos_p) * h;
         self.heading_rad += yaw_avg * h;
-        // The contact points' step-mean velocities, for the tyres' slip work.
         for k in 0..4 {
-            let (v1k, vy1k) = contact(k, v1, lat1, yaw1);
-            v_long[k] = 0.5 * (v_long[k] + v1k);
-            v_lat[k] = 0.5 * (v_lat[k] + vy1k);
+            let (v1k, vy1k) = kin.contact(k, v1, lat1, yaw1);
+            tyres.v_long[k] = 0.5 * (tyres.v_long[k] + v1k);
+            tyres.v_lat[k] = 0.5 * (tyres.v_lat[k] + vy1k);
         }
+        BodyStep {
+            f_roll,
+            f_aero,
+            v_avg,
+        }
+    }
 
-        // Motors follow the wheels.
-        let om0 = self.motor_speed_radps;
-        self.update_motor_speeds();
-        let om_avg = [
-            0.5 * (om0[0] + self.motor_speed_radps[0]),
-            0.5 * (om0[1] + self.motor_speed_radps[1]),
-        ];
-
-        // Energy ledger, with the step-mean speeds the kinetic energy changes were made with.
-        let ocv = self.ocv();
+    /// The energy ledger, with the step-mean speeds the kinetic energy changes were made
+    /// with. Returns the motors' electrical power (shaft power and losses), W.
+    fn book_energy(
+        &mut self,
+        h: f64,
+        tb: &[f64; 4],
+        tyres: &Tyres,
+        body: &BodyStep,
+        drive: &Drive,
+        om_avg: [f64; 2],
+    ) -> f64 {
+        let r = self.p.wheel.radius_m;
+        let motors = [self.p.front_motor, self.p.rear_motor];
+        let (fx, fy, omega_avg) = (&tyres.fx, &tyres.fy, &tyres.omega_avg);
         let l = &mut self.ledger;
         for k in 0..4 {
             l.friction_j[k] += tb[k] * omega_avg[k] * h;
-            l.slip_j += fx[k] * (v_long[k] - r * omega_avg[k]) * h;
+            l.slip_j += fx[k] * (tyres.v_long[k] - r * omega_avg[k]) * h;
             if fy[k] != 0.0 {
-                l.slip_j -= fy[k] * v_lat[k] * h;
+                l.slip_j -= fy[k] * tyres.v_lat[k] * h;
             }
         }
-        l.rolling_j += f_roll * v_avg * h;
-        l.aero_j += f_aero * v_avg * h;
+        l.rolling_j += body.f_roll * body.v_avg * h;
+        l.aero_j += body.f_aero * body.v_avg * h;
         let axle_avg = [
             0.5 * (omega_avg[0] + omega_avg[1]),
             0.5 * (omega_avg[2] + omega_avg[3]),
         ];
-        let axle_t = [t_front_axle, t_rear_axle];
         let mut p_elec = 0.0;
         for k in 0..2 {
             let shaft = self.motor_torque_nm[k] * om_avg[k];
-            let wheel = axle_t[k] * axle_avg[k];
+            let wheel = drive.axle[k] * axle_avg[k];
             // Motoring: shaft -> wheel loses; generating: wheel -> shaft loses.
             l.driveline_loss_j += (shaft - wheel).abs() * h;
             if shaft < 0.0 {
@@ -885,9 +1014,13 @@ impl Car {
             l.motor_loss_j += loss * h;
             p_elec += shaft + loss;
         }
+        p_elec
+    }
 
-        // Battery, Rint: P = (OCV − I R) I.
-        let b = &p.battery;
+    /// The battery, Rint: P = (OCV − I R) I.
+    fn step_battery(&mut self, h: f64, p_elec: f64) {
+        let ocv = self.ocv();
+        let b = &self.p.battery;
         let disc = (ocv * ocv - 4.0 * b.resistance_ohm * p_elec).max(0.0);
         let i = (ocv - disc.sqrt()) / (2.0 * b.resistance_ohm);
         self.battery_current_a = i;
@@ -895,10 +1028,6 @@ impl Car {
         self.soc -= i * h / (3600.0 * b.capacity_ah);
         self.ledger.battery_terminal_j += -self.battery_voltage_v * i * h;
         self.ledger.battery_loss_j += i * i * b.resistance_ohm * h;
-
-        self.ledger.kinetic_j = self.kinetic_energy();
-        self.time_s += h;
-        self.check()
     }
 
     fn check(&self) -> Result<(), NonFinite> {
