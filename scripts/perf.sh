@@ -4,5 +4,6 @@
 #   scripts/perf.sh [--runs N]
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo build --release -q -p plant --bin plant --example profile
+cargo build --release -q --bin plant
+cargo build --release -q -p plant --example profile
 exec python3 scripts/perf.py "$@"

@@ -79,7 +79,7 @@ sh "$ROOT/scripts/vcan-up.sh" || die "the vcan interfaces are not up (see above)
 if [ -z "$BIN" ]; then
   BIN=${CARGO_TARGET_DIR:-$ROOT/target}/release
   if [ ! -x "$BIN/plant" ] || [ ! -x "$BIN/vcu" ] || [ ! -x "$BIN/conformance" ]; then
-    (cd "$ROOT" && cargo build --release -q -p vcu -p hcu -p mcu -p plant -p runtime) || die "cargo build failed"
+    (cd "$ROOT" && cargo build --release -q -p vcu -p hcu -p mcu -p rig -p runtime) || die "cargo build failed"
   fi
 fi
 for b in plant conformance "${ECUS[@]}"; do [ -x "$BIN/$b" ] || die "no binary $BIN/$b"; done

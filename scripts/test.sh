@@ -25,6 +25,6 @@ if ! python3 -c 'import pytest, cantools, can, e2e' 2>/dev/null; then
   fi
   PY=.venv/bin/python
 fi
-cargo build --release -p vcu -p hcu -p mcu -p plant
+cargo build --release -p vcu -p hcu -p mcu -p rig
 cargo test --workspace
 "$PY" -m pytest -q tests/py

@@ -8,23 +8,17 @@
 //! Architecture invariants:
 //! - No IO and no clock: the plant is a [`runtime::Node`] like the ECUs.
 //! - It transmits exactly the messages the DBCs assign to the nodes it stands in for.
+//! - It depends on no ECU: it meets them only as frames of the DBCs.
 //!
 //! The physical model is [`world::World`] (hydraulic unit of paper §3, car,
-//! powertrain, battery, driver); [`scenario`] runs it with the ECUs on the
-//! memory bus, [`conductor`] on a real bus, [`faults`] under scripted faults.
+//! powertrain, battery, driver); [`hydraulic_node::HydraulicNode`] is the hydraulic
+//! unit alone (the §3.6 bench). The `rig` crate runs them with the ECUs.
 //! [`stand_in`] is a restbus for when only the ECUs matter: every message of
 //! the plant's nodes at its DBC cycle time, with the DBC's start values.
 
-pub mod bench;
-pub mod conductor;
-pub mod faults;
 pub mod hydraulic_node;
 pub mod hydraulics;
 pub mod params;
-pub mod plot;
-pub mod report;
-pub mod scenario;
-pub mod sweep;
 pub mod valve_drive;
 pub mod vehicle;
 pub mod world;

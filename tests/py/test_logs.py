@@ -10,7 +10,7 @@ from conftest import ROOT, cargo_run
 @pytest.fixture(scope="module")
 def bus_log(tmp_path_factory):
     out = tmp_path_factory.mktemp("log")
-    cargo_run("--release", "-p", "plant", "--", "run", str(ROOT / "scenarios" / "constant-strength.toml"),
+    cargo_run("--release", "--bin", "plant", "--", "run", str(ROOT / "scenarios" / "constant-strength.toml"),
               "--out", str(out / "run"))
     return out / "run" / "bus.log"
 

@@ -148,7 +148,7 @@ def test_recorder_log_replays_with_canplayer(replay):
 
 @pytest.fixture(scope="module")
 def all_nodes(root, tmp_path_factory):
-    return in_guest(root, tmp_path_factory, "vcan-all", "all-nodes.sh", ["vcu", "hcu", "mcu", "plant"], 600)
+    return in_guest(root, tmp_path_factory, "vcan-all", "all-nodes.sh", ["vcu", "hcu", "mcu", "rig"], 600)
 
 
 def test_four_processes_talk_only_dbc_frames(root, all_nodes):
@@ -218,7 +218,7 @@ def rt_misses(out):
 @pytest.fixture(scope="module")
 def distributed(root, tmp_path_factory):
     """The real-time run; once more when the first missed (one retry at most, said)."""
-    args = (root, tmp_path_factory, "vcan-run", "run-integrated.sh", ["vcu", "hcu", "mcu", "plant", "runtime"], 900)
+    args = (root, tmp_path_factory, "vcan-run", "run-integrated.sh", ["vcu", "hcu", "mcu", "rig", "runtime"], 900)
     out = in_guest(*args)
     first = rt_misses(out)
     if first:
@@ -259,7 +259,7 @@ def test_run_sh_runs_a_scenario_as_separate_processes(root, distributed):
 
 @pytest.fixture(scope="module")
 def flood(root, tmp_path_factory):
-    return in_guest(root, tmp_path_factory, "vcan-flood", "flood.sh", ["vcu", "hcu", "mcu", "plant"], 600)
+    return in_guest(root, tmp_path_factory, "vcan-flood", "flood.sh", ["vcu", "hcu", "mcu", "rig"], 600)
 
 
 def test_a_cangen_flood_does_not_stop_control(root, flood):
@@ -344,7 +344,7 @@ def test_a_cangen_flood_does_not_stop_control(root, flood):
 
 @pytest.fixture(scope="module")
 def killed(root, tmp_path_factory):
-    return in_guest(root, tmp_path_factory, "vcan-kill", "kill.sh", ["vcu", "hcu", "mcu", "plant"], 600)
+    return in_guest(root, tmp_path_factory, "vcan-kill", "kill.sh", ["vcu", "hcu", "mcu", "rig"], 600)
 
 
 # Bound for the guest: issue 6's 50 ms (3 periods of 10 ms + one control step, held
@@ -443,7 +443,7 @@ FAULT_SCENARIOS = ["integrated-faults", "variable-strength-hcu-crash"]
 
 @pytest.fixture(scope="module")
 def lockstep(root, tmp_path_factory):
-    return in_guest(root, tmp_path_factory, "vcan-lockstep", "lockstep.sh", ["vcu", "hcu", "mcu", "plant", "runtime"], 1200)
+    return in_guest(root, tmp_path_factory, "vcan-lockstep", "lockstep.sh", ["vcu", "hcu", "mcu", "rig", "runtime"], 1200)
 
 
 def payload_sequences(path, skip_ids):
@@ -539,7 +539,7 @@ def test_lockstep_speed_against_in_process(lockstep):
 
 @pytest.fixture(scope="module")
 def swap(root, tmp_path_factory):
-    return in_guest(root, tmp_path_factory, "vcan-swap", "swap.sh", ["vcu", "hcu", "mcu", "plant", "runtime"], 900)
+    return in_guest(root, tmp_path_factory, "vcan-swap", "swap.sh", ["vcu", "hcu", "mcu", "rig", "runtime"], 900)
 
 
 def test_an_hcu_on_another_bus_bridged_with_cangw_takes_the_emulated_ones_place(root, swap):
@@ -571,7 +571,7 @@ def test_an_hcu_on_another_bus_bridged_with_cangw_takes_the_emulated_ones_place(
 
 @pytest.fixture(scope="module")
 def crash(root, tmp_path_factory):
-    return in_guest(root, tmp_path_factory, "vcan-crash", "crash.sh", ["vcu", "hcu", "mcu", "plant", "runtime"], 600)
+    return in_guest(root, tmp_path_factory, "vcan-crash", "crash.sh", ["vcu", "hcu", "mcu", "rig", "runtime"], 600)
 
 
 def test_a_node_killed_under_run_sh_ends_it_clearly_with_no_leftovers(crash):
@@ -585,7 +585,7 @@ def test_a_node_killed_under_run_sh_ends_it_clearly_with_no_leftovers(crash):
 
 @pytest.fixture(scope="module")
 def ifdown(root, tmp_path_factory):
-    return in_guest(root, tmp_path_factory, "vcan-ifdown", "ifdown.sh", ["vcu", "hcu", "mcu", "plant"], 600)
+    return in_guest(root, tmp_path_factory, "vcan-ifdown", "ifdown.sh", ["vcu", "hcu", "mcu", "rig"], 600)
 
 
 def test_a_node_survives_its_interface_going_down_and_coming_back(ifdown):
@@ -610,7 +610,7 @@ def test_a_node_survives_its_interface_going_down_and_coming_back(ifdown):
 
 @pytest.fixture(scope="module")
 def foreign_master(root, tmp_path_factory):
-    return in_guest(root, tmp_path_factory, "vcan-foreign", "lockstep-foreign.sh", ["vcu", "hcu", "mcu", "plant", "runtime"], 600)
+    return in_guest(root, tmp_path_factory, "vcan-foreign", "lockstep-foreign.sh", ["vcu", "hcu", "mcu", "rig", "runtime"], 600)
 
 
 def test_a_foreign_sim_sync_on_a_lockstep_run_fails_it_loudly(foreign_master):

@@ -70,8 +70,8 @@ impl Rng {
 }
 
 /// A scenario's car (with another initial SOC if given) and its longest run, ms.
-pub fn car(s: &plant::scenario::Scenario, soc: Option<f64>) -> (plant::world::World, u64) {
-    let plant::scenario::Kind::Vehicle {
+pub fn car(s: &rig::scenario::Scenario, soc: Option<f64>) -> (plant::world::World, u64) {
+    let rig::scenario::Kind::Vehicle {
         initial,
         road,
         driver,

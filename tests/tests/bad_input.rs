@@ -8,7 +8,7 @@
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use dbc::e2e::Checker;
-use plant::scenario::Scenario;
+use rig::scenario::Scenario;
 use system_tests::Rng;
 
 fn scenario_files() -> Vec<(String, String)> {
@@ -134,7 +134,7 @@ fn mutated_scenario_files_never_panic_and_errors_name_file_and_line() {
             if let Ok(s) = Scenario::parse(&m, &file) {
                 accepted += 1;
                 // What is accepted is sane: finite, in range.
-                if let plant::scenario::Kind::Vehicle {
+                if let rig::scenario::Kind::Vehicle {
                     initial,
                     max_time_s,
                     ..

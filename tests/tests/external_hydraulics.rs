@@ -4,7 +4,7 @@
 
 use dbc::vehicle::HcuWheelPressure;
 use dbc::{Frame, Network, NodeId};
-use plant::scenario::Scenario;
+use rig::scenario::Scenario;
 use runtime::membus::MemoryBus;
 use runtime::{Instant, Node, Outbox, Tx};
 

@@ -3,11 +3,11 @@
 //! include evidence on the bus that each fault acted as scripted, so a fault
 //! that silently does nothing fails its row.
 
-use plant::scenario::Scenario;
+use rig::scenario::Scenario;
 
 #[test]
 fn every_row_of_the_fault_table_passes() {
-    let scenarios: Vec<Scenario> = plant::scenario::PAPER_SCENARIOS
+    let scenarios: Vec<Scenario> = rig::scenario::PAPER_SCENARIOS
         .iter()
         .map(|n| {
             let path = format!("{}/../scenarios/{n}.toml", env!("CARGO_MANIFEST_DIR"));
@@ -15,9 +15,9 @@ fn every_row_of_the_fault_table_passes() {
             Scenario::parse(&text, &path).expect("parses")
         })
         .collect();
-    let rows = plant::faults::table(&scenarios).expect("every run finishes");
-    eprintln!("{}", plant::faults::render(&rows));
-    assert_eq!(rows.len(), scenarios.len() * plant::faults::cases().len());
+    let rows = rig::faults::table(&scenarios).expect("every run finishes");
+    eprintln!("{}", rig::faults::render(&rows));
+    assert_eq!(rows.len(), scenarios.len() * rig::faults::cases().len());
     assert!(rows.len() >= 50);
     let failed: Vec<_> = rows
         .iter()

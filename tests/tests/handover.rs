@@ -4,11 +4,11 @@
 //! Judged from first principles: on a road whose grip the demand does not reach, no
 //! wheel should need ABS, whichever actuator brakes it.
 
-use plant::scenario::{run_full, Scenario};
+use rig::scenario::{run_full, Scenario};
 
 /// A stop from `v0` km/h on μ `mu`, the demand rising to `z` over 0.5 s from 0.5 s, with
 /// `extra` appended to the scenario file.
-fn stop(v0: f64, mu: f64, z: f64, extra: &str) -> plant::scenario::Output {
+fn stop(v0: f64, mu: f64, z: f64, extra: &str) -> rig::scenario::Output {
     let text = format!(
         "name = \"handover\"\ndescription = \"ramp\"\n[initial]\nspeed_kmh = {v0}\nsoc = 0.7\ncvt_ratio = 1.55\n\
          [road]\nmu = {mu}\n[driver]\nstrength = [[0.0, 0.0], [0.5, 0.0], [1.0, {z}]]\n[run]\nmax_time_s = 60.0\n{extra}"
@@ -17,13 +17,13 @@ fn stop(v0: f64, mu: f64, z: f64, extra: &str) -> plant::scenario::Output {
     run_full(&s).expect("runs")
 }
 
-fn abs_seen(o: &plant::scenario::Output) -> bool {
+fn abs_seen(o: &rig::scenario::Output) -> bool {
     o.ecu.iter().any(|e| e.abs.iter().any(|&a| a))
 }
 
 /// The largest wheel deceleration (R dω/dt between 10 ms samples) from 50 ms before to
 /// 300 ms after the motors start handing over, m/s².
-fn wheel_decel_at_the_change(o: &plant::scenario::Output) -> f64 {
+fn wheel_decel_at_the_change(o: &rig::scenario::Output) -> f64 {
     let motors = |x: &plant::world::WorldSample| x.motor_nm[0].abs() + x.motor_nm[1].abs();
     let most = o
         .trace

@@ -14,12 +14,12 @@
 use dbc::vehicle::{hcu_status, mcu_status, vcu_brake_cmd, vcu_motor_cmd};
 use dbc::vehicle::{HcuStatus, McuStatus, VcuBrakeCmd, VcuMotorCmd};
 use dbc::{CanMessage, NodeId};
-use plant::scenario::Scenario;
+use rig::scenario::Scenario;
 use runtime::membus::MemoryBus;
 use runtime::{Instant, Node};
 use system_tests::{car, Probe};
 
-const SCENARIOS: [&str; 5] = plant::scenario::PAPER_SCENARIOS;
+const SCENARIOS: [&str; 5] = rig::scenario::PAPER_SCENARIOS;
 
 fn scenario(name: &str) -> Scenario {
     let path = format!("{}/../scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"));

@@ -7,8 +7,8 @@
 use std::collections::{BTreeMap, VecDeque};
 
 use dbc::{Frame, Network};
-use plant::conductor::Conductor;
-use plant::scenario::{Scenario, Summary};
+use rig::conductor::Conductor;
+use rig::scenario::{Scenario, Summary};
 use runtime::lockstep::{Drive, Follower, Lockstep, Master};
 use runtime::{Duration, Instant, Outbox};
 use system_tests::{Rng, Shared};
@@ -30,7 +30,7 @@ fn add(seq: &mut Sequences, net: Network, f: &Frame) {
 
 fn in_process(s: &Scenario) -> (Summary, Sequences) {
     let log = Shared::default();
-    let out = plant::scenario::run_logged(s, Box::new(log.clone())).expect("runs");
+    let out = rig::scenario::run_logged(s, Box::new(log.clone())).expect("runs");
     let mut seq = Sequences::new();
     for l in runtime::candump::parse(&log.text()).expect("log parses") {
         let net = *Network::ALL
@@ -93,7 +93,7 @@ fn lockstep(s: &Scenario, seed: u64) -> (Summary, Sequences, u64) {
     );
     // The ECUs as their binaries build them: with the scenario's scripted faults.
     let followers: Vec<Box<dyn Lockstep>> =
-        plant::scenario::ecus_with_faults(&s.faults, s.seed, &s.ecu_params().expect("a car"))
+        rig::scenario::ecus_with_faults(&s.faults, s.seed, &s.ecu_params().expect("a car"))
             .into_iter()
             .map(|n| Box::new(Follower::new(n).expect("an ECU follows")) as Box<dyn Lockstep>)
             .collect();
@@ -153,7 +153,7 @@ fn lockstep(s: &Scenario, seed: u64) -> (Summary, Sequences, u64) {
     );
     let cond = run.master.node_mut();
     let ecu = cond.take_ecu();
-    let out = plant::scenario::summarize(s, cond.world_mut(), ecu);
+    let out = rig::scenario::summarize(s, cond.world_mut(), ecu);
     (out.summary, run.sent, ticks)
 }
 

@@ -4,7 +4,7 @@
 
 use dbc::vehicle::SnsSpeed;
 use dbc::{CanMessage, Frame, MessageInfo, Network, NodeId};
-use plant::scenario::Scenario;
+use rig::scenario::Scenario;
 use runtime::membus::MemoryBus;
 use runtime::{Instant, Node, Outbox};
 use system_tests::car;

@@ -4,7 +4,7 @@
 
 use dbc::io::{hcu_valve_drive_rear, HcuValveDriveRear};
 use dbc::vehicle::{hcu_status, HcuStatus};
-use plant::scenario::Scenario;
+use rig::scenario::Scenario;
 use runtime::membus::MemoryBus;
 use runtime::{Instant, Node};
 use system_tests::{car, Probe};

@@ -1,6 +1,6 @@
 //! Sweeps: parsing, the grid, the table, the heatmaps.
 
-use plant::sweep::{csv, heatmaps, run_point, Sweep};
+use rig::sweep::{csv, heatmaps, run_point, Sweep};
 
 fn base(name: &str) -> Result<(String, String), String> {
     let p = format!("{}/../scenarios/{name}", env!("CARGO_MANIFEST_DIR"));
@@ -19,7 +19,7 @@ fn a_small_grid_runs_every_point_and_writes_its_table() {
     assert_eq!(rows.len(), 4);
     assert!(rows.iter().all(|r| r.result.is_ok()));
     // The same point run alone gives the same result (runs are independent and deterministic).
-    let alone = plant::scenario::run(&s.scenario(3).expect("point"))
+    let alone = rig::scenario::run(&s.scenario(3).expect("point"))
         .expect("runs")
         .0;
     assert_eq!(rows[3].result.as_ref().expect("ok"), &alone);
@@ -42,9 +42,9 @@ fn a_small_grid_runs_every_point_and_writes_its_table() {
     assert_eq!(maps.len(), 3);
     for (_, m) in &maps {
         assert_eq!((m.z.len(), m.z[0].len()), (2, 2));
-        let png = plant::plot::render_heatmap_png(m).expect("png");
+        let png = rig::plot::render_heatmap_png(m).expect("png");
         assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
-        assert!(plant::plot::render_heatmap_svg(m).contains("<svg"));
+        assert!(rig::plot::render_heatmap_svg(m).contains("<svg"));
     }
 }
 

@@ -1,6 +1,6 @@
 //! Print the sine bench's target and wheel pressures every 10 ms (development aid):
-//! `HZ=150 FROM=2.1 cargo run --release -p plant --example bench_trace` (PWM frequency, first time).
-use plant::bench::{run_traced, BenchConfig, Signal};
+//! `HZ=150 FROM=2.1 cargo run --release -p rig --example bench_trace` (PWM frequency, first time).
+use rig::bench::{run_traced, BenchConfig, Signal};
 
 fn main() {
     let mut cfg = BenchConfig::new(

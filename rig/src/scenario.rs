@@ -16,10 +16,10 @@ use serde::Serialize;
 use toml::de::{DeTable, DeValue};
 
 use crate::bench::{BenchConfig, Signal};
-use crate::params::ParamError;
-use crate::vehicle::{Initial, Road};
-use crate::world::{Driver, PlantParams, World};
 use dbc::NodeId;
+use plant::params::ParamError;
+use plant::vehicle::{Initial, Road};
+use plant::world::{Driver, PlantParams, World};
 use runtime::fault::Fault;
 use runtime::membus::MemoryBus;
 use runtime::toml_read::{as_number, Reader};
@@ -134,7 +134,7 @@ pub struct Scenario {
 impl Scenario {
     /// Parse a scenario from its TOML text; `file` names it in errors.
     pub fn parse(text: &str, file: &str) -> Result<Scenario, ParamError> {
-        let doc = crate::params::parse(text, file)?;
+        let doc = plant::params::parse(text, file)?;
         let r = Reader { text, file };
         let d = doc.get_ref();
         r.check_keys(
@@ -393,8 +393,8 @@ const STEER_RATE_DEGPS: f64 = 30.0;
 fn parse_steering(
     r: &Reader<'_>,
     drv: &DeTable<'_>,
-) -> Result<(crate::world::Steering, Vec<(usize, f64)>), ParamError> {
-    use crate::world::Steering;
+) -> Result<(plant::world::Steering, Vec<(usize, f64)>), ParamError> {
+    use plant::world::Steering;
     let hold = match drv.get("hold_lane") {
         None => false,
         Some(v) => v
@@ -666,7 +666,7 @@ pub enum RunError {
     /// The memory bus stopped.
     Bus(runtime::membus::BusError),
     /// The model went non-finite.
-    Model(crate::hydraulics::NonFinite),
+    Model(plant::hydraulics::NonFinite),
     /// The bench failed.
     Bench(crate::bench::BenchError),
 }
@@ -696,22 +696,7 @@ const FILL_PLATEAU_S: f64 = 0.3;
 /// Speed below which the regenerative torque fades, km/h (the MCU's default; model-notes.md).
 const FADE_START_KMH: f64 = 20.0;
 
-/// What the ECUs were doing, sampled every 10 ms of a run.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct EcuSample {
-    /// Time, s.
-    pub t_s: f64,
-    /// The HCU's wheel-pressure targets from the driver (FL, FR, RL, RR), MPa (NaN when
-    /// the HCU is not in this process).
-    pub target_mpa: [f64; 4],
-    /// The pressures the HCU drove the wheels towards, ABS included
-    /// ([`hcu::Hcu::setpoints_mpa`]), MPa (NaN when the HCU is not in this process).
-    pub setpoint_mpa: [f64; 4],
-    /// ABS acting per wheel.
-    pub abs: [bool; 4],
-    /// The HCU's mode (`HCU_Status.HcuMode`): who brakes.
-    pub hcu_mode: dbc::vehicle::hcu_status::HcuMode,
-}
+pub use crate::conductor::EcuSample;
 
 /// Everything a run produced.
 #[derive(Clone, Debug, PartialEq)]
@@ -719,15 +704,15 @@ pub struct Output {
     /// The summary.
     pub summary: Summary,
     /// The plant's samples (10 ms, and once at the end).
-    pub trace: Vec<crate::world::WorldSample>,
+    pub trace: Vec<plant::world::WorldSample>,
     /// The ECUs' samples (10 ms).
     pub ecu: Vec<EcuSample>,
     /// A bench run's hydraulic samples (0.5 ms); empty for a car.
-    pub bench: Vec<crate::hydraulic_node::Sample>,
+    pub bench: Vec<plant::hydraulic_node::Sample>,
 }
 
 /// Run a scenario in one process.
-pub fn run(s: &Scenario) -> Result<(Summary, Vec<crate::world::WorldSample>), RunError> {
+pub fn run(s: &Scenario) -> Result<(Summary, Vec<plant::world::WorldSample>), RunError> {
     run_with(s, |_| {})
 }
 
@@ -735,7 +720,7 @@ pub fn run(s: &Scenario) -> Result<(Summary, Vec<crate::world::WorldSample>), Ru
 pub fn run_with(
     s: &Scenario,
     tune: impl FnOnce(&mut hcu::HcuParams),
-) -> Result<(Summary, Vec<crate::world::WorldSample>), RunError> {
+) -> Result<(Summary, Vec<plant::world::WorldSample>), RunError> {
     run_full_with(s, tune, None, None).map(|o| (o.summary, o.trace))
 }
 
@@ -1012,7 +997,7 @@ pub fn summarize(s: &Scenario, world: &mut World, ecu: Vec<EcuSample>) -> Output
         slip_n += 1;
     }
     let first =
-        |f: &dyn Fn(&crate::world::WorldSample) -> bool| trace.iter().find(|x| f(x)).map(|x| x.t_s);
+        |f: &dyn Fn(&plant::world::WorldSample) -> bool| trace.iter().find(|x| f(x)).map(|x| x.t_s);
     let events = Events {
         front_motor_on: first(&|x| x.motor_nm[0] < -REGEN_ON_NM),
         front_hydraulic_on: first(&|x| x.wheel_pa[0].max(x.wheel_pa[1]) * 1e-6 > HYDRAULIC_ON_MPA),
@@ -1258,7 +1243,7 @@ pub const TIMESERIES_COLUMNS: &[&str] = &[
 
 /// A bench run's samples as CSV: time, the target and each wheel's pressure, and the
 /// master cylinder's, SI units in the header.
-pub fn bench_csv(cfg: &BenchConfig, trace: &[crate::hydraulic_node::Sample]) -> String {
+pub fn bench_csv(cfg: &BenchConfig, trace: &[plant::hydraulic_node::Sample]) -> String {
     use std::fmt::Write as _;
     let mut out = String::from("time_s,p_target_pa,p_fl_pa,p_fr_pa,p_rl_pa,p_rr_pa,p_master_pa\n");
     for s in trace {
@@ -1285,7 +1270,7 @@ pub fn bench_csv(cfg: &BenchConfig, trace: &[crate::hydraulic_node::Sample]) -> 
 /// row's time; the HCU's pressure targets (the driver's) and set-points (ABS included)
 /// are its last control step's, empty when the HCU ran in another process.
 pub fn timeseries_csv(
-    trace: &[crate::world::WorldSample],
+    trace: &[plant::world::WorldSample],
     ecu: &[EcuSample],
     params: &PlantParams,
 ) -> String {
@@ -1298,7 +1283,7 @@ pub fn timeseries_csv(
 /// [`timeseries_csv`], written to `out` row by row.
 pub fn write_timeseries(
     out: &mut dyn std::io::Write,
-    trace: &[crate::world::WorldSample],
+    trace: &[plant::world::WorldSample],
     ecu: &[EcuSample],
     params: &PlantParams,
 ) -> std::io::Result<()> {

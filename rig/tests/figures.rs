@@ -1,8 +1,8 @@
 //! The figures of a run: what each shows, read from the figure descriptions (the pixels
 //! are the plotter's business, tested in `plot`).
 
-use plant::plot::{Figure, Series};
-use plant::scenario::{run_full, Kind, Scenario};
+use rig::plot::{Figure, Series};
+use rig::scenario::{run_full, Kind, Scenario};
 
 fn load(name: &str) -> Scenario {
     let path = format!("{}/../scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"));
@@ -10,12 +10,12 @@ fn load(name: &str) -> Scenario {
     Scenario::parse(&text, &path).expect("parses")
 }
 
-fn figures(name: &str) -> (plant::scenario::Output, Vec<(&'static str, Figure)>) {
+fn figures(name: &str) -> (rig::scenario::Output, Vec<(&'static str, Figure)>) {
     let s = load(name);
     let out = run_full(&s).expect("runs");
     let figs = match &s.kind {
-        Kind::Vehicle { params, .. } => plant::report::figures(&out, params),
-        Kind::Bench(cfg) => plant::report::bench_figures(cfg, &out.bench),
+        Kind::Vehicle { params, .. } => rig::report::figures(&out, params),
+        Kind::Bench(cfg) => rig::report::bench_figures(cfg, &out.bench),
     };
     (out, figs)
 }
@@ -203,13 +203,13 @@ fn the_bench_has_its_figure() {
 
 #[test]
 fn sweep_heatmaps_name_their_axes_and_scale() {
-    assert_eq!(plant::sweep::axis_label("road.mu"), "road adhesion μ");
+    assert_eq!(rig::sweep::axis_label("road.mu"), "road adhesion μ");
     assert_eq!(
-        plant::sweep::axis_label("initial.speed_kmh"),
+        rig::sweep::axis_label("initial.speed_kmh"),
         "initial speed (km/h)"
     );
     assert_eq!(
-        plant::sweep::axis_label("params.pump.speed_rpm"),
+        rig::sweep::axis_label("params.pump.speed_rpm"),
         "speed (r/min)"
     );
     let path = format!("{}/../sweeps/speed-mu.toml", env!("CARGO_MANIFEST_DIR"));
@@ -218,14 +218,14 @@ fn sweep_heatmaps_name_their_axes_and_scale() {
         .parent()
         .expect("dir")
         .to_path_buf();
-    let sweep = plant::sweep::Sweep::parse(&text, &path, |name| {
+    let sweep = rig::sweep::Sweep::parse(&text, &path, |name| {
         let p = dir.join(name);
         std::fs::read_to_string(&p)
             .map(|t| (p.display().to_string(), t))
             .map_err(|e| e.to_string())
     })
     .expect("parses");
-    for (_, hm) in plant::sweep::heatmaps(&sweep, &[]) {
+    for (_, hm) in rig::sweep::heatmaps(&sweep, &[]) {
         assert!(!hm.title.contains('_'), "{}", hm.title);
         assert!(!hm.x_label.contains('_') && !hm.y_label.contains('_'));
         assert!(hm.z_label.contains('('), "{}: unit or kind", hm.z_label);

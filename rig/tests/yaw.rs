@@ -2,9 +2,9 @@
 //! build-up delay, the steady-state circle against the linear single-track model,
 //! braking in a turn within the friction circle, and straight runs that stay straight.
 
-use plant::scenario::{run_full, Kind, Scenario};
 use plant::vehicle::{Initial, Road};
 use plant::world::{Driver, PlantParams, Steering, World};
+use rig::scenario::{run_full, Kind, Scenario};
 use runtime::Instant;
 
 fn scenario(text: &str) -> Scenario {

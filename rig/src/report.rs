@@ -4,10 +4,10 @@
 //! quantities say what they are a fraction of, forces say where they act.
 
 use crate::bench::BenchConfig;
-use crate::hydraulic_node::Sample as BenchSample;
 use crate::plot::{Figure, Panel, Series};
 use crate::scenario::{EcuSample, Output, HYDRAULIC_ON_MPA, REGEN_ON_NM};
-use crate::world::{PlantParams, WorldSample};
+use plant::hydraulic_node::Sample as BenchSample;
+use plant::world::{PlantParams, WorldSample};
 
 /// Width and height of a figure, px.
 pub const SIZE: (u32, u32) = (960, 640);

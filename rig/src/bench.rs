@@ -20,8 +20,8 @@ use hcu::{Hcu, HcuParams};
 use runtime::membus::MemoryBus;
 use runtime::{Instant, Node, Outbox, Tx};
 
-use crate::hydraulic_node::HydraulicNode;
-use crate::hydraulics::HydraulicParams;
+use plant::hydraulic_node::HydraulicNode;
+use plant::hydraulics::HydraulicParams;
 
 /// Pressure above which a wheel counts as filled, MPa (the bench's definition).
 pub const FILL_THRESHOLD_MPA: f64 = 0.25;
@@ -187,7 +187,7 @@ pub enum BenchError {
     /// The memory bus stopped.
     Bus(runtime::membus::BusError),
     /// The model produced a non-finite state.
-    Model(crate::hydraulics::NonFinite),
+    Model(plant::hydraulics::NonFinite),
 }
 
 impl core::fmt::Display for BenchError {
@@ -331,7 +331,7 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport, BenchError> {
 /// Run the bench and return the recorded samples (every 0.5 ms) too.
 pub fn run_traced(
     cfg: &BenchConfig,
-) -> Result<(BenchReport, Vec<crate::hydraulic_node::Sample>), BenchError> {
+) -> Result<(BenchReport, Vec<plant::hydraulic_node::Sample>), BenchError> {
     let g = cfg.hcu.geometry;
     let mut vcu = BenchVcu {
         front_gain_n_per_mpa: 2.0 * g.wheel_gain_n_per_pa(true) * 1e6,

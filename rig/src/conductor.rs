@@ -13,8 +13,7 @@ use dbc::vehicle::HcuStatus;
 use dbc::{CanMessage, Frame, MessageInfo, Network, NodeId};
 use runtime::{Duration, Instant, Node, Outbox};
 
-use crate::scenario::EcuSample;
-use crate::world::World;
+use plant::world::World;
 
 /// How long the car stands before a real-time run is over, so that the last frames are logged.
 pub const LINGER: Duration = Duration::from_millis(200);
@@ -50,6 +49,24 @@ impl RunEnd {
             .find(|(n, _)| *n == name)
             .map(|(_, e)| *e)
     }
+}
+
+/// What the ECUs were doing, sampled every 10 ms of a run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EcuSample {
+    /// Time, s.
+    pub t_s: f64,
+    /// The HCU's wheel-pressure targets from the driver (FL, FR, RL, RR), MPa (not on
+    /// the bus: filled in by the in-process run; NaN when the HCU runs in another process
+    /// or under scripted faults).
+    pub target_mpa: [f64; 4],
+    /// The pressures the HCU drove the wheels towards, ABS included
+    /// ([`hcu::Hcu::setpoints_mpa`]), MPa (as the targets).
+    pub setpoint_mpa: [f64; 4],
+    /// ABS acting per wheel.
+    pub abs: [bool; 4],
+    /// The HCU's mode (`HCU_Status.HcuMode`): who brakes.
+    pub hcu_mode: dbc::vehicle::hcu_status::HcuMode,
 }
 
 /// The conductor.

@@ -1,6 +1,6 @@
-//! Print the pressure-bench figures: `cargo run --release -p plant --example bench`.
+//! Print the pressure-bench figures: `cargo run --release -p rig --example bench`.
 
-use plant::bench::{run, BenchConfig, Signal};
+use rig::bench::{run, BenchConfig, Signal};
 
 fn main() {
     let cases = [

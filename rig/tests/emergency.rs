@@ -5,7 +5,7 @@
 //! (rolling resistance, drag) helping; a good ABS comes close to it, holds the car's
 //! deceleration near μ g while it acts, and no wheel stays locked.
 
-use plant::scenario::{run_full, Scenario};
+use rig::scenario::{run_full, Scenario};
 use std::sync::Mutex;
 
 /// What one stop measured.
@@ -293,7 +293,7 @@ fn the_motors_do_not_lock_the_wheels_on_ice() {
 }
 
 #[test]
-#[ignore = "a study: prints the grid (cargo test -p plant --test emergency -- --ignored --nocapture); EHB_STUDY_PARAMS appends TOML to every scenario"]
+#[ignore = "a study: prints the grid (cargo test -p rig --test emergency -- --ignored --nocapture); EHB_STUDY_PARAMS appends TOML to every scenario"]
 fn emergency_stops_over_roads_and_speeds() {
     let stops = run_grid();
     let worst = stops.iter().map(|s| s.ratio_after_fill).fold(0.0, f64::max);

@@ -1,12 +1,12 @@
 //! How the hydraulic step and the valve sub-step change the results, and what they cost.
 //!
-//!     cargo run --release -p plant --example step_study
+//!     cargo run --release -p rig --example step_study
 //!
 //! For each (hydraulic_step_s, valve_substep_s): the bench figures (mean tracking error of
 //! the 1 Hz sine, fill delay, ripple) and the §5 scenarios' distance, recovery and ABS slip,
 //! with the wall time of all of it. The defaults (`hydraulic_numerics` in
 //! plant/src/hydraulics/params.rs) cite this study.
-use plant::scenario::{Kind, Scenario, PAPER_SCENARIOS};
+use rig::scenario::{Kind, Scenario, PAPER_SCENARIOS};
 
 fn load(name: &str) -> Scenario {
     let path = format!("{}/../scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"));
@@ -38,7 +38,7 @@ fn main() {
         let t0 = std::time::Instant::now();
         let mut line = format!("step {:.2} ms, sub-step {:>3.0} µs:", step * 1e3, sub * 1e6);
         for b in ["pressure-sine", "pressure-sawtooth"] {
-            let (r, _) = plant::scenario::run(&with_steps(load(b), step, sub)).expect("bench runs");
+            let (r, _) = rig::scenario::run(&with_steps(load(b), step, sub)).expect("bench runs");
             let w = r.bench.expect("bench summary");
             line += &format!(
                 " {b}: error FL {:.3} RL {:.3} MPa, fill FL {:.3} s;",
@@ -48,7 +48,7 @@ fn main() {
             );
         }
         for name in PAPER_SCENARIOS {
-            let (r, _) = plant::scenario::run(&with_steps(load(name), step, sub)).expect("runs");
+            let (r, _) = rig::scenario::run(&with_steps(load(name), step, sub)).expect("runs");
             line += &format!(
                 " {name}: {:.2} m, {:.3}, slip {:.3}/{:.3};",
                 r.braking_distance_m,

@@ -83,13 +83,13 @@ fn every_field_documents_unit_source_and_range() {
     }
 }
 
-fn integrated_with(extra: &str) -> Result<plant::scenario::Scenario, String> {
+fn integrated_with(extra: &str) -> Result<rig::scenario::Scenario, String> {
     let path = format!(
         "{}/../scenarios/integrated.toml",
         env!("CARGO_MANIFEST_DIR")
     );
     let text = std::fs::read_to_string(&path).expect("scenario file") + extra;
-    plant::scenario::Scenario::parse(&text, "car.toml").map_err(|e| e.to_string())
+    rig::scenario::Scenario::parse(&text, "car.toml").map_err(|e| e.to_string())
 }
 
 #[test]

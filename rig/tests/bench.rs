@@ -1,7 +1,7 @@
 //! The pressure-tracking bench of paper §3.6: HCU pressure control of the
 //! hydraulic unit over the DBC's messages on the memory bus.
 
-use plant::bench::{run, BenchConfig, Signal};
+use rig::bench::{run, BenchConfig, Signal};
 
 fn sine() -> BenchConfig {
     BenchConfig::new(
@@ -79,7 +79,7 @@ fn tracking_improves_as_the_pwm_frequency_rises_to_90_hz_and_holds_beyond() {
 fn the_tracking_target_holds_over_amplitudes_and_phases() {
     // `sine_variants`: three amplitudes, five PWM phases; all within the required 0.2 MPa (measured: mean 0.123 front / 0.156 rear, largest 0.158 / 0.174;
     // plant/examples/gain_study.rs).
-    for cfg in plant::bench::sine_variants() {
+    for cfg in rig::bench::sine_variants() {
         let r = run(&cfg).expect("runs");
         for (k, w) in r.wheels.iter().enumerate() {
             assert!(

@@ -1,11 +1,11 @@
 //! ABS slip thresholds and the stepped-build rule against the §5.4 and §5.5 scenarios: a study.
 //!
-//!     cargo run --release -p plant --example abs_tune
+//!     cargo run --release -p rig --example abs_tune
 //!
 //! For λ1/λmax and for both readings of "−a during the stepped build" (dump at once, as
 //! model-notes.md has it, or hold until the slip passes λ1): braking distance, mean slip
 //! in ABS per axle, ABS interval, recovery. The README's results section quotes it.
-use plant::scenario::Scenario;
+use rig::scenario::Scenario;
 
 fn main() {
     for decel_dumps in [true, false] {
@@ -14,7 +14,7 @@ fn main() {
                 let path = format!("{}/../scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"));
                 let text = std::fs::read_to_string(&path).expect("read");
                 let s = Scenario::parse(&text, &path).expect("parse");
-                let (r, _) = plant::scenario::run_with(&s, |h| {
+                let (r, _) = rig::scenario::run_with(&s, |h| {
                     h.abs.slip_dump = l1;
                     h.abs.slip_max = lmax;
                     h.abs.step_build_decel_dumps = decel_dumps;

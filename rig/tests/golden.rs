@@ -4,10 +4,10 @@
 //! log and the time series byte for byte (FNV-1a digests). A model change re-records
 //! them, and the diff of plant/tests/golden/*.json shows what moved:
 //!
-//!     EHB_GOLDEN_EXACT=1 cargo test --release -p plant --test golden   # a refactor
-//!     EHB_BLESS=1 cargo test --release -p plant --test golden          # re-record
+//!     EHB_GOLDEN_EXACT=1 cargo test --release -p rig --test golden   # a refactor
+//!     EHB_BLESS=1 cargo test --release -p rig --test golden          # re-record
 
-use plant::scenario::{Kind, Scenario};
+use rig::scenario::{Kind, Scenario};
 
 /// FNV-1a, 64 bits: enough to tell two logs apart, and dependency-free.
 fn fnv(bytes: &[u8]) -> String {
@@ -23,15 +23,13 @@ fn record(path: &std::path::Path) -> String {
     let text = std::fs::read_to_string(path).expect("scenario");
     let s = Scenario::parse(&text, &path.display().to_string()).expect("parses");
     let log = runtime::candump::MemoryLog::new();
-    let out = plant::scenario::run_logged(&s, Box::new(log.clone())).expect("runs");
+    let out = rig::scenario::run_logged(&s, Box::new(log.clone())).expect("runs");
     let series = match &s.kind {
-        Kind::Vehicle { params, .. } => {
-            plant::scenario::timeseries_csv(&out.trace, &out.ecu, params)
-        }
-        Kind::Bench(cfg) => plant::scenario::bench_csv(cfg, &out.bench),
+        Kind::Vehicle { params, .. } => rig::scenario::timeseries_csv(&out.trace, &out.ecu, params),
+        Kind::Bench(cfg) => rig::scenario::bench_csv(cfg, &out.bench),
     };
     let summary: serde_json::Value =
-        serde_json::from_str(&plant::scenario::summary_json(&out.summary).expect("json"))
+        serde_json::from_str(&rig::scenario::summary_json(&out.summary).expect("json"))
             .expect("json");
     let v = serde_json::json!({
         "summary": summary,
@@ -111,6 +109,6 @@ fn every_scenario_gives_its_recorded_result() {
     }
     assert!(
         moved.is_empty(),
-        "{moved:#?}\nif the change is meant, re-record: EHB_BLESS=1 cargo test --release -p plant --test golden"
+        "{moved:#?}\nif the change is meant, re-record: EHB_BLESS=1 cargo test --release -p rig --test golden"
     );
 }

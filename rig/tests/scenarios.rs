@@ -1,7 +1,7 @@
 //! The paper's scenarios (scenarios/*.toml), run in one process, against the
 //! targets derived from paper §5 (consistency-checked in model-notes.md).
 
-use plant::scenario::{run, Kind, Scenario, Summary};
+use rig::scenario::{run, Kind, Scenario, Summary};
 
 fn load(name: &str) -> Scenario {
     let path = format!("{}/../scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"));
@@ -347,15 +347,15 @@ fn gallery_is_this_run(r: &Summary) {
 #[test]
 fn timeseries_matches_the_summary() {
     let s = load("constant-strength");
-    let out = plant::scenario::run_full(&s).expect("runs");
+    let out = rig::scenario::run_full(&s).expect("runs");
     let (r, trace) = (&out.summary, &out.trace);
     let Kind::Vehicle { params, .. } = &s.kind else {
         panic!("vehicle scenario")
     };
-    let csv = plant::scenario::timeseries_csv(trace, &out.ecu, params);
+    let csv = rig::scenario::timeseries_csv(trace, &out.ecu, params);
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().expect("header").split(',').collect();
-    assert_eq!(header, plant::scenario::TIMESERIES_COLUMNS);
+    assert_eq!(header, rig::scenario::TIMESERIES_COLUMNS);
     let cells: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert!(cells.iter().all(|r| r.len() == header.len()));
     let col = |name: &str| header.iter().position(|h| *h == name).expect("column");
@@ -378,7 +378,7 @@ fn timeseries_matches_the_summary() {
     assert!((last[col("time_s")] - r.stop_time_s).abs() < 1e-6);
     // 10 ms between samples.
     let dt = rows[1][col("time_s")] - rows[0][col("time_s")];
-    assert!((dt - plant::scenario::TIMESERIES_PERIOD_S).abs() < 1e-9);
+    assert!((dt - rig::scenario::TIMESERIES_PERIOD_S).abs() < 1e-9);
     // Who brakes: the HCU coordinates once the VCU decouples the pedal (regeneration), no ABS.
     assert!(cells.iter().any(|r| r[mode] == "Coordinated"));
     assert!(cells
@@ -402,11 +402,11 @@ fn timeseries_matches_the_summary() {
 #[test]
 fn timeseries_shows_each_wheels_abs() {
     let s = load("abs");
-    let out = plant::scenario::run_full(&s).expect("runs");
+    let out = rig::scenario::run_full(&s).expect("runs");
     let Kind::Vehicle { params, .. } = &s.kind else {
         panic!("vehicle scenario")
     };
-    let csv = plant::scenario::timeseries_csv(&out.trace, &out.ecu, params);
+    let csv = rig::scenario::timeseries_csv(&out.trace, &out.ecu, params);
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().expect("header").split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name).expect("column");
@@ -460,7 +460,7 @@ fn abs_slip_near_the_papers_means_a_shorter_stop_than_the_papers() {
     }
     // The variant that holds at −a and dumps at λ1 = 0.2, the paper's slip
     // (plant/examples/abs_tune.rs).
-    let (r, _) = plant::scenario::run_with(&load("abs"), |h| {
+    let (r, _) = rig::scenario::run_with(&load("abs"), |h| {
         h.abs.slip_dump = 0.2;
         h.abs.slip_max = 0.3;
         h.abs.step_build_decel_dumps = false;

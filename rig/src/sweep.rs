@@ -18,8 +18,8 @@
 //! This module runs one point at a time ([`run_point`]); spreading points
 //! over threads is the binary's business (the library starts no thread).
 
-use crate::params::{line_at, ParamError, Section};
 use crate::scenario::{Kind, Scenario, Summary};
+use plant::params::{line_at, ParamError, Section};
 
 /// One axis of the grid.
 #[derive(Clone, Debug, PartialEq)]
@@ -63,7 +63,7 @@ impl Sweep {
             field: field.into(),
             reason,
         };
-        let doc = crate::params::parse(text, file)?;
+        let doc = plant::params::parse(text, file)?;
         let d = doc.get_ref();
         for (k, _) in d {
             let name = k.get_ref().as_ref();

@@ -69,9 +69,9 @@ fn run_writes_every_file() {
             u32::from_be_bytes([png[20], png[21], png[22], png[23]]),
         );
         // Four-panel figures are taller.
-        assert_eq!(w, plant::report::SIZE.0, "{stem}");
+        assert_eq!(w, rig::report::SIZE.0, "{stem}");
         assert!(
-            [plant::report::SIZE.1, plant::report::TALL].contains(&h),
+            [rig::report::SIZE.1, rig::report::TALL].contains(&h),
             "{stem}: {h}"
         );
         let svg = std::fs::read_to_string(out.join(format!("{stem}.svg"))).expect("svg");
@@ -299,9 +299,9 @@ fn batch_runs_are_quiet_unless_asked() {
 fn the_bus_log_streams_whole_and_splits_per_network() {
     let path = scenario("integrated");
     let text = std::fs::read_to_string(&path).expect("scenario");
-    let s = plant::scenario::Scenario::parse(&text, &path).expect("parses");
+    let s = rig::scenario::Scenario::parse(&text, &path).expect("parses");
     let mem = runtime::candump::MemoryLog::new();
-    plant::scenario::run_logged(&s, Box::new(mem.clone())).expect("runs");
+    rig::scenario::run_logged(&s, Box::new(mem.clone())).expect("runs");
     let want = mem.text();
     assert!(want.lines().count() > 10_000);
 

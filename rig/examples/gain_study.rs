@@ -1,22 +1,22 @@
 //! The pressure controller's tuning against the §3.6 bench: a study.
 //!
-//!     cargo run --release -p plant --example gain_study
+//!     cargo run --release -p rig --example gain_study
 //!
 //! Each row changes one of the controller's proposed values (hcu::pressure) from its
 //! default and runs the bench's sine at 0–4, 0–5 and 0–6 MPa, each started at five phases
-//! of the PWM against the 5 ms control step (`plant::bench::sine_variants`), at 60, 90 and
+//! of the PWM against the 5 ms control step (`rig::bench::sine_variants`), at 60, 90 and
 //! 150 Hz. Printed per
 //! frequency: mean and largest tracking error over the fifteen runs, front (FL) and rear
 //! (RL), and the largest |hold − 3 MPa| or hold ripple. The parameters' docs quote it.
 use hcu::pressure::PressureControlParams;
-use plant::bench::run;
+use rig::bench::run;
 
 fn row(name: &str, q: PressureControlParams) {
     let mut line = format!("{name:<28}");
     for hz in [60.0, 90.0, 150.0] {
         let (mut sf, mut sr, mut mf, mut mr, mut hold, mut n) =
             (0.0, 0.0, 0.0f64, 0.0f64, 0.0f64, 0.0);
-        for mut cfg in plant::bench::sine_variants() {
+        for mut cfg in rig::bench::sine_variants() {
             cfg.hcu.pressure = PressureControlParams { pwm_hz: hz, ..q };
             let r = run(&cfg).expect("bench runs");
             let (f, b) = (&r.wheels[0], &r.wheels[2]);

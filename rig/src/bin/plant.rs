@@ -11,9 +11,9 @@ use runtime::Instant;
 
 const EXAMPLES: &str = "\
 Examples:
-  cargo run --release -p plant -- run scenarios/variable-strength.toml --out runs/vs
+  cargo run --release --bin plant -- run scenarios/variable-strength.toml --out runs/vs
                                                       a scenario in one process, no vcan needed
-  scripts/vcan-up.sh && cargo run -p plant            the car of paper §5.1 on vcan0 and vcan1
+  scripts/vcan-up.sh && cargo run --bin plant           the car of paper §5.1 on vcan0 and vcan1
   plant --speed-kmh 40 --brake 0.5:0,4.8:1            paper §5.3's driver: z rises 0.23/s from 0.5 s
   plant --mu 0.15 --speed-kmh 70                      on a slippery road
   plant --params my-car.toml                          override any parameter (see plant/src/*/params.rs)
@@ -31,7 +31,13 @@ Exit codes: 0 stopped by a signal, 1 a CAN interface failed, 2 bad usage or a ba
 /// The plant (hydraulics, car, battery, driver) of the ehb-emu brake emulator.
 #[derive(Debug, Parser)]
 // Negative numbers reach the range checks ("-50 km/h is not a speed"), not the option parser.
-#[command(version, about, after_help = EXAMPLES, allow_negative_numbers = true)]
+#[command(
+    name = "plant",
+    version,
+    about = "The plant of ehb-emu: the hydraulic unit, the car, its battery, transmission and sensors as CAN nodes (real time or lockstep), and the whole car in one process (run, faults, sweep)",
+    after_help = EXAMPLES,
+    allow_negative_numbers = true
+)]
 struct Args {
     #[command(subcommand)]
     command: Option<Command>,
@@ -177,16 +183,16 @@ fn say_raw(s: &str) {
 
 /// Run every point of a sweep on `jobs` threads; `progress(done, total)` after each run.
 fn run_parallel(
-    sweep: &plant::sweep::Sweep,
+    sweep: &rig::sweep::Sweep,
     jobs: usize,
     progress: &(dyn Fn(usize, usize) + Sync),
-) -> Vec<plant::sweep::Row> {
+) -> Vec<rig::sweep::Row> {
     use std::sync::atomic::{AtomicUsize, Ordering};
     use std::sync::Mutex;
     let n = sweep.len();
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
-    let rows: Mutex<Vec<Option<plant::sweep::Row>>> = Mutex::new(vec![None; n]);
+    let rows: Mutex<Vec<Option<rig::sweep::Row>>> = Mutex::new(vec![None; n]);
     std::thread::scope(|scope| {
         for _ in 0..jobs.clamp(1, n.max(1)) {
             scope.spawn(|| loop {
@@ -194,7 +200,7 @@ fn run_parallel(
                 if i >= n {
                     break;
                 }
-                let row = plant::sweep::run_point(sweep, i);
+                let row = rig::sweep::run_point(sweep, i);
                 if let Ok(mut v) = rows.lock() {
                     v[i] = Some(row);
                 }
@@ -262,7 +268,7 @@ fn run_sweep(
             .map(|t| (p.display().to_string(), t))
             .map_err(|e| format!("cannot read {}: {e}", p.display()))
     };
-    let sweep = match plant::sweep::Sweep::parse(&text, &name, load) {
+    let sweep = match rig::sweep::Sweep::parse(&text, &name, load) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("error: {e}");
@@ -304,14 +310,14 @@ fn run_sweep(
     );
     let mut files: Vec<(String, Vec<u8>)> = vec![(
         "sweep.csv".into(),
-        plant::sweep::csv(&sweep, &rows).into_bytes(),
+        rig::sweep::csv(&sweep, &rows).into_bytes(),
     )];
-    for (m, hm) in plant::sweep::heatmaps(&sweep, &rows) {
+    for (m, hm) in rig::sweep::heatmaps(&sweep, &rows) {
         files.push((
             format!("{m}.svg"),
-            plant::plot::render_heatmap_svg(&hm).into_bytes(),
+            rig::plot::render_heatmap_svg(&hm).into_bytes(),
         ));
-        if let Some(png) = plant::plot::render_heatmap_png(&hm) {
+        if let Some(png) = rig::plot::render_heatmap_png(&hm) {
             files.push((format!("{m}.png"), png));
         }
     }
@@ -382,7 +388,7 @@ fn run_fault_table(paths: Vec<std::path::PathBuf>, jobs: Option<usize>) -> ExitC
     let mut scenarios = Vec::new();
     for p in &paths {
         match load_scenario(p) {
-            Ok(s) if matches!(s.kind, plant::scenario::Kind::Vehicle { .. }) => scenarios.push(s),
+            Ok(s) if matches!(s.kind, rig::scenario::Kind::Vehicle { .. }) => scenarios.push(s),
             Ok(_) => {
                 eprintln!(
                     "error: {} is a bench scenario: the fault table needs the car",
@@ -397,19 +403,19 @@ fn run_fault_table(paths: Vec<std::path::PathBuf>, jobs: Option<usize>) -> ExitC
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from))
         .max(1);
     let t0 = std::time::Instant::now();
-    let refs = par_map(&scenarios, jobs, plant::faults::references);
-    let cases = plant::faults::cases();
+    let refs = par_map(&scenarios, jobs, rig::faults::references);
+    let cases = rig::faults::cases();
     let work: Vec<(usize, usize)> = (0..scenarios.len())
         .flat_map(|s| (0..cases.len()).map(move |c| (s, c)))
         .collect();
     let rows: Result<Vec<_>, String> = par_map(&work, jobs, |&(si, ci)| {
-        plant::faults::judge(&scenarios[si], &cases[ci], refs[si].clone()?)
+        rig::faults::judge(&scenarios[si], &cases[ci], refs[si].clone()?)
     })
     .into_iter()
     .collect();
     match rows {
         Ok(rows) => {
-            say_raw(&plant::faults::render(&rows));
+            say_raw(&rig::faults::render(&rows));
             tracing::info!(
                 runs = rows.len(),
                 wall_s = format!("{:.2}", t0.elapsed().as_secs_f64()),
@@ -428,13 +434,13 @@ fn run_fault_table(paths: Vec<std::path::PathBuf>, jobs: Option<usize>) -> ExitC
     }
 }
 
-fn load_scenario(path: &std::path::Path) -> Result<plant::scenario::Scenario, ExitCode> {
+fn load_scenario(path: &std::path::Path) -> Result<rig::scenario::Scenario, ExitCode> {
     let name = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|e| {
         eprintln!("error: cannot read the scenario {name}: {e}");
         ExitCode::from(2)
     })?;
-    plant::scenario::Scenario::parse(&text, &name).map_err(|e| {
+    rig::scenario::Scenario::parse(&text, &name).map_err(|e| {
         eprintln!("error: {e}");
         ExitCode::from(2)
     })
@@ -462,7 +468,7 @@ fn run_scenario(
     }
     let t0 = std::time::Instant::now();
     // A car's frames stream to the log as the run goes (a bench has no bus log).
-    let (result, log) = if matches!(scenario.kind, plant::scenario::Kind::Vehicle { .. }) {
+    let (result, log) = if matches!(scenario.kind, rig::scenario::Kind::Vehicle { .. }) {
         let started =
             std::fs::create_dir_all(&out).and_then(|()| buslog::start(&out, opts.log_per_network));
         let (sink, log) = match started {
@@ -472,9 +478,9 @@ fn run_scenario(
                 return ExitCode::from(1);
             }
         };
-        (plant::scenario::run_recorded(&scenario, sink), Some(log))
+        (rig::scenario::run_recorded(&scenario, sink), Some(log))
     } else {
-        (plant::scenario::run_full(&scenario), None)
+        (rig::scenario::run_full(&scenario), None)
     };
     let mut written = Vec::new();
     if let Some(log) = log {
@@ -518,7 +524,7 @@ fn run_on_bus(
         Ok(s) => s,
         Err(code) => return code,
     };
-    let (Some(world), plant::scenario::Kind::Vehicle { max_time_s, .. }) =
+    let (Some(world), rig::scenario::Kind::Vehicle { max_time_s, .. }) =
         (scenario.world(), &scenario.kind)
     else {
         eprintln!(
@@ -542,11 +548,11 @@ fn run_on_bus(
     let secs = |s: f64| runtime::Duration::from_micros((s * 1e6) as u64);
     if clock == canio::Clock::Lockstep {
         let conductor =
-            plant::scenario::in_process_conductor(world, *max_time_s).with_end(scenario.end);
+            rig::scenario::in_process_conductor(world, *max_time_s).with_end(scenario.end);
         let mut master = runtime::lockstep::Master::new(
             conductor,
             expect,
-            plant::conductor::Conductor::finished,
+            rig::conductor::Conductor::finished,
             secs(start_timeout_s),
             secs(answer_timeout_s),
         );
@@ -599,15 +605,15 @@ fn run_on_bus(
         }
         let cond = master.node_mut();
         let ecu = cond.take_ecu();
-        let output = plant::scenario::summarize(&scenario, cond.world_mut(), ecu);
+        let output = rig::scenario::summarize(&scenario, cond.world_mut(), ecu);
         let code = write_outputs(&scenario, &output, &out, Vec::new(), true);
         return if lost { ExitCode::from(1) } else { code };
     }
     let mut node =
-        plant::conductor::Conductor::new(world, expect, secs(start_timeout_s), secs(*max_time_s))
+        rig::conductor::Conductor::new(world, expect, secs(start_timeout_s), secs(*max_time_s))
             .with_end(scenario.end);
     tracing::info!(scenario = %scenario.name, expect = ?expect.iter().map(|n| n.name()).collect::<Vec<_>>(), "waiting for the nodes");
-    let code = canio::main_loop_until(&mut node, attach, plant::conductor::Conductor::finished);
+    let code = canio::main_loop_until(&mut node, attach, rig::conductor::Conductor::finished);
     if code != ExitCode::SUCCESS {
         return code;
     }
@@ -616,23 +622,23 @@ fn run_on_bus(
         return ExitCode::from(1);
     }
     let ecu = node.take_ecu();
-    let output = plant::scenario::summarize(&scenario, node.world_mut(), ecu);
+    let output = rig::scenario::summarize(&scenario, node.world_mut(), ecu);
     write_outputs(&scenario, &output, &out, Vec::new(), true)
 }
 
 /// Write the summaries, the time series and the figures to `out` (besides the files
 /// `already` written there), and print the results table and what was written.
 fn write_outputs(
-    scenario: &plant::scenario::Scenario,
-    output: &plant::scenario::Output,
+    scenario: &rig::scenario::Scenario,
+    output: &rig::scenario::Output,
     out: &std::path::Path,
     already: Vec<std::path::PathBuf>,
     figures: bool,
 ) -> ExitCode {
     use std::io::Write as _;
     let summary = &output.summary;
-    say_raw(&plant::scenario::table(scenario, summary));
-    let json = match plant::scenario::summary_json(summary) {
+    say_raw(&rig::scenario::table(scenario, summary));
+    let json = match rig::scenario::summary_json(summary) {
         Ok(j) => j,
         Err(e) => {
             eprintln!("error: cannot write the summary: {e}");
@@ -652,11 +658,11 @@ fn write_outputs(
     let streamed = std::fs::File::create(&csv).and_then(|f| {
         let mut w = std::io::BufWriter::with_capacity(1 << 16, f);
         match &scenario.kind {
-            plant::scenario::Kind::Vehicle { params, .. } => {
-                plant::scenario::write_timeseries(&mut w, &output.trace, &output.ecu, params)?
+            rig::scenario::Kind::Vehicle { params, .. } => {
+                rig::scenario::write_timeseries(&mut w, &output.trace, &output.ecu, params)?
             }
-            plant::scenario::Kind::Bench(cfg) => {
-                w.write_all(plant::scenario::bench_csv(cfg, &output.bench).as_bytes())?
+            rig::scenario::Kind::Bench(cfg) => {
+                w.write_all(rig::scenario::bench_csv(cfg, &output.bench).as_bytes())?
             }
         }
         w.flush()
@@ -674,7 +680,7 @@ fn write_outputs(
         names.push(name.to_string());
         Ok(())
     };
-    let md = plant::scenario::summary_markdown(scenario, summary);
+    let md = rig::scenario::summary_markdown(scenario, summary);
     if let Err(c) =
         write("summary.json", json.as_bytes()).and_then(|()| write("summary.md", md.as_bytes()))
     {
@@ -682,8 +688,8 @@ fn write_outputs(
     }
     if figures {
         let figs = match &scenario.kind {
-            plant::scenario::Kind::Vehicle { params, .. } => plant::report::figures(output, params),
-            plant::scenario::Kind::Bench(cfg) => plant::report::bench_figures(cfg, &output.bench),
+            rig::scenario::Kind::Vehicle { params, .. } => rig::report::figures(output, params),
+            rig::scenario::Kind::Bench(cfg) => rig::report::bench_figures(cfg, &output.bench),
         };
         for (stem, svg, png) in render_all(figs) {
             let Some(png) = png else {
@@ -703,7 +709,7 @@ fn write_outputs(
 
 /// Render figures as SVG and PNG, spread over the machine's cores.
 fn render_all(
-    figs: Vec<(&'static str, plant::plot::Figure)>,
+    figs: Vec<(&'static str, rig::plot::Figure)>,
 ) -> Vec<(&'static str, String, Option<Vec<u8>>)> {
     let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
     let next = std::sync::atomic::AtomicUsize::new(0);
@@ -718,8 +724,8 @@ fn render_all(
                 let r = (
                     i,
                     *stem,
-                    plant::plot::render_svg(fig),
-                    plant::plot::render_png(fig),
+                    rig::plot::render_svg(fig),
+                    rig::plot::render_png(fig),
                 );
                 if let Ok(mut d) = done.lock() {
                     d.push(r);
