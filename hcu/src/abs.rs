@@ -26,7 +26,7 @@ pub struct AbsParams {
     /// λ1: slip that starts a dump, 1. Proposed (0.18, where model-notes.md reads 0.12:
     /// the plant's tyre, a Burckhardt curve scaled to the road's μ, peaks at slip ≈ 0.17
     /// on every road, and a dump at 0.12 kept the tyres at a mean slip of 0.08-0.11,
-    /// below it; over the 95 emergency stops of `plant/tests/emergency.rs` the stop after
+    /// below it; over the 95 emergency stops of `rig/tests/emergency.rs` the stop after
     /// the step takes 1.116 × the adhesion limit on average with 0.18, 1.158 with 0.12).
     pub slip_dump: f64,
     /// Slip without which a sharp deceleration (−a) starts no hold and no dump: the
@@ -50,7 +50,7 @@ pub struct AbsParams {
     /// rule as model-notes.md writes it), or it only holds until the slip passes λ1, as in
     /// the first cycle (false). Proposed (false): dumping on −a kept the build from ever
     /// reaching the lock-up pressure (emergency stops 1.3-1.5 × the adhesion limit on
-    /// μ 0.5-1.0, `plant/tests/emergency.rs`, against 1.15-1.26 × with false).
+    /// μ 0.5-1.0, `rig/tests/emergency.rs`, against 1.15-1.26 × with false).
     pub step_build_decel_dumps: bool,
     /// Longest hold, s. Proposed (50–100 ms).
     pub hold_max_s: f64,

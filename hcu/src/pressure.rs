@@ -170,7 +170,7 @@ pub struct PressureControlParams {
     pub max_error_fraction: f64,
     /// Integral gain, 1/s: pressure change per period per MPa·s of error.
     /// Proposed: 2/s, slow beside the proportional part (0.4 per period);
-    /// on the bench it changes nothing measurable (plant/examples/gain_study.rs),
+    /// on the bench it changes nothing measurable (rig/examples/gain_study.rs),
     /// it is there for a unit that differs from the calibration.
     pub ki_per_s: f64,
     /// How far ahead the controller aims along the target's slope, s.

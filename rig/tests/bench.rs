@@ -78,7 +78,7 @@ fn tracking_improves_as_the_pwm_frequency_rises_to_90_hz_and_holds_beyond() {
 #[test]
 fn the_tracking_target_holds_over_amplitudes_and_phases() {
     // `sine_variants`: three amplitudes, five PWM phases; all within the required 0.2 MPa (measured: mean 0.123 front / 0.156 rear, largest 0.158 / 0.174;
-    // plant/examples/gain_study.rs).
+    // rig/examples/gain_study.rs).
     for cfg in rig::bench::sine_variants() {
         let r = run(&cfg).expect("runs");
         for (k, w) in r.wheels.iter().enumerate() {

@@ -2,7 +2,7 @@
 //! 1e-9 relative (libm's last bits may differ between CPUs), and with
 //! `EHB_GOLDEN_EXACT=1` (a refactor on the machine that recorded them) the summary, the bus
 //! log and the time series byte for byte (FNV-1a digests). A model change re-records
-//! them, and the diff of plant/tests/golden/*.json shows what moved:
+//! them, and the diff of rig/tests/golden/*.json shows what moved:
 //!
 //!     EHB_GOLDEN_EXACT=1 cargo test --release -p rig --test golden   # a refactor
 //!     EHB_BLESS=1 cargo test --release -p rig --test golden          # re-record

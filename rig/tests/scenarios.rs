@@ -459,7 +459,7 @@ fn abs_slip_near_the_papers_means_a_shorter_stop_than_the_papers() {
         );
     }
     // The variant that holds at −a and dumps at λ1 = 0.2, the paper's slip
-    // (plant/examples/abs_tune.rs).
+    // (rig/examples/abs_tune.rs).
     let (r, _) = rig::scenario::run_with(&load("abs"), |h| {
         h.abs.slip_dump = 0.2;
         h.abs.slip_max = 0.3;

@@ -61,7 +61,7 @@ pub struct VcuParams {
     /// (never more than it). Proposed (0.01 s, one VCU period: the motors' torque on a
     /// slipping axle is a brake the HCU cannot release; withdrawn over 0.4 s, the front
     /// motor alone held both front wheels at slip 0.6-0.7 for 0.4 s on μ 0.1 with the
-    /// demand stepped to 0.4, `plant/tests/emergency.rs`).
+    /// demand stepped to 0.4, `rig/tests/emergency.rs`).
     pub regen_withdraw_s: f64,
     /// Once ABS has not acted for this long, regeneration comes back (over `handover_s`),
     /// s. Proposed (0.5 s: ABS cycles every 0.1-0.3 s while it holds a wheel, so a pause

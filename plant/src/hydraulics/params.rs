@@ -163,7 +163,7 @@ params! {
         /// Time constant of the pressure sensors.
         sensor_lag_s: "s", "proposed", Range::NON_NEGATIVE, 1e-3;
         /// Step of the hydraulic network (backward Euler).
-        hydraulic_step_s: "s", "proposed (22 steps per 11.1 ms PWM period; the bench figures change by < 0.02 MPa from 0.1 ms, plant/examples/step_study.rs)", Range::between(1e-6, 2e-3), 5e-4;
+        hydraulic_step_s: "s", "proposed (22 steps per 11.1 ms PWM period; the bench figures change by < 0.02 MPa from 0.1 ms, rig/examples/step_study.rs)", Range::between(1e-6, 2e-3), 5e-4;
         /// Sub-step of a valve's coil and spool while it moves.
         valve_substep_s: "s", "proposed (a pulse's open time, ∫ area dt, within 0.025 ms = 1.5 % of a 1 µs sub-step; 25 µs: 0.008 ms, 100 µs: 0.06 ms; plant/examples/pulse_map.rs, tested in valve.rs; the coil is integrated exactly)", Range::between(1e-7, 1e-4), 5e-5;
     }
