@@ -763,6 +763,26 @@ fn gen_message(o: &mut String, n: &Network, m: &Message) {
         writeln!(o, "                }}\n            }}\n        }}").ok();
     }
 
+    // The physical signals' ranges, as constants the nodes clamp with.
+    for s in m
+        .signals
+        .iter()
+        .filter(|s| s.values.is_empty() && s.e2e_role.is_none())
+    {
+        let c = field_name(s).to_uppercase();
+        writeln!(
+            o,
+            "        /// `{}`'s smallest value, its DBC `[min|..]`{}.\n        pub const {c}_MIN: f64 = {};\n        /// `{}`'s largest value, its DBC `[..|max]`{}.\n        pub const {c}_MAX: f64 = {};",
+            s.name,
+            if s.unit.is_empty() { String::new() } else { format!(", {}", esc(&s.unit)) },
+            f64_lit(s.min),
+            s.name,
+            if s.unit.is_empty() { String::new() } else { format!(", {}", esc(&s.unit)) },
+            f64_lit(s.max),
+        )
+        .ok();
+    }
+
     // Metadata.
     writeln!(o, "        /// Signals of the message, in DBC order.\n        pub static SIGNALS: &[SignalInfo] = &[").ok();
     for s in &m.signals {

@@ -158,3 +158,43 @@ fn every_command_and_status_it_depends_on_is_protected() {
         assert_eq!(m.e2e.is_none(), informational, "{}", m.name);
     }
 }
+
+/// The generated range constants are the DBC's `[min|max]`, as the metadata has them.
+#[test]
+fn range_constants_are_the_dbcs() {
+    use dbc::vehicle::*;
+    let check = |info: &dbc::MessageInfo, signal: &str, min: f64, max: f64| {
+        let s = info.signal(signal).expect("signal");
+        assert_eq!((min, max), (s.min, s.max), "{}.{signal}", info.name);
+    };
+    check(
+        VcuMotorCmd::INFO,
+        "FrontMotorTrqTgt",
+        vcu_motor_cmd::FRONT_MOTOR_TRQ_TGT_NM_MIN,
+        vcu_motor_cmd::FRONT_MOTOR_TRQ_TGT_NM_MAX,
+    );
+    check(
+        VcuCvtCmd::INFO,
+        "CvtRatioTgt",
+        vcu_cvt_cmd::CVT_RATIO_TGT_MIN,
+        vcu_cvt_cmd::CVT_RATIO_TGT_MAX,
+    );
+    check(
+        HcuStatus::INFO,
+        "RearHydForceAct",
+        hcu_status::REAR_HYD_FORCE_ACT_N_MIN,
+        hcu_status::REAR_HYD_FORCE_ACT_N_MAX,
+    );
+    check(
+        SnsInertial::INFO,
+        "YawRate",
+        sns_inertial::YAW_RATE_RADPS_MIN,
+        sns_inertial::YAW_RATE_RADPS_MAX,
+    );
+    check(
+        dbc::io::HuWheelPressure::INFO,
+        "PressureFL",
+        dbc::io::hu_wheel_pressure::PRESSURE_FL_MPA_MIN,
+        dbc::io::hu_wheel_pressure::PRESSURE_FL_MPA_MAX,
+    );
+}

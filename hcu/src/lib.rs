@@ -97,13 +97,6 @@ impl BrakeGeometry {
     }
 }
 
-/// Largest force the DBC can carry in `HCU_Status`, N (its `[min|max]`).
-fn force_max() -> f64 {
-    HcuStatus::INFO
-        .signal("FrontHydForceAct")
-        .map_or(0.0, |s| s.max)
-}
-
 /// Everything the HCU is calibrated with.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct HcuParams {
@@ -620,8 +613,14 @@ impl Hcu {
             } else {
                 VcuCmdValid::Invalid
             },
-            front_hyd_force_act_n: front.clamp(0.0, force_max()),
-            rear_hyd_force_act_n: rear.clamp(0.0, force_max()),
+            front_hyd_force_act_n: front.clamp(
+                hcu_status::FRONT_HYD_FORCE_ACT_N_MIN,
+                hcu_status::FRONT_HYD_FORCE_ACT_N_MAX,
+            ),
+            rear_hyd_force_act_n: rear.clamp(
+                hcu_status::REAR_HYD_FORCE_ACT_N_MIN,
+                hcu_status::REAR_HYD_FORCE_ACT_N_MAX,
+            ),
         }
     }
 }

@@ -30,11 +30,11 @@
 pub mod strategy;
 
 use dbc::vehicle::{
-    vcu_brake_cmd, vcu_motor_cmd, vcu_status, BcuStatus, HcuStatus, HcuWheelPressure,
+    vcu_brake_cmd, vcu_cvt_cmd, vcu_motor_cmd, vcu_status, BcuStatus, HcuStatus, HcuWheelPressure,
     HcuWheelSpeed, McuRegenAvail, McuStatus, SnsPedal, SnsSpeed, TcuStatus, VcuBrakeCmd, VcuCvtCmd,
     VcuMotorCmd, VcuStatus,
 };
-use dbc::{CanMessage, Frame, MessageInfo, Network, NodeId};
+use dbc::{Frame, Network, NodeId};
 use runtime::health::Health;
 use runtime::{Instant, Node, Outbox, Rx, Tx};
 
@@ -336,21 +336,23 @@ impl Strategy {
                 } else {
                     vcu_motor_cmd::RegenEnable::Disabled
                 },
-                front_motor_trq_tgt_nm: in_dbc_range(
-                    VcuMotorCmd::INFO,
-                    "FrontMotorTrqTgt",
-                    front_trq,
+                front_motor_trq_tgt_nm: front_trq.clamp(
+                    vcu_motor_cmd::FRONT_MOTOR_TRQ_TGT_NM_MIN,
+                    vcu_motor_cmd::FRONT_MOTOR_TRQ_TGT_NM_MAX,
                 ),
-                rear_motor_trq_tgt_nm: in_dbc_range(VcuMotorCmd::INFO, "RearMotorTrqTgt", rear_trq),
+                rear_motor_trq_tgt_nm: rear_trq.clamp(
+                    vcu_motor_cmd::REAR_MOTOR_TRQ_TGT_NM_MIN,
+                    vcu_motor_cmd::REAR_MOTOR_TRQ_TGT_NM_MAX,
+                ),
             },
             cvt: VcuCvtCmd {
-                cvt_ratio_tgt: in_dbc_range(
-                    VcuCvtCmd::INFO,
-                    "CvtRatioTgt",
-                    cvt_target(p, speed_mps)
-                        .or(cvt_act)
-                        .unwrap_or_else(cvt_ratio_default),
-                ),
+                cvt_ratio_tgt: cvt_target(p, speed_mps)
+                    .or(cvt_act)
+                    .unwrap_or_else(cvt_ratio_default)
+                    .clamp(
+                        vcu_cvt_cmd::CVT_RATIO_TGT_MIN,
+                        vcu_cvt_cmd::CVT_RATIO_TGT_MAX,
+                    ),
             },
         };
         self.last = Some(Decision {
@@ -633,13 +635,6 @@ impl Node for Vcu {
             .map(|h| (h.info().name, *h.counters()))
             .collect()
     }
-}
-/// `x` clamped to the `[min|max]` the DBC gives `signal` of `message`.
-fn in_dbc_range(message: &MessageInfo, signal: &str, x: f64) -> f64 {
-    let s = message
-        .signal(signal)
-        .unwrap_or_else(|| panic!("{} has no signal {signal} in the DBC", message.name));
-    x.clamp(s.min, s.max)
 }
 
 #[cfg(test)]
