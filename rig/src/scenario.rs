@@ -265,37 +265,17 @@ impl Scenario {
             let sv = drv
                 .get("strength")
                 .ok_or_else(|| r.err(0, "driver.strength", "missing: [[time_s, z], ...]"))?;
-            let arr = sv.get_ref().as_array().ok_or_else(|| {
-                r.err(
-                    sv.span().start,
-                    "driver.strength",
-                    "expected [[time_s, z], ...]",
-                )
-            })?;
-            let mut points = Vec::new();
-            for p in arr.iter() {
-                let off = p.span().start;
-                let pair = p
-                    .get_ref()
-                    .as_array()
-                    .filter(|a| a.len() == 2)
-                    .ok_or_else(|| r.err(off, "driver.strength", "each point is [time_s, z]"))?;
-                let t = as_number(pair[0].get_ref())
-                    .ok_or_else(|| r.err(off, "driver.strength", "time is not a number"))?;
-                let z = as_number(pair[1].get_ref())
-                    .ok_or_else(|| r.err(off, "driver.strength", "z is not a number"))?;
-                if !(t.is_finite() && t >= 0.0 && (0.0..=1.5).contains(&z)) {
-                    return Err(r.err(
-                        off,
-                        "driver.strength",
-                        format!("[{t}, {z}]: time must be ≥ 0 and z in [0, 1.5]"),
-                    ));
-                }
-                if points.last().is_some_and(|&(tp, _): &(f64, f64)| t <= tp) {
-                    return Err(r.err(off, "driver.strength", "times must increase"));
-                }
-                points.push((t, z));
-            }
+            let points: Vec<(f64, f64)> = time_points(
+                &r,
+                sv,
+                "driver.strength",
+                ("z", "z"),
+                |z| (0.0..=1.5).contains(&z),
+                " and z in [0, 1.5]",
+            )?
+            .into_iter()
+            .map(|(_, t, z)| (t, z))
+            .collect();
             if points.is_empty() {
                 return Err(r.err(
                     sv.span().start,
@@ -381,6 +361,48 @@ impl Scenario {
     }
 }
 
+/// `[[time_s, value], ...]` of `field`: each point's offset, time and value, the times
+/// increasing from 0. `names` are the value as the shape says it and as a message names
+/// it ("z", "z"; "degrees", "angle"); `valid` checks a value, `rule` says what it wants.
+fn time_points(
+    r: &Reader<'_>,
+    v: &toml::Spanned<DeValue<'_>>,
+    field: &str,
+    names: (&str, &str),
+    valid: impl Fn(f64) -> bool,
+    rule: &str,
+) -> Result<Vec<(usize, f64, f64)>, ParamError> {
+    let (shape, value) = names;
+    let arr = v.get_ref().as_array().ok_or_else(|| {
+        r.err(
+            v.span().start,
+            field,
+            format!("expected [[time_s, {shape}], ...]"),
+        )
+    })?;
+    let mut points: Vec<(usize, f64, f64)> = Vec::new();
+    for p in arr.iter() {
+        let off = p.span().start;
+        let pair = p
+            .get_ref()
+            .as_array()
+            .filter(|a| a.len() == 2)
+            .ok_or_else(|| r.err(off, field, format!("each point is [time_s, {shape}]")))?;
+        let t = as_number(pair[0].get_ref())
+            .ok_or_else(|| r.err(off, field, "time is not a number"))?;
+        let x = as_number(pair[1].get_ref())
+            .ok_or_else(|| r.err(off, field, format!("{value} is not a number")))?;
+        if !(t.is_finite() && t >= 0.0 && valid(x)) {
+            return Err(r.err(off, field, format!("[{t}, {x}]: time must be ≥ 0{rule}")));
+        }
+        if points.last().is_some_and(|&(_, tp, _)| t <= tp) {
+            return Err(r.err(off, field, "times must increase"));
+        }
+        points.push((off, t, x));
+    }
+    Ok(points)
+}
+
 /// The lane-holding driver's look-ahead time, s. Proposed.
 const PREVIEW_S: f64 = 1.0;
 /// The lane-holding driver's fastest road-wheel angle change, °/s (≈ 450 °/s at the
@@ -412,34 +434,14 @@ fn parse_steering(
                 "give steer_deg or hold_lane = true, not both",
             ));
         }
-        let arr = sv.get_ref().as_array().ok_or_else(|| {
-            r.err(
-                sv.span().start,
-                "driver.steer_deg",
-                "expected [[time_s, degrees], ...]",
-            )
-        })?;
-        for p in arr.iter() {
-            let off = p.span().start;
-            let pair = p
-                .get_ref()
-                .as_array()
-                .filter(|a| a.len() == 2)
-                .ok_or_else(|| r.err(off, "driver.steer_deg", "each point is [time_s, degrees]"))?;
-            let t = as_number(pair[0].get_ref())
-                .ok_or_else(|| r.err(off, "driver.steer_deg", "time is not a number"))?;
-            let deg = as_number(pair[1].get_ref())
-                .ok_or_else(|| r.err(off, "driver.steer_deg", "angle is not a number"))?;
-            if !(t.is_finite() && t >= 0.0 && deg.is_finite()) {
-                return Err(r.err(
-                    off,
-                    "driver.steer_deg",
-                    format!("[{t}, {deg}]: time must be ≥ 0 and the angle a finite number"),
-                ));
-            }
-            if points.last().is_some_and(|&(tp, _): &(f64, f64)| t <= tp) {
-                return Err(r.err(off, "driver.steer_deg", "times must increase"));
-            }
+        for (off, t, deg) in time_points(
+            r,
+            sv,
+            "driver.steer_deg",
+            ("degrees", "angle"),
+            f64::is_finite,
+            " and the angle a finite number",
+        )? {
             points.push((t, deg.to_radians()));
             offsets.push((off, deg));
         }

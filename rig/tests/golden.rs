@@ -7,6 +7,8 @@
 //!     EHB_GOLDEN_EXACT=1 cargo test --release -p rig --test golden   # a refactor
 //!     EHB_BLESS=1 cargo test --release -p rig --test golden          # re-record
 
+mod common;
+
 use rig::scenario::{Kind, Scenario};
 
 /// FNV-1a, 64 bits: enough to tell two logs apart, and dependency-free.
@@ -37,36 +39,6 @@ fn record(path: &std::path::Path) -> String {
         "timeseries_fnv1a": fnv(series.as_bytes()),
     });
     serde_json::to_string_pretty(&v).expect("json") + "\n"
-}
-
-/// The same JSON, numbers within 1e-9 relative.
-fn close(a: &serde_json::Value, b: &serde_json::Value, at: &str) -> Result<(), String> {
-    use serde_json::Value::*;
-    match (a, b) {
-        (Number(x), Number(y)) => {
-            let (x, y) = (
-                x.as_f64().unwrap_or(f64::NAN),
-                y.as_f64().unwrap_or(f64::NAN),
-            );
-            if (x - y).abs() <= 1e-9 * x.abs().max(y.abs()).max(1e-12) {
-                Ok(())
-            } else {
-                Err(format!("{at}: {x} recorded, {y} now"))
-            }
-        }
-        (Object(x), Object(y)) if x.len() == y.len() => x.iter().try_for_each(|(k, v)| {
-            y.get(k)
-                .ok_or(format!("{at}.{k}: not in this run"))
-                .and_then(|w| close(v, w, &format!("{at}.{k}")))
-        }),
-        (Array(x), Array(y)) if x.len() == y.len() => x
-            .iter()
-            .zip(y)
-            .enumerate()
-            .try_for_each(|(i, (v, w))| close(v, w, &format!("{at}[{i}]"))),
-        _ if a == b => Ok(()),
-        _ => Err(format!("{at}: {a} recorded, {b} now")),
-    }
 }
 
 #[test]
@@ -100,7 +72,8 @@ fn every_scenario_gives_its_recorded_result() {
                     serde_json::from_str(&was).expect("json"),
                     serde_json::from_str(&now).expect("json"),
                 );
-                if let Err(e) = close(&a["summary"], &b["summary"], &name) {
+                if let Err(e) = common::same_json(&a["summary"], &b["summary"], &name, "the record")
+                {
                     moved.push(e);
                 }
             }

@@ -1,6 +1,8 @@
 //! The paper's scenarios (scenarios/*.toml), run in one process, against the
 //! targets derived from paper §5 (consistency-checked in model-notes.md).
 
+mod common;
+
 use rig::scenario::{run, Kind, Scenario, Summary};
 
 fn load(name: &str) -> Scenario {
@@ -299,39 +301,6 @@ fn integrated() {
 /// CPU, which may differ in the last bit; strings, flags and absent values
 /// exactly.
 fn gallery_is_this_run(r: &Summary) {
-    fn same(a: &serde_json::Value, b: &serde_json::Value, at: &str) -> Result<(), String> {
-        use serde_json::Value::{Array, Number, Object};
-        match (a, b) {
-            (Number(x), Number(y)) => {
-                let (x, y) = (
-                    x.as_f64().unwrap_or(f64::NAN),
-                    y.as_f64().unwrap_or(f64::NAN),
-                );
-                if (x - y).abs() <= 1e-9 * x.abs().max(y.abs()).max(1e-12) {
-                    Ok(())
-                } else {
-                    Err(format!("{at}: {x} in docs/gallery, {y} now"))
-                }
-            }
-            (Object(x), Object(y)) => {
-                if let Some(k) = y.keys().find(|k| !x.contains_key(*k)) {
-                    return Err(format!("{at}.{k}: not in docs/gallery"));
-                }
-                x.iter().try_for_each(|(k, v)| {
-                    y.get(k)
-                        .ok_or(format!("{at}.{k}: not in this run"))
-                        .and_then(|w| same(v, w, &format!("{at}.{k}")))
-                })
-            }
-            (Array(x), Array(y)) if x.len() == y.len() => x
-                .iter()
-                .zip(y)
-                .enumerate()
-                .try_for_each(|(i, (v, w))| same(v, w, &format!("{at}[{i}]"))),
-            _ if a == b => Ok(()),
-            _ => Err(format!("{at}: {a} in docs/gallery, {b} now")),
-        }
-    }
     let path = format!(
         "{}/../docs/gallery/summary.json",
         env!("CARGO_MANIFEST_DIR")
@@ -339,7 +308,7 @@ fn gallery_is_this_run(r: &Summary) {
     let text = std::fs::read_to_string(&path).expect("docs/gallery/summary.json");
     let gallery: serde_json::Value = serde_json::from_str(&text).expect("JSON");
     let now = serde_json::to_value(r).expect("serialises");
-    if let Err(e) = same(&gallery, &now, "summary") {
+    if let Err(e) = common::same_json(&gallery, &now, "summary", "docs/gallery") {
         panic!("docs/gallery is stale ({e}): run scripts/gallery.sh");
     }
 }
