@@ -293,6 +293,11 @@ impl Hcu {
         self.abs.iter().any(abs::WheelAbs::active)
     }
 
+    /// The wheels ABS acts on.
+    pub fn abs_wheels_active(&self) -> runtime::WheelSet {
+        runtime::WheelSet::from_fn(|k| self.abs[k].active())
+    }
+
     /// The ABS's reference speed of the last control step, m/s ([`reference`]).
     pub fn reference_mps(&self) -> Option<f64> {
         self.reference.speed_mps()
@@ -566,13 +571,14 @@ impl Hcu {
             .get()
             .map_or((0.0, 0.0), |p| self.geometry.axle_forces_n(p));
         let coordinated = self.mode == Mode::Coordinated;
+        let abs = self.abs_wheels_active();
         HcuStatus {
             hcu_mode: match self.mode {
                 Mode::Conventional => HcuMode::Conventional,
                 Mode::Coordinated => HcuMode::Coordinated,
                 Mode::Fault => HcuMode::Fault,
             },
-            abs_active: if self.abs_active() {
+            abs_active: if !abs.is_empty() {
                 AbsActive::Active
             } else {
                 AbsActive::Inactive
@@ -582,22 +588,22 @@ impl Hcu {
             } else {
                 ModeValveState::MasterCylinder
             },
-            abs_active_fl: if self.abs[0].active() {
+            abs_active_fl: if abs.has(0) {
                 AbsActiveFl::Active
             } else {
                 AbsActiveFl::Inactive
             },
-            abs_active_fr: if self.abs[1].active() {
+            abs_active_fr: if abs.has(1) {
                 AbsActiveFr::Active
             } else {
                 AbsActiveFr::Inactive
             },
-            abs_active_rl: if self.abs[2].active() {
+            abs_active_rl: if abs.has(2) {
                 AbsActiveRl::Active
             } else {
                 AbsActiveRl::Inactive
             },
-            abs_active_rr: if self.abs[3].active() {
+            abs_active_rr: if abs.has(3) {
                 AbsActiveRr::Active
             } else {
                 AbsActiveRr::Inactive

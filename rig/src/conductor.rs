@@ -63,8 +63,8 @@ pub struct EcuSample {
     /// The pressures the HCU drove the wheels towards, ABS included
     /// ([`hcu::Hcu::setpoints_mpa`]), MPa (as the targets).
     pub setpoint_mpa: [f64; 4],
-    /// ABS acting per wheel.
-    pub abs: [bool; 4],
+    /// The wheels ABS acts on.
+    pub abs: runtime::WheelSet,
     /// The HCU's mode (`HCU_Status.HcuMode`): who brakes.
     pub hcu_mode: dbc::vehicle::hcu_status::HcuMode,
 }
@@ -184,12 +184,14 @@ impl Node for Conductor {
                         t_s: self.local(now).as_secs_f64(),
                         target_mpa: [f64::NAN; 4],
                         setpoint_mpa: [f64::NAN; 4],
-                        abs: [
-                            s.abs_active_fl == AbsActiveFl::Active,
-                            s.abs_active_fr == AbsActiveFr::Active,
-                            s.abs_active_rl == AbsActiveRl::Active,
-                            s.abs_active_rr == AbsActiveRr::Active,
-                        ],
+                        abs: runtime::WheelSet::from_fn(|k| {
+                            [
+                                s.abs_active_fl == AbsActiveFl::Active,
+                                s.abs_active_fr == AbsActiveFr::Active,
+                                s.abs_active_rl == AbsActiveRl::Active,
+                                s.abs_active_rr == AbsActiveRr::Active,
+                            ][k]
+                        }),
                         hcu_mode: s.hcu_mode,
                     });
                 }

@@ -74,7 +74,7 @@ pub fn figures(o: &Output, params: &PlantParams) -> Vec<(&'static str, Figure)> 
     let ecu = |f: &dyn Fn(&EcuSample) -> f64| -> Vec<(f64, f64)> {
         o.ecu.iter().map(|x| (x.t_s, f(x))).collect()
     };
-    let abs = intervals(o, |e| e.abs.iter().any(|&a| a));
+    let abs = intervals(o, |e| !e.abs.is_empty());
     vec![
         (
             "strength_speed_decel",
@@ -170,7 +170,7 @@ pub fn figures(o: &Output, params: &PlantParams) -> Vec<(&'static str, Figure)> 
                 "Wheel-cylinder pressure: actual, driver's target, ABS set-point (paper Fig. 14d, 16d)",
                 (0..4)
                     .map(|k| {
-                        let own = intervals(o, |e| e.abs[k]);
+                        let own = intervals(o, |e| e.abs.has(k));
                         shaded(
                             panel(
                                 &format!("{} (MPa)", SHORT[k]),
@@ -184,7 +184,7 @@ pub fn figures(o: &Output, params: &PlantParams) -> Vec<(&'static str, Figure)> 
                                     Series::styled(
                                         "ABS set-point",
                                         ecu(&|e| {
-                                            if e.abs[k] {
+                                            if e.abs.has(k) {
                                                 e.setpoint_mpa[k]
                                             } else {
                                                 f64::NAN
@@ -493,7 +493,7 @@ fn modes(o: &Output) -> Figure {
         series.push(Series::lane(
             format!("ABS {}", SHORT[k]),
             &et,
-            |i| o.ecu[i].abs[k],
+            |i| o.ecu[i].abs.has(k),
             (3 - k) as f64,
             2,
         ));

@@ -980,7 +980,7 @@ pub fn summarize(s: &Scenario, world: &mut World, ecu: Vec<EcuSample>) -> Output
     let trace = world.trace().to_vec();
     let g = params.car.body.gravity_mps2;
     let ke = 0.5 * params.car.body.mass_kg * initial.speed_mps * initial.speed_mps;
-    let abs_any = |e: &EcuSample| e.abs.iter().any(|&a| a);
+    let abs_any = |e: &EcuSample| !e.abs.is_empty();
     let abs_on = ecu.iter().find(|e| abs_any(e)).map(|e| e.t_s);
     let abs_off = abs_on.and_then(|on| {
         ecu.iter()
@@ -1381,7 +1381,7 @@ pub fn write_timeseries(
         match seen.checked_sub(1).map(|i| &ecu[i]) {
             Some(e) => {
                 let _ = write!(line, "{:?}", e.hcu_mode);
-                for a in e.abs {
+                for a in (0..4).map(|k| e.abs.has(k)) {
                     line.push(',');
                     line.push(if a { '1' } else { '0' });
                 }

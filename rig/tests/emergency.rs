@@ -75,7 +75,7 @@ fn stop(v0_kmh: f64, mu: f64, z: f64) -> Stop {
     // Mean deceleration while any wheel's ABS acts (the HCU's flags, every 10 ms), above 10 km/h.
     let mut sum = 0.0;
     let mut n = 0usize;
-    for e in o.ecu.iter().filter(|e| e.abs.iter().any(|&a| a)) {
+    for e in o.ecu.iter().filter(|e| !e.abs.is_empty()) {
         if let Some(x) = trace.iter().find(|x| x.t_s >= e.t_s - 1e-9) {
             if x.speed_mps > 10.0 / 3.6 {
                 sum += -x.accel_mps2;
@@ -83,11 +83,7 @@ fn stop(v0_kmh: f64, mu: f64, z: f64) -> Stop {
             }
         }
     }
-    let onset = o
-        .ecu
-        .iter()
-        .find(|e| e.abs.iter().any(|&a| a))
-        .map(|e| e.t_s);
+    let onset = o.ecu.iter().find(|e| !e.abs.is_empty()).map(|e| e.t_s);
     let slip_at_onset = onset.map(|t| {
         trace
             .iter()

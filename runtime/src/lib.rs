@@ -31,6 +31,7 @@ pub mod params;
 pub mod restbus;
 pub mod time;
 pub mod toml_read;
+pub mod wheels;
 
 pub use cyclic::{Ticker, Tx};
 pub use health::{Rx, RxCounters, RxEvent, Validity};
@@ -38,3 +39,4 @@ pub use membus::MemoryBus;
 pub use node::{Node, Outbox};
 pub use restbus::Restbus;
 pub use time::{Duration, Instant};
+pub use wheels::WheelSet;

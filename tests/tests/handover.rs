@@ -18,7 +18,7 @@ fn stop(v0: f64, mu: f64, z: f64, extra: &str) -> rig::scenario::Output {
 }
 
 fn abs_seen(o: &rig::scenario::Output) -> bool {
-    o.ecu.iter().any(|e| e.abs.iter().any(|&a| a))
+    o.ecu.iter().any(|e| !e.abs.is_empty())
 }
 
 /// The largest wheel deceleration (R dω/dt between 10 ms samples) from 50 ms before to
