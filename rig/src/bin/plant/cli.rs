@@ -1,0 +1,244 @@
+//! The command line: options, subcommands and their parsers.
+
+use crate::*;
+
+pub(crate) const EXAMPLES: &str = "\
+Examples:
+  cargo run --release --bin plant -- run scenarios/variable-strength.toml --out runs/vs
+                                                      a scenario in one process, no vcan needed
+  scripts/vcan-up.sh && cargo run --bin plant           the car of paper §5.1 on vcan0 and vcan1
+  plant --speed-kmh 40 --brake 0.5:0,4.8:1            paper §5.3's driver: z rises 0.23/s from 0.5 s
+  plant --mu 0.15 --speed-kmh 70                      on a slippery road
+  plant --params my-car.toml                          override any parameter (see plant/src/*/params.rs)
+  plant --restbus                                     only the DBC start values, no physics
+  plant faults                                        the fault table: five scenarios x ten faults
+  plant --scenario scenarios/abs.toml --clock lockstep   the time master of a lockstep run (scripts/run.sh)
+
+Sends BCU_Status, TCU_Status, SNS_Pedal, SNS_Speed (vehicle network) and HU_WheelPressure,
+WSS_WheelSpeed, HU_Status, INV_Status, INV_Speed (I/O network) at their DBC cycle times;
+takes HCU_ValveDriveFront/Rear, MCU_InverterCmd and VCU_CvtCmd. When a command stops
+arriving, the hardware fail-safe applies (valves de-energised, zero motor torque, CVT holds).
+
+Exit codes: 0 stopped by a signal, 1 a CAN interface failed, 2 bad usage or a bad parameter file.";
+
+/// The plant (hydraulics, car, battery, driver) of the ehb-emu brake emulator.
+#[derive(Debug, Parser)]
+// Negative numbers reach the range checks ("-50 km/h is not a speed"), not the option parser.
+#[command(
+    name = "plant",
+    version,
+    about = "The plant of ehb-emu: the hydraulic unit, the car, its battery, transmission and sensors as CAN nodes (real time or lockstep), and the whole car in one process (run, faults, sweep)",
+    after_help = EXAMPLES,
+    allow_negative_numbers = true
+)]
+pub(crate) struct Args {
+    #[command(subcommand)]
+    pub(crate) command: Option<Command>,
+    /// SocketCAN interface of the vehicle network.
+    #[arg(long, default_value_t = Network::Vehicle.info().default_interface.to_string())]
+    pub(crate) iface: String,
+    /// SocketCAN interface of the hardware I/O network.
+    #[arg(long, default_value_t = Network::Io.info().default_interface.to_string())]
+    pub(crate) io_iface: String,
+    /// Initial vehicle speed, km/h.
+    #[arg(long, default_value_t = 60.0, value_parser = parse_speed)]
+    pub(crate) speed_kmh: f64,
+    /// Initial state of charge, 0..1.
+    #[arg(long, default_value_t = 0.7, value_parser = parse_fraction)]
+    pub(crate) soc: f64,
+    /// Initial CVT ratio.
+    #[arg(long, default_value_t = 1.55)]
+    pub(crate) cvt: f64,
+    /// Road adhesion under every wheel, 0 < μ ≤ 2.
+    #[arg(long, default_value_t = 0.8, value_parser = parse_mu)]
+    pub(crate) mu: f64,
+    /// Driver's braking strength as TIME:Z points, linear between them (default: paper §5.1, z rises 0.1/s from 0.5 s).
+    #[arg(long, default_value = "0:0,0.5:0,10.5:1", value_parser = parse_profile)]
+    pub(crate) brake: Driver,
+    /// A TOML file overriding any subset of the parameters.
+    #[arg(long)]
+    pub(crate) params: Option<std::path::PathBuf>,
+    /// Run this scenario in real time on the bus instead of the options above; the ECUs are
+    /// other processes or real units (scripts/run.sh starts them).
+    #[arg(long)]
+    pub(crate) scenario: Option<std::path::PathBuf>,
+    /// With --scenario: where to write the results [default: runs/NAME-UNIXTIME].
+    #[arg(long)]
+    pub(crate) out: Option<std::path::PathBuf>,
+    /// With --scenario: the nodes whose frames start the scenario clock.
+    #[arg(long, default_value = "VCU,HCU,MCU", value_parser = parse_nodes)]
+    pub(crate) expect: Nodes,
+    /// With --scenario: start anyway after this long without every expected node, s.
+    #[arg(long, default_value_t = 10.0)]
+    pub(crate) start_timeout: f64,
+    /// With --scenario: realtime (the scenario on the monotonic clock; a real ECU can join)
+    /// or lockstep (the plant sends SIM_Sync per 5 ms tick and waits for every node: the
+    /// same summary as `plant run`, bit for bit, as fast as the machine allows).
+    #[arg(long, default_value_t = canio::Clock::Realtime)]
+    pub(crate) clock: canio::Clock,
+    /// With --scenario, for a real HCU with its own hydraulic unit: brake the car with the
+    /// wheel pressures the HCU reports (HCU_WheelPressure) instead of the plant's hydraulic
+    /// model; they hold at the last report if it stops.
+    #[arg(long)]
+    pub(crate) external_hydraulics: bool,
+    /// With --clock lockstep: continue without a node that has not finished a tick after
+    /// this long (wall clock), s.
+    #[arg(long, default_value_t = 2.0)]
+    pub(crate) answer_timeout: f64,
+    /// Send only the DBC start values (a restbus), no physics.
+    #[arg(long)]
+    pub(crate) restbus: bool,
+    /// On the bus: run on SCHED_FIFO at this priority (1-99) with memory locked; needs
+    /// root, CAP_SYS_NICE or an RLIMIT_RTPRIO (`ulimit -r`) at least this high.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u8).range(1..=99))]
+    pub(crate) rt_priority: Option<u8>,
+    /// More log output (-v debug, -vv trace). RUST_LOG overrides.
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    pub(crate) verbose: u8,
+    /// Only warnings and errors.
+    #[arg(short, long, global = true)]
+    pub(crate) quiet: bool,
+}
+
+#[derive(Debug, clap::Subcommand)]
+pub(crate) enum Command {
+    /// Run a scenario file in one process: VCU, HCU, MCU and the plant on the memory bus.
+    ///
+    /// Prints the results beside the paper's values and writes DIR/summary.json, DIR/summary.md
+    /// and, for the car, DIR/bus.log (every frame, `candump -L` format, interfaces named as
+    /// the DBCs' defaults), DIR/timeseries.csv (every 10 ms, SI units in its header) and eleven
+    /// figures as PNG and SVG (strength/speed/deceleration, forces by source, CVT ratio and
+    /// distance, pressures, energy and SOC, wheel speeds and slip with ABS shaded, motors and
+    /// battery, braking modes, valves and pump, steer and yaw, the path from above); for a
+    /// bench scenario its timeseries.csv and the pressure-tracking figure (paper Fig. 11).
+    /// Exit codes: 0 done, 1 the run failed (non-finite model state), 2 bad usage or a bad scenario file.
+    Run {
+        /// The scenario (see scenarios/).
+        scenario: std::path::PathBuf,
+        /// Output folder [default: runs/NAME-UNIXTIME].
+        #[arg(long)]
+        out: Option<std::path::PathBuf>,
+        /// One bus log per network (bus-vcan0.log with vehicle.dbc's frames, bus-vcan1.log
+        /// with io.dbc's), as `cantools decode` wants them, instead of bus.log.
+        #[arg(long)]
+        log_per_network: bool,
+        /// Write no figures (for batch use: the summaries, the log and the time series only).
+        #[arg(long)]
+        no_figures: bool,
+    },
+    /// The fault table: each scenario run in process with each of a set of
+    /// scripted faults from 2 s (crashes, a restart, dropped frames, corrupt CRCs, a frozen
+    /// counter, babble, a delay, a stuck value), judged against the required outcomes:
+    /// the car stops; receivers reach their safe state within 50 ms of the last valid
+    /// frame; a restarted node is accepted again; the stopping distance within 10 % of the
+    /// reference (conventional mode, or the fault-free run for faults control rides
+    /// through). Prints one row per run.
+    /// Exit codes: 0 every row passes, 1 a row fails or a run failed, 2 a bad scenario file.
+    Faults {
+        /// The scenarios [default: the five of paper §5 in scenarios/].
+        scenarios: Vec<std::path::PathBuf>,
+        /// Parallel runs [default: the number of cores].
+        #[arg(long)]
+        jobs: Option<usize>,
+    },
+    /// Run a grid of scenario variants in parallel (see sweeps/).
+    ///
+    /// Writes DIR/sweep.csv (one row per run) and heatmaps of recovery rate, braking
+    /// distance and peak slip over the first two axes, as PNG and SVG.
+    /// Exit codes: 0 done (runs that failed are rows with an error), 2 bad usage or a bad sweep file.
+    Sweep {
+        /// The sweep file.
+        sweep: std::path::PathBuf,
+        /// Output folder [default: runs/NAME-UNIXTIME].
+        #[arg(long)]
+        out: Option<std::path::PathBuf>,
+        /// Parallel runs [default: the number of cores].
+        #[arg(long)]
+        jobs: Option<usize>,
+    },
+}
+
+/// A list of DBC nodes.
+#[derive(Clone, Debug)]
+pub(crate) struct Nodes(pub(crate) Vec<dbc::NodeId>);
+
+pub(crate) fn parse_nodes(s: &str) -> Result<Nodes, String> {
+    let mut v = Vec::new();
+    for name in s.split(',').map(str::trim).filter(|n| !n.is_empty()) {
+        match dbc::NodeId::from_name(name) {
+            Some(n) if [dbc::NodeId::Vcu, dbc::NodeId::Hcu, dbc::NodeId::Mcu].contains(&n) => {
+                v.push(n)
+            }
+            _ => {
+                return Err(format!(
+                    "{name:?} is not an ECU of the DBCs (VCU, HCU, MCU)"
+                ))
+            }
+        }
+    }
+    Ok(Nodes(v))
+}
+
+pub(crate) fn parse_speed(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("{s:?} is not a number"))?;
+    if (0.0..=250.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err("the speed must lie in 0..250 km/h".into())
+    }
+}
+
+pub(crate) fn parse_fraction(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("{s:?} is not a number"))?;
+    if (0.0..=1.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err("the value must lie in 0..1".into())
+    }
+}
+
+pub(crate) fn parse_mu(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("{s:?} is not a number"))?;
+    if v > 0.0 && v <= 2.0 {
+        Ok(v)
+    } else {
+        Err("μ must lie in (0, 2]".into())
+    }
+}
+
+pub(crate) fn parse_profile(s: &str) -> Result<Driver, String> {
+    let mut points = Vec::new();
+    for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let (t, z) = part
+            .split_once(':')
+            .ok_or_else(|| format!("{part:?} is not TIME:Z"))?;
+        let t: f64 = t
+            .trim()
+            .parse()
+            .map_err(|_| format!("time {t:?} is not a number"))?;
+        let z: f64 = z
+            .trim()
+            .parse()
+            .map_err(|_| format!("braking strength {z:?} is not a number"))?;
+        if !t.is_finite() || t < 0.0 {
+            return Err(format!("time {t} must be a number ≥ 0"));
+        }
+        if !(0.0..=1.5).contains(&z) {
+            return Err(format!("braking strength {z} must lie in 0..1.5"));
+        }
+        if points.last().is_some_and(|&(tp, _)| t <= tp) {
+            return Err(format!(
+                "times must increase ({t} after {})",
+                points.last().map_or(0.0, |p: &(f64, f64)| p.0)
+            ));
+        }
+        points.push((t, z));
+    }
+    if points.is_empty() {
+        return Err("give at least one TIME:Z point".into());
+    }
+    Ok(Driver {
+        points,
+        ..Driver::default()
+    })
+}
