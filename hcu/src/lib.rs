@@ -368,9 +368,38 @@ impl Hcu {
             p.pressure_rr_mpa,
         ];
         let cmd = self.vcu_cmd.get().copied();
-        // The driver's pressure per wheel: the VCU's target in the coordinated mode, the
-        // master cylinder's in the conventional mode.
-        self.targets_mpa = match (mode, cmd) {
+        self.targets_mpa = self.driver_targets(mode, cmd);
+        let mut actions = self.abs_actions(now, measured, cmd, dt);
+        let any_abs = self.abs.iter().any(abs::WheelAbs::active);
+        let setpoints = |actions: &[abs::Action; 4], targets: &[f64; 4]| {
+            core::array::from_fn(|k| match actions[k] {
+                abs::Action::Hold => measured[k],
+                abs::Action::Dump => 0.0,
+                abs::Action::Track(t) => t,
+                abs::Action::Build | abs::Action::Normal => targets[k],
+            })
+        };
+        // Split μ: an axle's wheels part only as far and as fast as the yaw allows.
+        let active = self.abs.map(|a| a.active());
+        self.split.step(
+            &self.split_params,
+            active,
+            measured,
+            setpoints(&actions, &self.targets_mpa),
+            &mut actions,
+            self.inertial.get().map(|i| i.yaw_rate_radps),
+            dt,
+        );
+        self.setpoints_mpa = setpoints(&actions, &self.targets_mpa);
+        let duty = self.valve_duties(mode, &actions, measured, dt);
+        self.drive(mode, &duty, cmd, any_abs, &mut front, &mut rear);
+        (front, rear)
+    }
+
+    /// The driver's pressure per wheel, MPa: the VCU's target in the coordinated mode, the
+    /// master cylinder's in the conventional mode.
+    fn driver_targets(&self, mode: Mode, cmd: Option<VcuBrakeCmd>) -> [f64; 4] {
+        match (mode, cmd) {
             (Mode::Coordinated, Some(c)) => {
                 let gf = self.geometry.wheel_gain_n_per_pa(true) * 2.0 * 1e6;
                 let gr = self.geometry.wheel_gain_n_per_pa(false) * 2.0 * 1e6;
@@ -382,11 +411,20 @@ impl Hcu {
                     .get()
                     .map_or(0.0, |h| h.master_cyl_pressure_mpa); 4]
             }
-        };
-        // ABS, on its own sensors, in either mode.
+        }
+    }
+
+    /// Each wheel's ABS, on the HCU's own wheel-speed sensors, in either mode; the
+    /// reference speed takes the over-ground sensor while it is valid and goes on from the
+    /// wheels without it.
+    fn abs_actions(
+        &mut self,
+        now: Instant,
+        measured: [f64; 4],
+        cmd: Option<VcuBrakeCmd>,
+        dt: f64,
+    ) -> [abs::Action; 4] {
         let mut actions = [abs::Action::Normal; 4];
-        // The ABS runs on the HCU's own wheel-speed sensors; the reference speed takes the
-        // over-ground sensor while it is valid and goes on from the wheels without it.
         match self.wheel_speed.get().copied() {
             Some(w) => {
                 let omega = [
@@ -459,27 +497,19 @@ impl Hcu {
                 self.wheel_sample_at = None;
             }
         }
-        let any_abs = self.abs.iter().any(abs::WheelAbs::active);
-        let setpoints = |actions: &[abs::Action; 4], targets: &[f64; 4]| {
-            core::array::from_fn(|k| match actions[k] {
-                abs::Action::Hold => measured[k],
-                abs::Action::Dump => 0.0,
-                abs::Action::Track(t) => t,
-                abs::Action::Build | abs::Action::Normal => targets[k],
-            })
-        };
-        // Split μ: an axle's wheels part only as far and as fast as the yaw allows.
-        let active = self.abs.map(|a| a.active());
-        self.split.step(
-            &self.split_params,
-            active,
-            measured,
-            setpoints(&actions, &self.targets_mpa),
-            &mut actions,
-            self.inertial.get().map(|i| i.yaw_rate_radps),
-            dt,
-        );
-        self.setpoints_mpa = setpoints(&actions, &self.targets_mpa);
+        actions
+    }
+
+    /// The valves' duty per wheel: what ABS says, or the pressure controller towards the
+    /// driver's target (coordinated) or the master cylinder through the open inlet
+    /// (conventional).
+    fn valve_duties(
+        &mut self,
+        mode: Mode,
+        actions: &[abs::Action; 4],
+        measured: [f64; 4],
+        dt: f64,
+    ) -> [pressure::ValveDuty; 4] {
         let mut duty = [pressure::ValveDuty::DEENERGISED; 4];
         for k in 0..4 {
             let (params, front) = (&self.control, k < 2);
@@ -510,6 +540,19 @@ impl Hcu {
                 abs::Action::Normal => pressure::ValveDuty::DEENERGISED,
             };
         }
+        duty
+    }
+
+    /// The valve-drive frames for `duty`, the mode valves and the reflux pump.
+    fn drive(
+        &mut self,
+        mode: Mode,
+        duty: &[pressure::ValveDuty; 4],
+        cmd: Option<VcuBrakeCmd>,
+        any_abs: bool,
+        front: &mut HcuValveDriveFront,
+        rear: &mut HcuValveDriveRear,
+    ) {
         let pct = |x: f64| (x * 200.0).round() / 2.0;
         front.drive_enable = hcu_valve_drive_front::DriveEnable::Enabled;
         rear.drive_enable = hcu_valve_drive_rear::DriveEnable::Enabled;
@@ -535,7 +578,6 @@ impl Hcu {
             hcu_valve_drive_rear::PumpCmd::Off
         };
         self.pump_on = rear.pump_cmd == hcu_valve_drive_rear::PumpCmd::On;
-        (front, rear)
     }
 
     /// The valve drive of the safe state: drivers disabled, every valve de-energised, pump off.
