@@ -413,7 +413,7 @@ impl CommonArgs {
     /// stderr and exit status 2.
     pub fn calibration<P: Default>(
         &self,
-        from: impl Fn(&str, &str) -> Result<P, runtime::params::ParamError>,
+        from: impl Fn(&runtime::toml_read::Doc<'_>) -> Result<P, runtime::params::ParamError>,
     ) -> Result<P, std::process::ExitCode> {
         let Some(path) = &self.params else {
             return Ok(P::default());
@@ -423,10 +423,12 @@ impl CommonArgs {
             eprintln!("error: cannot read the parameter file {name}: {e}");
             std::process::ExitCode::from(2)
         })?;
-        let p = from(&text, &name).map_err(|e| {
-            eprintln!("error: {e}");
-            std::process::ExitCode::from(2)
-        })?;
+        let p = runtime::toml_read::Doc::parse(&text, &name)
+            .and_then(|doc| from(&doc))
+            .map_err(|e| {
+                eprintln!("error: {e}");
+                std::process::ExitCode::from(2)
+            })?;
         tracing::info!(file = %name, "calibration from the scenario file");
         Ok(p)
     }

@@ -166,10 +166,11 @@ impl HcuParams {
     /// then `[params.hcu]`; the ABS
     /// takes the geometry's wheel radius. Errors name the file, the line and the
     /// field.
-    pub fn from_scenario(text: &str, file: &str) -> Result<HcuParams, runtime::params::ParamError> {
+    pub fn from_scenario(
+        doc: &runtime::toml_read::Doc<'_>,
+    ) -> Result<HcuParams, runtime::params::ParamError> {
         runtime::params::scenario_calibration(
-            text,
-            file,
+            doc,
             "hcu",
             HcuParams::default(),
             &[

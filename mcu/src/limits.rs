@@ -60,8 +60,10 @@ runtime::section! {
 impl McuParams {
     /// The MCU's calibration from a scenario file's `[params.mcu]`. Errors name
     /// the file, the line and the field.
-    pub fn from_scenario(text: &str, file: &str) -> Result<McuParams, runtime::params::ParamError> {
-        runtime::params::scenario_calibration(text, file, "mcu", McuParams::default(), &[], |p| {
+    pub fn from_scenario(
+        doc: &runtime::toml_read::Doc<'_>,
+    ) -> Result<McuParams, runtime::params::ParamError> {
+        runtime::params::scenario_calibration(doc, "mcu", McuParams::default(), &[], |p| {
             if p.fade_end_kmh > p.fade_start_kmh {
                 return Err("fade_end_kmh must not be above fade_start_kmh".into());
             }
@@ -260,20 +262,21 @@ mod tests {
         assert_eq!((a.front_nm, a.rear_nm, a.limit), (0.0, 0.0, Limit::Battery));
     }
 
+    fn from_text(text: &str, file: &str) -> Result<McuParams, runtime::params::ParamError> {
+        McuParams::from_scenario(&runtime::toml_read::Doc::parse(text, file)?)
+    }
+
     #[test]
     fn the_calibration_from_a_scenario() {
-        let p = McuParams::from_scenario(
+        let p = from_text(
             "name = \"x\"\n[params.mcu]\nfront_peak_power_w = 20000\nfade_end_kmh = 20\n",
             "x.toml",
         )
         .expect("a fade that ends where it starts is a step");
         assert_eq!((p.front_peak_power_w, p.fade_end_kmh), (20_000.0, 20.0));
-        let e = McuParams::from_scenario("[params.mcu]\nfade_end_kmh = 21\n", "x.toml")
+        let e = from_text("[params.mcu]\nfade_end_kmh = 21\n", "x.toml")
             .expect_err("fade ends above its start");
         assert_eq!(e.field, "params.mcu");
-        assert_eq!(
-            McuParams::from_scenario("", "x.toml"),
-            Ok(McuParams::default())
-        );
+        assert_eq!(from_text("", "x.toml"), Ok(McuParams::default()));
     }
 }

@@ -129,6 +129,44 @@ pub struct Driver {
     pub steer: Steering,
 }
 
+/// The largest braking strength z a driver's profile may ask for (the pedal map's
+/// range: paper Fig. 5 reaches z = 1; proposed headroom to 1.5 for demands past the
+/// road's adhesion).
+pub const STRENGTH_MAX: f64 = 1.5;
+
+/// Check a profile of (time s, value) points: times ≥ 0 and increasing, each value
+/// `valid` (`rule` says how, e.g. " and z in [0, 1.5]"). On error: the index of the
+/// first bad point and why.
+pub fn check_profile(
+    points: &[(f64, f64)],
+    valid: impl Fn(f64) -> bool,
+    rule: &str,
+) -> Result<(), (usize, String)> {
+    for (i, &(t, x)) in points.iter().enumerate() {
+        if !(t.is_finite() && t >= 0.0 && valid(x)) {
+            return Err((i, format!("[{t}, {x}]: time must be ≥ 0{rule}")));
+        }
+        if i > 0 && t <= points[i - 1].0 {
+            return Err((
+                i,
+                format!("times must increase ({t} after {})", points[i - 1].0),
+            ));
+        }
+    }
+    Ok(())
+}
+
+impl Driver {
+    /// Check a braking-strength profile: [`check_profile`] with z in [0, [`STRENGTH_MAX`]].
+    pub fn check_strength(points: &[(f64, f64)]) -> Result<(), (usize, String)> {
+        check_profile(
+            points,
+            |z| (0.0..=STRENGTH_MAX).contains(&z),
+            " and z in [0, 1.5]",
+        )
+    }
+}
+
 /// How the driver steers the front wheels.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Steering {

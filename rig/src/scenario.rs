@@ -12,8 +12,9 @@
 
 use std::collections::BTreeMap;
 
-use serde::Serialize;
-use toml::de::{DeTable, DeValue};
+use serde::de::IgnoredAny;
+use serde::{Deserialize, Serialize};
+use toml::Spanned;
 
 use crate::bench::{BenchConfig, Signal};
 use dbc::NodeId;
@@ -22,7 +23,7 @@ use plant::vehicle::{Initial, Road};
 use plant::world::{Driver, PlantParams, World};
 use runtime::fault::Fault;
 use runtime::membus::MemoryBus;
-use runtime::toml_read::{as_number, Reader};
+use runtime::toml_read::Doc;
 use runtime::Instant;
 
 /// What the scenario runs.
@@ -69,14 +70,14 @@ pub struct EcuParams {
 }
 
 impl EcuParams {
-    /// The tables of a scenario text (the plant's sections are the plant's to check).
-    pub fn from_scenario(text: &str, file: &str) -> Result<EcuParams, ParamError> {
+    /// The tables of a scenario file (the plant's sections are the plant's to check).
+    pub fn from_scenario(doc: &Doc<'_>) -> Result<EcuParams, ParamError> {
         let given =
-            |section, field| runtime::params::scenario_number(text, section, field).is_some();
+            |section, field| runtime::params::scenario_number(doc, section, field).is_some();
         Ok(EcuParams {
-            vcu: vcu::strategy::VcuParams::from_scenario(text, file)?,
-            hcu: hcu::HcuParams::from_scenario(text, file)?,
-            mcu: mcu::limits::McuParams::from_scenario(text, file)?,
+            vcu: vcu::strategy::VcuParams::from_scenario(doc)?,
+            hcu: hcu::HcuParams::from_scenario(doc)?,
+            mcu: mcu::limits::McuParams::from_scenario(doc)?,
             vcu_mass_given: given("vcu", "mass_kg"),
             hcu_radius_given: given("hcu", "wheel_radius_m"),
             hcu_mass_given: given("hcu", "vehicle_mass_kg"),
@@ -131,201 +132,235 @@ pub struct Scenario {
     pub end: crate::conductor::RunEnd,
 }
 
+/// A scenario file as written: the typed view serde reads, checked for meaning
+/// by [`Scenario::parse`].
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ScenarioFile {
+    name: String,
+    #[serde(default)]
+    description: String,
+    initial: Option<Spanned<InitialFile>>,
+    road: Option<RoadFile>,
+    driver: Option<Spanned<DriverFile>>,
+    run: Option<RunFile>,
+    #[serde(default)]
+    paper: BTreeMap<String, Spanned<f64>>,
+    /// Applied from the parsed tables (the parameter sections check their own keys).
+    #[allow(dead_code)]
+    params: Option<IgnoredAny>,
+    bench: Option<Spanned<BenchFile>>,
+    /// Read by [`runtime::fault::from_doc`].
+    #[allow(dead_code)]
+    fault: Option<IgnoredAny>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct InitialFile {
+    speed_kmh: Option<Spanned<f64>>,
+    soc: Option<Spanned<f64>>,
+    cvt_ratio: Option<Spanned<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RoadFile {
+    mu: Option<Spanned<Mu>>,
+}
+
+/// `road.mu`: one adhesion for all four wheels, or one per wheel.
+#[derive(Debug)]
+enum Mu {
+    One(f64),
+    PerWheel(Vec<f64>),
+}
+
+impl<'de> Deserialize<'de> for Mu {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Mu, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Mu;
+            fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+                f.write_str("one μ or four (FL, FR, RL, RR)")
+            }
+            fn visit_f64<E>(self, x: f64) -> Result<Mu, E> {
+                Ok(Mu::One(x))
+            }
+            fn visit_i64<E>(self, x: i64) -> Result<Mu, E> {
+                Ok(Mu::One(x as f64))
+            }
+            fn visit_u64<E>(self, x: u64) -> Result<Mu, E> {
+                Ok(Mu::One(x as f64))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut a: A) -> Result<Mu, A::Error> {
+                let mut v = Vec::new();
+                while let Some(x) = a.next_element::<f64>()? {
+                    v.push(x);
+                }
+                Ok(Mu::PerWheel(v))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// `[[time_s, value], ...]`.
+type Points = Spanned<Vec<Spanned<Point>>>;
+
+/// `[time_s, value]`: exactly two numbers.
+#[derive(Clone, Copy, Debug)]
+struct Point(f64, f64);
+
+impl<'de> Deserialize<'de> for Point {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Point, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Point;
+            fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+                f.write_str("a point [time_s, value]")
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut a: A) -> Result<Point, A::Error> {
+                use serde::de::Error;
+                let t = a
+                    .next_element::<f64>()?
+                    .ok_or_else(|| A::Error::invalid_length(0, &self))?;
+                let x = a
+                    .next_element::<f64>()?
+                    .ok_or_else(|| A::Error::invalid_length(1, &self))?;
+                let mut n = 2;
+                while a.next_element::<IgnoredAny>()?.is_some() {
+                    n += 1;
+                }
+                if n != 2 {
+                    return Err(A::Error::invalid_length(n, &self));
+                }
+                Ok(Point(t, x))
+            }
+        }
+        d.deserialize_seq(V)
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DriverFile {
+    strength: Option<Points>,
+    steer_deg: Option<Points>,
+    hold_lane: Option<Spanned<bool>>,
+    preview_s: Option<Spanned<f64>>,
+    steer_rate_degps: Option<Spanned<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RunFile {
+    max_time_s: Option<Spanned<f64>>,
+    /// Read by [`runtime::fault::from_doc`].
+    #[allow(dead_code)]
+    seed: Option<IgnoredAny>,
+    until: Option<Spanned<String>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BenchFile {
+    signal: Option<Spanned<String>>,
+    peak_mpa: Option<Spanned<f64>>,
+    freq_hz: Option<Spanned<f64>>,
+    period_s: Option<Spanned<f64>>,
+    levels_mpa: Option<Spanned<Vec<Spanned<f64>>>>,
+    dwell_s: Option<Spanned<f64>>,
+    level_mpa: Option<Spanned<f64>>,
+    signal_s: Option<Spanned<f64>>,
+    hold_mpa: Option<Spanned<f64>>,
+    hold_s: Option<Spanned<f64>>,
+    pwm_hz: Option<Spanned<f64>>,
+}
+
 impl Scenario {
     /// Parse a scenario from its TOML text; `file` names it in errors.
     pub fn parse(text: &str, file: &str) -> Result<Scenario, ParamError> {
-        let doc = plant::params::parse(text, file)?;
-        let r = Reader { text, file };
-        let d = doc.get_ref();
-        r.check_keys(
-            d,
-            &[
-                "name",
-                "description",
-                "initial",
-                "road",
-                "driver",
-                "run",
-                "paper",
-                "params",
-                "bench",
-                "fault",
-            ],
-            "",
-        )?;
-        let name = r
-            .string(d, "name", "name")?
-            .ok_or_else(|| r.err(0, "name", "missing"))?;
-        let description = r
-            .string(d, "description", "description")?
-            .unwrap_or_default();
+        let doc = Doc::parse(text, file)?;
+        let f: ScenarioFile = doc.read()?;
         let mut paper = BTreeMap::new();
-        if let Some(t) = r.table(d, "paper")? {
-            for (k, v) in t {
-                let key = k.get_ref().as_ref();
-                let x = as_number(v.get_ref())
-                    .filter(|x| x.is_finite())
-                    .ok_or_else(|| {
-                        r.err(
-                            v.span().start,
-                            &format!("paper.{key}"),
-                            "expected a finite number",
-                        )
-                    })?;
-                paper.insert(key.to_string(), x);
-            }
+        for (key, v) in &f.paper {
+            let x = doc
+                .finite(Some(v), &format!("paper.{key}"))?
+                .unwrap_or_default();
+            paper.insert(key.clone(), x);
         }
         let mut end = crate::conductor::RunEnd::Stopped;
-        let kind = if let Some(b) = r.table(d, "bench")? {
+        let kind = if let Some(b) = &f.bench {
             for key in ["initial", "road", "driver", "params", "fault"] {
-                if let Some(v) = d.get(key) {
-                    return Err(r.err(v.span().start, key, "a bench scenario drives only the hydraulic unit: no [initial], [road], [driver] or [params]"));
+                if let Some(v) = doc.get(&[key]) {
+                    return Err(doc.err_at(v, key, "a bench scenario drives only the hydraulic unit: no [initial], [road], [driver] or [params]"));
                 }
             }
-            Kind::Bench(Box::new(parse_bench(&r, b)?))
+            Kind::Bench(Box::new(bench(&doc, b)?))
         } else {
-            let ini = r
-                .table(d, "initial")?
-                .ok_or_else(|| r.err(0, "initial", "missing (or give [bench])"))?;
-            r.check_keys(ini, &["speed_kmh", "soc", "cvt_ratio"], "initial.")?;
-            let speed = r.in_range(
-                r.number(ini, "speed_kmh", "initial.speed_kmh")?,
-                "initial.speed_kmh",
-                0.0,
-                250.0,
-                f64::NAN,
-            )?;
-            if speed.is_nan() {
-                return Err(r.err(0, "initial.speed_kmh", "missing"));
-            }
-            let soc = r.in_range(
-                r.number(ini, "soc", "initial.soc")?,
-                "initial.soc",
-                0.0,
-                1.0,
-                0.7,
-            )?;
-            let cvt = r.in_range(
-                r.number(ini, "cvt_ratio", "initial.cvt_ratio")?,
-                "initial.cvt_ratio",
-                0.4,
-                2.6,
-                1.55,
-            )?;
-            let mut road = Road::uniform(0.8);
-            if let Some(t) = r.table(d, "road")? {
-                r.check_keys(t, &["mu"], "road.")?;
-                if let Some(v) = t.get("mu") {
-                    let off = v.span().start;
-                    let check = |x: f64| -> Result<f64, ParamError> {
-                        if x > 0.0 && x <= 2.0 {
-                            Ok(x)
-                        } else {
-                            Err(r.err(off, "road.mu", format!("{x} is outside (0, 2]")))
-                        }
-                    };
-                    match v.get_ref() {
-                        DeValue::Array(a) => {
-                            if a.len() != 4 {
-                                return Err(r.err(
-                                    off,
-                                    "road.mu",
-                                    "give one μ or four (FL, FR, RL, RR)",
-                                ));
-                            }
-                            for (k, x) in a.iter().enumerate() {
-                                road.mu[k] = check(as_number(x.get_ref()).ok_or_else(|| {
-                                    r.err(x.span().start, "road.mu", "expected a number")
-                                })?)?;
-                            }
-                        }
-                        other => {
-                            road = Road::uniform(check(
-                                as_number(other)
-                                    .ok_or_else(|| r.err(off, "road.mu", "expected a number"))?,
-                            )?)
-                        }
+            let ini = f
+                .initial
+                .as_ref()
+                .ok_or_else(|| doc.err(0, "initial", "missing (or give [bench])"))?;
+            let i = ini.get_ref();
+            let speed = doc
+                .in_range(
+                    i.speed_kmh.as_ref(),
+                    "initial.speed_kmh",
+                    0.0,
+                    250.0,
+                    f64::NAN,
+                )
+                .and_then(|x| {
+                    if x.is_nan() {
+                        Err(doc.err_at(ini, "initial.speed_kmh", "missing"))
+                    } else {
+                        Ok(x)
                     }
-                }
-            }
-            let drv = r
-                .table(d, "driver")?
-                .ok_or_else(|| r.err(0, "driver", "missing"))?;
-            r.check_keys(
-                drv,
-                &[
-                    "strength",
-                    "steer_deg",
-                    "hold_lane",
-                    "preview_s",
-                    "steer_rate_degps",
-                ],
-                "driver.",
-            )?;
-            let sv = drv
-                .get("strength")
-                .ok_or_else(|| r.err(0, "driver.strength", "missing: [[time_s, z], ...]"))?;
-            let points: Vec<(f64, f64)> = time_points(
-                &r,
-                sv,
-                "driver.strength",
-                ("z", "z"),
-                |z| (0.0..=1.5).contains(&z),
-                " and z in [0, 1.5]",
-            )?
-            .into_iter()
-            .map(|(_, t, z)| (t, z))
-            .collect();
+                })?;
+            let soc = doc.in_range(i.soc.as_ref(), "initial.soc", 0.0, 1.0, 0.7)?;
+            let cvt = doc.in_range(i.cvt_ratio.as_ref(), "initial.cvt_ratio", 0.4, 2.6, 1.55)?;
+            let road = road(&doc, f.road.as_ref())?;
+            let drv = f
+                .driver
+                .as_ref()
+                .ok_or_else(|| doc.err(0, "driver", "missing"))?;
+            let sv =
+                drv.get_ref().strength.as_ref().ok_or_else(|| {
+                    doc.err_at(drv, "driver.strength", "missing: [[time_s, z], ...]")
+                })?;
+            let points: Vec<(f64, f64)> =
+                time_points(&doc, sv, "driver.strength", Driver::check_strength)?
+                    .into_iter()
+                    .map(|(_, t, z)| (t, z))
+                    .collect();
             if points.is_empty() {
-                return Err(r.err(
-                    sv.span().start,
-                    "driver.strength",
-                    "give at least one point",
-                ));
+                return Err(doc.err_at(sv, "driver.strength", "give at least one point"));
             }
-            let (steer, steer_points) = parse_steering(&r, drv)?;
+            let (steer, steer_points) = steering(&doc, drv.get_ref())?;
             let mut max_time_s = 60.0;
-            if let Some(t) = r.table(d, "run")? {
-                r.check_keys(t, &["max_time_s", "seed", "until"], "run.")?;
-                if let Some(v) = t.get("until") {
-                    let name = r.string(t, "until", "run.until")?.unwrap_or_default();
-                    end = crate::conductor::RunEnd::from_name(&name).ok_or_else(|| {
-                        r.err(
-                            v.span().start,
+            if let Some(run) = &f.run {
+                if let Some(v) = &run.until {
+                    end = crate::conductor::RunEnd::from_name(v.get_ref()).ok_or_else(|| {
+                        doc.err_at(
+                            v,
                             "run.until",
-                            format!("{name:?} is not an end: stopped, released or max_time"),
+                            format!(
+                                "{:?} is not an end: stopped, released or max_time",
+                                v.get_ref()
+                            ),
                         )
                     })?;
                 }
-                max_time_s = r.in_range(
-                    r.number(t, "max_time_s", "run.max_time_s")?,
-                    "run.max_time_s",
-                    0.1,
-                    3600.0,
-                    60.0,
-                )?;
+                max_time_s =
+                    doc.in_range(run.max_time_s.as_ref(), "run.max_time_s", 0.1, 3600.0, 60.0)?;
             }
-            let mut params = PlantParams::paper();
-            if let Some(t) = r.table(d, "params")? {
-                let mut plant_only = toml::de::DeTable::new();
-                for (k, v) in t {
-                    if !ECU_SECTIONS.contains(&k.get_ref().as_ref()) {
-                        plant_only.insert(k.clone(), v.clone());
-                    }
-                }
-                params
-                    .apply_table(&plant_only, text, file, "params.")
-                    .map_err(|mut e| {
-                        if e.reason.starts_with("unknown section") {
-                            e.reason = format!("{}, {}", e.reason, ECU_SECTIONS.join(", "));
-                        }
-                        e
-                    })?;
-            }
+            let params = plant_params(&doc)?;
             // The steering within the car's steering range.
             let max = params.car.body.steer_max_deg;
             if let Some((off, deg)) = steer_points.iter().find(|p| p.1.abs() > max) {
-                return Err(r.err(
+                return Err(doc.err(
                     *off,
                     "driver.steer_deg",
                     format!(
@@ -333,7 +368,7 @@ impl Scenario {
                     ),
                 ));
             }
-            let ecus = EcuParams::from_scenario(text, file)?;
+            let ecus = EcuParams::from_scenario(&doc)?;
             Kind::Vehicle {
                 initial: Initial {
                     speed_mps: speed / 3.6,
@@ -347,11 +382,11 @@ impl Scenario {
                 ecus: Box::new(ecus),
             }
         };
-        // `[[fault]]` and `run.seed`: the ECU binaries read them with the same parser.
-        let plan = runtime::fault::parse(text, file)?;
+        // `[[fault]]` and `run.seed`: the ECU binaries read them with the same reader.
+        let plan = runtime::fault::from_doc(&doc)?;
         Ok(Scenario {
-            name,
-            description,
+            name: f.name,
+            description: f.description,
             kind,
             paper,
             faults: plan.faults,
@@ -361,46 +396,77 @@ impl Scenario {
     }
 }
 
-/// `[[time_s, value], ...]` of `field`: each point's offset, time and value, the times
-/// increasing from 0. `names` are the value as the shape says it and as a message names
-/// it ("z", "z"; "degrees", "angle"); `valid` checks a value, `rule` says what it wants.
-fn time_points(
-    r: &Reader<'_>,
-    v: &toml::Spanned<DeValue<'_>>,
-    field: &str,
-    names: (&str, &str),
-    valid: impl Fn(f64) -> bool,
-    rule: &str,
-) -> Result<Vec<(usize, f64, f64)>, ParamError> {
-    let (shape, value) = names;
-    let arr = v.get_ref().as_array().ok_or_else(|| {
-        r.err(
-            v.span().start,
-            field,
-            format!("expected [[time_s, {shape}], ...]"),
-        )
-    })?;
-    let mut points: Vec<(usize, f64, f64)> = Vec::new();
-    for p in arr.iter() {
-        let off = p.span().start;
-        let pair = p
-            .get_ref()
-            .as_array()
-            .filter(|a| a.len() == 2)
-            .ok_or_else(|| r.err(off, field, format!("each point is [time_s, {shape}]")))?;
-        let t = as_number(pair[0].get_ref())
-            .ok_or_else(|| r.err(off, field, "time is not a number"))?;
-        let x = as_number(pair[1].get_ref())
-            .ok_or_else(|| r.err(off, field, format!("{value} is not a number")))?;
-        if !(t.is_finite() && t >= 0.0 && valid(x)) {
-            return Err(r.err(off, field, format!("[{t}, {x}]: time must be ≥ 0{rule}")));
+/// `[road]`: a uniform μ, four per-wheel ones (FL, FR, RL, RR), or the default dry road.
+fn road(doc: &Doc<'_>, r: Option<&RoadFile>) -> Result<Road, ParamError> {
+    let Some(mu) = r.and_then(|r| r.mu.as_ref()) else {
+        return Ok(Road::uniform(0.8));
+    };
+    let check = |x: f64| -> Result<f64, ParamError> {
+        if x > 0.0 && x <= 2.0 {
+            Ok(x)
+        } else {
+            Err(doc.err_at(mu, "road.mu", format!("{x} is outside (0, 2]")))
         }
-        if points.last().is_some_and(|&(_, tp, _)| t <= tp) {
-            return Err(r.err(off, field, "times must increase"));
+    };
+    match mu.get_ref() {
+        Mu::One(x) => Ok(Road::uniform(check(*x)?)),
+        Mu::PerWheel(v) if v.len() == 4 => {
+            let mut road = Road::uniform(0.8);
+            for (k, x) in v.iter().enumerate() {
+                road.mu[k] = check(*x)?;
+            }
+            Ok(road)
         }
-        points.push((off, t, x));
+        Mu::PerWheel(_) => Err(doc.err_at(mu, "road.mu", "give one μ or four (FL, FR, RL, RR)")),
     }
-    Ok(points)
+}
+
+/// The paper's plant with the file's `[params.SECTION]` tables (the ECUs' sections are theirs).
+fn plant_params(doc: &Doc<'_>) -> Result<PlantParams, ParamError> {
+    let mut params = PlantParams::paper();
+    let Some(v) = doc.get(&["params"]) else {
+        return Ok(params);
+    };
+    let t = v
+        .get_ref()
+        .as_table()
+        .ok_or_else(|| doc.err_at(v, "params", "must be a table"))?;
+    let mut plant_only = toml::de::DeTable::new();
+    for (k, v) in t {
+        if !ECU_SECTIONS.contains(&k.get_ref().as_ref()) {
+            plant_only.insert(k.clone(), v.clone());
+        }
+    }
+    params
+        .apply_table(&plant_only, doc.text(), doc.file(), "params.")
+        .map_err(|mut e| {
+            if e.reason.starts_with("unknown section") {
+                e.reason = format!("{}, {}", e.reason, ECU_SECTIONS.join(", "));
+            }
+            e
+        })?;
+    Ok(params)
+}
+
+/// The points of a `[[time_s, value], ...]` field, checked by `check` (index and
+/// reason of the first bad point), with each point's offset.
+fn time_points(
+    doc: &Doc<'_>,
+    v: &Points,
+    field: &str,
+    check: impl Fn(&[(f64, f64)]) -> Result<(), (usize, String)>,
+) -> Result<Vec<(usize, f64, f64)>, ParamError> {
+    let points: Vec<(f64, f64)> = v
+        .get_ref()
+        .iter()
+        .map(|p| (p.get_ref().0, p.get_ref().1))
+        .collect();
+    check(&points).map_err(|(i, why)| doc.err_at(&v.get_ref()[i], field, why))?;
+    Ok(v.get_ref()
+        .iter()
+        .zip(points)
+        .map(|(p, (t, x))| (p.span().start, t, x))
+        .collect())
 }
 
 /// The lane-holding driver's look-ahead time, s. Proposed.
@@ -412,63 +478,53 @@ const STEER_RATE_DEGPS: f64 = 30.0;
 /// `[driver]`'s steering: `steer_deg = [[time_s, angle], ...]` (road-wheel angle,
 /// positive left) or `hold_lane = true` (with `preview_s`, `steer_rate_degps`); straight
 /// ahead without either. Returns the steering and each point's (offset, degrees).
-fn parse_steering(
-    r: &Reader<'_>,
-    drv: &DeTable<'_>,
+fn steering(
+    doc: &Doc<'_>,
+    drv: &DriverFile,
 ) -> Result<(plant::world::Steering, Vec<(usize, f64)>), ParamError> {
     use plant::world::Steering;
-    let hold = match drv.get("hold_lane") {
-        None => false,
-        Some(v) => v
-            .get_ref()
-            .as_bool()
-            .ok_or_else(|| r.err(v.span().start, "driver.hold_lane", "expected true or false"))?,
-    };
+    let hold = drv.hold_lane.as_ref().is_some_and(|h| *h.get_ref());
     let mut points = Vec::new();
     let mut offsets = Vec::new();
-    if let Some(sv) = drv.get("steer_deg") {
+    if let Some(sv) = &drv.steer_deg {
         if hold {
-            return Err(r.err(
-                sv.span().start,
+            return Err(doc.err_at(
+                sv,
                 "driver.steer_deg",
                 "give steer_deg or hold_lane = true, not both",
             ));
         }
-        for (off, t, deg) in time_points(
-            r,
-            sv,
-            "driver.steer_deg",
-            ("degrees", "angle"),
-            f64::is_finite,
-            " and the angle a finite number",
-        )? {
+        for (off, t, deg) in time_points(doc, sv, "driver.steer_deg", |p| {
+            plant::world::check_profile(p, f64::is_finite, " and the angle a finite number")
+        })? {
             points.push((t, deg.to_radians()));
             offsets.push((off, deg));
         }
     }
-    for key in ["preview_s", "steer_rate_degps"] {
-        if let Some(v) = drv.get(key) {
-            if !hold {
-                return Err(r.err(
-                    v.span().start,
+    if !hold {
+        for (key, v) in [
+            ("preview_s", &drv.preview_s),
+            ("steer_rate_degps", &drv.steer_rate_degps),
+        ] {
+            if let Some(v) = v {
+                return Err(doc.err_at(
+                    v,
                     &format!("driver.{key}"),
                     "applies only with hold_lane = true",
                 ));
             }
         }
-    }
-    if !hold {
         return Ok((Steering::Points(points), offsets));
     }
-    let preview_s = r.in_range(
-        r.number(drv, "preview_s", "driver.preview_s")?,
+    let preview_s = doc.in_range(
+        drv.preview_s.as_ref(),
         "driver.preview_s",
         0.1,
         5.0,
         PREVIEW_S,
     )?;
-    let rate = r.in_range(
-        r.number(drv, "steer_rate_degps", "driver.steer_rate_degps")?,
+    let rate = doc.in_range(
+        drv.steer_rate_degps.as_ref(),
         "driver.steer_rate_degps",
         1.0,
         200.0,
@@ -483,89 +539,58 @@ fn parse_steering(
     ))
 }
 
-fn parse_bench(r: &Reader<'_>, b: &DeTable<'_>) -> Result<BenchConfig, ParamError> {
-    r.check_keys(
-        b,
-        &[
-            "signal",
-            "peak_mpa",
-            "freq_hz",
-            "period_s",
-            "levels_mpa",
-            "dwell_s",
-            "level_mpa",
-            "signal_s",
-            "hold_mpa",
-            "hold_s",
-            "pwm_hz",
-        ],
-        "bench.",
-    )?;
-    let num = |k: &str, lo: f64, hi: f64, def: f64| {
-        r.in_range(
-            r.number(b, k, &format!("bench.{k}"))?,
-            &format!("bench.{k}"),
-            lo,
-            hi,
-            def,
-        )
+/// `[bench]`: the pressure-tracking bench's signal and settings.
+fn bench(doc: &Doc<'_>, b: &Spanned<BenchFile>) -> Result<BenchConfig, ParamError> {
+    let f = b.get_ref();
+    let num = |k: &str, v: &Option<Spanned<f64>>, lo: f64, hi: f64, def: f64| {
+        doc.in_range(v.as_ref(), &format!("bench.{k}"), lo, hi, def)
     };
-    let kind = r
-        .string(b, "signal", "bench.signal")?
-        .unwrap_or_else(|| "sine".into());
-    let signal = match kind.as_str() {
+    let kind = f.signal.as_ref().map_or("sine", |s| s.get_ref().as_str());
+    let signal = match kind {
         "sine" => Signal::Sine {
-            peak_mpa: num("peak_mpa", 0.0, 20.0, 5.0)?,
-            freq_hz: num("freq_hz", 0.01, 50.0, 1.0)?,
+            peak_mpa: num("peak_mpa", &f.peak_mpa, 0.0, 20.0, 5.0)?,
+            freq_hz: num("freq_hz", &f.freq_hz, 0.01, 50.0, 1.0)?,
         },
         "sawtooth" => Signal::Sawtooth {
-            peak_mpa: num("peak_mpa", 0.0, 20.0, 5.0)?,
-            period_s: num("period_s", 0.05, 100.0, 1.0)?,
+            peak_mpa: num("peak_mpa", &f.peak_mpa, 0.0, 20.0, 5.0)?,
+            period_s: num("period_s", &f.period_s, 0.05, 100.0, 1.0)?,
         },
         "constant" => Signal::Constant {
-            level_mpa: num("level_mpa", 0.0, 20.0, 3.0)?,
+            level_mpa: num("level_mpa", &f.level_mpa, 0.0, 20.0, 3.0)?,
         },
         "steps" => {
-            let v = b
-                .get("levels_mpa")
-                .ok_or_else(|| r.err(0, "bench.levels_mpa", "missing"))?;
-            let a = v.get_ref().as_array().ok_or_else(|| {
-                r.err(
-                    v.span().start,
-                    "bench.levels_mpa",
-                    "expected an array of MPa",
-                )
-            })?;
+            let v = f
+                .levels_mpa
+                .as_ref()
+                .ok_or_else(|| doc.err_at(b, "bench.levels_mpa", "missing"))?;
             let mut levels = Vec::new();
-            for x in a.iter() {
-                let l = as_number(x.get_ref())
-                    .filter(|l| (0.0..=20.0).contains(l))
-                    .ok_or_else(|| {
-                        r.err(
-                            x.span().start,
-                            "bench.levels_mpa",
-                            "each level is a number in [0, 20] MPa",
-                        )
-                    })?;
-                levels.push(l);
+            for x in v.get_ref() {
+                if !(0.0..=20.0).contains(x.get_ref()) {
+                    return Err(doc.err_at(
+                        x,
+                        "bench.levels_mpa",
+                        "each level is a number in [0, 20] MPa",
+                    ));
+                }
+                levels.push(*x.get_ref());
             }
             Signal::Steps {
                 levels_mpa: levels,
-                dwell_s: num("dwell_s", 0.01, 100.0, 0.5)?,
+                dwell_s: num("dwell_s", &f.dwell_s, 0.01, 100.0, 0.5)?,
             }
         }
         other => {
-            return Err(r.err(
-                b.get("signal").map_or(0, |v| v.span().start),
+            return Err(doc.err(
+                f.signal.as_ref().map_or(0, |v| v.span().start),
                 "bench.signal",
                 format!("{other:?}: expected sine, sawtooth, steps or constant"),
             ))
         }
     };
-    let mut cfg = BenchConfig::new(signal, num("signal_s", 0.1, 600.0, 2.0)?);
-    cfg.hold_mpa = num("hold_mpa", 0.0, 20.0, cfg.hold_mpa)?;
-    cfg.hold_s = num("hold_s", 0.1, 600.0, cfg.hold_s)?;
-    cfg.hcu.pressure.pwm_hz = num("pwm_hz", 10.0, 250.0, cfg.hcu.pressure.pwm_hz)?;
+    let mut cfg = BenchConfig::new(signal, num("signal_s", &f.signal_s, 0.1, 600.0, 2.0)?);
+    cfg.hold_mpa = num("hold_mpa", &f.hold_mpa, 0.0, 20.0, cfg.hold_mpa)?;
+    cfg.hold_s = num("hold_s", &f.hold_s, 0.1, 600.0, cfg.hold_s)?;
+    cfg.hcu.pressure.pwm_hz = num("pwm_hz", &f.pwm_hz, 10.0, 250.0, cfg.hcu.pressure.pwm_hz)?;
     Ok(cfg)
 }
 

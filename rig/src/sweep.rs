@@ -19,7 +19,12 @@
 //! over threads is the binary's business (the library starts no thread).
 
 use crate::scenario::{Kind, Scenario, Summary};
-use plant::params::{line_at, ParamError, Section};
+use std::collections::BTreeMap;
+
+use plant::params::{ParamError, Section};
+use runtime::toml_read::Doc;
+use serde::Deserialize;
+use toml::Spanned;
 
 /// One axis of the grid.
 #[derive(Clone, Debug, PartialEq)]
@@ -50,6 +55,18 @@ pub const KEYS: &[&str] = &[
     "driver.scale",
 ];
 
+/// A sweep file as written.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SweepFile {
+    name: Option<String>,
+    base: Option<Spanned<String>>,
+    grid: Option<Grid>,
+}
+
+/// `[grid]`: each axis's key and values, with where they stand in the file.
+type Grid = Spanned<BTreeMap<String, Spanned<Vec<Spanned<f64>>>>>;
+
 impl Sweep {
     /// Parse a sweep; `load_base` reads the base scenario's text by the name the file gives.
     pub fn parse(
@@ -57,64 +74,36 @@ impl Sweep {
         file: &str,
         load_base: impl FnOnce(&str) -> Result<(String, String), String>,
     ) -> Result<Sweep, ParamError> {
-        let err = |offset: usize, field: &str, reason: String| ParamError {
-            file: file.into(),
-            line: line_at(text, offset),
-            field: field.into(),
-            reason,
-        };
-        let doc = plant::params::parse(text, file)?;
-        let d = doc.get_ref();
-        for (k, _) in d {
-            let name = k.get_ref().as_ref();
-            if !["name", "base", "grid"].contains(&name) {
-                return Err(err(
-                    k.span().start,
-                    name,
-                    "unknown key; expected name, base, grid".into(),
-                ));
-            }
-        }
-        let name = d
-            .get("name")
-            .and_then(|v| v.get_ref().as_str())
-            .ok_or_else(|| err(0, "name", "missing (a string)".into()))?
-            .to_string();
-        let base_v = d
-            .get("base")
-            .ok_or_else(|| err(0, "base", "missing: the scenario file to vary".into()))?;
-        let base_name = base_v
-            .get_ref()
-            .as_str()
-            .ok_or_else(|| err(base_v.span().start, "base", "expected a file name".into()))?;
+        let doc = Doc::parse(text, file)?;
+        let f: SweepFile = doc.read()?;
+        let name = f
+            .name
+            .ok_or_else(|| doc.err(0, "name", "missing (a string)"))?;
+        let base_v = f
+            .base
+            .ok_or_else(|| doc.err(0, "base", "missing: the scenario file to vary"))?;
         let (base_file, base_text) =
-            load_base(base_name).map_err(|e| err(base_v.span().start, "base", e))?;
+            load_base(base_v.get_ref()).map_err(|e| doc.err_at(&base_v, "base", e))?;
         let base = Scenario::parse(&base_text, &base_file)?;
         if !matches!(base.kind, Kind::Vehicle { .. }) {
-            return Err(err(
-                base_v.span().start,
+            return Err(doc.err_at(
+                &base_v,
                 "base",
-                "a sweep varies a car scenario, not a bench".into(),
+                "a sweep varies a car scenario, not a bench",
             ));
         }
-        let grid_v = d
-            .get("grid")
-            .ok_or_else(|| err(0, "grid", "missing: [grid] with at least one axis".into()))?;
-        let grid = grid_v
-            .get_ref()
-            .as_table()
-            .ok_or_else(|| err(grid_v.span().start, "grid", "must be a table".into()))?;
+        let grid = f
+            .grid
+            .ok_or_else(|| doc.err(0, "grid", "missing: [grid] with at least one axis"))?;
         let mut axes = Vec::new();
         // In file order (the table iterates by key).
-        let mut entries: Vec<_> = grid.iter().collect();
-        entries.sort_by_key(|(k, _)| k.span().start);
-        for (k, v) in entries {
-            let key = k.get_ref().as_ref().to_string();
+        let mut entries: Vec<_> = grid.get_ref().iter().collect();
+        entries.sort_by_key(|(_, v)| v.span().start);
+        for (key, v) in entries {
             let path = format!("grid.{key}");
-            let off = v.span().start;
             if !KEYS.contains(&key.as_str()) && !key.starts_with("params.") {
-                return Err(err(
-                    k.span().start,
+                return Err(doc.err_at(
+                    v,
                     &path,
                     format!(
                         "unknown axis; use {} or params.SECTION.FIELD",
@@ -122,48 +111,26 @@ impl Sweep {
                     ),
                 ));
             }
-            let arr = v
-                .get_ref()
-                .as_array()
-                .ok_or_else(|| err(off, &path, "expected an array of numbers".into()))?;
             let mut values = Vec::new();
-            for x in arr.iter() {
-                let n = match x.get_ref() {
-                    toml::de::DeValue::Float(f) => f.as_str().replace('_', "").parse::<f64>().ok(),
-                    toml::de::DeValue::Integer(i) => i
-                        .as_str()
-                        .replace('_', "")
-                        .parse::<i64>()
-                        .ok()
-                        .map(|i| i as f64),
-                    _ => None,
-                };
-                let n = n.filter(|n| n.is_finite()).ok_or_else(|| {
-                    err(
-                        x.span().start,
-                        &path,
-                        "each value must be a finite number".into(),
-                    )
-                })?;
-                values.push(n);
+            for x in v.get_ref() {
+                values.push(doc.finite(Some(x), &path)?.unwrap_or_default());
             }
             if values.is_empty() {
-                return Err(err(off, &path, "give at least one value".into()));
+                return Err(doc.err_at(v, &path, "give at least one value"));
             }
-            let axis = Axis { key, values };
+            let axis = Axis {
+                key: key.clone(),
+                values,
+            };
             // Every value must make a valid scenario: check each now, before any run.
             for &x in &axis.values {
                 let mut s = base.clone();
-                apply(&mut s, &axis.key, x).map_err(|e| err(off, &path, e))?;
+                apply(&mut s, &axis.key, x).map_err(|e| doc.err_at(v, &path, e))?;
             }
             axes.push(axis);
         }
         if axes.is_empty() {
-            return Err(err(
-                grid_v.span().start,
-                "grid",
-                "give at least one axis".into(),
-            ));
+            return Err(doc.err_at(&grid, "grid", "give at least one axis"));
         }
         Ok(Sweep { name, base, axes })
     }

@@ -2,6 +2,7 @@
 
 use plant::hydraulics::HydraulicParams;
 use plant::params::apply_toml;
+use runtime::toml_read::Doc;
 
 fn load(text: &str) -> Result<HydraulicParams, String> {
     let mut p = HydraulicParams::paper();
@@ -115,16 +116,14 @@ fn the_ecus_calibrations_come_from_the_scenario_file() {
     );
     let text = std::fs::read_to_string(path).expect("scenario file")
         + "\n[params.vcu]\nz_e = 0.75\n\n[params.hcu]\nslip_dump = 0.1\npwm_hz = 60\n\n[params.mcu]\nfront_peak_power_w = 20000\n";
+    let doc = Doc::parse(&text, "car.toml").expect("parses");
     assert_eq!(
-        vcu::strategy::VcuParams::from_scenario(&text, "car.toml").expect("vcu"),
+        vcu::strategy::VcuParams::from_scenario(&doc).expect("vcu"),
         e.vcu
     );
+    assert_eq!(hcu::HcuParams::from_scenario(&doc).expect("hcu"), e.hcu);
     assert_eq!(
-        hcu::HcuParams::from_scenario(&text, "car.toml").expect("hcu"),
-        e.hcu
-    );
-    assert_eq!(
-        mcu::limits::McuParams::from_scenario(&text, "car.toml").expect("mcu"),
+        mcu::limits::McuParams::from_scenario(&doc).expect("mcu"),
         e.mcu
     );
 }
@@ -157,7 +156,7 @@ fn the_vcus_mass_and_the_hcus_wheel_radius_follow_the_car_unless_set() {
     let text =
         std::fs::read_to_string(path).expect("scenario file") + "\n[params.body]\nmass_kg = 2400\n";
     assert_eq!(
-        vcu::strategy::VcuParams::from_scenario(&text, "car.toml")
+        vcu::strategy::VcuParams::from_scenario(&Doc::parse(&text, "car.toml").expect("parses"))
             .expect("vcu")
             .mass_kg,
         2400.0

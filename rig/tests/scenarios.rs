@@ -204,6 +204,13 @@ fn bad_scenarios_are_refused_with_file_line_and_field() {
         ("name = \"x\"\n[initial]\nspeed_kmh = 60\n[driver]\nstrength = [[0, 0.1]]\n[params.body]\nyaw_inertia_kgm2 = nan\n", "t.toml:7: params.body.yaw_inertia_kgm2"),
         ("name = \"x\"\n[initial]\nspeed_kmh = 60\n[road]\nmu = [0.8, 0.2, 2.5, 0.2]\n[driver]\nstrength = [[0, 0.1]]\n", "t.toml:5: road.mu"),
         ("name = \"x\n", "t.toml:1: "),
+        // Shapes: a point is exactly two numbers; types are named as TOML names them.
+        ("name = \"x\"\n[initial]\nspeed_kmh = 60\n[driver]\nstrength = [[0, 0.1, 3]]\n", "t.toml:5: driver.strength[0]: invalid length 3, expected a point [time_s, value]"),
+        ("name = \"x\"\n[initial]\nspeed_kmh = 60\n[driver]\nstrength = 3\n", "t.toml:5: driver.strength: expected an array, found integer `3`"),
+        ("name = \"x\"\n[initial]\nspeed_kmh = \"60\"\n", "t.toml:3: initial.speed_kmh: expected a number, found string \"60\""),
+        ("name = \"x\"\nrun = 3\n", "t.toml:2: run: expected a table, found integer `3`"),
+        ("[initial]\nspeed_kmh = 60\n", "t.toml:1: name: missing"),
+        ("name = \"x\"\n[initial]\nspeed_kmh = 60\n[driver]\nstrength = [[0, 0.1]]\n[[fault]]\nnode = \"VCU\"\naction = \"drop\"\nat_s = 1.0\n\ncolour = 2\n", "t.toml:11: fault[0].colour: unknown key; expected one of node, message"),
     ];
     for (text, want) in cases {
         let e = Scenario::parse(text, "t.toml").expect_err(text).to_string();

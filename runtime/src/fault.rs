@@ -13,9 +13,11 @@
 
 use std::collections::VecDeque;
 
-use crate::toml_read::Reader;
+use crate::toml_read::Doc;
 use dbc::{E2eRole, Frame, MessageInfo, Network, NodeId, SignalInfo};
-use toml::de::DeValue;
+use serde::de::IgnoredAny;
+use serde::Deserialize;
+use toml::Spanned;
 
 use crate::lockstep::tick_period;
 use crate::node::{Node, Outbox};
@@ -504,62 +506,90 @@ pub struct FaultPlan {
     pub seed: u64,
 }
 
-/// Fields some actions take and others refuse (`does not apply to ACTION`).
-const ACTION_FIELDS: [&str; 6] = [
-    "probability",
-    "delay_ms",
-    "signal",
-    "value",
-    "per_tick",
-    "restart_after_s",
-];
+/// The view of a scenario file the fault reader takes: `[[fault]]` and `run`
+/// (the rest of the file is the plant's to check).
+#[derive(Debug, Deserialize)]
+struct FaultFile {
+    fault: Option<Spanned<Vec<Spanned<Entry>>>>,
+    faults: Option<Spanned<IgnoredAny>>,
+    run: Option<RunView>,
+}
 
-/// Every field a `[[fault]]` entry may have.
-const ENTRY_FIELDS: [&str; 11] = [
-    "node",
-    "message",
-    "action",
-    "at_s",
-    "until_s",
-    ACTION_FIELDS[0],
-    ACTION_FIELDS[1],
-    ACTION_FIELDS[2],
-    ACTION_FIELDS[3],
-    ACTION_FIELDS[4],
-    ACTION_FIELDS[5],
-];
+/// `[run]` as the fault reader needs it.
+#[derive(Debug, Deserialize)]
+struct RunView {
+    max_time_s: Option<Spanned<f64>>,
+    seed: Option<Spanned<f64>>,
+}
+
+/// One `[[fault]]` entry as written.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Entry {
+    node: Option<Spanned<String>>,
+    message: Option<Spanned<String>>,
+    action: Option<Spanned<String>>,
+    at_s: Option<Spanned<f64>>,
+    until_s: Option<Spanned<f64>>,
+    probability: Option<Spanned<f64>>,
+    delay_ms: Option<Spanned<f64>>,
+    signal: Option<Spanned<String>>,
+    value: Option<Spanned<f64>>,
+    per_tick: Option<Spanned<f64>>,
+    restart_after_s: Option<Spanned<f64>>,
+}
+
+impl Entry {
+    /// The options only some actions take, by name, where given.
+    fn action_fields(&self) -> [(&'static str, Option<usize>); 6] {
+        let at = |v: &Option<Spanned<f64>>| v.as_ref().map(|v| v.span().start);
+        [
+            ("probability", at(&self.probability)),
+            ("delay_ms", at(&self.delay_ms)),
+            ("signal", self.signal.as_ref().map(|v| v.span().start)),
+            ("value", at(&self.value)),
+            ("per_tick", at(&self.per_tick)),
+            ("restart_after_s", at(&self.restart_after_s)),
+        ]
+    }
+}
 
 /// Read the `[[fault]]` entries and `run.seed` of a scenario file (the rest of the
 /// file is the plant's to check): what an ECU binary's `--faults FILE` takes.
 pub fn parse(text: &str, file: &str) -> Result<FaultPlan, FaultFileError> {
-    let doc = crate::toml_read::parse(text, file)?;
-    let r = Reader { text, file };
-    let d = doc.get_ref();
-    let mut plan = FaultPlan::default();
-    // The run's end, to refuse a fault that would never act (the plant's default: 60 s).
-    let end_s = d
-        .get("run")
-        .and_then(|v| v.get_ref().get("max_time_s"))
-        .and_then(|v| crate::toml_read::as_number(v.get_ref()))
-        .unwrap_or(60.0);
-    if let Some(v) = d.get("fault") {
-        plan.faults = parse_faults(&r, v, end_s)?;
-    } else if let Some(v) = d.get("faults") {
-        return Err(r.err(
-            v.span().start,
+    from_doc(&Doc::parse(text, file)?)
+}
+
+/// [`parse`] of an already parsed file.
+pub fn from_doc(doc: &Doc<'_>) -> Result<FaultPlan, FaultFileError> {
+    let f: FaultFile = doc.read()?;
+    if let Some(v) = &f.faults {
+        return Err(doc.err_at(
+            v,
             "faults",
             "unknown table: the faults are [[fault]] entries",
         ));
     }
-    if let Some(run) = d.get("run").and_then(|v| v.get_ref().as_table()) {
-        plan.seed = r.in_range(
-            r.number(run, "seed", "run.seed")?,
-            "run.seed",
-            0.0,
-            9.007_199_254_740_991e15,
-            0.0,
-        )? as u64;
+    let run = f.run.as_ref();
+    // The run's end, to refuse a fault that would never act (the plant's default: 60 s).
+    let end_s = run
+        .and_then(|r| r.max_time_s.as_ref())
+        .map(|v| *v.get_ref())
+        .filter(|x| x.is_finite())
+        .unwrap_or(60.0);
+    let mut plan = FaultPlan::default();
+    if let Some(entries) = &f.fault {
+        for (i, e) in entries.get_ref().iter().enumerate() {
+            plan.faults.push(entry(doc, i, e, end_s)?);
+        }
     }
+    plan.seed = doc.in_range(
+        run.and_then(|r| r.seed.as_ref()),
+        "run.seed",
+        0.0,
+        9.007_199_254_740_991e15,
+        0.0,
+    )? as u64;
     Ok(plan)
 }
 
@@ -571,188 +601,178 @@ fn on_tick_grid(x: f64) -> Option<Instant> {
         .then(|| Instant::from_micros(us as u64))
 }
 
-/// `[[fault]]` entries: node, message, action and its options, with file/line/field errors.
-fn parse_faults(
-    r: &Reader<'_>,
-    v: &toml::Spanned<DeValue<'_>>,
-    end_s: f64,
-) -> Result<Vec<Fault>, FaultFileError> {
-    let arr = v
-        .get_ref()
-        .as_array()
-        .ok_or_else(|| r.err(v.span().start, "fault", "expected [[fault]] tables"))?;
-    let mut out = Vec::new();
-    for (i, e) in arr.iter().enumerate() {
-        let path = |k: &str| format!("fault[{i}].{k}");
-        let off = e.span().start;
-        let t = e
-            .get_ref()
-            .as_table()
-            .ok_or_else(|| r.err(off, &format!("fault[{i}]"), "expected a table"))?;
-        r.check_keys(t, &ENTRY_FIELDS, &format!("fault[{i}]."))?;
-        let ecus = [NodeId::Vcu, NodeId::Hcu, NodeId::Mcu];
-        let node_name = r
-            .string(t, "node", &path("node"))?
-            .ok_or_else(|| r.err(off, &path("node"), "missing: VCU, HCU or MCU"))?;
-        let node = NodeId::from_name(&node_name)
-            .filter(|n| ecus.contains(n))
-            .ok_or_else(|| {
-                r.err(
-                    off,
-                    &path("node"),
-                    format!("{node_name:?} is not an ECU: VCU, HCU or MCU"),
-                )
-            })?;
-        let message = match r.string(t, "message", &path("message"))? {
-            None => None,
-            Some(m) => Some(node.tx_messages().find(|x| x.name == m).ok_or_else(|| {
-                r.err(
-                    off,
-                    &path("message"),
-                    format!(
-                        "{} sends no message {m:?}; it sends {}",
-                        node.name(),
-                        node.tx_messages()
-                            .map(|x| x.name)
-                            .collect::<Vec<_>>()
-                            .join(", ")
-                    ),
-                )
-            })?),
-        };
-        let tick_time = |key: &str, need: bool| -> Result<Option<Instant>, FaultFileError> {
-            match r.number(t, key, &path(key))? {
-                None if need => Err(r.err(off, &path(key), "missing")),
-                None => Ok(None),
-                Some((x, o)) => on_tick_grid(x).map(Some).ok_or_else(|| {
-                    r.err(
-                        o,
-                        &path(key),
-                        format!("{x} s: give a time ≥ 0 on the 5 ms tick grid"),
+/// Fault entry `i`: node, message, action and its options, with file/line/field errors.
+fn entry(doc: &Doc<'_>, i: usize, e: &Spanned<Entry>, end_s: f64) -> Result<Fault, FaultFileError> {
+    let path = |k: &str| format!("fault[{i}].{k}");
+    let off = e.span().start;
+    let t = e.get_ref();
+    let ecus = [NodeId::Vcu, NodeId::Hcu, NodeId::Mcu];
+    let node_name = t
+        .node
+        .as_ref()
+        .ok_or_else(|| doc.err(off, &path("node"), "missing: VCU, HCU or MCU"))?;
+    let node = NodeId::from_name(node_name.get_ref())
+        .filter(|n| ecus.contains(n))
+        .ok_or_else(|| {
+            doc.err_at(
+                node_name,
+                &path("node"),
+                format!("{:?} is not an ECU: VCU, HCU or MCU", node_name.get_ref()),
+            )
+        })?;
+    let message = match &t.message {
+        None => None,
+        Some(m) => Some(
+            node.tx_messages()
+                .find(|x| x.name == m.get_ref())
+                .ok_or_else(|| {
+                    doc.err_at(
+                        m,
+                        &path("message"),
+                        format!(
+                            "{} sends no message {:?}; it sends {}",
+                            node.name(),
+                            m.get_ref(),
+                            node.tx_messages()
+                                .map(|x| x.name)
+                                .collect::<Vec<_>>()
+                                .join(", ")
+                        ),
                     )
-                }),
-            }
-        };
-        let from = tick_time("at_s", true)?.unwrap_or(Instant::ZERO);
-        if from.as_micros() as f64 * 1e-6 >= end_s {
-            let o = t.get("at_s").map_or(off, |v| v.span().start);
-            return Err(r.err(
-                o,
-                &path("at_s"),
-                format!("{} s is not before the run's end (run.max_time_s {end_s} s): it would never act", from.as_micros() as f64 * 1e-6),
-            ));
+                })?,
+        ),
+    };
+    let tick_time = |key: &str,
+                     v: &Option<Spanned<f64>>,
+                     need: bool|
+     -> Result<Option<Instant>, FaultFileError> {
+        match doc.finite(v.as_ref(), &path(key))? {
+            None if need => Err(doc.err(off, &path(key), "missing")),
+            None => Ok(None),
+            Some(x) => on_tick_grid(x).map(Some).ok_or_else(|| {
+                doc.err(
+                    v.as_ref().map_or(off, |v| v.span().start),
+                    &path(key),
+                    format!("{x} s: give a time ≥ 0 on the 5 ms tick grid"),
+                )
+            }),
         }
-        let until = tick_time("until_s", false)?;
-        if until.is_some_and(|u| u <= from) {
-            return Err(r.err(off, &path("until_s"), "must be later than at_s"));
-        }
-        let action_name = r
-            .string(t, "action", &path("action"))?
-            .ok_or_else(|| r.err(off, &path("action"), "missing"))?;
-        let only = |keys: &[&str]| -> Result<(), FaultFileError> {
-            for k in ACTION_FIELDS {
-                if !keys.contains(&k) {
-                    if let Some(v) = t.get(k) {
-                        return Err(r.err(
-                            v.span().start,
-                            &path(k),
-                            format!("does not apply to {action_name}"),
-                        ));
-                    }
-                }
-            }
-            Ok(())
-        };
-        let e2e_only = |what: &str| -> Result<(), FaultFileError> {
-            match message {
-                Some(m) if m.e2e.is_none() => Err(r.err(
-                    off,
-                    &path("message"),
-                    format!("{} carries no E2E counter and CRC to {what}", m.name),
-                )),
-                _ => Ok(()),
-            }
-        };
-        let action = match action_name.as_str() {
-            "drop" => {
-                only(&["probability"])?;
-                Action::Drop
-            }
-            "delay" => {
-                only(&["delay_ms"])?;
-                let (ms, o) = r
-                    .number(t, "delay_ms", &path("delay_ms"))?
-                    .ok_or_else(|| r.err(off, &path("delay_ms"), "missing"))?;
-                let d = on_tick_grid(ms / 1000.0)
-                    .filter(|d| *d > Instant::ZERO && d.as_micros() <= 10_000_000)
-                    .ok_or_else(|| r.err(o, &path("delay_ms"), format!("{ms} ms: give 5..10000 ms in whole ticks of 5 ms")))?;
-                Action::Delay(Duration::from_micros(d.as_micros()))
-            }
-            "corrupt_crc" => {
-                only(&["probability"])?;
-                e2e_only("corrupt")?;
-                Action::CorruptCrc
-            }
-            "freeze_counter" => {
-                only(&[])?;
-                e2e_only("freeze")?;
-                Action::FreezeCounter
-            }
-            "stuck" => {
-                only(&["signal", "value"])?;
-                let m = message.ok_or_else(|| r.err(off, &path("message"), "stuck needs the message"))?;
-                let sname = r
-                    .string(t, "signal", &path("signal"))?
-                    .ok_or_else(|| r.err(off, &path("signal"), "missing"))?;
-                let sig = m
-                    .signal(&sname)
-                    .filter(|s| s.e2e_role.is_none())
-                    .ok_or_else(|| r.err(off, &path("signal"), format!("{} has no signal {sname:?}", m.name)))?;
-                let (x, o) = r
-                    .number(t, "value", &path("value"))?
-                    .ok_or_else(|| r.err(off, &path("value"), "missing"))?;
-                let raw = dbc::phys_to_raw(x, sig.factor, sig.offset, sig.min, sig.max, m.name, sig.name)
-                    .map_err(|e| r.err(o, &path("value"), e.to_string()))?;
-                Action::Stuck { signal: sig, raw }
-            }
-            "babble" => {
-                only(&["per_tick"])?;
-                let n = r.in_range(r.number(t, "per_tick", &path("per_tick"))?, &path("per_tick"), 1.0, 100.0, 20.0)?;
-                Action::Babble { per_tick: n as u32 }
-            }
-            "crash" => {
-                only(&["restart_after_s"])?;
-                if message.is_some() {
-                    return Err(r.err(off, &path("message"), "a crash stops the whole node: no message"));
-                }
-                let restart_after = tick_time("restart_after_s", false)?
-                    .filter(|d| *d > Instant::ZERO)
-                    .map(|d| Duration::from_micros(d.as_micros()));
-                Action::Crash { restart_after }
-            }
-            other => {
-                return Err(r.err(
-                    off,
-                    &path("action"),
-                    format!("unknown action {other:?}: drop, delay, corrupt_crc, freeze_counter, stuck, babble or crash"),
-                ))
-            }
-        };
-        let probability = r.in_range(
-            r.number(t, "probability", &path("probability"))?,
-            &path("probability"),
-            0.0,
-            1.0,
-            1.0,
-        )?;
-        out.push(Fault {
-            node,
-            message,
-            action,
-            from,
-            until,
-            probability,
-        });
+    };
+    let from = tick_time("at_s", &t.at_s, true)?.unwrap_or(Instant::ZERO);
+    if from.as_micros() as f64 * 1e-6 >= end_s {
+        let o = t.at_s.as_ref().map_or(off, |v| v.span().start);
+        return Err(doc.err(
+            o,
+            &path("at_s"),
+            format!(
+                "{} s is not before the run's end (run.max_time_s {end_s} s): it would never act",
+                from.as_micros() as f64 * 1e-6
+            ),
+        ));
     }
-    Ok(out)
+    let until = tick_time("until_s", &t.until_s, false)?;
+    if until.is_some_and(|u| u <= from) {
+        let o = t.until_s.as_ref().map_or(off, |v| v.span().start);
+        return Err(doc.err(o, &path("until_s"), "must be later than at_s"));
+    }
+    let action_name = t
+        .action
+        .as_ref()
+        .map(|a| a.get_ref().as_str())
+        .ok_or_else(|| doc.err(off, &path("action"), "missing"))?;
+    let only = |keys: &[&str]| -> Result<(), FaultFileError> {
+        for (k, at) in t.action_fields() {
+            if let (false, Some(o)) = (keys.contains(&k), at) {
+                return Err(doc.err(o, &path(k), format!("does not apply to {action_name}")));
+            }
+        }
+        Ok(())
+    };
+    let e2e_only = |what: &str| -> Result<(), FaultFileError> {
+        match message {
+            Some(m) if m.e2e.is_none() => Err(doc.err(
+                off,
+                &path("message"),
+                format!("{} carries no E2E counter and CRC to {what}", m.name),
+            )),
+            _ => Ok(()),
+        }
+    };
+    let needed = |key: &str, v: &Option<Spanned<f64>>| -> Result<(f64, usize), FaultFileError> {
+        let x = doc
+            .finite(v.as_ref(), &path(key))?
+            .ok_or_else(|| doc.err(off, &path(key), "missing"))?;
+        Ok((x, v.as_ref().map_or(off, |v| v.span().start)))
+    };
+    let action = match action_name {
+        "drop" => {
+            only(&["probability"])?;
+            Action::Drop
+        }
+        "delay" => {
+            only(&["delay_ms"])?;
+            let (ms, o) = needed("delay_ms", &t.delay_ms)?;
+            let d = on_tick_grid(ms / 1000.0)
+                .filter(|d| *d > Instant::ZERO && d.as_micros() <= 10_000_000)
+                .ok_or_else(|| doc.err(o, &path("delay_ms"), format!("{ms} ms: give 5..10000 ms in whole ticks of 5 ms")))?;
+            Action::Delay(Duration::from_micros(d.as_micros()))
+        }
+        "corrupt_crc" => {
+            only(&["probability"])?;
+            e2e_only("corrupt")?;
+            Action::CorruptCrc
+        }
+        "freeze_counter" => {
+            only(&[])?;
+            e2e_only("freeze")?;
+            Action::FreezeCounter
+        }
+        "stuck" => {
+            only(&["signal", "value"])?;
+            let m = message.ok_or_else(|| doc.err(off, &path("message"), "stuck needs the message"))?;
+            let sname = t
+                .signal
+                .as_ref()
+                .ok_or_else(|| doc.err(off, &path("signal"), "missing"))?;
+            let sig = m
+                .signal(sname.get_ref())
+                .filter(|s| s.e2e_role.is_none())
+                .ok_or_else(|| doc.err_at(sname, &path("signal"), format!("{} has no signal {:?}", m.name, sname.get_ref())))?;
+            let (x, o) = needed("value", &t.value)?;
+            let raw = dbc::phys_to_raw(x, sig.factor, sig.offset, sig.min, sig.max, m.name, sig.name)
+                .map_err(|e| doc.err(o, &path("value"), e.to_string()))?;
+            Action::Stuck { signal: sig, raw }
+        }
+        "babble" => {
+            only(&["per_tick"])?;
+            let n = doc.in_range(t.per_tick.as_ref(), &path("per_tick"), 1.0, 100.0, 20.0)?;
+            Action::Babble { per_tick: n as u32 }
+        }
+        "crash" => {
+            only(&["restart_after_s"])?;
+            if message.is_some() {
+                return Err(doc.err(off, &path("message"), "a crash stops the whole node: no message"));
+            }
+            let restart_after = tick_time("restart_after_s", &t.restart_after_s, false)?
+                .filter(|d| *d > Instant::ZERO)
+                .map(|d| Duration::from_micros(d.as_micros()));
+            Action::Crash { restart_after }
+        }
+        other => {
+            return Err(doc.err(
+                t.action.as_ref().map_or(off, |v| v.span().start),
+                &path("action"),
+                format!("unknown action {other:?}: drop, delay, corrupt_crc, freeze_counter, stuck, babble or crash"),
+            ))
+        }
+    };
+    let probability = doc.in_range(t.probability.as_ref(), &path("probability"), 0.0, 1.0, 1.0)?;
+    Ok(Fault {
+        node,
+        message,
+        action,
+        from,
+        until,
+        probability,
+    })
 }

@@ -231,36 +231,7 @@ fn split_unit(name: &str) -> (&str, &str) {
     best
 }
 
-use crate::toml_read::line_of;
-
-fn number(v: &toml::de::DeValue<'_>) -> Result<f64, String> {
-    let parse = |s: &str, radix: u32| -> Result<f64, String> {
-        let clean: String = s.chars().filter(|&c| c != '_').collect();
-        let clean = clean.trim_start_matches('+');
-        if radix == 10 {
-            clean
-                .parse::<f64>()
-                .map_err(|_| format!("{s} is not a number"))
-        } else {
-            let digits = clean.get(2..).unwrap_or("");
-            i64::from_str_radix(digits, radix)
-                .map(|i| i as f64)
-                .map_err(|_| format!("{s} is not a number"))
-        }
-    };
-    match v {
-        toml::de::DeValue::Float(f) => parse(f.as_str(), 10),
-        toml::de::DeValue::Integer(i) => parse(i.as_str(), i.radix()),
-        toml::de::DeValue::String(s) => Err(format!(
-            "expected a number, found the string {:?}",
-            s.as_ref()
-        )),
-        toml::de::DeValue::Boolean(b) => Err(format!("expected a number, found {b}")),
-        toml::de::DeValue::Datetime(_) => Err("expected a number, found a date".into()),
-        toml::de::DeValue::Array(_) => Err("expected a number, found an array".into()),
-        toml::de::DeValue::Table(_) => Err("expected a number, found a table".into()),
-    }
-}
+use crate::toml_read::{line_of, number, Doc};
 
 /// Apply the TOML `text` (from `file`) to `sections`, named by their table names.
 ///
@@ -393,28 +364,21 @@ macro_rules! section {
     };
 }
 
-/// Apply the `[params.NAME]` table of a scenario file `text` to `section`,
-/// ignoring every other table (the plant's sections, the other ECUs'):
-/// what an ECU binary reads from the scenario it is started with. A file
-/// without that table leaves `section` as it is. Errors name the file, the
-/// line and `params.NAME.field`.
+/// Apply the `[params.NAME]` table of a scenario file to `section`, ignoring
+/// every other table (the plant's sections, the other ECUs'): what an ECU
+/// binary reads from the scenario it is started with. A file without that
+/// table leaves `section` as it is. Errors name the file, the line and
+/// `params.NAME.field`.
 pub fn apply_scenario_section(
-    text: &str,
-    file: &str,
+    doc: &Doc<'_>,
     name: &str,
     section: &mut dyn Section,
 ) -> Result<(), ParamError> {
-    let doc = parse(text, file)?;
-    let Some(params) = doc.get_ref().get("params") else {
+    let Some(params) = doc.get(&["params"]) else {
         return Ok(());
     };
     let Some(table) = params.get_ref().as_table() else {
-        return Err(ParamError {
-            file: file.to_string(),
-            line: line_of(text, params.span().start),
-            field: "params".into(),
-            reason: "must be a table of parameter sections".into(),
-        });
+        return Err(doc.err_at(params, "params", "must be a table of parameter sections"));
     };
     let mut only = toml::de::DeTable::new();
     for (k, v) in table {
@@ -422,30 +386,35 @@ pub fn apply_scenario_section(
             only.insert(k.clone(), v.clone());
         }
     }
-    apply_table(&only, text, file, "params.", &mut [(name, section)])
+    apply_table(
+        &only,
+        doc.text(),
+        doc.file(),
+        "params.",
+        &mut [(name, section)],
+    )
 }
 
-/// An ECU's calibration from a scenario text: `p` (its defaults), then each
+/// An ECU's calibration from a scenario file: `p` (its defaults), then each
 /// `(section, field, key)` of `follow` that the file sets for the car
 /// (`params.section.field`, e.g. the body's mass) into the calibration's `key`,
 /// then `[params.NAME]`, then `finish` (cross-field checks, derived fields), whose
 /// error is reported against `params.NAME`.
 pub fn scenario_calibration<P: Section>(
-    text: &str,
-    file: &str,
+    doc: &Doc<'_>,
     name: &str,
     mut p: P,
     follow: &[(&str, &str, &str)],
     finish: impl FnOnce(&mut P) -> Result<(), String>,
 ) -> Result<P, ParamError> {
     for (section, field, key) in follow {
-        if let Some(v) = scenario_number(text, section, field).filter(|v| *v > 0.0) {
+        if let Some(v) = scenario_number(doc, section, field).filter(|v| *v > 0.0) {
             p.set(key, v);
         }
     }
-    apply_scenario_section(text, file, name, &mut p)?;
+    apply_scenario_section(doc, name, &mut p)?;
     finish(&mut p).map_err(|reason| ParamError {
-        file: file.to_string(),
+        file: doc.file().to_string(),
         line: 0,
         field: format!("params.{name}"),
         reason,
@@ -453,16 +422,8 @@ pub fn scenario_calibration<P: Section>(
     Ok(p)
 }
 
-/// A number under `params.SECTION.FIELD` of a scenario text, if present and a
+/// A number under `params.SECTION.FIELD` of a scenario file, if present and a
 /// number (not range-checked: the section that owns it checks it).
-pub fn scenario_number(text: &str, section: &str, field: &str) -> Option<f64> {
-    let doc = toml::de::DeTable::parse(text).ok()?;
-    let v = doc
-        .get_ref()
-        .get("params")?
-        .get_ref()
-        .get(section)?
-        .get_ref()
-        .get(field)?;
-    number(v.get_ref()).ok().filter(|x| x.is_finite())
+pub fn scenario_number(doc: &Doc<'_>, section: &str, field: &str) -> Option<f64> {
+    doc.number(&["params", section, field])
 }

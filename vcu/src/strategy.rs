@@ -222,10 +222,11 @@ impl VcuParams {
     /// mass (`[params.body] mass_kg`: the VCU turns the driver's strength into
     /// force with it), then `[params.vcu]`. Errors name the file, the line and
     /// the field.
-    pub fn from_scenario(text: &str, file: &str) -> Result<VcuParams, runtime::params::ParamError> {
+    pub fn from_scenario(
+        doc: &runtime::toml_read::Doc<'_>,
+    ) -> Result<VcuParams, runtime::params::ParamError> {
         runtime::params::scenario_calibration(
-            text,
-            file,
+            doc,
             "vcu",
             VcuParams::default(),
             &[("body", "mass_kg", "mass_kg")],

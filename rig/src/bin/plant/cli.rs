@@ -220,23 +220,12 @@ pub(crate) fn parse_profile(s: &str) -> Result<Driver, String> {
             .trim()
             .parse()
             .map_err(|_| format!("braking strength {z:?} is not a number"))?;
-        if !t.is_finite() || t < 0.0 {
-            return Err(format!("time {t} must be a number ≥ 0"));
-        }
-        if !(0.0..=1.5).contains(&z) {
-            return Err(format!("braking strength {z} must lie in 0..1.5"));
-        }
-        if points.last().is_some_and(|&(tp, _)| t <= tp) {
-            return Err(format!(
-                "times must increase ({t} after {})",
-                points.last().map_or(0.0, |p: &(f64, f64)| p.0)
-            ));
-        }
         points.push((t, z));
     }
     if points.is_empty() {
         return Err("give at least one TIME:Z point".into());
     }
+    Driver::check_strength(&points).map_err(|(i, why)| format!("point {}: {why}", i + 1))?;
     Ok(Driver {
         points,
         ..Driver::default()
