@@ -1,0 +1,542 @@
+//! Writing the Rust code of the networks.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::fmt::Write as _;
+
+use crate::load::be_index;
+use crate::model::{Message, Network, Signal};
+use crate::names::{camel, esc, f64_lit, field_name, snake, variant};
+
+pub(crate) fn generate(nets: &[Network]) -> String {
+    let mut o = String::new();
+    let all_nodes: BTreeSet<String> = nets
+        .iter()
+        .flat_map(|n| n.nodes.iter().map(|(n, _)| n.clone()))
+        .collect();
+    let mut node_comment = BTreeMap::new();
+    for n in nets {
+        for (name, c) in &n.nodes {
+            node_comment
+                .entry(name.clone())
+                .or_insert_with(|| c.clone());
+        }
+    }
+
+    // Nodes.
+    writeln!(o, "/// Every node that any network's DBC names (`BU_`).").ok();
+    writeln!(
+        o,
+        "#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]\npub enum NodeId {{"
+    )
+    .ok();
+    for n in &all_nodes {
+        writeln!(o, "    /// {}\n    {},", esc(&node_comment[n]), camel(n)).ok();
+    }
+    writeln!(o, "}}\nimpl NodeId {{\n    /// Every node, in name order.\n    pub const ALL: &'static [NodeId] = &[{}];", all_nodes.iter().map(|n| format!("NodeId::{}", camel(n))).collect::<Vec<_>>().join(", ")).ok();
+    writeln!(o, "    /// The node's name as the DBC spells it.\n    pub const fn name(self) -> &'static str {{\n        match self {{").ok();
+    for n in &all_nodes {
+        writeln!(o, "            NodeId::{} => \"{}\",", camel(n), n).ok();
+    }
+    writeln!(o, "        }}\n    }}\n}}\n").ok();
+
+    // Networks.
+    writeln!(o, "/// The CAN networks, one per DBC file.\n#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]\npub enum Network {{").ok();
+    for n in nets {
+        writeln!(
+            o,
+            "    /// `{}`: {}\n    {},",
+            n.file,
+            esc(&n.comment),
+            camel(&n.name)
+        )
+        .ok();
+    }
+    writeln!(o, "}}\nimpl Network {{\n    /// Every network.\n    pub const ALL: &'static [Network] = &[{}];", nets.iter().map(|n| format!("Network::{}", camel(&n.name))).collect::<Vec<_>>().join(", ")).ok();
+    writeln!(o, "    /// The network's description from its DBC.\n    pub const fn info(self) -> &'static NetworkInfo {{\n        match self {{").ok();
+    for n in nets {
+        writeln!(
+            o,
+            "            Network::{} => &{}::NETWORK,",
+            camel(&n.name),
+            n.name
+        )
+        .ok();
+    }
+    writeln!(o, "        }}\n    }}\n}}\n").ok();
+
+    writeln!(
+        o,
+        "/// Every message of every network.\npub static ALL_MESSAGES: &[&MessageInfo] = &["
+    )
+    .ok();
+    for n in nets {
+        for m in &n.messages {
+            writeln!(o, "    &{}::{}::INFO,", n.name, snake(&m.name)).ok();
+        }
+    }
+    writeln!(o, "];\n").ok();
+
+    writeln!(o, "/// Encode a message by name from physical values looked up by signal name (enums by raw value),\n/// through its typed struct. `None` for an unknown name. E2E fields stay zero.").ok();
+    writeln!(o, "pub fn encode_values(name: &str, get: &mut dyn FnMut(&'static str) -> f64) -> Option<Result<Payload, EncodeError>> {{\n    match name {{").ok();
+    for n in nets {
+        for m in &n.messages {
+            writeln!(
+                o,
+                "        \"{}\" => Some({}::{}::from_values(get).and_then(|m| m.encode())),",
+                m.name,
+                n.name,
+                camel(&m.name)
+            )
+            .ok();
+        }
+    }
+    writeln!(o, "        _ => None,\n    }}\n}}\n").ok();
+    writeln!(o, "/// Decode a message by name through its typed struct into (signal, physical value) pairs\n/// (enums as raw values, E2E fields left out). `None` for an unknown name.").ok();
+    writeln!(o, "pub fn decode_values(name: &str, data: &[u8]) -> Option<Result<Vec<(&'static str, f64)>, DecodeError>> {{\n    match name {{").ok();
+    for n in nets {
+        for m in &n.messages {
+            writeln!(o, "        \"{}\" => Some(<{}::{} as CanMessage>::decode(data).map(|m| m.values().to_vec())),", m.name, n.name, camel(&m.name)).ok();
+        }
+    }
+    writeln!(o, "        _ => None,\n    }}\n}}\n").ok();
+
+    for n in nets {
+        gen_network(&mut o, n);
+    }
+    o
+}
+
+pub(crate) fn gen_network(o: &mut String, n: &Network) {
+    let net = camel(&n.name);
+    writeln!(o, "/// Messages of `{}`: {}\n#[allow(clippy::all, clippy::pedantic, clippy::unreadable_literal)]\npub mod {} {{", n.file, esc(&n.comment), n.name).ok();
+    writeln!(o, "    use super::*;").ok();
+    let msg_list = n
+        .messages
+        .iter()
+        .map(|m| format!("&{}::INFO", snake(&m.name)))
+        .collect::<Vec<_>>()
+        .join(", ");
+    writeln!(
+        o,
+        "    /// This network.\n    pub static NETWORK: NetworkInfo = NetworkInfo {{ network: Network::{net}, name: \"{}\", file: \"{}\", bitrate: {}, default_interface: \"{}\", messages: &[{msg_list}] }};",
+        n.name, n.file, n.bitrate, n.default_interface
+    )
+    .ok();
+    for m in &n.messages {
+        gen_message(o, n, m);
+        writeln!(o, "    pub use {}::{};", snake(&m.name), camel(&m.name)).ok();
+    }
+    writeln!(o, "}}\n").ok();
+}
+
+/// One message's module: its enums, ranges, metadata, struct and codec.
+pub(crate) fn gen_message(o: &mut String, n: &Network, m: &Message) {
+    let modname = snake(&m.name);
+    writeln!(
+        o,
+        "    /// `{}` (0x{:X}): {}\n    pub mod {modname} {{\n        use super::*;",
+        m.name,
+        m.id,
+        esc(&m.comment)
+    )
+    .ok();
+
+    enums(o, m);
+    ranges(o, m);
+    metadata(o, n, m);
+    message_struct(o, m);
+    default_impl(o, m);
+    by_name(o, m);
+    codec(o, m);
+    writeln!(o, "    }}").ok();
+}
+
+/// An enum per value table of `m`'s signals.
+fn enums(o: &mut String, m: &Message) {
+    for s in m
+        .signals
+        .iter()
+        .filter(|s| !s.values.is_empty() && s.e2e_role.is_none())
+    {
+        let en = camel(&s.name);
+        writeln!(o, "        /// Values of `{}`: {}\n        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]\n        pub enum {en} {{", s.name, esc(&s.comment)).ok();
+        for (v, d) in &s.values {
+            writeln!(
+                o,
+                "            /// `{v}` \"{}\"\n            {} = {v},",
+                esc(d),
+                variant(d)
+            )
+            .ok();
+        }
+        writeln!(o, "        }}\n        impl {en} {{").ok();
+        writeln!(o, "            /// The variant for a raw value, if the DBC defines one.\n            #[inline]\n            pub const fn from_raw(raw: i64) -> Option<Self> {{\n                match raw {{").ok();
+        for (v, d) in &s.values {
+            writeln!(o, "                    {v} => Some(Self::{}),", variant(d)).ok();
+        }
+        writeln!(
+            o,
+            "                    _ => None,\n                }}\n            }}"
+        )
+        .ok();
+        writeln!(o, "            /// The raw value.\n            #[inline]\n            pub const fn raw(self) -> i64 {{ self as i64 }}").ok();
+        writeln!(o, "            /// The DBC's text for this value.\n            pub const fn label(self) -> &'static str {{\n                match self {{").ok();
+        for (_, d) in &s.values {
+            writeln!(
+                o,
+                "                    Self::{} => \"{}\",",
+                variant(d),
+                esc(d)
+            )
+            .ok();
+        }
+        writeln!(o, "                }}\n            }}\n        }}").ok();
+    }
+}
+
+/// The physical signals' ranges, as constants the nodes clamp with.
+fn ranges(o: &mut String, m: &Message) {
+    for s in m
+        .signals
+        .iter()
+        .filter(|s| s.values.is_empty() && s.e2e_role.is_none())
+    {
+        let c = field_name(s).to_uppercase();
+        writeln!(
+            o,
+            "        /// `{}`'s smallest value, its DBC `[min|..]`{}.\n        pub const {c}_MIN: f64 = {};\n        /// `{}`'s largest value, its DBC `[..|max]`{}.\n        pub const {c}_MAX: f64 = {};",
+            s.name,
+            if s.unit.is_empty() { String::new() } else { format!(", {}", esc(&s.unit)) },
+            f64_lit(s.min),
+            s.name,
+            if s.unit.is_empty() { String::new() } else { format!(", {}", esc(&s.unit)) },
+            f64_lit(s.max),
+        )
+        .ok();
+    }
+}
+
+/// `SIGNALS` and `INFO`: the message's description as data.
+fn metadata(o: &mut String, n: &Network, m: &Message) {
+    let net = camel(&n.name);
+    writeln!(o, "        /// Signals of the message, in DBC order.\n        pub static SIGNALS: &[SignalInfo] = &[").ok();
+    for s in &m.signals {
+        let (rlo, rhi) = s.raw_range();
+        let vals = s
+            .values
+            .iter()
+            .map(|(v, d)| format!("({v}, \"{}\")", esc(d)))
+            .collect::<Vec<_>>()
+            .join(", ");
+        let rx = s
+            .receivers
+            .iter()
+            .map(|r| format!("NodeId::{}", camel(r)))
+            .collect::<Vec<_>>()
+            .join(", ");
+        writeln!(
+            o,
+            "            SignalInfo {{ name: \"{}\", start_bit: {}, len: {}, byte_order: ByteOrder::{}, signed: {}, factor: {}, offset: {}, min: {}, max: {}, raw_min: {rlo}, raw_max: {rhi}, unit: \"{}\", initial_raw: {}, comment: \"{}\", values: &[{vals}], receivers: &[{rx}], e2e_role: {} }},",
+            s.name,
+            s.start,
+            s.len,
+            if s.big_endian { "BigEndian" } else { "LittleEndian" },
+            s.signed,
+            f64_lit(s.factor),
+            f64_lit(s.offset),
+            f64_lit(s.min),
+            f64_lit(s.max),
+            esc(&s.unit),
+            s.initial_raw,
+            esc(&s.comment),
+            match s.e2e_role {
+                Some("crc") => "Some(E2eRole::Crc)",
+                Some(_) => "Some(E2eRole::Counter)",
+                None => "None",
+            }
+        )
+        .ok();
+    }
+    writeln!(o, "        ];").ok();
+    let e2e = match m.e2e {
+        Some((id, d)) => format!("Some(E2eConfig {{ data_id: {id}, max_delta_counter: {d} }})"),
+        None => "None".into(),
+    };
+    let receivers: BTreeSet<&String> = m.signals.iter().flat_map(|s| s.receivers.iter()).collect();
+    let rx = receivers
+        .iter()
+        .map(|r| format!("NodeId::{}", camel(r)))
+        .collect::<Vec<_>>()
+        .join(", ");
+    writeln!(
+        o,
+        "        /// Description of `{}`.\n        pub static INFO: MessageInfo = MessageInfo {{ name: \"{}\", id: {}, extended: {}, dlc: {}, cycle_time_ms: {}, lockstep_only: {}, network: Network::{net}, transmitter: NodeId::{}, receivers: &[{rx}], e2e: {e2e}, comment: \"{}\", signals: SIGNALS }};",
+        m.name, m.name, m.id, m.extended, m.dlc, m.cycle_ms, m.lockstep_only, camel(&m.transmitter), esc(&m.comment)
+    )
+    .ok();
+}
+
+/// The typed struct of physical values.
+fn message_struct(o: &mut String, m: &Message) {
+    let ty = camel(&m.name);
+    writeln!(o, "        /// {}\n        ///\n        /// Physical values; the E2E counter and CRC are not fields, the E2E layer writes them.\n        #[derive(Clone, Copy, Debug, PartialEq)]\n        pub struct {ty} {{", esc(&m.comment)).ok();
+    for s in m.signals.iter().filter(|s| s.e2e_role.is_none()) {
+        let fty = if s.values.is_empty() {
+            "f64".to_string()
+        } else {
+            camel(&s.name)
+        };
+        writeln!(
+            o,
+            "            /// {} [{}..{}] {}, factor {}, offset {}.\n            pub {}: {fty},",
+            esc(&s.comment),
+            s.min,
+            s.max,
+            if s.unit.is_empty() {
+                "(no unit)".into()
+            } else {
+                esc(&s.unit)
+            },
+            s.factor,
+            s.offset,
+            field_name(s)
+        )
+        .ok();
+    }
+    writeln!(o, "        }}").ok();
+}
+
+/// `Default` from each signal's `GenSigStartValue`.
+fn default_impl(o: &mut String, m: &Message) {
+    let ty = camel(&m.name);
+    writeln!(o, "        impl Default for {ty} {{\n            /// Values from each signal's `GenSigStartValue` (raw 0 where none is set).\n            fn default() -> Self {{\n                Self {{").ok();
+    for s in m.signals.iter().filter(|s| s.e2e_role.is_none()) {
+        if s.values.is_empty() {
+            writeln!(
+                o,
+                "                    {}: {}_f64 * {} + {},",
+                field_name(s),
+                s.initial_raw,
+                f64_lit(s.factor),
+                f64_lit(s.offset)
+            )
+            .ok();
+        } else {
+            let d = s
+                .values
+                .iter()
+                .find(|(v, _)| *v == s.initial_raw)
+                .map(|(_, d)| variant(d))
+                .unwrap_or_else(|| {
+                    panic!(
+                        "message {} signal {}: GenSigStartValue {} has no VAL_ entry",
+                        m.name, s.name, s.initial_raw
+                    )
+                });
+            writeln!(
+                o,
+                "                    {}: {}::{d},",
+                field_name(s),
+                camel(&s.name)
+            )
+            .ok();
+        }
+    }
+    writeln!(o, "                }}\n            }}\n        }}").ok();
+}
+
+/// Building from and listing (signal name, value) pairs.
+fn by_name(o: &mut String, m: &Message) {
+    let ty = camel(&m.name);
+    let fields: Vec<&Signal> = m.signals.iter().filter(|s| s.e2e_role.is_none()).collect();
+    writeln!(o, "        impl {ty} {{").ok();
+    writeln!(o, "            /// Build from physical values by signal name (enums by raw value). E2E signals are not asked for.\n            pub fn from_values(get: &mut dyn FnMut(&'static str) -> f64) -> Result<Self, EncodeError> {{").ok();
+    writeln!(o, "                Ok(Self {{").ok();
+    for s in &fields {
+        if s.values.is_empty() {
+            writeln!(
+                o,
+                "                    {}: get(\"{}\"),",
+                field_name(s),
+                s.name
+            )
+            .ok();
+        } else {
+            writeln!(o, "                    {}: {{ let v = get(\"{}\"); {}::from_raw(v as i64).filter(|_| v.fract() == 0.0).ok_or(EncodeError::OutOfRange {{ message: \"{}\", signal: \"{}\", value: v, min: {}, max: {} }})? }},", field_name(s), s.name, camel(&s.name), m.name, s.name, f64_lit(s.min), f64_lit(s.max)).ok();
+        }
+    }
+    writeln!(o, "                }})\n            }}").ok();
+    writeln!(o, "            /// (signal, physical value) pairs, enums as raw values, E2E signals left out.\n            pub fn values(&self) -> [(&'static str, f64); {}] {{\n                [", fields.len()).ok();
+    for s in &fields {
+        if s.values.is_empty() {
+            writeln!(
+                o,
+                "                    (\"{}\", self.{}),",
+                s.name,
+                field_name(s)
+            )
+            .ok();
+        } else {
+            writeln!(
+                o,
+                "                    (\"{}\", self.{}.raw() as f64),",
+                s.name,
+                field_name(s)
+            )
+            .ok();
+        }
+    }
+    writeln!(o, "                ]\n            }}\n        }}").ok();
+}
+
+/// The `CanMessage` impl: decode and encode.
+fn codec(o: &mut String, m: &Message) {
+    let ty = camel(&m.name);
+    let has_be = m
+        .signals
+        .iter()
+        .any(|s| s.big_endian && s.e2e_role.is_none());
+    let has_le = m
+        .signals
+        .iter()
+        .any(|s| !s.big_endian && s.e2e_role.is_none());
+    writeln!(o, "        impl CanMessage for {ty} {{\n            const INFO: &'static MessageInfo = &INFO;").ok();
+    decode(o, m, has_le, has_be);
+    encode(o, m, has_le, has_be);
+}
+
+/// `CanMessage::decode`: length, raw fields, range and value-table checks.
+fn decode(o: &mut String, m: &Message, has_le: bool, has_be: bool) {
+    writeln!(
+        o,
+        "            #[inline]\n            fn decode(data: &[u8]) -> Result<Self, DecodeError> {{"
+    )
+    .ok();
+    writeln!(o, "                if data.len() != {} {{ return Err(DecodeError::WrongLength {{ message: \"{}\", expected: {}, got: data.len() }}); }}", m.dlc, m.name, m.dlc).ok();
+    writeln!(
+        o,
+        "                let mut b = [0u8; 8];\n                b[..{}].copy_from_slice(data);",
+        m.dlc
+    )
+    .ok();
+    if has_le {
+        writeln!(o, "                let le = u64::from_le_bytes(b);").ok();
+    }
+    if has_be {
+        writeln!(o, "                let be = u64::from_be_bytes(b);").ok();
+    }
+    for s in m.signals.iter().filter(|s| s.e2e_role.is_none()) {
+        let (src, shift) = if s.big_endian {
+            ("be", be_index(s.start) + 1 - s.len)
+        } else {
+            ("le", s.start)
+        };
+        let mask = if s.len == 64 {
+            u64::MAX
+        } else {
+            (1u64 << s.len) - 1
+        };
+        let fname = field_name(s);
+        if s.signed {
+            writeln!(o, "                let r_{fname} = (((({src} >> {shift}) & 0x{mask:X}) as i64) << {sh}) >> {sh};", sh = 64 - s.len).ok();
+        } else {
+            writeln!(
+                o,
+                "                let r_{fname} = (({src} >> {shift}) & 0x{mask:X}) as i64;"
+            )
+            .ok();
+        }
+        if s.values.is_empty() {
+            let (rlo, rhi) = s.raw_range();
+            let (blo, bhi) = s.raw_bounds();
+            let mut conds = Vec::new();
+            if rlo > blo {
+                conds.push(format!("r_{fname} < {rlo}"));
+            }
+            if rhi < bhi {
+                conds.push(format!("r_{fname} > {rhi}"));
+            }
+            if !conds.is_empty() {
+                writeln!(o, "                if {} {{ return Err(DecodeError::OutOfRange {{ message: \"{}\", signal: \"{}\", raw: r_{fname} }}); }}", conds.join(" || "), m.name, s.name).ok();
+            }
+        } else {
+            writeln!(o, "                let Some(v_{fname}) = {}::from_raw(r_{fname}) else {{ return Err(DecodeError::UnknownValue {{ message: \"{}\", signal: \"{}\", raw: r_{fname} }}); }};", camel(&s.name), m.name, s.name).ok();
+        }
+    }
+    writeln!(o, "                Ok(Self {{").ok();
+    for s in m.signals.iter().filter(|s| s.e2e_role.is_none()) {
+        let fname = field_name(s);
+        if s.values.is_empty() {
+            writeln!(
+                o,
+                "                    {fname}: r_{fname} as f64 * {} + {},",
+                f64_lit(s.factor),
+                f64_lit(s.offset)
+            )
+            .ok();
+        } else {
+            writeln!(o, "                    {fname}: v_{fname},").ok();
+        }
+    }
+    writeln!(o, "                }})\n            }}").ok();
+}
+
+/// `CanMessage::encode`: raw values into the payload; closes the impl.
+fn encode(o: &mut String, m: &Message, has_le: bool, has_be: bool) {
+    writeln!(
+        o,
+        "            #[inline]\n            fn encode(&self) -> Result<Payload, EncodeError> {{"
+    )
+    .ok();
+    if has_le {
+        writeln!(o, "                let mut le = 0u64;").ok();
+    }
+    if has_be {
+        writeln!(o, "                let mut be = 0u64;").ok();
+    }
+    for s in m.signals.iter().filter(|s| s.e2e_role.is_none()) {
+        let fname = field_name(s);
+        let (dst, shift) = if s.big_endian {
+            ("be", be_index(s.start) + 1 - s.len)
+        } else {
+            ("le", s.start)
+        };
+        let mask = if s.len == 64 {
+            u64::MAX
+        } else {
+            (1u64 << s.len) - 1
+        };
+        if s.values.is_empty() {
+            writeln!(
+                o,
+                "                let r_{fname} = phys_to_raw(self.{fname}, {}, {}, {}, {}, \"{}\", \"{}\")?;",
+                f64_lit(s.factor),
+                f64_lit(s.offset),
+                f64_lit(s.min),
+                f64_lit(s.max),
+                m.name,
+                s.name
+            )
+            .ok();
+        } else {
+            writeln!(o, "                let r_{fname} = self.{fname}.raw();").ok();
+        }
+        writeln!(
+            o,
+            "                {dst} |= ((r_{fname} as u64) & 0x{mask:X}) << {shift};"
+        )
+        .ok();
+    }
+    let expr = match (has_le, has_be) {
+        (true, true) => "(le | be.swap_bytes()).to_le_bytes()",
+        (true, false) => "le.to_le_bytes()",
+        (false, true) => "be.to_be_bytes()",
+        (false, false) => "[0u8; 8]",
+    };
+    writeln!(
+        o,
+        "                Ok(Payload::new({expr}, {}))\n            }}\n        }}",
+        m.dlc
+    )
+    .ok();
+}
