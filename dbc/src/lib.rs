@@ -32,6 +32,11 @@ pub use meta::{ByteOrder, E2eRole, MessageInfo, NetworkInfo, SignalInfo};
 /// Re-exported so that users name one `Id` type.
 pub use embedded_can::{ExtendedId, Id, StandardId};
 
+/// One value per wheel, in the order every array of four in this project uses:
+/// front left, front right, rear left, rear right. Per-wheel messages convert to
+/// and from it (`HcuWheelPressure::pressure_per_wheel_mpa`, ...).
+pub type Wheels<T> = [T; 4];
+
 include!(concat!(env!("OUT_DIR"), "/generated.rs"));
 
 impl NodeId {

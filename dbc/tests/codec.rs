@@ -198,3 +198,54 @@ fn range_constants_are_the_dbcs() {
         dbc::io::hu_wheel_pressure::PRESSURE_FL_MPA_MAX,
     );
 }
+
+#[test]
+fn shared_value_tables_wheels_and_saturation() {
+    use dbc::vehicle::{hcu_status, HcuStatus, HcuWheelPressure, VcuMotorCmd};
+    // The four ABS flags are one type: the DBC's `Activation` table.
+    let flags: dbc::Wheels<dbc::values::Activation> = [
+        hcu_status::AbsActiveFl::Active,
+        hcu_status::AbsActiveFr::Inactive,
+        hcu_status::AbsActiveRl::from_bool(true),
+        hcu_status::AbsActiveRr::from_bool(false),
+    ];
+    let mut s = HcuStatus::default();
+    s.set_abs_active_per_wheel(flags);
+    assert_eq!(
+        (s.abs_active_fl, s.abs_active_rl),
+        (
+            hcu_status::AbsActiveFl::Active,
+            hcu_status::AbsActiveRl::Active
+        )
+    );
+    assert_eq!(
+        s.abs_active_per_wheel().map(|f| f.is_set()),
+        [true, false, true, false]
+    );
+    let mut p = HcuWheelPressure::default();
+    p.set_pressure_per_wheel_mpa([1.0, 2.0, 3.0, 4.0]);
+    assert_eq!((p.pressure_fl_mpa, p.pressure_rr_mpa), (1.0, 4.0));
+    assert_eq!(p.pressure_per_wheel_mpa(), [1.0, 2.0, 3.0, 4.0]);
+    // Saturation: each physical field to its DBC range; NaN stays NaN and is refused.
+    let m = VcuMotorCmd {
+        front_motor_trq_tgt_nm: 1e6,
+        rear_motor_trq_tgt_nm: -1e6,
+        ..VcuMotorCmd::default()
+    }
+    .saturating();
+    assert_eq!(
+        m.front_motor_trq_tgt_nm,
+        dbc::vehicle::vcu_motor_cmd::FRONT_MOTOR_TRQ_TGT_NM_MAX
+    );
+    assert_eq!(
+        m.rear_motor_trq_tgt_nm,
+        dbc::vehicle::vcu_motor_cmd::REAR_MOTOR_TRQ_TGT_NM_MIN
+    );
+    assert!(m.encode().is_ok());
+    let nan = VcuMotorCmd {
+        front_motor_trq_tgt_nm: f64::NAN,
+        ..m
+    }
+    .saturating();
+    assert!(nan.encode().is_err());
+}

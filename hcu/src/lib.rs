@@ -91,8 +91,9 @@ impl BrakeGeometry {
 
     /// Axle braking forces, N, from the four wheel-cylinder pressures, MPa.
     pub fn axle_forces_n(&self, p: &HuWheelPressure) -> (f64, f64) {
-        let f = self.wheel_gain_n_per_pa(true) * (p.pressure_fl_mpa + p.pressure_fr_mpa) * 1e6;
-        let r = self.wheel_gain_n_per_pa(false) * (p.pressure_rl_mpa + p.pressure_rr_mpa) * 1e6;
+        let [fl, fr, rl, rr] = p.pressure_per_wheel_mpa();
+        let f = self.wheel_gain_n_per_pa(true) * (fl + fr) * 1e6;
+        let r = self.wheel_gain_n_per_pa(false) * (rl + rr) * 1e6;
         (f, r)
     }
 }
@@ -362,12 +363,7 @@ impl Hcu {
             self.wheel_sample_at = None;
             return (front, rear);
         };
-        let measured = [
-            p.pressure_fl_mpa,
-            p.pressure_fr_mpa,
-            p.pressure_rl_mpa,
-            p.pressure_rr_mpa,
-        ];
+        let measured = p.pressure_per_wheel_mpa();
         let cmd = self.vcu_cmd.get().copied();
         self.targets_mpa = self.driver_targets(mode, cmd);
         let mut actions = self.abs_actions(now, measured, cmd, dt);
@@ -428,12 +424,7 @@ impl Hcu {
         let mut actions = [abs::Action::Normal; 4];
         match self.wheel_speed.get().copied() {
             Some(w) => {
-                let omega = [
-                    w.wheel_speed_fl_radps,
-                    w.wheel_speed_fr_radps,
-                    w.wheel_speed_rl_radps,
-                    w.wheel_speed_rr_radps,
-                ];
+                let omega = w.wheel_speed_per_wheel_radps();
                 let ground = self.speed.get().map(|v| reference::Ground {
                     speed_mps: v.vehicle_speed_kmh / 3.6,
                     accel_mps2: v.long_accel_mps2,
@@ -615,62 +606,27 @@ impl Hcu {
             .map_or((0.0, 0.0), |p| self.geometry.axle_forces_n(p));
         let coordinated = self.mode == Mode::Coordinated;
         let abs = self.abs_wheels_active();
-        HcuStatus {
+        let mut s = HcuStatus {
             hcu_mode: match self.mode {
                 Mode::Conventional => HcuMode::Conventional,
                 Mode::Coordinated => HcuMode::Coordinated,
                 Mode::Fault => HcuMode::Fault,
             },
-            abs_active: if !abs.is_empty() {
-                AbsActive::Active
-            } else {
-                AbsActive::Inactive
-            },
+            abs_active: AbsActive::from_bool(!abs.is_empty()),
             mode_valve_state: if coordinated {
                 ModeValveState::Decoupled
             } else {
                 ModeValveState::MasterCylinder
             },
-            abs_active_fl: if abs.has(0) {
-                AbsActiveFl::Active
-            } else {
-                AbsActiveFl::Inactive
-            },
-            abs_active_fr: if abs.has(1) {
-                AbsActiveFr::Active
-            } else {
-                AbsActiveFr::Inactive
-            },
-            abs_active_rl: if abs.has(2) {
-                AbsActiveRl::Active
-            } else {
-                AbsActiveRl::Inactive
-            },
-            abs_active_rr: if abs.has(3) {
-                AbsActiveRr::Active
-            } else {
-                AbsActiveRr::Inactive
-            },
             // As commanded to the hydraulic unit (HCU_ValveDriveRear.PumpCmd), ABS included.
-            pump_state: if self.pump_on {
-                PumpState::On
-            } else {
-                PumpState::Off
-            },
-            vcu_cmd_valid: if self.vcu_cmd.get().is_some() {
-                VcuCmdValid::Valid
-            } else {
-                VcuCmdValid::Invalid
-            },
-            front_hyd_force_act_n: front.clamp(
-                hcu_status::FRONT_HYD_FORCE_ACT_N_MIN,
-                hcu_status::FRONT_HYD_FORCE_ACT_N_MAX,
-            ),
-            rear_hyd_force_act_n: rear.clamp(
-                hcu_status::REAR_HYD_FORCE_ACT_N_MIN,
-                hcu_status::REAR_HYD_FORCE_ACT_N_MAX,
-            ),
-        }
+            pump_state: PumpState::from_bool(self.pump_on),
+            vcu_cmd_valid: VcuCmdValid::from_bool(self.vcu_cmd.get().is_some()),
+            front_hyd_force_act_n: front,
+            rear_hyd_force_act_n: rear,
+            ..HcuStatus::default()
+        };
+        s.set_abs_active_per_wheel(core::array::from_fn(|k| AbsActiveFl::from_bool(abs.has(k))));
+        s.saturating()
     }
 }
 
@@ -723,25 +679,17 @@ impl Node for Hcu {
         }
         if self.pressure_tx.due(now) {
             if let Some(p) = self.wheel_pressure.get() {
-                let m = HcuWheelPressure {
-                    pressure_fl_mpa: p.pressure_fl_mpa,
-                    pressure_fr_mpa: p.pressure_fr_mpa,
-                    pressure_rl_mpa: p.pressure_rl_mpa,
-                    pressure_rr_mpa: p.pressure_rr_mpa,
-                };
+                let mut m = HcuWheelPressure::default();
+                m.set_pressure_per_wheel_mpa(p.pressure_per_wheel_mpa());
                 let _ = self.pressure_tx.send(&m, out);
             }
         }
         if self.wheel_speed_tx.due(now) {
             if let Some(w) = self.wheel_speed.get() {
                 let k = self.geometry.wheel_radius_m * 3.6;
-                let cap = |v: f64| (v * k).clamp(0.0, 255.0);
-                let m = HcuWheelSpeed {
-                    wheel_speed_fl_kmh: cap(w.wheel_speed_fl_radps),
-                    wheel_speed_fr_kmh: cap(w.wheel_speed_fr_radps),
-                    wheel_speed_rl_kmh: cap(w.wheel_speed_rl_radps),
-                    wheel_speed_rr_kmh: cap(w.wheel_speed_rr_radps),
-                };
+                let mut m = HcuWheelSpeed::default();
+                m.set_wheel_speed_per_wheel_kmh(w.wheel_speed_per_wheel_radps().map(|v| v * k));
+                let m = m.saturating();
                 let _ = self.wheel_speed_tx.send(&m, out);
             }
         }

@@ -234,9 +234,10 @@ impl Node for Mcu {
                         limits::Limit::Battery => R::Battery,
                         limits::Limit::LowSpeed => R::LowSpeed,
                     },
-                    front_regen_trq_max_nm: a.front_nm.clamp(0.0, 300.0),
-                    rear_regen_trq_max_nm: a.rear_nm.clamp(0.0, 300.0),
-                },
+                    front_regen_trq_max_nm: a.front_nm,
+                    rear_regen_trq_max_nm: a.rear_nm,
+                }
+                .saturating(),
                 None => McuRegenAvail {
                     regen_limit_reason: R::Fault,
                     front_regen_trq_max_nm: 0.0,
@@ -247,11 +248,11 @@ impl Node for Mcu {
         }
         if self.speed_tx.due(now) {
             if let Some(s) = self.inv_speed.get() {
-                let cap = |v: f64| v.round().clamp(-15_000.0, 15_000.0);
                 let m = McuMotorSpeed {
-                    front_motor_speed_rpm: cap(s.front_motor_speed_rpm),
-                    rear_motor_speed_rpm: cap(s.rear_motor_speed_rpm),
-                };
+                    front_motor_speed_rpm: s.front_motor_speed_rpm.round(),
+                    rear_motor_speed_rpm: s.rear_motor_speed_rpm.round(),
+                }
+                .saturating();
                 let _ = self.speed_tx.send(&m, out);
             }
         }

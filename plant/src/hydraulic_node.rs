@@ -144,23 +144,20 @@ impl Node for HydraulicNode {
         self.refresh(now);
         if self.pressure_tx.due(now) {
             let s = self.unit.sensors_pa();
-            let mpa = |pa: f64| (pa * 1e-6).clamp(0.0, 20.0);
-            let m = HuWheelPressure {
-                pressure_fl_mpa: mpa(s[0]),
-                pressure_fr_mpa: mpa(s[1]),
-                pressure_rl_mpa: mpa(s[2]),
-                pressure_rr_mpa: mpa(s[3]),
-            };
+            let mut m = HuWheelPressure::default();
+            m.set_pressure_per_wheel_mpa(core::array::from_fn(|k| s[k] * 1e-6));
+            let m = m.saturating();
             let _ = self.pressure_tx.send(&m, out);
         }
         if self.status_tx.due(now) {
             let s = self.unit.sensors_pa();
             let m = HuStatus {
-                master_cyl_pressure_mpa: (s[4] * 1e-6).clamp(0.0, 20.0),
-                pump_speed_rpm: self.unit.pump_rpm().round().clamp(0.0, 4000.0),
-                accumulator_volume_cm3: (self.unit.accumulator_m3() * 1e6).clamp(0.0, 10.0),
-                simulator_travel_mm: (self.unit.simulator_travel_m() * 1e3).clamp(0.0, 50.0),
-            };
+                master_cyl_pressure_mpa: s[4] * 1e-6,
+                pump_speed_rpm: self.unit.pump_rpm().round(),
+                accumulator_volume_cm3: self.unit.accumulator_m3() * 1e6,
+                simulator_travel_mm: self.unit.simulator_travel_m() * 1e3,
+            }
+            .saturating();
             let _ = self.status_tx.send(&m, out);
         }
     }

@@ -711,11 +711,11 @@ impl World {
         if self.bcu_tx.due(now) {
             let allowed = c.soc < bp.charge_soc_limit;
             let m = BcuStatus {
-                soc_pct: (c.soc * 100.0).clamp(0.0, 100.0),
-                pack_voltage_v: c.battery_voltage_v.clamp(0.0, 1000.0),
-                pack_current_a: c.battery_current_a.clamp(-800.0, 800.0),
+                soc_pct: c.soc * 100.0,
+                pack_voltage_v: c.battery_voltage_v,
+                pack_current_a: c.battery_current_a,
                 charge_power_limit_kw: if allowed {
-                    (bp.max_charge_power_w / 1000.0).clamp(0.0, 127.5)
+                    bp.max_charge_power_w / 1000.0
                 } else {
                     0.0
                 },
@@ -724,18 +724,20 @@ impl World {
                 } else {
                     vehicle::bcu_status::ChargeAllowed::NotAllowed
                 },
-            };
+            }
+            .saturating();
             let _ = self.bcu_tx.send(&m, out);
         }
         if self.tcu_tx.due(now) {
             let m = TcuStatus {
                 clutch_state: vehicle::tcu_status::ClutchState::Disengaged,
-                cvt_ratio_act: c.cvt_ratio.clamp(0.4, 2.6),
-            };
+                cvt_ratio_act: c.cvt_ratio,
+            }
+            .saturating();
             let _ = self.tcu_tx.send(&m, out);
         }
         if self.pedal_tx.due(now) {
-            let travel_mm = (self.pedal_travel_m() * 1e3).clamp(0.0, 150.0);
+            let travel_mm = self.pedal_travel_m() * 1e3;
             // The brake-light switch closes at the pedal's first movement (proposed: 0.2 mm at the pad).
             let m = SnsPedal {
                 brake_switch: if travel_mm > 0.2 {
@@ -744,53 +746,48 @@ impl World {
                     vehicle::sns_pedal::BrakeSwitch::Released
                 },
                 pedal_travel_mm: travel_mm,
-            };
+            }
+            .saturating();
             let _ = self.pedal_tx.send(&m, out);
         }
         if self.speed_tx.due(now) {
             let m = SnsSpeed {
-                vehicle_speed_kmh: (c.speed_mps * 3.6).clamp(0.0, 250.0),
-                long_accel_mps2: c.accel_mps2.clamp(-20.0, 20.0),
-            };
+                vehicle_speed_kmh: c.speed_mps * 3.6,
+                long_accel_mps2: c.accel_mps2,
+            }
+            .saturating();
             let _ = self.speed_tx.send(&m, out);
         }
         if self.inertial_tx.due(now) {
             let m = vehicle::SnsInertial {
-                yaw_rate_radps: c.yaw_rate_radps.clamp(-10.0, 10.0),
-                lat_accel_mps2: c.lateral_accel_mps2.clamp(-20.0, 20.0),
-                steer_angle_rad: c.steer_rad.clamp(-1.0, 1.0),
-            };
+                yaw_rate_radps: c.yaw_rate_radps,
+                lat_accel_mps2: c.lateral_accel_mps2,
+                steer_angle_rad: c.steer_rad,
+            }
+            .saturating();
             let _ = self.inertial_tx.send(&m, out);
         }
         if self.pressure_tx.due(now) {
             let s = self.hu.sensors_pa();
-            let mpa = |pa: f64| (pa * 1e-6).clamp(0.0, 20.0);
-            let m = HuWheelPressure {
-                pressure_fl_mpa: mpa(s[0]),
-                pressure_fr_mpa: mpa(s[1]),
-                pressure_rl_mpa: mpa(s[2]),
-                pressure_rr_mpa: mpa(s[3]),
-            };
+            let mut m = HuWheelPressure::default();
+            m.set_pressure_per_wheel_mpa(core::array::from_fn(|k| s[k] * 1e-6));
+            let m = m.saturating();
             let _ = self.pressure_tx.send(&m, out);
         }
         if self.wss_tx.due(now) {
-            let o = c.omega_radps;
-            let w = |x: f64| x.clamp(0.0, 160.0);
-            let m = WssWheelSpeed {
-                wheel_speed_fl_radps: w(o[0]),
-                wheel_speed_fr_radps: w(o[1]),
-                wheel_speed_rl_radps: w(o[2]),
-                wheel_speed_rr_radps: w(o[3]),
-            };
+            let mut m = WssWheelSpeed::default();
+            m.set_wheel_speed_per_wheel_radps(c.omega_radps);
+            let m = m.saturating();
             let _ = self.wss_tx.send(&m, out);
         }
         if self.hu_tx.due(now) {
             let m = HuStatus {
-                master_cyl_pressure_mpa: (self.hu.sensors_pa()[4] * 1e-6).clamp(0.0, 20.0),
-                pump_speed_rpm: self.hu.pump_rpm().round().clamp(0.0, 4000.0),
-                accumulator_volume_cm3: (self.hu.accumulator_m3() * 1e6).clamp(0.0, 10.0),
-                simulator_travel_mm: (self.hu.simulator_travel_m() * 1e3).clamp(0.0, 50.0),
-            };
+                master_cyl_pressure_mpa: self.hu.sensors_pa()[4] * 1e-6,
+                pump_speed_rpm: self.hu.pump_rpm().round(),
+                accumulator_volume_cm3: self.hu.accumulator_m3() * 1e6,
+                simulator_travel_mm: self.hu.simulator_travel_m() * 1e3,
+            }
+            .saturating();
             let _ = self.hu_tx.send(&m, out);
         }
         if self.inv_status_tx.due(now) {
@@ -803,19 +800,21 @@ impl World {
                 } else {
                     io::inv_status::InverterState::Off
                 },
-                front_trq_act_nm: c.motor_torque_nm[0].clamp(-300.0, 300.0),
-                rear_trq_act_nm: c.motor_torque_nm[1].clamp(-300.0, 300.0),
-                dc_current_a: c.battery_current_a.clamp(-800.0, 800.0),
-            };
+                front_trq_act_nm: c.motor_torque_nm[0],
+                rear_trq_act_nm: c.motor_torque_nm[1],
+                dc_current_a: c.battery_current_a,
+            }
+            .saturating();
             let _ = self.inv_status_tx.send(&m, out);
         }
         if self.inv_speed_tx.due(now) {
-            let rpm = |w: f64| (w * 30.0 / core::f64::consts::PI).clamp(-15_000.0, 15_000.0);
+            let rpm = |w: f64| w * 30.0 / core::f64::consts::PI;
             let m = InvSpeed {
                 front_motor_speed_rpm: rpm(c.motor_speed_radps[0]),
                 rear_motor_speed_rpm: rpm(c.motor_speed_radps[1]),
-                dc_link_voltage_v: c.battery_voltage_v.clamp(0.0, 1000.0),
-            };
+                dc_link_voltage_v: c.battery_voltage_v,
+            }
+            .saturating();
             let _ = self.inv_speed_tx.send(&m, out);
         }
     }

@@ -235,11 +235,12 @@ impl Node for BenchVcu {
                 } else {
                     vcu_brake_cmd::PumpCmd::Off
                 },
-                front_hyd_force_tgt_n: (p * self.front_gain_n_per_mpa).clamp(0.0, 30_000.0),
-                rear_hyd_force_tgt_n: (p * self.rear_gain_n_per_mpa).clamp(0.0, 30_000.0),
+                front_hyd_force_tgt_n: p * self.front_gain_n_per_mpa,
+                rear_hyd_force_tgt_n: p * self.rear_gain_n_per_mpa,
                 brake_strength_req: 0.0,
                 clutch_cmd: vcu_brake_cmd::ClutchCmd::Disengaged,
-            };
+            }
+            .saturating();
             let _ = self.tx.send(&cmd, out);
         }
     }
@@ -272,15 +273,7 @@ impl Node for BenchSensors {
     fn handle_frame(&mut self, _now: Instant, _network: Network, _frame: &Frame) {}
     fn poll(&mut self, now: Instant, out: &mut Outbox) {
         if self.wss.due(now) {
-            let _ = self.wss.send(
-                &dbc::io::WssWheelSpeed {
-                    wheel_speed_fl_radps: 0.0,
-                    wheel_speed_fr_radps: 0.0,
-                    wheel_speed_rl_radps: 0.0,
-                    wheel_speed_rr_radps: 0.0,
-                },
-                out,
-            );
+            let _ = self.wss.send(&dbc::io::WssWheelSpeed::default(), out);
         }
         if self.speed.due(now) {
             let _ = self.speed.send(

@@ -179,19 +179,11 @@ impl Node for Conductor {
             }
             if m.name == HcuStatus::INFO.name && self.started.is_some() {
                 if let Ok(s) = HcuStatus::decode(frame.data()) {
-                    use dbc::vehicle::hcu_status::*;
                     self.ecu.push(EcuSample {
                         t_s: self.local(now).as_secs_f64(),
                         target_mpa: [f64::NAN; 4],
                         setpoint_mpa: [f64::NAN; 4],
-                        abs: runtime::WheelSet::from_fn(|k| {
-                            [
-                                s.abs_active_fl == AbsActiveFl::Active,
-                                s.abs_active_fr == AbsActiveFr::Active,
-                                s.abs_active_rl == AbsActiveRl::Active,
-                                s.abs_active_rr == AbsActiveRr::Active,
-                            ][k]
-                        }),
+                        abs: runtime::WheelSet::from_fn(|k| s.abs_active_per_wheel()[k].is_set()),
                         hcu_mode: s.hcu_mode,
                     });
                 }

@@ -30,7 +30,7 @@
 pub mod strategy;
 
 use dbc::vehicle::{
-    vcu_brake_cmd, vcu_cvt_cmd, vcu_motor_cmd, vcu_status, BcuStatus, HcuStatus, HcuWheelPressure,
+    vcu_brake_cmd, vcu_motor_cmd, vcu_status, BcuStatus, HcuStatus, HcuWheelPressure,
     HcuWheelSpeed, McuRegenAvail, McuStatus, SnsPedal, SnsSpeed, TcuStatus, VcuBrakeCmd, VcuCvtCmd,
     VcuMotorCmd, VcuStatus,
 };
@@ -197,14 +197,9 @@ impl Strategy {
         // push the pedal back to its rest while the driver still brakes.
         // Unknown pressures (a restarted HCU before its sensors are valid) are not empty.
         let calipers_empty = i.pressures.is_some_and(|w| {
-            [
-                w.pressure_fl_mpa,
-                w.pressure_fr_mpa,
-                w.pressure_rl_mpa,
-                w.pressure_rr_mpa,
-            ]
-            .iter()
-            .all(|&x| x <= p.caliper_rest_mpa)
+            w.pressure_per_wheel_mpa()
+                .iter()
+                .all(|&x| x <= p.caliper_rest_mpa)
         });
         if i.pedal.is_some() && z <= p.z_release && !mode_inputs.brake_switch && calipers_empty {
             self.master_cylinder_application = false;
@@ -307,7 +302,6 @@ impl Strategy {
         } else {
             0.0
         };
-        let cap = |f: f64| f.clamp(0.0, 30_000.0);
         let outputs = Outputs {
             brake: VcuBrakeCmd {
                 brake_mode: if regenerative {
@@ -325,35 +319,28 @@ impl Strategy {
                 } else {
                     vcu_brake_cmd::PumpCmd::Off
                 },
-                front_hyd_force_tgt_n: cap(d.front_hydraulic_n),
-                rear_hyd_force_tgt_n: cap(d.rear_hydraulic_n),
-                brake_strength_req: z.clamp(0.0, 1.0),
+                front_hyd_force_tgt_n: d.front_hydraulic_n,
+                rear_hyd_force_tgt_n: d.rear_hydraulic_n,
+                brake_strength_req: z,
                 clutch_cmd: vcu_brake_cmd::ClutchCmd::Disengaged,
-            },
+            }
+            .saturating(),
             motor: VcuMotorCmd {
                 regen_enable: if motors {
                     vcu_motor_cmd::RegenEnable::Enabled
                 } else {
                     vcu_motor_cmd::RegenEnable::Disabled
                 },
-                front_motor_trq_tgt_nm: front_trq.clamp(
-                    vcu_motor_cmd::FRONT_MOTOR_TRQ_TGT_NM_MIN,
-                    vcu_motor_cmd::FRONT_MOTOR_TRQ_TGT_NM_MAX,
-                ),
-                rear_motor_trq_tgt_nm: rear_trq.clamp(
-                    vcu_motor_cmd::REAR_MOTOR_TRQ_TGT_NM_MIN,
-                    vcu_motor_cmd::REAR_MOTOR_TRQ_TGT_NM_MAX,
-                ),
-            },
+                front_motor_trq_tgt_nm: front_trq,
+                rear_motor_trq_tgt_nm: rear_trq,
+            }
+            .saturating(),
             cvt: VcuCvtCmd {
                 cvt_ratio_tgt: cvt_target(p, speed_mps)
                     .or(cvt_act)
-                    .unwrap_or_else(cvt_ratio_default)
-                    .clamp(
-                        vcu_cvt_cmd::CVT_RATIO_TGT_MIN,
-                        vcu_cvt_cmd::CVT_RATIO_TGT_MAX,
-                    ),
-            },
+                    .unwrap_or_else(cvt_ratio_default),
+            }
+            .saturating(),
         };
         self.last = Some(Decision {
             mode,

@@ -100,6 +100,7 @@ pub(crate) fn generate(nets: &[Network]) -> String {
     }
     writeln!(o, "        _ => None,\n    }}\n}}\n").ok();
 
+    shared_values(&mut o, nets);
     for n in nets {
         gen_network(&mut o, n);
     }
@@ -147,11 +148,13 @@ pub(crate) fn gen_message(o: &mut String, n: &Network, m: &Message) {
     message_struct(o, m);
     default_impl(o, m);
     by_name(o, m);
+    wheels_and_saturation(o, m);
     codec(o, m);
     writeln!(o, "    }}").ok();
 }
 
-/// An enum per value table of `m`'s signals.
+/// An enum per value table of `m`'s signals; a signal whose table is a shared
+/// `VAL_TABLE_` takes that enum, under the signal's name.
 fn enums(o: &mut String, m: &Message) {
     for s in m
         .signals
@@ -159,39 +162,91 @@ fn enums(o: &mut String, m: &Message) {
         .filter(|s| !s.values.is_empty() && s.e2e_role.is_none())
     {
         let en = camel(&s.name);
-        writeln!(o, "        /// Values of `{}`: {}\n        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]\n        pub enum {en} {{", s.name, esc(&s.comment)).ok();
-        for (v, d) in &s.values {
-            writeln!(
+        match &s.table {
+            Some(t) => {
+                writeln!(
+                    o,
+                    "        /// Values of `{}`: {} (the DBC's value table `{t}`)\n        pub use crate::values::{t} as {en};",
+                    s.name,
+                    esc(&s.comment)
+                )
+                .ok();
+            }
+            None => value_enum(
                 o,
-                "            /// `{v}` \"{}\"\n            {} = {v},",
-                esc(d),
-                variant(d)
-            )
-            .ok();
+                "        ",
+                &en,
+                &format!("Values of `{}`: {}", s.name, esc(&s.comment)),
+                &s.values,
+            ),
         }
-        writeln!(o, "        }}\n        impl {en} {{").ok();
-        writeln!(o, "            /// The variant for a raw value, if the DBC defines one.\n            #[inline]\n            pub const fn from_raw(raw: i64) -> Option<Self> {{\n                match raw {{").ok();
-        for (v, d) in &s.values {
-            writeln!(o, "                    {v} => Some(Self::{}),", variant(d)).ok();
-        }
+    }
+}
+
+/// An enum of a value table: `name`, its doc line, its (raw, text) entries; each line
+/// starts with `ind`.
+fn value_enum(o: &mut String, ind: &str, name: &str, doc: &str, values: &[(i64, String)]) {
+    writeln!(o, "{ind}/// {doc}\n{ind}#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]\n{ind}pub enum {name} {{").ok();
+    for (v, d) in values {
         writeln!(
             o,
-            "                    _ => None,\n                }}\n            }}"
+            "{ind}    /// `{v}` \"{}\"\n{ind}    {} = {v},",
+            esc(d),
+            variant(d)
         )
         .ok();
-        writeln!(o, "            /// The raw value.\n            #[inline]\n            pub const fn raw(self) -> i64 {{ self as i64 }}").ok();
-        writeln!(o, "            /// The DBC's text for this value.\n            pub const fn label(self) -> &'static str {{\n                match self {{").ok();
-        for (_, d) in &s.values {
-            writeln!(
-                o,
-                "                    Self::{} => \"{}\",",
-                variant(d),
-                esc(d)
-            )
-            .ok();
-        }
-        writeln!(o, "                }}\n            }}\n        }}").ok();
     }
+    writeln!(o, "{ind}}}\n{ind}impl {name} {{").ok();
+    writeln!(o, "{ind}    /// The variant for a raw value, if the DBC defines one.\n{ind}    #[inline]\n{ind}    pub const fn from_raw(raw: i64) -> Option<Self> {{\n{ind}        match raw {{").ok();
+    for (v, d) in values {
+        writeln!(o, "{ind}            {v} => Some(Self::{}),", variant(d)).ok();
+    }
+    writeln!(
+        o,
+        "{ind}            _ => None,\n{ind}        }}\n{ind}    }}"
+    )
+    .ok();
+    writeln!(o, "{ind}    /// The raw value.\n{ind}    #[inline]\n{ind}    pub const fn raw(self) -> i64 {{ self as i64 }}").ok();
+    writeln!(o, "{ind}    /// The DBC's text for this value.\n{ind}    pub const fn label(self) -> &'static str {{\n{ind}        match self {{").ok();
+    for (_, d) in values {
+        writeln!(
+            o,
+            "{ind}            Self::{} => \"{}\",",
+            variant(d),
+            esc(d)
+        )
+        .ok();
+    }
+    writeln!(o, "{ind}        }}\n{ind}    }}").ok();
+    // A flag: raw 1 is the set state.
+    if let [(0, off), (1, on)] = values {
+        let (off, on) = (variant(off), variant(on));
+        writeln!(o, "{ind}    /// `{on}` (raw 1) for `true`, `{off}` (raw 0) for `false`.\n{ind}    #[inline]\n{ind}    pub const fn from_bool(set: bool) -> Self {{ if set {{ Self::{on} }} else {{ Self::{off} }} }}").ok();
+        writeln!(o, "{ind}    /// Whether this is `{on}` (raw 1).\n{ind}    #[inline]\n{ind}    pub const fn is_set(self) -> bool {{ matches!(self, Self::{on}) }}").ok();
+    }
+    writeln!(o, "{ind}}}").ok();
+}
+
+/// The shared value tables (`VAL_TABLE_`) of every network, once each.
+fn shared_values(o: &mut String, nets: &[Network]) {
+    writeln!(o, "/// The DBCs' shared value tables (`VAL_TABLE_`): every signal whose `VAL_` entries are\n/// exactly a table's takes its enum (re-exported under the signal's name in its message's module).\npub mod values {{").ok();
+    let mut done: Vec<&str> = Vec::new();
+    for n in nets {
+        for (name, values) in &n.tables {
+            if done.contains(&name.as_str()) {
+                continue;
+            }
+            done.push(name);
+            value_enum(
+                o,
+                "    ",
+                name,
+                &format!("Value table `{name}` ({}).", n.file),
+                values,
+            );
+        }
+    }
+    writeln!(o, "}}\n").ok();
 }
 
 /// The physical signals' ranges, as constants the nodes clamp with.
@@ -387,6 +442,94 @@ fn by_name(o: &mut String, m: &Message) {
         }
     }
     writeln!(o, "                ]\n            }}\n        }}").ok();
+}
+
+/// The wheel suffixes, in the index order of `Wheels` (FL, FR, RL, RR).
+const WHEELS: [&str; 4] = ["FL", "FR", "RL", "RR"];
+
+/// The per-wheel groups of `m`: a base name with all four of `BaseFL` .. `BaseRR`, of
+/// one type (the same unit, or the same shared value table), as (base, the four signals).
+fn wheel_groups(m: &Message) -> Vec<(String, [&Signal; 4])> {
+    let mut out = Vec::new();
+    for s in m.signals.iter().filter(|s| s.e2e_role.is_none()) {
+        let Some(base) = s.name.strip_suffix(WHEELS[0]) else {
+            continue;
+        };
+        let find = |w: &str| {
+            m.signals
+                .iter()
+                .find(|x| x.e2e_role.is_none() && x.name == format!("{base}{w}"))
+        };
+        let (Some(fr), Some(rl), Some(rr)) = (find(WHEELS[1]), find(WHEELS[2]), find(WHEELS[3]))
+        else {
+            continue;
+        };
+        let four = [s, fr, rl, rr];
+        let same = four.iter().all(|x| {
+            x.values.is_empty() == s.values.is_empty()
+                && x.unit == s.unit
+                && (s.values.is_empty() || (s.table.is_some() && x.table == s.table))
+        });
+        if same {
+            out.push((base.to_string(), four));
+        }
+    }
+    out
+}
+
+/// Per-wheel access (`Wheels<T>` to and from the four signals of a group) and
+/// `saturating` (every physical field within its DBC range).
+fn wheels_and_saturation(o: &mut String, m: &Message) {
+    let ty = camel(&m.name);
+    let physical: Vec<&Signal> = m
+        .signals
+        .iter()
+        .filter(|s| s.e2e_role.is_none() && s.values.is_empty())
+        .collect();
+    let groups = wheel_groups(m);
+    if groups.is_empty() && physical.is_empty() {
+        return;
+    }
+    writeln!(o, "        impl {ty} {{").ok();
+    for (base, four) in &groups {
+        let s = four[0];
+        let (name, t) = if s.values.is_empty() {
+            (
+                format!(
+                    "{}_per_wheel{}",
+                    snake(base),
+                    crate::names::unit_suffix(&s.unit).unwrap_or("")
+                ),
+                "f64".to_string(),
+            )
+        } else {
+            (format!("{}_per_wheel", snake(base)), camel(&s.name))
+        };
+        let fields: Vec<String> = four
+            .iter()
+            .map(|x| format!("self.{}", field_name(x)))
+            .collect();
+        writeln!(o, "            /// `{base}FL` .. `{base}RR` as wheels (FL, FR, RL, RR).\n            #[inline]\n            pub const fn {name}(&self) -> Wheels<{t}> {{ [{}] }}", fields.join(", ")).ok();
+        writeln!(o, "            /// Set `{base}FL` .. `{base}RR` from wheels (FL, FR, RL, RR).\n            #[inline]\n            pub fn set_{name}(&mut self, w: Wheels<{t}>) {{ [{}] = w; }}", fields.join(", ")).ok();
+    }
+    if !physical.is_empty() {
+        writeln!(o, "            /// Every physical field within its DBC `[min|max]` (NaN stays NaN, which `encode` refuses).\n            #[must_use]\n            pub fn saturating(self) -> Self {{\n                Self {{").ok();
+        for s in &physical {
+            let f = field_name(s);
+            let c = f.to_uppercase();
+            writeln!(
+                o,
+                "                    {f}: self.{f}.clamp({c}_MIN, {c}_MAX),"
+            )
+            .ok();
+        }
+        writeln!(
+            o,
+            "                    ..self\n                }}\n            }}"
+        )
+        .ok();
+    }
+    writeln!(o, "        }}").ok();
 }
 
 /// The `CanMessage` impl: decode and encode.

@@ -7,7 +7,7 @@ use can_dbc::{
     AttributeValue, ByteOrder, Dbc, MessageId, MultiplexIndicator, NumericValue, ValueType,
 };
 
-use crate::model::{Message, Network, Signal};
+use crate::model::{Message, Network, Signal, ValueTable};
 use crate::names::unit_suffix;
 
 pub(crate) fn num(v: &NumericValue) -> f64 {
@@ -108,11 +108,47 @@ pub(crate) fn load_text(file: &str, text: &str) -> Result<Network, String> {
     if !dbc.signal_extended_value_type_list.is_empty() {
         return Err("SIG_VALTYPE_ (float signals) is not supported by this generator".into());
     }
-    let messages = dbc
+    let mut tables = Vec::new();
+    for t in &dbc.value_tables {
+        if !t
+            .name
+            .chars()
+            .next()
+            .is_some_and(|c| c.is_ascii_uppercase())
+            || !t.name.chars().all(|c| c.is_ascii_alphanumeric())
+        {
+            return Err(format!(
+                "VAL_TABLE_ {}: name it in CamelCase (it names a Rust enum)",
+                t.name
+            ));
+        }
+        if tables.iter().any(|(n, _)| *n == t.name) {
+            return Err(format!("VAL_TABLE_ {} defined twice", t.name));
+        }
+        let values: Vec<(i64, String)> = t
+            .descriptions
+            .iter()
+            .map(|d| (d.id, d.description.clone()))
+            .collect();
+        if let Some((other, _)) = tables.iter().find(|(_, v)| *v == values) {
+            return Err(format!(
+                "VAL_TABLE_ {} has the entries of {other}: keep one",
+                t.name
+            ));
+        }
+        tables.push((t.name.clone(), values));
+    }
+    let mut messages = dbc
         .messages
         .iter()
         .map(|m| load_message(&dbc, m, &nodes))
         .collect::<Result<Vec<_>, _>>()?;
+    for s in messages.iter_mut().flat_map(|m| m.signals.iter_mut()) {
+        s.table = tables
+            .iter()
+            .find(|(_, v)| !s.values.is_empty() && *v == s.values)
+            .map(|(n, _)| n.clone());
+    }
     let mut ids = BTreeSet::new();
     for m in &messages {
         if !ids.insert((m.extended, m.id)) {
@@ -126,6 +162,7 @@ pub(crate) fn load_text(file: &str, text: &str) -> Result<Network, String> {
         bitrate,
         default_interface,
         nodes,
+        tables,
         messages,
     })
 }
@@ -279,6 +316,7 @@ fn load_signal(
             .cloned()
             .collect(),
         values,
+        table: None,
         initial_raw,
         e2e_role: None,
     };
@@ -377,7 +415,18 @@ pub(crate) fn check_across(nets: &[Network]) -> Result<(), String> {
     let mut data_ids = BTreeMap::new();
     let mut names = BTreeMap::new();
     let mut iface = BTreeMap::new();
+    let mut tables: BTreeMap<&str, (&ValueTable, &str)> = BTreeMap::new();
     for n in nets {
+        for (name, values) in &n.tables {
+            if let Some((v, other)) = tables.insert(name, (values, &n.file)) {
+                if v != values {
+                    return Err(format!(
+                        "VAL_TABLE_ {name} differs between {other} and {}",
+                        n.file
+                    ));
+                }
+            }
+        }
         if let Some(other) = iface.insert(n.default_interface.clone(), n.file.clone()) {
             return Err(format!(
                 "{} and {other} both default to interface {}",

@@ -4,6 +4,9 @@
 /// Tolerance cantools applies to range checks: `|factor| * 1e-6`.
 pub(crate) const RANGE_TOLERANCE: f64 = 1e-6;
 
+/// A value table's (raw, text) entries, in DBC order.
+pub(crate) type ValueTable = Vec<(i64, String)>;
+
 pub(crate) struct Network {
     pub(crate) file: String,
     /// Module name, from the `DBName` attribute.
@@ -12,6 +15,8 @@ pub(crate) struct Network {
     pub(crate) bitrate: u64,
     pub(crate) default_interface: String,
     pub(crate) nodes: Vec<(String, String)>,
+    /// The named value tables (`VAL_TABLE_`): (name, (raw, text) in DBC order).
+    pub(crate) tables: Vec<(String, ValueTable)>,
     pub(crate) messages: Vec<Message>,
 }
 
@@ -42,6 +47,8 @@ pub(crate) struct Signal {
     pub(crate) comment: String,
     pub(crate) receivers: Vec<String>,
     pub(crate) values: Vec<(i64, String)>,
+    /// The `VAL_TABLE_` whose entries are exactly `values`: the signal takes its shared enum.
+    pub(crate) table: Option<String>,
     pub(crate) initial_raw: i64,
     /// CRC or counter of E2E protection: not a field of the typed struct.
     pub(crate) e2e_role: Option<&'static str>,

@@ -184,3 +184,60 @@ fn a_network_without_a_name_is_refused() {
         "test.dbc: no DBName attribute"
     );
 }
+
+/// Four per-wheel signals and two flags sharing a `VAL_TABLE_`.
+fn wheels_net() -> String {
+    net(
+        " SG_ PressureFL : 40|6@1+ (0.5,0) [0|20] \"MPa\" ACT\n SG_ PressureFR : 46|6@1+ (0.5,0) [0|20] \"MPa\" ACT\n SG_ PressureRL : 52|6@1+ (0.5,0) [0|20] \"MPa\" ACT\n SG_ PressureRR : 58|6@1+ (0.5,0) [0|20] \"MPa\" ACT\n SG_ Other : 13|1@1+ (1,0) [0|1] \"\" ACT",
+        "VAL_ 16 Other 0 \"Disabled\" 1 \"Enabled\" ;\nCM_ SG_ 16 PressureFL \"p\";\nCM_ SG_ 16 PressureFR \"p\";\nCM_ SG_ 16 PressureRL \"p\";\nCM_ SG_ 16 PressureRR \"p\";\nCM_ SG_ 16 Other \"o\";",
+    )
+    .replace("BU_: ECU ACT\n", "BU_: ECU ACT\n\nVAL_TABLE_ Enablement 0 \"Disabled\" 1 \"Enabled\" ;\n")
+}
+
+#[test]
+fn shared_tables_flags_wheels_and_saturation() {
+    let code = generate(&wheels_net()).expect("valid");
+    for want in [
+        // One enum for the table, re-exported under each signal's name.
+        "pub mod values {",
+        "pub enum Enablement {",
+        "pub use crate::values::Enablement as Enable;",
+        "pub use crate::values::Enablement as Other;",
+        // A 0/1 table is a flag.
+        "pub const fn from_bool(set: bool) -> Self { if set { Self::Enabled } else { Self::Disabled } }",
+        // The four wheels as one value, both ways.
+        "pub const fn pressure_per_wheel_mpa(&self) -> Wheels<f64> { [self.pressure_fl_mpa, self.pressure_fr_mpa, self.pressure_rl_mpa, self.pressure_rr_mpa] }",
+        "pub fn set_pressure_per_wheel_mpa(&mut self, w: Wheels<f64>)",
+        // Saturation to the DBC's ranges.
+        "force_tgt_n: self.force_tgt_n.clamp(FORCE_TGT_N_MIN, FORCE_TGT_N_MAX),",
+    ] {
+        assert!(code.contains(want), "missing {want:?}");
+    }
+    assert_eq!(code.matches("pub enum Enablement").count(), 1);
+}
+
+#[test]
+fn value_tables_are_checked() {
+    let text = wheels_net().replace("VAL_TABLE_ Enablement", "VAL_TABLE_ enablement");
+    assert!(generate(&text)
+        .expect_err("lower case")
+        .contains("VAL_TABLE_ enablement: name it in CamelCase"));
+    let a = wheels_net();
+    let b = a
+        .replace("BA_ \"DBName\" \"test\";", "BA_ \"DBName\" \"other\";")
+        .replace(
+            "\"EhbDefaultInterface\" \"vcan0\"",
+            "\"EhbDefaultInterface\" \"vcan1\"",
+        )
+        .replace(
+            "BA_ \"E2E_DataID\" BO_ 16 7;",
+            "BA_ \"E2E_DataID\" BO_ 16 8;",
+        )
+        .replace("ECU_Cmd", "ECU_Cmd2")
+        .replace(
+            "VAL_TABLE_ Enablement 0 \"Disabled\" 1 \"Enabled\"",
+            "VAL_TABLE_ Enablement 0 \"Off\" 1 \"On\"",
+        );
+    let e = dbcgen::generate_texts(&[("a.dbc", &a), ("b.dbc", &b)]).expect_err("two meanings");
+    assert_eq!(e, "VAL_TABLE_ Enablement differs between a.dbc and b.dbc");
+}
