@@ -1,8 +1,10 @@
 //! Line plots as SVG and PNG, with no system font or library.
 //!
-//! Text is drawn from the bundled DejaVu Sans (`plant/assets/`) as glyph
-//! outlines, in the SVG as paths and in the PNG rasterised with tiny-skia,
-//! so a plot looks the same everywhere. Curves differ in colour (the
+//! Text is laid out with the bundled DejaVu Sans (`rig/assets/`): the PNG
+//! draws its glyph outlines (rasterised with tiny-skia, no system font); the
+//! SVG writes `<text>` elements, selectable and searchable, each held to the
+//! bundled font's width (`textLength`), so a viewer's substitute font keeps
+//! the layout. Curves differ in colour (the
 //! Okabe–Ito palette, which readers with any of the common colour-vision
 //! deficiencies can tell apart) and in dash pattern, so that they can be told
 //! apart in greyscale too. A curve is thinned to what its pixels can show
@@ -161,8 +163,25 @@ enum Prim {
         h: f32,
         color: Rgb,
     },
-    /// Glyph outlines, already placed: a path in SVG syntax and its commands.
-    Glyphs { cmds: Vec<Cmd>, color: Rgb },
+    /// A line of text: in the SVG a `<text>` element (selectable, searchable) held to
+    /// the bundled font's advance width; in the PNG the bundled font's glyph outlines.
+    Text {
+        /// The text.
+        s: String,
+        /// Anchor point (the baseline), px.
+        x: f32,
+        y: f32,
+        /// Font size, px.
+        size: f32,
+        anchor: Anchor,
+        /// Reads bottom to top.
+        rotate: bool,
+        /// The text's width in the bundled font, px.
+        advance: f32,
+        /// The glyph outlines, placed.
+        cmds: Vec<Cmd>,
+        color: Rgb,
+    },
 }
 
 #[derive(Clone, Copy)]
@@ -290,7 +309,17 @@ fn glyphs(
         let _ = face.outline_glyph(g, &mut o);
         pen += f32::from(face.glyph_hor_advance(g).unwrap_or(0)) * scale;
     }
-    Prim::Glyphs { cmds, color }
+    Prim::Text {
+        s: s.to_string(),
+        x,
+        y,
+        size,
+        anchor,
+        rotate,
+        advance,
+        cmds,
+        color,
+    }
 }
 
 /// Round numbers for axis ticks: steps of 1, 2 or 5 × 10^k.
@@ -650,7 +679,7 @@ fn to_svg(prims: Vec<Prim>, width: u32, height: u32) -> String {
     let _ = writeln!(s, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
     let _ = writeln!(
         s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}">"#,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="DejaVu Sans, Bitstream Vera Sans, Verdana, sans-serif">"#,
         w = width,
         h = height
     );
@@ -689,22 +718,39 @@ fn to_svg(prims: Vec<Prim>, width: u32, height: u32) -> String {
                     d.join(" ")
                 );
             }
-            Prim::Glyphs { cmds, color } => {
-                let mut d = String::new();
-                for c in cmds {
-                    let _ = match c {
-                        Cmd::M(x, y) => write!(d, "M{x:.2} {y:.2}"),
-                        Cmd::L(x, y) => write!(d, "L{x:.2} {y:.2}"),
-                        Cmd::Q(a, b, x, y) => write!(d, "Q{a:.2} {b:.2} {x:.2} {y:.2}"),
-                        Cmd::C(a, b, c2, d2, x, y) => {
-                            write!(d, "C{a:.2} {b:.2} {c2:.2} {d2:.2} {x:.2} {y:.2}")
-                        }
-                        Cmd::Z => write!(d, "Z"),
-                    };
+            Prim::Text {
+                s: text,
+                x,
+                y,
+                size,
+                anchor,
+                rotate,
+                advance,
+                color,
+                ..
+            } => {
+                if text.is_empty() {
+                    continue;
                 }
-                if !d.is_empty() {
-                    let _ = writeln!(s, r#"<path fill="{}" d="{d}"/>"#, hex(color));
-                }
+                let anchor = match anchor {
+                    Anchor::Start => "start",
+                    Anchor::Middle => "middle",
+                    Anchor::End => "end",
+                };
+                let turn = if rotate {
+                    format!(r#" transform="rotate(-90 {x:.1} {y:.1})""#)
+                } else {
+                    String::new()
+                };
+                let text = text
+                    .replace('&', "&amp;")
+                    .replace('<', "&lt;")
+                    .replace('>', "&gt;");
+                let _ = writeln!(
+                    s,
+                    r#"<text x="{x:.1}" y="{y:.1}" font-size="{size:.1}" text-anchor="{anchor}" textLength="{advance:.1}" lengthAdjust="spacingAndGlyphs" fill="{}"{turn}>{text}</text>"#,
+                    hex(color)
+                );
             }
         }
     }
@@ -748,7 +794,7 @@ fn to_png(prims: Vec<Prim>, width: u32, height: u32) -> Option<Vec<u8>> {
                     pm.stroke_path(&path, &paint(color), &stroke, Transform::identity(), None);
                 }
             }
-            Prim::Glyphs { cmds, color } => {
+            Prim::Text { cmds, color, .. } => {
                 let mut pb = PathBuilder::new();
                 for c in cmds {
                     match c {
@@ -1071,11 +1117,25 @@ mod tests {
     }
 
     #[test]
-    fn svg_is_a_document_with_glyphs_and_no_font_reference() {
-        let svg = render_svg(&fig());
+    fn svg_text_is_text_held_to_the_bundled_fonts_width() {
+        let mut f = fig();
+        f.panels[0].y_label = "p < 5 & q > 1 (MPa)".into();
+        let svg = render_svg(&f);
         assert!(svg.starts_with("<?xml") && svg.trim_end().ends_with("</svg>"));
         assert!(svg.contains(r#"width="640" height="360""#));
-        assert!(svg.contains("<path") && !svg.contains("<text") && !svg.contains("font-family"));
+        // Searchable: the labels are text (escaped), not outlines.
+        assert!(svg.contains(">Test</text>") && svg.contains(">time (s)</text>"));
+        assert!(svg.contains(">p &lt; 5 &amp; q &gt; 1 (MPa)</text>"));
+        assert!(!svg.contains("<path"), "no glyph outlines in the SVG");
+        // The y label reads upwards; each text keeps the bundled font's width.
+        assert!(svg.contains(r#"transform="rotate(-90"#));
+        let face = ttf_parser::Face::parse(FONT, 0).expect("font");
+        let Prim::Text { advance, .. } = text(&face, "Test", 0.0, 0.0, 16.0, Anchor::Start, false)
+        else {
+            panic!("text")
+        };
+        assert!(advance > 20.0 && advance < 50.0, "{advance}");
+        assert!(svg.contains(r#"lengthAdjust="spacingAndGlyphs""#));
         assert!(
             svg.contains("stroke-dasharray"),
             "curves differ in dash pattern"

@@ -64,339 +64,374 @@ fn shaded(mut p: Panel, abs: &[(f64, f64)]) -> Panel {
 
 /// The figures of a car run, by file stem.
 pub fn figures(o: &Output, params: &PlantParams) -> Vec<(&'static str, Figure)> {
-    let t = &o.trace;
-    let g = params.car.body.gravity_mps2;
-    let weight = params.car.body.mass_kg * g;
-    let r = params.car.wheel.radius_m;
-    let col = |f: &dyn Fn(&WorldSample) -> f64| -> Vec<(f64, f64)> {
-        t.iter().map(|x| (x.t_s, f(x))).collect()
-    };
-    let ecu = |f: &dyn Fn(&EcuSample) -> f64| -> Vec<(f64, f64)> {
-        o.ecu.iter().map(|x| (x.t_s, f(x))).collect()
-    };
-    let abs = intervals(o, |e| !e.abs.is_empty());
+    let c = Run::new(o, params);
     vec![
-        (
-            "strength_speed_decel",
-            fig(
-                "Braking strength, speed and deceleration (paper Fig. 14a, 16a, 18a)",
-                vec![
-                    panel(
-                        "speed (km/h)",
-                        vec![Series::styled(
-                            "vehicle speed",
-                            col(&|x| x.speed_mps * 3.6),
-                            0,
-                        )],
-                    ),
-                    shaded(
-                        panel(
-                            "deceleration (m/s²)",
-                            vec![
-                                Series::styled("deceleration", col(&|x| -x.accel_mps2), 0),
-                                Series::styled("target g·z", col(&|x| g * x.z_demand), 1),
-                            ],
-                        ),
-                        &abs,
-                    ),
-                    panel(
-                        "braking strength z (decel. / g)",
-                        vec![Series::styled("z (driver)", col(&|x| x.z_demand), 0)],
-                    ),
-                ],
-            ),
-        ),
-        (
-            "forces",
-            fig(
-                "Braking force by source at the wheels, and at the road (paper Fig. 14b, 16b, 21b)",
-                vec![shaded(
-                    panel(
-                        "braking force (N)",
-                        vec![
-                            Series::styled("front motor", col(&|x| x.motor_force_n[0]), 1),
-                            Series::styled("rear motor", col(&|x| x.motor_force_n[1]), 2),
-                            Series::styled(
-                                "front hydraulic",
-                                col(&|x| x.hydraulic_force_n[0]),
-                                3,
-                            ),
-                            Series::styled("rear hydraulic", col(&|x| x.hydraulic_force_n[1]), 5),
-                            Series::styled(
-                                "brakes' total",
-                                col(&|x| {
-                                    x.motor_force_n[0]
-                                        + x.motor_force_n[1]
-                                        + x.hydraulic_force_n[0]
-                                        + x.hydraulic_force_n[1]
-                                }),
-                                0,
-                            ),
-                            Series::styled(
-                                "tyre–road total",
-                                col(&|x| x.tyre_force_n.iter().sum()),
-                                6,
-                            ),
-                            Series::styled("required G·z", col(&|x| weight * x.z_demand), 4),
-                        ],
-                    ),
-                    &abs,
+        ("strength_speed_decel", strength_speed_decel(&c)),
+        ("forces", forces(&c)),
+        ("cvt_distance", cvt_distance(&c)),
+        ("pressures", pressures(&c)),
+        ("energy_soc", energy_soc(&c)),
+        ("wheels_slip", wheels_slip(&c)),
+        ("powertrain", powertrain(&c)),
+        ("modes", modes(o)),
+        ("yaw", yaw(&c)),
+        ("trajectory", trajectory(o)),
+        ("valves", valves(&c)),
+    ]
+}
+
+/// What the figures of a car run share: the run, the car, and when ABS acted.
+struct Run<'a> {
+    o: &'a Output,
+    t: &'a [WorldSample],
+    /// Gravity, m/s².
+    g: f64,
+    /// The car's weight, N.
+    weight: f64,
+    /// Wheel radius, m.
+    r: f64,
+    /// When ABS acted on some wheel, s.
+    abs: Vec<(f64, f64)>,
+}
+
+impl<'a> Run<'a> {
+    fn new(o: &'a Output, params: &'a PlantParams) -> Run<'a> {
+        let g = params.car.body.gravity_mps2;
+        Run {
+            o,
+            t: &o.trace,
+            g,
+            weight: params.car.body.mass_kg * g,
+            r: params.car.wheel.radius_m,
+            abs: intervals(o, |e| !e.abs.is_empty()),
+        }
+    }
+
+    /// A plant quantity over time.
+    fn col(&self, f: &dyn Fn(&WorldSample) -> f64) -> Vec<(f64, f64)> {
+        self.t.iter().map(|x| (x.t_s, f(x))).collect()
+    }
+
+    /// An ECU quantity over time.
+    fn ecu(&self, f: &dyn Fn(&EcuSample) -> f64) -> Vec<(f64, f64)> {
+        self.o.ecu.iter().map(|x| (x.t_s, f(x))).collect()
+    }
+}
+
+/// The `strength_speed_decel` figure.
+fn strength_speed_decel(c: &Run<'_>) -> Figure {
+    let g = c.g;
+    let abs = &c.abs;
+    fig(
+        "Braking strength, speed and deceleration (paper Fig. 14a, 16a, 18a)",
+        vec![
+            panel(
+                "speed (km/h)",
+                vec![Series::styled(
+                    "vehicle speed",
+                    c.col(&|x| x.speed_mps * 3.6),
+                    0,
                 )],
             ),
-        ),
-        (
-            "cvt_distance",
-            fig(
-                "CVT ratio and braking distance (paper Fig. 14c, 16c)",
-                vec![
-                    panel(
-                        "CVT ratio (input / output speed)",
-                        vec![Series::styled("CVT ratio", col(&|x| x.cvt_ratio), 0)],
-                    ),
-                    panel(
-                        "distance (m)",
-                        vec![Series::styled(
-                            "braking distance",
-                            col(&|x| x.distance_m),
-                            0,
-                        )],
-                    ),
-                ],
+            shaded(
+                panel(
+                    "deceleration (m/s²)",
+                    vec![
+                        Series::styled("deceleration", c.col(&|x| -x.accel_mps2), 0),
+                        Series::styled("target g·z", c.col(&|x| g * x.z_demand), 1),
+                    ],
+                ),
+                abs,
             ),
-        ),
-        (
-            "pressures",
-            fig(
-                "Wheel-cylinder pressure: actual, driver's target, ABS set-point (paper Fig. 14d, 16d)",
-                (0..4)
-                    .map(|k| {
-                        let own = intervals(o, |e| e.abs.has(k));
-                        shaded(
-                            panel(
-                                &format!("{} (MPa)", SHORT[k]),
-                                vec![
-                                    Series::styled("actual", col(&|x| x.wheel_pa[k] * 1e-6), 0),
-                                    Series::styled(
-                                        "driver's target",
-                                        ecu(&|e| e.target_mpa[k]),
-                                        1,
-                                    ),
-                                    Series::styled(
-                                        "ABS set-point",
-                                        ecu(&|e| {
-                                            if e.abs.has(k) {
-                                                e.setpoint_mpa[k]
-                                            } else {
-                                                f64::NAN
-                                            }
-                                        }),
-                                        2,
-                                    ),
-                                ],
-                            ),
-                            &own,
-                        )
-                    })
-                    .collect(),
+            panel(
+                "braking strength z (decel. / g)",
+                vec![Series::styled("z (driver)", c.col(&|x| x.z_demand), 0)],
             ),
-        ),
-        (
-            "energy_soc",
-            fig(
-                "Recovered energy and SOC (paper Fig. 15, 17, 22b)",
+        ],
+    )
+}
+
+/// The `forces` figure.
+fn forces(c: &Run<'_>) -> Figure {
+    let weight = c.weight;
+    let abs = &c.abs;
+    fig(
+        "Braking force by source at the wheels, and at the road (paper Fig. 14b, 16b, 21b)",
+        vec![shaded(
+            panel(
+                "braking force (N)",
                 vec![
-                    panel(
-                        "recovered energy (kJ)",
-                        vec![Series::styled(
-                            "into the battery",
-                            col(&|x| x.energy_recovered_j / 1e3),
-                            0,
-                        )],
-                    ),
-                    panel(
-                        "state of charge (%)",
-                        vec![Series::styled("SOC", col(&|x| x.soc * 100.0), 0)],
-                    ),
-                ],
-            ),
-        ),
-        (
-            "wheels_slip",
-            fig(
-                "Wheel speeds and slip, ABS shaded (paper Fig. 19, 20, 21a)",
-                vec![
-                    shaded(
-                        panel("speed (km/h)", {
-                            let mut v = vec![Series::styled(
-                                "vehicle",
-                                col(&|x| x.speed_mps * 3.6),
-                                0,
-                            )];
-                            v.extend((0..4).map(|k| {
-                                Series::styled(
-                                    WHEELS[k],
-                                    col(&|x| x.omega_radps[k] * r * 3.6),
-                                    k + 1,
-                                )
-                            }));
-                            v
+                    Series::styled("front motor", c.col(&|x| x.motor_force_n[0]), 1),
+                    Series::styled("rear motor", c.col(&|x| x.motor_force_n[1]), 2),
+                    Series::styled("front hydraulic", c.col(&|x| x.hydraulic_force_n[0]), 3),
+                    Series::styled("rear hydraulic", c.col(&|x| x.hydraulic_force_n[1]), 5),
+                    Series::styled(
+                        "brakes' total",
+                        c.col(&|x| {
+                            x.motor_force_n[0]
+                                + x.motor_force_n[1]
+                                + x.hydraulic_force_n[0]
+                                + x.hydraulic_force_n[1]
                         }),
-                        &abs,
+                        0,
                     ),
-                    shaded(
-                        panel(
-                            "slip (speed lost / vehicle speed)",
-                            (0..4)
-                                .map(|k| Series::styled(WHEELS[k], col(&|x| x.slip[k]), k + 1))
-                                .collect(),
-                        ),
-                        &abs,
+                    Series::styled(
+                        "tyre–road total",
+                        c.col(&|x| x.tyre_force_n.iter().sum()),
+                        6,
                     ),
+                    Series::styled("required G·z", c.col(&|x| weight * x.z_demand), 4),
                 ],
             ),
-        ),
-        (
-            "powertrain",
-            fig(
-                "Motors and battery while braking (paper Fig. 15, 17)",
-                vec![
+            abs,
+        )],
+    )
+}
+
+/// The `cvt_distance` figure.
+fn cvt_distance(c: &Run<'_>) -> Figure {
+    fig(
+        "CVT ratio and braking distance (paper Fig. 14c, 16c)",
+        vec![
+            panel(
+                "CVT ratio (input / output speed)",
+                vec![Series::styled("CVT ratio", c.col(&|x| x.cvt_ratio), 0)],
+            ),
+            panel(
+                "distance (m)",
+                vec![Series::styled(
+                    "braking distance",
+                    c.col(&|x| x.distance_m),
+                    0,
+                )],
+            ),
+        ],
+    )
+}
+
+/// The `pressures` figure.
+fn pressures(c: &Run<'_>) -> Figure {
+    let o = c.o;
+    fig(
+        "Wheel-cylinder pressure: actual, driver's target, ABS set-point (paper Fig. 14d, 16d)",
+        (0..4)
+            .map(|k| {
+                let own = intervals(o, |e| e.abs.has(k));
+                shaded(
                     panel(
-                        "motor torque (N·m)",
+                        &format!("{} (MPa)", SHORT[k]),
                         vec![
-                            Series::styled("front motor", col(&|x| x.motor_nm[0]), 1),
-                            Series::styled("rear motor", col(&|x| x.motor_nm[1]), 2),
-                        ],
-                    ),
-                    panel(
-                        "motor power (kW, < 0 generating)",
-                        vec![
+                            Series::styled("actual", c.col(&|x| x.wheel_pa[k] * 1e-6), 0),
+                            Series::styled("driver's target", c.ecu(&|e| e.target_mpa[k]), 1),
                             Series::styled(
-                                "front motor",
-                                col(&|x| x.motor_nm[0] * x.motor_speed_radps[0] / 1e3),
-                                1,
-                            ),
-                            Series::styled(
-                                "rear motor",
-                                col(&|x| x.motor_nm[1] * x.motor_speed_radps[1] / 1e3),
+                                "ABS set-point",
+                                c.ecu(&|e| {
+                                    if e.abs.has(k) {
+                                        e.setpoint_mpa[k]
+                                    } else {
+                                        f64::NAN
+                                    }
+                                }),
                                 2,
                             ),
                         ],
                     ),
-                    panel(
-                        "battery current (A, < 0 charging)",
-                        vec![Series::styled(
-                            "battery current",
-                            col(&|x| x.battery_current_a),
-                            0,
-                        )],
-                    ),
-                    panel(
-                        "battery power (kW, < 0 charging)",
-                        vec![Series::styled(
-                            "at the terminals",
-                            col(&|x| x.battery_voltage_v * x.battery_current_a / 1e3),
-                            0,
-                        )],
-                    ),
-                ],
+                    &own,
+                )
+            })
+            .collect(),
+    )
+}
+
+/// The `energy_soc` figure.
+fn energy_soc(c: &Run<'_>) -> Figure {
+    fig(
+        "Recovered energy and SOC (paper Fig. 15, 17, 22b)",
+        vec![
+            panel(
+                "recovered energy (kJ)",
+                vec![Series::styled(
+                    "into the battery",
+                    c.col(&|x| x.energy_recovered_j / 1e3),
+                    0,
+                )],
             ),
-        ),
-        ("modes", modes(o)),
-        (
-            "yaw",
-            fig(
-                "Steering, yaw and lateral offset",
-                vec![
-                    panel(
-                        "road-wheel steer (°, + left)",
-                        vec![Series::styled(
-                            "steer",
-                            col(&|x| x.steer_rad.to_degrees()),
-                            0,
-                        )],
-                    ),
-                    shaded(
-                        panel(
-                            "yaw rate (°/s, + left)",
-                            vec![Series::styled(
-                                "yaw rate",
-                                col(&|x| x.yaw_rate_radps.to_degrees()),
-                                0,
-                            )],
-                        ),
-                        &abs,
-                    ),
-                    panel(
-                        "heading (°, + left)",
-                        vec![Series::styled(
-                            "heading",
-                            col(&|x| x.heading_rad.to_degrees()),
-                            0,
-                        )],
-                    ),
-                    panel(
-                        "lateral offset (m, + left)",
-                        vec![Series::styled("centre of gravity", col(&|x| x.y_m), 0)],
-                    ),
-                ],
+            panel(
+                "state of charge (%)",
+                vec![Series::styled("SOC", c.col(&|x| x.soc * 100.0), 0)],
             ),
-        ),
-        ("trajectory", trajectory(o)),
-        (
-            "valves",
-            fig(
-                "Hydraulic unit: valves and pump (paper Fig. 4)",
-                vec![
-                    panel(
-                        "inlet valve closed (duty)",
-                        (0..4)
-                            .map(|k| {
-                                Series::styled(SHORT[k], col(&|x| x.inlet_duty[k]), k + 1)
-                            })
-                            .collect(),
-                    ),
-                    panel(
-                        "outlet valve open (duty)",
-                        (0..4)
-                            .map(|k| {
-                                Series::styled(SHORT[k], col(&|x| x.outlet_duty[k]), k + 1)
-                            })
-                            .collect(),
-                    ),
-                    panel(
-                        "pump (r/min)",
-                        vec![Series::styled("pump motor", col(&|x| x.pump_rpm), 0)],
-                    ),
-                    Panel {
-                        y_label: String::new(),
-                        series: [
-                            "valve 1 (simulator) open",
-                            "valve 2 (front isolation) closed",
-                            "valve 3 (rear isolation) closed",
-                        ]
-                        .iter()
-                        .enumerate()
-                        .map(|(k, name)| {
-                            Series::lane(
-                                *name,
-                                &times(t),
-                                |i| t[i].mode_valves[k],
-                                (2 - k) as f64,
-                                k + 1,
-                            )
-                        })
+        ],
+    )
+}
+
+/// The `wheels_slip` figure.
+fn wheels_slip(c: &Run<'_>) -> Figure {
+    let r = c.r;
+    let abs = &c.abs;
+    fig(
+        "Wheel speeds and slip, ABS shaded (paper Fig. 19, 20, 21a)",
+        vec![
+            shaded(
+                panel("speed (km/h)", {
+                    let mut v = vec![Series::styled("vehicle", c.col(&|x| x.speed_mps * 3.6), 0)];
+                    v.extend((0..4).map(|k| {
+                        Series::styled(WHEELS[k], c.col(&|x| x.omega_radps[k] * r * 3.6), k + 1)
+                    }));
+                    v
+                }),
+                abs,
+            ),
+            shaded(
+                panel(
+                    "slip (speed lost / vehicle speed)",
+                    (0..4)
+                        .map(|k| Series::styled(WHEELS[k], c.col(&|x| x.slip[k]), k + 1))
                         .collect(),
-                        categories: vec![
-                            (0.0, "valve 3 closed".into()),
-                            (1.0, "valve 2 closed".into()),
-                            (2.0, "valve 1 open".into()),
-                        ],
-                        ..Panel::default()
-                    },
+                ),
+                abs,
+            ),
+        ],
+    )
+}
+
+/// The `powertrain` figure.
+fn powertrain(c: &Run<'_>) -> Figure {
+    fig(
+        "Motors and battery while braking (paper Fig. 15, 17)",
+        vec![
+            panel(
+                "motor torque (N·m)",
+                vec![
+                    Series::styled("front motor", c.col(&|x| x.motor_nm[0]), 1),
+                    Series::styled("rear motor", c.col(&|x| x.motor_nm[1]), 2),
                 ],
             ),
-        ),
-    ]
+            panel(
+                "motor power (kW, < 0 generating)",
+                vec![
+                    Series::styled(
+                        "front motor",
+                        c.col(&|x| x.motor_nm[0] * x.motor_speed_radps[0] / 1e3),
+                        1,
+                    ),
+                    Series::styled(
+                        "rear motor",
+                        c.col(&|x| x.motor_nm[1] * x.motor_speed_radps[1] / 1e3),
+                        2,
+                    ),
+                ],
+            ),
+            panel(
+                "battery current (A, < 0 charging)",
+                vec![Series::styled(
+                    "battery current",
+                    c.col(&|x| x.battery_current_a),
+                    0,
+                )],
+            ),
+            panel(
+                "battery power (kW, < 0 charging)",
+                vec![Series::styled(
+                    "at the terminals",
+                    c.col(&|x| x.battery_voltage_v * x.battery_current_a / 1e3),
+                    0,
+                )],
+            ),
+        ],
+    )
+}
+
+/// The `yaw` figure.
+fn yaw(c: &Run<'_>) -> Figure {
+    let abs = &c.abs;
+    fig(
+        "Steering, yaw and lateral offset",
+        vec![
+            panel(
+                "road-wheel steer (°, + left)",
+                vec![Series::styled(
+                    "steer",
+                    c.col(&|x| x.steer_rad.to_degrees()),
+                    0,
+                )],
+            ),
+            shaded(
+                panel(
+                    "yaw rate (°/s, + left)",
+                    vec![Series::styled(
+                        "yaw rate",
+                        c.col(&|x| x.yaw_rate_radps.to_degrees()),
+                        0,
+                    )],
+                ),
+                abs,
+            ),
+            panel(
+                "heading (°, + left)",
+                vec![Series::styled(
+                    "heading",
+                    c.col(&|x| x.heading_rad.to_degrees()),
+                    0,
+                )],
+            ),
+            panel(
+                "lateral offset (m, + left)",
+                vec![Series::styled("centre of gravity", c.col(&|x| x.y_m), 0)],
+            ),
+        ],
+    )
+}
+
+/// The `valves` figure.
+fn valves(c: &Run<'_>) -> Figure {
+    let t = c.t;
+    fig(
+        "Hydraulic unit: valves and pump (paper Fig. 4)",
+        vec![
+            panel(
+                "inlet valve closed (duty)",
+                (0..4)
+                    .map(|k| Series::styled(SHORT[k], c.col(&|x| x.inlet_duty[k]), k + 1))
+                    .collect(),
+            ),
+            panel(
+                "outlet valve open (duty)",
+                (0..4)
+                    .map(|k| Series::styled(SHORT[k], c.col(&|x| x.outlet_duty[k]), k + 1))
+                    .collect(),
+            ),
+            panel(
+                "pump (r/min)",
+                vec![Series::styled("pump motor", c.col(&|x| x.pump_rpm), 0)],
+            ),
+            Panel {
+                y_label: String::new(),
+                series: [
+                    "valve 1 (simulator) open",
+                    "valve 2 (front isolation) closed",
+                    "valve 3 (rear isolation) closed",
+                ]
+                .iter()
+                .enumerate()
+                .map(|(k, name)| {
+                    Series::lane(
+                        *name,
+                        &times(t),
+                        |i| t[i].mode_valves[k],
+                        (2 - k) as f64,
+                        k + 1,
+                    )
+                })
+                .collect(),
+                categories: vec![
+                    (0.0, "valve 3 closed".into()),
+                    (1.0, "valve 2 closed".into()),
+                    (2.0, "valve 1 open".into()),
+                ],
+                ..Panel::default()
+            },
+        ],
+    )
 }
 
 /// The path of the centre of gravity seen from above, the start's direction to the
