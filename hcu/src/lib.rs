@@ -662,16 +662,14 @@ impl Node for Hcu {
         runtime::health::update_all("HCU", self.inputs(), now);
         let front_due = self.front_tx.due(now);
         let rear_due = self.rear_tx.due(now);
-        let (front, rear) = if front_due || rear_due {
-            self.control(now)
-        } else {
-            Self::safe_valve_drive()
-        };
-        if front_due {
-            let _ = self.front_tx.send(&front, out);
-        }
-        if rear_due {
-            let _ = self.rear_tx.send(&rear, out);
+        if front_due || rear_due {
+            let (front, rear) = self.control(now);
+            if front_due {
+                let _ = self.front_tx.send(&front, out);
+            }
+            if rear_due {
+                let _ = self.rear_tx.send(&rear, out);
+            }
         }
         if self.status_tx.due(now) {
             let s = self.status();

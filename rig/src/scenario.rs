@@ -290,97 +290,19 @@ impl Scenario {
                 .unwrap_or_default();
             paper.insert(key.clone(), x);
         }
-        let mut end = crate::conductor::RunEnd::Stopped;
-        let kind = if let Some(b) = &f.bench {
-            for key in ["initial", "road", "driver", "params", "fault"] {
-                if let Some(v) = doc.get(&[key]) {
-                    return Err(doc.err_at(v, key, "a bench scenario drives only the hydraulic unit: no [initial], [road], [driver] or [params]"));
-                }
-            }
-            Kind::Bench(Box::new(bench(&doc, b)?))
-        } else {
-            let ini = f
-                .initial
-                .as_ref()
-                .ok_or_else(|| doc.err(0, "initial", "missing (or give [bench])"))?;
-            let i = ini.get_ref();
-            let speed = doc
-                .in_range(
-                    i.speed_kmh.as_ref(),
-                    "initial.speed_kmh",
-                    0.0,
-                    250.0,
-                    f64::NAN,
-                )
-                .and_then(|x| {
-                    if x.is_nan() {
-                        Err(doc.err_at(ini, "initial.speed_kmh", "missing"))
-                    } else {
-                        Ok(x)
+        let (kind, end) = match &f.bench {
+            Some(b) => {
+                for key in ["initial", "road", "driver", "params", "fault"] {
+                    if let Some(v) = doc.get(&[key]) {
+                        return Err(doc.err_at(v, key, "a bench scenario drives only the hydraulic unit: no [initial], [road], [driver] or [params]"));
                     }
-                })?;
-            let soc = doc.in_range(i.soc.as_ref(), "initial.soc", 0.0, 1.0, 0.7)?;
-            let cvt = doc.in_range(i.cvt_ratio.as_ref(), "initial.cvt_ratio", 0.4, 2.6, 1.55)?;
-            let road = road(&doc, f.road.as_ref())?;
-            let drv = f
-                .driver
-                .as_ref()
-                .ok_or_else(|| doc.err(0, "driver", "missing"))?;
-            let sv =
-                drv.get_ref().strength.as_ref().ok_or_else(|| {
-                    doc.err_at(drv, "driver.strength", "missing: [[time_s, z], ...]")
-                })?;
-            let points: Vec<(f64, f64)> =
-                time_points(&doc, sv, "driver.strength", Driver::check_strength)?
-                    .into_iter()
-                    .map(|(_, t, z)| (t, z))
-                    .collect();
-            if points.is_empty() {
-                return Err(doc.err_at(sv, "driver.strength", "give at least one point"));
-            }
-            let (steer, steer_points) = steering(&doc, drv.get_ref())?;
-            let mut max_time_s = 60.0;
-            if let Some(run) = &f.run {
-                if let Some(v) = &run.until {
-                    end = crate::conductor::RunEnd::from_name(v.get_ref()).ok_or_else(|| {
-                        doc.err_at(
-                            v,
-                            "run.until",
-                            format!(
-                                "{:?} is not an end: stopped, released or max_time",
-                                v.get_ref()
-                            ),
-                        )
-                    })?;
                 }
-                max_time_s =
-                    doc.in_range(run.max_time_s.as_ref(), "run.max_time_s", 0.1, 3600.0, 60.0)?;
+                (
+                    Kind::Bench(Box::new(bench(&doc, b)?)),
+                    crate::conductor::RunEnd::Stopped,
+                )
             }
-            let params = plant_params(&doc)?;
-            // The steering within the car's steering range.
-            let max = params.car.body.steer_max_deg;
-            if let Some((off, deg)) = steer_points.iter().find(|p| p.1.abs() > max) {
-                return Err(doc.err(
-                    *off,
-                    "driver.steer_deg",
-                    format!(
-                        "{deg}° is outside the steering range ±{max}° (params.body.steer_max_deg)"
-                    ),
-                ));
-            }
-            let ecus = EcuParams::from_scenario(&doc)?;
-            Kind::Vehicle {
-                initial: Initial {
-                    speed_mps: speed / 3.6,
-                    soc,
-                    cvt_ratio: cvt,
-                },
-                road,
-                driver: Driver { points, steer },
-                max_time_s,
-                params: Box::new(params),
-                ecus: Box::new(ecus),
-            }
+            None => vehicle(&doc, &f)?,
         };
         // `[[fault]]` and `run.seed`: the ECU binaries read them with the same reader.
         let plan = runtime::fault::from_doc(&doc)?;
@@ -394,6 +316,95 @@ impl Scenario {
             end,
         })
     }
+}
+
+/// A car scenario's initial state, road, driver, run and calibrations, and when its
+/// run ends.
+fn vehicle(
+    doc: &Doc<'_>,
+    f: &ScenarioFile,
+) -> Result<(Kind, crate::conductor::RunEnd), ParamError> {
+    let ini = f
+        .initial
+        .as_ref()
+        .ok_or_else(|| doc.err(0, "initial", "missing (or give [bench])"))?;
+    let i = ini.get_ref();
+    let speed = doc
+        .in_range(
+            i.speed_kmh.as_ref(),
+            "initial.speed_kmh",
+            0.0,
+            250.0,
+            f64::NAN,
+        )
+        .and_then(|x| {
+            if x.is_nan() {
+                Err(doc.err_at(ini, "initial.speed_kmh", "missing"))
+            } else {
+                Ok(x)
+            }
+        })?;
+    let soc = doc.in_range(i.soc.as_ref(), "initial.soc", 0.0, 1.0, 0.7)?;
+    let cvt = doc.in_range(i.cvt_ratio.as_ref(), "initial.cvt_ratio", 0.4, 2.6, 1.55)?;
+    let road = road(doc, f.road.as_ref())?;
+    let drv = f
+        .driver
+        .as_ref()
+        .ok_or_else(|| doc.err(0, "driver", "missing"))?;
+    let sv = drv
+        .get_ref()
+        .strength
+        .as_ref()
+        .ok_or_else(|| doc.err_at(drv, "driver.strength", "missing: [[time_s, z], ...]"))?;
+    let points: Vec<(f64, f64)> = time_points(doc, sv, "driver.strength", Driver::check_strength)?
+        .into_iter()
+        .map(|(_, t, z)| (t, z))
+        .collect();
+    if points.is_empty() {
+        return Err(doc.err_at(sv, "driver.strength", "give at least one point"));
+    }
+    let (steer, steer_points) = steering(doc, drv.get_ref())?;
+    let mut max_time_s = 60.0;
+    let mut end = crate::conductor::RunEnd::Stopped;
+    if let Some(run) = &f.run {
+        if let Some(v) = &run.until {
+            end = crate::conductor::RunEnd::from_name(v.get_ref()).ok_or_else(|| {
+                doc.err_at(
+                    v,
+                    "run.until",
+                    format!(
+                        "{:?} is not an end: stopped, released or max_time",
+                        v.get_ref()
+                    ),
+                )
+            })?;
+        }
+        max_time_s = doc.in_range(run.max_time_s.as_ref(), "run.max_time_s", 0.1, 3600.0, 60.0)?;
+    }
+    let params = plant_params(doc)?;
+    // The steering within the car's steering range.
+    let max = params.car.body.steer_max_deg;
+    if let Some((off, deg)) = steer_points.iter().find(|p| p.1.abs() > max) {
+        return Err(doc.err(
+            *off,
+            "driver.steer_deg",
+            format!("{deg}° is outside the steering range ±{max}° (params.body.steer_max_deg)"),
+        ));
+    }
+    let ecus = EcuParams::from_scenario(doc)?;
+    let kind = Kind::Vehicle {
+        initial: Initial {
+            speed_mps: speed / 3.6,
+            soc,
+            cvt_ratio: cvt,
+        },
+        road,
+        driver: Driver { points, steer },
+        max_time_s,
+        params: Box::new(params),
+        ecus: Box::new(ecus),
+    };
+    Ok((kind, end))
 }
 
 /// `[road]`: a uniform μ, four per-wheel ones (FL, FR, RL, RR), or the default dry road.

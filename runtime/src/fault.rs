@@ -601,172 +601,241 @@ fn on_tick_grid(x: f64) -> Option<Instant> {
         .then(|| Instant::from_micros(us as u64))
 }
 
-/// Fault entry `i`: node, message, action and its options, with file/line/field errors.
-fn entry(doc: &Doc<'_>, i: usize, e: &Spanned<Entry>, end_s: f64) -> Result<Fault, FaultFileError> {
-    let path = |k: &str| format!("fault[{i}].{k}");
-    let off = e.span().start;
-    let t = e.get_ref();
-    let ecus = [NodeId::Vcu, NodeId::Hcu, NodeId::Mcu];
-    let node_name = t
-        .node
-        .as_ref()
-        .ok_or_else(|| doc.err(off, &path("node"), "missing: VCU, HCU or MCU"))?;
-    let node = NodeId::from_name(node_name.get_ref())
-        .filter(|n| ecus.contains(n))
-        .ok_or_else(|| {
-            doc.err_at(
-                node_name,
-                &path("node"),
-                format!("{:?} is not an ECU: VCU, HCU or MCU", node_name.get_ref()),
-            )
-        })?;
-    let message = match &t.message {
-        None => None,
-        Some(m) => Some(
-            node.tx_messages()
-                .find(|x| x.name == m.get_ref())
-                .ok_or_else(|| {
-                    doc.err_at(
-                        m,
-                        &path("message"),
-                        format!(
-                            "{} sends no message {:?}; it sends {}",
-                            node.name(),
-                            m.get_ref(),
-                            node.tx_messages()
-                                .map(|x| x.name)
-                                .collect::<Vec<_>>()
-                                .join(", ")
-                        ),
-                    )
-                })?,
-        ),
-    };
-    let tick_time = |key: &str,
-                     v: &Option<Spanned<f64>>,
-                     need: bool|
-     -> Result<Option<Instant>, FaultFileError> {
-        match doc.finite(v.as_ref(), &path(key))? {
-            None if need => Err(doc.err(off, &path(key), "missing")),
+/// One `[[fault]]` entry being read: where it is, for errors.
+struct EntryReader<'a, 'i> {
+    doc: &'a Doc<'i>,
+    /// The entry's index in the file.
+    i: usize,
+    /// The entry's header, for errors about what it lacks.
+    off: usize,
+    t: &'a Entry,
+}
+
+impl EntryReader<'_, '_> {
+    fn path(&self, key: &str) -> String {
+        format!("fault[{}].{key}", self.i)
+    }
+
+    fn err(
+        &self,
+        at: Option<&Spanned<impl Sized>>,
+        key: &str,
+        why: impl Into<String>,
+    ) -> FaultFileError {
+        self.doc.err(
+            at.map_or(self.off, |v| v.span().start),
+            &self.path(key),
+            why,
+        )
+    }
+
+    /// A time in seconds on the lockstep tick grid, if given (an error if `need`ed).
+    fn tick_time(
+        &self,
+        key: &str,
+        v: &Option<Spanned<f64>>,
+        need: bool,
+    ) -> Result<Option<Instant>, FaultFileError> {
+        match self.doc.finite(v.as_ref(), &self.path(key))? {
+            None if need => Err(self.err(None::<&Spanned<f64>>, key, "missing")),
             None => Ok(None),
             Some(x) => on_tick_grid(x).map(Some).ok_or_else(|| {
-                doc.err(
-                    v.as_ref().map_or(off, |v| v.span().start),
-                    &path(key),
+                self.err(
+                    v.as_ref(),
+                    key,
                     format!("{x} s: give a time ≥ 0 on the 5 ms tick grid"),
                 )
             }),
         }
+    }
+
+    /// A number the action needs, with where it stands.
+    fn needed(&self, key: &str, v: &Option<Spanned<f64>>) -> Result<(f64, usize), FaultFileError> {
+        let x = self
+            .doc
+            .finite(v.as_ref(), &self.path(key))?
+            .ok_or_else(|| self.err(None::<&Spanned<f64>>, key, "missing"))?;
+        Ok((x, v.as_ref().map_or(self.off, |v| v.span().start)))
+    }
+
+    /// Refuse the action options not in `keys`.
+    fn only(&self, action: &str, keys: &[&str]) -> Result<(), FaultFileError> {
+        for (k, at) in self.t.action_fields() {
+            if let (false, Some(o)) = (keys.contains(&k), at) {
+                return Err(self
+                    .doc
+                    .err(o, &self.path(k), format!("does not apply to {action}")));
+            }
+        }
+        Ok(())
+    }
+
+    /// The node the entry names: one of the ECUs.
+    fn node(&self) -> Result<NodeId, FaultFileError> {
+        let ecus = [NodeId::Vcu, NodeId::Hcu, NodeId::Mcu];
+        let name =
+            self.t.node.as_ref().ok_or_else(|| {
+                self.err(None::<&Spanned<f64>>, "node", "missing: VCU, HCU or MCU")
+            })?;
+        NodeId::from_name(name.get_ref())
+            .filter(|n| ecus.contains(n))
+            .ok_or_else(|| {
+                self.err(
+                    Some(name),
+                    "node",
+                    format!("{:?} is not an ECU: VCU, HCU or MCU", name.get_ref()),
+                )
+            })
+    }
+
+    /// The message the entry names, if any: one `node` sends.
+    fn message(&self, node: NodeId) -> Result<Option<&'static MessageInfo>, FaultFileError> {
+        let Some(m) = &self.t.message else {
+            return Ok(None);
+        };
+        node.tx_messages()
+            .find(|x| x.name == m.get_ref())
+            .map(Some)
+            .ok_or_else(|| {
+                self.err(
+                    Some(m),
+                    "message",
+                    format!(
+                        "{} sends no message {:?}; it sends {}",
+                        node.name(),
+                        m.get_ref(),
+                        node.tx_messages()
+                            .map(|x| x.name)
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                )
+            })
+    }
+
+    /// The action and its options.
+    fn action(
+        &self,
+        name: &str,
+        message: Option<&'static MessageInfo>,
+    ) -> Result<Action, FaultFileError> {
+        let t = self.t;
+        let none = None::<&Spanned<f64>>;
+        let e2e_only = |what: &str| -> Result<(), FaultFileError> {
+            match message {
+                Some(m) if m.e2e.is_none() => Err(self.err(
+                    none,
+                    "message",
+                    format!("{} carries no E2E counter and CRC to {what}", m.name),
+                )),
+                _ => Ok(()),
+            }
+        };
+        Ok(match name {
+            "drop" => {
+                self.only(name, &["probability"])?;
+                Action::Drop
+            }
+            "delay" => {
+                self.only(name, &["delay_ms"])?;
+                let (ms, o) = self.needed("delay_ms", &t.delay_ms)?;
+                let d = on_tick_grid(ms / 1000.0)
+                    .filter(|d| *d > Instant::ZERO && d.as_micros() <= 10_000_000)
+                    .ok_or_else(|| self.doc.err(o, &self.path("delay_ms"), format!("{ms} ms: give 5..10000 ms in whole ticks of 5 ms")))?;
+                Action::Delay(Duration::from_micros(d.as_micros()))
+            }
+            "corrupt_crc" => {
+                self.only(name, &["probability"])?;
+                e2e_only("corrupt")?;
+                Action::CorruptCrc
+            }
+            "freeze_counter" => {
+                self.only(name, &[])?;
+                e2e_only("freeze")?;
+                Action::FreezeCounter
+            }
+            "stuck" => {
+                self.only(name, &["signal", "value"])?;
+                let m = message.ok_or_else(|| self.err(none, "message", "stuck needs the message"))?;
+                let sname = t
+                    .signal
+                    .as_ref()
+                    .ok_or_else(|| self.err(none, "signal", "missing"))?;
+                let sig = m
+                    .signal(sname.get_ref())
+                    .filter(|s| s.e2e_role.is_none())
+                    .ok_or_else(|| self.err(Some(sname), "signal", format!("{} has no signal {:?}", m.name, sname.get_ref())))?;
+                let (x, o) = self.needed("value", &t.value)?;
+                let raw = dbc::phys_to_raw(x, sig.factor, sig.offset, sig.min, sig.max, m.name, sig.name)
+                    .map_err(|e| self.doc.err(o, &self.path("value"), e.to_string()))?;
+                Action::Stuck { signal: sig, raw }
+            }
+            "babble" => {
+                self.only(name, &["per_tick"])?;
+                let n = self.doc.in_range(t.per_tick.as_ref(), &self.path("per_tick"), 1.0, 100.0, 20.0)?;
+                Action::Babble { per_tick: n as u32 }
+            }
+            "crash" => {
+                self.only(name, &["restart_after_s"])?;
+                if message.is_some() {
+                    return Err(self.err(none, "message", "a crash stops the whole node: no message"));
+                }
+                let restart_after = self
+                    .tick_time("restart_after_s", &t.restart_after_s, false)?
+                    .filter(|d| *d > Instant::ZERO)
+                    .map(|d| Duration::from_micros(d.as_micros()));
+                Action::Crash { restart_after }
+            }
+            other => {
+                return Err(self.err(
+                    t.action.as_ref(),
+                    "action",
+                    format!("unknown action {other:?}: drop, delay, corrupt_crc, freeze_counter, stuck, babble or crash"),
+                ))
+            }
+        })
+    }
+}
+
+/// Fault entry `i`: node, message, when, action and its options, with file/line/field errors.
+fn entry(doc: &Doc<'_>, i: usize, e: &Spanned<Entry>, end_s: f64) -> Result<Fault, FaultFileError> {
+    let r = EntryReader {
+        doc,
+        i,
+        off: e.span().start,
+        t: e.get_ref(),
     };
-    let from = tick_time("at_s", &t.at_s, true)?.unwrap_or(Instant::ZERO);
+    let t = r.t;
+    let node = r.node()?;
+    let message = r.message(node)?;
+    let from = r.tick_time("at_s", &t.at_s, true)?.unwrap_or(Instant::ZERO);
     if from.as_micros() as f64 * 1e-6 >= end_s {
-        let o = t.at_s.as_ref().map_or(off, |v| v.span().start);
-        return Err(doc.err(
-            o,
-            &path("at_s"),
+        return Err(r.err(
+            t.at_s.as_ref(),
+            "at_s",
             format!(
                 "{} s is not before the run's end (run.max_time_s {end_s} s): it would never act",
                 from.as_micros() as f64 * 1e-6
             ),
         ));
     }
-    let until = tick_time("until_s", &t.until_s, false)?;
+    let until = r.tick_time("until_s", &t.until_s, false)?;
     if until.is_some_and(|u| u <= from) {
-        let o = t.until_s.as_ref().map_or(off, |v| v.span().start);
-        return Err(doc.err(o, &path("until_s"), "must be later than at_s"));
+        return Err(r.err(t.until_s.as_ref(), "until_s", "must be later than at_s"));
     }
-    let action_name = t
+    let name = t
         .action
         .as_ref()
         .map(|a| a.get_ref().as_str())
-        .ok_or_else(|| doc.err(off, &path("action"), "missing"))?;
-    let only = |keys: &[&str]| -> Result<(), FaultFileError> {
-        for (k, at) in t.action_fields() {
-            if let (false, Some(o)) = (keys.contains(&k), at) {
-                return Err(doc.err(o, &path(k), format!("does not apply to {action_name}")));
-            }
-        }
-        Ok(())
-    };
-    let e2e_only = |what: &str| -> Result<(), FaultFileError> {
-        match message {
-            Some(m) if m.e2e.is_none() => Err(doc.err(
-                off,
-                &path("message"),
-                format!("{} carries no E2E counter and CRC to {what}", m.name),
-            )),
-            _ => Ok(()),
-        }
-    };
-    let needed = |key: &str, v: &Option<Spanned<f64>>| -> Result<(f64, usize), FaultFileError> {
-        let x = doc
-            .finite(v.as_ref(), &path(key))?
-            .ok_or_else(|| doc.err(off, &path(key), "missing"))?;
-        Ok((x, v.as_ref().map_or(off, |v| v.span().start)))
-    };
-    let action = match action_name {
-        "drop" => {
-            only(&["probability"])?;
-            Action::Drop
-        }
-        "delay" => {
-            only(&["delay_ms"])?;
-            let (ms, o) = needed("delay_ms", &t.delay_ms)?;
-            let d = on_tick_grid(ms / 1000.0)
-                .filter(|d| *d > Instant::ZERO && d.as_micros() <= 10_000_000)
-                .ok_or_else(|| doc.err(o, &path("delay_ms"), format!("{ms} ms: give 5..10000 ms in whole ticks of 5 ms")))?;
-            Action::Delay(Duration::from_micros(d.as_micros()))
-        }
-        "corrupt_crc" => {
-            only(&["probability"])?;
-            e2e_only("corrupt")?;
-            Action::CorruptCrc
-        }
-        "freeze_counter" => {
-            only(&[])?;
-            e2e_only("freeze")?;
-            Action::FreezeCounter
-        }
-        "stuck" => {
-            only(&["signal", "value"])?;
-            let m = message.ok_or_else(|| doc.err(off, &path("message"), "stuck needs the message"))?;
-            let sname = t
-                .signal
-                .as_ref()
-                .ok_or_else(|| doc.err(off, &path("signal"), "missing"))?;
-            let sig = m
-                .signal(sname.get_ref())
-                .filter(|s| s.e2e_role.is_none())
-                .ok_or_else(|| doc.err_at(sname, &path("signal"), format!("{} has no signal {:?}", m.name, sname.get_ref())))?;
-            let (x, o) = needed("value", &t.value)?;
-            let raw = dbc::phys_to_raw(x, sig.factor, sig.offset, sig.min, sig.max, m.name, sig.name)
-                .map_err(|e| doc.err(o, &path("value"), e.to_string()))?;
-            Action::Stuck { signal: sig, raw }
-        }
-        "babble" => {
-            only(&["per_tick"])?;
-            let n = doc.in_range(t.per_tick.as_ref(), &path("per_tick"), 1.0, 100.0, 20.0)?;
-            Action::Babble { per_tick: n as u32 }
-        }
-        "crash" => {
-            only(&["restart_after_s"])?;
-            if message.is_some() {
-                return Err(doc.err(off, &path("message"), "a crash stops the whole node: no message"));
-            }
-            let restart_after = tick_time("restart_after_s", &t.restart_after_s, false)?
-                .filter(|d| *d > Instant::ZERO)
-                .map(|d| Duration::from_micros(d.as_micros()));
-            Action::Crash { restart_after }
-        }
-        other => {
-            return Err(doc.err(
-                t.action.as_ref().map_or(off, |v| v.span().start),
-                &path("action"),
-                format!("unknown action {other:?}: drop, delay, corrupt_crc, freeze_counter, stuck, babble or crash"),
-            ))
-        }
-    };
-    let probability = doc.in_range(t.probability.as_ref(), &path("probability"), 0.0, 1.0, 1.0)?;
+        .ok_or_else(|| r.err(None::<&Spanned<f64>>, "action", "missing"))?;
+    let action = r.action(name, message)?;
+    let probability = doc.in_range(
+        t.probability.as_ref(),
+        &r.path("probability"),
+        0.0,
+        1.0,
+        1.0,
+    )?;
     Ok(Fault {
         node,
         message,
