@@ -162,33 +162,10 @@ impl Circuit {
     pub fn step(&mut self, t0: f64, t1: f64, master_pa: f64, pump_rpm: f64, substep: f64) {
         let h = t1 - t0;
         let f = self.fluid;
-        // Valves over the step, with the pressures at its start.
-        let a_iso = self
-            .isolation
-            .advance(t0, t1, master_pa - self.supply_pa, substep);
         let p_acc = self.accumulator_pa();
-        let mut a_in = [0.0; 2];
-        let mut a_out = [0.0; 2];
-        for (k, w) in self.wheels.iter_mut().enumerate() {
-            a_in[k] = w
-                .inlet
-                .advance(t0, t1, self.supply_pa - w.pressure_pa, substep);
-            a_out[k] = w.outlet.advance(t0, t1, w.pressure_pa - p_acc, substep);
-        }
-        // Pump element, eq. 25: q n, corrected by the density at the equivalent pressure.
+        let (a_iso, a_in, a_out) = self.advance_valves(t0, t1, master_pa, p_acc, substep);
+        let (q_pump, from_acc) = self.pump_flow(h, p_acc, pump_rpm, a_iso);
         let pm = &self.pump;
-        let p_eq =
-            pm.effective_coefficient * p_acc + (1.0 - pm.effective_coefficient) * self.supply_pa;
-        let q_pump = pm.displacement_ml_per_rev * 1e-6 * pump_rpm / 60.0
-            * pm.volumetric_efficiency
-            * (1.0 + p_eq / f.bulk_modulus_pa);
-        let from_acc = q_pump.min(self.accumulator_m3 / h).max(0.0);
-        // The reservoir primes the pump only while the circuit is shut off from the master
-        // cylinder (the decoupled mode builds pressure that way). With the isolation valve
-        // open the pump returns only what the accumulator holds, as a conventional ABS unit
-        // does: reservoir fluid pumped back into the master cylinder read as the pedal
-        // coming back to rest while the driver held it.
-        let q_pump = if a_iso > 0.0 { from_acc } else { q_pump };
 
         let (iso_chi, iso_cq) = (self.isolation.perimeter_m(), self.isolation.cq());
         let chi_in = [
@@ -293,6 +270,66 @@ impl Circuit {
             self.unconverged_steps += 1;
             booked = [0, 1].map(|k| self.wheels[k].pv.volume(pw[k]).0);
         }
+        q.pump = q_pump;
+        q.pump_from_reservoir = q_pump - from_acc;
+        self.commit(h, ps, pw, booked, q, from_acc);
+    }
+
+    /// The valves over a step from `t0` to `t1`, with the pressures at its start: the
+    /// isolation valve's, the inlets' and the outlets' mean open areas, m².
+    fn advance_valves(
+        &mut self,
+        t0: f64,
+        t1: f64,
+        master_pa: f64,
+        p_acc: f64,
+        substep: f64,
+    ) -> (f64, [f64; 2], [f64; 2]) {
+        let a_iso = self
+            .isolation
+            .advance(t0, t1, master_pa - self.supply_pa, substep);
+        let mut a_in = [0.0; 2];
+        let mut a_out = [0.0; 2];
+        for (k, w) in self.wheels.iter_mut().enumerate() {
+            a_in[k] = w
+                .inlet
+                .advance(t0, t1, self.supply_pa - w.pressure_pa, substep);
+            a_out[k] = w.outlet.advance(t0, t1, w.pressure_pa - p_acc, substep);
+        }
+        (a_iso, a_in, a_out)
+    }
+
+    /// The pump's delivery over a step of `h` s and how much of it the accumulator
+    /// gives, m³/s (`a_iso`: the isolation valve's open area).
+    fn pump_flow(&self, h: f64, p_acc: f64, pump_rpm: f64, a_iso: f64) -> (f64, f64) {
+        // Pump element, eq. 25: q n, corrected by the density at the equivalent pressure.
+        let pm = &self.pump;
+        let p_eq =
+            pm.effective_coefficient * p_acc + (1.0 - pm.effective_coefficient) * self.supply_pa;
+        let q_pump = pm.displacement_ml_per_rev * 1e-6 * pump_rpm / 60.0
+            * pm.volumetric_efficiency
+            * (1.0 + p_eq / self.fluid.bulk_modulus_pa);
+        let from_acc = q_pump.min(self.accumulator_m3 / h).max(0.0);
+        // The reservoir primes the pump only while the circuit is shut off from the master
+        // cylinder (the decoupled mode builds pressure that way). With the isolation valve
+        // open the pump returns only what the accumulator holds, as a conventional ABS unit
+        // does: reservoir fluid pumped back into the master cylinder read as the pedal
+        // coming back to rest while the driver held it.
+        let q_pump = if a_iso > 0.0 { from_acc } else { q_pump };
+        (q_pump, from_acc)
+    }
+
+    /// Take the solved pressures `ps` (supply) and `pw` (wheels), the caliper volumes
+    /// they hold and the step's flows `q`; book the accumulator and the totals.
+    fn commit(
+        &mut self,
+        h: f64,
+        ps: f64,
+        pw: [f64; 2],
+        booked: [f64; 2],
+        q: CircuitFlows,
+        from_acc: f64,
+    ) {
         self.last_change_pa = [
             ps - self.supply_pa,
             pw[0] - self.wheels[0].pressure_pa,
@@ -303,8 +340,6 @@ impl Circuit {
             self.wheels[k].pressure_pa = pw[k];
             self.wheels[k].booked = (pw[k], booked[k]);
         }
-        q.pump = q_pump;
-        q.pump_from_reservoir = q_pump - from_acc;
         self.accumulator_m3 =
             (self.accumulator_m3 + h * (q.outlet[0] + q.outlet[1] - from_acc)).max(0.0);
         self.totals.from_master += h * q.from_master;
