@@ -1,4 +1,4 @@
-//! Emergency stops against the road's grip (issue "Brakes a brake engineer would sign"):
+//! Emergency stops against the road's grip:
 //! the driver's demand stepped within 50 ms to z ≥ μ, over a grid of roads, speeds and
 //! demands. Judged against first principles: after the step the car cannot stop in less
 //! than the adhesion limit, every tyre at the peak of its μ–slip curve with the road load

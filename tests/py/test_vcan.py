@@ -20,7 +20,7 @@ from e2e import p11
 
 from conftest import app_messages
 
-PERIOD_TOLERANCE = 0.05  # issue 2: median period within ±5 % of the DBC's GenMsgCycleTime
+PERIOD_TOLERANCE = 0.05  # median period within ±5 % of the DBC's GenMsgCycleTime
 # A message silent this long at the end of the four-process guest test, s, means a hung or
 # dead node. The emulated guest itself holds a process now and then: measured up to 0.68 s
 # (the plant's log: "late_us=455278"; the HCU's forwarded pressures then go quiet too, their
@@ -161,7 +161,7 @@ def test_four_processes_talk_only_dbc_frames(root, all_nodes):
     enough for that run no longer tells a 5 ms message from a 10 ms one. The periods are
     asserted exactly on virtual time (tests/tests/all_nodes_membus.rs), and over vcan by the
     lockstep test below (the bus log equals the in-process one frame for frame); real-time
-    jitter is the conformance report's (README, issue 5). The medians are printed.
+    jitter is the conformance report's (README). The medians are printed.
     """
     assert (all_nodes / "all.exit").read_text().split()[-1] == "0", "every process stopped cleanly on SIGINT"
     for iface, name in [("vcan0", "vehicle.dbc"), ("vcan1", "io.dbc")]:
@@ -188,8 +188,7 @@ def test_four_processes_talk_only_dbc_frames(root, all_nodes):
             assert frames[-1].timestamp - got[-1].timestamp < STALL_S, f"{m.name}: stopped early"
 
 
-# The control targets of the real-time run (issue "Real time that brakes like the in-process
-# car"): the in-process integrated run gives 81.54 m, 0.434 recovered, ABS on at 4.20 s
+# The control targets of the real-time run: the in-process integrated run gives 81.54 m, 0.434 recovered, ABS on at 4.20 s
 # (rig/tests/scenarios.rs); the real-time run must be within 10 % of its distance, recover
 # 0.40-0.54 and switch ABS on at 3.8-4.4 s.
 RT_DISTANCE_M = (81.54 * 0.9, 81.54 * 1.1)
@@ -279,7 +278,7 @@ def flood(root, tmp_path_factory):
 
 
 def test_a_cangen_flood_does_not_stop_control(root, flood):
-    """Issue 6: random frames as fast as cangen can send them, while the car brakes.
+    """random frames as fast as cangen can send them, while the car brakes.
 
     Every process survives and stops cleanly, memory stays bounded, the VCU keeps
     commanding, and it counts the rejected frames in VCU_Status.RxRejectCount.
@@ -363,14 +362,14 @@ def killed(root, tmp_path_factory):
     return in_guest(root, tmp_path_factory, "vcan-kill", "kill.sh", ["vcu", "hcu", "mcu", "rig"], 600)
 
 
-# Bound for the guest: issue 6's 50 ms (3 periods of 10 ms + one control step, held
+# Bound for the guest: the 50 ms (3 periods of 10 ms + one control step, held
 # in process by tests/tests/kill.rs) plus the p99 jitter measured in the TCG guest
 # (up to 80 ms, README), rounded up.
 GUEST_SAFE_STATE_S = 0.15
 
 
 def test_each_ecu_killed_and_restarted_over_vcan(root, killed):
-    """Issue 6: SIGKILL the HCU, then the MCU, then the VCU while the car brakes; each
+    """SIGKILL the HCU, then the MCU, then the VCU while the car brakes; each
     time a new process starts 0.5 s later."""
     assert (killed / "alive.txt").read_text().strip() == "4"
     assert (killed / "kill.exit").read_text().split()[-1] == "0", "every process stopped cleanly on SIGINT"
@@ -409,7 +408,7 @@ def test_each_ecu_killed_and_restarted_over_vcan(root, killed):
         ids = {m.frame_id for m in app_messages(db) if node in m.senders}
         last = max(f.timestamp for f in ours if f.arbitration_id in ids and f.timestamp < t_restart)
         assert t_kill - 0.05 < last <= t_kill + 0.05, f"{node} was sending until it was killed"
-        # The others' safe state, as the issue's table and README "Safe states" give it.
+        # The others' safe state, as docs/faults.md "Safe states" gives it.
         if node == "HCU":
             reached = [first("VCU_BrakeCmd", last, lambda s: s["BrakeMode"] == 0 and s["ModeValveCmd"] == 0)]
         elif node == "MCU":
@@ -420,7 +419,7 @@ def test_each_ecu_killed_and_restarted_over_vcan(root, killed):
         assert None not in reached, f"{node} killed: a receiver never reached its safe state"
         delays = [1000 * (t - last) for t in reached]
         assert max(delays) <= 1000 * GUEST_SAFE_STATE_S, delays
-        # The new process is accepted again. Issue 6: within 5 valid frames. Counted by
+        # The new process is accepted again. within 5 valid frames. Counted by
         # each receiver (frames of the input it received from its timeout to "input
         # valid"), so that a receiver the guest's scheduler left waiting does not count
         # the frames that queued meanwhile.
@@ -473,7 +472,7 @@ def payload_sequences(path, skip_ids):
 
 
 def test_lockstep_over_vcan_is_the_in_process_run(root, lockstep):
-    """Issue 5: every §5 scenario over vcan on the lockstep clock gives the in-process summary, to the bit,
+    """every §5 scenario over vcan on the lockstep clock gives the in-process summary, to the bit,
     and the same frames (per message, the same payloads in the same order)."""
     exits = (lockstep / "lockstep.exit").read_text().split("\n")
     assert all(l.split()[-1] == "0" for l in exits if l.strip()), exits
@@ -498,7 +497,7 @@ def test_lockstep_over_vcan_is_the_in_process_run(root, lockstep):
 
 
 def test_scripted_faults_over_vcan(lockstep):
-    """Issue 6: the scenario file's faults, applied by the ECU processes, give the in-process run
+    """the scenario file's faults, applied by the ECU processes, give the in-process run
     (checked above, bit for bit); a scripted crash is a SIGKILL of the process, and the run goes on."""
     ls = lockstep / "ls-variable-strength-hcu-crash"
     assert "scripted crash: the process kills itself with SIGKILL" in (ls / "hcu.stderr").read_text()
@@ -529,7 +528,7 @@ def test_lockstep_log_decodes_with_cantools(root, lockstep):
 
 
 def test_lockstep_speed_against_in_process(lockstep):
-    """Issue 5's speed goal (lockstep within 5x of in-process, same guest) is reported here, not asserted:
+    """The speed goal (lockstep within 5x of in-process, same guest) is reported here, not asserted:
     timing in an emulated guest on a shared host is a measurement, not a test."""
     rows = []
     for s in SCENARIOS:
@@ -559,7 +558,7 @@ def swap(root, tmp_path_factory):
 
 
 def test_an_hcu_on_another_bus_bridged_with_cangw_takes_the_emulated_ones_place(root, swap):
-    """Issue 5: the HCU as a real unit would join, on its own interfaces bridged with cangw;
+    """the HCU as a real unit would join, on its own interfaces bridged with cangw;
     run.sh --without hcu runs the rest, in real time, and expects the HCU's frames from the bus."""
     exits = (swap / "swap.exit").read_text().split("\n")
     assert exits[0].split()[-1] == "0", (swap / "swap.stderr").read_text()
@@ -579,7 +578,7 @@ def test_an_hcu_on_another_bus_bridged_with_cangw_takes_the_emulated_ones_place(
     hcu_ids = {m.frame_id for m in app_messages(vehicle) if "HCU" in m.senders}
     seen = {f.arbitration_id for f in can.CanutilsLogReader(str(run / "bus.log")) if f.channel == "vcan0"}
     assert hcu_ids <= seen
-    # What the control issue's targets say about this run is reported, not asserted: in the TCG
+    # What the real-time control targets say about this run is reported, not asserted: in the TCG
     # guest real-time runs are not on time (README), with or without the bridge.
     print("swap run:", {k: summary[k] for k in ["braking_distance_m", "recovery_rate", "stop_time_s", "max_decel_error_mps2"]},
           summary["events"])
@@ -591,7 +590,7 @@ def crash(root, tmp_path_factory):
 
 
 def test_a_node_killed_under_run_sh_ends_it_clearly_with_no_leftovers(crash):
-    """Issue 5: killing a node's process ends scripts/run.sh with a clear message and no leftovers."""
+    """killing a node's process ends scripts/run.sh with a clear message and no leftovers."""
     status, left = (crash / "crash.exit").read_text().splitlines()
     assert status.split()[-1] == "1", status
     assert left == "left: 0", "no plant, ECU or candump process survives run.sh"
