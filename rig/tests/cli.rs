@@ -1,5 +1,7 @@
 //! The `plant` binary: `plant run` writes every file, bad input is refused clearly.
 
+mod common;
+
 use std::process::Command;
 
 fn plant() -> Command {
@@ -49,19 +51,7 @@ fn run_writes_every_file() {
         .parse()
         .expect("number");
     assert!((d - summary["braking_distance_m"].as_f64().expect("number")).abs() < 1e-5);
-    for stem in [
-        "strength_speed_decel",
-        "forces",
-        "cvt_distance",
-        "pressures",
-        "energy_soc",
-        "wheels_slip",
-        "powertrain",
-        "modes",
-        "valves",
-        "yaw",
-        "trajectory",
-    ] {
+    for stem in common::CAR_FIGURES {
         let png = std::fs::read(out.join(format!("{stem}.png"))).expect("png");
         assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{stem}.png");
         let (w, h) = (

@@ -1,6 +1,8 @@
 //! The figures of a run: what each shows, read from the figure descriptions (the pixels
 //! are the plotter's business, tested in `plot`).
 
+mod common;
+
 use rig::plot::{Figure, Series};
 use rig::scenario::{run_full, Kind, Scenario};
 
@@ -43,19 +45,7 @@ fn series<'a>(f: &'a Figure, panel: usize, label: &str) -> &'a Series {
 fn a_car_run_has_the_papers_figures_and_the_missing_ones() {
     let (_, figs) = figures("abs");
     let stems: Vec<&str> = figs.iter().map(|(s, _)| *s).collect();
-    for want in [
-        "strength_speed_decel",
-        "forces",
-        "cvt_distance",
-        "pressures",
-        "energy_soc",
-        "wheels_slip",
-        "powertrain",
-        "modes",
-        "valves",
-        "yaw",
-        "trajectory",
-    ] {
+    for want in common::CAR_FIGURES {
         assert!(stems.contains(&want), "{want} in {stems:?}");
     }
     for (stem, f) in &figs {

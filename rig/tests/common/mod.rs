@@ -3,6 +3,7 @@
 /// `a` (from `was`, e.g. "docs/gallery") and `b` (this run) are the same JSON: numbers
 /// within 1e-9 relative (libm's last bits may differ between CPUs), strings, flags and
 /// absent values exactly, no key in one that is not in the other.
+#[allow(dead_code)]
 pub fn same_json(
     a: &serde_json::Value,
     b: &serde_json::Value,
@@ -41,3 +42,19 @@ pub fn same_json(
         _ => Err(format!("{at}: {a} in {was}, {b} now")),
     }
 }
+
+/// The figures a car run writes, by file stem: what a user finds in the output folder.
+#[allow(dead_code)]
+pub const CAR_FIGURES: [&str; 11] = [
+    "strength_speed_decel",
+    "forces",
+    "cvt_distance",
+    "pressures",
+    "energy_soc",
+    "wheels_slip",
+    "powertrain",
+    "modes",
+    "valves",
+    "yaw",
+    "trajectory",
+];
