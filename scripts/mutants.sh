@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# Mutation testing of the safety code (issue "Tests that catch every mutant of the
-# safety code"): cargo mutants on the files in mutants/safety-files.txt, each mutant
-# tested by the tests of the crate that holds it (not the whole workspace). Every
-# missed mutant must be listed in mutants/equivalent.txt with a reason.
+# Mutation testing of the safety code: cargo mutants on the files in
+# mutants/safety-files.txt, each mutant tested by the tests of the crate that holds it
+# (not the whole workspace). Every missed mutant must be listed in
+# mutants/equivalent.txt with a reason.
 #
 #   scripts/mutants.sh                 every safety file
 #   scripts/mutants.sh --in-diff REV   only mutants in lines changed since REV (git diff REV)

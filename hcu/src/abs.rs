@@ -247,27 +247,7 @@ impl WheelAbs {
             *self = WheelAbs::default();
             return Action::Normal;
         }
-        let r = p.wheel_radius_m;
-        if sample_dt > 0.0 || self.last_omega.is_none() {
-            let raw = match self.last_omega {
-                Some(o) if sample_dt > 0.0 => r * (omega - o) / sample_dt,
-                _ => 0.0,
-            };
-            self.last_omega = Some(omega);
-            let k = if p.accel_filter_s > 0.0 {
-                sample_dt / (sample_dt + p.accel_filter_s)
-            } else {
-                1.0
-            };
-            self.accel_mps2 += (raw - self.accel_mps2) * k;
-        }
-        let a = self.accel_mps2;
-        let slip = if v_ref > 0.5 {
-            ((v_ref - omega * r) / v_ref).clamp(-1.0, 1.0)
-        } else {
-            0.0
-        };
-        self.last_slip = slip;
+        let (a, slip) = self.observe(p, omega, sample_dt, v_ref);
         self.timer_s += dt;
         if v_ref * 3.6 < p.exit_speed_kmh || !braking {
             if self.phase != Phase::Off {
@@ -308,73 +288,125 @@ impl WheelAbs {
                     Action::Dump
                 }
             }
-            Phase::HoldRecover => {
-                if a > p.accel_threshold_mps2 {
-                    self.reached_accel = true;
-                }
-                if slip > p.slip_dump && !self.reached_accel {
-                    self.slip_timer_s += dt;
-                } else {
-                    self.slip_timer_s = 0.0;
-                }
-                if a > p.boost_threshold_mps2 {
-                    self.go(Phase::Boost);
-                    self.step_target_mpa = pressure_mpa;
-                    self.step_timer_s = 0.0;
-                    Action::Track(self.step_target_mpa)
-                } else if self.slip_timer_s > p.slip_recheck_s
-                    || a < -p.decel_threshold_mps2 && slip > p.slip_dump
-                {
-                    self.go(Phase::Dump);
-                    self.slip_timer_s = 0.0;
-                    Action::Dump
-                } else if (self.reached_accel && a < p.accel_threshold_mps2)
-                    || self.timer_s > p.hold_max_s && slip < p.slip_dump
-                {
-                    self.rebuild(p, pressure_mpa, target_mpa)
-                } else {
-                    Action::Hold
-                }
-            }
-            Phase::Boost => {
-                if a < p.boost_threshold_mps2 {
-                    self.go(Phase::HoldRecover);
-                    self.reached_accel = true;
-                    Action::Hold
-                } else {
-                    self.step_timer_s += dt;
-                    if self.step_timer_s >= p.step_period_s {
-                        self.step_timer_s = 0.0;
-                        self.step_target_mpa =
-                            (self.step_target_mpa + p.boost_step_mpa).min(target_mpa);
-                    }
-                    Action::Track(self.step_target_mpa)
-                }
-            }
-            Phase::StepBuild => {
-                // −a counts only on a wheel that slips (as at the start of the cycle).
-                let decel = a < -p.decel_threshold_mps2 && slip > p.slip_predict;
-                if slip > p.slip_max || decel && (p.step_build_decel_dumps || slip > p.slip_dump) {
-                    return self.lock_up(pressure_mpa);
-                }
-                if decel {
-                    // The variant: −a alone starts a new cycle with a hold, as the first does.
-                    self.go(Phase::HoldDecel);
-                    return Action::Hold;
-                }
-                self.step_timer_s += dt;
-                if self.step_timer_s >= p.step_period_s {
-                    self.step_timer_s = 0.0;
-                    self.step_target_mpa += p.step_mpa;
-                }
-                if self.step_target_mpa >= target_mpa {
-                    // Back at the driver's pressure without a new lock-up: ABS is done.
-                    self.go(Phase::Off);
-                    return Action::Normal;
-                }
-                Action::Track(self.step_target_mpa)
-            }
+            Phase::HoldRecover => self.hold_recover(p, a, slip, pressure_mpa, target_mpa, dt),
+            Phase::Boost => self.boost(p, a, target_mpa, dt),
+            Phase::StepBuild => self.step_build(p, a, slip, pressure_mpa, target_mpa, dt),
         }
+    }
+
+    /// The wheel's acceleration at its circumference (from a new speed sample,
+    /// filtered), m/s², and its slip against the reference speed.
+    fn observe(&mut self, p: &AbsParams, omega: f64, sample_dt: f64, v_ref: f64) -> (f64, f64) {
+        let r = p.wheel_radius_m;
+        if sample_dt > 0.0 || self.last_omega.is_none() {
+            let raw = match self.last_omega {
+                Some(o) if sample_dt > 0.0 => r * (omega - o) / sample_dt,
+                _ => 0.0,
+            };
+            self.last_omega = Some(omega);
+            let k = if p.accel_filter_s > 0.0 {
+                sample_dt / (sample_dt + p.accel_filter_s)
+            } else {
+                1.0
+            };
+            self.accel_mps2 += (raw - self.accel_mps2) * k;
+        }
+        let a = self.accel_mps2;
+        let slip = if v_ref > 0.5 {
+            ((v_ref - omega * r) / v_ref).clamp(-1.0, 1.0)
+        } else {
+            0.0
+        };
+        self.last_slip = slip;
+        (a, slip)
+    }
+
+    /// Holding after a dump while the wheel recovers: boost on a strong spin-up,
+    /// dump again if it keeps slipping, re-apply once it has recovered.
+    fn hold_recover(
+        &mut self,
+        p: &AbsParams,
+        a: f64,
+        slip: f64,
+        pressure_mpa: f64,
+        target_mpa: f64,
+        dt: f64,
+    ) -> Action {
+        if a > p.accel_threshold_mps2 {
+            self.reached_accel = true;
+        }
+        if slip > p.slip_dump && !self.reached_accel {
+            self.slip_timer_s += dt;
+        } else {
+            self.slip_timer_s = 0.0;
+        }
+        if a > p.boost_threshold_mps2 {
+            self.go(Phase::Boost);
+            self.step_target_mpa = pressure_mpa;
+            self.step_timer_s = 0.0;
+            Action::Track(self.step_target_mpa)
+        } else if self.slip_timer_s > p.slip_recheck_s
+            || a < -p.decel_threshold_mps2 && slip > p.slip_dump
+        {
+            self.go(Phase::Dump);
+            self.slip_timer_s = 0.0;
+            Action::Dump
+        } else if (self.reached_accel && a < p.accel_threshold_mps2)
+            || self.timer_s > p.hold_max_s && slip < p.slip_dump
+        {
+            self.rebuild(p, pressure_mpa, target_mpa)
+        } else {
+            Action::Hold
+        }
+    }
+
+    /// A boosted re-apply while the wheel still spins up fast.
+    fn boost(&mut self, p: &AbsParams, a: f64, target_mpa: f64, dt: f64) -> Action {
+        if a < p.boost_threshold_mps2 {
+            self.go(Phase::HoldRecover);
+            self.reached_accel = true;
+            Action::Hold
+        } else {
+            self.step_timer_s += dt;
+            if self.step_timer_s >= p.step_period_s {
+                self.step_timer_s = 0.0;
+                self.step_target_mpa = (self.step_target_mpa + p.boost_step_mpa).min(target_mpa);
+            }
+            Action::Track(self.step_target_mpa)
+        }
+    }
+
+    /// The stepped build back towards the driver's pressure, watching for a new lock-up.
+    fn step_build(
+        &mut self,
+        p: &AbsParams,
+        a: f64,
+        slip: f64,
+        pressure_mpa: f64,
+        target_mpa: f64,
+        dt: f64,
+    ) -> Action {
+        // −a counts only on a wheel that slips (as at the start of the cycle).
+        let decel = a < -p.decel_threshold_mps2 && slip > p.slip_predict;
+        if slip > p.slip_max || decel && (p.step_build_decel_dumps || slip > p.slip_dump) {
+            return self.lock_up(pressure_mpa);
+        }
+        if decel {
+            // The variant: −a alone starts a new cycle with a hold, as the first does.
+            self.go(Phase::HoldDecel);
+            return Action::Hold;
+        }
+        self.step_timer_s += dt;
+        if self.step_timer_s >= p.step_period_s {
+            self.step_timer_s = 0.0;
+            self.step_target_mpa += p.step_mpa;
+        }
+        if self.step_target_mpa >= target_mpa {
+            // Back at the driver's pressure without a new lock-up: ABS is done.
+            self.go(Phase::Off);
+            return Action::Normal;
+        }
+        Action::Track(self.step_target_mpa)
     }
 }
 
