@@ -142,6 +142,24 @@ pub enum Action {
     Track(f64),
 }
 
+/// What one wheel's ABS reads in a control step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WheelInput {
+    /// Wheel speed, rad/s.
+    pub omega: f64,
+    /// Time since the sample of the last step, s: 0 when no new sample came (the
+    /// wheel's acceleration is then kept, not read as zero).
+    pub sample_dt: f64,
+    /// Reference vehicle speed, m/s.
+    pub v_ref: f64,
+    /// The wheel's measured pressure, MPa.
+    pub pressure_mpa: f64,
+    /// Its hydraulic target, MPa.
+    pub target_mpa: f64,
+    /// The driver brakes at all (the target may be zero while the motors brake).
+    pub braking: bool,
+}
+
 /// One wheel's ABS.
 #[derive(Clone, Copy, Debug)]
 pub struct WheelAbs {
@@ -223,26 +241,19 @@ impl WheelAbs {
         Action::Track(self.step_target_mpa)
     }
 
-    /// One control step of `dt` s: wheel speed `omega` (rad/s) sampled `sample_dt` s after
-    /// the sample of the last step (0 when no new sample came: the wheel's acceleration
-    /// is then kept, not read as zero), reference vehicle speed `v_ref` (m/s), the
-    /// wheel's measured pressure and its hydraulic target, MPa, and whether the driver
-    /// brakes at all (the target may be zero while the motors brake).
+    /// One control step of `dt` s on what the wheel reads (`w`).
     ///
     /// The acceleration is differenced over the samples' own spacing, so that a sample
     /// late on the bus (or two in one control step) does not read as a spike.
-    #[allow(clippy::too_many_arguments)]
-    pub fn step(
-        &mut self,
-        p: &AbsParams,
-        omega: f64,
-        sample_dt: f64,
-        v_ref: f64,
-        pressure_mpa: f64,
-        target_mpa: f64,
-        braking: bool,
-        dt: f64,
-    ) -> Action {
+    pub fn step(&mut self, p: &AbsParams, w: WheelInput, dt: f64) -> Action {
+        let WheelInput {
+            omega,
+            sample_dt,
+            v_ref,
+            pressure_mpa,
+            target_mpa,
+            braking,
+        } = w;
         if !(omega.is_finite() && v_ref.is_finite() && dt > 0.0) {
             *self = WheelAbs::default();
             return Action::Normal;
@@ -414,6 +425,26 @@ impl WheelAbs {
 mod tests {
     use super::*;
 
+    /// What the wheel reads: speed, time since the last sample, reference speed,
+    /// pressure and target, and whether the driver brakes.
+    fn input(
+        omega: f64,
+        sample_dt: f64,
+        v_ref: f64,
+        pressure_mpa: f64,
+        target_mpa: f64,
+        braking: bool,
+    ) -> WheelInput {
+        WheelInput {
+            omega,
+            sample_dt,
+            v_ref,
+            pressure_mpa,
+            target_mpa,
+            braking,
+        }
+    }
+
     #[test]
     fn sharp_deceleration_in_the_stepped_build_dumps_or_holds_by_the_rule() {
         // A wheel in the stepped build decelerates at 40 m/s²: −a counts once the slip
@@ -432,7 +463,7 @@ mod tests {
             let mut omega = v / p.wheel_radius_m;
             let mut first = None;
             for _ in 0..12 {
-                let action = w.step(&p, omega, dt, v, 2.0, 5.0, true, dt);
+                let action = w.step(&p, input(omega, dt, v, 2.0, 5.0, true), dt);
                 if w.phase() != Phase::StepBuild && first.is_none() {
                     first = Some((action, w.slip()));
                 }
@@ -456,12 +487,15 @@ mod tests {
         let dt = 0.005;
         let v = 20.0;
         let mut omega = v / p.wheel_radius_m;
-        assert_eq!(w.step(&p, omega, dt, v, 5.0, 5.0, true, dt), Action::Normal);
+        assert_eq!(
+            w.step(&p, input(omega, dt, v, 5.0, 5.0, true), dt),
+            Action::Normal
+        );
         // The wheel decelerates at 40 m/s²: hold, then dump once the slip passes 0.12.
         let mut phases = Vec::new();
         for _ in 0..40 {
             omega -= 40.0 * dt / p.wheel_radius_m;
-            w.step(&p, omega, dt, v, 5.0, 5.0, true, dt);
+            w.step(&p, input(omega, dt, v, 5.0, 5.0, true), dt);
             phases.push(w.phase());
         }
         assert!(phases.contains(&Phase::HoldDecel), "{phases:?}");
@@ -470,7 +504,7 @@ mod tests {
         let mut phases = Vec::new();
         for _ in 0..60 {
             omega = (omega + 30.0 * dt / p.wheel_radius_m).min(v / p.wheel_radius_m);
-            w.step(&p, omega, dt, v, 3.0, 5.0, true, dt);
+            w.step(&p, input(omega, dt, v, 3.0, 5.0, true), dt);
             phases.push(w.phase());
         }
         assert!(
@@ -488,7 +522,7 @@ mod tests {
             ..WheelAbs::default()
         };
         assert_eq!(
-            w.step(&p, 5.0, 0.005, 9.0 / 3.6, 1.0, 5.0, true, 0.005),
+            w.step(&p, input(5.0, 0.005, 9.0 / 3.6, 1.0, 5.0, true), 0.005),
             Action::Normal
         );
         assert_eq!(w.phase(), Phase::Off);
@@ -503,7 +537,7 @@ mod tests {
             v -= 6.0 * 0.005; // 6 m/s², rolling at slip 0.05
             let omega = v * 0.95 / p.wheel_radius_m;
             assert_eq!(
-                w.step(&p, omega, 0.005, v.max(0.0), 5.0, 5.0, true, 0.005),
+                w.step(&p, input(omega, 0.005, v.max(0.0), 5.0, 5.0, true), 0.005),
                 Action::Normal
             );
             if v < 3.0 {
@@ -527,7 +561,7 @@ mod tests {
         let dt = 0.005;
         for k in 0..40 {
             let t = k as f64 * dt;
-            regular.step(&p, omega(t), dt, v0 - 8.0 * t, 5.0, 5.0, true, dt);
+            regular.step(&p, input(omega(t), dt, v0 - 8.0 * t, 5.0, 5.0, true), dt);
             let (sample_t, sample_dt) = match k % 4 {
                 2 => (t - dt, 0.0),
                 3 => (t, 2.0 * dt),
@@ -535,12 +569,7 @@ mod tests {
             };
             let action = late.step(
                 &p,
-                omega(sample_t),
-                sample_dt,
-                v0 - 8.0 * t,
-                5.0,
-                5.0,
-                true,
+                input(omega(sample_t), sample_dt, v0 - 8.0 * t, 5.0, 5.0, true),
                 dt,
             );
             assert_eq!(action, Action::Normal, "step {k}: no ABS on a late sample");
@@ -569,7 +598,7 @@ mod tests {
         let v = 27.0;
         let mut omega = v * 0.98 / r;
         for k in 0..10 {
-            let a = w.step(&p, omega, dt, v, 2.0 + k as f64, 8.0, true, dt);
+            let a = w.step(&p, input(omega, dt, v, 2.0 + k as f64, 8.0, true), dt);
             assert_eq!(a, Action::Normal, "step {k}: {} m/s²", w.accel_mps2());
             omega -= 31.0 * dt / r;
             // The vehicle decelerates too, so the slip stays small.
@@ -581,7 +610,7 @@ mod tests {
         let mut omega = v * 0.92 / r;
         let mut held = false;
         for _ in 0..6 {
-            held |= w.step(&p, omega, dt, v, 5.0, 8.0, true, dt) == Action::Hold;
+            held |= w.step(&p, input(omega, dt, v, 5.0, 8.0, true), dt) == Action::Hold;
             omega -= 31.0 * dt / r;
         }
         assert!(held, "a slipping wheel decelerating past −a is held");
@@ -629,7 +658,7 @@ mod tests {
     fn go(w: &mut WheelAbs, p: &AbsParams, slip: f64, a: f64) -> Action {
         let o = omega(slip);
         w.last_omega = Some(o - a / 64.0);
-        w.step(p, o, DT, V, 4.0, 10.0, true, DT)
+        w.step(p, input(o, DT, V, 4.0, 10.0, true), DT)
     }
 
     #[test]
@@ -703,11 +732,11 @@ mod tests {
         let o = omega(0.1);
         w.last_omega = Some(o);
         assert_eq!(
-            w.step(&p, o, DT, V, 1.0, 10.0, true, DT),
+            w.step(&p, input(o, DT, V, 1.0, 10.0, true), DT),
             Action::Track(3.0)
         );
         // Released: the next cycle starts without a memory.
-        w.step(&p, o, DT, V, 1.0, 10.0, false, DT);
+        w.step(&p, input(o, DT, V, 1.0, 10.0, false), DT);
         assert!(!w.active());
         assert_eq!(w.lock_mpa, 0.0);
     }
@@ -851,23 +880,23 @@ mod tests {
         };
         let mut w = dumping();
         assert_eq!(
-            w.step(&p, f64::NAN, DT, V, 4.0, 10.0, true, DT),
+            w.step(&p, input(f64::NAN, DT, V, 4.0, 10.0, true), DT),
             Action::Normal
         );
         assert_eq!(w.phase(), Phase::Off);
         // and the next good samples give a finite acceleration again
-        w.step(&p, 12.0, DT, V, 4.0, 10.0, true, DT);
-        w.step(&p, 11.0, DT, V, 4.0, 10.0, true, DT);
+        w.step(&p, input(12.0, DT, V, 4.0, 10.0, true), DT);
+        w.step(&p, input(11.0, DT, V, 4.0, 10.0, true), DT);
         assert!(w.accel_mps2().is_finite() && w.accel_mps2() < 0.0);
         let mut w = dumping();
         assert_eq!(
-            w.step(&p, 12.0, DT, f64::NAN, 4.0, 10.0, true, DT),
+            w.step(&p, input(12.0, DT, f64::NAN, 4.0, 10.0, true), DT),
             Action::Normal
         );
         assert_eq!(w.phase(), Phase::Off);
         let mut w = dumping();
         assert_eq!(
-            w.step(&p, 12.0, DT, V, 4.0, 10.0, true, 0.0),
+            w.step(&p, input(12.0, DT, V, 4.0, 10.0, true), 0.0),
             Action::Normal
         );
         assert_eq!(w.phase(), Phase::Off);
@@ -884,11 +913,11 @@ mod tests {
             last_omega: Some(12.0),
             ..WheelAbs::default()
         };
-        w.step(&p, 12.0, 0.0, V, 4.0, 10.0, true, DT);
+        w.step(&p, input(12.0, 0.0, V, 4.0, 10.0, true), DT);
         assert_eq!(w.accel_mps2(), -20.0);
         // The very first sample, even without a spacing, is no acceleration.
         let mut w = WheelAbs::default();
-        w.step(&p, 12.0, 0.0, V, 4.0, 10.0, true, DT);
+        w.step(&p, input(12.0, 0.0, V, 4.0, 10.0, true), DT);
         assert_eq!(w.accel_mps2(), 0.0);
         // Filtered: τ 10 ms on samples 5 ms apart takes a third of a −12 m/s² step.
         let q = AbsParams {
@@ -901,12 +930,7 @@ mod tests {
         };
         w.step(
             &q,
-            12.0 - 12.0 * 0.005 / 0.5,
-            0.005,
-            V,
-            4.0,
-            10.0,
-            true,
+            input(12.0 - 12.0 * 0.005 / 0.5, 0.005, V, 4.0, 10.0, true),
             0.005,
         );
         assert!((w.accel_mps2() + 4.0).abs() < 1e-9, "{}", w.accel_mps2());
@@ -930,7 +954,7 @@ mod tests {
             "28.8 km/h above 20"
         );
         let mut w = WheelAbs::default();
-        w.step(&exact(), 0.0, DT, 0.5, 4.0, 10.0, true, DT);
+        w.step(&exact(), input(0.0, DT, 0.5, 4.0, 10.0, true), DT);
         assert_eq!(w.slip(), 0.0);
     }
 }

@@ -467,16 +467,15 @@ impl Hcu {
                         .is_some_and(|h| h.master_cyl_pressure_mpa > ap.braking_master_min_mpa);
                 for k in 0..4 {
                     let was = self.abs[k].active();
-                    actions[k] = self.abs[k].step(
-                        &self.abs_params,
-                        omega[k],
+                    let input = abs::WheelInput {
+                        omega: omega[k],
                         sample_dt,
                         v_ref,
-                        measured[k],
-                        self.targets_mpa[k],
+                        pressure_mpa: measured[k],
+                        target_mpa: self.targets_mpa[k],
                         braking,
-                        dt,
-                    );
+                    };
+                    actions[k] = self.abs[k].step(&self.abs_params, input, dt);
                     if self.abs[k].active() != was {
                         tracing::debug!(node = "HCU", wheel = k, active = !was, "ABS");
                         self.controllers[k].reset();
