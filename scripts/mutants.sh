@@ -30,6 +30,21 @@ if ! cargo mutants --version >/dev/null 2>&1; then
   echo "mutants.sh: installing cargo-mutants" >&2
   cargo install --locked cargo-mutants >&2
 fi
+# Every listed equivalent must still be a mutant of its file, as cargo mutants names it: a
+# change that moves its line must move its entry (or the entry would hide nothing and a
+# full run would report the moved mutant).
+listed=$(grep -v '^\s*#' mutants/equivalent.txt | sed -E 's/\s+#.*$//' | grep -v '^\s*$' || true)
+if [ -n "$listed" ]; then
+  LARGS=()
+  while read -r f; do LARGS+=(-f "$f"); done < <(printf '%s\n' "$listed" | cut -d: -f1 | sort -u)
+  known=$(cargo mutants --list "${LARGS[@]}" 2>/dev/null) || { echo "mutants.sh: cargo mutants --list failed" >&2; exit 1; }
+  stale=$(printf '%s\n' "$listed" | grep -vxF -f <(printf '%s\n' "$known") || true)
+  if [ -n "$stale" ]; then
+    echo "mutants.sh: listed in mutants/equivalent.txt but not a mutant of the code (its line moved?):"
+    printf '  %s\n' "$stale"
+    exit 1
+  fi
+fi
 ARGS=()
 for f in "${FILES[@]}"; do ARGS+=(-f "$f"); done
 OUT=target/mutants
