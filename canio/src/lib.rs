@@ -390,8 +390,8 @@ pub struct CommonArgs {
     /// CAP_SYS_NICE or an RLIMIT_RTPRIO (`ulimit -r`) at least this high.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u8).range(1..=99))]
     pub rt_priority: Option<u8>,
-    /// Apply the scripted faults of this scenario file (its [[fault]] entries for this
-    /// node, seeded by run.seed), as the in-process run does.
+    /// Apply the scripted faults of this scenario file (its `[[fault]]` entries for this
+    /// node, seeded by `run.seed`), as the in-process run does.
     #[arg(long, value_name = "SCENARIO")]
     pub faults: Option<std::path::PathBuf>,
     /// Calibrate this ECU from a scenario file: its [params.vcu], [params.hcu] or

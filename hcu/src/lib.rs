@@ -22,7 +22,7 @@
 //! - Conventional: anything else with valid sensors. Every valve
 //!   de-energised, drivers powered (ready for ABS); the master cylinder brakes.
 //! - ABS ([`abs`]) acts in the coordinated and the conventional mode, on the
-//!   HCU's own wheel-speed sensors, against a reference speed ([`reference`])
+//!   HCU's own wheel-speed sensors, against a reference speed ([`reference`](mod@reference))
 //!   that takes the over-ground speed sensor while it is valid and goes on
 //!   from the wheels without it: losing `SNS_Speed` does not switch ABS off.
 //! - Fault, the safe state (documented in the README): the wheel-pressure
@@ -300,7 +300,7 @@ impl Hcu {
         runtime::WheelSet::from_fn(|k| self.abs[k].active())
     }
 
-    /// The ABS's reference speed of the last control step, m/s ([`reference`]).
+    /// The ABS's reference speed of the last control step, m/s ([`reference`](mod@reference)).
     pub fn reference_mps(&self) -> Option<f64> {
         self.reference.speed_mps()
     }

@@ -6,7 +6,7 @@
 //!   runs the scenario's clock, samples their status);
 //! - [`faults`]: the fault table, every scenario under scripted faults;
 //! - [`sweep`]: grids of scenario variants;
-//! - [`bench`]: the §3.6 pressure bench (the HCU and the hydraulic unit alone);
+//! - [`bench`](mod@bench): the §3.6 pressure bench (the HCU and the hydraulic unit alone);
 //! - [`report`] and [`plot`]: the figures of a run, and the plotter that draws them.
 //!
 //! Library code does no IO and starts no thread: the `plant` binary

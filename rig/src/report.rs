@@ -1,6 +1,6 @@
-//! The figures of a run (paper Figures 11, 14–22), as [`plot::Figure`]s.
+//! The figures of a run (paper Figures 11, 14–22), as [`crate::plot::Figure`]s.
 //!
-//! Curves are told apart by colour and dash ([`plot::Series::styled`]); dimensionless
+//! Curves are told apart by colour and dash ([`crate::plot::Series::styled`]); dimensionless
 //! quantities say what they are a fraction of, forces say where they act.
 
 use crate::bench::BenchConfig;

@@ -16,7 +16,7 @@
 //! - [`fault`]: scripted faults on an ECU's output ([`fault::Faulty`]).
 //! - [`lockstep`]: the same virtual time across processes on a real bus.
 //! - [`toml_read`]: TOML files with file/line/field errors.
-//! - [`params`]: parameter tables with units, sources and ranges, from TOML.
+//! - [`params`](mod@params): parameter tables with units, sources and ranges, from TOML.
 //! - [`candump`]: the `candump -L` log format, written and read.
 
 pub mod candump;

@@ -1,9 +1,9 @@
 //! The code generator behind the `dbc` crate.
 //!
 //! The DBC files are the one source of truth for IDs, layouts, scales, cycle
-//! times and transmitters. [`build`] parses them with `can-dbc`
-//! ([`load`]), checks the rules the project holds them to (one transmitter per
-//! message, E2E layout, unique IDs, ...), and writes one Rust file ([`emit`]):
+//! times and transmitters. [`generate`] parses them with `can-dbc`
+//! (`load`), checks the rules the project holds them to (one transmitter per
+//! message, E2E layout, unique IDs, ...), and writes one Rust file (`emit`):
 //! one module per network with a typed struct per message, an enum per value
 //! table, range constants, and a static metadata table.
 //!
