@@ -532,6 +532,22 @@ fn wheels_and_saturation(o: &mut String, m: &Message) {
     writeln!(o, "        }}").ok();
 }
 
+/// Where a signal's raw bits sit: in the little-endian (`le`) or the big-endian (`be`)
+/// reading of the payload as a `u64`, the shift of its lowest bit, and its mask.
+fn placement(s: &Signal) -> (&'static str, u64, u64) {
+    let (word, shift) = if s.big_endian {
+        ("be", be_index(s.start) + 1 - s.len)
+    } else {
+        ("le", s.start)
+    };
+    let mask = if s.len == 64 {
+        u64::MAX
+    } else {
+        (1u64 << s.len) - 1
+    };
+    (word, shift, mask)
+}
+
 /// The `CanMessage` impl: decode and encode.
 fn codec(o: &mut String, m: &Message) {
     let ty = camel(&m.name);
@@ -569,16 +585,7 @@ fn decode(o: &mut String, m: &Message, has_le: bool, has_be: bool) {
         writeln!(o, "                let be = u64::from_be_bytes(b);").ok();
     }
     for s in m.signals.iter().filter(|s| s.e2e_role.is_none()) {
-        let (src, shift) = if s.big_endian {
-            ("be", be_index(s.start) + 1 - s.len)
-        } else {
-            ("le", s.start)
-        };
-        let mask = if s.len == 64 {
-            u64::MAX
-        } else {
-            (1u64 << s.len) - 1
-        };
+        let (src, shift, mask) = placement(s);
         let fname = field_name(s);
         if s.signed {
             writeln!(o, "                let r_{fname} = (((({src} >> {shift}) & 0x{mask:X}) as i64) << {sh}) >> {sh};", sh = 64 - s.len).ok();
@@ -639,16 +646,7 @@ fn encode(o: &mut String, m: &Message, has_le: bool, has_be: bool) {
     }
     for s in m.signals.iter().filter(|s| s.e2e_role.is_none()) {
         let fname = field_name(s);
-        let (dst, shift) = if s.big_endian {
-            ("be", be_index(s.start) + 1 - s.len)
-        } else {
-            ("le", s.start)
-        };
-        let mask = if s.len == 64 {
-            u64::MAX
-        } else {
-            (1u64 << s.len) - 1
-        };
+        let (dst, shift, mask) = placement(s);
         if s.values.is_empty() {
             writeln!(
                 o,
