@@ -576,18 +576,7 @@ fn layout(fig: &Figure) -> Vec<Prim> {
                 ));
             }
         }
-        prims.push(Prim::Line {
-            pts: vec![
-                (left, py),
-                (left + pw, py),
-                (left + pw, py + ph),
-                (left, py + ph),
-                (left, py),
-            ],
-            color: BLACK,
-            width: 1.0,
-            dash: Dash::Solid,
-        });
+        prims.push(frame(left, py, pw, ph));
         if !panel.y_label.is_empty() {
             prims.push(text(
                 &face,
@@ -658,6 +647,16 @@ fn layout(fig: &Figure) -> Vec<Prim> {
         false,
     ));
     prims
+}
+
+/// The thin black frame of a plot area at (`x`, `y`), `w` × `h` px.
+fn frame(x: f32, y: f32, w: f32, h: f32) -> Prim {
+    Prim::Line {
+        pts: vec![(x, y), (x + w, y), (x + w, y + h), (x, y + h), (x, y)],
+        color: BLACK,
+        width: 1.0,
+        dash: Dash::Solid,
+    }
 }
 
 fn hex(c: Rgb) -> String {
@@ -970,18 +969,7 @@ fn layout_heatmap(hm: &Heatmap) -> Vec<Prim> {
             ));
         }
     }
-    prims.push(Prim::Line {
-        pts: vec![
-            (left, top),
-            (left + pw, top),
-            (left + pw, top + ph),
-            (left, top + ph),
-            (left, top),
-        ],
-        color: BLACK,
-        width: 1.0,
-        dash: Dash::Solid,
-    });
+    prims.push(frame(left, top, pw, ph));
     for (xi, v) in hm.x_values.iter().enumerate() {
         prims.push(text(
             &face,
