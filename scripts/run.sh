@@ -2,7 +2,7 @@
 # Run a scenario with the plant and every ECU as separate processes on vcan.
 #
 #   scripts/run.sh SCENARIO [--out DIR] [--clock realtime|lockstep] [--without NODE]... [--bin DIR]
-#                  [--rt|--no-rt] [--allow-degraded]
+#                  [--rt|--no-rt] [--start-timeout S] [--allow-degraded]
 #
 # Brings up vcan0/vcan1 (scripts/vcan-up.sh), records both buses to DIR/bus.log
 # (candump -L), starts `plant --scenario` and the ECUs (vcu, hcu, mcu; leave one
@@ -24,10 +24,19 @@
 # --rt: every node on SCHED_FIFO (--rt-priority 50; the plant 51), memory locked: the
 #   default in real time where this user may (root, CAP_SYS_NICE or `ulimit -r`);
 #   --no-rt: the ordinary scheduler.
-# After the results, a table per node: inputs timed out, fall-backs to a degraded mode,
-# cyclic-task overruns. A run in which any node timed an input out or fell back is not a
-# clean result: run.sh then exits 1, unless --allow-degraded (or the scenario scripts
-# faults, which are meant to degrade it).
+# --start-timeout S: how long the plant waits for every ECU before it starts the scenario
+#   without the ones it has not heard (default 10 s; a real unit that joins must send an
+#   E2E-valid frame of one of its messages by then).
+# In real time, once the car stands the plant keeps it on the bus (--hold) while run.sh
+# stops the ECUs, so that no node times out an input of a node that is shutting down.
+# Every node writes a stop report (DIR/NODE.report.json); after the results `verdict`
+# judges the run from them, from the log's conformance report and from the recorder (which
+# is restarted if candump stops, say when an interface goes down, and the gap recorded in
+# DIR/recorder.txt): any input never received or timed out, frame rejected, fall-back,
+# overrun, interface down, conformance problem or gap in the log within the scenario's run
+# makes it not clean; the first line names the node, the message and what. run.sh then
+# exits 1, unless --allow-degraded (or the scenario scripts faults, which are meant to
+# degrade it).
 # Exit codes: 0 done (and clean), 1 a node failed, the run failed or was not clean,
 # 2 bad usage.
 set -uo pipefail
@@ -42,6 +51,7 @@ CLOCK=realtime
 BIN=""
 RT=auto
 ALLOW_DEGRADED=0
+START_TIMEOUT=10
 WITHOUT=()
 while [ $# -gt 0 ]; do
   case $1 in
@@ -53,12 +63,15 @@ while [ $# -gt 0 ]; do
     --rt) RT=1; shift ;;
     --no-rt) RT=0; shift ;;
     --allow-degraded) ALLOW_DEGRADED=1; shift ;;
+    --start-timeout) START_TIMEOUT=${2:-}; shift 2 || die "--start-timeout needs a number of seconds" 2 ;;
     -*) die "unknown option $1 (see --help)" 2 ;;
     *) [ -z "$SCENARIO" ] || die "give one scenario (see --help)" 2; SCENARIO=$1; shift ;;
   esac
 done
 [ -n "$SCENARIO" ] || { usage >&2; exit 2; }
 [ -f "$SCENARIO" ] || die "no scenario file $SCENARIO" 2
+echo "$START_TIMEOUT" | grep -Eq '^[0-9]+([.][0-9]+)?$' && awk -v s="$START_TIMEOUT" 'BEGIN { exit !(s > 0 && s <= 86400) }' \
+  || die "--start-timeout takes a positive number of seconds up to 86400, not '$START_TIMEOUT'" 2
 case $CLOCK in
   realtime|lockstep) ;;
   *) die "--clock is realtime or lockstep, not $CLOCK" 2 ;;
@@ -78,14 +91,17 @@ command -v candump >/dev/null || die "candump is missing: install can-utils"
 sh "$ROOT/scripts/vcan-up.sh" || die "the vcan interfaces are not up (see above)"
 if [ -z "$BIN" ]; then
   BIN=${CARGO_TARGET_DIR:-$ROOT/target}/release
-  if [ ! -x "$BIN/plant" ] || [ ! -x "$BIN/vcu" ] || [ ! -x "$BIN/conformance" ]; then
+  if [ ! -x "$BIN/plant" ] || [ ! -x "$BIN/vcu" ] || [ ! -x "$BIN/conformance" ] || [ ! -x "$BIN/verdict" ]; then
     (cd "$ROOT" && cargo build --release -q -p vcu -p hcu -p mcu -p rig -p runtime) || die "cargo build failed"
   fi
 fi
-for b in plant conformance "${ECUS[@]}"; do [ -x "$BIN/$b" ] || die "no binary $BIN/$b"; done
+for b in plant conformance verdict "${ECUS[@]}"; do [ -x "$BIN/$b" ] || die "no binary $BIN/$b"; done
 NAME=$(sed -n 's/^name *= *"\(.*\)".*/\1/p' "$SCENARIO" | head -1)
 [ -n "$OUT" ] || OUT=runs/${NAME:-run}-$(date +%s)
 mkdir -p "$OUT" || die "cannot create $OUT"
+# Checked now, not at the end: the results must have somewhere to go.
+{ : > "$OUT/.writable" && rm -f "$OUT/.writable"; } 2>/dev/null || die "cannot write to $OUT" 2
+rm -f "$OUT"/*.report.json "$OUT/.run-over" "$OUT/recorder.txt"
 
 PIDS=()
 cleanup() {
@@ -97,9 +113,25 @@ cleanup() {
 trap 'cleanup; exit 130' INT TERM
 trap cleanup EXIT
 
-# A large receive buffer (-r, 32 MiB; root may exceed rmem_max): a lockstep run is as
-# fast as the machine, and candump, writing a file, must not drop what it cannot keep up with.
-candump -r 33554432 -L vcan0 vcan1 > "$OUT/bus.log" 2> "$OUT/candump.stderr" &
+# The recorder: candump -L of both buses. A large receive buffer (-r, 32 MiB; root may
+# exceed rmem_max): a lockstep run is as fast as the machine, and candump, writing a file,
+# must not drop what it cannot keep up with. candump ends when an interface goes down
+# ("read: Network is down"); it is restarted at once, and each stop is a line of
+# recorder.txt (`UNIX_SECONDS WHY`), so that a gap in the log is known, not silent.
+record() {
+  trap 'kill "$c" 2>/dev/null; exit 0' INT TERM
+  while :; do
+    candump -r 33554432 -L vcan0 vcan1 >> "$OUT/bus.log" 2>> "$OUT/candump.stderr" &
+    c=$!
+    wait "$c"
+    echo "$(date +%s.%N) $(tail -n 1 "$OUT/candump.stderr" 2>/dev/null | tr -d '\n')" >> "$OUT/recorder.txt"
+    sleep 0.05
+  done
+}
+: > "$OUT/bus.log"
+: > "$OUT/candump.stderr"
+: > "$OUT/recorder.txt"
+record &
 CANDUMP=$!
 PIDS+=($CANDUMP)
 # Let candump write out its backlog: wait until bus.log stops growing (at most 20 s).
@@ -114,7 +146,7 @@ drain_log() {
 }
 sleep 0.2
 # The plant waits for every ECU, emulated or not: one left out with --without is
-# expected from the bus (a real unit), up to the plant's --start-timeout.
+# expected from the bus (a real unit), up to --start-timeout.
 EXPECT=VCU,HCU,MCU
 # A scenario with scripted faults: every ECU applies its own (--faults); a scripted
 # crash kills that process with SIGKILL, and the run goes on without it.
@@ -130,20 +162,30 @@ fi
 # it, UML's one CPU held the plant back until the HCU timed out its pressure sensors,
 # 4 of 6 runs).
 [ "$RT" = 1 ] && { PRIO_PLANT=(--rt-priority 51); PRIO_ECU=(--rt-priority 50); }
-"$BIN/plant" --scenario "$SCENARIO" --out "$OUT" --expect "$EXPECT" --clock "$CLOCK" "${PRIO_PLANT[@]}" > "$OUT/plant.stdout" 2> "$OUT/plant.stderr" &
+# In real time: stop reports, and the car held on the bus once the run is over.
+HOLD=(); PLANT_REPORT=()
+if [ "$CLOCK" = realtime ]; then
+  HOLD=(--hold "$OUT/.run-over")
+  PLANT_REPORT=(--report "$OUT/plant.report.json")
+fi
+"$BIN/plant" --scenario "$SCENARIO" --out "$OUT" --expect "$EXPECT" --clock "$CLOCK" \
+  --start-timeout "$START_TIMEOUT" "${HOLD[@]}" "${PLANT_REPORT[@]}" "${PRIO_PLANT[@]}" \
+  > "$OUT/plant.stdout" 2> "$OUT/plant.stderr" &
 PLANT=$!
 PIDS+=($PLANT)
 declare -A ECU_PID
 for n in "${ECUS[@]:-}"; do
   [ -n "$n" ] || continue
+  REPORT=()
+  [ "$CLOCK" = realtime ] && REPORT=(--report "$OUT/$n.report.json")
   # --params: each ECU's calibration from the scenario ([params.vcu|hcu|mcu], the car's mass).
-  "$BIN/$n" --clock "$CLOCK" --params "$SCENARIO" "${FAULTS[@]}" "${PRIO_ECU[@]}" 2> "$OUT/$n.stderr" &
+  "$BIN/$n" --clock "$CLOCK" --params "$SCENARIO" "${FAULTS[@]}" "${PRIO_ECU[@]}" "${REPORT[@]}" 2> "$OUT/$n.stderr" &
   ECU_PID[$n]=$!
   PIDS+=($!)
 done
 
 status=0
-while kill -0 "$PLANT" 2>/dev/null; do
+while kill -0 "$PLANT" 2>/dev/null && [ ! -e "$OUT/.run-over" ]; do
   for n in "${!ECU_PID[@]}"; do
     if ! kill -0 "${ECU_PID[$n]}" 2>/dev/null; then
       wait "${ECU_PID[$n]}"; rc=$?
@@ -162,7 +204,21 @@ while kill -0 "$PLANT" 2>/dev/null; do
       break 2
     fi
   done
-  sleep 0.2
+  sleep 0.05
+done
+# The run is over (the plant holds the car, or it ended): stop the ECUs and the plant at
+# once, the ECUs first, while every input they have is alive; the plant then writes the
+# results. Then let candump write out its backlog, then stop it.
+NODES=()
+for p in "${ECU_PID[@]:-}"; do [ -n "$p" ] && NODES+=("$p"); done
+[ ${#NODES[@]} -gt 0 ] && kill -INT "${NODES[@]}" 2>/dev/null
+kill -INT "$PLANT" 2>/dev/null
+for n in "${!ECU_PID[@]}"; do
+  wait "${ECU_PID[$n]}"; rc=$?
+  if [ $rc -ne 0 ] && [ $status -eq 0 ] && ! { [ $rc -eq 137 ] && grep -q "scripted crash" "$OUT/$n.stderr"; }; then
+    echo "run.sh: $n exited with status $rc (its log: $OUT/$n.stderr)" >&2
+    status=1
+  fi
 done
 if [ $status -eq 0 ]; then
   wait "$PLANT"; prc=$?
@@ -172,55 +228,37 @@ if [ $status -eq 0 ]; then
     status=1
   fi
 fi
-# Stop the nodes first (the log stops growing), then let candump write out its
-# backlog, then stop candump.
-NODES=()
-for p in "${PIDS[@]:-}"; do [ -n "$p" ] && [ "$p" != "$CANDUMP" ] && NODES+=("$p"); done
-for p in "${NODES[@]:-}"; do [ -n "$p" ] && kill -INT "$p" 2>/dev/null; done
-for _ in $(seq 1 30); do
-  alive=0
-  for p in "${NODES[@]:-}"; do [ -n "$p" ] && kill -0 "$p" 2>/dev/null && alive=1; done
-  [ $alive -eq 0 ] && break
-  sleep 0.1
-done
 drain_log
 cleanup
 trap - EXIT INT TERM
+rm -f "$OUT/.run-over"
 cat "$OUT/plant.stdout"
-"$BIN/conformance" "$OUT/bus.log" > "$OUT/conformance.txt"
+"$BIN/conformance" "$OUT/bus.log" --json "$OUT/conformance.json" > "$OUT/conformance.txt"
 echo "conformance report: $OUT/conformance.txt ($(tail -1 "$OUT/conformance.txt"))"
 
-# How each node fared while the plant ran the scenario (up to the plant's "done": after
-# it the plant is silent and the ECUs time it out, as they should), from each node's own
-# log: the lines it showed plus those it held back ("N more ... not shown").
-END_TS=$(grep -m1 -E 'Z( t=[^ ]*)?  INFO done ' "$OUT/plant.stderr" | cut -d' ' -f1)
-[ -n "$END_TS" ] || END_TS=9999
-count() { # FILE PATTERN: lines with PATTERN, plus N of 'N more "PATTERN' lines
-  awk -v pat="$2" -v end="$END_TS" '$1 < end && index($0, pat) { if (match($0, /[0-9]+ more "/)) { split(substr($0, RSTART), a, " "); n += a[1] } else n++ } END { print n + 0 }' "$1"
-}
-before_end() { awk -v end="$END_TS" '$1 < end' "$1"; }
-degraded=0
-printf '\n  %-6s %9s %10s %9s\n' node timeouts fallbacks overruns
-for n in plant "${ECUS[@]:-}"; do
-  [ -n "$n" ] && [ -f "$OUT/$n.stderr" ] || continue
-  f=$OUT/$n.stderr
-  t=$(count "$f" 'input stale: timed out')
-  case $n in
-    vcu) fb=$(before_end "$f" | grep 'braking mode' | tail -n +2 | grep -c 'to=Conventional(InputInvalid)') ;;
-    hcu) fb=$(before_end "$f" | grep -c 'mode change.*to=Fault') ;;
-    plant) fb=$(count "$f" 'hardware fail-safe applies') ;;
-    *) fb=0 ;;
-  esac
-  o=$(count "$f" 'cyclic task overran')
-  printf '  %-6s %9s %10s %9s\n' "$n" "$t" "$fb" "$o"
-  [ "$t" -eq 0 ] && [ "$fb" -eq 0 ] || degraded=1
-done
-if [ $degraded -eq 1 ]; then
-  if [ ${#FAULTS[@]} -gt 0 ] || [ $ALLOW_DEGRADED -eq 1 ]; then
-    echo "run.sh: degraded run (inputs timed out or a node fell back), as allowed"
-  else
-    echo "run.sh: NOT A CLEAN RUN: inputs timed out or a node fell back (table above); the results are not the car's. --allow-degraded to accept it" >&2
-    [ $status -ne 0 ] || status=1
-  fi
+# The verdict: in real time from the nodes' stop reports, the log and the recorder; on the
+# lockstep clock (virtual time: no stop reports) from the log.
+ALLOW=()
+{ [ ${#FAULTS[@]} -gt 0 ] || [ $ALLOW_DEGRADED -eq 1 ]; } && ALLOW=(--allow-degraded)
+REPORTS=()
+if [ "$CLOCK" = realtime ]; then
+  for n in plant "${ECUS[@]:-}"; do
+    [ -n "$n" ] || continue
+    if [ -f "$OUT/$n.report.json" ]; then
+      REPORTS+=("$OUT/$n.report.json")
+    elif ! grep -q "scripted crash" "$OUT/$n.stderr" 2>/dev/null; then
+      echo "run.sh: $n wrote no stop report ($OUT/$n.report.json): it did not stop cleanly" >&2
+      [ $status -ne 0 ] || status=1
+    fi
+  done
+fi
+echo
+"$BIN/verdict" "${REPORTS[@]}" --log "$OUT/conformance.json" --recorder "$OUT/recorder.txt" "${ALLOW[@]}" > "$OUT/verdict.txt"
+vrc=$?
+cat "$OUT/verdict.txt"
+if [ $vrc -ne 0 ]; then
+  [ $vrc -eq 1 ] && echo "run.sh: NOT A CLEAN RUN: $(head -1 "$OUT/verdict.txt" | sed 's/^verdict: NOT A CLEAN RUN: //'); the results are not the car's (--allow-degraded to accept it)" >&2
+  [ $vrc -eq 1 ] || echo "run.sh: verdict failed with status $vrc" >&2
+  [ $status -ne 0 ] || status=1
 fi
 exit $status

@@ -90,11 +90,17 @@ impl core::fmt::Display for CanioError {
                      (vcan0, can0, ...; `ip -details link show type can` and `type vcan` list them)",
                     link_type(iface).map_or_else(|| "unknown".to_string(), |t| t.to_string())
                 ),
+                Some(ENODEV) if !can_loaded() => write!(
+                    f,
+                    "there is no CAN interface named {iface}, and this kernel has no CAN support loaded: \
+                     load it (`sudo modprobe vcan` and `sudo scripts/vcan-up.sh {iface}`), or, where it has none \
+                     (a container, CI, WSL), run in a Linux kernel with vcan as a process: \
+                     `scripts/uml.sh scripts/run.sh SCENARIO` or `scripts/uml.sh sh -c 'BINARY ...'`"
+                ),
                 Some(ENODEV) => write!(
                     f,
-                    "there is no CAN interface named {iface}{}: create it with `sudo scripts/vcan-up.sh {iface}` \
-                     (or `ip link add dev {iface} type vcan && ip link set up {iface}`), or name another with --iface",
-                    if can_loaded() { "" } else { " (and this kernel has no CAN support loaded)" }
+                    "there is no CAN interface named {iface}: create it with `sudo scripts/vcan-up.sh {iface}` \
+                     (or `ip link add dev {iface} type vcan && ip link set up {iface}`), or name another with --iface"
                 ),
                 Some(EAFNOSUPPORT) => write!(
                     f,
@@ -153,22 +159,60 @@ pub struct DriverStats {
     pub ignored: u64,
 }
 
-/// Log, once at the end, what each received message went through: frames accepted,
-/// accepted after a counter gap (frames lost on the way or in a full receive queue),
-/// rejected, and timeouts.
-pub(crate) fn report_inputs<N: Node + ?Sized>(node: &mut N) {
+/// Each received message's report, logged once at the end: frames accepted, accepted
+/// after a counter gap (frames lost on the way or in a full receive queue), rejected,
+/// timeouts.
+pub(crate) fn input_reports<N: Node + ?Sized>(node: &mut N) -> Vec<runtime::report::InputReport> {
     let name = node.id().name();
-    for (input, c) in node.input_counters() {
-        tracing::info!(
-            node = name,
-            input,
-            accepted = c.accepted,
-            after_gap = c.after_gap,
-            rejected = c.rejected(),
-            timeouts = c.timeouts,
-            "input counts"
-        );
+    node.input_counters()
+        .into_iter()
+        .map(|(input, c)| {
+            tracing::info!(
+                node = name,
+                input,
+                accepted = c.accepted,
+                after_gap = c.after_gap,
+                rejected = c.rejected(),
+                timeouts = c.timeouts,
+                stale = c.stale,
+                "input counts"
+            );
+            let from = Network::ALL
+                .iter()
+                .flat_map(|n| n.info().messages.iter())
+                .find(|m| m.name == input)
+                .map_or("?", |m| m.transmitter.name());
+            runtime::report::InputReport::new(input, from, &c)
+        })
+        .collect()
+}
+
+/// Write a stop report as JSON to `path`; a failure is logged (the run's data is in the
+/// log too).
+pub fn write_report(report: &runtime::report::StopReport, path: &std::path::Path) {
+    let text = match serde_json::to_string_pretty(report) {
+        Ok(t) => t,
+        Err(e) => {
+            tracing::error!("stop report not written: {e}");
+            return;
+        }
+    };
+    if let Err(e) = std::fs::write(path, text + "\n") {
+        tracing::error!(file = %path.display(), "stop report not written: {e}");
     }
+}
+
+/// Read a scenario, parameter, fault or sweep file, refusing one larger than
+/// [`runtime::toml_read::MAX_FILE_BYTES`] before it is read (`--params /dev/zero` is one
+/// sentence, not an exhausted memory).
+pub fn read_file(path: &std::path::Path) -> Result<String, String> {
+    read_capped(path, runtime::toml_read::MAX_FILE_BYTES)
+}
+
+/// Read a text file of at most `max` bytes ([`runtime::toml_read::read_capped`]).
+pub fn read_capped(path: &std::path::Path, max: u64) -> Result<String, String> {
+    let f = std::fs::File::open(path).map_err(|e| e.to_string())?;
+    runtime::toml_read::read_capped(f, max)
 }
 
 /// Which clock a node runs on.
@@ -204,10 +248,15 @@ impl core::fmt::Display for Clock {
 
 /// Run a node on `clock` until SIGINT/SIGTERM (or, on the lockstep clock, until the
 /// plant ends the run): the body of every ECU binary. Exit codes as [`main_loop`]'s.
-pub fn main_loop_on<N: Node>(node: N, attach: &[Attach], clock: Clock) -> std::process::ExitCode {
+pub fn main_loop_on<N: Node>(
+    node: N,
+    attach: &[Attach],
+    clock: Clock,
+    report: Option<&std::path::Path>,
+) -> std::process::ExitCode {
     let mut node = node;
     match clock {
-        Clock::Realtime => main_loop(&mut node, attach),
+        Clock::Realtime => main_loop_until(&mut node, attach, |_| false, report),
         Clock::Lockstep => {
             let name = node.id().name();
             let Some(mut f) = runtime::lockstep::Follower::new(node) else {
@@ -243,10 +292,15 @@ pub fn run_ecu<N: Node + 'static>(
         }
     }
     let Some(path) = &common.faults else {
-        return main_loop_on(make(Instant::ZERO), attach, common.clock);
+        return main_loop_on(
+            make(Instant::ZERO),
+            attach,
+            common.clock,
+            common.report.as_deref(),
+        );
     };
     let name = path.display().to_string();
-    let plan = match std::fs::read_to_string(path)
+    let plan = match read_file(path)
         .map_err(|e| format!("cannot read the fault file {name}: {e}"))
         .and_then(|t| runtime::fault::parse(&t, &name).map_err(|e| e.to_string()))
     {
@@ -277,7 +331,7 @@ pub fn run_ecu<N: Node + 'static>(
     let code = match common.clock {
         Clock::Realtime => {
             let mut node = node;
-            let code = main_loop_until(&mut node, attach, fatal);
+            let code = main_loop_until(&mut node, attach, fatal, common.report.as_deref());
             if !fatal(&node) {
                 return code;
             }
@@ -330,14 +384,21 @@ pub fn block_on_lockstep_until<L: Lockstep + ?Sized>(
     }
 }
 
-/// Run a node until SIGINT/SIGTERM or until `done(node)`; the exit code as [`main_loop`]'s.
+/// Run a node until SIGINT/SIGTERM or until `done(node)`, and write its stop report to
+/// `report` when given; the exit code as [`main_loop`]'s.
 pub fn main_loop_until<N: Node + ?Sized>(
     node: &mut N,
     attach: &[Attach],
     done: impl Fn(&N) -> bool,
+    report: Option<&std::path::Path>,
 ) -> std::process::ExitCode {
     match rt::run_until(node, attach, done) {
-        Ok(_) => std::process::ExitCode::SUCCESS,
+        Ok(r) => {
+            if let Some(path) = report {
+                write_report(&r, path);
+            }
+            std::process::ExitCode::SUCCESS
+        }
         Err(e) => {
             eprintln!("error: {e}");
             std::process::ExitCode::from(1)
@@ -400,6 +461,11 @@ pub struct CommonArgs {
     /// run does.
     #[arg(long, value_name = "SCENARIO")]
     pub params: Option<std::path::PathBuf>,
+    /// At the stop, write this node's stop report (JSON: per input its frames accepted,
+    /// rejected by reason and timed out, each fall-back, the late polls with their times,
+    /// each interface) to FILE; `verdict` (scripts/run.sh) judges a run by these.
+    #[arg(long, value_name = "FILE")]
+    pub report: Option<std::path::PathBuf>,
 }
 
 impl CommonArgs {
@@ -419,7 +485,7 @@ impl CommonArgs {
             return Ok(P::default());
         };
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| {
+        let text = read_file(path).map_err(|e| {
             eprintln!("error: cannot read the parameter file {name}: {e}");
             std::process::ExitCode::from(2)
         })?;
@@ -439,7 +505,7 @@ impl CommonArgs {
 /// Returns the process exit code: 0 after a clean stop, 1 when an interface
 /// failed (the error is logged as one sentence).
 pub fn main_loop<N: Node + ?Sized>(node: &mut N, attach: &[Attach]) -> std::process::ExitCode {
-    main_loop_until(node, attach, |_| false)
+    main_loop_until(node, attach, |_| false, None)
 }
 
 #[cfg(test)]

@@ -1,5 +1,6 @@
 //! Logging for every binary: `tracing` to stderr, each line with the wall clock and the
-//! node time (`t=2.010000s`, set by the driver: `runtime::logtime`), and no log storms.
+//! node time (`t=2.010000s`, set by the driver: `runtime::logtime`), `shutdown` on the
+//! lines written once the run is over or a stop was asked for, and no log storms.
 //!
 //! A warning, or a line about an input (an event with an `input` field: validity
 //! changes), is shown at most once per [`WINDOW`] per kind (its call site, node and
@@ -31,6 +32,9 @@ impl FormatTime for NodeTime {
         tracing_subscriber::fmt::time::SystemTime.format_time(w)?;
         if let Some(t) = runtime::logtime::get() {
             write!(w, " t={t}")?;
+        }
+        if runtime::logtime::shutdown() {
+            write!(w, " shutdown")?;
         }
         Ok(())
     }

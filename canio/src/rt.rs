@@ -177,12 +177,8 @@ fn iface_exists(iface: &str) -> bool {
 #[derive(Debug, Default)]
 struct Counts {
     stats: DriverStats,
-    wakeups: u64,
-    polls: u64,
-    /// Polls that came more than 1 ms / 5 ms after their deadline, and the latest.
-    late_1ms: u64,
-    late_5ms: u64,
-    max_late_us: u64,
+    /// The polls and how late they came (with the late ones' times).
+    polls: runtime::report::PollReport,
 }
 
 /// What the loop waits on besides the sockets: SIGINT/SIGTERM on a signalfd, and a
@@ -358,11 +354,12 @@ fn drain(
 
 /// Run `node` on the interfaces until SIGINT/SIGTERM, or until `done(node)` is true
 /// (checked after every wake-up). The node's time origin is the moment this is called.
+/// Returns the node's stop report (also logged).
 pub fn run_until<N: Node + ?Sized>(
     node: &mut N,
     attach: &[Attach],
     done: impl Fn(&N) -> bool,
-) -> Result<DriverStats, CanioError> {
+) -> Result<runtime::report::StopReport, CanioError> {
     let name = node.id().name();
     let mut waiter = Waiter::new()?;
     let mut ports = open_ports(name, attach, |network| {
@@ -377,14 +374,14 @@ pub fn run_until<N: Node + ?Sized>(
     loop {
         let deadline = origin + StdDuration::from_micros(node.poll_at().as_micros());
         let woke = waiter.wait(&ports, Some(deadline), &mut readable)?;
-        c.wakeups += 1;
+        c.polls.wakeups += 1;
         let wall = woke.wall;
         let t = node_time(wall);
         runtime::logtime::set(t);
         if let Some(sig) = woke.signal {
+            runtime::logtime::set_shutdown();
             tracing::info!(node = name, "{sig}");
-            stop_report(node, &ports, &c, "stopping");
-            return Ok(c.stats);
+            return Ok(stop_report(node, &ports, &c, sig, t, origin));
         }
         for (i, p) in ports.iter_mut().enumerate() {
             if p.sock.is_none() {
@@ -397,17 +394,12 @@ pub fn run_until<N: Node + ?Sized>(
         }
         let due = node.poll_at();
         if t >= due {
-            let late = t.saturating_since(due).as_micros();
-            c.late_1ms += u64::from(late > 1_000);
-            c.late_5ms += u64::from(late > 5_000);
-            c.max_late_us = c.max_late_us.max(late);
+            c.polls.poll(due, t.saturating_since(due).as_micros());
             node.poll(t, &mut out);
-            c.polls += 1;
         }
         send_all(name, &mut ports, &mut out, &mut c.stats, wall)?;
         if done(node) {
-            stop_report(node, &ports, &c, "done");
-            return Ok(c.stats);
+            return Ok(stop_report(node, &ports, &c, "done", t, origin));
         }
     }
 }
@@ -606,22 +598,56 @@ fn send_all(
     Ok(())
 }
 
-/// Log, once at the end, the traffic and what each received message went through.
-fn stop_report<N: Node + ?Sized>(node: &mut N, ports: &[Port], c: &Counts, what: &str) {
+/// The node's stop report, logged once at the end: the traffic, the late polls with their
+/// times, each interface, what each received message went through, its fall-backs.
+fn stop_report<N: Node + ?Sized>(
+    node: &mut N,
+    ports: &[Port],
+    c: &Counts,
+    stopped_by: &str,
+    now: Instant,
+    origin: StdDuration,
+) -> runtime::report::StopReport {
+    use runtime::report::{InterfaceReport, StopReport};
     let name = node.id().name();
     let s = &c.stats;
+    let p = &c.polls;
     tracing::info!(
         node = name,
         received = s.received,
         sent = s.sent,
         dropped = s.send_dropped,
-        wakeups = c.wakeups,
-        polls = c.polls,
-        late_1ms = c.late_1ms,
-        late_5ms = c.late_5ms,
-        max_late_us = c.max_late_us,
-        "{what}"
+        wakeups = p.wakeups,
+        polls = p.count,
+        late_1ms = p.late_1ms,
+        late_5ms = p.late_5ms,
+        max_late_us = p.max_late_us,
+        "{}",
+        if stopped_by == "done" {
+            "done"
+        } else {
+            "stopping"
+        }
     );
+    if !p.late.is_empty() {
+        let list: Vec<String> = p
+            .late
+            .iter()
+            .map(|l| {
+                format!(
+                    "{:.3}s+{:.1}ms",
+                    l.due_us as f64 * 1e-6,
+                    l.late_us as f64 * 1e-3
+                )
+            })
+            .collect();
+        tracing::info!(
+            node = name,
+            listed = p.late.len(),
+            "polls late by more than 1 ms (due+late): {}",
+            list.join(" ")
+        );
+    }
     for p in ports {
         tracing::info!(
             node = name,
@@ -631,6 +657,39 @@ fn stop_report<N: Node + ?Sized>(node: &mut N, ports: &[Port], c: &Counts, what:
             "interface counts"
         );
     }
-    crate::report_inputs(node);
+    let mut report = StopReport {
+        format: runtime::report::FORMAT,
+        node: name.to_string(),
+        clock: crate::Clock::Realtime.to_string(),
+        stopped_by: stopped_by.to_string(),
+        origin_unix_us: unix_us_of(origin),
+        stopped_at_us: now.as_micros(),
+        inputs: crate::input_reports(node),
+        polls: c.polls.clone(),
+        interfaces: ports
+            .iter()
+            .map(|p| InterfaceReport {
+                iface: p.iface.clone(),
+                downs: p.downs,
+                rx_queue_overflow: p.overflow,
+            })
+            .collect(),
+        ..StopReport::default()
+    };
+    node.account(now, &mut report);
+    for f in &report.fallbacks {
+        if f.count > 0 {
+            tracing::info!(node = name, what = %f.what, count = f.count, first_s = f.first_us.map(|t| t as f64 * 1e-6), total_ms = f.total_us / 1000, "fall-back counts");
+        }
+    }
     crate::log::flush_suppressed();
+    report
+}
+
+/// A monotonic time on the wall clock (CLOCK_REALTIME), µs since 1970.
+fn unix_us_of(mono: StdDuration) -> u64 {
+    let real = nix::time::clock_gettime(nix::time::ClockId::CLOCK_REALTIME)
+        .map_or(StdDuration::ZERO, StdDuration::from);
+    let back = monotonic().saturating_sub(mono);
+    real.saturating_sub(back).as_micros() as u64
 }

@@ -56,6 +56,9 @@ pub struct MessageInfo {
     pub dlc: u8,
     /// `GenMsgCycleTime`, ms.
     pub cycle_time_ms: u32,
+    /// `EhbJitterP99MaxUs`: the bound on the 99th percentile of the period's deviation from
+    /// `GenMsgCycleTime` a sender must hold, µs (conformance checks it).
+    pub jitter_p99_max_us: u32,
     /// `EhbLockstepOnly` attribute: sent only by the lockstep clock (virtual time), never
     /// by a node's application nor on a real car.
     pub lockstep_only: bool,

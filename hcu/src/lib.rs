@@ -231,6 +231,8 @@ pub struct Hcu {
     front_tx: Tx<HcuValveDriveFront>,
     rear_tx: Tx<HcuValveDriveRear>,
     unknown: u64,
+    /// The safe state `HcuMode` Fault (no valid wheel pressures: drivers off).
+    fault: runtime::report::Episodes,
 }
 
 const NETWORKS: &[Network] = &[Network::Vehicle, Network::Io];
@@ -265,6 +267,7 @@ impl Hcu {
             front_tx: Tx::new(start),
             rear_tx: Tx::new(start),
             unknown: 0,
+            fault: Default::default(),
         }
     }
 
@@ -342,6 +345,7 @@ impl Hcu {
     /// One control step: valve drive for the next period.
     fn control(&mut self, now: Instant) -> (HcuValveDriveFront, HcuValveDriveRear) {
         let mode = self.next_mode();
+        self.fault.set(now, mode == Mode::Fault);
         if mode != self.mode {
             tracing::info!(node = "HCU", from = ?self.mode, to = ?mode, "mode change");
             for c in &mut self.controllers {
@@ -706,6 +710,14 @@ impl Node for Hcu {
             .iter()
             .map(|h| (h.info().name, *h.counters()))
             .collect()
+    }
+
+    fn account(&self, now: Instant, report: &mut runtime::report::StopReport) {
+        report.fallbacks.push(runtime::report::FallbackReport::new(
+            "HcuMode Fault",
+            &self.fault,
+            now,
+        ));
     }
 }
 

@@ -51,6 +51,10 @@ pub struct Mcu {
     command_nm: [f64; 2],
     available: Option<limits::Available>,
     last_poll: Option<Instant>,
+    /// The safe state `McuState` Fault (no valid inverter feedback: torque 0).
+    fault: runtime::report::Episodes,
+    /// No valid `VCU_MotorCmd`: no regenerative torque (the VCU's command lost).
+    no_command: runtime::report::Episodes,
 }
 
 const NETWORKS: &[Network] = &[Network::Vehicle, Network::Io];
@@ -68,6 +72,8 @@ impl Mcu {
             command_nm: [0.0; 2],
             available: None,
             last_poll: None,
+            fault: Default::default(),
+            no_command: Default::default(),
             vcu_cmd: Rx::new(start),
             battery: Rx::new(start),
             speed: Rx::new(start),
@@ -196,6 +202,8 @@ impl Node for Mcu {
         self.last_poll = Some(now);
         if self.inverter_tx.due(now) {
             let cmd = self.control(dt);
+            self.fault.set(now, self.available.is_none());
+            self.no_command.set(now, self.vcu_cmd.get().is_none());
             let _ = self.inverter_tx.send(&cmd, out);
         }
         if self.status_tx.due(now) {
@@ -271,5 +279,13 @@ impl Node for Mcu {
             .iter()
             .map(|h| (h.info().name, *h.counters()))
             .collect()
+    }
+
+    fn account(&self, now: Instant, report: &mut runtime::report::StopReport) {
+        use runtime::report::FallbackReport;
+        report.fallbacks.extend([
+            FallbackReport::new("McuState Fault", &self.fault, now),
+            FallbackReport::new("no valid VCU_MotorCmd (torque 0)", &self.no_command, now),
+        ]);
     }
 }

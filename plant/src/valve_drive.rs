@@ -43,7 +43,7 @@ impl Commands {
 }
 
 /// The valve drive as the hydraulic unit receives it.
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub struct ValveDrive {
     front: Rx<HcuValveDriveFront>,
     rear: Rx<HcuValveDriveRear>,

@@ -318,7 +318,7 @@ pub struct WorldSample {
 }
 
 /// The plant node.
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub struct World {
     params: PlantParams,
     initial: Initial,
@@ -350,7 +350,17 @@ pub struct World {
     trace: Vec<WorldSample>,
     trace_every_us: u64,
     trace_next_us: u64,
+    /// The hardware fail-safes after their command had been received: the valves
+    /// de-energised (valve drive lost), the inverters off, the CVT holding its ratio.
+    failsafe: [runtime::report::Episodes; 3],
 }
+
+/// What each of [`World`]'s fail-safes is, for the stop report.
+const FAILSAFES: [&str; 3] = [
+    "hardware fail-safe: valves de-energised (valve drive lost)",
+    "hardware fail-safe: inverters off (MCU_InverterCmd lost)",
+    "hardware fail-safe: CVT holds its ratio (VCU_CvtCmd lost)",
+];
 
 const NETWORKS: &[Network] = &[Network::Vehicle, Network::Io];
 
@@ -395,6 +405,7 @@ impl World {
             inverter: Rx::new(start),
             cvt: Rx::new(start),
             external: None,
+            failsafe: Default::default(),
             bcu_tx: Tx::new(start),
             tcu_tx: Tx::new(start),
             pedal_tx: Tx::new(start),
@@ -684,6 +695,17 @@ impl World {
                 }
             });
         }
+        let lost =
+            |h: &dyn Health| h.validity() == runtime::Validity::Timeout && h.counters().stale > 0;
+        let [front, rear] = self.valve_drive.health();
+        let lost = [
+            lost(front) || lost(rear),
+            lost(&self.inverter),
+            lost(&self.cvt),
+        ];
+        for (e, lost) in self.failsafe.iter_mut().zip(lost) {
+            e.set(now, lost);
+        }
         let cmd = self.valve_drive.commands();
         if cmd != *self.hu.commands() {
             self.hu.apply(&cmd);
@@ -880,6 +902,14 @@ impl Node for World {
                 .receivers
                 .iter()
                 .any(|r| crate::PLANT_NODES.contains(r))
+    }
+
+    fn account(&self, now: Instant, report: &mut runtime::report::StopReport) {
+        for (what, e) in FAILSAFES.iter().zip(&self.failsafe) {
+            report
+                .fallbacks
+                .push(runtime::report::FallbackReport::new(what, e, now));
+        }
     }
 
     fn input_counters(&mut self) -> Vec<(&'static str, runtime::RxCounters)> {

@@ -84,6 +84,9 @@ pub struct Conductor {
     check_at: Instant,
     end: RunEnd,
     ecu: Vec<EcuSample>,
+    hold: bool,
+    /// Holding: the world and the number of ECU samples as they were when the run ended.
+    frozen: Option<Box<(World, usize)>>,
 }
 
 impl Conductor {
@@ -109,6 +112,35 @@ impl Conductor {
             check_at: Instant::ZERO,
             end: RunEnd::Stopped,
             ecu: Vec::with_capacity(cap),
+            hold: false,
+            frozen: None,
+        }
+    }
+
+    /// Keep the car on the bus once the run is over (it stands, its frames go on) until
+    /// the driver stops the node, so that the ECUs are stopped while every input they
+    /// have is alive. What is summarised is the world as it was when the run ended
+    /// ([`Conductor::result`]); the lines logged after it are marked as the shutdown's.
+    pub fn holding(mut self) -> Conductor {
+        self.hold = true;
+        self
+    }
+
+    /// True once the run is over and, holding, the world's state at its end is kept.
+    pub fn held(&self) -> bool {
+        self.frozen.is_some()
+    }
+
+    /// The world and the ECU samples to summarise: as they were when the run ended
+    /// (holding), or as they are.
+    pub fn result(&mut self) -> (&mut World, Vec<EcuSample>) {
+        let mut ecu = std::mem::take(&mut self.ecu);
+        match self.frozen.as_mut() {
+            Some(f) => {
+                ecu.truncate(f.1);
+                (&mut f.0, ecu)
+            }
+            None => (&mut self.world, ecu),
         }
     }
 
@@ -151,12 +183,33 @@ impl Conductor {
             .is_some_and(|s| self.last_now.saturating_since(s) >= self.linger)
     }
 
+    /// The scenario clock's zero on the node's clock.
+    fn offset(&self) -> Duration {
+        self.started
+            .unwrap_or(Instant::ZERO)
+            .saturating_since(Instant::ZERO)
+    }
+
     fn local(&self, now: Instant) -> Instant {
         Instant::from_micros(
             now.saturating_since(self.started.unwrap_or(now))
                 .as_micros(),
         )
     }
+}
+
+/// True when `frame` is a valid frame of `m` seen alone: the DBC's length, a right CRC
+/// (E2E messages), every signal within its range and table. A frame that fails it (noise,
+/// a sender with the wrong data ID or CRC) does not count as hearing its node.
+fn valid_alone(m: &MessageInfo, frame: &Frame) -> bool {
+    let data = frame.data();
+    data.len() == usize::from(m.dlc)
+        && m.e2e.is_none_or(|cfg| {
+            dbc::e2e::Checker::default().check(&cfg, data) == dbc::e2e::E2eStatus::Initial
+        })
+        && m.signals
+            .iter()
+            .all(|s| s.raw_is_valid(s.extract_raw(data)))
 }
 
 impl Node for Conductor {
@@ -171,7 +224,7 @@ impl Node for Conductor {
     fn handle_frame(&mut self, now: Instant, network: Network, frame: &Frame) {
         self.last_now = now;
         if let Some(m) = dbc::lookup(network, frame.id()) {
-            if !self.heard.contains(&m.transmitter) {
+            if !self.heard.contains(&m.transmitter) && valid_alone(m, frame) {
                 self.heard.push(m.transmitter);
                 if self.expect.contains(&m.transmitter) {
                     tracing::info!(node = "PLANT", heard = m.transmitter.name(), "node heard");
@@ -239,6 +292,14 @@ impl Node for Conductor {
                 tracing::debug!(node = "PLANT", t = %t, distance_m = self.world.car().distance_m, "the scenario's time is up");
             }
         }
+        if self.hold && self.frozen.is_none() && self.finished() {
+            self.frozen = Some(Box::new((self.world.clone(), self.ecu.len())));
+            tracing::info!(
+                node = "PLANT",
+                "the run is over: the car stands on the bus until the plant is stopped"
+            );
+            runtime::logtime::set_shutdown();
+        }
     }
 
     fn poll_at(&self) -> Instant {
@@ -258,7 +319,38 @@ impl Node for Conductor {
         !message.lockstep_only && !self.transmits(message)
     }
 
+    /// The world's inputs, their times on the node's clock.
     fn input_counters(&mut self) -> Vec<(&'static str, runtime::RxCounters)> {
-        self.world.input_counters()
+        let by = self.offset();
+        self.world
+            .input_counters()
+            .into_iter()
+            .map(|(n, c)| (n, c.shifted(by)))
+            .collect()
+    }
+
+    /// The world's fail-safes on the node's clock, the scenario's run (from the clock's
+    /// start to the car's stop, or to now when stopped before), and whom it never heard.
+    fn account(&self, now: Instant, report: &mut runtime::report::StopReport) {
+        report.node = runtime::verdict::PLANT.to_string();
+        let by = self.offset().as_micros();
+        let local = self.local(now);
+        let mut world = runtime::report::StopReport::default();
+        self.world.account(local, &mut world);
+        for mut f in world.fallbacks {
+            f.first_us = f.first_us.map(|t| t + by);
+            f.last_us = f.last_us.map(|t| t + by);
+            report.fallbacks.push(f);
+        }
+        report.run = self.started.map(|s| runtime::report::Window {
+            start_us: s.as_micros(),
+            end_us: self.stopped_at.unwrap_or(now).as_micros(),
+        });
+        report.not_heard = self
+            .expect
+            .iter()
+            .filter(|n| !self.heard.contains(n))
+            .map(|n| n.name().to_string())
+            .collect();
     }
 }

@@ -18,6 +18,26 @@ fn tmp(name: &str) -> std::path::PathBuf {
     d
 }
 
+/// `/dev/zero` as a scenario, parameter or sweep file: one line and exit 2 once the size
+/// cap is read, not a run out of memory.
+#[test]
+fn an_endless_file_is_refused_at_its_size_cap() {
+    if !std::path::Path::new("/dev/zero").exists() {
+        return;
+    }
+    for args in [
+        &["run", "/dev/zero"][..],
+        &["sweep", "/dev/zero"],
+        &["--params", "/dev/zero"],
+    ] {
+        let r = plant().args(args).output().expect("runs");
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains("larger than 1048576 bytes"), "{args:?}: {err}");
+        assert_eq!(err.lines().count(), 1, "{args:?}: {err}");
+    }
+}
+
 #[test]
 fn run_writes_every_file() {
     let out = tmp("run");

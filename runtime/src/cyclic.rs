@@ -68,7 +68,7 @@ impl Ticker {
 }
 
 /// A message this node sends at its DBC cycle time, with its E2E counter.
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub struct Tx<M: CanMessage> {
     ticker: Ticker,
     protector: Protector,

@@ -492,6 +492,10 @@ impl Node for Faulty {
     fn input_counters(&mut self) -> Vec<(&'static str, crate::health::RxCounters)> {
         self.inner.input_counters()
     }
+
+    fn account(&self, now: Instant, report: &mut crate::report::StopReport) {
+        self.inner.account(now, report);
+    }
 }
 
 /// A bad `[[fault]]` entry: where and why.

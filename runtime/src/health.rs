@@ -76,8 +76,18 @@ pub struct RxCounters {
     pub wrong_dlc: u64,
     /// Frames with a value outside the DBC's range or value table.
     pub bad_value: u64,
-    /// Times the message timed out.
+    /// Times the message timed out (also at start-up, before its first frame).
     pub timeouts: u64,
+    /// Timeouts after a frame had been accepted (the message went stale).
+    pub stale: u64,
+    /// The first and the latest stale timeout.
+    pub first_stale_at: Option<Instant>,
+    /// The latest stale timeout.
+    pub last_stale_at: Option<Instant>,
+    /// The first and the latest rejected frame.
+    pub first_reject_at: Option<Instant>,
+    /// The latest rejected frame.
+    pub last_reject_at: Option<Instant>,
 }
 
 impl RxCounters {
@@ -89,6 +99,19 @@ impl RxCounters {
     /// Frames received: accepted or rejected.
     pub fn received(&self) -> u64 {
         self.accepted + self.rejected()
+    }
+
+    /// The same counts with their times moved `by` later (a node whose inputs run on a
+    /// clock of their own, like the plant's world on the scenario clock).
+    pub fn shifted(self, by: Duration) -> RxCounters {
+        let s = |t: Option<Instant>| t.map(|t| t + by);
+        RxCounters {
+            first_stale_at: s(self.first_stale_at),
+            last_stale_at: s(self.last_stale_at),
+            first_reject_at: s(self.first_reject_at),
+            last_reject_at: s(self.last_reject_at),
+            ..self
+        }
     }
 }
 
@@ -161,7 +184,7 @@ pub trait Health {
 }
 
 /// One received message: its last accepted value and its health.
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub struct Rx<M: CanMessage> {
     value: Option<M>,
     checker: Checker,
@@ -209,6 +232,8 @@ impl<M: CanMessage> Rx<M> {
     pub fn handle(&mut self, now: Instant, frame: &Frame) -> Result<(), Reject> {
         let r = self.check_frame(now, frame);
         if let Err(reason) = &r {
+            self.counters.first_reject_at.get_or_insert(now);
+            self.counters.last_reject_at = Some(now);
             let n = self.counters.rejected();
             if n.is_power_of_two() {
                 tracing::warn!(message = M::INFO.name, reason = ?reason, rejected = n, "frame rejected");
@@ -336,6 +361,11 @@ impl<M: CanMessage> Health for Rx<M> {
             (Validity::Timeout, Validity::Timeout) => None,
             (_, Validity::Timeout) => {
                 self.counters.timeouts += 1;
+                if self.last_accepted.is_some() {
+                    self.counters.stale += 1;
+                    self.counters.first_stale_at.get_or_insert(now);
+                    self.counters.last_stale_at = Some(now);
+                }
                 self.streak = 0;
                 self.checker.reset();
                 Some(RxEvent::TimedOut {
@@ -414,6 +444,8 @@ mod tests {
         assert!(rx.get().is_none());
         assert_eq!(rx.update(Instant::from_millis(50)), None, "reported once");
         assert_eq!(rx.counters().timeouts, 1);
+        assert_eq!(rx.counters().stale, 1, "it had been received: stale");
+        assert_eq!(rx.counters().first_stale_at, Some(Instant::from_millis(42)));
     }
 
     #[test]
@@ -426,6 +458,7 @@ mod tests {
                 never_received: true
             })
         );
+        assert_eq!((rx.counters().timeouts, rx.counters().stale), (1, 0));
     }
 
     #[test]
@@ -547,6 +580,7 @@ mod tests {
             wrong_dlc: 8,
             bad_value: 16,
             timeouts: 128,
+            ..RxCounters::default()
         };
         assert_eq!(c.rejected(), 31);
         assert_eq!(c.received(), 63);
@@ -684,6 +718,7 @@ mod tests {
         extended: false,
         dlc: 1,
         cycle_time_ms: 10,
+        jitter_p99_max_us: 2_000,
         lockstep_only: false,
         network: dbc::Network::Vehicle,
         transmitter: dbc::NodeId::Sim,

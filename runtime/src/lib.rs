@@ -28,9 +28,11 @@ pub mod logtime;
 pub mod membus;
 pub mod node;
 pub mod params;
+pub mod report;
 pub mod restbus;
 pub mod time;
 pub mod toml_read;
+pub mod verdict;
 pub mod wheels;
 
 pub use cyclic::{Ticker, Tx};

@@ -11,6 +11,19 @@ use crate::time::Instant;
 
 thread_local! {
     static NOW: Cell<Option<Instant>> = const { Cell::new(None) };
+    static SHUTDOWN: Cell<bool> = const { Cell::new(false) };
+}
+
+/// From now on this thread's lines are about its shutdown (the run is over, or a stop
+/// was asked for): the formatter marks them, so that what a node says while the others
+/// stop is not read as a fault of the run.
+pub fn set_shutdown() {
+    SHUTDOWN.with(|c| c.set(true));
+}
+
+/// True once [`set_shutdown`] was called on this thread.
+pub fn shutdown() -> bool {
+    SHUTDOWN.with(Cell::get)
 }
 
 /// The node time of what this thread does next.

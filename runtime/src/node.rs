@@ -90,6 +90,12 @@ pub trait Node {
     fn input_counters(&mut self) -> Vec<(&'static str, crate::health::RxCounters)> {
         Vec::new()
     }
+
+    /// The node's part of its stop report ([`crate::report`]) as of `now`: each safe state
+    /// or fall-back it has (and, for the plant, the scenario's run). By default nothing.
+    fn account(&self, now: Instant, report: &mut crate::report::StopReport) {
+        let _ = (now, report);
+    }
 }
 
 impl<N: Node + ?Sized> Node for Box<N> {
@@ -116,5 +122,8 @@ impl<N: Node + ?Sized> Node for Box<N> {
     }
     fn input_counters(&mut self) -> Vec<(&'static str, crate::health::RxCounters)> {
         (**self).input_counters()
+    }
+    fn account(&self, now: Instant, report: &mut crate::report::StopReport) {
+        (**self).account(now, report);
     }
 }

@@ -7,9 +7,32 @@
 //! the whole table), then checks meaning (ranges, cross-field rules) with the
 //! spans the view kept ([`toml::Spanned`]).
 
+use std::io::Read as _;
+
 use serde::Deserialize;
 use toml::de::{DeTable, DeValue};
 use toml::Spanned;
+
+/// The largest scenario, parameter, fault or sweep file read, bytes (the largest of
+/// `scenarios/` is a few kB): a larger one is refused before it is read, so that
+/// `--params /dev/zero` is one sentence, not an exhausted memory.
+pub const MAX_FILE_BYTES: u64 = 1 << 20;
+
+/// Read a text of at most `max` bytes from `r` (an opened file); a larger one (or an
+/// endless one, as a device) is refused once `max + 1` bytes have been read. The error
+/// is one sentence. (The node libraries open no file: the binaries open it.)
+pub fn read_capped(r: impl std::io::Read, max: u64) -> Result<String, String> {
+    let mut buf = Vec::new();
+    r.take(max + 1)
+        .read_to_end(&mut buf)
+        .map_err(|e| e.to_string())?;
+    if buf.len() as u64 > max {
+        return Err(format!(
+            "larger than {max} bytes: not a file of this kind (refused unread)"
+        ));
+    }
+    String::from_utf8(buf).map_err(|_| "not UTF-8 text".to_string())
+}
 
 /// A file that cannot be used: where and why.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -283,6 +306,21 @@ fn plain(message: &str, field: &mut String) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_endless_or_oversized_file_is_refused_unread() {
+        let e = read_capped(std::io::repeat(0), MAX_FILE_BYTES).expect_err("endless");
+        assert_eq!(
+            e,
+            format!("larger than {MAX_FILE_BYTES} bytes: not a file of this kind (refused unread)")
+        );
+        assert_eq!(read_capped(&b"a = 1\n"[..], 6).as_deref(), Ok("a = 1\n"));
+        assert!(read_capped(&b"a = 1\n"[..], 5).is_err(), "one byte over");
+        assert_eq!(
+            read_capped(&[0xFFu8][..], 5),
+            Err("not UTF-8 text".to_string())
+        );
+    }
 
     #[derive(Debug, Deserialize)]
     #[serde(deny_unknown_fields)]

@@ -436,6 +436,10 @@ pub struct Vcu {
     ever_all_valid: bool,
     strategy: Strategy,
     last_poll: Option<Instant>,
+    /// `VcuState` Degraded: an input lost after all had been valid.
+    degraded: runtime::report::Episodes,
+    /// The braking mode's fall-back, `Conventional(InputInvalid)`.
+    input_invalid: runtime::report::Episodes,
 }
 
 impl Vcu {
@@ -457,6 +461,8 @@ impl Vcu {
             counters: VcuCounters::default(),
             outputs: None,
             ever_all_valid: false,
+            degraded: Default::default(),
+            input_invalid: Default::default(),
         }
     }
 
@@ -592,6 +598,13 @@ impl Node for Vcu {
         if status.vcu_state == vcu_status::VcuState::Run {
             self.ever_all_valid = true;
         }
+        self.degraded
+            .set(now, status.vcu_state == vcu_status::VcuState::Degraded);
+        self.input_invalid.set(
+            now,
+            self.strategy.mode
+                == strategy::Mode::Conventional(strategy::ConventionalReason::InputInvalid),
+        );
         if self.brake_tx.due(now) {
             let _ = self.brake_tx.send(&outputs.brake, out);
         }
@@ -621,6 +634,14 @@ impl Node for Vcu {
             .iter()
             .map(|h| (h.info().name, *h.counters()))
             .collect()
+    }
+
+    fn account(&self, now: Instant, report: &mut runtime::report::StopReport) {
+        use runtime::report::FallbackReport;
+        report.fallbacks.extend([
+            FallbackReport::new("VcuState Degraded", &self.degraded, now),
+            FallbackReport::new("Conventional(InputInvalid)", &self.input_invalid, now),
+        ]);
     }
 }
 

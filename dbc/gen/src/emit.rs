@@ -325,8 +325,8 @@ fn metadata(o: &mut String, n: &Network, m: &Message) {
         .join(", ");
     writeln!(
         o,
-        "        /// Description of `{}`.\n        pub static INFO: MessageInfo = MessageInfo {{ name: \"{}\", id: {}, extended: {}, dlc: {}, cycle_time_ms: {}, lockstep_only: {}, network: Network::{net}, transmitter: NodeId::{}, receivers: &[{rx}], e2e: {e2e}, comment: \"{}\", signals: SIGNALS }};",
-        m.name, m.name, m.id, m.extended, m.dlc, m.cycle_ms, m.lockstep_only, camel(&m.transmitter), esc(&m.comment)
+        "        /// Description of `{}`.\n        pub static INFO: MessageInfo = MessageInfo {{ name: \"{}\", id: {}, extended: {}, dlc: {}, cycle_time_ms: {}, jitter_p99_max_us: {}, lockstep_only: {}, network: Network::{net}, transmitter: NodeId::{}, receivers: &[{rx}], e2e: {e2e}, comment: \"{}\", signals: SIGNALS }};",
+        m.name, m.name, m.id, m.extended, m.dlc, m.cycle_ms, m.jitter_us, m.lockstep_only, camel(&m.transmitter), esc(&m.comment)
     )
     .ok();
 }

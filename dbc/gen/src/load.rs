@@ -197,6 +197,13 @@ fn load_message(
             "every message is cyclic here: GenMsgCycleTime must be > 0",
         ));
     }
+    let jitter_us =
+        attr_int(dbc.resolved_message_attribute(m.id, "EhbJitterP99MaxUs")).unwrap_or(0);
+    if jitter_us <= 0 {
+        return Err(ctx(
+            "every message states its p99 jitter bound: EhbJitterP99MaxUs must be > 0",
+        ));
+    }
     let comment = dbc
         .message_comment(m.id)
         .ok_or_else(|| ctx("no comment"))?
@@ -248,6 +255,7 @@ fn load_message(
         extended,
         dlc: m.size as u8,
         cycle_ms: cycle_ms as u64,
+        jitter_us: jitter_us as u64,
         lockstep_only,
         transmitter,
         comment,

@@ -26,6 +26,7 @@ pub(crate) struct Message {
     pub(crate) extended: bool,
     pub(crate) dlc: u8,
     pub(crate) cycle_ms: u64,
+    pub(crate) jitter_us: u64,
     pub(crate) lockstep_only: bool,
     pub(crate) transmitter: String,
     pub(crate) comment: String,

@@ -43,6 +43,7 @@ BA_DEF_ BO_  "GenMsgCycleTime" INT 0 65535;
 BA_DEF_ BO_  "E2E_Profile" ENUM  "None","P11";
 BA_DEF_ BO_  "E2E_DataID" INT 0 65535;
 BA_DEF_ BO_  "E2E_MaxDeltaCounter" INT 1 14;
+BA_DEF_ BO_  "EhbJitterP99MaxUs" INT 1 1000000;
 BA_DEF_ SG_  "GenSigStartValue" INT 0 2147483647;
 BA_DEF_DEF_  "DBName" "";
 BA_DEF_DEF_  "Baudrate" 500000;
@@ -51,6 +52,7 @@ BA_DEF_DEF_  "GenMsgCycleTime" 0;
 BA_DEF_DEF_  "E2E_Profile" "None";
 BA_DEF_DEF_  "E2E_DataID" 0;
 BA_DEF_DEF_  "E2E_MaxDeltaCounter" 2;
+BA_DEF_DEF_  "EhbJitterP99MaxUs" 2000;
 BA_DEF_DEF_  "GenSigStartValue" 0;
 BA_ "DBName" "test";
 BA_ "GenMsgCycleTime" BO_ 16 10;
@@ -137,6 +139,11 @@ fn each_broken_rule_is_named() {
             "",
             "BA_ \"GenSigStartValue\" SG_ 16 Offset 200;",
             "message ECU_Cmd signal Offset: GenSigStartValue lies outside [min|max]",
+        ),
+        (
+            "",
+            "BA_ \"EhbJitterP99MaxUs\" BO_ 16 0;",
+            "message ECU_Cmd: every message states its p99 jitter bound",
         ),
     ] {
         let e = generate(&net(signal, tail)).expect_err(want);

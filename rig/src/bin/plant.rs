@@ -122,7 +122,14 @@ fn main() -> ExitCode {
         },
     ];
     if args.scenario.is_none() {
-        for id in ["clock", "answer_timeout", "external_hydraulics", "out"] {
+        for id in [
+            "clock",
+            "answer_timeout",
+            "external_hydraulics",
+            "out",
+            "hold",
+            "report",
+        ] {
             if matches.value_source(id) == Some(clap::parser::ValueSource::CommandLine) {
                 eprintln!("error: --{} needs --scenario FILE", id.replace('_', "-"));
                 return ExitCode::from(2);
@@ -162,8 +169,13 @@ fn main() -> ExitCode {
             &attach,
             &args.expect.0,
             args.clock,
-            (args.start_timeout, args.answer_timeout),
-            args.external_hydraulics,
+            &BusOptions {
+                start_timeout_s: args.start_timeout,
+                answer_timeout_s: args.answer_timeout,
+                external_hydraulics: args.external_hydraulics,
+                report: args.report.clone(),
+                hold: args.hold.clone(),
+            },
         );
     }
     if args.restbus {
@@ -173,7 +185,7 @@ fn main() -> ExitCode {
     let mut params = PlantParams::paper();
     if let Some(path) = &args.params {
         let name = path.display().to_string();
-        let text = match std::fs::read_to_string(path) {
+        let text = match canio::read_file(path) {
             Ok(t) => t,
             Err(e) => {
                 eprintln!("error: cannot read the parameter file {name}: {e}");

@@ -56,6 +56,10 @@ struct Args {
     /// Print only the problems and the count.
     #[arg(short, long)]
     quiet: bool,
+    /// Also write the problems and each interface's first and last frame as JSON to FILE
+    /// (what `verdict` reads).
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
 }
 
 fn parse_map(s: &str) -> Result<(String, Network), String> {
@@ -82,15 +86,137 @@ fn parse_tolerance(s: &str) -> Result<f64, String> {
         .ok_or_else(|| "takes a fraction between 0 and 1".to_string())
 }
 
+/// Periods of one message, as a histogram (memory independent of the log's length): bins
+/// of a ten-thousandth of the cycle time up to [`MAX_CYCLES`] cycles, longer ones counted
+/// apart (their longest kept exactly). Percentiles are exact to one bin (0.5 µs for a
+/// 5 ms message, 0.1 ms for a 1 s one).
+struct Periods {
+    cycle_us: u64,
+    bins: Vec<u32>,
+    over: u64,
+    n: u64,
+    max_us: u64,
+    /// The previous frame's time (µs), for the next period.
+    last: Option<u64>,
+}
+
+/// Histogram bins per cycle time.
+const BINS_PER_CYCLE: u64 = 10_000;
+/// Periods up to this many cycle times are binned.
+const MAX_CYCLES: u64 = 4;
+
+impl Periods {
+    fn new(cycle_us: u64) -> Periods {
+        Periods {
+            cycle_us: cycle_us.max(1),
+            bins: Vec::new(),
+            over: 0,
+            n: 0,
+            max_us: 0,
+            last: None,
+        }
+    }
+
+    /// A frame at `t_us`: one more period unless it is the first or earlier than the last.
+    fn at(&mut self, t_us: u64) {
+        let Some(last) = self.last else {
+            self.last = Some(t_us);
+            return;
+        };
+        let Some(p) = t_us.checked_sub(last) else {
+            return;
+        };
+        self.last = Some(t_us);
+        if self.bins.is_empty() {
+            self.bins = vec![0; (BINS_PER_CYCLE * MAX_CYCLES) as usize];
+        }
+        let k = p.saturating_mul(BINS_PER_CYCLE) / self.cycle_us;
+        match self.bins.get_mut(k as usize) {
+            Some(b) => *b = b.saturating_add(1),
+            None => self.over += 1,
+        }
+        self.n += 1;
+        self.max_us = self.max_us.max(p);
+    }
+
+    /// A bin's period, ms.
+    fn bin_ms(&self, k: u64) -> f64 {
+        (k * self.cycle_us) as f64 / BINS_PER_CYCLE as f64 * 1e-3
+    }
+
+    /// The rank a percentile `q` takes, as `v[round((n - 1) q)]` of the sorted values.
+    fn rank(&self, q: f64) -> u64 {
+        ((self.n.saturating_sub(1)) as f64 * q).round() as u64
+    }
+
+    /// The `q` percentile of the periods, ms (NaN without one).
+    fn period_ms(&self, q: f64) -> f64 {
+        if self.n == 0 {
+            return f64::NAN;
+        }
+        let rank = self.rank(q);
+        let mut seen = 0u64;
+        for (k, &c) in self.bins.iter().enumerate() {
+            seen += u64::from(c);
+            if seen > rank {
+                return self.bin_ms(k as u64);
+            }
+        }
+        self.max_us as f64 * 1e-3
+    }
+
+    /// The `q` percentile of the periods' deviation from the cycle time, ms.
+    fn jitter_ms(&self, q: f64) -> f64 {
+        if self.n == 0 {
+            return f64::NAN;
+        }
+        let rank = self.rank(q);
+        let b = BINS_PER_CYCLE as usize;
+        let count = |k: Option<usize>| {
+            k.and_then(|k| self.bins.get(k))
+                .map_or(0, |&c| u64::from(c))
+        };
+        let mut seen = 0u64;
+        for d in 0..self.bins.len() {
+            seen += count(Some(b + d));
+            if d > 0 {
+                seen += count(b.checked_sub(d));
+            }
+            if seen > rank {
+                return self.bin_ms(d as u64);
+            }
+        }
+        self.max_us.saturating_sub(self.cycle_us) as f64 * 1e-3
+    }
+}
+
 /// What one message did in the log.
-#[derive(Default)]
 struct Stats {
-    times_us: Vec<u64>,
+    frames: u64,
+    /// Periods on the timestamps (a real-time log) and on the lockstep ticks.
+    wall: Periods,
+    ticks: Periods,
     checker: Checker,
     counter_errors: u64,
     crc_errors: u64,
     dlc_errors: u64,
     value_errors: u64,
+}
+
+impl Stats {
+    fn new(m: &MessageInfo) -> Stats {
+        let cycle = u64::from(m.cycle_time_ms) * 1000;
+        Stats {
+            frames: 0,
+            wall: Periods::new(cycle),
+            ticks: Periods::new(cycle),
+            checker: Checker::default(),
+            counter_errors: 0,
+            crc_errors: 0,
+            dlc_errors: 0,
+            value_errors: 0,
+        }
+    }
 }
 
 /// Lines of the log that are not classic CAN data frames, by kind.
@@ -109,17 +235,45 @@ struct Odd {
 const MAX_LINE: usize = 256;
 /// A line that runs this long without a newline ends the reading (`/dev/zero`).
 const GIVE_UP: usize = 1 << 20;
+/// Interfaces and foreign identifiers tracked one by one; beyond, they are counted
+/// together, so that memory is bounded whatever the log.
+const MAX_IFACES: usize = 16;
+const MAX_FOREIGN: usize = 64;
+/// The latest `SIM_Sync` frames kept to time the frames after them.
+const RECENT_SYNCS: usize = 16;
+
+/// One interface's frames.
+#[derive(Clone, Copy, Default)]
+struct Iface {
+    frames: u64,
+    first_us: u64,
+    last_us: u64,
+    /// Frames stamped earlier than the frame before them, and the first one's line.
+    out_of_order: u64,
+    first_out_of_order: Option<(u64, u64, u64)>,
+}
 
 /// Everything the report needs, gathered frame by frame.
 struct Tally {
     map: BTreeMap<String, Network>,
     stats: BTreeMap<(Network, &'static str), Stats>,
     foreign: BTreeMap<(String, String), u64>,
+    /// Foreign frames past [`MAX_FOREIGN`] kinds.
+    foreign_more: u64,
+    ifaces: BTreeMap<String, Iface>,
+    /// Frames on interfaces past [`MAX_IFACES`].
+    ifaces_more: u64,
     bits: BTreeMap<Network, u64>,
-    /// `SIM_Sync` frames: (timestamp, tick).
-    syncs: Vec<(u64, u64)>,
+    /// The latest `SIM_Sync` frames: (timestamp, tick).
+    syncs: std::collections::VecDeque<(u64, u64)>,
+    sync_count: u64,
+    /// Consecutive SYNC frames whose tick did not follow the one before.
+    sync_out_of_sequence: u64,
+    last_tick: Option<u64>,
+    max_tick: u64,
     frames: u64,
     span: Option<(u64, u64)>,
+    line: u64,
     odd: Odd,
 }
 
@@ -129,12 +283,71 @@ impl Tally {
             map,
             stats: BTreeMap::new(),
             foreign: BTreeMap::new(),
+            foreign_more: 0,
+            ifaces: BTreeMap::new(),
+            ifaces_more: 0,
             bits: BTreeMap::new(),
-            syncs: Vec::new(),
+            syncs: std::collections::VecDeque::with_capacity(RECENT_SYNCS),
+            sync_count: 0,
+            sync_out_of_sequence: 0,
+            last_tick: None,
+            max_tick: 0,
             frames: 0,
             span: None,
+            line: 0,
             odd: Odd::default(),
         }
+    }
+
+    fn foreign(&mut self, iface: &str, what: String) {
+        let key = (iface.to_string(), what);
+        if let Some(n) = self.foreign.get_mut(&key) {
+            *n += 1;
+        } else if self.foreign.len() < MAX_FOREIGN {
+            self.foreign.insert(key, 1);
+        } else {
+            self.foreign_more += 1;
+        }
+    }
+
+    /// The interface's account; false when the frame is out of time order on it.
+    fn iface(&mut self, iface: &str, time_us: u64) -> bool {
+        let line = self.line;
+        if !self.ifaces.contains_key(iface) {
+            if self.ifaces.len() >= MAX_IFACES {
+                self.ifaces_more += 1;
+                return true;
+            }
+            self.ifaces.insert(
+                iface.to_string(),
+                Iface {
+                    first_us: time_us,
+                    last_us: time_us,
+                    ..Iface::default()
+                },
+            );
+        }
+        let Some(i) = self.ifaces.get_mut(iface) else {
+            return true;
+        };
+        i.frames += 1;
+        if time_us < i.last_us {
+            i.out_of_order += 1;
+            i.first_out_of_order
+                .get_or_insert((line, time_us, i.last_us));
+            return false;
+        }
+        i.last_us = time_us;
+        true
+    }
+
+    /// The tick of the latest SYNC at or before `time_us`.
+    fn tick_at(&self, time_us: u64) -> Option<u64> {
+        self.syncs
+            .iter()
+            .rev()
+            .find(|s| s.0 <= time_us)
+            .map(|s| s.1)
     }
 
     /// One classic data frame of the log.
@@ -144,14 +357,9 @@ impl Tally {
             None => (time_us, time_us),
             Some((a, b)) => (a.min(time_us), b.max(time_us)),
         });
+        let in_order = self.iface(iface, time_us);
         let Some(net) = self.map.get(iface).copied() else {
-            *self
-                .foreign
-                .entry((
-                    iface.to_string(),
-                    "interface of no network (use --map)".into(),
-                ))
-                .or_default() += 1;
+            self.foreign(iface, "interface of no network (use --map)".into());
             return;
         };
         *self.bits.entry(net).or_default() += u64::from(dbc::load::frame_bits_worst_case(
@@ -161,17 +369,41 @@ impl Tally {
         let Some(m) = dbc::lookup(net, frame.id()) else {
             let id = format!("{frame:?}");
             let id = id.split('#').next().unwrap_or("").to_string();
-            *self.foreign.entry((iface.to_string(), id)).or_default() += 1;
+            self.foreign(iface, id);
             return;
         };
         let sync = runtime::lockstep::sync_message();
         if m.id == sync.id && net == sync.network {
             if let Some(c) = runtime::lockstep::Clock::decode(sync, frame) {
-                self.syncs.push((time_us, u64::from(c.tick)));
+                let tick = u64::from(c.tick);
+                self.sync_count += 1;
+                if self
+                    .last_tick
+                    .is_some_and(|t| t.checked_add(1) != Some(tick))
+                {
+                    self.sync_out_of_sequence += 1;
+                }
+                self.last_tick = Some(tick);
+                self.max_tick = self.max_tick.max(tick);
+                if self.syncs.len() == RECENT_SYNCS {
+                    self.syncs.pop_front();
+                }
+                self.syncs.push_back((time_us, tick));
             }
         }
-        let s = self.stats.entry((net, m.name)).or_default();
-        s.times_us.push(time_us);
+        let tick_us = runtime::lockstep::tick_period().as_micros();
+        let tick = self.tick_at(time_us);
+        let s = self
+            .stats
+            .entry((net, m.name))
+            .or_insert_with(|| Stats::new(m));
+        s.frames += 1;
+        if in_order {
+            s.wall.at(time_us);
+        }
+        if let Some(k) = tick {
+            s.ticks.at(k.saturating_mul(tick_us));
+        }
         let data = frame.data();
         if data.len() != usize::from(m.dlc) {
             s.dlc_errors += 1;
@@ -217,29 +449,19 @@ impl Tally {
         }
     }
 
-    /// A lockstep log: it holds the clock's SYNC frames.
+    /// A lockstep log: the time master's SYNC frames, at least two, most of them each
+    /// following the one before (one stray frame with SIM_Sync's ID is not a clock).
     fn lockstep(&self) -> bool {
-        !self.syncs.is_empty()
+        self.sync_count >= 2 && self.sync_out_of_sequence * 2 < self.sync_count
     }
 
-    /// Each message's times in time order: on virtual time (tick × period of the last
-    /// SYNC at or before each frame; frames before the first SYNC dropped) in a lockstep
-    /// log, the timestamps otherwise.
-    fn times(&self, s: &Stats) -> Vec<u64> {
-        let mut t = s.times_us.clone();
-        t.sort_unstable();
-        if !self.lockstep() {
-            return t;
+    /// A message's periods: on virtual time in a lockstep log, on the timestamps otherwise.
+    fn periods<'a>(&self, s: &'a Stats) -> &'a Periods {
+        if self.lockstep() {
+            &s.ticks
+        } else {
+            &s.wall
         }
-        let mut syncs = self.syncs.clone();
-        syncs.sort_by_key(|x| x.0);
-        let tick_us = runtime::lockstep::tick_period().as_micros();
-        t.iter()
-            .filter_map(|&at| {
-                let k = syncs.partition_point(|x| x.0 <= at);
-                k.checked_sub(1).map(|i| syncs[i].1 * tick_us)
-            })
-            .collect()
     }
 }
 
@@ -283,6 +505,7 @@ fn read_log(mut r: impl BufRead, tally: &mut Tally) -> std::io::Result<()> {
             return Ok(());
         }
         number += 1;
+        tally.line = number;
         if len > MAX_LINE + 1 || (!ended && len > MAX_LINE) {
             tally.odd.overlong += 1;
             continue;
@@ -299,19 +522,10 @@ fn read_log(mut r: impl BufRead, tally: &mut Tally) -> std::io::Result<()> {
     }
 }
 
-fn percentile(v: &mut [f64], p: f64) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    let k = ((v.len() - 1) as f64 * p).round() as usize;
-    v[k]
-}
-
-/// The report's text and its number of problems.
+/// The report's text and its problems.
 struct Report {
     text: String,
-    problems: usize,
+    problems: Vec<String>,
     quiet: bool,
 }
 
@@ -325,16 +539,16 @@ impl Report {
     }
     /// A line that names a problem (printed also with --quiet).
     fn problem(&mut self, s: String) {
-        self.problems += 1;
         self.text.push_str(&s);
         self.text.push('\n');
+        self.problems.push(s);
     }
 }
 
 fn report_network(r: &mut Report, t: &Tally, net: Network, tolerance: f64) {
     let lockstep = t.lockstep();
     let info = net.info();
-    let span_s = t.span.map_or(0, |(a, b)| b - a) as f64 * 1e-6;
+    let span_s = t.span.map_or(0, |(a, b)| b.saturating_sub(a)) as f64 * 1e-6;
     if lockstep {
         r.line(format!(
             "\nnetwork {} (bus load: none on virtual time)",
@@ -358,6 +572,15 @@ fn report_network(r: &mut Report, t: &Tally, net: Network, tolerance: f64) {
     for m in info.messages {
         let m: &MessageInfo = m;
         if m.lockstep_only && !lockstep {
+            if let Some(s) = t.stats.get(&(net, m.name)) {
+                r.problem(format!(
+                    "  {:<22} {:>6}  UNEXPECTED: a lockstep-only message in a real-time log (not a time master's clock: {} SIM_Sync in sequence of {})",
+                    m.name,
+                    s.frames,
+                    t.sync_count.saturating_sub(t.sync_out_of_sequence),
+                    t.sync_count
+                ));
+            }
             continue;
         }
         let Some(s) = t.stats.get(&(net, m.name)) else {
@@ -376,26 +599,21 @@ fn report_network(r: &mut Report, t: &Tally, net: Network, tolerance: f64) {
             ));
             continue;
         };
-        let times = t.times(s);
-        let mut periods: Vec<f64> = times
-            .windows(2)
-            .map(|w| (w[1] - w[0]) as f64 * 1e-3)
-            .collect();
-        let median = percentile(&mut periods.clone(), 0.5);
+        let periods = t.periods(s);
+        let median = periods.period_ms(0.5);
         let cycle = f64::from(m.cycle_time_ms);
-        let mut dev: Vec<f64> = periods.iter_mut().map(|p| (*p - cycle).abs()).collect();
-        let p99 = percentile(&mut dev, 0.99);
-        let p50 = percentile(&mut dev, 0.5);
+        let p99 = periods.jitter_ms(0.99);
+        let p50 = periods.jitter_ms(0.5);
+        let bound_ms = f64::from(m.jitter_p99_max_us) * 1e-3;
         let period_ok = (median - cycle).abs() <= tolerance * cycle;
-        let ok = period_ok
-            && s.crc_errors == 0
-            && s.counter_errors == 0
-            && s.dlc_errors == 0
-            && s.value_errors == 0;
+        // NaN (a single frame): no period to judge, and the median check already failed.
+        let jitter_ok = p99.is_nan() || p99 <= bound_ms;
+        let e2e_ok =
+            s.crc_errors == 0 && s.counter_errors == 0 && s.dlc_errors == 0 && s.value_errors == 0;
         let row = format!(
             "  {:<22} {:>6} {:>5}ms {:>7.2}ms {:>8.2}ms {:>8.2}ms {:>5} {:>5} {:>5}  {}",
             m.name,
-            times.len(),
+            s.frames,
             m.cycle_time_ms,
             median,
             p50,
@@ -403,15 +621,17 @@ fn report_network(r: &mut Report, t: &Tally, net: Network, tolerance: f64) {
             s.counter_errors,
             s.crc_errors,
             s.dlc_errors,
-            if ok {
-                "ok".to_string()
-            } else if !period_ok {
+            if !period_ok {
                 format!("PERIOD off by more than {:.0} %", tolerance * 100.0)
-            } else {
+            } else if !e2e_ok {
                 "E2E/DLC/value errors".to_string()
+            } else if !jitter_ok {
+                format!("JITTER p99 above its bound {bound_ms:.2}ms")
+            } else {
+                "ok".to_string()
             }
         );
-        if ok {
+        if period_ok && e2e_ok && jitter_ok {
             r.line(row);
         } else {
             r.problem(row);
@@ -422,18 +642,23 @@ fn report_network(r: &mut Report, t: &Tally, net: Network, tolerance: f64) {
 fn report(t: &Tally, file: &str, tolerance: f64, quiet: bool) -> Report {
     let mut r = Report {
         text: String::new(),
-        problems: 0,
+        problems: Vec::new(),
         quiet,
     };
     if t.lockstep() {
-        let ticks = t.syncs.iter().map(|s| s.1).max().unwrap_or(0);
         let tick_ms = runtime::lockstep::tick_period().as_micros() / 1000;
         r.line(format!(
-            "conformance of {file}: {} frames over {ticks} ticks of {tick_ms} ms (a lockstep log: periods on virtual time)",
-            t.frames
+            "conformance of {file}: {} frames over {} ticks of {tick_ms} ms (a lockstep log: periods on virtual time)",
+            t.frames, t.max_tick
         ));
+        if t.sync_out_of_sequence > 0 {
+            r.problem(format!(
+                "CLOCK: {} of {} SIM_Sync frames do not follow the tick before (a second time master, or frames lost)",
+                t.sync_out_of_sequence, t.sync_count
+            ));
+        }
     } else {
-        let span_s = t.span.map_or(0, |(a, b)| b - a) as f64 * 1e-6;
+        let span_s = t.span.map_or(0, |(a, b)| b.saturating_sub(a)) as f64 * 1e-6;
         r.line(format!(
             "conformance of {file}: {} frames over {span_s:.2} s",
             t.frames
@@ -442,8 +667,30 @@ fn report(t: &Tally, file: &str, tolerance: f64, quiet: bool) -> Report {
     for &net in Network::ALL {
         report_network(&mut r, t, net, tolerance);
     }
+    for (iface, i) in &t.ifaces {
+        if let Some((line, at, before)) = i.first_out_of_order {
+            r.problem(format!(
+                "OUT OF ORDER: {} frames on {iface} stamped earlier than the frame before them (the first: line {line}, {:.6} after {:.6})",
+                i.out_of_order,
+                at as f64 * 1e-6,
+                before as f64 * 1e-6
+            ));
+        }
+    }
+    if t.ifaces_more > 0 {
+        r.problem(format!(
+            "FOREIGN: {} frames on more than {MAX_IFACES} interfaces (not tracked one by one)",
+            t.ifaces_more
+        ));
+    }
     for ((iface, what), n) in &t.foreign {
         r.problem(format!("FOREIGN: {n} frames on {iface}: {what}"));
+    }
+    if t.foreign_more > 0 {
+        r.problem(format!(
+            "FOREIGN: and {} more frames of other foreign IDs or interfaces (past the {MAX_FOREIGN} tracked)",
+            t.foreign_more
+        ));
     }
     // Lines that are not classic CAN data frames: reported, not refused.
     let odd = &t.odd;
@@ -467,6 +714,24 @@ fn report(t: &Tally, file: &str, tolerance: f64, quiet: bool) -> Report {
         ));
     }
     r
+}
+
+/// What `verdict` reads of this report (`--json`).
+fn account(t: &Tally, r: &Report) -> runtime::verdict::LogAccount {
+    runtime::verdict::LogAccount {
+        problems: r.problems.clone(),
+        interfaces: t
+            .ifaces
+            .iter()
+            .map(|(iface, i)| runtime::verdict::LogSpan {
+                iface: iface.clone(),
+                frames: i.frames,
+                first_us: i.first_us,
+                last_us: i.last_us,
+            })
+            .collect(),
+        lockstep: t.lockstep(),
+    }
 }
 
 fn main() -> ExitCode {
@@ -500,8 +765,15 @@ fn main() -> ExitCode {
     }
     let r = report(&tally, &file, args.tolerance, args.quiet);
     print!("{}", r.text);
-    println!("\nconformance: {} problems", r.problems);
-    if r.problems > 0 {
+    println!("\nconformance: {} problems", r.problems.len());
+    if let Some(path) = &args.json {
+        let text = serde_json::to_string_pretty(&account(&tally, &r)).unwrap_or_default();
+        if let Err(e) = std::fs::write(path, text + "\n") {
+            eprintln!("error: cannot write {}: {e}", path.display());
+            return ExitCode::from(2);
+        }
+    }
+    if !r.problems.is_empty() {
         ExitCode::from(1)
     } else {
         ExitCode::SUCCESS

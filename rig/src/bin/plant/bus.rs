@@ -10,9 +10,10 @@ pub(crate) fn run_on_bus(
     attach: &[Attach],
     expect: &[dbc::NodeId],
     clock: canio::Clock,
-    (start_timeout_s, answer_timeout_s): (f64, f64),
-    external_hydraulics: bool,
+    stop: &BusOptions,
 ) -> ExitCode {
+    let (start_timeout_s, answer_timeout_s) = (stop.start_timeout_s, stop.answer_timeout_s);
+    let external_hydraulics = stop.external_hydraulics;
     let scenario = match load_scenario(path) {
         Ok(s) => s,
         Err(code) => return code,
@@ -105,8 +106,25 @@ pub(crate) fn run_on_bus(
     let mut node =
         rig::conductor::Conductor::new(world, expect, secs(start_timeout_s), secs(*max_time_s))
             .with_end(scenario.end);
+    if stop.hold.is_some() {
+        node = node.holding();
+    }
     tracing::info!(scenario = %scenario.name, expect = ?expect.iter().map(|n| n.name()).collect::<Vec<_>>(), "waiting for the nodes");
-    let code = canio::main_loop_until(&mut node, attach, rig::conductor::Conductor::finished);
+    // Holding: once the run is over, say so in the marker file, and run on until a signal.
+    let marked = std::cell::Cell::new(false);
+    let done = |c: &rig::conductor::Conductor| match &stop.hold {
+        None => c.finished(),
+        Some(marker) => {
+            if c.held() && !marked.get() {
+                marked.set(true);
+                if let Err(e) = std::fs::write(marker, b"") {
+                    tracing::error!(file = %marker.display(), "cannot write the run-over marker: {e}");
+                }
+            }
+            false
+        }
+    };
+    let code = canio::main_loop_until(&mut node, attach, done, stop.report.as_deref());
     if code != ExitCode::SUCCESS {
         return code;
     }
@@ -114,7 +132,23 @@ pub(crate) fn run_on_bus(
         eprintln!("error: stopped before the scenario started");
         return ExitCode::from(1);
     }
-    let ecu = node.take_ecu();
-    let output = rig::scenario::summarize(&scenario, node.world_mut(), ecu);
+    let (world, ecu) = node.result();
+    let output = rig::scenario::summarize(&scenario, world, ecu);
     write_outputs(&scenario, &output, &out, Vec::new(), true)
+}
+
+/// How a run on the bus starts, ends and reports.
+#[derive(Debug, Default)]
+pub(crate) struct BusOptions {
+    /// Start without the nodes not heard after this long, s.
+    pub(crate) start_timeout_s: f64,
+    /// Lockstep: go on without a node that has not answered a tick after this long, s.
+    pub(crate) answer_timeout_s: f64,
+    /// Brake with the wheel pressures a real HCU reports.
+    pub(crate) external_hydraulics: bool,
+    /// Write the stop report here (JSON).
+    pub(crate) report: Option<std::path::PathBuf>,
+    /// Once the run is over, write this marker file and keep the car on the bus until a
+    /// signal (scripts/run.sh then stops the ECUs while their inputs are alive).
+    pub(crate) hold: Option<std::path::PathBuf>,
 }

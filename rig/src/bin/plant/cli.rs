@@ -85,6 +85,16 @@ pub(crate) struct Args {
     /// this long (wall clock), s.
     #[arg(long, default_value_t = 2.0)]
     pub(crate) answer_timeout: f64,
+    /// With --scenario in real time: once the run is over, write this (empty) marker file
+    /// and keep the standing car on the bus until SIGINT/SIGTERM, then write the results
+    /// (scripts/run.sh stops the ECUs then, while every input they have is alive).
+    #[arg(long, value_name = "MARKER")]
+    pub(crate) hold: Option<std::path::PathBuf>,
+    /// At the stop, write the plant's stop report (JSON: the scenario's run on its clock,
+    /// each input's frames accepted, rejected and timed out, each hardware fail-safe, the
+    /// late polls with their times) to FILE; `verdict` judges a run by it.
+    #[arg(long, value_name = "FILE")]
+    pub(crate) report: Option<std::path::PathBuf>,
     /// Send only the DBC start values (a restbus), no physics.
     #[arg(long)]
     pub(crate) restbus: bool,

@@ -4,7 +4,7 @@ use crate::*;
 
 pub(crate) fn load_scenario(path: &std::path::Path) -> Result<rig::scenario::Scenario, ExitCode> {
     let name = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| {
+    let text = canio::read_file(path).map_err(|e| {
         eprintln!("error: cannot read the scenario {name}: {e}");
         ExitCode::from(2)
     })?;

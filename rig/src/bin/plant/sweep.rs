@@ -43,7 +43,7 @@ pub(crate) fn run_sweep(
 ) -> ExitCode {
     use std::io::IsTerminal as _;
     let name = path.display().to_string();
-    let text = match std::fs::read_to_string(path) {
+    let text = match canio::read_file(path) {
         Ok(t) => t,
         Err(e) => {
             eprintln!("error: cannot read the sweep {name}: {e}");
@@ -56,7 +56,7 @@ pub(crate) fn run_sweep(
         .unwrap_or_default();
     let load = |base: &str| {
         let p = dir.join(base);
-        std::fs::read_to_string(&p)
+        canio::read_file(&p)
             .map(|t| (p.display().to_string(), t))
             .map_err(|e| format!("cannot read {}: {e}", p.display()))
     };
