@@ -31,11 +31,13 @@ if [ "$mode" != uml ] && native_ok; then
   WORK=$(mktemp -d "${TMPDIR:-/tmp}/ehb-vcan.XXXXXX")
   trap 'rm -rf "$WORK"' EXIT
   mkdir -p "$WORK"/{bin,out}
-  for b in "$ROOT"/target/release/{vcu,hcu,mcu,plant,conformance}; do [ -x "$b" ] && cp "$b" "$WORK/bin/"; done
+  for b in "$ROOT"/target/release/{vcu,hcu,mcu,plant,conformance,verdict}; do [ -x "$b" ] && cp "$b" "$WORK/bin/"; done
   cp -r "$ROOT/scripts" "$ROOT/dbc" "$ROOT/scenarios" "$WORK/"
   cp "$TEST" "$WORK/test.sh"
   # Helpers the test scripts share, when beside them.
-  [ ! -f "$(dirname "$TEST")/lib.sh" ] || cp "$(dirname "$TEST")/lib.sh" "$WORK/lib.sh"
+  for f in lib.sh spoof.py; do
+    [ ! -f "$(dirname "$TEST")/$f" ] || cp "$(dirname "$TEST")/$f" "$WORK/$f"
+  done
   [ -z "$IN" ] || cp -r "$IN" "$WORK/in"
   mkdir -p "$OUT"
   set +e

@@ -56,6 +56,15 @@ impl PlantParams {
         }
     }
 
+    /// The names of the parameter sections (`[body]`, `[params.body]` in a scenario).
+    pub fn section_names() -> Vec<&'static str> {
+        let mut p = PlantParams::paper();
+        let mut names: Vec<&'static str> = p.hydraulics.sections().map(|(n, _)| n).to_vec();
+        names.extend(p.car.sections().map(|(n, _)| n));
+        names.push("plant_numerics");
+        names
+    }
+
     /// Apply a TOML text (all or nothing) and check the result.
     pub fn apply_toml(&mut self, text: &str, file: &str) -> Result<(), crate::params::ParamError> {
         let doc = crate::params::parse(text, file)?;

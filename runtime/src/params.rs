@@ -407,19 +407,87 @@ pub fn scenario_calibration<P: Section>(
     follow: &[(&str, &str, &str)],
     finish: impl FnOnce(&mut P) -> Result<(), String>,
 ) -> Result<P, ParamError> {
+    check_sections(doc)?;
     for (section, field, key) in follow {
-        if let Some(v) = scenario_number(doc, section, field).filter(|v| *v > 0.0) {
-            p.set(key, v);
+        let Some(at) = doc.get(&["params", section, field]) else {
+            continue;
+        };
+        let here = format!("params.{section}.{field}");
+        let v = crate::toml_read::number(at.get_ref()).map_err(|r| doc.err_at(at, &here, r))?;
+        if !(v.is_finite() && v > 0.0) {
+            return Err(doc.err_at(at, &here, format!("must be a number above 0, not {v}")));
         }
+        p.set(key, v);
     }
     apply_scenario_section(doc, name, &mut p)?;
-    finish(&mut p).map_err(|reason| ParamError {
-        file: doc.file().to_string(),
-        line: 0,
-        field: format!("params.{name}"),
-        reason,
+    finish(&mut p).map_err(|reason| {
+        // A rule across fields: at the section's line (where the file sets them).
+        let line = doc
+            .table()
+            .get("params")
+            .and_then(|v| v.get_ref().as_table())
+            .and_then(|t| t.get_key_value(name))
+            .map_or(0, |(k, _)| line_of(doc.text(), k.span().start));
+        ParamError {
+            file: doc.file().to_string(),
+            line,
+            field: format!("params.{name}"),
+            reason,
+        }
     })?;
     Ok(p)
+}
+
+/// Every section a scenario's `[params]` may hold: the plant's (`plant::world::PlantParams`'s
+/// sections, a test in rig keeps the two lists equal) and the three ECUs'. An ECU binary
+/// refuses a scenario with any other, as the plant does.
+pub const SCENARIO_SECTIONS: [&str; 20] = [
+    "fluid",
+    "solenoid",
+    "inlet_valve",
+    "outlet_valve",
+    "isolation_valve",
+    "simulator_valve",
+    "brakes",
+    "pump",
+    "master",
+    "hydraulic_numerics",
+    "body",
+    "wheel",
+    "front_motor",
+    "rear_motor",
+    "driveline",
+    "battery",
+    "plant_numerics",
+    "vcu",
+    "hcu",
+    "mcu",
+];
+
+/// Refuse a `[params.X]` whose X is no section of [`SCENARIO_SECTIONS`] (a typo such as
+/// `[params.vcux]` would otherwise calibrate nothing, silently).
+pub fn check_sections(doc: &Doc<'_>) -> Result<(), ParamError> {
+    let Some(params) = doc.get(&["params"]) else {
+        return Ok(());
+    };
+    let Some(table) = params.get_ref().as_table() else {
+        return Err(doc.err_at(params, "params", "must be a table of parameter sections"));
+    };
+    for (k, _) in table {
+        let name: &str = k.get_ref().as_ref();
+        if !SCENARIO_SECTIONS.contains(&name) {
+            return Err(ParamError {
+                file: doc.file().to_string(),
+                line: line_of(doc.text(), k.span().start),
+                field: format!("params.{name}"),
+                reason: format!(
+                    "unknown section; the sections are {}",
+                    SCENARIO_SECTIONS.join(", ")
+                ),
+            });
+        }
+    }
+    Ok(())
 }
 
 /// A number under `params.SECTION.FIELD` of a scenario file, if present and a

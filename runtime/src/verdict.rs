@@ -147,7 +147,19 @@ pub fn judge(reports: &[StopReport], log: Option<&LogAccount>, gaps: &[RecorderG
         }
         for i in &r.inputs {
             if i.never_received {
-                fault(format!("{} (from {}) never received", i.message, i.from));
+                let rejected = if i.rejected() > 0 {
+                    format!(
+                        ": {} frame(s) rejected ({})",
+                        i.rejected(),
+                        i.reject_reasons()
+                    )
+                } else {
+                    String::new()
+                };
+                fault(format!(
+                    "{} (from {}) never received{rejected}",
+                    i.message, i.from
+                ));
                 continue;
             }
             let (first, last) = (wall(i.first_stale_us), wall(i.last_stale_us));

@@ -220,3 +220,177 @@ fn usage_errors_exit_2_and_help_exits_0() {
     assert_eq!(missing.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&missing.stderr).contains("cannot read"));
 }
+
+/// Lines of a log with their time field changed by `f` (seconds in, seconds out), in the
+/// order of their new times when `sort` (as a recorder writes a late frame: later).
+fn retimed(log: &str, sort: bool, mut f: impl FnMut(usize, &str, f64) -> f64) -> String {
+    let mut lines: Vec<(f64, String)> = log
+        .lines()
+        .enumerate()
+        .map(|(k, l)| {
+            let (t, rest) = l
+                .trim_start_matches('(')
+                .split_once(')')
+                .expect("a candump -L line");
+            let t: f64 = t.parse().expect("time");
+            let t = f(k, rest, t);
+            (t, format!("({t:.6}){rest}\n"))
+        })
+        .collect();
+    if sort {
+        lines.sort_by(|a, b| a.0.total_cmp(&b.0));
+    }
+    lines.into_iter().map(|(_, l)| l).collect()
+}
+
+/// The time of a log's `k`-th line, s.
+fn time_of(log: &str, k: usize) -> f64 {
+    let l = log.lines().nth(k).expect("line");
+    l.trim_start_matches('(')
+        .split_once(')')
+        .and_then(|(t, _)| t.parse().ok())
+        .expect("time")
+}
+
+#[test]
+fn one_stray_sim_sync_is_one_problem_not_a_lockstep_log() {
+    let log = restbus_log(2000, &all());
+    let (code, clean) = conformance(&log, "stray0");
+    assert_eq!(code, Some(0), "{clean}");
+    let at = time_of(&log, log.lines().count() - 1);
+    let stray = format!("{log}({at:.6}) vcan0 7F0#0000000000000000\n");
+    let (code, report) = conformance(&stray, "stray");
+    assert_eq!(code, Some(1), "{report}");
+    assert!(report.contains("frames over 2.00 s"), "{report}");
+    assert!(
+        report.contains("SIM_Sync") && report.contains("UNEXPECTED: a lockstep-only message"),
+        "{report}"
+    );
+    assert!(
+        report.trim_end().ends_with("conformance: 1 problems"),
+        "{report}"
+    );
+}
+
+#[test]
+fn frames_out_of_time_order_are_reported_per_interface() {
+    let log = restbus_log(3000, &all());
+    // 1,000 lines from the middle moved 2 s back: sorting them would hide it.
+    let moved = retimed(&log, false, |k, _, t| {
+        if (2000..3000).contains(&k) {
+            t - 2.0
+        } else {
+            t
+        }
+    });
+    let (code, report) = conformance(&moved, "order");
+    assert_eq!(code, Some(1), "{report}");
+    assert!(report.contains("OUT OF ORDER: "), "{report}");
+    assert!(
+        report.contains("on vcan0") || report.contains("on vcan1"),
+        "{report}"
+    );
+}
+
+#[test]
+fn a_p99_jitter_above_the_dbc_bound_is_a_problem() {
+    let log = restbus_log(4000, &all());
+    let id = format!(
+        " {:03X}#",
+        <dbc::vehicle::VcuBrakeCmd as dbc::CanMessage>::INFO.id
+    );
+    let bound_ms =
+        f64::from(<dbc::vehicle::VcuBrakeCmd as dbc::CanMessage>::INFO.jitter_p99_max_us) * 1e-3;
+    // Every 20th frame of VCU_BrakeCmd (5 %, above the 1 % the p99 leaves out) late by
+    // the bound and a half: the median period stays 10 ms, the p99 is above the bound.
+    let mut n = 0;
+    let jittery = retimed(&log, true, |_, rest, t| {
+        if rest.contains(&id) {
+            n += 1;
+            if n % 20 == 0 {
+                return t + 1.5 * bound_ms * 1e-3;
+            }
+        }
+        t
+    });
+    let (code, report) = conformance(&jittery, "jitter");
+    assert_eq!(code, Some(1), "{report}");
+    let row = report
+        .lines()
+        .find(|l| l.trim_start().starts_with("VCU_BrakeCmd"))
+        .expect("row");
+    assert!(
+        row.contains("JITTER p99 above its bound 2.00ms") && row.contains("10.00ms"),
+        "{row}"
+    );
+    // Late by half the bound: within it.
+    let mut n = 0;
+    let fine = retimed(&log, true, |_, rest, t| {
+        if rest.contains(&id) {
+            n += 1;
+            if n % 20 == 0 {
+                return t + 0.5 * bound_ms * 1e-3;
+            }
+        }
+        t
+    });
+    let (code, report) = conformance(&fine, "jitter-ok");
+    assert_eq!(code, Some(0), "{report}");
+}
+
+/// Hostile logs in the debug build (overflow checks on): random bytes, random IDs, times
+/// and interfaces, SIM_Sync frames with random ticks. Never a panic (exit 101), always a
+/// report or a one-line refusal; the report stays short whatever the number of distinct
+/// IDs and interfaces (what is tracked one by one is capped).
+#[test]
+fn hostile_logs_never_panic_and_stay_bounded() {
+    let mut seed = 0x2545_F491_4F6C_DD1Du64;
+    let mut next = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        seed
+    };
+    for case in 0..6 {
+        let mut log = String::new();
+        for _ in 0..20_000 {
+            let r = next();
+            let t = match case % 3 {
+                0 => (r % 1_000_000) as f64 * 1e-3,
+                1 => (r >> 20) as f64 * 1e-6,
+                _ => 4_294_967_295.0 - (r % 1000) as f64,
+            };
+            let iface = if r & 3 == 0 {
+                format!("can{}", r % 5000)
+            } else {
+                format!("vcan{}", r & 1)
+            };
+            let id = match r % 4 {
+                0 => format!("{:08X}", (r >> 8) as u32 & 0x1FFF_FFFF),
+                1 => "7F0".to_string(),
+                _ => format!("{:03X}", (r >> 8) as u32 & 0x7FF),
+            };
+            let len = (r >> 40) % 9;
+            let data: String = (0..len)
+                .map(|k| format!("{:02X}", (r >> (k * 7)) as u8))
+                .collect();
+            if case >= 3 && r % 7 == 0 {
+                log.push_str(&format!(
+                    "{}\n",
+                    "(\u{0}garbage) #".repeat((r % 5) as usize)
+                ));
+            }
+            log.push_str(&format!("({t:.6}) {iface} {id}#{data}\n"));
+        }
+        let (code, report) = conformance(&log, &format!("fuzz{case}"));
+        assert!(
+            matches!(code, Some(0..=2)),
+            "case {case}: exit {code:?}\n{report}"
+        );
+        assert!(
+            report.lines().count() < 200,
+            "case {case}: {} lines",
+            report.lines().count()
+        );
+    }
+}

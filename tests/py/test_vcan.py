@@ -637,3 +637,64 @@ def test_a_foreign_sim_sync_on_a_lockstep_run_fails_it_loudly(foreign_master):
     assert left == "left: 0"
     err = (foreign_master / "foreign.stderr").read_text()
     assert re.search(r"run.sh: plant: error: another time master sent \d+ SIM_Sync frames on the bus", err), err
+
+
+@pytest.fixture(scope="module")
+def truth(root, tmp_path_factory):
+    return in_guest(root, tmp_path_factory, "vcan-truth", "truth.sh", ["vcu", "hcu", "mcu", "rig", "runtime"], 900)
+
+
+def verdict_of(out, case):
+    """run.sh's exit status, its verdict's faults (node, line) and its one-line reason on stderr."""
+    status = (out / f"{case}.exit").read_text().split()[-1]
+    lines = (out / case / "verdict.txt").read_text().splitlines()
+    faults = [tuple(l.strip().split(None, 1)) for l in lines[1:]]
+    err = (out / f"{case}.stderr").read_text()
+    return status, lines[0], faults, err
+
+
+def test_a_run_without_an_mcu_is_told(truth):
+    """No MCU at all: the plant starts without it after --start-timeout, and the run is not
+    clean: the plant never heard it, its inverter command never came, the VCU never had
+    MCU_Status."""
+    status, first, faults, err = verdict_of(truth, "nomcu")
+    assert status == "1", first
+    assert first.startswith("verdict: NOT A CLEAN RUN: PLANT: never heard MCU"), first
+    assert ("VCU", "MCU_Status (from MCU) never received") in faults, faults
+    assert ("PLANT", "MCU_InverterCmd (from MCU) never received") in faults, faults
+    assert "run.sh: NOT A CLEAN RUN: PLANT: never heard MCU" in err, err
+
+
+def test_a_fake_mcu_whose_frames_fail_the_crc_is_told(truth):
+    """Frames with MCU_Status's ID and random payloads: the VCU rejects every one, and the
+    verdict says how (bad CRC) and that the message was never received."""
+    status, first, faults, _ = verdict_of(truth, "badcrc")
+    assert status == "1", first
+    lines = [w for n, w in faults if n == "VCU" and w.startswith("MCU_Status")]
+    assert lines and re.match(r"MCU_Status \(from MCU\) never received: \d+ frame\(s\) rejected \(.*bad CRC", lines[0]), faults
+
+
+def test_a_spoofer_that_tracks_counter_and_crc_is_told(truth):
+    """A second sender of VCU_BrakeCmd with the next counter and a right CRC: E2E cannot tell
+    the spoofer from the VCU, but the two senders' counters collide, and the HCU's rejected
+    frames (repeated or jumping counters) fail the run."""
+    assert "spoofed" in (truth / "spoof.py.log").read_text()
+    status, first, faults, _ = verdict_of(truth, "spoof")
+    assert status == "1", first
+    assert any(n == "HCU" and re.match(r"VCU_BrakeCmd \(from VCU\): \d+ frame\(s\) rejected \(.*(repeated counter|counter jump)", w)
+               for n, w in faults), faults
+
+
+def test_an_interface_bounce_is_told_with_the_gap_in_the_log(truth):
+    """vcan1 down for 0.5 s: the nodes time its messages out and fall back, the recorder's
+    candump stops and is restarted (recorder.txt), and the verdict names the gap, the
+    interface going down and the fall-backs."""
+    status, first, faults, _ = verdict_of(truth, "bounce")
+    assert status == "1", first
+    assert (truth / "bounce" / "recorder.txt").read_text().strip(), "the recorder's stop is recorded"
+    nodes = {n for n, _ in faults}
+    assert {"PLANT", "HCU", "MCU", "recorder"} <= nodes, faults
+    assert ("HCU", "vcan1 went down 1 time(s)") in faults, faults
+    assert any(n == "recorder" and "candump stopped" in w and "the log has a gap" in w for n, w in faults), faults
+    assert any(n == "HCU" and w.startswith("fell back to HcuMode Fault") for n, w in faults), faults
+    assert (truth / "left.txt").read_text().strip() == "left: 0"
