@@ -208,14 +208,16 @@ fn ecu_parameter_errors_name_file_line_and_field() {
         let want = format!("car.toml:{}: {want}", base_lines + 3);
         assert_eq!(e, want, "{extra:?}");
     }
-    // Checks across fields name the table.
+    // Checks across fields name the table, at its line.
     let e = integrated_with("\n[params.hcu]\nslip_dump = 0.3\n").expect_err("λ1 above λmax");
-    assert!(e.starts_with("car.toml:0: params.hcu: slip_dump"), "{e}");
+    let at = format!("car.toml:{}: params.hcu: slip_dump", base_lines + 2);
+    assert!(e.starts_with(&at), "{e}");
     let e = integrated_with("\n[params.vcu]\nz_d = 0.8\n").expect_err("z_d above z_e");
-    assert!(
-        e.starts_with("car.toml:0: params.vcu: z_d must be below z_e"),
-        "{e}"
+    let at = format!(
+        "car.toml:{}: params.vcu: z_d must be below z_e",
+        base_lines + 2
     );
+    assert!(e.starts_with(&at), "{e}");
 }
 
 #[test]

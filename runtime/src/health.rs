@@ -449,6 +449,54 @@ mod tests {
     }
 
     #[test]
+    fn rejections_and_stale_timeouts_keep_their_first_and_latest_times() {
+        let mut rx = Rx::<SnsPedal>::new(Instant::ZERO);
+        let bad = |c| {
+            let f = frame(c, 1.0);
+            let mut d = f.data().to_vec();
+            d[0] ^= 0xFF;
+            Frame::new(f.id(), &d).expect("frame")
+        };
+        assert!(rx.handle(Instant::from_millis(3), &bad(0)).is_err());
+        assert!(rx.handle(Instant::from_millis(7), &bad(1)).is_err());
+        let c = *rx.counters();
+        assert_eq!(c.first_reject_at, Some(Instant::from_millis(3)));
+        assert_eq!(c.last_reject_at, Some(Instant::from_millis(7)));
+        for (k, at) in [(0, 10), (1, 20)] {
+            rx.handle(Instant::from_millis(at), &frame(k, 1.0))
+                .expect("accepted");
+        }
+        rx.update(Instant::from_millis(20));
+        assert_eq!(
+            rx.update(Instant::from_millis(51)),
+            Some(RxEvent::TimedOut {
+                never_received: false
+            })
+        );
+        for (k, at) in [(2, 60), (3, 70)] {
+            rx.handle(Instant::from_millis(at), &frame(k, 1.0))
+                .expect("accepted");
+        }
+        rx.update(Instant::from_millis(70));
+        rx.update(Instant::from_millis(101));
+        let c = *rx.counters();
+        assert_eq!(c.stale, 2);
+        assert_eq!(c.first_stale_at, Some(Instant::from_millis(51)));
+        assert_eq!(c.last_stale_at, Some(Instant::from_millis(101)));
+        let s = c.shifted(Duration::from_millis(1000));
+        assert_eq!(
+            [
+                s.first_stale_at,
+                s.last_stale_at,
+                s.first_reject_at,
+                s.last_reject_at
+            ],
+            [1051, 1101, 1003, 1007].map(|ms| Some(Instant::from_millis(ms)))
+        );
+        assert_eq!((s.accepted, s.stale, s.wrong_crc), (c.accepted, 2, 2));
+    }
+
+    #[test]
     fn never_received_is_reported_as_missing() {
         let mut rx = Rx::<SnsPedal>::new(Instant::from_millis(100));
         assert_eq!(rx.update(Instant::from_millis(130)), None);
