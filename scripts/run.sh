@@ -105,9 +105,13 @@ rm -f "$OUT"/*.report.json "$OUT/.run-over" "$OUT/recorder.txt"
 
 PIDS=()
 cleanup() {
+  # The recorder takes TERM (a background subshell ignores INT), and ends its candump.
+  [ -n "${CANDUMP:-}" ] && kill -TERM "$CANDUMP" 2>/dev/null
   for p in "${PIDS[@]:-}"; do [ -n "$p" ] && kill -INT "$p" 2>/dev/null; done
   sleep 0.3
   for p in "${PIDS[@]:-}"; do [ -n "$p" ] && kill -KILL "$p" 2>/dev/null; done
+  [ -f "$OUT/.candump.pid" ] && kill -KILL "$(cat "$OUT/.candump.pid")" 2>/dev/null
+  rm -f "$OUT/.candump.pid"
   wait 2>/dev/null
 }
 trap 'cleanup; exit 130' INT TERM
@@ -123,6 +127,7 @@ record() {
   while :; do
     candump -r 33554432 -L vcan0 vcan1 >> "$OUT/bus.log" 2>> "$OUT/candump.stderr" &
     c=$!
+    echo "$c" > "$OUT/.candump.pid"
     wait "$c"
     echo "$(date +%s.%N) $(tail -n 1 "$OUT/candump.stderr" 2>/dev/null | tr -d '\n')" >> "$OUT/recorder.txt"
     sleep 0.05

@@ -607,7 +607,9 @@ fn report_network(r: &mut Report, t: &Tally, net: Network, tolerance: f64) {
         let bound_ms = f64::from(m.jitter_p99_max_us) * 1e-3;
         let period_ok = (median - cycle).abs() <= tolerance * cycle;
         // NaN (a single frame): no period to judge, and the median check already failed.
-        let jitter_ok = p99.is_nan() || p99 <= bound_ms;
+        // On virtual time a frame is on its tick: jitter there is only the mapping of
+        // timestamps to ticks, not a sender's, and is not judged.
+        let jitter_ok = lockstep || p99.is_nan() || p99 <= bound_ms;
         let e2e_ok =
             s.crc_errors == 0 && s.counter_errors == 0 && s.dlc_errors == 0 && s.value_errors == 0;
         let row = format!(
