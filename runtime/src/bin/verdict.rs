@@ -118,6 +118,7 @@ fn main() -> ExitCode {
         format!(", the run {:.2} s", (e - s) as f64 * 1e-6)
     });
     match v.faults.first() {
+        None if nodes.is_empty() => println!("verdict: a clean run (judged by its log alone)"),
         None => println!(
             "verdict: a clean run ({}{run}): no input lost, no frame rejected, no fall-back, no overrun",
             nodes.join(", ")
