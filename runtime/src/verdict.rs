@@ -140,6 +140,12 @@ pub fn judge(reports: &[StopReport], log: Option<&LogAccount>, gaps: &[RecorderG
             })
         };
         let wall = |t: Option<u64>| t.map(|t| r.unix_us(t));
+        // Of a first and a latest event (node time), the one to name when either falls
+        // within the run: the first if it does, else the latest.
+        let in_run = |first: Option<u64>, last: Option<u64>| {
+            let (first, last) = (wall(first), wall(last));
+            first.filter(|&t| within(t)).or(last.filter(|&t| within(t)))
+        };
         for n in &r.not_heard {
             fault(format!(
                 "never heard {n} before its start timeout: the run went on without it"
@@ -162,9 +168,7 @@ pub fn judge(reports: &[StopReport], log: Option<&LogAccount>, gaps: &[RecorderG
                 ));
                 continue;
             }
-            let (first, last) = (wall(i.first_stale_us), wall(i.last_stale_us));
-            if first.is_some_and(within) || last.is_some_and(within) {
-                let t = first.filter(|&t| within(t)).or(last).unwrap_or(0);
+            if let Some(t) = in_run(i.first_stale_us, i.last_stale_us) {
                 fault(format!(
                     "{} (from {}) timed out {} time(s), the first at {}",
                     i.message,
@@ -185,9 +189,7 @@ pub fn judge(reports: &[StopReport], log: Option<&LogAccount>, gaps: &[RecorderG
             }
         }
         for f in &r.fallbacks {
-            let (first, last) = (wall(f.first_us), wall(f.last_us));
-            if first.is_some_and(within) || last.is_some_and(within) {
-                let t = first.filter(|&t| within(t)).or(last).unwrap_or(0);
+            if let Some(t) = in_run(f.first_us, f.last_us) {
                 fault(format!(
                     "fell back to {} {} time(s), the first at {}",
                     f.what,
