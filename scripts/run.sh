@@ -2,10 +2,10 @@
 # Run a scenario with the plant and every ECU as separate processes on vcan.
 #
 #   scripts/run.sh SCENARIO [--out DIR] [--clock realtime|lockstep] [--without NODE]... [--bin DIR]
-#                  [--rt|--no-rt] [--start-timeout S] [--allow-degraded]
+#                  [--rt|--no-rt] [--start-timeout S] [--allow-degraded] [--recorder canlog|candump]
 #
 # Brings up vcan0/vcan1 (scripts/vcan-up.sh), records both buses to DIR/bus.log
-# (candump -L), starts `plant --scenario` and the ECUs (vcu, hcu, mcu; leave one
+# (candump -L's format), starts `plant --scenario` and the ECUs (vcu, hcu, mcu; leave one
 # out with --without to put a real unit in its place), waits for the plant to
 # finish the scenario, then stops everything, runs the conformance report
 # (DIR/conformance.txt) and prints the results table. The plant starts the
@@ -27,6 +27,8 @@
 # --start-timeout S: how long the plant waits for every ECU before it starts the scenario
 #   without the ones it has not heard (default 10 s; a real unit that joins must send an
 #   E2E-valid frame of one of its messages by then).
+# --recorder: what writes DIR/bus.log: canlog (default; this project's, candump -L's lines
+#   byte for byte, a batch of frames per system call) or candump (can-utils).
 # In real time, once the car stands the plant keeps it on the bus (--hold) while run.sh
 # stops the ECUs, so that no node times out an input of a node that is shutting down.
 # Every node writes a stop report (DIR/NODE.report.json); after the results `verdict`
@@ -42,7 +44,7 @@
 set -uo pipefail
 
 die() { echo "run.sh: $1" >&2; exit "${2:-1}"; }
-usage() { sed -n '2,30p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,32p' "$0" | sed 's/^# \{0,1\}//'; }
 
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 SCENARIO=""
@@ -52,6 +54,7 @@ BIN=""
 RT=auto
 ALLOW_DEGRADED=0
 START_TIMEOUT=10
+RECORDER=canlog
 WITHOUT=()
 while [ $# -gt 0 ]; do
   case $1 in
@@ -63,6 +66,7 @@ while [ $# -gt 0 ]; do
     --rt) RT=1; shift ;;
     --no-rt) RT=0; shift ;;
     --allow-degraded) ALLOW_DEGRADED=1; shift ;;
+    --recorder) RECORDER=${2:-}; shift 2 || die "--recorder needs canlog or candump" 2 ;;
     --start-timeout) START_TIMEOUT=${2:-}; shift 2 || die "--start-timeout needs a number of seconds" 2 ;;
     -*) die "unknown option $1 (see --help)" 2 ;;
     *) [ -z "$SCENARIO" ] || die "give one scenario (see --help)" 2; SCENARIO=$1; shift ;;
@@ -72,6 +76,10 @@ done
 [ -f "$SCENARIO" ] || die "no scenario file $SCENARIO" 2
 echo "$START_TIMEOUT" | grep -Eq '^[0-9]+([.][0-9]+)?$' && awk -v s="$START_TIMEOUT" 'BEGIN { exit !(s > 0 && s <= 86400) }' \
   || die "--start-timeout takes a positive number of seconds up to 86400, not '$START_TIMEOUT'" 2
+case $RECORDER in
+  canlog|candump) ;;
+  *) die "--recorder is canlog or candump, not $RECORDER" 2 ;;
+esac
 case $CLOCK in
   realtime|lockstep) ;;
   *) die "--clock is realtime or lockstep, not $CLOCK" 2 ;;
@@ -87,21 +95,32 @@ for w in "${WITHOUT[@]:-}"; do
 done
 
 # What can fail without a build or a folder first: the tools, then the interfaces.
-command -v candump >/dev/null || die "candump is missing: install can-utils"
+[ "$RECORDER" = canlog ] || command -v candump >/dev/null || die "candump is missing: install can-utils (or use --recorder canlog)"
 sh "$ROOT/scripts/vcan-up.sh" || die "the vcan interfaces are not up (see above)"
 if [ -z "$BIN" ]; then
   BIN=${CARGO_TARGET_DIR:-$ROOT/target}/release
-  if [ ! -x "$BIN/plant" ] || [ ! -x "$BIN/vcu" ] || [ ! -x "$BIN/conformance" ] || [ ! -x "$BIN/verdict" ]; then
-    (cd "$ROOT" && cargo build --release -q -p vcu -p hcu -p mcu -p rig -p runtime) || die "cargo build failed"
+  if [ ! -x "$BIN/plant" ] || [ ! -x "$BIN/vcu" ] || [ ! -x "$BIN/conformance" ] || [ ! -x "$BIN/verdict" ] || [ ! -x "$BIN/canlog" ]; then
+    (cd "$ROOT" && cargo build --release -q -p vcu -p hcu -p mcu -p rig -p runtime -p canio) || die "cargo build failed"
   fi
 fi
-for b in plant conformance verdict "${ECUS[@]}"; do [ -x "$BIN/$b" ] || die "no binary $BIN/$b"; done
+REC_BIN=()
+[ "$RECORDER" = canlog ] && REC_BIN=(canlog)
+for b in plant conformance verdict "${ECUS[@]}" "${REC_BIN[@]:-}"; do
+  [ -n "$b" ] || continue [ -x "$BIN/$b" ] || die "no binary $BIN/$b"; done
 NAME=$(sed -n 's/^name *= *"\(.*\)".*/\1/p' "$SCENARIO" | head -1)
 [ -n "$OUT" ] || OUT=runs/${NAME:-run}-$(date +%s)
 mkdir -p "$OUT" || die "cannot create $OUT"
 # Checked now, not at the end: the results must have somewhere to go.
 { : > "$OUT/.writable" && rm -f "$OUT/.writable"; } 2>/dev/null || die "cannot write to $OUT" 2
 rm -f "$OUT"/*.report.json "$OUT/.run-over" "$OUT/recorder.txt"
+
+# nap S: sleep without a process (a read that times out on a pipe nobody writes, the
+# output of a coprocess that only waits): the watch loop below wakes 20 times a second, and
+# a fork and exec of sleep(1) each time is a cost the nodes feel on a machine with slow
+# system calls (User-Mode Linux).
+coproc NAPPER { read -r _; }
+NAP_FD=${NAPPER[0]}
+nap() { read -r -t "$1" -u "$NAP_FD" _ || true; }
 
 PIDS=()
 cleanup() {
@@ -111,21 +130,31 @@ cleanup() {
   sleep 0.3
   for p in "${PIDS[@]:-}"; do [ -n "$p" ] && kill -KILL "$p" 2>/dev/null; done
   [ -f "$OUT/.candump.pid" ] && kill -KILL "$(cat "$OUT/.candump.pid")" 2>/dev/null
+  [ -n "${NAPPER_PID:-}" ] && kill "$NAPPER_PID" 2>/dev/null
   rm -f "$OUT/.candump.pid"
   wait 2>/dev/null
 }
 trap 'cleanup; exit 130' INT TERM
 trap cleanup EXIT
 
-# The recorder: candump -L of both buses. A large receive buffer (-r, 32 MiB; root may
-# exceed rmem_max): a lockstep run is as fast as the machine, and candump, writing a file,
-# must not drop what it cannot keep up with. candump ends when an interface goes down
-# ("read: Network is down"); it is restarted at once, and each stop is a line of
-# recorder.txt (`UNIX_SECONDS WHY`), so that a gap in the log is known, not silent.
+# The recorder: candump -L's lines of both buses. A large receive buffer (-r, 32 MiB; root
+# may exceed rmem_max): a lockstep run is as fast as the machine, and the recorder, writing
+# a file, must not drop what it cannot keep up with. It is on SCHED_BATCH: a frame that
+# comes does not preempt a node, the recorder takes what gathered at its next turn. It ends
+# when an interface goes down ("read: Network is down"); it is restarted at once, and each
+# stop (and each loss canlog sees: frames the kernel dropped) is a line of recorder.txt
+# (`UNIX_SECONDS WHY`), so that a gap in the log is known, not silent.
 record() {
   trap 'kill "$c" 2>/dev/null; exit 0' INT TERM
+  if [ "$RECORDER" = canlog ]; then
+    REC=("$BIN/canlog" -r 33554432 vcan0 vcan1 --gaps "$OUT/recorder.txt")
+  else
+    REC=(candump -r 33554432 -L vcan0 vcan1)
+  fi
+  BATCH=()
+  command -v chrt >/dev/null && chrt --batch 0 true 2>/dev/null && BATCH=(chrt --batch 0)
   while :; do
-    candump -r 33554432 -L vcan0 vcan1 >> "$OUT/bus.log" 2>> "$OUT/candump.stderr" &
+    "${BATCH[@]}" "${REC[@]}" >> "$OUT/bus.log" 2>> "$OUT/candump.stderr" &
     c=$!
     echo "$c" > "$OUT/.candump.pid"
     wait "$c"
@@ -209,7 +238,7 @@ while kill -0 "$PLANT" 2>/dev/null && [ ! -e "$OUT/.run-over" ]; do
       break 2
     fi
   done
-  sleep 0.05
+  nap 0.05
 done
 # The run is over (the plant holds the car, or it ended): stop the ECUs and the plant at
 # once, the ECUs first, while every input they have is alive; the plant then writes the

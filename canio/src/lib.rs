@@ -16,6 +16,7 @@ use std::time::Duration as StdDuration;
 
 pub mod log;
 pub mod raw;
+pub mod record;
 pub mod rt;
 
 pub use log::init as init_logging;
@@ -157,6 +158,8 @@ pub struct DriverStats {
     pub send_dropped: u64,
     /// Error, remote or FD frames received and ignored.
     pub ignored: u64,
+    /// Times the driver woke up (a frame, the timer or a signal).
+    pub wakeups: u64,
 }
 
 /// Each received message's report, logged once at the end: frames accepted, accepted

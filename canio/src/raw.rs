@@ -3,7 +3,8 @@
 //! and the kernel's count of frames it dropped from the receive queue (`SO_RXQ_OVFL`).
 //!
 //! `socketcan` opens and binds the socket and sets the filters; the batched calls are
-//! nix's safe wrappers on its file descriptor. Nothing here allocates after `open`.
+//! nix's safe wrappers on its file descriptor. Nothing here allocates per frame (the
+//! receive headers are renewed per batch, [`rx_headers`]).
 
 use std::io::{self, IoSlice, IoSliceMut};
 use std::os::fd::{AsFd, AsRawFd};
@@ -78,6 +79,15 @@ pub fn receive_ids(network: Network, receives: impl Fn(&MessageInfo) -> bool) ->
         .collect()
 }
 
+/// Receive headers with room for the drop count. nix's `recvmmsg` leaves each header's
+/// control-buffer length as the kernel shrank it to what the message used (none, when no
+/// frame was lost yet), so a header that has received is not reused: the next count would
+/// not fit and be lost. Made afresh after every batch that brought frames (one allocation
+/// per batch, none per frame).
+fn rx_headers() -> MultiHeaders<()> {
+    MultiHeaders::preallocate(BATCH, Some(nix::cmsg_space!(u32)))
+}
+
 impl RawCan {
     /// Open `iface` non-blocking, taking only the frames `ids` names (all frames when
     /// `ids` is `None`).
@@ -94,7 +104,7 @@ impl RawCan {
         socket::setsockopt(&sock.as_fd(), socket::sockopt::RxqOvfl, &1).map_err(io::Error::from)?;
         Ok(RawCan {
             sock,
-            rx_headers: MultiHeaders::preallocate(BATCH, Some(nix::cmsg_space!(u32))),
+            rx_headers: rx_headers(),
             tx_headers: MultiHeaders::preallocate(BATCH, None),
             rx_bufs: [[0; CAN_MTU]; BATCH],
             tx_bufs: [[0; CAN_MTU]; BATCH],
@@ -139,6 +149,9 @@ impl RawCan {
             }
             n
         };
+        if n > 0 {
+            self.rx_headers = rx_headers();
+        }
         for (buf, &len) in self.rx_bufs[..n].iter().zip(&lens[..n]) {
             match decode(buf, len) {
                 Some(frame) => {

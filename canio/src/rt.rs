@@ -16,10 +16,11 @@
 //!   every [`REOPEN_EVERY`] until the interface is up again. An interface that is gone
 //!   (`ENODEV`) for [`GONE_AFTER`] ends the run with an error.
 //!
-//! Nothing allocates per frame or per poll.
+//! Nothing allocates per frame or per poll but the receive headers, renewed after each
+//! batch received (`raw::rx_headers`).
 
 use std::io;
-use std::os::fd::AsFd;
+use std::os::fd::{AsFd, BorrowedFd};
 use std::time::Duration as StdDuration;
 
 use dbc::Network;
@@ -41,6 +42,8 @@ pub const GONE_AFTER: StdDuration = StdDuration::from_secs(10);
 
 /// A node is on at most both networks.
 const MAX_PORTS: usize = 2;
+/// Sockets one wait watches: a lockstep party's ports and their doorbells.
+const MAX_WATCHED: usize = 2 * MAX_PORTS;
 
 const ENXIO: i32 = 6;
 
@@ -227,16 +230,27 @@ impl Waiter {
         })
     }
 
-    /// Wait until a socket in `ports` has frames (marked in `readable`), the monotonic
-    /// clock reaches `deadline` (none: no deadline), a signal comes, or, while a port is
-    /// down, [`REOPEN_EVERY`] has passed.
+    /// Wait until a socket in `socks` has frames (marked in `readable`), the monotonic
+    /// clock reaches `deadline` (none: no deadline), a signal comes, or, when `reopen`
+    /// (a port is down), [`REOPEN_EVERY`] has passed. The clock is read after the wait
+    /// when `read_clock` (else [`Woke::wall`] is zero).
     fn wait(
         &mut self,
-        ports: &[Port],
+        socks: &[Option<BorrowedFd<'_>>; MAX_WATCHED],
+        reopen: bool,
         deadline: Option<StdDuration>,
-        readable: &mut [bool; MAX_PORTS],
+        read_clock: bool,
+        readable: &mut [bool; MAX_WATCHED],
     ) -> Result<Woke, CanioError> {
-        if self.armed != Some(deadline) {
+        // A timer armed for no later than the new deadline is kept: it wakes the loop
+        // early, once, which then re-arms it; re-arming costs a system call per wait when
+        // the deadline moves later at every wake-up (the lockstep master's answer timeout).
+        let keep = match (self.armed, deadline) {
+            (Some(Some(armed)), Some(new)) => armed <= new,
+            (Some(Some(_)), None) => true,
+            _ => false,
+        };
+        if !keep && self.armed != Some(deadline) {
             match deadline {
                 Some(at) => self.timer.set(
                     Expiration::OneShot(TimeSpec::from_duration(at)),
@@ -247,23 +261,19 @@ impl Waiter {
             .map_err(setup_error("arm the timerfd"))?;
             self.armed = Some(deadline);
         }
-        let any_down = ports.iter().any(|p| p.sock.is_none());
         let (sig_ready, timer_ready) = {
-            // The signal, the timer, and each open socket (unused slots: the timer again).
-            let fd = |i: usize| {
-                let f = ports
-                    .get(i)
-                    .and_then(|p| p.sock.as_ref())
-                    .map_or(self.timer.as_fd(), |s| s.fd());
-                PollFd::new(f, PollFlags::POLLIN)
-            };
+            // The signal, the timer, and each watched socket (unused slots: the timer again).
+            let fd =
+                |i: usize| PollFd::new(socks[i].unwrap_or(self.timer.as_fd()), PollFlags::POLLIN);
             let mut fds = [
                 PollFd::new(self.signals.as_fd(), PollFlags::POLLIN),
                 PollFd::new(self.timer.as_fd(), PollFlags::POLLIN),
                 fd(0),
                 fd(1),
+                fd(2),
+                fd(3),
             ];
-            let timeout = if any_down {
+            let timeout = if reopen {
                 PollTimeout::try_from(REOPEN_EVERY).unwrap_or(PollTimeout::NONE)
             } else {
                 PollTimeout::NONE
@@ -273,8 +283,8 @@ impl Waiter {
                 Err(e) => return Err(setup_error("poll")(e)),
             }
             let ready = |f: &PollFd<'_>| f.revents().is_some_and(|r| !r.is_empty());
-            for (i, p) in ports.iter().enumerate() {
-                readable[i] = p.sock.is_some() && ready(&fds[2 + i]);
+            for (i, r) in readable.iter_mut().enumerate() {
+                *r = socks[i].is_some() && ready(&fds[2 + i]);
             }
             (ready(&fds[0]), ready(&fds[1]))
         };
@@ -282,7 +292,11 @@ impl Waiter {
             // Fired: the next wait re-arms it, which also clears it.
             self.armed = None;
         }
-        let wall = monotonic();
+        let wall = if read_clock {
+            monotonic()
+        } else {
+            StdDuration::ZERO
+        };
         let signal = if sig_ready {
             Some(match self.signals.read_signal() {
                 Ok(Some(si)) => {
@@ -295,6 +309,15 @@ impl Waiter {
         };
         Ok(Woke { signal, wall })
     }
+}
+
+/// The ports' open sockets, to wait on.
+fn port_fds(ports: &[Port]) -> [Option<BorrowedFd<'_>>; MAX_WATCHED] {
+    let mut socks = [None; MAX_WATCHED];
+    for (s, p) in socks.iter_mut().zip(ports) {
+        *s = p.sock.as_ref().map(RawCan::fd);
+    }
+    socks
 }
 
 /// Open every interface, each socket taking only the identifiers `ids` gives for its
@@ -370,10 +393,12 @@ pub fn run_until<N: Node + ?Sized>(
         |wall: StdDuration| Instant::from_micros(wall.saturating_sub(origin).as_micros() as u64);
     let mut out = Outbox::new();
     let mut c = Counts::default();
-    let mut readable = [false; MAX_PORTS];
+    let mut readable = [false; MAX_WATCHED];
     loop {
         let deadline = origin + StdDuration::from_micros(node.poll_at().as_micros());
-        let woke = waiter.wait(&ports, Some(deadline), &mut readable)?;
+        let socks = port_fds(&ports);
+        let reopen = ports.iter().any(|p| p.sock.is_none());
+        let woke = waiter.wait(&socks, reopen, Some(deadline), true, &mut readable)?;
         c.polls.wakeups += 1;
         let wall = woke.wall;
         let t = node_time(wall);
@@ -407,11 +432,51 @@ pub fn run_until<N: Node + ?Sized>(
 /// How long a lockstep write waits for room in a full transmit queue before it fails.
 const LOCKSTEP_WRITE_PATIENCE: StdDuration = StdDuration::from_secs(2);
 
+/// A lockstep port's doorbell: a second socket on the interface that takes only the
+/// clock messages that can let the participant go on (`Lockstep::wakes_on`), so that
+/// the loop sleeps through the data frames and takes them, in order, from the port's
+/// own socket when a clock message rings.
+struct Bell {
+    sock: Option<RawCan>,
+    ids: Vec<(u32, bool)>,
+    /// Clock frames the doorbell took, and those the port's socket took: while the
+    /// doorbell is ahead (the port's copy not yet queued, on another CPU), the port's
+    /// socket is watched too.
+    rung: u64,
+    seen: u64,
+}
+
+impl Bell {
+    fn open(p: &Port, ids: Vec<(u32, bool)>) -> Result<Bell, CanioError> {
+        let sock = if ids.is_empty() {
+            None
+        } else {
+            Some(
+                RawCan::open(&p.iface, Some(&ids)).map_err(|source| CanioError::Open {
+                    iface: p.iface.clone(),
+                    source,
+                })?,
+            )
+        };
+        Ok(Bell {
+            sock,
+            ids,
+            rung: 0,
+            seen: 0,
+        })
+    }
+
+    fn ahead(&self) -> bool {
+        self.rung > self.seen
+    }
+}
+
 /// Run a lockstep participant (`runtime::lockstep`) until the run ends, `done(l)` is
 /// true, or SIGINT/SIGTERM. The same loop as [`run_until`], but every frame of every
 /// network is taken (a participant counts the others' frames to assign them to ticks),
 /// a full transmit queue is waited out rather than dropped (a lost frame would stop the
-/// clock), and an interface that fails ends the run.
+/// clock), and an interface that fails ends the run. Between ticks it sleeps on the
+/// clock messages alone ([`Bell`]): a wake-up per tick, not one per frame.
 pub fn run_lockstep_until<L: Lockstep + ?Sized>(
     l: &mut L,
     attach: &[Attach],
@@ -420,12 +485,16 @@ pub fn run_lockstep_until<L: Lockstep + ?Sized>(
     let name = l.name();
     let mut waiter = Waiter::new()?;
     let mut ports = open_ports(name, attach, |_| None)?;
+    let mut bells = ports
+        .iter()
+        .map(|p| Bell::open(p, l.wakes_on(p.network)))
+        .collect::<Result<Vec<_>, _>>()?;
     let origin = monotonic();
     let wall_time =
         |wall: StdDuration| Instant::from_micros(wall.saturating_sub(origin).as_micros() as u64);
     let mut out = Outbox::new();
     let mut stats = DriverStats::default();
-    let mut readable = [false; MAX_PORTS];
+    let mut readable = [false; MAX_WATCHED];
     let mut wall = origin;
     loop {
         let drive = l.drive(wall_time(wall), &mut out);
@@ -435,6 +504,7 @@ pub fn run_lockstep_until<L: Lockstep + ?Sized>(
                 node = name,
                 received = stats.received,
                 sent = stats.sent,
+                wakeups = stats.wakeups,
                 "lockstep run over"
             );
             return Ok(stats);
@@ -442,8 +512,22 @@ pub fn run_lockstep_until<L: Lockstep + ?Sized>(
         let deadline = l
             .wake_at()
             .map(|t| origin + StdDuration::from_micros(t.as_micros()));
-        let woke = waiter.wait(&ports, deadline, &mut readable)?;
-        wall = woke.wall;
+        let mut socks = [None; MAX_WATCHED];
+        let every = l.waits_for_frames() || bells.iter().any(Bell::ahead);
+        for (i, (p, b)) in ports.iter().zip(&bells).enumerate() {
+            if every {
+                socks[i] = p.sock.as_ref().map(RawCan::fd);
+            }
+            socks[MAX_PORTS + i] = b.sock.as_ref().map(RawCan::fd);
+        }
+        // The wall clock matters only to a participant with a wall-clock deadline (start,
+        // answer timeout, Ready beacon): a follower in a run reads it not at all.
+        let read_clock = deadline.is_some();
+        let woke = waiter.wait(&socks, false, deadline, read_clock, &mut readable)?;
+        stats.wakeups += 1;
+        if read_clock {
+            wall = woke.wall;
+        }
         if let Some(sig) = woke.signal {
             tracing::info!(
                 node = name,
@@ -453,12 +537,38 @@ pub fn run_lockstep_until<L: Lockstep + ?Sized>(
             );
             return Ok(stats);
         }
-        for (i, p) in ports.iter_mut().enumerate() {
-            if readable[i] {
-                drain(name, p, &mut stats, wall, |network, f| {
-                    l.handle_frame(network, f)
-                })?;
+        for (i, (p, b)) in ports.iter_mut().zip(&mut bells).enumerate() {
+            if readable[MAX_PORTS + i] {
+                if let Some(sock) = b.sock.as_mut() {
+                    loop {
+                        match sock.recv(|_| {}) {
+                            Ok(r) => {
+                                b.rung += r.frames as u64;
+                                if r.frames + r.ignored < raw::BATCH {
+                                    break;
+                                }
+                            }
+                            Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+                            Err(source) => {
+                                return Err(CanioError::Io {
+                                    iface: p.iface.clone(),
+                                    source,
+                                })
+                            }
+                        }
+                    }
+                }
             }
+            // Every port is taken at every wake-up: a doorbell rings for frames queued
+            // on its port, and the other port may hold frames of the same tick.
+            let ids = &b.ids;
+            let seen = &mut b.seen;
+            drain(name, p, &mut stats, wall, |network, f| {
+                if ids.contains(&(f.raw_id(), f.is_extended())) {
+                    *seen += 1;
+                }
+                l.handle_frame(network, f)
+            })?;
             if p.sock.is_none() {
                 return Err(CanioError::Io {
                     iface: p.iface.clone(),
@@ -476,7 +586,27 @@ fn send_waiting(
     out: &mut Outbox,
     stats: &mut DriverStats,
 ) -> Result<(), CanioError> {
-    for p in ports.iter_mut() {
+    // A SYNC opens its tick: its interface is written first, so that no frame of the
+    // tick is on the bus before it. An acknowledgement closes it: its interface is
+    // written last, so the frames it announces are queued before it on every receiver.
+    let frames = out.frames();
+    let is_sync = |f: &(Network, dbc::Frame)| {
+        let sync = runtime::lockstep::sync_message();
+        f.0 == sync.network && f.1.raw_id() == sync.id
+    };
+    let order: [Option<Network>; 2] = match (frames.first(), frames.last()) {
+        (Some(first), _) if is_sync(first) => [Some(first.0), None],
+        (_, Some(last)) => [None, Some(last.0)],
+        _ => [None, None],
+    };
+    let rank = |p: &Port| match order {
+        [Some(n), _] if p.network == n => 0,
+        [_, Some(n)] if p.network == n => 2,
+        _ => 1,
+    };
+    let mut ports: Vec<&mut Port> = ports.iter_mut().collect();
+    ports.sort_by_key(|p| rank(p));
+    for p in ports {
         let network = p.network;
         let frames: &[(Network, dbc::Frame)] = out.frames();
         let mut it = frames.iter().filter(|(n, _)| *n == network).map(|(_, f)| f);

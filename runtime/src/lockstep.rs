@@ -326,6 +326,19 @@ pub trait Lockstep {
     fn drive(&mut self, wall: Instant, out: &mut Outbox) -> Drive;
     /// When `drive` must be called again even if no frame comes (wall clock).
     fn wake_at(&self) -> Option<Instant>;
+    /// The clock messages on `network` whose arrival can let `drive` go on: while
+    /// [`waits_for_frames`](Lockstep::waits_for_frames) is false, a driver need not wake
+    /// for any other frame (it takes them all, in order, at the next wake-up).
+    fn wakes_on(&self, network: Network) -> Vec<(u32, bool)>;
+    /// True when `drive` waits for a frame that is not one of [`wakes_on`](Lockstep::wakes_on)'s.
+    fn waits_for_frames(&self) -> bool;
+}
+
+/// The identifiers of `msgs` on `network`, for a kernel filter.
+fn ids_on<'a>(network: Network, msgs: impl Iterator<Item = &'a MessageInfo>) -> Vec<(u32, bool)> {
+    msgs.filter(|m| m.network == network)
+        .map(|m| (m.id, m.extended))
+        .collect()
 }
 
 /// An ECU on the lockstep clock.
@@ -503,6 +516,17 @@ impl<N: Node> Lockstep for Follower<N> {
 
     fn wake_at(&self) -> Option<Instant> {
         (self.origin.is_none() && !self.ended).then_some(self.next_ready)
+    }
+
+    fn wakes_on(&self, network: Network) -> Vec<(u32, bool)> {
+        // Each SYNC comes after every acknowledgement it counts (the master had them
+        // first) and after the frames they announce, or they are waited for.
+        ids_on(network, std::iter::once(sync_message()))
+    }
+
+    fn waits_for_frames(&self) -> bool {
+        // A SYNC still queued after `drive`: its tick waits for announced frames.
+        !self.ended && !self.syncs.is_empty()
     }
 }
 
@@ -794,6 +818,24 @@ impl<N: Node> Lockstep for Master<N> {
             Phase::Start => Some(Instant::ZERO + self.start_timeout),
             Phase::Collect { since, .. } => Some(since + self.answer_timeout),
             Phase::Ended => None,
+        }
+    }
+
+    fn wakes_on(&self, network: Network) -> Vec<(u32, bool)> {
+        ids_on(
+            network,
+            self.members.iter().filter_map(|m| ack_message(m.node)),
+        )
+    }
+
+    fn waits_for_frames(&self) -> bool {
+        // Every acknowledgement of the tick is in, and yet it is not complete.
+        match self.phase {
+            Phase::Collect { tick, .. } => self
+                .members
+                .iter()
+                .all(|m| !m.member || m.last_done.is_some_and(|d| d >= tick)),
+            Phase::Start | Phase::Ended => false,
         }
     }
 }

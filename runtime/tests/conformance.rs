@@ -394,3 +394,62 @@ fn hostile_logs_never_panic_and_stay_bounded() {
         );
     }
 }
+
+/// A lockstep log: the restbus of every node on virtual time, each 5 ms tick opened by
+/// `SIM_Sync(k)` and closed by the three acknowledgements, in time order.
+fn lockstep_log(ms: u64) -> String {
+    use runtime::lockstep::{ack_message, sync_message, tick_period, Clock};
+    let restbus = restbus_log(ms, &all());
+    let tick_us = tick_period().as_micros();
+    let mut lines: Vec<(u64, u8, String)> = Vec::new();
+    for l in restbus.lines() {
+        let t = time_of(&format!("{l}\n"), 0);
+        lines.push(((t * 1e6).round() as u64, 1, format!("{l}\n")));
+    }
+    let first = lines.first().map_or(0, |l| l.0);
+    let hex = |f: &dbc::Frame| f.data().iter().map(|b| format!("{b:02X}")).collect::<String>();
+    for k in 0..=(ms * 1000 / tick_us) {
+        let at = first + k * tick_us;
+        let clock = |acks| Clock {
+            tick: k as u32,
+            flag: false,
+            acks,
+            frames: [0, 0],
+        };
+        let sync = clock(3).encode(sync_message()).expect("encodes");
+        let line = |f: &dbc::Frame, id: u32| {
+            format!("({}.{:06}) vcan0 {id:03X}#{}\n", at / 1_000_000, at % 1_000_000, hex(f))
+        };
+        lines.push((at, 0, line(&sync, sync_message().id)));
+        for n in [NodeId::Vcu, NodeId::Hcu, NodeId::Mcu] {
+            let ack = ack_message(n).expect("an acknowledgement");
+            let f = Clock { flag: true, ..clock(0) }.encode(ack).expect("encodes");
+            lines.push((at, 2, line(&f, ack.id)));
+        }
+    }
+    lines.sort_by_key(|l| (l.0, l.1));
+    lines.into_iter().map(|l| l.2).collect()
+}
+
+#[test]
+fn a_lockstep_log_whose_interfaces_run_apart_is_read_in_time_order() {
+    let log = lockstep_log(2000);
+    let (code, report) = conformance(&log, "ls-in-order");
+    assert_eq!(code, Some(0), "{report}");
+    assert!(report.contains("a lockstep log"), "{report}");
+    // As candump writes when it falls behind: it reads its sockets in turn, so one
+    // interface's lines run ahead of the other's (here by 150 lines, some 20 ms),
+    // each interface's own order kept. Timed by the SYNC lines before them in the file,
+    // vcan1's frames would land on ticks up to 20 ms early.
+    let (v0, v1): (Vec<&str>, Vec<&str>) = log.lines().partition(|l| l.contains(" vcan0 "));
+    let mut apart = String::new();
+    for k in (0..v0.len().max(v1.len())).step_by(150) {
+        for l in v1.iter().skip(k).take(150).chain(v0.iter().skip(k).take(150)) {
+            apart.push_str(l);
+            apart.push('\n');
+        }
+    }
+    let (code, report) = conformance(&apart, "ls-apart");
+    assert_eq!(code, Some(0), "{report}");
+    assert!(report.contains("a lockstep log"), "{report}");
+}

@@ -223,7 +223,7 @@ def rt_misses(out):
 @pytest.fixture(scope="module")
 def distributed(root, tmp_path_factory):
     """The real-time run; once more when the first missed (one retry at most, said)."""
-    args = (root, tmp_path_factory, "vcan-run", "run-integrated.sh", ["vcu", "hcu", "mcu", "rig", "runtime"], 900)
+    args = (root, tmp_path_factory, "vcan-run", "run-integrated.sh", ["vcu", "hcu", "mcu", "rig", "runtime", "canio"], 900)
     out = in_guest(*args)
     first = rt_misses(out) + [m for m in [rt_unclean(out)] if m]
     if first:
@@ -458,7 +458,7 @@ FAULT_SCENARIOS = ["integrated-faults", "variable-strength-hcu-crash"]
 
 @pytest.fixture(scope="module")
 def lockstep(root, tmp_path_factory):
-    return in_guest(root, tmp_path_factory, "vcan-lockstep", "lockstep.sh", ["vcu", "hcu", "mcu", "rig", "runtime"], 1200)
+    return in_guest(root, tmp_path_factory, "vcan-lockstep", "lockstep.sh", ["vcu", "hcu", "mcu", "rig", "runtime", "canio"], 1200)
 
 
 def payload_sequences(path, skip_ids):
@@ -554,7 +554,7 @@ def test_lockstep_speed_against_in_process(lockstep):
 
 @pytest.fixture(scope="module")
 def swap(root, tmp_path_factory):
-    return in_guest(root, tmp_path_factory, "vcan-swap", "swap.sh", ["vcu", "hcu", "mcu", "rig", "runtime"], 900)
+    return in_guest(root, tmp_path_factory, "vcan-swap", "swap.sh", ["vcu", "hcu", "mcu", "rig", "runtime", "canio"], 900)
 
 
 def test_an_hcu_on_another_bus_bridged_with_cangw_takes_the_emulated_ones_place(root, swap):
@@ -586,7 +586,7 @@ def test_an_hcu_on_another_bus_bridged_with_cangw_takes_the_emulated_ones_place(
 
 @pytest.fixture(scope="module")
 def crash(root, tmp_path_factory):
-    return in_guest(root, tmp_path_factory, "vcan-crash", "crash.sh", ["vcu", "hcu", "mcu", "rig", "runtime"], 600)
+    return in_guest(root, tmp_path_factory, "vcan-crash", "crash.sh", ["vcu", "hcu", "mcu", "rig", "runtime", "canio"], 600)
 
 
 def test_a_node_killed_under_run_sh_ends_it_clearly_with_no_leftovers(crash):
@@ -625,7 +625,7 @@ def test_a_node_survives_its_interface_going_down_and_coming_back(ifdown):
 
 @pytest.fixture(scope="module")
 def foreign_master(root, tmp_path_factory):
-    return in_guest(root, tmp_path_factory, "vcan-foreign", "lockstep-foreign.sh", ["vcu", "hcu", "mcu", "rig", "runtime"], 600)
+    return in_guest(root, tmp_path_factory, "vcan-foreign", "lockstep-foreign.sh", ["vcu", "hcu", "mcu", "rig", "runtime", "canio"], 600)
 
 
 def test_a_foreign_sim_sync_on_a_lockstep_run_fails_it_loudly(foreign_master):
@@ -641,7 +641,7 @@ def test_a_foreign_sim_sync_on_a_lockstep_run_fails_it_loudly(foreign_master):
 
 @pytest.fixture(scope="module")
 def truth(root, tmp_path_factory):
-    return in_guest(root, tmp_path_factory, "vcan-truth", "truth.sh", ["vcu", "hcu", "mcu", "rig", "runtime"], 900)
+    return in_guest(root, tmp_path_factory, "vcan-truth", "truth.sh", ["vcu", "hcu", "mcu", "rig", "runtime", "canio"], 900)
 
 
 def verdict_of(out, case):
@@ -698,3 +698,52 @@ def test_an_interface_bounce_is_told_with_the_gap_in_the_log(truth):
     assert any(n == "recorder" and "candump stopped" in w and "the log has a gap" in w for n, w in faults), faults
     assert any(n == "HCU" and w.startswith("fell back to HcuMode Fault") for n, w in faults), faults
     assert (truth / "left.txt").read_text().strip() == "left: 0"
+
+
+@pytest.fixture(scope="module")
+def canlog_run(root, tmp_path_factory):
+    return in_guest(root, tmp_path_factory, "vcan-canlog", "canlog.sh", ["canio"], 600)
+
+
+def lines_by_iface(text):
+    """A candump -L log's lines per interface, in their order (a recorder of several
+    interfaces keeps each one's order, not the order between them)."""
+    out = {}
+    for line in text.splitlines():
+        parts = line.split()
+        if len(parts) == 3:
+            out.setdefault(parts[1], []).append(line)
+    return out
+
+
+def test_canlog_writes_candumps_lines(canlog_run):
+    """canlog (the recorder run.sh uses) and candump, recording the same frames, write the
+    same lines: timestamp (the kernel's, the same for every socket), interface and frame,
+    for standard, extended, remote and CAN FD frames."""
+    want = lines_by_iface((canlog_run / "candump.log").read_text())
+    got = lines_by_iface((canlog_run / "canlog.log").read_text())
+    assert sorted(got) == sorted(want) == ["vcan0", "vcan1"]
+    for iface in want:
+        for i, (a, b) in enumerate(zip(want[iface], got[iface])):
+            assert a == b, f"{iface} line {i + 1}: candump {a!r}, canlog {b!r}"
+        assert len(got[iface]) == len(want[iface]), iface
+    frames = [l.split()[2] for lines in want.values() for l in lines]
+    # cangen sent 800 frames; each kind must be there for the comparison to mean something.
+    assert len(frames) == 800
+    assert any("##" in f for f in frames), "no CAN FD frame"
+    assert any(f.split("#")[1].startswith("R") for f in frames if "##" not in f), "no remote frame"
+    assert any(len(f.split("#")[0]) == 8 for f in frames), "no extended ID"
+    assert (canlog_run / "canlog.exit").read_text().splitlines()[0] == "canlog exit 0"
+
+
+def test_canlog_says_what_it_lost(canlog_run):
+    """A recorder that falls behind loses frames in the kernel: canlog writes each loss to
+    --gaps (what verdict reads) when the kernel tells it, with the next frame it queues;
+    every frame sent is either in the log or counted lost."""
+    gaps = (canlog_run / "gaps.txt").read_text().splitlines()
+    assert gaps, (canlog_run / "lossy.stderr").read_text()
+    assert all(re.match(r"^\d+\.\d+ vcan0: the kernel dropped \d+ frames", g) for g in gaps), gaps
+    dropped = sum(int(re.search(r"dropped (\d+) frames", g).group(1)) for g in gaps)
+    logged = len((canlog_run / "lossy.log").read_text().splitlines())
+    assert dropped > 0 and logged + dropped == 2005, (logged, dropped)
+    assert (canlog_run / "canlog.exit").read_text().splitlines()[1] == "lossy exit 0"

@@ -82,7 +82,17 @@ impl Run {
     }
 }
 
-fn lockstep(s: &Scenario, seed: u64) -> (Summary, Sequences, u64) {
+/// How a party's driver is woken in [`lockstep`].
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Wake {
+    /// After most frames, and whenever nothing is left in flight to it.
+    Often,
+    /// As `canio`'s driver: only by a frame of its `wakes_on`, or by any frame while it
+    /// `waits_for_frames` (the kernel queues the rest until then).
+    Doorbell,
+}
+
+fn lockstep(s: &Scenario, seed: u64, wake: Wake) -> (Summary, Sequences, u64) {
     let ecus = [dbc::NodeId::Vcu, dbc::NodeId::Hcu, dbc::NodeId::Mcu];
     let master = Master::new(
         s.conductor().expect("a car scenario"),
@@ -135,14 +145,25 @@ fn lockstep(s: &Scenario, seed: u64) -> (Summary, Sequences, u64) {
         }
         let (a, b, k) = busy[(rng.next_u64() % busy.len() as u64) as usize];
         let f = run.queues[a][b][k].pop_front().expect("non-empty");
-        run.party(b).handle_frame(Network::ALL[k], &f);
-        // Not every frame is followed by a drive: frames pile up as on a loaded machine.
-        if !rng.next_u64().is_multiple_of(3)
-            || run
-                .queues
-                .iter()
-                .all(|q| q[b].iter().all(VecDeque::is_empty))
-        {
+        let net = Network::ALL[k];
+        let waiting = run.party(b).waits_for_frames();
+        let bell = run
+            .party(b)
+            .wakes_on(net)
+            .contains(&(f.raw_id(), f.is_extended()));
+        run.party(b).handle_frame(net, &f);
+        let drive = match wake {
+            // Not every frame is followed by a drive: frames pile up as on a loaded machine.
+            Wake::Often => {
+                !rng.next_u64().is_multiple_of(3)
+                    || run
+                        .queues
+                        .iter()
+                        .all(|q| q[b].iter().all(VecDeque::is_empty))
+            }
+            Wake::Doorbell => bell || waiting,
+        };
+        if drive && !ended[b] {
             ended[b] = run.drive(b) == Drive::Ended;
         }
     }
@@ -168,7 +189,7 @@ fn lockstep_over_fifo_queues_is_the_in_process_run_bit_for_bit() {
     ] {
         let s = scenario(name);
         let (want, want_seq) = in_process(&s);
-        let (got, got_seq, ticks) = lockstep(&s, seed);
+        let (got, got_seq, ticks) = lockstep(&s, seed, Wake::Often);
         // Exact: Summary's PartialEq compares every f64 bit for bit (no NaN in a finished run).
         assert_eq!(got, want, "{name}: summary differs");
         assert_eq!(
@@ -189,5 +210,19 @@ fn lockstep_over_fifo_queues_is_the_in_process_run_bit_for_bit() {
             ticks, expected_ticks,
             "{name}: one tick per 5 ms from 0 to the stop"
         );
+    }
+}
+
+#[test]
+fn a_driver_woken_only_by_its_doorbell_never_stalls_the_clock() {
+    // canio's lockstep driver sleeps through data frames and wakes on `wakes_on` frames
+    // (or on any while `waits_for_frames`): no tick may then wait for a frame that wakes
+    // nobody. A stall ends the loop with frames left undriven (the deadlock assertion).
+    for (name, seed) in [("integrated", 11), ("faults/integrated-faults", 12)] {
+        let s = scenario(name);
+        let (want, want_seq) = in_process(&s);
+        let (got, got_seq, _) = lockstep(&s, seed, Wake::Doorbell);
+        assert_eq!(got, want, "{name}: summary differs");
+        assert!(got_seq == want_seq, "{name}: frame sequences differ");
     }
 }

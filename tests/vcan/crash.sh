@@ -12,4 +12,4 @@ kill -KILL $(pidof hcu)
 wait $r
 echo "run.sh exit status $?" > out/crash.exit
 sleep 0.5
-echo "left: $(pidof plant vcu hcu mcu candump | wc -w)" >> out/crash.exit
+echo "left: $(pidof plant vcu hcu mcu candump canlog | wc -w)" >> out/crash.exit

@@ -28,4 +28,4 @@ wait $s
 
 (sleep 3; ip link set vcan1 down; sleep 0.5; ip link set vcan1 up) &
 run bounce
-echo "left: $(pidof plant vcu hcu mcu candump cangen | wc -w)" > out/left.txt
+echo "left: $(pidof plant vcu hcu mcu candump canlog cangen | wc -w)" > out/left.txt

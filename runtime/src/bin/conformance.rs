@@ -16,6 +16,10 @@
 //! beacons) are not timed; bus load has no meaning there and is not given. In a
 //! real-time log, the lockstep-only messages are not expected.
 //!
+//! The frames are taken in time order over the interfaces: a recorder of several
+//! interfaces (candump, canlog) keeps each one's order but not the order between them, so
+//! a frame is held until every interface has reached its timestamp (at most 65,536 held).
+//!
 //! The log streams through: it is read line by line, each line bounded (256
 //! characters), and only each message's timestamps are kept (8 bytes a frame, for
 //! the period's median and percentiles). CAN FD, remote and error frames, overlong
@@ -350,14 +354,19 @@ impl Tally {
             .map(|s| s.1)
     }
 
-    /// One classic data frame of the log.
-    fn frame(&mut self, time_us: u64, iface: &str, frame: &Frame) {
+    /// One classic data frame as it stands in the log: its interface's account; false
+    /// when it is out of time order there.
+    fn arrive(&mut self, time_us: u64, iface: &str) -> bool {
         self.frames += 1;
         self.span = Some(match self.span {
             None => (time_us, time_us),
             Some((a, b)) => (a.min(time_us), b.max(time_us)),
         });
-        let in_order = self.iface(iface, time_us);
+        self.iface(iface, time_us)
+    }
+
+    /// One classic data frame, in time order over every interface ([`Merge`]).
+    fn frame(&mut self, time_us: u64, iface: &str, frame: &Frame, in_order: bool) {
         let Some(net) = self.map.get(iface).copied() else {
             self.foreign(iface, "interface of no network (use --map)".into());
             return;
@@ -466,7 +475,14 @@ impl Tally {
 }
 
 /// Read a `candump -L` log line by line, each line bounded, into `tally`.
-fn read_log(mut r: impl BufRead, tally: &mut Tally) -> std::io::Result<()> {
+fn read_log(r: impl BufRead, tally: &mut Tally) -> std::io::Result<()> {
+    let mut merge = Merge::default();
+    let res = read_lines(r, tally, &mut merge);
+    merge.finish(tally);
+    res
+}
+
+fn read_lines(mut r: impl BufRead, tally: &mut Tally, merge: &mut Merge) -> std::io::Result<()> {
     let mut buf = Vec::with_capacity(MAX_LINE);
     let mut number = 0u64;
     loop {
@@ -516,8 +532,101 @@ fn read_log(mut r: impl BufRead, tally: &mut Tally) -> std::io::Result<()> {
             continue;
         }
         match candump::parse_line(line) {
-            Ok(l) => tally.frame(l.time_us, &l.iface, &l.frame),
+            Ok(l) => {
+                let in_order = tally.arrive(l.time_us, &l.iface);
+                merge.push(l, in_order, tally);
+            }
             Err(e) => tally.odd_line(number, line, e.reason),
+        }
+    }
+}
+
+/// Frames the merge holds at most; past it the earliest goes on unmerged.
+const MAX_HELD: usize = 1 << 16;
+
+/// A frame held by [`Merge`], ordered by timestamp and then by its place in the log.
+struct Held {
+    seq: u64,
+    line: candump::LogLine,
+    in_order: bool,
+}
+
+impl Held {
+    fn key(&self) -> (u64, u64) {
+        (self.line.time_us, self.seq)
+    }
+}
+
+impl PartialEq for Held {
+    fn eq(&self, other: &Held) -> bool {
+        self.key() == other.key()
+    }
+}
+
+impl Eq for Held {}
+
+impl PartialOrd for Held {
+    fn partial_cmp(&self, other: &Held) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for Held {
+    fn cmp(&self, other: &Held) -> std::cmp::Ordering {
+        self.key().cmp(&other.key())
+    }
+}
+
+/// The log's frames in time order over all interfaces. `candump` with several
+/// interfaces reads one socket after the other, so its lines keep each interface's order
+/// but not the order between them: when it falls behind, one interface's lines can run
+/// ahead of the other's by many frames. A frame is passed on once every interface seen
+/// so far has reached its timestamp (each interface's own lines are in order), so that
+/// a lockstep log times each frame by the SYNC that really came before it.
+#[derive(Default)]
+struct Merge {
+    held: std::collections::BinaryHeap<std::cmp::Reverse<Held>>,
+    /// Each interface's latest timestamp (at most [`MAX_IFACES`] of them).
+    reached: BTreeMap<String, u64>,
+    seq: u64,
+}
+
+impl Merge {
+    fn push(&mut self, line: candump::LogLine, in_order: bool, tally: &mut Tally) {
+        let t = line.time_us;
+        let room = self.reached.len() < MAX_IFACES;
+        match self.reached.get_mut(&line.iface) {
+            Some(r) => *r = (*r).max(t),
+            None if room => {
+                self.reached.insert(line.iface.clone(), t);
+            }
+            None => {}
+        }
+        self.seq += 1;
+        self.held.push(std::cmp::Reverse(Held {
+            seq: self.seq,
+            line,
+            in_order,
+        }));
+        let upto = self.reached.values().copied().min().unwrap_or(u64::MAX);
+        while let Some(std::cmp::Reverse(h)) = self.held.peek() {
+            if h.line.time_us > upto && self.held.len() <= MAX_HELD {
+                break;
+            }
+            self.pop(tally);
+        }
+    }
+
+    fn pop(&mut self, tally: &mut Tally) {
+        if let Some(std::cmp::Reverse(h)) = self.held.pop() {
+            tally.frame(h.line.time_us, &h.line.iface, &h.line.frame, h.in_order);
+        }
+    }
+
+    /// The end of the log: pass on everything held.
+    fn finish(&mut self, tally: &mut Tally) {
+        while !self.held.is_empty() {
+            self.pop(tally);
         }
     }
 }
