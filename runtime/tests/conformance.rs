@@ -407,7 +407,12 @@ fn lockstep_log(ms: u64) -> String {
         lines.push(((t * 1e6).round() as u64, 1, format!("{l}\n")));
     }
     let first = lines.first().map_or(0, |l| l.0);
-    let hex = |f: &dbc::Frame| f.data().iter().map(|b| format!("{b:02X}")).collect::<String>();
+    let hex = |f: &dbc::Frame| {
+        f.data()
+            .iter()
+            .map(|b| format!("{b:02X}"))
+            .collect::<String>()
+    };
     for k in 0..=(ms * 1000 / tick_us) {
         let at = first + k * tick_us;
         let clock = |acks| Clock {
@@ -418,12 +423,22 @@ fn lockstep_log(ms: u64) -> String {
         };
         let sync = clock(3).encode(sync_message()).expect("encodes");
         let line = |f: &dbc::Frame, id: u32| {
-            format!("({}.{:06}) vcan0 {id:03X}#{}\n", at / 1_000_000, at % 1_000_000, hex(f))
+            format!(
+                "({}.{:06}) vcan0 {id:03X}#{}\n",
+                at / 1_000_000,
+                at % 1_000_000,
+                hex(f)
+            )
         };
         lines.push((at, 0, line(&sync, sync_message().id)));
         for n in [NodeId::Vcu, NodeId::Hcu, NodeId::Mcu] {
             let ack = ack_message(n).expect("an acknowledgement");
-            let f = Clock { flag: true, ..clock(0) }.encode(ack).expect("encodes");
+            let f = Clock {
+                flag: true,
+                ..clock(0)
+            }
+            .encode(ack)
+            .expect("encodes");
             lines.push((at, 2, line(&f, ack.id)));
         }
     }
@@ -444,7 +459,12 @@ fn a_lockstep_log_whose_interfaces_run_apart_is_read_in_time_order() {
     let (v0, v1): (Vec<&str>, Vec<&str>) = log.lines().partition(|l| l.contains(" vcan0 "));
     let mut apart = String::new();
     for k in (0..v0.len().max(v1.len())).step_by(150) {
-        for l in v1.iter().skip(k).take(150).chain(v0.iter().skip(k).take(150)) {
+        for l in v1
+            .iter()
+            .skip(k)
+            .take(150)
+            .chain(v0.iter().skip(k).take(150))
+        {
             apart.push_str(l);
             apart.push('\n');
         }

@@ -3,15 +3,17 @@
 //!
 //!     canlog [IFACE]... [-r BYTES] [--gaps FILE] > bus.log
 //!
-//! Every 10 ms it takes what the sockets hold, a batch per call: the receive buffer (`-r`)
-//! must hold 10 ms of traffic. The lines are candump's, byte for byte (receive timestamp, interface, frame), so any
+//! Every `--linger` (50 ms) it takes what the sockets hold, a batch per call: the receive
+//! buffer (`-r`) must hold that much traffic (a lockstep run, some 15,000 frames a second:
+//! `-r 33554432`, as `scripts/run.sh` gives it; a loss is reported, never silent). The lines are candump's, byte for byte (receive timestamp, interface, frame), so any
 //! tool that reads candump logs reads them. Frames the kernel drops from a full receive
 //! queue are counted and, with `--gaps`, each loss is a line `UNIX_SECONDS WHY` of that
 //! file (what `verdict --recorder` reads), so that a hole in the log is known. The kernel
 //! tells a socket's losses with the next frame it queues there (as candump's DROPCOUNT).
 //!
 //! Exit codes: 0 stopped by SIGINT or SIGTERM (everything taken so far is written),
-//! 1 an interface failed (it went down: one line says which), 2 bad usage.
+//! 1 an interface cannot be opened or failed (it went down: one line says which and
+//! what to do), 2 bad usage.
 
 use std::io::Write;
 use std::os::fd::AsFd;
@@ -31,7 +33,7 @@ use nix::sys::signalfd::{SfdFlags, SignalFd};
              per system call.",
     after_help = "Examples:\n  canlog vcan0 vcan1 > bus.log\n  canlog -r 33554432 vcan0 vcan1 --gaps gaps.txt > bus.log\n  \
                   canlog vcan0 | conformance -\n\n\
-                  Exit codes: 0 stopped by SIGINT or SIGTERM, 1 an interface failed, 2 bad usage."
+                  Exit codes: 0 stopped by SIGINT or SIGTERM, 1 an interface cannot be opened or failed, 2 bad usage."
 )]
 struct Args {
     /// The interfaces to record (at most 16).
@@ -44,12 +46,13 @@ struct Args {
     /// from a full receive queue, an interface that failed.
     #[arg(long, value_name = "FILE")]
     gaps: Option<std::path::PathBuf>,
+    /// After taking what was queued, wait this long (ms) before looking again, so that
+    /// frames gather and are taken a batch per call rather than one per wake-up (the kernel
+    /// keeps each frame's receive time: the lines do not depend on when they are taken).
+    #[arg(long, value_name = "MS", default_value_t = 50, value_parser = clap::value_parser!(u64).range(0..=1000))]
+    linger: u64,
 }
 
-/// After taking what was queued, wait this long before looking again, so that frames
-/// gather and are taken a batch per call rather than one per wake-up (the kernel keeps
-/// each frame's receive time, so the lines do not depend on when they are taken).
-const LINGER: Duration = Duration::from_millis(50);
 /// Written out at least this often while frames come (a reader follows the log live).
 const FLUSH_EVERY: Duration = Duration::from_millis(200);
 /// Written out when this much has gathered.
@@ -99,9 +102,13 @@ fn main() -> ExitCode {
     for iface in &args.ifaces {
         match RecordSocket::open(iface, args.rcvbuf) {
             Ok(s) => socks.push(s),
-            Err(e) => {
-                eprintln!("canlog: cannot open {iface}: {e}");
-                return ExitCode::from(if e.raw_os_error() == Some(19) { 2 } else { 1 });
+            Err(source) => {
+                let e = canio::CanioError::Open {
+                    iface: iface.clone(),
+                    source,
+                };
+                eprintln!("canlog: {e}");
+                return ExitCode::from(1);
             }
         }
     }
@@ -181,7 +188,7 @@ fn main() -> ExitCode {
         if stop {
             break;
         }
-        std::thread::sleep(LINGER);
+        std::thread::sleep(Duration::from_millis(args.linger));
     }
     if let Err(e) = out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
         eprintln!("canlog: cannot write the log: {e}");
