@@ -38,6 +38,8 @@ if [ "$mode" != uml ] && native_ok; then
   for f in lib.sh spoof.py; do
     [ ! -f "$(dirname "$TEST")/$f" ] || cp "$(dirname "$TEST")/$f" "$WORK/$f"
   done
+  # The ECU written from docs/interface.md alone (tests/py/test_vcan.py runs it).
+  cp "$ROOT/tests/py/third_party_mcu.py" "$WORK/"
   [ -z "$IN" ] || cp -r "$IN" "$WORK/in"
   mkdir -p "$OUT"
   set +e

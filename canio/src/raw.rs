@@ -4,7 +4,7 @@
 //!
 //! `socketcan` opens and binds the socket and sets the filters; the batched calls are
 //! nix's safe wrappers on its file descriptor. Nothing here allocates per frame (the
-//! receive headers are renewed per batch, [`rx_headers`]).
+//! receive headers are renewed per batch, `rx_headers`).
 
 use std::io::{self, IoSlice, IoSliceMut};
 use std::os::fd::{AsFd, AsRawFd};

@@ -19,6 +19,7 @@
 #![cfg_attr(not(test), warn(clippy::unwrap_used))]
 
 mod codec;
+pub mod doc;
 pub mod e2e;
 mod frame;
 pub mod load;

@@ -349,9 +349,9 @@ def test_a_cangen_flood_does_not_stop_control(root, flood):
     # its full receive queue), one line per input it has.
     counts = re.findall(r'input counts node="VCU" input="(\w+)" accepted=(\d+) after_gap=(\d+) rejected=(\d+)', text)
     received = {m.name for m in app_messages(db) if "VCU" in m.receivers and "VCU" not in m.senders}
-    # Every input the VCU reads (all the DBC gives it but the informational, unprotected
-    # MCU_MotorSpeed, which no emulated ECU reads: README), once.
-    assert {c[0] for c in counts} == received - {"MCU_MotorSpeed"} and len(counts) == len(received) - 1, counts
+    # Every input the DBC gives the VCU (the DBC lists a receiver only where it reads:
+    # tests/tests/receivers.rs), once.
+    assert {c[0] for c in counts} == received and len(counts) == len(received), counts
     gaps = sum(int(c[2]) for c in counts)
     print(f"VCU at its stop: {sum(int(c[1]) for c in counts)} input frames accepted, {gaps} after a gap (lost before them), "
           f"{sum(int(c[3]) for c in counts)} rejected")
@@ -747,3 +747,38 @@ def test_canlog_says_what_it_lost(canlog_run):
     logged = len((canlog_run / "lossy.log").read_text().splitlines())
     assert dropped > 0 and logged + dropped == 2005, (logged, dropped)
     assert (canlog_run / "canlog.exit").read_text().splitlines()[1] == "lossy exit 0"
+
+
+@pytest.fixture(scope="module")
+def third_party(root, tmp_path_factory):
+    return in_guest(root, tmp_path_factory, "vcan-third-party", "third-party.sh",
+                    ["vcu", "hcu", "mcu", "rig", "runtime", "canio"], 1200)
+
+
+def test_an_mcu_written_from_the_interface_document_brakes_the_car(third_party):
+    """tests/py/third_party_mcu.py implements the MCU from docs/interface.md alone (python-can,
+    cantools, no code of this project). With it in place of the emulated MCU, in real time
+    through run.sh, five runs: the plant heard it (every expected node), the car stops within
+    the control targets of the emulated car, and no receiver rejected one of its frames or
+    timed one of its messages out (the verdict names none of them). How many of the five
+    runs were clean in every other respect is printed (real time in User-Mode Linux: see
+    docs/real-time.md)."""
+    exits = (third_party / "runs.exit").read_text().splitlines()
+    assert len(exits) == 10, exits
+    ours = ("MCU_Status", "MCU_RegenAvail", "MCU_InverterCmd", "MCU_MotorSpeed")
+    clean = 0
+    for k in range(1, 6):
+        out = third_party / f"run{k}"
+        plant = (out / "plant.stderr").read_text()
+        assert "never heard" not in plant and "without them" not in plant, plant[-2000:]
+        s = json.loads((out / "summary.json").read_text())
+        assert s["stopped"], s
+        assert RT_DISTANCE_M[0] <= s["braking_distance_m"] <= RT_DISTANCE_M[1], (k, s["braking_distance_m"])
+        assert RT_RECOVERY[0] <= s["recovery_rate"] <= RT_RECOVERY[1], (k, s["recovery_rate"])
+        assert s["events"]["abs_on"] is not None and RT_ABS_ON_S[0] <= s["events"]["abs_on"] <= RT_ABS_ON_S[1], (k, s["events"])
+        verdict = (out / "verdict.txt").read_text()
+        for name in ours:
+            assert name not in verdict, f"run {k}: {verdict}"
+        clean += exits[2 * (k - 1)].endswith("exit 0")
+        assert exits[2 * k - 1].endswith("exit 0"), exits
+    print(f"third-party MCU: 5 of 5 runs within the control targets, {clean} of 5 clean")
