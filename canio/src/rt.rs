@@ -476,7 +476,7 @@ impl Bell {
 /// network is taken (a participant counts the others' frames to assign them to ticks),
 /// a full transmit queue is waited out rather than dropped (a lost frame would stop the
 /// clock), and an interface that fails ends the run. Between ticks it sleeps on the
-/// clock messages alone ([`Bell`]): a wake-up per tick, not one per frame.
+/// clock messages alone (`Bell`): a wake-up per tick, not one per frame.
 pub fn run_lockstep_until<L: Lockstep + ?Sized>(
     l: &mut L,
     attach: &[Attach],
