@@ -23,6 +23,7 @@ pub mod candump;
 pub mod cyclic;
 pub mod fault;
 pub mod health;
+pub mod isotp;
 pub mod lockstep;
 pub mod logtime;
 pub mod membus;
