@@ -44,7 +44,7 @@
 set -uo pipefail
 
 die() { echo "run.sh: $1" >&2; exit "${2:-1}"; }
-usage() { sed -n '2,32p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,/^[^#]/p' "$0" | sed -n 's/^# \{0,1\}//p'; }
 
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 SCENARIO=""
