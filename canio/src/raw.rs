@@ -88,6 +88,35 @@ fn rx_headers() -> MultiHeaders<()> {
     MultiHeaders::preallocate(BATCH, Some(nix::cmsg_space!(u32)))
 }
 
+/// One `recvmmsg` without waiting into `bufs`: each message's length into `lens` and its
+/// control messages, with its index, to `cmsg`. The number taken; 0 when none was queued.
+/// (The caller renews `headers` after a batch that brought any: see [`rx_headers`].)
+pub(crate) fn recv_batch<const M: usize, const B: usize>(
+    fd: std::os::fd::RawFd,
+    headers: &mut MultiHeaders<()>,
+    bufs: &mut [[u8; M]; B],
+    lens: &mut [usize; B],
+    mut cmsg: impl FnMut(usize, socket::ControlMessageOwned),
+) -> io::Result<usize> {
+    let mut iovs: [[IoSliceMut<'_>; 1]; B] = bufs.each_mut().map(|b| [IoSliceMut::new(b)]);
+    let res = match socket::recvmmsg(fd, headers, iovs.iter_mut(), MsgFlags::MSG_DONTWAIT, None) {
+        Ok(r) => r,
+        Err(nix::errno::Errno::EAGAIN) => return Ok(0),
+        Err(e) => return Err(e.into()),
+    };
+    let mut n = 0;
+    for (i, msg) in res.enumerate() {
+        lens[i] = msg.bytes;
+        if let Ok(cmsgs) = msg.cmsgs() {
+            for c in cmsgs {
+                cmsg(i, c);
+            }
+        }
+        n = i + 1;
+    }
+    Ok(n)
+}
+
 impl RawCan {
     /// Open `iface` non-blocking, taking only the frames `ids` names (all frames when
     /// `ids` is `None`).
@@ -121,34 +150,17 @@ impl RawCan {
     pub fn recv(&mut self, mut f: impl FnMut(Frame)) -> io::Result<Received> {
         let mut got = Received::default();
         let mut lens = [0usize; BATCH];
-        let n = {
-            let mut iovs: [[IoSliceMut<'_>; 1]; BATCH] =
-                self.rx_bufs.each_mut().map(|b| [IoSliceMut::new(b)]);
-            let res = match socket::recvmmsg(
-                self.sock.as_raw_fd(),
-                &mut self.rx_headers,
-                iovs.iter_mut(),
-                MsgFlags::MSG_DONTWAIT,
-                None,
-            ) {
-                Ok(r) => r,
-                Err(nix::errno::Errno::EAGAIN) => return Ok(got),
-                Err(e) => return Err(e.into()),
-            };
-            let mut n = 0;
-            for (i, msg) in res.enumerate() {
-                lens[i] = msg.bytes;
-                if let Ok(cmsgs) = msg.cmsgs() {
-                    for c in cmsgs {
-                        if let socket::ControlMessageOwned::RxqOvfl(total) = c {
-                            got.overflow_total = Some(total);
-                        }
-                    }
+        let n = recv_batch(
+            self.sock.as_raw_fd(),
+            &mut self.rx_headers,
+            &mut self.rx_bufs,
+            &mut lens,
+            |_, c| {
+                if let socket::ControlMessageOwned::RxqOvfl(total) = c {
+                    got.overflow_total = Some(total);
                 }
-                n = i + 1;
-            }
-            n
-        };
+            },
+        )?;
         if n > 0 {
             self.rx_headers = rx_headers();
         }

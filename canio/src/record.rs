@@ -10,10 +10,10 @@
 //! reads these.
 
 use std::fmt::Write as _;
-use std::io::{self, IoSliceMut};
+use std::io;
 use std::os::fd::{AsFd, AsRawFd, BorrowedFd};
 
-use nix::sys::socket::{self, MsgFlags, MultiHeaders};
+use nix::sys::socket::{self, MultiHeaders};
 use nix::sys::time::TimeVal;
 use socketcan::{CanFdSocket, Socket};
 
@@ -157,43 +157,23 @@ impl RecordSocket {
     /// Take up to [`BATCH`] queued frames without waiting, appending their lines to `out`.
     pub fn take(&mut self, out: &mut String) -> io::Result<Taken> {
         let mut got = Taken::default();
-        let mut meta = [(0usize, TimeVal::new(0, 0)); BATCH];
-        let n = {
-            let mut iovs: [[IoSliceMut<'_>; 1]; BATCH] =
-                self.bufs.each_mut().map(|b| [IoSliceMut::new(b)]);
-            let res = match socket::recvmmsg(
-                self.sock.as_raw_fd(),
-                &mut self.headers,
-                iovs.iter_mut(),
-                MsgFlags::MSG_DONTWAIT,
-                None,
-            ) {
-                Ok(r) => r,
-                Err(nix::errno::Errno::EAGAIN) => return Ok(got),
-                Err(e) => return Err(e.into()),
-            };
-            let mut n = 0;
-            for (i, msg) in res.enumerate() {
-                meta[i].0 = msg.bytes;
-                if let Ok(cmsgs) = msg.cmsgs() {
-                    for c in cmsgs {
-                        match c {
-                            socket::ControlMessageOwned::ScmTimestamp(tv) => meta[i].1 = tv,
-                            socket::ControlMessageOwned::RxqOvfl(total) => {
-                                got.dropped_total = Some(total)
-                            }
-                            _ => {}
-                        }
-                    }
-                }
-                n = i + 1;
-            }
-            n
-        };
+        let mut lens = [0usize; BATCH];
+        let mut stamps = [TimeVal::new(0, 0); BATCH];
+        let n = crate::raw::recv_batch(
+            self.sock.as_raw_fd(),
+            &mut self.headers,
+            &mut self.bufs,
+            &mut lens,
+            |i, c| match c {
+                socket::ControlMessageOwned::ScmTimestamp(tv) => stamps[i] = tv,
+                socket::ControlMessageOwned::RxqOvfl(total) => got.dropped_total = Some(total),
+                _ => {}
+            },
+        )?;
         if n > 0 {
             self.headers = headers();
         }
-        for (buf, &(len, ts)) in self.bufs[..n].iter().zip(&meta[..n]) {
+        for ((buf, &len), &ts) in self.bufs[..n].iter().zip(&lens[..n]).zip(&stamps[..n]) {
             if log_line(ts, &self.iface, buf, len, out) {
                 got.frames += 1;
             } else {
