@@ -42,6 +42,13 @@ use inprocess::*;
 use output::*;
 use sweep::*;
 
+/// The first of the options `ids` given on the command line, as `--flag`.
+fn given(matches: &clap::ArgMatches, ids: &[&str]) -> Option<String> {
+    ids.iter()
+        .find(|id| matches.value_source(id) == Some(clap::parser::ValueSource::CommandLine))
+        .map(|id| format!("--{}", id.replace('_', "-")))
+}
+
 fn main() -> ExitCode {
     use clap::{CommandFactory, FromArgMatches};
     let matches = Args::command().get_matches();
@@ -62,49 +69,58 @@ fn main() -> ExitCode {
         std::env::set_var("RUST_LOG", "error");
     }
     canio::init_logging(args.verbose, args.quiet || (batch && args.verbose == 0));
-    if let Some(Command::Sweep { sweep, out, jobs }) = args.command {
-        return run_sweep(&sweep, out, jobs);
+    match args.command {
+        Some(command) => run_command(command, &matches),
+        None => on_bus(&args, &matches),
     }
-    if let Some(Command::Faults { scenarios, jobs }) = args.command {
-        return run_fault_table(scenarios, jobs);
-    }
-    if let Some(Command::Run {
-        scenario,
-        out,
-        log_per_network,
-        no_figures,
-    }) = args.command
-    {
-        // The real-time options have no meaning for a scenario run: refuse them rather than ignore them.
-        for id in [
-            "iface",
-            "io_iface",
-            "speed_kmh",
-            "soc",
-            "cvt",
-            "mu",
-            "brake",
-            "params",
-            "restbus",
-            "clock",
-            "answer_timeout",
-            "external_hydraulics",
-            "rt_priority",
-        ] {
-            if matches.value_source(id) == Some(clap::parser::ValueSource::CommandLine) {
-                eprintln!("error: --{} does not apply to `plant run`: a scenario file sets the run (see scenarios/)", id.replace('_', "-"));
+}
+
+/// `plant run`, `plant sweep`, `plant faults`.
+fn run_command(command: Command, matches: &clap::ArgMatches) -> ExitCode {
+    match command {
+        Command::Sweep { sweep, out, jobs } => run_sweep(&sweep, out, jobs),
+        Command::Faults { scenarios, jobs } => run_fault_table(scenarios, jobs),
+        Command::Run {
+            scenario,
+            out,
+            log_per_network,
+            no_figures,
+        } => {
+            // The real-time options have no meaning for a scenario run: refuse them rather than ignore them.
+            let live = [
+                "iface",
+                "io_iface",
+                "speed_kmh",
+                "soc",
+                "cvt",
+                "mu",
+                "brake",
+                "params",
+                "restbus",
+                "clock",
+                "answer_timeout",
+                "external_hydraulics",
+                "rt_priority",
+            ];
+            if let Some(flag) = given(matches, &live) {
+                eprintln!("error: {flag} does not apply to `plant run`: a scenario file sets the run (see scenarios/)");
                 return ExitCode::from(2);
             }
+            run_scenario(
+                &scenario,
+                out,
+                RunOptions {
+                    log_per_network,
+                    figures: !no_figures,
+                },
+            )
         }
-        return run_scenario(
-            &scenario,
-            out,
-            RunOptions {
-                log_per_network,
-                figures: !no_figures,
-            },
-        );
     }
+}
+
+/// The plant on the bus: a scenario (real time or lockstep), the stand-ins alone
+/// (`--restbus`), or a free-running car.
+fn on_bus(args: &Args, matches: &clap::ArgMatches) -> ExitCode {
     if let Some(p) = args.rt_priority {
         if let Err(e) = canio::set_rt_priority(p) {
             eprintln!("error: {e}");
@@ -121,67 +137,65 @@ fn main() -> ExitCode {
             iface: args.io_iface.clone(),
         },
     ];
-    if args.scenario.is_none() {
-        for id in [
+    let Some(path) = &args.scenario else {
+        let scenario_only = [
             "clock",
             "answer_timeout",
             "external_hydraulics",
             "out",
             "hold",
             "report",
-        ] {
-            if matches.value_source(id) == Some(clap::parser::ValueSource::CommandLine) {
-                eprintln!("error: --{} needs --scenario FILE", id.replace('_', "-"));
-                return ExitCode::from(2);
-            }
+        ];
+        if let Some(flag) = given(matches, &scenario_only) {
+            eprintln!("error: {flag} needs --scenario FILE");
+            return ExitCode::from(2);
+        }
+        if args.restbus {
+            let mut node = plant::stand_in(Instant::ZERO);
+            return canio::main_loop(&mut node, &attach);
+        }
+        return free_running(args, &attach);
+    };
+    let free_only = [
+        "speed_kmh",
+        "soc",
+        "cvt",
+        "mu",
+        "brake",
+        "params",
+        "restbus",
+    ];
+    if let Some(flag) = given(matches, &free_only) {
+        eprintln!("error: {flag} does not apply with --scenario: the scenario file sets the run");
+        return ExitCode::from(2);
+    }
+    for (name, v) in [
+        ("start-timeout", args.start_timeout),
+        ("answer-timeout", args.answer_timeout),
+    ] {
+        if !(v.is_finite() && (0.0..=86_400.0).contains(&v)) {
+            eprintln!("error: --{name} must be a number of seconds from 0 to 86400, not {v}");
+            return ExitCode::from(2);
         }
     }
-    if let Some(path) = &args.scenario {
-        for id in [
-            "speed_kmh",
-            "soc",
-            "cvt",
-            "mu",
-            "brake",
-            "params",
-            "restbus",
-        ] {
-            if matches.value_source(id) == Some(clap::parser::ValueSource::CommandLine) {
-                eprintln!(
-                    "error: --{} does not apply with --scenario: the scenario file sets the run",
-                    id.replace('_', "-")
-                );
-                return ExitCode::from(2);
-            }
-        }
-        for (name, v) in [
-            ("start-timeout", args.start_timeout),
-            ("answer-timeout", args.answer_timeout),
-        ] {
-            if !(v.is_finite() && (0.0..=86_400.0).contains(&v)) {
-                eprintln!("error: --{name} must be a number of seconds from 0 to 86400, not {v}");
-                return ExitCode::from(2);
-            }
-        }
-        return run_on_bus(
-            path,
-            args.out.clone(),
-            &attach,
-            &args.expect.0,
-            args.clock,
-            &BusOptions {
-                start_timeout_s: args.start_timeout,
-                answer_timeout_s: args.answer_timeout,
-                external_hydraulics: args.external_hydraulics,
-                report: args.report.clone(),
-                hold: args.hold.clone(),
-            },
-        );
-    }
-    if args.restbus {
-        let mut node = plant::stand_in(Instant::ZERO);
-        return canio::main_loop(&mut node, &attach);
-    }
+    run_on_bus(
+        path,
+        args.out.clone(),
+        &attach,
+        &args.expect.0,
+        args.clock,
+        &BusOptions {
+            start_timeout_s: args.start_timeout,
+            answer_timeout_s: args.answer_timeout,
+            external_hydraulics: args.external_hydraulics,
+            report: args.report.clone(),
+            hold: args.hold.clone(),
+        },
+    )
+}
+
+/// The car on the bus from the command line's initial state and road, until SIGINT.
+fn free_running(args: &Args, attach: &[Attach]) -> ExitCode {
     let mut params = PlantParams::paper();
     if let Some(path) = &args.params {
         let name = path.display().to_string();
@@ -213,9 +227,9 @@ fn main() -> ExitCode {
         params,
         init,
         Road::uniform(args.mu),
-        args.brake,
+        args.brake.clone(),
         0,
         0.0,
     );
-    canio::main_loop(&mut node, &attach)
+    canio::main_loop(&mut node, attach)
 }
