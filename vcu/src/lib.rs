@@ -165,9 +165,10 @@ impl Strategy {
 
     /// One control step of `dt` seconds.
     pub fn step(&mut self, i: &Inputs, dt: f64) -> Outputs {
-        use strategy::*;
         let p = &self.params;
-        let z = i.pedal.map_or(0.0, |m| pedal_to_z(p, m.pedal_travel_mm));
+        let z = i
+            .pedal
+            .map_or(0.0, |m| strategy::pedal_to_z(p, m.pedal_travel_mm));
         // A panic stop (the pedal pressed fast) asks for full braking at once.
         let assisted = self.assist.step(p, i.pedal.map(|m| m.pedal_travel_mm), dt);
         if assisted && !self.last.is_some_and(|l| l.assisted) {
@@ -179,19 +180,59 @@ impl Strategy {
         let abs_active = i
             .hcu
             .is_some_and(|h| h.abs_active == dbc::vehicle::hcu_status::AbsActive::Active);
-        let mode_inputs = ModeInputs {
+        let mode_inputs = self.mode_inputs(i, z, speed_mps);
+        let mode = self.next_mode(&mode_inputs, z, speed_mps);
+        self.update_regen_scale(abs_active, z, mode_inputs.brake_switch, dt);
+        let (front_max, rear_max) = self.regen_limits(i, cvt_act, abs_active);
+        let p = &self.params;
+        let mut d = strategy::distribute(
+            p,
+            mode,
+            brakes_demand(p, z, cvt_act, speed_mps),
+            front_max,
+            rear_max,
+        );
+        let regenerative = mode == strategy::Mode::Regenerative;
+        let decoupled = self.mode_valves(regenerative, &mode_inputs, z);
+        // The handover blends the hydraulics the VCU commands into the motors' share; back on
+        // the master cylinder the driver's pedal brakes the whole demand at once, and the
+        // motors stop at once.
+        if !decoupled {
+            self.handover = None;
+        }
+        if let Some(h) = &mut self.handover {
+            d = h.step(&self.params, &d, front_max, rear_max, dt);
+            if h.done(&self.params) {
+                self.handover = None;
+            }
+        }
+        let outputs = commands(
+            &self.params,
+            regenerative,
+            decoupled,
+            &d,
             z,
-            speed_kmh: speed_mps * 3.6,
-            soc: i.battery.map(|b| b.soc_pct / 100.0),
-            charge_allowed: i.battery.is_some_and(|b| {
-                b.charge_allowed == dbc::vehicle::bcu_status::ChargeAllowed::Allowed
-            }),
-            inputs_valid: i.pedal.is_some() && i.speed.is_some() && i.hcu.is_some(),
-            brake_switch: i
-                .pedal
-                .is_some_and(|m| m.brake_switch == dbc::vehicle::sns_pedal::BrakeSwitch::Pressed),
-            master_cylinder_application: self.master_cylinder_application,
-        };
+            cvt_act,
+            speed_mps,
+        );
+        self.last = Some(Decision {
+            mode,
+            z,
+            forces: d,
+            regen_scale: self.regen_scale,
+            handover: self.handover.is_some(),
+            assisted,
+        });
+        outputs
+    }
+
+    /// What the braking mode is decided on; ends a master-cylinder application once the
+    /// pedal is at rest and the calipers are empty.
+    fn mode_inputs(&mut self, i: &Inputs, z: f64, speed_mps: f64) -> strategy::ModeInputs {
+        let p = &self.params;
+        let brake_switch = i
+            .pedal
+            .is_some_and(|m| m.brake_switch == dbc::vehicle::sns_pedal::BrakeSwitch::Pressed);
         // The application has ended when the pedal is at rest and the calipers are empty.
         // The pedal alone does not say it: on the master cylinder, caliper pressure can
         // push the pedal back to its rest while the driver still brakes.
@@ -201,14 +242,32 @@ impl Strategy {
                 .iter()
                 .all(|&x| x <= p.caliper_rest_mpa)
         });
-        if i.pedal.is_some() && z <= p.z_release && !mode_inputs.brake_switch && calipers_empty {
+        if i.pedal.is_some() && z <= p.z_release && !brake_switch && calipers_empty {
             self.master_cylinder_application = false;
         }
-        let mode_inputs = strategy::ModeInputs {
+        strategy::ModeInputs {
+            z,
+            speed_kmh: speed_mps * 3.6,
+            soc: i.battery.map(|b| b.soc_pct / 100.0),
+            charge_allowed: i.battery.is_some_and(|b| {
+                b.charge_allowed == dbc::vehicle::bcu_status::ChargeAllowed::Allowed
+            }),
+            inputs_valid: i.pedal.is_some() && i.speed.is_some() && i.hcu.is_some(),
+            brake_switch,
             master_cylinder_application: self.master_cylinder_application,
-            ..mode_inputs
-        };
-        let mode = self.mode.next(&mode_inputs, p);
+        }
+    }
+
+    /// The braking mode after this step; leaving regeneration with the pedal held starts
+    /// the handover of the motors' share.
+    fn next_mode(
+        &mut self,
+        inputs: &strategy::ModeInputs,
+        z: f64,
+        speed_mps: f64,
+    ) -> strategy::Mode {
+        use strategy::{ConventionalReason, Handover, Mode};
+        let mode = self.mode.next(inputs, &self.params);
         if mode != self.mode {
             tracing::info!(node = "VCU", from = ?self.mode, to = ?mode, z, speed_kmh = speed_mps * 3.6, "braking mode");
             // Leaving regeneration with the pedal held: hand the motors' share over.
@@ -222,13 +281,18 @@ impl Strategy {
             };
             self.mode = mode;
         }
-        // Regeneration is withdrawn once ABS acts; it is allowed again after a release, or
-        // ramped back in once ABS has been quiet for `regen_resume_s` (a wheel that slipped
-        // once, on a patch or a jolt, does not cost the rest of the stop's recovery).
+        mode
+    }
+
+    /// Regeneration is withdrawn once ABS acts; it is allowed again after a release, or
+    /// ramped back in once ABS has been quiet for `regen_resume_s` (a wheel that slipped
+    /// once, on a patch or a jolt, does not cost the rest of the stop's recovery).
+    fn update_regen_scale(&mut self, abs_active: bool, z: f64, brake_switch: bool, dt: f64) {
+        let p = &self.params;
         if abs_active {
             self.abs_quiet_s = 0.0;
             self.regen_scale = (self.regen_scale - dt / p.regen_withdraw_s.max(1e-3)).max(0.0);
-        } else if z <= p.z_release && !mode_inputs.brake_switch {
+        } else if z <= p.z_release && !brake_switch {
             self.regen_scale = 1.0;
         } else {
             self.abs_quiet_s += dt;
@@ -236,7 +300,11 @@ impl Strategy {
                 self.regen_scale = (self.regen_scale + dt / p.handover_s.max(1e-3)).min(1.0);
             }
         }
-        // Regenerative force the motors can give at the tyres now.
+    }
+
+    /// The regenerative force the motors can give at the tyres now (front, rear), N.
+    fn regen_limits(&self, i: &Inputs, cvt_act: Option<f64>, abs_active: bool) -> (f64, f64) {
+        let p = &self.params;
         let (front_max, rear_max) = match i.regen {
             Some(r) => (
                 cvt_act.map_or(0.0, |c| r.front_regen_trq_max_nm * p.front_force_per_nm(c)),
@@ -256,101 +324,98 @@ impl Strategy {
             front_max = front_max.min(in_use.0);
             rear_max = rear_max.min(in_use.1);
         }
-        // The driver asks for a deceleration g z of the car, rotating parts and all; the road
-        // already gives part of it, so the brakes supply (m + m_rot) g z minus the road load
-        // (paper eq. 1 takes F_b,req = G z, with neither).
-        let z_brakes = if z > p.z_release {
-            let inertia = 1.0 + p.rotating_mass_kg(cvt_act) / p.mass_kg;
-            (z * inertia - p.road_load_n(speed_mps) / p.weight_n()).max(0.0)
-        } else {
-            0.0
-        };
-        let mut d = distribute(p, mode, z_brakes, front_max, rear_max);
-        let regenerative = mode == Mode::Regenerative;
-        // The mode valves: decoupled in the regenerative mode, and kept decoupled until the
-        // brake is released once an application started decoupled, so that the pedal does not
-        // kick back when the calipers (pressurised by the pump) meet the master cylinder again.
-        // Invalid inputs always return to the master cylinder.
-        let pressed = z > p.z_release || mode_inputs.brake_switch;
-        let decoupled = regenerative || (self.decoupled && mode_inputs.inputs_valid && pressed);
+        (front_max, rear_max)
+    }
+
+    /// The mode valves: decoupled in the regenerative mode, and kept decoupled until the
+    /// brake is released once an application started decoupled, so that the pedal does not
+    /// kick back when the calipers (pressurised by the pump) meet the master cylinder again.
+    /// Invalid inputs always return to the master cylinder. True when decoupled.
+    fn mode_valves(&mut self, regenerative: bool, inputs: &strategy::ModeInputs, z: f64) -> bool {
+        let pressed = z > self.params.z_release || inputs.brake_switch;
+        let decoupled = regenerative || (self.decoupled && inputs.inputs_valid && pressed);
         self.decoupled = decoupled;
         if pressed && !decoupled {
             // Braking on the master cylinder: stay there until the pedal is released.
             self.master_cylinder_application = true;
         }
-        // The handover blends the hydraulics the VCU commands into the motors' share; back on
-        // the master cylinder the driver's pedal brakes the whole demand at once, and the
-        // motors stop at once.
-        if !decoupled {
-            self.handover = None;
+        decoupled
+    }
+}
+
+/// The driver asks for a deceleration g z of the car, rotating parts and all; the road
+/// already gives part of it, so the brakes supply (m + m_rot) g z minus the road load
+/// (paper eq. 1 takes F_b,req = G z, with neither). As a braking strength of the brakes.
+fn brakes_demand(p: &strategy::VcuParams, z: f64, cvt_act: Option<f64>, speed_mps: f64) -> f64 {
+    if z > p.z_release {
+        let inertia = 1.0 + p.rotating_mass_kg(cvt_act) / p.mass_kg;
+        (z * inertia - p.road_load_n(speed_mps) / p.weight_n()).max(0.0)
+    } else {
+        0.0
+    }
+}
+
+/// The three commands of a step's decision.
+fn commands(
+    p: &strategy::VcuParams,
+    regenerative: bool,
+    decoupled: bool,
+    d: &strategy::Distribution,
+    z: f64,
+    cvt_act: Option<f64>,
+    speed_mps: f64,
+) -> Outputs {
+    // The motors brake in the regenerative mode and while they hand their share over.
+    let motors = regenerative || d.front_motor_n + d.rear_motor_n > 0.0;
+    let front_trq = if motors {
+        cvt_act.map_or(0.0, |c| -d.front_motor_n / p.front_force_per_nm(c))
+    } else {
+        0.0
+    };
+    let rear_trq = if motors {
+        -d.rear_motor_n / p.rear_force_per_nm()
+    } else {
+        0.0
+    };
+    Outputs {
+        brake: VcuBrakeCmd {
+            brake_mode: if regenerative {
+                vcu_brake_cmd::BrakeMode::Regenerative
+            } else {
+                vcu_brake_cmd::BrakeMode::Conventional
+            },
+            mode_valve_cmd: if decoupled {
+                vcu_brake_cmd::ModeValveCmd::Decoupled
+            } else {
+                vcu_brake_cmd::ModeValveCmd::MasterCylinder
+            },
+            pump_cmd: if decoupled {
+                vcu_brake_cmd::PumpCmd::On
+            } else {
+                vcu_brake_cmd::PumpCmd::Off
+            },
+            front_hyd_force_tgt_n: d.front_hydraulic_n,
+            rear_hyd_force_tgt_n: d.rear_hydraulic_n,
+            brake_strength_req: z,
+            clutch_cmd: vcu_brake_cmd::ClutchCmd::Disengaged,
         }
-        if let Some(h) = &mut self.handover {
-            d = h.step(p, &d, front_max, rear_max, dt);
-            if h.done(p) {
-                self.handover = None;
-            }
+        .saturating(),
+        motor: VcuMotorCmd {
+            regen_enable: if motors {
+                vcu_motor_cmd::RegenEnable::Enabled
+            } else {
+                vcu_motor_cmd::RegenEnable::Disabled
+            },
+            front_motor_trq_tgt_nm: front_trq,
+            rear_motor_trq_tgt_nm: rear_trq,
         }
-        // The motors brake in the regenerative mode and while they hand their share over.
-        let motors = regenerative || d.front_motor_n + d.rear_motor_n > 0.0;
-        let front_trq = if motors {
-            cvt_act.map_or(0.0, |c| -d.front_motor_n / p.front_force_per_nm(c))
-        } else {
-            0.0
-        };
-        let rear_trq = if motors {
-            -d.rear_motor_n / p.rear_force_per_nm()
-        } else {
-            0.0
-        };
-        let outputs = Outputs {
-            brake: VcuBrakeCmd {
-                brake_mode: if regenerative {
-                    vcu_brake_cmd::BrakeMode::Regenerative
-                } else {
-                    vcu_brake_cmd::BrakeMode::Conventional
-                },
-                mode_valve_cmd: if decoupled {
-                    vcu_brake_cmd::ModeValveCmd::Decoupled
-                } else {
-                    vcu_brake_cmd::ModeValveCmd::MasterCylinder
-                },
-                pump_cmd: if decoupled {
-                    vcu_brake_cmd::PumpCmd::On
-                } else {
-                    vcu_brake_cmd::PumpCmd::Off
-                },
-                front_hyd_force_tgt_n: d.front_hydraulic_n,
-                rear_hyd_force_tgt_n: d.rear_hydraulic_n,
-                brake_strength_req: z,
-                clutch_cmd: vcu_brake_cmd::ClutchCmd::Disengaged,
-            }
-            .saturating(),
-            motor: VcuMotorCmd {
-                regen_enable: if motors {
-                    vcu_motor_cmd::RegenEnable::Enabled
-                } else {
-                    vcu_motor_cmd::RegenEnable::Disabled
-                },
-                front_motor_trq_tgt_nm: front_trq,
-                rear_motor_trq_tgt_nm: rear_trq,
-            }
-            .saturating(),
-            cvt: VcuCvtCmd {
-                cvt_ratio_tgt: cvt_target(p, speed_mps)
-                    .or(cvt_act)
-                    .unwrap_or_else(cvt_ratio_default),
-            }
-            .saturating(),
-        };
-        self.last = Some(Decision {
-            mode,
-            z,
-            forces: d,
-            regen_scale: self.regen_scale,
-            handover: self.handover.is_some(),
-            assisted,
-        });
-        outputs
+        .saturating(),
+        cvt: VcuCvtCmd {
+            cvt_ratio_tgt: strategy::cvt_target(p, speed_mps)
+                .or(cvt_act)
+                .unwrap_or_else(cvt_ratio_default),
+        }
+        .saturating(),
     }
 }
 
