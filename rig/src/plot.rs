@@ -482,160 +482,17 @@ fn layout(fig: &Figure) -> Vec<Prim> {
     let gap = 18.0;
     let ph = (h - top - bottom - gap * (n - 1.0)) / n;
     let pw = w - left - right;
-    let xs = fig
-        .panels
-        .iter()
-        .flat_map(|p| p.series.iter().flat_map(|s| s.points.iter().map(|q| q.0)));
-    let (mut x0, mut x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
-        (a.min(x), b.max(x))
-    });
-    if !(x0.is_finite() && x1.is_finite()) || x1 <= x0 {
-        (x0, x1) = (0.0, 1.0);
-    }
-    let (xt, xstep) = ticks(x0, x1);
+    let (x0, x1) = x_range(fig);
     for (k, panel) in fig.panels.iter().enumerate() {
-        let py = top + k as f32 * (ph + gap);
-        let (y0, y1) = if panel.categories.is_empty() {
-            let ys = panel
-                .series
-                .iter()
-                .flat_map(|s| s.points.iter().map(|q| q.1))
-                .filter(|y| y.is_finite());
-            let (mut y0, mut y1) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
-                (a.min(y), b.max(y))
-            });
-            if !(y0.is_finite() && y1.is_finite()) {
-                (y0, y1) = (0.0, 1.0);
-            }
-            if y1 - y0 < 1e-9 {
-                (y0, y1) = (y0 - 0.5, y1 + 0.5);
-            }
-            let pad = (y1 - y0) * 0.05;
-            (y0 - pad, y1 + pad)
-        } else {
-            let levels = panel.categories.iter().map(|c| c.0);
-            let lo = levels.clone().fold(f64::INFINITY, f64::min);
-            let hi = levels.fold(f64::NEG_INFINITY, f64::max);
-            (lo - 0.7, hi + 0.7)
+        let area = Area {
+            left,
+            top: top + k as f32 * (ph + gap),
+            w: pw,
+            h: ph,
+            x: (x0, x1),
+            y: y_range(panel),
         };
-        let fx = |x: f64| left + ((x - x0) / (x1 - x0)) as f32 * pw;
-        let fy = |y: f64| py + ph - ((y - y0) / (y1 - y0)) as f32 * ph;
-        for &(a, b) in &panel.shade {
-            let (a, b) = (fx(a.max(x0)), fx(b.min(x1)));
-            if b > a {
-                prims.push(Prim::Rect {
-                    x: a,
-                    y: py,
-                    w: b - a,
-                    h: ph,
-                    color: SHADE,
-                });
-            }
-        }
-        let yticks: Vec<(f64, String)> = if panel.categories.is_empty() {
-            let (yt, ystep) = ticks(y0, y1);
-            yt.into_iter().map(|t| (t, label_of(t, ystep))).collect()
-        } else {
-            panel.categories.clone()
-        };
-        for (t, label) in &yticks {
-            let y = fy(*t);
-            prims.push(Prim::Line {
-                pts: vec![(left, y), (left + pw, y)],
-                color: GRID,
-                width: 1.0,
-                dash: Dash::Solid,
-            });
-            prims.push(text(
-                &face,
-                label,
-                left - 6.0,
-                y + 4.0,
-                11.0,
-                Anchor::End,
-                false,
-            ));
-        }
-        for &t in &xt {
-            let x = fx(t);
-            prims.push(Prim::Line {
-                pts: vec![(x, py), (x, py + ph)],
-                color: GRID,
-                width: 1.0,
-                dash: Dash::Solid,
-            });
-            if k + 1 == fig.panels.len() {
-                prims.push(text(
-                    &face,
-                    &label_of(t, xstep),
-                    x,
-                    py + ph + 16.0,
-                    11.0,
-                    Anchor::Middle,
-                    false,
-                ));
-            }
-        }
-        prims.push(frame(left, py, pw, ph));
-        if !panel.y_label.is_empty() {
-            prims.push(text(
-                &face,
-                &panel.y_label,
-                18.0,
-                py + ph / 2.0,
-                12.0,
-                Anchor::Middle,
-                true,
-            ));
-        }
-        for s in &panel.series {
-            for pts in polylines(&s.points, fx, fy) {
-                prims.push(Prim::Line {
-                    pts,
-                    color: s.color,
-                    width: s.width,
-                    dash: s.dash,
-                });
-            }
-        }
-        // Legend, right of the panel (a timeline's lanes are named on its axis).
-        let lx = left + pw + 14.0;
-        let mut ly = py + 14.0;
-        let legend = if panel.categories.is_empty() {
-            &panel.series[..]
-        } else {
-            &[]
-        };
-        for s in legend {
-            prims.push(Prim::Line {
-                pts: vec![(lx, ly - 4.0), (lx + 30.0, ly - 4.0)],
-                color: s.color,
-                width: s.width.min(4.0),
-                dash: s.dash,
-            });
-            prims.push(text(
-                &face,
-                &s.label,
-                lx + 36.0,
-                ly,
-                11.0,
-                Anchor::Start,
-                false,
-            ));
-            ly += 17.0;
-        }
-        if let Some(l) = &panel.shade_label {
-            if !panel.shade.is_empty() {
-                prims.push(Prim::Rect {
-                    x: lx,
-                    y: ly - 10.0,
-                    w: 30.0,
-                    h: 10.0,
-                    color: SHADE,
-                });
-                prims.push(text(&face, l, lx + 36.0, ly, 11.0, Anchor::Start, false));
-            }
-        }
+        panel_prims(&face, &mut prims, panel, &area, k + 1 == fig.panels.len());
     }
     prims.push(text(
         &face,
@@ -647,6 +504,194 @@ fn layout(fig: &Figure) -> Vec<Prim> {
         false,
     ));
     prims
+}
+
+/// A panel's place on the figure, px, and the data ranges it shows.
+struct Area {
+    left: f32,
+    top: f32,
+    w: f32,
+    h: f32,
+    x: (f64, f64),
+    y: (f64, f64),
+}
+
+/// The time axis over every panel's points (0..1 when there are none).
+fn x_range(fig: &Figure) -> (f64, f64) {
+    let xs = fig
+        .panels
+        .iter()
+        .flat_map(|p| p.series.iter().flat_map(|s| s.points.iter().map(|q| q.0)));
+    let (x0, x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+        (a.min(x), b.max(x))
+    });
+    if !(x0.is_finite() && x1.is_finite()) || x1 <= x0 {
+        (0.0, 1.0)
+    } else {
+        (x0, x1)
+    }
+}
+
+/// A panel's value axis: its points with 5 % room, or its lanes for a timeline.
+fn y_range(panel: &Panel) -> (f64, f64) {
+    if panel.categories.is_empty() {
+        let ys = panel
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter().map(|q| q.1))
+            .filter(|y| y.is_finite());
+        let (mut y0, mut y1) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
+            (a.min(y), b.max(y))
+        });
+        if !(y0.is_finite() && y1.is_finite()) {
+            (y0, y1) = (0.0, 1.0);
+        }
+        if y1 - y0 < 1e-9 {
+            (y0, y1) = (y0 - 0.5, y1 + 0.5);
+        }
+        let pad = (y1 - y0) * 0.05;
+        (y0 - pad, y1 + pad)
+    } else {
+        let levels = panel.categories.iter().map(|c| c.0);
+        let lo = levels.clone().fold(f64::INFINITY, f64::min);
+        let hi = levels.fold(f64::NEG_INFINITY, f64::max);
+        (lo - 0.7, hi + 0.7)
+    }
+}
+
+/// One panel: shading, grid and tick labels (the time labels under the `last` panel
+/// only), frame, axis label, the series and the legend.
+fn panel_prims(
+    face: &ttf_parser::Face<'_>,
+    prims: &mut Vec<Prim>,
+    panel: &Panel,
+    a: &Area,
+    last: bool,
+) {
+    let (left, py, pw, ph) = (a.left, a.top, a.w, a.h);
+    let ((x0, x1), (y0, y1)) = (a.x, a.y);
+    let fx = |x: f64| left + ((x - x0) / (x1 - x0)) as f32 * pw;
+    let fy = |y: f64| py + ph - ((y - y0) / (y1 - y0)) as f32 * ph;
+    for &(a, b) in &panel.shade {
+        let (a, b) = (fx(a.max(x0)), fx(b.min(x1)));
+        if b > a {
+            prims.push(Prim::Rect {
+                x: a,
+                y: py,
+                w: b - a,
+                h: ph,
+                color: SHADE,
+            });
+        }
+    }
+    let yticks: Vec<(f64, String)> = if panel.categories.is_empty() {
+        let (yt, ystep) = ticks(y0, y1);
+        yt.into_iter().map(|t| (t, label_of(t, ystep))).collect()
+    } else {
+        panel.categories.clone()
+    };
+    for (t, label) in &yticks {
+        let y = fy(*t);
+        prims.push(Prim::Line {
+            pts: vec![(left, y), (left + pw, y)],
+            color: GRID,
+            width: 1.0,
+            dash: Dash::Solid,
+        });
+        prims.push(text(
+            face,
+            label,
+            left - 6.0,
+            y + 4.0,
+            11.0,
+            Anchor::End,
+            false,
+        ));
+    }
+    let (xt, xstep) = ticks(x0, x1);
+    for &t in &xt {
+        let x = fx(t);
+        prims.push(Prim::Line {
+            pts: vec![(x, py), (x, py + ph)],
+            color: GRID,
+            width: 1.0,
+            dash: Dash::Solid,
+        });
+        if last {
+            prims.push(text(
+                face,
+                &label_of(t, xstep),
+                x,
+                py + ph + 16.0,
+                11.0,
+                Anchor::Middle,
+                false,
+            ));
+        }
+    }
+    prims.push(frame(left, py, pw, ph));
+    if !panel.y_label.is_empty() {
+        prims.push(text(
+            face,
+            &panel.y_label,
+            18.0,
+            py + ph / 2.0,
+            12.0,
+            Anchor::Middle,
+            true,
+        ));
+    }
+    for s in &panel.series {
+        for pts in polylines(&s.points, fx, fy) {
+            prims.push(Prim::Line {
+                pts,
+                color: s.color,
+                width: s.width,
+                dash: s.dash,
+            });
+        }
+    }
+    legend(face, prims, panel, left + pw + 14.0, py + 14.0);
+}
+
+/// A panel's legend from (`lx`, `ly`), right of it (a timeline's lanes are named on its
+/// axis instead).
+fn legend(face: &ttf_parser::Face<'_>, prims: &mut Vec<Prim>, panel: &Panel, lx: f32, mut ly: f32) {
+    let series = if panel.categories.is_empty() {
+        &panel.series[..]
+    } else {
+        &[]
+    };
+    for s in series {
+        prims.push(Prim::Line {
+            pts: vec![(lx, ly - 4.0), (lx + 30.0, ly - 4.0)],
+            color: s.color,
+            width: s.width.min(4.0),
+            dash: s.dash,
+        });
+        prims.push(text(
+            face,
+            &s.label,
+            lx + 36.0,
+            ly,
+            11.0,
+            Anchor::Start,
+            false,
+        ));
+        ly += 17.0;
+    }
+    if let Some(l) = &panel.shade_label {
+        if !panel.shade.is_empty() {
+            prims.push(Prim::Rect {
+                x: lx,
+                y: ly - 10.0,
+                w: 30.0,
+                h: 10.0,
+                color: SHADE,
+            });
+            prims.push(text(face, l, lx + 36.0, ly, 11.0, Anchor::Start, false));
+        }
+    }
 }
 
 /// The thin black frame of a plot area at (`x`, `y`), `w` × `h` px.
