@@ -483,6 +483,7 @@ fn layout(fig: &Figure) -> Vec<Prim> {
     let ph = (h - top - bottom - gap * (n - 1.0)) / n;
     let pw = w - left - right;
     let (x0, x1) = x_range(fig);
+    let xticks = ticks(x0, x1);
     for (k, panel) in fig.panels.iter().enumerate() {
         let area = Area {
             left,
@@ -490,6 +491,7 @@ fn layout(fig: &Figure) -> Vec<Prim> {
             w: pw,
             h: ph,
             x: (x0, x1),
+            xticks: &xticks,
             y: y_range(panel),
         };
         panel_prims(&face, &mut prims, panel, &area, k + 1 == fig.panels.len());
@@ -506,13 +508,15 @@ fn layout(fig: &Figure) -> Vec<Prim> {
     prims
 }
 
-/// A panel's place on the figure, px, and the data ranges it shows.
-struct Area {
+/// A panel's place on the figure, px, the data ranges it shows and the time ticks
+/// (with their step), the same for every panel.
+struct Area<'a> {
     left: f32,
     top: f32,
     w: f32,
     h: f32,
     x: (f64, f64),
+    xticks: &'a (Vec<f64>, f64),
     y: (f64, f64),
 }
 
@@ -565,7 +569,7 @@ fn panel_prims(
     face: &ttf_parser::Face<'_>,
     prims: &mut Vec<Prim>,
     panel: &Panel,
-    a: &Area,
+    a: &Area<'_>,
     last: bool,
 ) {
     let (left, py, pw, ph) = (a.left, a.top, a.w, a.h);
@@ -608,8 +612,8 @@ fn panel_prims(
             false,
         ));
     }
-    let (xt, xstep) = ticks(x0, x1);
-    for &t in &xt {
+    let (xt, xstep) = a.xticks;
+    for &t in xt {
         let x = fx(t);
         prims.push(Prim::Line {
             pts: vec![(x, py), (x, py + ph)],
@@ -620,7 +624,7 @@ fn panel_prims(
         if last {
             prims.push(text(
                 face,
-                &label_of(t, xstep),
+                &label_of(t, *xstep),
                 x,
                 py + ph + 16.0,
                 11.0,
