@@ -604,9 +604,12 @@ fn send_waiting(
         [_, Some(n)] if p.network == n => 2,
         _ => 1,
     };
-    let mut ports: Vec<&mut Port> = ports.iter_mut().collect();
-    ports.sort_by_key(|p| rank(p));
-    for p in ports {
+    // At most two ports: their order without allocating at every tick.
+    let mut order = [0usize, 1];
+    let order = &mut order[..ports.len().min(MAX_PORTS)];
+    order.sort_by_key(|&i| rank(&ports[i]));
+    for &i in order.iter() {
+        let p = &mut ports[i];
         let network = p.network;
         let frames: &[(Network, dbc::Frame)] = out.frames();
         let mut it = frames.iter().filter(|(n, _)| *n == network).map(|(_, f)| f);
