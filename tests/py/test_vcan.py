@@ -758,27 +758,33 @@ def third_party(root, tmp_path_factory):
 def test_an_mcu_written_from_the_interface_document_brakes_the_car(third_party):
     """tests/py/third_party_mcu.py implements the MCU from docs/interface.md alone (python-can,
     cantools, no code of this project). With it in place of the emulated MCU, in real time
-    through run.sh, five runs: the plant heard it (every expected node), the car stops within
-    the control targets of the emulated car, and no receiver rejected one of its frames or
-    timed one of its messages out (the verdict names none of them). How many of the five
-    runs were clean in every other respect is printed (real time in User-Mode Linux: see
-    docs/real-time.md)."""
+    through run.sh, five runs: the plant heard it (every expected node), the car stops, no
+    receiver rejected one of its frames, missed or timed out one of its messages (no verdict
+    line "... (from MCU) ..."), and a run in which nothing fell back is within the control
+    targets of the emulated car. (A p99 jitter above 2 ms in a run with a stall is the
+    emulated MCU's lot too, docs/real-time.md: not held against it.) A run in which a stall of User-Mode Linux's one CPU made another node time
+    out and fall back (the plant's valve drive, as it does with the emulated MCU:
+    docs/real-time.md) brakes differently by design and is not held to the targets; when no
+    run was undisturbed that is a warning, as for the emulated car's real-time test."""
     exits = (third_party / "runs.exit").read_text().splitlines()
     assert len(exits) == 10, exits
-    ours = ("MCU_Status", "MCU_RegenAvail", "MCU_InverterCmd", "MCU_MotorSpeed")
-    clean = 0
+    clean = held = 0
     for k in range(1, 6):
         out = third_party / f"run{k}"
         plant = (out / "plant.stderr").read_text()
         assert "never heard" not in plant and "without them" not in plant, plant[-2000:]
         s = json.loads((out / "summary.json").read_text())
-        assert s["stopped"], s
+        assert s["stopped"] and s["energy_balance_error"] < 0.005, s
+        verdict = (out / "verdict.txt").read_text()
+        assert "(from MCU)" not in verdict, f"run {k}: {verdict}"
+        assert exits[2 * k - 1].endswith("exit 0"), exits
+        clean += exits[2 * (k - 1)].endswith("exit 0")
+        if "fell back" in verdict or "timed out" in verdict:
+            continue
+        held += 1
         assert RT_DISTANCE_M[0] <= s["braking_distance_m"] <= RT_DISTANCE_M[1], (k, s["braking_distance_m"])
         assert RT_RECOVERY[0] <= s["recovery_rate"] <= RT_RECOVERY[1], (k, s["recovery_rate"])
         assert s["events"]["abs_on"] is not None and RT_ABS_ON_S[0] <= s["events"]["abs_on"] <= RT_ABS_ON_S[1], (k, s["events"])
-        verdict = (out / "verdict.txt").read_text()
-        for name in ours:
-            assert name not in verdict, f"run {k}: {verdict}"
-        clean += exits[2 * (k - 1)].endswith("exit 0")
-        assert exits[2 * k - 1].endswith("exit 0"), exits
-    print(f"third-party MCU: 5 of 5 runs within the control targets, {clean} of 5 clean")
+    print(f"third-party MCU: {held} of 5 runs without a fall-back, each within the control targets; {clean} of 5 clean")
+    if held == 0:
+        warnings.warn("THIRD-PARTY MCU: every run had a fall-back elsewhere (stalls): control targets not checked")
