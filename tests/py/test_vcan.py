@@ -755,12 +755,68 @@ def third_party(root, tmp_path_factory):
                     ["vcu", "hcu", "mcu", "rig", "runtime", "canio"], 1200)
 
 
+# How near (s) a timeout of the third-party MCU's message must be to a late poll of an emulated
+# node for both to be one stall of the guest's one CPU: a timeout is told one timeout period
+# after the last frame (at most 3 cycles of 10 ms, docs/interface.md) and such a stall lasts up
+# to ~30 ms (docs/real-time.md), so 100 ms holds both with room.
+STALL_WINDOW_S = 0.1
+VERDICT_LINE = re.compile(r"^\s+(\w+)\s+(.*)$")
+
+
+def mcu_faults_outside_stalls(verdict):
+    """The verdict's lines against the MCU ("(from MCU)") that are not one whole-guest stall:
+    every rejection and every "never received"; a timeout unless an emulated node (VCU, HCU,
+    plant) polled late within STALL_WINDOW_S of its first and the run had at least as many late
+    polls as the MCU had timeouts. A timeout the emulated MCU would have had in the same stall
+    is not held against the third-party one; one that comes alone is."""
+    lines = [m.groups() for m in map(VERDICT_LINE.match, verdict.splitlines()[1:]) if m]
+    stalls, late = [], 0
+    for node, what in lines:
+        m = re.match(r"(\d+) poll\(s\) later than .* at ([\d.]+) s into the run", what)
+        if m and node in ("VCU", "HCU", "PLANT"):
+            late += int(m.group(1))
+            stalls.append(float(m.group(2)))
+    bad, timeouts = [], 0
+    for node, what in lines:
+        if "(from MCU)" not in what:
+            continue
+        m = re.match(r".* timed out (\d+) time\(s\), the first at ([\d.]+) s into the run$", what)
+        if m and any(abs(float(m.group(2)) - t) <= STALL_WINDOW_S for t in stalls):
+            timeouts += int(m.group(1))
+        else:
+            bad.append(f"{node}: {what}")
+    if timeouts > late:
+        bad.append(f"{timeouts} timeout(s) of the MCU's messages against {late} late poll(s) of the others")
+    return bad
+
+
+def test_mcu_faults_outside_stalls_reads_the_verdict():
+    """The rule above on verdict lines as runtime/src/verdict.rs writes them (CI's run of
+    2026-12-18: one whole-guest stall timed out every node's messages)."""
+    stall = """verdict: NOT A CLEAN RUN: PLANT: x (and 3 more, below)
+    PLANT       MCU_InverterCmd (from MCU) timed out 1 time(s), the first at 2.551 s into the run
+    PLANT       3 poll(s) later than its 5 ms cycle (a tick skipped), the worst 13.8 ms late at 2.535 s into the run
+    VCU         MCU_Status (from MCU) timed out 1 time(s), the first at 2.553 s into the run
+    VCU         2 poll(s) later than its 10 ms cycle (a tick skipped), the worst 30.1 ms late at 2.523 s into the run
+"""
+    assert mcu_faults_outside_stalls(stall) == []
+    alone = stall.replace("2.553 s into the run", "4.553 s into the run")
+    assert mcu_faults_outside_stalls(alone) == ["VCU: MCU_Status (from MCU) timed out 1 time(s), the first at 4.553 s into the run"]
+    many = stall.replace("timed out 1 time(s)", "timed out 4 time(s)")
+    assert mcu_faults_outside_stalls(many) == ["8 timeout(s) of the MCU's messages against 5 late poll(s) of the others"]
+    rejected = stall + "    VCU         MCU_Status (from MCU): 2 frame(s) rejected (bad CRC 2), the first at 1.000 s into the run\n"
+    assert len(mcu_faults_outside_stalls(rejected)) == 1
+    never = "verdict: x\n    VCU         MCU_Status (from MCU) never received\n"
+    assert mcu_faults_outside_stalls(never) == ["VCU: MCU_Status (from MCU) never received"]
+
+
 def test_an_mcu_written_from_the_interface_document_brakes_the_car(third_party):
     """tests/py/third_party_mcu.py implements the MCU from docs/interface.md alone (python-can,
     cantools, no code of this project). With it in place of the emulated MCU, in real time
     through run.sh, five runs: the plant heard it (every expected node), the car stops, no
-    receiver rejected one of its frames, missed or timed out one of its messages (no verdict
-    line "... (from MCU) ..."), and a run in which nothing fell back is within the control
+    receiver rejected one of its frames or missed one of its messages, none timed one out
+    except in a stall of the whole guest that made the emulated nodes poll late at the same
+    time (mcu_faults_outside_stalls), and a run in which nothing fell back is within the control
     targets of the emulated car. (A p99 jitter above 2 ms in a run with a stall is the
     emulated MCU's lot too, docs/real-time.md: not held against it.) A run in which a stall of User-Mode Linux's one CPU made another node time
     out and fall back (the plant's valve drive, as it does with the emulated MCU:
@@ -776,7 +832,7 @@ def test_an_mcu_written_from_the_interface_document_brakes_the_car(third_party):
         s = json.loads((out / "summary.json").read_text())
         assert s["stopped"] and s["energy_balance_error"] < 0.005, s
         verdict = (out / "verdict.txt").read_text()
-        assert "(from MCU)" not in verdict, f"run {k}: {verdict}"
+        assert not mcu_faults_outside_stalls(verdict), f"run {k}: {verdict}"
         assert exits[2 * k - 1].endswith("exit 0"), exits
         clean += exits[2 * (k - 1)].endswith("exit 0")
         if "fell back" in verdict or "timed out" in verdict:
