@@ -46,13 +46,14 @@ fn iface(net: Network) -> &'static str {
     net.info().default_interface
 }
 
-/// The application messages (not the lockstep clock's), in ID order per network.
+/// The application messages (neither the lockstep clock's nor the diagnostic ones), in ID
+/// order per network.
 fn app_messages() -> impl Iterator<Item = &'static MessageInfo> {
     Network::ALL.iter().flat_map(|n| {
         let mut ms: Vec<&'static MessageInfo> = ALL_MESSAGES
             .iter()
             .copied()
-            .filter(|m| m.network == *n && !m.lockstep_only)
+            .filter(|m| m.network == *n && m.is_cyclic())
             .collect();
         ms.sort_by_key(|m| m.id);
         ms

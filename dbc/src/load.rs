@@ -17,8 +17,9 @@ pub fn frame_bits_worst_case(extended: bool, dlc: u8) -> u32 {
 
 /// Bits per second a cyclic message takes in the worst case.
 pub fn message_bits_per_second(m: &MessageInfo) -> f64 {
-    if m.cycle_time_ms == 0 || m.lockstep_only {
-        // The lockstep clock's messages run on virtual time, never at a real bitrate.
+    if !m.is_cyclic() {
+        // The lockstep clock's messages run on virtual time, never at a real bitrate; a
+        // diagnostic message is sent only when a tester asks.
         return 0.0;
     }
     f64::from(frame_bits_worst_case(m.extended, m.dlc)) * 1000.0 / f64::from(m.cycle_time_ms)

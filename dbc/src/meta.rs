@@ -26,6 +26,16 @@ pub enum E2eRole {
     Counter,
 }
 
+/// The part a diagnostic message plays (Vector's `DiagRequest` / `DiagResponse`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DiagRole {
+    /// From the tester to one ECU (physical) or to several (functional: more than one
+    /// receiver).
+    Request,
+    /// From an ECU to the tester.
+    Response,
+}
+
 /// A CAN network (one DBC file).
 #[derive(Debug)]
 pub struct NetworkInfo {
@@ -62,6 +72,10 @@ pub struct MessageInfo {
     /// `EhbLockstepOnly` attribute: sent only by the lockstep clock (virtual time), never
     /// by a node's application nor on a real car.
     pub lockstep_only: bool,
+    /// `DiagRequest` / `DiagResponse`: the ISO-TP frames of a diagnostic tester and an
+    /// ECU's answers, sent when there is something to say, never cyclic
+    /// (`cycle_time_ms` 0).
+    pub diag: Option<DiagRole>,
     /// The network it is on.
     pub network: Network,
     /// The one node that transmits it.
@@ -84,6 +98,12 @@ impl MessageInfo {
         } else {
             Id::Standard(StandardId::new(self.id as u16).unwrap_or(StandardId::MAX))
         }
+    }
+
+    /// True for the messages an application sends at its cycle time: neither the lockstep
+    /// clock's nor a diagnostic message.
+    pub fn is_cyclic(&self) -> bool {
+        self.cycle_time_ms > 0 && !self.lockstep_only && self.diag.is_none()
     }
 
     /// Cycle time in microseconds.

@@ -151,10 +151,13 @@ fn ids_are_ordered_by_priority_brake_commands_first() {
 #[test]
 fn every_command_and_status_it_depends_on_is_protected() {
     for m in ALL_MESSAGES {
-        // The lockstep clock's messages exist only in virtual time, never on a car.
+        // The lockstep clock's messages exist only in virtual time, never on a car. A
+        // diagnostic message carries ISO-TP frames (UDS guards its services with sessions
+        // and SecurityAccess, not with an alive counter).
         let informational = m.name.ends_with("_MotorSpeed") && m.network == Network::Vehicle
             || m.name == "VCU_Status"
-            || m.lockstep_only;
+            || m.lockstep_only
+            || m.diag.is_some();
         assert_eq!(m.e2e.is_none(), informational, "{}", m.name);
     }
 }

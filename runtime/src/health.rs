@@ -768,6 +768,7 @@ mod tests {
         cycle_time_ms: 10,
         jitter_p99_max_us: 2_000,
         lockstep_only: false,
+        diag: None,
         network: dbc::Network::Vehicle,
         transmitter: dbc::NodeId::Sim,
         receivers: &[],

@@ -195,8 +195,12 @@ impl Inbox {
                 _ => Incoming::Data,
             };
         }
+        // A tester is no party of the clock: its requests are handed on at the next release.
         let party = party_of(m.transmitter);
-        if party == self.me || !self.networks.contains(&net) {
+        if m.diag == Some(dbc::DiagRole::Request)
+            || party == self.me
+            || !self.networks.contains(&net)
+        {
             self.stray.push((net, *frame));
             return Incoming::Data;
         }

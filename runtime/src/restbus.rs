@@ -43,7 +43,7 @@ impl Restbus {
     pub fn new(start: Instant, nodes: &[NodeId]) -> Restbus {
         let entries = ALL_MESSAGES
             .iter()
-            .filter(|m| nodes.contains(&m.transmitter) && !m.lockstep_only)
+            .filter(|m| nodes.contains(&m.transmitter) && m.is_cyclic())
             .map(|&info| Entry {
                 info,
                 ticker: Ticker::new(start, Duration::from_micros(info.cycle_time_us())),

@@ -16,10 +16,17 @@ def cargo_run(*args):
     return subprocess.run(["cargo", "run", "-q", *args], cwd=ROOT, check=True, capture_output=True, text=True).stdout
 
 
+def is_diag(m):
+    """A diagnostic message (Vector's DiagRequest / DiagResponse attribute): ISO-TP frames a
+    tester and an ECU exchange when asked, never cyclic."""
+    attrs = m.dbc.attributes if m.dbc else {}
+    return any(attrs.get(a) is not None and attrs[a].value == 1 for a in ("DiagRequest", "DiagResponse"))
+
+
 def app_messages(db):
-    """The messages the nodes' applications send: not the lockstep clock's (EhbLockstepOnly),
-    which only a lockstep run carries."""
+    """The messages the nodes' applications send at their cycle times: not the lockstep
+    clock's (EhbLockstepOnly), which only a lockstep run carries, nor the diagnostic ones."""
     def lockstep_only(m):
         a = m.dbc.attributes.get("EhbLockstepOnly") if m.dbc else None
         return a is not None and a.value == 1
-    return [m for m in db.messages if not lockstep_only(m)]
+    return [m for m in db.messages if not lockstep_only(m) and not is_diag(m)]

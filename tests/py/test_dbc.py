@@ -6,6 +6,8 @@ import warnings
 import cantools
 import pytest
 
+from conftest import is_diag
+
 DBCS = ["vehicle.dbc", "io.dbc"]
 
 
@@ -26,7 +28,11 @@ def test_every_message_complete(root, name):
     assert db.buses[0].baudrate == 500000
     for m in db.messages:
         assert len(m.senders) == 1, m.name
-        assert m.cycle_time and m.cycle_time > 0, m.name
+        if is_diag(m):
+            # ISO-TP frames, padded: 8 bytes, sent when a tester asks.
+            assert m.cycle_time is None and m.send_type == "NoMsgSendType" and m.length == 8, m.name
+        else:
+            assert m.cycle_time and m.cycle_time > 0, m.name
         assert m.comment, m.name
         for s in m.signals:
             assert s.comment, (m.name, s.name)

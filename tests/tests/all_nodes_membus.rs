@@ -32,8 +32,9 @@ fn every_dbc_message_is_on_the_bus_from_its_transmitter_only() {
         stats.foreign, 0,
         "a node sent a message the DBC does not assign to it"
     );
-    // The lockstep clock's messages are the drivers', not the nodes' (tests/tests/lockstep.rs).
-    for m in ALL_MESSAGES.iter().filter(|m| !m.lockstep_only) {
+    // The lockstep clock's messages are the drivers' (tests/tests/lockstep.rs); diagnostic
+    // ones are sent only when a tester asks (tests/tests/diag.rs).
+    for m in ALL_MESSAGES.iter().filter(|m| m.is_cyclic()) {
         let times = probe.times_of(m);
         let full = 1000 / u64::from(m.cycle_time_ms) + 1;
         // Messages that forward a sensor start once their source is valid (two source frames).

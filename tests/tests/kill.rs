@@ -296,7 +296,7 @@ fn a_restarted_ecu_rejoins_within_five_frames() {
             };
             let most = dbc::ALL_MESSAGES
                 .iter()
-                .filter(|m| m.transmitter == victim && m.cycle_time_ms <= 10)
+                .filter(|m| m.transmitter == victim && m.is_cyclic() && m.cycle_time_ms <= 10)
                 .filter(|m| victim == NodeId::Vcu || m.receivers.contains(&NodeId::Vcu))
                 .map(sent)
                 .max()

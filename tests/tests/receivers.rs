@@ -11,7 +11,7 @@ use runtime::{Instant, Node};
 fn listed(node: NodeId) -> BTreeSet<&'static str> {
     ALL_MESSAGES
         .iter()
-        .filter(|m| !m.lockstep_only && m.receivers.contains(&node))
+        .filter(|m| m.is_cyclic() && m.receivers.contains(&node))
         .map(|m| m.name)
         .collect()
 }

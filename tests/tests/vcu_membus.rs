@@ -29,7 +29,7 @@ fn vcu_sends_every_message_at_its_dbc_period_with_valid_e2e() {
     )
     .expect("runs");
     assert_eq!(bus.stats().foreign, 0);
-    for m in NodeId::Vcu.tx_messages() {
+    for m in NodeId::Vcu.tx_messages().filter(|m| m.is_cyclic()) {
         let times = probe.times_of(m);
         // From 0 to 2000 ms inclusive at the DBC period, exactly (virtual time).
         assert_eq!(

@@ -317,6 +317,10 @@ fn metadata(o: &mut String, n: &Network, m: &Message) {
         Some((id, d)) => format!("Some(E2eConfig {{ data_id: {id}, max_delta_counter: {d} }})"),
         None => "None".into(),
     };
+    let diag = match m.diag {
+        Some(role) => format!("Some(DiagRole::{role})"),
+        None => "None".into(),
+    };
     let receivers: BTreeSet<&String> = m.signals.iter().flat_map(|s| s.receivers.iter()).collect();
     let rx = receivers
         .iter()
@@ -325,7 +329,7 @@ fn metadata(o: &mut String, n: &Network, m: &Message) {
         .join(", ");
     writeln!(
         o,
-        "        /// Description of `{}`.\n        pub static INFO: MessageInfo = MessageInfo {{ name: \"{}\", id: {}, extended: {}, dlc: {}, cycle_time_ms: {}, jitter_p99_max_us: {}, lockstep_only: {}, network: Network::{net}, transmitter: NodeId::{}, receivers: &[{rx}], e2e: {e2e}, comment: \"{}\", signals: SIGNALS }};",
+        "        /// Description of `{}`.\n        pub static INFO: MessageInfo = MessageInfo {{ name: \"{}\", id: {}, extended: {}, dlc: {}, cycle_time_ms: {}, jitter_p99_max_us: {}, lockstep_only: {}, diag: {diag}, network: Network::{net}, transmitter: NodeId::{}, receivers: &[{rx}], e2e: {e2e}, comment: \"{}\", signals: SIGNALS }};",
         m.name, m.name, m.id, m.extended, m.dlc, m.cycle_ms, m.jitter_us, m.lockstep_only, camel(&m.transmitter), esc(&m.comment)
     )
     .ok();

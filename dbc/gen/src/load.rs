@@ -191,10 +191,34 @@ fn load_message(
     if !nodes.iter().any(|(n, _)| *n == transmitter) {
         return Err(ctx(&format!("transmitter {transmitter} is not in BU_")));
     }
+    let yes = |attr: &str| -> Result<bool, String> {
+        match enum_label(dbc, attr, dbc.resolved_message_attribute(m.id, attr)).as_deref() {
+            None | Some("No") => Ok(false),
+            Some("Yes") => Ok(true),
+            Some(other) => Err(ctx(&format!("unknown {attr} {other}"))),
+        }
+    };
+    let diag = match (yes("DiagRequest")?, yes("DiagResponse")?) {
+        (false, false) => None,
+        (true, false) => Some("Request"),
+        (false, true) => Some("Response"),
+        (true, true) => return Err(ctx("DiagRequest and DiagResponse both Yes")),
+    };
     let cycle_ms = attr_int(dbc.resolved_message_attribute(m.id, "GenMsgCycleTime")).unwrap_or(0);
-    if cycle_ms <= 0 {
+    if diag.is_some() {
+        if cycle_ms != 0 {
+            return Err(ctx(
+                "a diagnostic message (DiagRequest/DiagResponse) is not cyclic: no GenMsgCycleTime",
+            ));
+        }
+        if m.size != 8 {
+            return Err(ctx(
+                "a diagnostic message is 8 bytes (ISO-TP frames, padded)",
+            ));
+        }
+    } else if cycle_ms <= 0 {
         return Err(ctx(
-            "every message is cyclic here: GenMsgCycleTime must be > 0",
+            "every application message is cyclic here: GenMsgCycleTime must be > 0",
         ));
     }
     let jitter_us =
@@ -257,6 +281,7 @@ fn load_message(
         cycle_ms: cycle_ms as u64,
         jitter_us: jitter_us as u64,
         lockstep_only,
+        diag,
         transmitter,
         comment,
         e2e,

@@ -28,6 +28,8 @@ pub(crate) struct Message {
     pub(crate) cycle_ms: u64,
     pub(crate) jitter_us: u64,
     pub(crate) lockstep_only: bool,
+    /// `DiagRequest` / `DiagResponse`: `"Request"` or `"Response"` (ISO-TP frames, not cyclic).
+    pub(crate) diag: Option<&'static str>,
     pub(crate) transmitter: String,
     pub(crate) comment: String,
     pub(crate) e2e: Option<(u16, u8)>,

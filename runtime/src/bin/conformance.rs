@@ -261,6 +261,8 @@ struct Iface {
 struct Tally {
     map: BTreeMap<String, Network>,
     stats: BTreeMap<(Network, &'static str), Stats>,
+    /// Frames of diagnostic messages (ISO-TP, sent when a tester asks): counted, not judged.
+    diag: BTreeMap<(Network, &'static str), u64>,
     foreign: BTreeMap<(String, String), u64>,
     /// Foreign frames past [`MAX_FOREIGN`] kinds.
     foreign_more: u64,
@@ -286,6 +288,7 @@ impl Tally {
         Tally {
             map,
             stats: BTreeMap::new(),
+            diag: BTreeMap::new(),
             foreign: BTreeMap::new(),
             foreign_more: 0,
             ifaces: BTreeMap::new(),
@@ -381,6 +384,10 @@ impl Tally {
             self.foreign(iface, id);
             return;
         };
+        if m.diag.is_some() {
+            *self.diag.entry((net, m.name)).or_default() += 1;
+            return;
+        }
         let sync = runtime::lockstep::sync_message();
         if m.id == sync.id && net == sync.network {
             if let Some(c) = runtime::lockstep::Clock::decode(sync, frame) {
@@ -680,6 +687,15 @@ fn report_network(r: &mut Report, t: &Tally, net: Network, tolerance: f64) {
     ));
     for m in info.messages {
         let m: &MessageInfo = m;
+        if m.diag.is_some() {
+            if let Some(n) = t.diag.get(&(net, m.name)) {
+                r.line(format!(
+                    "  {:<22} {:>6} {:>7}  diagnostic (ISO-TP, sent when asked): counted, not judged",
+                    m.name, n, "-"
+                ));
+            }
+            continue;
+        }
         if m.lockstep_only && !lockstep {
             if let Some(s) = t.stats.get(&(net, m.name)) {
                 r.problem(format!(
