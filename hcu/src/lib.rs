@@ -42,9 +42,9 @@ use dbc::io::{
 use dbc::vehicle::{
     hcu_status, HcuStatus, HcuWheelPressure, HcuWheelSpeed, SnsPedal, SnsSpeed, VcuBrakeCmd,
 };
-use dbc::{CanMessage, Frame, Network, NodeId};
-use runtime::health::Health;
-use runtime::{Instant, Node, Outbox, Rx, Tx};
+use dbc::{CanMessage, Network, NodeId};
+use runtime::uds::{self, Did, Dtc};
+use runtime::{Application, Instant, Outbox, Tx};
 
 /// Brake and wheel geometry the HCU needs to turn pressures into forces.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -200,9 +200,36 @@ pub enum Mode {
     Fault,
 }
 
-/// The HCU node.
+runtime::receivers! {
+    /// What the HCU reads.
+    pub struct Inputs {
+        /// The VCU's braking command.
+        pub vcu_cmd: VcuBrakeCmd,
+        /// The brake pedal.
+        pub pedal: SnsPedal,
+        /// Vehicle speed over ground.
+        pub speed: SnsSpeed,
+        /// Yaw rate and accelerations.
+        pub inertial: dbc::vehicle::SnsInertial,
+        /// The wheel-cylinder pressure sensors.
+        pub wheel_pressure: HuWheelPressure,
+        /// The wheel-speed sensors.
+        pub wheel_speed: WssWheelSpeed,
+        /// The hydraulic unit's master cylinder and pump.
+        pub hu_status: HuStatus,
+    }
+}
+
+/// The HCU: its application in the one ECU shape.
+pub type Hcu = runtime::Ecu<HcuApp>;
+
+/// The HCU's safe state entered (`HcuMode` Fault: no valid wheel pressures, drivers off),
+/// C1000-96 (proposed: a manufacturer-specific chassis code).
+pub const DTC_SAFE_STATE: Dtc = Dtc::new('C', 0x1000, uds::ftb::INTERNAL);
+
+/// The HCU's application: pressure control, ABS, the mode valves and the pump.
 #[derive(Debug)]
-pub struct Hcu {
+pub struct HcuApp {
     geometry: BrakeGeometry,
     control: pressure::PressureControlParams,
     controllers: [pressure::PressureController; 4],
@@ -218,81 +245,20 @@ pub struct Hcu {
     mode: Mode,
     targets_mpa: [f64; 4],
     setpoints_mpa: [f64; 4],
-    vcu_cmd: Rx<VcuBrakeCmd>,
-    pedal: Rx<SnsPedal>,
-    speed: Rx<SnsSpeed>,
-    inertial: Rx<dbc::vehicle::SnsInertial>,
-    wheel_pressure: Rx<HuWheelPressure>,
-    wheel_speed: Rx<WssWheelSpeed>,
-    hu_status: Rx<HuStatus>,
+    params: HcuParams,
+    rx: Inputs,
     status_tx: Tx<HcuStatus>,
     pressure_tx: Tx<HcuWheelPressure>,
     wheel_speed_tx: Tx<HcuWheelSpeed>,
     front_tx: Tx<HcuValveDriveFront>,
     rear_tx: Tx<HcuValveDriveRear>,
-    unknown: u64,
     /// The safe state `HcuMode` Fault (no valid wheel pressures: drivers off).
     fault: runtime::report::Episodes,
 }
 
 const NETWORKS: &[Network] = &[Network::Vehicle, Network::Io];
 
-impl Hcu {
-    /// An HCU starting at `start`.
-    pub fn new(start: Instant, params: HcuParams) -> Hcu {
-        Hcu {
-            geometry: params.geometry,
-            control: params.pressure,
-            controllers: [pressure::PressureController::default(); 4],
-            abs_params: params.abs,
-            abs: [abs::WheelAbs::default(); 4],
-            split_params: params.split,
-            split: split::Split::default(),
-            reference: reference::Reference::default(),
-            wheel_sample_at: None,
-            pump_on: false,
-            mode: Mode::Fault,
-            targets_mpa: [0.0; 4],
-            setpoints_mpa: [0.0; 4],
-            vcu_cmd: Rx::new(start),
-            pedal: Rx::new(start),
-            speed: Rx::new(start),
-            inertial: Rx::new(start),
-            wheel_pressure: Rx::new(start),
-            wheel_speed: Rx::new(start),
-            hu_status: Rx::new(start),
-            status_tx: Tx::new(start),
-            pressure_tx: Tx::new(start),
-            wheel_speed_tx: Tx::new(start),
-            front_tx: Tx::new(start),
-            rear_tx: Tx::new(start),
-            unknown: 0,
-            fault: Default::default(),
-        }
-    }
-
-    fn inputs(&mut self) -> [&mut dyn Health; 7] {
-        [
-            &mut self.vcu_cmd,
-            &mut self.pedal,
-            &mut self.speed,
-            &mut self.inertial,
-            &mut self.wheel_pressure,
-            &mut self.wheel_speed,
-            &mut self.hu_status,
-        ]
-    }
-
-    /// Frames rejected by any input (DLC, E2E, range).
-    pub fn rejected(&mut self) -> u64 {
-        self.inputs().iter().map(|h| h.counters().rejected()).sum()
-    }
-
-    /// Frames with IDs no DBC defines.
-    pub fn unknown(&self) -> u64 {
-        self.unknown
-    }
-
+impl HcuApp {
     /// True while ABS acts on any wheel.
     pub fn abs_active(&self) -> bool {
         self.abs.iter().any(abs::WheelAbs::active)
@@ -331,10 +297,10 @@ impl Hcu {
     }
 
     fn next_mode(&self) -> Mode {
-        if self.wheel_pressure.get().is_none() {
+        if self.rx.wheel_pressure.get().is_none() {
             return Mode::Fault;
         }
-        match self.vcu_cmd.get() {
+        match self.rx.vcu_cmd.get() {
             Some(c) if c.mode_valve_cmd == dbc::vehicle::vcu_brake_cmd::ModeValveCmd::Decoupled => {
                 Mode::Coordinated
             }
@@ -359,7 +325,7 @@ impl Hcu {
         front.pwm_freq_hz = hz;
         rear.pwm_freq_hz = hz;
         let dt = HcuValveDriveFront::INFO.cycle_time_us() as f64 * 1e-6;
-        let Some(p) = self.wheel_pressure.get().copied() else {
+        let Some(p) = self.rx.wheel_pressure.get().copied() else {
             // Fault: no valid pressure sensors, drivers off, ABS off.
             self.targets_mpa = [0.0; 4];
             self.setpoints_mpa = [0.0; 4];
@@ -368,7 +334,7 @@ impl Hcu {
             return (front, rear);
         };
         let measured = p.pressure_per_wheel_mpa();
-        let cmd = self.vcu_cmd.get().copied();
+        let cmd = self.rx.vcu_cmd.get().copied();
         self.targets_mpa = self.driver_targets(mode, cmd);
         let mut actions = self.abs_actions(now, measured, cmd, dt);
         let any_abs = self.abs.iter().any(abs::WheelAbs::active);
@@ -388,7 +354,7 @@ impl Hcu {
             measured,
             setpoints(&actions, &self.targets_mpa),
             &mut actions,
-            self.inertial.get().map(|i| i.yaw_rate_radps),
+            self.rx.inertial.get().map(|i| i.yaw_rate_radps),
             dt,
         );
         self.setpoints_mpa = setpoints(&actions, &self.targets_mpa);
@@ -408,7 +374,8 @@ impl Hcu {
                 [tf, tf, tr, tr]
             }
             _ => {
-                [self.hu_status
+                [self.rx
+                    .hu_status
                     .get()
                     .map_or(0.0, |h| h.master_cyl_pressure_mpa); 4]
             }
@@ -426,13 +393,14 @@ impl Hcu {
         dt: f64,
     ) -> [abs::Action; 4] {
         let mut actions = [abs::Action::Normal; 4];
-        match self.wheel_speed.get().copied() {
+        match self.rx.wheel_speed.get().copied() {
             Some(w) => {
                 let omega = w.wheel_speed_per_wheel_radps();
-                let ground = self.speed.get().map(|v| reference::Ground {
+                let ground = self.rx.speed.get().map(|v| reference::Ground {
                     speed_mps: v.vehicle_speed_kmh / 3.6,
                     accel_mps2: v.long_accel_mps2,
                     age_s: self
+                        .rx
                         .speed
                         .accepted_at()
                         .map_or(0.0, |at| now.saturating_since(at).as_micros() as f64 * 1e-6),
@@ -456,7 +424,7 @@ impl Hcu {
                     dt,
                 );
                 // The wheel speeds' own spacing: 0 when no new sample came since the last step.
-                let sample_at = self.wheel_speed.accepted_at();
+                let sample_at = self.rx.wheel_speed.accepted_at();
                 let sample_dt = match (sample_at, self.wheel_sample_at) {
                     (Some(a), Some(b)) => a.saturating_since(b).as_micros() as f64 * 1e-6,
                     _ => dt,
@@ -466,6 +434,7 @@ impl Hcu {
                 let ap = &self.abs_params;
                 let braking = cmd.is_some_and(|c| c.brake_strength_req > ap.braking_strength_min)
                     || self
+                        .rx
                         .hu_status
                         .get()
                         .is_some_and(|h| h.master_cyl_pressure_mpa > ap.braking_master_min_mpa);
@@ -604,6 +573,7 @@ impl Hcu {
     fn status(&self) -> HcuStatus {
         use hcu_status::*;
         let (front, rear) = self
+            .rx
             .wheel_pressure
             .get()
             .map_or((0.0, 0.0), |p| self.geometry.axle_forces_n(p));
@@ -623,7 +593,7 @@ impl Hcu {
             },
             // As commanded to the hydraulic unit (HCU_ValveDriveRear.PumpCmd), ABS included.
             pump_state: PumpState::from_bool(self.pump_on),
-            vcu_cmd_valid: VcuCmdValid::from_bool(self.vcu_cmd.get().is_some()),
+            vcu_cmd_valid: VcuCmdValid::from_bool(self.rx.vcu_cmd.get().is_some()),
             front_hyd_force_act_n: front,
             rear_hyd_force_act_n: rear,
             ..HcuStatus::default()
@@ -633,36 +603,51 @@ impl Hcu {
     }
 }
 
-impl Node for Hcu {
-    fn id(&self) -> NodeId {
-        NodeId::Hcu
-    }
+impl Application for HcuApp {
+    const NODE: NodeId = NodeId::Hcu;
+    const NETWORKS: &'static [Network] = NETWORKS;
+    type Params = HcuParams;
+    type Receivers = Inputs;
 
-    fn networks(&self) -> &'static [Network] {
-        NETWORKS
-    }
-
-    fn handle_frame(&mut self, now: Instant, network: Network, frame: &Frame) {
-        let taken = match network {
-            Network::Vehicle => {
-                self.vcu_cmd.offer(now, frame)
-                    || self.pedal.offer(now, frame)
-                    || self.speed.offer(now, frame)
-                    || self.inertial.offer(now, frame)
-            }
-            Network::Io => {
-                self.wheel_pressure.offer(now, frame)
-                    || self.wheel_speed.offer(now, frame)
-                    || self.hu_status.offer(now, frame)
-            }
-        };
-        if !taken && dbc::lookup(network, frame.id()).is_none() {
-            self.unknown += 1;
+    fn start(start: Instant, params: HcuParams) -> HcuApp {
+        HcuApp {
+            geometry: params.geometry,
+            control: params.pressure,
+            controllers: [pressure::PressureController::default(); 4],
+            abs_params: params.abs,
+            abs: [abs::WheelAbs::default(); 4],
+            split_params: params.split,
+            split: split::Split::default(),
+            reference: reference::Reference::default(),
+            wheel_sample_at: None,
+            pump_on: false,
+            mode: Mode::Fault,
+            targets_mpa: [0.0; 4],
+            setpoints_mpa: [0.0; 4],
+            params,
+            rx: Inputs::new(start),
+            status_tx: Tx::new(start),
+            pressure_tx: Tx::new(start),
+            wheel_speed_tx: Tx::new(start),
+            front_tx: Tx::new(start),
+            rear_tx: Tx::new(start),
+            fault: Default::default(),
         }
     }
 
-    fn poll(&mut self, now: Instant, out: &mut Outbox) {
-        runtime::health::update_all("HCU", self.inputs(), now);
+    fn params(&self) -> HcuParams {
+        self.params
+    }
+
+    fn receivers(&mut self) -> &mut Inputs {
+        &mut self.rx
+    }
+
+    fn receivers_ref(&self) -> &Inputs {
+        &self.rx
+    }
+
+    fn step(&mut self, now: Instant, _dt: f64, out: &mut Outbox) {
         let front_due = self.front_tx.due(now);
         let rear_due = self.rear_tx.due(now);
         if front_due || rear_due {
@@ -679,14 +664,14 @@ impl Node for Hcu {
             let _ = self.status_tx.send(&s, out);
         }
         if self.pressure_tx.due(now) {
-            if let Some(p) = self.wheel_pressure.get() {
+            if let Some(p) = self.rx.wheel_pressure.get() {
                 let mut m = HcuWheelPressure::default();
                 m.set_pressure_per_wheel_mpa(p.pressure_per_wheel_mpa());
                 let _ = self.pressure_tx.send(&m, out);
             }
         }
         if self.wheel_speed_tx.due(now) {
-            if let Some(w) = self.wheel_speed.get() {
+            if let Some(w) = self.rx.wheel_speed.get() {
                 let k = self.geometry.wheel_radius_m * 3.6;
                 let mut m = HcuWheelSpeed::default();
                 m.set_wheel_speed_per_wheel_kmh(w.wheel_speed_per_wheel_radps().map(|v| v * k));
@@ -705,13 +690,6 @@ impl Node for Hcu {
             .min(self.wheel_speed_tx.poll_at())
     }
 
-    fn input_counters(&mut self) -> Vec<(&'static str, runtime::RxCounters)> {
-        self.inputs()
-            .iter()
-            .map(|h| (h.info().name, *h.counters()))
-            .collect()
-    }
-
     fn account(&self, now: Instant, report: &mut runtime::report::StopReport) {
         report.fallbacks.push(runtime::report::FallbackReport::new(
             "HcuMode Fault",
@@ -719,7 +697,101 @@ impl Node for Hcu {
             now,
         ));
     }
+
+    fn data() -> &'static [Did<HcuApp>] {
+        DIDS
+    }
+
+    fn own_dtcs() -> Vec<uds::DtcInfo> {
+        vec![uds::DtcInfo {
+            dtc: DTC_SAFE_STATE,
+            what: "HCU: safe state HcuMode Fault (no valid wheel pressures: valve drivers off)"
+                .into(),
+        }]
+    }
+
+    fn monitors(&self, report: &mut dyn FnMut(Dtc, bool)) {
+        report(DTC_SAFE_STATE, self.mode == Mode::Fault);
+    }
+
+    fn snapshot(&self) -> uds::Snapshot {
+        uds::Snapshot {
+            speed_kmh: self.rx.speed.get().map(|s| s.vehicle_speed_kmh),
+            pedal_mm: self.rx.pedal.get().map(|p| p.pedal_travel_mm),
+            ..Default::default()
+        }
+    }
 }
+
+const NAN: f64 = f64::NAN;
+
+/// The HCU's live values (docs/diagnostics.md).
+static DIDS: &[Did<HcuApp>] = &[
+    Did {
+        id: 0x0201,
+        name: "wheel-cylinder pressures (FL, FR, RL, RR)",
+        unit: "MPa",
+        scale: 0.01,
+        bytes: 2,
+        signed: false,
+        count: 4,
+        read: |h| {
+            h.rx.wheel_pressure
+                .get()
+                .map_or([NAN; 4], |p| p.pressure_per_wheel_mpa())
+        },
+    },
+    Did {
+        id: 0x0202,
+        name: "ABS acting per wheel (FL, FR, RL, RR: 1 acting, 0 not)",
+        unit: "",
+        scale: 1.0,
+        bytes: 1,
+        signed: false,
+        count: 4,
+        read: |h| {
+            let a = h.abs_wheels_active();
+            core::array::from_fn(|k| f64::from(u8::from(a.has(k))))
+        },
+    },
+    Did {
+        id: 0x0203,
+        name: "ABS reference speed",
+        unit: "km/h",
+        scale: 0.01,
+        bytes: 2,
+        signed: false,
+        count: 1,
+        read: |h| [h.reference_mps().map_or(NAN, |v| v * 3.6), NAN, NAN, NAN],
+    },
+    Did {
+        id: 0x0204,
+        name: "operating mode (0 conventional, 1 coordinated, 2 fault)",
+        unit: "",
+        scale: 1.0,
+        bytes: 1,
+        signed: false,
+        count: 1,
+        read: |h| {
+            let m = match h.mode {
+                Mode::Conventional => 0.0,
+                Mode::Coordinated => 1.0,
+                Mode::Fault => 2.0,
+            };
+            [m, NAN, NAN, NAN]
+        },
+    },
+    Did {
+        id: 0x0205,
+        name: "pressure targets (FL, FR, RL, RR)",
+        unit: "MPa",
+        scale: 0.01,
+        bytes: 2,
+        signed: false,
+        count: 4,
+        read: |h| h.targets_mpa,
+    },
+];
 
 #[cfg(test)]
 mod tests {

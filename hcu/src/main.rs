@@ -42,7 +42,7 @@ fn main() -> ExitCode {
         Err(code) => return code,
     };
     canio::run_ecu(
-        move |at| hcu::Hcu::new(at, params),
+        move |at| hcu::Hcu::with_params(at, params),
         &[
             Attach {
                 network: Network::Vehicle,

@@ -6,7 +6,8 @@
 //! speeds and the regenerative torque available to the VCU.
 //!
 //! Architecture invariants:
-//! - No IO and no clock: [`Mcu`] is driven through [`runtime::Node`].
+//! - No IO and no clock: [`Mcu`] is the one ECU shape ([`runtime::Ecu`]) around
+//!   [`McuApp`], driven through [`runtime::Node`].
 //! - Values read from the inverters are forwarded only while valid; a stale
 //!   source means the vehicle-network message is not sent.
 //!
@@ -30,27 +31,40 @@ use dbc::vehicle::{
     mcu_regen_avail, mcu_status, BcuStatus, McuMotorSpeed, McuRegenAvail, McuStatus, SnsSpeed,
     VcuMotorCmd,
 };
-use dbc::{Frame, Network, NodeId};
-use runtime::health::Health;
-use runtime::{Instant, Node, Outbox, Rx, Tx};
+use dbc::{Network, NodeId};
+use runtime::uds::{self, Did, Dtc};
+use runtime::{Application, Instant, Outbox, Tx};
 
-/// The MCU node.
+runtime::receivers! {
+    /// What the MCU reads.
+    pub struct Inputs {
+        /// The VCU's torque targets.
+        pub vcu_cmd: VcuMotorCmd,
+        /// The battery's charge limits.
+        pub battery: BcuStatus,
+        /// Vehicle speed (the low-speed fade).
+        pub speed: SnsSpeed,
+        /// The inverters' actual torques.
+        pub inv_status: InvStatus,
+        /// The motors' speeds.
+        pub inv_speed: InvSpeed,
+    }
+}
+
+/// The MCU: its application in the one ECU shape.
+pub type Mcu = runtime::Ecu<McuApp>;
+
+/// The MCU's application: torque limits and the inverter command.
 #[derive(Debug)]
-pub struct Mcu {
-    vcu_cmd: Rx<VcuMotorCmd>,
-    battery: Rx<BcuStatus>,
-    speed: Rx<SnsSpeed>,
-    inv_status: Rx<InvStatus>,
-    inv_speed: Rx<InvSpeed>,
+pub struct McuApp {
+    rx: Inputs,
     status_tx: Tx<McuStatus>,
     regen_tx: Tx<McuRegenAvail>,
     speed_tx: Tx<McuMotorSpeed>,
     inverter_tx: Tx<McuInverterCmd>,
-    unknown: u64,
     params: limits::McuParams,
     command_nm: [f64; 2],
     available: Option<limits::Available>,
-    last_poll: Option<Instant>,
     /// The safe state `McuState` Fault (no valid inverter feedback: torque 0).
     fault: runtime::report::Episodes,
     /// No valid `VCU_MotorCmd`: no regenerative torque (the VCU's command lost).
@@ -59,62 +73,25 @@ pub struct Mcu {
 
 const NETWORKS: &[Network] = &[Network::Vehicle, Network::Io];
 
-impl Mcu {
-    /// An MCU with the default calibration, starting at `start`.
-    pub fn new(start: Instant) -> Mcu {
-        Mcu::with_params(start, limits::McuParams::default())
-    }
+/// The MCU's safe state entered (`McuState` Fault: no valid inverter feedback), SAE
+/// J2012's P0A1B "drive motor A control module" with failure type 0x96 (proposed).
+pub const DTC_SAFE_STATE: Dtc = Dtc::new('P', 0x0A1B, uds::ftb::INTERNAL);
 
-    /// An MCU with calibration `params`.
-    pub fn with_params(start: Instant, params: limits::McuParams) -> Mcu {
-        Mcu {
-            params,
-            command_nm: [0.0; 2],
-            available: None,
-            last_poll: None,
-            fault: Default::default(),
-            no_command: Default::default(),
-            vcu_cmd: Rx::new(start),
-            battery: Rx::new(start),
-            speed: Rx::new(start),
-            inv_status: Rx::new(start),
-            inv_speed: Rx::new(start),
-            status_tx: Tx::new(start),
-            regen_tx: Tx::new(start),
-            speed_tx: Tx::new(start),
-            inverter_tx: Tx::new(start),
-            unknown: 0,
-        }
-    }
-
-    fn inputs(&mut self) -> [&mut dyn Health; 5] {
-        [
-            &mut self.vcu_cmd,
-            &mut self.battery,
-            &mut self.speed,
-            &mut self.inv_status,
-            &mut self.inv_speed,
-        ]
-    }
-
-    /// Frames rejected by any input (DLC, E2E, range).
-    pub fn rejected(&mut self) -> u64 {
-        self.inputs().iter().map(|h| h.counters().rejected()).sum()
-    }
-
-    /// Frames with IDs no DBC defines.
-    pub fn unknown(&self) -> u64 {
-        self.unknown
-    }
-
+impl McuApp {
     /// The torque commands sent to the inverters (front, rear), N·m.
     pub fn command_nm(&self) -> [f64; 2] {
         self.command_nm
     }
 
+    /// The regenerative torque available (front, rear), N·m, and why it is limited; None
+    /// without valid inverter feedback.
+    pub fn available(&self) -> Option<limits::Available> {
+        self.available
+    }
+
     /// One control step: limits, then the inverter command.
     fn control(&mut self, dt: f64) -> McuInverterCmd {
-        let (Some(_inv), Some(speed)) = (self.inv_status.get(), self.inv_speed.get()) else {
+        let (Some(_inv), Some(speed)) = (self.rx.inv_status.get(), self.rx.inv_speed.get()) else {
             self.available = None;
             self.command_nm = [0.0; 2];
             return Self::safe_inverter_cmd();
@@ -124,15 +101,15 @@ impl Mcu {
             speed.front_motor_speed_rpm * rpm,
             speed.rear_motor_speed_rpm * rpm,
         ];
-        let v_kmh = self.speed.get().map_or(0.0, |s| s.vehicle_speed_kmh);
-        let charge = self.battery.get().and_then(|b| {
+        let v_kmh = self.rx.speed.get().map_or(0.0, |s| s.vehicle_speed_kmh);
+        let charge = self.rx.battery.get().and_then(|b| {
             (b.charge_allowed == dbc::vehicle::bcu_status::ChargeAllowed::Allowed)
                 .then_some(b.charge_power_limit_kw * 1000.0)
         });
         let avail = limits::available(&self.params, omega, v_kmh, charge);
         self.available = Some(avail);
         let p = &self.params;
-        let target = match self.vcu_cmd.get() {
+        let target = match self.rx.vcu_cmd.get() {
             Some(c) if c.regen_enable == dbc::vehicle::vcu_motor_cmd::RegenEnable::Enabled => [
                 c.front_motor_trq_tgt_nm
                     .clamp(-avail.front_nm, p.front_peak_torque_nm),
@@ -151,7 +128,7 @@ impl Mcu {
         };
         self.command_nm = target;
         McuInverterCmd {
-            inverter_enable: if target != [0.0, 0.0] || self.vcu_cmd.get().is_some() {
+            inverter_enable: if target != [0.0, 0.0] || self.rx.vcu_cmd.get().is_some() {
                 mcu_inverter_cmd::InverterEnable::Enabled
             } else {
                 mcu_inverter_cmd::InverterEnable::Disabled
@@ -171,44 +148,49 @@ impl Mcu {
     }
 }
 
-impl Node for Mcu {
-    fn id(&self) -> NodeId {
-        NodeId::Mcu
-    }
+impl Application for McuApp {
+    const NODE: NodeId = NodeId::Mcu;
+    const NETWORKS: &'static [Network] = NETWORKS;
+    type Params = limits::McuParams;
+    type Receivers = Inputs;
 
-    fn networks(&self) -> &'static [Network] {
-        NETWORKS
-    }
-
-    fn handle_frame(&mut self, now: Instant, network: Network, frame: &Frame) {
-        let taken = match network {
-            Network::Vehicle => {
-                self.vcu_cmd.offer(now, frame)
-                    || self.battery.offer(now, frame)
-                    || self.speed.offer(now, frame)
-            }
-            Network::Io => self.inv_status.offer(now, frame) || self.inv_speed.offer(now, frame),
-        };
-        if !taken && dbc::lookup(network, frame.id()).is_none() {
-            self.unknown += 1;
+    fn start(start: Instant, params: limits::McuParams) -> McuApp {
+        McuApp {
+            rx: Inputs::new(start),
+            status_tx: Tx::new(start),
+            regen_tx: Tx::new(start),
+            speed_tx: Tx::new(start),
+            inverter_tx: Tx::new(start),
+            params,
+            command_nm: [0.0; 2],
+            available: None,
+            fault: Default::default(),
+            no_command: Default::default(),
         }
     }
 
-    fn poll(&mut self, now: Instant, out: &mut Outbox) {
-        runtime::health::update_all("MCU", self.inputs(), now);
-        let dt = self
-            .last_poll
-            .map_or(0.01, |t| now.saturating_since(t).as_secs_f64());
-        self.last_poll = Some(now);
+    fn params(&self) -> limits::McuParams {
+        self.params
+    }
+
+    fn receivers(&mut self) -> &mut Inputs {
+        &mut self.rx
+    }
+
+    fn receivers_ref(&self) -> &Inputs {
+        &self.rx
+    }
+
+    fn step(&mut self, now: Instant, dt: f64, out: &mut Outbox) {
         if self.inverter_tx.due(now) {
             let cmd = self.control(dt);
             self.fault.set(now, self.available.is_none());
-            self.no_command.set(now, self.vcu_cmd.get().is_none());
+            self.no_command.set(now, self.rx.vcu_cmd.get().is_none());
             let _ = self.inverter_tx.send(&cmd, out);
         }
         if self.status_tx.due(now) {
-            if let Some(inv) = self.inv_status.get() {
-                let limited = self.vcu_cmd.get().is_some_and(|c| {
+            if let Some(inv) = self.rx.inv_status.get() {
+                let limited = self.rx.vcu_cmd.get().is_some_and(|c| {
                     (c.front_motor_trq_tgt_nm - self.command_nm[0]).abs() > 0.5
                         || (c.rear_motor_trq_tgt_nm - self.command_nm[1]).abs() > 0.5
                 });
@@ -220,7 +202,7 @@ impl Node for Mcu {
                     } else {
                         mcu_status::McuState::Ready
                     },
-                    vcu_cmd_valid: if self.vcu_cmd.get().is_some() {
+                    vcu_cmd_valid: if self.rx.vcu_cmd.get().is_some() {
                         mcu_status::VcuCmdValid::Valid
                     } else {
                         mcu_status::VcuCmdValid::Invalid
@@ -255,7 +237,7 @@ impl Node for Mcu {
             let _ = self.regen_tx.send(&m, out);
         }
         if self.speed_tx.due(now) {
-            if let Some(s) = self.inv_speed.get() {
+            if let Some(s) = self.rx.inv_speed.get() {
                 let m = McuMotorSpeed {
                     front_motor_speed_rpm: s.front_motor_speed_rpm.round(),
                     rear_motor_speed_rpm: s.rear_motor_speed_rpm.round(),
@@ -274,13 +256,6 @@ impl Node for Mcu {
             .min(self.speed_tx.poll_at())
     }
 
-    fn input_counters(&mut self) -> Vec<(&'static str, runtime::RxCounters)> {
-        self.inputs()
-            .iter()
-            .map(|h| (h.info().name, *h.counters()))
-            .collect()
-    }
-
     fn account(&self, now: Instant, report: &mut runtime::report::StopReport) {
         use runtime::report::FallbackReport;
         report.fallbacks.extend([
@@ -288,4 +263,72 @@ impl Node for Mcu {
             FallbackReport::new("no valid VCU_MotorCmd (torque 0)", &self.no_command, now),
         ]);
     }
+
+    fn data() -> &'static [Did<McuApp>] {
+        DIDS
+    }
+
+    fn own_dtcs() -> Vec<uds::DtcInfo> {
+        vec![uds::DtcInfo {
+            dtc: DTC_SAFE_STATE,
+            what: "MCU: safe state McuState Fault (no valid inverter feedback: inverters off)"
+                .into(),
+        }]
+    }
+
+    fn monitors(&self, report: &mut dyn FnMut(Dtc, bool)) {
+        report(DTC_SAFE_STATE, self.available.is_none());
+    }
+
+    fn snapshot(&self) -> uds::Snapshot {
+        uds::Snapshot {
+            speed_kmh: self.rx.speed.get().map(|s| s.vehicle_speed_kmh),
+            ..Default::default()
+        }
+    }
 }
+
+const NAN4: [f64; 4] = [f64::NAN; 4];
+
+/// The MCU's live values (docs/diagnostics.md).
+static DIDS: &[Did<McuApp>] = &[
+    Did {
+        id: 0x0301,
+        name: "motor torque commands to the inverters (front, rear)",
+        unit: "N·m",
+        scale: 0.1,
+        bytes: 2,
+        signed: true,
+        count: 2,
+        read: |m| [m.command_nm[0], m.command_nm[1], f64::NAN, f64::NAN],
+    },
+    Did {
+        id: 0x0302,
+        name: "regenerative torque available (front, rear)",
+        unit: "N·m",
+        scale: 0.1,
+        bytes: 2,
+        signed: false,
+        count: 2,
+        read: |m| m.available.map_or(NAN4, |a| [a.front_nm, a.rear_nm, f64::NAN, f64::NAN]),
+    },
+    Did {
+        id: 0x0303,
+        name: "regeneration limit reason (0 none, 1 motor torque, 2 motor power, 3 battery, 4 low speed; not available: no valid inverter feedback)",
+        unit: "",
+        scale: 1.0,
+        bytes: 1,
+        signed: false,
+        count: 1,
+        read: |m| {
+            let r = m.available.map_or(f64::NAN, |a| match a.limit {
+                limits::Limit::None => 0.0,
+                limits::Limit::MotorTorque => 1.0,
+                limits::Limit::MotorPower => 2.0,
+                limits::Limit::Battery => 3.0,
+                limits::Limit::LowSpeed => 4.0,
+            });
+            [r, f64::NAN, f64::NAN, f64::NAN]
+        },
+    },
+];

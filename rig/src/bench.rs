@@ -338,7 +338,7 @@ pub fn run_traced(
         inertial: Tx::new(Instant::ZERO),
         pedal: Tx::new(Instant::ZERO),
     };
-    let mut hcu = Hcu::new(Instant::ZERO, cfg.hcu);
+    let mut hcu = Hcu::with_params(Instant::ZERO, cfg.hcu);
     let every_us = 500;
     let n = (cfg.duration_s() * 1e6 / every_us as f64) as usize + 2;
     let mut hu = HydraulicNode::new(Instant::ZERO, cfg.hydraulics, every_us, n);

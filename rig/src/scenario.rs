@@ -920,7 +920,7 @@ fn run_full_with(
                 }
             } else {
                 let mut vcu = vcu::Vcu::with_params(Instant::ZERO, ecus.vcu.clone());
-                let mut hcu = hcu::Hcu::new(Instant::ZERO, ecus.hcu);
+                let mut hcu = hcu::Hcu::with_params(Instant::ZERO, ecus.hcu);
                 let mut mcu = mcu::Mcu::with_params(Instant::ZERO, ecus.mcu);
                 while !plant.finished() {
                     t_ms += step_ms;
@@ -992,8 +992,8 @@ pub fn ecus_with_faults(
             seed,
         ),
         Faulty::new(
-            Box::new(hcu::Hcu::new(Instant::ZERO, hp)),
-            Some(Box::new(move |at| Box::new(hcu::Hcu::new(at, hp)))),
+            Box::new(hcu::Hcu::with_params(Instant::ZERO, hp)),
+            Some(Box::new(move |at| Box::new(hcu::Hcu::with_params(at, hp)))),
             faults,
             seed,
         ),

@@ -18,9 +18,12 @@
 //! - [`toml_read`]: TOML files with file/line/field errors.
 //! - [`params`](mod@params): parameter tables with units, sources and ranges, from TOML.
 //! - [`candump`]: the `candump -L` log format, written and read.
+//! - [`ecu`]: the one ECU shape ([`ecu::Ecu`] around an [`ecu::Application`]), and
+//!   [`uds`]: its diagnostics (UDS over [`isotp`], the fault memory).
 
 pub mod candump;
 pub mod cyclic;
+pub mod ecu;
 pub mod fault;
 pub mod health;
 pub mod isotp;
@@ -33,10 +36,12 @@ pub mod report;
 pub mod restbus;
 pub mod time;
 pub mod toml_read;
+pub mod uds;
 pub mod verdict;
 pub mod wheels;
 
 pub use cyclic::{Ticker, Tx};
+pub use ecu::{Application, Ecu};
 pub use health::{Rx, RxCounters, RxEvent, Validity};
 pub use membus::MemoryBus;
 pub use node::{Node, Outbox};

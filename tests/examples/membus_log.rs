@@ -31,7 +31,7 @@ fn main() -> std::process::ExitCode {
         }
     };
     let mut vcu = vcu::Vcu::new(Instant::ZERO);
-    let mut hcu = hcu::Hcu::new(Instant::ZERO, hcu::HcuParams::default());
+    let mut hcu = hcu::Hcu::with_params(Instant::ZERO, hcu::HcuParams::default());
     let mut mcu = mcu::Mcu::new(Instant::ZERO);
     let mut plant = plant::stand_in(Instant::ZERO);
     let mut bus = MemoryBus::new();

@@ -8,7 +8,7 @@ use system_tests::{Probe, Shared};
 
 fn run(ms: u64, record: Option<Shared>) -> (Probe, runtime::membus::BusStats, vcu::Vcu) {
     let mut vcu = vcu::Vcu::new(Instant::ZERO);
-    let mut hcu = hcu::Hcu::new(Instant::ZERO, hcu::HcuParams::default());
+    let mut hcu = hcu::Hcu::with_params(Instant::ZERO, hcu::HcuParams::default());
     let mut mcu = mcu::Mcu::new(Instant::ZERO);
     let mut plant = plant::stand_in(Instant::ZERO);
     let mut probe = Probe::default();
@@ -27,7 +27,7 @@ fn run(ms: u64, record: Option<Shared>) -> (Probe, runtime::membus::BusStats, vc
 
 #[test]
 fn every_dbc_message_is_on_the_bus_from_its_transmitter_only() {
-    let (probe, stats, mut vcu) = run(1000, None);
+    let (probe, stats, vcu) = run(1000, None);
     assert_eq!(
         stats.foreign, 0,
         "a node sent a message the DBC does not assign to it"

@@ -141,7 +141,7 @@ fn brake(script: Vec<(Instant, Network, Frame)>, end_ms: u64) -> Run {
         end_ms as f64 * 1e-3,
     );
     let mut vcu = vcu::Vcu::new(Instant::ZERO);
-    let mut hcu = hcu::Hcu::new(Instant::ZERO, hcu::HcuParams::default());
+    let mut hcu = hcu::Hcu::with_params(Instant::ZERO, hcu::HcuParams::default());
     let mut mcu = mcu::Mcu::new(Instant::ZERO);
     let mut inj = Injector {
         script,

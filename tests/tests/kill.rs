@@ -38,7 +38,7 @@ struct Outcome {
 fn run(s: &Scenario, soc: Option<f64>, kill: Option<(NodeId, Instant)>) -> Outcome {
     let (mut world, end_ms) = car(s, soc);
     let mut vcu = vcu::Vcu::new(Instant::ZERO);
-    let mut hcu = hcu::Hcu::new(Instant::ZERO, hcu::HcuParams::default());
+    let mut hcu = hcu::Hcu::with_params(Instant::ZERO, hcu::HcuParams::default());
     let mut mcu = mcu::Mcu::new(Instant::ZERO);
     let mut probe = Probe::default();
     let mut bus = MemoryBus::new();
@@ -210,7 +210,7 @@ fn a_restarted_ecu_rejoins_within_five_frames() {
         for victim in [NodeId::Vcu, NodeId::Hcu, NodeId::Mcu] {
             let (mut world, end_ms) = car(&s, None);
             let mut vcu = vcu::Vcu::new(Instant::ZERO);
-            let mut hcu = hcu::Hcu::new(Instant::ZERO, hcu::HcuParams::default());
+            let mut hcu = hcu::Hcu::with_params(Instant::ZERO, hcu::HcuParams::default());
             let mut mcu = mcu::Mcu::new(Instant::ZERO);
             let mut probe = Probe::default();
             let mut bus = MemoryBus::new();
@@ -228,7 +228,9 @@ fn a_restarted_ecu_rejoins_within_five_frames() {
                     // The fresh process: its own clock starts now, its counters at zero.
                     match victim {
                         NodeId::Vcu => vcu = vcu::Vcu::new(back_at),
-                        NodeId::Hcu => hcu = hcu::Hcu::new(back_at, hcu::HcuParams::default()),
+                        NodeId::Hcu => {
+                            hcu = hcu::Hcu::with_params(back_at, hcu::HcuParams::default())
+                        }
                         _ => mcu = mcu::Mcu::new(back_at),
                     }
                 }

@@ -28,7 +28,10 @@ fn every_listed_receiver_reads_the_message_and_every_input_is_listed() {
     let t = Instant::ZERO;
     for (node, inputs) in [
         (NodeId::Vcu, read(vcu::Vcu::new(t))),
-        (NodeId::Hcu, read(hcu::Hcu::new(t, Default::default()))),
+        (
+            NodeId::Hcu,
+            read(hcu::Hcu::with_params(t, Default::default())),
+        ),
         (NodeId::Mcu, read(mcu::Mcu::new(t))),
     ] {
         assert!(!inputs.is_empty(), "{node:?} names its inputs");

@@ -60,7 +60,7 @@ fn stop(mu: f64, z: f64, deaf_from_s: f64) -> Run {
     let ecus = s.ecu_params().expect("a car");
     let mut vcu = vcu::Vcu::with_params(Instant::ZERO, ecus.vcu);
     let mut hcu = Deaf {
-        hcu: hcu::Hcu::new(Instant::ZERO, ecus.hcu),
+        hcu: hcu::Hcu::with_params(Instant::ZERO, ecus.hcu),
         deaf_from: Instant::from_millis((deaf_from_s * 1000.0) as u64),
     };
     let mut mcu = mcu::Mcu::with_params(Instant::ZERO, ecus.mcu);

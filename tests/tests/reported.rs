@@ -20,7 +20,7 @@ fn probe_text(text: &str, path: &str, soc: Option<f64>) -> Probe {
     let (mut world, end_ms) = car(&s, soc);
     let ecus = s.ecu_params().expect("a car");
     let mut vcu = vcu::Vcu::with_params(Instant::ZERO, ecus.vcu);
-    let mut hcu = hcu::Hcu::new(Instant::ZERO, ecus.hcu);
+    let mut hcu = hcu::Hcu::with_params(Instant::ZERO, ecus.hcu);
     let mut mcu = mcu::Mcu::with_params(Instant::ZERO, ecus.mcu);
     let mut probe = Probe::default();
     let mut bus = MemoryBus::new();

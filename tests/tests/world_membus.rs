@@ -33,7 +33,7 @@ fn with_a_full_battery_the_master_cylinder_brakes_the_car() {
         30.0,
     );
     let mut vcu = vcu::Vcu::new(Instant::ZERO);
-    let mut hcu = hcu::Hcu::new(Instant::ZERO, hcu::HcuParams::default());
+    let mut hcu = hcu::Hcu::with_params(Instant::ZERO, hcu::HcuParams::default());
     let mut mcu = mcu::Mcu::new(Instant::ZERO);
     let mut bus = MemoryBus::new();
     let mut t = 0;

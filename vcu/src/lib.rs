@@ -34,9 +34,10 @@ use dbc::vehicle::{
     HcuWheelSpeed, McuRegenAvail, McuStatus, SnsPedal, SnsSpeed, TcuStatus, VcuBrakeCmd, VcuCvtCmd,
     VcuMotorCmd, VcuStatus,
 };
-use dbc::{Frame, Network, NodeId};
-use runtime::health::Health;
-use runtime::{Instant, Node, Outbox, Rx, Tx};
+use dbc::{Network, NodeId};
+use runtime::ecu::ReceiverSet;
+use runtime::uds::{self, Did, Dtc};
+use runtime::{Application, Instant, Outbox, Tx};
 
 /// CVT ratio the VCU asks for while it has never heard the TCU (the DBC's
 /// start value of `TCU_Status.CvtRatioAct`, so the request changes nothing).
@@ -419,49 +420,31 @@ fn commands(
     }
 }
 
-/// The VCU's received messages and their health.
-#[derive(Debug)]
-struct Receivers {
-    pedal: Rx<SnsPedal>,
-    speed: Rx<SnsSpeed>,
-    battery: Rx<BcuStatus>,
-    transmission: Rx<TcuStatus>,
-    hcu: Rx<HcuStatus>,
-    pressures: Rx<HcuWheelPressure>,
-    wheel_speeds: Rx<HcuWheelSpeed>,
-    mcu: Rx<McuStatus>,
-    regen: Rx<McuRegenAvail>,
+runtime::receivers! {
+    /// The VCU's received messages and their health.
+    pub struct Receivers {
+        /// Brake pedal.
+        pub pedal: SnsPedal,
+        /// Vehicle speed.
+        pub speed: SnsSpeed,
+        /// Battery.
+        pub battery: BcuStatus,
+        /// Transmission.
+        pub transmission: TcuStatus,
+        /// HCU state.
+        pub hcu: HcuStatus,
+        /// Wheel-cylinder pressures.
+        pub pressures: HcuWheelPressure,
+        /// Wheel speeds.
+        pub wheel_speeds: HcuWheelSpeed,
+        /// Motor state.
+        pub mcu: McuStatus,
+        /// Available regenerative torque.
+        pub regen: McuRegenAvail,
+    }
 }
 
 impl Receivers {
-    fn new(start: Instant) -> Receivers {
-        Receivers {
-            pedal: Rx::new(start),
-            speed: Rx::new(start),
-            battery: Rx::new(start),
-            transmission: Rx::new(start),
-            hcu: Rx::new(start),
-            pressures: Rx::new(start),
-            wheel_speeds: Rx::new(start),
-            mcu: Rx::new(start),
-            regen: Rx::new(start),
-        }
-    }
-
-    fn all(&mut self) -> [&mut dyn Health; 9] {
-        [
-            &mut self.pedal,
-            &mut self.speed,
-            &mut self.battery,
-            &mut self.transmission,
-            &mut self.hcu,
-            &mut self.pressures,
-            &mut self.wheel_speeds,
-            &mut self.mcu,
-            &mut self.regen,
-        ]
-    }
-
     fn inputs(&self) -> Inputs {
         Inputs {
             pedal: self.pedal.get().copied(),
@@ -477,77 +460,30 @@ impl Receivers {
     }
 }
 
-/// Counts the VCU keeps about its inputs.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct VcuCounters {
-    /// Frames with an ID the vehicle network's DBC does not define.
-    pub unknown: u64,
-    /// Frames of messages the VCU does not consume.
-    pub not_mine: u64,
-    /// Frames of VCU inputs that were rejected (DLC, E2E, range).
-    pub rejected: u64,
-}
+/// The VCU: its application in the one ECU shape.
+pub type Vcu = runtime::Ecu<VcuApp>;
 
-/// The VCU node.
+/// The VCU's application: the braking strategy and its commands.
 #[derive(Debug)]
-pub struct Vcu {
+pub struct VcuApp {
     rx: Receivers,
     brake_tx: Tx<VcuBrakeCmd>,
     motor_tx: Tx<VcuMotorCmd>,
     cvt_tx: Tx<VcuCvtCmd>,
     status_tx: Tx<VcuStatus>,
-    counters: VcuCounters,
     outputs: Option<Outputs>,
     ever_all_valid: bool,
     strategy: Strategy,
-    last_poll: Option<Instant>,
     /// `VcuState` Degraded: an input lost after all had been valid.
     degraded: runtime::report::Episodes,
     /// The braking mode's fall-back, `Conventional(InputInvalid)`.
     input_invalid: runtime::report::Episodes,
 }
 
-impl Vcu {
-    /// A VCU with the default calibration; first transmissions and input timeouts start at `start`.
-    pub fn new(start: Instant) -> Vcu {
-        Vcu::with_params(start, strategy::VcuParams::default())
-    }
-
-    /// A VCU with calibration `params`.
-    pub fn with_params(start: Instant, params: strategy::VcuParams) -> Vcu {
-        Vcu {
-            strategy: Strategy::new(params),
-            last_poll: None,
-            rx: Receivers::new(start),
-            brake_tx: Tx::new(start),
-            motor_tx: Tx::new(start),
-            cvt_tx: Tx::new(start),
-            status_tx: Tx::new(start),
-            counters: VcuCounters::default(),
-            outputs: None,
-            ever_all_valid: false,
-            degraded: Default::default(),
-            input_invalid: Default::default(),
-        }
-    }
-
+impl VcuApp {
     /// The strategy's last decision.
     pub fn decision(&self) -> Option<Decision> {
         self.strategy.last()
-    }
-
-    /// Input counters.
-    pub fn counters(&self) -> VcuCounters {
-        self.counters
-    }
-
-    /// Health of every input message, for reports.
-    pub fn input_health(&mut self) -> Vec<(&'static str, runtime::Validity, runtime::RxCounters)> {
-        self.rx
-            .all()
-            .iter()
-            .map(|h| (h.info().name, h.validity(), *h.counters()))
-            .collect()
     }
 
     /// The inputs as the last control step saw them.
@@ -558,10 +494,6 @@ impl Vcu {
     /// The last outputs.
     pub fn outputs(&self) -> Option<Outputs> {
         self.outputs
-    }
-
-    fn update_health(&mut self, now: Instant) {
-        runtime::health::update_all("VCU", self.rx.all(), now);
     }
 
     fn status(&self, inputs: &Inputs) -> VcuStatus {
@@ -612,52 +544,48 @@ impl Vcu {
             regen_force_req_n: self.strategy.last().map_or(0.0, |d| {
                 (d.forces.front_motor_n + d.forces.rear_motor_n).clamp(0.0, 30_000.0)
             }),
-            rx_reject_count: self.counters.rejected.min(65_535) as f64,
+            rx_reject_count: self.rx.rejected().min(65_535) as f64,
         }
     }
 }
 
 const NETWORKS: &[Network] = &[Network::Vehicle];
 
-impl Node for Vcu {
-    fn id(&self) -> NodeId {
-        NodeId::Vcu
-    }
+impl Application for VcuApp {
+    const NODE: NodeId = NodeId::Vcu;
+    const NETWORKS: &'static [Network] = NETWORKS;
+    type Params = strategy::VcuParams;
+    type Receivers = Receivers;
 
-    fn networks(&self) -> &'static [Network] {
-        NETWORKS
-    }
-
-    fn handle_frame(&mut self, now: Instant, network: Network, frame: &Frame) {
-        if network != Network::Vehicle {
-            return;
-        }
-        let mut taken = false;
-        for h in self.rx.all() {
-            if h.offer(now, frame) {
-                taken = true;
-                break;
-            }
-        }
-        if taken {
-            self.counters.rejected = self.rx.all().iter().map(|h| h.counters().rejected()).sum();
-        } else if dbc::lookup(network, frame.id()).is_some() {
-            self.counters.not_mine += 1;
-        } else {
-            self.counters.unknown += 1;
-            if self.counters.unknown.is_power_of_two() {
-                tracing::debug!(node = "VCU", frame = ?frame, count = self.counters.unknown, "frame with an ID the DBC does not define");
-            }
+    fn start(start: Instant, params: strategy::VcuParams) -> VcuApp {
+        VcuApp {
+            strategy: Strategy::new(params),
+            rx: Receivers::new(start),
+            brake_tx: Tx::new(start),
+            motor_tx: Tx::new(start),
+            cvt_tx: Tx::new(start),
+            status_tx: Tx::new(start),
+            outputs: None,
+            ever_all_valid: false,
+            degraded: Default::default(),
+            input_invalid: Default::default(),
         }
     }
 
-    fn poll(&mut self, now: Instant, out: &mut Outbox) {
-        self.update_health(now);
+    fn params(&self) -> strategy::VcuParams {
+        self.strategy.params().clone()
+    }
+
+    fn receivers(&mut self) -> &mut Receivers {
+        &mut self.rx
+    }
+
+    fn receivers_ref(&self) -> &Receivers {
+        &self.rx
+    }
+
+    fn step(&mut self, now: Instant, dt: f64, out: &mut Outbox) {
         let inputs = self.rx.inputs();
-        let dt = self
-            .last_poll
-            .map_or(0.01, |t| now.saturating_since(t).as_secs_f64());
-        self.last_poll = Some(now);
         let outputs = self.strategy.step(&inputs, dt);
         let status = self.status(&inputs);
         if status.vcu_state == vcu_status::VcuState::Run {
@@ -693,14 +621,6 @@ impl Node for Vcu {
             .min(self.status_tx.poll_at())
     }
 
-    fn input_counters(&mut self) -> Vec<(&'static str, runtime::RxCounters)> {
-        self.rx
-            .all()
-            .iter()
-            .map(|h| (h.info().name, *h.counters()))
-            .collect()
-    }
-
     fn account(&self, now: Instant, report: &mut runtime::report::StopReport) {
         use runtime::report::FallbackReport;
         report.fallbacks.extend([
@@ -708,7 +628,110 @@ impl Node for Vcu {
             FallbackReport::new("Conventional(InputInvalid)", &self.input_invalid, now),
         ]);
     }
+
+    fn data() -> &'static [Did<VcuApp>] {
+        DIDS
+    }
+
+    fn own_dtcs() -> Vec<uds::DtcInfo> {
+        vec![uds::DtcInfo {
+            dtc: DTC_SAFE_STATE,
+            what: "VCU: braking mode fell back to Conventional(InputInvalid) (the safe state)"
+                .into(),
+        }]
+    }
+
+    fn monitors(&self, report: &mut dyn FnMut(Dtc, bool)) {
+        if let Some(d) = self.strategy.last() {
+            let safe =
+                d.mode == strategy::Mode::Conventional(strategy::ConventionalReason::InputInvalid);
+            report(DTC_SAFE_STATE, safe);
+        }
+    }
+
+    fn snapshot(&self) -> uds::Snapshot {
+        uds::Snapshot {
+            speed_kmh: self.rx.speed.get().map(|s| s.vehicle_speed_kmh),
+            pedal_mm: self.rx.pedal.get().map(|p| p.pedal_travel_mm),
+            ..Default::default()
+        }
+    }
 }
+
+/// The VCU's safe state entered (braking mode `Conventional(InputInvalid)`),
+/// P1A00-96 (proposed: a manufacturer-specific powertrain code).
+pub const DTC_SAFE_STATE: Dtc = Dtc::new('P', 0x1A00, uds::ftb::INTERNAL);
+
+const NAN: f64 = f64::NAN;
+
+fn mode_number(m: strategy::Mode) -> f64 {
+    use strategy::{ConventionalReason as C, Mode};
+    match m {
+        Mode::Regenerative => 0.0,
+        Mode::Conventional(C::Released) => 1.0,
+        Mode::Conventional(C::Emergency) => 2.0,
+        Mode::Conventional(C::LowSpeed) => 3.0,
+        Mode::Conventional(C::Battery) => 4.0,
+        Mode::Conventional(C::InputInvalid) => 5.0,
+        Mode::Conventional(C::MasterCylinderApplication) => 6.0,
+    }
+}
+
+fn forces(v: &VcuApp) -> [f64; 4] {
+    v.strategy.last().map_or([NAN; 4], |d| {
+        let f = d.forces;
+        [
+            f.front_motor_n,
+            f.rear_motor_n,
+            f.front_hydraulic_n,
+            f.rear_hydraulic_n,
+        ]
+    })
+}
+
+/// The VCU's live values (docs/diagnostics.md).
+static DIDS: &[Did<VcuApp>] = &[
+    Did {
+        id: 0x0101,
+        name: "braking mode (0 regenerative; conventional: 1 released, 2 emergency, 3 low speed, 4 battery, 5 input invalid, 6 master-cylinder application)",
+        unit: "",
+        scale: 1.0,
+        bytes: 1,
+        signed: false,
+        count: 1,
+        read: |v| [v.strategy.last().map_or(NAN, |d| mode_number(d.mode)), NAN, NAN, NAN],
+    },
+    Did {
+        id: 0x0102,
+        name: "braking strength z read from the pedal",
+        unit: "1",
+        scale: 0.001,
+        bytes: 2,
+        signed: false,
+        count: 1,
+        read: |v| [v.strategy.last().map_or(NAN, |d| d.z), NAN, NAN, NAN],
+    },
+    Did {
+        id: 0x0103,
+        name: "force split at the tyres (front motor, rear motor, front hydraulic, rear hydraulic)",
+        unit: "N",
+        scale: 1.0,
+        bytes: 2,
+        signed: false,
+        count: 4,
+        read: forces,
+    },
+    Did {
+        id: 0x0104,
+        name: "CVT target ratio",
+        unit: "1",
+        scale: 0.001,
+        bytes: 2,
+        signed: false,
+        count: 1,
+        read: |v| [v.outputs.map_or(NAN, |o| o.cvt.cvt_ratio_tgt), NAN, NAN, NAN],
+    },
+];
 
 #[cfg(test)]
 mod tests {

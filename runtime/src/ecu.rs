@@ -1,0 +1,337 @@
+//! One ECU shape: what every ECU is besides its control.
+//!
+//! An ECU's application ([`Application`]) declares its inputs as a receiver set
+//! ([`receivers!`](crate::receivers)) and runs its due tasks in `step`; [`Ecu`] wraps it
+//! into a [`Node`] and does, once for every ECU, what the three would otherwise each
+//! write: offering each frame to the input that takes it, counting frames it does not
+//! take (an ID no DBC defines, a message it does not read), re-evaluating every input's
+//! health before each step (logged in the same words for every ECU), the time since the
+//! last step, the inputs' counts for the stop report, and diagnostics ([`crate::uds`]):
+//! the tester's requests are answered here, the fault memory is filled from the inputs'
+//! health and the application's own monitors, and communication control and a reset act
+//! on the application from outside it.
+//!
+//! Invariants:
+//! - The application sees the bus only through its receivers and the [`Outbox`]; it
+//!   never learns whether a tester is connected, except through what a tester may change
+//!   (a reset starts it again; communication control drops its frames or the inputs'
+//!   frames, as a real ECU's communication stack does).
+//! - Without a tester, an [`Ecu`] polls when its application asks to and sends exactly
+//!   what its application sends: diagnostics adds no frame, no poll and no allocation to
+//!   a run nobody diagnoses.
+
+use core::ops::Deref;
+
+use dbc::{Frame, MessageInfo, Network, NodeId};
+
+use crate::health::{RxCounters, Validity};
+use crate::node::{Node, Outbox};
+use crate::report::StopReport;
+use crate::time::Instant;
+use crate::uds;
+
+pub use crate::health::ReceiverSet;
+
+/// Declares an ECU's receiver set: a struct of one [`Rx`](crate::Rx) per message, its
+/// constructor `new(start)` (every timeout runs from `start`) and its
+/// [`ReceiverSet`](crate::ecu::ReceiverSet).
+///
+/// ```
+/// runtime::receivers! {
+///     /// What the MCU reads.
+///     pub struct McuInputs {
+///         /// The VCU's torque command.
+///         pub cmd: dbc::vehicle::VcuMotorCmd,
+///         /// Vehicle speed.
+///         pub speed: dbc::vehicle::SnsSpeed,
+///     }
+/// }
+/// let rx = McuInputs::new(runtime::Instant::ZERO);
+/// assert!(rx.cmd.get().is_none());
+/// ```
+#[macro_export]
+macro_rules! receivers {
+    (
+        $(#[$meta:meta])*
+        $vis:vis struct $name:ident {
+            $( $(#[$fmeta:meta])* $fvis:vis $field:ident : $ty:ty ),* $(,)?
+        }
+    ) => {
+        $(#[$meta])*
+        #[derive(Clone, Debug)]
+        $vis struct $name {
+            $( $(#[$fmeta])* $fvis $field: $crate::Rx<$ty>, )*
+        }
+
+        impl $name {
+            /// Every input expecting its message from `start` on.
+            #[allow(dead_code)]
+            $vis fn new(start: $crate::Instant) -> $name {
+                $name { $( $field: $crate::Rx::new(start), )* }
+            }
+        }
+
+        impl $crate::ecu::ReceiverSet for $name {
+            fn each(&mut self, f: &mut dyn FnMut(&mut dyn $crate::health::Health)) {
+                $( f(&mut self.$field); )*
+            }
+            fn each_ref(&self, f: &mut dyn FnMut(&dyn $crate::health::Health)) {
+                $( f(&self.$field); )*
+            }
+            fn offer(
+                &mut self,
+                now: $crate::Instant,
+                network: dbc::Network,
+                frame: &dbc::Frame,
+            ) -> bool {
+                $(
+                    if $crate::health::Health::info(&self.$field).network == network
+                        && $crate::health::Health::offer(&mut self.$field, now, frame)
+                    {
+                        return true;
+                    }
+                )*
+                let _ = (now, network, frame);
+                false
+            }
+        }
+    };
+}
+
+/// One ECU's application: its inputs, its tasks, its calibration.
+pub trait Application: Sized + 'static {
+    /// The DBC node it is.
+    const NODE: NodeId;
+    /// The networks it is attached to.
+    const NETWORKS: &'static [Network];
+    /// Its calibration, kept so that a reset starts it again as it was started.
+    type Params: Clone;
+    /// Its inputs.
+    type Receivers: ReceiverSet;
+
+    /// The application started at `start` (first transmissions, input timeouts from then).
+    fn start(start: Instant, params: Self::Params) -> Self;
+    /// The calibration it was started with.
+    fn params(&self) -> Self::Params;
+    /// Its inputs.
+    fn receivers(&mut self) -> &mut Self::Receivers;
+    /// Its inputs, read only.
+    fn receivers_ref(&self) -> &Self::Receivers;
+    /// Run the tasks due at `now` (every input's health is up to date; `dt` is the time
+    /// since the last step, s, 0.01 at the first).
+    fn step(&mut self, now: Instant, dt: f64, out: &mut Outbox);
+    /// When `step` has work next.
+    fn poll_at(&self) -> Instant;
+    /// Its part of the stop report: each safe state or fall-back it has.
+    fn account(&self, now: Instant, report: &mut StopReport) {
+        let _ = (now, report);
+    }
+    /// Its live values for a tester ([`uds::Did`]), identification aside.
+    fn data() -> &'static [uds::Did<Self>] {
+        &[]
+    }
+    /// The DTCs of its own monitors, beyond its inputs' (those come from its receivers).
+    fn own_dtcs() -> Vec<uds::DtcInfo> {
+        Vec::new()
+    }
+    /// Its own monitors for the fault memory: each test it ran at this step, with its DTC
+    /// (one of [`own_dtcs`](Application::own_dtcs)) and whether it failed.
+    fn monitors(&self, report: &mut dyn FnMut(uds::Dtc, bool)) {
+        let _ = report;
+    }
+    /// What a DTC's snapshot records of this moment (the time is the fault memory's).
+    fn snapshot(&self) -> uds::Snapshot {
+        uds::Snapshot::default()
+    }
+}
+
+/// Counts of the frames an ECU did not take.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct FrameCounts {
+    /// Frames with an ID no DBC of their network defines.
+    pub unknown: u64,
+    /// Frames of DBC messages the ECU does not read.
+    pub not_mine: u64,
+    /// Frames of its inputs that were rejected (DLC, E2E, range).
+    pub rejected: u64,
+}
+
+/// An ECU: an [`Application`] with what every ECU has around it.
+#[derive(Debug)]
+pub struct Ecu<A> {
+    app: A,
+    unknown: u64,
+    not_mine: u64,
+    last_poll: Option<Instant>,
+    diag: uds::Server,
+    /// Scratch for the application's frames while communication control drops them.
+    muted: Outbox,
+}
+
+impl<A: Application> Ecu<A> {
+    /// The ECU with its default calibration, started at `start`.
+    pub fn new(start: Instant) -> Ecu<A>
+    where
+        A::Params: Default,
+    {
+        Ecu::with_params(start, A::Params::default())
+    }
+
+    /// The ECU with calibration `params`, started at `start`.
+    pub fn with_params(start: Instant, params: A::Params) -> Ecu<A> {
+        Ecu {
+            app: A::start(start, params),
+            unknown: 0,
+            not_mine: 0,
+            last_poll: None,
+            diag: uds::Server::new(A::NODE, start),
+            muted: Outbox::new(),
+        }
+    }
+
+    /// The application.
+    pub fn app(&self) -> &A {
+        &self.app
+    }
+
+    /// Frames not taken, and frames of its inputs rejected.
+    pub fn counters(&self) -> FrameCounts {
+        FrameCounts {
+            unknown: self.unknown,
+            not_mine: self.not_mine,
+            rejected: self.app.receivers_ref().rejected(),
+        }
+    }
+
+    /// Every input's name, validity and counts.
+    pub fn input_health(&self) -> Vec<(&'static str, Validity, RxCounters)> {
+        let mut v = Vec::new();
+        self.app
+            .receivers_ref()
+            .each_ref(&mut |h| v.push((h.info().name, h.validity(), *h.counters())));
+        v
+    }
+
+    /// The diagnostic server (session, fault memory), for reports and tests.
+    pub fn diagnostics(&self) -> &uds::Server {
+        &self.diag
+    }
+}
+
+impl<A> Deref for Ecu<A> {
+    type Target = A;
+    fn deref(&self) -> &A {
+        &self.app
+    }
+}
+
+impl<A: Application> Node for Ecu<A> {
+    fn id(&self) -> NodeId {
+        A::NODE
+    }
+
+    fn networks(&self) -> &'static [Network] {
+        A::NETWORKS
+    }
+
+    fn handle_frame(&mut self, now: Instant, network: Network, frame: &Frame) {
+        if self.diag.takes(network, frame) {
+            self.diag.on_frame(now, frame);
+            return;
+        }
+        if !self.diag.receives_application() {
+            return;
+        }
+        if self.app.receivers().offer(now, network, frame) {
+            return;
+        }
+        if dbc::lookup(network, frame.id()).is_some() {
+            self.not_mine += 1;
+        } else {
+            self.unknown += 1;
+            if self.unknown.is_power_of_two() {
+                tracing::debug!(node = A::NODE.name(), frame = ?frame, count = self.unknown, "frame with an ID the DBC does not define");
+            }
+        }
+    }
+
+    fn poll(&mut self, now: Instant, out: &mut Outbox) {
+        let node = A::NODE.name();
+        // The application runs when it asked to, never because the tester made the ECU
+        // poll earlier: its time steps and inputs are those of a run without a tester.
+        if self.app.poll_at() <= now {
+            self.app.receivers().each(&mut |h| {
+                if let Some(e) = h.update(now) {
+                    crate::health::log_change(node, h, e);
+                }
+            });
+            let dt = self
+                .last_poll
+                .map_or(0.01, |t| now.saturating_since(t).as_secs_f64());
+            self.last_poll = Some(now);
+            if self.diag.sends_application() {
+                self.app.step(now, dt, out);
+            } else {
+                self.app.step(now, dt, &mut self.muted);
+                self.muted.clear();
+            }
+            self.diag.observe(now, &Served(&self.app));
+        }
+        if self.diag.poll(now, &Served(&self.app), out) == Some(uds::Action::Reset) {
+            tracing::warn!(
+                node,
+                "ECU reset by the tester (0x11): the application starts again"
+            );
+            self.app = A::start(now, self.app.params());
+            self.last_poll = None;
+        }
+    }
+
+    fn poll_at(&self) -> Instant {
+        let app = self.app.poll_at();
+        self.diag.poll_at().map_or(app, |d| d.min(app))
+    }
+
+    fn receives(&self, message: &MessageInfo) -> bool {
+        !message.lockstep_only
+            && (message.receivers.contains(&A::NODE) || self.diag.takes_message(message))
+    }
+
+    fn input_counters(&mut self) -> Vec<(&'static str, RxCounters)> {
+        self.input_health()
+            .into_iter()
+            .map(|(n, _, c)| (n, c))
+            .collect()
+    }
+
+    fn account(&self, now: Instant, report: &mut StopReport) {
+        self.app.account(now, report);
+    }
+}
+
+/// An application as the diagnostic server sees it.
+struct Served<'a, A>(&'a A);
+
+impl<A: Application> uds::Diagnosed for Served<'_, A> {
+    fn inputs(&self) -> &dyn ReceiverSet {
+        self.0.receivers_ref()
+    }
+    fn own_dtcs(&self) -> Vec<uds::DtcInfo> {
+        A::own_dtcs()
+    }
+    fn monitors(&self, report: &mut dyn FnMut(uds::Dtc, bool)) {
+        self.0.monitors(report);
+    }
+    fn snapshot(&self) -> uds::Snapshot {
+        self.0.snapshot()
+    }
+    fn read(&self, id: u16, out: &mut Vec<u8>) -> bool {
+        match A::data().iter().find(|d| d.id == id) {
+            Some(d) => {
+                d.encode(self.0, out);
+                true
+            }
+            None => false,
+        }
+    }
+}

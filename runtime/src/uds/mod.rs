@@ -1,0 +1,655 @@
+//! Diagnostics: a UDS (ISO 14229-1) server over ISO-TP ([`crate::isotp`]), sans-IO, and
+//! the ECU's fault memory, as [`crate::ecu::Ecu`] runs them for every ECU.
+//!
+//! Addressing comes from the DBC: the physical request whose only receiver is this ECU,
+//! the functional request it receives with the others (single frames only, as ISO 15765-2
+//! has it), and the response it transmits (`DiagRequest` / `DiagResponse` messages).
+//!
+//! Services (docs/diagnostics.md has the tables and the rules):
+//! - 0x10 DiagnosticSessionControl: default (0x01) and extended (0x03); programming
+//!   (0x02) is refused with 0x12 (the ECUs have no boot loader). The response carries
+//!   P2 = 50 ms and P2* = 5 s. Outside the default session, S3 = 5 s without a request
+//!   ends the session: back to default, communication and DTC setting on again.
+//! - 0x3E TesterPresent (0x00; suppressPosRsp 0x80).
+//! - 0x11 ECUReset: hard (0x01) and soft (0x03) restart the application as a restarted
+//!   ECU starts (inputs waiting, first transmissions from then), after the response; the
+//!   fault memory stays (it is non-volatile) and a new operation cycle begins.
+//! - 0x22 ReadDataByIdentifier: up to [`MAX_DIDS`] identifiers per request; those this
+//!   ECU has are answered, in the order asked; none: 0x31.
+//! - 0x19 ReadDTCInformation: 0x01 (count by status mask), 0x02 (DTCs by status mask),
+//!   0x04 (snapshot record by DTC), 0x06 (extended data by DTC), 0x0A (supported DTCs).
+//! - 0x14 ClearDiagnosticInformation: all (0xFFFFFF), the network group (0xC00000: every
+//!   U code), the chassis group (0x400000) or one DTC.
+//! - 0x28 CommunicationControl (extended session): the application's frames (0x01 normal
+//!   messages, 0x03 all) are sent or dropped, received or dropped, for real: the other
+//!   ECUs' message health sees it, and this ECU's inputs time out if its reception is off.
+//! - 0x85 ControlDTCSetting (extended session): on (0x01) / off (0x02).
+//!
+//! Every other service is 0x11 serviceNotSupported. A request to a functional address is
+//! answered like a physical one, except that the negative responses 0x11, 0x12, 0x31,
+//! 0x7E and 0x7F are not sent (ISO 14229-1 §7.5). A malformed request gets 0x13; a
+//! service that exists but not in the session, 0x7F; a sub-function that exists but not
+//! in the session, 0x7E.
+//!
+//! The fault memory ([`FaultMemory`]) holds, for every input, the DTCs of its sender
+//! (lost communication, alive counter, CRC, invalid data) and the application's own
+//! monitors ([`crate::ecu::Application::monitors`]), with ISO 14229-1 Annex D's status
+//! bits.
+
+use dbc::{DiagRole, Frame, MessageInfo, Network, NodeId, ALL_MESSAGES};
+
+mod data;
+mod memory;
+
+pub use data::{Did, VIN};
+
+pub use memory::{
+    ftb, input_dtcs, peer_code, status, Dtc, DtcInfo, FaultMemory, Snapshot, AGEING_CYCLES,
+    CONFIRM_AFTER, SNAPSHOT_DIDS,
+};
+
+use crate::health::ReceiverSet;
+use crate::isotp::{self, Channel, Event};
+use crate::node::Outbox;
+use crate::time::{Duration, Instant};
+
+/// P2server: the time an ECU takes at most to begin its response (reported in 0x10's
+/// response; this server answers at its next poll).
+pub const P2: Duration = Duration::from_millis(50);
+/// P2*server: the time after a 0x78 responsePending.
+pub const P2_STAR: Duration = Duration::from_millis(5_000);
+/// S3server: a non-default session ends after this long without a request.
+pub const S3: Duration = Duration::from_millis(5_000);
+/// The most data identifiers one 0x22 request may name.
+pub const MAX_DIDS: usize = 16;
+/// The status bits this fault memory supports (ISO 14229-1 D.2: bits 0-6;
+/// warningIndicatorRequested is not).
+pub const STATUS_AVAILABILITY: u8 = 0x7F;
+
+/// Negative response codes (ISO 14229-1 Annex A).
+#[allow(missing_docs)]
+pub mod nrc {
+    pub const GENERAL_REJECT: u8 = 0x10;
+    pub const SERVICE_NOT_SUPPORTED: u8 = 0x11;
+    pub const SUB_FUNCTION_NOT_SUPPORTED: u8 = 0x12;
+    pub const INCORRECT_LENGTH: u8 = 0x13;
+    pub const RESPONSE_TOO_LONG: u8 = 0x14;
+    pub const CONDITIONS_NOT_CORRECT: u8 = 0x22;
+    pub const REQUEST_SEQUENCE_ERROR: u8 = 0x24;
+    pub const REQUEST_OUT_OF_RANGE: u8 = 0x31;
+    pub const SECURITY_ACCESS_DENIED: u8 = 0x33;
+    pub const SUB_FUNCTION_NOT_SUPPORTED_IN_SESSION: u8 = 0x7E;
+    pub const SERVICE_NOT_SUPPORTED_IN_SESSION: u8 = 0x7F;
+}
+
+/// A diagnostic session.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Session {
+    /// 0x01, after start-up and after S3.
+    Default,
+    /// 0x03.
+    Extended,
+}
+
+impl Session {
+    /// Its number (DID 0xF186, 0x10's sub-function).
+    pub fn number(self) -> u8 {
+        match self {
+            Session::Default => 0x01,
+            Session::Extended => 0x03,
+        }
+    }
+}
+
+/// What the server needs of the ECU it serves.
+pub trait Diagnosed {
+    /// The ECU's inputs.
+    fn inputs(&self) -> &dyn ReceiverSet;
+    /// The DTCs of its own monitors.
+    fn own_dtcs(&self) -> Vec<DtcInfo>;
+    /// Its own monitors' results of the last step.
+    fn monitors(&self, report: &mut dyn FnMut(Dtc, bool));
+    /// What a snapshot records now (the time is the server's).
+    fn snapshot(&self) -> Snapshot;
+    /// Append live data identifier `id`'s record to `out`; false when it has none.
+    fn read(&self, id: u16, out: &mut Vec<u8>) -> bool;
+}
+
+/// What a request asks of the ECU beyond an answer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Action {
+    /// Start the application again (0x11), now that the response is out.
+    Reset,
+}
+
+/// Counts of the server's life, for logs and tests.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ServerCounts {
+    /// Requests answered positively.
+    pub positive: u64,
+    /// Requests answered negatively.
+    pub negative: u64,
+    /// Requests given no answer (suppressPosRsp, or a functional request's suppressed
+    /// negative response).
+    pub silent: u64,
+    /// Functional frames that were no single frame (ignored, as ISO 15765-2 says).
+    pub functional_ignored: u64,
+}
+
+/// The communication control state (0x28).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Comm {
+    rx: bool,
+    tx: bool,
+}
+
+/// One ECU's UDS server with its fault memory.
+#[derive(Debug)]
+pub struct Server {
+    node: NodeId,
+    physical: Option<&'static MessageInfo>,
+    functional: Option<&'static MessageInfo>,
+    response: Option<&'static MessageInfo>,
+    channel: Channel,
+    /// A request taken, not yet answered, and whether it came functionally.
+    pending: Option<(Vec<u8>, bool)>,
+    session: Session,
+    last_request: Instant,
+    comm: Comm,
+    dtc_setting: bool,
+    reset_after_send: bool,
+    memory: Option<FaultMemory>,
+    start: Instant,
+    counts: ServerCounts,
+}
+
+fn find(node: NodeId, role: DiagRole, functional: bool) -> Option<&'static MessageInfo> {
+    ALL_MESSAGES.iter().copied().find(|m| {
+        m.diag == Some(role)
+            && match role {
+                DiagRole::Response => m.transmitter == node,
+                DiagRole::Request => {
+                    m.receivers.contains(&node) && (m.receivers.len() > 1) == functional
+                }
+            }
+    })
+}
+
+impl Server {
+    /// The server of `node`, at its DBC addresses.
+    pub fn new(node: NodeId, start: Instant) -> Server {
+        Server {
+            node,
+            physical: find(node, DiagRole::Request, false),
+            functional: find(node, DiagRole::Request, true),
+            response: find(node, DiagRole::Response, false),
+            channel: Channel::new(isotp::Config::default()),
+            pending: None,
+            session: Session::Default,
+            last_request: start,
+            comm: Comm { rx: true, tx: true },
+            dtc_setting: true,
+            reset_after_send: false,
+            memory: None,
+            start,
+            counts: ServerCounts::default(),
+        }
+    }
+
+    /// The session.
+    pub fn session(&self) -> Session {
+        self.session
+    }
+
+    /// The fault memory, once the ECU has run a step.
+    pub fn memory(&self) -> Option<&FaultMemory> {
+        self.memory.as_ref()
+    }
+
+    /// Counts.
+    pub fn counts(&self) -> ServerCounts {
+        self.counts
+    }
+
+    /// The ISO-TP channel's counts.
+    pub fn transport_counts(&self) -> isotp::Counts {
+        self.channel.counts()
+    }
+
+    /// True for a frame of this ECU's diagnostic requests.
+    pub fn takes(&self, network: Network, frame: &Frame) -> bool {
+        [self.physical, self.functional]
+            .into_iter()
+            .flatten()
+            .any(|m| m.network == network && !frame.is_extended() && frame.id() == m.can_id())
+    }
+
+    /// True for this ECU's diagnostic request messages (for a driver's kernel filter).
+    pub fn takes_message(&self, message: &MessageInfo) -> bool {
+        [self.physical, self.functional]
+            .into_iter()
+            .flatten()
+            .any(|m| core::ptr::eq(m, message))
+    }
+
+    /// Whether the application's frames go out (0x28).
+    pub fn sends_application(&self) -> bool {
+        self.comm.tx
+    }
+
+    /// Whether the application's frames come in (0x28).
+    pub fn receives_application(&self) -> bool {
+        self.comm.rx
+    }
+
+    /// A frame of a diagnostic request (see [`takes`](Server::takes)).
+    pub fn on_frame(&mut self, now: Instant, frame: &Frame) {
+        let functional = self.functional.is_some_and(|m| frame.id() == m.can_id());
+        if functional {
+            // Functional addressing carries single frames only.
+            let d = frame.data();
+            match d.first() {
+                Some(&pci) if pci >> 4 == 0 && (1..=7).contains(&(pci & 0x0F)) => {
+                    let n = usize::from(pci & 0x0F);
+                    if d.len() > n && self.pending.is_none() && !self.channel.sending() {
+                        self.pending = Some((d[1..=n].to_vec(), true));
+                    } else {
+                        self.counts.functional_ignored += 1;
+                    }
+                }
+                _ => self.counts.functional_ignored += 1,
+            }
+            return;
+        }
+        self.channel.on_frame(now, frame.data());
+        while let Some(e) = self.channel.take_event() {
+            match e {
+                Event::Received(req) => {
+                    // A request while the last is still being answered is dropped (the
+                    // tester breaks the protocol; ISO 14229-1 has the server busy).
+                    if self.pending.is_none() && !self.channel.sending() {
+                        self.pending = Some((req, false));
+                    }
+                }
+                Event::Error(err) => {
+                    tracing::debug!(node = self.node.name(), error = ?err, "ISO-TP transfer aborted")
+                }
+                Event::Sent => {}
+            }
+        }
+    }
+
+    /// When the server has work next: a request to answer, a frame to pace, a timeout,
+    /// the end of the session. None while idle in the default session.
+    pub fn poll_at(&self) -> Option<Instant> {
+        let mut at = self.channel.poll_at();
+        let mut add = |t: Instant| at = Some(at.map_or(t, |a: Instant| a.min(t)));
+        if self.pending.is_some() || self.reset_after_send {
+            add(self.last_request);
+        }
+        if self.session != Session::Default {
+            add(self.last_request + S3);
+        }
+        at
+    }
+
+    /// Test the inputs and the application's monitors after a step at `now`.
+    pub fn observe(&mut self, now: Instant, app: &dyn Diagnosed) {
+        if self.memory.is_none() {
+            let mut inputs = Vec::new();
+            app.inputs().each_ref(&mut |h| inputs.push(h.info()));
+            self.memory = Some(FaultMemory::new(&inputs, &app.own_dtcs()));
+        }
+        if !self.dtc_setting {
+            return;
+        }
+        let snapshot = Snapshot {
+            time_s: now.saturating_since(self.start).as_secs_f64(),
+            ..app.snapshot()
+        };
+        let Some(mem) = self.memory.as_mut() else {
+            return;
+        };
+        // Inputs are not judged while the tester has their reception off.
+        if self.comm.rx {
+            mem.test_inputs(now, app.inputs(), snapshot);
+        }
+        app.monitors(&mut |dtc, failed| {
+            if let Some(e) = mem.entry(dtc) {
+                e.result(now, failed, snapshot);
+            }
+        });
+    }
+
+    /// Answer a pending request, pace the transfer, end a session past S3.
+    pub fn poll(&mut self, now: Instant, app: &dyn Diagnosed, out: &mut Outbox) -> Option<Action> {
+        self.channel.poll(now);
+        while let Some(e) = self.channel.take_event() {
+            if let Event::Error(err) = e {
+                tracing::debug!(node = self.node.name(), error = ?err, "ISO-TP transfer aborted");
+            }
+        }
+        if let Some((req, functional)) = self.pending.take() {
+            self.last_request = now;
+            let answer = self.answer(now, app, &req);
+            self.respond(now, &req, functional, answer);
+        } else if self.session != Session::Default && now >= self.last_request + S3 {
+            tracing::info!(
+                node = self.node.name(),
+                "diagnostic session ended (S3): default session"
+            );
+            self.end_session();
+        }
+        self.flush(out);
+        if self.reset_after_send && !self.channel.sending() {
+            self.reset_after_send = false;
+            self.end_session();
+            if let Some(m) = self.memory.as_mut() {
+                m.new_cycle();
+            }
+            return Some(Action::Reset);
+        }
+        None
+    }
+
+    fn flush(&mut self, out: &mut Outbox) {
+        let Some(resp) = self.response else {
+            while self.channel.take_frame().is_some() {}
+            return;
+        };
+        while let Some(pdu) = self.channel.take_frame() {
+            if let Some(f) = Frame::new(resp.can_id(), pdu.bytes()) {
+                out.push(resp.network, f);
+            }
+        }
+    }
+
+    fn end_session(&mut self) {
+        self.session = Session::Default;
+        self.comm = Comm { rx: true, tx: true };
+        self.dtc_setting = true;
+    }
+
+    fn respond(&mut self, now: Instant, req: &[u8], functional: bool, answer: Answer) {
+        let sid = req.first().copied().unwrap_or(0);
+        let bytes = match answer {
+            Answer::Positive(b) => {
+                self.counts.positive += 1;
+                b
+            }
+            Answer::Suppressed => {
+                self.counts.positive += 1;
+                self.counts.silent += 1;
+                return;
+            }
+            Answer::Negative(code) => {
+                let quiet = functional
+                    && matches!(
+                        code,
+                        nrc::SERVICE_NOT_SUPPORTED
+                            | nrc::SUB_FUNCTION_NOT_SUPPORTED
+                            | nrc::REQUEST_OUT_OF_RANGE
+                            | nrc::SUB_FUNCTION_NOT_SUPPORTED_IN_SESSION
+                            | nrc::SERVICE_NOT_SUPPORTED_IN_SESSION
+                    );
+                self.counts.negative += 1;
+                tracing::info!(
+                    node = self.node.name(),
+                    service = sid,
+                    nrc = code,
+                    functional,
+                    "diagnostic request refused"
+                );
+                if quiet {
+                    self.counts.silent += 1;
+                    return;
+                }
+                vec![0x7F, sid, code]
+            }
+        };
+        if bytes.len() > isotp::MAX_LEN {
+            self.counts.negative += 1;
+            let _ = self.channel.send(now, &[0x7F, sid, nrc::RESPONSE_TOO_LONG]);
+            return;
+        }
+        if let Err(e) = self.channel.send(now, &bytes) {
+            tracing::debug!(node = self.node.name(), error = ?e, "response not sent");
+        }
+    }
+
+    fn answer(&mut self, now: Instant, app: &dyn Diagnosed, req: &[u8]) -> Answer {
+        let Some(&sid) = req.first() else {
+            return Answer::Negative(nrc::INCORRECT_LENGTH);
+        };
+        let extended = self.session == Session::Extended;
+        match sid {
+            0x10 => self.session_control(req),
+            0x3E => match req {
+                [_, sub] if sub & 0x7F == 0 => positive_or_suppressed(*sub, vec![0x7E, 0x00]),
+                [_, _] => Answer::Negative(nrc::SUB_FUNCTION_NOT_SUPPORTED),
+                _ => Answer::Negative(nrc::INCORRECT_LENGTH),
+            },
+            0x11 => match req {
+                [_, sub] if matches!(sub & 0x7F, 0x01 | 0x03) => {
+                    self.reset_after_send = true;
+                    tracing::warn!(
+                        node = self.node.name(),
+                        reset = sub & 0x7F,
+                        "ECU reset requested"
+                    );
+                    positive_or_suppressed(*sub, vec![0x51, sub & 0x7F])
+                }
+                [_, _] => Answer::Negative(nrc::SUB_FUNCTION_NOT_SUPPORTED),
+                _ => Answer::Negative(nrc::INCORRECT_LENGTH),
+            },
+            0x22 => self.read_data(app, req),
+            0x19 => self.read_dtc(req),
+            0x14 => match req {
+                [_, a, b, c] => {
+                    let group = u32::from(*a) << 16 | u32::from(*b) << 8 | u32::from(*c);
+                    let ok = self.memory.as_mut().is_some_and(|m| m.clear(group))
+                        || (self.memory.is_none() && group == 0xFF_FFFF);
+                    if ok {
+                        tracing::info!(node = self.node.name(), group, "DTCs cleared");
+                        Answer::Positive(vec![0x54])
+                    } else {
+                        Answer::Negative(nrc::REQUEST_OUT_OF_RANGE)
+                    }
+                }
+                _ => Answer::Negative(nrc::INCORRECT_LENGTH),
+            },
+            0x28 => {
+                let [_, sub, kind] = req else {
+                    return Answer::Negative(if req.len() >= 2 && !extended {
+                        nrc::SERVICE_NOT_SUPPORTED_IN_SESSION
+                    } else {
+                        nrc::INCORRECT_LENGTH
+                    });
+                };
+                if !extended {
+                    return Answer::Negative(nrc::SERVICE_NOT_SUPPORTED_IN_SESSION);
+                }
+                let control = sub & 0x7F;
+                if control > 0x03 {
+                    return Answer::Negative(nrc::SUB_FUNCTION_NOT_SUPPORTED);
+                }
+                if !matches!(kind & 0x03, 0x01 | 0x03) || kind & 0xF0 != 0 {
+                    return Answer::Negative(nrc::REQUEST_OUT_OF_RANGE);
+                }
+                self.comm = Comm {
+                    rx: control & 0x02 == 0,
+                    tx: control & 0x01 == 0,
+                };
+                tracing::warn!(
+                    node = self.node.name(),
+                    rx = self.comm.rx,
+                    tx = self.comm.tx,
+                    "communication control"
+                );
+                positive_or_suppressed(*sub, vec![0x68, control])
+            }
+            0x85 => match req {
+                [_, sub, ..] if !extended => {
+                    let _ = sub;
+                    Answer::Negative(nrc::SERVICE_NOT_SUPPORTED_IN_SESSION)
+                }
+                [_, sub] if matches!(sub & 0x7F, 0x01 | 0x02) => {
+                    self.dtc_setting = sub & 0x7F == 0x01;
+                    positive_or_suppressed(*sub, vec![0xC5, sub & 0x7F])
+                }
+                [_, _] => Answer::Negative(nrc::SUB_FUNCTION_NOT_SUPPORTED),
+                _ => Answer::Negative(nrc::INCORRECT_LENGTH),
+            },
+            _ => {
+                let _ = now;
+                Answer::Negative(nrc::SERVICE_NOT_SUPPORTED)
+            }
+        }
+    }
+
+    fn session_control(&mut self, req: &[u8]) -> Answer {
+        let [_, sub] = req else {
+            return Answer::Negative(nrc::INCORRECT_LENGTH);
+        };
+        let session = match sub & 0x7F {
+            0x01 => Session::Default,
+            0x03 => Session::Extended,
+            _ => return Answer::Negative(nrc::SUB_FUNCTION_NOT_SUPPORTED),
+        };
+        if session == Session::Default {
+            self.end_session();
+        }
+        if self.session != session {
+            tracing::info!(node = self.node.name(), session = ?session, "diagnostic session");
+        }
+        self.session = session;
+        let p2 = (P2.as_micros() / 1000) as u16;
+        let p2_star = (P2_STAR.as_micros() / 10_000) as u16;
+        let mut b = vec![0x50, session.number()];
+        b.extend_from_slice(&p2.to_be_bytes());
+        b.extend_from_slice(&p2_star.to_be_bytes());
+        positive_or_suppressed(*sub, b)
+    }
+
+    fn read_data(&self, app: &dyn Diagnosed, req: &[u8]) -> Answer {
+        let ids = &req[1..];
+        if ids.is_empty() || !ids.len().is_multiple_of(2) || ids.len() / 2 > MAX_DIDS {
+            return Answer::Negative(nrc::INCORRECT_LENGTH);
+        }
+        let mut out = vec![0x62];
+        let mut any = false;
+        for pair in ids.chunks_exact(2) {
+            let id = u16::from_be_bytes([pair[0], pair[1]]);
+            if let Some(ident) = self.identification(id) {
+                out.extend_from_slice(pair);
+                out.extend_from_slice(&ident);
+                any = true;
+            } else {
+                let at = out.len();
+                out.extend_from_slice(pair);
+                if app.read(id, &mut out) {
+                    any = true;
+                } else {
+                    out.truncate(at);
+                }
+            }
+        }
+        if any {
+            Answer::Positive(out)
+        } else {
+            Answer::Negative(nrc::REQUEST_OUT_OF_RANGE)
+        }
+    }
+
+    /// The identification DIDs every ECU has.
+    fn identification(&self, id: u16) -> Option<Vec<u8>> {
+        let node = self.node.name();
+        Some(match id {
+            0xF190 => VIN.as_bytes().to_vec(),
+            0xF18C => format!("EHB-{node}-0001").into_bytes(),
+            0xF187 => format!("EHB-{node}-01").into_bytes(),
+            0xF195 => env!("CARGO_PKG_VERSION").as_bytes().to_vec(),
+            0xF186 => vec![self.session.number()],
+            _ => return None,
+        })
+    }
+
+    fn read_dtc(&self, req: &[u8]) -> Answer {
+        let Some(&sub) = req.get(1) else {
+            return Answer::Negative(nrc::INCORRECT_LENGTH);
+        };
+        let empty = FaultMemory::new(&[], &[]);
+        let mem = self.memory.as_ref().unwrap_or(&empty);
+        let s = sub & 0x7F;
+        match (s, &req[2..]) {
+            (0x01 | 0x02, [mask]) => {
+                let hits = mem
+                    .entries
+                    .iter()
+                    .filter(|e| e.status & mask & STATUS_AVAILABILITY != 0);
+                if s == 0x01 {
+                    let n = hits.count() as u16;
+                    let mut b = vec![0x59, 0x01, STATUS_AVAILABILITY, 0x01];
+                    b.extend_from_slice(&n.to_be_bytes());
+                    positive_or_suppressed(sub, b)
+                } else {
+                    let mut b = vec![0x59, 0x02, STATUS_AVAILABILITY];
+                    for e in hits {
+                        b.extend_from_slice(&e.info.dtc.bytes());
+                        b.push(e.status);
+                    }
+                    positive_or_suppressed(sub, b)
+                }
+            }
+            (0x0A, []) => {
+                let mut b = vec![0x59, 0x0A, STATUS_AVAILABILITY];
+                for e in &mem.entries {
+                    b.extend_from_slice(&e.info.dtc.bytes());
+                    b.push(e.status);
+                }
+                positive_or_suppressed(sub, b)
+            }
+            (0x04 | 0x06, [a, b, c, record]) => {
+                let dtc = Dtc::from_bytes([*a, *b, *c]);
+                let Some(e) = mem.entries.iter().find(|e| e.info.dtc == dtc) else {
+                    return Answer::Negative(nrc::REQUEST_OUT_OF_RANGE);
+                };
+                let mut out = vec![0x59, s, *a, *b, *c, e.status];
+                if s == 0x04 {
+                    if !matches!(record, 0x01 | 0xFF) {
+                        return Answer::Negative(nrc::REQUEST_OUT_OF_RANGE);
+                    }
+                    if let Some(snap) = e.snapshot {
+                        out.push(0x01);
+                        snap.encode(&mut out);
+                    }
+                } else {
+                    match record {
+                        0x01 => out.extend_from_slice(&[0x01, e.occurrences]),
+                        0x02 => out.extend_from_slice(&[0x02, e.ageing]),
+                        0xFF => out.extend_from_slice(&[0x01, e.occurrences, 0x02, e.ageing]),
+                        _ => return Answer::Negative(nrc::REQUEST_OUT_OF_RANGE),
+                    }
+                }
+                positive_or_suppressed(sub, out)
+            }
+            (0x01 | 0x02 | 0x0A | 0x04 | 0x06, _) => Answer::Negative(nrc::INCORRECT_LENGTH),
+            _ => Answer::Negative(nrc::SUB_FUNCTION_NOT_SUPPORTED),
+        }
+    }
+}
+
+enum Answer {
+    Positive(Vec<u8>),
+    Suppressed,
+    Negative(u8),
+}
+
+/// The positive response, or none when the sub-function's suppressPosRsp bit is set.
+fn positive_or_suppressed(sub: u8, bytes: Vec<u8>) -> Answer {
+    if sub & 0x80 != 0 {
+        Answer::Suppressed
+    } else {
+        Answer::Positive(bytes)
+    }
+}
