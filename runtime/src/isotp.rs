@@ -513,6 +513,12 @@ impl Channel {
         }
     }
 
+    /// True while frames wait for [`take_frame`](Channel::take_frame) (a flow control
+    /// owed to the peer, a single frame just sent): the caller sends them now.
+    pub fn has_frames(&self) -> bool {
+        !self.out.is_empty()
+    }
+
     /// The next frame to send, if any.
     pub fn take_frame(&mut self) -> Option<Pdu> {
         self.out.pop_front()

@@ -18,6 +18,9 @@ impl Instant {
     /// The origin.
     pub const ZERO: Instant = Instant(0);
 
+    /// The end of time: a node with nothing to do asks to be polled then.
+    pub const MAX: Instant = Instant(u64::MAX);
+
     /// From microseconds since the origin.
     pub const fn from_micros(us: u64) -> Instant {
         Instant(us)

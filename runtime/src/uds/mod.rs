@@ -40,8 +40,10 @@ use dbc::{DiagRole, Frame, MessageInfo, Network, NodeId, ALL_MESSAGES};
 
 mod data;
 mod memory;
+pub mod tester;
 
 pub use data::{Did, VIN};
+pub use tester::Tester;
 
 pub use memory::{
     ftb, input_dtcs, peer_code, status, Dtc, DtcInfo, FaultMemory, Snapshot, AGEING_CYCLES,
@@ -158,6 +160,8 @@ pub struct Server {
     comm: Comm,
     dtc_setting: bool,
     reset_after_send: bool,
+    /// Frames the channel owes the tester since a frame came in.
+    flush_at: Option<Instant>,
     memory: Option<FaultMemory>,
     start: Instant,
     counts: ServerCounts,
@@ -190,6 +194,7 @@ impl Server {
             comm: Comm { rx: true, tx: true },
             dtc_setting: true,
             reset_after_send: false,
+            flush_at: None,
             memory: None,
             start,
             counts: ServerCounts::default(),
@@ -262,6 +267,10 @@ impl Server {
             return;
         }
         self.channel.on_frame(now, frame.data());
+        if self.channel.has_frames() {
+            // A flow control owed to the tester goes out at once.
+            self.flush_at = Some(now);
+        }
         while let Some(e) = self.channel.take_event() {
             match e {
                 Event::Received(req) => {
@@ -284,6 +293,9 @@ impl Server {
     pub fn poll_at(&self) -> Option<Instant> {
         let mut at = self.channel.poll_at();
         let mut add = |t: Instant| at = Some(at.map_or(t, |a: Instant| a.min(t)));
+        if let Some(t) = self.flush_at {
+            add(t);
+        }
         if self.pending.is_some() || self.reset_after_send {
             add(self.last_request);
         }
@@ -323,6 +335,7 @@ impl Server {
 
     /// Answer a pending request, pace the transfer, end a session past S3.
     pub fn poll(&mut self, now: Instant, app: &dyn Diagnosed, out: &mut Outbox) -> Option<Action> {
+        self.flush_at = None;
         self.channel.poll(now);
         while let Some(e) = self.channel.take_event() {
             if let Event::Error(err) = e {
