@@ -35,7 +35,7 @@ if [ "$mode" != uml ] && native_ok; then
   cp -r "$ROOT/scripts" "$ROOT/dbc" "$ROOT/scenarios" "$WORK/"
   cp "$TEST" "$WORK/test.sh"
   # Helpers the test scripts share, when beside them.
-  for f in lib.sh spoof.py; do
+  for f in lib.sh spoof.py uds_client.py; do
     [ ! -f "$(dirname "$TEST")/$f" ] || cp "$(dirname "$TEST")/$f" "$WORK/$f"
   done
   # The ECU written from docs/interface.md alone (tests/py/test_vcan.py runs it).

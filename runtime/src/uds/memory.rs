@@ -1,5 +1,5 @@
 //! The fault memory: DTCs, their status bits (ISO 14229-1 Annex D), occurrence and
-//! ageing counters and first-failure snapshot, filled from an ECU's inputs' health and
+//! ageing counters and snapshots (first and latest failure), filled from an ECU's inputs' health and
 //! its own monitors.
 
 use dbc::{MessageInfo, NodeId};
@@ -123,7 +123,8 @@ pub fn input_dtcs(inputs: &[&'static MessageInfo]) -> Vec<DtcInfo> {
     v
 }
 
-/// What the fault memory keeps of the moment a DTC first failed (snapshot record 0x01).
+/// What the fault memory keeps of the moment a DTC failed (snapshot records 0x01, the
+/// first failure since the last clear, and 0x02, the latest).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Snapshot {
     /// Time since the ECU started, s.
@@ -134,7 +135,7 @@ pub struct Snapshot {
     pub pedal_mm: Option<f64>,
 }
 
-/// The snapshot record's identifiers (record 0x01): time, speed, pedal.
+/// The snapshot records' identifiers: time, speed, pedal.
 pub const SNAPSHOT_DIDS: [(u16, &str, &str, f64); 3] = [
     (0xDD00, "time since the ECU started", "s", 0.01),
     (0xDD01, "vehicle speed", "km/h", 0.01),
@@ -196,7 +197,8 @@ pub(crate) struct Entry {
     pub(crate) ageing: u8,
     /// Cycles in which it failed in a row (pending -> confirmed at 2).
     failed_cycles: u8,
-    pub(crate) snapshot: Option<Snapshot>,
+    /// Snapshot records: 0x01 at the first failure since the last clear, 0x02 at the latest.
+    pub(crate) snapshots: [Option<Snapshot>; 2],
 }
 
 impl Entry {
@@ -208,7 +210,7 @@ impl Entry {
             occurrences: 0,
             ageing: 0,
             failed_cycles: 0,
-            snapshot: None,
+            snapshots: [None; 2],
         }
     }
 
@@ -218,9 +220,10 @@ impl Entry {
             if self.status & TF == 0 {
                 self.occurrences = self.occurrences.saturating_add(1);
                 self.failing_since = Some(now);
-                if self.snapshot.is_none() {
-                    self.snapshot = Some(snapshot);
+                if self.snapshots[0].is_none() {
+                    self.snapshots[0] = Some(snapshot);
                 }
+                self.snapshots[1] = Some(snapshot);
             }
             if self.status & TFTOC == 0 {
                 self.failed_cycles = self.failed_cycles.saturating_add(1);
@@ -266,7 +269,7 @@ impl Entry {
 }
 
 /// An ECU's fault memory: its DTCs with their status, occurrence and ageing counters and
-/// first-failure snapshot.
+/// snapshots.
 #[derive(Clone, Debug)]
 pub struct FaultMemory {
     pub(crate) entries: Vec<Entry>,

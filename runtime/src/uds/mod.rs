@@ -17,7 +17,7 @@
 //! - 0x22 ReadDataByIdentifier: up to [`MAX_DIDS`] identifiers per request; those this
 //!   ECU has are answered, in the order asked; none: 0x31.
 //! - 0x19 ReadDTCInformation: 0x01 (count by status mask), 0x02 (DTCs by status mask),
-//!   0x04 (snapshot record by DTC), 0x06 (extended data by DTC), 0x0A (supported DTCs).
+//!   0x04 (snapshot records by DTC: 0x01 first failure, 0x02 latest), 0x06 (extended data by DTC), 0x0A (supported DTCs).
 //! - 0x14 ClearDiagnosticInformation: all (0xFFFFFF), the network group (0xC00000: every
 //!   U code), the chassis group (0x400000) or one DTC.
 //! - 0x28 CommunicationControl (extended session): the application's frames (0x01 normal
@@ -629,12 +629,17 @@ impl Server {
                 };
                 let mut out = vec![0x59, s, *a, *b, *c, e.status];
                 if s == 0x04 {
-                    if !matches!(record, 0x01 | 0xFF) {
-                        return Answer::Negative(nrc::REQUEST_OUT_OF_RANGE);
-                    }
-                    if let Some(snap) = e.snapshot {
-                        out.push(0x01);
-                        snap.encode(&mut out);
+                    let wanted: &[usize] = match record {
+                        0x01 => &[0],
+                        0x02 => &[1],
+                        0xFF => &[0, 1],
+                        _ => return Answer::Negative(nrc::REQUEST_OUT_OF_RANGE),
+                    };
+                    for &k in wanted {
+                        if let Some(snap) = e.snapshots[k] {
+                            out.push(k as u8 + 1);
+                            snap.encode(&mut out);
+                        }
                     }
                 } else {
                     match record {

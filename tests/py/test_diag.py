@@ -1,0 +1,121 @@
+"""Diagnostics over vcan as a workshop sees it: udsoncan over can-isotp's transport logic
+(tests/vcan/uds_client.py) against the ECU binaries, isotpdump and cantools on the same
+traffic. The in-process half (every refusal, S3, the fuzz, the application unchanged) is
+tests/tests/diag.rs."""
+import json
+import re
+
+import can
+import cantools
+import pytest
+
+from test_vcan import in_guest
+
+VIN = "LEHB2018PHEV00001"
+# ISO 14229-1 D.2 status bits.
+TF, TFTOC, PDTC, CDTC, TNCSLC, TFSLC = 0x01, 0x02, 0x04, 0x08, 0x10, 0x20
+LOST_MCU = 0xC11087  # U0110-87, docs/diagnostics.md
+
+
+@pytest.fixture(scope="module")
+def diag(root, tmp_path_factory):
+    return in_guest(root, tmp_path_factory, "vcan-diag", "diag.sh", ["vcu", "hcu", "mcu", "rig"], 600)
+
+
+def results(out, phase):
+    rows = json.loads((out / f"{phase}.json").read_text())
+    return {(r["ecu"], r["what"]): r for r in rows}
+
+
+def test_the_tester_ran_and_every_ecu_stopped_cleanly(diag):
+    assert (diag / "client.exit").read_text().split() == ["services", "exit", "0", "dtcs", "exit", "0"]
+    assert (diag / "stop.exit").read_text().strip() == "exit statuses ok: 0"
+
+
+def test_every_ecu_answers_each_service_with_the_standards_answer(diag):
+    r = results(diag, "services")
+    for ecu in ["VCU", "HCU", "MCU"]:
+        ident = r[(ecu, "identification")]
+        assert ident["ok"], ident
+        assert ident["value"]["0xf190"] == VIN
+        assert ident["value"]["0xf18c"] == f"EHB-{ecu}-0001"
+        assert ident["value"]["0xf186"] == [1], "default session"
+        assert r[(ecu, "live")]["ok"], r[(ecu, "live")]
+        assert r[(ecu, "unknown DID")]["nrc"] == 0x31
+        assert r[(ecu, "tester present")]["ok"]
+        assert r[(ecu, "programming session")]["nrc"] == 0x12
+        assert r[(ecu, "communication control in default session")]["nrc"] == 0x7F
+        assert r[(ecu, "extended session")]["ok"]
+        assert r[(ecu, "session now")]["value"] == [3]
+        assert r[(ecu, "dtc setting off")]["ok"] and r[(ecu, "dtc setting on")]["ok"]
+        supported = r[(ecu, "supported dtcs")]["value"]
+        assert len(supported) >= 8, supported
+        assert r[(ecu, "dtc count")]["ok"]
+        assert r[(ecu, "default session")]["ok"]
+    # Live values in their units (docs/diagnostics.md): the car brakes from 60 km/h.
+    hcu = r[("HCU", "live")]["value"]
+    assert len(hcu["0x201"]) == 4 and all(0 <= p <= 2000 for p in hcu["0x201"]), hcu  # 0.01 MPa
+    assert 0 < hcu["0x203"][0] <= 6100, hcu  # reference speed, 0.01 km/h
+    mcu = r[("MCU", "live")]["value"]
+    assert len(mcu["0x301"]) == 2 and len(mcu["0x302"]) == 2, mcu
+    # Every DTC the VCU supports names a sender it reads: U0110 (MCU) among them.
+    assert any(d == LOST_MCU for d, _ in r[("VCU", "supported dtcs")]["value"])
+    assert not any(d == LOST_MCU for d, _ in r[("HCU", "supported dtcs")]["value"]), "the HCU reads no MCU message"
+
+
+def test_a_hard_reset_restarts_the_hcu_which_answers_again(diag):
+    r = results(diag, "services")
+    assert r[("HCU", "hard reset")]["ok"]
+    assert r[("HCU", "session after reset")]["value"] == [1]
+    assert "ECU reset by the tester" in (diag / "hcu.stderr").read_text()
+
+
+def test_communication_control_silences_the_mcu_and_the_vcu_sees_it(root, diag):
+    r = results(diag, "services")
+    assert r[("MCU", "disable tx")]["ok"] and r[("MCU", "enable tx")]["ok"]
+    db = cantools.database.load_file(str(root / "dbc" / "vehicle.dbc"))
+    status = db.get_message_by_name("MCU_Status").frame_id
+    times = [f.timestamp for f in can.CanutilsLogReader(str(diag / "diag-vcan0.log"))
+             if f.arbitration_id == status and not f.is_extended_id]
+    gaps = [b - a for a, b in zip(times, times[1:])]
+    # About a second without MCU_Status (the tester's sleep between the two requests),
+    # and the MCU's later kill: two long gaps at most, one of them 0.8..1.6 s.
+    assert any(0.8 <= g <= 1.6 for g in gaps), sorted(gaps)[-3:]
+    assert "MCU_Status" in (diag / "vcu.stderr").read_text()
+
+
+def test_the_mcu_killed_is_a_confirmed_dtc_with_its_snapshot_cleared_and_detected_again(diag):
+    r = results(diag, "dtcs")
+    stored = dict(map(tuple, r[("VCU", "dtcs by mask")]["value"]))
+    # Failing since the kill 1.5 s before: failed, this cycle, pending, confirmed (1 s).
+    assert stored[LOST_MCU] & (TF | TFTOC | PDTC | CDTC | TFSLC) == TF | TFTOC | PDTC | CDTC | TFSLC, hex(stored[LOST_MCU])
+    snap = {did: v[0] for _, did, v in r[("VCU", "snapshot")]["value"]}
+    assert snap["0xdd00"] > 100, snap  # the latest failure: the kill, after 1 s of running (0.01 s)
+    assert snap["0xdd01"] != 0xFFFF and snap["0xdd02"] != 0xFFFF, "speed and pedal known to the VCU"
+    ext = dict(r[("VCU", "extended data")]["value"])
+    assert int(ext[1], 16) >= 1, ext  # occurrences
+    assert r[("VCU", "clear")]["ok"]
+    after = dict(map(tuple, r[("VCU", "dtcs after clear")]["value"]))
+    # The MCU is still gone: detected again, not yet confirmed.
+    assert after[LOST_MCU] & (TF | PDTC) == TF | PDTC and not after[LOST_MCU] & CDTC, hex(after[LOST_MCU])
+    assert all(s in (TNCSLC | 0x40, TF | TFTOC | PDTC | TFSLC) for s in after.values()), after
+    assert r[("VCU", "unknown group")]["nrc"] == 0x31
+
+
+def test_isotpdump_decodes_the_traffic(diag):
+    text = (diag / "isotpdump.txt").read_text()
+    assert "[SRQ] ReadDataByIdentifier" in text and "[PSR] ReadDataByIdentifier" in text, text[:2000]
+    assert "[FC]" in text and "[CF]" in text, "multi-frame both ways"
+    assert "[NRC]" in text
+
+
+def test_the_diagnostic_frames_decode_with_the_dbc(root, diag):
+    db = cantools.database.load_file(str(root / "dbc" / "vehicle.dbc"))
+    diag_ids = {m.frame_id: m for m in db.messages if re.search(r"Diag", m.name)}
+    n = 0
+    for f in can.CanutilsLogReader(str(diag / "diag-vcan0.log")):
+        if f.arbitration_id in diag_ids and not f.is_extended_id:
+            d = db.decode_message(f.arbitration_id, bytes(f.data), decode_choices=False)
+            assert d["Pci"] == f.data[0]
+            n += 1
+    assert n > 100, n

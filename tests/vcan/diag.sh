@@ -1,0 +1,30 @@
+# Inside the guest (or natively): plant, VCU, HCU and MCU on vcan0/vcan1 with the car at
+# rest; udsoncan over can-isotp (uds_client.py) runs every service on every ECU, then the
+# MCU is killed and the VCU's fault memory read, cleared and read again; isotpdump decodes
+# the VCU's diagnostic traffic meanwhile. Checked by tests/py/test_diag.py.
+set -u
+. ./lib.sh
+fail() { echo "FAIL: $*"; exit 1; }
+sh scripts/vcan-up.sh || fail "vcan-up.sh"
+candump -L vcan0 > out/diag-vcan0.log &
+d0=$!
+stdbuf -oL isotpdump -u -a -s 7e0 -d 7e8 -t a vcan0 > out/isotpdump.txt 2> out/isotpdump.stderr &
+i0=$!
+sleep 0.3
+start_car
+sleep 1
+python3 uds_client.py services out/services.json > out/services.stdout 2> out/services.stderr
+echo "services exit $?" > out/client.exit
+kill -KILL $m; wait $m 2>/dev/null
+sleep 1.5
+python3 uds_client.py dtcs out/dtcs.json > out/dtcs.stdout 2> out/dtcs.stderr
+echo "dtcs exit $?" >> out/client.exit
+m=$$
+for pid in $v $h $p; do kill -INT $pid; done
+rc=0
+for pid in $v $h $p; do wait $pid || rc=1; done
+echo "exit statuses ok: $rc" > out/stop.exit
+sleep 0.2
+kill $d0 $i0
+wait $d0 $i0 2>/dev/null
+echo "frames: $(wc -l < out/diag-vcan0.log)"
