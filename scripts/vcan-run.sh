@@ -32,7 +32,7 @@ if [ "$mode" != uml ] && native_ok; then
   trap 'rm -rf "$WORK"' EXIT
   mkdir -p "$WORK"/{bin,out}
   for b in "$ROOT"/target/release/{vcu,hcu,mcu,plant,conformance,verdict,canlog}; do [ -x "$b" ] && cp "$b" "$WORK/bin/"; done
-  cp -r "$ROOT/scripts" "$ROOT/dbc" "$ROOT/scenarios" "$WORK/"
+  cp -r "$ROOT/scripts" "$ROOT/dbc" "$ROOT/scenarios" "$ROOT/keys" "$WORK/"
   cp "$TEST" "$WORK/test.sh"
   # Helpers the test scripts share, when beside them.
   for f in lib.sh spoof.py uds_client.py; do

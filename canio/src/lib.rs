@@ -469,6 +469,11 @@ pub struct CommonArgs {
     /// each interface) to FILE; `verdict` (scripts/run.sh) judges a run by these.
     #[arg(long, value_name = "FILE")]
     pub report: Option<std::path::PathBuf>,
+    /// Take this ECU's SecurityAccess key (UDS 0x27) from FILE (keys/dev.toml's shape:
+    /// [VCU] security_access = "32 hex digits"); without it the development keys of
+    /// keys/dev.toml, which are not secret.
+    #[arg(long, value_name = "FILE")]
+    pub keys: Option<std::path::PathBuf>,
 }
 
 impl CommonArgs {
@@ -500,6 +505,38 @@ impl CommonArgs {
             })?;
         tracing::info!(file = %name, "calibration from the scenario file");
         Ok(p)
+    }
+}
+
+impl CommonArgs {
+    /// The key file's keys (`--keys`), the development keys without one. A file that
+    /// cannot be read or used is one line on stderr and exit status 2.
+    pub fn security_keys(&self) -> Result<runtime::uds::Keys, std::process::ExitCode> {
+        let Some(path) = &self.keys else {
+            return Ok(runtime::uds::Keys::dev());
+        };
+        let name = path.display().to_string();
+        let text = read_file(path).map_err(|e| {
+            eprintln!("error: cannot read the key file {name}: {e}");
+            std::process::ExitCode::from(2)
+        })?;
+        runtime::uds::Keys::parse(&text, &name).map_err(|e| {
+            eprintln!("error: {e}");
+            std::process::ExitCode::from(2)
+        })
+    }
+}
+
+/// 64 bits from the system's random source (the SecurityAccess seeds'), or from the
+/// clock when it cannot be read.
+pub fn entropy() -> u64 {
+    use std::io::Read;
+    let mut b = [0u8; 8];
+    match std::fs::File::open("/dev/urandom").and_then(|mut f| f.read_exact(&mut b)) {
+        Ok(()) => u64::from_le_bytes(b),
+        Err(_) => std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0x5EED, |d| d.as_nanos() as u64),
     }
 }
 

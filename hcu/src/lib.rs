@@ -178,14 +178,18 @@ impl HcuParams {
                 ("wheel", "radius_m", "wheel_radius_m"),
                 ("body", "mass_kg", "vehicle_mass_kg"),
             ],
-            |p| {
-                p.abs.wheel_radius_m = p.geometry.wheel_radius_m;
-                if p.abs.slip_dump > p.abs.slip_max {
-                    return Err("slip_dump (λ1) must not be above slip_max (λmax)".into());
-                }
-                Ok(())
-            },
+            HcuParams::settle,
         )
+    }
+
+    /// What holds the calibration together beyond each field's range: the ABS takes the
+    /// geometry's wheel radius; λ1 is not above λmax.
+    pub fn settle(&mut self) -> Result<(), String> {
+        self.abs.wheel_radius_m = self.geometry.wheel_radius_m;
+        if self.abs.slip_dump > self.abs.slip_max {
+            return Err("slip_dump (λ1) must not be above slip_max (λmax)".into());
+        }
+        Ok(())
     }
 }
 
@@ -637,6 +641,20 @@ impl Application for HcuApp {
 
     fn params(&self) -> HcuParams {
         self.params
+    }
+
+    fn set_params(&mut self, mut params: HcuParams) {
+        // check_params held: settle only syncs the ABS's wheel radius.
+        let _ = params.settle();
+        self.geometry = params.geometry;
+        self.control = params.pressure;
+        self.abs_params = params.abs;
+        self.split_params = params.split;
+        self.params = params;
+    }
+
+    fn check_params(params: &HcuParams) -> Result<(), String> {
+        params.clone().settle()
     }
 
     fn receivers(&mut self) -> &mut Inputs {

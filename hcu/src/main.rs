@@ -41,8 +41,16 @@ fn main() -> ExitCode {
         Ok(p) => p,
         Err(code) => return code,
     };
+    let keys = match args.common.security_keys() {
+        Ok(k) => k,
+        Err(code) => return code,
+    };
     canio::run_ecu(
-        move |at| hcu::Hcu::with_params(at, params),
+        move |at| {
+            hcu::Hcu::with_params(at, params)
+                .with_keys(&keys)
+                .with_entropy(canio::entropy())
+        },
         &[
             Attach {
                 network: Network::Vehicle,

@@ -173,6 +173,10 @@ impl Application for McuApp {
         self.params
     }
 
+    fn set_params(&mut self, params: limits::McuParams) {
+        self.params = params;
+    }
+
     fn receivers(&mut self) -> &mut Inputs {
         &mut self.rx
     }

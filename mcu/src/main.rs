@@ -44,8 +44,16 @@ fn main() -> ExitCode {
         Ok(p) => p,
         Err(code) => return code,
     };
+    let keys = match args.common.security_keys() {
+        Ok(k) => k,
+        Err(code) => return code,
+    };
     canio::run_ecu(
-        move |at| mcu::Mcu::with_params(at, params),
+        move |at| {
+            mcu::Mcu::with_params(at, params)
+                .with_keys(&keys)
+                .with_entropy(canio::entropy())
+        },
         &[
             Attach {
                 network: Network::Vehicle,

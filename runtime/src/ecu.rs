@@ -104,15 +104,23 @@ pub trait Application: Sized + 'static {
     const NODE: NodeId;
     /// The networks it is attached to.
     const NETWORKS: &'static [Network];
-    /// Its calibration, kept so that a reset starts it again as it was started.
-    type Params: Clone;
+    /// Its calibration, kept so that a reset starts it again as it was started; its fields
+    /// are what a tester may read and write (0x22, 0x2E).
+    type Params: Clone + crate::params::Section;
     /// Its inputs.
     type Receivers: ReceiverSet;
 
     /// The application started at `start` (first transmissions, input timeouts from then).
     fn start(start: Instant, params: Self::Params) -> Self;
-    /// The calibration it was started with.
+    /// The calibration it runs with.
     fn params(&self) -> Self::Params;
+    /// Run with calibration `params` from the next step on (a tester wrote it).
+    fn set_params(&mut self, params: Self::Params);
+    /// Whether `params` holds together beyond each field's range (by default it does).
+    fn check_params(params: &Self::Params) -> Result<(), String> {
+        let _ = params;
+        Ok(())
+    }
     /// Its inputs.
     fn receivers(&mut self) -> &mut Self::Receivers;
     /// Its inputs, read only.
@@ -212,6 +220,18 @@ impl<A: Application> Ecu<A> {
         v
     }
 
+    /// Take the SecurityAccess key from `keys` when it has one for this ECU.
+    pub fn with_keys(mut self, keys: &uds::Keys) -> Ecu<A> {
+        self.diag.set_keys(keys);
+        self
+    }
+
+    /// Seed the SecurityAccess seeds' generator (a binary gives it the system's randomness).
+    pub fn with_entropy(mut self, entropy: u64) -> Ecu<A> {
+        self.diag.set_entropy(entropy);
+        self
+    }
+
     /// The diagnostic server (session, fault memory), for reports and tests.
     pub fn diagnostics(&self) -> &uds::Server {
         &self.diag
@@ -277,13 +297,21 @@ impl<A: Application> Node for Ecu<A> {
             }
             self.diag.observe(now, &Served(&self.app));
         }
-        if self.diag.poll(now, &Served(&self.app), out) == Some(uds::Action::Reset) {
-            tracing::warn!(
-                node,
-                "ECU reset by the tester (0x11): the application starts again"
-            );
-            self.app = A::start(now, self.app.params());
-            self.last_poll = None;
+        match self.diag.poll(now, &Served(&self.app), out) {
+            Some(uds::Action::Reset) => {
+                tracing::warn!(
+                    node,
+                    "ECU reset by the tester (0x11): the application starts again"
+                );
+                self.app = A::start(now, self.app.params());
+                self.last_poll = None;
+            }
+            Some(uds::Action::Calibrate { name, value }) => {
+                let mut p = self.app.params();
+                crate::params::Section::set(&mut p, name, value);
+                self.app.set_params(p);
+            }
+            None => {}
         }
     }
 
@@ -324,6 +352,17 @@ impl<A: Application> uds::Diagnosed for Served<'_, A> {
     }
     fn snapshot(&self) -> uds::Snapshot {
         self.0.snapshot()
+    }
+    fn calibration_fields(&self) -> &'static [crate::params::FieldInfo] {
+        crate::params::Section::fields(&self.0.params())
+    }
+    fn calibration(&self, name: &str) -> Option<f64> {
+        crate::params::Section::field(&self.0.params(), name)
+    }
+    fn check_calibration(&self, name: &str, value: f64) -> Result<(), String> {
+        let mut p = self.0.params();
+        crate::params::Section::set(&mut p, name, value);
+        A::check_params(&p)
     }
     fn read(&self, id: u16, out: &mut Vec<u8>) -> bool {
         match A::data().iter().find(|d| d.id == id) {

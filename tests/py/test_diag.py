@@ -70,6 +70,18 @@ def test_a_hard_reset_restarts_the_hcu_which_answers_again(diag):
     assert "ECU reset by the tester" in (diag / "hcu.stderr").read_text()
 
 
+def test_security_access_with_an_independent_cmac_then_a_checked_calibration_write(diag):
+    """udsoncan unlocks with the key pycryptodome computes (AES-128-CMAC of the seed under
+    keys/dev.toml's MCU key): the project's crypto against another implementation."""
+    r = results(diag, "services")
+    assert r[("MCU", "write locked")]["nrc"] == 0x33
+    assert r[("MCU", "wrong key")]["nrc"] == 0x24, "a key with no seed asked for"
+    assert r[("MCU", "unlock")]["ok"], r[("MCU", "unlock")]
+    assert r[("MCU", "write out of range")]["nrc"] == 0x31
+    assert r[("MCU", "write")]["ok"]
+    assert r[("MCU", "read back")]["value"] == [100.0]
+
+
 def test_communication_control_silences_the_mcu_and_the_vcu_sees_it(root, diag):
     r = results(diag, "services")
     assert r[("MCU", "disable tx")]["ok"] and r[("MCU", "enable tx")]["ok"]

@@ -437,3 +437,153 @@ fn random_bytes_at_every_diagnostic_address_neither_panic_nor_stop_the_ecus() {
         Some(vec![0x62, 0xF1, 0x86, 0x01])
     );
 }
+
+/// The key for the seed in a 0x67 0x01 response, with the ECU's development key.
+fn key_for(ecu: NodeId, seed_response: &[u8]) -> Vec<u8> {
+    let k = runtime::uds::Keys::dev()
+        .security_access(ecu)
+        .expect("a development key");
+    let seed: [u8; 16] = seed_response[2..18].try_into().expect("16 bytes of seed");
+    runtime::uds::security::key_for(&k, &seed).to_vec()
+}
+
+#[test]
+fn security_access_then_a_calibration_write_checked_as_a_parameter_file_is() {
+    use runtime::Application;
+    let mut car = Car::new();
+    let ecu = NodeId::Mcu;
+    let k = mcu::limits::McuParams::FIELDS
+        .iter()
+        .position(|f| f.name == "front_peak_torque_nm")
+        .expect("field") as u16;
+    let did = (runtime::uds::CALIBRATION_DIDS + k).to_be_bytes();
+    let write = |v: f32| -> Vec<u8> {
+        let mut r = vec![0x2E, did[0], did[1]];
+        r.extend_from_slice(&v.to_be_bytes());
+        r
+    };
+    // Outside the extended session: neither service.
+    assert_eq!(
+        ask(&mut car, ecu, 100, &[0x27, 0x01]),
+        Some(vec![0x7F, 0x27, 0x7F])
+    );
+    assert_eq!(
+        ask(&mut car, ecu, 300, &write(100.0)),
+        Some(vec![0x7F, 0x2E, 0x7F])
+    );
+    assert_eq!(
+        ask(&mut car, ecu, 500, &[0x10, 0x03]).map(|r| r[0]),
+        Some(0x50)
+    );
+    // Locked: 0x33; a key without a seed: 0x24; a wrong key: 0x35.
+    assert_eq!(
+        ask(&mut car, ecu, 700, &write(100.0)),
+        Some(vec![0x7F, 0x2E, 0x33])
+    );
+    let mut key = vec![0x27, 0x02];
+    key.extend_from_slice(&[0u8; 16]);
+    assert_eq!(ask(&mut car, ecu, 900, &key), Some(vec![0x7F, 0x27, 0x24]));
+    let seed = ask(&mut car, ecu, 1_100, &[0x27, 0x01]).expect("a seed");
+    assert_eq!((seed[0], seed.len()), (0x67, 18));
+    assert_eq!(
+        ask(&mut car, ecu, 1_300, &key),
+        Some(vec![0x7F, 0x27, 0x35])
+    );
+    // The right key.
+    let seed = ask(&mut car, ecu, 1_500, &[0x27, 0x01]).expect("a seed");
+    let mut key = vec![0x27, 0x02];
+    key.extend_from_slice(&key_for(ecu, &seed));
+    assert_eq!(ask(&mut car, ecu, 1_700, &key), Some(vec![0x67, 0x02]));
+    // Out of range, NaN, the wrong length: refused, nothing written.
+    let before = car.mcu.params();
+    assert_eq!(
+        ask(&mut car, ecu, 1_900, &write(-5.0)),
+        Some(vec![0x7F, 0x2E, 0x31])
+    );
+    assert_eq!(
+        ask(&mut car, ecu, 2_100, &write(f32::NAN)),
+        Some(vec![0x7F, 0x2E, 0x31])
+    );
+    assert_eq!(
+        ask(&mut car, ecu, 2_300, &[0x2E, did[0], did[1], 0x42]),
+        Some(vec![0x7F, 0x2E, 0x13])
+    );
+    assert_eq!(car.mcu.params(), before);
+    // In range: written, read back, kept through a reset.
+    assert_eq!(
+        ask(&mut car, ecu, 2_500, &write(100.0)),
+        Some(vec![0x6E, did[0], did[1]])
+    );
+    assert_eq!(car.mcu.params().front_peak_torque_nm, 100.0);
+    let mut read = vec![0x62, did[0], did[1]];
+    read.extend_from_slice(&100f32.to_be_bytes());
+    assert_eq!(
+        ask(&mut car, ecu, 2_700, &[0x22, did[0], did[1]]),
+        Some(read)
+    );
+    assert_eq!(
+        ask(&mut car, ecu, 2_900, &[0x11, 0x01]),
+        Some(vec![0x51, 0x01])
+    );
+    assert_eq!(car.mcu.params().front_peak_torque_nm, 100.0);
+    // After the reset: default session, locked again.
+    assert_eq!(
+        ask(&mut car, ecu, 3_100, &[0x10, 0x03]).map(|r| r[0]),
+        Some(0x50)
+    );
+    assert_eq!(
+        ask(&mut car, ecu, 3_300, &write(90.0)),
+        Some(vec![0x7F, 0x2E, 0x33])
+    );
+}
+
+#[test]
+fn a_calibration_that_breaks_the_hcus_own_rule_is_refused() {
+    let mut car = Car::new();
+    let ecu = NodeId::Hcu;
+    let k = hcu::HcuParams::FIELDS
+        .iter()
+        .position(|f| f.name == "slip_dump")
+        .expect("field") as u16;
+    let did = (runtime::uds::CALIBRATION_DIDS + k).to_be_bytes();
+    assert_eq!(
+        ask(&mut car, ecu, 100, &[0x10, 0x03]).map(|r| r[0]),
+        Some(0x50)
+    );
+    let seed = ask(&mut car, ecu, 300, &[0x27, 0x01]).expect("a seed");
+    let mut key = vec![0x27, 0x02];
+    key.extend_from_slice(&key_for(ecu, &seed));
+    assert_eq!(ask(&mut car, ecu, 500, &key), Some(vec![0x67, 0x02]));
+    // λ1 above λmax (0.28): in the field's range, against the calibration's rule.
+    let mut w = vec![0x2E, did[0], did[1]];
+    w.extend_from_slice(&0.5f32.to_be_bytes());
+    assert_eq!(ask(&mut car, ecu, 700, &w), Some(vec![0x7F, 0x2E, 0x31]));
+}
+
+#[test]
+fn three_wrong_keys_lock_security_access_for_ten_seconds() {
+    let mut car = Car::new();
+    let ecu = NodeId::Vcu;
+    let mut t = 100;
+    let mut at_ms = |car: &mut Car, req: &[u8]| {
+        let r = ask(car, ecu, t, req);
+        t += 200;
+        r
+    };
+    assert_eq!(at_ms(&mut car, &[0x10, 0x03]).map(|r| r[0]), Some(0x50));
+    let mut wrong = vec![0x27, 0x02];
+    wrong.extend_from_slice(&[1u8; 16]);
+    for nrc in [0x35, 0x35, 0x36] {
+        assert!(at_ms(&mut car, &[0x27, 0x01]).is_some_and(|r| r[0] == 0x67));
+        assert_eq!(at_ms(&mut car, &wrong), Some(vec![0x7F, 0x27, nrc]));
+    }
+    assert_eq!(at_ms(&mut car, &[0x27, 0x01]), Some(vec![0x7F, 0x27, 0x37]));
+    // Tester present holds the session through the delay.
+    for _ in 0..50 {
+        assert_eq!(at_ms(&mut car, &[0x3E, 0x00]), Some(vec![0x7E, 0x00]));
+    }
+    assert!(
+        at_ms(&mut car, &[0x27, 0x01]).is_some_and(|r| r[0] == 0x67),
+        "the delay has passed"
+    );
+}

@@ -13,6 +13,9 @@ import time
 
 import can
 import isotp
+import tomllib
+from Crypto.Cipher import AES
+from Crypto.Hash import CMAC
 import udsoncan
 from udsoncan import Dtc
 from udsoncan.client import Client
@@ -34,6 +37,7 @@ DIDS = {
     0x0301: ">hh", 0x0302: ">HH", 0x0303: ">B",
     0xDD00: ">H", 0xDD01: ">H", 0xDD02: ">H",
     0x1234: ">B",  # no ECU has it: asked to see the refusal
+    0x0400: ">f",  # the MCU's first calibration field, front_peak_torque_nm (docs/diagnostics.md)
 }
 LIVE = {"VCU": [0x0101, 0x0102, 0x0103, 0x0104], "HCU": [0x0201, 0x0202, 0x0203, 0x0204, 0x0205],
         "MCU": [0x0301, 0x0302, 0x0303]}
@@ -104,10 +108,26 @@ class Connection(BaseConnection):
         self.layer.stop_sending()
 
 
+def dev_key(ecu):
+    with open("keys/dev.toml", "rb") as f:
+        return bytes.fromhex(tomllib.load(f)[ecu]["security_access"])
+
+
+def security_algo(ecu):
+    """docs/diagnostics.md: key = AES-128-CMAC(ECU key, seed), computed here with
+    pycryptodome, not with the project's code."""
+    def algo(level, seed, params=None):
+        mac = CMAC.new(dev_key(ecu), ciphermod=AES)
+        mac.update(bytes(seed))
+        return mac.digest()
+    return algo
+
+
 def client(bus, ecu):
     config = dict(udsoncan.configs.default_client_config)
     config.update({"data_identifiers": DIDS, "request_timeout": 5, "p2_timeout": 2, "p2_star_timeout": 6,
-                   "dtc_snapshot_did_size": 2, "exception_on_unexpected_response": True})
+                   "dtc_snapshot_did_size": 2, "exception_on_unexpected_response": True,
+                   "security_algo": security_algo(ecu)})
     return Client(Connection(bus, ecu), config=config)
 
 
@@ -149,6 +169,17 @@ def services(bus, results):
         record(results, "HCU", "hard reset", lambda: c.ecu_reset(ECUReset.ResetType.hardReset).positive)
         time.sleep(0.5)
         record(results, "HCU", "session after reset", lambda: c.read_data_by_identifier_first(0xF186))
+    # SecurityAccess, then a calibration write on the MCU: refused while locked, out of
+    # range refused, in range written and read back.
+    with client(bus, "MCU") as c:
+        c.change_session(DiagnosticSessionControl.Session.extendedDiagnosticSession)
+        record(results, "MCU", "write locked", lambda: c.write_data_by_identifier(0x0400, 100.0).positive)
+        record(results, "MCU", "wrong key", lambda: c.send_key(1, bytes(16)).positive)
+        record(results, "MCU", "unlock", lambda: c.unlock_security_access(1).positive)
+        record(results, "MCU", "write out of range", lambda: c.write_data_by_identifier(0x0400, -5.0).positive)
+        record(results, "MCU", "write", lambda: c.write_data_by_identifier(0x0400, 100.0).positive)
+        record(results, "MCU", "read back", lambda: c.read_data_by_identifier_first(0x0400))
+        c.change_session(DiagnosticSessionControl.Session.defaultSession)
     # The MCU silenced for a second (communication control), then back: the VCU sees it.
     with client(bus, "MCU") as c:
         c.change_session(DiagnosticSessionControl.Session.extendedDiagnosticSession)

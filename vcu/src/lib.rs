@@ -576,6 +576,10 @@ impl Application for VcuApp {
         self.strategy.params().clone()
     }
 
+    fn set_params(&mut self, params: strategy::VcuParams) {
+        self.strategy.params = params;
+    }
+
     fn receivers(&mut self) -> &mut Receivers {
         &mut self.rx
     }

@@ -43,8 +43,16 @@ fn main() -> ExitCode {
         Ok(p) => p,
         Err(code) => return code,
     };
+    let keys = match args.common.security_keys() {
+        Ok(k) => k,
+        Err(code) => return code,
+    };
     canio::run_ecu(
-        move |at| vcu::Vcu::with_params(at, params.clone()),
+        move |at| {
+            vcu::Vcu::with_params(at, params.clone())
+                .with_keys(&keys)
+                .with_entropy(canio::entropy())
+        },
         &[Attach {
             network: Network::Vehicle,
             iface: args.iface,

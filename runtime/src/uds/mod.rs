@@ -24,6 +24,12 @@
 //!   messages, 0x03 all) are sent or dropped, received or dropped, for real: the other
 //!   ECUs' message health sees it, and this ECU's inputs time out if its reception is off.
 //! - 0x85 ControlDTCSetting (extended session): on (0x01) / off (0x02).
+//! - 0x27 SecurityAccess (extended session, [`security`]): seed and AES-128-CMAC key.
+//! - 0x2E WriteDataByIdentifier (extended session, unlocked): one calibration field per
+//!   request ([`CALIBRATION_DIDS`]), checked as a parameter file is (its range, finite,
+//!   the calibration's own rules): 0x31 and nothing written when it does not hold. It
+//!   takes effect at the next step and lasts through a reset (as in non-volatile memory),
+//!   not past the process.
 //!
 //! Every other service is 0x11 serviceNotSupported. A request to a functional address is
 //! answered like a physical one, except that the negative responses 0x11, 0x12, 0x31,
@@ -40,10 +46,14 @@ use dbc::{DiagRole, Frame, MessageInfo, Network, NodeId, ALL_MESSAGES};
 
 mod data;
 mod memory;
+pub mod security;
 pub mod tester;
 
 pub use data::{Did, VIN};
+pub use security::Keys;
 pub use tester::Tester;
+
+use security::{Outcome, Security};
 
 pub use memory::{
     ftb, input_dtcs, peer_code, status, Dtc, DtcInfo, FaultMemory, Snapshot, AGEING_CYCLES,
@@ -80,6 +90,9 @@ pub mod nrc {
     pub const REQUEST_SEQUENCE_ERROR: u8 = 0x24;
     pub const REQUEST_OUT_OF_RANGE: u8 = 0x31;
     pub const SECURITY_ACCESS_DENIED: u8 = 0x33;
+    pub const INVALID_KEY: u8 = 0x35;
+    pub const EXCEEDED_NUMBER_OF_ATTEMPTS: u8 = 0x36;
+    pub const REQUIRED_TIME_DELAY_NOT_EXPIRED: u8 = 0x37;
     pub const SUB_FUNCTION_NOT_SUPPORTED_IN_SESSION: u8 = 0x7E;
     pub const SERVICE_NOT_SUPPORTED_IN_SESSION: u8 = 0x7F;
 }
@@ -115,13 +128,30 @@ pub trait Diagnosed {
     fn snapshot(&self) -> Snapshot;
     /// Append live data identifier `id`'s record to `out`; false when it has none.
     fn read(&self, id: u16, out: &mut Vec<u8>) -> bool;
+    /// The calibration's fields (0x22 / 0x2E at [`CALIBRATION_DIDS`] + their index).
+    fn calibration_fields(&self) -> &'static [crate::params::FieldInfo];
+    /// A calibration field's value now.
+    fn calibration(&self, name: &str) -> Option<f64>;
+    /// Whether the calibration with `name` set to `value` (in its range) holds together.
+    fn check_calibration(&self, name: &str, value: f64) -> Result<(), String>;
 }
 
+/// The first calibration identifier: field `k` of the ECU's calibration is
+/// `CALIBRATION_DIDS + k`, its value an IEEE 754 single, big-endian, in the field's unit.
+pub const CALIBRATION_DIDS: u16 = 0x0400;
+
 /// What a request asks of the ECU beyond an answer.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Action {
     /// Start the application again (0x11), now that the response is out.
     Reset,
+    /// Set calibration field `name` to `value` (0x2E; checked, answered).
+    Calibrate {
+        /// The field.
+        name: &'static str,
+        /// Its new value, in its unit.
+        value: f64,
+    },
 }
 
 /// Counts of the server's life, for logs and tests.
@@ -160,6 +190,8 @@ pub struct Server {
     comm: Comm,
     dtc_setting: bool,
     reset_after_send: bool,
+    calibrate: Option<(&'static str, f64)>,
+    security: Security,
     /// Frames the channel owes the tester since a frame came in.
     flush_at: Option<Instant>,
     memory: Option<FaultMemory>,
@@ -194,11 +226,30 @@ impl Server {
             comm: Comm { rx: true, tx: true },
             dtc_setting: true,
             reset_after_send: false,
+            calibrate: None,
+            security: Security::new(
+                Keys::dev().security_access(node),
+                0x9E37_79B9_7F4A_7C15 ^ u64::from(node.name().as_bytes()[0]),
+            ),
             flush_at: None,
             memory: None,
             start,
             counts: ServerCounts::default(),
         }
+    }
+
+    /// Take the SecurityAccess key from `keys` (keys/dev.toml's shape) when it has one
+    /// for this ECU.
+    pub fn set_keys(&mut self, keys: &Keys) {
+        if let Some(k) = keys.security_access(self.node) {
+            self.security.set_key(k);
+        }
+    }
+
+    /// Seed the seeds' generator (the binaries give it the system's randomness; in
+    /// process it is fixed, so that a run is deterministic).
+    pub fn set_entropy(&mut self, entropy: u64) {
+        self.security.set_entropy(entropy);
     }
 
     /// The session.
@@ -354,6 +405,9 @@ impl Server {
             self.end_session();
         }
         self.flush(out);
+        if let Some((name, value)) = self.calibrate.take() {
+            return Some(Action::Calibrate { name, value });
+        }
         if self.reset_after_send && !self.channel.sending() {
             self.reset_after_send = false;
             self.end_session();
@@ -379,6 +433,7 @@ impl Server {
 
     fn end_session(&mut self) {
         self.session = Session::Default;
+        self.security.lock();
         self.comm = Comm { rx: true, tx: true };
         self.dtc_setting = true;
     }
@@ -456,6 +511,8 @@ impl Server {
                 _ => Answer::Negative(nrc::INCORRECT_LENGTH),
             },
             0x22 => self.read_data(app, req),
+            0x27 => self.security_access(now, req),
+            0x2E => self.write_data(app, req),
             0x19 => self.read_dtc(req),
             0x14 => match req {
                 [_, a, b, c] => {
@@ -520,6 +577,78 @@ impl Server {
         }
     }
 
+    fn security_access(&mut self, now: Instant, req: &[u8]) -> Answer {
+        let Some(&sub) = req.get(1) else {
+            return Answer::Negative(nrc::INCORRECT_LENGTH);
+        };
+        if self.session != Session::Extended {
+            return Answer::Negative(nrc::SERVICE_NOT_SUPPORTED_IN_SESSION);
+        }
+        let outcome = match (sub & 0x7F, &req[2..]) {
+            (0x01, []) => self.security.request_seed(now),
+            (0x02, key) if key.len() == 16 => self.security.send_key(now, key),
+            (0x01 | 0x02, _) => return Answer::Negative(nrc::INCORRECT_LENGTH),
+            _ => return Answer::Negative(nrc::SUB_FUNCTION_NOT_SUPPORTED),
+        };
+        match outcome {
+            Outcome::Seed(seed) => {
+                let mut b = vec![0x67, 0x01];
+                b.extend_from_slice(&seed);
+                positive_or_suppressed(sub, b)
+            }
+            Outcome::Unlocked => {
+                tracing::info!(node = self.node.name(), "security access granted");
+                positive_or_suppressed(sub, vec![0x67, 0x02])
+            }
+            Outcome::Refused(code) => Answer::Negative(code),
+        }
+    }
+
+    fn write_data(&mut self, app: &dyn Diagnosed, req: &[u8]) -> Answer {
+        let (Some(hi), Some(lo)) = (req.get(1), req.get(2)) else {
+            return Answer::Negative(nrc::INCORRECT_LENGTH);
+        };
+        let id = u16::from_be_bytes([*hi, *lo]);
+        let fields = app.calibration_fields();
+        let Some(field) = id
+            .checked_sub(CALIBRATION_DIDS)
+            .and_then(|k| fields.get(usize::from(k)))
+        else {
+            return Answer::Negative(nrc::REQUEST_OUT_OF_RANGE);
+        };
+        if self.session != Session::Extended {
+            return Answer::Negative(nrc::SERVICE_NOT_SUPPORTED_IN_SESSION);
+        }
+        let Ok(raw) = <[u8; 4]>::try_from(&req[3..]) else {
+            return Answer::Negative(nrc::INCORRECT_LENGTH);
+        };
+        if !self.security.unlocked() {
+            return Answer::Negative(nrc::SECURITY_ACCESS_DENIED);
+        }
+        let value = f64::from(f32::from_be_bytes(raw));
+        if !value.is_finite() || !field.range.contains(value) {
+            return Answer::Negative(nrc::REQUEST_OUT_OF_RANGE);
+        }
+        if let Err(why) = app.check_calibration(field.name, value) {
+            tracing::info!(
+                node = self.node.name(),
+                field = field.name,
+                value,
+                why,
+                "calibration refused"
+            );
+            return Answer::Negative(nrc::REQUEST_OUT_OF_RANGE);
+        }
+        tracing::warn!(
+            node = self.node.name(),
+            field = field.name,
+            value,
+            "calibration written"
+        );
+        self.calibrate = Some((field.name, value));
+        Answer::Positive(vec![0x6E, *hi, *lo])
+    }
+
     fn session_control(&mut self, req: &[u8]) -> Answer {
         let [_, sub] = req else {
             return Answer::Negative(nrc::INCORRECT_LENGTH);
@@ -553,9 +682,17 @@ impl Server {
         let mut any = false;
         for pair in ids.chunks_exact(2) {
             let id = u16::from_be_bytes([pair[0], pair[1]]);
+            let calibration = id
+                .checked_sub(CALIBRATION_DIDS)
+                .and_then(|k| app.calibration_fields().get(usize::from(k)))
+                .and_then(|f| app.calibration(f.name));
             if let Some(ident) = self.identification(id) {
                 out.extend_from_slice(pair);
                 out.extend_from_slice(&ident);
+                any = true;
+            } else if let Some(v) = calibration {
+                out.extend_from_slice(pair);
+                out.extend_from_slice(&(v as f32).to_be_bytes());
                 any = true;
             } else {
                 let at = out.len();

@@ -1,0 +1,261 @@
+//! SecurityAccess (UDS 0x27): seed and key, with the attempt counter and its delay, and the
+//! key files the ECUs (and SecOC) take their keys from.
+//!
+//! Level 1 (sub-functions 0x01 requestSeed, 0x02 sendKey), in the extended session only.
+//! The seed is 16 random bytes; the key is AES-128-CMAC (RFC 4493) of the seed under the
+//! ECU's 16-byte key. [`ATTEMPTS`] wrong keys in a row lock the level for [`DELAY`]
+//! (0x36, then 0x37 until it passes); a key without a seed before it is 0x24; a seed asked
+//! for while unlocked is all zeros (ISO 14229-1 §10.4). Leaving the session locks again.
+
+use std::collections::BTreeMap;
+
+use aes::Aes128;
+use cmac::{Cmac, Mac};
+use dbc::NodeId;
+
+use crate::time::{Duration, Instant};
+
+/// Wrong keys in a row before the level locks (proposed).
+pub const ATTEMPTS: u8 = 3;
+/// How long a locked level stays locked (proposed).
+pub const DELAY: Duration = Duration::from_millis(10_000);
+
+/// The development keys (keys/dev.toml: not secret).
+pub const DEV_KEYS: &str = include_str!("../../../keys/dev.toml");
+
+/// AES-128-CMAC of `msg` under `key` (RFC 4493).
+pub fn cmac(key: &[u8; 16], msg: &[u8]) -> [u8; 16] {
+    let mut mac = <Cmac<Aes128> as Mac>::new(key.into());
+    mac.update(msg);
+    mac.finalize().into_bytes().into()
+}
+
+/// The key a tester sends for `seed`.
+pub fn key_for(ecu_key: &[u8; 16], seed: &[u8; 16]) -> [u8; 16] {
+    cmac(ecu_key, seed)
+}
+
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct EcuKeys {
+    security_access: String,
+}
+
+/// Every ECU's keys, from a key file (keys/dev.toml's shape).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Keys {
+    security_access: BTreeMap<String, [u8; 16]>,
+}
+
+fn hex16(s: &str) -> Option<[u8; 16]> {
+    if s.len() != 32 || !s.is_ascii() {
+        return None;
+    }
+    let mut k = [0u8; 16];
+    for (i, b) in k.iter_mut().enumerate() {
+        *b = u8::from_str_radix(&s[2 * i..2 * i + 2], 16).ok()?;
+    }
+    Some(k)
+}
+
+impl Keys {
+    /// The development keys.
+    pub fn dev() -> Keys {
+        Keys::parse(DEV_KEYS, "keys/dev.toml").unwrap_or(Keys {
+            security_access: BTreeMap::new(),
+        })
+    }
+
+    /// Keys from a key file's text; errors name the file and what is wrong.
+    pub fn parse(text: &str, file: &str) -> Result<Keys, String> {
+        let table: BTreeMap<String, EcuKeys> =
+            toml::from_str(text).map_err(|e| format!("{file}: {e}"))?;
+        let mut security_access = BTreeMap::new();
+        for (ecu, k) in table {
+            let key = hex16(&k.security_access).ok_or_else(|| {
+                format!("{file}: [{ecu}] security_access: 32 hex digits (16 bytes) expected")
+            })?;
+            security_access.insert(ecu, key);
+        }
+        Ok(Keys { security_access })
+    }
+
+    /// The SecurityAccess key of `node`, if the file has one.
+    pub fn security_access(&self, node: NodeId) -> Option<[u8; 16]> {
+        self.security_access.get(node.name()).copied()
+    }
+}
+
+/// The outcome of a 0x27 request.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub(crate) enum Outcome {
+    Seed([u8; 16]),
+    Unlocked,
+    Refused(u8),
+}
+
+/// One ECU's SecurityAccess state.
+#[derive(Clone, Debug)]
+pub(crate) struct Security {
+    key: Option<[u8; 16]>,
+    rng: u64,
+    seed: Option<[u8; 16]>,
+    unlocked: bool,
+    failed: u8,
+    locked_until: Option<Instant>,
+}
+
+impl Security {
+    pub(crate) fn new(key: Option<[u8; 16]>, entropy: u64) -> Security {
+        Security {
+            key,
+            rng: entropy | 1,
+            seed: None,
+            unlocked: false,
+            failed: 0,
+            locked_until: None,
+        }
+    }
+
+    pub(crate) fn set_key(&mut self, key: [u8; 16]) {
+        self.key = Some(key);
+    }
+
+    pub(crate) fn set_entropy(&mut self, entropy: u64) {
+        self.rng = entropy | 1;
+    }
+
+    pub(crate) fn unlocked(&self) -> bool {
+        self.unlocked
+    }
+
+    /// Locked again (the session ended).
+    pub(crate) fn lock(&mut self) {
+        self.unlocked = false;
+        self.seed = None;
+    }
+
+    fn next(&mut self) -> u64 {
+        // xorshift64*: the seed's bytes (a bench emulator's; a real ECU has a TRNG).
+        self.rng ^= self.rng >> 12;
+        self.rng ^= self.rng << 25;
+        self.rng ^= self.rng >> 27;
+        self.rng.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    }
+
+    pub(crate) fn request_seed(&mut self, now: Instant) -> Outcome {
+        if self.locked_until.is_some_and(|t| now < t) {
+            return Outcome::Refused(super::nrc::REQUIRED_TIME_DELAY_NOT_EXPIRED);
+        }
+        if self.unlocked {
+            return Outcome::Seed([0; 16]);
+        }
+        if self.key.is_none() {
+            return Outcome::Refused(super::nrc::CONDITIONS_NOT_CORRECT);
+        }
+        let mut seed = [0u8; 16];
+        let (a, b) = (self.next().to_be_bytes(), self.next().to_be_bytes());
+        seed[..8].copy_from_slice(&a);
+        seed[8..].copy_from_slice(&b);
+        self.seed = Some(seed);
+        Outcome::Seed(seed)
+    }
+
+    pub(crate) fn send_key(&mut self, now: Instant, key: &[u8]) -> Outcome {
+        if self.locked_until.is_some_and(|t| now < t) {
+            return Outcome::Refused(super::nrc::REQUIRED_TIME_DELAY_NOT_EXPIRED);
+        }
+        let (Some(seed), Some(ecu_key)) = (self.seed.take(), self.key) else {
+            return Outcome::Refused(super::nrc::REQUEST_SEQUENCE_ERROR);
+        };
+        if key == key_for(&ecu_key, &seed) {
+            self.unlocked = true;
+            self.failed = 0;
+            return Outcome::Unlocked;
+        }
+        self.failed += 1;
+        if self.failed >= ATTEMPTS {
+            self.failed = 0;
+            self.locked_until = Some(now + DELAY);
+            return Outcome::Refused(super::nrc::EXCEEDED_NUMBER_OF_ATTEMPTS);
+        }
+        Outcome::Refused(super::nrc::INVALID_KEY)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cmac_is_rfc_4493() {
+        // RFC 4493 §4, example 2 (16-byte message).
+        let key = hex16("2b7e151628aed2a6abf7158809cf4f3c").unwrap();
+        let msg = hex16("6bc1bee22e409f96e93d7e117393172a").unwrap();
+        assert_eq!(
+            cmac(&key, &msg),
+            hex16("070a16b46b4d4144f79bdd9dd04a287c").unwrap()
+        );
+        // Example 1 (empty message).
+        assert_eq!(
+            cmac(&key, &[]),
+            hex16("bb1d6929e95937287fa37d129b756746").unwrap()
+        );
+    }
+
+    #[test]
+    fn the_development_keys_parse_and_a_bad_file_is_told() {
+        let k = Keys::dev();
+        assert!(k.security_access(NodeId::Vcu).is_some());
+        assert!(
+            k.security_access(NodeId::Sns).is_none(),
+            "no key for a node that answers no tester"
+        );
+        let e = Keys::parse("[VCU]\nsecurity_access = \"00\"\n", "x.toml").unwrap_err();
+        assert!(e.contains("x.toml: [VCU] security_access"), "{e}");
+        let e = Keys::parse("[VCU]\nkey = \"00\"\n", "x.toml").unwrap_err();
+        assert!(e.contains("x.toml"), "{e}");
+    }
+
+    #[test]
+    fn three_wrong_keys_lock_for_the_delay_and_a_right_one_unlocks() {
+        let key = [7u8; 16];
+        let mut s = Security::new(Some(key), 42);
+        let t = Instant::ZERO;
+        assert_eq!(
+            s.send_key(t, &[0; 16]),
+            Outcome::Refused(super::super::nrc::REQUEST_SEQUENCE_ERROR)
+        );
+        for k in 1..=ATTEMPTS {
+            assert!(matches!(s.request_seed(t), Outcome::Seed(_)));
+            let want = if k < ATTEMPTS {
+                super::super::nrc::INVALID_KEY
+            } else {
+                super::super::nrc::EXCEEDED_NUMBER_OF_ATTEMPTS
+            };
+            assert_eq!(s.send_key(t, &[0; 16]), Outcome::Refused(want));
+        }
+        let locked = super::super::nrc::REQUIRED_TIME_DELAY_NOT_EXPIRED;
+        let just_before = t + Duration::from_micros(DELAY.as_micros() - 1_000);
+        assert_eq!(s.request_seed(just_before), Outcome::Refused(locked));
+        let Outcome::Seed(seed) = s.request_seed(t + DELAY) else {
+            panic!("a seed after the delay");
+        };
+        assert_eq!(
+            s.send_key(t + DELAY, &key_for(&key, &seed)),
+            Outcome::Unlocked
+        );
+        assert!(s.unlocked());
+        assert_eq!(
+            s.request_seed(t + DELAY),
+            Outcome::Seed([0; 16]),
+            "unlocked: zero seed"
+        );
+        // Two seeds in a row differ.
+        let mut s = Security::new(Some(key), 42);
+        let (Outcome::Seed(a), Outcome::Seed(b)) = (s.request_seed(t), s.request_seed(t)) else {
+            panic!("seeds");
+        };
+        assert_ne!(a, b);
+    }
+}
