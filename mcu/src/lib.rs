@@ -177,6 +177,10 @@ impl Application for McuApp {
         self.params = params;
     }
 
+    fn check_params(params: &limits::McuParams) -> Result<(), String> {
+        params.check()
+    }
+
     fn receivers(&mut self) -> &mut Inputs {
         &mut self.rx
     }

@@ -63,12 +63,15 @@ impl McuParams {
     pub fn from_scenario(
         doc: &runtime::toml_read::Doc<'_>,
     ) -> Result<McuParams, runtime::params::ParamError> {
-        runtime::params::scenario_calibration(doc, "mcu", McuParams::default(), &[], |p| {
-            if p.fade_end_kmh > p.fade_start_kmh {
-                return Err("fade_end_kmh must not be above fade_start_kmh".into());
-            }
-            Ok(())
-        })
+        runtime::params::scenario_calibration(doc, "mcu", McuParams::default(), &[], |p| p.check())
+    }
+
+    /// Checks across fields.
+    pub fn check(&self) -> Result<(), String> {
+        if self.fade_end_kmh > self.fade_start_kmh {
+            return Err("fade_end_kmh must not be above fade_start_kmh".into());
+        }
+        Ok(())
     }
 }
 

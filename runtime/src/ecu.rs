@@ -374,3 +374,95 @@ impl<A: Application> uds::Diagnosed for Served<'_, A> {
         }
     }
 }
+
+/// docs/diagnostics.md's tables for ECU `A` (as it starts with its default calibration):
+/// its addresses, live data identifiers, calibration identifiers and DTCs, rendered from
+/// the same data the server answers from.
+pub fn diagnostics_tables<A: Application>() -> String
+where
+    A::Params: Default,
+{
+    use core::fmt::Write;
+    let app = A::start(Instant::ZERO, A::Params::default());
+    let node = A::NODE.name();
+    let mut o = String::new();
+    let addr = |role: dbc::DiagRole, functional: bool| {
+        dbc::ALL_MESSAGES
+            .iter()
+            .find(|m| {
+                m.diag == Some(role)
+                    && match role {
+                        dbc::DiagRole::Response => m.transmitter == A::NODE,
+                        dbc::DiagRole::Request => {
+                            m.receivers.contains(&A::NODE) && (m.receivers.len() > 1) == functional
+                        }
+                    }
+            })
+            .map_or("none".to_string(), |m| {
+                format!("0x{:03X} `{}`", m.id, m.name)
+            })
+    };
+    let _ = writeln!(o, "### {node}\n");
+    let _ = writeln!(
+        o,
+        "Physical request {}, response {}, functional request {}.\n",
+        addr(dbc::DiagRole::Request, false),
+        addr(dbc::DiagRole::Response, false),
+        addr(dbc::DiagRole::Request, true)
+    );
+    let _ = writeln!(o, "Live data (0x22):\n");
+    let _ = writeln!(o, "| DID | value | unit | LSB | bytes × values | signed |");
+    let _ = writeln!(o, "|---|---|---|---|---|---|");
+    for d in A::data() {
+        let _ = writeln!(
+            o,
+            "| 0x{:04X} | {} | {} | {} | {} × {} | {} |",
+            d.id,
+            d.name,
+            if d.unit.is_empty() { "-" } else { d.unit },
+            d.scale,
+            d.bytes,
+            d.count,
+            if d.signed { "yes" } else { "no" }
+        );
+    }
+    let params = app.params();
+    let fields = crate::params::Section::fields(&params);
+    let _ = writeln!(
+        o,
+        "\nCalibration (0x22; 0x2E in the extended session after 0x27), an IEEE 754 single each:\n"
+    );
+    let _ = writeln!(o, "| DID | field | unit | range | default | source |");
+    let _ = writeln!(o, "|---|---|---|---|---|---|");
+    for (k, f) in fields.iter().enumerate() {
+        let _ = writeln!(
+            o,
+            "| 0x{:04X} | `{}` | {} | {} | {} | {} |",
+            uds::CALIBRATION_DIDS + k as u16,
+            f.name,
+            if f.unit.is_empty() { "-" } else { f.unit },
+            f.range,
+            crate::params::Section::field(&params, f.name).unwrap_or(f64::NAN),
+            f.source
+        );
+    }
+    let mut inputs = Vec::new();
+    app.receivers_ref().each_ref(&mut |h| inputs.push(h.info()));
+    let _ = writeln!(o, "\nDTCs (0x19, 0x14):\n");
+    let _ = writeln!(o, "| DTC | 3 bytes | fails when |");
+    let _ = writeln!(o, "|---|---|---|");
+    for d in uds::input_dtcs(&inputs).into_iter().chain(A::own_dtcs()) {
+        let b = d.dtc.bytes();
+        let _ = writeln!(
+            o,
+            "| {} | {:02X} {:02X} {:02X} | {} |",
+            d.dtc.text(),
+            b[0],
+            b[1],
+            b[2],
+            d.what
+        );
+    }
+    o.push('\n');
+    o
+}

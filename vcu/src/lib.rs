@@ -580,6 +580,10 @@ impl Application for VcuApp {
         self.strategy.params = params;
     }
 
+    fn check_params(params: &strategy::VcuParams) -> Result<(), String> {
+        params.check()
+    }
+
     fn receivers(&mut self) -> &mut Receivers {
         &mut self.rx
     }
