@@ -470,7 +470,7 @@ pub struct CommonArgs {
     #[arg(long, value_name = "FILE")]
     pub report: Option<std::path::PathBuf>,
     /// Take this ECU's SecurityAccess key (UDS 0x27) from FILE (keys/dev.toml's shape:
-    /// [VCU] security_access = "32 hex digits"); without it the development keys of
+    /// `[VCU] security_access = "32 hex digits"`); without it the development keys of
     /// keys/dev.toml, which are not secret.
     #[arg(long, value_name = "FILE")]
     pub keys: Option<std::path::PathBuf>,

@@ -294,7 +294,7 @@ impl HcuApp {
     }
 
     /// The pressure each wheel was driven towards in the last control step (FL, FR, RL,
-    /// RR), MPa: the driver's target ([`Hcu::targets_mpa`]), or under ABS the ABS's own:
+    /// RR), MPa: the driver's target ([`HcuApp::targets_mpa`]), or under ABS the ABS's own:
     /// its re-apply target, 0 while it dumps, the present pressure while it holds.
     pub fn setpoints_mpa(&self) -> [f64; 4] {
         self.setpoints_mpa

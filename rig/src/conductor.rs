@@ -61,7 +61,7 @@ pub struct EcuSample {
     /// or under scripted faults).
     pub target_mpa: [f64; 4],
     /// The pressures the HCU drove the wheels towards, ABS included
-    /// ([`hcu::Hcu::setpoints_mpa`]), MPa (as the targets).
+    /// ([`hcu::HcuApp::setpoints_mpa`]), MPa (as the targets).
     pub setpoint_mpa: [f64; 4],
     /// The wheels ABS acts on.
     pub abs: runtime::WheelSet,
