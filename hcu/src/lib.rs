@@ -33,6 +33,7 @@
 pub mod abs;
 pub mod pressure;
 pub mod reference;
+pub mod routine;
 pub mod split;
 
 use dbc::io::{
@@ -258,6 +259,9 @@ pub struct HcuApp {
     rear_tx: Tx<HcuValveDriveRear>,
     /// The safe state `HcuMode` Fault (no valid wheel pressures: drivers off).
     fault: runtime::report::Episodes,
+    /// The valve and pump test while it runs, and its latest result.
+    routine: Option<routine::ValveTest>,
+    routine_result: Option<Result<Vec<u8>, u8>>,
 }
 
 const NETWORKS: &[Network] = &[Network::Vehicle, Network::Io];
@@ -314,7 +318,33 @@ impl HcuApp {
 
     /// One control step: valve drive for the next period.
     fn control(&mut self, now: Instant) -> (HcuValveDriveFront, HcuValveDriveRear) {
-        let mode = self.next_mode();
+        // The valve and pump test, while it runs, drives the valves itself (coordinated);
+        // it ends with its result, or aborts with the wheel pressure sensors.
+        let routine = match (&mut self.routine, self.rx.wheel_pressure.get()) {
+            (Some(test), Some(p)) => {
+                let c = test.step(now, p.pressure_per_wheel_mpa());
+                if c.is_none() {
+                    self.routine_result = test.result().map(Ok);
+                    self.routine = None;
+                    tracing::info!(node = "HCU", "valve and pump test done");
+                }
+                c
+            }
+            (Some(_), None) => {
+                self.routine = None;
+                self.routine_result = Some(Err(runtime::uds::nrc::GENERAL_REJECT));
+                tracing::warn!(
+                    node = "HCU",
+                    "valve and pump test aborted: no valid wheel pressures"
+                );
+                None
+            }
+            (None, _) => None,
+        };
+        let mode = match routine {
+            Some(_) => Mode::Coordinated,
+            None => self.next_mode(),
+        };
         self.fault.set(now, mode == Mode::Fault);
         if mode != self.mode {
             tracing::info!(node = "HCU", from = ?self.mode, to = ?mode, "mode change");
@@ -338,6 +368,20 @@ impl HcuApp {
             return (front, rear);
         };
         let measured = p.pressure_per_wheel_mpa();
+        if let Some(r) = routine {
+            self.targets_mpa = r.targets_mpa;
+            let mut actions = [abs::Action::Normal; 4];
+            if let Some(w) = r.dump {
+                actions[w] = abs::Action::Dump;
+            }
+            self.setpoints_mpa = core::array::from_fn(|k| match actions[k] {
+                abs::Action::Dump => 0.0,
+                _ => r.targets_mpa[k],
+            });
+            let duty = self.valve_duties(mode, &actions, measured, dt);
+            self.drive(mode, &duty, r.pump, false, &mut front, &mut rear);
+            return (front, rear);
+        }
         let cmd = self.rx.vcu_cmd.get().copied();
         self.targets_mpa = self.driver_targets(mode, cmd);
         let mut actions = self.abs_actions(now, measured, cmd, dt);
@@ -363,7 +407,9 @@ impl HcuApp {
         );
         self.setpoints_mpa = setpoints(&actions, &self.targets_mpa);
         let duty = self.valve_duties(mode, &actions, measured, dt);
-        self.drive(mode, &duty, cmd, any_abs, &mut front, &mut rear);
+        let pump_asked =
+            cmd.is_some_and(|c| c.pump_cmd == dbc::vehicle::vcu_brake_cmd::PumpCmd::On);
+        self.drive(mode, &duty, pump_asked, any_abs, &mut front, &mut rear);
         (front, rear)
     }
 
@@ -516,7 +562,7 @@ impl HcuApp {
         &mut self,
         mode: Mode,
         duty: &[pressure::ValveDuty; 4],
-        cmd: Option<VcuBrakeCmd>,
+        pump_asked: bool,
         any_abs: bool,
         front: &mut HcuValveDriveFront,
         rear: &mut HcuValveDriveRear,
@@ -532,8 +578,6 @@ impl HcuApp {
         rear.outlet_duty_rl_pct = pct(duty[2].outlet);
         rear.inlet_duty_rr_pct = pct(duty[3].inlet);
         rear.outlet_duty_rr_pct = pct(duty[3].outlet);
-        let pump_asked =
-            cmd.is_some_and(|c| c.pump_cmd == dbc::vehicle::vcu_brake_cmd::PumpCmd::On);
         if mode == Mode::Coordinated {
             front.mode_valve2 = hcu_valve_drive_front::ModeValve2::Energised;
             rear.mode_valve1 = hcu_valve_drive_rear::ModeValve1::Energised;
@@ -636,6 +680,8 @@ impl Application for HcuApp {
             front_tx: Tx::new(start),
             rear_tx: Tx::new(start),
             fault: Default::default(),
+            routine: None,
+            routine_result: None,
         }
     }
 
@@ -730,6 +776,44 @@ impl Application for HcuApp {
 
     fn monitors(&self, report: &mut dyn FnMut(Dtc, bool)) {
         report(DTC_SAFE_STATE, self.mode == Mode::Fault);
+    }
+
+    fn routines() -> &'static [uds::Routine] {
+        &[uds::Routine {
+            id: routine::ID,
+            what: "valve and pump test, at standstill only (else 0x22): wheel by wheel (FL, FR, RL, RR) the pump and inlet build towards 3 MPa for 0.4 s, the outlet dumps for 0.3 s; the result holds per wheel the pressure after the build and after the dump (2 bytes each, 0.01 MPa) and a verdict (0 passed, 1 no pressure built, 2 not dumped), then the overall verdict (0 passed); about 2.8 s, answered 0x78 meanwhile",
+        }]
+    }
+
+    fn start_routine(&mut self, now: Instant, id: u16, _args: &[u8]) -> Result<(), u8> {
+        use runtime::uds::nrc;
+        if id != routine::ID {
+            return Err(nrc::REQUEST_OUT_OF_RANGE);
+        }
+        let still = self
+            .rx
+            .speed
+            .get()
+            .is_some_and(|s| s.vehicle_speed_kmh.abs() < routine::STANDSTILL_KMH);
+        let wheels_still = self.rx.wheel_speed.get().is_some_and(|w| {
+            let k = self.geometry.wheel_radius_m * 3.6;
+            w.wheel_speed_per_wheel_radps()
+                .iter()
+                .all(|o| (o * k).abs() < routine::STANDSTILL_KMH)
+        });
+        if !still || !wheels_still || self.rx.wheel_pressure.get().is_none() {
+            return Err(nrc::CONDITIONS_NOT_CORRECT);
+        }
+        tracing::warn!(node = "HCU", "valve and pump test started by the tester");
+        self.routine = Some(routine::ValveTest::new(now));
+        self.routine_result = None;
+        Ok(())
+    }
+
+    fn routine_result(&self, id: u16) -> Option<Result<Vec<u8>, u8>> {
+        (id == routine::ID && self.routine.is_none())
+            .then(|| self.routine_result.clone())
+            .flatten()
     }
 
     fn snapshot(&self) -> uds::Snapshot {

@@ -147,6 +147,21 @@ pub trait Application: Sized + 'static {
     fn monitors(&self, report: &mut dyn FnMut(uds::Dtc, bool)) {
         let _ = report;
     }
+    /// The routines it offers (0x31).
+    fn routines() -> &'static [uds::Routine] {
+        &[]
+    }
+    /// Start routine `id` (one of [`routines`](Application::routines)) at `now`; an
+    /// error is the NRC of the refusal (0x22: not now).
+    fn start_routine(&mut self, now: Instant, id: u16, args: &[u8]) -> Result<(), u8> {
+        let _ = (now, id, args);
+        Err(uds::nrc::REQUEST_OUT_OF_RANGE)
+    }
+    /// Routine `id`'s latest result: None while it runs or before it ran.
+    fn routine_result(&self, id: u16) -> Option<Result<Vec<u8>, u8>> {
+        let _ = id;
+        None
+    }
     /// What a DTC's snapshot records of this moment (the time is the fault memory's).
     fn snapshot(&self) -> uds::Snapshot {
         uds::Snapshot::default()
@@ -306,6 +321,10 @@ impl<A: Application> Node for Ecu<A> {
                 self.app = A::start(now, self.app.params());
                 self.last_poll = None;
             }
+            Some(uds::Action::StartRoutine { id, args }) => {
+                let outcome = self.app.start_routine(now, id, &args);
+                self.diag.routine_started(now, id, outcome);
+            }
             Some(uds::Action::Calibrate { name, value }) => {
                 let mut p = self.app.params();
                 crate::params::Section::set(&mut p, name, value);
@@ -363,6 +382,12 @@ impl<A: Application> uds::Diagnosed for Served<'_, A> {
         let mut p = self.0.params();
         crate::params::Section::set(&mut p, name, value);
         A::check_params(&p)
+    }
+    fn routines(&self) -> &'static [uds::Routine] {
+        A::routines()
+    }
+    fn routine_result(&self, id: u16) -> Option<Result<Vec<u8>, u8>> {
+        self.0.routine_result(id)
     }
     fn read(&self, id: u16, out: &mut Vec<u8>) -> bool {
         match A::data().iter().find(|d| d.id == id) {
@@ -445,6 +470,14 @@ where
             crate::params::Section::field(&params, f.name).unwrap_or(f64::NAN),
             f.source
         );
+    }
+    if !A::routines().is_empty() {
+        let _ = writeln!(o, "\nRoutines (0x31):\n");
+        let _ = writeln!(o, "| RID | what |");
+        let _ = writeln!(o, "|---|---|");
+        for r in A::routines() {
+            let _ = writeln!(o, "| 0x{:04X} | {} |", r.id, r.what);
+        }
     }
     let mut inputs = Vec::new();
     app.receivers_ref().each_ref(&mut |h| inputs.push(h.info()));

@@ -4,6 +4,7 @@ traffic. The in-process half (every refusal, S3, the fuzz, the application uncha
 tests/tests/diag.rs."""
 import json
 import re
+import warnings
 
 import can
 import cantools
@@ -28,7 +29,8 @@ def results(out, phase):
 
 
 def test_the_tester_ran_and_every_ecu_stopped_cleanly(diag):
-    assert (diag / "client.exit").read_text().split() == ["services", "exit", "0", "dtcs", "exit", "0"]
+    assert (diag / "client.exit").read_text().split() == ["services", "exit", "0", "dtcs", "exit", "0",
+                                                          "routine", "exit", "0"]
     assert (diag / "stop.exit").read_text().strip() == "exit statuses ok: 0"
 
 
@@ -131,3 +133,25 @@ def test_the_diagnostic_frames_decode_with_the_dbc(root, diag):
             assert d["Pci"] == f.data[0]
             n += 1
     assert n > 100, n
+
+
+def test_the_hcus_valve_and_pump_test_at_standstill_and_refused_while_moving(diag):
+    """0x31 on the HCU: refused (0x22) while the car brakes from 60 km/h; once it stands,
+    run on the plant's hydraulics with 0x78 meanwhile (udsoncan waits P2*), each wheel
+    built towards 3 MPa and dumped (docs/diagnostics.md)."""
+    assert results(diag, "services")[("HCU", "valve test moving")]["nrc"] == 0x22
+    r = results(diag, "routine")
+    assert r[("HCU", "standing")]["value"][0] < 50, r[("HCU", "standing")]
+    test = r[("HCU", "valve test")]
+    if test.get("attempt") == 2:
+        warnings.warn("VALVE TEST RUN TWICE: the first run aborted (0x10: wheel pressures timed out, a stall)")
+    assert test["ok"], test
+    rec = bytes.fromhex(test["value"])
+    assert len(rec) == 21
+    for w in range(4):
+        built = int.from_bytes(rec[5 * w:5 * w + 2], "big") * 0.01
+        dumped = int.from_bytes(rec[5 * w + 2:5 * w + 4], "big") * 0.01
+        # In real time the controller has the same 0.4 s as in process (3.0 MPa there).
+        assert 2.0 <= built <= 3.5 and dumped <= 0.3 and rec[5 * w + 4] == 0, (w, built, dumped)
+    assert rec[20] == 0
+    assert r[("HCU", "valve test result")]["value"] == test["value"]

@@ -587,3 +587,110 @@ fn three_wrong_keys_lock_security_access_for_ten_seconds() {
         "the delay has passed"
     );
 }
+
+/// The car standing still with the plant's hydraulics and the ECUs, and a tester of the
+/// HCU: the valve and pump test as a workshop runs it.
+#[test]
+fn the_hcus_valve_and_pump_test_runs_on_the_plants_hydraulics_at_standstill_only() {
+    use plant::vehicle::{Initial, Road};
+    use plant::world::{Driver, PlantParams, World};
+    let standing = Initial {
+        speed_mps: 0.0,
+        soc: 0.7,
+        cvt_ratio: 1.55,
+    };
+    let mut world = World::new(
+        Instant::ZERO,
+        PlantParams::paper(),
+        standing,
+        Road::uniform(0.8),
+        Driver {
+            points: vec![(0.0, 0.0)],
+            ..Driver::default()
+        },
+        0,
+        60.0,
+    );
+    let mut vcu = vcu::Vcu::new(Instant::ZERO);
+    let mut hcu = hcu::Hcu::new(Instant::ZERO);
+    let mut mcu = mcu::Mcu::new(Instant::ZERO);
+    let mut tester = Tester::new(NodeId::Hcu).expect("tester");
+    let mut bus = MemoryBus::new();
+    let start = [0x31, 0x01, 0x02, 0x01];
+    tester.ask(at(500), &start); // default session: not here
+    tester.ask(at(700), &[0x10, 0x03]);
+    tester.ask(at(900), &start);
+    tester.ask(at(5_000), &[0x31, 0x03, 0x02, 0x01]);
+    tester.ask(at(5_200), &[0x31, 0x01, 0x12, 0x34]);
+    bus.run_until(
+        &mut [&mut vcu, &mut hcu, &mut mcu, &mut world, &mut tester],
+        at(5_500),
+    )
+    .expect("runs");
+    let x = tester.take();
+    let answer = |k: usize| x[k].response.clone().map(|r| r.1);
+    assert_eq!(answer(0), Some(vec![0x7F, 0x31, 0x7E]));
+    // Answered with 0x78 at once, the result after the ~2.8 s test (the tester waits P2*).
+    let done = x[2].response.clone().expect("the result");
+    let took = (done.0 - x[2].at).as_micros() as f64 * 1e-6;
+    assert!((2.7..3.0).contains(&took), "{took} s");
+    let r = done.1;
+    assert_eq!(&r[..4], &[0x71, 0x01, 0x02, 0x01]);
+    let rec = &r[4..];
+    assert_eq!(rec.len(), 21);
+    for w in 0..4 {
+        let built = f64::from(u16::from_be_bytes([rec[5 * w], rec[5 * w + 1]])) * 0.01;
+        let dumped = f64::from(u16::from_be_bytes([rec[5 * w + 2], rec[5 * w + 3]])) * 0.01;
+        // The plant's unit builds towards the 3 MPa target and dumps to the reservoir.
+        println!("wheel {w}: built {built:.2} MPa, dumped to {dumped:.2} MPa");
+        assert!((2.0..=3.5).contains(&built), "wheel {w}: built {built} MPa");
+        assert!(dumped <= 0.3, "wheel {w}: dumped to {dumped} MPa");
+        assert_eq!(rec[5 * w + 4], 0, "wheel {w} passed");
+    }
+    assert_eq!(rec[20], 0, "all passed");
+    assert_eq!(
+        answer(3).map(|b| b[..4].to_vec()),
+        Some(vec![0x71, 0x03, 0x02, 0x01])
+    );
+    assert_eq!(answer(4), Some(vec![0x7F, 0x31, 0x31]), "no such routine");
+}
+
+#[test]
+fn the_valve_test_is_refused_while_the_car_moves() {
+    use plant::vehicle::{Initial, Road};
+    use plant::world::{Driver, PlantParams, World};
+    let rolling = Initial {
+        speed_mps: 30.0 / 3.6,
+        soc: 0.7,
+        cvt_ratio: 1.55,
+    };
+    let mut world = World::new(
+        Instant::ZERO,
+        PlantParams::paper(),
+        rolling,
+        Road::uniform(0.8),
+        Driver {
+            points: vec![(0.0, 0.0)],
+            ..Driver::default()
+        },
+        0,
+        60.0,
+    );
+    let mut vcu = vcu::Vcu::new(Instant::ZERO);
+    let mut hcu = hcu::Hcu::new(Instant::ZERO);
+    let mut mcu = mcu::Mcu::new(Instant::ZERO);
+    let mut tester = Tester::new(NodeId::Hcu).expect("tester");
+    tester.ask(at(500), &[0x10, 0x03]);
+    tester.ask(at(700), &[0x31, 0x01, 0x02, 0x01]);
+    let mut bus = MemoryBus::new();
+    bus.run_until(
+        &mut [&mut vcu, &mut hcu, &mut mcu, &mut world, &mut tester],
+        at(1_000),
+    )
+    .expect("runs");
+    let x = tester.take();
+    assert_eq!(
+        x[1].response.clone().map(|r| r.1),
+        Some(vec![0x7F, 0x31, 0x22])
+    );
+}

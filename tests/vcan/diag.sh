@@ -1,7 +1,8 @@
 # Inside the guest (or natively): plant, VCU, HCU and MCU on vcan0/vcan1 with the car at
 # rest; udsoncan over can-isotp (uds_client.py) runs every service on every ECU, then the
 # MCU is killed and the VCU's fault memory read, cleared and read again; isotpdump decodes
-# the VCU's diagnostic traffic meanwhile. Checked by tests/py/test_diag.py.
+# the VCU's diagnostic traffic meanwhile; once the car stands, the HCU's valve and pump
+# test. Checked by tests/py/test_diag.py.
 set -u
 . ./lib.sh
 fail() { echo "FAIL: $*"; exit 1; }
@@ -19,6 +20,8 @@ kill -KILL $m; wait $m 2>/dev/null
 sleep 1.5
 python3 uds_client.py dtcs out/dtcs.json > out/dtcs.stdout 2> out/dtcs.stderr
 echo "dtcs exit $?" >> out/client.exit
+python3 uds_client.py routine out/routine.json > out/routine.stdout 2> out/routine.stderr
+echo "routine exit $?" >> out/client.exit
 m=$$
 for pid in $v $h $p; do kill -INT $pid; done
 rc=0

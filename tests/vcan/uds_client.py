@@ -3,8 +3,9 @@ pure-Python transport (python-can, CAN_RAW), as a user would connect one.
 
     python3 uds_client.py PHASE OUT.json
 
-PHASE "services": every service on every ECU, positive and negative; "dtcs": the fault
-memory after the MCU was killed, cleared and read again. Each exchange is a JSON object
+PHASE "services": every service on every ECU, positive and negative (the HCU's valve
+test refused while the car moves); "dtcs": the fault memory after the MCU was killed,
+cleared and read again; "routine": the HCU's valve and pump test once the car stands. Each exchange is a JSON object
 in OUT.json's list: ecu, what, ok (positive), nrc, value. Checked by tests/py/test_diag.py.
 """
 import json
@@ -164,6 +165,11 @@ def services(bus, results):
             record(results, ecu, "supported dtcs", lambda: [(d.id, d.status.get_byte_as_int()) for d in c.get_supported_dtc().service_data.dtcs])
             record(results, ecu, "dtc count", lambda: c.get_number_of_dtc_by_status_mask(0xFF).service_data.dtc_count)
             record(results, ecu, "default session", lambda: c.change_session(DiagnosticSessionControl.Session.defaultSession).positive)
+    # The valve and pump test is refused while the car moves (0x22).
+    with client(bus, "HCU") as c:
+        c.change_session(DiagnosticSessionControl.Session.extendedDiagnosticSession)
+        record(results, "HCU", "valve test moving", lambda: c.start_routine(0x0201).positive)
+        c.change_session(DiagnosticSessionControl.Session.defaultSession)
     # The HCU restarts on a hard reset and answers again, in the default session.
     with client(bus, "HCU") as c:
         record(results, "HCU", "hard reset", lambda: c.ecu_reset(ECUReset.ResetType.hardReset).positive)
@@ -204,11 +210,29 @@ def dtcs(bus, results):
         record(results, "VCU", "unknown group", lambda: c.clear_dtc(0x123456).positive)
 
 
+def routine(bus, results):
+    with client(bus, "HCU") as c:
+        # Wait for the car to stand: the HCU's reference speed (0.01 km/h) below 0.5 km/h.
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and c.read_data_by_identifier_first(0x0203)[0] >= 50:
+            time.sleep(0.5)
+        record(results, "HCU", "standing", lambda: c.read_data_by_identifier_first(0x0203))
+        c.change_session(DiagnosticSessionControl.Session.extendedDiagnosticSession)
+        # The test aborts (0x10) when the wheel pressures time out (the HCU's safe state):
+        # a stall of User-Mode Linux's one CPU can do that; a workshop runs it again.
+        for attempt in (1, 2):
+            r = record(results, "HCU", "valve test", lambda: c.start_routine(0x0201).service_data.routine_status_record.hex())
+            r["attempt"] = attempt
+            if r.get("nrc") != 0x10:
+                break
+        record(results, "HCU", "valve test result", lambda: c.get_routine_result(0x0201).service_data.routine_status_record.hex())
+
+
 def main():
     phase, out = sys.argv[1], sys.argv[2]
     results = []
     with can.Bus(interface="socketcan", channel="vcan0") as bus:
-        {"services": services, "dtcs": dtcs}[phase](bus, results)
+        {"services": services, "dtcs": dtcs, "routine": routine}[phase](bus, results)
     with open(out, "w") as f:
         json.dump(results, f, default=str, indent=1)
 

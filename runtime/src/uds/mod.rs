@@ -25,6 +25,10 @@
 //!   ECUs' message health sees it, and this ECU's inputs time out if its reception is off.
 //! - 0x85 ControlDTCSetting (extended session): on (0x01) / off (0x02).
 //! - 0x27 SecurityAccess (extended session, [`security`]): seed and AES-128-CMAC key.
+//! - 0x31 RoutineControl: 0x01 start (extended session; answered 0x78 responsePending
+//!   at once and every [`PENDING_EVERY`] while it runs, then with its result record or
+//!   the NRC of its refusal or abort), 0x03 the latest result; the routines are the
+//!   application's (the HCU's valve and pump test).
 //! - 0x2E WriteDataByIdentifier (extended session, unlocked): one calibration field per
 //!   request ([`CALIBRATION_DIDS`]), checked as a parameter file is (its range, finite,
 //!   the calibration's own rules): 0x31 and nothing written when it does not hold. It
@@ -93,6 +97,7 @@ pub mod nrc {
     pub const INVALID_KEY: u8 = 0x35;
     pub const EXCEEDED_NUMBER_OF_ATTEMPTS: u8 = 0x36;
     pub const REQUIRED_TIME_DELAY_NOT_EXPIRED: u8 = 0x37;
+    pub const RESPONSE_PENDING: u8 = 0x78;
     pub const SUB_FUNCTION_NOT_SUPPORTED_IN_SESSION: u8 = 0x7E;
     pub const SERVICE_NOT_SUPPORTED_IN_SESSION: u8 = 0x7F;
 }
@@ -134,15 +139,40 @@ pub trait Diagnosed {
     fn calibration(&self, name: &str) -> Option<f64>;
     /// Whether the calibration with `name` set to `value` (in its range) holds together.
     fn check_calibration(&self, name: &str, value: f64) -> Result<(), String>;
+    /// The routines it offers (0x31).
+    fn routines(&self) -> &'static [Routine];
+    /// Routine `id`'s latest result: None while it runs or before it ever ran; an error
+    /// is the NRC of a run that was aborted.
+    fn routine_result(&self, id: u16) -> Option<Result<Vec<u8>, u8>>;
 }
+
+/// A routine an ECU offers (0x31), for the tester's documentation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Routine {
+    /// The routine identifier.
+    pub id: u16,
+    /// What it does, when it may run and what its result record holds.
+    pub what: &'static str,
+}
+
+/// While a routine runs, a responsePending is repeated this often (within P2*).
+pub const PENDING_EVERY: Duration = Duration::from_millis(2_000);
 
 /// The first calibration identifier: field `k` of the ECU's calibration is
 /// `CALIBRATION_DIDS + k`, its value an IEEE 754 single, big-endian, in the field's unit.
 pub const CALIBRATION_DIDS: u16 = 0x0400;
 
 /// What a request asks of the ECU beyond an answer.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub enum Action {
+    /// Start routine `id` with `args` (0x31 0x01); the ECU hands the outcome back with
+    /// [`Server::routine_started`].
+    StartRoutine {
+        /// The routine.
+        id: u16,
+        /// Its option record.
+        args: Vec<u8>,
+    },
     /// Start the application again (0x11), now that the response is out.
     Reset,
     /// Set calibration field `name` to `value` (0x2E; checked, answered).
@@ -191,6 +221,10 @@ pub struct Server {
     dtc_setting: bool,
     reset_after_send: bool,
     calibrate: Option<(&'static str, f64)>,
+    /// A routine to start (asked, answered with 0x78).
+    start_routine: Option<(u16, Vec<u8>)>,
+    /// The routine running: its identifier and when the last 0x78 went out.
+    running: Option<(u16, Instant)>,
     security: Security,
     /// Frames the channel owes the tester since a frame came in.
     flush_at: Option<Instant>,
@@ -227,6 +261,8 @@ impl Server {
             dtc_setting: true,
             reset_after_send: false,
             calibrate: None,
+            start_routine: None,
+            running: None,
             security: Security::new(
                 Keys::dev().security_access(node),
                 0x9E37_79B9_7F4A_7C15 ^ u64::from(node.name().as_bytes()[0]),
@@ -250,6 +286,21 @@ impl Server {
     /// process it is fixed, so that a run is deterministic).
     pub fn set_entropy(&mut self, entropy: u64) {
         self.security.set_entropy(entropy);
+    }
+
+    /// The outcome of starting a routine ([`Action::StartRoutine`]): running (the final
+    /// answer follows when its result is there), or refused with an NRC.
+    pub fn routine_started(&mut self, now: Instant, id: u16, outcome: Result<(), u8>) {
+        match outcome {
+            Ok(()) => {
+                tracing::info!(node = self.node.name(), routine = id, "routine started");
+                self.running = Some((id, now));
+            }
+            Err(code) => {
+                self.respond(now, &[0x31], false, Answer::Negative(code));
+                self.flush_at = Some(now);
+            }
+        }
     }
 
     /// The session.
@@ -307,7 +358,11 @@ impl Server {
             match d.first() {
                 Some(&pci) if pci >> 4 == 0 && (1..=7).contains(&(pci & 0x0F)) => {
                     let n = usize::from(pci & 0x0F);
-                    if d.len() > n && self.pending.is_none() && !self.channel.sending() {
+                    if d.len() > n
+                        && self.pending.is_none()
+                        && self.running.is_none()
+                        && !self.channel.sending()
+                    {
                         self.pending = Some((d[1..=n].to_vec(), true));
                     } else {
                         self.counts.functional_ignored += 1;
@@ -327,7 +382,7 @@ impl Server {
                 Event::Received(req) => {
                     // A request while the last is still being answered is dropped (the
                     // tester breaks the protocol; ISO 14229-1 has the server busy).
-                    if self.pending.is_none() && !self.channel.sending() {
+                    if self.pending.is_none() && self.running.is_none() && !self.channel.sending() {
                         self.pending = Some((req, false));
                     }
                 }
@@ -346,6 +401,9 @@ impl Server {
         let mut add = |t: Instant| at = Some(at.map_or(t, |a: Instant| a.min(t)));
         if let Some(t) = self.flush_at {
             add(t);
+        }
+        if let Some((_, last)) = self.running {
+            add(last + PENDING_EVERY);
         }
         if self.pending.is_some() || self.reset_after_send {
             add(self.last_request);
@@ -393,7 +451,27 @@ impl Server {
                 tracing::debug!(node = self.node.name(), error = ?err, "ISO-TP transfer aborted");
             }
         }
-        if let Some((req, functional)) = self.pending.take() {
+        if let Some((id, last)) = self.running {
+            self.last_request = now;
+            match app.routine_result(id) {
+                Some(Ok(record)) => {
+                    self.running = None;
+                    let [hi, lo] = id.to_be_bytes();
+                    let mut b = vec![0x71, 0x01, hi, lo];
+                    b.extend_from_slice(&record);
+                    self.respond(now, &[0x31], false, Answer::Positive(b));
+                }
+                Some(Err(code)) => {
+                    self.running = None;
+                    self.respond(now, &[0x31], false, Answer::Negative(code));
+                }
+                None if now >= last + PENDING_EVERY => {
+                    self.running = Some((id, now));
+                    self.respond(now, &[0x31], false, Answer::Pending);
+                }
+                None => {}
+            }
+        } else if let Some((req, functional)) = self.pending.take() {
             self.last_request = now;
             let answer = self.answer(now, app, &req);
             self.respond(now, &req, functional, answer);
@@ -407,6 +485,9 @@ impl Server {
         self.flush(out);
         if let Some((name, value)) = self.calibrate.take() {
             return Some(Action::Calibrate { name, value });
+        }
+        if let Some((id, args)) = self.start_routine.take() {
+            return Some(Action::StartRoutine { id, args });
         }
         if self.reset_after_send && !self.channel.sending() {
             self.reset_after_send = false;
@@ -450,6 +531,7 @@ impl Server {
                 self.counts.silent += 1;
                 return;
             }
+            Answer::Pending => vec![0x7F, sid, nrc::RESPONSE_PENDING],
             Answer::Negative(code) => {
                 let quiet = functional
                     && matches!(
@@ -512,6 +594,7 @@ impl Server {
             },
             0x22 => self.read_data(app, req),
             0x27 => self.security_access(now, req),
+            0x31 => self.routine_control(app, req),
             0x2E => self.write_data(app, req),
             0x19 => self.read_dtc(req),
             0x14 => match req {
@@ -601,6 +684,35 @@ impl Server {
                 positive_or_suppressed(sub, vec![0x67, 0x02])
             }
             Outcome::Refused(code) => Answer::Negative(code),
+        }
+    }
+
+    fn routine_control(&mut self, app: &dyn Diagnosed, req: &[u8]) -> Answer {
+        let [_, sub, hi, lo, args @ ..] = req else {
+            return Answer::Negative(nrc::INCORRECT_LENGTH);
+        };
+        let id = u16::from_be_bytes([*hi, *lo]);
+        if !app.routines().iter().any(|r| r.id == id) {
+            return Answer::Negative(nrc::REQUEST_OUT_OF_RANGE);
+        }
+        match sub & 0x7F {
+            0x01 => {
+                if self.session != Session::Extended {
+                    return Answer::Negative(nrc::SUB_FUNCTION_NOT_SUPPORTED_IN_SESSION);
+                }
+                self.start_routine = Some((id, args.to_vec()));
+                Answer::Pending
+            }
+            0x03 => match app.routine_result(id) {
+                Some(Ok(record)) => {
+                    let mut b = vec![0x71, 0x03, *hi, *lo];
+                    b.extend_from_slice(&record);
+                    positive_or_suppressed(*sub, b)
+                }
+                Some(Err(code)) => Answer::Negative(code),
+                None => Answer::Negative(nrc::REQUEST_SEQUENCE_ERROR),
+            },
+            _ => Answer::Negative(nrc::SUB_FUNCTION_NOT_SUPPORTED),
         }
     }
 
@@ -798,6 +910,8 @@ enum Answer {
     Positive(Vec<u8>),
     Suppressed,
     Negative(u8),
+    /// 0x78 responsePending now, the final answer later.
+    Pending,
 }
 
 /// The positive response, or none when the sub-function's suppressPosRsp bit is set.
