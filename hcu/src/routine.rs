@@ -140,13 +140,13 @@ mod tests {
         let mut now = Instant::ZERO;
         let mut builds = Vec::new();
         // A unit whose FR wheel never builds pressure.
-        while let Some(c) = t.step(now, [2.9, 0.1, 2.8, 3.0].map(|p| p * 1.0)) {
+        while let Some(c) = t.step(now, [2.9, 0.1, 2.8, 3.0]) {
             if let Some(w) = c.targets_mpa.iter().position(|&p| p > 0.0) {
                 if builds.last() != Some(&w) {
                     builds.push(w);
                 }
             }
-            now = now + runtime::Duration::from_millis(5);
+            now += runtime::Duration::from_millis(5);
         }
         assert_eq!(builds, vec![0, 1, 2, 3]);
         // 4 × (0.4 + 0.3) s, one step late per phase at most.
