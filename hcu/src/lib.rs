@@ -31,6 +31,7 @@
 //!   closed), pump off; the master cylinder brakes the car.
 
 pub mod abs;
+pub mod plausibility;
 pub mod pressure;
 pub mod reference;
 pub mod routine;
@@ -259,6 +260,10 @@ pub struct HcuApp {
     rear_tx: Tx<HcuValveDriveRear>,
     /// The safe state `HcuMode` Fault (no valid wheel pressures: drivers off).
     fault: runtime::report::Episodes,
+    /// The plausibility monitors (fault memory).
+    plausible: plausibility::Monitors,
+    /// It has left its safe state once (the safe state is judged from then on).
+    operational: bool,
     /// The valve and pump test while it runs, and its latest result.
     routine: Option<routine::ValveTest>,
     routine_result: Option<Result<Vec<u8>, u8>>,
@@ -346,6 +351,7 @@ impl HcuApp {
             None => self.next_mode(),
         };
         self.fault.set(now, mode == Mode::Fault);
+        self.operational |= mode != Mode::Fault;
         if mode != self.mode {
             tracing::info!(node = "HCU", from = ?self.mode, to = ?mode, "mode change");
             for c in &mut self.controllers {
@@ -406,6 +412,11 @@ impl HcuApp {
             dt,
         );
         self.setpoints_mpa = setpoints(&actions, &self.targets_mpa);
+        for k in 0..4 {
+            let driven = mode == Mode::Coordinated && actions[k] == abs::Action::Normal;
+            self.plausible
+                .pressure(now, k, driven, measured[k], self.targets_mpa[k]);
+        }
         let duty = self.valve_duties(mode, &actions, measured, dt);
         let pump_asked =
             cmd.is_some_and(|c| c.pump_cmd == dbc::vehicle::vcu_brake_cmd::PumpCmd::On);
@@ -489,6 +500,7 @@ impl HcuApp {
                         .get()
                         .is_some_and(|h| h.master_cyl_pressure_mpa > ap.braking_master_min_mpa);
                 for k in 0..4 {
+                    self.plausible.speed(now, k, braking, omega[k] * r, v_ref);
                     let was = self.abs[k].active();
                     let input = abs::WheelInput {
                         omega: omega[k],
@@ -680,6 +692,8 @@ impl Application for HcuApp {
             front_tx: Tx::new(start),
             rear_tx: Tx::new(start),
             fault: Default::default(),
+            plausible: plausibility::Monitors::default(),
+            operational: false,
             routine: None,
             routine_result: None,
         }
@@ -767,15 +781,21 @@ impl Application for HcuApp {
     }
 
     fn own_dtcs() -> Vec<uds::DtcInfo> {
-        vec![uds::DtcInfo {
+        let mut v = vec![uds::DtcInfo {
             dtc: DTC_SAFE_STATE,
             what: "HCU: safe state HcuMode Fault (no valid wheel pressures: valve drivers off)"
                 .into(),
-        }]
+        }];
+        v.extend(plausibility::dtcs());
+        v
     }
 
     fn monitors(&self, report: &mut dyn FnMut(Dtc, bool)) {
-        report(DTC_SAFE_STATE, self.mode == Mode::Fault);
+        // The safe state is judged once the HCU has left it: its start-up is no fault.
+        if self.operational {
+            report(DTC_SAFE_STATE, self.mode == Mode::Fault);
+        }
+        self.plausible.report(report);
     }
 
     fn routines() -> &'static [uds::Routine] {

@@ -69,6 +69,8 @@ pub struct McuApp {
     fault: runtime::report::Episodes,
     /// No valid `VCU_MotorCmd`: no regenerative torque (the VCU's command lost).
     no_command: runtime::report::Episodes,
+    /// It has had valid inverter feedback once (its safe state is judged from then on).
+    operational: bool,
 }
 
 const NETWORKS: &[Network] = &[Network::Vehicle, Network::Io];
@@ -166,6 +168,7 @@ impl Application for McuApp {
             available: None,
             fault: Default::default(),
             no_command: Default::default(),
+            operational: false,
         }
     }
 
@@ -193,6 +196,7 @@ impl Application for McuApp {
         if self.inverter_tx.due(now) {
             let cmd = self.control(dt);
             self.fault.set(now, self.available.is_none());
+            self.operational |= self.available.is_some();
             self.no_command.set(now, self.rx.vcu_cmd.get().is_none());
             let _ = self.inverter_tx.send(&cmd, out);
         }
@@ -285,7 +289,10 @@ impl Application for McuApp {
     }
 
     fn monitors(&self, report: &mut dyn FnMut(Dtc, bool)) {
-        report(DTC_SAFE_STATE, self.available.is_none());
+        // Judged once the MCU has had valid inverter feedback: its start-up is no fault.
+        if self.operational {
+            report(DTC_SAFE_STATE, self.available.is_none());
+        }
     }
 
     fn snapshot(&self) -> uds::Snapshot {

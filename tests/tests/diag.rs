@@ -694,3 +694,48 @@ fn the_valve_test_is_refused_while_the_car_moves() {
         Some(vec![0x7F, 0x31, 0x22])
     );
 }
+
+/// Every §5 car scenario, fault-free, in process: no ECU stores a DTC. The monitors judge
+/// ABS stops, split μ and mode changes without a false alarm (a plausibility threshold too
+/// tight would show here first).
+#[test]
+fn no_fault_free_scenario_leaves_a_dtc() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios");
+    let mut paths: Vec<_> = std::fs::read_dir(&dir)
+        .expect("scenarios/")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    paths.sort();
+    let mut cars = 0;
+    for path in paths {
+        let text = std::fs::read_to_string(&path).expect("read");
+        let s = rig::scenario::Scenario::parse(&text, &path.display().to_string()).expect("parses");
+        let (Some(mut world), Some(ecus)) = (s.world(), s.ecu_params()) else {
+            continue;
+        };
+        cars += 1;
+        let mut vcu = vcu::Vcu::with_params(Instant::ZERO, ecus.vcu.clone());
+        let mut hcu = hcu::Hcu::with_params(Instant::ZERO, ecus.hcu);
+        let mut mcu = mcu::Mcu::with_params(Instant::ZERO, ecus.mcu);
+        let mut bus = MemoryBus::new();
+        let mut t = 0;
+        while !world.car().stopped() && t < 60_000 {
+            t += 500;
+            bus.run_until(&mut [&mut vcu, &mut hcu, &mut mcu, &mut world], at(t))
+                .expect("runs");
+        }
+        let stored = |name: &str, mem: Option<&runtime::uds::FaultMemory>| -> Vec<String> {
+            mem.expect("a fault memory")
+                .dtcs()
+                .filter(|(_, s)| s & status::TFSLC != 0)
+                .map(|(d, s)| format!("{name} {} ({s:02X}): {}", d.dtc.text(), d.what))
+                .collect()
+        };
+        let mut all = stored("VCU", vcu.diagnostics().memory());
+        all.extend(stored("HCU", hcu.diagnostics().memory()));
+        all.extend(stored("MCU", mcu.diagnostics().memory()));
+        assert!(all.is_empty(), "{}: {all:#?}", s.name);
+    }
+    assert!(cars >= 6, "{cars} car scenarios");
+}

@@ -650,6 +650,11 @@ impl Application for VcuApp {
     }
 
     fn monitors(&self, report: &mut dyn FnMut(Dtc, bool)) {
+        // A fall-back is judged once the VCU has run with every input valid: its start-up,
+        // before its inputs are valid, is no fault.
+        if !self.ever_all_valid {
+            return;
+        }
         if let Some(d) = self.strategy.last() {
             let safe =
                 d.mode == strategy::Mode::Conventional(strategy::ConventionalReason::InputInvalid);
