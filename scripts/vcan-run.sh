@@ -31,7 +31,7 @@ if [ "$mode" != uml ] && native_ok; then
   WORK=$(mktemp -d "${TMPDIR:-/tmp}/ehb-vcan.XXXXXX")
   trap 'rm -rf "$WORK"' EXIT
   mkdir -p "$WORK"/{bin,out}
-  for b in "$ROOT"/target/release/{vcu,hcu,mcu,plant,conformance,verdict,canlog}; do [ -x "$b" ] && cp "$b" "$WORK/bin/"; done
+  for b in "$ROOT"/target/release/{vcu,hcu,mcu,plant,conformance,verdict,canlog,diag}; do [ -x "$b" ] && cp "$b" "$WORK/bin/"; done
   cp -r "$ROOT/scripts" "$ROOT/dbc" "$ROOT/scenarios" "$ROOT/keys" "$WORK/"
   cp "$TEST" "$WORK/test.sh"
   # Helpers the test scripts share, when beside them.

@@ -20,7 +20,7 @@ LOST_MCU = 0xC11087  # U0110-87, docs/diagnostics.md
 
 @pytest.fixture(scope="module")
 def diag(root, tmp_path_factory):
-    return in_guest(root, tmp_path_factory, "vcan-diag", "diag.sh", ["vcu", "hcu", "mcu", "rig"], 600)
+    return in_guest(root, tmp_path_factory, "vcan-diag", "diag.sh", ["vcu", "hcu", "mcu", "rig", "canio"], 600)
 
 
 def results(out, phase):
@@ -155,3 +155,15 @@ def test_the_hcus_valve_and_pump_test_at_standstill_and_refused_while_moving(dia
         assert 2.0 <= built <= 3.5 and dumped <= 0.3 and rec[5 * w + 4] == 0, (w, built, dumped)
     assert rec[20] == 0
     assert r[("HCU", "valve test result")]["value"] == test["value"]
+
+
+def test_the_diag_command_prints_answers_decoded_and_says_so_in_its_exit_status(diag):
+    assert (diag / "diag.exit").read_text().split() == ["diag-vin", "exit", "0", "diag-nrc", "exit", "3",
+                                                        "diag-write", "exit", "0"]
+    vin = (diag / "diag-vin.txt").read_text()
+    assert "> 22 F1 90" in vin and "positive: ReadDataByIdentifier" in vin and VIN in vin, vin
+    nrc = (diag / "diag-nrc.txt").read_text()
+    assert "negative: ReadDataByIdentifier 31 requestOutOfRange" in nrc, nrc
+    write = (diag / "diag-write.txt").read_text()
+    # Extended session, seed, key, the write, the read back (100.0 = 42 C8 00 00).
+    assert "< 67 02" in write and "< 6E 04 00" in write and "< 62 04 00 42 C8 00 00" in write, write

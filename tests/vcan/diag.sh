@@ -16,6 +16,10 @@ start_car
 sleep 1
 python3 uds_client.py services out/services.json > out/services.stdout 2> out/services.stderr
 echo "services exit $?" > out/client.exit
+# The project's own tester: a positive, a negative, and a write after SecurityAccess.
+bin/diag hcu 22F190 > out/diag-vin.txt 2>&1; echo "diag-vin exit $?" > out/diag.exit
+bin/diag vcu '22 1234' > out/diag-nrc.txt 2>&1; echo "diag-nrc exit $?" >> out/diag.exit
+bin/diag --unlock mcu '2E 0400 42C80000' 220400 > out/diag-write.txt 2>&1; echo "diag-write exit $?" >> out/diag.exit
 kill -KILL $m; wait $m 2>/dev/null
 sleep 1.5
 python3 uds_client.py dtcs out/dtcs.json > out/dtcs.stdout 2> out/dtcs.stderr

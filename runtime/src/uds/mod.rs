@@ -102,6 +102,48 @@ pub mod nrc {
     pub const SERVICE_NOT_SUPPORTED_IN_SESSION: u8 = 0x7F;
 }
 
+/// The name ISO 14229-1 gives a negative response code.
+pub fn nrc_name(code: u8) -> &'static str {
+    match code {
+        0x10 => "generalReject",
+        0x11 => "serviceNotSupported",
+        0x12 => "subFunctionNotSupported",
+        0x13 => "incorrectMessageLengthOrInvalidFormat",
+        0x14 => "responseTooLong",
+        0x21 => "busyRepeatRequest",
+        0x22 => "conditionsNotCorrect",
+        0x24 => "requestSequenceError",
+        0x31 => "requestOutOfRange",
+        0x33 => "securityAccessDenied",
+        0x35 => "invalidKey",
+        0x36 => "exceedNumberOfAttempts",
+        0x37 => "requiredTimeDelayNotExpired",
+        0x78 => "requestCorrectlyReceived-ResponsePending",
+        0x7E => "subFunctionNotSupportedInActiveSession",
+        0x7F => "serviceNotSupportedInActiveSession",
+        _ => "(not one of this server's)",
+    }
+}
+
+/// The name ISO 14229-1 gives a service.
+pub fn service_name(sid: u8) -> &'static str {
+    match sid {
+        0x10 => "DiagnosticSessionControl",
+        0x11 => "ECUReset",
+        0x14 => "ClearDiagnosticInformation",
+        0x19 => "ReadDTCInformation",
+        0x22 => "ReadDataByIdentifier",
+        0x27 => "SecurityAccess",
+        0x28 => "CommunicationControl",
+        0x2E => "WriteDataByIdentifier",
+        0x2F => "InputOutputControlByIdentifier",
+        0x31 => "RoutineControl",
+        0x3E => "TesterPresent",
+        0x85 => "ControlDTCSetting",
+        _ => "(not one of this server's)",
+    }
+}
+
 /// A diagnostic session.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Session {
