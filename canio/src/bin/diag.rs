@@ -48,7 +48,7 @@ struct Args {
 
 fn hex(s: &str) -> Result<Vec<u8>, String> {
     let digits: String = s.chars().filter(|c| !c.is_whitespace()).collect();
-    if digits.is_empty() || digits.len() % 2 != 0 {
+    if digits.is_empty() || !digits.len().is_multiple_of(2) {
         return Err(format!("{s:?}: an even number of hex digits expected"));
     }
     (0..digits.len())
