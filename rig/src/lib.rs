@@ -14,6 +14,7 @@
 
 pub mod bench;
 pub mod conductor;
+pub mod diag_script;
 pub mod faults;
 pub mod plot;
 pub mod report;

@@ -130,6 +130,8 @@ pub struct Scenario {
     pub seed: u64,
     /// When the run is over (`run.until`: stopped, released or max_time).
     pub end: crate::conductor::RunEnd,
+    /// Scripted tester requests (`[[diag]]`), their answers into the summary.
+    pub diag: Vec<crate::diag_script::DiagRequest>,
 }
 
 /// A scenario file as written: the typed view serde reads, checked for meaning
@@ -153,6 +155,8 @@ struct ScenarioFile {
     /// Read by [`runtime::fault::from_doc`].
     #[allow(dead_code)]
     fault: Option<IgnoredAny>,
+    /// Scripted tester requests ([`crate::diag_script`]).
+    diag: Option<Vec<Spanned<crate::diag_script::DiagFile>>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -292,7 +296,7 @@ impl Scenario {
         }
         let (kind, end) = match &f.bench {
             Some(b) => {
-                for key in ["initial", "road", "driver", "params", "fault"] {
+                for key in ["initial", "road", "driver", "params", "fault", "diag"] {
                     if let Some(v) = doc.get(&[key]) {
                         return Err(doc.err_at(v, key, "a bench scenario drives only the hydraulic unit: no [initial], [road], [driver] or [params]"));
                     }
@@ -306,6 +310,10 @@ impl Scenario {
         };
         // `[[fault]]` and `run.seed`: the ECU binaries read them with the same reader.
         let plan = runtime::fault::from_doc(&doc)?;
+        let diag = match &f.diag {
+            Some(d) => crate::diag_script::parse(&doc, d)?,
+            None => Vec::new(),
+        };
         Ok(Scenario {
             name: f.name,
             description: f.description,
@@ -314,6 +322,7 @@ impl Scenario {
             faults: plan.faults,
             seed: plan.seed,
             end,
+            diag,
         })
     }
 }
@@ -696,6 +705,9 @@ pub struct Summary {
     /// The scripted faults of the run, described (none: omitted).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub faults: Vec<String>,
+    /// The scripted tester requests and their answers (none: omitted).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub diag: Vec<crate::diag_script::DiagExchange>,
 }
 
 /// Why a run failed.
@@ -902,6 +914,7 @@ fn run_full_with(
             let step_ms = 10;
             let mut t_ms = 0;
             let mut targets = Vec::with_capacity((end_ms_of(*max_time_s) / 10 + 1) as usize);
+            let mut script = crate::diag_script::Script::new(&s.diag);
             let faulty = |n: NodeId| s.faults.iter().any(|f| f.node == n);
             if faulty(NodeId::Vcu) || faulty(NodeId::Hcu) || faulty(NodeId::Mcu) {
                 let mut ecus = ecus_with_faults(&s.faults, s.seed, &ecus);
@@ -912,8 +925,11 @@ fn run_full_with(
                         Some(t) => t,
                         None => &mut no_tap,
                     };
-                    bus.run_until(&mut [a, b, c, &mut plant, t], Instant::from_millis(t_ms))
-                        .map_err(RunError::Bus)?;
+                    bus.run_until(
+                        &mut [a, b, c, &mut plant, t, &mut script],
+                        Instant::from_millis(t_ms),
+                    )
+                    .map_err(RunError::Bus)?;
                     if let Some(e) = plant.world().error() {
                         return Err(RunError::Model(e));
                     }
@@ -929,7 +945,7 @@ fn run_full_with(
                         None => &mut no_tap,
                     };
                     bus.run_until(
-                        &mut [&mut vcu, &mut hcu, &mut mcu, &mut plant, t],
+                        &mut [&mut vcu, &mut hcu, &mut mcu, &mut plant, t, &mut script],
                         Instant::from_millis(t_ms),
                     )
                     .map_err(RunError::Bus)?;
@@ -949,7 +965,10 @@ fn run_full_with(
                     e.setpoint_mpa = targets[k].2;
                 }
             }
-            Ok(summarize(s, plant.world_mut(), ecu))
+            let origin_s = plant.started().map_or(0.0, |t| t.as_micros() as f64 * 1e-6);
+            let mut out = summarize(s, plant.world_mut(), ecu);
+            out.summary.diag = script.exchanges(origin_s);
+            Ok(out)
         }
     }
 }
@@ -1112,6 +1131,7 @@ pub fn summarize(s: &Scenario, world: &mut World, ecu: Vec<EcuSample>) -> Output
             .fold(0.0, f64::max),
         bench: None,
         faults: s.faults.iter().map(Fault::describe).collect(),
+        diag: Vec::new(),
     };
     Output {
         summary,
