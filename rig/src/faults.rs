@@ -223,6 +223,8 @@ pub struct Row {
     pub reference: (f64, &'static str),
     /// Every required outcome met.
     pub pass: bool,
+    /// The DTCs the ECUs stored (`VCU U0129-87`): what a tester reads after the run.
+    pub dtcs: Vec<String>,
 }
 
 fn with_soc(s: &Scenario, soc: f64) -> Scenario {
@@ -243,6 +245,7 @@ struct Run {
     distance_m: f64,
     stopped: bool,
     tap: Tap,
+    dtcs: Vec<String>,
 }
 
 fn run(s: &Scenario) -> Result<Run, RunError> {
@@ -252,6 +255,7 @@ fn run(s: &Scenario) -> Result<Run, RunError> {
         distance_m: out.summary.braking_distance_m,
         stopped: out.summary.stopped,
         tap,
+        dtcs: out.dtcs,
     })
 }
 
@@ -520,6 +524,12 @@ pub fn judge(s: &Scenario, case: &Case, refs: References) -> Result<Row, String>
                     }
                     time_ms = Some(ms(worst));
                     pass &= worst <= SAFE_WITHIN;
+                    // A receiver's fault memory says whom it lost (docs/diagnostics.md).
+                    let peer = format!(" U{:04X}-", runtime::uds::peer_code(lost));
+                    if !o.dtcs.iter().any(|d| d.contains(&peer)) {
+                        pass = false;
+                        outcome.push_str(&format!("; no receiver stored a DTC of{peer}.."));
+                    }
                     outcome.push_str(&format!(
                         "; safe state {} ms after the last valid frame",
                         ms(worst)
@@ -570,6 +580,7 @@ pub fn judge(s: &Scenario, case: &Case, refs: References) -> Result<Row, String>
         conventional_m: conventional,
         reference,
         pass,
+        dtcs: o.dtcs,
     })
 }
 
@@ -596,6 +607,9 @@ pub fn render(rows: &[Row]) -> String {
             r.outcome,
             r.reference.1
         );
+        if !r.dtcs.is_empty() {
+            let _ = writeln!(s, "{:<20} DTC stored: {}", "", r.dtcs.join(", "));
+        }
     }
     let failed = rows.iter().filter(|r| !r.pass).count();
     let _ = writeln!(s, "{} runs, {failed} failed", rows.len());

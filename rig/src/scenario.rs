@@ -759,6 +759,9 @@ pub struct Output {
     pub ecu: Vec<EcuSample>,
     /// A bench run's hydraulic samples (0.5 ms); empty for a car.
     pub bench: Vec<plant::hydraulic_node::Sample>,
+    /// The DTCs each ECU stored in the run (`VCU U0129-87`), in ECU order: what a tester
+    /// would read at its end.
+    pub dtcs: Vec<String>,
 }
 
 /// Run a scenario in one process.
@@ -893,6 +896,7 @@ fn run_full_with(
                 trace: Vec::new(),
                 ecu: Vec::new(),
                 bench,
+                dtcs: Vec::new(),
             })
         }
         Kind::Vehicle {
@@ -915,6 +919,7 @@ fn run_full_with(
             let mut t_ms = 0;
             let mut targets = Vec::with_capacity((end_ms_of(*max_time_s) / 10 + 1) as usize);
             let mut script = crate::diag_script::Script::new(&s.diag);
+            let dtcs;
             let faulty = |n: NodeId| s.faults.iter().any(|f| f.node == n);
             if faulty(NodeId::Vcu) || faulty(NodeId::Hcu) || faulty(NodeId::Mcu) {
                 let mut ecus = ecus_with_faults(&s.faults, s.seed, &ecus);
@@ -934,6 +939,8 @@ fn run_full_with(
                         return Err(RunError::Model(e));
                     }
                 }
+                let [a, b, c] = &ecus;
+                dtcs = stored_dtcs(&[a, b, c], Instant::from_millis(t_ms));
             } else {
                 let mut vcu = vcu::Vcu::with_params(Instant::ZERO, ecus.vcu.clone());
                 let mut hcu = hcu::Hcu::with_params(Instant::ZERO, ecus.hcu);
@@ -954,6 +961,7 @@ fn run_full_with(
                     }
                     targets.push((t_ms * 1000, hcu.targets_mpa(), hcu.setpoints_mpa()));
                 }
+                dtcs = stored_dtcs(&[&vcu, &hcu, &mcu], Instant::from_millis(t_ms));
             }
             bus.finish().map_err(RunError::Bus)?;
             // The HCU's targets (not on the bus) beside the ABS flags it reported, for the figures.
@@ -968,9 +976,25 @@ fn run_full_with(
             let origin_s = plant.started().map_or(0.0, |t| t.as_micros() as f64 * 1e-6);
             let mut out = summarize(s, plant.world_mut(), ecu);
             out.summary.diag = script.exchanges(origin_s);
+            out.dtcs = dtcs;
             Ok(out)
         }
     }
+}
+
+/// The DTCs each ECU stored (its stop report's), `VCU U0129-87`.
+fn stored_dtcs(ecus: &[&dyn runtime::Node], now: Instant) -> Vec<String> {
+    let mut v = Vec::new();
+    for n in ecus {
+        let mut r = runtime::report::StopReport::default();
+        n.account(now, &mut r);
+        v.extend(
+            r.dtcs
+                .iter()
+                .map(|d| format!("{} {}", n.id().name(), d.dtc)),
+        );
+    }
+    v
 }
 
 /// A node that hears nothing and says nothing (the place of an absent tap).
@@ -1138,6 +1162,7 @@ pub fn summarize(s: &Scenario, world: &mut World, ecu: Vec<EcuSample>) -> Output
         trace,
         ecu,
         bench: Vec::new(),
+        dtcs: Vec::new(),
     }
 }
 

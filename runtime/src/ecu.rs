@@ -353,6 +353,19 @@ impl<A: Application> Node for Ecu<A> {
 
     fn account(&self, now: Instant, report: &mut StopReport) {
         self.app.account(now, report);
+        if let Some(m) = self.diag.memory() {
+            report
+                .dtcs
+                .extend(
+                    m.dtcs()
+                        .filter(|(_, s)| s & uds::status::TFSLC != 0)
+                        .map(|(d, s)| crate::report::DtcReport {
+                            dtc: d.dtc.text(),
+                            status: s,
+                            what: d.what.clone(),
+                        }),
+                );
+        }
     }
 }
 

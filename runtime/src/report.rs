@@ -85,6 +85,21 @@ pub struct StopReport {
     pub polls: PollReport,
     /// Each interface.
     pub interfaces: Vec<InterfaceReport>,
+    /// The DTCs its fault memory stored (failed since the last clear), an ECU's only.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub dtcs: Vec<DtcReport>,
+}
+
+/// A DTC an ECU stored, as its stop report gives it.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DtcReport {
+    /// As a workshop writes it (`U0129-87`).
+    pub dtc: String,
+    /// Its status byte (ISO 14229-1 D.2).
+    pub status: u8,
+    /// What failing it means.
+    pub what: String,
 }
 
 /// A span of node time, µs.
