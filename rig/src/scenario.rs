@@ -919,9 +919,8 @@ fn run_full_with(
             let mut t_ms = 0;
             let mut targets = Vec::with_capacity((end_ms_of(*max_time_s) / 10 + 1) as usize);
             let mut script = crate::diag_script::Script::new(&s.diag);
-            let dtcs;
             let faulty = |n: NodeId| s.faults.iter().any(|f| f.node == n);
-            if faulty(NodeId::Vcu) || faulty(NodeId::Hcu) || faulty(NodeId::Mcu) {
+            let dtcs = if faulty(NodeId::Vcu) || faulty(NodeId::Hcu) || faulty(NodeId::Mcu) {
                 let mut ecus = ecus_with_faults(&s.faults, s.seed, &ecus);
                 while !plant.finished() {
                     t_ms += step_ms;
@@ -940,7 +939,7 @@ fn run_full_with(
                     }
                 }
                 let [a, b, c] = &ecus;
-                dtcs = stored_dtcs(&[a, b, c], Instant::from_millis(t_ms));
+                stored_dtcs(&[a, b, c], Instant::from_millis(t_ms))
             } else {
                 let mut vcu = vcu::Vcu::with_params(Instant::ZERO, ecus.vcu.clone());
                 let mut hcu = hcu::Hcu::with_params(Instant::ZERO, ecus.hcu);
@@ -961,8 +960,8 @@ fn run_full_with(
                     }
                     targets.push((t_ms * 1000, hcu.targets_mpa(), hcu.setpoints_mpa()));
                 }
-                dtcs = stored_dtcs(&[&vcu, &hcu, &mcu], Instant::from_millis(t_ms));
-            }
+                stored_dtcs(&[&vcu, &hcu, &mcu], Instant::from_millis(t_ms))
+            };
             bus.finish().map_err(RunError::Bus)?;
             // The HCU's targets (not on the bus) beside the ABS flags it reported, for the figures.
             let mut ecu = plant.take_ecu();
