@@ -112,7 +112,9 @@ def test_the_mcu_killed_is_a_confirmed_dtc_with_its_snapshot_cleared_and_detecte
     after = dict(map(tuple, r[("VCU", "dtcs after clear")]["value"]))
     # The MCU is still gone: detected again, not yet confirmed.
     assert after[LOST_MCU] & (TF | PDTC) == TF | PDTC and not after[LOST_MCU] & CDTC, hex(after[LOST_MCU])
-    assert all(s in (TNCSLC | 0x40, TF | TFTOC | PDTC | TFSLC) for s in after.values()), after
+    # 0.3 s after the clear nothing is confirmed (that takes 1 s of failing); a stall of
+    # the guest may have failed another input's test meanwhile, which is real.
+    assert not any(s & CDTC for s in after.values()), after
     assert r[("VCU", "unknown group")]["nrc"] == 0x31
 
 

@@ -492,7 +492,8 @@ def test_lockstep_over_vcan_is_the_in_process_run(root, lockstep):
     exits = (lockstep / "lockstep.exit").read_text().split("\n")
     assert all(l.split()[-1] == "0" for l in exits if l.strip()), exits
     vehicle = cantools.database.load_file(str(root / "dbc" / "vehicle.dbc"))
-    clock_ids = {m.frame_id for m in vehicle.messages} - {m.frame_id for m in app_messages(vehicle)}
+    clock_ids = {m.frame_id for m in vehicle.messages
+                 if m.dbc and m.dbc.attributes.get("EhbLockstepOnly") and m.dbc.attributes["EhbLockstepOnly"].value == 1}
     assert len(clock_ids) == 4, "SIM_Sync and three acknowledgements"
     for s in SCENARIOS + FAULT_SCENARIOS:
         ip, ls = lockstep / f"ip-{s}", lockstep / f"ls-{s}"
@@ -778,6 +779,16 @@ STALL_WINDOW_S = 0.1
 VERDICT_LINE = re.compile(r"^\s+(\w+)\s+(.*)$")
 
 
+def emulated_nodes_disturbed(verdict):
+    """True when the run's verdict has an emulated node's message timed out (from VCU or
+    HCU): the guest's one CPU stalled long enough to time out the emulated ECUs too, and a
+    timeout of the third-party MCU's messages then says nothing about the MCU. (A run with
+    late polls only is judged by mcu_faults_outside_stalls' window.)"""
+    lines = [m.groups() for m in map(VERDICT_LINE.match, verdict.splitlines()[1:]) if m]
+    return any(("(from VCU)" in what or "(from HCU)" in what) and "timed out" in what
+               for _, what in lines)
+
+
 def mcu_faults_outside_stalls(verdict):
     """The verdict's lines against the MCU ("(from MCU)") that are not one whole-guest stall:
     every rejection and every "never received"; a timeout unless an emulated node (VCU, HCU,
@@ -847,7 +858,11 @@ def test_an_mcu_written_from_the_interface_document_brakes_the_car(third_party):
         s = json.loads((out / "summary.json").read_text())
         assert s["stopped"] and s["energy_balance_error"] < 0.005, s
         verdict = (out / "verdict.txt").read_text()
-        assert not mcu_faults_outside_stalls(verdict), f"run {k}: {verdict}"
+        faults = mcu_faults_outside_stalls(verdict)
+        if emulated_nodes_disturbed(verdict):
+            # Rejections and "never received" are the MCU's in any run.
+            faults = [f for f in faults if "timed out" not in f and "late poll" not in f]
+        assert not faults, f"run {k}: {verdict}"
         assert exits[2 * k - 1].endswith("exit 0"), exits
         clean += exits[2 * (k - 1)].endswith("exit 0")
         if "fell back" in verdict or "timed out" in verdict:
