@@ -264,6 +264,8 @@ pub struct HcuApp {
     plausible: plausibility::Monitors,
     /// It has left its safe state once (the safe state is judged from then on).
     operational: bool,
+    /// A tester's short-term adjustment of each wheel's valves (0x2F), at standstill.
+    io: [Option<pressure::ValveDuty>; 4],
     /// The valve and pump test while it runs, and its latest result.
     routine: Option<routine::ValveTest>,
     routine_result: Option<Result<Vec<u8>, u8>>,
@@ -307,6 +309,23 @@ impl HcuApp {
     /// its re-apply target, 0 while it dumps, the present pressure while it holds.
     pub fn setpoints_mpa(&self) -> [f64; 4] {
         self.setpoints_mpa
+    }
+
+    /// The car stands: the speed sensor and every wheel below
+    /// [`routine::STANDSTILL_KMH`] (what a tester's routine or adjustment needs).
+    fn standing(&self) -> bool {
+        let still = self
+            .rx
+            .speed
+            .get()
+            .is_some_and(|s| s.vehicle_speed_kmh.abs() < routine::STANDSTILL_KMH);
+        let wheels_still = self.rx.wheel_speed.get().is_some_and(|w| {
+            let k = self.geometry.wheel_radius_m * 3.6;
+            w.wheel_speed_per_wheel_radps()
+                .iter()
+                .all(|o| (o * k).abs() < routine::STANDSTILL_KMH)
+        });
+        still && wheels_still
     }
 
     fn next_mode(&self) -> Mode {
@@ -417,7 +436,19 @@ impl HcuApp {
             self.plausible
                 .pressure(now, k, driven, measured[k], self.targets_mpa[k]);
         }
-        let duty = self.valve_duties(mode, &actions, measured, dt);
+        let mut duty = self.valve_duties(mode, &actions, measured, dt);
+        if self.io.iter().any(Option::is_some) {
+            if self.standing() {
+                for (d, io) in duty.iter_mut().zip(self.io) {
+                    if let Some(io) = io {
+                        *d = io;
+                    }
+                }
+            } else {
+                tracing::warn!(node = "HCU", "valve adjustment released: the car moves");
+                self.io = [None; 4];
+            }
+        }
         let pump_asked =
             cmd.is_some_and(|c| c.pump_cmd == dbc::vehicle::vcu_brake_cmd::PumpCmd::On);
         self.drive(mode, &duty, pump_asked, any_abs, &mut front, &mut rear);
@@ -694,6 +725,7 @@ impl Application for HcuApp {
             fault: Default::default(),
             plausible: plausibility::Monitors::default(),
             operational: false,
+            io: [None; 4],
             routine: None,
             routine_result: None,
         }
@@ -810,24 +842,74 @@ impl Application for HcuApp {
         if id != routine::ID {
             return Err(nrc::REQUEST_OUT_OF_RANGE);
         }
-        let still = self
-            .rx
-            .speed
-            .get()
-            .is_some_and(|s| s.vehicle_speed_kmh.abs() < routine::STANDSTILL_KMH);
-        let wheels_still = self.rx.wheel_speed.get().is_some_and(|w| {
-            let k = self.geometry.wheel_radius_m * 3.6;
-            w.wheel_speed_per_wheel_radps()
-                .iter()
-                .all(|o| (o * k).abs() < routine::STANDSTILL_KMH)
-        });
-        if !still || !wheels_still || self.rx.wheel_pressure.get().is_none() {
+        if !self.standing() || self.rx.wheel_pressure.get().is_none() {
             return Err(nrc::CONDITIONS_NOT_CORRECT);
         }
         tracing::warn!(node = "HCU", "valve and pump test started by the tester");
         self.routine = Some(routine::ValveTest::new(now));
         self.routine_result = None;
         Ok(())
+    }
+
+    fn io_controls() -> &'static [uds::IoControl] {
+        &[
+            uds::IoControl { id: 0x0280, state_len: 2, what: "FL wheel's valves: inlet and outlet energised duty, % (inlet 100 closes it, outlet 100 opens it); at standstill only (else 0x22), released when the car moves or the session ends" },
+            uds::IoControl { id: 0x0281, state_len: 2, what: "FR wheel's valves, as 0x0280" },
+            uds::IoControl { id: 0x0282, state_len: 2, what: "RL wheel's valves, as 0x0280" },
+            uds::IoControl { id: 0x0283, state_len: 2, what: "RR wheel's valves, as 0x0280" },
+        ]
+    }
+
+    fn io_control(
+        &mut self,
+        _now: Instant,
+        id: u16,
+        option: u8,
+        state: &[u8],
+    ) -> Result<Vec<u8>, u8> {
+        use runtime::uds::nrc;
+        let k = usize::from(id.wrapping_sub(0x0280));
+        if k >= 4 {
+            return Err(nrc::REQUEST_OUT_OF_RANGE);
+        }
+        match (option, state) {
+            (0x00, _) => self.io[k] = None,
+            (0x03, &[inlet, outlet]) => {
+                if inlet > 100 || outlet > 100 {
+                    return Err(nrc::REQUEST_OUT_OF_RANGE);
+                }
+                if !self.standing() || self.rx.wheel_pressure.get().is_none() {
+                    return Err(nrc::CONDITIONS_NOT_CORRECT);
+                }
+                tracing::warn!(
+                    node = "HCU",
+                    wheel = k,
+                    inlet,
+                    outlet,
+                    "valves adjusted by the tester"
+                );
+                self.io[k] = Some(pressure::ValveDuty {
+                    inlet: f64::from(inlet) / 100.0,
+                    outlet: f64::from(outlet) / 100.0,
+                });
+            }
+            _ => return Err(nrc::REQUEST_OUT_OF_RANGE),
+        }
+        let d = self.io[k].unwrap_or(pressure::ValveDuty::DEENERGISED);
+        Ok(vec![
+            (d.inlet * 100.0).round() as u8,
+            (d.outlet * 100.0).round() as u8,
+        ])
+    }
+
+    fn release_io(&mut self) {
+        if self.io.iter().any(Option::is_some) {
+            tracing::info!(
+                node = "HCU",
+                "valve adjustments released (the session ended)"
+            );
+        }
+        self.io = [None; 4];
     }
 
     fn routine_result(&self, id: u16) -> Option<Result<Vec<u8>, u8>> {

@@ -162,6 +162,25 @@ pub trait Application: Sized + 'static {
         let _ = id;
         None
     }
+    /// The outputs a tester may adjust (0x2F).
+    fn io_controls() -> &'static [uds::IoControl] {
+        &[]
+    }
+    /// Adjust output `id` (one of [`io_controls`](Application::io_controls)): `option`
+    /// 0x03 to `state` until released, 0x00 back to the application; Ok with the state
+    /// now, or the NRC of the refusal (0x22: not now, 0x31: a state out of range).
+    fn io_control(
+        &mut self,
+        now: Instant,
+        id: u16,
+        option: u8,
+        state: &[u8],
+    ) -> Result<Vec<u8>, u8> {
+        let _ = (now, id, option, state);
+        Err(uds::nrc::REQUEST_OUT_OF_RANGE)
+    }
+    /// Release every adjustment (the session ended).
+    fn release_io(&mut self) {}
     /// What a DTC's snapshot records of this moment (the time is the fault memory's).
     fn snapshot(&self) -> uds::Snapshot {
         uds::Snapshot::default()
@@ -321,9 +340,14 @@ impl<A: Application> Node for Ecu<A> {
                 self.app = A::start(now, self.app.params());
                 self.last_poll = None;
             }
+            Some(uds::Action::IoControl { id, option, state }) => {
+                let outcome = self.app.io_control(now, id, option, &state);
+                self.diag.io_done(now, id, option, outcome, out);
+            }
+            Some(uds::Action::ReleaseIo) => self.app.release_io(),
             Some(uds::Action::StartRoutine { id, args }) => {
                 let outcome = self.app.start_routine(now, id, &args);
-                self.diag.routine_started(now, id, outcome);
+                self.diag.routine_started(now, id, outcome, out);
             }
             Some(uds::Action::Calibrate { name, value }) => {
                 let mut p = self.app.params();
@@ -398,6 +422,9 @@ impl<A: Application> uds::Diagnosed for Served<'_, A> {
     }
     fn routines(&self) -> &'static [uds::Routine] {
         A::routines()
+    }
+    fn io_controls(&self) -> &'static [uds::IoControl] {
+        A::io_controls()
     }
     fn routine_result(&self, id: u16) -> Option<Result<Vec<u8>, u8>> {
         self.0.routine_result(id)
@@ -483,6 +510,14 @@ where
             crate::params::Section::field(&params, f.name).unwrap_or(f64::NAN),
             f.source
         );
+    }
+    if !A::io_controls().is_empty() {
+        let _ = writeln!(o, "\nInput/output control (0x2F):\n");
+        let _ = writeln!(o, "| DID | state bytes | what |");
+        let _ = writeln!(o, "|---|---|---|");
+        for c in A::io_controls() {
+            let _ = writeln!(o, "| 0x{:04X} | {} | {} |", c.id, c.state_len, c.what);
+        }
     }
     if !A::routines().is_empty() {
         let _ = writeln!(o, "\nRoutines (0x31):\n");

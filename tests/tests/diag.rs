@@ -739,3 +739,93 @@ fn no_fault_free_scenario_leaves_a_dtc() {
     }
     assert!(cars >= 6, "{cars} car scenarios");
 }
+
+#[test]
+fn a_short_term_valve_adjustment_dumps_one_held_wheel_and_is_released() {
+    use plant::vehicle::{Initial, Road};
+    use plant::world::{Driver, PlantParams, World};
+    // Standing, the driver holding the brake (z 0.3): the master cylinder's pressure in
+    // every wheel.
+    let mut world = World::new(
+        Instant::ZERO,
+        PlantParams::paper(),
+        Initial {
+            speed_mps: 0.0,
+            soc: 0.7,
+            cvt_ratio: 1.55,
+        },
+        Road::uniform(0.8),
+        Driver {
+            points: vec![(0.0, 0.3)],
+            ..Driver::default()
+        },
+        0,
+        60.0,
+    );
+    let mut vcu = vcu::Vcu::new(Instant::ZERO);
+    let mut hcu = hcu::Hcu::new(Instant::ZERO);
+    let mut mcu = mcu::Mcu::new(Instant::ZERO);
+    let mut tester = Tester::new(NodeId::Hcu).expect("tester");
+    let mut bus = MemoryBus::new();
+    let mut step = |tester: &mut Tester, until: u64| {
+        bus.run_until(
+            &mut [&mut vcu, &mut hcu, &mut mcu, &mut world, tester],
+            at(until),
+        )
+        .expect("runs");
+        tester
+            .take()
+            .into_iter()
+            .map(|x| x.response.map(|r| r.1))
+            .collect::<Vec<_>>()
+    };
+    let dump_fl = [0x2F, 0x02, 0x80, 0x03, 100, 100];
+    tester.ask(at(500), &dump_fl);
+    tester.ask(at(600), &[0x10, 0x03]);
+    tester.ask(at(700), &dump_fl);
+    tester.ask(at(800), &[0x27, 0x01]);
+    let r = step(&mut tester, 1_000);
+    assert_eq!(r[0], Some(vec![0x7F, 0x2F, 0x7F]), "default session");
+    assert_eq!(r[2], Some(vec![0x7F, 0x2F, 0x33]), "locked");
+    let mut key = vec![0x27, 0x02];
+    key.extend_from_slice(&key_for(NodeId::Hcu, r[3].as_ref().expect("seed")));
+    tester.ask(at(1_000), &key);
+    tester.ask(at(1_100), &[0x22, 0x02, 0x01]);
+    tester.ask(at(1_200), &[0x2F, 0x02, 0x80, 0x03, 101, 0]);
+    tester.ask(at(1_300), &dump_fl);
+    tester.ask(at(1_900), &[0x22, 0x02, 0x01]);
+    tester.ask(at(2_000), &[0x2F, 0x02, 0x80, 0x00]);
+    tester.ask(at(2_600), &[0x22, 0x02, 0x01]);
+    let r = step(&mut tester, 2_800);
+    let pressures = |r: &Option<Vec<u8>>| -> [f64; 4] {
+        let b = r.as_ref().expect("pressures");
+        core::array::from_fn(|k| f64::from(u16::from_be_bytes([b[3 + 2 * k], b[4 + 2 * k]])) * 0.01)
+    };
+    assert_eq!(r[0], Some(vec![0x67, 0x02]));
+    let held = pressures(&r[1]);
+    assert!(
+        held.iter().all(|&p| p > 1.0),
+        "held by the master cylinder: {held:?}"
+    );
+    assert_eq!(r[2], Some(vec![0x7F, 0x2F, 0x31]), "101 %");
+    assert_eq!(r[3], Some(vec![0x6F, 0x02, 0x80, 0x03, 100, 100]));
+    let adjusted = pressures(&r[4]);
+    assert!(adjusted[0] < 0.3, "FL dumped: {adjusted:?}");
+    assert!(
+        adjusted[1..].iter().all(|&p| p > 1.0),
+        "the others held: {adjusted:?}"
+    );
+    assert_eq!(r[5], Some(vec![0x6F, 0x02, 0x80, 0x00, 0, 0]));
+    let released = pressures(&r[6]);
+    assert!(
+        released[0] > 1.0,
+        "FL back on the master cylinder: {released:?}"
+    );
+    // Adjusted again, then the session ends (S3 after 5 s): released.
+    tester.ask(at(2_800), &dump_fl);
+    tester.ask(at(8_500), &[0x22, 0x02, 0x01, 0xF1, 0x86]);
+    let r = step(&mut tester, 8_800);
+    assert_eq!(r[0].as_ref().map(|b| b[0]), Some(0x6F));
+    let after_s3 = pressures(&r[1]);
+    assert!(after_s3[0] > 1.0, "released with the session: {after_s3:?}");
+}

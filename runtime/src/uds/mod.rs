@@ -25,6 +25,9 @@
 //!   ECUs' message health sees it, and this ECU's inputs time out if its reception is off.
 //! - 0x85 ControlDTCSetting (extended session): on (0x01) / off (0x02).
 //! - 0x27 SecurityAccess (extended session, [`security`]): seed and AES-128-CMAC key.
+//! - 0x2F InputOutputControlByIdentifier (extended session, unlocked): 0x03
+//!   short-term adjustment of one of the application's outputs, 0x00 return control to
+//!   the ECU; every adjustment ends with the session (S3, 0x10 0x01, a reset).
 //! - 0x31 RoutineControl: 0x01 start (extended session; answered 0x78 responsePending
 //!   at once and every [`PENDING_EVERY`] while it runs, then with its result record or
 //!   the NRC of its refusal or abort), 0x03 the latest result; the routines are the
@@ -183,6 +186,8 @@ pub trait Diagnosed {
     fn check_calibration(&self, name: &str, value: f64) -> Result<(), String>;
     /// The routines it offers (0x31).
     fn routines(&self) -> &'static [Routine];
+    /// The inputs and outputs a tester may adjust (0x2F).
+    fn io_controls(&self) -> &'static [IoControl];
     /// Routine `id`'s latest result: None while it runs or before it ever ran; an error
     /// is the NRC of a run that was aborted.
     fn routine_result(&self, id: u16) -> Option<Result<Vec<u8>, u8>>;
@@ -197,6 +202,17 @@ pub struct Routine {
     pub what: &'static str,
 }
 
+/// An output a tester may adjust for a while (0x2F), for the tester's documentation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct IoControl {
+    /// The identifier.
+    pub id: u16,
+    /// The control state's length, bytes (short-term adjustment).
+    pub state_len: u8,
+    /// What it adjusts, when, and its state's layout.
+    pub what: &'static str,
+}
+
 /// While a routine runs, a responsePending is repeated this often (within P2*).
 pub const PENDING_EVERY: Duration = Duration::from_millis(2_000);
 
@@ -207,6 +223,19 @@ pub const CALIBRATION_DIDS: u16 = 0x0400;
 /// What a request asks of the ECU beyond an answer.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Action {
+    /// Input/output control of identifier `id` (0x2F): `option` 0x00 return control to
+    /// the ECU, 0x03 short-term adjustment to `state`; the ECU hands the outcome back with
+    /// [`Server::io_done`].
+    IoControl {
+        /// The identifier.
+        id: u16,
+        /// The control option parameter.
+        option: u8,
+        /// The control state (short-term adjustment).
+        state: Vec<u8>,
+    },
+    /// The session ended: release every short-term adjustment.
+    ReleaseIo,
     /// Start routine `id` with `args` (0x31 0x01); the ECU hands the outcome back with
     /// [`Server::routine_started`].
     StartRoutine {
@@ -267,6 +296,10 @@ pub struct Server {
     start_routine: Option<(u16, Vec<u8>)>,
     /// The routine running: its identifier and when the last 0x78 went out.
     running: Option<(u16, Instant)>,
+    /// An input/output control to apply (0x2F), answered once the ECU has.
+    io_control: Option<(u16, u8, Vec<u8>)>,
+    /// The session ended: every short-term adjustment is released.
+    release_io: bool,
     security: Security,
     /// Frames the channel owes the tester since a frame came in.
     flush_at: Option<Instant>,
@@ -305,6 +338,8 @@ impl Server {
             calibrate: None,
             start_routine: None,
             running: None,
+            io_control: None,
+            release_io: false,
             security: Security::new(
                 Keys::dev().security_access(node),
                 0x9E37_79B9_7F4A_7C15 ^ u64::from(node.name().as_bytes()[0]),
@@ -330,9 +365,38 @@ impl Server {
         self.security.set_entropy(entropy);
     }
 
+    /// The outcome of an input/output control ([`Action::IoControl`]): the state now
+    /// (answered positively), or the NRC of the refusal.
+    pub fn io_done(
+        &mut self,
+        now: Instant,
+        id: u16,
+        option: u8,
+        outcome: Result<Vec<u8>, u8>,
+        out: &mut Outbox,
+    ) {
+        let answer = match outcome {
+            Ok(state) => {
+                let [hi, lo] = id.to_be_bytes();
+                let mut b = vec![0x6F, hi, lo, option];
+                b.extend_from_slice(&state);
+                Answer::Positive(b)
+            }
+            Err(code) => Answer::Negative(code),
+        };
+        self.respond(now, &[0x2F], false, answer);
+        self.flush(out);
+    }
+
     /// The outcome of starting a routine ([`Action::StartRoutine`]): running (the final
     /// answer follows when its result is there), or refused with an NRC.
-    pub fn routine_started(&mut self, now: Instant, id: u16, outcome: Result<(), u8>) {
+    pub fn routine_started(
+        &mut self,
+        now: Instant,
+        id: u16,
+        outcome: Result<(), u8>,
+        out: &mut Outbox,
+    ) {
         match outcome {
             Ok(()) => {
                 tracing::info!(node = self.node.name(), routine = id, "routine started");
@@ -340,7 +404,7 @@ impl Server {
             }
             Err(code) => {
                 self.respond(now, &[0x31], false, Answer::Negative(code));
-                self.flush_at = Some(now);
+                self.flush(out);
             }
         }
     }
@@ -447,7 +511,11 @@ impl Server {
         if let Some((_, last)) = self.running {
             add(last + PENDING_EVERY);
         }
-        if self.pending.is_some() || self.reset_after_send {
+        if self.pending.is_some()
+            || self.reset_after_send
+            || self.release_io
+            || self.io_control.is_some()
+        {
             add(self.last_request);
         }
         if self.session != Session::Default {
@@ -531,6 +599,13 @@ impl Server {
         if let Some((id, args)) = self.start_routine.take() {
             return Some(Action::StartRoutine { id, args });
         }
+        if let Some((id, option, state)) = self.io_control.take() {
+            return Some(Action::IoControl { id, option, state });
+        }
+        if self.release_io {
+            self.release_io = false;
+            return Some(Action::ReleaseIo);
+        }
         if self.reset_after_send && !self.channel.sending() {
             self.reset_after_send = false;
             self.end_session();
@@ -555,6 +630,10 @@ impl Server {
     }
 
     fn end_session(&mut self) {
+        if self.session != Session::Default {
+            // Every short-term adjustment (0x2F) ends with the session.
+            self.release_io = true;
+        }
         self.session = Session::Default;
         self.security.lock();
         self.comm = Comm { rx: true, tx: true };
@@ -574,6 +653,7 @@ impl Server {
                 return;
             }
             Answer::Pending => vec![0x7F, sid, nrc::RESPONSE_PENDING],
+            Answer::Deferred => return,
             Answer::Negative(code) => {
                 let quiet = functional
                     && matches!(
@@ -637,6 +717,7 @@ impl Server {
             0x22 => self.read_data(app, req),
             0x27 => self.security_access(now, req),
             0x31 => self.routine_control(app, req),
+            0x2F => self.io_control_request(app, req),
             0x2E => self.write_data(app, req),
             0x19 => self.read_dtc(req),
             0x14 => match req {
@@ -756,6 +837,30 @@ impl Server {
             },
             _ => Answer::Negative(nrc::SUB_FUNCTION_NOT_SUPPORTED),
         }
+    }
+
+    fn io_control_request(&mut self, app: &dyn Diagnosed, req: &[u8]) -> Answer {
+        let [_, hi, lo, option, state @ ..] = req else {
+            return Answer::Negative(nrc::INCORRECT_LENGTH);
+        };
+        let id = u16::from_be_bytes([*hi, *lo]);
+        let Some(io) = app.io_controls().iter().find(|c| c.id == id) else {
+            return Answer::Negative(nrc::REQUEST_OUT_OF_RANGE);
+        };
+        if self.session != Session::Extended {
+            return Answer::Negative(nrc::SERVICE_NOT_SUPPORTED_IN_SESSION);
+        }
+        match (*option, state.len()) {
+            (0x00, 0) => {}
+            (0x03, n) if n == usize::from(io.state_len) => {}
+            (0x00 | 0x03, _) => return Answer::Negative(nrc::INCORRECT_LENGTH),
+            _ => return Answer::Negative(nrc::REQUEST_OUT_OF_RANGE),
+        }
+        if !self.security.unlocked() {
+            return Answer::Negative(nrc::SECURITY_ACCESS_DENIED);
+        }
+        self.io_control = Some((id, *option, state.to_vec()));
+        Answer::Deferred
     }
 
     fn write_data(&mut self, app: &dyn Diagnosed, req: &[u8]) -> Answer {
@@ -954,6 +1059,8 @@ enum Answer {
     Negative(u8),
     /// 0x78 responsePending now, the final answer later.
     Pending,
+    /// Answered once the ECU has acted, within P2 (no 0x78).
+    Deferred,
 }
 
 /// The positive response, or none when the sub-function's suppressPosRsp bit is set.
