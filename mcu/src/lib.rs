@@ -318,6 +318,20 @@ static DIDS: &[Did<McuApp>] = &[
         read: |m| [m.command_nm[0], m.command_nm[1], f64::NAN, f64::NAN],
     },
     Did {
+        id: 0x0304,
+        name: "motor torques the inverters report (front, rear)",
+        unit: "N·m",
+        scale: 0.1,
+        bytes: 2,
+        signed: true,
+        count: 2,
+        read: |m| {
+            m.rx.inv_status.get().map_or(NAN4, |i| {
+                [i.front_trq_act_nm, i.rear_trq_act_nm, f64::NAN, f64::NAN]
+            })
+        },
+    },
+    Did {
         id: 0x0302,
         name: "regenerative torque available (front, rear)",
         unit: "N·m",

@@ -66,6 +66,46 @@ fn a_restbus_of_every_node_conforms() {
 }
 
 #[test]
+fn diagnostic_frames_are_counted_apart_and_never_missing() {
+    // Without a tester: no row for the diagnostic messages, no MISSING.
+    let log = restbus_log(1000, &all());
+    let (code, report) = conformance(&log, "nodiag");
+    assert_eq!(code, Some(0), "{report}");
+    assert!(!report.contains("Diag"), "{report}");
+    // A tester's exchange (some frames unpadded): counted, not judged, no problem.
+    let mut text = log;
+    let t = text
+        .lines()
+        .last()
+        .and_then(|l| l.split(')').next())
+        .map(|s| s.trim_start_matches('(').to_string())
+        .expect("a line");
+    for frame in [
+        "7E1#0322F190",
+        "7E9#100B62F1904C4548",
+        "7E1#30000000CCCCCCCC",
+        "7E9#2132303138504845",
+        "7DF#023E00",
+    ] {
+        text.push_str(&format!("({t}) vcan0 {frame}\n"));
+    }
+    let (code, report) = conformance(&text, "diag");
+    assert_eq!(code, Some(0), "{report}");
+    let row = report
+        .lines()
+        .find(|l| l.trim_start().starts_with("TESTER_DiagHcu"))
+        .expect("a row for the tester's requests");
+    assert!(
+        row.contains(" 2 ") && row.contains("counted, not judged"),
+        "{row}"
+    );
+    assert!(
+        report.trim_end().ends_with("conformance: 0 problems"),
+        "{report}"
+    );
+}
+
+#[test]
 fn corrupt_missing_and_foreign_frames_are_reported() {
     let log = restbus_log(1000, &all());
     // Flip the CRC byte of the 10th VCU_BrakeCmd frame.
