@@ -171,6 +171,16 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_fade_that_ends_above_its_start_is_refused() {
+        let mut p = McuParams::default();
+        assert!(p.check().is_ok());
+        p.fade_end_kmh = p.fade_start_kmh;
+        assert!(p.check().is_ok(), "a step at one speed holds together");
+        p.fade_end_kmh = p.fade_start_kmh + 1.0;
+        assert!(p.check().unwrap_err().contains("fade_end_kmh"));
+    }
+
+    #[test]
     fn constant_torque_then_constant_power() {
         let p = McuParams::default();
         let a = available(&p, [100.0, 100.0], 60.0, Some(1e9));

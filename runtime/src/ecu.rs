@@ -30,73 +30,7 @@ use crate::report::StopReport;
 use crate::time::Instant;
 use crate::uds;
 
-pub use crate::health::ReceiverSet;
-
-/// Declares an ECU's receiver set: a struct of one [`Rx`](crate::Rx) per message, its
-/// constructor `new(start)` (every timeout runs from `start`) and its
-/// [`ReceiverSet`](crate::ecu::ReceiverSet).
-///
-/// ```
-/// runtime::receivers! {
-///     /// What the MCU reads.
-///     pub struct McuInputs {
-///         /// The VCU's torque command.
-///         pub cmd: dbc::vehicle::VcuMotorCmd,
-///         /// Vehicle speed.
-///         pub speed: dbc::vehicle::SnsSpeed,
-///     }
-/// }
-/// let rx = McuInputs::new(runtime::Instant::ZERO);
-/// assert!(rx.cmd.get().is_none());
-/// ```
-#[macro_export]
-macro_rules! receivers {
-    (
-        $(#[$meta:meta])*
-        $vis:vis struct $name:ident {
-            $( $(#[$fmeta:meta])* $fvis:vis $field:ident : $ty:ty ),* $(,)?
-        }
-    ) => {
-        $(#[$meta])*
-        #[derive(Clone, Debug)]
-        $vis struct $name {
-            $( $(#[$fmeta])* $fvis $field: $crate::Rx<$ty>, )*
-        }
-
-        impl $name {
-            /// Every input expecting its message from `start` on.
-            #[allow(dead_code)]
-            $vis fn new(start: $crate::Instant) -> $name {
-                $name { $( $field: $crate::Rx::new(start), )* }
-            }
-        }
-
-        impl $crate::ecu::ReceiverSet for $name {
-            fn each(&mut self, f: &mut dyn FnMut(&mut dyn $crate::health::Health)) {
-                $( f(&mut self.$field); )*
-            }
-            fn each_ref(&self, f: &mut dyn FnMut(&dyn $crate::health::Health)) {
-                $( f(&self.$field); )*
-            }
-            fn offer(
-                &mut self,
-                now: $crate::Instant,
-                network: dbc::Network,
-                frame: &dbc::Frame,
-            ) -> bool {
-                $(
-                    if $crate::health::Health::info(&self.$field).network == network
-                        && $crate::health::Health::offer(&mut self.$field, now, frame)
-                    {
-                        return true;
-                    }
-                )*
-                let _ = (now, network, frame);
-                false
-            }
-        }
-    };
-}
+pub use crate::receivers::ReceiverSet;
 
 /// One ECU's application: its inputs, its tasks, its calibration.
 pub trait Application: Sized + 'static {
@@ -314,11 +248,7 @@ impl<A: Application> Node for Ecu<A> {
         // The application runs when it asked to, never because the tester made the ECU
         // poll earlier: its time steps and inputs are those of a run without a tester.
         if self.app.poll_at() <= now {
-            self.app.receivers().each(&mut |h| {
-                if let Some(e) = h.update(now) {
-                    crate::health::log_change(node, h, e);
-                }
-            });
+            self.app.receivers().update_all(node, now);
             let dt = self
                 .last_poll
                 .map_or(0.01, |t| now.saturating_since(t).as_secs_f64());

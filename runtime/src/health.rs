@@ -18,7 +18,7 @@
 use core::marker::PhantomData;
 
 use dbc::e2e::{Checker, E2eStatus};
-use dbc::{CanMessage, DecodeError, Frame, MessageInfo, Network};
+use dbc::{CanMessage, DecodeError, Frame, MessageInfo};
 
 use crate::time::{Duration, Instant};
 
@@ -129,17 +129,12 @@ pub fn update_all<'a>(
     inputs: impl IntoIterator<Item = &'a mut dyn Health>,
     now: Instant,
 ) {
-    update_each(inputs, now, |h, e| log_change(node, h, e));
-}
-
-/// Log one change of validity of input `h` of `node`, in the words of [`update_all`].
-pub fn log_change(node: &'static str, h: &dyn Health, e: RxEvent) {
-    match e {
+    update_each(inputs, now, |h, e| match e {
         RxEvent::TimedOut { never_received } => tracing::warn!(
-            node,
-            input = h.info().name,
-            from = ?h.info().transmitter,
-            frames = h.counters().received(),
+        node,
+        input = h.info().name,
+        from = ?h.info().transmitter,
+        frames = h.counters().received(),
             "input {}",
             if never_received {
                 "missing: never received"
@@ -153,7 +148,7 @@ pub fn log_change(node: &'static str, h: &dyn Health, e: RxEvent) {
             frames = h.received_at_streak(),
             "input valid"
         ),
-    }
+    });
 }
 
 /// Update each input at `now` and hand every change of validity to `on_change`
@@ -186,23 +181,6 @@ pub trait Health {
     fn received_at_streak(&self) -> u64;
     /// Offer a frame; false when it is not this message.
     fn offer(&mut self, now: Instant, frame: &Frame) -> bool;
-}
-
-/// The inputs of one ECU: every message it reads, as an [`Rx`] each. Declared with
-/// [`receivers!`](crate::receivers).
-pub trait ReceiverSet {
-    /// Each input, in declaration order.
-    fn each(&mut self, f: &mut dyn FnMut(&mut dyn Health));
-    /// Each input, read only, in declaration order.
-    fn each_ref(&self, f: &mut dyn FnMut(&dyn Health));
-    /// Offer a frame from `network`; false when no input takes its ID.
-    fn offer(&mut self, now: Instant, network: Network, frame: &Frame) -> bool;
-    /// Frames rejected by any input (DLC, E2E, range).
-    fn rejected(&self) -> u64 {
-        let mut n = 0;
-        self.each_ref(&mut |h| n += h.counters().rejected());
-        n
-    }
 }
 
 /// One received message: its last accepted value and its health.

@@ -32,6 +32,7 @@ pub mod logtime;
 pub mod membus;
 pub mod node;
 pub mod params;
+pub mod receivers;
 pub mod report;
 pub mod restbus;
 pub mod time;

@@ -4,7 +4,8 @@
 
 use dbc::{MessageInfo, NodeId};
 
-use crate::health::{Health, ReceiverSet, RxCounters, Validity};
+use crate::health::{Health, RxCounters, Validity};
+use crate::receivers::ReceiverSet;
 use crate::time::{Duration, Instant};
 
 /// A DTC: the two bytes of its code (SAE J2012: P, C, B, U and four digits) and its

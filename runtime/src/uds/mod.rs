@@ -67,9 +67,9 @@ pub use memory::{
     CONFIRM_AFTER, SNAPSHOT_DIDS,
 };
 
-use crate::health::ReceiverSet;
 use crate::isotp::{self, Channel, Event};
 use crate::node::Outbox;
+use crate::receivers::ReceiverSet;
 use crate::time::{Duration, Instant};
 
 /// P2server: the time an ECU takes at most to begin its response (reported in 0x10's
