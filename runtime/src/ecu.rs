@@ -1,7 +1,7 @@
 //! One ECU shape: what every ECU is besides its control.
 //!
 //! An ECU's application ([`Application`]) declares its inputs as a receiver set
-//! ([`receivers!`](crate::receivers)) and runs its due tasks in `step`; [`Ecu`] wraps it
+//! ([`receivers!`](macro@crate::receivers)) and runs its due tasks in `step`; [`Ecu`] wraps it
 //! into a [`Node`] and does, once for every ECU, what the three would otherwise each
 //! write: offering each frame to the input that takes it, counting frames it does not
 //! take (an ID no DBC defines, a message it does not read), re-evaluating every input's

@@ -1,5 +1,5 @@
 //! An ECU's receiver set: the messages it reads, one [`Rx`](crate::Rx) each, declared
-//! once with [`receivers!`](crate::receivers); the one shape ([`crate::ecu`]) and the
+//! once with [`receivers!`](macro@crate::receivers); the one shape ([`crate::ecu`]) and the
 //! fault memory ([`crate::uds`]) go through it.
 
 use dbc::{Frame, Network};
@@ -7,7 +7,7 @@ use dbc::{Frame, Network};
 use crate::health::Health;
 use crate::time::Instant;
 
-/// The inputs of one ECU. Declared with [`receivers!`](crate::receivers).
+/// The inputs of one ECU. Declared with [`receivers!`](macro@crate::receivers).
 pub trait ReceiverSet {
     /// Each input, in declaration order.
     fn each(&mut self, f: &mut dyn FnMut(&mut dyn Health));
