@@ -7,11 +7,13 @@
 set -u
 N=${EHB_DIAG_RUNS:-5}
 sh scripts/vcan-up.sh 2> out/vcan-up.stderr
-hammer() { # until out/stop exists: request after request to every ECU
+REQS=$(for i in $(seq 1 20); do printf '22F190 220201 1902FF '; done)
+hammer() { # until out/stop exists: request after request to every ECU, 60 per process
   n=0
   while [ ! -e out/stop ]; do
     for e in vcu hcu mcu; do
-      bin/diag $e 22F190 '22 F186' 1902FF > /dev/null 2>&1 && n=$((n + 3))
+      bin/diag $e $REQS > out/diag-last.txt 2>&1
+      n=$((n + $(grep -c '^< ' out/diag-last.txt)))
     done
   done
   echo "$n" > out/requests$1
