@@ -1,13 +1,13 @@
 //! Writing the Rust code of the networks.
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::fmt::Write as _;
+use std::fmt::{self, Write as _};
 
 use crate::load::be_index;
 use crate::model::{Message, Network, Signal};
 use crate::names::{camel, esc, f64_lit, field_name, snake, variant};
 
-pub(crate) fn generate(nets: &[Network]) -> String {
+pub(crate) fn generate(nets: &[Network]) -> Result<String, fmt::Error> {
     let mut o = String::new();
     let all_nodes: BTreeSet<String> = nets
         .iter()
@@ -23,24 +23,23 @@ pub(crate) fn generate(nets: &[Network]) -> String {
     }
 
     // Nodes.
-    writeln!(o, "/// Every node that any network's DBC names (`BU_`).").ok();
+    writeln!(o, "/// Every node that any network's DBC names (`BU_`).")?;
     writeln!(
         o,
         "#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]\npub enum NodeId {{"
-    )
-    .ok();
+    )?;
     for n in &all_nodes {
-        writeln!(o, "    /// {}\n    {},", esc(&node_comment[n]), camel(n)).ok();
+        writeln!(o, "    /// {}\n    {},", esc(&node_comment[n]), camel(n))?;
     }
-    writeln!(o, "}}\nimpl NodeId {{\n    /// Every node, in name order.\n    pub const ALL: &'static [NodeId] = &[{}];", all_nodes.iter().map(|n| format!("NodeId::{}", camel(n))).collect::<Vec<_>>().join(", ")).ok();
-    writeln!(o, "    /// The node's name as the DBC spells it.\n    pub const fn name(self) -> &'static str {{\n        match self {{").ok();
+    writeln!(o, "}}\nimpl NodeId {{\n    /// Every node, in name order.\n    pub const ALL: &'static [NodeId] = &[{}];", all_nodes.iter().map(|n| format!("NodeId::{}", camel(n))).collect::<Vec<_>>().join(", "))?;
+    writeln!(o, "    /// The node's name as the DBC spells it.\n    pub const fn name(self) -> &'static str {{\n        match self {{")?;
     for n in &all_nodes {
-        writeln!(o, "            NodeId::{} => \"{}\",", camel(n), n).ok();
+        writeln!(o, "            NodeId::{} => \"{}\",", camel(n), n)?;
     }
-    writeln!(o, "        }}\n    }}\n}}\n").ok();
+    writeln!(o, "        }}\n    }}\n}}\n")?;
 
     // Networks.
-    writeln!(o, "/// The CAN networks, one per DBC file.\n#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]\npub enum Network {{").ok();
+    writeln!(o, "/// The CAN networks, one per DBC file.\n#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]\npub enum Network {{")?;
     for n in nets {
         writeln!(
             o,
@@ -48,36 +47,33 @@ pub(crate) fn generate(nets: &[Network]) -> String {
             n.file,
             esc(&n.comment),
             camel(&n.name)
-        )
-        .ok();
+        )?;
     }
-    writeln!(o, "}}\nimpl Network {{\n    /// Every network.\n    pub const ALL: &'static [Network] = &[{}];", nets.iter().map(|n| format!("Network::{}", camel(&n.name))).collect::<Vec<_>>().join(", ")).ok();
-    writeln!(o, "    /// The network's description from its DBC.\n    pub const fn info(self) -> &'static NetworkInfo {{\n        match self {{").ok();
+    writeln!(o, "}}\nimpl Network {{\n    /// Every network.\n    pub const ALL: &'static [Network] = &[{}];", nets.iter().map(|n| format!("Network::{}", camel(&n.name))).collect::<Vec<_>>().join(", "))?;
+    writeln!(o, "    /// The network's description from its DBC.\n    pub const fn info(self) -> &'static NetworkInfo {{\n        match self {{")?;
     for n in nets {
         writeln!(
             o,
             "            Network::{} => &{}::NETWORK,",
             camel(&n.name),
             n.name
-        )
-        .ok();
+        )?;
     }
-    writeln!(o, "        }}\n    }}\n}}\n").ok();
+    writeln!(o, "        }}\n    }}\n}}\n")?;
 
     writeln!(
         o,
         "/// Every message of every network.\npub static ALL_MESSAGES: &[&MessageInfo] = &["
-    )
-    .ok();
+    )?;
     for n in nets {
         for m in &n.messages {
-            writeln!(o, "    &{}::{}::INFO,", n.name, snake(&m.name)).ok();
+            writeln!(o, "    &{}::{}::INFO,", n.name, snake(&m.name))?;
         }
     }
-    writeln!(o, "];\n").ok();
+    writeln!(o, "];\n")?;
 
-    writeln!(o, "/// Encode a message by name from physical values looked up by signal name (enums by raw value),\n/// through its typed struct. `None` for an unknown name. E2E fields stay zero.").ok();
-    writeln!(o, "pub fn encode_values(name: &str, get: &mut dyn FnMut(&'static str) -> f64) -> Option<Result<Payload, EncodeError>> {{\n    match name {{").ok();
+    writeln!(o, "/// Encode a message by name from physical values looked up by signal name (enums by raw value),\n/// through its typed struct. `None` for an unknown name. E2E fields stay zero.")?;
+    writeln!(o, "pub fn encode_values(name: &str, get: &mut dyn FnMut(&'static str) -> f64) -> Option<Result<Payload, EncodeError>> {{\n    match name {{")?;
     for n in nets {
         for m in &n.messages {
             writeln!(
@@ -86,31 +82,30 @@ pub(crate) fn generate(nets: &[Network]) -> String {
                 m.name,
                 n.name,
                 camel(&m.name)
-            )
-            .ok();
+            )?;
         }
     }
-    writeln!(o, "        _ => None,\n    }}\n}}\n").ok();
-    writeln!(o, "/// Decode a message by name through its typed struct into (signal, physical value) pairs\n/// (enums as raw values, E2E fields left out). `None` for an unknown name.").ok();
-    writeln!(o, "pub fn decode_values(name: &str, data: &[u8]) -> Option<Result<Vec<(&'static str, f64)>, DecodeError>> {{\n    match name {{").ok();
+    writeln!(o, "        _ => None,\n    }}\n}}\n")?;
+    writeln!(o, "/// Decode a message by name through its typed struct into (signal, physical value) pairs\n/// (enums as raw values, E2E fields left out). `None` for an unknown name.")?;
+    writeln!(o, "pub fn decode_values(name: &str, data: &[u8]) -> Option<Result<Vec<(&'static str, f64)>, DecodeError>> {{\n    match name {{")?;
     for n in nets {
         for m in &n.messages {
-            writeln!(o, "        \"{}\" => Some(<{}::{} as CanMessage>::decode(data).map(|m| m.values().to_vec())),", m.name, n.name, camel(&m.name)).ok();
+            writeln!(o, "        \"{}\" => Some(<{}::{} as CanMessage>::decode(data).map(|m| m.values().to_vec())),", m.name, n.name, camel(&m.name))?;
         }
     }
-    writeln!(o, "        _ => None,\n    }}\n}}\n").ok();
+    writeln!(o, "        _ => None,\n    }}\n}}\n")?;
 
-    shared_values(&mut o, nets);
+    shared_values(&mut o, nets)?;
     for n in nets {
-        gen_network(&mut o, n);
+        gen_network(&mut o, n)?;
     }
-    o
+    Ok(o)
 }
 
-pub(crate) fn gen_network(o: &mut String, n: &Network) {
+pub(crate) fn gen_network(o: &mut String, n: &Network) -> fmt::Result {
     let net = camel(&n.name);
-    writeln!(o, "/// Messages of `{}`: {}\n#[allow(clippy::all, clippy::pedantic, clippy::unreadable_literal)]\npub mod {} {{", n.file, esc(&n.comment), n.name).ok();
-    writeln!(o, "    use super::*;").ok();
+    writeln!(o, "/// Messages of `{}`: {}\n#[allow(clippy::all, clippy::pedantic, clippy::unreadable_literal)]\npub mod {} {{", n.file, esc(&n.comment), n.name)?;
+    writeln!(o, "    use super::*;")?;
     let msg_list = n
         .messages
         .iter()
@@ -122,16 +117,17 @@ pub(crate) fn gen_network(o: &mut String, n: &Network) {
         "    /// This network.\n    pub static NETWORK: NetworkInfo = NetworkInfo {{ network: Network::{net}, name: \"{}\", file: \"{}\", bitrate: {}, default_interface: \"{}\", messages: &[{msg_list}] }};",
         n.name, n.file, n.bitrate, n.default_interface
     )
-    .ok();
+    ?;
     for m in &n.messages {
-        gen_message(o, n, m);
-        writeln!(o, "    pub use {}::{};", snake(&m.name), camel(&m.name)).ok();
+        gen_message(o, n, m)?;
+        writeln!(o, "    pub use {}::{};", snake(&m.name), camel(&m.name))?;
     }
-    writeln!(o, "}}\n").ok();
+    writeln!(o, "}}\n")?;
+    Ok(())
 }
 
 /// One message's module: its enums, ranges, metadata, struct and codec.
-pub(crate) fn gen_message(o: &mut String, n: &Network, m: &Message) {
+pub(crate) fn gen_message(o: &mut String, n: &Network, m: &Message) -> fmt::Result {
     let modname = snake(&m.name);
     writeln!(
         o,
@@ -139,23 +135,23 @@ pub(crate) fn gen_message(o: &mut String, n: &Network, m: &Message) {
         m.name,
         m.id,
         esc(&m.comment)
-    )
-    .ok();
+    )?;
 
-    enums(o, m);
-    ranges(o, m);
-    metadata(o, n, m);
-    message_struct(o, m);
-    default_impl(o, m);
-    by_name(o, m);
-    wheels_and_saturation(o, m);
-    codec(o, m);
-    writeln!(o, "    }}").ok();
+    enums(o, m)?;
+    ranges(o, m)?;
+    metadata(o, n, m)?;
+    message_struct(o, m)?;
+    default_impl(o, m)?;
+    by_name(o, m)?;
+    wheels_and_saturation(o, m)?;
+    codec(o, m)?;
+    writeln!(o, "    }}")?;
+    Ok(())
 }
 
 /// An enum per value table of `m`'s signals; a signal whose table is a shared
 /// `VAL_TABLE_` takes that enum, under the signal's name.
-fn enums(o: &mut String, m: &Message) {
+fn enums(o: &mut String, m: &Message) -> fmt::Result {
     for s in m
         .signals
         .iter()
@@ -170,7 +166,7 @@ fn enums(o: &mut String, m: &Message) {
                     s.name,
                     esc(&s.comment)
                 )
-                .ok();
+                ?;
             }
             None => value_enum(
                 o,
@@ -178,58 +174,63 @@ fn enums(o: &mut String, m: &Message) {
                 &en,
                 &format!("Values of `{}`: {}", s.name, esc(&s.comment)),
                 &s.values,
-            ),
+            )?,
         }
     }
+    Ok(())
 }
 
 /// An enum of a value table: `name`, its doc line, its (raw, text) entries; each line
 /// starts with `ind`.
-fn value_enum(o: &mut String, ind: &str, name: &str, doc: &str, values: &[(i64, String)]) {
-    writeln!(o, "{ind}/// {doc}\n{ind}#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]\n{ind}pub enum {name} {{").ok();
+fn value_enum(
+    o: &mut String,
+    ind: &str,
+    name: &str,
+    doc: &str,
+    values: &[(i64, String)],
+) -> fmt::Result {
+    writeln!(o, "{ind}/// {doc}\n{ind}#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]\n{ind}pub enum {name} {{")?;
     for (v, d) in values {
         writeln!(
             o,
             "{ind}    /// `{v}` \"{}\"\n{ind}    {} = {v},",
             esc(d),
             variant(d)
-        )
-        .ok();
+        )?;
     }
-    writeln!(o, "{ind}}}\n{ind}impl {name} {{").ok();
-    writeln!(o, "{ind}    /// The variant for a raw value, if the DBC defines one.\n{ind}    #[inline]\n{ind}    pub const fn from_raw(raw: i64) -> Option<Self> {{\n{ind}        match raw {{").ok();
+    writeln!(o, "{ind}}}\n{ind}impl {name} {{")?;
+    writeln!(o, "{ind}    /// The variant for a raw value, if the DBC defines one.\n{ind}    #[inline]\n{ind}    pub const fn from_raw(raw: i64) -> Option<Self> {{\n{ind}        match raw {{")?;
     for (v, d) in values {
-        writeln!(o, "{ind}            {v} => Some(Self::{}),", variant(d)).ok();
+        writeln!(o, "{ind}            {v} => Some(Self::{}),", variant(d))?;
     }
     writeln!(
         o,
         "{ind}            _ => None,\n{ind}        }}\n{ind}    }}"
-    )
-    .ok();
-    writeln!(o, "{ind}    /// The raw value.\n{ind}    #[inline]\n{ind}    pub const fn raw(self) -> i64 {{ self as i64 }}").ok();
-    writeln!(o, "{ind}    /// The DBC's text for this value.\n{ind}    pub const fn label(self) -> &'static str {{\n{ind}        match self {{").ok();
+    )?;
+    writeln!(o, "{ind}    /// The raw value.\n{ind}    #[inline]\n{ind}    pub const fn raw(self) -> i64 {{ self as i64 }}")?;
+    writeln!(o, "{ind}    /// The DBC's text for this value.\n{ind}    pub const fn label(self) -> &'static str {{\n{ind}        match self {{")?;
     for (_, d) in values {
         writeln!(
             o,
             "{ind}            Self::{} => \"{}\",",
             variant(d),
             esc(d)
-        )
-        .ok();
+        )?;
     }
-    writeln!(o, "{ind}        }}\n{ind}    }}").ok();
+    writeln!(o, "{ind}        }}\n{ind}    }}")?;
     // A flag: raw 1 is the set state.
     if let [(0, off), (1, on)] = values {
         let (off, on) = (variant(off), variant(on));
-        writeln!(o, "{ind}    /// `{on}` (raw 1) for `true`, `{off}` (raw 0) for `false`.\n{ind}    #[inline]\n{ind}    pub const fn from_bool(set: bool) -> Self {{ if set {{ Self::{on} }} else {{ Self::{off} }} }}").ok();
-        writeln!(o, "{ind}    /// Whether this is `{on}` (raw 1).\n{ind}    #[inline]\n{ind}    pub const fn is_set(self) -> bool {{ matches!(self, Self::{on}) }}").ok();
+        writeln!(o, "{ind}    /// `{on}` (raw 1) for `true`, `{off}` (raw 0) for `false`.\n{ind}    #[inline]\n{ind}    pub const fn from_bool(set: bool) -> Self {{ if set {{ Self::{on} }} else {{ Self::{off} }} }}")?;
+        writeln!(o, "{ind}    /// Whether this is `{on}` (raw 1).\n{ind}    #[inline]\n{ind}    pub const fn is_set(self) -> bool {{ matches!(self, Self::{on}) }}")?;
     }
-    writeln!(o, "{ind}}}").ok();
+    writeln!(o, "{ind}}}")?;
+    Ok(())
 }
 
 /// The shared value tables (`VAL_TABLE_`) of every network, once each.
-fn shared_values(o: &mut String, nets: &[Network]) {
-    writeln!(o, "/// The DBCs' shared value tables (`VAL_TABLE_`): every signal whose `VAL_` entries are\n/// exactly a table's takes its enum (re-exported under the signal's name in its message's module).\npub mod values {{").ok();
+fn shared_values(o: &mut String, nets: &[Network]) -> fmt::Result {
+    writeln!(o, "/// The DBCs' shared value tables (`VAL_TABLE_`): every signal whose `VAL_` entries are\n/// exactly a table's takes its enum (re-exported under the signal's name in its message's module).\npub mod values {{")?;
     let mut done: Vec<&str> = Vec::new();
     for n in nets {
         for (name, values) in &n.tables {
@@ -243,14 +244,15 @@ fn shared_values(o: &mut String, nets: &[Network]) {
                 name,
                 &format!("Value table `{name}` ({}).", n.file),
                 values,
-            );
+            )?;
         }
     }
-    writeln!(o, "}}\n").ok();
+    writeln!(o, "}}\n")?;
+    Ok(())
 }
 
 /// The physical signals' ranges, as constants the nodes clamp with.
-fn ranges(o: &mut String, m: &Message) {
+fn ranges(o: &mut String, m: &Message) -> fmt::Result {
     for s in m
         .signals
         .iter()
@@ -267,14 +269,15 @@ fn ranges(o: &mut String, m: &Message) {
             if s.unit.is_empty() { String::new() } else { format!(", {}", esc(&s.unit)) },
             f64_lit(s.max),
         )
-        .ok();
+        ?;
     }
+    Ok(())
 }
 
 /// `SIGNALS` and `INFO`: the message's description as data.
-fn metadata(o: &mut String, n: &Network, m: &Message) {
+fn metadata(o: &mut String, n: &Network, m: &Message) -> fmt::Result {
     let net = camel(&n.name);
-    writeln!(o, "        /// Signals of the message, in DBC order.\n        pub static SIGNALS: &[SignalInfo] = &[").ok();
+    writeln!(o, "        /// Signals of the message, in DBC order.\n        pub static SIGNALS: &[SignalInfo] = &[")?;
     for s in &m.signals {
         let (rlo, rhi) = s.raw_range();
         let vals = s
@@ -310,9 +313,9 @@ fn metadata(o: &mut String, n: &Network, m: &Message) {
                 None => "None",
             }
         )
-        .ok();
+        ?;
     }
-    writeln!(o, "        ];").ok();
+    writeln!(o, "        ];")?;
     let e2e = match m.e2e {
         Some((id, d)) => format!("Some(E2eConfig {{ data_id: {id}, max_delta_counter: {d} }})"),
         None => "None".into(),
@@ -332,13 +335,14 @@ fn metadata(o: &mut String, n: &Network, m: &Message) {
         "        /// Description of `{}`.\n        pub static INFO: MessageInfo = MessageInfo {{ name: \"{}\", id: {}, extended: {}, dlc: {}, cycle_time_ms: {}, jitter_p99_max_us: {}, lockstep_only: {}, diag: {diag}, network: Network::{net}, transmitter: NodeId::{}, receivers: &[{rx}], e2e: {e2e}, comment: \"{}\", signals: SIGNALS }};",
         m.name, m.name, m.id, m.extended, m.dlc, m.cycle_ms, m.jitter_us, m.lockstep_only, camel(&m.transmitter), esc(&m.comment)
     )
-    .ok();
+    ?;
+    Ok(())
 }
 
 /// The typed struct of physical values.
-fn message_struct(o: &mut String, m: &Message) {
+fn message_struct(o: &mut String, m: &Message) -> fmt::Result {
     let ty = camel(&m.name);
-    writeln!(o, "        /// {}\n        ///\n        /// Physical values; the E2E counter and CRC are not fields, the E2E layer writes them.\n        #[derive(Clone, Copy, Debug, PartialEq)]\n        pub struct {ty} {{", esc(&m.comment)).ok();
+    writeln!(o, "        /// {}\n        ///\n        /// Physical values; the E2E counter and CRC are not fields, the E2E layer writes them.\n        #[derive(Clone, Copy, Debug, PartialEq)]\n        pub struct {ty} {{", esc(&m.comment))?;
     for s in m.signals.iter().filter(|s| s.e2e_role.is_none()) {
         let fty = if s.values.is_empty() {
             "f64".to_string()
@@ -359,16 +363,16 @@ fn message_struct(o: &mut String, m: &Message) {
             s.factor,
             s.offset,
             field_name(s)
-        )
-        .ok();
+        )?;
     }
-    writeln!(o, "        }}").ok();
+    writeln!(o, "        }}")?;
+    Ok(())
 }
 
 /// `Default` from each signal's `GenSigStartValue`.
-fn default_impl(o: &mut String, m: &Message) {
+fn default_impl(o: &mut String, m: &Message) -> fmt::Result {
     let ty = camel(&m.name);
-    writeln!(o, "        impl Default for {ty} {{\n            /// Values from each signal's `GenSigStartValue` (raw 0 where none is set).\n            fn default() -> Self {{\n                Self {{").ok();
+    writeln!(o, "        impl Default for {ty} {{\n            /// Values from each signal's `GenSigStartValue` (raw 0 where none is set).\n            fn default() -> Self {{\n                Self {{")?;
     for s in m.signals.iter().filter(|s| s.e2e_role.is_none()) {
         if s.values.is_empty() {
             writeln!(
@@ -378,39 +382,34 @@ fn default_impl(o: &mut String, m: &Message) {
                 s.initial_raw,
                 f64_lit(s.factor),
                 f64_lit(s.offset)
-            )
-            .ok();
+            )?;
         } else {
+            // The loader refuses a start value without a VAL_ entry.
             let d = s
                 .values
                 .iter()
                 .find(|(v, _)| *v == s.initial_raw)
                 .map(|(_, d)| variant(d))
-                .unwrap_or_else(|| {
-                    panic!(
-                        "message {} signal {}: GenSigStartValue {} has no VAL_ entry",
-                        m.name, s.name, s.initial_raw
-                    )
-                });
+                .ok_or(fmt::Error)?;
             writeln!(
                 o,
                 "                    {}: {}::{d},",
                 field_name(s),
                 camel(&s.name)
-            )
-            .ok();
+            )?;
         }
     }
-    writeln!(o, "                }}\n            }}\n        }}").ok();
+    writeln!(o, "                }}\n            }}\n        }}")?;
+    Ok(())
 }
 
 /// Building from and listing (signal name, value) pairs.
-fn by_name(o: &mut String, m: &Message) {
+fn by_name(o: &mut String, m: &Message) -> fmt::Result {
     let ty = camel(&m.name);
     let fields: Vec<&Signal> = m.signals.iter().filter(|s| s.e2e_role.is_none()).collect();
-    writeln!(o, "        impl {ty} {{").ok();
-    writeln!(o, "            /// Build from physical values by signal name (enums by raw value). E2E signals are not asked for.\n            pub fn from_values(get: &mut dyn FnMut(&'static str) -> f64) -> Result<Self, EncodeError> {{").ok();
-    writeln!(o, "                Ok(Self {{").ok();
+    writeln!(o, "        impl {ty} {{")?;
+    writeln!(o, "            /// Build from physical values by signal name (enums by raw value). E2E signals are not asked for.\n            pub fn from_values(get: &mut dyn FnMut(&'static str) -> f64) -> Result<Self, EncodeError> {{")?;
+    writeln!(o, "                Ok(Self {{")?;
     for s in &fields {
         if s.values.is_empty() {
             writeln!(
@@ -418,14 +417,13 @@ fn by_name(o: &mut String, m: &Message) {
                 "                    {}: get(\"{}\"),",
                 field_name(s),
                 s.name
-            )
-            .ok();
+            )?;
         } else {
-            writeln!(o, "                    {}: {{ let v = get(\"{}\"); {}::from_raw(v as i64).filter(|_| v.fract() == 0.0).ok_or(EncodeError::OutOfRange {{ message: \"{}\", signal: \"{}\", value: v, min: {}, max: {} }})? }},", field_name(s), s.name, camel(&s.name), m.name, s.name, f64_lit(s.min), f64_lit(s.max)).ok();
+            writeln!(o, "                    {}: {{ let v = get(\"{}\"); {}::from_raw(v as i64).filter(|_| v.fract() == 0.0).ok_or(EncodeError::OutOfRange {{ message: \"{}\", signal: \"{}\", value: v, min: {}, max: {} }})? }},", field_name(s), s.name, camel(&s.name), m.name, s.name, f64_lit(s.min), f64_lit(s.max))?;
         }
     }
-    writeln!(o, "                }})\n            }}").ok();
-    writeln!(o, "            /// (signal, physical value) pairs, enums as raw values, E2E signals left out.\n            pub fn values(&self) -> [(&'static str, f64); {}] {{\n                [", fields.len()).ok();
+    writeln!(o, "                }})\n            }}")?;
+    writeln!(o, "            /// (signal, physical value) pairs, enums as raw values, E2E signals left out.\n            pub fn values(&self) -> [(&'static str, f64); {}] {{\n                [", fields.len())?;
     for s in &fields {
         if s.values.is_empty() {
             writeln!(
@@ -433,19 +431,18 @@ fn by_name(o: &mut String, m: &Message) {
                 "                    (\"{}\", self.{}),",
                 s.name,
                 field_name(s)
-            )
-            .ok();
+            )?;
         } else {
             writeln!(
                 o,
                 "                    (\"{}\", self.{}.raw() as f64),",
                 s.name,
                 field_name(s)
-            )
-            .ok();
+            )?;
         }
     }
-    writeln!(o, "                ]\n            }}\n        }}").ok();
+    writeln!(o, "                ]\n            }}\n        }}")?;
+    Ok(())
 }
 
 /// The wheel suffixes, in the index order of `Wheels` (FL, FR, RL, RR).
@@ -483,7 +480,7 @@ fn wheel_groups(m: &Message) -> Vec<(String, [&Signal; 4])> {
 
 /// Per-wheel access (`Wheels<T>` to and from the four signals of a group) and
 /// `saturating` (every physical field within its DBC range).
-fn wheels_and_saturation(o: &mut String, m: &Message) {
+fn wheels_and_saturation(o: &mut String, m: &Message) -> fmt::Result {
     let ty = camel(&m.name);
     let physical: Vec<&Signal> = m
         .signals
@@ -492,9 +489,9 @@ fn wheels_and_saturation(o: &mut String, m: &Message) {
         .collect();
     let groups = wheel_groups(m);
     if groups.is_empty() && physical.is_empty() {
-        return;
+        return Ok(());
     }
-    writeln!(o, "        impl {ty} {{").ok();
+    writeln!(o, "        impl {ty} {{")?;
     for (base, four) in &groups {
         let s = four[0];
         let (name, t) = if s.values.is_empty() {
@@ -513,27 +510,26 @@ fn wheels_and_saturation(o: &mut String, m: &Message) {
             .iter()
             .map(|x| format!("self.{}", field_name(x)))
             .collect();
-        writeln!(o, "            /// `{base}FL` .. `{base}RR` as wheels (FL, FR, RL, RR).\n            #[inline]\n            pub const fn {name}(&self) -> Wheels<{t}> {{ [{}] }}", fields.join(", ")).ok();
-        writeln!(o, "            /// Set `{base}FL` .. `{base}RR` from wheels (FL, FR, RL, RR).\n            #[inline]\n            pub fn set_{name}(&mut self, w: Wheels<{t}>) {{ [{}] = w; }}", fields.join(", ")).ok();
+        writeln!(o, "            /// `{base}FL` .. `{base}RR` as wheels (FL, FR, RL, RR).\n            #[inline]\n            pub const fn {name}(&self) -> Wheels<{t}> {{ [{}] }}", fields.join(", "))?;
+        writeln!(o, "            /// Set `{base}FL` .. `{base}RR` from wheels (FL, FR, RL, RR).\n            #[inline]\n            pub fn set_{name}(&mut self, w: Wheels<{t}>) {{ [{}] = w; }}", fields.join(", "))?;
     }
     if !physical.is_empty() {
-        writeln!(o, "            /// Every physical field within its DBC `[min|max]` (NaN stays NaN, which `encode` refuses).\n            #[must_use]\n            pub fn saturating(self) -> Self {{\n                Self {{").ok();
+        writeln!(o, "            /// Every physical field within its DBC `[min|max]` (NaN stays NaN, which `encode` refuses).\n            #[must_use]\n            pub fn saturating(self) -> Self {{\n                Self {{")?;
         for s in &physical {
             let f = field_name(s);
             let c = f.to_uppercase();
             writeln!(
                 o,
                 "                    {f}: self.{f}.clamp({c}_MIN, {c}_MAX),"
-            )
-            .ok();
+            )?;
         }
         writeln!(
             o,
             "                    ..self\n                }}\n            }}"
-        )
-        .ok();
+        )?;
     }
-    writeln!(o, "        }}").ok();
+    writeln!(o, "        }}")?;
+    Ok(())
 }
 
 /// Where a signal's raw bits sit: in the little-endian (`le`) or the big-endian (`be`)
@@ -553,7 +549,7 @@ fn placement(s: &Signal) -> (&'static str, u64, u64) {
 }
 
 /// The `CanMessage` impl: decode and encode.
-fn codec(o: &mut String, m: &Message) {
+fn codec(o: &mut String, m: &Message) -> fmt::Result {
     let ty = camel(&m.name);
     let has_be = m
         .signals
@@ -563,42 +559,40 @@ fn codec(o: &mut String, m: &Message) {
         .signals
         .iter()
         .any(|s| !s.big_endian && s.e2e_role.is_none());
-    writeln!(o, "        impl CanMessage for {ty} {{\n            const INFO: &'static MessageInfo = &INFO;").ok();
-    decode(o, m, has_le, has_be);
-    encode(o, m, has_le, has_be);
+    writeln!(o, "        impl CanMessage for {ty} {{\n            const INFO: &'static MessageInfo = &INFO;")?;
+    decode(o, m, has_le, has_be)?;
+    encode(o, m, has_le, has_be)?;
+    Ok(())
 }
 
 /// `CanMessage::decode`: length, raw fields, range and value-table checks.
-fn decode(o: &mut String, m: &Message, has_le: bool, has_be: bool) {
+fn decode(o: &mut String, m: &Message, has_le: bool, has_be: bool) -> fmt::Result {
     writeln!(
         o,
         "            #[inline]\n            fn decode(data: &[u8]) -> Result<Self, DecodeError> {{"
-    )
-    .ok();
-    writeln!(o, "                if data.len() != {} {{ return Err(DecodeError::WrongLength {{ message: \"{}\", expected: {}, got: data.len() }}); }}", m.dlc, m.name, m.dlc).ok();
+    )?;
+    writeln!(o, "                if data.len() != {} {{ return Err(DecodeError::WrongLength {{ message: \"{}\", expected: {}, got: data.len() }}); }}", m.dlc, m.name, m.dlc)?;
     writeln!(
         o,
         "                let mut b = [0u8; 8];\n                b[..{}].copy_from_slice(data);",
         m.dlc
-    )
-    .ok();
+    )?;
     if has_le {
-        writeln!(o, "                let le = u64::from_le_bytes(b);").ok();
+        writeln!(o, "                let le = u64::from_le_bytes(b);")?;
     }
     if has_be {
-        writeln!(o, "                let be = u64::from_be_bytes(b);").ok();
+        writeln!(o, "                let be = u64::from_be_bytes(b);")?;
     }
     for s in m.signals.iter().filter(|s| s.e2e_role.is_none()) {
         let (src, shift, mask) = placement(s);
         let fname = field_name(s);
         if s.signed {
-            writeln!(o, "                let r_{fname} = (((({src} >> {shift}) & 0x{mask:X}) as i64) << {sh}) >> {sh};", sh = 64 - s.len).ok();
+            writeln!(o, "                let r_{fname} = (((({src} >> {shift}) & 0x{mask:X}) as i64) << {sh}) >> {sh};", sh = 64 - s.len)?;
         } else {
             writeln!(
                 o,
                 "                let r_{fname} = (({src} >> {shift}) & 0x{mask:X}) as i64;"
-            )
-            .ok();
+            )?;
         }
         if s.values.is_empty() {
             let (rlo, rhi) = s.raw_range();
@@ -611,13 +605,13 @@ fn decode(o: &mut String, m: &Message, has_le: bool, has_be: bool) {
                 conds.push(format!("r_{fname} > {rhi}"));
             }
             if !conds.is_empty() {
-                writeln!(o, "                if {} {{ return Err(DecodeError::OutOfRange {{ message: \"{}\", signal: \"{}\", raw: r_{fname} }}); }}", conds.join(" || "), m.name, s.name).ok();
+                writeln!(o, "                if {} {{ return Err(DecodeError::OutOfRange {{ message: \"{}\", signal: \"{}\", raw: r_{fname} }}); }}", conds.join(" || "), m.name, s.name)?;
             }
         } else {
-            writeln!(o, "                let Some(v_{fname}) = {}::from_raw(r_{fname}) else {{ return Err(DecodeError::UnknownValue {{ message: \"{}\", signal: \"{}\", raw: r_{fname} }}); }};", camel(&s.name), m.name, s.name).ok();
+            writeln!(o, "                let Some(v_{fname}) = {}::from_raw(r_{fname}) else {{ return Err(DecodeError::UnknownValue {{ message: \"{}\", signal: \"{}\", raw: r_{fname} }}); }};", camel(&s.name), m.name, s.name)?;
         }
     }
-    writeln!(o, "                Ok(Self {{").ok();
+    writeln!(o, "                Ok(Self {{")?;
     for s in m.signals.iter().filter(|s| s.e2e_role.is_none()) {
         let fname = field_name(s);
         if s.values.is_empty() {
@@ -626,27 +620,26 @@ fn decode(o: &mut String, m: &Message, has_le: bool, has_be: bool) {
                 "                    {fname}: r_{fname} as f64 * {} + {},",
                 f64_lit(s.factor),
                 f64_lit(s.offset)
-            )
-            .ok();
+            )?;
         } else {
-            writeln!(o, "                    {fname}: v_{fname},").ok();
+            writeln!(o, "                    {fname}: v_{fname},")?;
         }
     }
-    writeln!(o, "                }})\n            }}").ok();
+    writeln!(o, "                }})\n            }}")?;
+    Ok(())
 }
 
 /// `CanMessage::encode`: raw values into the payload; closes the impl.
-fn encode(o: &mut String, m: &Message, has_le: bool, has_be: bool) {
+fn encode(o: &mut String, m: &Message, has_le: bool, has_be: bool) -> fmt::Result {
     writeln!(
         o,
         "            #[inline]\n            fn encode(&self) -> Result<Payload, EncodeError> {{"
-    )
-    .ok();
+    )?;
     if has_le {
-        writeln!(o, "                let mut le = 0u64;").ok();
+        writeln!(o, "                let mut le = 0u64;")?;
     }
     if has_be {
-        writeln!(o, "                let mut be = 0u64;").ok();
+        writeln!(o, "                let mut be = 0u64;")?;
     }
     for s in m.signals.iter().filter(|s| s.e2e_role.is_none()) {
         let fname = field_name(s);
@@ -662,15 +655,14 @@ fn encode(o: &mut String, m: &Message, has_le: bool, has_be: bool) {
                 m.name,
                 s.name
             )
-            .ok();
+            ?;
         } else {
-            writeln!(o, "                let r_{fname} = self.{fname}.raw();").ok();
+            writeln!(o, "                let r_{fname} = self.{fname}.raw();")?;
         }
         writeln!(
             o,
             "                {dst} |= ((r_{fname} as u64) & 0x{mask:X}) << {shift};"
-        )
-        .ok();
+        )?;
     }
     let expr = match (has_le, has_be) {
         (true, true) => "(le | be.swap_bytes()).to_le_bytes()",
@@ -682,6 +674,6 @@ fn encode(o: &mut String, m: &Message, has_le: bool, has_be: bool) {
         o,
         "                Ok(Payload::new({expr}, {}))\n            }}\n        }}",
         m.dlc
-    )
-    .ok();
+    )?;
+    Ok(())
 }

@@ -24,7 +24,7 @@ pub fn generate(files: &[PathBuf]) -> Result<String, String> {
         networks.push(load::load_network(f).map_err(|e| format!("{}: {e}", f.display()))?);
     }
     load::check_across(&networks)?;
-    Ok(emit::generate(&networks))
+    emit::generate(&networks).map_err(|e| format!("writing the code: {e}"))
 }
 
 /// The generated code for DBC texts given as (file name, text): what [`generate`]
@@ -35,7 +35,7 @@ pub fn generate_texts(texts: &[(&str, &str)]) -> Result<String, String> {
         networks.push(load::load_text(name, text).map_err(|e| format!("{name}: {e}"))?);
     }
     load::check_across(&networks)?;
-    Ok(emit::generate(&networks))
+    emit::generate(&networks).map_err(|e| format!("writing the code: {e}"))
 }
 
 /// The DBC files of a folder, in name order.

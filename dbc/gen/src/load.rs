@@ -361,6 +361,11 @@ fn load_signal(
     if initial_raw < rlo || initial_raw > rhi {
         return Err(sctx("GenSigStartValue lies outside [min|max]"));
     }
+    if !sig.values.is_empty() && !sig.values.iter().any(|(v, _)| *v == initial_raw) {
+        return Err(sctx(&format!(
+            "GenSigStartValue {initial_raw} has no VAL_ entry (a signal with a value table starts at one of its values)"
+        )));
+    }
     unit_suffix(&sig.unit).ok_or_else(|| {
         sctx(&format!(
             "unit {:?} has no field suffix; add it to unit_suffix()",

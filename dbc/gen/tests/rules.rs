@@ -145,6 +145,11 @@ fn each_broken_rule_is_named() {
             "BA_ \"EhbJitterP99MaxUs\" BO_ 16 0;",
             "message ECU_Cmd: every message states its p99 jitter bound",
         ),
+        (
+            " SG_ Extra : 40|2@1+ (1,0) [0|3] \"\" ACT",
+            "VAL_ 16 Extra 0 \"Off\" 1 \"On\" ;\nBA_ \"GenSigStartValue\" SG_ 16 Extra 2;",
+            "message ECU_Cmd signal Extra: GenSigStartValue 2 has no VAL_ entry",
+        ),
     ] {
         let e = generate(&net(signal, tail)).expect_err(want);
         assert!(e.starts_with("test.dbc: "), "{e}");
