@@ -77,9 +77,9 @@ pub enum CanioError {
     },
 }
 
-pub(crate) const ENODEV: i32 = 19;
-const EAFNOSUPPORT: i32 = 97;
-pub(crate) const ENETDOWN: i32 = 100;
+pub(crate) const ENODEV: i32 = nix::errno::Errno::ENODEV as i32;
+const EAFNOSUPPORT: i32 = nix::errno::Errno::EAFNOSUPPORT as i32;
+pub(crate) const ENETDOWN: i32 = nix::errno::Errno::ENETDOWN as i32;
 
 impl core::fmt::Display for CanioError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {

@@ -45,7 +45,7 @@ const MAX_PORTS: usize = 2;
 /// Sockets one wait watches: a lockstep party's ports and their doorbells.
 const MAX_WATCHED: usize = 2 * MAX_PORTS;
 
-const ENXIO: i32 = 6;
+const ENXIO: i32 = nix::errno::Errno::ENXIO as i32;
 
 /// One attached interface.
 struct Port {
@@ -648,7 +648,7 @@ fn send_waiting(
                     if monotonic() >= give_up {
                         return Err(CanioError::Io {
                             iface: p.iface.clone(),
-                            source: io::Error::from_raw_os_error(105),
+                            source: io::Error::from_raw_os_error(nix::errno::Errno::ENOBUFS as i32),
                         });
                     }
                     std::thread::sleep(StdDuration::from_micros(200));
