@@ -180,7 +180,11 @@ fn ecu_parameter_errors_name_file_line_and_field() {
         ),
         (
             "[params.vcu]\nmas_kg = 2000\n",
-            "params.vcu.mas_kg: unknown parameter",
+            "params.vcu.mas_kg: unknown parameter; did you mean mass_kg? The section's parameters: mass_kg, gravity_mps2,",
+        ),
+        (
+            "[params.hcu]\nquite_wrong = 1\n",
+            "params.hcu.quite_wrong: unknown parameter The section's parameters: wheel_radius_m,",
         ),
         (
             "[params.vcu]\nmass_kg = nan\n",
@@ -206,7 +210,12 @@ fn ecu_parameter_errors_name_file_line_and_field() {
     for (extra, want) in cases {
         let e = integrated_with(&format!("\n{extra}")).expect_err(extra);
         let want = format!("car.toml:{}: {want}", base_lines + 3);
-        assert_eq!(e, want, "{extra:?}");
+        // The unknown parameter's list of the section's fields is held to its start.
+        if want.ends_with(',') {
+            assert!(e.starts_with(&want), "{extra:?}: {e}");
+        } else {
+            assert_eq!(e, want, "{extra:?}");
+        }
     }
     // Checks across fields name the table, at its line.
     let e = integrated_with("\n[params.hcu]\nslip_dump = 0.3\n").expect_err("λ1 above λmax");

@@ -304,7 +304,7 @@ pub fn apply_table(
                         format!("wrong unit: this parameter is {} in {}", f.name, f.unit),
                     ));
                 }
-                return Err(err(line, path, "unknown parameter".into()));
+                return Err(err(line, path, unknown_field(fname, fields)));
             };
             let vline = line_of(text, fval.span().start);
             let v = number(fval.get_ref()).map_err(|r| err(vline, path.clone(), r))?;
@@ -362,6 +362,36 @@ macro_rules! section {
             }
         }
     };
+}
+
+/// Why `name` is no field of `fields`: the nearest field when one is near (an edit or
+/// two, as a typo is), then every field of the section.
+fn unknown_field(name: &str, fields: &[FieldInfo]) -> String {
+    fn distance(a: &str, b: &str) -> usize {
+        let b: Vec<char> = b.chars().collect();
+        let mut row: Vec<usize> = (0..=b.len()).collect();
+        for (i, ca) in a.chars().enumerate() {
+            let mut prev = row[0];
+            row[0] = i + 1;
+            for (j, cb) in b.iter().enumerate() {
+                let cur = row[j + 1];
+                row[j + 1] = (prev + usize::from(ca != *cb)).min(row[j] + 1).min(cur + 1);
+                prev = cur;
+            }
+        }
+        row[b.len()]
+    }
+    let near = fields
+        .iter()
+        .map(|f| (distance(name, f.name), f.name))
+        .min()
+        .filter(|(d, _)| *d <= 2)
+        .map_or(String::new(), |(_, n)| format!("; did you mean {n}?"));
+    let all: Vec<&str> = fields.iter().map(|f| f.name).collect();
+    format!(
+        "unknown parameter{near} The section's parameters: {}",
+        all.join(", ")
+    )
 }
 
 /// Apply the `[params.NAME]` table of a scenario file to `section`, ignoring
