@@ -172,6 +172,7 @@ fn apply(s: &mut Scenario, key: &str, x: f64) -> Result<(), String> {
         road,
         driver,
         params,
+        ecus,
         ..
     } = &mut s.kind
     else {
@@ -217,6 +218,9 @@ fn apply(s: &mut Scenario, key: &str, x: f64) -> Result<(), String> {
             let (section, field) = rest
                 .split_once('.')
                 .ok_or_else(|| format!("{other}: expected params.SECTION.FIELD"))?;
+            if matches!(section, "vcu" | "hcu" | "mcu") {
+                return set_ecu(ecus, section, field, x).map_err(|e| format!("{other}: {e}"));
+            }
             let mut p = **params;
             {
                 let [a, b, c, d, e, f, g, h, i, j] = p.hydraulics.sections();
@@ -264,6 +268,49 @@ fn apply(s: &mut Scenario, key: &str, x: f64) -> Result<(), String> {
             **params = p;
         }
     }
+    Ok(())
+}
+
+/// Set an ECU's calibration field (`[params.vcu]`, `[params.hcu]`, `[params.mcu]`), checked
+/// as the scenario file's would be: its range and the calibration's own rules; a value set
+/// here is the car's no longer (the VCU's mass, the HCU's wheel radius and mass).
+fn set_ecu(
+    ecus: &mut crate::scenario::EcuParams,
+    section: &str,
+    field: &str,
+    x: f64,
+) -> Result<(), String> {
+    let mut e = ecus.clone();
+    let sec: &mut dyn Section = match section {
+        "vcu" => &mut e.vcu,
+        "hcu" => &mut e.hcu,
+        _ => &mut e.mcu,
+    };
+    let fields = sec.fields();
+    let info = fields.iter().find(|f| f.name == field).ok_or_else(|| {
+        let all: Vec<&str> = fields.iter().map(|f| f.name).collect();
+        format!(
+            "unknown parameter {field}; the section's parameters: {}",
+            all.join(", ")
+        )
+    })?;
+    if !x.is_finite() || !info.range.contains(x) {
+        return Err(format!(
+            "{x} {} is outside {} {}",
+            info.unit, info.range, info.unit
+        ));
+    }
+    sec.set(field, x);
+    match (section, field) {
+        ("vcu", "mass_kg") => e.vcu_mass_given = true,
+        ("hcu", "wheel_radius_m") => e.hcu_radius_given = true,
+        ("hcu", "vehicle_mass_kg") => e.hcu_mass_given = true,
+        _ => {}
+    }
+    e.vcu.check()?;
+    e.hcu.settle()?;
+    e.mcu.check()?;
+    *ecus = e;
     Ok(())
 }
 

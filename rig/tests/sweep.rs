@@ -54,6 +54,8 @@ fn bad_sweeps_are_refused_before_any_run() {
         ("name = \"t\"\nbase = \"constant-strength.toml\"\n[grid]\n\"road.mu\" = [0.4, 3.0]\n", "t.toml:4: grid.road.mu: 3 is outside (0, 2]"),
         ("name = \"t\"\nbase = \"constant-strength.toml\"\n[grid]\n\"road.grip\" = [0.4]\n", "t.toml:4: grid.road.grip: unknown axis"),
         ("name = \"t\"\nbase = \"constant-strength.toml\"\n[grid]\n\"params.pump.speed_rpm\" = [-1]\n", "t.toml:4: grid.params.pump.speed_rpm"),
+        ("name = \"t\"\nbase = \"constant-strength.toml\"\n[grid]\n\"params.hcu.slip_dmp\" = [0.1]\n", "t.toml:4: grid.params.hcu.slip_dmp: params.hcu.slip_dmp: unknown parameter slip_dmp; the section's parameters: wheel_radius_m,"),
+        ("name = \"t\"\nbase = \"constant-strength.toml\"\n[grid]\n\"params.hcu.slip_dump\" = [0.5]\n", "t.toml:4: grid.params.hcu.slip_dump: params.hcu.slip_dump: slip_dump (λ1) must not be above slip_max"),
         ("name = \"t\"\nbase = \"nope.toml\"\n[grid]\n\"road.mu\" = [0.4]\n", "t.toml:2: base: "),
         ("name = \"t\"\nbase = \"pressure-sine.toml\"\n[grid]\n\"road.mu\" = [0.4]\n", "t.toml:2: base: a sweep varies a car scenario"),
         ("name = \"t\"\nbase = \"constant-strength.toml\"\n[grid]\n", "t.toml:3: grid: give at least one axis"),
@@ -61,4 +63,18 @@ fn bad_sweeps_are_refused_before_any_run() {
         let e = Sweep::parse(text, "t.toml", base).expect_err(text).to_string();
         assert!(e.starts_with(want), "{text:?}\n  got:  {e}\n  want: {want}");
     }
+}
+
+#[test]
+fn a_sweep_takes_the_ecus_calibration_too() {
+    let text = "name = \"t\"\nbase = \"split-mu.toml\"\n[grid]\n\"params.hcu.rear_split_max_mpa\" = [1, 100]\n\"params.vcu.mass_kg\" = [1800]\n";
+    let s = Sweep::parse(text, "t.toml", base).expect("ECU sections are sweep axes");
+    assert_eq!(s.len(), 2);
+    let p = s.scenario(1).expect("point").ecu_params().expect("a car");
+    assert_eq!(p.hcu.split.rear_split_max_mpa, 100.0);
+    assert!(p.vcu_mass_given, "a swept mass is the VCU's, not the car's");
+    let rows: Vec<_> = (0..s.len()).map(|i| run_point(&s, i)).collect();
+    assert!(rows
+        .iter()
+        .all(|r| r.result.as_ref().is_ok_and(|x| x.stopped)));
 }
