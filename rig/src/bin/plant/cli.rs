@@ -122,6 +122,10 @@ pub(crate) enum Command {
     /// battery, braking modes, valves and pump, steer and yaw, the path from above); for a
     /// bench scenario its timeseries.csv and the pressure-tracking figure (paper Fig. 11).
     /// Exit codes: 0 done, 1 the run failed (non-finite model state), 2 bad usage or a bad scenario file.
+    #[command(after_help = "Examples:
+  plant run scenarios/integrated.toml --out runs/integrated          paper §5.5, figures and all
+  plant run scenarios/abs.toml --out runs/abs --no-figures           the summaries, log and time series
+  plant run scenarios/split-mu.toml --out runs/split --log-per-network   logs cantools decodes per DBC")]
     Run {
         /// The scenario (see scenarios/).
         scenario: std::path::PathBuf,
@@ -144,6 +148,9 @@ pub(crate) enum Command {
     /// reference (conventional mode, or the fault-free run for faults control rides
     /// through). Prints one row per run.
     /// Exit codes: 0 every row passes, 1 a row fails or a run failed, 2 a bad scenario file.
+    #[command(after_help = "Examples:
+  plant faults                                          the five §5 scenarios × every fault (50 rows)
+  plant faults scenarios/integrated.toml --jobs 2       one scenario, on two cores")]
     Faults {
         /// The scenarios [default: the five of paper §5 in scenarios/].
         scenarios: Vec<std::path::PathBuf>,
@@ -156,6 +163,10 @@ pub(crate) enum Command {
     /// Writes DIR/sweep.csv (one row per run) and heatmaps of recovery rate, braking
     /// distance and peak slip over the first two axes, as PNG and SVG.
     /// Exit codes: 0 done (runs that failed are rows with an error), 2 bad usage or a bad sweep file.
+    #[command(after_help = "Examples:
+  plant sweep sweeps/speed-mu.toml --out runs/speed-mu   initial speed × road μ, table and heatmaps
+  A sweep file's [grid] takes initial.speed_kmh, initial.soc, initial.cvt_ratio, road.mu,
+  driver.scale and any params.SECTION.FIELD, the ECUs' (params.hcu.slip_dump) included.")]
     Sweep {
         /// The sweep file.
         sweep: std::path::PathBuf,
