@@ -4,6 +4,7 @@
 
 use dbc::{NodeId, ALL_MESSAGES};
 use runtime::membus::MemoryBus;
+use runtime::uds::tester::Exchange;
 use runtime::uds::{status, Dtc, Tester, VIN};
 use runtime::{Instant, Node};
 use system_tests::{Probe, Rng};
@@ -588,46 +589,76 @@ fn three_wrong_keys_lock_security_access_for_ten_seconds() {
     );
 }
 
+/// The ECUs with the plant's physics (its hydraulics), the car starting at `speed_kmh` with
+/// the driver holding braking strength `z`, and a tester.
+struct PlantCar {
+    world: plant::world::World,
+    vcu: vcu::Vcu,
+    hcu: hcu::Hcu,
+    mcu: mcu::Mcu,
+    bus: MemoryBus,
+}
+
+impl PlantCar {
+    fn new(speed_kmh: f64, z: f64) -> PlantCar {
+        use plant::vehicle::{Initial, Road};
+        use plant::world::{Driver, PlantParams, World};
+        let world = World::new(
+            Instant::ZERO,
+            PlantParams::paper(),
+            Initial {
+                speed_mps: speed_kmh / 3.6,
+                soc: 0.7,
+                cvt_ratio: 1.55,
+            },
+            Road::uniform(0.8),
+            Driver {
+                points: vec![(0.0, z)],
+                ..Driver::default()
+            },
+            0,
+            60.0,
+        );
+        PlantCar {
+            world,
+            vcu: vcu::Vcu::new(Instant::ZERO),
+            hcu: hcu::Hcu::new(Instant::ZERO),
+            mcu: mcu::Mcu::new(Instant::ZERO),
+            bus: MemoryBus::new(),
+        }
+    }
+
+    /// Run until `ms` with `tester`; the answers it got since the last call.
+    fn run(&mut self, tester: &mut Tester, ms: u64) -> Vec<Exchange> {
+        self.bus
+            .run_until(
+                &mut [
+                    &mut self.vcu,
+                    &mut self.hcu,
+                    &mut self.mcu,
+                    &mut self.world,
+                    tester,
+                ],
+                at(ms),
+            )
+            .expect("runs");
+        tester.take()
+    }
+}
+
 /// The car standing still with the plant's hydraulics and the ECUs, and a tester of the
 /// HCU: the valve and pump test as a workshop runs it.
 #[test]
 fn the_hcus_valve_and_pump_test_runs_on_the_plants_hydraulics_at_standstill_only() {
-    use plant::vehicle::{Initial, Road};
-    use plant::world::{Driver, PlantParams, World};
-    let standing = Initial {
-        speed_mps: 0.0,
-        soc: 0.7,
-        cvt_ratio: 1.55,
-    };
-    let mut world = World::new(
-        Instant::ZERO,
-        PlantParams::paper(),
-        standing,
-        Road::uniform(0.8),
-        Driver {
-            points: vec![(0.0, 0.0)],
-            ..Driver::default()
-        },
-        0,
-        60.0,
-    );
-    let mut vcu = vcu::Vcu::new(Instant::ZERO);
-    let mut hcu = hcu::Hcu::new(Instant::ZERO);
-    let mut mcu = mcu::Mcu::new(Instant::ZERO);
+    let mut car = PlantCar::new(0.0, 0.0);
     let mut tester = Tester::new(NodeId::Hcu).expect("tester");
-    let mut bus = MemoryBus::new();
     let start = [0x31, 0x01, 0x02, 0x01];
     tester.ask(at(500), &start); // default session: not here
     tester.ask(at(700), &[0x10, 0x03]);
     tester.ask(at(900), &start);
     tester.ask(at(5_000), &[0x31, 0x03, 0x02, 0x01]);
     tester.ask(at(5_200), &[0x31, 0x01, 0x12, 0x34]);
-    bus.run_until(
-        &mut [&mut vcu, &mut hcu, &mut mcu, &mut world, &mut tester],
-        at(5_500),
-    )
-    .expect("runs");
-    let x = tester.take();
+    let x = car.run(&mut tester, 5_500);
     let answer = |k: usize| x[k].response.clone().map(|r| r.1);
     assert_eq!(answer(0), Some(vec![0x7F, 0x31, 0x7E]));
     // Answered with 0x78 at once, the result after the ~2.8 s test (the tester waits P2*).
@@ -657,38 +688,11 @@ fn the_hcus_valve_and_pump_test_runs_on_the_plants_hydraulics_at_standstill_only
 
 #[test]
 fn the_valve_test_is_refused_while_the_car_moves() {
-    use plant::vehicle::{Initial, Road};
-    use plant::world::{Driver, PlantParams, World};
-    let rolling = Initial {
-        speed_mps: 30.0 / 3.6,
-        soc: 0.7,
-        cvt_ratio: 1.55,
-    };
-    let mut world = World::new(
-        Instant::ZERO,
-        PlantParams::paper(),
-        rolling,
-        Road::uniform(0.8),
-        Driver {
-            points: vec![(0.0, 0.0)],
-            ..Driver::default()
-        },
-        0,
-        60.0,
-    );
-    let mut vcu = vcu::Vcu::new(Instant::ZERO);
-    let mut hcu = hcu::Hcu::new(Instant::ZERO);
-    let mut mcu = mcu::Mcu::new(Instant::ZERO);
+    let mut car = PlantCar::new(30.0, 0.0);
     let mut tester = Tester::new(NodeId::Hcu).expect("tester");
     tester.ask(at(500), &[0x10, 0x03]);
     tester.ask(at(700), &[0x31, 0x01, 0x02, 0x01]);
-    let mut bus = MemoryBus::new();
-    bus.run_until(
-        &mut [&mut vcu, &mut hcu, &mut mcu, &mut world, &mut tester],
-        at(1_000),
-    )
-    .expect("runs");
-    let x = tester.take();
+    let x = car.run(&mut tester, 1_000);
     assert_eq!(
         x[1].response.clone().map(|r| r.1),
         Some(vec![0x7F, 0x31, 0x22])
@@ -742,39 +746,12 @@ fn no_fault_free_scenario_leaves_a_dtc() {
 
 #[test]
 fn a_short_term_valve_adjustment_dumps_one_held_wheel_and_is_released() {
-    use plant::vehicle::{Initial, Road};
-    use plant::world::{Driver, PlantParams, World};
     // Standing, the driver holding the brake (z 0.3): the master cylinder's pressure in
     // every wheel.
-    let mut world = World::new(
-        Instant::ZERO,
-        PlantParams::paper(),
-        Initial {
-            speed_mps: 0.0,
-            soc: 0.7,
-            cvt_ratio: 1.55,
-        },
-        Road::uniform(0.8),
-        Driver {
-            points: vec![(0.0, 0.3)],
-            ..Driver::default()
-        },
-        0,
-        60.0,
-    );
-    let mut vcu = vcu::Vcu::new(Instant::ZERO);
-    let mut hcu = hcu::Hcu::new(Instant::ZERO);
-    let mut mcu = mcu::Mcu::new(Instant::ZERO);
+    let mut car = PlantCar::new(0.0, 0.3);
     let mut tester = Tester::new(NodeId::Hcu).expect("tester");
-    let mut bus = MemoryBus::new();
     let mut step = |tester: &mut Tester, until: u64| {
-        bus.run_until(
-            &mut [&mut vcu, &mut hcu, &mut mcu, &mut world, tester],
-            at(until),
-        )
-        .expect("runs");
-        tester
-            .take()
+        car.run(tester, until)
             .into_iter()
             .map(|x| x.response.map(|r| r.1))
             .collect::<Vec<_>>()
