@@ -278,6 +278,35 @@ pub struct FaultMemory {
     last: Vec<[u64; 3]>,
     /// Where each input's four DTCs are in `entries`.
     input_at: Vec<usize>,
+    /// Each entry's merged input test of the current step.
+    verdicts: Vec<Verdict>,
+}
+
+/// The merged result of the tests of one input DTC at one step (several messages of a
+/// sender share it).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Verdict {
+    Untested,
+    NotCompleted,
+    Passed,
+    Failed,
+}
+
+impl Verdict {
+    /// This verdict with one more message's test (`None`: not completed) merged in.
+    fn and(self, r: Option<bool>) -> Verdict {
+        let r = match r {
+            Some(true) => Verdict::Failed,
+            Some(false) => Verdict::Passed,
+            None => Verdict::NotCompleted,
+        };
+        match (self, r) {
+            (Verdict::Untested, r) => r,
+            (Verdict::Failed, _) | (_, Verdict::Failed) => Verdict::Failed,
+            (Verdict::Passed, Verdict::Passed) => Verdict::Passed,
+            _ => Verdict::NotCompleted,
+        }
+    }
 }
 
 fn reject_counts(c: &RxCounters) -> [u64; 3] {
@@ -301,6 +330,7 @@ impl FaultMemory {
             .collect();
         dtcs.extend(own.iter().cloned());
         FaultMemory {
+            verdicts: vec![Verdict::Untested; dtcs.len()],
             entries: dtcs.into_iter().map(Entry::new).collect(),
             last: vec![[0; 3]; inputs.len()],
             input_at,
@@ -330,12 +360,17 @@ impl FaultMemory {
     /// and pass when the message is valid without them. Several messages of one sender
     /// share its DTCs: one failing fails them.
     pub(crate) fn test_inputs(&mut self, now: Instant, rx: &dyn ReceiverSet, snapshot: Snapshot) {
+        // A sender's DTC fails if any of its messages fails, passes if all pass; merged in
+        // `verdicts` (one per entry, kept between steps: no allocation in the ECU's cycle).
+        self.verdicts
+            .iter_mut()
+            .for_each(|v| *v = Verdict::Untested);
         let mut k = 0;
-        let mut results: Vec<(usize, Option<bool>, [bool; 3])> = Vec::new();
+        let (last, input_at, verdicts) = (&mut self.last, &self.input_at, &mut self.verdicts);
         rx.each_ref(&mut |h: &dyn Health| {
             let counts = reject_counts(h.counters());
-            let last = self.last.get(k).copied().unwrap_or([0; 3]);
-            if let Some(l) = self.last.get_mut(k) {
+            let before = last.get(k).copied().unwrap_or([0; 3]);
+            if let Some(l) = last.get_mut(k) {
                 *l = counts;
             }
             let missing = match h.validity() {
@@ -343,30 +378,15 @@ impl FaultMemory {
                 Validity::Valid => Some(false),
                 Validity::Pending => None,
             };
-            let grew = [
-                counts[0] > last[0],
-                counts[1] > last[1],
-                counts[2] > last[2],
-            ];
-            results.push((self.input_at.get(k).copied().unwrap_or(0), missing, grew));
-            k += 1;
-        });
-        // A sender's DTC fails if any of its messages fails, passes if all pass.
-        let mut verdicts: Vec<(usize, Option<bool>)> = Vec::new();
-        let mut merge = |i: usize, r: Option<bool>| match verdicts.iter_mut().find(|v| v.0 == i) {
-            Some(v) => {
-                v.1 = match (v.1, r) {
-                    (Some(true), _) | (_, Some(true)) => Some(true),
-                    (Some(false), Some(false)) => Some(false),
-                    _ => None,
+            let at = input_at.get(k).copied().unwrap_or(0);
+            let mut merge = |i: usize, r: Option<bool>| {
+                if let Some(v) = verdicts.get_mut(i) {
+                    *v = v.and(r);
                 }
-            }
-            None => verdicts.push((i, r)),
-        };
-        for (at, missing, grew) in results {
+            };
             merge(at, missing);
-            for (j, g) in grew.into_iter().enumerate() {
-                let r = if g {
+            for j in 0..3 {
+                let r = if counts[j] > before[j] {
                     Some(true)
                 } else if missing == Some(false) {
                     Some(false)
@@ -375,10 +395,13 @@ impl FaultMemory {
                 };
                 merge(at + 1 + j, r);
             }
-        }
-        for (i, r) in verdicts {
-            if let (Some(e), Some(failed)) = (self.entries.get_mut(i), r) {
-                e.result(now, failed, snapshot);
+            k += 1;
+        });
+        for (e, v) in self.entries.iter_mut().zip(&self.verdicts) {
+            match v {
+                Verdict::Failed => e.result(now, true, snapshot),
+                Verdict::Passed => e.result(now, false, snapshot),
+                Verdict::Untested | Verdict::NotCompleted => {}
             }
         }
     }
