@@ -21,7 +21,10 @@
 # The command's standard output and error are this script's; the kernel's console goes to
 # $EHB_UML_CACHE/console.log when it fails. Environment passed in: PATH, HOME, TMPDIR, RUST_LOG,
 # CARGO_TARGET_DIR and every EHB_* variable. EHB_UML_TIMEOUT (seconds, default none) ends the
-# kernel after that long; EHB_UML_MEM (default 2G) its memory.
+# kernel after that long; EHB_UML_MEM (default 2G) its memory. EHB_UML_STALL=MS:EVERY (e.g.
+# 30:0.7) stops the whole kernel, every process in it, for MS milliseconds every EVERY seconds,
+# as a host that takes the CPU away does (SIGSTOP/SIGCONT of its process group): to try how a
+# run lives through stalls.
 #
 # Exit status: the command's; 125 when the harness itself could not run (one line why).
 set -euo pipefail
@@ -32,7 +35,7 @@ fail() { say "$*"; exit 125; }
 CACHE=${EHB_UML_CACHE:-${XDG_CACHE_HOME:-$HOME/.cache}/ehb-emu/uml}
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 
-usage() { sed -n '2,25p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,29p' "$0" | sed 's/^# \{0,1\}//'; }
 
 # Why the harness cannot run here, or nothing.
 why_not() {
@@ -93,6 +96,12 @@ K=$(ls -d "$CACHE"/x/usr/lib/uml/modules/*/kernel 2>/dev/null | head -1)
 [ -n "$K" ] || fail "no kernel modules under $CACHE/x/usr/lib/uml/modules: remove $CACHE and run again"
 command -v insmod >/dev/null || [ -x /sbin/insmod ] || fail "insmod is missing: apt-get install kmod"
 command -v ip >/dev/null || fail "the ip command is missing: apt-get install iproute2"
+STALL_MS= STALL_EVERY=
+if [ -n "${EHB_UML_STALL:-}" ]; then
+  [[ $EHB_UML_STALL =~ ^([0-9]+):([0-9]+(\.[0-9]+)?)$ ]] \
+    || fail "EHB_UML_STALL is MS:EVERY (milliseconds, seconds), e.g. 30:0.7, not $EHB_UML_STALL"
+  STALL_MS=${BASH_REMATCH[1]} STALL_EVERY=${BASH_REMATCH[2]}
+fi
 
 # One folder per run, so that several kernels can run at once (each has its own vcan0).
 RUN=$(mktemp -d "${TMPDIR:-/tmp}/ehb-uml.XXXXXX")
@@ -141,9 +150,19 @@ UML_PID=$!
 if [ -n "${EHB_UML_TIMEOUT:-}" ]; then
   ( sleep "$EHB_UML_TIMEOUT"; kill -KILL -- "-$UML_PID" 2>/dev/null ) & W=$!
 fi
+if [ -n "$STALL_MS" ]; then
+  STALL_S=$(awk -v ms="$STALL_MS" 'BEGIN { printf "%.3f", ms / 1000 }')
+  ( trap 'kill -CONT -- "-$UML_PID" 2>/dev/null; exit 0' TERM
+    while sleep "$STALL_EVERY"; do
+      kill -STOP -- "-$UML_PID" 2>/dev/null || exit 0
+      sleep "$STALL_S"
+      kill -CONT -- "-$UML_PID" 2>/dev/null || exit 0
+    done ) & S=$!
+fi
 wait "$UML_PID" 2>/dev/null || true
 UML_PID=
 [ -z "${W:-}" ] || kill "$W" 2>/dev/null || true
+[ -z "${S:-}" ] || kill "$S" 2>/dev/null || true
 sleep 0.2; kill "$T1" "$T2" 2>/dev/null || true; wait "$T1" "$T2" 2>/dev/null || true
 if [ ! -f "$RUN/rc" ]; then
   cp "$RUN/console.log" "$CACHE/console.log" 2>/dev/null || true

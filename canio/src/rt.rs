@@ -7,6 +7,10 @@
 //!   `recvmmsg` (up to [`raw::BATCH`] frames a call) and each frame handed to the node
 //!   stamped with that time, then the node is polled if due and its frames written with
 //!   one `sendmmsg` per interface;
+//! - a wake-up a whole cycle of the node's fastest task after its deadline is a stall
+//!   (the machine held every process): the node's time resumes at the missed deadline
+//!   (`runtime::stall`), so it neither integrates nor judges time it did not run; each
+//!   stall is in the stop report;
 //! - each socket takes only what the node receives (`Node::receives`, from the DBC), so
 //!   the kernel drops everything else before it costs a wake-up;
 //! - SIGINT and SIGTERM arrive on a signalfd, so no handler runs inside the loop;
@@ -30,6 +34,7 @@ use nix::sys::signalfd::{SfdFlags, SignalFd};
 use nix::sys::time::TimeSpec;
 use nix::sys::timerfd::{ClockId, Expiration, TimerFd, TimerFlags, TimerSetTimeFlags};
 use runtime::lockstep::{Drive, Lockstep};
+use runtime::stall::StallClock;
 use runtime::{Instant, Node, Outbox};
 
 use crate::raw::{self, RawCan};
@@ -389,19 +394,20 @@ pub fn run_until<N: Node + ?Sized>(
         Some(raw::receive_ids(network, |m| node.receives(m)))
     })?;
     let origin = monotonic();
-    let node_time =
-        |wall: StdDuration| Instant::from_micros(wall.saturating_sub(origin).as_micros() as u64);
+    let mut clock = StallClock::new(shortest_cycle_us(node));
     let mut out = Outbox::new();
     let mut c = Counts::default();
     let mut readable = [false; MAX_WATCHED];
     loop {
-        let deadline = origin + StdDuration::from_micros(node.poll_at().as_micros());
+        let held = StdDuration::from_micros(clock.held_us());
+        let deadline = origin + held + StdDuration::from_micros(node.poll_at().as_micros());
         let socks = port_fds(&ports);
         let reopen = ports.iter().any(|p| p.sock.is_none());
         let woke = waiter.wait(&socks, reopen, Some(deadline), true, &mut readable)?;
         c.polls.wakeups += 1;
         let wall = woke.wall;
-        let t = node_time(wall);
+        let elapsed = wall.saturating_sub(origin).as_micros() as u64;
+        let (t, stalled_us) = clock.now(elapsed, node.poll_at(), &mut c.polls);
         runtime::logtime::set(t);
         if let Some(sig) = woke.signal {
             runtime::logtime::set_shutdown();
@@ -419,7 +425,9 @@ pub fn run_until<N: Node + ?Sized>(
         }
         let due = node.poll_at();
         if t >= due {
-            c.polls.poll(due, t.saturating_since(due).as_micros());
+            // A stall held over is still a poll that late.
+            c.polls
+                .poll(due, t.saturating_since(due).as_micros() + stalled_us);
             node.poll(t, &mut out);
         }
         send_all(name, &mut ports, &mut out, &mut c.stats, wall)?;
@@ -427,6 +435,17 @@ pub fn run_until<N: Node + ?Sized>(
             return Ok(stop_report(node, &ports, &c, "done", t, origin));
         }
     }
+}
+
+/// The cycle of the fastest task `node` runs: the shortest cycle time of the messages it
+/// sends (µs; 0 when it sends none cyclically: its clock is never held).
+fn shortest_cycle_us<N: Node + ?Sized>(node: &N) -> u64 {
+    dbc::ALL_MESSAGES
+        .iter()
+        .filter(|m| !m.lockstep_only && m.is_cyclic() && node.transmits(m))
+        .map(|m| m.cycle_time_us())
+        .min()
+        .unwrap_or(0)
 }
 
 /// How long a lockstep write waits for room in a full transmit queue before it fails.
@@ -755,6 +774,8 @@ fn stop_report<N: Node + ?Sized>(
         late_1ms = p.late_1ms,
         late_5ms = p.late_5ms,
         max_late_us = p.max_late_us,
+        stalls = p.stalls,
+        stalled_ms = p.stalled_us / 1000,
         "{}",
         if stopped_by == "done" {
             "done"

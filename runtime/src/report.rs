@@ -239,7 +239,29 @@ pub struct PollReport {
     pub max_late_us: u64,
     /// Polls more than [`LATE_LISTED_US`] late: the first [`LATE_LISTED`] of them.
     pub late: Vec<LatePoll>,
+    /// Stalls the node's clock was held over ([`crate::stall`]).
+    #[serde(default)]
+    pub stalls: u64,
+    /// Wall time they took together, µs.
+    #[serde(default)]
+    pub stalled_us: u64,
+    /// The first [`STALLS_LISTED`] of them.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub stalled: Vec<Stall>,
 }
+
+/// A stall the node's clock was held over.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Stall {
+    /// The deadline the node resumed at, node time µs.
+    pub at_us: u64,
+    /// Wall time it was held, µs.
+    pub for_us: u64,
+}
+
+/// At most this many stalls are listed (the count and the total say how many there were).
+pub const STALLS_LISTED: usize = 256;
 
 /// A poll that came late, and by how much.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -285,15 +307,59 @@ pub struct InterfaceReport {
 }
 
 impl StopReport {
-    /// A node time on the wall clock, µs since 1970.
+    /// A node time on the wall clock, µs since 1970: the origin, the node time, and every
+    /// stall its clock was held over up to then (past the listed ones, all the others are
+    /// taken to lie before: exact up to the [`STALLS_LISTED`]th stall).
     pub fn unix_us(&self, node_us: u64) -> u64 {
-        self.origin_unix_us.saturating_add(node_us)
+        let p = &self.polls;
+        let held: u64 = match p.stalled.last() {
+            Some(last) if node_us > last.at_us && p.stalls > p.stalled.len() as u64 => p.stalled_us,
+            _ => p
+                .stalled
+                .iter()
+                .filter(|s| s.at_us <= node_us)
+                .map(|s| s.for_us)
+                .sum(),
+        };
+        self.origin_unix_us
+            .saturating_add(node_us)
+            .saturating_add(held)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn node_times_on_the_wall_clock_add_the_stalls_before_them() {
+        let mut r = StopReport {
+            origin_unix_us: 1_000_000,
+            ..StopReport::default()
+        };
+        assert_eq!(r.unix_us(500), 1_000_500);
+        r.polls.stalls = 2;
+        r.polls.stalled_us = 30;
+        r.polls.stalled = vec![
+            Stall {
+                at_us: 100,
+                for_us: 10,
+            },
+            Stall {
+                at_us: 200,
+                for_us: 20,
+            },
+        ];
+        assert_eq!(r.unix_us(99), 1_000_099);
+        // At the resumed deadline the stall is behind.
+        assert_eq!(r.unix_us(100), 1_000_110);
+        assert_eq!(r.unix_us(250), 1_000_280);
+        // Stalls past the list: taken to lie before any later time.
+        r.polls.stalls = 3;
+        r.polls.stalled_us = 70;
+        assert_eq!(r.unix_us(150), 1_000_160);
+        assert_eq!(r.unix_us(250), 1_000_320);
+    }
 
     #[test]
     fn an_episode_is_counted_once_and_timed() {

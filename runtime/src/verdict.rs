@@ -206,8 +206,22 @@ pub fn judge(reports: &[StopReport], log: Option<&LogAccount>, gaps: &[RecorderG
                 .filter(|l| l.late_us > cycle && within(r.unix_us(l.due_us)))
                 .collect();
             if let Some(worst) = late.iter().max_by_key(|l| l.late_us) {
+                let (n, us) = r
+                    .polls
+                    .stalled
+                    .iter()
+                    .filter(|s| within(r.unix_us(s.at_us)))
+                    .fold((0, 0), |(n, us), s| (n + 1, us + s.for_us));
+                let held = if n > 0 {
+                    format!(
+                        "; its clock held over {n} stall(s), {:.1} ms in all",
+                        us as f64 * 1e-3
+                    )
+                } else {
+                    String::new()
+                };
                 fault(format!(
-                    "{} poll(s) later than its {} ms cycle (a tick skipped), the worst {:.1} ms late at {}",
+                    "{} poll(s) later than its {} ms cycle (a tick skipped), the worst {:.1} ms late at {}{held}",
                     late.len(),
                     cycle / 1000,
                     worst.late_us as f64 * 1e-3,
@@ -413,6 +427,46 @@ mod tests {
             ]
         );
         assert!(v.faults.iter().all(|f| f.node == "HCU"));
+    }
+
+    #[test]
+    fn a_stall_within_the_run_is_named_and_later_times_lie_after_it() {
+        let mut h = ecu("HCU");
+        // Held 50 ms at node time 1.6 s (2.1 s on the plant's clock: 0.1 s into the run),
+        // 300 ms at 0.1 s, before the run.
+        h.polls.stalls = 2;
+        h.polls.stalled_us = 350_000;
+        h.polls.stalled = vec![
+            crate::report::Stall {
+                at_us: 100_000,
+                for_us: 300_000,
+            },
+            crate::report::Stall {
+                at_us: 1_600_000,
+                for_us: 50_000,
+            },
+        ];
+        h.polls.late = vec![LatePoll {
+            due_us: 1_600_000,
+            late_us: 50_000,
+        }];
+        h.inputs.push(InputReport {
+            stale: 1,
+            first_stale_us: Some(2_000_000),
+            last_stale_us: Some(2_000_000),
+            ..input("HU_WheelPressure")
+        });
+        let v = judge(&[plant(), h], None, &[]);
+        let lines: Vec<&str> = v.faults.iter().map(|f| f.what.as_str()).collect();
+        assert_eq!(
+            lines,
+            [
+                // 0.5 + 2.0 + 0.35 s of stalls on the wall clock: 0.85 s into the run.
+                "HU_WheelPressure (from X) timed out 1 time(s), the first at 0.850 s into the run",
+                // The held poll ran at its deadline on the node's clock: after the stall.
+                "1 poll(s) later than its 5 ms cycle (a tick skipped), the worst 50.0 ms late at 0.450 s into the run; its clock held over 1 stall(s), 50.0 ms in all",
+            ]
+        );
     }
 
     #[test]

@@ -4,6 +4,7 @@ scripts/vcan-run.sh runs tests/vcan/vcu-periods.sh: vcan-up.sh, the `vcu`
 release binary on vcan0 for about 3 s with `candump -L` recording, a SIGINT
 stop, and a start on a missing interface. The checks here read what came back.
 """
+import os
 import pathlib
 import re
 import statistics
@@ -28,17 +29,20 @@ PERIOD_TOLERANCE = 0.05  # median period within ±5 % of the DBC's GenMsgCycleTi
 STALL_S = 1.5
 
 
-def in_guest(root, tmp_path_factory, name, script, packages, timeout):
+def in_guest(root, tmp_path_factory, name, script, packages, timeout, env=None):
     """Build the release binaries of `packages`, run tests/vcan/SCRIPT on vcan (natively or in
-    User-Mode Linux, scripts/vcan-run.sh), and return the folder it wrote its out/ into.
+    User-Mode Linux, scripts/vcan-run.sh; `env`: variables added for it), and return the
+    folder it wrote its out/ into (with vcan-run.sh's own messages in vcan-run.stderr).
     Skips, with vcan-run.sh's one line, where neither can be had (its exit status 77)."""
     out = tmp_path_factory.mktemp(name)
     subprocess.run(["cargo", "build", "--release", "-q", *[a for p in packages for a in ("-p", p)]], cwd=root, check=True)
     r = subprocess.run([str(root / "scripts" / "vcan-run.sh"), str(root / "tests" / "vcan" / script), str(out)],
-                       cwd=root, capture_output=True, text=True, timeout=timeout)
+                       cwd=root, capture_output=True, text=True, timeout=timeout,
+                       env=None if env is None else {**os.environ, **env})
     if r.returncode == 77:
         pytest.skip(r.stderr.strip().splitlines()[-1])
     assert r.returncode == 0, r.stderr + r.stdout
+    (out / "vcan-run.stderr").write_text(r.stderr)
     return out
 
 
@@ -220,27 +224,61 @@ def rt_misses(out):
     return misses
 
 
+def rt_fell_back(out):
+    """The verdict's lines of a real-time run that say an input timed out, was rejected or never
+    came, or a node fell back: what changes how the car brakes. Empty for a run whose only
+    faults are timing (stalls, jitter), which the nodes' clocks hold over (runtime::stall)."""
+    words = ("timed out", "fell back", "never received", "rejected", "never heard")
+    return [l.strip() for l in (out / "run.stdout").read_text().splitlines()
+            if l.startswith("  ") and any(w in l for w in words)]
+
+
 @pytest.fixture(scope="module")
 def distributed(root, tmp_path_factory):
-    """The real-time run; once more when the first missed (one retry at most, said)."""
-    args = (root, tmp_path_factory, "vcan-run", "run-integrated.sh", ["vcu", "hcu", "mcu", "rig", "runtime", "canio"], 900)
-    out = in_guest(*args)
-    first = rt_misses(out) + [m for m in [rt_unclean(out)] if m]
-    if first:
-        # A warning, so that pytest's summary says so in CI's output.
-        warnings.warn("RETRY USED: the first real-time run missed: " + "; ".join(first))
-        out = in_guest(*args)
-    return out
+    """The real-time run, once."""
+    return in_guest(root, tmp_path_factory, "vcan-run", "run-integrated.sh",
+                    ["vcu", "hcu", "mcu", "rig", "runtime", "canio"], 900)
+
+
+# Stalls put on the run (scripts/uml.sh EHB_UML_STALL): the whole kernel stopped 30 ms every
+# 0.7 s, about 11 times in the run, longer and more often than this machine's own (docs/real-time.md).
+INJECTED_STALL = "30:0.7"
+
+
+@pytest.fixture(scope="module")
+def stalled(root, tmp_path_factory):
+    """The real-time run on a kernel stopped now and then."""
+    return in_guest(root, tmp_path_factory, "vcan-stalled", "run-integrated.sh",
+                    ["vcu", "hcu", "mcu", "rig", "runtime", "canio"], 900, env={"EHB_UML_STALL": INJECTED_STALL})
+
+
+def test_a_run_on_a_machine_that_stalls_brakes_as_on_a_quiet_one(root, stalled):
+    """Every process stopped for 30 ms at once, over and over (what a host taking the CPU does):
+    each node's clock is held over the stall (runtime::stall), so no input times out, no node
+    falls back and the car brakes within the in-process run's control targets. Without the
+    hold every such run missed them (5 of 5: the plant timed the valve commands out, ABS at
+    1.7 s). The stalls are not hidden: the plant's report has each, the verdict names them."""
+    if "in User-Mode Linux" not in (stalled / "vcan-run.stderr").read_text():
+        pytest.skip("stalls are put on User-Mode Linux only (EHB_VCAN=uml)")
+    print((stalled / "run.stdout").read_text()[-600:])
+    plant = json.loads((stalled / "run" / "plant.report.json").read_text())
+    # 7.4 s of run plus the start: at least 8 stalls of 30 ms (less a sleep's granularity), held over each.
+    injected = [s for s in plant["polls"]["stalled"] if s["for_us"] >= 25_000]
+    assert len(injected) >= 8, plant["polls"]
+    assert "its clock held over" in (stalled / "run.stdout").read_text()
+    assert not rt_fell_back(stalled), rt_fell_back(stalled)
+    assert not rt_misses(stalled), rt_misses(stalled)
 
 
 def test_run_sh_runs_a_scenario_as_separate_processes(root, distributed):
-    """scripts/run.sh: plant, VCU, HCU, MCU as processes on vcan, in real time, to the end;
-    a clean run (no input timed out, no fall-back, no overrun) within the in-process run's
-    control targets. Whether a run is clean depends on this machine's scheduling: a run
-    that was not clean is retried once and, if still not clean, reported as a warning
-    (docs/real-time.md gives the measured rate). A run that fell back (the ECUs' designed
-    response to late frames) brakes differently by design: it must still stop, with its
-    energy ledger closed and a decodable, conforming log, but is not held to the targets."""
+    """scripts/run.sh: plant, VCU, HCU, MCU as processes on vcan, in real time, to the end,
+    within the in-process run's control targets. This machine stops every process now and
+    then (the host's own stalls, seen by a native SCHED_FIFO process too: docs/real-time.md);
+    each node's clock is held over a stall, so a stall costs timing (named by the verdict,
+    printed here) but not the braking. A run in which an input timed out or a node fell back
+    (the ECUs' designed response to late frames) brakes differently by design: it must still
+    stop, with its energy ledger closed and a decodable, conforming log, and is said as a
+    warning instead of being held to the targets (none of 10 runs in User-Mode Linux did)."""
     print((distributed / "run.stdout").read_text()[-400:])
     run = distributed / "run"
     summary = json.loads((run / "summary.json").read_text())
@@ -248,7 +286,10 @@ def test_run_sh_runs_a_scenario_as_separate_processes(root, distributed):
           f"ABS on {summary['events']['abs_on']} s")
     unclean = rt_unclean(distributed)
     if unclean:
-        warnings.warn("REAL TIME NOT CLEAN after the retry: " + unclean
+        print("timing not clean (stalls, jitter): " + unclean)
+    fell_back = rt_fell_back(distributed)
+    if fell_back:
+        warnings.warn("REAL TIME FELL BACK: " + " | ".join(fell_back)
                       + "; control targets not held: " + ("; ".join(rt_misses(distributed)) or "met anyway"))
     else:
         assert not rt_misses(distributed), rt_misses(distributed)
