@@ -3,6 +3,7 @@
 #
 #   scripts/run.sh SCENARIO [--out DIR] [--clock realtime|lockstep] [--without NODE]... [--bin DIR]
 #                  [--rt|--no-rt] [--start-timeout S] [--allow-degraded] [--recorder canlog|candump]
+#                  [--keys FILE] [--no-secoc]
 #
 # Brings up vcan0/vcan1 (scripts/vcan-up.sh), records both buses to DIR/bus.log
 # (candump -L's format), starts `plant --scenario` and the ECUs (vcu, hcu, mcu; leave one
@@ -27,6 +28,9 @@
 # --start-timeout S: how long the plant waits for every ECU before it starts the scenario
 #   without the ones it has not heard (default 10 s; a real unit that joins must send an
 #   E2E-valid frame of one of its messages by then).
+# --keys FILE: the key file every node takes (SecOC and SecurityAccess; default the
+#   development keys of keys/dev.toml, not secret). --no-secoc: every node without SecOC
+#   authentication (for a unit in place of an emulated one that does not speak it).
 # --recorder: what writes DIR/bus.log: canlog (default; this project's, candump -L's lines
 #   byte for byte, a batch of frames per system call) or candump (can-utils).
 # In real time, once the car stands the plant keeps it on the bus (--hold) while run.sh
@@ -56,6 +60,7 @@ ALLOW_DEGRADED=0
 START_TIMEOUT=10
 RECORDER=canlog
 WITHOUT=()
+SECURITY=()
 while [ $# -gt 0 ]; do
   case $1 in
     -h|--help) usage; exit 0 ;;
@@ -68,6 +73,9 @@ while [ $# -gt 0 ]; do
     --allow-degraded) ALLOW_DEGRADED=1; shift ;;
     --recorder) RECORDER=${2:-}; shift 2 || die "--recorder needs canlog or candump" 2 ;;
     --start-timeout) START_TIMEOUT=${2:-}; shift 2 || die "--start-timeout needs a number of seconds" 2 ;;
+    --keys) [ -n "${2:-}" ] || die "--keys needs a key file" 2; [ -r "$2" ] || die "cannot read the key file $2" 2
+            SECURITY+=(--keys "$2"); shift 2 ;;
+    --no-secoc) SECURITY+=(--no-secoc); shift ;;
     -*) die "unknown option $1 (see --help)" 2 ;;
     *) [ -z "$SCENARIO" ] || die "give one scenario (see --help)" 2; SCENARIO=$1; shift ;;
   esac
@@ -203,7 +211,7 @@ if [ "$CLOCK" = realtime ]; then
   PLANT_REPORT=(--report "$OUT/plant.report.json")
 fi
 "$BIN/plant" --scenario "$SCENARIO" --out "$OUT" --expect "$EXPECT" --clock "$CLOCK" \
-  --start-timeout "$START_TIMEOUT" "${HOLD[@]}" "${PLANT_REPORT[@]}" "${PRIO_PLANT[@]}" \
+  --start-timeout "$START_TIMEOUT" "${HOLD[@]}" "${PLANT_REPORT[@]}" "${PRIO_PLANT[@]}" "${SECURITY[@]}" \
   > "$OUT/plant.stdout" 2> "$OUT/plant.stderr" &
 PLANT=$!
 PIDS+=($PLANT)
@@ -213,7 +221,7 @@ for n in "${ECUS[@]:-}"; do
   REPORT=()
   [ "$CLOCK" = realtime ] && REPORT=(--report "$OUT/$n.report.json")
   # --params: each ECU's calibration from the scenario ([params.vcu|hcu|mcu], the car's mass).
-  "$BIN/$n" --clock "$CLOCK" --params "$SCENARIO" "${FAULTS[@]}" "${PRIO_ECU[@]}" "${REPORT[@]}" 2> "$OUT/$n.stderr" &
+  "$BIN/$n" --clock "$CLOCK" --params "$SCENARIO" "${FAULTS[@]}" "${PRIO_ECU[@]}" "${REPORT[@]}" "${SECURITY[@]}" 2> "$OUT/$n.stderr" &
   ECU_PID[$n]=$!
   PIDS+=($!)
 done

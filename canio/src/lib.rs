@@ -294,13 +294,15 @@ pub fn run_ecu<N: Node + 'static>(
             return std::process::ExitCode::from(1);
         }
     }
+    let keys = match common.security_keys() {
+        Ok(k) => k,
+        Err(code) => return code,
+    };
     let Some(path) = &common.faults else {
-        return main_loop_on(
-            make(Instant::ZERO),
-            attach,
-            common.clock,
-            common.report.as_deref(),
-        );
+        return match secure(make(Instant::ZERO), &keys, common) {
+            Ok(n) => main_loop_on(n, attach, common.clock, common.report.as_deref()),
+            Err(code) => code,
+        };
     };
     let name = path.display().to_string();
     let plan = match read_file(path)
@@ -319,11 +321,22 @@ pub fn run_ecu<N: Node + 'static>(
             return std::process::ExitCode::from(2);
         }
     };
-    let first = make(Instant::ZERO);
+    // SecOC inside the faults: a fault acts on what the unit puts on the wire; a restart
+    // is a fresh unit, its SecOC state too. The keys were checked above (`secure`).
+    let first = match secure(make(Instant::ZERO), &keys, common) {
+        Ok(n) => n,
+        Err(code) => return code,
+    };
     let id = first.id();
+    let (on, clock) = (!common.no_secoc, common.clock);
     let node = runtime::fault::Faulty::new(
         Box::new(first),
-        Some(Box::new(move |at| Box::new(make(at)) as Box<dyn Node>)),
+        Some(Box::new(move |at| {
+            match secured(make(at), &keys, on, clock) {
+                Ok(n) => Box::new(n) as Box<dyn Node>,
+                Err(_) => Box::new(make(at)) as Box<dyn Node>,
+            }
+        })),
         &plan.faults,
         plan.seed,
     );
@@ -361,6 +374,47 @@ pub fn run_ecu<N: Node + 'static>(
     );
     let _ = nix::sys::signal::raise(nix::sys::signal::Signal::SIGKILL);
     code
+}
+
+fn secure<N: Node>(
+    n: N,
+    keys: &runtime::uds::Keys,
+    common: &CommonArgs,
+) -> Result<runtime::secoc::Secured<N>, std::process::ExitCode> {
+    secured(n, keys, !common.no_secoc, common.clock)
+}
+
+/// `n` with SecOC when `on` (`runtime::secoc`; its epoch base as [`epoch_base`] gives it);
+/// a key missing from the file is one line, exit 2.
+pub fn secured<N: Node>(
+    n: N,
+    keys: &runtime::uds::Keys,
+    on: bool,
+    clock: Clock,
+) -> Result<runtime::secoc::Secured<N>, std::process::ExitCode> {
+    runtime::secoc::Secured::new_if(on, n, keys, epoch_base(clock)).map_err(|e| {
+        eprintln!("error: {e}");
+        std::process::ExitCode::from(2)
+    })
+}
+
+/// The keys of the key file `path` (keys/dev.toml's shape), or the development keys
+/// without one; a file that cannot be read or used is one line on stderr, exit 2.
+pub fn load_keys(
+    path: Option<&std::path::Path>,
+) -> Result<runtime::uds::Keys, std::process::ExitCode> {
+    let Some(path) = path else {
+        return Ok(runtime::uds::Keys::dev());
+    };
+    let name = path.display().to_string();
+    let text = read_file(path).map_err(|e| {
+        eprintln!("error: cannot read the key file {name}: {e}");
+        std::process::ExitCode::from(2)
+    })?;
+    runtime::uds::Keys::parse(&text, &name).map_err(|e| {
+        eprintln!("error: {e}");
+        std::process::ExitCode::from(2)
+    })
 }
 
 /// Run a lockstep participant until the run ends or SIGINT/SIGTERM; exit 0, or 1 when an
@@ -469,11 +523,17 @@ pub struct CommonArgs {
     /// each interface) to FILE; `verdict` (scripts/run.sh) judges a run by these.
     #[arg(long, value_name = "FILE")]
     pub report: Option<std::path::PathBuf>,
-    /// Take this ECU's SecurityAccess key (UDS 0x27) from FILE (keys/dev.toml's shape:
-    /// `[VCU] security_access = "32 hex digits"`); without it the development keys of
+    /// Take this ECU's SecurityAccess key (UDS 0x27) and the SecOC keys of the messages it
+    /// sends and receives from FILE (keys/dev.toml's shape: `[VCU] security_access = "32
+    /// hex digits"`, `[secoc] VCU_BrakeCmd = "..."`); without it the development keys of
     /// keys/dev.toml, which are not secret.
     #[arg(long, value_name = "FILE")]
     pub keys: Option<std::path::PathBuf>,
+    /// Send and take the authenticated messages without SecOC (no authenticator frames, no
+    /// check): for a bus whose other units do not speak it. Every emulated node of a run
+    /// must agree (scripts/run.sh --no-secoc).
+    #[arg(long)]
+    pub no_secoc: bool,
 }
 
 impl CommonArgs {
@@ -512,18 +572,26 @@ impl CommonArgs {
     /// The key file's keys (`--keys`), the development keys without one. A file that
     /// cannot be read or used is one line on stderr and exit status 2.
     pub fn security_keys(&self) -> Result<runtime::uds::Keys, std::process::ExitCode> {
-        let Some(path) = &self.keys else {
-            return Ok(runtime::uds::Keys::dev());
-        };
-        let name = path.display().to_string();
-        let text = read_file(path).map_err(|e| {
-            eprintln!("error: cannot read the key file {name}: {e}");
-            std::process::ExitCode::from(2)
-        })?;
-        runtime::uds::Keys::parse(&text, &name).map_err(|e| {
-            eprintln!("error: {e}");
-            std::process::ExitCode::from(2)
-        })
+        load_keys(self.keys.as_deref())
+    }
+}
+
+/// The first SecOC epoch of a sync master (`runtime::secoc`): 0 on the lockstep clock (the
+/// run is the in-process one, bit for bit); in real time the wall clock in sync cycles
+/// (100 ms) since 2025-01-01, so that a later run or a restarted master starts above every
+/// epoch a receiver (or a recording) has seen.
+pub fn epoch_base(clock: Clock) -> u32 {
+    match clock {
+        Clock::Lockstep => 0,
+        Clock::Realtime => {
+            const SINCE_S: u64 = 1_735_689_600; // 2025-01-01T00:00:00Z
+            let cycle_ms = runtime::secoc::sync_message().cycle_time_ms.max(1) as u128;
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| {
+                    ((d.as_millis().saturating_sub(u128::from(SINCE_S) * 1000)) / cycle_ms) as u32
+                })
+        }
     }
 }
 

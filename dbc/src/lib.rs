@@ -28,7 +28,7 @@ mod meta;
 pub use codec::{phys_to_raw, CanMessage, DecodeError, EncodeError, Payload};
 pub use e2e::{E2eConfig, E2eStatus};
 pub use frame::Frame;
-pub use meta::{ByteOrder, DiagRole, E2eRole, MessageInfo, NetworkInfo, SignalInfo};
+pub use meta::{ByteOrder, DiagRole, E2eRole, MessageInfo, NetworkInfo, SecOc, SignalInfo};
 
 /// Re-exported so that users name one `Id` type.
 pub use embedded_can::{ExtendedId, Id, StandardId};

@@ -8,6 +8,25 @@ use crate::e2e::E2eConfig;
 use crate::{Network, NodeId};
 use embedded_can::{ExtendedId, Id, StandardId};
 
+/// A message's part in SecOC authentication (`SecOcRole`, `SecOcAuthFor`, `SecOcDataId`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SecOc {
+    /// The authenticator (the cryptographic PDU: freshness value and MAC) of the messages
+    /// with identifiers `of` on the same network (one, or two sent together in one cycle),
+    /// sent after each of their frames.
+    Auth {
+        /// The authenticated messages' identifiers, in the order the MAC covers them.
+        of: &'static [u32],
+        /// `SecOcDataId`: the first bytes the MAC covers.
+        data_id: u16,
+    },
+    /// The freshness synchronisation: the epoch every freshness value starts from.
+    Sync {
+        /// `SecOcDataId`.
+        data_id: u16,
+    },
+}
+
 /// Byte order of a signal.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ByteOrder {
@@ -76,6 +95,8 @@ pub struct MessageInfo {
     /// ECU's answers, sent when there is something to say, never cyclic
     /// (`cycle_time_ms` 0).
     pub diag: Option<DiagRole>,
+    /// `SecOcRole`: the SecOC authenticator of another message, or the freshness sync.
+    pub secoc: Option<SecOc>,
     /// The network it is on.
     pub network: Network,
     /// The one node that transmits it.

@@ -121,26 +121,31 @@ fn default_uses_gen_sig_start_value() {
 
 #[test]
 fn ids_are_ordered_by_priority_brake_commands_first() {
-    // On each network, commands that brake the car have the lowest IDs.
+    // On each network, commands that brake the car have the lowest IDs, after the SecOC
+    // sync they are authenticated against (first, so that a receiver has the epoch before
+    // the commands of the same instant).
     let veh = vehicle::NETWORK.messages;
-    let lowest = veh.iter().min_by_key(|m| m.id).expect("messages");
-    assert_eq!(lowest.name, "VCU_BrakeCmd");
+    let mut by_id: Vec<_> = veh.iter().map(|m| (m.id, m.name)).collect();
+    by_id.sort();
+    assert_eq!((by_id[0].1, by_id[1].1), ("SEC_Sync", "VCU_BrakeCmd"));
     let io = dbc::io::NETWORK.messages;
     let mut ids: Vec<_> = io.iter().map(|m| (m.id, m.name)).collect();
     ids.sort();
     assert_eq!(ids[0].1, "HCU_ValveDriveFront");
     assert_eq!(ids[1].1, "HCU_ValveDriveRear");
-    // Safety-relevant (E2E-protected) messages all have higher priority than unprotected ones.
+    // Safety-relevant messages (E2E-protected, or SecOC's authenticators and sync, which
+    // carry a MAC instead) all have higher priority than unprotected ones.
+    let protected = |m: &dbc::MessageInfo| m.e2e.is_some() || m.secoc.is_some();
     for net in [veh, io] {
         let max_prot = net
             .iter()
-            .filter(|m| m.e2e.is_some())
+            .filter(|m| protected(m))
             .map(|m| m.id)
             .max()
             .unwrap_or(0);
         let min_unprot = net
             .iter()
-            .filter(|m| m.e2e.is_none())
+            .filter(|m| !protected(m))
             .map(|m| m.id)
             .min()
             .unwrap_or(u32::MAX);
@@ -158,7 +163,10 @@ fn every_command_and_status_it_depends_on_is_protected() {
             || m.name == "VCU_Status"
             || m.lockstep_only
             || m.diag.is_some();
-        assert_eq!(m.e2e.is_none(), informational, "{}", m.name);
+        // SecOC's authenticators and its sync carry a MAC over their freshness instead.
+        let secoc = m.secoc.is_some();
+        assert_eq!(m.e2e.is_none(), informational || secoc, "{}", m.name);
+        assert!(!(informational && secoc), "{}", m.name);
     }
 }
 

@@ -23,6 +23,7 @@ use plant::vehicle::{Initial, Road};
 use plant::world::{Driver, PlantParams, World};
 use runtime::fault::Fault;
 use runtime::membus::MemoryBus;
+use runtime::secoc::Secured;
 use runtime::toml_read::Doc;
 use runtime::Instant;
 
@@ -719,6 +720,8 @@ pub enum RunError {
     Model(plant::hydraulics::NonFinite),
     /// The bench failed.
     Bench(crate::bench::BenchError),
+    /// A node has no SecOC key for a message it sends or receives.
+    Keys(String),
 }
 
 impl core::fmt::Display for RunError {
@@ -727,6 +730,7 @@ impl core::fmt::Display for RunError {
             RunError::Bus(e) => write!(f, "{e}"),
             RunError::Model(e) => write!(f, "{e}"),
             RunError::Bench(e) => write!(f, "{e}"),
+            RunError::Keys(e) => write!(f, "{e}"),
         }
     }
 }
@@ -774,12 +778,18 @@ pub fn run_with(
     s: &Scenario,
     tune: impl FnOnce(&mut hcu::HcuParams),
 ) -> Result<(Summary, Vec<plant::world::WorldSample>), RunError> {
-    run_full_with(s, tune, None, None).map(|o| (o.summary, o.trace))
+    run_full_with(s, tune, None, None, true).map(|o| (o.summary, o.trace))
 }
 
 /// Run a scenario and keep the ECUs' samples too.
 pub fn run_full(s: &Scenario) -> Result<Output, RunError> {
-    run_full_with(s, |_| {}, None, None)
+    run_full_with(s, |_| {}, None, None, true)
+}
+
+/// As [`run_full`], without SecOC authentication (every node sends and takes frames
+/// as they are): what authentication must not change.
+pub fn run_unauthenticated(s: &Scenario) -> Result<Output, RunError> {
+    run_full_with(s, |_| {}, None, None, false)
 }
 
 /// As [`run_full`], and write every frame to `log` in `candump -L` format.
@@ -792,6 +802,7 @@ pub fn run_logged(s: &Scenario, log: Box<dyn std::io::Write>) -> Result<Output, 
             runtime::candump::VIRTUAL_EPOCH_US,
         ))),
         None,
+        true,
     )
 }
 
@@ -800,12 +811,12 @@ pub fn run_recorded(
     s: &Scenario,
     sink: Box<dyn runtime::candump::FrameSink>,
 ) -> Result<Output, RunError> {
-    run_full_with(s, |_| {}, Some(sink), None)
+    run_full_with(s, |_| {}, Some(sink), None, true)
 }
 
 /// As [`run_full`], with `tap` on both networks too (a node that listens: tests, the fault table).
 pub fn run_tapped(s: &Scenario, tap: &mut dyn runtime::Node) -> Result<Output, RunError> {
-    run_full_with(s, |_| {}, None, Some(tap))
+    run_full_with(s, |_| {}, None, Some(tap), true)
 }
 
 impl Scenario {
@@ -877,7 +888,17 @@ fn run_full_with(
     tune: impl FnOnce(&mut hcu::HcuParams),
     log: Option<Box<dyn runtime::candump::FrameSink>>,
     mut tap: Option<&mut dyn runtime::Node>,
+    secoc: bool,
 ) -> Result<Output, RunError> {
+    // The development keys: a scenario run is the bench's own, on virtual time (epoch base 0).
+    let keys = runtime::uds::Keys::dev();
+    fn sec<N: runtime::Node>(
+        on: bool,
+        n: N,
+        keys: &runtime::uds::Keys,
+    ) -> Result<Secured<N>, RunError> {
+        Secured::new_if(on, n, keys, 0).map_err(RunError::Keys)
+    }
     let mut no_tap = Silent;
     match &s.kind {
         Kind::Bench(cfg) => {
@@ -910,7 +931,13 @@ fn run_full_with(
             let mut ecus = ecus.for_car(params);
             tune(&mut ecus.hcu);
             let world = car_world(params, initial, road, driver, *max_time_s);
-            let mut plant = in_process_conductor(world, *max_time_s).with_end(s.end);
+            let mut plant = Secured::new_if(
+                secoc,
+                in_process_conductor(world, *max_time_s).with_end(s.end),
+                &keys,
+                0,
+            )
+            .map_err(RunError::Keys)?;
             let mut bus = MemoryBus::new();
             if let Some(w) = log {
                 bus.record_with(w);
@@ -921,8 +948,8 @@ fn run_full_with(
             let mut script = crate::diag_script::Script::new(&s.diag);
             let faulty = |n: NodeId| s.faults.iter().any(|f| f.node == n);
             let dtcs = if faulty(NodeId::Vcu) || faulty(NodeId::Hcu) || faulty(NodeId::Mcu) {
-                let mut ecus = ecus_with_faults(&s.faults, s.seed, &ecus);
-                while !plant.finished() {
+                let mut ecus = ecus_with_faults(&s.faults, s.seed, &ecus, secoc);
+                while !plant.inner().finished() {
                     t_ms += step_ms;
                     let [a, b, c] = &mut ecus;
                     let t: &mut dyn runtime::Node = match tap.as_deref_mut() {
@@ -934,17 +961,21 @@ fn run_full_with(
                         Instant::from_millis(t_ms),
                     )
                     .map_err(RunError::Bus)?;
-                    if let Some(e) = plant.world().error() {
+                    if let Some(e) = plant.inner().world().error() {
                         return Err(RunError::Model(e));
                     }
                 }
                 let [a, b, c] = &ecus;
                 stored_dtcs(&[a, b, c], Instant::from_millis(t_ms))
             } else {
-                let mut vcu = vcu::Vcu::with_params(Instant::ZERO, ecus.vcu.clone());
-                let mut hcu = hcu::Hcu::with_params(Instant::ZERO, ecus.hcu);
-                let mut mcu = mcu::Mcu::with_params(Instant::ZERO, ecus.mcu);
-                while !plant.finished() {
+                let mut vcu = sec(
+                    secoc,
+                    vcu::Vcu::with_params(Instant::ZERO, ecus.vcu.clone()),
+                    &keys,
+                )?;
+                let mut hcu = sec(secoc, hcu::Hcu::with_params(Instant::ZERO, ecus.hcu), &keys)?;
+                let mut mcu = sec(secoc, mcu::Mcu::with_params(Instant::ZERO, ecus.mcu), &keys)?;
+                while !plant.inner().finished() {
                     t_ms += step_ms;
                     let t: &mut dyn runtime::Node = match tap.as_deref_mut() {
                         Some(t) => t,
@@ -955,15 +986,17 @@ fn run_full_with(
                         Instant::from_millis(t_ms),
                     )
                     .map_err(RunError::Bus)?;
-                    if let Some(e) = plant.world().error() {
+                    if let Some(e) = plant.inner().world().error() {
                         return Err(RunError::Model(e));
                     }
-                    targets.push((t_ms * 1000, hcu.targets_mpa(), hcu.setpoints_mpa()));
+                    let h = hcu.inner();
+                    targets.push((t_ms * 1000, h.targets_mpa(), h.setpoints_mpa()));
                 }
                 stored_dtcs(&[&vcu, &hcu, &mcu], Instant::from_millis(t_ms))
             };
             bus.finish().map_err(RunError::Bus)?;
             // The HCU's targets (not on the bus) beside the ABS flags it reported, for the figures.
+            let plant = plant.inner_mut();
             let mut ecu = plant.take_ecu();
             for e in &mut ecu {
                 let us = (e.t_s * 1e6).round() as u64;
@@ -1013,35 +1046,50 @@ impl runtime::Node for Silent {
     }
 }
 
-/// VCU, HCU and MCU, each wrapped with its scripted faults ([`runtime::fault::Faulty`]);
-/// a restart makes a fresh node whose clock starts then. The ECU binaries do the same
+/// VCU, HCU and MCU, each with SecOC (when `secoc`, the development keys, epoch base 0)
+/// inside its scripted faults ([`runtime::fault::Faulty`]: a fault acts on the frames the
+/// unit puts on the wire, its authenticators and the sync included); a restart makes a
+/// fresh node, its SecOC state too, whose clock starts then. The ECU binaries do the same
 /// with `--faults FILE`.
 pub fn ecus_with_faults(
     faults: &[Fault],
     seed: u64,
     ecus: &EcuParams,
+    secoc: bool,
 ) -> [runtime::fault::Faulty; 3] {
     use runtime::fault::Faulty;
+    fn boxed<N: runtime::Node + 'static>(secoc: bool, n: N) -> Box<dyn runtime::Node> {
+        // The development keys have every key (runtime::secoc's tests).
+        let keys = runtime::uds::Keys::dev();
+        match Secured::new_if(secoc, n, &keys, 0) {
+            Ok(n) => Box::new(n),
+            Err(e) => panic!("the development keys: {e}"),
+        }
+    }
     let (vp, hp, mp) = (ecus.vcu.clone(), ecus.hcu, ecus.mcu);
     let vp2 = vp.clone();
     [
         Faulty::new(
-            Box::new(vcu::Vcu::with_params(Instant::ZERO, vp)),
+            boxed(secoc, vcu::Vcu::with_params(Instant::ZERO, vp)),
             Some(Box::new(move |at| {
-                Box::new(vcu::Vcu::with_params(at, vp2.clone()))
+                boxed(secoc, vcu::Vcu::with_params(at, vp2.clone()))
             })),
             faults,
             seed,
         ),
         Faulty::new(
-            Box::new(hcu::Hcu::with_params(Instant::ZERO, hp)),
-            Some(Box::new(move |at| Box::new(hcu::Hcu::with_params(at, hp)))),
+            boxed(secoc, hcu::Hcu::with_params(Instant::ZERO, hp)),
+            Some(Box::new(move |at| {
+                boxed(secoc, hcu::Hcu::with_params(at, hp))
+            })),
             faults,
             seed,
         ),
         Faulty::new(
-            Box::new(mcu::Mcu::with_params(Instant::ZERO, mp)),
-            Some(Box::new(move |at| Box::new(mcu::Mcu::with_params(at, mp)))),
+            boxed(secoc, mcu::Mcu::with_params(Instant::ZERO, mp)),
+            Some(Box::new(move |at| {
+                boxed(secoc, mcu::Mcu::with_params(at, mp))
+            })),
             faults,
             seed,
         ),

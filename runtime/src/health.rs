@@ -76,6 +76,8 @@ pub struct RxCounters {
     pub wrong_dlc: u64,
     /// Frames with a value outside the DBC's range or value table.
     pub bad_value: u64,
+    /// Frames that failed SecOC authentication (counted by `runtime::secoc`, never handed on).
+    pub unauthentic: u64,
     /// Times the message timed out (also at start-up, before its first frame).
     pub timeouts: u64,
     /// Timeouts after a frame had been accepted (the message went stale).
@@ -93,7 +95,12 @@ pub struct RxCounters {
 impl RxCounters {
     /// Frames rejected for any reason.
     pub fn rejected(&self) -> u64 {
-        self.repeated + self.wrong_sequence + self.wrong_crc + self.wrong_dlc + self.bad_value
+        self.repeated
+            + self.wrong_sequence
+            + self.wrong_crc
+            + self.wrong_dlc
+            + self.bad_value
+            + self.unauthentic
     }
 
     /// Frames received: accepted or rejected.
@@ -769,6 +776,7 @@ mod tests {
         jitter_p99_max_us: 2_000,
         lockstep_only: false,
         diag: None,
+        secoc: None,
         network: dbc::Network::Vehicle,
         transmitter: dbc::NodeId::Sim,
         receivers: &[],

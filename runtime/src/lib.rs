@@ -35,6 +35,7 @@ pub mod params;
 pub mod receivers;
 pub mod report;
 pub mod restbus;
+pub mod secoc;
 pub mod stall;
 pub mod time;
 pub mod toml_read;

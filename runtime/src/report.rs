@@ -134,6 +134,10 @@ pub struct InputReport {
     pub wrong_dlc: u64,
     /// Rejected: a value outside the DBC's range or table.
     pub bad_value: u64,
+    /// Rejected before the E2E check: its SecOC authenticator missing, its MAC wrong or
+    /// its freshness not newer than the last accepted (`runtime::secoc`).
+    #[serde(default)]
+    pub unauthentic: u64,
     /// The first and latest rejected frame.
     pub first_reject_us: Option<u64>,
     /// The latest rejected frame.
@@ -162,6 +166,7 @@ impl InputReport {
             wrong_crc: c.wrong_crc,
             wrong_dlc: c.wrong_dlc,
             bad_value: c.bad_value,
+            unauthentic: c.unauthentic,
             first_reject_us: us(c.first_reject_at),
             last_reject_us: us(c.last_reject_at),
             stale: c.stale,
@@ -173,7 +178,12 @@ impl InputReport {
 
     /// Frames rejected for any reason.
     pub fn rejected(&self) -> u64 {
-        self.repeated + self.wrong_sequence + self.wrong_crc + self.wrong_dlc + self.bad_value
+        self.repeated
+            + self.wrong_sequence
+            + self.wrong_crc
+            + self.wrong_dlc
+            + self.bad_value
+            + self.unauthentic
     }
 
     /// The rejections by reason, the non-zero ones, as `reason=count` words.
@@ -184,6 +194,7 @@ impl InputReport {
             ("bad CRC", self.wrong_crc),
             ("wrong length", self.wrong_dlc),
             ("bad value", self.bad_value),
+            ("failed authentication", self.unauthentic),
         ]
         .iter()
         .filter(|(_, n)| *n > 0)

@@ -43,7 +43,8 @@ impl Restbus {
     pub fn new(start: Instant, nodes: &[NodeId]) -> Restbus {
         let entries = ALL_MESSAGES
             .iter()
-            .filter(|m| nodes.contains(&m.transmitter) && m.is_cyclic())
+            // SecOC's authenticators are a `secoc::Secured` wrapper's to send.
+            .filter(|m| nodes.contains(&m.transmitter) && m.is_cyclic() && m.secoc.is_none())
             .map(|&info| Entry {
                 info,
                 ticker: Ticker::new(start, Duration::from_micros(info.cycle_time_us())),

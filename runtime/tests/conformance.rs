@@ -8,7 +8,10 @@ use dbc::{Network, NodeId};
 use runtime::{Instant, MemoryBus, Node, Restbus};
 
 fn restbus_log(ms: u64, nodes: &[NodeId]) -> String {
-    let mut all = Restbus::new(Instant::ZERO, nodes);
+    // With SecOC, as the binaries send: the authenticators and the sync are on the bus too.
+    let keys = runtime::uds::Keys::dev();
+    let mut all = runtime::secoc::Secured::new(Restbus::new(Instant::ZERO, nodes), &keys, 0)
+        .expect("the development keys");
     let log = runtime::candump::MemoryLog::new();
     let mut bus = MemoryBus::new();
     bus.record_to(Box::new(log.clone()));

@@ -733,13 +733,16 @@ def test_a_fake_mcu_whose_frames_fail_the_crc_is_told(truth):
 
 def test_a_spoofer_that_tracks_counter_and_crc_is_told(truth):
     """A second sender of VCU_BrakeCmd with the next counter and a right CRC: E2E cannot tell
-    the spoofer from the VCU, but the two senders' counters collide, and the HCU's rejected
-    frames (repeated or jumping counters) fail the run."""
+    the spoofer from the VCU, SecOC can. The spoofer has no key, so none of its frames has an
+    authenticator that proves it: the HCU takes none of them (no counter of the VCU's
+    collides with one of the spoofer's, as it would without SecOC), counts each as failed
+    authentication, and the run is not clean."""
     assert "spoofed" in (truth / "spoof.py.log").read_text()
     status, first, faults, _ = verdict_of(truth, "spoof")
     assert status == "1", first
-    assert any(n == "HCU" and re.match(r"VCU_BrakeCmd \(from VCU\): \d+ frame\(s\) rejected \(.*(repeated counter|counter jump)", w)
-               for n, w in faults), faults
+    lines = [w for n, w in faults if n == "HCU" and w.startswith("VCU_BrakeCmd (from VCU)")]
+    assert any(re.match(r"VCU_BrakeCmd \(from VCU\): \d+ frame\(s\) rejected \(\d+ failed authentication\)", w)
+               for w in lines), faults
 
 
 def test_an_interface_bounce_is_told_with_the_gap_in_the_log(truth):

@@ -2,7 +2,7 @@
 the DBCs, no code of this project. tests/py/test_vcan.py runs the car with it in place of
 the emulated MCU (scripts/run.sh --without mcu) in User-Mode Linux.
 
-    python3 third_party_mcu.py DBC_DIR [--vehicle vcan0] [--io vcan1]
+    python3 third_party_mcu.py DBC_DIR [--vehicle vcan0] [--io vcan1] [--keys KEYFILE]
 
 Stops on SIGINT or SIGTERM. What it does, as the document says:
 - reads VCU_MotorCmd, BCU_Status, SNS_Speed (vehicle) and INV_Status, INV_Speed (I/O),
@@ -18,7 +18,13 @@ Stops on SIGINT or SIGTERM. What it does, as the document says:
   RegenEnable is Enabled, zero when Disabled, ramped to zero at 500 N m/s when the
   command is lost, zero and disabled (the safe state) without valid inverter feedback;
 - sends every message at its DBC period from start-up, E2E-protected: CRC-8, polynomial
-  0x1D, start 0x00, no final XOR, over the data ID (low, high) and bytes 1..DLC-1.
+  0x1D, start 0x00, no final XOR, over the data ID (low, high) and bytes 1..DLC-1;
+- SecOC: takes the epoch from SEC_Sync (its MAC right, newer than the one it has); takes
+  VCU_MotorCmd only with the VCU_MotorCmdAuth that follows it (the freshness value newer
+  than the last accepted, the MAC right); sends MCU_InverterCmd, once it has an epoch,
+  followed by MCU_InverterCmdAuth: the counter's low byte and the first 4 bytes of
+  AES-128-CMAC over SecOcDataId, the payload, the epoch and the counter (pycryptodome),
+  with the keys of the key file (default: keys/dev.toml beside DBC_DIR).
 """
 import math
 import select
@@ -27,8 +33,12 @@ import sys
 import time
 from pathlib import Path
 
+import tomllib
+
 import can
 import cantools
+from Crypto.Cipher import AES
+from Crypto.Hash import CMAC
 
 PEAK_NM = (130.0, 135.0)
 PEAK_W = (28000.0, 27000.0)
@@ -105,8 +115,9 @@ class Input:
 
 
 class Output:
-    def __init__(self, db, bus, name):
+    def __init__(self, db, bus, name, auth=None):
         self.msg = db.get_message_by_name(name)
+        self.auth = auth
         self.bus = bus
         self.data_id = attr(db, self.msg, "E2E_DataID", 0)
         # E2E_Profile is an enumeration: cantools gives its index (1 = P11) or its name.
@@ -121,6 +132,8 @@ class Output:
             if s.minimum is not None and s.maximum is not None and s.choices is None:
                 full[s.name] = min(max(full[s.name], s.minimum), s.maximum)
         data = bytearray(self.msg.encode(full, strict=False))
+        if self.auth is not None and self.auth.sec.epoch is None:
+            return  # no epoch yet: an authenticated message is not sent
         if self.protected:
             data[1] = (data[1] & 0xF0) | self.counter
             data[0] = crc8_p11(self.data_id, data)
@@ -129,6 +142,8 @@ class Output:
             self.bus.send(can.Message(arbitration_id=self.msg.frame_id, data=bytes(data), is_extended_id=False))
         except can.CanError:
             pass
+        if self.auth is not None:
+            self.auth.send(bytes(data))
 
 
 def available(omega, v_kmh, charge_limit_w):
@@ -148,6 +163,94 @@ def available(omega, v_kmh, charge_limit_w):
     return f, r, reason
 
 
+def cmac32(key, data):
+    c = CMAC.new(key, ciphermod=AES)
+    c.update(data)
+    return int.from_bytes(c.digest()[:4], "big")
+
+
+class SecOC:
+    """The freshness epoch from SEC_Sync, and the MACs of the authenticators."""
+
+    def __init__(self, vdb, keys):
+        self.sync = vdb.get_message_by_name("SEC_Sync")
+        self.sync_key = bytes.fromhex(keys["SEC_Sync"])
+        self.sync_id = attr(vdb, self.sync, "SecOcDataId", 0)
+        self.keys = {n: bytes.fromhex(k) for n, k in keys.items()}
+        self.epoch = None
+
+    def take_sync(self, data):
+        if len(data) != self.sync.length:
+            return
+        v = self.sync.decode(data)
+        ok = v["Mac"] == cmac32(self.sync_key, self.sync_id.to_bytes(2, "big") + int(v["Epoch"]).to_bytes(4, "big"))
+        if ok and (self.epoch is None or v["Epoch"] > self.epoch):
+            self.epoch = int(v["Epoch"])
+
+    def mac(self, auth, data_id, payload, epoch, counter):
+        return cmac32(self.keys[auth], data_id.to_bytes(2, "big") + payload
+                      + epoch.to_bytes(4, "big") + counter.to_bytes(2, "big"))
+
+
+class AuthIn:
+    """A received message behind its authenticator: the data frames held (the latest two)
+    until the authenticator comes, handed to `target` only when it proves one of them."""
+
+    def __init__(self, db, sec, name, target):
+        self.auth = db.get_message_by_name(name + "Auth")
+        self.data_id = attr(db, self.auth, "SecOcDataId", 0)
+        self.sec, self.target = sec, target
+        self.pending = []
+        self.latest = None  # (epoch, counter)
+
+    def data(self, frame):
+        self.pending = [frame] + self.pending[:1]
+
+    def authenticator(self, frame, now):
+        pending, self.pending = self.pending, []
+        d = bytes(frame.data)
+        if self.sec.epoch is None or len(d) != self.auth.length or not pending:
+            return
+        v = self.auth.decode(d)
+        low, tag = int(v["FvCounter"]), int(v["Mac"])
+        e = self.sec.epoch
+        for epoch in (e, e + 1, e - 1):
+            if self.latest is not None and self.latest[0] == epoch:
+                c = (self.latest[1] & ~0xFF) | low
+                if c <= self.latest[1]:
+                    c += 0x100
+            else:
+                c = low
+            if self.latest is not None and (epoch, c) <= self.latest:
+                continue
+            for f in pending:
+                if self.sec.mac(self.auth.name, self.data_id, bytes(f.data), epoch, c) == tag:
+                    self.latest = (epoch, c)
+                    self.target.offer(f, now)
+                    return
+
+
+class AuthOut:
+    """An authenticator this unit sends after the frame it covers."""
+
+    def __init__(self, db, bus, sec, name):
+        self.auth = db.get_message_by_name(name + "Auth")
+        self.data_id = attr(db, self.auth, "SecOcDataId", 0)
+        self.bus, self.sec = bus, sec
+        self.epoch, self.counter = None, 0
+
+    def send(self, payload):
+        if self.epoch != self.sec.epoch:
+            self.epoch, self.counter = self.sec.epoch, 0
+        tag = self.sec.mac(self.auth.name, self.data_id, payload, self.epoch, self.counter)
+        data = self.auth.encode({"FvCounter": self.counter & 0xFF, "Mac": tag})
+        self.counter += 1
+        try:
+            self.bus.send(can.Message(arbitration_id=self.auth.frame_id, data=data, is_extended_id=False))
+        except can.CanError:
+            pass
+
+
 def choice(msg, sig, name):
     for raw, n in msg.get_signal_by_name(sig).choices.items():
         if str(n) == name:
@@ -160,12 +263,15 @@ def main():
     dbc_dir = Path(args[0])
     vehicle_if = args[args.index("--vehicle") + 1] if "--vehicle" in args else "vcan0"
     io_if = args[args.index("--io") + 1] if "--io" in args else "vcan1"
+    key_file = Path(args[args.index("--keys") + 1]) if "--keys" in args else dbc_dir.parent / "keys" / "dev.toml"
     vdb = cantools.database.load_file(str(dbc_dir / "vehicle.dbc"))
     iodb = cantools.database.load_file(str(dbc_dir / "io.dbc"))
+    sec = SecOC(vdb, tomllib.loads(key_file.read_text())["secoc"])
     reads_v = ["VCU_MotorCmd", "BCU_Status", "SNS_Speed"]
     reads_io = ["INV_Status", "INV_Speed"]
     filt = lambda db, names: [{"can_id": db.get_message_by_name(n).frame_id, "can_mask": 0x7FF} for n in names]
-    vbus = can.Bus(interface="socketcan", channel=vehicle_if, can_filters=filt(vdb, reads_v))
+    vbus = can.Bus(interface="socketcan", channel=vehicle_if,
+                   can_filters=filt(vdb, reads_v + ["VCU_MotorCmdAuth", "SEC_Sync"]))
     iobus = can.Bus(interface="socketcan", channel=io_if, can_filters=filt(iodb, reads_io))
     stop = []
     signal.signal(signal.SIGINT, lambda *_: stop.append(1))
@@ -175,8 +281,13 @@ def main():
     inputs.update({n: Input(iodb, n, t0) for n in reads_io})
     by_id = {(0, inputs[n].msg.frame_id): inputs[n] for n in reads_v}
     by_id.update({(1, inputs[n].msg.frame_id): inputs[n] for n in reads_io})
+    # VCU_MotorCmd only behind its authenticator.
+    motor_cmd = AuthIn(vdb, sec, "VCU_MotorCmd", inputs["VCU_MotorCmd"])
+    sync_id = (0, sec.sync.frame_id)
+    auth_id = (0, motor_cmd.auth.frame_id)
+    cmd_id = (0, inputs["VCU_MotorCmd"].msg.frame_id)
     out = {
-        "MCU_InverterCmd": Output(iodb, iobus, "MCU_InverterCmd"),
+        "MCU_InverterCmd": Output(iodb, iobus, "MCU_InverterCmd", AuthOut(iodb, iobus, sec, "MCU_InverterCmd")),
         "MCU_Status": Output(vdb, vbus, "MCU_Status"),
         "MCU_RegenAvail": Output(vdb, vbus, "MCU_RegenAvail"),
         "MCU_MotorSpeed": Output(vdb, vbus, "MCU_MotorSpeed"),
@@ -198,8 +309,16 @@ def main():
                 f = bus.recv(timeout=0)
                 if f is None:
                     break
-                i = by_id.get((k, f.arbitration_id))
-                if i is not None and not f.is_extended_id and not f.is_remote_frame:
+                if f.is_extended_id or f.is_remote_frame:
+                    continue
+                key = (k, f.arbitration_id)
+                if key == sync_id:
+                    sec.take_sync(bytes(f.data))
+                elif key == cmd_id:
+                    motor_cmd.data(f)
+                elif key == auth_id:
+                    motor_cmd.authenticator(f, time.monotonic())
+                elif (i := by_id.get(key)) is not None:
                     i.offer(f, time.monotonic())
         now = time.monotonic()
         # The three 10 ms messages go out together, on one schedule (start + k * 10 ms).

@@ -3,14 +3,23 @@
 use dbc::vehicle::{HcuStatus, HcuWheelPressure, McuRegenAvail};
 use dbc::ALL_MESSAGES;
 use runtime::membus::MemoryBus;
+use runtime::secoc::Secured;
 use runtime::Instant;
 use system_tests::{Probe, Shared};
 
 fn run(ms: u64, record: Option<Shared>) -> (Probe, runtime::membus::BusStats, vcu::Vcu) {
-    let mut vcu = vcu::Vcu::new(Instant::ZERO);
-    let mut hcu = hcu::Hcu::with_params(Instant::ZERO, hcu::HcuParams::default());
-    let mut mcu = mcu::Mcu::new(Instant::ZERO);
-    let mut plant = plant::stand_in(Instant::ZERO);
+    // Every node with SecOC, as the binaries run them.
+    let k = runtime::uds::Keys::dev();
+    let sec = |n| Secured::new(n, &k, 0).expect("keys");
+    let mut vcu = Secured::new(vcu::Vcu::new(Instant::ZERO), &k, 0).expect("keys");
+    let mut hcu = Secured::new(
+        hcu::Hcu::with_params(Instant::ZERO, hcu::HcuParams::default()),
+        &k,
+        0,
+    )
+    .expect("keys");
+    let mut mcu = Secured::new(mcu::Mcu::new(Instant::ZERO), &k, 0).expect("keys");
+    let mut plant = sec(plant::stand_in(Instant::ZERO));
     let mut probe = Probe::default();
     let mut bus = MemoryBus::new();
     if let Some(buf) = record {
@@ -22,7 +31,7 @@ fn run(ms: u64, record: Option<Shared>) -> (Probe, runtime::membus::BusStats, vc
     )
     .expect("runs");
     bus.finish().expect("flush");
-    (probe, bus.stats(), vcu)
+    (probe, bus.stats(), vcu.into_inner())
 }
 
 #[test]

@@ -191,10 +191,11 @@ where
             m.name,
             lost.text()
         );
-        // Its own cyclic messages went on throughout, at their periods.
+        // Its own cyclic messages went on throughout, at their periods (its SecOC
+        // authenticators are its `Secured` wrapper's: tests/tests/secoc.rs).
         for own in ALL_MESSAGES
             .iter()
-            .filter(|x| x.transmitter == A::NODE && x.is_cyclic())
+            .filter(|x| x.transmitter == A::NODE && x.is_cyclic() && x.secoc.is_none())
         {
             let times = probe.times_of(own);
             let gaps_ok = times

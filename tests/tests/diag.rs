@@ -424,9 +424,12 @@ fn random_bytes_at_every_diagnostic_address_neither_panic_nor_stop_the_ecus() {
         &mut fuzz,
     ];
     car.bus.run_until(&mut nodes, at(2_500)).expect("runs");
-    // Every ECU still sends every cyclic message to the end.
+    // Every ECU still sends every cyclic message to the end (these ECUs run without SecOC:
+    // its authenticators are tests/tests/secoc.rs's).
     for m in ALL_MESSAGES.iter().filter(|m| {
-        m.is_cyclic() && [NodeId::Vcu, NodeId::Hcu, NodeId::Mcu].contains(&m.transmitter)
+        m.is_cyclic()
+            && m.secoc.is_none()
+            && [NodeId::Vcu, NodeId::Hcu, NodeId::Mcu].contains(&m.transmitter)
     }) {
         let t = car.probe.times_of(m);
         assert!(t.last().is_some_and(|t| *t >= at(2_400)), "{}", m.name);

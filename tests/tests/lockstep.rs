@@ -10,6 +10,7 @@ use dbc::{Frame, Network};
 use rig::conductor::Conductor;
 use rig::scenario::{Scenario, Summary};
 use runtime::lockstep::{Drive, Follower, Lockstep, Master};
+use runtime::secoc::Secured;
 use runtime::{Duration, Instant, Outbox};
 use system_tests::{Rng, Shared};
 
@@ -43,7 +44,7 @@ fn in_process(s: &Scenario) -> (Summary, Sequences) {
 }
 
 struct Run {
-    master: Master<Conductor>,
+    master: Master<Secured<Conductor>>,
     followers: Vec<Box<dyn Lockstep>>,
     /// queues[sender][receiver]: frames in flight, FIFO per (sender, receiver, network).
     queues: Vec<Vec<[VecDeque<Frame>; 2]>>,
@@ -94,16 +95,17 @@ enum Wake {
 
 fn lockstep(s: &Scenario, seed: u64, wake: Wake) -> (Summary, Sequences, u64) {
     let ecus = [dbc::NodeId::Vcu, dbc::NodeId::Hcu, dbc::NodeId::Mcu];
+    let conductor = s.conductor().expect("a car scenario");
     let master = Master::new(
-        s.conductor().expect("a car scenario"),
+        Secured::new(conductor, &runtime::uds::Keys::dev(), 0).expect("keys"),
         &ecus,
-        Conductor::finished,
+        |c: &Secured<Conductor>| c.inner().finished(),
         Duration::from_millis(10_000),
         Duration::from_millis(10_000),
     );
     // The ECUs as their binaries build them: with the scenario's scripted faults.
     let followers: Vec<Box<dyn Lockstep>> =
-        rig::scenario::ecus_with_faults(&s.faults, s.seed, &s.ecu_params().expect("a car"))
+        rig::scenario::ecus_with_faults(&s.faults, s.seed, &s.ecu_params().expect("a car"), true)
             .into_iter()
             .map(|n| Box::new(Follower::new(n).expect("an ECU follows")) as Box<dyn Lockstep>)
             .collect();
@@ -172,7 +174,7 @@ fn lockstep(s: &Scenario, seed: u64, wake: Wake) -> (Summary, Sequences, u64) {
         run.master.dropped().is_empty(),
         "no follower may be dropped"
     );
-    let cond = run.master.node_mut();
+    let cond = run.master.node_mut().inner_mut();
     let ecu = cond.take_ecu();
     let out = rig::scenario::summarize(s, cond.world_mut(), ecu);
     (out.summary, run.sent, ticks)

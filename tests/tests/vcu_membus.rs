@@ -19,8 +19,11 @@ const OTHERS: &[NodeId] = &[
 
 #[test]
 fn vcu_sends_every_message_at_its_dbc_period_with_valid_e2e() {
-    let mut vcu = Vcu::new(Instant::ZERO);
-    let mut rest = Restbus::new(Instant::ZERO, OTHERS);
+    // With SecOC, as the binaries run: the VCU is the sync's master.
+    let k = runtime::uds::Keys::dev();
+    let mut vcu = runtime::secoc::Secured::new(Vcu::new(Instant::ZERO), &k, 0).expect("keys");
+    let mut rest =
+        runtime::secoc::Secured::new(Restbus::new(Instant::ZERO, OTHERS), &k, 0).expect("keys");
     let mut probe = Probe::default();
     let mut bus = MemoryBus::new();
     bus.run_until(
@@ -30,6 +33,8 @@ fn vcu_sends_every_message_at_its_dbc_period_with_valid_e2e() {
     .expect("runs");
     assert_eq!(bus.stats().foreign, 0);
     for m in NodeId::Vcu.tx_messages().filter(|m| m.is_cyclic()) {
+        // SEC_Sync from 0; every authenticated command and its authenticator from 0 too
+        // (the master has its epoch from the start).
         let times = probe.times_of(m);
         // From 0 to 2000 ms inclusive at the DBC period, exactly (virtual time).
         assert_eq!(
@@ -69,8 +74,8 @@ fn vcu_sends_every_message_at_its_dbc_period_with_valid_e2e() {
     // With every input present the VCU reports Run.
     let status = probe.decoded::<VcuStatus>();
     assert_eq!(status.last().expect("status").1.vcu_state, VcuState::Run);
-    assert_eq!(vcu.counters().rejected, 0);
-    for (name, v, _) in vcu.input_health() {
+    assert_eq!(vcu.inner().counters().rejected, 0);
+    for (name, v, _) in vcu.inner().input_health() {
         assert_eq!(v, Validity::Valid, "{name}");
     }
 }

@@ -4,7 +4,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::{self, Write as _};
 
 use crate::load::be_index;
-use crate::model::{Message, Network, Signal};
+use crate::model::{Message, Network, SecOc, Signal};
 use crate::names::{camel, esc, f64_lit, field_name, snake, variant};
 
 pub(crate) fn generate(nets: &[Network]) -> Result<String, fmt::Error> {
@@ -324,6 +324,14 @@ fn metadata(o: &mut String, n: &Network, m: &Message) -> fmt::Result {
         Some(role) => format!("Some(DiagRole::{role})"),
         None => "None".into(),
     };
+    let secoc = match &m.secoc {
+        Some(SecOc::Auth { of, data_id }) => format!(
+            "Some(SecOc::Auth {{ of: &[{}], data_id: {data_id} }})",
+            of.iter().map(u32::to_string).collect::<Vec<_>>().join(", ")
+        ),
+        Some(SecOc::Sync { data_id }) => format!("Some(SecOc::Sync {{ data_id: {data_id} }})"),
+        None => "None".into(),
+    };
     let receivers: BTreeSet<&String> = m.signals.iter().flat_map(|s| s.receivers.iter()).collect();
     let rx = receivers
         .iter()
@@ -332,7 +340,7 @@ fn metadata(o: &mut String, n: &Network, m: &Message) -> fmt::Result {
         .join(", ");
     writeln!(
         o,
-        "        /// Description of `{}`.\n        pub static INFO: MessageInfo = MessageInfo {{ name: \"{}\", id: {}, extended: {}, dlc: {}, cycle_time_ms: {}, jitter_p99_max_us: {}, lockstep_only: {}, diag: {diag}, network: Network::{net}, transmitter: NodeId::{}, receivers: &[{rx}], e2e: {e2e}, comment: \"{}\", signals: SIGNALS }};",
+        "        /// Description of `{}`.\n        pub static INFO: MessageInfo = MessageInfo {{ name: \"{}\", id: {}, extended: {}, dlc: {}, cycle_time_ms: {}, jitter_p99_max_us: {}, lockstep_only: {}, diag: {diag}, secoc: {secoc}, network: Network::{net}, transmitter: NodeId::{}, receivers: &[{rx}], e2e: {e2e}, comment: \"{}\", signals: SIGNALS }};",
         m.name, m.name, m.id, m.extended, m.dlc, m.cycle_ms, m.jitter_us, m.lockstep_only, camel(&m.transmitter), esc(&m.comment)
     )
     ?;

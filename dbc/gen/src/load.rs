@@ -7,7 +7,7 @@ use can_dbc::{
     AttributeValue, ByteOrder, Dbc, MessageId, MultiplexIndicator, NumericValue, ValueType,
 };
 
-use crate::model::{Message, Network, Signal, ValueTable};
+use crate::model::{Message, Network, SecOc, Signal, ValueTable};
 use crate::names::unit_suffix;
 
 pub(crate) fn num(v: &NumericValue) -> f64 {
@@ -155,6 +155,7 @@ pub(crate) fn load_text(file: &str, text: &str) -> Result<Network, String> {
             return Err(format!("message {}: ID 0x{:X} used twice", m.name, m.id));
         }
     }
+    check_secoc(&messages)?;
     Ok(Network {
         file,
         name,
@@ -273,6 +274,12 @@ fn load_message(
     if e2e.is_some() {
         check_e2e_layout(&mut signals).map_err(|e| ctx(&e))?;
     }
+    let secoc = load_secoc(dbc, m, &signals).map_err(|e| ctx(&e))?;
+    if secoc.is_some() && e2e.is_some() {
+        return Err(ctx(
+            "a SecOC authenticator or sync message has no E2E protection of its own",
+        ));
+    }
     Ok(Message {
         name: m.name.clone(),
         id,
@@ -285,8 +292,65 @@ fn load_message(
         transmitter,
         comment,
         e2e,
+        secoc,
         signals,
     })
+}
+
+/// `SecOcRole` (`Auth`: `SecOcAuthFor`, the ID of the message it authenticates; `Sync`)
+/// and `SecOcDataId`, with the signals each role must have (the runtime's layout).
+fn load_secoc(
+    dbc: &Dbc,
+    m: &can_dbc::Message,
+    signals: &[Signal],
+) -> Result<Option<SecOc>, String> {
+    let role = enum_label(
+        dbc,
+        "SecOcRole",
+        dbc.resolved_message_attribute(m.id, "SecOcRole"),
+    )
+    .unwrap_or_else(|| "None".into());
+    let data_id = attr_int(dbc.message_attribute(m.id, "SecOcDataId"));
+    let has = |name: &str, len: u64, start: u64| {
+        signals.iter().any(|s| {
+            s.name == name && s.len == len && s.start == start && !s.big_endian && !s.signed
+        })
+    };
+    let data_id = || -> Result<u16, String> {
+        data_id
+            .and_then(|d| u16::try_from(d).ok())
+            .ok_or_else(|| "a SecOC message needs SecOcDataId (16 bits)".to_string())
+    };
+    match role.as_str() {
+        "None" => Ok(None),
+        "Auth" => {
+            if !(has("FvCounter", 8, 0) && has("Mac", 32, 8)) || signals.len() != 2 {
+                return Err("a SecOC authenticator has exactly FvCounter 0|8 and Mac 8|32 (little-endian, unsigned)".into());
+            }
+            let of = attr_int(dbc.message_attribute(m.id, "SecOcAuthFor"))
+                .and_then(|v| u32::try_from(v).ok())
+                .ok_or_else(|| {
+                    "a SecOC authenticator needs SecOcAuthFor (the ID it authenticates)".to_string()
+                })?;
+            let mut of = vec![of];
+            if let Some(second) = attr_int(dbc.message_attribute(m.id, "SecOcAuthFor2")) {
+                of.push(u32::try_from(second).map_err(|_| "SecOcAuthFor2 is an ID".to_string())?);
+            }
+            Ok(Some(SecOc::Auth {
+                of,
+                data_id: data_id()?,
+            }))
+        }
+        "Sync" => {
+            if !(has("Epoch", 32, 0) && has("Mac", 32, 32)) || signals.len() != 2 {
+                return Err("a SecOC sync message has exactly Epoch 0|32 and Mac 32|32 (little-endian, unsigned)".into());
+            }
+            Ok(Some(SecOc::Sync {
+                data_id: data_id()?,
+            }))
+        }
+        other => Err(format!("unknown SecOcRole {other}")),
+    }
 }
 
 /// One signal of message `m`: its layout (`used`: the payload bits taken so far),
@@ -449,8 +513,58 @@ pub(crate) fn check_e2e_layout(signals: &mut [Signal]) -> Result<(), String> {
     }
 }
 
+/// Each authenticator follows a cyclic message of its network, sent by the same node at the
+/// same cycle time with the same receivers, at a later ID (it comes after the data in an
+/// instant's arbitration order, as it does in its sender's queue), one per message.
+fn check_secoc(messages: &[Message]) -> Result<(), String> {
+    let mut secured = BTreeSet::new();
+    for a in messages {
+        let Some(SecOc::Auth { of, .. }) = &a.secoc else {
+            continue;
+        };
+        let ctx = |s: &str| format!("message {}: {s}", a.name);
+        let mut rx_all = BTreeSet::new();
+        for &of in of {
+            let m = messages
+                .iter()
+                .find(|m| !m.extended && m.id == of)
+                .ok_or_else(|| ctx(&format!("SecOcAuthFor {of} is no message of this network")))?;
+            if m.secoc.is_some() || m.diag.is_some() || m.lockstep_only {
+                return Err(ctx(&format!("{} cannot be authenticated", m.name)));
+            }
+            if m.transmitter != a.transmitter
+                || m.cycle_ms != a.cycle_ms
+                || a.extended
+                || a.id <= m.id
+            {
+                return Err(ctx(&format!(
+                    "an authenticator has {}'s sender and cycle time and a later 11-bit ID",
+                    m.name
+                )));
+            }
+            rx_all.extend(m.signals.iter().flat_map(|s| s.receivers.iter().cloned()));
+            if !secured.insert(of) {
+                return Err(ctx(&format!("{} has two authenticators", m.name)));
+            }
+        }
+        let rx_auth: BTreeSet<String> = a
+            .signals
+            .iter()
+            .flat_map(|s| s.receivers.iter().cloned())
+            .collect();
+        if rx_all != rx_auth {
+            return Err(ctx(
+                "an authenticator has the receivers of the messages it authenticates",
+            ));
+        }
+    }
+    Ok(())
+}
+
 pub(crate) fn check_across(nets: &[Network]) -> Result<(), String> {
     let mut data_ids = BTreeMap::new();
+    let mut secoc_ids = BTreeMap::new();
+    let mut syncs = 0;
     let mut names = BTreeMap::new();
     let mut iface = BTreeMap::new();
     let mut tables: BTreeMap<&str, (&ValueTable, &str)> = BTreeMap::new();
@@ -480,6 +594,18 @@ pub(crate) fn check_across(nets: &[Network]) -> Result<(), String> {
                     ));
                 }
             }
+            if let Some(SecOc::Auth { data_id, .. } | SecOc::Sync { data_id }) = &m.secoc {
+                let data_id = *data_id;
+                if let Some(other) = secoc_ids.insert(data_id, m.name.clone()) {
+                    return Err(format!(
+                        "{}: SecOcDataId {data_id} already used by {other}",
+                        m.name
+                    ));
+                }
+            }
+            if matches!(m.secoc, Some(SecOc::Sync { .. })) {
+                syncs += 1;
+            }
             if let Some(other) = names.insert(m.name.clone(), n.file.clone()) {
                 return Err(format!(
                     "message name {} used in {} and {other}",
@@ -487,6 +613,15 @@ pub(crate) fn check_across(nets: &[Network]) -> Result<(), String> {
                 ));
             }
         }
+    }
+    let secured = nets
+        .iter()
+        .flat_map(|n| &n.messages)
+        .any(|m| matches!(m.secoc, Some(SecOc::Auth { .. })));
+    if syncs > 1 || (secured && syncs == 0) {
+        return Err(format!(
+            "SecOC needs one sync message (SecOcRole Sync) across the DBCs, not {syncs}"
+        ));
     }
     Ok(())
 }

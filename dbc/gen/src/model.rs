@@ -33,7 +33,19 @@ pub(crate) struct Message {
     pub(crate) transmitter: String,
     pub(crate) comment: String,
     pub(crate) e2e: Option<(u16, u8)>,
+    /// `SecOcRole` with `SecOcAuthFor` and `SecOcDataId`.
+    pub(crate) secoc: Option<SecOc>,
     pub(crate) signals: Vec<Signal>,
+}
+
+/// A message's part in SecOC authentication.
+#[derive(Clone, PartialEq, Eq)]
+pub(crate) enum SecOc {
+    /// The authenticator of the messages with IDs `of` (one, or two sent together) on the
+    /// same network.
+    Auth { of: Vec<u32>, data_id: u16 },
+    /// The freshness synchronisation.
+    Sync { data_id: u16 },
 }
 
 pub(crate) struct Signal {

@@ -101,6 +101,8 @@ fn run_command(command: Command, matches: &clap::ArgMatches) -> ExitCode {
                 "answer_timeout",
                 "external_hydraulics",
                 "rt_priority",
+                "keys",
+                "no_secoc",
             ];
             if let Some(flag) = given(matches, &live) {
                 eprintln!("error: {flag} does not apply to `plant run`: a scenario file sets the run (see scenarios/)");
@@ -137,6 +139,10 @@ fn on_bus(args: &Args, matches: &clap::ArgMatches) -> ExitCode {
             iface: args.io_iface.clone(),
         },
     ];
+    let keys = match canio::load_keys(args.keys.as_deref()) {
+        Ok(k) => k,
+        Err(code) => return code,
+    };
     let Some(path) = &args.scenario else {
         let scenario_only = [
             "clock",
@@ -151,10 +157,18 @@ fn on_bus(args: &Args, matches: &clap::ArgMatches) -> ExitCode {
             return ExitCode::from(2);
         }
         if args.restbus {
-            let mut node = plant::stand_in(Instant::ZERO);
-            return canio::main_loop(&mut node, &attach);
+            let clock = canio::Clock::Realtime;
+            return match canio::secured(
+                plant::stand_in(Instant::ZERO),
+                &keys,
+                !args.no_secoc,
+                clock,
+            ) {
+                Ok(mut node) => canio::main_loop(&mut node, &attach),
+                Err(code) => code,
+            };
         }
-        return free_running(args, &attach);
+        return free_running(args, &attach, &keys);
     };
     let free_only = [
         "speed_kmh",
@@ -190,12 +204,14 @@ fn on_bus(args: &Args, matches: &clap::ArgMatches) -> ExitCode {
             external_hydraulics: args.external_hydraulics,
             report: args.report.clone(),
             hold: args.hold.clone(),
+            keys,
+            secoc: !args.no_secoc,
         },
     )
 }
 
 /// The car on the bus from the command line's initial state and road, until SIGINT.
-fn free_running(args: &Args, attach: &[Attach]) -> ExitCode {
+fn free_running(args: &Args, attach: &[Attach], keys: &runtime::uds::Keys) -> ExitCode {
     let mut params = PlantParams::paper();
     if let Some(path) = &args.params {
         let name = path.display().to_string();
@@ -222,7 +238,7 @@ fn free_running(args: &Args, attach: &[Attach]) -> ExitCode {
         mu = args.mu,
         "plant starting"
     );
-    let mut node = World::new(
+    let node = World::new(
         Instant::ZERO,
         params,
         init,
@@ -231,5 +247,8 @@ fn free_running(args: &Args, attach: &[Attach]) -> ExitCode {
         0,
         0.0,
     );
-    canio::main_loop(&mut node, attach)
+    match canio::secured(node, keys, !args.no_secoc, canio::Clock::Realtime) {
+        Ok(mut node) => canio::main_loop(&mut node, attach),
+        Err(code) => code,
+    }
 }

@@ -41,10 +41,12 @@ struct EcuKeys {
     security_access: String,
 }
 
-/// Every ECU's keys, from a key file (keys/dev.toml's shape).
+/// Every ECU's keys and every authenticated message's, from a key file (keys/dev.toml's
+/// shape: a table per ECU, and `[secoc]` with a key per message).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Keys {
     security_access: BTreeMap<String, [u8; 16]>,
+    secoc: BTreeMap<&'static str, [u8; 16]>,
 }
 
 fn hex16(s: &str) -> Option<[u8; 16]> {
@@ -58,31 +60,68 @@ fn hex16(s: &str) -> Option<[u8; 16]> {
     Some(k)
 }
 
+/// The messages a SecOC key can be for: every authenticator and the sync message.
+fn secoc_messages() -> impl Iterator<Item = &'static dbc::MessageInfo> {
+    dbc::ALL_MESSAGES
+        .iter()
+        .copied()
+        .filter(|m| m.secoc.is_some())
+}
+
 impl Keys {
     /// The development keys.
     pub fn dev() -> Keys {
         Keys::parse(DEV_KEYS, "keys/dev.toml").unwrap_or(Keys {
             security_access: BTreeMap::new(),
+            secoc: BTreeMap::new(),
         })
     }
 
     /// Keys from a key file's text; errors name the file and what is wrong.
     pub fn parse(text: &str, file: &str) -> Result<Keys, String> {
-        let table: BTreeMap<String, EcuKeys> =
+        let mut table: BTreeMap<String, toml::Value> =
             toml::from_str(text).map_err(|e| format!("{file}: {e}"))?;
+        let mut secoc = BTreeMap::new();
+        if let Some(v) = table.remove("secoc") {
+            let entries: BTreeMap<String, String> =
+                v.try_into().map_err(|e| format!("{file}: [secoc]: {e}"))?;
+            for (name, hex) in entries {
+                let m = secoc_messages().find(|m| m.name == name).ok_or_else(|| {
+                    let known: Vec<&str> = secoc_messages().map(|m| m.name).collect();
+                    format!(
+                        "{file}: [secoc] {name}: no authenticator or sync message of that name (the DBCs have {})",
+                        known.join(", ")
+                    )
+                })?;
+                let key = hex16(&hex).ok_or_else(|| {
+                    format!("{file}: [secoc] {name}: 32 hex digits (16 bytes) expected")
+                })?;
+                secoc.insert(m.name, key);
+            }
+        }
         let mut security_access = BTreeMap::new();
-        for (ecu, k) in table {
+        for (ecu, v) in table {
+            let k: EcuKeys = v.try_into().map_err(|e| format!("{file}: [{ecu}]: {e}"))?;
             let key = hex16(&k.security_access).ok_or_else(|| {
                 format!("{file}: [{ecu}] security_access: 32 hex digits (16 bytes) expected")
             })?;
             security_access.insert(ecu, key);
         }
-        Ok(Keys { security_access })
+        Ok(Keys {
+            security_access,
+            secoc,
+        })
     }
 
     /// The SecurityAccess key of `node`, if the file has one.
     pub fn security_access(&self, node: NodeId) -> Option<[u8; 16]> {
         self.security_access.get(node.name()).copied()
+    }
+
+    /// The SecOC key of the authenticator (or the sync message) `message`, if the file has
+    /// one.
+    pub fn secoc(&self, message: &dbc::MessageInfo) -> Option<[u8; 16]> {
+        self.secoc.get(message.name).copied()
     }
 }
 
@@ -215,6 +254,13 @@ mod tests {
         assert!(e.contains("x.toml: [VCU] security_access"), "{e}");
         let e = Keys::parse("[VCU]\nkey = \"00\"\n", "x.toml").unwrap_err();
         assert!(e.contains("x.toml"), "{e}");
+        let e = Keys::parse("[secoc]\nVCU_BrakeCmd = \"00\"\n", "x.toml").unwrap_err();
+        assert!(
+            e.contains("[secoc] VCU_BrakeCmd: no authenticator") && e.contains("VCU_BrakeCmdAuth"),
+            "{e}"
+        );
+        let e = Keys::parse("[secoc]\nVCU_BrakeCmdAuth = \"0g\"\n", "x.toml").unwrap_err();
+        assert!(e.contains("[secoc] VCU_BrakeCmdAuth: 32 hex digits"), "{e}");
     }
 
     #[test]

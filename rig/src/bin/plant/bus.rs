@@ -43,10 +43,14 @@ pub(crate) fn run_on_bus(
     if clock == canio::Clock::Lockstep {
         let conductor =
             rig::scenario::in_process_conductor(world, *max_time_s).with_end(scenario.end);
+        let conductor = match canio::secured(conductor, &stop.keys, stop.secoc, clock) {
+            Ok(c) => c,
+            Err(code) => return code,
+        };
         let mut master = runtime::lockstep::Master::new(
             conductor,
             expect,
-            rig::conductor::Conductor::finished,
+            |c: &runtime::secoc::Secured<rig::conductor::Conductor>| c.inner().finished(),
             secs(start_timeout_s),
             secs(answer_timeout_s),
         );
@@ -97,25 +101,29 @@ pub(crate) fn run_on_bus(
                 lost = true;
             }
         }
-        let cond = master.node_mut();
+        let cond = master.node_mut().inner_mut();
         let ecu = cond.take_ecu();
         let output = rig::scenario::summarize(&scenario, cond.world_mut(), ecu);
         let code = write_outputs(&scenario, &output, &out, Vec::new(), true);
         return if lost { ExitCode::from(1) } else { code };
     }
-    let mut node =
+    let mut conductor =
         rig::conductor::Conductor::new(world, expect, secs(start_timeout_s), secs(*max_time_s))
             .with_end(scenario.end);
     if stop.hold.is_some() {
-        node = node.holding();
+        conductor = conductor.holding();
     }
+    let mut node = match canio::secured(conductor, &stop.keys, stop.secoc, clock) {
+        Ok(n) => n,
+        Err(code) => return code,
+    };
     tracing::info!(scenario = %scenario.name, expect = ?expect.iter().map(|n| n.name()).collect::<Vec<_>>(), "waiting for the nodes");
     // Holding: once the run is over, say so in the marker file, and run on until a signal.
     let marked = std::cell::Cell::new(false);
-    let done = |c: &rig::conductor::Conductor| match &stop.hold {
-        None => c.finished(),
+    let done = |c: &runtime::secoc::Secured<rig::conductor::Conductor>| match &stop.hold {
+        None => c.inner().finished(),
         Some(marker) => {
-            if c.held() && !marked.get() {
+            if c.inner().held() && !marked.get() {
                 marked.set(true);
                 if let Err(e) = std::fs::write(marker, b"") {
                     tracing::error!(file = %marker.display(), "cannot write the run-over marker: {e}");
@@ -128,17 +136,17 @@ pub(crate) fn run_on_bus(
     if code != ExitCode::SUCCESS {
         return code;
     }
-    if node.started().is_none() {
+    if node.inner().started().is_none() {
         eprintln!("error: stopped before the scenario started");
         return ExitCode::from(1);
     }
-    let (world, ecu) = node.result();
+    let (world, ecu) = node.inner_mut().result();
     let output = rig::scenario::summarize(&scenario, world, ecu);
     write_outputs(&scenario, &output, &out, Vec::new(), true)
 }
 
 /// How a run on the bus starts, ends and reports.
-#[derive(Debug, Default)]
+#[derive(Debug)]
 pub(crate) struct BusOptions {
     /// Start without the nodes not heard after this long, s.
     pub(crate) start_timeout_s: f64,
@@ -151,4 +159,8 @@ pub(crate) struct BusOptions {
     /// Once the run is over, write this marker file and keep the car on the bus until a
     /// signal (scripts/run.sh then stops the ECUs while their inputs are alive).
     pub(crate) hold: Option<std::path::PathBuf>,
+    /// The SecOC keys.
+    pub(crate) keys: runtime::uds::Keys,
+    /// Authenticate (SecOC) or not.
+    pub(crate) secoc: bool,
 }

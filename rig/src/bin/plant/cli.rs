@@ -95,6 +95,14 @@ pub(crate) struct Args {
     /// late polls with their times) to FILE; `verdict` judges a run by it.
     #[arg(long, value_name = "FILE")]
     pub(crate) report: Option<std::path::PathBuf>,
+    /// The SecOC keys of the messages the plant's stand-ins send and take (keys/dev.toml's
+    /// shape, `[secoc]`); without it the development keys of keys/dev.toml, not secret.
+    #[arg(long, value_name = "FILE")]
+    pub(crate) keys: Option<std::path::PathBuf>,
+    /// Send and take the authenticated messages without SecOC (for units that do not speak
+    /// it); every emulated node of a run must agree.
+    #[arg(long)]
+    pub(crate) no_secoc: bool,
     /// Send only the DBC start values (a restbus), no physics.
     #[arg(long)]
     pub(crate) restbus: bool,

@@ -1,0 +1,755 @@
+//! SecOC-style authentication of the command messages: only the holder of a key can make
+//! a receiver act on the messages it protects.
+//!
+//! E2E (counter and CRC) tells a faulty bus from a good one; it does not tell a forger from
+//! the sender, since anyone can follow a counter and compute a CRC. Here the messages the
+//! DBCs give an authenticator (`SecOcRole` Auth; `SecOcAuthFor`, and `SecOcAuthFor2` for a
+//! second message sent in the same cycle) are followed on the bus, by the same sender, by
+//! that authenticator frame — AUTOSAR SecOC's secured PDU with a separate cryptographic
+//! PDU — carrying the freshness value's low byte and a MAC:
+//!
+//! - MAC = the 32 most significant bits of AES-128-CMAC (RFC 4493) under the
+//!   authenticator's key over `SecOcDataId` (2 bytes, big-endian) ‖ each authenticated
+//!   frame's payload, in `SecOcAuthFor` order ‖ the freshness value: epoch (4 bytes) ‖
+//!   counter (2 bytes), big-endian ([`mac`]);
+//! - the freshness value is (epoch, counter): the epoch from the sync message `SEC_Sync`,
+//!   which its master (the VCU) sends every cycle, the epoch one higher each time, with a
+//!   MAC of its own ([`sync_mac`]); the counter counts the authenticator's frames since the
+//!   sender took that epoch. On the wire: the counter's low 8 bits. A receiver takes the
+//!   epoch from its own (or one either side: the sync reaches sender and receiver at
+//!   slightly different times) and the counter's high bits from the last it accepted;
+//! - a receiver holds each authenticated data frame until its authenticator comes, and
+//!   hands it to the node only when the MAC is right and the freshness value is newer than
+//!   the last it accepted (a replay, even of the latest frame, is not). What fails is
+//!   counted (`RxCounters::unauthentic`) and changes nothing: the node's own health sees
+//!   no frame, so a message that keeps failing times out into the node's safe state;
+//! - a sender that has no epoch yet (it has not heard the master) does not send the
+//!   messages at all; a restarted sender starts its counters from 0 and is accepted from
+//!   the next epoch on, within one sync cycle. The master counts its epochs from a base its
+//!   driver gives: 0 on virtual time (runs are reproducible), the wall clock in sync cycles
+//!   in real time (a later run, or a restarted master, starts above every epoch before it).
+//!
+//! [`Secured`] does all of it around any node, sans-IO: the node itself is unchanged.
+
+use dbc::{CanMessage, Frame, MessageInfo, Network, NodeId, SecOc, ALL_MESSAGES};
+
+use crate::health::RxCounters;
+use crate::node::{Node, Outbox};
+use crate::time::{Duration, Instant};
+use crate::uds::security::cmac;
+use crate::uds::Keys;
+
+/// The sync message (`SecOcRole` Sync).
+pub fn sync_message() -> &'static MessageInfo {
+    <dbc::vehicle::SecSync as CanMessage>::INFO
+}
+
+/// The authenticator of `message`, if it is authenticated.
+pub fn authenticator_of(message: &MessageInfo) -> Option<&'static MessageInfo> {
+    ALL_MESSAGES.iter().copied().find(|a| {
+        a.network == message.network
+            && !message.extended
+            && matches!(a.secoc, Some(SecOc::Auth { of, .. }) if of.contains(&message.id))
+    })
+}
+
+/// The messages `auth` authenticates, in the order its MAC covers them (empty for a
+/// message that is no authenticator).
+pub fn authenticated_by(auth: &MessageInfo) -> Vec<&'static MessageInfo> {
+    let Some(SecOc::Auth { of, .. }) = auth.secoc else {
+        return Vec::new();
+    };
+    of.iter()
+        .filter_map(|&id| {
+            auth.network
+                .info()
+                .messages
+                .iter()
+                .copied()
+                .find(|m| !m.extended && m.id == id)
+        })
+        .collect()
+}
+
+fn data_id(m: &MessageInfo) -> u16 {
+    match m.secoc {
+        Some(SecOc::Auth { data_id, .. } | SecOc::Sync { data_id }) => data_id,
+        None => 0,
+    }
+}
+
+/// A full freshness value: the epoch, and the authenticators sent in it before.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub struct Freshness {
+    /// From `SEC_Sync`.
+    pub epoch: u32,
+    /// Authenticators of the message sent in this epoch before this one.
+    pub counter: u16,
+}
+
+/// The truncated MAC of the authenticated frames' `payloads` (authenticator `data_id`).
+pub fn mac(key: &[u8; 16], data_id: u16, payloads: &[&[u8]], fv: Freshness) -> u32 {
+    let mut buf = [0u8; 2 + 16 + 6];
+    let mut n = 2;
+    buf[..2].copy_from_slice(&data_id.to_be_bytes());
+    for p in payloads.iter().take(2) {
+        let k = p.len().min(8);
+        buf[n..n + k].copy_from_slice(&p[..k]);
+        n += k;
+    }
+    buf[n..n + 4].copy_from_slice(&fv.epoch.to_be_bytes());
+    buf[n + 4..n + 6].copy_from_slice(&fv.counter.to_be_bytes());
+    let full = cmac(key, &buf[..n + 6]);
+    u32::from_be_bytes([full[0], full[1], full[2], full[3]])
+}
+
+/// The truncated MAC of a sync message's `epoch`.
+pub fn sync_mac(key: &[u8; 16], data_id: u16, epoch: u32) -> u32 {
+    let mut buf = [0u8; 6];
+    buf[..2].copy_from_slice(&data_id.to_be_bytes());
+    buf[2..].copy_from_slice(&epoch.to_be_bytes());
+    let full = cmac(key, &buf);
+    u32::from_be_bytes([full[0], full[1], full[2], full[3]])
+}
+
+fn put(info: &MessageInfo, data: &mut [u8; 8], name: &str, raw: u64) {
+    if let Some(s) = info.signal(name) {
+        s.insert_raw(data, raw as i64);
+    }
+}
+
+fn get(info: &MessageInfo, data: &[u8], name: &str) -> u64 {
+    info.signal(name).map_or(0, |s| s.extract_raw(data) as u64)
+}
+
+/// The authenticator frame (message `auth`) of the frames `data` with freshness `fv`.
+pub fn authenticator(
+    auth: &'static MessageInfo,
+    key: &[u8; 16],
+    data: &[&Frame],
+    fv: Freshness,
+) -> Option<Frame> {
+    let mut payloads: [&[u8]; 2] = [&[], &[]];
+    for (p, f) in payloads.iter_mut().zip(data) {
+        *p = f.data();
+    }
+    let mut d = [0u8; 8];
+    put(auth, &mut d, "FvCounter", u64::from(fv.counter & 0xFF));
+    put(
+        auth,
+        &mut d,
+        "Mac",
+        u64::from(mac(key, data_id(auth), &payloads[..data.len().min(2)], fv)),
+    );
+    Frame::new(auth.can_id(), &d[..usize::from(auth.dlc)])
+}
+
+/// The sync frame of `epoch`.
+pub fn sync_frame(key: &[u8; 16], epoch: u32) -> Option<Frame> {
+    let m = sync_message();
+    let mut d = [0u8; 8];
+    put(m, &mut d, "Epoch", u64::from(epoch));
+    put(
+        m,
+        &mut d,
+        "Mac",
+        u64::from(sync_mac(key, data_id(m), epoch)),
+    );
+    Frame::new(m.can_id(), &d[..usize::from(m.dlc)])
+}
+
+/// The freshness values a received authenticator with counter low byte `low` may carry,
+/// most likely first, each newer than `latest`: the receiver's epoch, the next, the one
+/// before; the counter's high bits from `latest` within its epoch, else 0.
+fn candidates(current: u32, latest: Option<Freshness>, low: u8) -> impl Iterator<Item = Freshness> {
+    [current, current.wrapping_add(1), current.wrapping_sub(1)]
+        .into_iter()
+        .filter_map(move |epoch| {
+            let counter = match latest {
+                Some(l) if l.epoch == epoch => {
+                    let c = (l.counter & !0xFF) | u16::from(low);
+                    if c > l.counter {
+                        c
+                    } else {
+                        c.checked_add(0x100)?
+                    }
+                }
+                _ => u16::from(low),
+            };
+            let fv = Freshness { epoch, counter };
+            latest.is_none_or(|l| fv > l).then_some(fv)
+        })
+}
+
+/// An authenticator this node sends, and the messages it covers.
+#[derive(Debug)]
+struct Tx {
+    auth: &'static MessageInfo,
+    members: Vec<&'static MessageInfo>,
+    key: [u8; 16],
+    /// This poll's frames of each member.
+    batch: [Option<Frame>; 2],
+    /// The epoch its counter counts in, and the counter.
+    epoch: Option<u32>,
+    counter: u16,
+    /// Polls whose frames were not sent: no epoch yet, a member missing, or the counter
+    /// ran out.
+    held_back: u64,
+}
+
+/// Why frames of an authenticated message were not handed on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Failure {
+    /// Its authenticator never came (another data frame, or nothing, came first).
+    NoAuthenticator,
+    /// An authenticator without the data frames before it.
+    NoData,
+    /// No epoch yet: nothing can be checked.
+    NoEpoch,
+    /// The MAC is wrong for every freshness value newer than the last accepted: not from
+    /// the key's holder, changed, or a replay.
+    Mac,
+}
+
+/// An authenticator this node receives, and what it holds of the messages it covers.
+#[derive(Debug)]
+struct Rx {
+    auth: &'static MessageInfo,
+    members: Vec<&'static MessageInfo>,
+    key: [u8; 16],
+    /// Per member, the latest data frames not yet authenticated, newest first: two, so
+    /// that a frame slipped in between a data frame and its authenticator does not take
+    /// the real one's place.
+    pending: [[Option<Frame>; 2]; 2],
+    latest: Option<Freshness>,
+    failed: u64,
+    first_failed: Option<Instant>,
+    last_failed: Option<Instant>,
+    last_failure: Option<Failure>,
+}
+
+/// The sync master's state.
+#[derive(Debug)]
+struct Master {
+    key: [u8; 16],
+    base: u32,
+    next: Instant,
+}
+
+/// What a [`Secured`] node did with the sync, for its report and tests.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SyncCounts {
+    /// Sync frames taken (a newer epoch) or sent (the master).
+    pub accepted: u64,
+    /// Sync frames with a wrong MAC, length, or an epoch not newer than the one held.
+    pub rejected: u64,
+}
+
+/// A node whose authenticated messages are authenticated: see the module.
+#[derive(Debug)]
+pub struct Secured<N> {
+    inner: N,
+    tx: Vec<Tx>,
+    rx: Vec<Rx>,
+    master: Option<Master>,
+    /// The sync key, for a node that takes the epoch from the bus.
+    sync_key: Option<[u8; 16]>,
+    epoch: Option<u32>,
+    sync: SyncCounts,
+    scratch: Outbox,
+}
+
+fn is(m: &MessageInfo, network: Network, id: dbc::Id) -> bool {
+    m.network == network && m.can_id() == id
+}
+
+impl<N: Node> Secured<N> {
+    /// Wrap `inner` with the keys of the authenticators it sends and receives (an error
+    /// names the first missing one); `epoch_base` is the master's first epoch.
+    pub fn new(inner: N, keys: &Keys, epoch_base: u32) -> Result<Secured<N>, String> {
+        let key = |m: &MessageInfo| {
+            keys.secoc(m).ok_or_else(|| {
+                format!(
+                    "the key file has no SecOC key for {} ([secoc] {} = \"32 hex digits\")",
+                    m.name, m.name
+                )
+            })
+        };
+        let mut tx = Vec::new();
+        let mut rx = Vec::new();
+        for &auth in ALL_MESSAGES {
+            let members = authenticated_by(auth);
+            if members.is_empty() {
+                continue;
+            }
+            if members.iter().all(|m| inner.transmits(m)) {
+                tx.push(Tx {
+                    auth,
+                    key: key(auth)?,
+                    members,
+                    batch: [None; 2],
+                    epoch: None,
+                    counter: 0,
+                    held_back: 0,
+                });
+            } else if members.iter().any(|m| inner.receives(m)) {
+                rx.push(Rx {
+                    auth,
+                    key: key(auth)?,
+                    members,
+                    pending: [[None; 2]; 2],
+                    latest: None,
+                    failed: 0,
+                    first_failed: None,
+                    last_failed: None,
+                    last_failure: None,
+                });
+            }
+        }
+        let s = sync_message();
+        let master = if inner.transmits(s) {
+            Some(Master {
+                key: key(s)?,
+                base: epoch_base,
+                next: Instant::ZERO,
+            })
+        } else {
+            None
+        };
+        let sync_key = if master.is_none() && !(tx.is_empty() && rx.is_empty()) {
+            Some(key(s)?)
+        } else {
+            None
+        };
+        Ok(Secured {
+            inner,
+            tx,
+            rx,
+            master,
+            sync_key,
+            epoch: None,
+            sync: SyncCounts::default(),
+            scratch: Outbox::new(),
+        })
+    }
+
+    /// `inner` without authentication: every frame passes as it is (a bus without SecOC,
+    /// to compare against).
+    pub fn plain(inner: N) -> Secured<N> {
+        Secured {
+            inner,
+            tx: Vec::new(),
+            rx: Vec::new(),
+            master: None,
+            sync_key: None,
+            epoch: None,
+            sync: SyncCounts::default(),
+            scratch: Outbox::new(),
+        }
+    }
+
+    /// `new` when `on`, else [`plain`](Secured::plain).
+    pub fn new_if(on: bool, inner: N, keys: &Keys, epoch_base: u32) -> Result<Secured<N>, String> {
+        if on {
+            Secured::new(inner, keys, epoch_base)
+        } else {
+            Ok(Secured::plain(inner))
+        }
+    }
+
+    /// The node inside.
+    pub fn inner(&self) -> &N {
+        &self.inner
+    }
+
+    /// The node inside, mutable.
+    pub fn inner_mut(&mut self) -> &mut N {
+        &mut self.inner
+    }
+
+    /// The node inside, unwrapped.
+    pub fn into_inner(self) -> N {
+        self.inner
+    }
+
+    /// The epoch held (taken from the sync, or the master's own).
+    pub fn epoch(&self) -> Option<u32> {
+        self.epoch
+    }
+
+    /// The sync's counts.
+    pub fn sync_counts(&self) -> SyncCounts {
+        self.sync
+    }
+
+    /// Authenticators covering `message` that failed, and the latest reason.
+    pub fn failures(&self, message: &str) -> (u64, Option<Failure>) {
+        self.rx
+            .iter()
+            .find(|r| r.members.iter().any(|m| m.name == message))
+            .map_or((0, None), |r| (r.failed, r.last_failure))
+    }
+
+    /// Polls whose frames of `message` were not sent (no epoch yet, or no counter left).
+    pub fn held_back(&self, message: &str) -> u64 {
+        self.tx
+            .iter()
+            .find(|t| t.members.iter().any(|m| m.name == message))
+            .map_or(0, |t| t.held_back)
+    }
+
+    fn fail(&mut self, i: usize, now: Instant, why: Failure) {
+        let r = &mut self.rx[i];
+        r.failed += 1;
+        r.first_failed.get_or_insert(now);
+        r.last_failed = Some(now);
+        if r.last_failure != Some(why) {
+            tracing::warn!(
+                node = self.inner.id().name(),
+                message = r.auth.name,
+                why = ?why,
+                failed = r.failed,
+                "SecOC: frames failed authentication"
+            );
+        }
+        r.last_failure = Some(why);
+    }
+
+    fn take_sync(&mut self, frame: &Frame) {
+        let s = sync_message();
+        let Some(key) = self.sync_key else {
+            return;
+        };
+        let epoch = get(s, frame.data(), "Epoch") as u32;
+        let ok = frame.len() == usize::from(s.dlc)
+            && get(s, frame.data(), "Mac") as u32 == sync_mac(&key, data_id(s), epoch)
+            && self.epoch.is_none_or(|e| epoch > e);
+        if ok {
+            if self.epoch.is_none() {
+                tracing::info!(
+                    node = self.inner.id().name(),
+                    epoch,
+                    "SecOC: epoch taken from SEC_Sync"
+                );
+            }
+            self.epoch = Some(epoch);
+            self.sync.accepted += 1;
+        } else {
+            self.sync.rejected += 1;
+        }
+    }
+
+    fn take_data(&mut self, i: usize, k: usize, now: Instant, frame: &Frame) {
+        let p = &mut self.rx[i].pending[k];
+        let dropped = p[1].take();
+        p[1] = p[0].replace(*frame);
+        if dropped.is_some() {
+            self.fail(i, now, Failure::NoAuthenticator);
+        }
+    }
+
+    fn take_authenticator(&mut self, i: usize, now: Instant, network: Network, frame: &Frame) {
+        let pending = std::mem::take(&mut self.rx[i].pending);
+        let r = &self.rx[i];
+        let n = r.members.len();
+        if pending[..n].iter().any(|p| p[0].is_none()) {
+            return self.fail(i, now, Failure::NoData);
+        }
+        let Some(current) = self.epoch else {
+            return self.fail(i, now, Failure::NoEpoch);
+        };
+        let d = frame.data();
+        let tag = get(r.auth, d, "Mac") as u32;
+        let low = get(r.auth, d, "FvCounter") as u8;
+        // Each member's frame: the newest, or the one before (a frame slipped in between).
+        let choices: &[[usize; 2]] = if n == 1 {
+            &[[0, 0], [1, 0]]
+        } else {
+            &[[0, 0], [1, 0], [0, 1], [1, 1]]
+        };
+        let mut found = None;
+        if frame.len() == usize::from(r.auth.dlc) {
+            'search: for fv in candidates(current, r.latest, low) {
+                for c in choices {
+                    let mut payloads: [&[u8]; 2] = [&[], &[]];
+                    let mut all = true;
+                    for (k, p) in payloads.iter_mut().enumerate().take(n) {
+                        match &pending[k][c[k]] {
+                            Some(f) => *p = f.data(),
+                            None => all = false,
+                        }
+                    }
+                    if all && mac(&r.key, data_id(r.auth), &payloads[..n], fv) == tag {
+                        found = Some((fv, *c));
+                        break 'search;
+                    }
+                }
+            }
+        }
+        let Some((fv, c)) = found else {
+            return self.fail(i, now, Failure::Mac);
+        };
+        // A frame held beside the authenticated one (slipped in, or its authenticator lost).
+        if (0..n).any(|k| pending[k][1 - c[k]].is_some()) {
+            self.fail(i, now, Failure::NoAuthenticator);
+        }
+        self.rx[i].latest = Some(fv);
+        for (k, p) in pending.iter().enumerate().take(n) {
+            if let Some(f) = p[c[k]] {
+                self.inner.handle_frame(now, network, &f);
+            }
+        }
+    }
+}
+
+impl<N: Node> Node for Secured<N> {
+    fn id(&self) -> NodeId {
+        self.inner.id()
+    }
+
+    fn networks(&self) -> &'static [Network] {
+        self.inner.networks()
+    }
+
+    fn handle_frame(&mut self, now: Instant, network: Network, frame: &Frame) {
+        let id = frame.id();
+        for i in 0..self.rx.len() {
+            if let Some(k) = self.rx[i].members.iter().position(|m| is(m, network, id)) {
+                // A frame of the wrong length is the node's to reject (E2E); held, it would
+                // shift the bytes the MAC covers.
+                if frame.len() != usize::from(self.rx[i].members[k].dlc) {
+                    return self.inner.handle_frame(now, network, frame);
+                }
+                return self.take_data(i, k, now, frame);
+            }
+            if is(self.rx[i].auth, network, id) {
+                return self.take_authenticator(i, now, network, frame);
+            }
+        }
+        if is(sync_message(), network, id) {
+            self.take_sync(frame);
+        } else {
+            self.inner.handle_frame(now, network, frame);
+        }
+    }
+
+    fn poll(&mut self, now: Instant, out: &mut Outbox) {
+        if let Some(m) = &mut self.master {
+            if now >= m.next {
+                let period = Duration::from_micros(sync_message().cycle_time_us());
+                let k = (now.as_micros() / period.as_micros()) as u32;
+                let epoch = m.base.wrapping_add(k);
+                if let Some(f) = sync_frame(&m.key, epoch) {
+                    out.push(sync_message().network, f);
+                }
+                self.epoch = Some(epoch);
+                self.sync.accepted += 1;
+                m.next = Instant::from_micros((u64::from(k) + 1) * period.as_micros());
+            }
+        }
+        if self.inner.poll_at() > now {
+            return;
+        }
+        self.scratch.clear();
+        self.inner.poll(now, &mut self.scratch);
+        for (net, f) in self.scratch.drain() {
+            let held = self.tx.iter_mut().find_map(|t| {
+                let k = t.members.iter().position(|m| is(m, net, f.id()))?;
+                Some((t, k))
+            });
+            match held {
+                Some((t, k)) => t.batch[k] = Some(f),
+                None => out.push(net, f),
+            }
+        }
+        for t in &mut self.tx {
+            let n = t.members.len();
+            if t.batch[..n].iter().all(Option::is_none) {
+                continue;
+            }
+            let batch = std::mem::take(&mut t.batch);
+            let (Some(epoch), true) = (self.epoch, batch[..n].iter().all(Option::is_some)) else {
+                t.held_back += 1;
+                continue;
+            };
+            if t.epoch != Some(epoch) {
+                t.epoch = Some(epoch);
+                t.counter = 0;
+            }
+            let fv = Freshness {
+                epoch,
+                counter: t.counter,
+            };
+            let Some(next) = t.counter.checked_add(1) else {
+                t.held_back += 1;
+                continue;
+            };
+            t.counter = next;
+            let frames: Vec<&Frame> = batch[..n].iter().flatten().collect();
+            if let Some(a) = authenticator(t.auth, &t.key, &frames, fv) {
+                for (m, f) in t.members.iter().zip(&frames) {
+                    out.push(m.network, **f);
+                }
+                out.push(t.auth.network, a);
+            }
+        }
+    }
+
+    fn poll_at(&self) -> Instant {
+        let inner = self.inner.poll_at();
+        self.master.as_ref().map_or(inner, |m| inner.min(m.next))
+    }
+
+    fn transmits(&self, message: &MessageInfo) -> bool {
+        self.inner.transmits(message)
+            || self
+                .tx
+                .iter()
+                .any(|t| is(t.auth, message.network, message.can_id()))
+            || (self.master.is_some() && is(sync_message(), message.network, message.can_id()))
+    }
+
+    fn receives(&self, message: &MessageInfo) -> bool {
+        self.inner.receives(message)
+            || self
+                .rx
+                .iter()
+                .any(|r| is(r.auth, message.network, message.can_id()))
+            || (self.sync_key.is_some() && is(sync_message(), message.network, message.can_id()))
+    }
+
+    fn input_counters(&mut self) -> Vec<(&'static str, RxCounters)> {
+        let mut inputs = self.inner.input_counters();
+        for r in &self.rx {
+            for m in &r.members {
+                if let Some((_, c)) = inputs.iter_mut().find(|(n, _)| *n == m.name) {
+                    c.unauthentic += r.failed;
+                    c.first_reject_at = match (c.first_reject_at, r.first_failed) {
+                        (Some(a), Some(b)) => Some(a.min(b)),
+                        (a, b) => a.or(b),
+                    };
+                    c.last_reject_at = c.last_reject_at.max(r.last_failed);
+                }
+            }
+        }
+        inputs
+    }
+
+    fn account(&self, now: Instant, report: &mut crate::report::StopReport) {
+        self.inner.account(now, report);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_command_has_its_authenticator_and_key() {
+        let keys = Keys::parse(crate::uds::security::DEV_KEYS, "keys/dev.toml").expect("parses");
+        for name in [
+            "VCU_BrakeCmd",
+            "VCU_MotorCmd",
+            "VCU_CvtCmd",
+            "SNS_Pedal",
+            "HCU_ValveDriveFront",
+            "HCU_ValveDriveRear",
+            "MCU_InverterCmd",
+        ] {
+            let m = ALL_MESSAGES
+                .iter()
+                .find(|m| m.name == name)
+                .expect("in the DBC");
+            let a = authenticator_of(m).unwrap_or_else(|| panic!("{name} is authenticated"));
+            assert!(authenticated_by(a).iter().any(|x| x.name == name));
+            assert!(keys.secoc(a).is_some(), "a development key for {}", a.name);
+        }
+        assert!(keys.secoc(sync_message()).is_some());
+    }
+
+    #[test]
+    fn the_worked_example_of_the_interface_document() {
+        // docs/interface.md "Authentication (SecOC)", computed with pycryptodome's CMAC.
+        let keys = Keys::dev();
+        let cmd = <dbc::vehicle::VcuBrakeCmd as CanMessage>::INFO;
+        let auth = authenticator_of(cmd).expect("authenticated");
+        let data = Frame::new(cmd.can_id(), &[0xDD, 0x03, 0, 0, 0, 0, 0, 0]).expect("frame");
+        let fv = Freshness {
+            epoch: 0x0001_2345,
+            counter: 7,
+        };
+        let key = keys.secoc(auth).expect("key");
+        assert_eq!(mac(&key, 0x0301, &[data.data()], fv), 0x21BA_BB6B);
+        let a = authenticator(auth, &key, &[&data], fv).expect("frame");
+        assert_eq!(
+            (a.raw_id(), a.data()),
+            (0x081, &[0x07, 0x6B, 0xBB, 0xBA, 0x21][..])
+        );
+        let sync =
+            sync_frame(&keys.secoc(sync_message()).expect("key"), 0x0001_2345).expect("frame");
+        assert_eq!(
+            (sync.raw_id(), sync.data()),
+            (0x070, &[0x45, 0x23, 0x01, 0x00, 0xED, 0x64, 0x8A, 0x06][..])
+        );
+    }
+
+    #[test]
+    fn two_frames_under_one_authenticator_across_the_counters_low_byte() {
+        // Computed with pycryptodome: HCU_ValveDriveAuth over frames 00..07 and 08..0F, the
+        // last epoch there is, the counter before and after its low byte wraps.
+        let keys = Keys::dev();
+        let auth = dbc::io::NETWORK
+            .messages
+            .iter()
+            .copied()
+            .find(|m| m.name == "HCU_ValveDriveAuth")
+            .expect("in the DBC");
+        let key = keys.secoc(auth).expect("key");
+        let (f, r): ([u8; 8], [u8; 8]) = ([0, 1, 2, 3, 4, 5, 6, 7], [8, 9, 10, 11, 12, 13, 14, 15]);
+        let at = |counter| Freshness {
+            epoch: u32::MAX,
+            counter,
+        };
+        assert_eq!(mac(&key, 0x0311, &[&f, &r], at(0x00FF)), 0xC00C_FBF9);
+        assert_eq!(mac(&key, 0x0311, &[&f, &r], at(0x0100)), 0x772E_D0C1);
+        // And a receiver that last took 0x00FF rebuilds 0x0100 from the wire's 0x00.
+        assert_eq!(
+            candidates(u32::MAX, Some(at(0x00FF)), 0x00).next(),
+            Some(at(0x0100))
+        );
+    }
+
+    #[test]
+    fn freshness_is_rebuilt_from_the_receivers_epoch_and_last_value() {
+        let fv = |epoch, counter| Freshness { epoch, counter };
+        let all = |c, l, low| candidates(c, l, low).collect::<Vec<_>>();
+        // Nothing accepted yet: the receiver's epoch first, then either side.
+        assert_eq!(all(10, None, 3), [fv(10, 3), fv(11, 3), fv(9, 3)]);
+        // Within the epoch of the last accepted: the next counter with these low bits,
+        // across a wrap of the low byte; never the last one or an older epoch.
+        assert_eq!(
+            all(10, Some(fv(10, 0x1FE)), 0x01),
+            [fv(10, 0x201), fv(11, 1)]
+        );
+        assert_eq!(all(10, Some(fv(10, 5)), 5), [fv(10, 0x105), fv(11, 5)]);
+        // Past the last accepted, one epoch ahead: the next with these low bits.
+        assert_eq!(all(10, Some(fv(11, 0)), 0), [fv(11, 0x100)]);
+        assert_eq!(all(10, Some(fv(12, 0)), 0), Vec::<Freshness>::new());
+    }
+
+    #[test]
+    fn a_mac_changes_with_every_input() {
+        let key = [7u8; 16];
+        let fv = Freshness {
+            epoch: 5,
+            counter: 9,
+        };
+        let p: &[&[u8]] = &[&[1, 2, 3, 4]];
+        let m = mac(&key, 0x301, p, fv);
+        assert_ne!(m, mac(&key, 0x302, p, fv));
+        assert_ne!(m, mac(&key, 0x301, &[&[1, 2, 3, 5]], fv));
+        assert_ne!(m, mac(&key, 0x301, p, Freshness { counter: 10, ..fv }));
+        assert_ne!(m, mac(&key, 0x301, p, Freshness { epoch: 6, ..fv }));
+        assert_ne!(m, mac(&[8u8; 16], 0x301, p, fv));
+    }
+}
