@@ -204,8 +204,6 @@ pub enum Failure {
     NoAuthenticator,
     /// An authenticator without the data frames before it.
     NoData,
-    /// No epoch yet: nothing can be checked.
-    NoEpoch,
     /// The MAC is wrong for every freshness value newer than the last accepted: not from
     /// the key's holder, changed, or a replay.
     Mac,
@@ -222,6 +220,8 @@ struct Rx {
     /// the real one's place.
     pending: [[Option<Frame>; 2]; 2],
     latest: Option<Freshness>,
+    /// Authenticators that came before the first epoch (dropped, not judged).
+    unjudged: u64,
     failed: u64,
     first_failed: Option<Instant>,
     last_failed: Option<Instant>,
@@ -299,6 +299,7 @@ impl<N: Node> Secured<N> {
                     members,
                     pending: [[None; 2]; 2],
                     latest: None,
+                    unjudged: 0,
                     failed: 0,
                     first_failed: None,
                     last_failed: None,
@@ -382,6 +383,14 @@ impl<N: Node> Secured<N> {
         self.sync
     }
 
+    /// Authenticators covering `message` that came before the first epoch (not judged).
+    pub fn unjudged(&self, message: &str) -> u64 {
+        self.rx
+            .iter()
+            .find(|r| r.members.iter().any(|m| m.name == message))
+            .map_or(0, |r| r.unjudged)
+    }
+
     /// Authenticators covering `message` that failed, and the latest reason.
     pub fn failures(&self, message: &str) -> (u64, Option<Failure>) {
         self.rx
@@ -455,8 +464,12 @@ impl<N: Node> Secured<N> {
         if pending[..n].iter().any(|p| p[0].is_none()) {
             return self.fail(i, now, Failure::NoData);
         }
+        // Before its first epoch a receiver cannot judge anything (it started after the
+        // master's last sync): the frames are dropped unjudged, as before a message's first
+        // frame, not counted as failed.
         let Some(current) = self.epoch else {
-            return self.fail(i, now, Failure::NoEpoch);
+            self.rx[i].unjudged += 1;
+            return;
         };
         let d = frame.data();
         let tag = get(r.auth, d, "Mac") as u32;

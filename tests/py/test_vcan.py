@@ -389,7 +389,10 @@ def test_a_cangen_flood_does_not_stop_control(root, flood):
     # frames accepted and those accepted after a counter gap (frames lost on the way or in
     # its full receive queue), one line per input it has.
     counts = re.findall(r'input counts node="VCU" input="(\w+)" accepted=(\d+) after_gap=(\d+) rejected=(\d+)', text)
-    received = {m.name for m in app_messages(db) if "VCU" in m.receivers and "VCU" not in m.senders}
+    # SecOC's authenticators and sync are taken by the VCU's SecOC layer, not its inputs.
+    secoc = lambda m: m.dbc is not None and m.dbc.attributes.get("SecOcRole") is not None
+    received = {m.name for m in app_messages(db)
+                if "VCU" in m.receivers and "VCU" not in m.senders and not secoc(m)}
     # Every input the DBC gives the VCU (the DBC lists a receiver only where it reads:
     # tests/tests/receivers.rs), once.
     assert {c[0] for c in counts} == received and len(counts) == len(received), counts

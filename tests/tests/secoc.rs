@@ -359,4 +359,8 @@ fn a_restarted_sender_is_back_within_a_sync_cycle() {
     println!("the restarted HCU's valve drive accepted again {back} ms after its start");
     assert!(back <= 105, "back after {back} ms");
     assert_eq!(c.world.failures("HCU_ValveDriveFront").0, 0);
+    // Until its first SEC_Sync the new HCU could judge none of the VCU's commands: dropped
+    // unjudged, none counted as failed (a start-up is no attack).
+    assert!(c.hcu.unjudged("VCU_BrakeCmd") > 0);
+    assert_eq!(c.hcu.failures("VCU_BrakeCmd").0, 0);
 }
