@@ -38,7 +38,7 @@ fn bench(c: &mut Criterion) {
             for (net, f) in out.drain() {
                 rx.handle_frame(t, net, &f);
             }
-            t = t + runtime::Duration::from_millis(10);
+            t += runtime::Duration::from_millis(10);
         })
     });
 }
