@@ -634,11 +634,12 @@ mod tests {
             wrong_crc: 4,
             wrong_dlc: 8,
             bad_value: 16,
+            unauthentic: 256,
             timeouts: 128,
             ..RxCounters::default()
         };
-        assert_eq!(c.rejected(), 31);
-        assert_eq!(c.received(), 63);
+        assert_eq!(c.rejected(), 287);
+        assert_eq!(c.received(), 319);
         let mut rx = Rx::<SnsPedal>::new(Instant::ZERO);
         rx.handle(Instant::ZERO, &frame(0, 1.0)).expect("accepted");
         rx.handle(Instant::ZERO, &frame(1, 1.0)).expect("accepted");
