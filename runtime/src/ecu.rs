@@ -222,6 +222,18 @@ impl<A: Application> Node for Ecu<A> {
         A::NETWORKS
     }
 
+    fn unauthentic(&mut self, now: Instant, message: &'static MessageInfo) -> bool {
+        let mut found = false;
+        self.app.receivers().each(&mut |h| {
+            let m = h.info();
+            if m.network == message.network && m.id == message.id {
+                h.reject_unauthentic(now);
+                found = true;
+            }
+        });
+        found
+    }
+
     fn handle_frame(&mut self, now: Instant, network: Network, frame: &Frame) {
         if self.diag.takes(network, frame) {
             self.diag.on_frame(now, frame);

@@ -188,6 +188,9 @@ pub trait Health {
     fn received_at_streak(&self) -> u64;
     /// Offer a frame; false when it is not this message.
     fn offer(&mut self, now: Instant, frame: &Frame) -> bool;
+    /// A frame of this message failed SecOC authentication before it was offered
+    /// (`crate::secoc`): counted as rejected; it changes no value and refreshes nothing.
+    fn reject_unauthentic(&mut self, now: Instant);
 }
 
 /// One received message: its last accepted value and its health.
@@ -395,6 +398,12 @@ impl<M: CanMessage> Health for Rx<M> {
 
     fn received_at_streak(&self) -> u64 {
         self.received_at_streak
+    }
+
+    fn reject_unauthentic(&mut self, now: Instant) {
+        self.counters.unauthentic += 1;
+        self.counters.first_reject_at.get_or_insert(now);
+        self.counters.last_reject_at = Some(now);
     }
 
     fn offer(&mut self, now: Instant, frame: &Frame) -> bool {
@@ -622,6 +631,31 @@ mod tests {
         let cfg = SnsPedal::INFO.e2e.expect("SNS_Pedal is protected");
         dbc::e2e::protect(&cfg, &mut p, counter);
         Frame::new(SnsPedal::INFO.can_id(), &p).expect("frame")
+    }
+
+    #[test]
+    fn a_frame_that_failed_authentication_is_counted_and_changes_nothing() {
+        let mut rx = Rx::<SnsPedal>::new(Instant::ZERO);
+        rx.handle(Instant::ZERO, &frame(0, 1.0)).expect("accepted");
+        rx.handle(Instant::from_millis(10), &frame(1, 1.0))
+            .expect("accepted");
+        rx.update(Instant::from_millis(10));
+        let before = rx.validity();
+        Health::reject_unauthentic(&mut rx, Instant::from_millis(15));
+        Health::reject_unauthentic(&mut rx, Instant::from_millis(25));
+        let c = *rx.counters();
+        assert_eq!((c.unauthentic, c.rejected(), c.accepted), (2, 2, 2));
+        assert_eq!(
+            (c.first_reject_at, c.last_reject_at),
+            (
+                Some(Instant::from_millis(15)),
+                Some(Instant::from_millis(25))
+            )
+        );
+        // No timeout refreshed: three cycles after the last accepted frame it is stale.
+        assert_eq!(before, Validity::Valid);
+        rx.update(Instant::from_millis(41));
+        assert_eq!(rx.validity(), Validity::Timeout);
     }
 
     #[test]

@@ -96,6 +96,15 @@ pub trait Node {
     fn account(&self, now: Instant, report: &mut crate::report::StopReport) {
         let _ = (now, report);
     }
+
+    /// A frame of `message` failed SecOC authentication at `now` before it reached the node
+    /// ([`crate::secoc::Secured`]): true when the node counted it as its input's rejection
+    /// (an ECU: the health counters, the stop report and the fault memory); by default
+    /// false, and the wrapper counts it.
+    fn unauthentic(&mut self, now: Instant, message: &'static MessageInfo) -> bool {
+        let _ = (now, message);
+        false
+    }
 }
 
 impl<N: Node + ?Sized> Node for Box<N> {
@@ -125,5 +134,8 @@ impl<N: Node + ?Sized> Node for Box<N> {
     }
     fn account(&self, now: Instant, report: &mut crate::report::StopReport) {
         (**self).account(now, report);
+    }
+    fn unauthentic(&mut self, now: Instant, message: &'static MessageInfo) -> bool {
+        (**self).unauthentic(now, message)
     }
 }

@@ -222,6 +222,9 @@ struct Rx {
     latest: Option<Freshness>,
     /// Authenticators that came before the first epoch (dropped, not judged).
     unjudged: u64,
+    /// The node counts the failures as its inputs' rejections (an ECU): the wrapper's own
+    /// counts are not added to its inputs again.
+    node_counts: bool,
     failed: u64,
     first_failed: Option<Instant>,
     last_failed: Option<Instant>,
@@ -300,6 +303,7 @@ impl<N: Node> Secured<N> {
                     pending: [[None; 2]; 2],
                     latest: None,
                     unjudged: 0,
+                    node_counts: false,
                     failed: 0,
                     first_failed: None,
                     last_failed: None,
@@ -407,11 +411,17 @@ impl<N: Node> Secured<N> {
             .map_or(0, |t| t.held_back)
     }
 
-    fn fail(&mut self, i: usize, now: Instant, why: Failure) {
+    /// Frames of the authenticator `i`'s members failed (`members`: which ones) for `why`.
+    fn fail(&mut self, i: usize, now: Instant, why: Failure, members: [bool; 2]) {
         let r = &mut self.rx[i];
         r.failed += 1;
         r.first_failed.get_or_insert(now);
         r.last_failed = Some(now);
+        for (k, m) in r.members.iter().enumerate() {
+            if members[k] {
+                r.node_counts |= self.inner.unauthentic(now, m);
+            }
+        }
         if r.last_failure != Some(why) {
             tracing::warn!(
                 node = self.inner.id().name(),
@@ -453,7 +463,9 @@ impl<N: Node> Secured<N> {
         let dropped = p[1].take();
         p[1] = p[0].replace(*frame);
         if dropped.is_some() {
-            self.fail(i, now, Failure::NoAuthenticator);
+            let mut members = [false; 2];
+            members[k] = true;
+            self.fail(i, now, Failure::NoAuthenticator, members);
         }
     }
 
@@ -461,8 +473,9 @@ impl<N: Node> Secured<N> {
         let pending = std::mem::take(&mut self.rx[i].pending);
         let r = &self.rx[i];
         let n = r.members.len();
+        let held = [pending[0][0].is_some(), pending[1][0].is_some()];
         if pending[..n].iter().any(|p| p[0].is_none()) {
-            return self.fail(i, now, Failure::NoData);
+            return self.fail(i, now, Failure::NoData, held);
         }
         // Before its first epoch a receiver cannot judge anything (it started after the
         // master's last sync): the frames are dropped unjudged, as before a message's first
@@ -500,11 +513,15 @@ impl<N: Node> Secured<N> {
             }
         }
         let Some((fv, c)) = found else {
-            return self.fail(i, now, Failure::Mac);
+            return self.fail(i, now, Failure::Mac, held);
         };
         // A frame held beside the authenticated one (slipped in, or its authenticator lost).
-        if (0..n).any(|k| pending[k][1 - c[k]].is_some()) {
-            self.fail(i, now, Failure::NoAuthenticator);
+        let beside = [
+            pending[0][1 - c[0]].is_some(),
+            n > 1 && pending[1][1 - c[1]].is_some(),
+        ];
+        if beside.iter().any(|&b| b) {
+            self.fail(i, now, Failure::NoAuthenticator, beside);
         }
         self.rx[i].latest = Some(fv);
         for (k, p) in pending.iter().enumerate().take(n) {
@@ -633,7 +650,7 @@ impl<N: Node> Node for Secured<N> {
 
     fn input_counters(&mut self) -> Vec<(&'static str, RxCounters)> {
         let mut inputs = self.inner.input_counters();
-        for r in &self.rx {
+        for r in self.rx.iter().filter(|r| !r.node_counts) {
             for m in &r.members {
                 if let Some((_, c)) = inputs.iter_mut().find(|(n, _)| *n == m.name) {
                     c.unauthentic += r.failed;

@@ -66,7 +66,8 @@ fn distance(c: &Car) -> f64 {
     c.world.inner().car().distance_m
 }
 
-/// What the HCU took of `VCU_BrakeCmd`: accepted, rejected by E2E, failed authentication.
+/// What the HCU took of `VCU_BrakeCmd`: accepted, rejected by E2E (or length, or range),
+/// failed authentication (the wrapper's count).
 fn hcu_brake_cmd(c: &Car) -> (u64, u64, u64) {
     let (_, _, rx) = c
         .hcu
@@ -75,7 +76,11 @@ fn hcu_brake_cmd(c: &Car) -> (u64, u64, u64) {
         .into_iter()
         .find(|(n, _, _)| *n == "VCU_BrakeCmd")
         .expect("an input");
-    (rx.accepted, rx.rejected(), c.hcu.failures("VCU_BrakeCmd").0)
+    (
+        rx.accepted,
+        rx.rejected() - rx.unauthentic,
+        c.hcu.failures("VCU_BrakeCmd").0,
+    )
 }
 
 /// An attacker on the vehicle network without the keys. `Forge`: after every real
@@ -272,6 +277,24 @@ fn a_forger_that_follows_counter_and_crc_gets_nothing_accepted() {
         a.sent
     );
     assert_eq!(c.hcu.failures("VCU_BrakeCmd").1, Some(Failure::Mac));
+    // Each failure is the HCU's input's rejection: in its counters (as "failed
+    // authentication" in its stop report) and its fault memory, as the VCU's signal
+    // protection failing (U0293-83).
+    let (_, _, rx) = c
+        .hcu
+        .inner()
+        .input_health()
+        .into_iter()
+        .find(|(n, _, _)| *n == "VCU_BrakeCmd")
+        .expect("an input");
+    assert_eq!(rx.unauthentic, failed);
+    let mut report = runtime::report::StopReport::default();
+    c.hcu.account(Instant::from_millis(END_MS), &mut report);
+    assert!(
+        report.dtcs.iter().any(|d| d.dtc == "U0293-83"),
+        "{:?}",
+        report.dtcs
+    );
     println!(
         "forged {} frames: without SecOC {:.1} m, with {:.1} m ({failed} failed authentication), undisturbed {:.1} m",
         a.sent,

@@ -53,7 +53,7 @@ pub mod ftb {
     pub const INVALID_DATA: u8 = 0x81;
     /// Alive / sequence counter incorrect or not updated.
     pub const COUNTER: u8 = 0x82;
-    /// Value of signal protection calculation incorrect (CRC).
+    /// Value of signal protection calculation incorrect (the E2E CRC, or SecOC's MAC).
     pub const CRC: u8 = 0x83;
     /// Missing message (timed out, or never received within its timeout from start-up).
     pub const MISSING: u8 = 0x87;
@@ -109,7 +109,10 @@ pub fn input_dtcs(inputs: &[&'static MessageInfo]) -> Vec<DtcInfo> {
                 "lost communication: a message timed out or never came",
             ),
             (ftb::COUNTER, "alive counter wrong (repeated or jumped)"),
-            (ftb::CRC, "E2E CRC wrong"),
+            (
+                ftb::CRC,
+                "signal protection wrong: E2E CRC, or SecOC authentication failed",
+            ),
             (
                 ftb::INVALID_DATA,
                 "invalid data: wrong length or a value out of range",
@@ -312,7 +315,8 @@ impl Verdict {
 fn reject_counts(c: &RxCounters) -> [u64; 3] {
     [
         c.repeated + c.wrong_sequence,
-        c.wrong_crc,
+        // SAE J2012's "value of signal protection calculation incorrect": a CRC or a MAC.
+        c.wrong_crc + c.unauthentic,
         c.wrong_dlc + c.bad_value,
     ]
 }
