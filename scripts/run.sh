@@ -22,7 +22,7 @@
 #   scripted crash kills that process with SIGKILL and the run goes on without it.
 # --bin DIR: where the release binaries are (default $CARGO_TARGET_DIR/release or
 #   target/release, built if missing, after the vcan interfaces are checked).
-# --rt: every node on SCHED_FIFO (--rt-priority 50; the plant 51), memory locked: the
+# --rt: every node on SCHED_FIFO (--rt-priority 50, the plant too), memory locked: the
 #   default in real time where this user may (root, CAP_SYS_NICE or `ulimit -r`);
 #   --no-rt: the ordinary scheduler.
 # --start-timeout S: how long the plant waits for every ECU before it starts the scenario
@@ -197,13 +197,14 @@ grep -q '^\[\[fault\]\]' "$SCENARIO" && FAULTS=(--faults "$SCENARIO")
 PRIO_PLANT=(); PRIO_ECU=()
 if [ "$RT" = auto ]; then
   RT=0
-  [ "$CLOCK" = realtime ] && command -v chrt >/dev/null && chrt -f 51 true 2>/dev/null && RT=1
+  [ "$CLOCK" = realtime ] && command -v chrt >/dev/null && chrt -f 50 true 2>/dev/null && RT=1
   [ $RT -eq 1 ] && echo "run.sh: real time on SCHED_FIFO (--no-rt for the ordinary scheduler)" >&2
 fi
-# The plant above the ECUs: every ECU waits for its sensor frames (with the ECUs above
-# it, UML's one CPU held the plant back until the HCU timed out its pressure sensors,
-# 4 of 6 runs).
-[ "$RT" = 1 ] && { PRIO_PLANT=(--rt-priority 51); PRIO_ECU=(--rt-priority 50); }
+# The plant at the ECUs' priority: above them it preempts a sender in the middle of its
+# batch and wakes once per frame (UML, with SecOC's authenticators: 5 of 10 runs timed
+# out the HCU's valve drive, none at one priority); below them the ECUs held the plant
+# back until the HCU timed out its pressure sensors (4 of 6 runs).
+[ "$RT" = 1 ] && { PRIO_PLANT=(--rt-priority 50); PRIO_ECU=(--rt-priority 50); }
 # In real time: stop reports, and the car held on the bus once the run is over.
 HOLD=(); PLANT_REPORT=()
 if [ "$CLOCK" = realtime ]; then
