@@ -122,24 +122,21 @@ fn get(info: &MessageInfo, data: &[u8], name: &str) -> u64 {
     info.signal(name).map_or(0, |s| s.extract_raw(data) as u64)
 }
 
-/// The authenticator frame (message `auth`) of the frames `data` with freshness `fv`.
+/// The authenticator frame (message `auth`) of the frames whose `payloads` it covers,
+/// with freshness `fv`.
 pub fn authenticator(
     auth: &'static MessageInfo,
     key: &[u8; 16],
-    data: &[&Frame],
+    payloads: &[&[u8]],
     fv: Freshness,
 ) -> Option<Frame> {
-    let mut payloads: [&[u8]; 2] = [&[], &[]];
-    for (p, f) in payloads.iter_mut().zip(data) {
-        *p = f.data();
-    }
     let mut d = [0u8; 8];
     put(auth, &mut d, "FvCounter", u64::from(fv.counter & 0xFF));
     put(
         auth,
         &mut d,
         "Mac",
-        u64::from(mac(key, data_id(auth), &payloads[..data.len().min(2)], fv)),
+        u64::from(mac(key, data_id(auth), payloads, fv)),
     );
     Frame::new(auth.can_id(), &d[..usize::from(auth.dlc)])
 }
@@ -192,9 +189,6 @@ struct Tx {
     /// The epoch its counter counts in, and the counter.
     epoch: Option<u32>,
     counter: u16,
-    /// Polls whose frames were not sent: no epoch yet, a member missing, or the counter
-    /// ran out.
-    held_back: u64,
 }
 
 /// Why frames of an authenticated message were not handed on.
@@ -239,15 +233,6 @@ struct Master {
     next: Instant,
 }
 
-/// What a [`Secured`] node did with the sync, for its report and tests.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct SyncCounts {
-    /// Sync frames taken (a newer epoch) or sent (the master).
-    pub accepted: u64,
-    /// Sync frames with a wrong MAC, length, or an epoch not newer than the one held.
-    pub rejected: u64,
-}
-
 /// A node whose authenticated messages are authenticated: see the module.
 #[derive(Debug)]
 pub struct Secured<N> {
@@ -258,7 +243,6 @@ pub struct Secured<N> {
     /// The sync key, for a node that takes the epoch from the bus.
     sync_key: Option<[u8; 16]>,
     epoch: Option<u32>,
-    sync: SyncCounts,
     scratch: Outbox,
 }
 
@@ -293,7 +277,6 @@ impl<N: Node> Secured<N> {
                     batch: [None; 2],
                     epoch: None,
                     counter: 0,
-                    held_back: 0,
                 });
             } else if members.iter().any(|m| inner.receives(m)) {
                 rx.push(Rx {
@@ -333,7 +316,6 @@ impl<N: Node> Secured<N> {
             master,
             sync_key,
             epoch: None,
-            sync: SyncCounts::default(),
             scratch: Outbox::new(),
         })
     }
@@ -348,7 +330,6 @@ impl<N: Node> Secured<N> {
             master: None,
             sync_key: None,
             epoch: None,
-            sync: SyncCounts::default(),
             scratch: Outbox::new(),
         }
     }
@@ -382,33 +363,22 @@ impl<N: Node> Secured<N> {
         self.epoch
     }
 
-    /// The sync's counts.
-    pub fn sync_counts(&self) -> SyncCounts {
-        self.sync
-    }
-
     /// Authenticators covering `message` that came before the first epoch (not judged).
     pub fn unjudged(&self, message: &str) -> u64 {
-        self.rx
-            .iter()
-            .find(|r| r.members.iter().any(|m| m.name == message))
-            .map_or(0, |r| r.unjudged)
+        self.rx_of(message).map_or(0, |r| r.unjudged)
     }
 
     /// Authenticators covering `message` that failed, and the latest reason.
     pub fn failures(&self, message: &str) -> (u64, Option<Failure>) {
-        self.rx
-            .iter()
-            .find(|r| r.members.iter().any(|m| m.name == message))
+        self.rx_of(message)
             .map_or((0, None), |r| (r.failed, r.last_failure))
     }
 
-    /// Polls whose frames of `message` were not sent (no epoch yet, or no counter left).
-    pub fn held_back(&self, message: &str) -> u64 {
-        self.tx
+    /// The authenticator received that covers `message`.
+    fn rx_of(&self, message: &str) -> Option<&Rx> {
+        self.rx
             .iter()
-            .find(|t| t.members.iter().any(|m| m.name == message))
-            .map_or(0, |t| t.held_back)
+            .find(|r| r.members.iter().any(|m| m.name == message))
     }
 
     /// Frames of the authenticator `i`'s members failed (`members`: which ones) for `why`.
@@ -452,9 +422,6 @@ impl<N: Node> Secured<N> {
                 );
             }
             self.epoch = Some(epoch);
-            self.sync.accepted += 1;
-        } else {
-            self.sync.rejected += 1;
         }
     }
 
@@ -573,7 +540,6 @@ impl<N: Node> Node for Secured<N> {
                     out.push(sync_message().network, f);
                 }
                 self.epoch = Some(epoch);
-                self.sync.accepted += 1;
                 m.next = Instant::from_micros((u64::from(k) + 1) * period.as_micros());
             }
         }
@@ -598,8 +564,8 @@ impl<N: Node> Node for Secured<N> {
                 continue;
             }
             let batch = std::mem::take(&mut t.batch);
+            // No epoch yet (or a member missing): the frames are not sent.
             let (Some(epoch), true) = (self.epoch, batch[..n].iter().all(Option::is_some)) else {
-                t.held_back += 1;
                 continue;
             };
             if t.epoch != Some(epoch) {
@@ -611,14 +577,16 @@ impl<N: Node> Node for Secured<N> {
                 counter: t.counter,
             };
             let Some(next) = t.counter.checked_add(1) else {
-                t.held_back += 1;
                 continue;
             };
             t.counter = next;
-            let frames: Vec<&Frame> = batch[..n].iter().flatten().collect();
-            if let Some(a) = authenticator(t.auth, &t.key, &frames, fv) {
-                for (m, f) in t.members.iter().zip(&frames) {
-                    out.push(m.network, **f);
+            let mut payloads: [&[u8]; 2] = [&[], &[]];
+            for (p, f) in payloads.iter_mut().zip(batch[..n].iter().flatten()) {
+                *p = f.data();
+            }
+            if let Some(a) = authenticator(t.auth, &t.key, &payloads[..n], fv) {
+                for (m, f) in t.members.iter().zip(batch[..n].iter().flatten()) {
+                    out.push(m.network, *f);
                 }
                 out.push(t.auth.network, a);
             }
@@ -710,7 +678,7 @@ mod tests {
         };
         let key = keys.secoc(auth).expect("key");
         assert_eq!(mac(&key, 0x0301, &[data.data()], fv), 0x21BA_BB6B);
-        let a = authenticator(auth, &key, &[&data], fv).expect("frame");
+        let a = authenticator(auth, &key, &[data.data()], fv).expect("frame");
         assert_eq!(
             (a.raw_id(), a.data()),
             (0x081, &[0x07, 0x6B, 0xBB, 0xBA, 0x21][..])

@@ -106,6 +106,44 @@ pub fn shortest_cycle_us(node: &str) -> Option<u64> {
 /// The name the plant's report goes by (it stands in for every node but the ECUs).
 pub const PLANT: &str = "PLANT";
 
+/// The line of `r`'s polls later than its shortest cycle within the run (`within`, times
+/// told by `at`), with the stalls its clock was held over; `None` when there were none.
+fn late_polls(
+    r: &StopReport,
+    within: &dyn Fn(u64) -> bool,
+    at: &dyn Fn(u64) -> String,
+) -> Option<String> {
+    let cycle = shortest_cycle_us(&r.node)?;
+    let late: Vec<_> = r
+        .polls
+        .late
+        .iter()
+        .filter(|l| l.late_us > cycle && within(r.unix_us(l.due_us)))
+        .collect();
+    let worst = late.iter().max_by_key(|l| l.late_us)?;
+    let (n, us) = r
+        .polls
+        .stalled
+        .iter()
+        .filter(|s| within(r.unix_us(s.at_us)))
+        .fold((0, 0), |(n, us), s| (n + 1, us + s.for_us));
+    let held = if n > 0 {
+        format!(
+            "; its clock held over {n} stall(s), {:.1} ms in all",
+            us as f64 * 1e-3
+        )
+    } else {
+        String::new()
+    };
+    Some(format!(
+        "{} poll(s) later than its {} ms cycle (a tick skipped), the worst {:.1} ms late at {}{held}",
+        late.len(),
+        cycle / 1000,
+        worst.late_us as f64 * 1e-3,
+        at(r.unix_us(worst.due_us))
+    ))
+}
+
 /// Judge a run.
 pub fn judge(reports: &[StopReport], log: Option<&LogAccount>, gaps: &[RecorderGap]) -> Verdict {
     let window = reports
@@ -198,36 +236,8 @@ pub fn judge(reports: &[StopReport], log: Option<&LogAccount>, gaps: &[RecorderG
                 ));
             }
         }
-        if let Some(cycle) = shortest_cycle_us(&r.node) {
-            let late: Vec<_> = r
-                .polls
-                .late
-                .iter()
-                .filter(|l| l.late_us > cycle && within(r.unix_us(l.due_us)))
-                .collect();
-            if let Some(worst) = late.iter().max_by_key(|l| l.late_us) {
-                let (n, us) = r
-                    .polls
-                    .stalled
-                    .iter()
-                    .filter(|s| within(r.unix_us(s.at_us)))
-                    .fold((0, 0), |(n, us), s| (n + 1, us + s.for_us));
-                let held = if n > 0 {
-                    format!(
-                        "; its clock held over {n} stall(s), {:.1} ms in all",
-                        us as f64 * 1e-3
-                    )
-                } else {
-                    String::new()
-                };
-                fault(format!(
-                    "{} poll(s) later than its {} ms cycle (a tick skipped), the worst {:.1} ms late at {}{held}",
-                    late.len(),
-                    cycle / 1000,
-                    worst.late_us as f64 * 1e-3,
-                    at(r.unix_us(worst.due_us))
-                ));
-            }
+        if let Some(line) = late_polls(r, &within, &at) {
+            fault(line);
         }
         for i in &r.interfaces {
             if i.downs > 0 {

@@ -66,9 +66,8 @@ fn distance(c: &Car) -> f64 {
     c.world.inner().car().distance_m
 }
 
-/// What the HCU took of `VCU_BrakeCmd`: accepted, rejected by E2E (or length, or range),
-/// failed authentication (the wrapper's count).
-fn hcu_brake_cmd(c: &Car) -> (u64, u64, u64) {
+/// The HCU's own counters of its `VCU_BrakeCmd` input.
+fn hcu_brake_cmd_rx(c: &Car) -> runtime::RxCounters {
     let (_, _, rx) = c
         .hcu
         .inner()
@@ -76,6 +75,13 @@ fn hcu_brake_cmd(c: &Car) -> (u64, u64, u64) {
         .into_iter()
         .find(|(n, _, _)| *n == "VCU_BrakeCmd")
         .expect("an input");
+    rx
+}
+
+/// What the HCU took of `VCU_BrakeCmd`: accepted, rejected by E2E (or length, or range),
+/// failed authentication (the wrapper's count).
+fn hcu_brake_cmd(c: &Car) -> (u64, u64, u64) {
+    let rx = hcu_brake_cmd_rx(c);
     (
         rx.accepted,
         rx.rejected() - rx.unauthentic,
@@ -280,14 +286,7 @@ fn a_forger_that_follows_counter_and_crc_gets_nothing_accepted() {
     // Each failure is the HCU's input's rejection: in its counters (as "failed
     // authentication" in its stop report) and its fault memory, as the VCU's signal
     // protection failing (U0293-83).
-    let (_, _, rx) = c
-        .hcu
-        .inner()
-        .input_health()
-        .into_iter()
-        .find(|(n, _, _)| *n == "VCU_BrakeCmd")
-        .expect("an input");
-    assert_eq!(rx.unauthentic, failed);
+    assert_eq!(hcu_brake_cmd_rx(&c).unauthentic, failed);
     let mut report = runtime::report::StopReport::default();
     c.hcu.account(Instant::from_millis(END_MS), &mut report);
     assert!(

@@ -12,7 +12,7 @@ pub(crate) fn run_on_bus(
     clock: canio::Clock,
     stop: &BusOptions,
 ) -> ExitCode {
-    let (start_timeout_s, answer_timeout_s) = (stop.start_timeout_s, stop.answer_timeout_s);
+    let start_timeout_s = stop.start_timeout_s;
     let external_hydraulics = stop.external_hydraulics;
     let scenario = match load_scenario(path) {
         Ok(s) => s,
@@ -41,71 +41,7 @@ pub(crate) fn run_on_bus(
     }
     let secs = |s: f64| runtime::Duration::from_micros((s * 1e6) as u64);
     if clock == canio::Clock::Lockstep {
-        let conductor =
-            rig::scenario::in_process_conductor(world, *max_time_s).with_end(scenario.end);
-        let conductor = match canio::secured(conductor, &stop.keys, stop.secoc, clock) {
-            Ok(c) => c,
-            Err(code) => return code,
-        };
-        let mut master = runtime::lockstep::Master::new(
-            conductor,
-            expect,
-            |c: &runtime::secoc::Secured<rig::conductor::Conductor>| c.inner().finished(),
-            secs(start_timeout_s),
-            secs(answer_timeout_s),
-        );
-        tracing::info!(scenario = %scenario.name, expect = ?expect.iter().map(|n| n.name()).collect::<Vec<_>>(), "lockstep: waiting for the nodes' Ready");
-        let t0 = std::time::Instant::now();
-        let code = canio::block_on_lockstep(&mut master, attach);
-        if code != ExitCode::SUCCESS {
-            return code;
-        }
-        if !master.started() {
-            eprintln!("error: stopped before the scenario started");
-            return ExitCode::from(1);
-        }
-        let wall = t0.elapsed().as_secs_f64();
-        let ticks = master.ticks();
-        tracing::info!(
-            ticks,
-            wall_s = format!("{wall:.3}"),
-            ticks_per_s = format!("{:.0}", ticks as f64 / wall.max(1e-9)),
-            "lockstep: done"
-        );
-        // A node lost from a lockstep run makes its result not the in-process one, unless
-        // the scenario scripts that node's crash.
-        let mut lost = false;
-        if master.foreign_syncs() > 0 {
-            eprintln!(
-                "error: another time master sent {} SIM_Sync frames on the bus: this is not the in-process result",
-                master.foreign_syncs()
-            );
-            lost = true;
-        }
-        for (n, t) in master.dropped() {
-            let scripted = scenario
-                .faults
-                .iter()
-                .any(|f| f.node == *n && matches!(f.action, runtime::fault::Action::Crash { .. }));
-            if scripted {
-                eprintln!(
-                    "warning: {} stopped answering at tick {t} (its scripted crash); the run went on without it",
-                    n.name()
-                );
-            } else {
-                eprintln!(
-                    "error: {} stopped answering at tick {t}: the lockstep run lost it, so this is not the \
-                     in-process result (another SIM_Sync sender or a flood on the bus?)",
-                    n.name()
-                );
-                lost = true;
-            }
-        }
-        let cond = master.node_mut().inner_mut();
-        let ecu = cond.take_ecu();
-        let output = rig::scenario::summarize(&scenario, cond.world_mut(), ecu);
-        let code = write_outputs(&scenario, &output, &out, Vec::new(), true);
-        return if lost { ExitCode::from(1) } else { code };
+        return on_lockstep(&scenario, world, *max_time_s, &out, attach, expect, stop);
     }
     let mut conductor =
         rig::conductor::Conductor::new(world, expect, secs(start_timeout_s), secs(*max_time_s))
@@ -143,6 +79,89 @@ pub(crate) fn run_on_bus(
     let (world, ecu) = node.inner_mut().result();
     let output = rig::scenario::summarize(&scenario, world, ecu);
     write_outputs(&scenario, &output, &out, Vec::new(), true)
+}
+
+/// The scenario as the lockstep clock's master: bit for bit the in-process run.
+fn on_lockstep(
+    scenario: &rig::scenario::Scenario,
+    world: plant::world::World,
+    max_time_s: f64,
+    out: &std::path::Path,
+    attach: &[Attach],
+    expect: &[dbc::NodeId],
+    stop: &BusOptions,
+) -> ExitCode {
+    let secs = |s: f64| runtime::Duration::from_micros((s * 1e6) as u64);
+    let (start_timeout_s, answer_timeout_s) = (stop.start_timeout_s, stop.answer_timeout_s);
+    let clock = canio::Clock::Lockstep;
+    let conductor = rig::scenario::in_process_conductor(world, max_time_s).with_end(scenario.end);
+    let conductor = match canio::secured(conductor, &stop.keys, stop.secoc, clock) {
+        Ok(c) => c,
+        Err(code) => return code,
+    };
+    let mut master = runtime::lockstep::Master::new(
+        conductor,
+        expect,
+        |c: &runtime::secoc::Secured<rig::conductor::Conductor>| c.inner().finished(),
+        secs(start_timeout_s),
+        secs(answer_timeout_s),
+    );
+    tracing::info!(scenario = %scenario.name, expect = ?expect.iter().map(|n| n.name()).collect::<Vec<_>>(), "lockstep: waiting for the nodes' Ready");
+    let t0 = std::time::Instant::now();
+    let code = canio::block_on_lockstep(&mut master, attach);
+    if code != ExitCode::SUCCESS {
+        return code;
+    }
+    if !master.started() {
+        eprintln!("error: stopped before the scenario started");
+        return ExitCode::from(1);
+    }
+    let wall = t0.elapsed().as_secs_f64();
+    let ticks = master.ticks();
+    tracing::info!(
+        ticks,
+        wall_s = format!("{wall:.3}"),
+        ticks_per_s = format!("{:.0}", ticks as f64 / wall.max(1e-9)),
+        "lockstep: done"
+    );
+    // A node lost from a lockstep run makes its result not the in-process one, unless
+    // the scenario scripts that node's crash.
+    let mut lost = false;
+    if master.foreign_syncs() > 0 {
+        eprintln!(
+            "error: another time master sent {} SIM_Sync frames on the bus: this is not the in-process result",
+            master.foreign_syncs()
+        );
+        lost = true;
+    }
+    for (n, t) in master.dropped() {
+        let scripted = scenario
+            .faults
+            .iter()
+            .any(|f| f.node == *n && matches!(f.action, runtime::fault::Action::Crash { .. }));
+        if scripted {
+            eprintln!(
+                "warning: {} stopped answering at tick {t} (its scripted crash); the run went on without it",
+                n.name()
+            );
+        } else {
+            eprintln!(
+                "error: {} stopped answering at tick {t}: the lockstep run lost it, so this is not the \
+                 in-process result (another SIM_Sync sender or a flood on the bus?)",
+                n.name()
+            );
+            lost = true;
+        }
+    }
+    let cond = master.node_mut().inner_mut();
+    let ecu = cond.take_ecu();
+    let output = rig::scenario::summarize(scenario, cond.world_mut(), ecu);
+    let code = write_outputs(scenario, &output, out, Vec::new(), true);
+    if lost {
+        ExitCode::from(1)
+    } else {
+        code
+    }
 }
 
 /// How a run on the bus starts, ends and reports.
