@@ -188,6 +188,11 @@ impl Checker {
         status
     }
 
+    /// The reference counter: the last good frame's, `None` before the first.
+    pub fn last_counter(&self) -> Option<u8> {
+        self.last
+    }
+
     /// Forget the reference counter (after a timeout): the next good frame is `Initial`.
     pub fn reset(&mut self) {
         self.last = None;

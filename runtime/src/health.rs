@@ -17,7 +17,7 @@
 
 use core::marker::PhantomData;
 
-use dbc::e2e::{Checker, E2eStatus};
+use dbc::e2e::{Checker, E2eStatus, COUNTER_MAX};
 use dbc::{CanMessage, DecodeError, Frame, MessageInfo};
 
 use crate::time::{Duration, Instant};
@@ -203,6 +203,8 @@ pub struct Rx<M: CanMessage> {
     /// Frames received (accepted or rejected) when the last streak reached [`VALID_AFTER`].
     received_at_streak: u64,
     last_accepted: Option<Instant>,
+    /// The sender's cycles the accepted frames span ([`Rx::sender_cycles`]).
+    sender_cycles: u64,
     since: Instant,
     timeout: Duration,
     validity: Validity,
@@ -219,6 +221,7 @@ impl<M: CanMessage> Rx<M> {
             streak: 0,
             received_at_streak: 0,
             last_accepted: None,
+            sender_cycles: 0,
             since: start,
             timeout: Duration::from_micros(M::INFO.cycle_time_us()).times(TIMEOUT_PERIODS),
             validity: Validity::Pending,
@@ -229,6 +232,16 @@ impl<M: CanMessage> Rx<M> {
     /// When the newest accepted frame arrived: the time of the sample [`Rx::get`] gives.
     pub fn accepted_at(&self) -> Option<Instant> {
         self.last_accepted
+    }
+
+    /// The sender's clock for the value [`Rx::get`] gives, in the message's cycles: each
+    /// accepted frame counts the cycles its alive counter moved on since the one before
+    /// (1, or more after lost frames; 1 for the first frame after a timeout and for a
+    /// message without a counter). A rate taken over these cycles is free of the bus's and
+    /// the receiver's jitter: a frame that arrives late and the next on time are still
+    /// one cycle apart.
+    pub fn sender_cycles(&self) -> u64 {
+        self.sender_cycles
     }
 
     /// True when `frame` carries this message's ID (the network is the caller's to check).
@@ -283,13 +296,14 @@ impl<M: CanMessage> Rx<M> {
                 return Err(Reject::E2e(status));
             }
             let decoded = M::decode(data);
+            let moved = counter_moved(self.checker, probe);
             self.checker = probe;
             match decoded {
                 Ok(v) => {
                     if status == E2eStatus::OkSomeLost {
                         self.counters.after_gap += 1;
                     }
-                    self.accept(now, v);
+                    self.accept(now, v, moved);
                     Ok(())
                 }
                 Err(e) => {
@@ -301,7 +315,7 @@ impl<M: CanMessage> Rx<M> {
         } else {
             match M::decode(data) {
                 Ok(v) => {
-                    self.accept(now, v);
+                    self.accept(now, v, 1);
                     Ok(())
                 }
                 Err(e) => {
@@ -313,8 +327,9 @@ impl<M: CanMessage> Rx<M> {
         }
     }
 
-    fn accept(&mut self, now: Instant, v: M) {
+    fn accept(&mut self, now: Instant, v: M, cycles: u64) {
         self.value = Some(v);
+        self.sender_cycles += cycles;
         self.counters.accepted += 1;
         self.streak = self.streak.saturating_add(1);
         if self.streak == VALID_AFTER {
@@ -345,6 +360,15 @@ impl<M: CanMessage> Rx<M> {
     /// When the message times out unless a frame is accepted before.
     pub fn deadline(&self) -> Instant {
         self.last_accepted.unwrap_or(self.since) + self.timeout
+    }
+}
+
+/// The sender's cycles between the counters of two checker states: the alive counter's
+/// step (mod its range), or 1 when there was no counter before.
+fn counter_moved(before: Checker, after: Checker) -> u64 {
+    match (before.last_counter(), after.last_counter()) {
+        (Some(a), Some(b)) => u64::from((b + COUNTER_MAX + 1 - a) % (COUNTER_MAX + 1)),
+        _ => 1,
     }
 }
 
@@ -523,6 +547,29 @@ mod tests {
             })
         );
         assert_eq!((rx.counters().timeouts, rx.counters().stale), (1, 0));
+    }
+
+    #[test]
+    fn the_senders_clock_counts_its_cycles_by_the_alive_counter() {
+        let mut rx = Rx::<SnsPedal>::new(Instant::ZERO);
+        let mut at = |rx: &mut Rx<SnsPedal>, ms: u64, c: u8| {
+            let _ = rx.handle(Instant::from_millis(ms), &frame(c, 1.0));
+            rx.sender_cycles()
+        };
+        assert_eq!(rx.sender_cycles(), 0);
+        assert_eq!(at(&mut rx, 0, 13), 1, "the first frame: one cycle");
+        assert_eq!(at(&mut rx, 10, 14), 2);
+        assert_eq!(at(&mut rx, 27, 0), 3, "late, and the counter wraps: one cycle on");
+        assert_eq!(at(&mut rx, 30, 2), 5, "one frame lost: two cycles on");
+        assert_eq!(at(&mut rx, 31, 2), 5, "a repeated frame is no cycle");
+        let good = frame(3, 1.0);
+        let mut bad = [0u8; 4];
+        bad.copy_from_slice(good.data());
+        bad[3] ^= 0x01;
+        let bad = Frame::new(good.id(), &bad).expect("frame");
+        assert!(rx.handle(Instant::from_millis(40), &bad).is_err());
+        assert_eq!(rx.sender_cycles(), 5, "a frame with a bad CRC is no cycle");
+        assert_eq!(at(&mut rx, 50, 4), 7, "the next good frame counts from the last good one");
     }
 
     #[test]

@@ -50,6 +50,8 @@ fn cvt_ratio_default() -> f64 {
 pub struct Inputs {
     /// Brake pedal.
     pub pedal: Option<SnsPedal>,
+    /// The pedal sensor's clock for `pedal`: its cycles so far ([`runtime::Rx::sender_cycles`]).
+    pub pedal_cycles: u64,
     /// Vehicle speed.
     pub speed: Option<SnsSpeed>,
     /// Battery.
@@ -171,7 +173,12 @@ impl Strategy {
             .pedal
             .map_or(0.0, |m| strategy::pedal_to_z(p, m.pedal_travel_mm));
         // A panic stop (the pedal pressed fast) asks for full braking at once.
-        let assisted = self.assist.step(p, i.pedal.map(|m| m.pedal_travel_mm), dt);
+        let reading = i.pedal.map(|m| strategy::PedalSample {
+            travel_mm: m.pedal_travel_mm,
+            cycles: i.pedal_cycles,
+            cycle_s: <SnsPedal as dbc::CanMessage>::INFO.cycle_time_us() as f64 * 1e-6,
+        });
+        let assisted = self.assist.step(p, reading, dt);
         if assisted && !self.last.is_some_and(|l| l.assisted) {
             tracing::info!(node = "VCU", z, "brake assist: a panic stop, full braking");
         }
@@ -448,6 +455,7 @@ impl Receivers {
     fn inputs(&self) -> Inputs {
         Inputs {
             pedal: self.pedal.get().copied(),
+            pedal_cycles: self.pedal.sender_cycles(),
             speed: self.speed.get().copied(),
             battery: self.battery.get().copied(),
             transmission: self.transmission.get().copied(),
@@ -762,6 +770,7 @@ mod tests {
                     dbc::vehicle::sns_pedal::BrakeSwitch::Released
                 },
             }),
+            pedal_cycles: 0,
             speed: Some(SnsSpeed {
                 vehicle_speed_kmh: 60.0,
                 long_accel_mps2: -3.0,
@@ -839,7 +848,12 @@ mod tests {
         s.step(&inputs(0.0, false), dt);
         let mut assisted_at = None;
         for k in 1..=15 {
-            let out = s.step(&inputs(2.0 * k as f64, false), dt);
+            // One pedal reading per step.
+            let i = Inputs {
+                pedal_cycles: k,
+                ..inputs(2.0 * k as f64, false)
+            };
+            let out = s.step(&i, dt);
             if s.last().expect("decided").assisted && assisted_at.is_none() {
                 assisted_at = Some(k);
                 assert_eq!(out.brake.brake_strength_req, 1.0);

@@ -422,11 +422,23 @@ impl Distribution {
 /// eases off by `brake_assist_release_mm` or releases the pedal.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct BrakeAssist {
-    last_mm: Option<f64>,
+    /// The last reading: travel, mm, and the sensor's clock, in its cycles.
+    last: Option<(f64, u64)>,
     /// Time since the pedal left its rest, s.
     pressed_s: f64,
     /// Deepest travel since assist began, mm; `None` while not assisting.
     deepest_mm: Option<f64>,
+}
+
+/// One pedal reading: the travel and when the sensor took it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PedalSample {
+    /// Travel at the pad, mm.
+    pub travel_mm: f64,
+    /// The sensor's clock: its cycles so far (`runtime::Rx::sender_cycles`).
+    pub cycles: u64,
+    /// The sensor's cycle, s (the DBC's cycle time of its message).
+    pub cycle_s: f64,
 }
 
 impl BrakeAssist {
@@ -435,18 +447,23 @@ impl BrakeAssist {
         self.deepest_mm.is_some()
     }
 
-    /// One VCU step of `dt` s with the pedal's travel (none when the sensor is not valid:
-    /// assist ends).
-    pub fn step(&mut self, p: &VcuParams, travel_mm: Option<f64>, dt: f64) -> bool {
-        let Some(x) = travel_mm.filter(|x| x.is_finite()) else {
+    /// One VCU step of `dt` s with the pedal's reading (none when the sensor is not valid:
+    /// assist ends). The pedal's rate is taken on the sensor's clock, between its
+    /// readings: how late a reading reached the VCU does not change it.
+    pub fn step(&mut self, p: &VcuParams, pedal: Option<PedalSample>, dt: f64) -> bool {
+        let Some(s) = pedal.filter(|s| s.travel_mm.is_finite()) else {
             *self = BrakeAssist::default();
             return false;
         };
-        let rate = match self.last_mm {
-            Some(l) if dt > 0.0 => (x - l) / dt,
+        let x = s.travel_mm;
+        let rate = match self.last {
+            Some((l, c)) if s.cycles > c && s.cycle_s > 0.0 => {
+                (x - l) / ((s.cycles - c) as f64 * s.cycle_s)
+            }
+            // No new reading since the last step: no new rate.
             _ => 0.0,
         };
-        self.last_mm = Some(x);
+        self.last = Some((x, s.cycles));
         // The pedal at rest: the brake-light switch's 0.2 mm (plant), with a margin.
         self.pressed_s = if x > 0.5 { self.pressed_s + dt } else { 0.0 };
         let early = self.pressed_s <= p.brake_assist_window_s;
@@ -802,11 +819,12 @@ mod tests {
     fn brake_assist_takes_a_fast_pedal_for_a_panic_stop_until_the_driver_eases_off() {
         let p = VcuParams::default();
         let dt = 0.01;
+        let mut sn = Sensor::new(dt);
         // A normal application: 25 mm/s to 30 mm: never.
         let mut ba = BrakeAssist::default();
         for k in 0..120 {
             assert!(
-                !ba.step(&p, Some(0.25 * k as f64), dt),
+                !ba.step(&p, sn.at(0.25 * k as f64), dt),
                 "slow pedal at step {k}"
             );
         }
@@ -815,7 +833,7 @@ mod tests {
         let mut on_at = None;
         for k in 0..15 {
             let x = 2.0 * k as f64;
-            if ba.step(&p, Some(x), dt) && on_at.is_none() {
+            if ba.step(&p, sn.at(x), dt) && on_at.is_none() {
                 on_at = Some(x);
             }
         }
@@ -826,37 +844,37 @@ mod tests {
         );
         // Held (and rippling by 2 mm under ABS): on. Eased off by 5 mm from the deepest: off.
         assert!(
-            ba.step(&p, Some(28.0), dt)
-                && ba.step(&p, Some(27.0), dt)
-                && ba.step(&p, Some(29.0), dt)
+            ba.step(&p, sn.at(28.0), dt)
+                && ba.step(&p, sn.at(27.0), dt)
+                && ba.step(&p, sn.at(29.0), dt)
         );
-        assert!(ba.step(&p, Some(26.5), dt), "2.5 mm below the deepest 29");
-        assert!(!ba.step(&p, Some(23.9), dt), "5.1 mm below the deepest");
+        assert!(ba.step(&p, sn.at(26.5), dt), "2.5 mm below the deepest 29");
+        assert!(!ba.step(&p, sn.at(23.9), dt), "5.1 mm below the deepest");
         assert!(
-            !ba.step(&p, Some(24.0), dt),
+            !ba.step(&p, sn.at(24.0), dt),
             "and not again without a new fast stroke"
         );
         // A pedal sensor lost ends it.
         let mut ba = BrakeAssist::default();
-        ba.step(&p, Some(0.0), dt);
-        assert!(ba.step(&p, Some(10.0), dt), "1000 mm/s past 8 mm");
+        ba.step(&p, sn.at(0.0), dt);
+        assert!(ba.step(&p, sn.at(10.0), dt), "1000 mm/s past 8 mm");
         assert!(!ba.step(&p, None, dt));
         assert!(!ba.active());
         // Fast but within the free travel (below 8 mm): no.
         let mut ba = BrakeAssist::default();
-        ba.step(&p, Some(0.0), dt);
-        assert!(!ba.step(&p, Some(7.5), dt));
+        ba.step(&p, sn.at(0.0), dt);
+        assert!(!ba.step(&p, sn.at(7.5), dt));
         // A pedal held at 18 mm for a second that then sinks fast (the mode valves back on
         // the master cylinder): not the driver.
         let mut ba = BrakeAssist::default();
         for _ in 0..100 {
-            ba.step(&p, Some(18.0), dt);
+            ba.step(&p, sn.at(18.0), dt);
         }
         assert!(
-            !ba.step(&p, Some(24.0), dt),
+            !ba.step(&p, sn.at(24.0), dt),
             "600 mm/s, 1 s into the application"
         );
-        assert!(!ba.step(&p, Some(30.0), dt));
+        assert!(!ba.step(&p, sn.at(30.0), dt));
     }
 
     #[test]
@@ -1007,33 +1025,85 @@ mod tests {
         let p = VcuParams::default();
         // Exactly 150 mm/s (dyadic numbers, so the rate is exact): no.
         let dt = 0.0078125;
+        let mut sn = Sensor::new(dt);
         let mut ba = BrakeAssist::default();
-        ba.step(&p, Some(9.0), dt);
-        assert!(!ba.step(&p, Some(9.0 + 150.0 * dt), dt));
-        // A step of no time is no rate.
+        ba.step(&p, sn.at(9.0), dt);
+        assert!(!ba.step(&p, sn.at(9.0 + 150.0 * dt), dt));
+        // A step without a new reading is no rate.
         let mut ba = BrakeAssist::default();
-        ba.step(&p, Some(0.0), 0.0);
-        assert!(!ba.step(&p, Some(20.0), 0.0));
+        ba.step(&p, sn.at(0.0), dt);
+        assert!(!ba.step(&p, sn.again(20.0), dt));
         // A pedal resting at 0.5 mm is at rest: a fast stroke from there is a panic stop.
         let mut ba = BrakeAssist::default();
         for _ in 0..100 {
-            ba.step(&p, Some(0.5), 0.01);
+            ba.step(&p, sn.at(0.5), 0.01);
         }
-        assert!(!ba.step(&p, Some(5.0), 0.01));
+        assert!(!ba.step(&p, sn.at(5.0), 0.01));
         assert!(
-            ba.step(&p, Some(10.0), 0.01),
+            ba.step(&p, sn.at(10.0), 0.01),
             "500 mm/s past 8 mm, 20 ms after leaving the rest"
         );
         // Eased off by exactly 5 mm from the deepest: off. Back at exactly 8 mm: off.
-        assert!(ba.step(&p, Some(29.0), 0.01));
-        assert!(!ba.step(&p, Some(24.0), 0.01));
+        assert!(ba.step(&p, sn.at(29.0), 0.01));
+        assert!(!ba.step(&p, sn.at(24.0), 0.01));
         let mut ba = BrakeAssist::default();
-        ba.step(&p, Some(0.0), 0.01);
-        assert!(ba.step(&p, Some(9.0), 0.01));
+        ba.step(&p, sn.at(0.0), 0.01);
+        assert!(ba.step(&p, sn.at(9.0), 0.01));
         assert!(
-            !ba.step(&p, Some(8.0), 0.01),
+            !ba.step(&p, sn.at(8.0), 0.01),
             "at the least travel it acts past"
         );
+    }
+
+    /// A pedal sensor sending one reading per cycle.
+    struct Sensor {
+        cycles: u64,
+        cycle_s: f64,
+    }
+
+    impl Sensor {
+        fn new(cycle_s: f64) -> Sensor {
+            Sensor { cycles: 0, cycle_s }
+        }
+
+        /// The next cycle's reading.
+        fn at(&mut self, travel_mm: f64) -> Option<PedalSample> {
+            self.cycles += 1;
+            self.again(travel_mm)
+        }
+
+        /// A reading of the cycle before (no new frame since).
+        fn again(&self, travel_mm: f64) -> Option<PedalSample> {
+            Some(PedalSample {
+                travel_mm,
+                cycles: self.cycles,
+                cycle_s: self.cycle_s,
+            })
+        }
+    }
+
+    /// A VCU whose steps come late and then early (a real-time poll 6.9 ms late, the next
+    /// on time) sees the pedal's readings as they were sent, 10 ms apart: a 55 mm/s
+    /// application is not a panic stop, however the steps fall. On the VCU's own step
+    /// times it read 0.55 mm in 3.1 ms, 177 mm/s.
+    #[test]
+    fn brake_assist_rate_is_on_the_sensors_clock_not_the_steps() {
+        let p = VcuParams::default();
+        let mut sn = Sensor::new(0.01);
+        let mut ba = BrakeAssist::default();
+        let mut x = 0.0;
+        for k in 0..60 {
+            x += 0.55;
+            let dt = if k % 2 == 0 { 0.0169 } else { 0.0031 };
+            assert!(!ba.step(&p, sn.at(x), dt), "step {k} at {x:.2} mm");
+        }
+        // Two readings in one step (one frame lost or a step late): the rate over both.
+        let mut ba = BrakeAssist::default();
+        ba.step(&p, sn.at(0.0), 0.01);
+        sn.cycles += 1;
+        assert!(!ba.step(&p, sn.at(3.3), 0.02), "165 mm/s over 20 ms is at 3.3 mm, not past 8");
+        sn.cycles += 1;
+        assert!(ba.step(&p, sn.at(9.5), 0.02), "310 mm/s over 20 ms, past 8 mm");
     }
 
     #[test]
