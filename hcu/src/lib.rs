@@ -260,6 +260,8 @@ pub struct HcuApp {
     rear_tx: Tx<HcuValveDriveRear>,
     /// The safe state `HcuMode` Fault (no valid wheel pressures: drivers off).
     fault: runtime::report::Episodes,
+    /// The VCU's command refused as implausible ([`plausibility::Monitors::command`]).
+    refused: runtime::report::Episodes,
     /// The plausibility monitors (fault memory).
     plausible: plausibility::Monitors,
     /// It has left its safe state once (the safe state is judged from then on).
@@ -292,6 +294,11 @@ impl HcuApp {
     /// Each wheel's ABS (FL, FR, RL, RR).
     pub fn abs_wheels(&self) -> &[abs::WheelAbs; 4] {
         &self.abs
+    }
+
+    /// Why the VCU's command is refused as implausible, if it is.
+    pub fn command_refused(&self) -> Option<plausibility::Disagreement> {
+        self.plausible.command_refused()
     }
 
     /// The mode of the last control step.
@@ -328,11 +335,20 @@ impl HcuApp {
         still && wheels_still
     }
 
+    /// The VCU's command the HCU takes: valid, and not refused as implausible
+    /// ([`plausibility::Monitors::command`]).
+    fn command(&self) -> Option<&VcuBrakeCmd> {
+        self.rx
+            .vcu_cmd
+            .get()
+            .filter(|_| self.plausible.command_refused().is_none())
+    }
+
     fn next_mode(&self) -> Mode {
         if self.rx.wheel_pressure.get().is_none() {
             return Mode::Fault;
         }
-        match self.rx.vcu_cmd.get() {
+        match self.command() {
             Some(c) if c.mode_valve_cmd == dbc::vehicle::vcu_brake_cmd::ModeValveCmd::Decoupled => {
                 Mode::Coordinated
             }
@@ -342,6 +358,10 @@ impl HcuApp {
 
     /// One control step: valve drive for the next period.
     fn control(&mut self, now: Instant) -> (HcuValveDriveFront, HcuValveDriveRear) {
+        self.plausible
+            .command(now, self.rx.pedal.get(), self.rx.vcu_cmd.get());
+        self.refused
+            .set(now, self.plausible.command_refused().is_some());
         // The valve and pump test, while it runs, drives the valves itself (coordinated);
         // it ends with its result, or aborts with the wheel pressure sensors.
         let routine = match (&mut self.routine, self.rx.wheel_pressure.get()) {
@@ -407,7 +427,7 @@ impl HcuApp {
             self.drive(mode, &duty, r.pump, false, &mut front, &mut rear);
             return (front, rear);
         }
-        let cmd = self.rx.vcu_cmd.get().copied();
+        let cmd = self.command().copied();
         self.targets_mpa = self.driver_targets(mode, cmd);
         let mut actions = self.abs_actions(now, measured, cmd, dt);
         let any_abs = self.abs.iter().any(abs::WheelAbs::active);
@@ -684,7 +704,7 @@ impl HcuApp {
             },
             // As commanded to the hydraulic unit (HCU_ValveDriveRear.PumpCmd), ABS included.
             pump_state: PumpState::from_bool(self.pump_on),
-            vcu_cmd_valid: VcuCmdValid::from_bool(self.rx.vcu_cmd.get().is_some()),
+            vcu_cmd_valid: VcuCmdValid::from_bool(self.command().is_some()),
             front_hyd_force_act_n: front,
             rear_hyd_force_act_n: rear,
             ..HcuStatus::default()
@@ -723,6 +743,7 @@ impl Application for HcuApp {
             front_tx: Tx::new(start),
             rear_tx: Tx::new(start),
             fault: Default::default(),
+            refused: Default::default(),
             plausible: plausibility::Monitors::default(),
             operational: false,
             io: [None; 4],
@@ -801,11 +822,11 @@ impl Application for HcuApp {
     }
 
     fn account(&self, now: Instant, report: &mut runtime::report::StopReport) {
-        report.fallbacks.push(runtime::report::FallbackReport::new(
-            "HcuMode Fault",
-            &self.fault,
-            now,
-        ));
+        use runtime::report::FallbackReport;
+        report.fallbacks.extend([
+            FallbackReport::new("HcuMode Fault", &self.fault, now),
+            FallbackReport::new("VCU command refused (implausible)", &self.refused, now),
+        ]);
     }
 
     fn data() -> &'static [Did<HcuApp>] {

@@ -252,15 +252,16 @@ impl Node for BenchVcu {
     }
 }
 
-/// Stands in for the sensors of a car at rest on the bench: wheel speeds, the
-/// over-ground speed and the pedal all read zero, so that the HCU's inputs are all alive
-/// (its ABS has nothing to do at standstill).
+/// Stands in for the sensors of a car at rest on the bench: wheel speeds and the
+/// over-ground speed read zero, so that the HCU's inputs are alive (its ABS has nothing
+/// to do at standstill). No pedal: the bench commands pressures without a driver, and a
+/// pedal at rest under a braking command is what the HCU refuses as implausible
+/// (`hcu::plausibility`).
 #[derive(Debug)]
 struct BenchSensors {
     wss: Tx<dbc::io::WssWheelSpeed>,
     speed: Tx<dbc::vehicle::SnsSpeed>,
     inertial: Tx<dbc::vehicle::SnsInertial>,
-    pedal: Tx<dbc::vehicle::SnsPedal>,
 }
 
 impl Node for BenchSensors {
@@ -294,22 +295,12 @@ impl Node for BenchSensors {
                 out,
             );
         }
-        if self.pedal.due(now) {
-            let _ = self.pedal.send(
-                &dbc::vehicle::SnsPedal {
-                    brake_switch: dbc::vehicle::sns_pedal::BrakeSwitch::Released,
-                    pedal_travel_mm: 0.0,
-                },
-                out,
-            );
-        }
     }
     fn poll_at(&self) -> Instant {
         self.wss
             .poll_at()
             .min(self.speed.poll_at())
             .min(self.inertial.poll_at())
-            .min(self.pedal.poll_at())
     }
     fn transmits(&self, m: &MessageInfo) -> bool {
         matches!(m.transmitter, NodeId::Sns | NodeId::Wss)
@@ -336,7 +327,6 @@ pub fn run_traced(
         wss: Tx::new(Instant::ZERO),
         speed: Tx::new(Instant::ZERO),
         inertial: Tx::new(Instant::ZERO),
-        pedal: Tx::new(Instant::ZERO),
     };
     let mut hcu = Hcu::with_params(Instant::ZERO, cfg.hcu);
     let every_us = 500;

@@ -552,14 +552,18 @@ mod tests {
     #[test]
     fn the_senders_clock_counts_its_cycles_by_the_alive_counter() {
         let mut rx = Rx::<SnsPedal>::new(Instant::ZERO);
-        let mut at = |rx: &mut Rx<SnsPedal>, ms: u64, c: u8| {
+        let at = |rx: &mut Rx<SnsPedal>, ms: u64, c: u8| {
             let _ = rx.handle(Instant::from_millis(ms), &frame(c, 1.0));
             rx.sender_cycles()
         };
         assert_eq!(rx.sender_cycles(), 0);
         assert_eq!(at(&mut rx, 0, 13), 1, "the first frame: one cycle");
         assert_eq!(at(&mut rx, 10, 14), 2);
-        assert_eq!(at(&mut rx, 27, 0), 3, "late, and the counter wraps: one cycle on");
+        assert_eq!(
+            at(&mut rx, 27, 0),
+            3,
+            "late, and the counter wraps: one cycle on"
+        );
         assert_eq!(at(&mut rx, 30, 2), 5, "one frame lost: two cycles on");
         assert_eq!(at(&mut rx, 31, 2), 5, "a repeated frame is no cycle");
         let good = frame(3, 1.0);
@@ -569,7 +573,11 @@ mod tests {
         let bad = Frame::new(good.id(), &bad).expect("frame");
         assert!(rx.handle(Instant::from_millis(40), &bad).is_err());
         assert_eq!(rx.sender_cycles(), 5, "a frame with a bad CRC is no cycle");
-        assert_eq!(at(&mut rx, 50, 4), 7, "the next good frame counts from the last good one");
+        assert_eq!(
+            at(&mut rx, 50, 4),
+            7,
+            "the next good frame counts from the last good one"
+        );
     }
 
     #[test]

@@ -3,8 +3,10 @@
 //! a restarted sender is back within a sync cycle.
 //!
 //! The attacks are checked twice: against the nodes with authentication (nothing
-//! accepted, the stop as undisturbed) and without it (the same attack works), so that the
-//! first result says something.
+//! accepted, the stop as undisturbed) and without it (the same attack passes E2E), so that
+//! the first result says something. Without authentication the forgeries stand for one
+//! that slips through (a leaked key): the second line, the HCU's check of the command
+//! against the pedal and the VCU's of the HCU against the command, must still notice it.
 
 use dbc::vehicle::VcuBrakeCmd;
 use dbc::{e2e, CanMessage, Frame, Network};
@@ -21,6 +23,11 @@ const REAL_COMMANDS: u64 = END_MS / 10 + 1;
 
 /// A car at 60 km/h braked to z = 0.3 from 0.2 s (both motors and the HCU at work).
 fn world() -> World {
+    world_driven(vec![(0.0, 0.0), (0.2, 0.0), (0.7, 0.3)])
+}
+
+/// A car at 60 km/h whose driver's braking strength follows `points` (time s, z).
+fn world_driven(points: Vec<(f64, f64)>) -> World {
     World::new(
         Instant::ZERO,
         PlantParams::paper(),
@@ -31,7 +38,7 @@ fn world() -> World {
         },
         Road::uniform(0.8),
         Driver {
-            points: vec![(0.0, 0.0), (0.2, 0.0), (0.7, 0.3)],
+            points,
             ..Driver::default()
         },
         0,
@@ -47,6 +54,10 @@ struct Car {
 }
 
 fn car(secoc: bool) -> Car {
+    car_in(secoc, world())
+}
+
+fn car_in(secoc: bool, world: World) -> Car {
     let k = Keys::dev();
     Car {
         vcu: Secured::new_if(secoc, vcu::Vcu::new(Instant::ZERO), &k, 0).expect("keys"),
@@ -58,7 +69,7 @@ fn car(secoc: bool) -> Car {
         )
         .expect("keys"),
         mcu: Secured::new_if(secoc, mcu::Mcu::new(Instant::ZERO), &k, 0).expect("keys"),
-        world: Secured::new_if(secoc, world(), &k, 0).expect("keys"),
+        world: Secured::new_if(secoc, world, &k, 0).expect("keys"),
     }
 }
 
@@ -96,6 +107,12 @@ fn hcu_brake_cmd(c: &Car) -> (u64, u64, u64) {
 /// again, in their timing, `after` later.
 enum Attack {
     Forge,
+    /// From `from` to `until`, after every real `VCU_BrakeCmd`, 1 ms later, one that asks for
+    /// full braking on the decoupled hydraulics (next counter, right CRC).
+    Brake {
+        from: Instant,
+        until: Instant,
+    },
     Replay {
         from: Instant,
         until: Instant,
@@ -148,6 +165,23 @@ impl Node for Attacker {
                 m.front_hyd_force_tgt_n = 0.0;
                 m.rear_hyd_force_tgt_n = 0.0;
                 m.brake_strength_req = 0.0;
+                let mut p = m.encode().expect("encodes");
+                let counter = e2e::next_counter(e2e::counter_of(f.data()).expect("counter"));
+                e2e::protect(&cmd.e2e.expect("E2E"), p.as_mut_bytes(), counter);
+                let forged = Frame::new(cmd.can_id(), p.as_bytes()).expect("frame");
+                self.queue
+                    .push((now + runtime::Duration::from_millis(1), forged));
+            }
+            Attack::Brake { from, until }
+                if f.id() == cmd.can_id() && now >= from && now < until =>
+            {
+                use dbc::vehicle::vcu_brake_cmd::{ModeValveCmd, PumpCmd};
+                let mut m = VcuBrakeCmd::decode(f.data()).expect("a real command");
+                m.mode_valve_cmd = ModeValveCmd::Decoupled;
+                m.pump_cmd = PumpCmd::On;
+                m.front_hyd_force_tgt_n = 12_000.0;
+                m.rear_hyd_force_tgt_n = 4_000.0;
+                m.brake_strength_req = 1.0;
                 let mut p = m.encode().expect("encodes");
                 let counter = e2e::next_counter(e2e::counter_of(f.data()).expect("counter"));
                 e2e::protect(&cmd.e2e.expect("E2E"), p.as_mut_bytes(), counter);
@@ -256,17 +290,18 @@ fn a_forger_that_follows_counter_and_crc_gets_nothing_accepted() {
     let mut undisturbed = car(true);
     run(&mut undisturbed, None, END_MS);
 
-    // Without authentication the forgery works: the HCU takes the forged frames and the
-    // car brakes less (this is what the test is about).
+    // Without authentication the forgery passes E2E (this is what the test is about): the
+    // HCU takes the forged frames and rejects the real VCU's as repeated; only the second
+    // line stops it, the HCU refusing a command that ignores the pressed pedal.
     let mut plain = car(false);
     let mut a = Attacker::new(Attack::Forge);
     run(&mut plain, Some(&mut a), END_MS);
     assert!(a.sent >= REAL_COMMANDS - 1, "{}", a.sent);
-    assert!(
-        distance(&plain) > distance(&undisturbed) + 5.0,
-        "forged: {:.1} m, undisturbed {:.1} m",
-        distance(&plain),
-        distance(&undisturbed)
+    let rx = hcu_brake_cmd_rx(&plain);
+    assert!(rx.repeated > REAL_COMMANDS / 2, "{rx:?}");
+    assert_eq!(
+        plain.hcu.inner().app().command_refused(),
+        Some(hcu::plausibility::Disagreement::IgnoresDriver)
     );
 
     let mut c = car(true);
@@ -385,4 +420,92 @@ fn a_restarted_sender_is_back_within_a_sync_cycle() {
     // unjudged, none counted as failed (a start-up is no attack).
     assert!(c.hcu.unjudged("VCU_BrakeCmd") > 0);
     assert_eq!(c.hcu.failures("VCU_BrakeCmd").0, 0);
+}
+
+/// The second line against a forged release that passed E2E (and, standing for a leaked
+/// key, any authentication): the HCU refuses a command that asks for nothing while the
+/// driver brakes, within 0.2 s of the pedal passing 14 mm, and brakes on the master
+/// cylinder; the VCU, seeing the HCU leave its command, brakes there too. Without the line
+/// the same forgery left this car at 22 km/h after 272 m (issue 29).
+#[test]
+fn a_forged_release_that_passes_the_mac_is_refused_within_its_bound() {
+    let mut undisturbed = car(true);
+    run(&mut undisturbed, None, END_MS);
+    let mut c = car(false);
+    let mut a = Attacker::new(Attack::Forge);
+    run(&mut c, Some(&mut a), END_MS);
+    let hcu = c.hcu.inner().app();
+    assert_eq!(
+        hcu.command_refused(),
+        Some(hcu::plausibility::Disagreement::IgnoresDriver)
+    );
+    assert_eq!(hcu.mode(), hcu::Mode::Conventional);
+    let vcu = c.vcu.inner().app();
+    assert_eq!(
+        vcu.decision().expect("decided").mode,
+        vcu::strategy::Mode::Conventional(vcu::strategy::ConventionalReason::HcuImplausible)
+    );
+    let mut report = runtime::report::StopReport::default();
+    c.hcu.account(Instant::from_millis(END_MS), &mut report);
+    assert!(
+        report.dtcs.iter().any(|d| d.dtc == "U0293-64"),
+        "{:?}",
+        report.dtcs
+    );
+    let mut report = runtime::report::StopReport::default();
+    c.vcu.account(Instant::from_millis(END_MS), &mut report);
+    assert!(
+        report.dtcs.iter().any(|d| d.dtc == "U0129-64"),
+        "{:?}",
+        report.dtcs
+    );
+    // The car rolls unbraked at most for the check's 0.2 s plus the master cylinder's
+    // pressure build (0.1 s, proposed), at 60 km/h at most: 5 m.
+    let bound = 60.0 / 3.6 * (hcu::plausibility::COMMAND_FOR_S + 0.1);
+    let (d, d0) = (distance(&c), distance(&undisturbed));
+    println!("forged release past the MAC: {d:.1} m, undisturbed {d0:.1} m (bound +{bound:.1} m)");
+    assert!(d - d0 < bound, "{d:.1} m against {d0:.1} m");
+    // And the speed at the end is as much above as 0.3 s of the driver's z 0.3 gives.
+    let (v, v0) = (
+        c.world.inner().car().speed_mps,
+        undisturbed.world.inner().car().speed_mps,
+    );
+    assert!(v - v0 < 0.3 * 9.81 * 0.3, "{v:.2} against {v0:.2} m/s");
+}
+
+/// The second line against forged full braking with the driver's foot off the pedal (the
+/// issue's 0.5 s forgery braked this car to rest in 71 m): the HCU refuses it after 0.2 s and
+/// releases; the car loses at most what 0.2 s of braking at the road's grip and the
+/// release take.
+#[test]
+fn forged_braking_without_the_driver_is_refused_within_its_bound() {
+    let coast = || world_driven(vec![(0.0, 0.0)]);
+    let mut undisturbed = car_in(false, coast());
+    run(&mut undisturbed, None, END_MS);
+    let mut c = car_in(false, coast());
+    let mut a = Attacker::new(Attack::Brake {
+        from: Instant::from_millis(1_000),
+        until: Instant::from_millis(1_500),
+    });
+    run(&mut c, Some(&mut a), END_MS);
+    assert!(a.sent >= 49, "{}", a.sent);
+    assert_eq!(
+        c.hcu.inner().app().command_refused(),
+        Some(hcu::plausibility::Disagreement::BrakesWithoutDriver)
+    );
+    let v0 = undisturbed.world.inner().car().speed_mps;
+    let v = c.world.inner().car().speed_mps;
+    // At most 0.2 s of the check and 0.1 s of release (proposed) at μ 0.8 g.
+    let bound = 0.8 * 9.81 * (hcu::plausibility::COMMAND_FOR_S + 0.1);
+    println!(
+        "forged braking, foot off: {:.1} km/h at the end, undisturbed {:.1} km/h (bound -{:.1} km/h)",
+        v * 3.6,
+        v0 * 3.6,
+        bound * 3.6
+    );
+    assert!(v0 - v < bound, "{v} against {v0} m/s");
+    assert!(
+        v0 - v > 0.1,
+        "the forgery did brake before it was refused: {v} against {v0}"
+    );
 }

@@ -27,6 +27,7 @@
 //! de-energised (the master cylinder brakes the car), pump off, no motor
 //! torque, no regeneration, CVT target holding the actual ratio.
 
+pub mod plausibility;
 pub mod strategy;
 
 use dbc::vehicle::{
@@ -137,6 +138,10 @@ pub struct Strategy {
     /// See [`strategy::ModeInputs::master_cylinder_application`]; true at start
     /// until the pedal is seen at rest.
     master_cylinder_application: bool,
+    /// Does the HCU follow the command ([`plausibility`])?
+    hcu_check: plausibility::HcuCheck,
+    /// The braking command of the last step.
+    sent: Option<VcuBrakeCmd>,
     last: Option<Decision>,
 }
 
@@ -152,6 +157,8 @@ impl Strategy {
             handover: None,
             decoupled: false,
             master_cylinder_application: true,
+            hcu_check: plausibility::HcuCheck::default(),
+            sent: None,
             last: None,
         }
     }
@@ -164,6 +171,11 @@ impl Strategy {
     /// The last decision.
     pub fn last(&self) -> Option<Decision> {
         self.last
+    }
+
+    /// The check that the HCU follows the command.
+    pub fn hcu_check(&self) -> &plausibility::HcuCheck {
+        &self.hcu_check
     }
 
     /// One control step of `dt` seconds.
@@ -188,6 +200,7 @@ impl Strategy {
         let abs_active = i
             .hcu
             .is_some_and(|h| h.abs_active == dbc::vehicle::hcu_status::AbsActive::Active);
+        self.hcu_check.step(self.sent.as_ref(), i.hcu.as_ref(), dt);
         let mode_inputs = self.mode_inputs(i, z, speed_mps);
         let mode = self.next_mode(&mode_inputs, z, speed_mps);
         self.update_regen_scale(abs_active, z, mode_inputs.brake_switch, dt);
@@ -231,6 +244,7 @@ impl Strategy {
             handover: self.handover.is_some(),
             assisted,
         });
+        self.sent = Some(outputs.brake);
         outputs
     }
 
@@ -261,6 +275,7 @@ impl Strategy {
                 b.charge_allowed == dbc::vehicle::bcu_status::ChargeAllowed::Allowed
             }),
             inputs_valid: i.pedal.is_some() && i.speed.is_some() && i.hcu.is_some(),
+            hcu_follows: self.hcu_check.refused().is_none(),
             brake_switch,
             master_cylinder_application: self.master_cylinder_application,
         }
@@ -338,10 +353,12 @@ impl Strategy {
     /// The mode valves: decoupled in the regenerative mode, and kept decoupled until the
     /// brake is released once an application started decoupled, so that the pedal does not
     /// kick back when the calipers (pressurised by the pump) meet the master cylinder again.
-    /// Invalid inputs always return to the master cylinder. True when decoupled.
+    /// Invalid inputs and an HCU that does not follow always return to the master cylinder.
+    /// True when decoupled.
     fn mode_valves(&mut self, regenerative: bool, inputs: &strategy::ModeInputs, z: f64) -> bool {
         let pressed = z > self.params.z_release || inputs.brake_switch;
-        let decoupled = regenerative || (self.decoupled && inputs.inputs_valid && pressed);
+        let decoupled = regenerative
+            || (self.decoupled && inputs.inputs_valid && inputs.hcu_follows && pressed);
         self.decoupled = decoupled;
         if pressed && !decoupled {
             // Braking on the master cylinder: stay there until the pedal is released.
@@ -486,6 +503,8 @@ pub struct VcuApp {
     degraded: runtime::report::Episodes,
     /// The braking mode's fall-back, `Conventional(InputInvalid)`.
     input_invalid: runtime::report::Episodes,
+    /// The HCU found not to follow: `Conventional(HcuImplausible)`.
+    hcu_implausible: runtime::report::Episodes,
 }
 
 impl VcuApp {
@@ -577,6 +596,7 @@ impl Application for VcuApp {
             ever_all_valid: false,
             degraded: Default::default(),
             input_invalid: Default::default(),
+            hcu_implausible: Default::default(),
         }
     }
 
@@ -614,6 +634,11 @@ impl Application for VcuApp {
             self.strategy.mode
                 == strategy::Mode::Conventional(strategy::ConventionalReason::InputInvalid),
         );
+        self.hcu_implausible.set(
+            now,
+            self.strategy.mode
+                == strategy::Mode::Conventional(strategy::ConventionalReason::HcuImplausible),
+        );
         if self.brake_tx.due(now) {
             let _ = self.brake_tx.send(&outputs.brake, out);
         }
@@ -642,6 +667,7 @@ impl Application for VcuApp {
         report.fallbacks.extend([
             FallbackReport::new("VcuState Degraded", &self.degraded, now),
             FallbackReport::new("Conventional(InputInvalid)", &self.input_invalid, now),
+            FallbackReport::new("Conventional(HcuImplausible)", &self.hcu_implausible, now),
         ]);
     }
 
@@ -650,11 +676,17 @@ impl Application for VcuApp {
     }
 
     fn own_dtcs() -> Vec<uds::DtcInfo> {
-        vec![uds::DtcInfo {
-            dtc: DTC_SAFE_STATE,
-            what: "VCU: braking mode fell back to Conventional(InputInvalid) (the safe state)"
-                .into(),
-        }]
+        vec![
+            uds::DtcInfo {
+                dtc: DTC_SAFE_STATE,
+                what: "VCU: braking mode fell back to Conventional(InputInvalid) (the safe state)"
+                    .into(),
+            },
+            uds::DtcInfo {
+                dtc: plausibility::dtc(),
+                what: "VCU: the HCU does not follow the decoupled-mode command for 0.5 s (not coordinating, or its force off by more than 1.5 kN and 30 %): braking on the master cylinder".into(),
+            },
+        ]
     }
 
     fn monitors(&self, report: &mut dyn FnMut(Dtc, bool)) {
@@ -667,6 +699,9 @@ impl Application for VcuApp {
             let safe =
                 d.mode == strategy::Mode::Conventional(strategy::ConventionalReason::InputInvalid);
             report(DTC_SAFE_STATE, safe);
+        }
+        if let Some(f) = self.strategy.hcu_check().failed() {
+            report(plausibility::dtc(), f);
         }
     }
 
@@ -695,6 +730,7 @@ fn mode_number(m: strategy::Mode) -> f64 {
         Mode::Conventional(C::Battery) => 4.0,
         Mode::Conventional(C::InputInvalid) => 5.0,
         Mode::Conventional(C::MasterCylinderApplication) => 6.0,
+        Mode::Conventional(C::HcuImplausible) => 7.0,
     }
 }
 
@@ -714,7 +750,7 @@ fn forces(v: &VcuApp) -> [f64; 4] {
 static DIDS: &[Did<VcuApp>] = &[
     Did {
         id: 0x0101,
-        name: "braking mode (0 regenerative; conventional: 1 released, 2 emergency, 3 low speed, 4 battery, 5 input invalid, 6 master-cylinder application)",
+        name: "braking mode (0 regenerative; conventional: 1 released, 2 emergency, 3 low speed, 4 battery, 5 input invalid, 6 master-cylinder application, 7 HCU implausible)",
         unit: "",
         scale: 1.0,
         bytes: 1,
@@ -803,41 +839,113 @@ mod tests {
         }
     }
 
+    /// One step with an HCU that did what it was last commanded (its status made from the
+    /// command sent at the step before).
+    fn step(s: &mut Strategy, mut i: Inputs, dt: f64) -> Outputs {
+        if let (Some(h), Some(c)) = (i.hcu.as_mut(), s.sent) {
+            let decoupled =
+                c.mode_valve_cmd == dbc::vehicle::vcu_brake_cmd::ModeValveCmd::Decoupled;
+            h.hcu_mode = if decoupled {
+                hcu_status::HcuMode::Coordinated
+            } else {
+                hcu_status::HcuMode::Conventional
+            };
+            h.vcu_cmd_valid = hcu_status::VcuCmdValid::Valid;
+            h.front_hyd_force_act_n = c.front_hyd_force_tgt_n;
+            h.rear_hyd_force_act_n = c.rear_hyd_force_tgt_n;
+        }
+        s.step(&i, dt)
+    }
+
+    /// An HCU that stays on the master cylinder while the VCU commands the decoupled mode:
+    /// after 0.5 s the VCU brakes on the master cylinder too, motors off, for good.
+    #[test]
+    fn an_hcu_that_does_not_follow_ends_regeneration_for_the_run() {
+        let mut s = Strategy::new(strategy::VcuParams::default());
+        let dt = 0.01;
+        for k in 0..=80 {
+            step(&mut s, inputs(0.25 * k as f64, false), dt);
+        }
+        assert_eq!(
+            s.last().expect("decided").mode,
+            strategy::Mode::Regenerative
+        );
+        let stuck = |_: &Strategy| Inputs {
+            hcu: Some(HcuStatus {
+                hcu_mode: hcu_status::HcuMode::Conventional,
+                vcu_cmd_valid: hcu_status::VcuCmdValid::Valid,
+                ..HcuStatus::default()
+            }),
+            ..inputs(20.0, false)
+        };
+        let mut at = None;
+        for k in 0..60 {
+            let out = s.step(&stuck(&s), dt);
+            if at.is_none()
+                && s.last().expect("decided").mode
+                    == strategy::Mode::Conventional(strategy::ConventionalReason::HcuImplausible)
+            {
+                at = Some(k);
+                assert_eq!(
+                    out.brake.mode_valve_cmd,
+                    dbc::vehicle::vcu_brake_cmd::ModeValveCmd::MasterCylinder
+                );
+            }
+        }
+        // The check runs on the command sent the step before: 50 steps of 10 ms.
+        assert!(at.is_some_and(|k| (49..=51).contains(&k)), "{at:?}");
+        assert_eq!(
+            s.hcu_check().refused(),
+            Some(plausibility::Disagreement::NotCoordinating)
+        );
+        // The HCU follows again, the pedal released and pressed: still on the master cylinder.
+        step(&mut s, inputs(0.0, false), dt);
+        for _ in 0..50 {
+            let out = step(&mut s, inputs(20.0, false), dt);
+            assert_eq!(out.motor.front_motor_trq_tgt_nm, 0.0);
+            assert_eq!(out.motor.rear_motor_trq_tgt_nm, 0.0);
+        }
+        assert_eq!(
+            s.last().expect("decided").mode,
+            strategy::Mode::Conventional(strategy::ConventionalReason::HcuImplausible)
+        );
+    }
+
     #[test]
     fn regeneration_goes_within_a_period_of_abs_and_comes_back_after_a_quiet_half_second() {
         let mut s = Strategy::new(strategy::VcuParams::default());
         let dt = 0.01;
         // Slow application to 20 mm (z ≈ 0.26): regenerative, the motors brake.
         for k in 0..=80 {
-            s.step(&inputs(0.25 * k as f64, false), dt);
+            step(&mut s, inputs(0.25 * k as f64, false), dt);
         }
         let before = s.last().expect("decided");
         assert_eq!(before.mode, strategy::Mode::Regenerative);
         assert!(before.forces.rear_motor_n > 1000.0, "{before:?}");
         // ABS acts: within one VCU period the motors' share is gone, never more than in use.
-        s.step(&inputs(20.0, true), dt);
+        step(&mut s, inputs(20.0, true), dt);
         let d = s.last().expect("decided");
         assert_eq!(d.regen_scale, 0.0);
         assert_eq!(d.forces.front_motor_n + d.forces.rear_motor_n, 0.0, "{d:?}");
         // ABS quiet for 0.49 s: still none; then it ramps back over handover_s.
         for _ in 0..49 {
-            s.step(&inputs(20.0, false), dt);
+            step(&mut s, inputs(20.0, false), dt);
         }
         assert_eq!(s.last().expect("decided").regen_scale, 0.0);
         for _ in 0..5 {
-            s.step(&inputs(20.0, false), dt);
+            step(&mut s, inputs(20.0, false), dt);
         }
         let back = s.last().expect("decided").regen_scale;
         assert!(back > 0.0 && back < 1.0, "ramping back: {back}");
         for _ in 0..20 {
-            s.step(&inputs(20.0, false), dt);
+            step(&mut s, inputs(20.0, false), dt);
         }
         let d = s.last().expect("decided");
         assert_eq!(d.regen_scale, 1.0);
         assert!(d.forces.rear_motor_n > 1000.0, "{d:?}");
         // ABS again, briefly: quiet resets.
-        s.step(&inputs(20.0, true), dt);
-        s.step(&inputs(20.0, false), dt);
+        step(&mut s, inputs(20.0, true), dt);
+        step(&mut s, inputs(20.0, false), dt);
         assert_eq!(s.last().expect("decided").regen_scale, 0.0);
     }
 
@@ -845,7 +953,7 @@ mod tests {
     fn a_panic_stop_asks_for_full_braking_and_leaves_regeneration() {
         let mut s = Strategy::new(strategy::VcuParams::default());
         let dt = 0.01;
-        s.step(&inputs(0.0, false), dt);
+        step(&mut s, inputs(0.0, false), dt);
         let mut assisted_at = None;
         for k in 1..=15 {
             // One pedal reading per step.
@@ -853,7 +961,7 @@ mod tests {
                 pedal_cycles: k,
                 ..inputs(2.0 * k as f64, false)
             };
-            let out = s.step(&i, dt);
+            let out = step(&mut s, i, dt);
             if s.last().expect("decided").assisted && assisted_at.is_none() {
                 assisted_at = Some(k);
                 assert_eq!(out.brake.brake_strength_req, 1.0);

@@ -322,6 +322,9 @@ pub enum ConventionalReason {
     /// This application began on the master cylinder (or was under way when the
     /// VCU started): it stays there until the pedal is released.
     MasterCylinderApplication,
+    /// The HCU was found not to follow the command (`crate::plausibility`): for the rest
+    /// of the VCU's run.
+    HcuImplausible,
 }
 
 /// The braking mode (§2.2).
@@ -346,6 +349,8 @@ pub struct ModeInputs {
     pub charge_allowed: bool,
     /// Speed, pedal, HCU, MCU and TCU inputs all valid.
     pub inputs_valid: bool,
+    /// The HCU has not been found to disobey the command (`crate::plausibility`).
+    pub hcu_follows: bool,
     /// The brake-light switch is pressed (the pedal has left its rest).
     pub brake_switch: bool,
     /// The application under way began with the master cylinder feeding the
@@ -361,6 +366,9 @@ impl Mode {
         use ConventionalReason::*;
         if !i.inputs_valid {
             return Mode::Conventional(InputInvalid);
+        }
+        if !i.hcu_follows {
+            return Mode::Conventional(HcuImplausible);
         }
         // Braking starts with the brake-light switch, before the strength is measurable: the
         // mode valves must switch before the master cylinder pushes fluid into the calipers,
@@ -649,6 +657,7 @@ mod tests {
             soc: Some(0.7),
             charge_allowed: true,
             inputs_valid: true,
+            hcu_follows: true,
             brake_switch: z > 0.0,
             master_cylinder_application: false,
         }
@@ -681,6 +690,7 @@ mod tests {
             m.next(
                 &ModeInputs {
                     inputs_valid: false,
+                    hcu_follows: true,
                     ..inputs(0.3, 60.0)
                 },
                 &p
@@ -1101,9 +1111,15 @@ mod tests {
         let mut ba = BrakeAssist::default();
         ba.step(&p, sn.at(0.0), 0.01);
         sn.cycles += 1;
-        assert!(!ba.step(&p, sn.at(3.3), 0.02), "165 mm/s over 20 ms is at 3.3 mm, not past 8");
+        assert!(
+            !ba.step(&p, sn.at(3.3), 0.02),
+            "165 mm/s over 20 ms is at 3.3 mm, not past 8"
+        );
         sn.cycles += 1;
-        assert!(ba.step(&p, sn.at(9.5), 0.02), "310 mm/s over 20 ms, past 8 mm");
+        assert!(
+            ba.step(&p, sn.at(9.5), 0.02),
+            "310 mm/s over 20 ms, past 8 mm"
+        );
     }
 
     #[test]
