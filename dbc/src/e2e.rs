@@ -204,6 +204,31 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_checker_keeps_the_last_good_frames_counter() {
+        let cfg = E2eConfig {
+            data_id: 0x123,
+            max_delta_counter: 2,
+        };
+        let frame = |c: u8| {
+            let mut p = [0u8; 4];
+            protect(&cfg, &mut p, c);
+            p
+        };
+        let mut ch = Checker::default();
+        assert_eq!(ch.last_counter(), None);
+        ch.check(&cfg, &frame(7));
+        assert_eq!(ch.last_counter(), Some(7));
+        ch.check(&cfg, &frame(9));
+        assert_eq!(ch.last_counter(), Some(9));
+        let mut bad = frame(10);
+        bad[0] ^= 1;
+        ch.check(&cfg, &bad);
+        assert_eq!(ch.last_counter(), Some(9), "a bad CRC changes nothing");
+        ch.reset();
+        assert_eq!(ch.last_counter(), None);
+    }
+
+    #[test]
     fn crc8_check_value() {
         assert_eq!(crc8_sae_j1850(b"123456789"), 0x4B);
     }

@@ -1043,6 +1043,11 @@ mod tests {
         let mut ba = BrakeAssist::default();
         ba.step(&p, sn.at(0.0), dt);
         assert!(!ba.step(&p, sn.again(20.0), dt));
+        // A sensor of no cycle time gives no rate.
+        let mut ba = BrakeAssist::default();
+        let mut none = Sensor::new(0.0);
+        ba.step(&p, none.at(0.0), dt);
+        assert!(!ba.step(&p, none.at(20.0), dt));
         // A pedal resting at 0.5 mm is at rest: a fast stroke from there is a panic stop.
         let mut ba = BrakeAssist::default();
         for _ in 0..100 {
