@@ -31,6 +31,7 @@
 //!   closed), pump off; the master cylinder brakes the car.
 
 pub mod abs;
+pub mod command;
 pub mod plausibility;
 pub mod pressure;
 pub mod reference;
@@ -260,10 +261,12 @@ pub struct HcuApp {
     rear_tx: Tx<HcuValveDriveRear>,
     /// The safe state `HcuMode` Fault (no valid wheel pressures: drivers off).
     fault: runtime::report::Episodes,
-    /// The VCU's command refused as implausible ([`plausibility::Monitors::command`]).
+    /// The VCU's command refused as implausible ([`command::CommandCheck`]).
     refused: runtime::report::Episodes,
     /// The plausibility monitors (fault memory).
     plausible: plausibility::Monitors,
+    /// The check of the VCU's command against the pedal.
+    command_check: command::CommandCheck,
     /// It has left its safe state once (the safe state is judged from then on).
     operational: bool,
     /// A tester's short-term adjustment of each wheel's valves (0x2F), at standstill.
@@ -297,8 +300,8 @@ impl HcuApp {
     }
 
     /// Why the VCU's command is refused as implausible, if it is.
-    pub fn command_refused(&self) -> Option<plausibility::Disagreement> {
-        self.plausible.command_refused()
+    pub fn command_refused(&self) -> Option<command::Disagreement> {
+        self.command_check.refused()
     }
 
     /// The mode of the last control step.
@@ -336,12 +339,12 @@ impl HcuApp {
     }
 
     /// The VCU's command the HCU takes: valid, and not refused as implausible
-    /// ([`plausibility::Monitors::command`]).
+    /// ([`command::CommandCheck`]).
     fn command(&self) -> Option<&VcuBrakeCmd> {
         self.rx
             .vcu_cmd
             .get()
-            .filter(|_| self.plausible.command_refused().is_none())
+            .filter(|_| self.command_check.refused().is_none())
     }
 
     fn next_mode(&self) -> Mode {
@@ -358,10 +361,10 @@ impl HcuApp {
 
     /// One control step: valve drive for the next period.
     fn control(&mut self, now: Instant) -> (HcuValveDriveFront, HcuValveDriveRear) {
-        self.plausible
-            .command(now, self.rx.pedal.get(), self.rx.vcu_cmd.get());
+        self.command_check
+            .step(now, self.rx.pedal.get(), self.rx.vcu_cmd.get());
         self.refused
-            .set(now, self.plausible.command_refused().is_some());
+            .set(now, self.command_check.refused().is_some());
         // The valve and pump test, while it runs, drives the valves itself (coordinated);
         // it ends with its result, or aborts with the wheel pressure sensors.
         let routine = match (&mut self.routine, self.rx.wheel_pressure.get()) {
@@ -745,6 +748,7 @@ impl Application for HcuApp {
             fault: Default::default(),
             refused: Default::default(),
             plausible: plausibility::Monitors::default(),
+            command_check: command::CommandCheck::default(),
             operational: false,
             io: [None; 4],
             routine: None,
@@ -840,6 +844,7 @@ impl Application for HcuApp {
                 .into(),
         }];
         v.extend(plausibility::dtcs());
+        v.push(command::dtc_info());
         v
     }
 
@@ -849,6 +854,9 @@ impl Application for HcuApp {
             report(DTC_SAFE_STATE, self.mode == Mode::Fault);
         }
         self.plausible.report(report);
+        if let Some(f) = self.command_check.failed() {
+            report(command::command_dtc(), f);
+        }
     }
 
     fn routines() -> &'static [uds::Routine] {

@@ -256,7 +256,7 @@ impl Node for BenchVcu {
 /// over-ground speed read zero, so that the HCU's inputs are alive (its ABS has nothing
 /// to do at standstill). No pedal: the bench commands pressures without a driver, and a
 /// pedal at rest under a braking command is what the HCU refuses as implausible
-/// (`hcu::plausibility`).
+/// (`hcu::command`).
 #[derive(Debug)]
 struct BenchSensors {
     wss: Tx<dbc::io::WssWheelSpeed>,

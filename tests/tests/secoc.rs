@@ -301,7 +301,7 @@ fn a_forger_that_follows_counter_and_crc_gets_nothing_accepted() {
     assert!(rx.repeated > REAL_COMMANDS / 2, "{rx:?}");
     assert_eq!(
         plain.hcu.inner().app().command_refused(),
-        Some(hcu::plausibility::Disagreement::IgnoresDriver)
+        Some(hcu::command::Disagreement::IgnoresDriver)
     );
 
     let mut c = car(true);
@@ -437,7 +437,7 @@ fn a_forged_release_that_passes_the_mac_is_refused_within_its_bound() {
     let hcu = c.hcu.inner().app();
     assert_eq!(
         hcu.command_refused(),
-        Some(hcu::plausibility::Disagreement::IgnoresDriver)
+        Some(hcu::command::Disagreement::IgnoresDriver)
     );
     assert_eq!(hcu.mode(), hcu::Mode::Conventional);
     let vcu = c.vcu.inner().app();
@@ -461,7 +461,7 @@ fn a_forged_release_that_passes_the_mac_is_refused_within_its_bound() {
     );
     // The car rolls unbraked at most for the check's 0.2 s plus the master cylinder's
     // pressure build (0.1 s, proposed), at 60 km/h at most: 5 m.
-    let bound = 60.0 / 3.6 * (hcu::plausibility::COMMAND_FOR_S + 0.1);
+    let bound = 60.0 / 3.6 * (hcu::command::COMMAND_FOR_S + 0.1);
     let (d, d0) = (distance(&c), distance(&undisturbed));
     println!("forged release past the MAC: {d:.1} m, undisturbed {d0:.1} m (bound +{bound:.1} m)");
     assert!(d - d0 < bound, "{d:.1} m against {d0:.1} m");
@@ -491,12 +491,12 @@ fn forged_braking_without_the_driver_is_refused_within_its_bound() {
     assert!(a.sent >= 49, "{}", a.sent);
     assert_eq!(
         c.hcu.inner().app().command_refused(),
-        Some(hcu::plausibility::Disagreement::BrakesWithoutDriver)
+        Some(hcu::command::Disagreement::BrakesWithoutDriver)
     );
     let v0 = undisturbed.world.inner().car().speed_mps;
     let v = c.world.inner().car().speed_mps;
     // At most 0.2 s of the check and 0.1 s of release (proposed) at μ 0.8 g.
-    let bound = 0.8 * 9.81 * (hcu::plausibility::COMMAND_FOR_S + 0.1);
+    let bound = 0.8 * 9.81 * (hcu::command::COMMAND_FOR_S + 0.1);
     println!(
         "forged braking, foot off: {:.1} km/h at the end, undisturbed {:.1} km/h (bound -{:.1} km/h)",
         v * 3.6,
