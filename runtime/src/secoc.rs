@@ -641,6 +641,215 @@ impl<N: Node> Node for Secured<N> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::membus::MemoryBus;
+    use dbc::vehicle::VcuBrakeCmd;
+
+    /// A node of the vehicle network: as `id` it sends `VCU_BrakeCmd` every 10 ms (a VCU) or
+    /// nothing; it keeps every frame handed to it and each authentication failure told; and
+    /// it sends the frames of `inject` at their times (as any node may, keys or not).
+    struct Probe {
+        id: dbc::NodeId,
+        sends: bool,
+        next: Instant,
+        counter: u8,
+        got: Vec<(Instant, Frame)>,
+        told: Vec<&'static str>,
+        inject: Vec<(Instant, Frame)>,
+    }
+
+    impl Probe {
+        fn new(id: dbc::NodeId, sends: bool) -> Probe {
+            Probe {
+                id,
+                sends,
+                next: Instant::ZERO,
+                counter: 0,
+                got: Vec::new(),
+                told: Vec::new(),
+                inject: Vec::new(),
+            }
+        }
+
+        fn commands(&self) -> usize {
+            self.got
+                .iter()
+                .filter(|(_, f)| f.id() == <VcuBrakeCmd as CanMessage>::INFO.can_id())
+                .count()
+        }
+    }
+
+    impl Node for Probe {
+        fn id(&self) -> dbc::NodeId {
+            self.id
+        }
+        fn networks(&self) -> &'static [Network] {
+            &[Network::Vehicle]
+        }
+        fn handle_frame(&mut self, now: Instant, _: Network, f: &Frame) {
+            self.got.push((now, *f));
+        }
+        fn poll(&mut self, now: Instant, out: &mut Outbox) {
+            if self.sends && now >= self.next {
+                let m = VcuBrakeCmd {
+                    brake_strength_req: 0.25,
+                    ..VcuBrakeCmd::default()
+                };
+                out.push(Network::Vehicle, m.to_frame(self.counter).expect("encodes"));
+                self.counter = dbc::e2e::next_counter(self.counter);
+                self.next = now + crate::Duration::from_millis(10);
+            }
+            let mut k = 0;
+            while k < self.inject.len() {
+                if self.inject[k].0 <= now {
+                    out.push(Network::Vehicle, self.inject.remove(k).1);
+                } else {
+                    k += 1;
+                }
+            }
+        }
+        fn poll_at(&self) -> Instant {
+            let inject = self.inject.iter().map(|(t, _)| *t).min();
+            let own = self.sends.then_some(self.next);
+            inject
+                .into_iter()
+                .chain(own)
+                .min()
+                .unwrap_or(Instant::from_micros(u64::MAX))
+        }
+        fn transmits(&self, m: &MessageInfo) -> bool {
+            m.transmitter == self.id
+        }
+        fn unauthentic(&mut self, _: Instant, m: &'static MessageInfo) -> bool {
+            self.told.push(m.name);
+            true
+        }
+    }
+
+    fn run(nodes: &mut [&mut dyn Node], bus: &mut MemoryBus, ms: u64) {
+        bus.run_until(nodes, Instant::from_millis(ms))
+            .expect("runs");
+    }
+
+    #[test]
+    fn a_receiver_takes_what_the_key_holder_sends_and_nothing_else() {
+        let keys = Keys::dev();
+        let mut vcu = Secured::new(Probe::new(dbc::NodeId::Vcu, true), &keys, 40).expect("keys");
+        let mut hcu = Secured::new(Probe::new(dbc::NodeId::Hcu, false), &keys, 0).expect("keys");
+        let mut bus = MemoryBus::new();
+        let mut rec = Vec::new();
+        // 0 to 0.3 s: every command taken; the epoch from the master's first sync (40) on,
+        // one more every 100 ms.
+        run(&mut [&mut vcu, &mut hcu], &mut bus, 300);
+        assert_eq!(hcu.inner().commands(), 31);
+        assert_eq!(hcu.epoch(), Some(43));
+        assert_eq!(vcu.epoch(), Some(43));
+        assert_eq!(hcu.failures("VCU_BrakeCmd"), (0, None));
+        assert_eq!(hcu.unjudged("VCU_BrakeCmd"), 0);
+        // The pairs on the bus: each command, then its authenticator.
+        let cmd = <VcuBrakeCmd as CanMessage>::INFO;
+        let auth = authenticator_of(cmd).expect("authenticated");
+        for (_, f) in &hcu.inner().got {
+            if f.id() == cmd.can_id() || f.id() == auth.can_id() {
+                rec.push(*f);
+            }
+        }
+        assert_eq!(rec.len(), 31, "the wrapper hands on the data frames only");
+
+        // A node without the key: a command with its authenticator's MAC changed, then a
+        // recorded pair again (its freshness is spent), then a sync of a later epoch with a
+        // made-up MAC.
+        let mut probe = Probe::new(dbc::NodeId::Sns, false);
+        let mut last_auth = None;
+        let mut sniff = Secured::plain(Probe::new(dbc::NodeId::Tcu, false));
+        run(&mut [&mut vcu, &mut hcu, &mut sniff], &mut bus, 310);
+        for (_, f) in &sniff.inner().got {
+            if f.id() == auth.can_id() {
+                last_auth = Some(*f);
+            }
+        }
+        let genuine_auth = last_auth.expect("an authenticator on the bus");
+        let genuine_cmd = VcuBrakeCmd {
+            brake_strength_req: 0.25,
+            ..VcuBrakeCmd::default()
+        }
+        .to_frame(dbc::e2e::next_counter(
+            dbc::e2e::counter_of(rec[30].data()).expect("counter"),
+        ))
+        .expect("encodes");
+        let mut forged = [0u8; 8];
+        forged[..genuine_auth.len()].copy_from_slice(genuine_auth.data());
+        forged[2] ^= 0x10;
+        let forged = Frame::new(auth.can_id(), &forged[..genuine_auth.len()]).expect("frame");
+        let t = |ms: u64| Instant::from_micros(ms * 1000 + 500);
+        probe.inject = vec![(t(312), genuine_cmd), (t(312), forged)];
+        let before = hcu.inner().commands();
+        run(&mut [&mut vcu, &mut hcu, &mut probe], &mut bus, 330);
+        assert_eq!(
+            hcu.inner().commands(),
+            before + 2,
+            "the two real ones since, not the forged"
+        );
+        assert_eq!(hcu.failures("VCU_BrakeCmd"), (1, Some(Failure::Mac)));
+        assert_eq!(hcu.inner().told, vec!["VCU_BrakeCmd"]);
+
+        // The genuine pair of 0.31 s again at 0.335 s: refused, the freshness is spent.
+        probe.inject = vec![(t(335), rec[30]), (t(335), genuine_auth)];
+        let before = hcu.inner().commands();
+        run(&mut [&mut vcu, &mut hcu, &mut probe], &mut bus, 339);
+        assert_eq!(
+            hcu.inner().commands(),
+            before,
+            "{:?}",
+            hcu.failures("VCU_BrakeCmd")
+        );
+        assert_eq!(hcu.failures("VCU_BrakeCmd").0, 2);
+
+        // A later epoch with a made-up MAC moves nobody's epoch.
+        let mut fake = sync_frame(&[0u8; 16], 1_000).expect("frame");
+        let epoch = hcu.epoch();
+        probe.inject = vec![(t(345), fake)];
+        run(&mut [&mut vcu, &mut hcu, &mut probe], &mut bus, 350);
+        assert_eq!(hcu.epoch(), epoch);
+        // The master's key makes it count.
+        fake = sync_frame(&keys.secoc(sync_message()).expect("key"), 1_000).expect("frame");
+        probe.inject = vec![(t(355), fake)];
+        run(&mut [&mut hcu, &mut probe], &mut bus, 360);
+        assert_eq!(hcu.epoch(), Some(1_000));
+    }
+
+    #[test]
+    fn before_its_first_sync_a_receiver_judges_nothing_and_then_takes_all() {
+        let keys = Keys::dev();
+        let mut vcu = Secured::new(Probe::new(dbc::NodeId::Vcu, true), &keys, 0).expect("keys");
+        let mut bus = MemoryBus::new();
+        run(&mut [&mut vcu], &mut bus, 55);
+        // An HCU that starts after the master's sync at 0 ms: the commands of 60-90 ms are
+        // dropped unjudged (no epoch to judge them in), none failed; from the sync at 100 ms
+        // on, every one is taken.
+        let mut hcu = Secured::new(Probe::new(dbc::NodeId::Hcu, false), &keys, 0).expect("keys");
+        run(&mut [&mut vcu, &mut hcu], &mut bus, 200);
+        assert_eq!(hcu.unjudged("VCU_BrakeCmd"), 4);
+        assert_eq!(hcu.failures("VCU_BrakeCmd"), (0, None));
+        assert_eq!(hcu.inner().commands(), 11);
+        assert!(hcu.inner().told.is_empty());
+    }
+
+    #[test]
+    fn a_sender_without_secoc_is_refused_frame_by_frame() {
+        let keys = Keys::dev();
+        let mut hcu = Secured::new(Probe::new(dbc::NodeId::Hcu, false), &keys, 0).expect("keys");
+        let mut vcu = Probe::new(dbc::NodeId::Vcu, true);
+        let mut bus = MemoryBus::new();
+        // Its commands come without authenticators: each fails when the next one comes
+        // (0-90 ms; the 100 ms one is still waiting for its authenticator).
+        run(&mut [&mut vcu, &mut hcu], &mut bus, 100);
+        assert_eq!(hcu.inner().commands(), 0);
+        assert_eq!(
+            hcu.failures("VCU_BrakeCmd"),
+            (9, Some(Failure::NoAuthenticator))
+        );
+        assert_eq!(hcu.inner().told.len(), 9);
+    }
 
     #[test]
     fn every_command_has_its_authenticator_and_key() {
