@@ -17,6 +17,7 @@ pub mod conductor;
 pub mod diag_script;
 pub mod faults;
 pub mod plot;
+pub mod replay;
 pub mod report;
 pub mod scenario;
 pub mod sweep;

@@ -32,6 +32,8 @@ mod faults;
 mod inprocess;
 #[path = "plant/output.rs"]
 mod output;
+#[path = "plant/replay.rs"]
+mod replay;
 #[path = "plant/sweep.rs"]
 mod sweep;
 
@@ -40,6 +42,7 @@ use cli::*;
 use faults::*;
 use inprocess::*;
 use output::*;
+use replay::*;
 use sweep::*;
 
 /// The first of the options `ids` given on the command line, as `--flag`.
@@ -62,7 +65,7 @@ fn main() -> ExitCode {
     let batch = matches!(args.command, Some(Command::Run { .. }));
     if matches!(
         args.command,
-        Some(Command::Faults { .. } | Command::Sweep { .. })
+        Some(Command::Faults { .. } | Command::Sweep { .. } | Command::Replay { .. })
     ) && args.verbose == 0
         && std::env::var_os("RUST_LOG").is_none()
     {
@@ -80,6 +83,23 @@ fn run_command(command: Command, matches: &clap::ArgMatches) -> ExitCode {
     match command {
         Command::Sweep { sweep, out, jobs } => run_sweep(&sweep, out, jobs),
         Command::Faults { scenarios, jobs } => run_fault_table(scenarios, jobs),
+        Command::Replay {
+            log,
+            ecu,
+            scenario,
+            out,
+            map,
+            tolerances,
+            timing_us,
+        } => run_replay(ReplayArgs {
+            log,
+            ecu,
+            scenario,
+            out,
+            map,
+            tolerances,
+            timing_us,
+        }),
         Command::Run {
             scenario,
             out,

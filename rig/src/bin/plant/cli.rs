@@ -166,6 +166,46 @@ pub(crate) enum Command {
         #[arg(long)]
         jobs: Option<usize>,
     },
+    /// Replay a recorded bus into one emulated ECU and compare what it sends with the log.
+    ///
+    /// The ECU (with the scenario's calibration, or the defaults) takes every frame of the
+    /// log another node sent, at the log's times, on virtual time; what it sends is compared
+    /// per message and signal with the log's frames of its node: values beyond one step of
+    /// the signal's resolution (or a tolerance from --tolerances), frames more than
+    /// --timing-us from the recorded ones, missing and extra frames. E2E counters and CRCs,
+    /// SecOC freshness and MACs are not compared (a replay starts its own). SecOC is on when
+    /// the log carries authenticators (the development keys). Writes DIR/replay.txt,
+    /// DIR/replay.json and a figure per differing signal (recorded and replayed, PNG and SVG).
+    /// Exit codes: 0 within tolerance, 1 not, 2 bad usage or a bad log (one line; nothing written).
+    #[command(after_help = "Examples:
+  plant run scenarios/integrated.toml --out runs/int --no-figures
+  plant replay runs/int/bus.log --ecu hcu --scenario scenarios/integrated.toml --out runs/int-hcu
+  plant replay can.log --ecu vcu --map can0=vehicle --tolerances tol.toml
+A tolerance file:  [tolerance]  \"HCU_Status.FrontHydForceAct\" = 50.0   (physical units)")]
+    Replay {
+        /// The recorded bus (candump -L lines, e.g. a run's bus.log).
+        log: std::path::PathBuf,
+        /// The ECU under test: vcu, hcu or mcu.
+        #[arg(long, value_parser = parse_ecu)]
+        ecu: dbc::NodeId,
+        /// A scenario file whose calibration the ECU takes ([params.vcu], [params.hcu],
+        /// [params.mcu], following the car) [default: the defaults].
+        #[arg(long)]
+        scenario: Option<std::path::PathBuf>,
+        /// Output folder [default: runs/replay-NODE-UNIXTIME].
+        #[arg(long)]
+        out: Option<std::path::PathBuf>,
+        /// Map an interface of the log to a network, IFACE=NETWORK (vcan0 = vehicle and
+        /// vcan1 = io are known).
+        #[arg(long, value_name = "IFACE=NETWORK", value_parser = parse_map)]
+        map: Vec<(String, dbc::Network)>,
+        /// Per-signal tolerances, a TOML [tolerance] table of "MESSAGE.SIGNAL" = value.
+        #[arg(long)]
+        tolerances: Option<std::path::PathBuf>,
+        /// How far a frame may be from the recorded one, µs [default: 0, virtual time is exact].
+        #[arg(long, default_value_t = 0)]
+        timing_us: u64,
+    },
     /// Run a grid of scenario variants in parallel (see sweeps/).
     ///
     /// Writes DIR/sweep.csv (one row per run) and heatmaps of recovery rate, braking
@@ -185,6 +225,32 @@ pub(crate) enum Command {
         #[arg(long)]
         jobs: Option<usize>,
     },
+}
+
+pub(crate) fn parse_ecu(s: &str) -> Result<dbc::NodeId, String> {
+    match dbc::NodeId::from_name(s.trim()) {
+        Some(n) if [dbc::NodeId::Vcu, dbc::NodeId::Hcu, dbc::NodeId::Mcu].contains(&n) => Ok(n),
+        _ => Err(format!(
+            "{s:?} is not one of the emulated ECUs: vcu, hcu, mcu"
+        )),
+    }
+}
+
+pub(crate) fn parse_map(s: &str) -> Result<(String, dbc::Network), String> {
+    let (iface, net) = s
+        .split_once('=')
+        .ok_or("takes IFACE=NETWORK, e.g. can0=vehicle")?;
+    let n = dbc::Network::from_name(net).ok_or_else(|| {
+        format!(
+            "no network {net:?}; the networks are {}",
+            dbc::Network::ALL
+                .iter()
+                .map(|n| n.info().name)
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    })?;
+    Ok((iface.to_string(), n))
 }
 
 /// A list of DBC nodes.
