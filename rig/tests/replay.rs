@@ -173,3 +173,72 @@ fn a_bad_log_is_one_line_and_exit_2_with_nothing_written() {
     assert_eq!(o.status.code(), Some(2));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The real-time comparison on a made-up unit: the recording's own HCU frames sent 3.3 ms
+/// later (its own cycle: a 5 ms message's then pairs 1.7 ms early, with the value of the
+/// frame before), ±0.4 ms of jitter: within. One signal off: named, from when.
+#[test]
+fn a_unit_on_its_own_cycle_with_jitter_compares_within_and_a_value_off_does_not() {
+    let (_, log) = recorded("integrated");
+    let ours: Vec<_> = log
+        .iter()
+        .filter(|t| t.message.transmitter == NodeId::Hcu)
+        .collect();
+    let shifted = |f: &dyn Fn(usize, &replay::Timed) -> dbc::Frame| -> Vec<replay::Timed> {
+        ours.iter()
+            .enumerate()
+            .map(|(k, t)| {
+                let jitter = [0i64, 400, -400, 150][k % 4];
+                replay::Timed {
+                    at: runtime::Instant::from_micros(
+                        (t.at.as_micros() as i64 + 3_300 + jitter) as u64,
+                    ),
+                    frame: f(k, t),
+                    ..**t
+                }
+            })
+            .collect()
+    };
+    let late = shifted(&|_, t| t.frame);
+    let from = runtime::Instant::from_millis(100);
+    let r = replay::compare_realtime(NodeId::Hcu, &log, &late, &Tolerances::new(), from);
+    assert!(r.within(), "{}", replay::text(&r));
+    let m = r
+        .messages
+        .iter()
+        .find(|m| m.message == "HCU_Status")
+        .expect("status");
+    assert!(
+        (m.phase_mean_us - 3_300.0).abs() <= 400.0,
+        "{}",
+        m.phase_mean_us
+    );
+
+    // HCU_Status.FrontHydForceAct 100 N high from 2 s on.
+    let info = <dbc::vehicle::HcuStatus as dbc::CanMessage>::INFO;
+    let sig = info.signal("FrontHydForceAct").expect("signal");
+    let off = shifted(&|_, t| {
+        if std::ptr::eq(t.message, info) && t.at >= runtime::Instant::from_millis(2_000) {
+            let mut d = [0u8; 8];
+            d[..t.frame.len()].copy_from_slice(t.frame.data());
+            let raw = sig.extract_raw(&d);
+            sig.insert_raw(&mut d, raw + 200);
+            dbc::Frame::new(t.frame.id(), &d[..t.frame.len()]).expect("frame")
+        } else {
+            t.frame
+        }
+    });
+    let r = replay::compare_realtime(NodeId::Hcu, &log, &off, &Tolerances::new(), from);
+    let d: Vec<_> = r
+        .messages
+        .iter()
+        .flat_map(|m| {
+            m.signals
+                .iter()
+                .map(move |d| (m.message, d.signal, d.first_s))
+        })
+        .collect();
+    assert_eq!(d.len(), 1, "{}", replay::text(&r));
+    assert_eq!((d[0].0, d[0].1), ("HCU_Status", "FrontHydForceAct"));
+    assert!((d[0].2 - 2.0).abs() < 0.015, "{}", d[0].2);
+}

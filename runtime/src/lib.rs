@@ -22,6 +22,7 @@
 //!   [`uds`]: its diagnostics (UDS over [`isotp`], the fault memory).
 
 pub mod candump;
+pub mod compare;
 pub mod cyclic;
 pub mod ecu;
 pub mod fault;

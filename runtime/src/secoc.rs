@@ -655,6 +655,10 @@ mod tests {
         got: Vec<(Instant, Frame)>,
         told: Vec<&'static str>,
         inject: Vec<(Instant, Frame)>,
+        /// It counts a failure it is told of as its input's rejection.
+        counts: bool,
+        /// Times it was polled.
+        polls: u64,
     }
 
     impl Probe {
@@ -667,6 +671,8 @@ mod tests {
                 got: Vec::new(),
                 told: Vec::new(),
                 inject: Vec::new(),
+                counts: true,
+                polls: 0,
             }
         }
 
@@ -683,12 +689,13 @@ mod tests {
             self.id
         }
         fn networks(&self) -> &'static [Network] {
-            &[Network::Vehicle]
+            Network::ALL
         }
         fn handle_frame(&mut self, now: Instant, _: Network, f: &Frame) {
             self.got.push((now, *f));
         }
         fn poll(&mut self, now: Instant, out: &mut Outbox) {
+            self.polls += 1;
             if self.sends && now >= self.next {
                 let m = VcuBrakeCmd {
                     brake_strength_req: 0.25,
@@ -701,7 +708,13 @@ mod tests {
             let mut k = 0;
             while k < self.inject.len() {
                 if self.inject[k].0 <= now {
-                    out.push(Network::Vehicle, self.inject.remove(k).1);
+                    let f = self.inject.remove(k).1;
+                    let net = if dbc::lookup(Network::Io, f.id()).is_some() {
+                        Network::Io
+                    } else {
+                        Network::Vehicle
+                    };
+                    out.push(net, f);
                 } else {
                     k += 1;
                 }
@@ -721,8 +734,22 @@ mod tests {
         }
         fn unauthentic(&mut self, _: Instant, m: &'static MessageInfo) -> bool {
             self.told.push(m.name);
-            true
+            self.counts
         }
+        fn input_counters(&mut self) -> Vec<(&'static str, RxCounters)> {
+            vec![("VCU_BrakeCmd", RxCounters::default())]
+        }
+        fn account(&self, _: Instant, report: &mut crate::report::StopReport) {
+            report.node = "probe".into();
+        }
+    }
+
+    /// The wrapper's count of `VCU_BrakeCmd`'s failures in the node's input counters.
+    fn unauthentic_counted<N: Node>(n: &mut Secured<N>) -> u64 {
+        n.input_counters()
+            .into_iter()
+            .find(|(m, _)| *m == "VCU_BrakeCmd")
+            .map_or(0, |(_, c)| c.unauthentic)
     }
 
     fn run(nodes: &mut [&mut dyn Node], bus: &mut MemoryBus, ms: u64) {
@@ -791,6 +818,11 @@ mod tests {
         );
         assert_eq!(hcu.failures("VCU_BrakeCmd"), (1, Some(Failure::Mac)));
         assert_eq!(hcu.inner().told, vec!["VCU_BrakeCmd"]);
+        assert_eq!(
+            unauthentic_counted(&mut hcu),
+            0,
+            "the node counted it itself"
+        );
 
         // The genuine pair of 0.31 s again at 0.335 s: refused, the freshness is spent.
         probe.inject = vec![(t(335), rec[30]), (t(335), genuine_auth)];
@@ -804,6 +836,34 @@ mod tests {
         );
         assert_eq!(hcu.failures("VCU_BrakeCmd").0, 2);
 
+        // The newest genuine pair (of 0.33 s) again at once: its freshness is the last
+        // accepted one.
+        run(&mut [&mut vcu, &mut hcu, &mut sniff], &mut bus, 339);
+        let newest = |id| {
+            sniff
+                .inner()
+                .got
+                .iter()
+                .rev()
+                .find(|(_, f)| f.id() == id)
+                .map(|(_, f)| *f)
+                .expect("on the bus")
+        };
+        let (d, a) = (newest(cmd.can_id()), newest(auth.can_id()));
+        probe.inject = vec![(t(339), d), (t(339), a)];
+        let (before, failed) = (hcu.inner().commands(), hcu.failures("VCU_BrakeCmd").0);
+        bus.run_until(
+            &mut [&mut vcu, &mut hcu, &mut probe],
+            Instant::from_micros(339_900),
+        )
+        .expect("runs");
+        assert_eq!(
+            hcu.inner().commands(),
+            before,
+            "the pair of 0.33 s again: refused"
+        );
+        assert_eq!(hcu.failures("VCU_BrakeCmd").0, failed + 1);
+
         // A later epoch with a made-up MAC moves nobody's epoch.
         let mut fake = sync_frame(&[0u8; 16], 1_000).expect("frame");
         let epoch = hcu.epoch();
@@ -815,6 +875,159 @@ mod tests {
         probe.inject = vec![(t(355), fake)];
         run(&mut [&mut hcu, &mut probe], &mut bus, 360);
         assert_eq!(hcu.epoch(), Some(1_000));
+    }
+
+    /// An HCU's valve drive: both messages every 5 ms, under one authenticator.
+    struct Valves {
+        next: Instant,
+        counter: u8,
+    }
+
+    impl Node for Valves {
+        fn id(&self) -> dbc::NodeId {
+            dbc::NodeId::Hcu
+        }
+        fn networks(&self) -> &'static [Network] {
+            Network::ALL
+        }
+        fn handle_frame(&mut self, _: Instant, _: Network, _: &Frame) {}
+        fn poll(&mut self, now: Instant, out: &mut Outbox) {
+            if now >= self.next {
+                let f = dbc::io::HcuValveDriveFront::default().to_frame(self.counter);
+                let r = dbc::io::HcuValveDriveRear::default().to_frame(self.counter);
+                out.push(Network::Io, f.expect("encodes"));
+                out.push(Network::Io, r.expect("encodes"));
+                self.counter = dbc::e2e::next_counter(self.counter);
+                self.next = now + crate::Duration::from_millis(5);
+            }
+        }
+        fn poll_at(&self) -> Instant {
+            self.next
+        }
+    }
+
+    #[test]
+    fn two_frames_under_one_authenticator_pass_and_one_slipped_in_between_does_not() {
+        let keys = Keys::dev();
+        let mut vcu = Secured::new(Probe::new(dbc::NodeId::Vcu, false), &keys, 0).expect("keys");
+        let valves = Valves {
+            next: Instant::ZERO,
+            counter: 0,
+        };
+        let mut hcu = Secured::new(valves, &keys, 0).expect("keys");
+        let mut hu = Secured::new(Probe::new(dbc::NodeId::Hu, false), &keys, 0).expect("keys");
+        let mut bus = MemoryBus::new();
+        let front = <dbc::io::HcuValveDriveFront as CanMessage>::INFO;
+        let rear = <dbc::io::HcuValveDriveRear as CanMessage>::INFO;
+        let count = |p: &Probe, id| p.got.iter().filter(|(_, f)| f.id() == id).count();
+        run(&mut [&mut vcu, &mut hcu, &mut hu], &mut bus, 100);
+        // Every pair from 5 ms on: the pair of 0 ms went out in the instant of the master's
+        // first sync, before the sender had an epoch to authenticate it in.
+        assert_eq!(count(hu.inner(), front.can_id()), 20);
+        assert_eq!(count(hu.inner(), rear.can_id()), 20);
+        assert_eq!(hu.failures("HCU_ValveDriveRear"), (0, None));
+        // A master with nothing of its own to send: its node is never polled for the syncs.
+        assert_eq!(vcu.inner().polls, 0);
+        // A rear drive slipped in after the real one at 102.5 ms, before its authenticator
+        // (the bus orders one instant's frames by ID): the real pair is taken, the slipped
+        // frame fails as one without its authenticator.
+        let forged = dbc::io::HcuValveDriveRear {
+            pump_cmd: dbc::io::hcu_valve_drive_rear::PumpCmd::On,
+            ..Default::default()
+        };
+        let mut probe = Probe::new(dbc::NodeId::Sns, false);
+        probe.inject = vec![(
+            Instant::from_micros(105_000),
+            forged.to_frame(1).expect("encodes"),
+        )];
+        run(
+            &mut [&mut vcu, &mut hcu, &mut hu, &mut probe],
+            &mut bus,
+            105,
+        );
+        assert_eq!(count(hu.inner(), rear.can_id()), 21);
+        assert_eq!(count(hu.inner(), front.can_id()), 21);
+        assert_eq!(
+            hu.failures("HCU_ValveDriveRear"),
+            (1, Some(Failure::NoAuthenticator))
+        );
+        let last_rear = hu
+            .inner()
+            .got
+            .iter()
+            .rev()
+            .find(|(_, f)| f.id() == rear.can_id());
+        let pump = rear.signal("PumpCmd").expect("signal");
+        let mut d = [0u8; 8];
+        let f = last_rear.expect("a rear drive").1;
+        d[..f.len()].copy_from_slice(f.data());
+        assert_eq!(pump.extract_raw(&d), 0, "the real one, not the slipped one");
+        // A front drive slipped in likewise at 110 ms.
+        let forged = dbc::io::HcuValveDriveFront {
+            inlet_duty_fl_pct: 50.0,
+            ..Default::default()
+        };
+        probe.inject = vec![(
+            Instant::from_micros(110_000),
+            forged.to_frame(2).expect("encodes"),
+        )];
+        run(
+            &mut [&mut vcu, &mut hcu, &mut hu, &mut probe],
+            &mut bus,
+            110,
+        );
+        assert_eq!(count(hu.inner(), front.can_id()), 22);
+        assert_eq!(
+            hu.failures("HCU_ValveDriveFront"),
+            (2, Some(Failure::NoAuthenticator))
+        );
+        // 1.5 s: 300 pairs, more than the counter's low byte, and each epoch's counter
+        // starts from 0 again (a receiver takes the high bits as 0 in a new epoch).
+        run(&mut [&mut vcu, &mut hcu, &mut hu], &mut bus, 1_500);
+        assert_eq!(count(hu.inner(), front.can_id()), 300);
+        assert_eq!(hu.failures("HCU_ValveDriveRear").0, 2);
+    }
+
+    #[test]
+    fn the_wrapper_sends_and_takes_its_authenticators_and_the_sync_besides_the_nodes_own() {
+        let keys = Keys::dev();
+        let name = |n: &str| {
+            ALL_MESSAGES
+                .iter()
+                .copied()
+                .find(|m| m.name == n)
+                .expect("in the DBC")
+        };
+        let vcu = Secured::new(Probe::new(dbc::NodeId::Vcu, false), &keys, 0).expect("keys");
+        let hcu = Secured::new(Probe::new(dbc::NodeId::Hcu, false), &keys, 0).expect("keys");
+        for (m, tx, rx) in [
+            ("VCU_BrakeCmd", true, false),
+            ("VCU_BrakeCmdAuth", true, false),
+            ("SEC_Sync", true, false),
+            ("HCU_ValveDriveAuth", false, false),
+            ("SNS_PedalAuth", false, true),
+        ] {
+            assert_eq!(vcu.transmits(name(m)), tx, "VCU transmits {m}");
+            assert_eq!(vcu.receives(name(m)), rx, "VCU receives {m}");
+        }
+        for (m, tx, rx) in [
+            ("HCU_ValveDriveAuth", true, false),
+            ("VCU_BrakeCmd", false, true),
+            ("VCU_BrakeCmdAuth", false, true),
+            ("SEC_Sync", false, true),
+            ("MCU_InverterCmdAuth", false, false),
+        ] {
+            assert_eq!(hcu.transmits(name(m)), tx, "HCU transmits {m}");
+            assert_eq!(hcu.receives(name(m)), rx, "HCU receives {m}");
+        }
+        // A node the DBC names no receiver of the sync, taking an authenticator: the wrapper
+        // takes the sync for it.
+        let hu = Secured::new(Probe::new(dbc::NodeId::Hu, false), &keys, 0).expect("keys");
+        assert!(!hu.inner().receives(sync_message()));
+        assert!(hu.receives(sync_message()) && hu.receives(name("HCU_ValveDriveAuth")));
+        let mut report = crate::report::StopReport::default();
+        hcu.account(Instant::ZERO, &mut report);
+        assert_eq!(report.node, "probe", "the node's own report");
     }
 
     #[test]
@@ -837,7 +1050,9 @@ mod tests {
     #[test]
     fn a_sender_without_secoc_is_refused_frame_by_frame() {
         let keys = Keys::dev();
-        let mut hcu = Secured::new(Probe::new(dbc::NodeId::Hcu, false), &keys, 0).expect("keys");
+        let mut quiet = Probe::new(dbc::NodeId::Hcu, false);
+        quiet.counts = false;
+        let mut hcu = Secured::new(quiet, &keys, 0).expect("keys");
         let mut vcu = Probe::new(dbc::NodeId::Vcu, true);
         let mut bus = MemoryBus::new();
         // Its commands come without authenticators: each fails when the next one comes
@@ -849,6 +1064,8 @@ mod tests {
             (9, Some(Failure::NoAuthenticator))
         );
         assert_eq!(hcu.inner().told.len(), 9);
+        // A node that does not count them itself: the wrapper adds them to its counters.
+        assert_eq!(unauthentic_counted(&mut hcu), 9);
     }
 
     #[test]

@@ -516,3 +516,65 @@ fn a_lockstep_log_whose_interfaces_run_apart_is_read_in_time_order() {
     assert_eq!(code, Some(0), "{report}");
     assert!(report.contains("a lockstep log"), "{report}");
 }
+
+/// `--diff A B`: a log against itself 3.3 ms later agrees; against a copy with one signal
+/// changed from 0.5 s on, that signal is the one difference, from 0.5 s; a missing second
+/// log is a usage error.
+#[test]
+fn two_logs_are_compared_message_by_message() {
+    let a = restbus_log(1_000, &all());
+    let dir = std::env::temp_dir().join(format!("ehb-conf-diff-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("tmp");
+    let later = retimed(&a, false, |_, _, t| t + 0.0033);
+    // SNS_Speed (0x0C8): VehicleSpeed (bytes 2-3, 0.01 km/h) set to 50 km/h from 0.5 s.
+    let t0 = time_of(&a, 0);
+    let changed: String = a
+        .lines()
+        .map(|l| {
+            let t: f64 = l[1..l.find(')').expect("time")].parse().expect("time");
+            match l.find(" 0C8#") {
+                Some(k) if t - t0 >= 0.5 => {
+                    let data = &l[k + 5..];
+                    format!("{}{}{}{}", &l[..k + 5], &data[..4], "8813", &data[8..])
+                }
+                _ => l.to_string(),
+            }
+        })
+        .map(|l| l + "\n")
+        .collect();
+    let run = |b: &str, tag: &str| {
+        let (fa, fb) = (dir.join("a.log"), dir.join(format!("{tag}.log")));
+        std::fs::write(&fa, &a).expect("write");
+        std::fs::write(&fb, b).expect("write");
+        let o = Command::new(env!("CARGO_BIN_EXE_conformance"))
+            .arg("--diff")
+            .args([&fa, &fb])
+            .output()
+            .expect("runs");
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stdout).into_owned(),
+        )
+    };
+    let (code, text) = run(&later, "later");
+    assert_eq!(code, Some(0), "{text}");
+    assert!(
+        text.contains("the logs agree") && text.contains("SNS_Speed"),
+        "{text}"
+    );
+    let (code, text) = run(&changed, "changed");
+    assert_eq!(code, Some(1), "{text}");
+    let diffs: Vec<&str> = text.lines().filter(|l| l.starts_with("     ")).collect();
+    assert_eq!(diffs.len(), 1, "{text}");
+    assert!(
+        diffs[0].contains("VehicleSpeed") && diffs[0].contains("first at 0.50"),
+        "{}",
+        diffs[0]
+    );
+    let o = Command::new(env!("CARGO_BIN_EXE_conformance"))
+        .args(["--diff", "only-one.log"])
+        .output()
+        .expect("runs");
+    assert_eq!(o.status.code(), Some(2));
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -73,13 +73,21 @@ fn main() -> ExitCode {
     }
     canio::init_logging(args.verbose, args.quiet || (batch && args.verbose == 0));
     match args.command {
-        Some(command) => run_command(command, &matches),
+        Some(command) => {
+            let ifaces = [args.iface.clone(), args.io_iface.clone()];
+            run_command(command, &matches, ifaces, args.rt_priority)
+        }
         None => on_bus(&args, &matches),
     }
 }
 
 /// `plant run`, `plant sweep`, `plant faults`.
-fn run_command(command: Command, matches: &clap::ArgMatches) -> ExitCode {
+fn run_command(
+    command: Command,
+    matches: &clap::ArgMatches,
+    ifaces: [String; 2],
+    rt_priority: Option<u8>,
+) -> ExitCode {
     match command {
         Command::Sweep { sweep, out, jobs } => run_sweep(&sweep, out, jobs),
         Command::Faults { scenarios, jobs } => run_fault_table(scenarios, jobs),
@@ -91,6 +99,8 @@ fn run_command(command: Command, matches: &clap::ArgMatches) -> ExitCode {
             map,
             tolerances,
             timing_us,
+            realtime,
+            from_s,
         } => run_replay(ReplayArgs {
             log,
             ecu,
@@ -99,6 +109,20 @@ fn run_command(command: Command, matches: &clap::ArgMatches) -> ExitCode {
             map,
             tolerances,
             timing_us,
+            realtime: realtime.then(|| RealtimeReplay {
+                attach: vec![
+                    Attach {
+                        network: Network::Vehicle,
+                        iface: ifaces[0].clone(),
+                    },
+                    Attach {
+                        network: Network::Io,
+                        iface: ifaces[1].clone(),
+                    },
+                ],
+                from_s,
+                rt_priority,
+            }),
         }),
         Command::Run {
             scenario,

@@ -2,6 +2,13 @@
 //!
 //!     conformance BUS.LOG [--map IFACE=NETWORK]... [--tolerance 0.05] [-q]
 //!     candump -L vcan0 vcan1 | conformance -
+//!     conformance --diff A.LOG B.LOG [--map IFACE=NETWORK]...
+//!
+//! With `--diff`, two recordings (each from its first frame) compared per message and
+//! signal instead (`runtime::compare::diff_logs`): frames, median periods, p99 jitter, each
+//! signal's range, and each signal's first difference beyond one step of its resolution,
+//! frames paired at B's phase (a value may match A's a frame before or after). Exit 0 when
+//! they agree, 1 when not, 2 bad usage or a log that cannot be read (one line).
 //!
 //! Per network and message: frames, median period against `GenMsgCycleTime`,
 //! p50 and p99 of the period's deviation (jitter), E2E counter and CRC errors, DLC
@@ -44,12 +51,18 @@ use runtime::candump;
     about = "Check a candump -L log against dbc/*.dbc: periods, jitter, E2E counters and CRCs, \
              foreign and missing messages, bus load.",
     after_help = "Examples:\n  conformance runs/integrated/bus.log\n  candump -L vcan0 vcan1 | conformance -\n  \
-                  conformance can.log --map can0=vehicle --map can1=io\n\n\
+                  conformance can.log --map can0=vehicle --map can1=io\n  \
+                  conformance --diff runs/real-hcu/bus.log runs/emulated/bus.log   two runs, message by message\n\n\
                   Exit codes: 0 no problem, 1 problems found, 2 bad usage or a log that cannot be read."
 )]
 struct Args {
     /// The log (`candump -L` format); `-` reads standard input.
-    log: PathBuf,
+    #[arg(required_unless_present = "diff")]
+    log: Option<PathBuf>,
+    /// Compare two logs per message and signal instead (periods, jitter, value ranges, first
+    /// difference); exit 0 when they agree, 1 when not.
+    #[arg(long, num_args = 2, value_names = ["A", "B"], conflicts_with = "log")]
+    diff: Option<Vec<PathBuf>>,
     /// Which network an interface carries, e.g. can0=vehicle [default: the DBCs' interfaces,
     /// vcan0=vehicle vcan1=io].
     #[arg(long, value_name = "IFACE=NETWORK", value_parser = parse_map)]
@@ -878,12 +891,19 @@ fn main() -> ExitCode {
         .map(|&n| (n.info().default_interface.to_string(), n))
         .collect();
     map.extend(args.map.iter().cloned());
+    if let Some(pair) = &args.diff {
+        return diff(pair, &map);
+    }
+    let Some(log) = &args.log else {
+        eprintln!("error: a log to check, or --diff A B");
+        return ExitCode::from(2);
+    };
     let mut tally = Tally::new(map);
-    let file = args.log.display().to_string();
+    let file = log.display().to_string();
     let read = if file == "-" {
         read_log(std::io::stdin().lock(), &mut tally)
     } else {
-        std::fs::File::open(&args.log)
+        std::fs::File::open(log)
             .and_then(|f| read_log(std::io::BufReader::with_capacity(1 << 16, f), &mut tally))
     };
     if let Err(e) = read {
@@ -904,5 +924,41 @@ fn main() -> ExitCode {
         ExitCode::from(1)
     } else {
         ExitCode::SUCCESS
+    }
+}
+
+/// `--diff A B`: two recordings compared per message and signal.
+fn diff(pair: &[PathBuf], map: &BTreeMap<String, Network>) -> ExitCode {
+    let mut logs = Vec::new();
+    for p in pair {
+        let name = p.display().to_string();
+        let text = match std::fs::read_to_string(p) {
+            Ok(t) => t,
+            Err(e) => {
+                eprintln!("error: cannot read {name}: {e}");
+                return ExitCode::from(2);
+            }
+        };
+        match runtime::compare::load(&text, map) {
+            Ok(l) => logs.push(l),
+            Err(e) => {
+                eprintln!("error: {name}: {e}");
+                return ExitCode::from(2);
+            }
+        }
+    }
+    let d = runtime::compare::diff_logs(&logs[0], &logs[1], &runtime::compare::Tolerances::new());
+    print!(
+        "{}",
+        runtime::compare::diff_text(
+            &d,
+            &pair[0].display().to_string(),
+            &pair[1].display().to_string()
+        )
+    );
+    if runtime::compare::logs_agree(&d) {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
     }
 }

@@ -35,10 +35,10 @@ pub(crate) struct Args {
     #[command(subcommand)]
     pub(crate) command: Option<Command>,
     /// SocketCAN interface of the vehicle network.
-    #[arg(long, default_value_t = Network::Vehicle.info().default_interface.to_string())]
+    #[arg(long, global = true, default_value_t = Network::Vehicle.info().default_interface.to_string())]
     pub(crate) iface: String,
     /// SocketCAN interface of the hardware I/O network.
-    #[arg(long, default_value_t = Network::Io.info().default_interface.to_string())]
+    #[arg(long, global = true, default_value_t = Network::Io.info().default_interface.to_string())]
     pub(crate) io_iface: String,
     /// Initial vehicle speed, km/h.
     #[arg(long, default_value_t = 60.0, value_parser = parse_speed)]
@@ -108,7 +108,7 @@ pub(crate) struct Args {
     pub(crate) restbus: bool,
     /// On the bus: run on SCHED_FIFO at this priority (1-99) with memory locked; needs
     /// root, CAP_SYS_NICE or an RLIMIT_RTPRIO (`ulimit -r`) at least this high.
-    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u8).range(1..=99))]
+    #[arg(long, global = true, value_name = "N", value_parser = clap::value_parser!(u8).range(1..=99))]
     pub(crate) rt_priority: Option<u8>,
     /// More log output (-v debug, -vv trace). RUST_LOG overrides.
     #[arg(short, long, action = clap::ArgAction::Count, global = true)]
@@ -181,6 +181,8 @@ pub(crate) enum Command {
   plant run scenarios/integrated.toml --out runs/int --no-figures
   plant replay runs/int/bus.log --ecu hcu --scenario scenarios/integrated.toml --out runs/int-hcu
   plant replay can.log --ecu vcu --map can0=vehicle --tolerances tol.toml
+  hcu & plant replay runs/int/bus.log --ecu hcu --realtime --out runs/int-hcu-rt
+                                       the log played on vcan0/vcan1 to the HCU binary there
 A tolerance file:  [tolerance]  \"HCU_Status.FrontHydForceAct\" = 50.0   (physical units)")]
     Replay {
         /// The recorded bus (candump -L lines, e.g. a run's bus.log).
@@ -205,6 +207,17 @@ A tolerance file:  [tolerance]  \"HCU_Status.FrontHydForceAct\" = 50.0   (physic
         /// How far a frame may be from the recorded one, µs [default: 0, virtual time is exact].
         #[arg(long, default_value_t = 0)]
         timing_us: u64,
+        /// Play the log in real time on --iface and --io-iface to the unit under test there
+        /// (the emulated binary or a real ECU, started fresh: its SecOC epoch must not be
+        /// past the log's), instead of the emulated ECU in process. The unit keeps its own
+        /// cycle: frames pair at its phase, timing is held to the DBC's jitter bound per
+        /// message, a value may match the recorded one a frame before or after.
+        #[arg(long)]
+        realtime: bool,
+        /// With --realtime: compare from this time of the log on, s (the unit, running
+        /// before the replay began, first takes the replay's inputs in).
+        #[arg(long, default_value_t = 0.1)]
+        from_s: f64,
     },
     /// Run a grid of scenario variants in parallel (see sweeps/).
     ///

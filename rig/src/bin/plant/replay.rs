@@ -13,6 +13,14 @@ pub(crate) struct ReplayArgs {
     pub(crate) map: Vec<(String, dbc::Network)>,
     pub(crate) tolerances: Option<std::path::PathBuf>,
     pub(crate) timing_us: u64,
+    pub(crate) realtime: Option<RealtimeReplay>,
+}
+
+/// `--realtime`: where the unit under test is, and from when to compare.
+pub(crate) struct RealtimeReplay {
+    pub(crate) attach: Vec<canio::Attach>,
+    pub(crate) from_s: f64,
+    pub(crate) rt_priority: Option<u8>,
 }
 
 fn usage(what: String) -> ExitCode {
@@ -58,15 +66,62 @@ pub(crate) fn run_replay(a: ReplayArgs) -> ExitCode {
             }
         }
     };
-    let report = match rig::replay::replay(
-        a.ecu,
-        &log,
-        &params,
-        &tolerances,
-        runtime::Duration::from_micros(a.timing_us),
-    ) {
-        Ok(r) => r,
-        Err(e) => return usage(format!("{name}: {e}")),
+    if !log.iter().any(|t| t.message.transmitter == a.ecu) {
+        return usage(format!(
+            "{name}: {}",
+            rig::replay::ReplayError::NodeNotInLog(a.ecu)
+        ));
+    }
+    let mut received = None;
+    let report = match &a.realtime {
+        None => match rig::replay::replay(
+            a.ecu,
+            &log,
+            &params,
+            &tolerances,
+            runtime::Duration::from_micros(a.timing_us),
+        ) {
+            Ok(r) => r,
+            Err(e) => return usage(format!("{name}: {e}")),
+        },
+        Some(rt) => {
+            if !(rt.from_s.is_finite() && rt.from_s >= 0.0) {
+                return usage(format!("--from-s {}: takes seconds ≥ 0", rt.from_s));
+            }
+            if let Some(p) = rt.rt_priority {
+                if let Err(e) = canio::set_rt_priority(p) {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(1);
+                }
+            }
+            let mut player = rig::replay::Player::new(a.ecu, &log);
+            tracing::info!(
+                frames = log.len(),
+                "replay: playing the log to the {} on the bus",
+                a.ecu.name()
+            );
+            if let Err(e) = canio::rt::run_until(&mut player, &rt.attach, |p| p.finished()) {
+                eprintln!("error: {e}");
+                return ExitCode::from(1);
+            }
+            if !player.finished() {
+                eprintln!("error: stopped before the log's end: nothing compared");
+                return ExitCode::from(1);
+            }
+            // What the unit sent, as a log (its times the player's, from the log's zero).
+            let mut sent = Vec::new();
+            for t in player.received() {
+                runtime::candump::format_into(
+                    &mut sent,
+                    t.at.as_micros(),
+                    t.network.info().default_interface,
+                    &t.frame,
+                );
+            }
+            received = Some(sent);
+            let from = runtime::Instant::from_micros((rt.from_s * 1e6) as u64);
+            rig::replay::compare_realtime(a.ecu, &log, player.received(), &tolerances, from)
+        }
     };
     let out = a
         .out
@@ -95,6 +150,9 @@ pub(crate) fn run_replay(a: ReplayArgs) -> ExitCode {
         if let Some(png) = rig::plot::render_png(&fig) {
             files.push((format!("{stem}.png"), png));
         }
+    }
+    if let Some(sent) = received {
+        files.push(("received.log".to_string(), sent));
     }
     // The figures first, the report last: a folder with replay.json holds a whole report.
     files.rotate_left(2);

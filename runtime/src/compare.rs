@@ -1,0 +1,813 @@
+//! Two recordings of a bus, or a recording and what a unit under test answered, compared
+//! message by message and signal by signal (`plant replay`, `conformance --diff`).
+//!
+//! A value difference is a signal whose values differ by more than one step of its
+//! resolution (or a tolerance given per signal); the protection signals (E2E's CRC and
+//! counter, SecOC's freshness and MAC) are not compared, a replay starting its own
+//! counters. On virtual time frames pair in order and must come at the recorded instants
+//! (within a bound); on a real bus a unit keeps its own cycle, so frames pair at its phase
+//! and a value may match the recorded one a frame before or after.
+
+use std::collections::BTreeMap;
+
+use dbc::{MessageInfo, Network, NodeId};
+
+use crate::candump::LogLine;
+use crate::node::{Node, Outbox};
+use crate::time::{Duration, Instant};
+
+/// Why a log cannot be read.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LogError {
+    /// The log has no frame.
+    Empty,
+    /// A line of the log does not parse (1-based line).
+    Parse { line: usize, reason: String },
+    /// A line's interface maps to no network.
+    UnknownInterface { line: usize, iface: String },
+    /// A line's frame is no message of its network's DBC.
+    UnknownFrame { line: usize, iface: String, id: u32 },
+    /// The log's times go backwards.
+    OutOfOrder { line: usize },
+}
+
+impl std::fmt::Display for LogError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            LogError::Empty => write!(f, "the log has no frame"),
+            LogError::Parse { line, reason } => write!(f, "line {line}: {reason}"),
+            LogError::UnknownInterface { line, iface } => write!(
+                f,
+                "line {line}: interface {iface} is on no network (the DBCs' are vcan0 = vehicle, vcan1 = io; use --map IFACE=NETWORK)"
+            ),
+            LogError::UnknownFrame { line, iface, id } => write!(
+                f,
+                "line {line}: {iface} frame 0x{id:03X} is no message of that network's DBC"
+            ),
+            LogError::OutOfOrder { line } => {
+                write!(f, "line {line}: stamped earlier than the line before it")
+            }
+        }
+    }
+}
+
+/// One frame of the log on virtual time.
+#[derive(Clone, Copy, Debug)]
+pub struct Timed {
+    /// Since the log's first frame.
+    pub at: Instant,
+    /// Its network.
+    pub network: Network,
+    /// Its message.
+    pub message: &'static MessageInfo,
+    /// The frame.
+    pub frame: dbc::Frame,
+}
+
+/// The interfaces of the DBCs' default names (vcan0, vcan1) and `extra` (IFACE, NETWORK).
+pub fn interface_map(extra: &[(String, Network)]) -> BTreeMap<String, Network> {
+    let mut m: BTreeMap<String, Network> = Network::ALL
+        .iter()
+        .map(|&n| (n.info().default_interface.to_string(), n))
+        .collect();
+    m.extend(extra.iter().cloned());
+    m
+}
+
+/// Read a log (`candump -L` lines) into frames on virtual time; every frame must be a
+/// message of its network's DBC.
+pub fn load(text: &str, map: &BTreeMap<String, Network>) -> Result<Vec<Timed>, LogError> {
+    let mut out = Vec::new();
+    let mut t0 = None;
+    let mut last = 0;
+    for (k, raw) in text.lines().enumerate() {
+        let line = k + 1;
+        if raw.trim().is_empty() {
+            continue;
+        }
+        let l: LogLine = crate::candump::parse_line(raw).map_err(|e| LogError::Parse {
+            line,
+            reason: e.reason.to_string(),
+        })?;
+        let network = map
+            .get(&l.iface)
+            .copied()
+            .ok_or_else(|| LogError::UnknownInterface {
+                line,
+                iface: l.iface.clone(),
+            })?;
+        let message = dbc::lookup(network, l.frame.id()).ok_or_else(|| LogError::UnknownFrame {
+            line,
+            iface: l.iface.clone(),
+            id: l.frame.raw_id(),
+        })?;
+        if l.time_us < last {
+            return Err(LogError::OutOfOrder { line });
+        }
+        last = l.time_us;
+        let t0 = *t0.get_or_insert(l.time_us);
+        out.push(Timed {
+            at: Instant::from_micros(l.time_us - t0),
+            network,
+            message,
+            frame: l.frame,
+        });
+    }
+    if out.is_empty() {
+        return Err(LogError::Empty);
+    }
+    Ok(out)
+}
+
+/// Per-signal tolerances, physical units, keyed `MESSAGE.SIGNAL`.
+pub type Tolerances = BTreeMap<String, f64>;
+
+/// Read a tolerance file: a `[tolerance]` table of `"MESSAGE.SIGNAL" = value` (physical
+/// units); every key must name a signal of the DBCs.
+pub fn parse_tolerances(text: &str, name: &str) -> Result<Tolerances, String> {
+    let doc: toml::Table = text.parse().map_err(|e| format!("{name}: {e}"))?;
+    let mut out = Tolerances::new();
+    for (key, v) in &doc {
+        if key != "tolerance" {
+            return Err(format!(
+                "{name}: unknown section [{key}] (only [tolerance])"
+            ));
+        }
+        let t = v
+            .as_table()
+            .ok_or_else(|| format!("{name}: tolerance must be a table"))?;
+        for (k, v) in t {
+            let (m, s) = k
+                .split_once('.')
+                .ok_or_else(|| format!("{name}: {k}: takes MESSAGE.SIGNAL"))?;
+            let known = Network::ALL
+                .iter()
+                .flat_map(|n| n.info().messages.iter())
+                .any(|info| info.name == m && info.signal(s).is_some());
+            if !known {
+                return Err(format!("{name}: {k}: no such signal in the DBCs"));
+            }
+            let x = v
+                .as_float()
+                .or_else(|| v.as_integer().map(|i| i as f64))
+                .filter(|x| x.is_finite() && *x >= 0.0)
+                .ok_or_else(|| format!("{name}: {k}: takes a number ≥ 0"))?;
+            out.insert(k.clone(), x);
+        }
+    }
+    Ok(out)
+}
+
+/// How one signal differs.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct SignalDiff {
+    /// Signal name.
+    pub signal: &'static str,
+    /// Unit.
+    pub unit: &'static str,
+    /// The bound a difference must pass, physical units.
+    pub tolerance: f64,
+    /// Frames whose values differ beyond it.
+    pub frames: usize,
+    /// The recorded time of the first, s.
+    pub first_s: f64,
+    /// Recorded and replayed value there.
+    pub first: (f64, f64),
+    /// The largest difference.
+    pub max_abs: f64,
+    /// (time s, recorded, replayed) of every paired frame, for the figure.
+    #[serde(skip)]
+    pub series: Vec<(f64, f64, f64)>,
+}
+
+/// How one message compares.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct MessageDiff {
+    /// Message name.
+    pub message: &'static str,
+    /// Frames in the log, and sent in the replay.
+    pub recorded: usize,
+    /// See `recorded`.
+    pub replayed: usize,
+    /// Mean period of each, ms (none with fewer than two frames).
+    pub period_ms: (Option<f64>, Option<f64>),
+    /// Replayed minus recorded time of paired frames: mean and largest magnitude, µs.
+    pub phase_mean_us: f64,
+    /// See `phase_mean_us`.
+    pub phase_max_us: u64,
+    /// The recorded time of the first paired frame off by more than the timing bound, s.
+    pub first_late_s: Option<f64>,
+    /// Signals that differ.
+    pub signals: Vec<SignalDiff>,
+}
+
+impl MessageDiff {
+    /// Within tolerance: as many frames, in time, no signal differing.
+    pub fn within(&self) -> bool {
+        self.recorded == self.replayed && self.first_late_s.is_none() && self.signals.is_empty()
+    }
+}
+
+/// The comparison.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Report {
+    /// The ECU under test.
+    pub node: &'static str,
+    /// Frames the ECU was given.
+    pub inputs: usize,
+    /// The timing bound, µs.
+    pub timing_bound_us: u64,
+    /// Every message the node sends, in the DBC's order.
+    pub messages: Vec<MessageDiff>,
+}
+
+impl Report {
+    /// Every message within tolerance.
+    pub fn within(&self) -> bool {
+        self.messages.iter().all(MessageDiff::within)
+    }
+}
+
+/// True for a signal a replay does not compare: E2E's CRC and counter, SecOC's freshness
+/// and MAC.
+fn protection(m: &MessageInfo, s: &dbc::SignalInfo) -> bool {
+    (m.e2e.is_some() && (s.name == "CRC" || s.name == "Counter")) || m.secoc.is_some()
+}
+
+fn mean_period_ms(frames: &[&Timed]) -> Option<f64> {
+    let (first, last) = (frames.first()?, frames.last()?);
+    (frames.len() >= 2).then(|| {
+        last.at.saturating_since(first.at).as_micros() as f64 / 1e3 / (frames.len() - 1) as f64
+    })
+}
+
+/// Compare what `node` sent in the replay with the log's frames of it.
+pub fn compare(
+    node: NodeId,
+    log: &[Timed],
+    replayed: &[Timed],
+    tolerances: &Tolerances,
+    timing: Duration,
+) -> Report {
+    let inputs = log.iter().filter(|t| t.message.transmitter != node).count();
+    let mut messages = Vec::new();
+    for info in node.tx_messages() {
+        let rec: Vec<&Timed> = log
+            .iter()
+            .filter(|t| std::ptr::eq(t.message, info))
+            .collect();
+        let rep: Vec<&Timed> = replayed
+            .iter()
+            .filter(|t| std::ptr::eq(t.message, info))
+            .collect();
+        if rec.is_empty() && rep.is_empty() {
+            continue;
+        }
+        messages.push(compare_message(info, &rec, &rep, tolerances, timing));
+    }
+    Report {
+        node: node.name(),
+        inputs,
+        timing_bound_us: timing.as_micros(),
+        messages,
+    }
+}
+
+fn compare_message(
+    info: &'static MessageInfo,
+    rec: &[&Timed],
+    rep: &[&Timed],
+    tolerances: &Tolerances,
+    timing: Duration,
+) -> MessageDiff {
+    let pairs = rec.len().min(rep.len());
+    let mut phase_sum = 0i128;
+    let mut phase_max = 0u64;
+    let mut first_late = None;
+    for (a, b) in rec.iter().zip(rep) {
+        let d = b.at.as_micros() as i128 - a.at.as_micros() as i128;
+        phase_sum += d;
+        phase_max = phase_max.max(d.unsigned_abs() as u64);
+        if d.unsigned_abs() > u128::from(timing.as_micros()) && first_late.is_none() {
+            first_late = Some(a.at.as_micros() as f64 * 1e-6);
+        }
+    }
+    let mut signals = Vec::new();
+    for s in info.signals.iter().filter(|s| !protection(info, s)) {
+        let key = format!("{}.{}", info.name, s.name);
+        // One step of the resolution is no difference (rounding), unless a tolerance is given.
+        let tolerance = tolerances.get(&key).copied().unwrap_or(s.factor.abs());
+        let mut d: Option<SignalDiff> = None;
+        let mut series = Vec::with_capacity(pairs);
+        for (a, b) in rec.iter().zip(rep) {
+            let (x, y) = (value(s, &a.frame), value(s, &b.frame));
+            let t = a.at.as_micros() as f64 * 1e-6;
+            series.push((t, x, y));
+            let off = (x - y).abs();
+            // Past the tolerance by more than rounding of the physical values.
+            if off > tolerance * (1.0 + 1e-9) {
+                let e = d.get_or_insert(SignalDiff {
+                    signal: s.name,
+                    unit: s.unit,
+                    tolerance,
+                    frames: 0,
+                    first_s: t,
+                    first: (x, y),
+                    max_abs: 0.0,
+                    series: Vec::new(),
+                });
+                e.frames += 1;
+                e.max_abs = e.max_abs.max(off);
+            }
+        }
+        if let Some(mut e) = d {
+            e.series = series;
+            signals.push(e);
+        }
+    }
+    MessageDiff {
+        message: info.name,
+        recorded: rec.len(),
+        replayed: rep.len(),
+        period_ms: (mean_period_ms(rec), mean_period_ms(rep)),
+        phase_mean_us: if pairs > 0 {
+            phase_sum as f64 / pairs as f64
+        } else {
+            0.0
+        },
+        phase_max_us: phase_max,
+        first_late_s: first_late,
+        signals,
+    }
+}
+
+fn value(s: &dbc::SignalInfo, f: &dbc::Frame) -> f64 {
+    let mut d = [0u8; 8];
+    let n = f.len().min(8);
+    d[..n].copy_from_slice(&f.data()[..n]);
+    s.to_physical(s.extract_raw(&d))
+}
+
+/// The report as text: one line per message, and one per differing signal.
+pub fn text(r: &Report) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{} replayed on {} frames of the log; timing bound {} µs",
+        r.node, r.inputs, r.timing_bound_us
+    );
+    for m in &r.messages {
+        let per = |p: Option<f64>| p.map_or("-".to_string(), |p| format!("{p:.3}"));
+        let _ = writeln!(
+            s,
+            "{} {:<22} frames {} / {}  period {} / {} ms  phase mean {:.0} µs, max {} µs{}",
+            if m.within() { "ok  " } else { "DIFF" },
+            m.message,
+            m.recorded,
+            m.replayed,
+            per(m.period_ms.0),
+            per(m.period_ms.1),
+            m.phase_mean_us,
+            m.phase_max_us,
+            m.first_late_s
+                .map_or(String::new(), |t| format!("  late from {t:.3} s"))
+        );
+        for d in &m.signals {
+            let _ = writeln!(
+                s,
+                "     {}.{}: {} frames beyond {} {}, first at {:.3} s ({} recorded, {} replayed), max {:.6}",
+                m.message, d.signal, d.frames, d.tolerance, d.unit, d.first_s, d.first.0, d.first.1, d.max_abs
+            );
+        }
+    }
+    let _ = writeln!(
+        s,
+        "{}",
+        if r.within() {
+            "within tolerance"
+        } else {
+            "NOT within tolerance"
+        }
+    );
+    s
+}
+
+/// The log's other nodes on a real bus, for a unit under test there (the emulated binary
+/// or a real ECU): sends every frame of the log its node did not send, at the log's times
+/// from its own start, and keeps what that node sends. Sans-IO: `canio::rt` runs it.
+#[derive(Debug)]
+pub struct Player {
+    ecu: NodeId,
+    inputs: Vec<Timed>,
+    next: usize,
+    end: Instant,
+    got: Vec<Timed>,
+    finished: bool,
+}
+
+/// On a real bus a unit takes its inputs at its own phase: what it decides may come one
+/// cycle of its inputs earlier or later than the recorded ECU did (µs: the 10 ms of the
+/// commands and status messages, `GenMsgCycleTime`).
+const INPUT_CYCLE_US: u64 = 10_000;
+
+/// How long the player listens after the log's last frame.
+const TAIL: Duration = Duration::from_millis(50);
+
+impl Player {
+    /// Play `log` to the unit of `ecu`.
+    pub fn new(ecu: NodeId, log: &[Timed]) -> Player {
+        Player {
+            ecu,
+            inputs: log
+                .iter()
+                .filter(|t| t.message.transmitter != ecu)
+                .copied()
+                .collect(),
+            next: 0,
+            end: log.last().map_or(Instant::ZERO, |t| t.at),
+            got: Vec::new(),
+            finished: false,
+        }
+    }
+
+    /// The log played out and its tail listened to.
+    pub fn finished(&self) -> bool {
+        self.finished
+    }
+
+    /// What the unit sent, on the player's clock.
+    pub fn received(&self) -> &[Timed] {
+        &self.got
+    }
+}
+
+impl Node for Player {
+    fn id(&self) -> NodeId {
+        NodeId::Sim
+    }
+    fn networks(&self) -> &'static [Network] {
+        Network::ALL
+    }
+    fn handle_frame(&mut self, now: Instant, network: Network, frame: &dbc::Frame) {
+        if let Some(m) = dbc::lookup(network, frame.id()) {
+            if m.transmitter == self.ecu {
+                self.got.push(Timed {
+                    at: now,
+                    network,
+                    message: m,
+                    frame: *frame,
+                });
+            }
+        }
+    }
+    fn poll(&mut self, now: Instant, out: &mut Outbox) {
+        while let Some(t) = self.inputs.get(self.next).filter(|t| t.at <= now) {
+            out.push(t.network, t.frame);
+            self.next += 1;
+        }
+        if now >= self.end + TAIL {
+            self.finished = true;
+        }
+    }
+    fn poll_at(&self) -> Instant {
+        match self.inputs.get(self.next) {
+            Some(t) => t.at,
+            None if self.finished => Instant::from_micros(u64::MAX),
+            None => self.end + TAIL,
+        }
+    }
+    fn transmits(&self, m: &MessageInfo) -> bool {
+        m.transmitter != self.ecu
+    }
+    fn receives(&self, m: &MessageInfo) -> bool {
+        m.transmitter == self.ecu
+    }
+}
+
+/// Compare what a unit sent on a real bus (`replayed`, on the player's clock) with the log,
+/// from `from` on (before it the unit, running before the replay began, takes the
+/// replay's inputs in). A unit keeps its own cycle: per message the replayed frames are
+/// paired with the recorded ones nearest after a constant phase (the median offset), and a
+/// value matches when it lies within the recorded values of the frames up to one input
+/// cycle ([`INPUT_CYCLE_US`]) either way (a sample taken between two recorded ones, a
+/// decision on an input a cycle earlier or later), give or take the tolerance. Timing: the
+/// 99th percentile of the offsets' deviation from the phase within the DBC's jitter bound
+/// of the message (`EhbJitterP99MaxUs`, what conformance holds senders to).
+pub fn compare_realtime(
+    node: NodeId,
+    log: &[Timed],
+    replayed: &[Timed],
+    tolerances: &Tolerances,
+    from: Instant,
+) -> Report {
+    let inputs = log.iter().filter(|t| t.message.transmitter != node).count();
+    let mut messages = Vec::new();
+    let mut bound = 0;
+    for info in node.tx_messages() {
+        let rec: Vec<&Timed> = log
+            .iter()
+            .filter(|t| std::ptr::eq(t.message, info) && t.at >= from)
+            .collect();
+        // A partner of the first recorded frame may come up to a cycle before it.
+        let rep: Vec<&Timed> = replayed
+            .iter()
+            .filter(|t| {
+                std::ptr::eq(t.message, info)
+                    && t.at.as_micros() + info.cycle_time_us() >= from.as_micros()
+            })
+            .collect();
+        if rec.is_empty() && rep.is_empty() {
+            continue;
+        }
+        bound = bound.max(u64::from(info.jitter_p99_max_us));
+        messages.push(compare_message_realtime(info, &rec, &rep, tolerances));
+    }
+    Report {
+        node: node.name(),
+        inputs,
+        timing_bound_us: bound,
+        messages,
+    }
+}
+
+fn compare_message_realtime(
+    info: &'static MessageInfo,
+    rec: &[&Timed],
+    rep: &[&Timed],
+    tolerances: &Tolerances,
+) -> MessageDiff {
+    let us = |t: &Timed| t.at.as_micros() as i64;
+    let period = (info.cycle_time_us() as i64).max(1);
+    // The phase: the median offset of each replayed frame from its nearest recorded one.
+    let nearest = |t: i64| -> Option<usize> {
+        let k = rec.partition_point(|r| us(r) < t);
+        [k.checked_sub(1), Some(k).filter(|&k| k < rec.len())]
+            .into_iter()
+            .flatten()
+            .min_by_key(|&j| (us(rec[j]) - t).abs())
+    };
+    let mut offsets: Vec<i64> = rep
+        .iter()
+        .filter_map(|b| nearest(us(b)).map(|j| us(b) - us(rec[j])))
+        .collect();
+    offsets.sort_unstable();
+    let phase = offsets.get(offsets.len() / 2).copied().unwrap_or(0);
+    // Pair each recorded frame with the replayed one nearest its time plus the phase.
+    let mut pairs: Vec<(usize, usize)> = Vec::new();
+    let mut used = vec![false; rep.len()];
+    for (k, a) in rec.iter().enumerate() {
+        let want = us(a) + phase;
+        let j = rep.partition_point(|b| us(b) < want);
+        let best = [j.checked_sub(1), Some(j).filter(|&j| j < rep.len())]
+            .into_iter()
+            .flatten()
+            .filter(|&j| !used[j] && (us(rep[j]) - want).abs() * 2 < period)
+            .min_by_key(|&j| (us(rep[j]) - want).abs());
+        if let Some(j) = best {
+            used[j] = true;
+            pairs.push((k, j));
+        }
+    }
+    let mut dev: Vec<u64> = pairs
+        .iter()
+        .map(|&(k, j)| (us(rep[j]) - us(rec[k]) - phase).unsigned_abs())
+        .collect();
+    dev.sort_unstable();
+    let p99 = dev
+        .get((dev.len() * 99 / 100).min(dev.len().saturating_sub(1)))
+        .copied()
+        .unwrap_or(0);
+    let first_late = (p99 > u64::from(info.jitter_p99_max_us))
+        .then(|| {
+            pairs
+                .iter()
+                .find(|&&(k, j)| {
+                    (us(rep[j]) - us(rec[k]) - phase).unsigned_abs()
+                        > u64::from(info.jitter_p99_max_us)
+                })
+                .map(|&(k, _)| rec[k].at.as_micros() as f64 * 1e-6)
+        })
+        .flatten();
+    // How many frames either way a value may come from: one input cycle (10 ms, the
+    // commands' and the status messages') or one of its own, whichever is longer.
+    let reach = (INPUT_CYCLE_US.max(period as u64) / period as u64) as usize;
+    let mut signals = Vec::new();
+    for s in info.signals.iter().filter(|s| !protection(info, s)) {
+        let key = format!("{}.{}", info.name, s.name);
+        let tolerance = tolerances.get(&key).copied().unwrap_or(s.factor.abs());
+        let mut d: Option<SignalDiff> = None;
+        let mut series = Vec::with_capacity(pairs.len());
+        for &(k, j) in &pairs {
+            let y = value(s, &rep[j].frame);
+            let x = value(s, &rec[k].frame);
+            let t = rec[k].at.as_micros() as f64 * 1e-6;
+            series.push((t, x, y));
+            // Within the range of the recorded values around it: a sample taken between two
+            // recorded ones, or a decision a cycle of the inputs earlier or later.
+            let (lo, hi) = rec[k.saturating_sub(reach)..=(k + reach).min(rec.len() - 1)]
+                .iter()
+                .map(|r| value(s, &r.frame))
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                    (lo.min(v), hi.max(v))
+                });
+            let near = (lo - y).max(y - hi).max(0.0);
+            if near > tolerance * (1.0 + 1e-9) {
+                let e = d.get_or_insert(SignalDiff {
+                    signal: s.name,
+                    unit: s.unit,
+                    tolerance,
+                    frames: 0,
+                    first_s: t,
+                    first: (x, y),
+                    max_abs: 0.0,
+                    series: Vec::new(),
+                });
+                e.frames += 1;
+                e.max_abs = e.max_abs.max(near);
+            }
+        }
+        if let Some(mut e) = d {
+            e.series = series;
+            signals.push(e);
+        }
+    }
+    // Extra: the unit's frames that pair with none of the log's, away from the window's
+    // edges (where the phase puts a partner outside it).
+    let (lo, hi) = match (rec.first(), rec.last()) {
+        (Some(a), Some(b)) => (us(a) + period, us(b) - period),
+        _ => (0, -1),
+    };
+    let extra = rep
+        .iter()
+        .enumerate()
+        .filter(|&(j, b)| !used[j] && us(b) >= lo && us(b) <= hi)
+        .count();
+    MessageDiff {
+        message: info.name,
+        recorded: rec.len(),
+        replayed: pairs.len() + extra,
+        period_ms: (mean_period_ms(rec), mean_period_ms(rep)),
+        phase_mean_us: phase as f64,
+        phase_max_us: dev.last().copied().unwrap_or(0),
+        first_late_s: first_late,
+        signals,
+    }
+}
+
+/// One signal's range in each of two logs.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct SignalRange {
+    /// Signal name.
+    pub signal: &'static str,
+    /// Unit.
+    pub unit: &'static str,
+    /// Least and greatest value in the first log (none without frames).
+    pub a: Option<(f64, f64)>,
+    /// The same in the second.
+    pub b: Option<(f64, f64)>,
+}
+
+/// One message in two logs.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct MessageLogDiff {
+    /// Its network.
+    pub network: &'static str,
+    /// Median period in each, ms.
+    pub period_ms: (Option<f64>, Option<f64>),
+    /// 99th percentile of the periods' deviation from the DBC's cycle time in each, µs.
+    pub jitter_p99_us: (Option<u64>, Option<u64>),
+    /// The frames paired at the second's phase and compared signal by signal (as a unit on
+    /// a real bus against a recording: a value may match the other's a frame before or
+    /// after).
+    pub compared: MessageDiff,
+    /// Each compared signal's range in each log.
+    pub ranges: Vec<SignalRange>,
+}
+
+fn median_period_ms(frames: &[&Timed]) -> Option<f64> {
+    let mut d: Vec<u64> = frames
+        .windows(2)
+        .map(|w| w[1].at.saturating_since(w[0].at).as_micros())
+        .collect();
+    d.sort_unstable();
+    d.get(d.len() / 2).map(|&x| x as f64 / 1e3)
+}
+
+fn jitter_p99_us(info: &MessageInfo, frames: &[&Timed]) -> Option<u64> {
+    if !info.is_cyclic() {
+        return None;
+    }
+    let cycle = info.cycle_time_us() as i64;
+    let mut d: Vec<u64> = frames
+        .windows(2)
+        .map(|w| (w[1].at.saturating_since(w[0].at).as_micros() as i64 - cycle).unsigned_abs())
+        .collect();
+    d.sort_unstable();
+    d.get((d.len() * 99 / 100).min(d.len().saturating_sub(1)))
+        .copied()
+}
+
+fn range(s: &dbc::SignalInfo, frames: &[&Timed]) -> Option<(f64, f64)> {
+    frames
+        .iter()
+        .map(|t| value(s, &t.frame))
+        .fold(None, |r, v| match r {
+            None => Some((v, v)),
+            Some((lo, hi)) => Some((lo.min(v), hi.max(v))),
+        })
+}
+
+/// Two recordings (`a`, `b`, each from its first frame) compared per message: frames,
+/// periods, jitter, each signal's range, and each signal's first difference.
+pub fn diff_logs(a: &[Timed], b: &[Timed], tolerances: &Tolerances) -> Vec<MessageLogDiff> {
+    let mut out = Vec::new();
+    for &net in Network::ALL {
+        for &info in net.info().messages {
+            let fa: Vec<&Timed> = a.iter().filter(|t| std::ptr::eq(t.message, info)).collect();
+            let fb: Vec<&Timed> = b.iter().filter(|t| std::ptr::eq(t.message, info)).collect();
+            if fa.is_empty() && fb.is_empty() {
+                continue;
+            }
+            let ranges = info
+                .signals
+                .iter()
+                .filter(|s| !protection(info, s))
+                .map(|s| SignalRange {
+                    signal: s.name,
+                    unit: s.unit,
+                    a: range(s, &fa),
+                    b: range(s, &fb),
+                })
+                .collect();
+            out.push(MessageLogDiff {
+                network: net.info().name,
+                period_ms: (median_period_ms(&fa), median_period_ms(&fb)),
+                jitter_p99_us: (jitter_p99_us(info, &fa), jitter_p99_us(info, &fb)),
+                compared: compare_message_realtime(info, &fa, &fb, tolerances),
+                ranges,
+            });
+        }
+    }
+    out
+}
+
+/// True when the two logs agree: every message in both, paired frame for frame, no
+/// signal differing.
+pub fn logs_agree(d: &[MessageLogDiff]) -> bool {
+    d.iter().all(|m| m.compared.within())
+}
+
+/// The comparison of two logs as text: a line per message, one per differing signal.
+pub fn diff_text(d: &[MessageLogDiff], a: &str, b: &str) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let _ = writeln!(s, "A = {a}\nB = {b}");
+    let ms = |p: Option<f64>| p.map_or("-".to_string(), |p| format!("{p:.3}"));
+    let us = |p: Option<u64>| p.map_or("-".to_string(), |p| p.to_string());
+    for m in d {
+        let c = &m.compared;
+        let _ = writeln!(
+            s,
+            "{} {:<8} {:<22} frames {} / {}  period {} / {} ms  jitter p99 {} / {} µs  phase {:.0} µs",
+            if c.within() { "same" } else { "DIFF" },
+            m.network,
+            c.message,
+            c.recorded,
+            c.replayed,
+            ms(m.period_ms.0),
+            ms(m.period_ms.1),
+            us(m.jitter_p99_us.0),
+            us(m.jitter_p99_us.1),
+            c.phase_mean_us
+        );
+        for d in &c.signals {
+            let r = m.ranges.iter().find(|r| r.signal == d.signal);
+            let rng =
+                |x: Option<(f64, f64)>| x.map_or("-".to_string(), |(lo, hi)| format!("{lo}..{hi}"));
+            let _ = writeln!(
+                s,
+                "     {}: {} frames differ beyond {} {}, first at {:.3} s (A {}, B {}); range A {}, B {}",
+                d.signal,
+                d.frames,
+                d.tolerance,
+                d.unit,
+                d.first_s,
+                d.first.0,
+                d.first.1,
+                rng(r.and_then(|r| r.a)),
+                rng(r.and_then(|r| r.b))
+            );
+        }
+    }
+    let _ = writeln!(
+        s,
+        "{}",
+        if logs_agree(d) {
+            "the logs agree"
+        } else {
+            "the logs differ"
+        }
+    );
+    s
+}
