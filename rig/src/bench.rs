@@ -239,6 +239,7 @@ impl Node for BenchVcu {
                 rear_hyd_force_tgt_n: p * self.rear_gain_n_per_mpa,
                 brake_strength_req: 0.0,
                 clutch_cmd: vcu_brake_cmd::ClutchCmd::Disengaged,
+                brake_mode_reason: vcu_brake_cmd::BrakeModeReason::Regenerative,
             }
             .saturating();
             let _ = self.tx.send(&cmd, out);

@@ -9,7 +9,7 @@
 //! the summary. The in-process run and the lockstep run use it too (with
 //! nothing to wait for and no linger), so that all three summarise the same way.
 
-use dbc::vehicle::HcuStatus;
+use dbc::vehicle::{HcuStatus, VcuBrakeCmd};
 use dbc::{CanMessage, Frame, MessageInfo, Network, NodeId};
 use runtime::{Duration, Instant, Node, Outbox};
 
@@ -67,6 +67,9 @@ pub struct EcuSample {
     pub abs: runtime::WheelSet,
     /// The HCU's mode (`HCU_Status.HcuMode`): who brakes.
     pub hcu_mode: dbc::vehicle::hcu_status::HcuMode,
+    /// The VCU's braking mode, from its last `VCU_BrakeCmd` (`BrakeModeReason`: Regenerative
+    /// or why conventional); none before the first.
+    pub vcu_mode: Option<dbc::vehicle::vcu_brake_cmd::BrakeModeReason>,
 }
 
 /// The conductor.
@@ -84,6 +87,8 @@ pub struct Conductor {
     check_at: Instant,
     end: RunEnd,
     ecu: Vec<EcuSample>,
+    /// The VCU's braking mode from its last command.
+    vcu_mode: Option<dbc::vehicle::vcu_brake_cmd::BrakeModeReason>,
     hold: bool,
     /// Holding: the world and the number of ECU samples as they were when the run ended.
     frozen: Option<Box<(World, usize)>>,
@@ -112,6 +117,7 @@ impl Conductor {
             check_at: Instant::ZERO,
             end: RunEnd::Stopped,
             ecu: Vec::with_capacity(cap),
+            vcu_mode: None,
             hold: false,
             frozen: None,
         }
@@ -230,6 +236,11 @@ impl Node for Conductor {
                     tracing::info!(node = "PLANT", heard = m.transmitter.name(), "node heard");
                 }
             }
+            if m.name == VcuBrakeCmd::INFO.name {
+                if let Ok(c) = VcuBrakeCmd::decode(frame.data()) {
+                    self.vcu_mode = Some(c.brake_mode_reason);
+                }
+            }
             if m.name == HcuStatus::INFO.name && self.started.is_some() {
                 if let Ok(s) = HcuStatus::decode(frame.data()) {
                     self.ecu.push(EcuSample {
@@ -238,6 +249,7 @@ impl Node for Conductor {
                         setpoint_mpa: [f64::NAN; 4],
                         abs: runtime::WheelSet::from_fn(|k| s.abs_active_per_wheel()[k].is_set()),
                         hcu_mode: s.hcu_mode,
+                        vcu_mode: self.vcu_mode,
                     });
                 }
             }

@@ -474,6 +474,7 @@ fn times(t: &[WorldSample]) -> Vec<f64> {
 /// mode and each wheel's ABS, one lane each.
 fn modes(o: &Output) -> Figure {
     use dbc::vehicle::hcu_status::HcuMode;
+    use dbc::vehicle::vcu_brake_cmd::BrakeModeReason;
     let t = &o.trace;
     let tt = times(t);
     let et: Vec<f64> = o.ecu.iter().map(|e| e.t_s).collect();
@@ -510,6 +511,13 @@ fn modes(o: &Output) -> Figure {
             5,
         ),
         Series::lane(
+            "VCU regenerative mode (§2.2)",
+            &et,
+            |i| o.ecu[i].vcu_mode == Some(BrakeModeReason::Regenerative),
+            10.0,
+            6,
+        ),
+        Series::lane(
             "HCU coordinated (decoupled)",
             &et,
             |i| o.ecu[i].hcu_mode == HcuMode::Coordinated,
@@ -544,6 +552,7 @@ fn modes(o: &Output) -> Figure {
         "front hydraulic",
         "rear motor",
         "front motor",
+        "VCU regenerative",
     ];
     fig(
         "Braking modes over time: who brakes (paper §4)",

@@ -700,6 +700,12 @@ pub struct Summary {
     pub end_speed_kmh: f64,
     /// Largest wheel slip above 10 km/h, 1.
     pub peak_slip: f64,
+    /// Heading at the end of the run against the start, degrees (positive to the left).
+    pub final_heading_deg: f64,
+    /// Largest lateral offset from the starting line, m.
+    pub max_lateral_offset_m: f64,
+    /// Largest yaw rate, degrees per second.
+    pub peak_yaw_rate_degps: f64,
     /// Bench results (bench scenarios only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub bench: Option<BenchSummary>,
@@ -1200,6 +1206,12 @@ pub fn summarize(s: &Scenario, world: &mut World, ecu: Vec<EcuSample>) -> Output
             .filter(|x| x.speed_mps * 3.6 > 10.0)
             .flat_map(|x| x.slip.iter().copied())
             .fold(0.0, f64::max),
+        final_heading_deg: trace.last().map_or(0.0, |x| x.heading_rad.to_degrees()),
+        max_lateral_offset_m: trace.iter().map(|x| x.y_m.abs()).fold(0.0, f64::max),
+        peak_yaw_rate_degps: trace
+            .iter()
+            .map(|x| x.yaw_rate_radps.abs().to_degrees())
+            .fold(0.0, f64::max),
         bench: None,
         faults: s.faults.iter().map(Fault::describe).collect(),
         diag: Vec::new(),
@@ -1280,6 +1292,13 @@ pub fn table(s: &Scenario, r: &Summary) -> String {
         "energy_balance_error",
         Some(r.energy_balance_error),
     );
+    row(&mut out, "final_heading_deg", Some(r.final_heading_deg));
+    row(
+        &mut out,
+        "max_lateral_offset_m",
+        Some(r.max_lateral_offset_m),
+    );
+    row(&mut out, "peak_yaw_rate_degps", Some(r.peak_yaw_rate_degps));
     out
 }
 
@@ -1357,6 +1376,7 @@ pub const TIMESERIES_COLUMNS: &[&str] = &[
     "mode_valve2",
     "mode_valve3",
     "hcu_mode",
+    "vcu_mode",
     "abs_fl",
     "abs_fr",
     "abs_rl",
@@ -1397,7 +1417,8 @@ pub fn bench_csv(cfg: &BenchConfig, trace: &[plant::hydraulic_node::Sample]) -> 
 /// fractions (inlet 1 = closed, outlet 1 = open); mode valves are 0/1. The braking mode
 /// (`hcu_mode`: Conventional, Coordinated or Fault; empty before the first `HCU_Status`)
 /// and the ABS flags per wheel (0/1) are the last `HCU_Status` seen on the bus at the
-/// row's time; the HCU's pressure targets (the driver's) and set-points (ABS included)
+/// row's time, the VCU's (`vcu_mode`: Regenerative or why it is conventional, paper §2.2)
+/// its last `VCU_BrakeCmd` before that; the HCU's pressure targets (the driver's) and set-points (ABS included)
 /// are its last control step's, empty when the HCU ran in another process.
 pub fn timeseries_csv(
     trace: &[plant::world::WorldSample],
@@ -1508,7 +1529,10 @@ pub fn write_timeseries(
         let seen = ecu.partition_point(|e| e.t_s <= x.t_s + 1e-9);
         match seen.checked_sub(1).map(|i| &ecu[i]) {
             Some(e) => {
-                let _ = write!(line, "{:?}", e.hcu_mode);
+                let _ = write!(line, "{:?},", e.hcu_mode);
+                if let Some(m) = e.vcu_mode {
+                    let _ = write!(line, "{m:?}");
+                }
                 for a in (0..4).map(|k| e.abs.has(k)) {
                     line.push(',');
                     line.push(if a { '1' } else { '0' });
@@ -1520,7 +1544,7 @@ pub fn write_timeseries(
                     }
                 }
             }
-            None => line.push_str(",,,,,,,,,,,,"),
+            None => line.push_str(",,,,,,,,,,,,,"),
         }
         line.push('\n');
         out.write_all(line.as_bytes())?;

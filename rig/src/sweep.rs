@@ -344,6 +344,9 @@ pub const METRICS: &[&str] = &[
     "energy_recovered_kj",
     "stop_time_s",
     "soc_end",
+    "final_heading_deg",
+    "max_lateral_offset_m",
+    "peak_yaw_rate_degps",
 ];
 
 /// A run's metric (NaN where it has none: no braking distance or stop time for a car
@@ -359,6 +362,9 @@ fn metric(s: &Summary, name: &str) -> f64 {
         "energy_recovered_kj" => s.energy_recovered_kj,
         "stop_time_s" => s.stop_time_s,
         "soc_end" => s.soc_end,
+        "final_heading_deg" => s.final_heading_deg,
+        "max_lateral_offset_m" => s.max_lateral_offset_m,
+        "peak_yaw_rate_degps" => s.peak_yaw_rate_degps,
         _ => f64::NAN,
     }
 }

@@ -360,9 +360,24 @@ fn timeseries_matches_the_summary() {
     assert!(cells
         .iter()
         .all(|r| ["", "Conventional", "Coordinated", "Fault"].contains(&r[mode])));
-    assert!(cells.iter().all(|r| r[mode + 1..mode + 5]
+    // The VCU's mode beside it: regenerative for part of the stop, its §2.2 names only.
+    let vcu = col("vcu_mode");
+    assert!(cells.iter().any(|r| r[vcu] == "Regenerative"));
+    assert!(cells.iter().all(|r| [
+        "",
+        "Regenerative",
+        "Released",
+        "Emergency",
+        "LowSpeed",
+        "Battery",
+        "InputInvalid",
+        "MasterCylinderApplication",
+    ]
+    .contains(&r[vcu])));
+    let abs = col("abs_fl");
+    assert!(cells
         .iter()
-        .all(|a| *a == "0" || a.is_empty())));
+        .all(|r| r[abs..abs + 4].iter().all(|a| *a == "0" || a.is_empty())));
     // The HCU's pressure targets follow the VCU's once it reports; with no ABS the
     // set-points are the targets.
     let (target, setpoint) = (col("p_target_fl_pa"), col("p_setpoint_fl_pa"));

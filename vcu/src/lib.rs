@@ -93,6 +93,7 @@ pub fn safe_outputs(inputs: &Inputs) -> Outputs {
             rear_hyd_force_tgt_n: 0.0,
             brake_strength_req: 0.0,
             clutch_cmd: vcu_brake_cmd::ClutchCmd::Disengaged,
+            brake_mode_reason: vcu_brake_cmd::BrakeModeReason::InputInvalid,
         },
         motor: VcuMotorCmd {
             regen_enable: vcu_motor_cmd::RegenEnable::Disabled,
@@ -227,15 +228,7 @@ impl Strategy {
                 self.handover = None;
             }
         }
-        let outputs = commands(
-            &self.params,
-            regenerative,
-            decoupled,
-            &d,
-            z,
-            cvt_act,
-            speed_mps,
-        );
+        let outputs = commands(&self.params, mode, decoupled, &d, z, cvt_act, speed_mps);
         self.last = Some(Decision {
             mode,
             z,
@@ -383,13 +376,14 @@ fn brakes_demand(p: &strategy::VcuParams, z: f64, cvt_act: Option<f64>, speed_mp
 /// The three commands of a step's decision.
 fn commands(
     p: &strategy::VcuParams,
-    regenerative: bool,
+    mode: strategy::Mode,
     decoupled: bool,
     d: &strategy::Distribution,
     z: f64,
     cvt_act: Option<f64>,
     speed_mps: f64,
 ) -> Outputs {
+    let regenerative = mode == strategy::Mode::Regenerative;
     // The motors brake in the regenerative mode and while they hand their share over.
     let motors = regenerative || d.front_motor_n + d.rear_motor_n > 0.0;
     let front_trq = if motors {
@@ -423,6 +417,7 @@ fn commands(
             rear_hyd_force_tgt_n: d.rear_hydraulic_n,
             brake_strength_req: z,
             clutch_cmd: vcu_brake_cmd::ClutchCmd::Disengaged,
+            brake_mode_reason: mode_reason(mode),
         }
         .saturating(),
         motor: VcuMotorCmd {
@@ -719,6 +714,22 @@ impl Application for VcuApp {
 pub const DTC_SAFE_STATE: Dtc = Dtc::new('P', 0x1A00, uds::ftb::INTERNAL);
 
 const NAN: f64 = f64::NAN;
+
+/// The mode as `VCU_BrakeCmd.BrakeModeReason` says it.
+fn mode_reason(m: strategy::Mode) -> vcu_brake_cmd::BrakeModeReason {
+    use strategy::{ConventionalReason as C, Mode};
+    use vcu_brake_cmd::BrakeModeReason as R;
+    match m {
+        Mode::Regenerative => R::Regenerative,
+        Mode::Conventional(C::Released) => R::Released,
+        Mode::Conventional(C::Emergency) => R::Emergency,
+        Mode::Conventional(C::LowSpeed) => R::LowSpeed,
+        Mode::Conventional(C::Battery) => R::Battery,
+        Mode::Conventional(C::InputInvalid) => R::InputInvalid,
+        Mode::Conventional(C::MasterCylinderApplication) => R::MasterCylinderApplication,
+        Mode::Conventional(C::HcuImplausible) => R::HcuImplausible,
+    }
+}
 
 fn mode_number(m: strategy::Mode) -> f64 {
     use strategy::{ConventionalReason as C, Mode};
