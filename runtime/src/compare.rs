@@ -409,7 +409,7 @@ pub struct Player {
 /// On a real bus a unit takes its inputs at its own phase: what it decides may come one
 /// cycle of its inputs earlier or later than the recorded ECU did (µs: the 10 ms of the
 /// commands and status messages, `GenMsgCycleTime`).
-const INPUT_CYCLE_US: u64 = 10_000;
+pub const INPUT_CYCLE_US: u64 = 10_000;
 
 /// How long the player listens after the log's last frame.
 const TAIL: Duration = Duration::from_millis(50);
