@@ -898,13 +898,6 @@ fn run_full_with(
 ) -> Result<Output, RunError> {
     // The development keys: a scenario run is the bench's own, on virtual time (epoch base 0).
     let keys = runtime::uds::Keys::dev();
-    fn sec<N: runtime::Node>(
-        on: bool,
-        n: N,
-        keys: &runtime::uds::Keys,
-    ) -> Result<Secured<N>, RunError> {
-        Secured::new_if(on, n, keys, 0).map_err(RunError::Keys)
-    }
     let mut no_tap = Silent;
     match &s.kind {
         Kind::Bench(cfg) => {
@@ -952,54 +945,32 @@ fn run_full_with(
             let mut t_ms = 0;
             let mut targets = Vec::with_capacity((end_ms_of(*max_time_s) / 10 + 1) as usize);
             let mut script = crate::diag_script::Script::new(&s.diag);
-            let faulty = |n: NodeId| s.faults.iter().any(|f| f.node == n);
-            let dtcs = if faulty(NodeId::Vcu) || faulty(NodeId::Hcu) || faulty(NodeId::Mcu) {
-                let mut ecus = ecus_with_faults(&s.faults, s.seed, &ecus, secoc);
-                while !plant.inner().finished() {
-                    t_ms += step_ms;
-                    let [a, b, c] = &mut ecus;
-                    let t: &mut dyn runtime::Node = match tap.as_deref_mut() {
-                        Some(t) => t,
-                        None => &mut no_tap,
-                    };
-                    bus.run_until(
-                        &mut [a, b, c, &mut plant, t, &mut script],
-                        Instant::from_millis(t_ms),
-                    )
-                    .map_err(RunError::Bus)?;
-                    if let Some(e) = plant.inner().world().error() {
-                        return Err(RunError::Model(e));
-                    }
+            // The ECUs always inside their scripted faults (none: they pass every frame).
+            let mut ecus = ecus_with_faults(&s.faults, s.seed, &ecus, secoc);
+            while !plant.inner().finished() {
+                t_ms += step_ms;
+                let [a, b, c] = &mut ecus;
+                let t: &mut dyn runtime::Node = match tap.as_deref_mut() {
+                    Some(t) => t,
+                    None => &mut no_tap,
+                };
+                bus.run_until(
+                    &mut [a, b, c, &mut plant, t, &mut script],
+                    Instant::from_millis(t_ms),
+                )
+                .map_err(RunError::Bus)?;
+                if let Some(e) = plant.inner().world().error() {
+                    return Err(RunError::Model(e));
                 }
-                let [a, b, c] = &ecus;
-                stored_dtcs(&[a, b, c], Instant::from_millis(t_ms))
-            } else {
-                let mut vcu = sec(
-                    secoc,
-                    vcu::Vcu::with_params(Instant::ZERO, ecus.vcu.clone()),
-                    &keys,
-                )?;
-                let mut hcu = sec(secoc, hcu::Hcu::with_params(Instant::ZERO, ecus.hcu), &keys)?;
-                let mut mcu = sec(secoc, mcu::Mcu::with_params(Instant::ZERO, ecus.mcu), &keys)?;
-                while !plant.inner().finished() {
-                    t_ms += step_ms;
-                    let t: &mut dyn runtime::Node = match tap.as_deref_mut() {
-                        Some(t) => t,
-                        None => &mut no_tap,
-                    };
-                    bus.run_until(
-                        &mut [&mut vcu, &mut hcu, &mut mcu, &mut plant, t, &mut script],
-                        Instant::from_millis(t_ms),
-                    )
-                    .map_err(RunError::Bus)?;
-                    if let Some(e) = plant.inner().world().error() {
-                        return Err(RunError::Model(e));
-                    }
-                    let h = hcu.inner();
+                // The HCU's targets are not on the bus: read beside it (none while crashed).
+                let hcu =
+                    runtime::Node::as_any(&ecus[1]).and_then(|h| h.downcast_ref::<hcu::Hcu>());
+                if let Some(h) = hcu {
                     targets.push((t_ms * 1000, h.targets_mpa(), h.setpoints_mpa()));
                 }
-                stored_dtcs(&[&vcu, &hcu, &mcu], Instant::from_millis(t_ms))
-            };
+            }
+            let [a, b, c] = &ecus;
+            let dtcs = stored_dtcs(&[a, b, c], Instant::from_millis(t_ms));
             bus.finish().map_err(RunError::Bus)?;
             // The HCU's targets (not on the bus) beside the ABS flags it reported, for the figures.
             let plant = plant.inner_mut();

@@ -578,3 +578,31 @@ fn the_stop_time_of_a_run_that_goes_on_is_when_the_car_came_to_rest() {
         r.stop_time_s
     );
 }
+
+/// A faulted run's figures carry the HCU's pressure targets as an unfaulted one's do: read
+/// beside the bus while the HCU runs, none while a scripted crash holds it.
+#[test]
+fn a_faulted_run_records_the_hcus_targets_while_it_runs() {
+    let s = load("faults/variable-strength-hcu-crash");
+    let out = rig::scenario::run_full(&s).expect("runs");
+    let at = |e: &rig::scenario::EcuSample| e.target_mpa.iter().all(|p| p.is_finite());
+    // From the first 10 ms step on (the status at 0 s comes before the HCU's first step).
+    let before: Vec<_> = out
+        .ecu
+        .iter()
+        .filter(|e| e.t_s > 0.0 && e.t_s < 3.0)
+        .collect();
+    let missing: Vec<f64> = before.iter().filter(|e| !at(e)).map(|e| e.t_s).collect();
+    assert!(
+        !before.is_empty() && missing.is_empty(),
+        "targets before the crash: {} samples, none at {missing:?}",
+        before.len()
+    );
+    let peak = before.iter().flat_map(|e| e.target_mpa).fold(0.0, f64::max);
+    assert!(
+        peak > 0.0,
+        "and the HCU was braking: peak target {peak} MPa"
+    );
+    // After the crash the HCU sends no status: no samples, or none with targets.
+    assert!(out.ecu.iter().filter(|e| e.t_s > 3.05).all(|e| !at(e)));
+}

@@ -222,6 +222,10 @@ impl<A: Application> Node for Ecu<A> {
         A::NETWORKS
     }
 
+    fn as_any(&self) -> Option<&dyn core::any::Any> {
+        Some(self)
+    }
+
     fn unauthentic(&mut self, now: Instant, message: &'static MessageInfo) -> bool {
         let mut found = false;
         self.app.receivers().each(&mut |h| {

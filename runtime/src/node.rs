@@ -105,6 +105,14 @@ pub trait Node {
         let _ = (now, message);
         false
     }
+
+    /// The node itself, for a harness that reads its state beside the bus (a figure's
+    /// values that are not on the wire, e.g. the HCU's pressure targets): an ECU gives
+    /// itself, a wrapper what it wraps (none while a scripted crash holds it); by default
+    /// none.
+    fn as_any(&self) -> Option<&dyn core::any::Any> {
+        None
+    }
 }
 
 impl<N: Node + ?Sized> Node for Box<N> {
@@ -137,5 +145,8 @@ impl<N: Node + ?Sized> Node for Box<N> {
     }
     fn unauthentic(&mut self, now: Instant, message: &'static MessageInfo) -> bool {
         (**self).unauthentic(now, message)
+    }
+    fn as_any(&self) -> Option<&dyn core::any::Any> {
+        (**self).as_any()
     }
 }

@@ -636,6 +636,10 @@ impl<N: Node> Node for Secured<N> {
     fn account(&self, now: Instant, report: &mut crate::report::StopReport) {
         self.inner.account(now, report);
     }
+
+    fn as_any(&self) -> Option<&dyn core::any::Any> {
+        self.inner.as_any()
+    }
 }
 
 #[cfg(test)]
@@ -741,6 +745,9 @@ mod tests {
         }
         fn account(&self, _: Instant, report: &mut crate::report::StopReport) {
             report.node = "probe".into();
+        }
+        fn as_any(&self) -> Option<&dyn core::any::Any> {
+            Some(self)
         }
     }
 
@@ -1028,6 +1035,9 @@ mod tests {
         let mut report = crate::report::StopReport::default();
         hcu.account(Instant::ZERO, &mut report);
         assert_eq!(report.node, "probe", "the node's own report");
+        // A harness reads the node through the wrapper.
+        let inner = hcu.as_any().and_then(|a| a.downcast_ref::<Probe>());
+        assert_eq!(inner.map(|p| p.id), Some(dbc::NodeId::Hcu));
     }
 
     #[test]

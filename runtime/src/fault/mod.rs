@@ -498,6 +498,14 @@ impl Node for Faulty {
     fn account(&self, now: Instant, report: &mut crate::report::StopReport) {
         self.inner.account(now, report);
     }
+
+    fn as_any(&self) -> Option<&dyn core::any::Any> {
+        if self.dead {
+            None
+        } else {
+            self.inner.as_any()
+        }
+    }
 }
 
 #[cfg(test)]
