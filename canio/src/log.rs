@@ -4,7 +4,8 @@
 //!
 //! A warning, or a line about an input (an event with an `input` field: validity
 //! changes), is shown at most once per [`WINDOW`] per kind (its call site, node and
-//! input). What is held back is counted: the next line of that kind that is shown is
+//! input, and for an input its message: a timeout after the input's "missing" is a new
+//! event, not a repeat). What is held back is counted: the next line of that kind that is shown is
 //! preceded by one saying how many were not, and [`flush_suppressed`] (at a node's
 //! stop) says the same of the rest. A log line is a system call; in a slow kernel a
 //! storm of them is what turns one late frame into a cascade of timeouts.
@@ -94,7 +95,11 @@ impl RateLimit {
         let Ok(mut kinds) = self.kinds.lock() else {
             return (true, None);
         };
-        let key = (site, format!("{}/{}", f.node, f.input));
+        let key = if f.input.is_empty() {
+            (site, f.node.clone())
+        } else {
+            (site, format!("{}/{}/{}", f.node, f.input, f.message))
+        };
         match kinds.get_mut(&key) {
             None => {
                 kinds.insert(
@@ -251,5 +256,17 @@ mod tests {
         );
         // Nothing held since: no note.
         assert_eq!(l.decide(1, &a, ms(2100)), (true, None));
+        // The same input's other event at the same site, within the second: shown (a
+        // timeout after "missing" is news, not a repeat).
+        let missing = Fields {
+            message: "input missing: never received".into(),
+            ..fields("MCU", "VCU_MotorCmd")
+        };
+        assert!(l.decide(3, &missing, ms(3000)).0);
+        assert!(l.decide(3, &fields("MCU", "VCU_MotorCmd"), ms(3500)).0);
+        assert!(
+            !l.decide(3, &fields("MCU", "VCU_MotorCmd"), ms(3600)).0,
+            "its repeat is held"
+        );
     }
 }
