@@ -297,33 +297,11 @@ fn compare_message(
         let key = format!("{}.{}", info.name, s.name);
         // One step of the resolution is no difference (rounding), unless a tolerance is given.
         let tolerance = tolerances.get(&key).copied().unwrap_or(s.factor.abs());
-        let mut d: Option<SignalDiff> = None;
-        let mut series = Vec::with_capacity(pairs);
-        for (a, b) in rec.iter().zip(rep) {
+        let points = rec.iter().zip(rep).map(|(a, b)| {
             let (x, y) = (value(s, &a.frame), value(s, &b.frame));
-            let t = a.at.as_micros() as f64 * 1e-6;
-            series.push((t, x, y));
-            let off = (x - y).abs();
-            // Past the tolerance by more than rounding of the physical values.
-            if off > tolerance * (1.0 + 1e-9) {
-                let e = d.get_or_insert(SignalDiff {
-                    signal: s.name,
-                    unit: s.unit,
-                    tolerance,
-                    frames: 0,
-                    first_s: t,
-                    first: (x, y),
-                    max_abs: 0.0,
-                    series: Vec::new(),
-                });
-                e.frames += 1;
-                e.max_abs = e.max_abs.max(off);
-            }
-        }
-        if let Some(mut e) = d {
-            e.series = series;
-            signals.push(e);
-        }
+            (a.at.as_micros() as f64 * 1e-6, x, y, (x - y).abs())
+        });
+        signals.extend(signal_diff(s, tolerance, points));
     }
     MessageDiff {
         message: info.name,
@@ -339,6 +317,39 @@ fn compare_message(
         first_late_s: first_late,
         signals,
     }
+}
+
+/// How a signal differs over its paired frames, each (recorded time s, recorded value,
+/// replayed value, how far off): none when no frame is off past `tolerance` (by more than
+/// the rounding of physical values).
+fn signal_diff(
+    s: &'static dbc::SignalInfo,
+    tolerance: f64,
+    points: impl Iterator<Item = (f64, f64, f64, f64)>,
+) -> Option<SignalDiff> {
+    let mut d: Option<SignalDiff> = None;
+    let mut series = Vec::new();
+    for (t, x, y, off) in points {
+        series.push((t, x, y));
+        if off > tolerance * (1.0 + 1e-9) {
+            let e = d.get_or_insert(SignalDiff {
+                signal: s.name,
+                unit: s.unit,
+                tolerance,
+                frames: 0,
+                first_s: t,
+                first: (x, y),
+                max_abs: 0.0,
+                series: Vec::new(),
+            });
+            e.frames += 1;
+            e.max_abs = e.max_abs.max(off);
+        }
+    }
+    d.map(|mut e| {
+        e.series = series;
+        e
+    })
 }
 
 fn value(s: &dbc::SignalInfo, f: &dbc::Frame) -> f64 {
@@ -596,13 +607,9 @@ fn compare_message_realtime(
     for s in info.signals.iter().filter(|s| !protection(info, s)) {
         let key = format!("{}.{}", info.name, s.name);
         let tolerance = tolerances.get(&key).copied().unwrap_or(s.factor.abs());
-        let mut d: Option<SignalDiff> = None;
-        let mut series = Vec::with_capacity(pairs.len());
-        for &(k, j) in &pairs {
+        let points = pairs.iter().map(|&(k, j)| {
             let y = value(s, &rep[j].frame);
             let x = value(s, &rec[k].frame);
-            let t = rec[k].at.as_micros() as f64 * 1e-6;
-            series.push((t, x, y));
             // Within the range of the recorded values around it: a sample taken between two
             // recorded ones, or a decision a cycle of the inputs earlier or later.
             let (lo, hi) = rec[k.saturating_sub(reach)..=(k + reach).min(rec.len() - 1)]
@@ -611,26 +618,10 @@ fn compare_message_realtime(
                 .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
                     (lo.min(v), hi.max(v))
                 });
-            let near = (lo - y).max(y - hi).max(0.0);
-            if near > tolerance * (1.0 + 1e-9) {
-                let e = d.get_or_insert(SignalDiff {
-                    signal: s.name,
-                    unit: s.unit,
-                    tolerance,
-                    frames: 0,
-                    first_s: t,
-                    first: (x, y),
-                    max_abs: 0.0,
-                    series: Vec::new(),
-                });
-                e.frames += 1;
-                e.max_abs = e.max_abs.max(near);
-            }
-        }
-        if let Some(mut e) = d {
-            e.series = series;
-            signals.push(e);
-        }
+            let t = rec[k].at.as_micros() as f64 * 1e-6;
+            (t, x, y, (lo - y).max(y - hi).max(0.0))
+        });
+        signals.extend(signal_diff(s, tolerance, points));
     }
     // Extra: the unit's frames that pair with none of the log's, away from the window's
     // edges (where the phase puts a partner outside it).

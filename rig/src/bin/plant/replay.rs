@@ -38,33 +38,13 @@ pub(crate) fn run_replay(a: ReplayArgs) -> ExitCode {
         Ok(l) => l,
         Err(e) => return usage(format!("{name}: {e}")),
     };
-    let params = match &a.scenario {
-        None => rig::scenario::EcuParams::default(),
-        Some(p) => match load_scenario(p) {
-            Ok(s) => match s.kind {
-                rig::scenario::Kind::Vehicle { ecus, params, .. } => ecus.for_car(&params),
-                rig::scenario::Kind::Bench(_) => {
-                    return usage(format!(
-                        "{}: a bench scenario has no ECU calibration to replay with",
-                        p.display()
-                    ))
-                }
-            },
-            Err(code) => return code,
-        },
+    let params = match calibration(a.scenario.as_deref()) {
+        Ok(p) => p,
+        Err(code) => return code,
     };
-    let tolerances = match &a.tolerances {
-        None => rig::replay::Tolerances::new(),
-        Some(p) => {
-            let n = p.display().to_string();
-            match canio::read_file(p)
-                .map_err(|e| format!("cannot read {n}: {e}"))
-                .and_then(|t| rig::replay::parse_tolerances(&t, &n))
-            {
-                Ok(t) => t,
-                Err(e) => return usage(e),
-            }
-        }
+    let tolerances = match tolerances(a.tolerances.as_deref()) {
+        Ok(t) => t,
+        Err(code) => return code,
     };
     if !log.iter().any(|t| t.message.transmitter == a.ecu) {
         return usage(format!(
@@ -84,65 +64,119 @@ pub(crate) fn run_replay(a: ReplayArgs) -> ExitCode {
             Ok(r) => r,
             Err(e) => return usage(format!("{name}: {e}")),
         },
-        Some(rt) => {
-            if !(rt.from_s.is_finite() && rt.from_s >= 0.0) {
-                return usage(format!("--from-s {}: takes seconds ≥ 0", rt.from_s));
+        Some(rt) => match play(a.ecu, &log, rt, &tolerances) {
+            Ok((r, sent)) => {
+                received = Some(sent);
+                r
             }
-            if let Some(p) = rt.rt_priority {
-                if let Err(e) = canio::set_rt_priority(p) {
-                    eprintln!("error: {e}");
-                    return ExitCode::from(1);
-                }
-            }
-            let mut player = rig::replay::Player::new(a.ecu, &log);
-            tracing::info!(
-                frames = log.len(),
-                "replay: playing the log to the {} on the bus",
-                a.ecu.name()
-            );
-            if let Err(e) = canio::rt::run_until(&mut player, &rt.attach, |p| p.finished()) {
-                eprintln!("error: {e}");
-                return ExitCode::from(1);
-            }
-            if !player.finished() {
-                eprintln!("error: stopped before the log's end: nothing compared");
-                return ExitCode::from(1);
-            }
-            // What the unit sent, as a log (its times the player's, from the log's zero).
-            let mut sent = Vec::new();
-            for t in player.received() {
-                runtime::candump::format_into(
-                    &mut sent,
-                    t.at.as_micros(),
-                    t.network.info().default_interface,
-                    &t.frame,
-                );
-            }
-            received = Some(sent);
-            let from = runtime::Instant::from_micros((rt.from_s * 1e6) as u64);
-            rig::replay::compare_realtime(a.ecu, &log, player.received(), &tolerances, from)
-        }
+            Err(code) => return code,
+        },
     };
     let out = a
         .out
         .unwrap_or_else(|| super::default_out(&format!("replay-{}", a.ecu.name().to_lowercase())));
-    if let Err(code) = check_out(&out) {
+    if let Err(code) = write(&out, &report, received) {
         return code;
     }
-    let text = rig::replay::text(&report);
+    if report.within() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    }
+}
+
+/// The ECUs' calibration: the scenario's, following its car, or the defaults.
+fn calibration(scenario: Option<&std::path::Path>) -> Result<rig::scenario::EcuParams, ExitCode> {
+    let Some(p) = scenario else {
+        return Ok(rig::scenario::EcuParams::default());
+    };
+    match load_scenario(p)?.kind {
+        rig::scenario::Kind::Vehicle { ecus, params, .. } => Ok(ecus.for_car(&params)),
+        rig::scenario::Kind::Bench(_) => Err(usage(format!(
+            "{}: a bench scenario has no ECU calibration to replay with",
+            p.display()
+        ))),
+    }
+}
+
+/// The tolerance file's, or none.
+fn tolerances(path: Option<&std::path::Path>) -> Result<rig::replay::Tolerances, ExitCode> {
+    let Some(p) = path else {
+        return Ok(rig::replay::Tolerances::new());
+    };
+    let n = p.display().to_string();
+    canio::read_file(p)
+        .map_err(|e| format!("cannot read {n}: {e}"))
+        .and_then(|t| rig::replay::parse_tolerances(&t, &n))
+        .map_err(usage)
+}
+
+/// `--realtime`: the log played to the unit on the bus, compared; and what it sent, as a
+/// log (its times the player's, from the log's zero).
+fn play(
+    ecu: dbc::NodeId,
+    log: &[rig::replay::Timed],
+    rt: &RealtimeReplay,
+    tolerances: &rig::replay::Tolerances,
+) -> Result<(rig::replay::Report, Vec<u8>), ExitCode> {
+    if !(rt.from_s.is_finite() && rt.from_s >= 0.0) {
+        return Err(usage(format!("--from-s {}: takes seconds ≥ 0", rt.from_s)));
+    }
+    let fail = |e: String| {
+        eprintln!("error: {e}");
+        ExitCode::from(1)
+    };
+    if let Some(p) = rt.rt_priority {
+        canio::set_rt_priority(p).map_err(fail)?;
+    }
+    let mut player = rig::replay::Player::new(ecu, log);
+    tracing::info!(
+        frames = log.len(),
+        "replay: playing the log to the {} on the bus",
+        ecu.name()
+    );
+    canio::rt::run_until(&mut player, &rt.attach, |p| p.finished())
+        .map_err(|e| fail(e.to_string()))?;
+    if !player.finished() {
+        return Err(fail(
+            "stopped before the log's end: nothing compared".into(),
+        ));
+    }
+    let mut sent = Vec::new();
+    for t in player.received() {
+        runtime::candump::format_into(
+            &mut sent,
+            t.at.as_micros(),
+            t.network.info().default_interface,
+            &t.frame,
+        );
+    }
+    let from = runtime::Instant::from_micros((rt.from_s * 1e6) as u64);
+    let r = rig::replay::compare_realtime(ecu, log, player.received(), tolerances, from);
+    Ok((r, sent))
+}
+
+/// Print the report and write it, its figures and what the unit sent to `out`.
+fn write(
+    out: &std::path::Path,
+    report: &rig::replay::Report,
+    received: Option<Vec<u8>>,
+) -> Result<(), ExitCode> {
+    check_out(out)?;
+    let text = rig::replay::text(report);
     say!("{text}");
-    let json = match serde_json::to_string_pretty(&report) {
+    let json = match serde_json::to_string_pretty(report) {
         Ok(j) => j + "\n",
         Err(e) => {
             eprintln!("error: the report as JSON: {e}");
-            return ExitCode::from(1);
+            return Err(ExitCode::from(1));
         }
     };
     let mut files = vec![
         ("replay.txt".to_string(), text.into_bytes()),
         ("replay.json".to_string(), json.into_bytes()),
     ];
-    for (stem, fig) in rig::replay::figures(&report) {
+    for (stem, fig) in rig::replay::figures(report) {
         files.push((
             format!("{stem}.svg"),
             rig::plot::render_svg(&fig).into_bytes(),
@@ -156,20 +190,16 @@ pub(crate) fn run_replay(a: ReplayArgs) -> ExitCode {
     }
     // The figures first, the report last: a folder with replay.json holds a whole report.
     files.rotate_left(2);
-    if let Err(e) = std::fs::create_dir_all(&out) {
+    if let Err(e) = std::fs::create_dir_all(out) {
         eprintln!("error: cannot make {}: {e}", out.display());
-        return ExitCode::from(1);
+        return Err(ExitCode::from(1));
     }
     for (f, bytes) in &files {
         if let Err(e) = std::fs::write(out.join(f), bytes) {
             eprintln!("error: cannot write {}: {e}", out.join(f).display());
-            return ExitCode::from(1);
+            return Err(ExitCode::from(1));
         }
     }
     say!("wrote {} files to {}", files.len(), out.display());
-    if report.within() {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(1)
-    }
+    Ok(())
 }
