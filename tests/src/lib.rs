@@ -45,6 +45,17 @@ impl Node for Probe {
     fn poll_at(&self) -> Instant {
         Instant::from_micros(u64::MAX)
     }
+    fn as_any(&self) -> Option<&dyn core::any::Any> {
+        Some(self)
+    }
+}
+
+/// The [`Probe`] a car was given as its tap `k`, read while the car runs.
+pub fn probe_of<'a>(car: &'a rig::scenario::Car<'_>, k: usize) -> &'a Probe {
+    car.tap(k)
+        .and_then(Node::as_any)
+        .and_then(|a| a.downcast_ref::<Probe>())
+        .expect("a probe at that tap")
 }
 
 /// A bus log to read after the run.

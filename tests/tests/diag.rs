@@ -718,20 +718,17 @@ fn no_fault_free_scenario_leaves_a_dtc() {
     for path in paths {
         let text = std::fs::read_to_string(&path).expect("read");
         let s = rig::scenario::Scenario::parse(&text, &path.display().to_string()).expect("parses");
-        let (Some(mut world), Some(ecus)) = (s.world(), s.ecu_params()) else {
+        if s.world().is_none() {
             continue;
-        };
-        cars += 1;
-        let mut vcu = vcu::Vcu::with_params(Instant::ZERO, ecus.vcu.clone());
-        let mut hcu = hcu::Hcu::with_params(Instant::ZERO, ecus.hcu);
-        let mut mcu = mcu::Mcu::with_params(Instant::ZERO, ecus.mcu);
-        let mut bus = MemoryBus::new();
-        let mut t = 0;
-        while !world.car().stopped() && t < 60_000 {
-            t += 500;
-            bus.run_until(&mut [&mut vcu, &mut hcu, &mut mcu, &mut world], at(t))
-                .expect("runs");
         }
+        cars += 1;
+        let mut car = rig::scenario::Car::builder(&s).build().expect("a car");
+        car.run().expect("runs");
+        let (vcu, hcu, mcu) = (
+            car.vcu().expect("runs"),
+            car.hcu().expect("runs"),
+            car.mcu().expect("runs"),
+        );
         let stored = |name: &str, mem: Option<&runtime::uds::FaultMemory>| -> Vec<String> {
             mem.expect("a fault memory")
                 .dtcs()

@@ -10,9 +10,7 @@
 //! byte for byte in both runs; only `VCU_Status.RxRejectCount` may differ.
 
 use dbc::{e2e, lookup, CanMessage, ExtendedId, Frame, Id, Network, StandardId, ALL_MESSAGES};
-use plant::vehicle::{Initial, Road};
-use plant::world::{Driver, PlantParams, World};
-use runtime::membus::MemoryBus;
+use rig::scenario::{Car, Scenario};
 use runtime::{Instant, Node, Outbox};
 use std::collections::BTreeMap;
 
@@ -121,51 +119,43 @@ struct Run {
 
 fn brake(script: Vec<(Instant, Network, Frame)>, end_ms: u64) -> Run {
     let injected = script.len();
-    let init = Initial {
-        speed_mps: 60.0 / 3.6,
-        soc: 0.70,
-        cvt_ratio: 1.55,
-    };
-    // Pedal from 0.2 s to z = 0.3 at 0.7 s: coordinated braking, both motors and the HCU active.
-    let driver = Driver {
-        points: vec![(0.0, 0.0), (0.2, 0.0), (0.7, 0.3)],
-        ..Driver::default()
-    };
-    let mut world = World::new(
-        Instant::ZERO,
-        PlantParams::paper(),
-        init,
-        Road::uniform(0.8),
-        driver,
-        0,
-        end_ms as f64 * 1e-3,
+    // From 60 km/h on μ 0.8, the pedal from 0.2 s to z = 0.3 at 0.7 s: coordinated
+    // braking, both motors and the HCU active. Without SecOC: the E2E checks are the ones
+    // under test (tests/tests/secoc.rs attacks the authenticated bus).
+    let text = format!(
+        "name = \"hostile\"\n[initial]\nspeed_kmh = 60.0\nsoc = 0.70\ncvt_ratio = 1.55\n\
+         [road]\nmu = 0.8\n[driver]\nstrength = [[0.0, 0.0], [0.2, 0.0], [0.7, 0.3]]\n\
+         [run]\nmax_time_s = {}\nuntil = \"max_time\"\n",
+        end_ms as f64 * 1e-3
     );
-    let mut vcu = vcu::Vcu::new(Instant::ZERO);
-    let mut hcu = hcu::Hcu::with_params(Instant::ZERO, hcu::HcuParams::default());
-    let mut mcu = mcu::Mcu::new(Instant::ZERO);
+    let s = Scenario::parse(&text, "hostile.toml").expect("parses");
     let mut inj = Injector {
         script,
         next: 0,
         seen: Vec::new(),
     };
-    let mut bus = MemoryBus::new();
-    bus.run_until(
-        &mut [&mut vcu, &mut hcu, &mut mcu, &mut world, &mut inj],
-        Instant::from_millis(end_ms),
-    )
-    .expect("runs");
-    assert!(world.error().is_none());
+    let mut car = Car::builder(&s)
+        .secoc(false)
+        .tap(&mut inj)
+        .build()
+        .expect("a car");
+    car.run().expect("runs");
+    let vcu_rejects = car
+        .vcu()
+        .expect("runs")
+        .input_health()
+        .into_iter()
+        .map(|(n, _, c)| (n, c.rejected()))
+        .collect();
+    let (stats, distance_m) = (car.bus_stats(), car.world().car().distance_m);
+    drop(car);
     assert_eq!(inj.next, injected, "the whole script was sent");
     Run {
         seen: inj.seen,
         injected,
-        vcu_rejects: vcu
-            .input_health()
-            .into_iter()
-            .map(|(n, _, c)| (n, c.rejected()))
-            .collect(),
-        stats: bus.stats(),
-        distance_m: world.car().distance_m,
+        vcu_rejects,
+        stats,
+        distance_m,
     }
 }
 

@@ -14,10 +14,9 @@
 use dbc::vehicle::{hcu_status, mcu_status, vcu_brake_cmd, vcu_motor_cmd};
 use dbc::vehicle::{HcuStatus, McuStatus, VcuBrakeCmd, VcuMotorCmd};
 use dbc::{CanMessage, NodeId};
-use rig::scenario::Scenario;
-use runtime::membus::MemoryBus;
-use runtime::{Instant, Node};
-use system_tests::{car, Probe};
+use rig::scenario::{Car, Scenario};
+use runtime::Instant;
+use system_tests::{probe_of, Probe};
 
 const SCENARIOS: [&str; 5] = rig::scenario::PAPER_SCENARIOS;
 
@@ -34,39 +33,29 @@ struct Outcome {
     probe: Probe,
 }
 
-/// Run `s`; at `kill` the node `victim` stops (is no longer polled and hears nothing).
+/// Run `s` (its car, its ECUs' calibrations, SecOC); at `kill` the node `victim` stops
+/// (a scripted crash: it sends nothing and hears nothing).
 fn run(s: &Scenario, soc: Option<f64>, kill: Option<(NodeId, Instant)>) -> Outcome {
-    let (mut world, end_ms) = car(s, soc);
-    let mut vcu = vcu::Vcu::new(Instant::ZERO);
-    let mut hcu = hcu::Hcu::with_params(Instant::ZERO, hcu::HcuParams::default());
-    let mut mcu = mcu::Mcu::new(Instant::ZERO);
     let mut probe = Probe::default();
-    let mut bus = MemoryBus::new();
-    let mut t_ms = 0;
-    while !world.car().stopped() && t_ms < end_ms {
-        t_ms += 10;
-        let now = Instant::from_millis(t_ms);
-        let dead = kill.filter(|(_, at)| *at < now).map(|(n, _)| n);
-        let mut nodes: Vec<&mut dyn Node> = Vec::with_capacity(5);
-        if dead != Some(NodeId::Vcu) {
-            nodes.push(&mut vcu);
-        }
-        if dead != Some(NodeId::Hcu) {
-            nodes.push(&mut hcu);
-        }
-        if dead != Some(NodeId::Mcu) {
-            nodes.push(&mut mcu);
-        }
-        nodes.push(&mut world);
-        nodes.push(&mut probe);
-        // The kill lands on a 10 ms boundary: run up to it, then without the node.
-        bus.run_until(&mut nodes, now).expect("runs");
-        assert!(world.error().is_none());
+    let mut b = Car::builder(s).tap(&mut probe);
+    if let Some(soc) = soc {
+        b = b.soc(soc);
     }
+    if let Some((victim, at)) = kill {
+        b = b.crash(victim, at, None);
+    }
+    let mut car = b.build().expect("a car");
+    car.run().expect("runs");
+    let (end, distance_m, stopped) = (
+        car.now(),
+        car.world().car().distance_m,
+        car.world().car().stopped(),
+    );
+    drop(car);
     Outcome {
-        end: Instant::from_millis(t_ms),
-        distance_m: world.car().distance_m,
-        stopped: world.car().stopped(),
+        end,
+        distance_m,
+        stopped,
         probe,
     }
 }
@@ -208,47 +197,24 @@ fn a_restarted_ecu_rejoins_within_five_frames() {
         let s = scenario(name);
         let clean = run(&s, None, None);
         for victim in [NodeId::Vcu, NodeId::Hcu, NodeId::Mcu] {
-            let (mut world, end_ms) = car(&s, None);
-            let mut vcu = vcu::Vcu::new(Instant::ZERO);
-            let mut hcu = hcu::Hcu::with_params(Instant::ZERO, hcu::HcuParams::default());
-            let mut mcu = mcu::Mcu::new(Instant::ZERO);
             let mut probe = Probe::default();
-            let mut bus = MemoryBus::new();
+            let mut car = Car::builder(&s)
+                .tap(&mut probe)
+                .crash(victim, kill_at, Some(back_at - kill_at))
+                .build()
+                .expect("a car");
             // When the VCU accepts the restarted node's messages again (VCU restarts:
             // when the HCU and MCU say its command is valid again).
             let mut rejoined: Option<Instant> = None;
             // For HCU and MCU: when the VCU holds each of their messages valid again.
             let mut valid_again: std::collections::BTreeMap<&'static str, Instant> =
                 Default::default();
-            let mut t_ms = 0;
-            while !world.car().stopped() && t_ms < end_ms {
-                t_ms += 1;
-                let now = Instant::from_millis(t_ms);
-                if now == back_at + runtime::Duration::from_millis(1) {
-                    // The fresh process: its own clock starts now, its counters at zero.
-                    match victim {
-                        NodeId::Vcu => vcu = vcu::Vcu::new(back_at),
-                        NodeId::Hcu => {
-                            hcu = hcu::Hcu::with_params(back_at, hcu::HcuParams::default())
-                        }
-                        _ => mcu = mcu::Mcu::new(back_at),
-                    }
-                }
-                let dead = kill_at < now && now <= back_at + runtime::Duration::from_millis(1);
-                let mut nodes: Vec<&mut dyn Node> = Vec::with_capacity(5);
-                if !(dead && victim == NodeId::Vcu) {
-                    nodes.push(&mut vcu);
-                }
-                if !(dead && victim == NodeId::Hcu) {
-                    nodes.push(&mut hcu);
-                }
-                if !(dead && victim == NodeId::Mcu) {
-                    nodes.push(&mut mcu);
-                }
-                nodes.push(&mut world);
-                nodes.push(&mut probe);
-                bus.run_until(&mut nodes, now).expect("runs");
+            // 1 ms steps: the moment of acceptance to the millisecond.
+            while !car.finished() {
+                car.step_ms(1).expect("runs");
+                let now = car.now();
                 if rejoined.is_none() && now > back_at {
+                    let probe = probe_of(&car, 0);
                     let ok = match victim {
                         NodeId::Vcu => {
                             let h = probe.decoded::<HcuStatus>();
@@ -261,6 +227,7 @@ fn a_restarted_ecu_rejoins_within_five_frames() {
                         }
                         other => {
                             let mut all = true;
+                            let vcu = car.vcu().expect("the VCU runs");
                             for (n, v, _) in vcu.input_health() {
                                 if !dbc::ALL_MESSAGES
                                     .iter()
@@ -282,7 +249,8 @@ fn a_restarted_ecu_rejoins_within_five_frames() {
                     }
                 }
             }
-            assert!(world.error().is_none());
+            let (d, stopped) = (car.world().car().distance_m, car.world().car().stopped());
+            drop(car);
             let at = rejoined.unwrap_or_else(|| panic!("{name}: {victim:?} never rejoined"));
             // Frames of each of its messages it sent from the restart until the others
             // accepted that message again (VCU: until HCU and MCU say its command is valid).
@@ -303,7 +271,6 @@ fn a_restarted_ecu_rejoins_within_five_frames() {
                 .map(sent)
                 .max()
                 .unwrap_or(0);
-            let d = world.car().distance_m;
             eprintln!(
                 "{name}: {} back at 2.5 s, all accepted {:.0} ms later, each message after at most \
                  {most} of its frames; {d:.1} m (no fault {:.1} m)",
@@ -312,7 +279,7 @@ fn a_restarted_ecu_rejoins_within_five_frames() {
                 clean.distance_m
             );
             assert!(most <= 5, "{name}: {victim:?} needed {most} frames");
-            assert!(world.car().stopped());
+            assert!(stopped);
             assert!((d - clean.distance_m).abs() <= 0.10 * clean.distance_m);
         }
     }

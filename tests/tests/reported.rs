@@ -4,10 +4,9 @@
 
 use dbc::io::{hcu_valve_drive_rear, HcuValveDriveRear};
 use dbc::vehicle::{hcu_status, HcuStatus};
-use rig::scenario::Scenario;
-use runtime::membus::MemoryBus;
-use runtime::{Instant, Node};
-use system_tests::{car, Probe};
+use rig::scenario::{Car, Scenario};
+use runtime::Instant;
+use system_tests::Probe;
 
 fn probe_run(name: &str, soc: Option<f64>) -> Probe {
     let path = format!("{}/../scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"));
@@ -17,20 +16,12 @@ fn probe_run(name: &str, soc: Option<f64>) -> Probe {
 
 fn probe_text(text: &str, path: &str, soc: Option<f64>) -> Probe {
     let s = Scenario::parse(text, path).expect("parses");
-    let (mut world, end_ms) = car(&s, soc);
-    let ecus = s.ecu_params().expect("a car");
-    let mut vcu = vcu::Vcu::with_params(Instant::ZERO, ecus.vcu);
-    let mut hcu = hcu::Hcu::with_params(Instant::ZERO, ecus.hcu);
-    let mut mcu = mcu::Mcu::with_params(Instant::ZERO, ecus.mcu);
     let mut probe = Probe::default();
-    let mut bus = MemoryBus::new();
-    let mut t_ms = 0;
-    while !world.car().stopped() && t_ms < end_ms {
-        t_ms += 10;
-        let mut nodes: [&mut dyn Node; 5] = [&mut vcu, &mut hcu, &mut mcu, &mut world, &mut probe];
-        bus.run_until(&mut nodes, Instant::from_millis(t_ms))
-            .expect("runs");
+    let mut b = Car::builder(&s).tap(&mut probe);
+    if let Some(soc) = soc {
+        b = b.soc(soc);
     }
+    b.build().expect("a car").run().expect("runs");
     probe
 }
 

@@ -1,0 +1,346 @@
+//! The results of a run: the summary (`summary.json`), its table beside the paper's
+//! values (the terminal and `summary.md`).
+
+use serde::Serialize;
+
+use super::{Output, Scenario};
+use crate::conductor::EcuSample;
+use plant::world::World;
+use runtime::fault::Fault;
+
+/// Times of the events the paper reports, s (None: did not happen).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Events {
+    /// The front motor starts regenerating.
+    pub front_motor_on: Option<f64>,
+    /// A front wheel-cylinder pressure first exceeds 0.25 MPa.
+    pub front_hydraulic_on: Option<f64>,
+    /// A rear wheel-cylinder pressure first exceeds 0.25 MPa.
+    pub rear_hydraulic_on: Option<f64>,
+    /// Regenerative torque starts fading (speed below the MCU's fade start while regenerating).
+    pub regen_fade: Option<f64>,
+    /// ABS acts for the first time.
+    pub abs_on: Option<f64>,
+    /// ABS stops acting for the last time.
+    pub abs_off: Option<f64>,
+}
+
+/// Mean slip while ABS acts.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct AbsSlip {
+    /// Front wheels.
+    pub front: Option<f64>,
+    /// Rear wheels.
+    pub rear: Option<f64>,
+}
+
+/// Per-wheel results of a bench scenario.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct BenchSummary {
+    /// Fill delay per wheel (FL, FR, RL, RR), s.
+    pub fill_delay_s: [Option<f64>; 4],
+    /// Mean tracking error per wheel, MPa.
+    pub tracking_error_mean_mpa: [f64; 4],
+    /// Ripple per wheel, MPa peak-to-peak.
+    pub ripple_pp_mpa: [f64; 4],
+}
+
+/// `summary.json` of a run: the summary, with no braking distance or stop time (null)
+/// for a car that did not stop.
+pub fn summary_json(r: &Summary) -> serde_json::Result<String> {
+    let mut v = serde_json::to_value(r)?;
+    if !r.stopped {
+        v["braking_distance_m"] = serde_json::Value::Null;
+        v["stop_time_s"] = serde_json::Value::Null;
+    }
+    serde_json::to_string_pretty(&v).map(|j| j + "\n")
+}
+
+/// The results of a run, written as `summary.json` (SI units as named).
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Initial speed, km/h.
+    pub initial_speed_kmh: f64,
+    /// Distance until the car stops, m.
+    pub braking_distance_m: f64,
+    /// Time until the car stops, s (from the run's start).
+    pub stop_time_s: f64,
+    /// ½ M v0², kJ: the paper's "total braking energy".
+    pub kinetic_energy_kj: f64,
+    /// Energy into the battery's terminals, kJ.
+    pub energy_recovered_kj: f64,
+    /// energy_recovered / kinetic_energy.
+    pub recovery_rate: f64,
+    /// SOC at the start.
+    pub soc_start: f64,
+    /// SOC at the end.
+    pub soc_end: f64,
+    /// Closure error of the plant's energy ledger, fraction of its initial kinetic energy.
+    pub energy_balance_error: f64,
+    /// Event times.
+    pub events: Events,
+    /// Mean slip in ABS.
+    pub abs_slip_mean: AbsSlip,
+    /// Largest |a + g z| outside ABS, the hydraulic fill plateaus, the last 0.3 s and
+    /// times when z exceeds the road's μ, m/s².
+    pub max_decel_error_mps2: f64,
+    /// True when the car came to a stop within the scenario's time. When it did not,
+    /// `summary.json` has no braking distance or stop time (null), and the table says so.
+    pub stopped: bool,
+    /// Speed at the end of the run, km/h (0 when the car stopped).
+    pub end_speed_kmh: f64,
+    /// Largest wheel slip above 10 km/h, 1.
+    pub peak_slip: f64,
+    /// Heading at the end of the run against the start, degrees (positive to the left).
+    pub final_heading_deg: f64,
+    /// Largest lateral offset from the starting line, m.
+    pub max_lateral_offset_m: f64,
+    /// Largest yaw rate, degrees per second.
+    pub peak_yaw_rate_degps: f64,
+    /// Bench results (bench scenarios only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bench: Option<BenchSummary>,
+    /// The scripted faults of the run, described (none: omitted).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub faults: Vec<String>,
+    /// The scripted tester requests and their answers (none: omitted).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub diag: Vec<crate::diag_script::DiagExchange>,
+}
+
+/// Pressure above which a circuit counts as braking, MPa (the bench's fill threshold).
+pub const HYDRAULIC_ON_MPA: f64 = crate::bench::FILL_THRESHOLD_MPA;
+/// Braking torque above which a motor counts as regenerating, N·m. Proposed.
+pub const REGEN_ON_NM: f64 = 1.0;
+/// Time after each hydraulic onset excluded from the deceleration error (the fill plateau), s. Proposed.
+const FILL_PLATEAU_S: f64 = 0.3;
+/// Speed below which the regenerative torque fades, km/h (the MCU's default; model-notes.md).
+const FADE_START_KMH: f64 = 20.0;
+
+/// The summary of a car scenario from the plant and the ECUs' samples (in-process or over vcan).
+pub fn summarize(s: &Scenario, world: &mut World, ecu: Vec<EcuSample>) -> Output {
+    world.record_final();
+    let params = world.params();
+    let initial = world.initial();
+    let road = *world.car().road();
+    let car = world.car();
+    let trace = world.trace().to_vec();
+    let g = params.car.body.gravity_mps2;
+    let ke = 0.5 * params.car.body.mass_kg * initial.speed_mps * initial.speed_mps;
+    let abs_any = |e: &EcuSample| !e.abs.is_empty();
+    let abs_on = ecu.iter().find(|e| abs_any(e)).map(|e| e.t_s);
+    let abs_off = abs_on.and_then(|on| {
+        ecu.iter()
+            .find(|e| e.t_s > on && !abs_any(e))
+            .map(|e| e.t_s)
+    });
+    // ABS state at a plant sample: the last ECU sample at or before it.
+    let abs_at = |t: f64| {
+        let k = ecu.partition_point(|e| e.t_s <= t + 1e-9);
+        k > 0 && abs_any(&ecu[k - 1])
+    };
+    let (mut slip_front, mut slip_rear, mut slip_n) = (0.0, 0.0, 0u64);
+    for x in trace.iter().filter(|x| abs_at(x.t_s)) {
+        slip_front += 0.5 * (x.slip[0] + x.slip[1]);
+        slip_rear += 0.5 * (x.slip[2] + x.slip[3]);
+        slip_n += 1;
+    }
+    let first =
+        |f: &dyn Fn(&plant::world::WorldSample) -> bool| trace.iter().find(|x| f(x)).map(|x| x.t_s);
+    let events = Events {
+        front_motor_on: first(&|x| x.motor_nm[0] < -REGEN_ON_NM),
+        front_hydraulic_on: first(&|x| x.wheel_pa[0].max(x.wheel_pa[1]) * 1e-6 > HYDRAULIC_ON_MPA),
+        rear_hydraulic_on: first(&|x| x.wheel_pa[2].max(x.wheel_pa[3]) * 1e-6 > HYDRAULIC_ON_MPA),
+        regen_fade: first(&|x| {
+            x.speed_mps * 3.6 < FADE_START_KMH
+                && (x.motor_nm[0] < -REGEN_ON_NM || x.motor_nm[1] < -REGEN_ON_NM)
+        }),
+        abs_on,
+        abs_off,
+    };
+    // The car stands still at the end: its body at rest (a run to max_time or to the
+    // pedal's release goes on after the stop). It stopped when it last came to rest.
+    // At rest: below 1 mm/s (a car standing on released brakes creeps at 1e-17 m/s).
+    const REST_MPS: f64 = 1e-3;
+    let stopped = car.ground_speed_mps() <= REST_MPS;
+    let stop_t = match trace
+        .iter()
+        .rposition(|x| x.speed_mps.hypot(x.lateral_mps) > REST_MPS)
+    {
+        Some(k) if stopped && s.end != crate::conductor::RunEnd::Stopped => {
+            trace.get(k + 1).map_or(world.time_s(), |x| x.t_s)
+        }
+        _ => world.time_s(),
+    };
+    let mu_min = road.mu.iter().copied().fold(f64::INFINITY, f64::min);
+    let excluded = |t: f64, z: f64| {
+        // A demand beyond the road's adhesion cannot be followed.
+        z > mu_min
+            || [events.front_hydraulic_on, events.rear_hydraulic_on]
+                .iter()
+                .flatten()
+                .any(|&on| t >= on && t < on + FILL_PLATEAU_S)
+            || abs_on.is_some_and(|on| t >= on && abs_off.is_none_or(|off| t <= off))
+            || t > stop_t - 0.3
+    };
+    let max_decel_error = trace
+        .iter()
+        .filter(|x| !excluded(x.t_s, x.z_demand) && x.speed_mps > 0.0)
+        .map(|x| (x.accel_mps2 + g * x.z_demand).abs())
+        .fold(0.0, f64::max);
+    let l = car.ledger;
+    let summary = Summary {
+        scenario: s.name.clone(),
+        initial_speed_kmh: initial.speed_mps * 3.6,
+        braking_distance_m: car.distance_m,
+        end_speed_kmh: car.speed_mps * 3.6,
+        stop_time_s: stop_t,
+        kinetic_energy_kj: ke / 1e3,
+        energy_recovered_kj: l.battery_terminal_j / 1e3,
+        recovery_rate: if ke > 0.0 {
+            l.battery_terminal_j / ke
+        } else {
+            0.0
+        },
+        soc_start: initial.soc,
+        soc_end: car.soc,
+        energy_balance_error: l.closure_error(),
+        events,
+        abs_slip_mean: if slip_n > 0 {
+            AbsSlip {
+                front: Some(slip_front / slip_n as f64),
+                rear: Some(slip_rear / slip_n as f64),
+            }
+        } else {
+            AbsSlip::default()
+        },
+        max_decel_error_mps2: max_decel_error,
+        stopped,
+        peak_slip: trace
+            .iter()
+            .filter(|x| x.speed_mps * 3.6 > 10.0)
+            .flat_map(|x| x.slip.iter().copied())
+            .fold(0.0, f64::max),
+        final_heading_deg: trace.last().map_or(0.0, |x| x.heading_rad.to_degrees()),
+        max_lateral_offset_m: trace.iter().map(|x| x.y_m.abs()).fold(0.0, f64::max),
+        peak_yaw_rate_degps: trace
+            .iter()
+            .map(|x| x.yaw_rate_radps.abs().to_degrees())
+            .fold(0.0, f64::max),
+        bench: None,
+        faults: s.faults.iter().map(Fault::describe).collect(),
+        diag: Vec::new(),
+    };
+    Output {
+        summary,
+        trace,
+        ecu,
+        bench: Vec::new(),
+        dtcs: Vec::new(),
+    }
+}
+
+/// The results table: this run beside the paper's values.
+pub fn table(s: &Scenario, r: &Summary) -> String {
+    use std::fmt::Write as _;
+    let mut out = String::new();
+    let _ = writeln!(out, "scenario {}: {}", s.name, s.description);
+    let _ = writeln!(out, "  {:<28} {:>12} {:>12}", "", "this run", "paper");
+    let paper = |k: &str| {
+        s.paper
+            .get(k)
+            .map_or("-".to_string(), |v| format!("{v:.4}"))
+    };
+    let row = |out: &mut String, k: &str, v: Option<f64>| {
+        let _ = writeln!(
+            out,
+            "  {:<28} {:>12} {:>12}",
+            k,
+            v.map_or("-".to_string(), |v| format!("{v:.4}")),
+            paper(k)
+        );
+    };
+    if let Some(b) = &r.bench {
+        for (k, w) in ["FL", "FR", "RL", "RR"].iter().enumerate() {
+            row(&mut out, &format!("fill_delay_s {w}"), b.fill_delay_s[k]);
+            row(
+                &mut out,
+                &format!("tracking_error_mean_mpa {w}"),
+                Some(b.tracking_error_mean_mpa[k]),
+            );
+            row(
+                &mut out,
+                &format!("ripple_pp_mpa {w}"),
+                Some(b.ripple_pp_mpa[k]),
+            );
+        }
+        return out;
+    }
+    if r.stopped {
+        row(&mut out, "braking_distance_m", Some(r.braking_distance_m));
+        row(&mut out, "stop_time_s", Some(r.stop_time_s));
+    } else {
+        out.push_str(&format!(
+            "  did not stop within {:.1} s: still {:.1} km/h after {:.1} m\n",
+            r.stop_time_s, r.end_speed_kmh, r.braking_distance_m
+        ));
+    }
+    row(&mut out, "kinetic_energy_kj", Some(r.kinetic_energy_kj));
+    row(&mut out, "energy_recovered_kj", Some(r.energy_recovered_kj));
+    row(&mut out, "recovery_rate", Some(r.recovery_rate));
+    row(&mut out, "soc_end", Some(r.soc_end));
+    row(&mut out, "front_motor_on", r.events.front_motor_on);
+    row(&mut out, "front_hydraulic_on", r.events.front_hydraulic_on);
+    row(&mut out, "rear_hydraulic_on", r.events.rear_hydraulic_on);
+    row(&mut out, "regen_fade", r.events.regen_fade);
+    row(&mut out, "abs_on", r.events.abs_on);
+    row(&mut out, "abs_off", r.events.abs_off);
+    row(&mut out, "abs_slip_mean front", r.abs_slip_mean.front);
+    row(&mut out, "abs_slip_mean rear", r.abs_slip_mean.rear);
+    row(
+        &mut out,
+        "max_decel_error_mps2",
+        Some(r.max_decel_error_mps2),
+    );
+    row(
+        &mut out,
+        "energy_balance_error",
+        Some(r.energy_balance_error),
+    );
+    row(&mut out, "final_heading_deg", Some(r.final_heading_deg));
+    row(
+        &mut out,
+        "max_lateral_offset_m",
+        Some(r.max_lateral_offset_m),
+    );
+    row(&mut out, "peak_yaw_rate_degps", Some(r.peak_yaw_rate_degps));
+    out
+}
+
+/// The results table as Markdown (`summary.md`).
+pub fn summary_markdown(s: &Scenario, r: &Summary) -> String {
+    let mut out = format!(
+        "# {}\n\n{}\n\n| quantity | this run | paper |\n|---|---|---|\n",
+        s.name, s.description
+    );
+    let mut notes = String::new();
+    for line in table(s, r).lines().skip(2) {
+        if line.trim_start().starts_with("did not stop") {
+            notes.push_str(&format!("\n{}\n", line.trim()));
+            continue;
+        }
+        let cells: Vec<&str> = line.split_whitespace().collect();
+        if cells.len() >= 3 {
+            let (name, vals) = cells.split_at(cells.len() - 2);
+            out.push_str(&format!(
+                "| {} | {} | {} |\n",
+                name.join(" "),
+                vals[0],
+                vals[1]
+            ));
+        }
+    }
+    out + &notes
+}
