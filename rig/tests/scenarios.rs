@@ -331,7 +331,10 @@ fn timeseries_matches_the_summary() {
     let csv = rig::scenario::timeseries_csv(trace, &out.ecu, params);
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().expect("header").split(',').collect();
-    assert_eq!(header, rig::scenario::TIMESERIES_COLUMNS);
+    assert_eq!(
+        header,
+        rig::scenario::timeseries_columns().collect::<Vec<_>>()
+    );
     let cells: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert!(cells.iter().all(|r| r.len() == header.len()));
     let col = |name: &str| header.iter().position(|h| *h == name).expect("column");

@@ -37,7 +37,7 @@ pub use summary::{
     HYDRAULIC_ON_MPA, REGEN_ON_NM,
 };
 pub use timeseries::{
-    bench_csv, timeseries_csv, write_timeseries, TIMESERIES_COLUMNS, TIMESERIES_PERIOD_S,
+    bench_csv, timeseries_columns, timeseries_csv, write_timeseries, TIMESERIES_PERIOD_S,
 };
 
 pub use crate::conductor::EcuSample;
