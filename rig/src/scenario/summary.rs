@@ -242,105 +242,136 @@ pub fn summarize(s: &Scenario, world: &mut World, ecu: Vec<EcuSample>) -> Output
     }
 }
 
-/// The results table: this run beside the paper's values.
-pub fn table(s: &Scenario, r: &Summary) -> String {
-    use std::fmt::Write as _;
-    let mut out = String::new();
-    let _ = writeln!(out, "scenario {}: {}", s.name, s.description);
-    let _ = writeln!(out, "  {:<28} {:>12} {:>12}", "", "this run", "paper");
-    let paper = |k: &str| {
-        s.paper
-            .get(k)
-            .map_or("-".to_string(), |v| format!("{v:.4}"))
-    };
-    let row = |out: &mut String, k: &str, v: Option<f64>| {
-        let _ = writeln!(
-            out,
-            "  {:<28} {:>12} {:>12}",
-            k,
-            v.map_or("-".to_string(), |v| format!("{v:.4}")),
-            paper(k)
-        );
+/// One row of the results table: a summary key (with a wheel or axle), its unit and
+/// this run's value (none: did not happen).
+#[derive(Clone, Debug, PartialEq)]
+pub struct TableRow {
+    /// The summary key, as `summary.json` and `[paper]` name it.
+    pub quantity: String,
+    /// Its unit ("1" for a ratio).
+    pub unit: &'static str,
+    /// This run's value.
+    pub value: Option<f64>,
+}
+
+/// The results table as data: its rows and its notes (a car that did not stop).
+pub fn table_rows(r: &Summary) -> (Vec<TableRow>, Vec<String>) {
+    let mut rows = Vec::new();
+    let mut notes = Vec::new();
+    let mut row = |q: &str, unit: &'static str, value: Option<f64>| {
+        rows.push(TableRow {
+            quantity: q.to_string(),
+            unit,
+            value,
+        })
     };
     if let Some(b) = &r.bench {
         for (k, w) in ["FL", "FR", "RL", "RR"].iter().enumerate() {
-            row(&mut out, &format!("fill_delay_s {w}"), b.fill_delay_s[k]);
+            row(&format!("fill_delay_s {w}"), "s", b.fill_delay_s[k]);
             row(
-                &mut out,
                 &format!("tracking_error_mean_mpa {w}"),
+                "MPa",
                 Some(b.tracking_error_mean_mpa[k]),
             );
             row(
-                &mut out,
                 &format!("ripple_pp_mpa {w}"),
+                "MPa",
                 Some(b.ripple_pp_mpa[k]),
             );
         }
-        return out;
+        return (rows, notes);
     }
     if r.stopped {
-        row(&mut out, "braking_distance_m", Some(r.braking_distance_m));
-        row(&mut out, "stop_time_s", Some(r.stop_time_s));
+        row("braking_distance_m", "m", Some(r.braking_distance_m));
+        row("stop_time_s", "s", Some(r.stop_time_s));
     } else {
-        out.push_str(&format!(
-            "  did not stop within {:.1} s: still {:.1} km/h after {:.1} m\n",
+        notes.push(format!(
+            "did not stop within {:.1} s: still {:.1} km/h after {:.1} m",
             r.stop_time_s, r.end_speed_kmh, r.braking_distance_m
         ));
     }
-    row(&mut out, "kinetic_energy_kj", Some(r.kinetic_energy_kj));
-    row(&mut out, "energy_recovered_kj", Some(r.energy_recovered_kj));
-    row(&mut out, "recovery_rate", Some(r.recovery_rate));
-    row(&mut out, "soc_end", Some(r.soc_end));
-    row(&mut out, "front_motor_on", r.events.front_motor_on);
-    row(&mut out, "front_hydraulic_on", r.events.front_hydraulic_on);
-    row(&mut out, "rear_hydraulic_on", r.events.rear_hydraulic_on);
-    row(&mut out, "regen_fade", r.events.regen_fade);
-    row(&mut out, "abs_on", r.events.abs_on);
-    row(&mut out, "abs_off", r.events.abs_off);
-    row(&mut out, "abs_slip_mean front", r.abs_slip_mean.front);
-    row(&mut out, "abs_slip_mean rear", r.abs_slip_mean.rear);
-    row(
-        &mut out,
-        "max_decel_error_mps2",
-        Some(r.max_decel_error_mps2),
-    );
-    row(
-        &mut out,
-        "energy_balance_error",
-        Some(r.energy_balance_error),
-    );
-    row(&mut out, "final_heading_deg", Some(r.final_heading_deg));
-    row(
-        &mut out,
-        "max_lateral_offset_m",
-        Some(r.max_lateral_offset_m),
-    );
-    row(&mut out, "peak_yaw_rate_degps", Some(r.peak_yaw_rate_degps));
+    let e = &r.events;
+    for (q, unit, v) in [
+        ("kinetic_energy_kj", "kJ", Some(r.kinetic_energy_kj)),
+        ("energy_recovered_kj", "kJ", Some(r.energy_recovered_kj)),
+        ("recovery_rate", "1", Some(r.recovery_rate)),
+        ("soc_end", "1", Some(r.soc_end)),
+        ("front_motor_on", "s", e.front_motor_on),
+        ("front_hydraulic_on", "s", e.front_hydraulic_on),
+        ("rear_hydraulic_on", "s", e.rear_hydraulic_on),
+        ("regen_fade", "s", e.regen_fade),
+        ("abs_on", "s", e.abs_on),
+        ("abs_off", "s", e.abs_off),
+        ("abs_slip_mean front", "1", r.abs_slip_mean.front),
+        ("abs_slip_mean rear", "1", r.abs_slip_mean.rear),
+        ("max_decel_error_mps2", "m/s²", Some(r.max_decel_error_mps2)),
+        ("energy_balance_error", "1", Some(r.energy_balance_error)),
+        ("final_heading_deg", "°", Some(r.final_heading_deg)),
+        ("max_lateral_offset_m", "m", Some(r.max_lateral_offset_m)),
+        ("peak_yaw_rate_degps", "°/s", Some(r.peak_yaw_rate_degps)),
+    ] {
+        row(q, unit, v);
+    }
+    (rows, notes)
+}
+
+fn cell(v: Option<f64>) -> String {
+    v.map_or("-".to_string(), |v| format!("{v:.4}"))
+}
+
+/// The results table: this run beside the paper's values (the paper's column only
+/// when the scenario gives any); an event's time is from the run's start.
+pub fn table(s: &Scenario, r: &Summary) -> String {
+    use std::fmt::Write as _;
+    let (rows, notes) = table_rows(r);
+    let paper = !s.paper.is_empty();
+    let mut out = String::new();
+    let _ = writeln!(out, "scenario {}: {}", s.name, s.description);
+    let _ = write!(out, "  {:<28} {:<5} {:>12}", "", "unit", "this run");
+    out.push_str(if paper { "        paper\n" } else { "\n" });
+    for n in &notes {
+        let _ = writeln!(out, "  {n}");
+    }
+    for row in &rows {
+        let _ = write!(
+            out,
+            "  {:<28} {:<5} {:>12}",
+            row.quantity,
+            row.unit,
+            cell(row.value)
+        );
+        if paper {
+            let _ = write!(out, " {:>12}", cell(s.paper.get(&row.quantity).copied()));
+        }
+        out.push('\n');
+    }
     out
 }
 
-/// The results table as Markdown (`summary.md`).
+/// The results table as Markdown (`summary.md`), as [`table`].
 pub fn summary_markdown(s: &Scenario, r: &Summary) -> String {
-    let mut out = format!(
-        "# {}\n\n{}\n\n| quantity | this run | paper |\n|---|---|---|\n",
-        s.name, s.description
-    );
-    let mut notes = String::new();
-    for line in table(s, r).lines().skip(2) {
-        if line.trim_start().starts_with("did not stop") {
-            notes.push_str(&format!("\n{}\n", line.trim()));
-            continue;
+    let (rows, notes) = table_rows(r);
+    let paper = !s.paper.is_empty();
+    let mut out = format!("# {}\n\n{}\n\n", s.name, s.description);
+    out.push_str(if paper {
+        "| quantity | unit | this run | paper |\n|---|---|---|---|\n"
+    } else {
+        "| quantity | unit | this run |\n|---|---|---|\n"
+    });
+    for row in &rows {
+        out.push_str(&format!(
+            "| {} | {} | {} |",
+            row.quantity,
+            row.unit,
+            cell(row.value)
+        ));
+        if paper {
+            out.push_str(&format!(" {} |", cell(s.paper.get(&row.quantity).copied())));
         }
-        let cells: Vec<&str> = line.split_whitespace().collect();
-        if cells.len() >= 3 {
-            let (name, vals) = cells.split_at(cells.len() - 2);
-            out.push_str(&format!(
-                "| {} | {} | {} |\n",
-                name.join(" "),
-                vals[0],
-                vals[1]
-            ));
-        }
+        out.push('\n');
     }
-    out + &notes
+    for n in &notes {
+        out.push_str(&format!("\n{n}\n"));
+    }
+    out
 }
