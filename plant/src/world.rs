@@ -552,6 +552,11 @@ impl World {
             self.chassis_us as f64 * 1e-6,
         );
         self.car.set_steer(steer);
+        // The state at the start of the step, on the sample grid (0, 10 ms, ...).
+        if self.trace_every_us > 0 && self.t_us >= self.trace_next_us {
+            self.trace_next_us = self.t_us + self.trace_every_us;
+            self.record(z);
+        }
         if let Some((rx, held)) = &mut self.external {
             if let Some(p) = rx.get() {
                 *held = [
@@ -564,10 +569,6 @@ impl World {
             let mean = *held;
             self.car.step(self.chassis_us as f64 * 1e-6, &mean)?;
             self.t_us += self.chassis_us;
-            if self.trace_every_us > 0 && self.t_us >= self.trace_next_us {
-                self.trace_next_us = self.t_us + self.trace_every_us;
-                self.record(z);
-            }
             return Ok(());
         }
         self.hu.set_pedal_force(self.pedal_force_for(z));
@@ -583,10 +584,6 @@ impl World {
         let mean = [sum[0] / n, sum[1] / n, sum[2] / n, sum[3] / n];
         self.car.step(self.chassis_us as f64 * 1e-6, &mean)?;
         self.t_us += self.chassis_us;
-        if self.trace_every_us > 0 && self.t_us >= self.trace_next_us {
-            self.trace_next_us = self.t_us + self.trace_every_us;
-            self.record(z);
-        }
         Ok(())
     }
 
@@ -607,7 +604,8 @@ impl World {
             cmd.rear_enabled,
         ];
         WorldSample {
-            t_s: self.t_us as f64 * 1e-6,
+            // Divided, not multiplied by 1e-6: the nearest double to the grid time (1.34, not 1.3399999999999999).
+            t_s: self.t_us as f64 / 1e6,
             speed_mps: c.speed_mps,
             distance_m: c.distance_m,
             accel_mps2: c.accel_mps2,
@@ -669,7 +667,7 @@ impl World {
 
     /// Record the state at the end of a run (once), so the trace ends where the run ends.
     pub fn record_final(&mut self) {
-        let now = self.t_us as f64 * 1e-6;
+        let now = self.t_us as f64 / 1e6;
         if self.trace_every_us > 0 && self.trace.last().is_none_or(|s| s.t_s < now) {
             let z = self.driver.z_at(now).max(0.0);
             self.trace.reserve(1);
