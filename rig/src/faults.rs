@@ -590,18 +590,18 @@ pub fn render(rows: &[Row]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:<20} {:<38} {:>9} {:>10} {:>12} {:>9}  {:<6} outcome",
-        "scenario", "fault", "t_safe ms", "distance m", "conventional", "vs ref", "verdict"
+        "{:<20} {:<38} {:>9} {:>10} {:>11} {:>9}  {:<6} outcome",
+        "scenario", "fault", "t_safe ms", "distance m", "reference m", "vs ref", "verdict"
     );
     for r in rows {
         let _ = writeln!(
             s,
-            "{:<20} {:<38} {:>9} {:>10.1} {:>12.1} {:>+8.1}%  {:<6} {} (reference: {})",
+            "{:<20} {:<38} {:>9} {:>10.1} {:>11.1} {:>+8.1}%  {:<6} {} (reference: {})",
             r.scenario,
             r.fault,
             r.time_ms.map_or("-".to_string(), |t| format!("{t:.0}")),
             r.distance_m,
-            r.conventional_m,
+            r.reference.0,
             (r.distance_m / r.reference.0 - 1.0) * 100.0,
             if r.pass { "pass" } else { "FAIL" },
             r.outcome,

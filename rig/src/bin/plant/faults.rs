@@ -35,16 +35,10 @@ pub(crate) fn par_map<T: Sync, R: Send>(
 
 pub(crate) fn run_fault_table(paths: Vec<std::path::PathBuf>, jobs: Option<usize>) -> ExitCode {
     let paths = if paths.is_empty() {
-        [
-            "variable-strength",
-            "constant-strength",
-            "conventional",
-            "abs",
-            "integrated",
-        ]
-        .iter()
-        .map(|n| std::path::PathBuf::from(format!("scenarios/{n}.toml")))
-        .collect()
+        rig::scenario::PAPER_SCENARIOS
+            .iter()
+            .map(|n| std::path::PathBuf::from(format!("scenarios/{n}.toml")))
+            .collect()
     } else {
         paths
     };
