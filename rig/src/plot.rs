@@ -132,6 +132,9 @@ pub struct Panel {
     pub shade_label: Option<String>,
     /// Named levels in place of numeric ticks (a timeline's lanes), bottom to top.
     pub categories: Vec<(f64, String)>,
+    /// One metre up as long as one metre across (a map; the figure's only panel): the
+    /// shorter range widened about its middle.
+    pub equal_aspect: bool,
 }
 
 /// A figure: panels stacked over a shared x axis.
@@ -482,7 +485,15 @@ fn layout(fig: &Figure) -> Vec<Prim> {
     let gap = 18.0;
     let ph = (h - top - bottom - gap * (n - 1.0)) / n;
     let pw = w - left - right;
-    let (x0, x1) = x_range(fig);
+    let (mut x0, mut x1) = x_range(fig);
+    let mut map_y = None;
+    if let [p] = fig.panels.as_slice() {
+        if p.equal_aspect {
+            let ((a, b), (c, d)) = equal_aspect((x0, x1), y_range(p), f64::from(pw / ph));
+            (x0, x1) = (a, b);
+            map_y = Some((c, d));
+        }
+    }
     let xticks = ticks(x0, x1);
     for (k, panel) in fig.panels.iter().enumerate() {
         let area = Area {
@@ -492,7 +503,7 @@ fn layout(fig: &Figure) -> Vec<Prim> {
             h: ph,
             x: (x0, x1),
             xticks: &xticks,
-            y: y_range(panel),
+            y: map_y.unwrap_or_else(|| y_range(panel)),
         };
         panel_prims(&face, &mut prims, panel, &area, k + 1 == fig.panels.len());
     }
@@ -518,6 +529,21 @@ struct Area<'a> {
     x: (f64, f64),
     xticks: &'a (Vec<f64>, f64),
     y: (f64, f64),
+}
+
+/// The ranges `x` and `y` with the shorter widened about its middle so that both have
+/// the same length per pixel on a plot `aspect` times as wide as high.
+fn equal_aspect(x: (f64, f64), y: (f64, f64), aspect: f64) -> ((f64, f64), (f64, f64)) {
+    let (w, h) = (x.1 - x.0, y.1 - y.0);
+    let widen = |r: (f64, f64), len: f64| {
+        let m = 0.5 * (r.0 + r.1);
+        (m - 0.5 * len, m + 0.5 * len)
+    };
+    if w / aspect >= h {
+        (x, widen(y, w / aspect))
+    } else {
+        (widen(x, h * aspect), y)
+    }
 }
 
 /// The time axis over every panel's points (0..1 when there are none).
@@ -1118,6 +1144,21 @@ pub fn render_heatmap_png(hm: &Heatmap) -> Option<Vec<u8>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn equal_aspect_widens_the_shorter_range_about_its_middle() {
+        // 80 m along, 4 m across, on a plot 1.5 times as wide as high: across becomes
+        // 80 / 1.5 m about its middle (1 m).
+        let (x, y) = equal_aspect((0.0, 80.0), (-1.0, 3.0), 1.5);
+        assert_eq!(x, (0.0, 80.0));
+        assert!((y.1 - y.0 - 80.0 / 1.5).abs() < 1e-9, "{y:?}");
+        assert!((y.0 + y.1 - 2.0).abs() < 1e-9, "{y:?}");
+        // 10 m along, 30 m across: along becomes 45 m about its middle (5 m).
+        let (x, y) = equal_aspect((0.0, 10.0), (0.0, 30.0), 1.5);
+        assert_eq!(y, (0.0, 30.0));
+        assert!((x.1 - x.0 - 45.0).abs() < 1e-9, "{x:?}");
+        assert!((x.0 + x.1 - 10.0).abs() < 1e-9, "{x:?}");
+    }
 
     fn fig() -> Figure {
         Figure {

@@ -7,6 +7,7 @@ use crate::bench::BenchConfig;
 use crate::plot::{Figure, Panel, Series};
 use crate::scenario::{EcuSample, Output, HYDRAULIC_ON_MPA, REGEN_ON_NM};
 use plant::hydraulic_node::Sample as BenchSample;
+use plant::vehicle::Road;
 use plant::world::{PlantParams, WorldSample};
 
 /// Width and height of a figure, px.
@@ -63,7 +64,7 @@ fn shaded(mut p: Panel, abs: &[(f64, f64)]) -> Panel {
 }
 
 /// The figures of a car run, by file stem.
-pub fn figures(o: &Output, params: &PlantParams) -> Vec<(&'static str, Figure)> {
+pub fn figures(o: &Output, params: &PlantParams, road: &Road) -> Vec<(&'static str, Figure)> {
     let c = Run::new(o, params);
     vec![
         ("strength_speed_decel", strength_speed_decel(&c)),
@@ -75,7 +76,7 @@ pub fn figures(o: &Output, params: &PlantParams) -> Vec<(&'static str, Figure)> 
         ("powertrain", powertrain(&c)),
         ("modes", modes(o)),
         ("yaw", yaw(&c)),
-        ("trajectory", trajectory(o)),
+        ("trajectory", trajectory(o, road)),
         ("valves", valves(&c)),
     ]
 }
@@ -435,8 +436,9 @@ fn valves(c: &Run<'_>) -> Figure {
 }
 
 /// The path of the centre of gravity seen from above, the start's direction to the
-/// right (axes in metres; the two scales differ).
-fn trajectory(o: &Output) -> Figure {
+/// right, to scale (a metre across as long as a metre along); on a split road the line
+/// where the left wheels' μ meets the right wheels' (the start's line).
+fn trajectory(o: &Output, road: &Road) -> Figure {
     let t = &o.trace;
     let path: Vec<(f64, f64)> = t.iter().map(|x| (x.x_m, x.y_m)).collect();
     // Where the car points, every second: a short line along its heading.
@@ -451,16 +453,38 @@ fn trajectory(o: &Output) -> Figure {
             next += 1.0;
         }
     }
+    let mut series = vec![
+        Series::styled("centre of gravity", path, 0),
+        Series::styled("heading, each 1 s", marks, 2),
+    ];
+    let [fl, fr, rl, rr] = road.mu;
+    if fl != fr || rl != rr {
+        let (x0, x1) = t
+            .iter()
+            .fold((0.0f64, 0.0f64), |(a, b), x| (a.min(x.x_m), b.max(x.x_m)));
+        let left = if fl == rl {
+            format!("{fl}")
+        } else {
+            format!("{fl}/{rl}")
+        };
+        let right = if fr == rr {
+            format!("{fr}")
+        } else {
+            format!("{fr}/{rr}")
+        };
+        series.push(Series::styled(
+            &format!("μ split (left {left}, right {right})"),
+            vec![(x0, 0.0), (x1, 0.0)],
+            1,
+        ));
+    }
     Figure {
         title: "Top view: the path of the centre of gravity, heading each second".into(),
         x_label: "along the start's direction (m)".into(),
-        panels: vec![panel(
-            "across, + left (m)",
-            vec![
-                Series::styled("centre of gravity", path, 0),
-                Series::styled("heading, each 1 s", marks, 2),
-            ],
-        )],
+        panels: vec![Panel {
+            equal_aspect: true,
+            ..panel("across, + left (m)", series)
+        }],
         width: SIZE.0,
         height: SIZE.1,
     }

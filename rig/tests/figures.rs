@@ -16,7 +16,7 @@ fn figures(name: &str) -> (rig::scenario::Output, Vec<(&'static str, Figure)>) {
     let s = load(name);
     let out = run_full(&s).expect("runs");
     let figs = match &s.kind {
-        Kind::Vehicle { params, .. } => rig::report::figures(&out, params),
+        Kind::Vehicle { params, road, .. } => rig::report::figures(&out, params, road),
         Kind::Bench(cfg) => rig::report::bench_figures(cfg, &out.bench),
     };
     (out, figs)
@@ -220,4 +220,22 @@ fn sweep_heatmaps_name_their_axes_and_scale() {
         assert!(!hm.x_label.contains('_') && !hm.y_label.contains('_'));
         assert!(hm.z_label.contains('('), "{}: unit or kind", hm.z_label);
     }
+}
+
+#[test]
+fn the_trajectory_is_to_scale_and_a_split_road_shows_its_split() {
+    let (out, figs) = figures("split-mu");
+    let t = get(&figs, "trajectory");
+    assert!(
+        t.panels[0].equal_aspect,
+        "a map: a metre across as long as one along"
+    );
+    let split = series(t, 0, "μ split (left 0.8, right 0.2)");
+    let far = out.trace.iter().map(|x| x.x_m).fold(0.0, f64::max);
+    assert_eq!(split.points, vec![(0.0, 0.0), (far, 0.0)]);
+    // A uniform road has no split line.
+    let (_, figs) = figures("integrated");
+    assert!(!labels(get(&figs, "trajectory"))
+        .iter()
+        .any(|l| l.contains("split")));
 }

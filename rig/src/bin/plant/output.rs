@@ -99,7 +99,9 @@ pub(crate) fn write_outputs(
     }
     if figures {
         let figs = match &scenario.kind {
-            rig::scenario::Kind::Vehicle { params, .. } => rig::report::figures(output, params),
+            rig::scenario::Kind::Vehicle { params, road, .. } => {
+                rig::report::figures(output, params, road)
+            }
             rig::scenario::Kind::Bench(cfg) => rig::report::bench_figures(cfg, &output.bench),
         };
         for (stem, svg, png) in render_all(figs) {
