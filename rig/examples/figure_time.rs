@@ -10,11 +10,11 @@ fn main() {
     let text = std::fs::read_to_string(&path).expect("scenario");
     let s = rig::scenario::Scenario::parse(&text, &path).expect("parses");
     let out = rig::scenario::run_full(&s).expect("runs");
-    let rig::scenario::Kind::Vehicle { params, .. } = &s.kind else {
+    let rig::scenario::Kind::Vehicle { params, road, .. } = &s.kind else {
         panic!("a car scenario")
     };
     let t = Instant::now();
-    let figs = rig::report::figures(&out, params);
+    let figs = rig::report::figures(&out, params, road);
     println!("build {:.1} ms", t.elapsed().as_secs_f64() * 1e3);
     let (mut svg_total, mut png_total) = (0.0, 0.0);
     for (stem, f) in &figs {

@@ -928,10 +928,10 @@ pub struct Heatmap {
     pub x_label: String,
     /// Y-axis label (empty for a single row).
     pub y_label: String,
-    /// X values (columns).
-    pub x_values: Vec<f64>,
-    /// Y values (rows).
-    pub y_values: Vec<f64>,
+    /// X values (columns), as labelled.
+    pub x_values: Vec<String>,
+    /// Y values (rows), as labelled.
+    pub y_values: Vec<String>,
     /// z[row][column]; NaN = no value.
     pub z: Vec<Vec<f64>>,
     /// What z is, with its unit (the colour scale's label).
@@ -1048,7 +1048,7 @@ fn layout_heatmap(hm: &Heatmap) -> Vec<Prim> {
     for (xi, v) in hm.x_values.iter().enumerate() {
         prims.push(text(
             &face,
-            &format!("{v}"),
+            v,
             left + (xi as f32 + 0.5) * cw,
             top + ph + 18.0,
             12.0,
@@ -1060,7 +1060,7 @@ fn layout_heatmap(hm: &Heatmap) -> Vec<Prim> {
         if !hm.y_label.is_empty() {
             prims.push(text(
                 &face,
-                &format!("{v}"),
+                v,
                 left - 8.0,
                 top + ph - (yi as f32 + 0.5) * ch + 4.0,
                 12.0,

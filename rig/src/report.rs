@@ -473,7 +473,7 @@ fn trajectory(o: &Output, road: &Road) -> Figure {
             format!("{fr}/{rr}")
         };
         series.push(Series::styled(
-            &format!("μ split (left {left}, right {right})"),
+            format!("μ split (left {left}, right {right})"),
             vec![(x0, 0.0), (x1, 0.0)],
             1,
         ));

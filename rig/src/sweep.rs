@@ -10,8 +10,12 @@
 //! "road.mu" = [0.2, 0.4, 0.8]
 //! "initial.soc" = [0.7]
 //! "driver.scale" = [0.5, 1.0]       # the braking-strength profile, scaled
-//! "params.pump.speed_rpm" = [2500]  # any parameter-file field
+//! "params.pump.speed_rpm" = [2500]  # any key of the scenario file
 //! ```
+//!
+//! Each point is the base scenario's text with its values written in ([`Value`]: a
+//! number or a list, e.g. a split road's four μ), parsed by [`Scenario::parse`]: every
+//! check lives there, and what the grid does not name stays as the base has it.
 //!
 //! Every combination is one run of [`crate::scenario::run`]; cost grows
 //! linearly with the grid. The first two axes are the heatmaps' x and y.
@@ -21,7 +25,7 @@
 use crate::scenario::{Kind, Scenario, Summary};
 use std::collections::BTreeMap;
 
-use plant::params::{ParamError, Section};
+use plant::params::ParamError;
 use runtime::toml_read::Doc;
 use serde::Deserialize;
 use toml::Spanned;
@@ -29,10 +33,83 @@ use toml::Spanned;
 /// One axis of the grid.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Axis {
-    /// Dotted key, e.g. `road.mu`.
+    /// Dotted key of the scenario file, e.g. `road.mu`, or `driver.scale`.
     pub key: String,
     /// Values.
-    pub values: Vec<f64>,
+    pub values: Vec<Value>,
+}
+
+/// One value of an axis, as the sweep file writes it: a number, or a list of numbers
+/// (the four wheels' μ of a split road).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Value {
+    /// A number.
+    Number(f64),
+    /// A list of numbers.
+    List(Vec<f64>),
+}
+
+impl Value {
+    /// The value as TOML, to write into the scenario (shortest round-trip numbers).
+    fn toml(&self) -> String {
+        match self {
+            Value::Number(x) => toml_number(*x),
+            Value::List(v) => {
+                let items: Vec<String> = v.iter().map(|x| toml_number(*x)).collect();
+                format!("[{}]", items.join(", "))
+            }
+        }
+    }
+
+    /// The value in a table cell or on a heatmap's axis: `0.4`, `0.8/0.2/0.8/0.2`.
+    pub fn label(&self) -> String {
+        match self {
+            Value::Number(x) => format!("{x}"),
+            Value::List(v) => {
+                let items: Vec<String> = v.iter().map(|x| format!("{x}")).collect();
+                items.join("/")
+            }
+        }
+    }
+}
+
+/// A number as TOML writes it (a float keeps its point: `40.0`, not the integer `40`).
+fn toml_number(x: f64) -> String {
+    let s = format!("{x:?}");
+    if s.contains(['.', 'e', 'E']) || !x.is_finite() {
+        s
+    } else {
+        format!("{s}.0")
+    }
+}
+
+impl<'de> Deserialize<'de> for Value {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Value, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Value;
+            fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+                f.write_str("a number or a list of numbers")
+            }
+            fn visit_f64<E>(self, x: f64) -> Result<Value, E> {
+                Ok(Value::Number(x))
+            }
+            fn visit_i64<E>(self, x: i64) -> Result<Value, E> {
+                Ok(Value::Number(x as f64))
+            }
+            fn visit_u64<E>(self, x: u64) -> Result<Value, E> {
+                Ok(Value::Number(x as f64))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut a: A) -> Result<Value, A::Error> {
+                let mut v = Vec::new();
+                while let Some(x) = a.next_element::<f64>()? {
+                    v.push(x);
+                }
+                Ok(Value::List(v))
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 /// A sweep.
@@ -42,18 +119,17 @@ pub struct Sweep {
     pub name: String,
     /// The base scenario.
     pub base: Scenario,
+    /// The base scenario's file name and text: each point is this text with its axis
+    /// values written in, parsed as any scenario file is.
+    base_file: String,
+    base_text: String,
     /// The grid, in file order.
     pub axes: Vec<Axis>,
 }
 
-/// Keys an axis may name besides `params.SECTION.FIELD`.
-pub const KEYS: &[&str] = &[
-    "initial.speed_kmh",
-    "initial.soc",
-    "initial.cvt_ratio",
-    "road.mu",
-    "driver.scale",
-];
+/// The axis that is not a key of the scenario file: the braking-strength profile,
+/// scaled.
+pub const SCALE: &str = "driver.scale";
 
 /// A sweep file as written.
 #[derive(Debug, Deserialize)]
@@ -65,10 +141,12 @@ struct SweepFile {
 }
 
 /// `[grid]`: each axis's key and values, with where they stand in the file.
-type Grid = Spanned<BTreeMap<String, Spanned<Vec<Spanned<f64>>>>>;
+type Grid = Spanned<BTreeMap<String, Spanned<Vec<Spanned<Value>>>>>;
 
 impl Sweep {
     /// Parse a sweep; `load_base` reads the base scenario's text by the name the file gives.
+    /// Every value of every axis is written into the base scenario and checked as a
+    /// scenario file's would be, before any run.
     pub fn parse(
         text: &str,
         file: &str,
@@ -95,44 +173,37 @@ impl Sweep {
         let grid = f
             .grid
             .ok_or_else(|| doc.err(0, "grid", "missing: [grid] with at least one axis"))?;
-        let mut axes = Vec::new();
+        let mut sweep = Sweep {
+            name,
+            base,
+            base_file,
+            base_text,
+            axes: Vec::new(),
+        };
         // In file order (the table iterates by key).
         let mut entries: Vec<_> = grid.get_ref().iter().collect();
         entries.sort_by_key(|(_, v)| v.span().start);
         for (key, v) in entries {
             let path = format!("grid.{key}");
-            if !KEYS.contains(&key.as_str()) && !key.starts_with("params.") {
-                return Err(doc.err_at(
-                    v,
-                    &path,
-                    format!(
-                        "unknown axis; use {} or params.SECTION.FIELD",
-                        KEYS.join(", ")
-                    ),
-                ));
-            }
-            let mut values = Vec::new();
-            for x in v.get_ref() {
-                values.push(doc.finite(Some(x), &path)?.unwrap_or_default());
-            }
+            let values: Vec<Value> = v.get_ref().iter().map(|x| x.get_ref().clone()).collect();
             if values.is_empty() {
                 return Err(doc.err_at(v, &path, "give at least one value"));
             }
-            let axis = Axis {
+            // Every value must make a valid scenario: check each now, before any run.
+            for x in v.get_ref() {
+                sweep
+                    .with(&[(key.as_str(), x.get_ref())])
+                    .map_err(|e| doc.err_at(x, &path, e))?;
+            }
+            sweep.axes.push(Axis {
                 key: key.clone(),
                 values,
-            };
-            // Every value must make a valid scenario: check each now, before any run.
-            for &x in &axis.values {
-                let mut s = base.clone();
-                apply(&mut s, &axis.key, x).map_err(|e| doc.err_at(v, &path, e))?;
-            }
-            axes.push(axis);
+            });
         }
-        if axes.is_empty() {
+        if sweep.axes.is_empty() {
             return Err(doc.err_at(&grid, "grid", "give at least one axis"));
         }
-        Ok(Sweep { name, base, axes })
+        Ok(sweep)
     }
 
     /// Number of runs.
@@ -146,10 +217,10 @@ impl Sweep {
     }
 
     /// The axis values of run `i` (row-major, the last axis fastest).
-    pub fn point(&self, mut i: usize) -> Vec<f64> {
-        let mut v = vec![0.0; self.axes.len()];
+    pub fn point(&self, mut i: usize) -> Vec<Value> {
+        let mut v = vec![Value::Number(0.0); self.axes.len()];
         for (k, a) in self.axes.iter().enumerate().rev() {
-            v[k] = a.values[i % a.values.len()];
+            v[k] = a.values[i % a.values.len()].clone();
             i /= a.values.len();
         }
         v
@@ -157,168 +228,111 @@ impl Sweep {
 
     /// The scenario of run `i`.
     pub fn scenario(&self, i: usize) -> Result<Scenario, String> {
-        let mut s = self.base.clone();
-        for (a, x) in self.axes.iter().zip(self.point(i)) {
-            apply(&mut s, &a.key, x)?;
-        }
-        Ok(s)
+        let point = self.point(i);
+        let set: Vec<(&str, &Value)> = self
+            .axes
+            .iter()
+            .zip(&point)
+            .map(|(a, x)| (a.key.as_str(), x))
+            .collect();
+        self.with(&set)
     }
-}
 
-/// Set one axis value in a scenario, with the same checks a scenario file gets.
-fn apply(s: &mut Scenario, key: &str, x: f64) -> Result<(), String> {
-    let Kind::Vehicle {
-        initial,
-        road,
-        driver,
-        params,
-        ecus,
-        ..
-    } = &mut s.kind
-    else {
-        return Err("not a car scenario".into());
-    };
-    let check = |ok: bool, what: &str| {
-        if ok {
-            Ok(())
-        } else {
-            Err(format!("{x} is outside {what}"))
+    /// The base scenario with `set`'s keys given these values: its text with each value
+    /// written in (in place of the file's, or added), parsed as any scenario file.
+    fn with(&self, set: &[(&str, &Value)]) -> Result<Scenario, String> {
+        let mut text = self.base_text.clone();
+        for (key, x) in set {
+            text = if *key == SCALE {
+                self.scaled(&text, x)?
+            } else {
+                patch(&text, &self.base_file, key, &x.toml())?
+            };
         }
-    };
-    match key {
-        "initial.speed_kmh" => {
-            check((0.0..=250.0).contains(&x), "[0, 250] km/h")?;
-            initial.speed_mps = x / 3.6;
-        }
-        "initial.soc" => {
-            check((0.0..=1.0).contains(&x), "[0, 1]")?;
-            initial.soc = x;
-        }
-        "initial.cvt_ratio" => {
-            check((0.4..=2.6).contains(&x), "[0.4, 2.6]")?;
-            initial.cvt_ratio = x;
-        }
-        "road.mu" => {
-            check(x > 0.0 && x <= 2.0, "(0, 2]")?;
-            road.mu = [x; 4];
-        }
-        "driver.scale" => {
-            check(
-                x >= 0.0 && driver.points.iter().all(|p| p.1 * x <= 1.5),
-                "a scale keeping z ≤ 1.5",
-            )?;
-            for p in &mut driver.points {
-                p.1 *= x;
+        Scenario::parse(&text, &self.base_file).map_err(|e| {
+            // The axis's own key needs no repeating; another field is named.
+            if set.iter().any(|(k, _)| *k == e.field) {
+                e.reason
+            } else {
+                format!("{}: {}", e.field, e.reason)
             }
-        }
-        other => {
-            let rest = other
-                .strip_prefix("params.")
-                .ok_or_else(|| format!("unknown axis {other}"))?;
-            let (section, field) = rest
-                .split_once('.')
-                .ok_or_else(|| format!("{other}: expected params.SECTION.FIELD"))?;
-            if matches!(section, "vcu" | "hcu" | "mcu") {
-                return set_ecu(ecus, section, field, x).map_err(|e| format!("{other}: {e}"));
-            }
-            let mut p = **params;
-            {
-                let [a, b, c, d, e, f, g, h, i, j] = p.hydraulics.sections();
-                let [k, l, m, n, o, q] = p.car.sections();
-                let mut all: [(&str, &mut dyn Section); 17] = [
-                    a,
-                    b,
-                    c,
-                    d,
-                    e,
-                    f,
-                    g,
-                    h,
-                    i,
-                    j,
-                    k,
-                    l,
-                    m,
-                    n,
-                    o,
-                    q,
-                    ("plant_numerics", &mut p.numerics),
-                ];
-                let (_, sec) = all
-                    .iter_mut()
-                    .find(|(n, _)| *n == section)
-                    .ok_or_else(|| format!("{other}: unknown section {section}"))?;
-                let info = sec
-                    .fields()
-                    .iter()
-                    .find(|fi| fi.name == field)
-                    .ok_or_else(|| format!("{other}: unknown parameter {field}"))?;
-                if !info.range.contains(x) {
-                    return Err(format!(
-                        "{x} {} is outside {} {}",
-                        info.unit, info.range, info.unit
-                    ));
-                }
-                sec.set(field, x);
-            }
-            p.hydraulics
-                .check()
-                .and_then(|()| p.car.check())
-                .and_then(|()| p.check())?;
-            **params = p;
-        }
+        })
     }
-    Ok(())
-}
 
-/// Set an ECU's calibration field (`[params.vcu]`, `[params.hcu]`, `[params.mcu]`), checked
-/// as the scenario file's would be: its range and the calibration's own rules; a value set
-/// here is the car's no longer (the VCU's mass, the HCU's wheel radius and mass).
-fn set_ecu(
-    ecus: &mut crate::scenario::EcuParams,
-    section: &str,
-    field: &str,
-    x: f64,
-) -> Result<(), String> {
-    let mut e = ecus.clone();
-    let sec: &mut dyn Section = match section {
-        "vcu" => &mut e.vcu,
-        "hcu" => &mut e.hcu,
-        _ => &mut e.mcu,
-    };
-    let fields = sec.fields();
-    let info = fields.iter().find(|f| f.name == field).ok_or_else(|| {
-        let all: Vec<&str> = fields.iter().map(|f| f.name).collect();
-        format!(
-            "unknown parameter {field}; the section's parameters: {}",
-            all.join(", ")
+    /// `driver.strength` of `text` with every z times `x`.
+    fn scaled(&self, text: &str, x: &Value) -> Result<String, String> {
+        let Value::Number(x) = *x else {
+            return Err("a scale is one number".into());
+        };
+        let Kind::Vehicle { driver, .. } = &self.base.kind else {
+            return Err("not a car scenario".into());
+        };
+        if x < 0.0 {
+            return Err(format!(
+                "{x} is outside [0, ∞): a scale of the braking strength"
+            ));
+        }
+        let points: Vec<String> = driver
+            .points
+            .iter()
+            .map(|(t, z)| format!("[{}, {}]", toml_number(*t), toml_number(z * x)))
+            .collect();
+        patch(
+            text,
+            &self.base_file,
+            "driver.strength",
+            &format!("[{}]", points.join(", ")),
         )
-    })?;
-    if !x.is_finite() || !info.range.contains(x) {
-        return Err(format!(
-            "{x} {} is outside {} {}",
-            info.unit, info.range, info.unit
-        ));
     }
-    sec.set(field, x);
-    match (section, field) {
-        ("vcu", "mass_kg") => e.vcu_mass_given = true,
-        ("hcu", "wheel_radius_m") => e.hcu_radius_given = true,
-        ("hcu", "vehicle_mass_kg") => e.hcu_mass_given = true,
-        _ => {}
+}
+
+/// `text` with the value at dotted `key` replaced by `value` (TOML), or the key added:
+/// after the last key of its table when the table is there, else in a new table at the
+/// end.
+fn patch(text: &str, file: &str, key: &str, value: &str) -> Result<String, String> {
+    let doc = Doc::parse(text, file).map_err(|e| e.to_string())?;
+    let parts: Vec<&str> = key.split('.').collect();
+    let Some((field, table)) = parts.split_last() else {
+        return Err("an empty key".into());
+    };
+    if let Some(v) = doc.get(&parts) {
+        let r = v.span();
+        return Ok(format!("{}{value}{}", &text[..r.start], &text[r.end..]));
     }
-    e.vcu.check()?;
-    e.hcu.settle()?;
-    e.mcu.check()?;
-    *ecus = e;
-    Ok(())
+    let line = format!("{field} = {value}");
+    let parent = if table.is_empty() {
+        Some(doc.table())
+    } else {
+        doc.get(table).and_then(|t| t.get_ref().as_table())
+    };
+    match parent {
+        // After the table's last value (the end of its line); a table without keys: at
+        // its header, which the table's span begins with.
+        Some(t) if !table.is_empty() => {
+            let end = t
+                .values()
+                .map(|v| v.span().end)
+                .max()
+                .or_else(|| doc.get(table).map(|t| t.span().start))
+                .unwrap_or(text.len());
+            let eol = text[end..].find('\n').map_or(text.len(), |k| end + k);
+            Ok(format!("{}\n{line}{}", &text[..eol], &text[eol..]))
+        }
+        // A top-level key: before the first table.
+        Some(_) => Ok(format!("{line}\n{text}")),
+        None => Ok(format!(
+            "{}\n[{}]\n{line}\n",
+            text.trim_end(),
+            table.join(".")
+        )),
+    }
 }
 
 /// One run's results.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Row {
     /// Axis values.
-    pub point: Vec<f64>,
+    pub point: Vec<Value>,
     /// The run's summary, or why it failed.
     pub result: Result<Summary, String>,
 }
@@ -378,7 +392,7 @@ pub fn csv(sweep: &Sweep, rows: &[Row]) -> String {
     out.push("error".into());
     let mut s = out.join(",") + "\n";
     for r in rows {
-        let mut cells: Vec<String> = r.point.iter().map(|v| format!("{v}")).collect();
+        let mut cells: Vec<String> = r.point.iter().map(Value::label).collect();
         match &r.result {
             Ok(sum) => {
                 cells.push(sum.stopped.to_string());
@@ -466,7 +480,7 @@ const HEATMAPS: [(&str, &str, &str); 3] = [
 pub fn heatmaps(sweep: &Sweep, rows: &[Row]) -> Vec<(String, crate::plot::Heatmap)> {
     let x_axis = &sweep.axes[0];
     let y_axis = sweep.axes.get(1);
-    let ys: Vec<f64> = y_axis.map_or(vec![0.0], |a| a.values.clone());
+    let ys: Vec<Value> = y_axis.map_or(vec![Value::Number(0.0)], |a| a.values.clone());
     let mut out = Vec::new();
     for (m, what, z_label) in HEATMAPS {
         let mut z = vec![vec![f64::NAN; x_axis.values.len()]; ys.len()];
@@ -493,8 +507,8 @@ pub fn heatmaps(sweep: &Sweep, rows: &[Row]) -> Vec<(String, crate::plot::Heatma
                 title,
                 x_label: axis_label(&x_axis.key),
                 y_label: y_axis.map_or(String::new(), |a| axis_label(&a.key)),
-                x_values: x_axis.values.clone(),
-                y_values: ys.clone(),
+                x_values: x_axis.values.iter().map(Value::label).collect(),
+                y_values: ys.iter().map(Value::label).collect(),
                 z,
                 z_label: z_label.into(),
                 width: 800,

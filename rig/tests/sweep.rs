@@ -52,10 +52,10 @@ fn a_small_grid_runs_every_point_and_writes_its_table() {
 fn bad_sweeps_are_refused_before_any_run() {
     for (text, want) in [
         ("name = \"t\"\nbase = \"constant-strength.toml\"\n[grid]\n\"road.mu\" = [0.4, 3.0]\n", "t.toml:4: grid.road.mu: 3 is outside (0, 2]"),
-        ("name = \"t\"\nbase = \"constant-strength.toml\"\n[grid]\n\"road.grip\" = [0.4]\n", "t.toml:4: grid.road.grip: unknown axis"),
+        ("name = \"t\"\nbase = \"constant-strength.toml\"\n[grid]\n\"road.grip\" = [0.4]\n", "t.toml:4: grid.road.grip: unknown key; expected mu"),
         ("name = \"t\"\nbase = \"constant-strength.toml\"\n[grid]\n\"params.pump.speed_rpm\" = [-1]\n", "t.toml:4: grid.params.pump.speed_rpm"),
-        ("name = \"t\"\nbase = \"constant-strength.toml\"\n[grid]\n\"params.hcu.slip_dmp\" = [0.1]\n", "t.toml:4: grid.params.hcu.slip_dmp: params.hcu.slip_dmp: unknown parameter slip_dmp; the section's parameters: wheel_radius_m,"),
-        ("name = \"t\"\nbase = \"constant-strength.toml\"\n[grid]\n\"params.hcu.slip_dump\" = [0.5]\n", "t.toml:4: grid.params.hcu.slip_dump: params.hcu.slip_dump: slip_dump (λ1) must not be above slip_max"),
+        ("name = \"t\"\nbase = \"constant-strength.toml\"\n[grid]\n\"params.hcu.slip_dmp\" = [0.1]\n", "t.toml:4: grid.params.hcu.slip_dmp: unknown parameter; did you mean slip_dump? The section's parameters: wheel_radius_m,"),
+        ("name = \"t\"\nbase = \"constant-strength.toml\"\n[grid]\n\"params.hcu.slip_dump\" = [0.5]\n", "t.toml:4: grid.params.hcu.slip_dump: params.hcu: slip_dump (λ1) must not be above slip_max"),
         ("name = \"t\"\nbase = \"nope.toml\"\n[grid]\n\"road.mu\" = [0.4]\n", "t.toml:2: base: "),
         ("name = \"t\"\nbase = \"pressure-sine.toml\"\n[grid]\n\"road.mu\" = [0.4]\n", "t.toml:2: base: a sweep varies a car scenario"),
         ("name = \"t\"\nbase = \"constant-strength.toml\"\n[grid]\n", "t.toml:3: grid: give at least one axis"),
@@ -77,4 +77,67 @@ fn a_sweep_takes_the_ecus_calibration_too() {
     assert!(rows
         .iter()
         .all(|r| r.result.as_ref().is_ok_and(|x| x.stopped)));
+}
+
+#[test]
+fn a_sweep_writes_any_scenario_key_in_and_keeps_the_rest() {
+    // A base with [initial] lacking soc, a [paper] table after it, no [params].
+    let base_text = "name = \"b\"\n[initial]\nspeed_kmh = 60.0\n[road]\nmu = [0.8, 0.2, 0.8, 0.2]\n\
+                     [driver]\nstrength = [[0.0, 0.0], [0.5, 0.0], [0.8, 0.6]]\n[paper]\nsoc_end = 0.7\n";
+    let load = |_: &str| Ok(("b.toml".to_string(), base_text.to_string()));
+    let text = "name = \"t\"\nbase = \"b.toml\"\n[grid]\n\"initial.soc\" = [0.5]\n\
+                \"driver.scale\" = [0.5]\n\"params.pump.speed_rpm\" = [2500]\n\"initial.speed_kmh\" = [40]\n";
+    let s = Sweep::parse(text, "t.toml", load).expect("parses");
+    let p = s.scenario(0).expect("point");
+    let rig::scenario::Kind::Vehicle {
+        initial,
+        road,
+        driver,
+        params,
+        ..
+    } = &p.kind
+    else {
+        panic!("a car")
+    };
+    // Added to its table (in front of [paper]), replaced, added as a new table, scaled.
+    assert_eq!(initial.soc, 0.5);
+    assert!((initial.speed_mps - 40.0 / 3.6).abs() < 1e-12);
+    assert_eq!(params.hydraulics.pump.speed_rpm, 2500.0);
+    assert_eq!(driver.points, vec![(0.0, 0.0), (0.5, 0.0), (0.8, 0.3)]);
+    // What the grid does not name stays: the split road, the paper's values.
+    assert_eq!(road.mu, [0.8, 0.2, 0.8, 0.2]);
+    assert_eq!(p.paper.get("soc_end"), Some(&0.7));
+}
+
+#[test]
+fn a_four_wheel_mu_is_a_sweep_value() {
+    let text = "name = \"t\"\nbase = \"constant-strength.toml\"\n[grid]\n\"road.mu\" = [0.8, [0.8, 0.2, 0.8, 0.2]]\n";
+    let s = Sweep::parse(text, "t.toml", base).expect("parses");
+    let p = s.scenario(1).expect("point");
+    let rig::scenario::Kind::Vehicle { road, .. } = &p.kind else {
+        panic!("a car")
+    };
+    assert_eq!(road.mu, [0.8, 0.2, 0.8, 0.2]);
+    let rows: Vec<_> = (0..s.len()).map(|i| run_point(&s, i)).collect();
+    let table = csv(&s, &rows);
+    assert!(
+        table
+            .lines()
+            .nth(2)
+            .is_some_and(|l| l.starts_with("0.8/0.2/0.8/0.2,true,")),
+        "{table}"
+    );
+    // Split μ stops farther than the uniform dry road.
+    let d = |i: usize| rows[i].result.as_ref().expect("ok").braking_distance_m;
+    assert!(d(1) > d(0), "{} vs {}", d(1), d(0));
+    // A bad wheel count is refused as the scenario file's would be.
+    let text =
+        "name = \"t\"\nbase = \"constant-strength.toml\"\n[grid]\n\"road.mu\" = [[0.8, 0.2]]\n";
+    let e = Sweep::parse(text, "t.toml", base)
+        .expect_err("two wheels")
+        .to_string();
+    assert!(
+        e.starts_with("t.toml:4: grid.road.mu: give one μ or four"),
+        "{e}"
+    );
 }

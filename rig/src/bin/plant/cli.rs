@@ -226,8 +226,9 @@ A tolerance file:  [tolerance]  \"HCU_Status.FrontHydForceAct\" = 50.0   (physic
     /// Exit codes: 0 done (runs that failed are rows with an error), 2 bad usage or a bad sweep file.
     #[command(after_help = "Examples:
   plant sweep sweeps/speed-mu.toml --out runs/speed-mu   initial speed × road μ, table and heatmaps
-  A sweep file's [grid] takes initial.speed_kmh, initial.soc, initial.cvt_ratio, road.mu,
-  driver.scale and any params.SECTION.FIELD, the ECUs' (params.hcu.slip_dump) included.")]
+  A sweep file's [grid] takes any numeric key of the scenario file (initial.speed_kmh, road.mu,
+  params.SECTION.FIELD, the ECUs' params.hcu.slip_dump included) and driver.scale; a value is
+  a number or a list: \"road.mu\" = [0.8, [0.8, 0.2, 0.8, 0.2]].")]
     Sweep {
         /// The sweep file.
         sweep: std::path::PathBuf,
