@@ -457,21 +457,10 @@ fn trajectory(o: &Output, road: &Road) -> Figure {
         Series::styled("centre of gravity", path, 0),
         Series::styled("heading, each 1 s", marks, 2),
     ];
-    let [fl, fr, rl, rr] = road.mu;
-    if fl != fr || rl != rr {
+    if let Road::Split { left, right } = *road {
         let (x0, x1) = t
             .iter()
             .fold((0.0f64, 0.0f64), |(a, b), x| (a.min(x.x_m), b.max(x.x_m)));
-        let left = if fl == rl {
-            format!("{fl}")
-        } else {
-            format!("{fl}/{rl}")
-        };
-        let right = if fr == rr {
-            format!("{fr}")
-        } else {
-            format!("{fr}/{rr}")
-        };
         series.push(Series::styled(
             format!("μ split (left {left}, right {right})"),
             vec![(x0, 0.0), (x1, 0.0)],

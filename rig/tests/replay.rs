@@ -20,7 +20,7 @@ fn recorded(name: &str) -> (Scenario, Vec<replay::Timed>) {
 
 fn params(s: &Scenario) -> rig::scenario::EcuParams {
     match &s.kind {
-        Kind::Vehicle { ecus, params, .. } => ecus.for_car(params),
+        Kind::Vehicle { ecus, .. } => (**ecus).clone(),
         Kind::Bench(_) => panic!("a car scenario"),
     }
 }

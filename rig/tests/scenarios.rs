@@ -609,3 +609,25 @@ fn a_faulted_run_records_the_hcus_targets_while_it_runs() {
     // After the crash the HCU sends no status: no samples, or none with targets.
     assert!(out.ecu.iter().filter(|e| e.t_s > 3.05).all(|e| !at(e)));
 }
+
+/// The ECUs' calibrations follow the car once, in each ECU's reading of the file: the
+/// defaults are the paper car's, a file's body mass and wheel radius are followed, an
+/// ECU's own value wins.
+#[test]
+fn the_ecus_follow_the_car_unless_given() {
+    let p = plant::world::PlantParams::paper();
+    let e = rig::scenario::EcuParams::default();
+    assert_eq!(e.vcu.mass_kg, p.car.body.mass_kg);
+    assert_eq!(e.hcu.abs.vehicle_mass_kg, p.car.body.mass_kg);
+    assert_eq!(e.hcu.geometry.wheel_radius_m, p.car.wheel.radius_m);
+    assert_eq!(e.hcu.abs.wheel_radius_m, p.car.wheel.radius_m);
+    let text = "name = \"m\"\n[initial]\nspeed_kmh = 50.0\n[driver]\nstrength = [[0.0, 0.3]]\n\
+                [params.body]\nmass_kg = 2100.0\n[params.wheel]\nradius_m = 0.33\n\
+                [params.vcu]\nmass_kg = 1950.0\n";
+    let s = Scenario::parse(text, "m.toml").expect("parses");
+    let e = s.ecu_params().expect("a car");
+    assert_eq!(e.vcu.mass_kg, 1950.0, "the VCU's own");
+    assert_eq!(e.hcu.abs.vehicle_mass_kg, 2100.0, "the car's");
+    assert_eq!(e.hcu.geometry.wheel_radius_m, 0.33);
+    assert_eq!(e.hcu.abs.wheel_radius_m, 0.33);
+}

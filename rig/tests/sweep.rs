@@ -67,12 +67,14 @@ fn bad_sweeps_are_refused_before_any_run() {
 
 #[test]
 fn a_sweep_takes_the_ecus_calibration_too() {
-    let text = "name = \"t\"\nbase = \"split-mu.toml\"\n[grid]\n\"params.hcu.rear_split_max_mpa\" = [1, 100]\n\"params.vcu.mass_kg\" = [1800]\n";
+    let text = "name = \"t\"\nbase = \"split-mu.toml\"\n[grid]\n\"params.hcu.rear_split_max_mpa\" = [1, 100]\n\"params.vcu.mass_kg\" = [1900]\n\"params.body.mass_kg\" = [2000]\n";
     let s = Sweep::parse(text, "t.toml", base).expect("ECU sections are sweep axes");
     assert_eq!(s.len(), 2);
     let p = s.scenario(1).expect("point").ecu_params().expect("a car");
     assert_eq!(p.hcu.split.rear_split_max_mpa, 100.0);
-    assert!(p.vcu_mass_given, "a swept mass is the VCU's, not the car's");
+    // The VCU's own mass is its own; the HCU's follows the swept car's.
+    assert_eq!(p.vcu.mass_kg, 1900.0);
+    assert_eq!(p.hcu.abs.vehicle_mass_kg, 2000.0);
     let rows: Vec<_> = (0..s.len()).map(|i| run_point(&s, i)).collect();
     assert!(rows
         .iter()
@@ -82,7 +84,7 @@ fn a_sweep_takes_the_ecus_calibration_too() {
 #[test]
 fn a_sweep_writes_any_scenario_key_in_and_keeps_the_rest() {
     // A base with [initial] lacking soc, a [paper] table after it, no [params].
-    let base_text = "name = \"b\"\n[initial]\nspeed_kmh = 60.0\n[road]\nmu = [0.8, 0.2, 0.8, 0.2]\n\
+    let base_text = "name = \"b\"\n[initial]\nspeed_kmh = 60.0\n[road]\nmu = [0.8, 0.2]\n\
                      [driver]\nstrength = [[0.0, 0.0], [0.5, 0.0], [0.8, 0.6]]\n[paper]\nsoc_end = 0.7\n";
     let load = |_: &str| Ok(("b.toml".to_string(), base_text.to_string()));
     let text = "name = \"t\"\nbase = \"b.toml\"\n[grid]\n\"initial.soc\" = [0.5]\n\
@@ -105,39 +107,53 @@ fn a_sweep_writes_any_scenario_key_in_and_keeps_the_rest() {
     assert_eq!(params.hydraulics.pump.speed_rpm, 2500.0);
     assert_eq!(driver.points, vec![(0.0, 0.0), (0.5, 0.0), (0.8, 0.3)]);
     // What the grid does not name stays: the split road, the paper's values.
-    assert_eq!(road.mu, [0.8, 0.2, 0.8, 0.2]);
+    assert_eq!(
+        *road,
+        plant::vehicle::Road::Split {
+            left: 0.8,
+            right: 0.2
+        }
+    );
     assert_eq!(p.paper.get("soc_end"), Some(&0.7));
 }
 
 #[test]
-fn a_four_wheel_mu_is_a_sweep_value() {
-    let text = "name = \"t\"\nbase = \"constant-strength.toml\"\n[grid]\n\"road.mu\" = [0.8, [0.8, 0.2, 0.8, 0.2]]\n";
+fn a_split_or_four_wheel_mu_is_a_sweep_value() {
+    use plant::vehicle::Road;
+    let text = "name = \"t\"\nbase = \"constant-strength.toml\"\n[grid]\n\"road.mu\" = [0.8, [0.8, 0.2], [0.8, 0.8, 0.2, 0.2]]\n";
     let s = Sweep::parse(text, "t.toml", base).expect("parses");
-    let p = s.scenario(1).expect("point");
-    let rig::scenario::Kind::Vehicle { road, .. } = &p.kind else {
-        panic!("a car")
+    let road = |i: usize| match s.scenario(i).expect("point").kind {
+        rig::scenario::Kind::Vehicle { road, .. } => road,
+        _ => panic!("a car"),
     };
-    assert_eq!(road.mu, [0.8, 0.2, 0.8, 0.2]);
+    assert_eq!(road(0), Road::Uniform(0.8));
+    assert_eq!(
+        road(1),
+        Road::Split {
+            left: 0.8,
+            right: 0.2
+        }
+    );
+    assert_eq!(road(2), Road::PerWheel([0.8, 0.8, 0.2, 0.2]));
     let rows: Vec<_> = (0..s.len()).map(|i| run_point(&s, i)).collect();
     let table = csv(&s, &rows);
-    assert!(
-        table
-            .lines()
-            .nth(2)
-            .is_some_and(|l| l.starts_with("0.8/0.2/0.8/0.2,true,")),
-        "{table}"
-    );
-    // Split μ stops farther than the uniform dry road.
+    let cells: Vec<&str> = table
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap_or(""))
+        .collect();
+    assert_eq!(cells, ["0.8", "0.8/0.2", "0.8/0.8/0.2/0.2"], "{table}");
+    // Less grip under some wheels: farther than the uniform dry road.
     let d = |i: usize| rows[i].result.as_ref().expect("ok").braking_distance_m;
-    assert!(d(1) > d(0), "{} vs {}", d(1), d(0));
-    // A bad wheel count is refused as the scenario file's would be.
+    assert!(d(1) > d(0) && d(2) > d(0), "{} {} vs {}", d(1), d(2), d(0));
+    // Three wheels are refused as the scenario file's would be.
     let text =
-        "name = \"t\"\nbase = \"constant-strength.toml\"\n[grid]\n\"road.mu\" = [[0.8, 0.2]]\n";
+        "name = \"t\"\nbase = \"constant-strength.toml\"\n[grid]\n\"road.mu\" = [[0.8, 0.2, 0.5]]\n";
     let e = Sweep::parse(text, "t.toml", base)
-        .expect_err("two wheels")
+        .expect_err("three wheels")
         .to_string();
     assert!(
-        e.starts_with("t.toml:4: grid.road.mu: give one μ or four"),
+        e.starts_with("t.toml:4: grid.road.mu: give one μ, two"),
         "{e}"
     );
 }

@@ -16,7 +16,7 @@ fn scenario(text: &str) -> Scenario {
 fn split_mu(hcu: &str, driver: &str) -> String {
     format!(
         "name = \"split\"\ndescription = \"split mu\"\n[initial]\nspeed_kmh = 80.0\nsoc = 0.7\n\
-         cvt_ratio = 1.55\n[road]\nmu = [0.8, 0.2, 0.8, 0.2]\n[driver]\n\
+         cvt_ratio = 1.55\n[road]\nmu = [0.8, 0.2]\n[driver]\n\
          strength = [[0.0, 0.0], [0.5, 0.0], [0.8, 1.0]]\n{driver}\n[run]\nmax_time_s = 30.0\n\
          [params.hcu]\n{hcu}\n"
     )
@@ -184,7 +184,7 @@ fn braking_in_a_turn_stays_within_the_friction_circle() {
     for x in &out.trace {
         for k in 0..4 {
             let f = x.tyre_force_n[k].hypot(x.tyre_lateral_force_n[k]);
-            let limit = road.mu[k] * x.wheel_load_n[k];
+            let limit = road.mu_at(k, 0.0) * x.wheel_load_n[k];
             if limit > 0.0 {
                 worst = worst.max(f / limit);
             }

@@ -102,41 +102,53 @@ pub struct Initial {
     pub cvt_ratio: f64,
 }
 
-/// Road adhesion per wheel (FL, FR, RL, RR): the tyre curve's peak.
+/// The road's adhesion, the tyre curve's peak μ (≤ 2).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Road {
-    /// Peak friction coefficient per wheel, 1 (≤ 2).
-    pub mu: [f64; 4],
+pub enum Road {
+    /// The same μ everywhere.
+    Uniform(f64),
+    /// A split-μ road: `left` on the left of the line the car starts on, `right` on the
+    /// right (a wheel on the line: its own side's).
+    Split {
+        /// μ left of the start's line.
+        left: f64,
+        /// μ right of it.
+        right: f64,
+    },
+    /// Each wheel (FL, FR, RL, RR) its own μ wherever it goes.
+    PerWheel([f64; 4]),
 }
 
 impl Road {
     /// The same μ under every wheel.
     pub fn uniform(mu: f64) -> Road {
-        Road { mu: [mu; 4] }
+        Road::Uniform(mu)
     }
 
-    /// A split-μ road: the left wheels' μ on the left of the line the car starts on,
-    /// the right wheels' on the right (FL = RL and FR = RR, the two differing).
-    pub fn split(&self) -> Option<(f64, f64)> {
-        let m = self.mu;
-        (m[0] == m[2] && m[1] == m[3] && m[0] != m[1]).then_some((m[0], m[1]))
-    }
-
-    /// The μ under wheel `k` at lateral road position `y_m` (positive left of the start
-    /// line): on a split road the half it is on, else the wheel's own.
+    /// The μ under wheel `k` (FL, FR, RL, RR) at lateral road position `y_m` (positive
+    /// left of the start line).
     pub fn mu_at(&self, k: usize, y_m: f64) -> f64 {
-        match self.split() {
-            Some((left, right)) => {
-                if y_m > 0.0 {
+        match *self {
+            Road::Uniform(mu) => mu,
+            Road::Split { left, right } => {
+                if y_m > 0.0 || (y_m == 0.0 && matches!(k, 0 | 2)) {
                     left
-                } else if y_m < 0.0 {
-                    right
                 } else {
-                    self.mu[k]
+                    right
                 }
             }
-            None => self.mu[k],
+            Road::PerWheel(mu) => mu[k],
         }
+    }
+
+    /// The μ under each wheel at the start (on the start's line, each on its own side).
+    pub fn start_mu(&self) -> [f64; 4] {
+        [0, 1, 2, 3].map(|k| self.mu_at(k, 0.0))
+    }
+
+    /// The lowest μ anywhere on the road.
+    pub fn min_mu(&self) -> f64 {
+        self.start_mu().into_iter().fold(f64::INFINITY, f64::min)
     }
 }
 

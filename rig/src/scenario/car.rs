@@ -132,7 +132,7 @@ impl Scenario {
     pub fn ecu_params(&self) -> Option<EcuParams> {
         match &self.kind {
             Kind::Bench(_) => None,
-            Kind::Vehicle { params, ecus, .. } => Some(ecus.for_car(params)),
+            Kind::Vehicle { ecus, .. } => Some((**ecus).clone()),
         }
     }
 
@@ -298,7 +298,7 @@ impl<'t> CarBuilder<'t> {
         else {
             return Err(RunError::NotACar(s.name.clone()));
         };
-        let mut ecus = ecus.for_car(params);
+        let mut ecus = (**ecus).clone();
         (self.tune)(&mut ecus.hcu);
         let mut initial = *initial;
         if let Some(soc) = self.soc {

@@ -53,7 +53,7 @@ struct RoadFile {
     mu: Option<Spanned<Mu>>,
 }
 
-/// `road.mu`: one adhesion for all four wheels, or one per wheel.
+/// `road.mu`: one adhesion for all four wheels, or a list (split or per wheel).
 #[derive(Debug)]
 enum Mu {
     One(f64),
@@ -66,7 +66,7 @@ impl<'de> Deserialize<'de> for Mu {
         impl<'de> serde::de::Visitor<'de> for V {
             type Value = Mu;
             fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-                f.write_str("one μ or four (FL, FR, RL, RR)")
+                f.write_str("one μ, two (left, right) or four (FL, FR, RL, RR)")
             }
             fn visit_f64<E>(self, x: f64) -> Result<Mu, E> {
                 Ok(Mu::One(x))
@@ -296,10 +296,14 @@ fn vehicle(
     Ok((kind, end))
 }
 
-/// `[road]`: a uniform μ, four per-wheel ones (FL, FR, RL, RR), or the default dry road.
+/// The road of a file without `[road]`: dry asphalt, μ 0.8 (proposed; model-notes.md).
+pub const DEFAULT_MU: f64 = 0.8;
+
+/// `[road] mu`: one μ (a uniform road), two (a split road: left, right of the start's
+/// line) or four (each wheel its own: FL, FR, RL, RR); the dry road without it.
 fn road(doc: &Doc<'_>, r: Option<&RoadFile>) -> Result<Road, ParamError> {
     let Some(mu) = r.and_then(|r| r.mu.as_ref()) else {
-        return Ok(Road::uniform(0.8));
+        return Ok(Road::uniform(DEFAULT_MU));
     };
     let check = |x: f64| -> Result<f64, ParamError> {
         if x > 0.0 && x <= 2.0 {
@@ -310,14 +314,22 @@ fn road(doc: &Doc<'_>, r: Option<&RoadFile>) -> Result<Road, ParamError> {
     };
     match mu.get_ref() {
         Mu::One(x) => Ok(Road::uniform(check(*x)?)),
+        Mu::PerWheel(v) if v.len() == 2 => Ok(Road::Split {
+            left: check(v[0])?,
+            right: check(v[1])?,
+        }),
         Mu::PerWheel(v) if v.len() == 4 => {
-            let mut road = Road::uniform(0.8);
+            let mut m = [0.0; 4];
             for (k, x) in v.iter().enumerate() {
-                road.mu[k] = check(*x)?;
+                m[k] = check(*x)?;
             }
-            Ok(road)
+            Ok(Road::PerWheel(m))
         }
-        Mu::PerWheel(_) => Err(doc.err_at(mu, "road.mu", "give one μ or four (FL, FR, RL, RR)")),
+        Mu::PerWheel(_) => Err(doc.err_at(
+            mu,
+            "road.mu",
+            "give one μ, two (a split road: left, right) or four (FL, FR, RL, RR)",
+        )),
     }
 }
 

@@ -66,9 +66,10 @@ pub enum Kind {
 
 /// The ECUs' calibrations of a car scenario: the defaults with the file's
 /// `[params.vcu]`, `[params.hcu]` and `[params.mcu]`. Where the file does not set
-/// them, the VCU's and the HCU's vehicle mass and the HCU's wheel radius follow the car's
-/// (`[params.body] mass_kg`, `[params.wheel] radius_m`), also when a sweep
-/// changes the car. The ECU binaries read the same tables with `--params FILE`.
+/// them, the VCU's and the HCU's vehicle mass and the HCU's wheel radius are the car's
+/// (`[params.body] mass_kg`, `[params.wheel] radius_m`, else the paper car's, which
+/// the defaults are): each ECU's own reading of the file resolves this, once. The ECU
+/// binaries read the same tables with `--params FILE`.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct EcuParams {
     /// The VCU's.
@@ -77,43 +78,16 @@ pub struct EcuParams {
     pub hcu: hcu::HcuParams,
     /// The MCU's.
     pub mcu: mcu::limits::McuParams,
-    /// `[params.vcu] mass_kg` was given: the VCU's mass does not follow the car's.
-    pub vcu_mass_given: bool,
-    /// `[params.hcu] wheel_radius_m` was given: the HCU's radius does not follow the car's.
-    pub hcu_radius_given: bool,
-    /// `[params.hcu] vehicle_mass_kg` was given: the HCU's mass does not follow the car's.
-    pub hcu_mass_given: bool,
 }
 
 impl EcuParams {
     /// The tables of a scenario file (the plant's sections are the plant's to check).
     pub fn from_scenario(doc: &Doc<'_>) -> Result<EcuParams, ParamError> {
-        let given =
-            |section, field| runtime::params::scenario_number(doc, section, field).is_some();
         Ok(EcuParams {
             vcu: vcu::strategy::VcuParams::from_scenario(doc)?,
             hcu: hcu::HcuParams::from_scenario(doc)?,
             mcu: mcu::limits::McuParams::from_scenario(doc)?,
-            vcu_mass_given: given("vcu", "mass_kg"),
-            hcu_radius_given: given("hcu", "wheel_radius_m"),
-            hcu_mass_given: given("hcu", "vehicle_mass_kg"),
         })
-    }
-
-    /// The calibrations for the car `plant` (mass and wheel radius followed unless given).
-    pub fn for_car(&self, plant: &PlantParams) -> EcuParams {
-        let mut e = self.clone();
-        if !e.vcu_mass_given {
-            e.vcu.mass_kg = plant.car.body.mass_kg;
-        }
-        if !e.hcu_mass_given {
-            e.hcu.abs.vehicle_mass_kg = plant.car.body.mass_kg;
-        }
-        if !e.hcu_radius_given {
-            e.hcu.geometry.wheel_radius_m = plant.car.wheel.radius_m;
-            e.hcu.abs.wheel_radius_m = plant.car.wheel.radius_m;
-        }
-        e
     }
 }
 

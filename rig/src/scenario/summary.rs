@@ -174,7 +174,7 @@ pub fn summarize(s: &Scenario, world: &mut World, ecu: Vec<EcuSample>) -> Output
         }
         _ => world.time_s(),
     };
-    let mu_min = road.mu.iter().copied().fold(f64::INFINITY, f64::min);
+    let mu_min = road.min_mu();
     let excluded = |t: f64, z: f64| {
         // A demand beyond the road's adhesion cannot be followed.
         z > mu_min

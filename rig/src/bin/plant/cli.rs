@@ -228,7 +228,7 @@ A tolerance file:  [tolerance]  \"HCU_Status.FrontHydForceAct\" = 50.0   (physic
   plant sweep sweeps/speed-mu.toml --out runs/speed-mu   initial speed × road μ, table and heatmaps
   A sweep file's [grid] takes any numeric key of the scenario file (initial.speed_kmh, road.mu,
   params.SECTION.FIELD, the ECUs' params.hcu.slip_dump included) and driver.scale; a value is
-  a number or a list: \"road.mu\" = [0.8, [0.8, 0.2, 0.8, 0.2]].")]
+  a number or a list: \"road.mu\" = [0.8, [0.8, 0.2]] (a uniform and a split road).")]
     Sweep {
         /// The sweep file.
         sweep: std::path::PathBuf,

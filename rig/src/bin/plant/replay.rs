@@ -91,7 +91,7 @@ fn calibration(scenario: Option<&std::path::Path>) -> Result<rig::scenario::EcuP
         return Ok(rig::scenario::EcuParams::default());
     };
     match load_scenario(p)?.kind {
-        rig::scenario::Kind::Vehicle { ecus, params, .. } => Ok(ecus.for_car(&params)),
+        rig::scenario::Kind::Vehicle { ecus, .. } => Ok(*ecus),
         rig::scenario::Kind::Bench(_) => Err(usage(format!(
             "{}: a bench scenario has no ECU calibration to replay with",
             p.display()
