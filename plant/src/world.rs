@@ -80,30 +80,7 @@ impl PlantParams {
         prefix: &str,
     ) -> Result<(), crate::params::ParamError> {
         let mut next = *self;
-        {
-            let [a, b, c, d, e, f, g, h, i, j] = next.hydraulics.sections();
-            let [k, l, m, n, o, p] = next.car.sections();
-            let mut all: [(&str, &mut dyn Section); 17] = [
-                a,
-                b,
-                c,
-                d,
-                e,
-                f,
-                g,
-                h,
-                i,
-                j,
-                k,
-                l,
-                m,
-                n,
-                o,
-                p,
-                ("plant_numerics", &mut next.numerics),
-            ];
-            crate::params::apply_table(doc, text, file, prefix, &mut all)?;
-        }
+        crate::params::apply_table(doc, text, file, prefix, &mut next.sections())?;
         let cross = next
             .hydraulics
             .check()
@@ -117,6 +94,32 @@ impl PlantParams {
         })?;
         *self = next;
         Ok(())
+    }
+
+    /// Every section, by its name in a parameter file (`[params.NAME]`): the hydraulic
+    /// unit's, the car's and the plant's numerics.
+    pub fn sections(&mut self) -> [(&'static str, &mut dyn Section); 17] {
+        let [a, b, c, d, e, f, g, h, i, j] = self.hydraulics.sections();
+        let [k, l, m, n, o, p] = self.car.sections();
+        [
+            a,
+            b,
+            c,
+            d,
+            e,
+            f,
+            g,
+            h,
+            i,
+            j,
+            k,
+            l,
+            m,
+            n,
+            o,
+            p,
+            ("plant_numerics", &mut self.numerics),
+        ]
     }
 
     /// Checks across the plant.

@@ -361,3 +361,53 @@ fn the_bus_log_streams_whole_and_splits_per_network() {
     let _ = std::fs::remove_dir_all(&one);
     let _ = std::fs::remove_dir_all(&split);
 }
+
+/// `plant --params` reads the scenario files' format: a plant section at the top level is
+/// refused with where it belongs, a bad field with its line, before any interface opens;
+/// `plant params` lists every section's fields.
+#[test]
+fn the_parameter_file_is_the_scenario_format_and_plant_params_lists_it() {
+    let dir = tmp("params");
+    std::fs::create_dir_all(&dir).expect("dir");
+    for (text, want) in [
+        (
+            "[body]\nmass_kg = 1500\n",
+            "p.toml:1: body: write it as [params.body]",
+        ),
+        (
+            "[params.body]\nmass_kgg = 1500\n",
+            "p.toml:2: params.body.mass_kgg: unknown parameter",
+        ),
+        ("[params.brakes]\n", ""),
+    ] {
+        let file = dir.join("p.toml");
+        std::fs::write(&file, text).expect("write");
+        let r = plant()
+            .arg("--params")
+            .arg(&file)
+            .args(["--iface", "ehb-no-such-if0"])
+            .output()
+            .expect("runs");
+        let err = String::from_utf8_lossy(&r.stderr);
+        if want.is_empty() {
+            // A good file: the plant gets as far as the missing interface.
+            assert!(err.contains("ehb-no-such-if0"), "{err}");
+        } else {
+            assert_eq!(r.status.code(), Some(2), "{text}: {err}");
+            assert!(err.contains(want), "{text}\n  got: {err}\n  want: {want}");
+        }
+    }
+    let r = plant().arg("params").output().expect("runs");
+    assert!(r.status.success());
+    let out = String::from_utf8_lossy(&r.stdout);
+    for field in [
+        "body.mass_kg",
+        "pump.speed_rpm",
+        "hcu.slip_dump",
+        "vcu.mass_kg",
+        "mcu.fade_start_kmh",
+    ] {
+        assert!(out.lines().any(|l| l.starts_with(field)), "{field}: {out}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

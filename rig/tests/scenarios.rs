@@ -631,3 +631,13 @@ fn the_ecus_follow_the_car_unless_given() {
     assert_eq!(e.hcu.geometry.wheel_radius_m, 0.33);
     assert_eq!(e.hcu.abs.wheel_radius_m, 0.33);
 }
+
+/// The bench keys' declared defaults (the key reference's) are the bench's and the HCU's.
+#[test]
+fn the_bench_keys_defaults_are_the_benchs() {
+    use rig::scenario::keys;
+    let cfg = rig::bench::BenchConfig::new(rig::bench::Signal::Constant { level_mpa: 3.0 }, 2.0);
+    assert_eq!(keys::BENCH_HOLD_MPA.default, Some(cfg.hold_mpa));
+    assert_eq!(keys::BENCH_HOLD_S.default, Some(cfg.hold_s));
+    assert_eq!(keys::BENCH_PWM_HZ.default, Some(cfg.hcu.pressure.pwm_hz));
+}

@@ -89,6 +89,10 @@ fn run_command(
     rt_priority: Option<u8>,
 ) -> ExitCode {
     match command {
+        Command::Params => {
+            say_raw(&rig::scenario::keys::parameters_text());
+            ExitCode::SUCCESS
+        }
         Command::Sweep { sweep, out, jobs } => run_sweep(&sweep, out, jobs),
         Command::Faults { scenarios, jobs } => run_fault_table(scenarios, jobs),
         Command::Replay {
@@ -266,9 +270,12 @@ fn free_running(args: &Args, attach: &[Attach], keys: &runtime::uds::Keys) -> Ex
                 return ExitCode::from(2);
             }
         };
-        if let Err(e) = params.apply_toml(&text, &name) {
-            eprintln!("error: {e}");
-            return ExitCode::from(2);
+        match rig::scenario::plant_params_of(&text, &name) {
+            Ok(p) => params = p,
+            Err(e) => {
+                eprintln!("error: {e}");
+                return ExitCode::from(2);
+            }
         }
     }
     let init = Initial {

@@ -7,6 +7,7 @@ use serde::de::IgnoredAny;
 use serde::Deserialize;
 use toml::Spanned;
 
+use super::keys;
 use super::{EcuParams, Kind, Scenario, ECU_SECTIONS};
 use crate::bench::{BenchConfig, Signal};
 use plant::params::ParamError;
@@ -218,23 +219,17 @@ fn vehicle(
         .as_ref()
         .ok_or_else(|| doc.err(0, "initial", "missing (or give [bench])"))?;
     let i = ini.get_ref();
-    let speed = doc
-        .in_range(
-            i.speed_kmh.as_ref(),
-            "initial.speed_kmh",
-            0.0,
-            250.0,
-            f64::NAN,
-        )
+    let speed = keys::SPEED_KMH
+        .read(doc, i.speed_kmh.as_ref())
         .and_then(|x| {
             if x.is_nan() {
-                Err(doc.err_at(ini, "initial.speed_kmh", "missing"))
+                Err(doc.err_at(ini, keys::SPEED_KMH.key, "missing"))
             } else {
                 Ok(x)
             }
         })?;
-    let soc = doc.in_range(i.soc.as_ref(), "initial.soc", 0.0, 1.0, 0.7)?;
-    let cvt = doc.in_range(i.cvt_ratio.as_ref(), "initial.cvt_ratio", 0.4, 2.6, 1.55)?;
+    let soc = keys::SOC.read(doc, i.soc.as_ref())?;
+    let cvt = keys::CVT_RATIO.read(doc, i.cvt_ratio.as_ref())?;
     let road = road(doc, f.road.as_ref())?;
     let drv = f
         .driver
@@ -253,7 +248,7 @@ fn vehicle(
         return Err(doc.err_at(sv, "driver.strength", "give at least one point"));
     }
     let (steer, steer_points) = steering(doc, drv.get_ref())?;
-    let mut max_time_s = 60.0;
+    let mut max_time_s = keys::MAX_TIME_S.read(doc, None)?;
     let mut end = crate::conductor::RunEnd::Stopped;
     if let Some(run) = &f.run {
         if let Some(v) = &run.until {
@@ -268,7 +263,7 @@ fn vehicle(
                 )
             })?;
         }
-        max_time_s = doc.in_range(run.max_time_s.as_ref(), "run.max_time_s", 0.1, 3600.0, 60.0)?;
+        max_time_s = keys::MAX_TIME_S.read(doc, run.max_time_s.as_ref())?;
     }
     let params = plant_params(doc)?;
     // The steering within the car's steering range.
@@ -333,6 +328,27 @@ fn road(doc: &Doc<'_>, r: Option<&RoadFile>) -> Result<Road, ParamError> {
     }
 }
 
+/// The paper's plant with the `[params.SECTION]` tables of a parameter or scenario file
+/// (`plant --params FILE`; the ECUs' sections are theirs, other tables are not read). A
+/// plant section at the top level (`[body]`) is refused with where it belongs.
+pub fn plant_params_of(text: &str, file: &str) -> Result<PlantParams, ParamError> {
+    let doc = Doc::parse(text, file)?;
+    let sections: Vec<&str> = runtime::params::SCENARIO_SECTIONS.to_vec();
+    for (k, _) in doc.table() {
+        if sections.contains(&k.get_ref().as_ref()) {
+            return Err(doc.err(
+                k.span().start,
+                k.get_ref(),
+                format!(
+                    "write it as [params.{}], as a scenario file does",
+                    k.get_ref()
+                ),
+            ));
+        }
+    }
+    plant_params(&doc)
+}
+
 /// The paper's plant with the file's `[params.SECTION]` tables (the ECUs' sections are theirs).
 fn plant_params(doc: &Doc<'_>) -> Result<PlantParams, ParamError> {
     let mut params = PlantParams::paper();
@@ -381,12 +397,6 @@ fn time_points(
         .collect())
 }
 
-/// The lane-holding driver's look-ahead time, s. Proposed.
-const PREVIEW_S: f64 = 1.0;
-/// The lane-holding driver's fastest road-wheel angle change, °/s (≈ 450 °/s at the
-/// steering wheel through a 15:1 steering). Proposed.
-const STEER_RATE_DEGPS: f64 = 30.0;
-
 /// `[driver]`'s steering: `steer_deg = [[time_s, angle], ...]` (road-wheel angle,
 /// positive left) or `hold_lane = true` (with `preview_s`, `steer_rate_degps`); straight
 /// ahead without either. Returns the steering and each point's (offset, degrees).
@@ -428,20 +438,8 @@ fn steering(
         }
         return Ok((Steering::Points(points), offsets));
     }
-    let preview_s = doc.in_range(
-        drv.preview_s.as_ref(),
-        "driver.preview_s",
-        0.1,
-        5.0,
-        PREVIEW_S,
-    )?;
-    let rate = doc.in_range(
-        drv.steer_rate_degps.as_ref(),
-        "driver.steer_rate_degps",
-        1.0,
-        200.0,
-        STEER_RATE_DEGPS,
-    )?;
+    let preview_s = keys::PREVIEW_S.read(doc, drv.preview_s.as_ref())?;
+    let rate = keys::STEER_RATE_DEGPS.read(doc, drv.steer_rate_degps.as_ref())?;
     Ok((
         Steering::HoldLane {
             preview_s,
@@ -454,21 +452,19 @@ fn steering(
 /// `[bench]`: the pressure-tracking bench's signal and settings.
 fn bench(doc: &Doc<'_>, b: &Spanned<BenchFile>) -> Result<BenchConfig, ParamError> {
     let f = b.get_ref();
-    let num = |k: &str, v: &Option<Spanned<f64>>, lo: f64, hi: f64, def: f64| {
-        doc.in_range(v.as_ref(), &format!("bench.{k}"), lo, hi, def)
-    };
+    let num = |k: &keys::NumKey, v: &Option<Spanned<f64>>| k.read(doc, v.as_ref());
     let kind = f.signal.as_ref().map_or("sine", |s| s.get_ref().as_str());
     let signal = match kind {
         "sine" => Signal::Sine {
-            peak_mpa: num("peak_mpa", &f.peak_mpa, 0.0, 20.0, 5.0)?,
-            freq_hz: num("freq_hz", &f.freq_hz, 0.01, 50.0, 1.0)?,
+            peak_mpa: num(&keys::BENCH_PEAK_MPA, &f.peak_mpa)?,
+            freq_hz: num(&keys::BENCH_FREQ_HZ, &f.freq_hz)?,
         },
         "sawtooth" => Signal::Sawtooth {
-            peak_mpa: num("peak_mpa", &f.peak_mpa, 0.0, 20.0, 5.0)?,
-            period_s: num("period_s", &f.period_s, 0.05, 100.0, 1.0)?,
+            peak_mpa: num(&keys::BENCH_PEAK_MPA, &f.peak_mpa)?,
+            period_s: num(&keys::BENCH_PERIOD_S, &f.period_s)?,
         },
         "constant" => Signal::Constant {
-            level_mpa: num("level_mpa", &f.level_mpa, 0.0, 20.0, 3.0)?,
+            level_mpa: num(&keys::BENCH_LEVEL_MPA, &f.level_mpa)?,
         },
         "steps" => {
             let v = f
@@ -488,7 +484,7 @@ fn bench(doc: &Doc<'_>, b: &Spanned<BenchFile>) -> Result<BenchConfig, ParamErro
             }
             Signal::Steps {
                 levels_mpa: levels,
-                dwell_s: num("dwell_s", &f.dwell_s, 0.01, 100.0, 0.5)?,
+                dwell_s: num(&keys::BENCH_DWELL_S, &f.dwell_s)?,
             }
         }
         other => {
@@ -499,9 +495,9 @@ fn bench(doc: &Doc<'_>, b: &Spanned<BenchFile>) -> Result<BenchConfig, ParamErro
             ))
         }
     };
-    let mut cfg = BenchConfig::new(signal, num("signal_s", &f.signal_s, 0.1, 600.0, 2.0)?);
-    cfg.hold_mpa = num("hold_mpa", &f.hold_mpa, 0.0, 20.0, cfg.hold_mpa)?;
-    cfg.hold_s = num("hold_s", &f.hold_s, 0.1, 600.0, cfg.hold_s)?;
-    cfg.hcu.pressure.pwm_hz = num("pwm_hz", &f.pwm_hz, 10.0, 250.0, cfg.hcu.pressure.pwm_hz)?;
+    let mut cfg = BenchConfig::new(signal, num(&keys::BENCH_SIGNAL_S, &f.signal_s)?);
+    cfg.hold_mpa = num(&keys::BENCH_HOLD_MPA, &f.hold_mpa)?;
+    cfg.hold_s = num(&keys::BENCH_HOLD_S, &f.hold_s)?;
+    cfg.hcu.pressure.pwm_hz = num(&keys::BENCH_PWM_HZ, &f.pwm_hz)?;
     Ok(cfg)
 }

@@ -25,6 +25,8 @@ use runtime::toml_read::Doc;
 
 pub mod car;
 mod file;
+pub use file::plant_params_of;
+pub mod keys;
 pub mod summary;
 pub mod timeseries;
 

@@ -9,7 +9,7 @@ Examples:
   scripts/vcan-up.sh && cargo run --bin plant           the car of paper §5.1 on vcan0 and vcan1
   plant --speed-kmh 40 --brake 0.5:0,4.8:1            paper §5.3's driver: z rises 0.23/s from 0.5 s
   plant --mu 0.15 --speed-kmh 70                      on a slippery road
-  plant --params my-car.toml                          override any parameter (see plant/src/*/params.rs)
+  plant --params my-car.toml                          [params.SECTION] tables, as in a scenario (plant params lists them)
   plant --restbus                                     only the DBC start values, no physics
   plant faults                                        the fault table: five scenarios x ten faults
   plant --scenario scenarios/abs.toml --clock lockstep   the time master of a lockstep run (scripts/run.sh)
@@ -55,7 +55,9 @@ pub(crate) struct Args {
     /// Driver's braking strength as TIME:Z points, linear between them (default: paper §5.1, z rises 0.1/s from 0.5 s).
     #[arg(long, default_value = "0:0,0.5:0,10.5:1", value_parser = parse_profile)]
     pub(crate) brake: Driver,
-    /// A TOML file overriding any subset of the parameters.
+    /// A TOML file of [params.SECTION] tables, as a scenario file writes them (a scenario
+    /// file itself does): the plant's sections override its parameters, the ECUs' are
+    /// theirs. `plant params` lists every section and field.
     #[arg(long)]
     pub(crate) params: Option<std::path::PathBuf>,
     /// Run this scenario in real time on the bus instead of the options above; the ECUs are
@@ -120,6 +122,12 @@ pub(crate) struct Args {
 
 #[derive(Debug, clap::Subcommand)]
 pub(crate) enum Command {
+    /// List every parameter a scenario's [params.SECTION] (or --params FILE) may set: the
+    /// plant's and the ECUs', with unit, default, range and source.
+    #[command(after_help = "Examples:
+  plant params                         every section and field
+  plant params | grep '^hcu\\.'         the HCU's calibration")]
+    Params,
     /// Run a scenario file in one process: VCU, HCU, MCU and the plant on the memory bus.
     ///
     /// Prints the results beside the paper's values and writes DIR/summary.json, DIR/summary.md
