@@ -23,11 +23,9 @@ pub struct AbsParams {
     pub accel_threshold_mps2: f64,
     /// +A: wheel acceleration above which pressure is boosted, m/s². Proposed (15).
     pub boost_threshold_mps2: f64,
-    /// λ1: slip that starts a dump, 1. Proposed (0.18, where model-notes.md reads 0.12:
-    /// the plant's tyre, a Burckhardt curve scaled to the road's μ, peaks at slip ≈ 0.17
-    /// on every road, and a dump at 0.12 kept the tyres at a mean slip of 0.08-0.11,
-    /// below it; over the 95 emergency stops of `rig/tests/emergency.rs` the stop after
-    /// the step takes 1.116 × the adhesion limit on average with 0.18, 1.158 with 0.12).
+    /// λ1: slip that starts a dump, 1. Proposed (0.18: the plant's tyre, a Burckhardt
+    /// curve scaled to the road's μ, peaks at slip ≈ 0.17 on every road; the comparison
+    /// with model-notes.md's 0.12 is there, under "Calibration studies").
     pub slip_dump: f64,
     /// Slip without which a sharp deceleration (−a) starts no hold and no dump: the
     /// deceleration predicts a lock-up only on a wheel that already slips, 1. Proposed

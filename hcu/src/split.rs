@@ -25,12 +25,12 @@ use crate::abs::Action;
 pub struct SplitParams {
     /// The most the rear wheels' pressures may differ while ABS acts on the rear axle,
     /// MPa. Proposed (1: select-low, with room for the two rear ABS cycles on one road to
-    /// run out of phase; at 0 the §5.4 stop is 2 % longer, at 0.5 a rear wheel locks on
-    /// ice without the over-ground sensor).
+    /// run out of phase; model-notes.md, "Calibration studies").
     pub rear_split_max_mpa: f64,
     /// How fast the front wheels' allowed pressure difference grows while ABS acts on
-    /// the front axle, MPa/s. Proposed (1: on μ 0.8/0.2 from 80 km/h the car turns by
-    /// 7° where per-wheel control spins it; at 2 it turns by 15°).
+    /// the front axle, MPa/s. Proposed (1: on μ 0.8/0.2 from 80 km/h the car holds its
+    /// line within a few degrees where per-wheel control spins it; model-notes.md,
+    /// "Calibration studies").
     pub front_split_rate_mpa_per_s: f64,
     /// Yaw rate, towards the higher-pressure front wheel's side, above which the front's
     /// allowed difference stops growing, rad/s. Proposed (0.05 ≈ 3 °/s, a driver's

@@ -48,12 +48,18 @@ fn variable_strength() {
         r.recovery_rate
     );
     assert_dsoc(&r, 0.7026);
-    // Rear motor first, then the front motor (§2.2).
-    assert!(r.events.front_motor_on.is_some());
-    // The paper's hydraulic onsets (2.7 s front, 3.6 s rear) are not met: this model's motors give
-    // P/(η v) at the tyres, 11 % more than the paper's P/v (issue note). Guard: hydraulics do join.
-    assert!(r.events.front_hydraulic_on.is_some() && r.events.rear_hydraulic_on.is_some());
-    assert!(r.events.regen_fade.is_some());
+    // §2.2: the motors brake first, the hydraulics join when the demand passes what they
+    // give. The paper's hydraulic onsets (2.7 s front, 3.6 s rear) are not met: this model's
+    // motors give P/(η v) at the tyres, 11 % more than the paper's P/v (model-notes.md).
+    let e = &r.events;
+    let motor = e.front_motor_on.expect("the front motor regenerates");
+    let (front, rear) = (
+        e.front_hydraulic_on.expect("front hydraulics join"),
+        e.rear_hydraulic_on.expect("rear hydraulics join"),
+    );
+    assert!(motor < front && motor < rear, "{motor} {front} {rear}");
+    // Regeneration fades at low speed (the rear hydraulics take the fading motors' share).
+    assert!(e.regen_fade.is_some_and(|t| t > front), "{e:?}");
 }
 
 #[test]
@@ -136,7 +142,7 @@ fn bench_scenarios() {
 }
 
 #[test]
-fn summary_json_has_the_keys_issue_4_names() {
+fn summary_json_has_every_key_a_reader_needs() {
     let r = summary("constant-strength");
     let v = serde_json::to_value(&r).expect("serialises");
     for k in [

@@ -59,15 +59,12 @@ pub struct VcuParams {
     pub cvt_motor_speed_rpm: f64,
     /// Time over which regeneration is withdrawn once ABS acts, s, from the force in use
     /// (never more than it). Proposed (0.01 s, one VCU period: the motors' torque on a
-    /// slipping axle is a brake the HCU cannot release; withdrawn over 0.4 s, the front
-    /// motor alone held both front wheels at slip 0.6-0.7 for 0.4 s on μ 0.1 with the
-    /// demand stepped to 0.4, `rig/tests/emergency.rs`).
+    /// slipping axle is a brake the HCU cannot release; model-notes.md, "Calibration
+    /// studies").
     pub regen_withdraw_s: f64,
     /// Once ABS has not acted for this long, regeneration comes back (over `handover_s`),
     /// s. Proposed (0.5 s: ABS cycles every 0.1-0.3 s while it holds a wheel, so a pause
-    /// this long means the wheels grip again; in real time a 12 ms stall of the HCU once
-    /// let the calipers see the master cylinder, ABS caught the jolt at 2.6 s and the
-    /// stop recovered 22 % instead of 43 %).
+    /// this long means the wheels grip again; model-notes.md, "Calibration studies").
     pub regen_resume_s: f64,
     /// Handover: when braking leaves the regenerative mode with the pedal held (emergency,
     /// full battery, low speed, an input lost), the motors' share is handed to the
