@@ -1,4 +1,5 @@
-//! Text from the bundled font: glyph outlines for the PNG, advance widths for the SVG's `<text>`.
+//! Text from the bundled font: glyph outlines for the PNG, advance widths for the SVG's
+//! `<text>`.
 
 use super::*;
 
