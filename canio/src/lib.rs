@@ -632,7 +632,7 @@ mod tests {
         assert_eq!(link_type("lo"), Some(772));
         let e = CanioError::Open {
             iface: "lo".into(),
-            source: io::Error::from_raw_os_error(ENODEV),
+            source: io::Error::from(nix::errno::Errno::ENODEV),
         };
         assert!(
             e.to_string()

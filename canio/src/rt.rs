@@ -38,7 +38,11 @@ use runtime::stall::StallClock;
 use runtime::{Instant, Node, Outbox};
 
 use crate::raw::{self, RawCan};
-use crate::{Attach, CanioError, DriverStats, ENETDOWN, ENODEV};
+use crate::{Attach, CanioError, DriverStats};
+use nix::errno::Errno;
+
+mod lockstep;
+pub use lockstep::run_lockstep_until;
 
 /// How often a node tries to reopen an interface that went down.
 pub const REOPEN_EVERY: StdDuration = StdDuration::from_millis(100);
@@ -49,8 +53,6 @@ pub const GONE_AFTER: StdDuration = StdDuration::from_secs(10);
 const MAX_PORTS: usize = 2;
 /// Sockets one wait watches: a lockstep party's ports and their doorbells.
 const MAX_WATCHED: usize = 2 * MAX_PORTS;
-
-const ENXIO: i32 = nix::errno::Errno::ENXIO as i32;
 
 /// One attached interface.
 struct Port {
@@ -77,7 +79,10 @@ fn monotonic() -> StdDuration {
 }
 
 fn is_down(e: &io::Error) -> bool {
-    matches!(e.raw_os_error(), Some(ENETDOWN | ENODEV | ENXIO))
+    matches!(
+        e.raw_os_error().map(Errno::from_raw),
+        Some(Errno::ENETDOWN | Errno::ENODEV | Errno::ENXIO)
+    )
 }
 
 impl Port {
@@ -448,241 +453,30 @@ fn shortest_cycle_us<N: Node + ?Sized>(node: &N) -> u64 {
         .unwrap_or(0)
 }
 
-/// How long a lockstep write waits for room in a full transmit queue before it fails.
-const LOCKSTEP_WRITE_PATIENCE: StdDuration = StdDuration::from_secs(2);
-
-/// A lockstep port's doorbell: a second socket on the interface that takes only the
-/// clock messages that can let the participant go on (`Lockstep::wakes_on`), so that
-/// the loop sleeps through the data frames and takes them, in order, from the port's
-/// own socket when a clock message rings.
-struct Bell {
-    sock: Option<RawCan>,
-    ids: Vec<(u32, bool)>,
-    /// Clock frames the doorbell took, and those the port's socket took: while the
-    /// doorbell is ahead (the port's copy not yet queued, on another CPU), the port's
-    /// socket is watched too.
-    rung: u64,
-    seen: u64,
-}
-
-impl Bell {
-    fn open(p: &Port, ids: Vec<(u32, bool)>) -> Result<Bell, CanioError> {
-        let sock = if ids.is_empty() {
-            None
-        } else {
-            Some(
-                RawCan::open(&p.iface, Some(&ids)).map_err(|source| CanioError::Open {
-                    iface: p.iface.clone(),
-                    source,
-                })?,
-            )
-        };
-        Ok(Bell {
-            sock,
-            ids,
-            rung: 0,
-            seen: 0,
-        })
-    }
-
-    fn ahead(&self) -> bool {
-        self.rung > self.seen
-    }
-}
-
-/// Run a lockstep participant (`runtime::lockstep`) until the run ends, `done(l)` is
-/// true, or SIGINT/SIGTERM. The same loop as [`run_until`], but every frame of every
-/// network is taken (a participant counts the others' frames to assign them to ticks),
-/// a full transmit queue is waited out rather than dropped (a lost frame would stop the
-/// clock), and an interface that fails ends the run. Between ticks it sleeps on the
-/// clock messages alone (`Bell`): a wake-up per tick, not one per frame.
-pub fn run_lockstep_until<L: Lockstep + ?Sized>(
-    l: &mut L,
-    attach: &[Attach],
-    done: impl Fn(&L) -> bool,
-) -> Result<DriverStats, CanioError> {
-    let name = l.name();
-    let mut waiter = Waiter::new()?;
-    let mut ports = open_ports(name, attach, |_| None)?;
-    let mut bells = ports
-        .iter()
-        .map(|p| Bell::open(p, l.wakes_on(p.network)))
-        .collect::<Result<Vec<_>, _>>()?;
-    let origin = monotonic();
-    let wall_time =
-        |wall: StdDuration| Instant::from_micros(wall.saturating_sub(origin).as_micros() as u64);
-    let mut out = Outbox::new();
-    let mut stats = DriverStats::default();
-    let mut readable = [false; MAX_WATCHED];
-    let mut wall = origin;
-    loop {
-        let drive = l.drive(wall_time(wall), &mut out);
-        send_waiting(&mut ports, &mut out, &mut stats)?;
-        if drive == Drive::Ended || done(l) {
-            tracing::info!(
-                node = name,
-                received = stats.received,
-                sent = stats.sent,
-                wakeups = stats.wakeups,
-                "lockstep run over"
-            );
-            return Ok(stats);
-        }
-        let deadline = l
-            .wake_at()
-            .map(|t| origin + StdDuration::from_micros(t.as_micros()));
-        let mut socks = [None; MAX_WATCHED];
-        let every = l.waits_for_frames() || bells.iter().any(Bell::ahead);
-        for (i, (p, b)) in ports.iter().zip(&bells).enumerate() {
-            if every {
-                socks[i] = p.sock.as_ref().map(RawCan::fd);
-            }
-            socks[MAX_PORTS + i] = b.sock.as_ref().map(RawCan::fd);
-        }
-        // The wall clock matters only to a participant with a wall-clock deadline (start,
-        // answer timeout, Ready beacon): a follower in a run reads it not at all.
-        let read_clock = deadline.is_some();
-        let woke = waiter.wait(&socks, false, deadline, read_clock, &mut readable)?;
-        stats.wakeups += 1;
-        if read_clock {
-            wall = woke.wall;
-        }
-        if let Some(sig) = woke.signal {
-            tracing::info!(
-                node = name,
-                received = stats.received,
-                sent = stats.sent,
-                "{sig}: stopping"
-            );
-            return Ok(stats);
-        }
-        for (i, (p, b)) in ports.iter_mut().zip(&mut bells).enumerate() {
-            if readable[MAX_PORTS + i] {
-                if let Some(sock) = b.sock.as_mut() {
-                    loop {
-                        match sock.recv(|_| {}) {
-                            Ok(r) => {
-                                b.rung += r.frames as u64;
-                                if r.frames + r.ignored < raw::BATCH {
-                                    break;
-                                }
-                            }
-                            Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
-                            Err(source) => {
-                                return Err(CanioError::Io {
-                                    iface: p.iface.clone(),
-                                    source,
-                                })
-                            }
-                        }
-                    }
-                }
-            }
-            // Every port is taken at every wake-up: a doorbell rings for frames queued
-            // on its port, and the other port may hold frames of the same tick.
-            let ids = &b.ids;
-            let seen = &mut b.seen;
-            drain(name, p, &mut stats, wall, |network, f| {
-                if ids.contains(&(f.raw_id(), f.is_extended())) {
-                    *seen += 1;
-                }
-                l.handle_frame(network, f)
-            })?;
-            if p.sock.is_none() {
-                return Err(CanioError::Io {
-                    iface: p.iface.clone(),
-                    source: io::Error::from_raw_os_error(ENETDOWN),
-                });
-            }
-        }
-    }
-}
-
-/// Write the outbox for a lockstep participant: what the transmit queue cannot take now
-/// is retried every 200 µs, for at most [`LOCKSTEP_WRITE_PATIENCE`].
-fn send_waiting(
-    ports: &mut [Port],
-    out: &mut Outbox,
-    stats: &mut DriverStats,
+/// Hand the frames of `network` among `frames` to `send` in their order, in batches of
+/// at most [`raw::BATCH`] (one `sendmmsg` each); stops at `send`'s first error.
+fn batches<'a>(
+    frames: &'a [(Network, dbc::Frame)],
+    network: Network,
+    mut send: impl FnMut(&[&'a dbc::Frame]) -> Result<(), CanioError>,
 ) -> Result<(), CanioError> {
-    // A SYNC opens its tick: its interface is written first, so that no frame of the
-    // tick is on the bus before it. An acknowledgement closes it: its interface is
-    // written last, so the frames it announces are queued before it on every receiver.
-    let frames = out.frames();
-    let is_sync = |f: &(Network, dbc::Frame)| {
-        let sync = runtime::lockstep::sync_message();
-        f.0 == sync.network && f.1.raw_id() == sync.id
+    let mut it = frames
+        .iter()
+        .filter(|(n, _)| *n == network)
+        .map(|(_, f)| f)
+        .peekable();
+    let Some(&first) = it.peek() else {
+        return Ok(());
     };
-    let order: [Option<Network>; 2] = match (frames.first(), frames.last()) {
-        (Some(first), _) if is_sync(first) => [Some(first.0), None],
-        (_, Some(last)) => [None, Some(last.0)],
-        _ => [None, None],
-    };
-    let rank = |p: &Port| match order {
-        [Some(n), _] if p.network == n => 0,
-        [_, Some(n)] if p.network == n => 2,
-        _ => 1,
-    };
-    // At most two ports: their order without allocating at every tick.
-    let mut order = [0usize, 1];
-    let order = &mut order[..ports.len().min(MAX_PORTS)];
-    order.sort_by_key(|&i| rank(&ports[i]));
-    for &i in order.iter() {
-        let p = &mut ports[i];
-        let network = p.network;
-        let frames: &[(Network, dbc::Frame)] = out.frames();
-        let mut it = frames.iter().filter(|(n, _)| *n == network).map(|(_, f)| f);
-        let Some(first) = it.next() else {
-            continue;
-        };
-        let mut batch = [first; raw::BATCH];
-        let mut n = 1;
-        let mut more = true;
-        while more {
-            for f in it.by_ref() {
-                batch[n] = f;
-                n += 1;
-                if n == raw::BATCH {
-                    break;
-                }
-            }
-            let give_up = monotonic() + LOCKSTEP_WRITE_PATIENCE;
-            let mut done = 0;
-            while done < n {
-                let Some(sock) = p.sock.as_mut() else {
-                    return Err(CanioError::Io {
-                        iface: p.iface.clone(),
-                        source: io::Error::from_raw_os_error(ENETDOWN),
-                    });
-                };
-                let sent = sock
-                    .send(&batch[done..n])
-                    .map_err(|source| CanioError::Io {
-                        iface: p.iface.clone(),
-                        source,
-                    })?;
-                done += sent;
-                stats.sent += sent as u64;
-                if done < n {
-                    if monotonic() >= give_up {
-                        return Err(CanioError::Io {
-                            iface: p.iface.clone(),
-                            source: io::Error::from_raw_os_error(nix::errno::Errno::ENOBUFS as i32),
-                        });
-                    }
-                    std::thread::sleep(StdDuration::from_micros(200));
-                }
-            }
-            match it.next() {
-                Some(f) => {
-                    batch[0] = f;
-                    n = 1;
-                }
-                None => more = false,
-            }
+    let mut batch = [first; raw::BATCH];
+    while it.peek().is_some() {
+        let mut n = 0;
+        for f in it.by_ref().take(raw::BATCH) {
+            batch[n] = f;
+            n += 1;
         }
+        send(&batch[..n])?;
     }
-    out.clear();
     Ok(())
 }
 
@@ -699,26 +493,9 @@ fn send_all(
         return Ok(());
     }
     for p in ports.iter_mut() {
-        let network = p.network;
-        let mut frames = out
-            .frames()
-            .iter()
-            .filter(|(net, _)| *net == network)
-            .map(|(_, f)| f);
-        let Some(first) = frames.next() else {
-            continue;
-        };
-        let mut batch = [first; raw::BATCH];
-        let mut n = 1;
-        loop {
-            for f in frames.by_ref() {
-                batch[n] = f;
-                n += 1;
-                if n == raw::BATCH {
-                    break;
-                }
-            }
-            match p.sock.as_mut().map(|s| s.send(&batch[..n])) {
+        batches(out.frames(), p.network, |batch| {
+            let n = batch.len();
+            match p.sock.as_mut().map(|s| s.send(batch)) {
                 None => stats.send_dropped += n as u64,
                 Some(Ok(sent)) => {
                     stats.sent += sent as u64;
@@ -732,14 +509,8 @@ fn send_all(
                     p.failed(name, e, wall)?;
                 }
             }
-            match frames.next() {
-                Some(f) => {
-                    batch[0] = f;
-                    n = 1;
-                }
-                None => break,
-            }
-        }
+            Ok(())
+        })?;
     }
     stats.send_dropped += out
         .frames()
@@ -846,4 +617,204 @@ fn unix_us_of(mono: StdDuration) -> u64 {
         .map_or(StdDuration::ZERO, StdDuration::from);
     let back = monotonic().saturating_sub(mono);
     real.saturating_sub(back).as_micros() as u64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame(id: u16) -> dbc::Frame {
+        let id = dbc::StandardId::new(id).expect("an 11-bit id");
+        dbc::Frame::new(dbc::Id::Standard(id), &[0; 8]).expect("a frame")
+    }
+
+    /// A port whose interface never existed, with no socket (down since `since`).
+    fn down_port(since: StdDuration) -> Port {
+        Port {
+            network: Network::Vehicle,
+            iface: "ehb-test-none0".into(),
+            ids: None,
+            sock: None,
+            down_since: Some(since),
+            next_reopen: since + REOPEN_EVERY,
+            downs: 1,
+            overflow_seen: 0,
+            overflow: 0,
+        }
+    }
+
+    #[test]
+    fn frames_go_out_per_network_in_order_in_batches_of_the_sendmmsg_size() {
+        let mut frames = Vec::new();
+        for k in 0..70u16 {
+            frames.push((Network::Vehicle, frame(0x100 + k)));
+            if k % 30 == 0 {
+                frames.push((Network::Io, frame(0x600 + k)));
+            }
+        }
+        let mut seen: Vec<Vec<u32>> = Vec::new();
+        batches(&frames, Network::Vehicle, |b| {
+            seen.push(b.iter().map(|f| f.raw_id()).collect());
+            Ok(())
+        })
+        .expect("sent");
+        assert_eq!(
+            seen.iter().map(Vec::len).collect::<Vec<_>>(),
+            [raw::BATCH, raw::BATCH, 70 - 2 * raw::BATCH]
+        );
+        let all: Vec<u32> = seen.concat();
+        assert_eq!(all, (0..70).map(|k| 0x100 + k).collect::<Vec<u32>>());
+        let mut io = Vec::new();
+        batches(&frames, Network::Io, |b| {
+            io.extend(b.iter().map(|f| f.raw_id()));
+            Ok(())
+        })
+        .expect("sent");
+        assert_eq!(io, [0x600, 0x600 + 30, 0x600 + 60]);
+        // Nothing for a network: no call; the first error stops the rest.
+        let only_io = [(Network::Io, frame(1))];
+        batches(&only_io, Network::Vehicle, |_| panic!("nothing to send")).expect("none");
+        let mut calls = 0;
+        let r = batches(&frames, Network::Vehicle, |_| {
+            calls += 1;
+            Err(CanioError::Io {
+                iface: "x".into(),
+                source: io::Error::from(Errno::EIO),
+            })
+        });
+        assert!(r.is_err() && calls == 1);
+    }
+
+    #[test]
+    fn a_lockstep_tick_writes_the_sync_first_and_the_acknowledgement_last() {
+        let sync = runtime::lockstep::sync_message();
+        let sync_frame = dbc::Frame::new(
+            dbc::Id::Standard(dbc::StandardId::new(sync.id as u16).expect("11 bits")),
+            &[0; 8],
+        )
+        .expect("a frame");
+        let opening = [(sync.network, sync_frame), (Network::Io, frame(0x601))];
+        let other = if sync.network == Network::Vehicle {
+            Network::Io
+        } else {
+            Network::Vehicle
+        };
+        assert_eq!(lockstep::write_rank(&opening, sync.network), 0);
+        assert_eq!(lockstep::write_rank(&opening, other), 1);
+        // A follower's frames, its acknowledgement last on the vehicle network.
+        let closing = [
+            (Network::Io, frame(0x601)),
+            (Network::Vehicle, frame(0x7F0)),
+        ];
+        assert_eq!(lockstep::write_rank(&closing, Network::Vehicle), 2);
+        assert_eq!(lockstep::write_rank(&closing, Network::Io), 1);
+        assert_eq!(lockstep::write_rank(&[], Network::Io), 1);
+    }
+
+    #[test]
+    fn an_interface_down_is_run_through_a_hard_error_is_not() {
+        let mut p = down_port(StdDuration::ZERO);
+        p.down_since = None;
+        p.downs = 0;
+        let at = StdDuration::from_secs(5);
+        for e in [Errno::ENETDOWN, Errno::ENODEV, Errno::ENXIO] {
+            p.failed("TEST", io::Error::from(e), at)
+                .expect("down: runs on");
+            assert_eq!((p.down_since, p.next_reopen), (Some(at), at + REOPEN_EVERY));
+        }
+        assert_eq!(p.downs, 3);
+        let e = p
+            .failed("TEST", io::Error::from(Errno::EACCES), at)
+            .expect_err("a hard error");
+        assert!(matches!(e, CanioError::Io { .. }), "{e}");
+    }
+
+    #[test]
+    fn a_down_interface_is_retried_every_reopen_period_and_given_up_when_gone() {
+        let since = StdDuration::from_secs(1);
+        let mut p = down_port(since);
+        // Before the next try: nothing, the next try unchanged.
+        p.try_reopen("TEST", since + REOPEN_EVERY / 2)
+            .expect("waits");
+        assert_eq!(p.next_reopen, since + REOPEN_EVERY);
+        // A try: the interface is not there, not for long yet: the next one a period on.
+        let t = since + REOPEN_EVERY;
+        p.try_reopen("TEST", t).expect("not gone yet");
+        assert_eq!(p.next_reopen, t + REOPEN_EVERY);
+        assert!(p.sock.is_none());
+        // Missing for GONE_AFTER: the run ends.
+        let t = since + GONE_AFTER;
+        let e = p.try_reopen("TEST", t).expect_err("gone");
+        assert!(
+            matches!(e, CanioError::Gone { after, .. } if after == GONE_AFTER),
+            "{e}"
+        );
+        // A port that is up is not retried.
+        let mut up = down_port(since);
+        up.down_since = None;
+        up.try_reopen("TEST", since + GONE_AFTER * 2).expect("up");
+    }
+
+    #[test]
+    fn the_kernels_drop_count_is_added_up_across_reopened_sockets() {
+        let mut p = down_port(StdDuration::ZERO);
+        p.overflowed("TEST", 5);
+        p.overflowed("TEST", 5);
+        p.overflowed("TEST", 7);
+        assert_eq!(p.overflow, 7);
+        // A new socket counts from zero again.
+        p.failed("TEST", io::Error::from(Errno::ENETDOWN), StdDuration::ZERO)
+            .expect("down");
+        p.overflowed("TEST", 2);
+        assert_eq!((p.overflow, p.overflow_seen), (9, 2));
+    }
+
+    #[test]
+    fn the_wait_ends_at_its_deadline_and_not_before() {
+        let mut w = Waiter::new().expect("a waiter");
+        let socks = [None; MAX_WATCHED];
+        let mut readable = [false; MAX_WATCHED];
+        // A deadline already past: at once, the clock read.
+        let now = monotonic();
+        let woke = w
+            .wait(&socks, false, Some(now), true, &mut readable)
+            .expect("waits");
+        assert!(woke.signal.is_none() && woke.wall >= now);
+        // 20 ms ahead: not before it (the timer is absolute on the monotonic clock).
+        let at = monotonic() + StdDuration::from_millis(20);
+        let woke = w
+            .wait(&socks, false, Some(at), true, &mut readable)
+            .expect("waits");
+        assert!(woke.wall >= at, "{:?} before {at:?}", woke.wall);
+        assert_eq!(readable, [false; MAX_WATCHED]);
+        // A later deadline keeps a timer armed for an earlier one: the wait ends at the
+        // earlier (once; the loop then re-arms).
+        let early = monotonic() + StdDuration::from_millis(10);
+        w.armed = Some(Some(early));
+        w.timer
+            .set(
+                Expiration::OneShot(TimeSpec::from_duration(early)),
+                TimerSetTimeFlags::TFD_TIMER_ABSTIME,
+            )
+            .expect("armed");
+        let late = early + StdDuration::from_secs(30);
+        let woke = w
+            .wait(&socks, false, Some(late), true, &mut readable)
+            .expect("waits");
+        assert!(woke.wall >= early && woke.wall < late, "{:?}", woke.wall);
+        assert_eq!(w.armed, None, "fired: the next wait re-arms");
+    }
+
+    #[test]
+    fn a_terminating_signal_ends_the_wait_and_is_named() {
+        let mut w = Waiter::new().expect("a waiter");
+        // Blocked in this thread by the waiter: pending, read from the signalfd.
+        nix::sys::signal::raise(Signal::SIGTERM).expect("raised");
+        let mut readable = [false; MAX_WATCHED];
+        let woke = w
+            .wait(&[None; MAX_WATCHED], false, None, false, &mut readable)
+            .expect("waits");
+        assert_eq!(woke.signal, Some("SIGTERM"));
+        assert_eq!(woke.wall, StdDuration::ZERO, "no clock read asked for");
+    }
 }
