@@ -69,6 +69,24 @@ pub struct Timed {
     pub frame: dbc::Frame,
 }
 
+/// `IFACE=NETWORK` (a command line's `--map can0=vehicle`): the interface and the network.
+pub fn parse_map(s: &str) -> Result<(String, Network), String> {
+    let (iface, net) = s
+        .split_once('=')
+        .ok_or("takes IFACE=NETWORK, e.g. can0=vehicle")?;
+    let n = Network::from_name(net).ok_or_else(|| {
+        format!(
+            "no network {net:?}; the networks are {}",
+            Network::ALL
+                .iter()
+                .map(|n| n.info().name)
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    })?;
+    Ok((iface.to_string(), n))
+}
+
 /// The interfaces of the DBCs' default names (vcan0, vcan1) and `extra` (IFACE, NETWORK).
 pub fn interface_map(extra: &[(String, Network)]) -> BTreeMap<String, Network> {
     let mut m: BTreeMap<String, Network> = Network::ALL

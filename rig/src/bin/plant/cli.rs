@@ -207,7 +207,7 @@ A tolerance file:  [tolerance]  \"HCU_Status.FrontHydForceAct\" = 50.0   (physic
         out: Option<std::path::PathBuf>,
         /// Map an interface of the log to a network, IFACE=NETWORK (vcan0 = vehicle and
         /// vcan1 = io are known).
-        #[arg(long, value_name = "IFACE=NETWORK", value_parser = parse_map)]
+        #[arg(long, value_name = "IFACE=NETWORK", value_parser = runtime::compare::parse_map)]
         map: Vec<(String, dbc::Network)>,
         /// Per-signal tolerances, a TOML [tolerance] table of "MESSAGE.SIGNAL" = value.
         #[arg(long)]
@@ -256,23 +256,6 @@ pub(crate) fn parse_ecu(s: &str) -> Result<dbc::NodeId, String> {
             "{s:?} is not one of the emulated ECUs: vcu, hcu, mcu"
         )),
     }
-}
-
-pub(crate) fn parse_map(s: &str) -> Result<(String, dbc::Network), String> {
-    let (iface, net) = s
-        .split_once('=')
-        .ok_or("takes IFACE=NETWORK, e.g. can0=vehicle")?;
-    let n = dbc::Network::from_name(net).ok_or_else(|| {
-        format!(
-            "no network {net:?}; the networks are {}",
-            dbc::Network::ALL
-                .iter()
-                .map(|n| n.info().name)
-                .collect::<Vec<_>>()
-                .join(", ")
-        )
-    })?;
-    Ok((iface.to_string(), n))
 }
 
 /// A list of DBC nodes.
