@@ -13,7 +13,11 @@ Each figure is the median of --runs runs (5 by default), one process per run:
   300 s/10 s  a roll-out at 100 km/h with no braking, 10 s and 300 s long;
   memory      the most resident memory of `plant run` on the 300 s roll-out;
   plant alone every valve switching at 90 Hz (`examples/profile --pwm`);
-  sweep       sweeps/speed-mu.toml (60 runs), --jobs 2 against --jobs 1.
+  sweep       sweeps/speed-mu.toml (60 runs), --jobs 2 against --jobs 1;
+  reference   a fixed f64 workload (`examples/profile --reference`, best of 3 per
+              run): each rate times its time is the machine-independent figure
+              (simulated seconds per reference loop), the same on a machine twice as
+              fast, so two machines' tables can be compared.
 """
 import argparse
 import os
@@ -83,6 +87,11 @@ def main():
         if not exe.exists():
             sys.exit(f"error: {exe} is missing: run scripts/perf.sh (it builds in release first)")
     n = max(1, args.runs)
+    refs = []
+    for _ in range(n):
+        _, _, out = run([PROFILE, "--reference"], dict(os.environ, REPEAT="3"))
+        refs.append(float(re.search(r"best of \d+: ([0-9.]+) ms", out).group(1)) * 1e-3)
+    ref = median(refs)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         loop, whole = [], []
@@ -92,6 +101,9 @@ def main():
             whole.append(median([sim / w for sim, _, w, _ in r]))
         rows.append(("sim loop, §5 scenarios", f"{min(loop):.0f}–{max(loop):.0f} × real time", "≥ 1,000 ×"))
         rows.append(("whole `plant run`, §5 scenarios", f"{min(whole):.0f}–{max(whole):.0f} ×", "≥ 300 ×"))
+        rows.append(("the same per reference loop (machine-independent)",
+                     f"sim loop {min(loop) * ref:.0f}–{max(loop) * ref:.0f} s, whole run {min(whole) * ref:.0f}–{max(whole) * ref:.0f} s",
+                     f"≥ {1000 * ref:.0f} s, ≥ {300 * ref:.0f} s"))
         short = [plant_run(rollout(tmp, 10), tmp) for _ in range(n)]
         long = [plant_run(rollout(tmp, 300), tmp) for _ in range(n)]
         x10 = median([sim / w for sim, _, w, _ in short])
@@ -104,11 +116,12 @@ def main():
         for _ in range(n):
             _, _, out = run([PROFILE, "--pwm"], dict(os.environ, REPEAT="3"))
             best.append(float(re.search(r"best of \d+: ([0-9.]+)x", out).group(1)))
-        rows.append(("plant alone, every valve switching at 90 Hz", f"{median(best):.0f} ×", "≥ 1,000 ×"))
+        rows.append(("plant alone, every valve switching at 90 Hz", f"{median(best):.0f} × ({median(best) * ref:.0f} s per reference loop)", "≥ 1,000 ×"))
         sweep = ROOT / "sweeps" / "speed-mu.toml"
         one = median([run([PLANT, "sweep", sweep, "--jobs", "1", "--out", Path(tmp) / "s1"])[0] for _ in range(max(1, n // 2))])
         two = median([run([PLANT, "sweep", sweep, "--jobs", "2", "--out", Path(tmp) / "s2"])[0] for _ in range(max(1, n // 2))])
         rows.append(("sweep of 60 points, 2 threads vs 1", f"{one / two:.2f} × ({one:.1f} s → {two:.1f} s)", "≥ 1.8 ×"))
+    rows.append(("reference loop (`examples/profile --reference`)", f"{ref * 1e3:.0f} ms", "-"))
     print(f"| ({os.cpu_count()} cores, median of {n}) | now | goal |")
     print("|---|---|---|")
     for r in rows:

@@ -10,42 +10,12 @@ impl HcuApp {
             .step(now, self.rx.pedal.get(), self.rx.vcu_cmd.get());
         self.refused
             .set(now, self.command_check.refused().is_some());
-        // The valve and pump test, while it runs, drives the valves itself (coordinated);
-        // it ends with its result, or aborts with the wheel pressure sensors.
-        let routine = match (&mut self.routine, self.rx.wheel_pressure.get()) {
-            (Some(test), Some(p)) => {
-                let c = test.step(now, p.pressure_per_wheel_mpa());
-                if c.is_none() {
-                    self.routine_result = test.result().map(Ok);
-                    self.routine = None;
-                    tracing::info!(node = "HCU", "valve and pump test done");
-                }
-                c
-            }
-            (Some(_), None) => {
-                self.routine = None;
-                self.routine_result = Some(Err(runtime::uds::nrc::GENERAL_REJECT));
-                tracing::warn!(
-                    node = "HCU",
-                    "valve and pump test aborted: no valid wheel pressures"
-                );
-                None
-            }
-            (None, _) => None,
-        };
+        let routine = self.routine_step(now);
         let mode = match routine {
             Some(_) => Mode::Coordinated,
             None => self.next_mode(),
         };
-        self.fault.set(now, mode == Mode::Fault);
-        self.operational |= mode != Mode::Fault;
-        if mode != self.mode {
-            tracing::info!(node = "HCU", from = ?self.mode, to = ?mode, "mode change");
-            for c in &mut self.controllers {
-                c.reset();
-            }
-            self.mode = mode;
-        }
+        self.enter(now, mode);
         let (mut front, mut rear) = Self::safe_valve_drive();
         self.pump_on = false;
         let hz = self.control.pwm_hz.clamp(10.0, 250.0).round();
@@ -77,8 +47,66 @@ impl HcuApp {
         }
         let cmd = self.command().copied();
         self.targets_mpa = self.driver_targets(mode, cmd);
-        let mut actions = self.abs_actions(now, measured, cmd, dt);
+        let actions = self.wheel_actions(now, mode, measured, cmd, dt);
         let any_abs = self.abs.iter().any(abs::WheelAbs::active);
+        let mut duty = self.valve_duties(mode, &actions, measured, dt);
+        self.adjust(&mut duty);
+        let pump_asked =
+            cmd.is_some_and(|c| c.pump_cmd == dbc::vehicle::vcu_brake_cmd::PumpCmd::On);
+        self.drive(mode, &duty, pump_asked, any_abs, &mut front, &mut rear);
+        (front, rear)
+    }
+
+    /// The valve and pump test, while it runs, drives the valves itself (coordinated): its
+    /// command this step; it ends with its result, or aborts without valid wheel pressures.
+    fn routine_step(&mut self, now: Instant) -> Option<routine::Command> {
+        match (&mut self.routine, self.rx.wheel_pressure.get()) {
+            (Some(test), Some(p)) => {
+                let c = test.step(now, p.pressure_per_wheel_mpa());
+                if c.is_none() {
+                    self.routine_result = test.result().map(Ok);
+                    self.routine = None;
+                    tracing::info!(node = "HCU", "valve and pump test done");
+                }
+                c
+            }
+            (Some(_), None) => {
+                self.routine = None;
+                self.routine_result = Some(Err(runtime::uds::nrc::GENERAL_REJECT));
+                tracing::warn!(
+                    node = "HCU",
+                    "valve and pump test aborted: no valid wheel pressures"
+                );
+                None
+            }
+            (None, _) => None,
+        }
+    }
+
+    /// The mode of this step: the safe-state monitor told, the controllers reset on a change.
+    fn enter(&mut self, now: Instant, mode: Mode) {
+        self.fault.set(now, mode == Mode::Fault);
+        self.operational |= mode != Mode::Fault;
+        if mode != self.mode {
+            tracing::info!(node = "HCU", from = ?self.mode, to = ?mode, "mode change");
+            for c in &mut self.controllers {
+                c.reset();
+            }
+            self.mode = mode;
+        }
+    }
+
+    /// Each wheel's action: ABS's, then split μ's limits on an axle's two wheels; the
+    /// set-points they give, and the pressure plausibility of the wheels driven normally.
+    fn wheel_actions(
+        &mut self,
+        now: Instant,
+        mode: Mode,
+        measured: [f64; 4],
+        cmd: Option<VcuBrakeCmd>,
+        dt: f64,
+    ) -> [abs::Action; 4] {
+        let mut actions = self.abs_actions(now, measured, cmd, dt);
         let setpoints = |actions: &[abs::Action; 4], targets: &[f64; 4]| {
             core::array::from_fn(|k| match actions[k] {
                 abs::Action::Hold => measured[k],
@@ -104,23 +132,25 @@ impl HcuApp {
             self.plausible
                 .pressure(now, k, driven, measured[k], self.targets_mpa[k]);
         }
-        let mut duty = self.valve_duties(mode, &actions, measured, dt);
-        if self.io.iter().any(Option::is_some) {
-            if self.standing() {
-                for (d, io) in duty.iter_mut().zip(self.io) {
-                    if let Some(io) = io {
-                        *d = io;
-                    }
-                }
-            } else {
-                tracing::warn!(node = "HCU", "valve adjustment released: the car moves");
-                self.io = [None; 4];
-            }
+        actions
+    }
+
+    /// A tester's short-term valve adjustments (0x2F) in place of the duties, at standstill
+    /// only: released when the car moves.
+    fn adjust(&mut self, duty: &mut [pressure::ValveDuty; 4]) {
+        if !self.io.iter().any(Option::is_some) {
+            return;
         }
-        let pump_asked =
-            cmd.is_some_and(|c| c.pump_cmd == dbc::vehicle::vcu_brake_cmd::PumpCmd::On);
-        self.drive(mode, &duty, pump_asked, any_abs, &mut front, &mut rear);
-        (front, rear)
+        if self.standing() {
+            for (d, io) in duty.iter_mut().zip(self.io) {
+                if let Some(io) = io {
+                    *d = io;
+                }
+            }
+        } else {
+            tracing::warn!(node = "HCU", "valve adjustment released: the car moves");
+            self.io = [None; 4];
+        }
     }
 
     /// The driver's pressure per wheel, MPa: the VCU's target in the coordinated mode, the

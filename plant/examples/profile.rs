@@ -10,11 +10,36 @@ fn main() {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(1);
+    if std::env::args().any(|a| a == "--reference") {
+        let best = (0..repeat.max(1))
+            .map(|_| reference())
+            .fold(f64::INFINITY, f64::min);
+        println!("reference loop, best of {repeat}: {:.1} ms", best * 1e3);
+        return;
+    }
     let mut best = f64::INFINITY;
     for _ in 0..repeat.max(1) {
         best = best.min(once());
     }
     println!("best of {repeat}: {:.0}x real time", 1.0 / best);
+}
+
+/// A fixed workload of the plant's kind of arithmetic (`exp`, `sqrt`, divisions and a
+/// data-dependent branch on f64, 20 million rounds, no memory traffic), wall seconds: a
+/// rate times this is the same on two machines to the extent they differ in speed alone
+/// (`scripts/perf.py`'s machine-independent figures).
+fn reference() -> f64 {
+    let t = std::time::Instant::now();
+    let (mut x, mut acc) = (0.5f64, 0.0f64);
+    for _ in 0..20_000_000u32 {
+        x = (x * 1.000_001 + 1e-7).fract();
+        acc += (x * 3.0).exp().sqrt() / (1.0 + x);
+        if acc > 1e12 {
+            acc = 0.0;
+        }
+    }
+    std::hint::black_box(acc);
+    t.elapsed().as_secs_f64()
 }
 
 /// One run; returns wall seconds per simulated second.

@@ -462,6 +462,13 @@ impl World {
     }
 
     fn send(&mut self, now: Instant, out: &mut Outbox) {
+        self.send_vehicle(now, out);
+        self.send_io(now, out);
+    }
+
+    /// The vehicle network's messages that are due: battery, transmission, pedal, speed,
+    /// inertial sensors.
+    fn send_vehicle(&mut self, now: Instant, out: &mut Outbox) {
         let c = &self.car;
         let bp = c.params().battery;
         if self.bcu_tx.due(now) {
@@ -523,6 +530,12 @@ impl World {
             .saturating();
             let _ = self.inertial_tx.send(&m, out);
         }
+    }
+
+    /// The I/O network's messages that are due: the hydraulic unit's sensors, the wheel
+    /// speeds, the inverter's state and speeds.
+    fn send_io(&mut self, now: Instant, out: &mut Outbox) {
+        let c = &self.car;
         if self.pressure_tx.due(now) {
             let s = self.hu.sensors_pa();
             let mut m = HuWheelPressure::default();

@@ -326,6 +326,39 @@ fn safe_states(
     }
 }
 
+/// A crashed node sent nothing on the vehicle network until its restart, if any, and
+/// something after it.
+fn crashed(case: &Case, tap: &Tap, restart_after: Option<Duration>) -> Result<(), String> {
+    let f = case.fault;
+    let end = restart_after.map_or(Instant::from_micros(u64::MAX), |d| f.from + d);
+    let sent = f
+        .node
+        .tx_messages()
+        .filter(|m| m.network == Network::Vehicle)
+        .flat_map(|m| tap.times_of(m).collect::<Vec<_>>())
+        .filter(|t| *t >= f.from && *t < end)
+        .count();
+    if sent > 0 {
+        return Err(format!("{sent} frames while crashed"));
+    }
+    if restart_after.is_some()
+        && f.node
+            .tx_messages()
+            .all(|m| tap.times_of(m).all(|t| t < end))
+    {
+        return Err("nothing sent after the restart".into());
+    }
+    Ok(())
+}
+
+/// True when frame `fr` carries the CRC its data and counter should have.
+fn good_crc(cfg: &dbc::e2e::E2eConfig, fr: &Frame) -> bool {
+    let mut d = fr.data().to_vec();
+    let c = dbc::e2e::counter_of(&d).unwrap_or(0);
+    dbc::e2e::protect(cfg, &mut d, c);
+    d == fr.data()
+}
+
 /// Evidence on the bus that the fault acted as scripted; an error says how it did not.
 fn acted(case: &Case, tap: &Tap) -> Result<(), String> {
     let f = case.fault;
@@ -338,27 +371,7 @@ fn acted(case: &Case, tap: &Tap) -> Result<(), String> {
             .collect()
     };
     match (f.action, f.message) {
-        (Action::Crash { restart_after }, _) => {
-            let end = restart_after.map_or(Instant::from_micros(u64::MAX), |d| f.from + d);
-            let sent = f
-                .node
-                .tx_messages()
-                .filter(|m| m.network == Network::Vehicle)
-                .flat_map(|m| tap.times_of(m).collect::<Vec<_>>())
-                .filter(|t| *t >= f.from && *t < end)
-                .count();
-            if sent > 0 {
-                return Err(format!("{sent} frames while crashed"));
-            }
-            if restart_after.is_some()
-                && f.node
-                    .tx_messages()
-                    .all(|m| tap.times_of(m).all(|t| t < end))
-            {
-                return Err("nothing sent after the restart".into());
-            }
-            Ok(())
-        }
+        (Action::Crash { restart_after }, _) => crashed(case, tap, restart_after),
         (Action::Drop, Some(m)) => match after(m).len() {
             0 => Ok(()),
             n => Err(format!("{n} frames got through")),
@@ -366,15 +379,7 @@ fn acted(case: &Case, tap: &Tap) -> Result<(), String> {
         (Action::CorruptCrc, Some(m)) => {
             let cfg = m.e2e.ok_or("no E2E")?;
             let frames = after(m);
-            let good = frames
-                .iter()
-                .filter(|(_, fr)| {
-                    let mut d = fr.data().to_vec();
-                    let c = dbc::e2e::counter_of(&d).unwrap_or(0);
-                    dbc::e2e::protect(&cfg, &mut d, c);
-                    d == fr.data()
-                })
-                .count();
+            let good = frames.iter().filter(|(_, fr)| good_crc(&cfg, fr)).count();
             if frames.is_empty() || good > 0 {
                 return Err(format!("{good} of {} frames with a good CRC", frames.len()));
             }
@@ -512,54 +517,18 @@ pub fn judge(s: &Scenario, case: &Case, refs: References) -> Result<Row, String>
                     outcome.push_str("; no valid frame before the fault");
                 }
                 Some(last) => {
-                    let mut worst = Duration::ZERO;
-                    for (what, t) in safe_states(lost, crash, &o.tap, last) {
-                        match t {
-                            Some(t) => worst = worst.max(t.saturating_since(last)),
-                            None => {
-                                pass = false;
-                                outcome.push_str(&format!("; never {what}"));
-                            }
-                        }
-                    }
-                    time_ms = Some(ms(worst));
-                    pass &= worst <= SAFE_WITHIN;
-                    // A receiver's fault memory says whom it lost (docs/diagnostics.md).
-                    let peer = format!(" U{:04X}-", runtime::uds::peer_code(lost));
-                    if !o.dtcs.iter().any(|d| d.contains(&peer)) {
-                        pass = false;
-                        outcome.push_str(&format!("; no receiver stored a DTC of{peer}.."));
-                    }
-                    outcome.push_str(&format!(
-                        "; safe state {} ms after the last valid frame",
-                        ms(worst)
-                    ));
+                    let (ok, said, worst) = safe_state_reached(lost, crash, &o, last);
+                    pass &= ok;
+                    outcome.push_str(&said);
+                    time_ms = Some(worst);
                 }
             }
         }
         Expect::Rejoin => {
-            let back = FAULT_AT
-                + match case.fault.action {
-                    Action::Crash {
-                        restart_after: Some(d),
-                    } => d,
-                    _ => Duration::ZERO,
-                };
-            let seen = o.tap.first::<VcuStatus>(back, |m| {
-                m.hcu_inputs_valid == vcu_status::HcuInputsValid::Valid
-            });
-            match seen {
-                Some(t) => {
-                    let d = t.saturating_since(back);
-                    time_ms = Some(ms(d));
-                    pass &= d <= REJOIN_WITHIN;
-                    outcome.push_str(&format!("; accepted again {} ms after the restart", ms(d)));
-                }
-                None => {
-                    pass = false;
-                    outcome.push_str("; never accepted again");
-                }
-            }
+            let (ok, said, t) = rejoined(case, &o.tap);
+            pass &= ok;
+            outcome.push_str(&said);
+            time_ms = t;
         }
         Expect::RideThrough => outcome.push_str("; control rides through"),
     }
@@ -582,6 +551,62 @@ pub fn judge(s: &Scenario, case: &Case, refs: References) -> Result<Row, String>
         pass,
         dtcs: o.dtcs,
     })
+}
+
+/// After `lost`'s last valid frame at `last`: did every receiver reach its safe state
+/// within [`SAFE_WITHIN`] and store a DTC naming it? The verdict, what to add to the
+/// outcome, and the slowest safe state, ms.
+fn safe_state_reached(lost: NodeId, crash: bool, o: &Run, last: Instant) -> (bool, String, f64) {
+    let mut ok = true;
+    let mut said = String::new();
+    let mut worst = Duration::ZERO;
+    for (what, t) in safe_states(lost, crash, &o.tap, last) {
+        match t {
+            Some(t) => worst = worst.max(t.saturating_since(last)),
+            None => {
+                ok = false;
+                said.push_str(&format!("; never {what}"));
+            }
+        }
+    }
+    ok &= worst <= SAFE_WITHIN;
+    // A receiver's fault memory says whom it lost (docs/diagnostics.md).
+    let peer = format!(" U{:04X}-", runtime::uds::peer_code(lost));
+    if !o.dtcs.iter().any(|d| d.contains(&peer)) {
+        ok = false;
+        said.push_str(&format!("; no receiver stored a DTC of{peer}.."));
+    }
+    said.push_str(&format!(
+        "; safe state {} ms after the last valid frame",
+        ms(worst)
+    ));
+    (ok, said, ms(worst))
+}
+
+/// After a restart: did the VCU hold the restarted node's inputs valid again within
+/// [`REJOIN_WITHIN`]? The verdict, what to add to the outcome, and when, ms.
+fn rejoined(case: &Case, tap: &Tap) -> (bool, String, Option<f64>) {
+    let back = FAULT_AT
+        + match case.fault.action {
+            Action::Crash {
+                restart_after: Some(d),
+            } => d,
+            _ => Duration::ZERO,
+        };
+    let seen = tap.first::<VcuStatus>(back, |m| {
+        m.hcu_inputs_valid == vcu_status::HcuInputsValid::Valid
+    });
+    match seen {
+        Some(t) => {
+            let d = t.saturating_since(back);
+            (
+                d <= REJOIN_WITHIN,
+                format!("; accepted again {} ms after the restart", ms(d)),
+                Some(ms(d)),
+            )
+        }
+        None => (false, "; never accepted again".into(), None),
+    }
 }
 
 /// The table as text, one row per run, and a last line with the verdict.

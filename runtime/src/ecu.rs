@@ -386,41 +386,10 @@ impl<A: Application> uds::Diagnosed for Served<'_, A> {
     }
 }
 
-/// docs/diagnostics.md's tables for ECU `A` (as it starts with its default calibration):
-/// its addresses, live data identifiers, calibration identifiers and DTCs, rendered from
-/// the same data the server answers from.
-pub fn diagnostics_tables<A: Application>() -> String
-where
-    A::Params: Default,
-{
+/// [`diagnostics_tables`]' data identifiers: live data, calibration (with `app`'s
+/// defaults), I/O controls and routines.
+fn data_tables<A: Application>(app: &A, o: &mut String) {
     use core::fmt::Write;
-    let app = A::start(Instant::ZERO, A::Params::default());
-    let node = A::NODE.name();
-    let mut o = String::new();
-    let addr = |role: dbc::DiagRole, functional: bool| {
-        dbc::ALL_MESSAGES
-            .iter()
-            .find(|m| {
-                m.diag == Some(role)
-                    && match role {
-                        dbc::DiagRole::Response => m.transmitter == A::NODE,
-                        dbc::DiagRole::Request => {
-                            m.receivers.contains(&A::NODE) && (m.receivers.len() > 1) == functional
-                        }
-                    }
-            })
-            .map_or("none".to_string(), |m| {
-                format!("0x{:03X} `{}`", m.id, m.name)
-            })
-    };
-    let _ = writeln!(o, "### {node}\n");
-    let _ = writeln!(
-        o,
-        "Physical request {}, response {}, functional request {}.\n",
-        addr(dbc::DiagRole::Request, false),
-        addr(dbc::DiagRole::Response, false),
-        addr(dbc::DiagRole::Request, true)
-    );
     let _ = writeln!(o, "Live data (0x22):\n");
     let _ = writeln!(o, "| DID | value | unit | LSB | bytes × values | signed |");
     let _ = writeln!(o, "|---|---|---|---|---|---|");
@@ -473,6 +442,44 @@ where
             let _ = writeln!(o, "| 0x{:04X} | {} |", r.id, r.what);
         }
     }
+}
+
+/// docs/diagnostics.md's tables for ECU `A` (as it starts with its default calibration):
+/// its addresses, live data identifiers, calibration identifiers and DTCs, rendered from
+/// the same data the server answers from.
+pub fn diagnostics_tables<A: Application>() -> String
+where
+    A::Params: Default,
+{
+    use core::fmt::Write;
+    let app = A::start(Instant::ZERO, A::Params::default());
+    let node = A::NODE.name();
+    let mut o = String::new();
+    let addr = |role: dbc::DiagRole, functional: bool| {
+        dbc::ALL_MESSAGES
+            .iter()
+            .find(|m| {
+                m.diag == Some(role)
+                    && match role {
+                        dbc::DiagRole::Response => m.transmitter == A::NODE,
+                        dbc::DiagRole::Request => {
+                            m.receivers.contains(&A::NODE) && (m.receivers.len() > 1) == functional
+                        }
+                    }
+            })
+            .map_or("none".to_string(), |m| {
+                format!("0x{:03X} `{}`", m.id, m.name)
+            })
+    };
+    let _ = writeln!(o, "### {node}\n");
+    let _ = writeln!(
+        o,
+        "Physical request {}, response {}, functional request {}.\n",
+        addr(dbc::DiagRole::Request, false),
+        addr(dbc::DiagRole::Response, false),
+        addr(dbc::DiagRole::Request, true)
+    );
+    data_tables::<A>(&app, &mut o);
     let mut inputs = Vec::new();
     app.receivers_ref().each_ref(&mut |h| inputs.push(h.info()));
     let _ = writeln!(o, "\nDTCs (0x19, 0x14):\n");

@@ -144,24 +144,40 @@ fn late_polls(
     ))
 }
 
+/// The run's window on the wall clock (µs since the epoch; `None`: unknown, no plant
+/// report), and how a fault tells a time.
+struct RunWindow(Option<(u64, u64)>);
+
+impl RunWindow {
+    fn at(&self, t: u64) -> String {
+        match self.0 {
+            Some((s, _)) if t >= s => format!("{:.3} s into the run", (t - s) as f64 * 1e-6),
+            Some((s, _)) => format!("{:.3} s before the run", (s - t) as f64 * 1e-6),
+            None => format!("{:.3} s after the node started", t as f64 * 1e-6),
+        }
+    }
+
+    /// Within the run: when no window is known (no plant report), everything counts.
+    fn within(&self, t: u64) -> bool {
+        self.0.is_none_or(|(s, e)| t >= s && t <= e)
+    }
+
+    /// Up to the run's end (a rejected frame before the run is still a faulty sender).
+    fn until_end(&self, t: u64) -> bool {
+        self.0.is_none_or(|(_, e)| t <= e)
+    }
+}
+
 /// Judge a run.
 pub fn judge(reports: &[StopReport], log: Option<&LogAccount>, gaps: &[RecorderGap]) -> Verdict {
     let window = reports
         .iter()
         .find_map(|r| r.run.map(|w| (r.unix_us(w.start_us), r.unix_us(w.end_us))));
+    let w = RunWindow(window);
     let mut v = Verdict {
         faults: Vec::new(),
         window,
     };
-    let at = |t: u64| match window {
-        Some((s, _)) if t >= s => format!("{:.3} s into the run", (t - s) as f64 * 1e-6),
-        Some((s, _)) => format!("{:.3} s before the run", (s - t) as f64 * 1e-6),
-        None => format!("{:.3} s after the node started", t as f64 * 1e-6),
-    };
-    // Within the run: when no window is known (no plant report), everything counts.
-    let within = |t: u64| window.is_none_or(|(s, e)| t >= s && t <= e);
-    // Up to the run's end (a rejected frame before the run is still a faulty sender).
-    let until_end = |t: u64| window.is_none_or(|(_, e)| t <= e);
     // Reports without the plant's cannot be laid on the run; a log alone (a lockstep run,
     // on virtual time, has no reports) is judged by itself.
     if window.is_none() && !reports.is_empty() {
@@ -171,132 +187,169 @@ pub fn judge(reports: &[StopReport], log: Option<&LogAccount>, gaps: &[RecorderG
         });
     }
     for r in reports {
-        let mut fault = |what: String| {
-            v.faults.push(Fault {
+        v.faults
+            .extend(node_faults(r, &w).into_iter().map(|what| Fault {
                 node: r.node.clone(),
                 what,
-            })
-        };
-        let wall = |t: Option<u64>| t.map(|t| r.unix_us(t));
-        // Of a first and a latest event (node time), the one to name when either falls
-        // within the run: the first if it does, else the latest.
-        let in_run = |first: Option<u64>, last: Option<u64>| {
-            let (first, last) = (wall(first), wall(last));
-            first.filter(|&t| within(t)).or(last.filter(|&t| within(t)))
-        };
-        for n in &r.not_heard {
-            fault(format!(
-                "never heard {n} before its start timeout: the run went on without it"
+            }));
+    }
+    recorder_faults(&mut v.faults, gaps, log, &w);
+    v
+}
+
+/// What one node's stop report shows went wrong within the run.
+fn node_faults(r: &StopReport, w: &RunWindow) -> Vec<String> {
+    let mut out = Vec::new();
+    for n in &r.not_heard {
+        out.push(format!(
+            "never heard {n} before its start timeout: the run went on without it"
+        ));
+    }
+    for i in &r.inputs {
+        input_faults(r, i, w, &mut out);
+    }
+    for f in &r.fallbacks {
+        if let Some(t) = in_run(r, w, f.first_us, f.last_us) {
+            out.push(format!(
+                "fell back to {} {} time(s), the first at {}",
+                f.what,
+                f.count,
+                w.at(t)
             ));
         }
-        for i in &r.inputs {
-            if i.never_received {
-                let rejected = if i.rejected() > 0 {
-                    format!(
-                        ": {} frame(s) rejected ({})",
-                        i.rejected(),
-                        i.reject_reasons()
-                    )
-                } else {
-                    String::new()
-                };
-                fault(format!(
-                    "{} (from {}) never received{rejected}",
-                    i.message, i.from
-                ));
-                continue;
-            }
-            if let Some(t) = in_run(i.first_stale_us, i.last_stale_us) {
-                fault(format!(
-                    "{} (from {}) timed out {} time(s), the first at {}",
-                    i.message,
-                    i.from,
-                    i.stale,
-                    at(t)
-                ));
-            }
-            if i.rejected() > 0 && wall(i.first_reject_us).is_some_and(until_end) {
-                fault(format!(
-                    "{} (from {}): {} frame(s) rejected ({}), the first at {}",
-                    i.message,
-                    i.from,
-                    i.rejected(),
-                    i.reject_reasons(),
-                    at(wall(i.first_reject_us).unwrap_or(0))
-                ));
-            }
+    }
+    if let Some(line) = late_polls(r, &|t| w.within(t), &|t| w.at(t)) {
+        out.push(line);
+    }
+    for i in &r.interfaces {
+        if i.downs > 0 {
+            out.push(format!("{} went down {} time(s)", i.iface, i.downs));
         }
-        for f in &r.fallbacks {
-            if let Some(t) = in_run(f.first_us, f.last_us) {
-                fault(format!(
-                    "fell back to {} {} time(s), the first at {}",
-                    f.what,
-                    f.count,
-                    at(t)
-                ));
-            }
-        }
-        if let Some(line) = late_polls(r, &within, &at) {
-            fault(line);
-        }
-        for i in &r.interfaces {
-            if i.downs > 0 {
-                fault(format!("{} went down {} time(s)", i.iface, i.downs));
-            }
-            if i.rx_queue_overflow > 0 {
-                fault(format!(
-                    "{}: the kernel dropped {} frame(s) from the receive queue",
-                    i.iface, i.rx_queue_overflow
-                ));
-            }
+        if i.rx_queue_overflow > 0 {
+            out.push(format!(
+                "{}: the kernel dropped {} frame(s) from the receive queue",
+                i.iface, i.rx_queue_overflow
+            ));
         }
     }
+    out
+}
+
+/// Of a first and a latest event (node time), the one to name when either falls within
+/// the run (wall clock): the first if it does, else the latest.
+fn in_run(r: &StopReport, w: &RunWindow, first: Option<u64>, last: Option<u64>) -> Option<u64> {
+    let (first, last) = (first.map(|t| r.unix_us(t)), last.map(|t| r.unix_us(t)));
+    first
+        .filter(|&t| w.within(t))
+        .or(last.filter(|&t| w.within(t)))
+}
+
+/// One received message's faults: never received, timed out within the run, rejected.
+fn input_faults(
+    r: &StopReport,
+    i: &crate::report::InputReport,
+    w: &RunWindow,
+    out: &mut Vec<String>,
+) {
+    if i.never_received {
+        let rejected = if i.rejected() > 0 {
+            format!(
+                ": {} frame(s) rejected ({})",
+                i.rejected(),
+                i.reject_reasons()
+            )
+        } else {
+            String::new()
+        };
+        out.push(format!(
+            "{} (from {}) never received{rejected}",
+            i.message, i.from
+        ));
+        return;
+    }
+    if let Some(t) = in_run(r, w, i.first_stale_us, i.last_stale_us) {
+        out.push(format!(
+            "{} (from {}) timed out {} time(s), the first at {}",
+            i.message,
+            i.from,
+            i.stale,
+            w.at(t)
+        ));
+    }
+    let first_reject = i.first_reject_us.map(|t| r.unix_us(t));
+    if i.rejected() > 0 && first_reject.is_some_and(|t| w.until_end(t)) {
+        out.push(format!(
+            "{} (from {}): {} frame(s) rejected ({}), the first at {}",
+            i.message,
+            i.from,
+            i.rejected(),
+            i.reject_reasons(),
+            w.at(first_reject.unwrap_or(0))
+        ));
+    }
+}
+
+/// The recorder's and the log's faults: candump's restarts within the run, the log's
+/// problems, a log that begins after the run or ends before it.
+fn recorder_faults(
+    faults: &mut Vec<Fault>,
+    gaps: &[RecorderGap],
+    log: Option<&LogAccount>,
+    w: &RunWindow,
+) {
+    let mut push = |node: &str, what: String| {
+        faults.push(Fault {
+            node: node.into(),
+            what,
+        })
+    };
     for g in gaps {
-        if until_end(g.at_us) {
-            v.faults.push(Fault {
-                node: "recorder".into(),
-                what: format!(
+        if w.until_end(g.at_us) {
+            push(
+                "recorder",
+                format!(
                     "candump stopped at {} ({}) and was restarted: the log has a gap",
-                    at(g.at_us),
+                    w.at(g.at_us),
                     g.why
                 ),
-            });
+            );
         }
     }
-    if let Some(log) = log {
-        if let Some(p) = log.problems.first() {
-            v.faults.push(Fault {
-                node: "conformance".into(),
-                what: format!(
-                    "{} problem(s) in the log, the first: {}",
-                    log.problems.len(),
-                    p.trim()
+    let Some(log) = log else {
+        return;
+    };
+    if let Some(p) = log.problems.first() {
+        push(
+            "conformance",
+            format!(
+                "{} problem(s) in the log, the first: {}",
+                log.problems.len(),
+                p.trim()
+            ),
+        );
+    }
+    let (Some((s, e)), false) = (w.0, log.lockstep) else {
+        return;
+    };
+    for i in &log.interfaces {
+        if i.last_us + LOG_END_SLACK_US < e {
+            push(
+                "recorder",
+                format!(
+                    "the log of {} ends {:.3} s before the run does (at {})",
+                    i.iface,
+                    (e - i.last_us) as f64 * 1e-6,
+                    w.at(i.last_us)
                 ),
-            });
+            );
         }
-        if let (Some((s, e)), false) = (window, log.lockstep) {
-            for i in &log.interfaces {
-                if i.last_us + LOG_END_SLACK_US < e {
-                    v.faults.push(Fault {
-                        node: "recorder".into(),
-                        what: format!(
-                            "the log of {} ends {:.3} s before the run does (at {})",
-                            i.iface,
-                            (e - i.last_us) as f64 * 1e-6,
-                            at(i.last_us)
-                        ),
-                    });
-                }
-                if i.first_us > s + LOG_END_SLACK_US {
-                    v.faults.push(Fault {
-                        node: "recorder".into(),
-                        what: format!("the log of {} begins {}", i.iface, at(i.first_us)),
-                    });
-                }
-            }
+        if i.first_us > s + LOG_END_SLACK_US {
+            push(
+                "recorder",
+                format!("the log of {} begins {}", i.iface, w.at(i.first_us)),
+            );
         }
     }
-    v
 }
 
 /// Read the recorder's account written by `scripts/run.sh`: one line per stop of

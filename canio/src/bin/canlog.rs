@@ -79,12 +79,9 @@ fn gap(file: Option<&std::path::Path>, why: &str) {
     }
 }
 
-fn main() -> ExitCode {
-    let args = Args::parse();
-    if args.ifaces.len() > 16 {
-        eprintln!("canlog: at most 16 interfaces, not {}", args.ifaces.len());
-        return ExitCode::from(2);
-    }
+/// SIGINT and SIGTERM on a signalfd, and a recording socket on each interface; the exit
+/// code when either fails (said on stderr).
+fn open(args: &Args) -> Result<(SignalFd, Vec<RecordSocket>), ExitCode> {
     let mut mask = SigSet::empty();
     mask.add(Signal::SIGINT);
     mask.add(Signal::SIGTERM);
@@ -95,7 +92,7 @@ fn main() -> ExitCode {
         Ok(s) => s,
         Err(e) => {
             eprintln!("canlog: cannot take SIGINT and SIGTERM: {e}");
-            return ExitCode::from(1);
+            return Err(ExitCode::from(1));
         }
     };
     let mut socks = Vec::new();
@@ -108,10 +105,60 @@ fn main() -> ExitCode {
                     source,
                 };
                 eprintln!("canlog: {e}");
-                return ExitCode::from(1);
+                return Err(ExitCode::from(1));
             }
         }
     }
+    Ok((signals, socks))
+}
+
+/// Read everything socket `s` holds into `text`, saying in the gaps file what the kernel
+/// dropped since the last read; an error (said there too) ends the recording.
+fn drain(
+    s: &mut RecordSocket,
+    text: &mut String,
+    dropped: &mut u32,
+    gaps: Option<&std::path::Path>,
+) -> Result<(), ()> {
+    loop {
+        match s.take(text) {
+            Ok(t) => {
+                if let Some(total) = t.dropped_total {
+                    if total > *dropped {
+                        let new = total - *dropped;
+                        *dropped = total;
+                        gap(
+                            gaps,
+                            &format!(
+                                "{}: the kernel dropped {new} frames from the full receive queue ({total} in all)",
+                                s.iface()
+                            ),
+                        );
+                    }
+                }
+                if t.frames + t.odd < BATCH {
+                    return Ok(());
+                }
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => {
+                gap(gaps, &format!("{}: read: {e}", s.iface()));
+                return Err(());
+            }
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    if args.ifaces.len() > 16 {
+        eprintln!("canlog: at most 16 interfaces, not {}", args.ifaces.len());
+        return ExitCode::from(2);
+    }
+    let (signals, mut socks) = match open(&args) {
+        Ok(x) => x,
+        Err(code) => return code,
+    };
     let gaps = args.gaps.as_deref();
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
@@ -147,33 +194,9 @@ fn main() -> ExitCode {
             if !ready[i] {
                 continue;
             }
-            loop {
-                match s.take(&mut text) {
-                    Ok(t) => {
-                        if let Some(total) = t.dropped_total {
-                            if total > dropped[i] {
-                                let new = total - dropped[i];
-                                dropped[i] = total;
-                                gap(
-                                    gaps,
-                                    &format!(
-                                        "{}: the kernel dropped {new} frames from the full receive queue ({total} in all)",
-                                        s.iface()
-                                    ),
-                                );
-                            }
-                        }
-                        if t.frames + t.odd < BATCH {
-                            break;
-                        }
-                    }
-                    Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-                    Err(e) => {
-                        gap(gaps, &format!("{}: read: {e}", s.iface()));
-                        code = ExitCode::from(1);
-                        break 'run;
-                    }
-                }
+            if drain(s, &mut text, &mut dropped[i], gaps).is_err() {
+                code = ExitCode::from(1);
+                break 'run;
             }
         }
         let stop = ready[socks.len()];

@@ -21,6 +21,31 @@ pub(super) struct Bell {
 }
 
 impl Bell {
+    /// Count what rang the doorbell since the last wake-up (the frames themselves are
+    /// read from the port).
+    fn count_rings(&mut self, p: &Port) -> Result<(), CanioError> {
+        let Some(sock) = self.sock.as_mut() else {
+            return Ok(());
+        };
+        loop {
+            match sock.recv(|_| {}) {
+                Ok(r) => {
+                    self.rung += r.frames as u64;
+                    if r.frames + r.ignored < raw::BATCH {
+                        return Ok(());
+                    }
+                }
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+                Err(source) => {
+                    return Err(CanioError::Io {
+                        iface: p.iface.clone(),
+                        source,
+                    })
+                }
+            }
+        }
+    }
+
     fn open(p: &Port, ids: Vec<(u32, bool)>) -> Result<Bell, CanioError> {
         let sock = if ids.is_empty() {
             None
@@ -113,25 +138,7 @@ pub fn run_lockstep_until<L: Lockstep + ?Sized>(
         }
         for (i, (p, b)) in ports.iter_mut().zip(&mut bells).enumerate() {
             if readable[MAX_PORTS + i] {
-                if let Some(sock) = b.sock.as_mut() {
-                    loop {
-                        match sock.recv(|_| {}) {
-                            Ok(r) => {
-                                b.rung += r.frames as u64;
-                                if r.frames + r.ignored < raw::BATCH {
-                                    break;
-                                }
-                            }
-                            Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
-                            Err(source) => {
-                                return Err(CanioError::Io {
-                                    iface: p.iface.clone(),
-                                    source,
-                                })
-                            }
-                        }
-                    }
-                }
+                b.count_rings(p)?;
             }
             // Every port is taken at every wake-up: a doorbell rings for frames queued
             // on its port, and the other port may hold frames of the same tick.

@@ -192,43 +192,7 @@ fn load_message(
     if !nodes.iter().any(|(n, _)| *n == transmitter) {
         return Err(ctx(&format!("transmitter {transmitter} is not in BU_")));
     }
-    let yes = |attr: &str| -> Result<bool, String> {
-        match enum_label(dbc, attr, dbc.resolved_message_attribute(m.id, attr)).as_deref() {
-            None | Some("No") => Ok(false),
-            Some("Yes") => Ok(true),
-            Some(other) => Err(ctx(&format!("unknown {attr} {other}"))),
-        }
-    };
-    let diag = match (yes("DiagRequest")?, yes("DiagResponse")?) {
-        (false, false) => None,
-        (true, false) => Some("Request"),
-        (false, true) => Some("Response"),
-        (true, true) => return Err(ctx("DiagRequest and DiagResponse both Yes")),
-    };
-    let cycle_ms = attr_int(dbc.resolved_message_attribute(m.id, "GenMsgCycleTime")).unwrap_or(0);
-    if diag.is_some() {
-        if cycle_ms != 0 {
-            return Err(ctx(
-                "a diagnostic message (DiagRequest/DiagResponse) is not cyclic: no GenMsgCycleTime",
-            ));
-        }
-        if m.size != 8 {
-            return Err(ctx(
-                "a diagnostic message is 8 bytes (ISO-TP frames, padded)",
-            ));
-        }
-    } else if cycle_ms <= 0 {
-        return Err(ctx(
-            "every application message is cyclic here: GenMsgCycleTime must be > 0",
-        ));
-    }
-    let jitter_us =
-        attr_int(dbc.resolved_message_attribute(m.id, "EhbJitterP99MaxUs")).unwrap_or(0);
-    if jitter_us <= 0 {
-        return Err(ctx(
-            "every message states its p99 jitter bound: EhbJitterP99MaxUs must be > 0",
-        ));
-    }
+    let (diag, cycle_ms, jitter_us) = load_timing(dbc, m).map_err(|e| ctx(&e))?;
     let comment = dbc
         .message_comment(m.id)
         .ok_or_else(|| ctx("no comment"))?
@@ -244,28 +208,7 @@ fn load_message(
         Some("Yes") => true,
         Some(other) => return Err(ctx(&format!("unknown EhbLockstepOnly {other}"))),
     };
-    let profile = enum_label(
-        dbc,
-        "E2E_Profile",
-        dbc.resolved_message_attribute(m.id, "E2E_Profile"),
-    )
-    .unwrap_or_else(|| "None".into());
-    let e2e = match profile.as_str() {
-        "None" => None,
-        "P11" => {
-            let data_id = attr_int(dbc.message_attribute(m.id, "E2E_DataID"))
-                .ok_or_else(|| ctx("E2E_Profile P11 needs E2E_DataID"))?;
-            let max_delta =
-                attr_int(dbc.resolved_message_attribute(m.id, "E2E_MaxDeltaCounter")).unwrap_or(1);
-            if !(0..=0xFFFF).contains(&data_id) || !(1..=14).contains(&max_delta) {
-                return Err(ctx(
-                    "E2E_DataID must fit 16 bits and E2E_MaxDeltaCounter 1..14",
-                ));
-            }
-            Some((data_id as u16, max_delta as u8))
-        }
-        other => return Err(ctx(&format!("unknown E2E_Profile {other}"))),
-    };
+    let e2e = load_e2e(dbc, m).map_err(|e| ctx(&e))?;
     let mut signals = Vec::new();
     let mut used = 0u64;
     for s in &m.signals {
@@ -295,6 +238,80 @@ fn load_message(
         secoc,
         signals,
     })
+}
+
+/// A message's diagnostic role (`DiagRequest`, `DiagResponse`), cycle time (`GenMsgCycleTime`:
+/// every application message is cyclic, a diagnostic one is not and has 8 bytes) and p99
+/// jitter bound (`EhbJitterP99MaxUs`), ms and µs.
+fn load_timing(
+    dbc: &Dbc,
+    m: &can_dbc::Message,
+) -> Result<(Option<&'static str>, i64, i64), String> {
+    let yes = |attr: &str| -> Result<bool, String> {
+        match enum_label(dbc, attr, dbc.resolved_message_attribute(m.id, attr)).as_deref() {
+            None | Some("No") => Ok(false),
+            Some("Yes") => Ok(true),
+            Some(other) => Err(format!("unknown {attr} {other}")),
+        }
+    };
+    let diag = match (yes("DiagRequest")?, yes("DiagResponse")?) {
+        (false, false) => None,
+        (true, false) => Some("Request"),
+        (false, true) => Some("Response"),
+        (true, true) => return Err("DiagRequest and DiagResponse both Yes".into()),
+    };
+    let cycle_ms = attr_int(dbc.resolved_message_attribute(m.id, "GenMsgCycleTime")).unwrap_or(0);
+    if diag.is_some() {
+        if cycle_ms != 0 {
+            return Err(String::from(
+                "a diagnostic message (DiagRequest/DiagResponse) is not cyclic: no GenMsgCycleTime",
+            ));
+        }
+        if m.size != 8 {
+            return Err(String::from(
+                "a diagnostic message is 8 bytes (ISO-TP frames, padded)",
+            ));
+        }
+    } else if cycle_ms <= 0 {
+        return Err(String::from(
+            "every application message is cyclic here: GenMsgCycleTime must be > 0",
+        ));
+    }
+    let jitter_us =
+        attr_int(dbc.resolved_message_attribute(m.id, "EhbJitterP99MaxUs")).unwrap_or(0);
+    if jitter_us <= 0 {
+        return Err(String::from(
+            "every message states its p99 jitter bound: EhbJitterP99MaxUs must be > 0",
+        ));
+    }
+    Ok((diag, cycle_ms, jitter_us))
+}
+
+/// A message's E2E protection (`E2E_Profile` P11: `E2E_DataID`, `E2E_MaxDeltaCounter`).
+fn load_e2e(dbc: &Dbc, m: &can_dbc::Message) -> Result<Option<(u16, u8)>, String> {
+    let profile = enum_label(
+        dbc,
+        "E2E_Profile",
+        dbc.resolved_message_attribute(m.id, "E2E_Profile"),
+    )
+    .unwrap_or_else(|| "None".into());
+    let e2e = match profile.as_str() {
+        "None" => None,
+        "P11" => {
+            let data_id = attr_int(dbc.message_attribute(m.id, "E2E_DataID"))
+                .ok_or("E2E_Profile P11 needs E2E_DataID")?;
+            let max_delta =
+                attr_int(dbc.resolved_message_attribute(m.id, "E2E_MaxDeltaCounter")).unwrap_or(1);
+            if !(0..=0xFFFF).contains(&data_id) || !(1..=14).contains(&max_delta) {
+                return Err(String::from(
+                    "E2E_DataID must fit 16 bits and E2E_MaxDeltaCounter 1..14",
+                ));
+            }
+            Some((data_id as u16, max_delta as u8))
+        }
+        other => return Err(format!("unknown E2E_Profile {other}")),
+    };
+    Ok(e2e)
 }
 
 /// `SecOcRole` (`Auth`: `SecOcAuthFor`, the ID of the message it authenticates; `Sync`)

@@ -161,25 +161,37 @@ impl Circuit {
     /// and pump speed `pump_rpm`.
     pub fn step(&mut self, t0: f64, t1: f64, master_pa: f64, pump_rpm: f64, substep: f64) {
         let h = t1 - t0;
-        let f = self.fluid;
         let p_acc = self.accumulator_pa();
         let (a_iso, a_in, a_out) = self.advance_valves(t0, t1, master_pa, p_acc, substep);
         let (q_pump, from_acc) = self.pump_flow(h, p_acc, pump_rpm, a_iso);
-        let pm = &self.pump;
+        let valves = Openings {
+            a_iso,
+            iso_chi: self.isolation.perimeter_m(),
+            iso_cq: self.isolation.cq(),
+            a_in,
+            chi_in: [
+                self.wheels[0].inlet.perimeter_m(),
+                self.wheels[1].inlet.perimeter_m(),
+            ],
+            cq_in: [self.wheels[0].inlet.cq(), self.wheels[1].inlet.cq()],
+            a_out,
+            chi_out: [
+                self.wheels[0].outlet.perimeter_m(),
+                self.wheels[1].outlet.perimeter_m(),
+            ],
+            cq_out: [self.wheels[0].outlet.cq(), self.wheels[1].outlet.cq()],
+        };
+        let (ps, pw, booked, mut q) = self.solve(h, &valves, master_pa, p_acc, q_pump);
+        q.pump = q_pump;
+        q.pump_from_reservoir = q_pump - from_acc;
+        self.commit(h, ps, pw, booked, q, from_acc);
+    }
 
-        let (iso_chi, iso_cq) = (self.isolation.perimeter_m(), self.isolation.cq());
-        let chi_in = [
-            self.wheels[0].inlet.perimeter_m(),
-            self.wheels[1].inlet.perimeter_m(),
-        ];
-        let cq_in = [self.wheels[0].inlet.cq(), self.wheels[1].inlet.cq()];
-        let chi_out = [
-            self.wheels[0].outlet.perimeter_m(),
-            self.wheels[1].outlet.perimeter_m(),
-        ];
-        let cq_out = [self.wheels[0].outlet.cq(), self.wheels[1].outlet.cq()];
-        let pv = [&self.wheels[0].pv, &self.wheels[1].pv];
-        // The starting volumes: what the last step booked, unless the pressure was set since.
+    /// Where a step's Newton starts: the wheels' fluid volumes at the step's start (what
+    /// the last step booked, unless the pressure was set since), and the supply's and
+    /// wheels' pressures with the last step's change carried on (pressures move smoothly
+    /// between valve edges; it converges to the same tolerance from anywhere near).
+    fn newton_start(&self) -> ([f64; 2], f64, [f64; 2]) {
         let v0 = [0, 1].map(|k| {
             let w = &self.wheels[k];
             if w.booked.0 == w.pressure_pa {
@@ -188,29 +200,49 @@ impl Circuit {
                 w.pv.volume(w.pressure_pa).0
             }
         });
-        let mut booked = v0;
-        let s0 = self.supply_pa;
-        // Newton starts from the last step's change carried on (pressures move smoothly
-        // between valve edges); it converges to the same tolerance from anywhere near.
-        let mut ps = s0 + self.last_change_pa[0];
-        let mut pw = [
+        let ps = self.supply_pa + self.last_change_pa[0];
+        let pw = [
             self.wheels[0].pressure_pa + self.last_change_pa[1],
             self.wheels[1].pressure_pa + self.last_change_pa[2],
         ];
+        (v0, ps, pw)
+    }
+
+    /// The supply's and the two wheels' pressures at the step's end (Newton on the
+    /// implicit step, the arrow-shaped Jacobian solved through the supply node), the
+    /// wheels' fluid volumes booked at them, and the flows.
+    fn solve(
+        &mut self,
+        h: f64,
+        o: &Openings,
+        master_pa: f64,
+        p_acc: f64,
+        q_pump: f64,
+    ) -> (f64, [f64; 2], [f64; 2], CircuitFlows) {
+        let f = self.fluid;
+        let pm = &self.pump;
+        let Openings {
+            a_iso,
+            iso_chi,
+            iso_cq,
+            a_in,
+            chi_in,
+            cq_in,
+            a_out,
+            chi_out,
+            cq_out,
+        } = *o;
+        let pv = [&self.wheels[0].pv, &self.wheels[1].pv];
+        let s0 = self.supply_pa;
+        let (v0, mut ps, mut pw) = self.newton_start();
+        let mut booked = v0;
         let mut converged = false;
+        let mut iterations = 0;
         let mut q = CircuitFlows::default();
         for _ in 0..MAX_ITER {
-            self.newton_iterations += 1;
+            iterations += 1;
             let (q_iso, d_iso) = flow(a_iso, iso_chi, iso_cq, master_pa - ps, &f);
-            let over = ps - pm.relief_pressure_pa;
-            let (q_rel, d_rel) = if over > 0.0 {
-                (
-                    pm.relief_conductance_m3ps_per_pa * over,
-                    pm.relief_conductance_m3ps_per_pa,
-                )
-            } else {
-                (0.0, 0.0)
-            };
+            let (q_rel, d_rel) = relief(pm, ps);
             let mut r_s = self.supply_compliance * (ps - s0) / h - (q_iso + q_pump - q_rel);
             let mut j_ss = self.supply_compliance / h + d_iso + d_rel;
             let mut j_sk = [0.0; 2];
@@ -266,13 +298,12 @@ impl Circuit {
                 break;
             }
         }
+        self.newton_iterations += iterations;
         if !converged {
             self.unconverged_steps += 1;
             booked = [0, 1].map(|k| self.wheels[k].pv.volume(pw[k]).0);
         }
-        q.pump = q_pump;
-        q.pump_from_reservoir = q_pump - from_acc;
-        self.commit(h, ps, pw, booked, q, from_acc);
+        (ps, pw, booked, q)
     }
 
     /// The valves over a step from `t0` to `t1`, with the pressures at its start: the
@@ -365,4 +396,32 @@ impl Circuit {
                 .iter()
                 .all(|w| w.pressure_pa.is_finite() && w.inlet.is_finite() && w.outlet.is_finite())
     }
+}
+/// The relief valve's flow at supply pressure `ps` and its derivative (a linear
+/// conductance above the relief pressure).
+fn relief(pm: &PumpParams, ps: f64) -> (f64, f64) {
+    let over = ps - pm.relief_pressure_pa;
+    if over > 0.0 {
+        (
+            pm.relief_conductance_m3ps_per_pa * over,
+            pm.relief_conductance_m3ps_per_pa,
+        )
+    } else {
+        (0.0, 0.0)
+    }
+}
+
+/// The valves' mean open areas over a step, m², with their orifices' wetted perimeters,
+/// m, and discharge coefficients: what the step's flows are computed from.
+#[derive(Clone, Copy)]
+struct Openings {
+    a_iso: f64,
+    iso_chi: f64,
+    iso_cq: f64,
+    a_in: [f64; 2],
+    chi_in: [f64; 2],
+    cq_in: [f64; 2],
+    a_out: [f64; 2],
+    chi_out: [f64; 2],
+    cq_out: [f64; 2],
 }

@@ -77,6 +77,50 @@ pub(super) struct WheelEquation<'a> {
 }
 
 impl WheelEquation<'_> {
+    /// The wheel's speed at the step's end, rad/s, and its tyre's longitudinal force, N:
+    /// a Newton on the residual, safeguarded by bisection within a bracket. The brake is
+    /// friction: it stops the wheel but never turns it backwards.
+    pub(super) fn solve(&self) -> (f64, f64) {
+        let resid = |o: f64| self.at(o);
+        let (g0, _, f0) = resid(0.0);
+        if g0 >= 0.0 {
+            return (0.0, f0);
+        }
+        let (j, h, r) = (self.j, self.h, self.r);
+        let mut lo = 0.0;
+        let mut hi = (self.o0 + h / j * (self.drive.max(0.0) + r * self.fz * 2.0) + 1.0)
+            .max(self.v0 / r * 1.5 + 1.0);
+        let mut o = self.o0.clamp(lo, hi);
+        let mut force = None;
+        for _ in 0..50 {
+            let (gv, dg, fv) = resid(o);
+            if gv > 0.0 {
+                hi = o;
+            } else {
+                lo = o;
+            }
+            let mut next = if dg > 0.0 {
+                o - gv / dg
+            } else {
+                0.5 * (lo + hi)
+            };
+            if !(next > lo && next < hi) {
+                next = 0.5 * (lo + hi);
+            }
+            // Newton converges quadratically here (the residual is smooth in o): a
+            // correction below 1e-7 relative leaves an error of order its square.
+            if (next - o).abs() < WHEEL_TOL * (1.0 + o.abs()) {
+                // The tyre force at the converged speed, to first order in this last
+                // correction: dg/do = j/h − r df/do.
+                force = Some(fv + (j / h - dg) / r * (next - o));
+                o = next;
+                break;
+            }
+            o = next;
+        }
+        (o, force.unwrap_or_else(|| resid(o).2))
+    }
+
     /// The residual, its derivative in o, and the tyre force at o.
     #[inline(always)]
     fn at(&self, o: f64) -> (f64, f64, f64) {
@@ -309,47 +353,8 @@ impl Car {
                 drive: drive.at_wheel[k],
                 tb: tb[k],
             };
-            let resid = |o: f64| eq.at(o);
-            // The brake is friction: it stops the wheel but never turns it backwards.
-            let (g0, _, f0) = resid(0.0);
-            let o_new = if g0 >= 0.0 {
-                t.fx[k] = f0;
-                0.0
-            } else {
-                let mut lo = 0.0;
-                let mut hi = (o0 + h / j[k] * (drive.at_wheel[k].max(0.0) + r * fz[k] * 2.0) + 1.0)
-                    .max(v0 / r * 1.5 + 1.0);
-                let mut o = o0.clamp(lo, hi);
-                let mut force = None;
-                for _ in 0..50 {
-                    let (gv, dg, fv) = resid(o);
-                    if gv > 0.0 {
-                        hi = o;
-                    } else {
-                        lo = o;
-                    }
-                    let mut next = if dg > 0.0 {
-                        o - gv / dg
-                    } else {
-                        0.5 * (lo + hi)
-                    };
-                    if !(next > lo && next < hi) {
-                        next = 0.5 * (lo + hi);
-                    }
-                    // Newton converges quadratically here (the residual is smooth in o): a
-                    // correction below 1e-7 relative leaves an error of order its square.
-                    if (next - o).abs() < WHEEL_TOL * (1.0 + o.abs()) {
-                        // The tyre force at the converged speed, to first order in this last
-                        // correction: dg/do = j/h − r df/do.
-                        force = Some(fv + (j[k] / h - dg) / r * (next - o));
-                        o = next;
-                        break;
-                    }
-                    o = next;
-                }
-                t.fx[k] = force.unwrap_or_else(|| resid(o).2);
-                o
-            };
+            let (o_new, fx) = eq.solve();
+            t.fx[k] = fx;
             t.omega_avg[k] = 0.5 * (o0 + o_new);
             self.omega_radps[k] = o_new;
             let s_x = (v0 - o_new * r) / vref;

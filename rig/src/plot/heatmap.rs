@@ -65,6 +65,16 @@ pub(super) fn short(v: f64) -> String {
     }
 }
 
+/// Where a heatmap's cells go, px: the plot area and one cell's size.
+struct Grid {
+    left: f32,
+    top: f32,
+    pw: f32,
+    ph: f32,
+    cw: f32,
+    ch: f32,
+}
+
 pub(super) fn layout_heatmap(hm: &Heatmap) -> Vec<Prim> {
     let Ok(face) = ttf_parser::Face::parse(FONT, 0) else {
         return Vec::new();
@@ -89,17 +99,38 @@ pub(super) fn layout_heatmap(hm: &Heatmap) -> Vec<Prim> {
     let (left, right, top, bottom) = (90.0f32, 120.0f32, 50.0f32, 60.0f32);
     let (pw, ph) = (w - left - right, h - top - bottom);
     let (nx, ny) = (hm.x_values.len().max(1), hm.y_values.len().max(1));
-    let (cw, ch) = (pw / nx as f32, ph / ny as f32);
+    let g = Grid {
+        left,
+        top,
+        pw,
+        ph,
+        cw: pw / nx as f32,
+        ch: ph / ny as f32,
+    };
     let vals = hm.z.iter().flatten().copied().filter(|v| v.is_finite());
     let (lo, hi) = vals.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
         (a.min(v), b.max(v))
     });
+    cells(&face, &mut prims, hm, &g, (lo, hi));
+    prims.push(frame(left, top, pw, ph));
+    axes(&face, &mut prims, hm, &g, h);
+    colour_scale(&face, &mut prims, hm, &g, (lo, hi));
+    prims
+}
+
+/// One coloured cell per value, row 0 at the bottom, each with its value written in.
+fn cells(
+    face: &ttf_parser::Face<'_>,
+    prims: &mut Vec<Prim>,
+    hm: &Heatmap,
+    g: &Grid,
+    (lo, hi): (f64, f64),
+) {
     let frac = |v: f64| if hi > lo { (v - lo) / (hi - lo) } else { 0.5 };
     for (yi, row) in hm.z.iter().enumerate() {
         for (xi, &v) in row.iter().enumerate() {
-            // Row 0 at the bottom.
-            let x = left + xi as f32 * cw;
-            let y = top + ph - (yi + 1) as f32 * ch;
+            let x = g.left + xi as f32 * g.cw;
+            let y = g.top + g.ph - (yi + 1) as f32 * g.ch;
             let (color, ink) = if v.is_finite() {
                 let f = frac(v);
                 (viridis(f), if f < 0.55 { WHITE } else { BLACK })
@@ -109,8 +140,8 @@ pub(super) fn layout_heatmap(hm: &Heatmap) -> Vec<Prim> {
             prims.push(Prim::Rect {
                 x,
                 y,
-                w: cw,
-                h: ch,
+                w: g.cw,
+                h: g.ch,
                 color,
             });
             let label = if v.is_finite() {
@@ -119,22 +150,26 @@ pub(super) fn layout_heatmap(hm: &Heatmap) -> Vec<Prim> {
                 "–".into()
             };
             prims.push(text_in(
-                &face,
+                face,
                 &label,
-                x + cw / 2.0,
-                y + ch / 2.0 + 5.0,
+                x + g.cw / 2.0,
+                y + g.ch / 2.0 + 5.0,
                 13.0,
                 Anchor::Middle,
                 ink,
             ));
         }
     }
-    prims.push(frame(left, top, pw, ph));
+}
+
+/// The axes' values under and beside the cells, and their labels.
+fn axes(face: &ttf_parser::Face<'_>, prims: &mut Vec<Prim>, hm: &Heatmap, g: &Grid, h: f32) {
+    let (left, top, pw, ph) = (g.left, g.top, g.pw, g.ph);
     for (xi, v) in hm.x_values.iter().enumerate() {
         prims.push(text(
-            &face,
+            face,
             v,
-            left + (xi as f32 + 0.5) * cw,
+            left + (xi as f32 + 0.5) * g.cw,
             top + ph + 18.0,
             12.0,
             Anchor::Middle,
@@ -144,10 +179,10 @@ pub(super) fn layout_heatmap(hm: &Heatmap) -> Vec<Prim> {
     for (yi, v) in hm.y_values.iter().enumerate() {
         if !hm.y_label.is_empty() {
             prims.push(text(
-                &face,
+                face,
                 v,
                 left - 8.0,
-                top + ph - (yi as f32 + 0.5) * ch + 4.0,
+                top + ph - (yi as f32 + 0.5) * g.ch + 4.0,
                 12.0,
                 Anchor::End,
                 false,
@@ -155,7 +190,7 @@ pub(super) fn layout_heatmap(hm: &Heatmap) -> Vec<Prim> {
         }
     }
     prims.push(text(
-        &face,
+        face,
         &hm.x_label,
         left + pw / 2.0,
         h - 16.0,
@@ -164,7 +199,7 @@ pub(super) fn layout_heatmap(hm: &Heatmap) -> Vec<Prim> {
         false,
     ));
     prims.push(text(
-        &face,
+        face,
         &hm.y_label,
         22.0,
         top + ph / 2.0,
@@ -172,8 +207,18 @@ pub(super) fn layout_heatmap(hm: &Heatmap) -> Vec<Prim> {
         Anchor::Middle,
         true,
     ));
-    // The colour scale, low at the bottom, with its label.
-    let bx = left + pw + 30.0;
+}
+
+/// The colour scale right of the cells, low at the bottom, with its label and ends.
+fn colour_scale(
+    face: &ttf_parser::Face<'_>,
+    prims: &mut Vec<Prim>,
+    hm: &Heatmap,
+    g: &Grid,
+    (lo, hi): (f64, f64),
+) {
+    let (top, ph) = (g.top, g.ph);
+    let bx = g.left + g.pw + 30.0;
     for k in 0..20 {
         let f = k as f64 / 19.0;
         prims.push(Prim::Rect {
@@ -185,7 +230,7 @@ pub(super) fn layout_heatmap(hm: &Heatmap) -> Vec<Prim> {
         });
     }
     prims.push(text(
-        &face,
+        face,
         &hm.z_label,
         bx + 80.0,
         top + ph / 2.0,
@@ -195,7 +240,7 @@ pub(super) fn layout_heatmap(hm: &Heatmap) -> Vec<Prim> {
     ));
     if lo.is_finite() {
         prims.push(text(
-            &face,
+            face,
             &short(hi),
             bx + 26.0,
             top + 10.0,
@@ -204,7 +249,7 @@ pub(super) fn layout_heatmap(hm: &Heatmap) -> Vec<Prim> {
             false,
         ));
         prims.push(text(
-            &face,
+            face,
             &short(lo),
             bx + 26.0,
             top + ph,
@@ -213,7 +258,6 @@ pub(super) fn layout_heatmap(hm: &Heatmap) -> Vec<Prim> {
             false,
         ));
     }
-    prims
 }
 
 /// The heatmap as an SVG document.

@@ -5,7 +5,7 @@ use serde::Serialize;
 
 use super::{Output, Scenario};
 use crate::conductor::EcuSample;
-use plant::world::World;
+use plant::world::{World, WorldSample};
 use runtime::fault::Fault;
 
 /// Times of the events the paper reports, s (None: did not happen).
@@ -129,37 +129,7 @@ pub fn summarize(s: &Scenario, world: &mut World, ecu: Vec<EcuSample>) -> Output
     let trace = world.trace().to_vec();
     let g = params.car.body.gravity_mps2;
     let ke = 0.5 * params.car.body.mass_kg * initial.speed_mps * initial.speed_mps;
-    let abs_any = |e: &EcuSample| !e.abs.is_empty();
-    let abs_on = ecu.iter().find(|e| abs_any(e)).map(|e| e.t_s);
-    let abs_off = abs_on.and_then(|on| {
-        ecu.iter()
-            .find(|e| e.t_s > on && !abs_any(e))
-            .map(|e| e.t_s)
-    });
-    // ABS state at a plant sample: the last ECU sample at or before it.
-    let abs_at = |t: f64| {
-        let k = ecu.partition_point(|e| e.t_s <= t + 1e-9);
-        k > 0 && abs_any(&ecu[k - 1])
-    };
-    let (mut slip_front, mut slip_rear, mut slip_n) = (0.0, 0.0, 0u64);
-    for x in trace.iter().filter(|x| abs_at(x.t_s)) {
-        slip_front += 0.5 * (x.slip[0] + x.slip[1]);
-        slip_rear += 0.5 * (x.slip[2] + x.slip[3]);
-        slip_n += 1;
-    }
-    let first =
-        |f: &dyn Fn(&plant::world::WorldSample) -> bool| trace.iter().find(|x| f(x)).map(|x| x.t_s);
-    let events = Events {
-        front_motor_on: first(&|x| x.motor_nm[0] < -REGEN_ON_NM),
-        front_hydraulic_on: first(&|x| x.wheel_pa[0].max(x.wheel_pa[1]) * 1e-6 > HYDRAULIC_ON_MPA),
-        rear_hydraulic_on: first(&|x| x.wheel_pa[2].max(x.wheel_pa[3]) * 1e-6 > HYDRAULIC_ON_MPA),
-        regen_fade: first(&|x| {
-            x.speed_mps * 3.6 < FADE_START_KMH
-                && (x.motor_nm[0] < -REGEN_ON_NM || x.motor_nm[1] < -REGEN_ON_NM)
-        }),
-        abs_on,
-        abs_off,
-    };
+    let events = events(&trace, &ecu);
     // The car stands still at the end: its body at rest (a run to max_time or to the
     // pedal's release goes on after the stop). It stopped when it last came to rest.
     // At rest: below 1 mm/s (a car standing on released brakes creeps at 1e-17 m/s).
@@ -174,22 +144,6 @@ pub fn summarize(s: &Scenario, world: &mut World, ecu: Vec<EcuSample>) -> Output
         }
         _ => world.time_s(),
     };
-    let mu_min = road.min_mu();
-    let excluded = |t: f64, z: f64| {
-        // A demand beyond the road's adhesion cannot be followed.
-        z > mu_min
-            || [events.front_hydraulic_on, events.rear_hydraulic_on]
-                .iter()
-                .flatten()
-                .any(|&on| t >= on && t < on + FILL_PLATEAU_S)
-            || abs_on.is_some_and(|on| t >= on && abs_off.is_none_or(|off| t <= off))
-            || t > stop_t - 0.3
-    };
-    let max_decel_error = trace
-        .iter()
-        .filter(|x| !excluded(x.t_s, x.z_demand) && x.speed_mps > 0.0)
-        .map(|x| (x.accel_mps2 + g * x.z_demand).abs())
-        .fold(0.0, f64::max);
     let l = car.ledger;
     let summary = Summary {
         scenario: s.name.clone(),
@@ -208,15 +162,8 @@ pub fn summarize(s: &Scenario, world: &mut World, ecu: Vec<EcuSample>) -> Output
         soc_end: car.soc,
         energy_balance_error: l.closure_error(),
         events,
-        abs_slip_mean: if slip_n > 0 {
-            AbsSlip {
-                front: Some(slip_front / slip_n as f64),
-                rear: Some(slip_rear / slip_n as f64),
-            }
-        } else {
-            AbsSlip::default()
-        },
-        max_decel_error_mps2: max_decel_error,
+        abs_slip_mean: abs_slip_mean(&trace, &ecu),
+        max_decel_error_mps2: max_decel_error(&trace, &events, road.min_mu(), stop_t, g),
         stopped,
         peak_slip: trace
             .iter()
@@ -240,6 +187,75 @@ pub fn summarize(s: &Scenario, world: &mut World, ecu: Vec<EcuSample>) -> Output
         bench: Vec::new(),
         dtcs: Vec::new(),
     }
+}
+
+fn abs_any(e: &EcuSample) -> bool {
+    !e.abs.is_empty()
+}
+
+/// The paper's events: the first plant sample of each, ABS from the HCU's reports.
+fn events(trace: &[WorldSample], ecu: &[EcuSample]) -> Events {
+    let abs_on = ecu.iter().find(|e| abs_any(e)).map(|e| e.t_s);
+    let abs_off = abs_on.and_then(|on| {
+        ecu.iter()
+            .find(|e| e.t_s > on && !abs_any(e))
+            .map(|e| e.t_s)
+    });
+    let first = |f: &dyn Fn(&WorldSample) -> bool| trace.iter().find(|x| f(x)).map(|x| x.t_s);
+    Events {
+        front_motor_on: first(&|x| x.motor_nm[0] < -REGEN_ON_NM),
+        front_hydraulic_on: first(&|x| x.wheel_pa[0].max(x.wheel_pa[1]) * 1e-6 > HYDRAULIC_ON_MPA),
+        rear_hydraulic_on: first(&|x| x.wheel_pa[2].max(x.wheel_pa[3]) * 1e-6 > HYDRAULIC_ON_MPA),
+        regen_fade: first(&|x| {
+            x.speed_mps * 3.6 < FADE_START_KMH
+                && (x.motor_nm[0] < -REGEN_ON_NM || x.motor_nm[1] < -REGEN_ON_NM)
+        }),
+        abs_on,
+        abs_off,
+    }
+}
+
+/// Each axle's mean slip over the plant samples at which ABS acted (the HCU's last
+/// report at or before each).
+fn abs_slip_mean(trace: &[WorldSample], ecu: &[EcuSample]) -> AbsSlip {
+    let abs_at = |t: f64| {
+        let k = ecu.partition_point(|e| e.t_s <= t + 1e-9);
+        k > 0 && abs_any(&ecu[k - 1])
+    };
+    let (mut front, mut rear, mut n) = (0.0, 0.0, 0u64);
+    for x in trace.iter().filter(|x| abs_at(x.t_s)) {
+        front += 0.5 * (x.slip[0] + x.slip[1]);
+        rear += 0.5 * (x.slip[2] + x.slip[3]);
+        n += 1;
+    }
+    if n == 0 {
+        return AbsSlip::default();
+    }
+    AbsSlip {
+        front: Some(front / n as f64),
+        rear: Some(rear / n as f64),
+    }
+}
+
+/// The largest |a + g z| outside ABS, the hydraulic fill plateaus, the last 0.3 s and
+/// where the demand passes the road's lowest μ, m/s².
+fn max_decel_error(trace: &[WorldSample], e: &Events, mu_min: f64, stop_t: f64, g: f64) -> f64 {
+    let excluded = |t: f64, z: f64| {
+        // A demand beyond the road's adhesion cannot be followed.
+        z > mu_min
+            || [e.front_hydraulic_on, e.rear_hydraulic_on]
+                .iter()
+                .flatten()
+                .any(|&on| t >= on && t < on + FILL_PLATEAU_S)
+            || e.abs_on
+                .is_some_and(|on| t >= on && e.abs_off.is_none_or(|off| t <= off))
+            || t > stop_t - 0.3
+    };
+    trace
+        .iter()
+        .filter(|x| !excluded(x.t_s, x.z_demand) && x.speed_mps > 0.0)
+        .map(|x| (x.accel_mps2 + g * x.z_demand).abs())
+        .fold(0.0, f64::max)
 }
 
 /// One row of the results table: a summary key (with a wheel or axle), its unit and

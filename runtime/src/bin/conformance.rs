@@ -176,45 +176,51 @@ fn report_network(r: &mut Report, t: &Tally, net: Network, tolerance: f64) {
             ));
             continue;
         };
-        let periods = t.periods(s);
-        let median = periods.period_ms(0.5);
-        let cycle = f64::from(m.cycle_time_ms);
-        let p99 = periods.jitter_ms(0.99);
-        let p50 = periods.jitter_ms(0.5);
-        let bound_ms = f64::from(m.jitter_p99_max_us) * 1e-3;
-        let period_ok = (median - cycle).abs() <= tolerance * cycle;
-        // NaN (a single frame): no period to judge, and the median check already failed.
-        // On virtual time a frame is on its tick: jitter there is only the mapping of
-        // timestamps to ticks, not a sender's, and is not judged.
-        let jitter_ok = lockstep || p99.is_nan() || p99 <= bound_ms;
-        let e2e_ok =
-            s.crc_errors == 0 && s.counter_errors == 0 && s.dlc_errors == 0 && s.value_errors == 0;
-        let row = format!(
-            "  {:<22} {:>6} {:>5}ms {:>7.2}ms {:>8.2}ms {:>8.2}ms {:>5} {:>5} {:>5}  {}",
-            m.name,
-            s.frames,
-            m.cycle_time_ms,
-            median,
-            p50,
-            p99,
-            s.counter_errors,
-            s.crc_errors,
-            s.dlc_errors,
-            if !period_ok {
-                format!("PERIOD off by more than {:.0} %", tolerance * 100.0)
-            } else if !e2e_ok {
-                "E2E/DLC/value errors".to_string()
-            } else if !jitter_ok {
-                format!("JITTER p99 above its bound {bound_ms:.2}ms")
-            } else {
-                "ok".to_string()
-            }
-        );
-        if period_ok && e2e_ok && jitter_ok {
-            r.line(row);
+        message_row(r, t, m, s, tolerance);
+    }
+}
+
+/// One message's row: its period, jitter and E2E counts against the DBC's, and its verdict.
+fn message_row(r: &mut Report, t: &Tally, m: &MessageInfo, s: &Stats, tolerance: f64) {
+    let lockstep = t.lockstep();
+    let periods = t.periods(s);
+    let median = periods.period_ms(0.5);
+    let cycle = f64::from(m.cycle_time_ms);
+    let p99 = periods.jitter_ms(0.99);
+    let p50 = periods.jitter_ms(0.5);
+    let bound_ms = f64::from(m.jitter_p99_max_us) * 1e-3;
+    let period_ok = (median - cycle).abs() <= tolerance * cycle;
+    // NaN (a single frame): no period to judge, and the median check already failed.
+    // On virtual time a frame is on its tick: jitter there is only the mapping of
+    // timestamps to ticks, not a sender's, and is not judged.
+    let jitter_ok = lockstep || p99.is_nan() || p99 <= bound_ms;
+    let e2e_ok =
+        s.crc_errors == 0 && s.counter_errors == 0 && s.dlc_errors == 0 && s.value_errors == 0;
+    let row = format!(
+        "  {:<22} {:>6} {:>5}ms {:>7.2}ms {:>8.2}ms {:>8.2}ms {:>5} {:>5} {:>5}  {}",
+        m.name,
+        s.frames,
+        m.cycle_time_ms,
+        median,
+        p50,
+        p99,
+        s.counter_errors,
+        s.crc_errors,
+        s.dlc_errors,
+        if !period_ok {
+            format!("PERIOD off by more than {:.0} %", tolerance * 100.0)
+        } else if !e2e_ok {
+            "E2E/DLC/value errors".to_string()
+        } else if !jitter_ok {
+            format!("JITTER p99 above its bound {bound_ms:.2}ms")
         } else {
-            r.problem(row);
+            "ok".to_string()
         }
+    );
+    if period_ok && e2e_ok && jitter_ok {
+        r.line(row);
+    } else {
+        r.problem(row);
     }
 }
 

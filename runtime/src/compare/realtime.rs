@@ -142,15 +142,19 @@ pub fn compare_realtime(
     }
 }
 
-pub(super) fn compare_message_realtime(
-    info: &'static MessageInfo,
+fn micros(t: &Timed) -> i64 {
+    t.at.as_micros() as i64
+}
+
+/// The unit's phase against the log (the median offset of each replayed frame from its
+/// nearest recorded one), the pairs (recorded, replayed) within half a period of the
+/// recorded time plus the phase, and which replayed frames are paired.
+fn pair_at_phase(
     rec: &[&Timed],
     rep: &[&Timed],
-    tolerances: &Tolerances,
-) -> MessageDiff {
-    let us = |t: &Timed| t.at.as_micros() as i64;
-    let period = (info.cycle_time_us() as i64).max(1);
-    // The phase: the median offset of each replayed frame from its nearest recorded one.
+    period: i64,
+) -> (i64, Vec<(usize, usize)>, Vec<bool>) {
+    let us = micros;
     let nearest = |t: i64| -> Option<usize> {
         let k = rec.partition_point(|r| us(r) < t);
         [k.checked_sub(1), Some(k).filter(|&k| k < rec.len())]
@@ -164,7 +168,6 @@ pub(super) fn compare_message_realtime(
         .collect();
     offsets.sort_unstable();
     let phase = offsets.get(offsets.len() / 2).copied().unwrap_or(0);
-    // Pair each recorded frame with the replayed one nearest its time plus the phase.
     let mut pairs: Vec<(usize, usize)> = Vec::new();
     let mut used = vec![false; rep.len()];
     for (k, a) in rec.iter().enumerate() {
@@ -180,6 +183,18 @@ pub(super) fn compare_message_realtime(
             pairs.push((k, j));
         }
     }
+    (phase, pairs, used)
+}
+
+pub(super) fn compare_message_realtime(
+    info: &'static MessageInfo,
+    rec: &[&Timed],
+    rep: &[&Timed],
+    tolerances: &Tolerances,
+) -> MessageDiff {
+    let us = |t: &Timed| t.at.as_micros() as i64;
+    let period = (info.cycle_time_us() as i64).max(1);
+    let (phase, pairs, used) = pair_at_phase(rec, rep, period);
     let mut dev: Vec<u64> = pairs
         .iter()
         .map(|&(k, j)| (us(rep[j]) - us(rec[k]) - phase).unsigned_abs())
