@@ -156,6 +156,9 @@ pub struct WheelInput {
     pub target_mpa: f64,
     /// The driver brakes at all (the target may be zero while the motors brake).
     pub braking: bool,
+    /// The VCU brakes regeneratively (`VCU_BrakeCmd.BrakeMode`): the motors brake the
+    /// wheels beside the hydraulics, and ABS's entry hands their share to the hydraulics.
+    pub regenerating: bool,
 }
 
 /// One wheel's ABS.
@@ -172,6 +175,11 @@ pub struct WheelAbs {
     last_slip: f64,
     /// The pressure at the last dump's start (where the wheel locked), MPa.
     lock_mpa: f64,
+    /// The driver's hydraulic target then, MPa, when the motors braked too (none: no
+    /// lock-up in this cycle, or one on the hydraulics alone). What the target gained
+    /// since is braking the wheel locked with that the hydraulics did not carry: the
+    /// motors' share, handed to the hydraulics as regeneration is withdrawn.
+    lock_target_mpa: Option<f64>,
 }
 
 impl Default for WheelAbs {
@@ -187,6 +195,7 @@ impl Default for WheelAbs {
             reached_accel: false,
             last_slip: 0.0,
             lock_mpa: 0.0,
+            lock_target_mpa: None,
         }
     }
 }
@@ -217,23 +226,33 @@ impl WheelAbs {
         self.timer_s = 0.0;
         if phase == Phase::Off {
             self.lock_mpa = 0.0;
+            self.lock_target_mpa = None;
         }
     }
 
-    /// Dump a wheel that is locking up at `pressure_mpa` (remembered for the re-apply).
-    fn lock_up(&mut self, pressure_mpa: f64) -> Action {
+    /// Dump a wheel that is locking up at `pressure_mpa` with the driver's hydraulic
+    /// target at `target_mpa`, the motors braking too when `regenerating` (remembered for
+    /// the re-apply).
+    fn lock_up(&mut self, pressure_mpa: f64, target_mpa: f64, regenerating: bool) -> Action {
         self.go(Phase::Dump);
         self.slip_timer_s = 0.0;
         self.reached_accel = false;
         self.lock_mpa = pressure_mpa;
+        self.lock_target_mpa = regenerating.then_some(target_mpa);
         Action::Dump
     }
 
-    /// Build again: at once to a fraction of the pressure the wheel locked at (never
-    /// below what it has), then in steps towards the driver's target.
+    /// Build again: at once to a fraction of the braking the wheel locked with (never
+    /// below what it has), then in steps towards the driver's target. The braking it
+    /// locked with is the pressure then and what the target gained since: a wheel that
+    /// the motors locked, their torque handed to the hydraulics when ABS withdrew it,
+    /// gets that torque back as pressure at once, not in steps from the little it had.
     fn rebuild(&mut self, p: &AbsParams, pressure_mpa: f64, target_mpa: f64) -> Action {
         self.go(Phase::StepBuild);
-        let reapply = (p.reapply_fraction * self.lock_mpa).min(target_mpa);
+        let handed = self
+            .lock_target_mpa
+            .map_or(0.0, |t| (target_mpa - t).max(0.0));
+        let reapply = (p.reapply_fraction * (self.lock_mpa + handed)).min(target_mpa);
         self.step_target_mpa = pressure_mpa.max(reapply);
         self.step_timer_s = 0.0;
         Action::Track(self.step_target_mpa)
@@ -251,6 +270,7 @@ impl WheelAbs {
             pressure_mpa,
             target_mpa,
             braking,
+            regenerating,
         } = w;
         if !(omega.is_finite() && v_ref.is_finite() && dt > 0.0) {
             *self = WheelAbs::default();
@@ -271,7 +291,7 @@ impl WheelAbs {
                 // starts the cycle with a hold. Deceleration alone (a pressure step on a
                 // gripping tyre) starts nothing.
                 if slip > p.slip_dump {
-                    return self.lock_up(pressure_mpa);
+                    return self.lock_up(pressure_mpa, target_mpa, regenerating);
                 }
                 if a < -p.decel_threshold_mps2 && slip > p.slip_predict {
                     self.go(Phase::HoldDecel);
@@ -281,7 +301,7 @@ impl WheelAbs {
             }
             Phase::HoldDecel => {
                 if slip > p.slip_dump {
-                    self.lock_up(pressure_mpa)
+                    self.lock_up(pressure_mpa, target_mpa, regenerating)
                 } else if self.timer_s > p.hold_max_s {
                     // The wheel did not slip: it was a false alarm, build on.
                     self.rebuild(p, pressure_mpa, target_mpa)
@@ -398,7 +418,9 @@ impl WheelAbs {
         // −a counts only on a wheel that slips (as at the start of the cycle).
         let decel = a < -p.decel_threshold_mps2 && slip > p.slip_predict;
         if slip > p.slip_max || decel && (p.step_build_decel_dumps || slip > p.slip_dump) {
-            return self.lock_up(pressure_mpa);
+            // In the cycle's build the hydraulics carry the wheel's braking: ABS's entry
+            // withdrew the motors', and the lock-up is the pressure's alone.
+            return self.lock_up(pressure_mpa, target_mpa, false);
         }
         if decel {
             // The variant: −a alone starts a new cycle with a hold, as the first does.
@@ -440,6 +462,7 @@ mod tests {
             pressure_mpa,
             target_mpa,
             braking,
+            regenerating: false,
         }
     }
 
@@ -737,6 +760,63 @@ mod tests {
         w.step(&p, input(o, DT, V, 1.0, 10.0, false), DT);
         assert!(!w.active());
         assert_eq!(w.lock_mpa, 0.0);
+    }
+
+    #[test]
+    fn a_wheel_the_motors_locked_gets_their_handed_over_share_back_at_once() {
+        let p = exact();
+        let step_with = |w: &mut WheelAbs, slip: f64, a: f64, pressure: f64, target: f64, regen| {
+            let o = omega(slip);
+            w.last_omega = Some(o - a / 64.0);
+            let i = WheelInput {
+                regenerating: regen,
+                ..input(o, DT, V, pressure, target, true)
+            };
+            w.step(&p, i, DT)
+        };
+        let step = |w: &mut WheelAbs, slip, a, pressure, target| {
+            step_with(w, slip, a, pressure, target, true)
+        };
+        // Locks at 0.5 MPa while the target is 1 MPa: the motors brake the rest.
+        let mut w = at(Phase::Off);
+        assert_eq!(step(&mut w, 0.375, 0.0, 0.5, 1.0), Action::Dump);
+        // Regeneration withdrawn: the target takes the motors' share, 1 -> 5 MPa.
+        assert_eq!(step(&mut w, 0.3, -4.0, 0.0, 5.0), Action::Hold);
+        assert_eq!(step(&mut w, 0.2, 4.0, 0.0, 5.0), Action::Hold);
+        // Re-applied to 0.75 of the 0.5 MPa it locked at and the 4 MPa handed over.
+        assert_eq!(step(&mut w, 0.1, 0.0, 0.0, 5.0), Action::Track(3.375));
+        // Locking again in the build, now on the hydraulics alone (the motors' share was
+        // handed over): a target that rises after is not the lock-up's, 0.75 of 3 MPa.
+        assert_eq!(step(&mut w, 0.4, 0.0, 3.0, 5.0), Action::Dump);
+        assert_eq!(step(&mut w, 0.3, -4.0, 1.0, 6.0), Action::Hold);
+        assert_eq!(step(&mut w, 0.2, 4.0, 1.0, 6.0), Action::Hold);
+        assert_eq!(step(&mut w, 0.1, 0.0, 1.0, 6.0), Action::Track(2.25));
+        // Locked on the hydraulics alone (no regeneration): a target that rises after is
+        // the driver's, not braking the wheel locked with: 0.75 of 0.5 MPa.
+        let mut w = at(Phase::Off);
+        assert_eq!(step_with(&mut w, 0.375, 0.0, 0.5, 1.0, false), Action::Dump);
+        assert_eq!(step_with(&mut w, 0.3, -4.0, 0.0, 5.0, false), Action::Hold);
+        assert_eq!(step_with(&mut w, 0.2, 4.0, 0.0, 5.0, false), Action::Hold);
+        assert_eq!(
+            step_with(&mut w, 0.1, 0.0, 0.0, 5.0, false),
+            Action::Track(0.375)
+        );
+        // A target that fell since hands nothing over: 0.75 of the 4 MPa it locked at.
+        let mut w = at(Phase::Off);
+        assert_eq!(step(&mut w, 0.375, 0.0, 4.0, 10.0), Action::Dump);
+        assert_eq!(step(&mut w, 0.3, -4.0, 1.0, 8.0), Action::Hold);
+        assert_eq!(step(&mut w, 0.2, 4.0, 1.0, 8.0), Action::Hold);
+        assert_eq!(step(&mut w, 0.1, 0.0, 1.0, 8.0), Action::Track(3.0));
+        // A cycle without a lock-up (a hold after -a, then the build) starts from the
+        // pressure it has: the last cycle's lock-up is forgotten with its end.
+        let o = omega(0.1);
+        w.step(&p, input(o, DT, V, 1.0, 1.0, false), DT);
+        assert_eq!(w.lock_target_mpa, None);
+        assert_eq!(step(&mut w, 0.2, -16.0, 2.0, 5.0), Action::Hold);
+        for _ in 0..8 {
+            assert_eq!(step(&mut w, 0.2, 0.0, 2.0, 5.0), Action::Hold);
+        }
+        assert_eq!(step(&mut w, 0.2, 0.0, 2.0, 5.0), Action::Track(2.0));
     }
 
     #[test]

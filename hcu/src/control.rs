@@ -18,9 +18,9 @@ impl HcuApp {
         self.enter(now, mode);
         let (mut front, mut rear) = Self::safe_valve_drive();
         self.pump_on = false;
-        let hz = self.control.pwm_hz.clamp(10.0, 250.0).round();
-        front.pwm_freq_hz = hz;
-        rear.pwm_freq_hz = hz;
+        // The DBC's range and resolution (1 Hz) apply as the frames are made.
+        front.pwm_freq_hz = self.control.pwm_hz;
+        rear.pwm_freq_hz = self.control.pwm_hz;
         let dt = HcuValveDriveFront::INFO.cycle_time_us() as f64 * 1e-6;
         let Some(p) = self.rx.wheel_pressure.get().copied() else {
             // Fault: no valid pressure sensors, drivers off, ABS off.
@@ -228,6 +228,9 @@ impl HcuApp {
                         .hu_status
                         .get()
                         .is_some_and(|h| h.master_cyl_pressure_mpa > ap.braking_master_min_mpa);
+                let regenerating = cmd.is_some_and(|c| {
+                    c.brake_mode == dbc::vehicle::vcu_brake_cmd::BrakeMode::Regenerative
+                });
                 for k in 0..4 {
                     self.plausible.speed(now, k, braking, omega[k] * r, v_ref);
                     let was = self.abs[k].active();
@@ -238,6 +241,7 @@ impl HcuApp {
                         pressure_mpa: measured[k],
                         target_mpa: self.targets_mpa[k],
                         braking,
+                        regenerating,
                     };
                     actions[k] = self.abs[k].step(&self.abs_params, input, dt);
                     if self.abs[k].active() != was {
@@ -308,7 +312,8 @@ impl HcuApp {
         front: &mut HcuValveDriveFront,
         rear: &mut HcuValveDriveRear,
     ) {
-        let pct = |x: f64| (x * 200.0).round() / 2.0;
+        // A duty in percent; the DBC's 0.5 % resolution applies as the frame is encoded.
+        let pct = |x: f64| x * 100.0;
         front.drive_enable = hcu_valve_drive_front::DriveEnable::Enabled;
         rear.drive_enable = hcu_valve_drive_rear::DriveEnable::Enabled;
         front.inlet_duty_fl_pct = pct(duty[0].inlet);

@@ -318,7 +318,9 @@ impl Application for HcuApp {
         let front_due = self.front_tx.due(now);
         let rear_due = self.rear_tx.due(now);
         if front_due || rear_due {
+            // Every field within the DBC's range as it is sent.
             let (front, rear) = self.control(now);
+            let (front, rear) = (front.saturating(), rear.saturating());
             if front_due {
                 let _ = self.front_tx.send(&front, out);
             }

@@ -647,3 +647,34 @@ fn the_bench_keys_defaults_are_the_benchs() {
     assert_eq!(keys::BENCH_HOLD_S.default, Some(cfg.hold_s));
     assert_eq!(keys::BENCH_PWM_HZ.default, Some(cfg.hcu.pressure.pwm_hz));
 }
+
+/// ABS's entry hands the motors' braking to the hydraulics without a hole: in the
+/// integrated scenario (μ 0.4, regenerating when the wheels lock), from ABS's first
+/// action until 5 km/h every 0.2 s window's mean deceleration is at least 0.6 μ g. The
+/// bound is the target of the handover (a logic-threshold ABS cycles around the tyre's
+/// peak, so its mean sits below μ g; 0.6 leaves that cycling room while a re-apply from
+/// the little hydraulic pressure the wheels locked at, 0.2–0.3 MPa, fell to 0.24).
+#[test]
+fn abs_entry_keeps_braking_through_the_handover() {
+    let s = load("integrated");
+    let (r, trace) = run(&s).expect("runs");
+    let on = r.events.abs_on.expect("ABS acts");
+    let g = plant::world::PlantParams::paper().car.body.gravity_mps2;
+    let k0 = trace.iter().position(|x| x.t_s >= on).expect("samples");
+    let k1 = trace
+        .iter()
+        .position(|x| x.t_s > on && x.speed_mps * 3.6 < 5.0)
+        .expect("slows to 5 km/h");
+    // The samples are 10 ms apart: 20 of them span 0.2 s.
+    let worst = (k0..k1.saturating_sub(20))
+        .map(|i| {
+            (trace[i].speed_mps - trace[i + 20].speed_mps) / (trace[i + 20].t_s - trace[i].t_s)
+        })
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        worst >= 0.6 * 0.4 * g,
+        "worst 0.2 s mean deceleration {:.2} m/s² = {:.2} μg",
+        worst,
+        worst / (0.4 * g)
+    );
+}

@@ -137,41 +137,26 @@ impl VcuApp {
         } else {
             VcuState::Init
         };
+        // Ranges from the DBC (saturating): a demand past 30 kN or a reject count past
+        // 65,535 is sent at the field's end.
         VcuStatus {
             vcu_state,
-            hcu_inputs_valid: if hcu {
-                HcuInputsValid::Valid
-            } else {
-                HcuInputsValid::Invalid
-            },
-            mcu_inputs_valid: if mcu {
-                McuInputsValid::Valid
-            } else {
-                McuInputsValid::Invalid
-            },
-            bcu_inputs_valid: if bcu {
-                BcuInputsValid::Valid
-            } else {
-                BcuInputsValid::Invalid
-            },
-            tcu_inputs_valid: if tcu {
-                TcuInputsValid::Valid
-            } else {
-                TcuInputsValid::Invalid
-            },
-            sns_inputs_valid: if sns {
-                SnsInputsValid::Valid
-            } else {
-                SnsInputsValid::Invalid
-            },
-            brake_force_req_n: self.strategy.last().map_or(0.0, |d| {
-                (d.z * self.strategy.params().weight_n()).clamp(0.0, 30_000.0)
-            }),
-            regen_force_req_n: self.strategy.last().map_or(0.0, |d| {
-                (d.forces.front_motor_n + d.forces.rear_motor_n).clamp(0.0, 30_000.0)
-            }),
-            rx_reject_count: self.rx.rejected().min(65_535) as f64,
+            hcu_inputs_valid: HcuInputsValid::from_bool(hcu),
+            mcu_inputs_valid: McuInputsValid::from_bool(mcu),
+            bcu_inputs_valid: BcuInputsValid::from_bool(bcu),
+            tcu_inputs_valid: TcuInputsValid::from_bool(tcu),
+            sns_inputs_valid: SnsInputsValid::from_bool(sns),
+            brake_force_req_n: self
+                .strategy
+                .last()
+                .map_or(0.0, |d| d.z * self.strategy.params().weight_n()),
+            regen_force_req_n: self
+                .strategy
+                .last()
+                .map_or(0.0, |d| d.forces.front_motor_n + d.forces.rear_motor_n),
+            rx_reject_count: self.rx.rejected() as f64,
         }
+        .saturating()
     }
 }
 
