@@ -678,3 +678,29 @@ fn abs_entry_keeps_braking_through_the_handover() {
         worst / (0.4 * g)
     );
 }
+
+/// An ISO 21994-style stop (stopping distance with ABS, open loop): 100 km/h on μ 1.0,
+/// full pedal in 0.2 s, the distance from the pedal's first touch within 1.1 × the
+/// adhesion limit v²/(2 μ g) plus 0.2 s at the initial speed (the pedal's travel time).
+#[test]
+fn an_iso_21994_stop_from_100_kmh_on_a_dry_road() {
+    let text = "name = \"iso21994\"\n[initial]\nspeed_kmh = 100.0\n[road]\nmu = 1.0\n\
+                [driver]\nstrength = [[0.0, 0.0], [0.5, 0.0], [0.7, 1.0]]\n[run]\nmax_time_s = 20.0\n";
+    let s = Scenario::parse(text, "iso21994.toml").expect("parses");
+    let (r, trace) = run(&s).expect("runs");
+    assert!(r.stopped);
+    let touch = trace
+        .iter()
+        .find(|x| x.z_demand > 0.0)
+        .expect("the pedal is pressed");
+    let d = r.braking_distance_m - touch.distance_m;
+    let (v, g) = (
+        100.0 / 3.6,
+        plant::world::PlantParams::paper().car.body.gravity_mps2,
+    );
+    let bound = 1.1 * v * v / (2.0 * 1.0 * g) + 0.2 * v;
+    assert!(
+        d <= bound,
+        "{d:.2} m from the first touch, bound {bound:.2} m"
+    );
+}

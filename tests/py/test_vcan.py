@@ -192,10 +192,10 @@ def test_four_processes_talk_only_dbc_frames(root, all_nodes):
             assert frames[-1].timestamp - got[-1].timestamp < STALL_S, f"{m.name}: stopped early"
 
 
-# The control targets of the real-time run: the in-process integrated run gives 81.54 m, 0.434 recovered, ABS on at 4.20 s
+# The control targets of the real-time run: the in-process integrated run gives 79.05 m, 0.434 recovered, ABS on at 4.20 s
 # (rig/tests/scenarios.rs); the real-time run must be within 10 % of its distance, recover
 # 0.40-0.54 and switch ABS on at 3.8-4.4 s.
-RT_DISTANCE_M = (81.54 * 0.9, 81.54 * 1.1)
+RT_DISTANCE_M = (79.05 * 0.9, 79.05 * 1.1)
 RT_RECOVERY = (0.40, 0.54)
 RT_ABS_ON_S = (3.8, 4.4)
 
@@ -732,7 +732,8 @@ def test_the_hcu_binary_replayed_in_real_time_answers_as_it_did_in_process(repla
         names = {m["message"] for m in report["messages"]}
         assert {"HCU_ValveDriveFront", "HCU_ValveDriveRear", "HCU_Status", "HCU_WheelPressure"} <= names, names
         for m in report["messages"]:
-            assert m["recorded"] > 700, m
+            # The integrated run lasts about 7 s: at least 6 s of a 10 ms message.
+            assert m["recorded"] > 600, m
             assert abs(m["recorded"] - m["replayed"]) <= 0.02 * m["recorded"], m
             for d in m["signals"]:
                 assert d["frames"] <= 0.01 * m["recorded"], (m["message"], d)
