@@ -242,3 +242,256 @@ fn a_unit_on_its_own_cycle_with_jitter_compares_within_and_a_value_off_does_not(
     assert_eq!((d[0].0, d[0].1), ("HCU_Status", "FrontHydForceAct"));
     assert!((d[0].2 - 2.0).abs() < 0.015, "{}", d[0].2);
 }
+
+/// A real-time replay on virtual time: the player and a unit on its own clock (`ahead_us`
+/// ahead of the player's: it started earlier, at its own phase), each frame reaching the
+/// other `latency_us` after it was sent; the unit, as `canio::rt` runs it, takes what has
+/// reached it before it polls. What the unit sent, as the player received it.
+fn simulated_realtime(
+    player: &mut replay::Player,
+    unit: &mut dyn runtime::Node,
+    ahead_us: u64,
+    latency_us: u64,
+) {
+    simulated_realtime_with(player, unit, ahead_us, &mut |_| latency_us);
+}
+
+fn simulated_realtime_with(
+    player: &mut replay::Player,
+    unit: &mut dyn runtime::Node,
+    ahead_us: u64,
+    latency_us: &mut dyn FnMut(bool) -> u64,
+) {
+    simulated_realtime_held(player, unit, ahead_us, latency_us, &[]);
+}
+
+/// As [`simulated_realtime`], the unit's clock held at times: (from, for how long) on the
+/// player's clock, µs, in order (a stall: `canio::rt`'s clock stands still through it).
+fn simulated_realtime_held(
+    player: &mut replay::Player,
+    unit: &mut dyn runtime::Node,
+    ahead_us: u64,
+    latency_us: &mut dyn FnMut(bool) -> u64,
+    holds: &[(u64, u64)],
+) {
+    use runtime::{Instant, Node, Outbox};
+    // In flight: (arrival on the player's clock, to the unit?, network, frame).
+    let mut flight: Vec<(u64, bool, dbc::Network, dbc::Frame)> = Vec::new();
+    let mut out = Outbox::default();
+    let local = |real: u64| {
+        let held: u64 = holds
+            .iter()
+            .map(|&(at, h)| real.saturating_sub(at).min(h))
+            .sum();
+        Instant::from_micros(real + ahead_us - held)
+    };
+    let unit_at = |u: &dyn Node| {
+        let mut r = u.poll_at().as_micros().saturating_sub(ahead_us);
+        for &(at, h) in holds {
+            if r >= at {
+                r += h;
+            }
+        }
+        r
+    };
+    // A bus keeps each sender's order: a frame never overtakes the one before it.
+    let mut last = [0u64; 2];
+    while !player.finished() {
+        let next_flight = flight.iter().map(|f| f.0).min().unwrap_or(u64::MAX);
+        let now = player
+            .poll_at()
+            .as_micros()
+            .min(unit_at(unit))
+            .min(next_flight);
+        assert!(now < 60_000_000, "the replay never finishes");
+        let (due, later): (Vec<_>, Vec<_>) = flight.into_iter().partition(|f| f.0 <= now);
+        flight = later;
+        for (_, to_unit, network, frame) in due {
+            if to_unit {
+                unit.handle_frame(local(now), network, &frame);
+            } else {
+                player.handle_frame(Instant::from_micros(now), network, &frame);
+            }
+        }
+        if player.poll_at().as_micros() <= now {
+            player.poll(Instant::from_micros(now), &mut out);
+            for (network, frame) in out.drain() {
+                last[0] = last[0].max(now + latency_us(true));
+                flight.push((last[0], true, network, frame));
+            }
+        }
+        if unit_at(unit) <= now {
+            unit.poll(local(now), &mut out);
+            for (network, frame) in out.drain() {
+                last[1] = last[1].max(now + latency_us(false));
+                flight.push((last[1], false, network, frame));
+            }
+        }
+    }
+}
+
+/// The player locks to the unit's phase, so a unit stepping at any phase of its 5 ms
+/// cycle takes each step's inputs as the recorded HCU did: the emulated HCU, replayed on
+/// its recording of the integrated scenario (ABS entry and exit included) at phases across
+/// its cycle with 150 µs from sender to receiver (vcan's order in User-Mode Linux), differs
+/// in nothing. Played at the log's times instead, a unit stepping 0.7-2.6 ms after them
+/// takes an input a step sooner and decides otherwise at the ABS's entry (a front outlet
+/// at 4.51 s): the lock is what makes it match.
+#[test]
+fn the_player_locks_to_the_units_phase_and_a_unit_at_any_phase_matches() {
+    let (s, log) = recorded("integrated");
+    let from = runtime::Instant::from_millis(100);
+    for phase_us in [0u64, 700, 1_700, 2_600, 4_100, 4_900] {
+        // The unit's steps land `phase_us` after the player's 5 ms grid.
+        let ahead_us = 300_000 + (5_000 - phase_us) % 5_000;
+        let mut unit = replay::ecu(NodeId::Hcu, &params(&s), true).expect("the HCU");
+        let mut player = replay::Player::new(NodeId::Hcu, &log);
+        simulated_realtime(&mut player, unit.as_mut(), ahead_us, 150);
+        let r = replay::compare_realtime(
+            NodeId::Hcu,
+            &log,
+            player.received(),
+            &Tolerances::new(),
+            from,
+        );
+        let sent = r.messages.iter().map(|m| m.recorded).min().unwrap_or(0);
+        assert!(sent > 600, "phase {phase_us} µs: {}", replay::text(&r));
+        assert!(
+            differing(&r).is_empty(),
+            "phase {phase_us} µs: {}",
+            replay::text(&r)
+        );
+        let locked = player.phase_us().expect("locked");
+        assert!(
+            (locked - (phase_us as i64 + 150)).rem_euclid(5_000) < 50,
+            "phase {phase_us} µs: locked at {locked} µs"
+        );
+
+        let mut unit = replay::ecu(NodeId::Hcu, &params(&s), true).expect("the HCU");
+        let mut player = replay::Player::at_log_times(NodeId::Hcu, &log);
+        simulated_realtime(&mut player, unit.as_mut(), ahead_us, 150);
+        let r = replay::compare_realtime(
+            NodeId::Hcu,
+            &log,
+            player.received(),
+            &Tolerances::new(),
+            from,
+        );
+        // Measured: the OutletDuty of the front wheels at 4.51 s, from 0.7 to 2.6 ms.
+        if (700..=2_600).contains(&phase_us) {
+            assert!(
+                !differing(&r).is_empty(),
+                "phase {phase_us} µs at the log's times:\n{}",
+                replay::text(&r)
+            );
+        }
+    }
+}
+
+/// The same replay with the machine's jitter: each frame 150-450 µs from sender to
+/// receiver and 1 % of them 1-3 ms late (in order: a bus keeps each sender's order), ten
+/// replays at phases across the unit's 10 ms. A late input reaches the unit a step after
+/// the recorded HCU had it, and inside the ABS one such step can put the unit's cycle a
+/// step off the recording's for one cycle (0.1-0.2 s): a replay then differs in up to tens
+/// of frames, and the real-time test in User-Mode Linux (tests/py/test_vcan.py) holds 5 %
+/// of a message's. Measured: these ten, the worst signal 0-9 frames of 1393; sixty with
+/// other seeds and 100-500 µs latencies, at most 44 (3.2 %).
+#[test]
+fn under_the_machines_jitter_a_replay_differs_only_in_a_few_frames() {
+    let (s, log) = recorded("integrated");
+    let from = runtime::Instant::from_millis(100);
+    let mut seed: u64 = 0x9e37_79b9_7f4a_7c15;
+    let mut uniform = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed % 1_000_000) as f64 / 1e6
+    };
+    let mut worst = Vec::new();
+    for k in 0..10u64 {
+        let phase_us = (k * 2_357) % 10_000;
+        let ahead_us = 300_000 + (10_000 - phase_us) % 10_000;
+        let mut unit = replay::ecu(NodeId::Hcu, &params(&s), true).expect("the HCU");
+        let mut player = replay::Player::new(NodeId::Hcu, &log);
+        let mut latency = |_| {
+            let u = uniform();
+            if u < 0.01 {
+                1_000 + (u * 200_000.0) as u64
+            } else {
+                (150.0 + 300.0 * u) as u64
+            }
+        };
+        simulated_realtime_with(&mut player, unit.as_mut(), ahead_us, &mut latency);
+        let r = replay::compare_realtime(
+            NodeId::Hcu,
+            &log,
+            player.received(),
+            &Tolerances::new(),
+            from,
+        );
+        for m in &r.messages {
+            assert!(
+                m.replayed * 50 >= m.recorded * 49,
+                "replay {k}:\n{}",
+                replay::text(&r)
+            );
+            for d in &m.signals {
+                assert!(
+                    d.frames * 20 <= m.recorded,
+                    "replay {k}:\n{}",
+                    replay::text(&r)
+                );
+            }
+        }
+        worst.push(
+            r.messages
+                .iter()
+                .flat_map(|m| m.signals.iter().map(|d| d.frames))
+                .max()
+                .unwrap_or(0),
+        );
+    }
+    worst.sort_unstable();
+    println!("the worst signal's differing frames, per replay: {worst:?}");
+    // Most replays: a few frames at most (the median; 1 % of 1393 is 13).
+    assert!(worst[worst.len() / 2] <= 13, "{worst:?}");
+}
+
+/// A unit whose clock a stall holds (3.8 ms at 0.3 s, 4.6 ms at 2 s: its steps after each
+/// come later for good): the player follows its phase, the comparison pairs at the phase
+/// in force and names where it moved; the held steps' frames are missing, the rest pair.
+#[test]
+fn a_stall_that_holds_the_units_clock_moves_its_phase_and_the_replay_follows() {
+    let (s, log) = recorded("integrated");
+    let from = runtime::Instant::from_millis(100);
+    let mut unit = replay::ecu(NodeId::Hcu, &params(&s), true).expect("the HCU");
+    let mut player = replay::Player::new(NodeId::Hcu, &log);
+    let lead = 40_000;
+    simulated_realtime_held(
+        &mut player,
+        unit.as_mut(),
+        300_000 + 3_300,
+        &mut |_| 150,
+        &[(lead + 300_000, 3_800), (lead + 2_000_000, 4_600)],
+    );
+    let r = replay::compare_realtime(
+        NodeId::Hcu,
+        &log,
+        player.received(),
+        &Tolerances::new(),
+        from,
+    );
+    println!("{}", replay::text(&r));
+    assert_eq!(r.phase_moves.len(), 2, "{}", replay::text(&r));
+    for m in &r.messages {
+        assert!(m.recorded - m.replayed <= 2, "{}", replay::text(&r));
+        assert!(m.first_late_s.is_none(), "{}", replay::text(&r));
+    }
+    let worst = r
+        .messages
+        .iter()
+        .flat_map(|m| m.signals.iter().map(|d| d.frames))
+        .max()
+        .unwrap_or(0);
+    assert!(worst <= 13, "{}", replay::text(&r));
+}

@@ -242,6 +242,11 @@ pub struct Report {
     pub timing_bound_us: u64,
     /// Every message the node sends, in the DBC's order.
     pub messages: Vec<MessageDiff>,
+    /// Real time: where the unit's phase moved during the replay (a stall of the unit or of
+    /// the player holds a clock): from when (s, the log's time) and to what (µs). Empty on
+    /// virtual time and for a unit that kept its phase.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub phase_moves: Vec<(f64, f64)>,
 }
 
 impl Report {
@@ -292,6 +297,7 @@ pub fn compare(
         node: node.name(),
         inputs,
         timing_bound_us: timing.as_micros(),
+        phase_moves: Vec::new(),
         messages,
     }
 }
@@ -414,6 +420,12 @@ pub fn text(r: &Report) -> String {
                 m.message, d.signal, d.frames, d.tolerance, d.unit, d.first_s, d.first.0, d.first.1, d.max_abs
             );
         }
+    }
+    for (at, us) in &r.phase_moves {
+        let _ = writeln!(
+            s,
+            "     the unit's phase moved at {at:.3} s to {us:.0} µs (a clock held by a stall)"
+        );
     }
     let _ = writeln!(
         s,

@@ -647,50 +647,6 @@ def test_an_hcu_on_another_bus_bridged_with_cangw_takes_the_emulated_ones_place(
 REPLAYS = 5
 
 
-def forwarding_tolerances(root, log):
-    """The HCU forwards its 5 ms pressure samples (HU_WheelPressure) in 10 ms messages: a
-    unit at another phase carries samples the recording's HCU never showed, one input
-    sample before or after the recorded one. Their tolerance: the largest change between
-    two consecutive input samples, per wheel; for the axle forces it computes from them,
-    that change on the axle's two wheels times the axle's gain (force over pressure, from
-    the recording's own HCU_Status and HCU_WheelPressure, which carry the same sample)."""
-    io = cantools.database.load_file(str(root / "dbc" / "io.dbc"))
-    vehicle = cantools.database.load_file(str(root / "dbc" / "vehicle.dbc"))
-    wheels = ["FL", "FR", "RL", "RR"]
-    step = dict.fromkeys(wheels, 0.0)
-    axle_step = {"front": 0.0, "rear": 0.0}
-    last = None
-    gain = {"front": 0.0, "rear": 0.0}
-    pressures = None
-    for f in can.CanutilsLogReader(str(log)):
-        db = io if f.channel == "vcan1" else vehicle
-        try:
-            m = db.get_message_by_frame_id(f.arbitration_id)
-        except KeyError:
-            continue
-        if m.name == "HU_WheelPressure":
-            v = m.decode(bytes(f.data), decode_choices=False)
-            p = [v[f"Pressure{w}"] for w in wheels]
-            if last is not None:
-                for k, w in enumerate(wheels):
-                    step[w] = max(step[w], abs(p[k] - last[k]))
-                axle_step["front"] = max(axle_step["front"], abs(p[0] + p[1] - last[0] - last[1]))
-                axle_step["rear"] = max(axle_step["rear"], abs(p[2] + p[3] - last[2] - last[3]))
-            last = p
-        elif m.name == "HCU_WheelPressure":
-            v = m.decode(bytes(f.data), decode_choices=False)
-            pressures = [v[f"Pressure{w}"] for w in wheels]
-        elif m.name == "HCU_Status" and pressures is not None:
-            v = m.decode(bytes(f.data), decode_choices=False)
-            for axle, (a, b), sig in (("front", (0, 1), "FrontHydForceAct"), ("rear", (2, 3), "RearHydForceAct")):
-                if pressures[a] + pressures[b] > 1.0:
-                    gain[axle] = max(gain[axle], v[sig] / (pressures[a] + pressures[b]))
-    tol = {f"HCU_WheelPressure.Pressure{w}": step[w] for w in wheels}
-    tol["HCU_Status.FrontHydForceAct"] = gain["front"] * axle_step["front"]
-    tol["HCU_Status.RearHydForceAct"] = gain["rear"] * axle_step["rear"]
-    return "[tolerance]\n" + "".join(f'"{k}" = {v:.6f}\n' for k, v in sorted(tol.items()))
-
-
 @pytest.fixture(scope="module")
 def replay_ecu(root, tmp_path_factory):
     src = tmp_path_factory.mktemp("replay-ecu-in")
@@ -698,7 +654,6 @@ def replay_ecu(root, tmp_path_factory):
     subprocess.run([str(root / "target" / "release" / "plant"), "run", "scenarios/integrated.toml",
                     "--out", str(src / "run"), "--no-figures"], cwd=root, check=True, capture_output=True)
     (src / "bus.log").write_bytes((src / "run" / "bus.log").read_bytes())
-    (src / "tolerances.toml").write_text(forwarding_tolerances(root, src / "bus.log"))
     (src / "replays").write_text(f"{REPLAYS}\n")
     out = tmp_path_factory.mktemp("replay-ecu-out")
     r = subprocess.run([str(root / "scripts" / "vcan-run.sh"), str(root / "tests" / "vcan" / "replay-ecu.sh"), str(out), str(src)],
@@ -712,15 +667,19 @@ def replay_ecu(root, tmp_path_factory):
 def test_the_hcu_binary_replayed_in_real_time_answers_as_it_did_in_process(replay_ecu):
     """plant replay --realtime: the HCU binary, given an in-process recording of the
     integrated scenario on vcan in real time, sends what the recording's HCU sent, message
-    by message, within the signals' resolution (the forwarded pressure samples within one
-    input step, forwarding_tolerances) and the DBC's jitter bound, except around the
-    machine's stalls: a stall of the HCU holds its clock (docs/real-time.md), so the frames
-    of the held time are never sent and the frames after it carry newer inputs. So each
-    replay must pair 98 % of every message's frames and differ in at most 1 % of them; the
-    report's verdict is printed. Measured, 10 replays in User-Mode Linux with these
-    tolerances: 2 entirely within (the HCU stalled only at its start and its stop), 8 with
-    stalls during the replay (0-3 frames missing, p99 timing past the 2 ms bound, in one 2
-    signals off in 3 frames)."""
+    by message, within the signals' resolution and the DBC's jitter bound. The player plays
+    in step with the HCU (each instant's frames just after its step of that instant, as the
+    recording's bus gave them), so what remains are the machine's own timing events: a stall
+    of the HCU holds its clock (docs/real-time.md), so the frames of the held time are never
+    sent; an input late past the HCU's next step is taken a step after the recording took
+    it, and inside the ABS that can put one of its cycles a step off the recording's for
+    0.1-0.2 s. So each replay must pair 98 % of every message's frames and differ in at most
+    5 % of them (in process, the same replay with 1 % of the frames 1-3 ms late: at most
+    3.2 %, rig/tests/replay.rs); the report's verdict is printed. Measured, 10 replays in
+    User-Mode Linux: 5 entirely within, the unit's phase moved in 3 (followed), the worst
+    signal 38 frames of 1393 (2.7 %, one ABS cycle off from 5.02 s); played at the log's
+    own times instead, 0 of 10 were within (the front outlets at the ABS's entry, 4.505 s,
+    in every one)."""
     within = []
     for k in range(1, REPLAYS + 1):
         out = replay_ecu / f"replay-{k}"
@@ -736,7 +695,7 @@ def test_the_hcu_binary_replayed_in_real_time_answers_as_it_did_in_process(repla
             assert m["recorded"] > 600, m
             assert abs(m["recorded"] - m["replayed"]) <= 0.02 * m["recorded"], m
             for d in m["signals"]:
-                assert d["frames"] <= 0.01 * m["recorded"], (m["message"], d)
+                assert d["frames"] <= 0.05 * m["recorded"], (m["message"], d)
         within.append(status == "0")
     print(f"{sum(within)} of {REPLAYS} replays entirely within")
 

@@ -12,7 +12,7 @@ for k in $(seq 1 "$N"); do
   bin/hcu $RT 2> out/hcu-$k.stderr &
   h=$!
   sleep 0.3
-  bin/plant replay in/bus.log --ecu hcu --realtime $RT --tolerances in/tolerances.toml --out out/replay-$k > out/replay-$k.stdout 2> out/replay-$k.stderr
+  bin/plant replay in/bus.log --ecu hcu --realtime $RT --out out/replay-$k > out/replay-$k.stdout 2> out/replay-$k.stderr
   echo "exit $?" > out/replay-$k.exit
   kill -INT $h; wait $h
 done

@@ -92,7 +92,7 @@ pub fn diff_logs(a: &[Timed], b: &[Timed], tolerances: &Tolerances) -> Vec<Messa
                 network: net.info().name,
                 period_ms: (median_period_ms(&fa), median_period_ms(&fb)),
                 jitter_p99_us: (jitter_p99_us(info, &fa), jitter_p99_us(info, &fb)),
-                compared: compare_message_realtime(info, &fa, &fb, tolerances),
+                compared: compare_message_realtime(info, &fa, &fb, tolerances, None),
                 ranges,
             });
         }

@@ -218,8 +218,10 @@ A tolerance file:  [tolerance]  \"HCU_Status.FrontHydForceAct\" = 50.0   (physic
         /// Play the log in real time on --iface and --io-iface to the unit under test there
         /// (the emulated binary or a real ECU, started fresh: its SecOC epoch must not be
         /// past the log's), instead of the emulated ECU in process. The unit keeps its own
-        /// cycle: frames pair at its phase, timing is held to the DBC's jitter bound per
-        /// message, a value may match the recorded one a frame before or after.
+        /// cycle: the log is played in step with it (each instant's frames just after its
+        /// step of that instant, as the recording's bus gave them), frames pair at its
+        /// phase, timing is held to the DBC's jitter bound per message, a value may match
+        /// the recorded one a frame before or after.
         #[arg(long)]
         realtime: bool,
         /// With --realtime: compare from this time of the log on, s (the unit, running

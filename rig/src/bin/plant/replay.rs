@@ -137,6 +137,17 @@ fn play(
     );
     canio::rt::run_until(&mut player, &rt.attach, |p| p.finished())
         .map_err(|e| fail(e.to_string()))?;
+    match player.phase_us() {
+        Some(us) => tracing::info!(
+            phase_us = us,
+            "replay: played in step with the {}: each instant's frames just after its step of that instant",
+            ecu.name()
+        ),
+        None => tracing::warn!(
+            "replay: the {} sent nothing before its inputs: played at the log's times",
+            ecu.name()
+        ),
+    }
     if !player.finished() {
         return Err(fail(
             "stopped before the log's end: nothing compared".into(),
