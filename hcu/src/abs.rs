@@ -8,7 +8,8 @@
 //! (R·dω/dt < −a or slip > λmax) dump again. Guards: a hold ends after
 //! `hold_max_s`; a dump restarts if the slip stays above λ1 for
 //! `slip_recheck_s` without the wheel reaching +a. ABS ends below
-//! `exit_speed_kmh` (the wheels may then lock, as in the paper), or when the
+//! `exit_speed_kmh` (walking pace by default; the wheels may then lock, as in the
+//! paper, whose 10 km/h the §5 scenario files set), or when the
 //! driver's target falls below the pressure ABS holds.
 //!
 //! Control law only: wheel speed, reference speed, pressures and `dt` in,
@@ -54,7 +55,10 @@ pub struct AbsParams {
     pub hold_max_s: f64,
     /// Slip above λ1 this long without reaching +a dumps again, s. Proposed (20 ms).
     pub slip_recheck_s: f64,
-    /// Vehicle speed below which ABS ends, km/h. §5.4 (10 km/h).
+    /// Vehicle speed below which ABS ends, km/h. Proposed (5 km/h, walking pace: the
+    /// wheel-speed sensors' 0.02 rad/s resolve 0.03 km/h at the wheel, so slip is still
+    /// read to 1 % there, and a wheel locked below it slides at most 0.2 m on μ 0.5;
+    /// production ABS ends at 2–5 km/h). §5.4 ends at 10 km/h: the §5 scenario files set it.
     pub exit_speed_kmh: f64,
     /// Time constant of the wheel-deceleration filter, s. Proposed (the 0.02 rad/s
     /// resolution of the wheel-speed sensors is 1.4 m/s² per 5 ms step unfiltered).
@@ -96,7 +100,7 @@ impl Default for AbsParams {
             step_build_decel_dumps: false,
             hold_max_s: 0.08,
             slip_recheck_s: 0.02,
-            exit_speed_kmh: 10.0,
+            exit_speed_kmh: 5.0,
             accel_filter_s: 0.01,
             wheel_radius_m: 0.36,
             braking_strength_min: 0.005,
@@ -536,14 +540,33 @@ mod tests {
     }
 
     #[test]
-    fn ends_below_10_kmh() {
-        let p = AbsParams::default();
+    fn ends_below_the_exit_speed() {
+        // The paper's 10 km/h (§5.4), as the §5 scenario files set it.
+        let p = AbsParams {
+            exit_speed_kmh: 10.0,
+            ..AbsParams::default()
+        };
         let mut w = WheelAbs {
             phase: Phase::Dump,
             ..WheelAbs::default()
         };
         assert_eq!(
             w.step(&p, input(5.0, 0.005, 9.0 / 3.6, 1.0, 5.0, true), 0.005),
+            Action::Normal
+        );
+        assert_eq!(w.phase(), Phase::Off); // By default it acts down to walking pace: dumping at 9 km/h, over below 5.
+        let p = AbsParams::default();
+        let mut w = WheelAbs {
+            phase: Phase::Dump,
+            ..WheelAbs::default()
+        };
+        assert_ne!(
+            w.step(&p, input(5.0, 0.005, 9.0 / 3.6, 1.0, 5.0, true), 0.005),
+            Action::Normal
+        );
+        assert!(w.active());
+        assert_eq!(
+            w.step(&p, input(2.0, 0.005, 4.9 / 3.6, 1.0, 5.0, true), 0.005),
             Action::Normal
         );
         assert_eq!(w.phase(), Phase::Off);

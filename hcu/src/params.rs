@@ -93,7 +93,7 @@ runtime::section! {
         step_period_s => abs.step_period_s: "s", "proposed (0.02)", Range::above(0.0, 1.0);
         hold_max_s => abs.hold_max_s: "s", "proposed (0.08)", Range::above(0.0, 1.0);
         slip_recheck_s => abs.slip_recheck_s: "s", "proposed (0.02)", Range::above(0.0, 1.0);
-        exit_speed_kmh => abs.exit_speed_kmh: "km/h", "§5.4 (10)", Range::NON_NEGATIVE;
+        exit_speed_kmh => abs.exit_speed_kmh: "km/h", "proposed (5, walking pace); §5.4: 10", Range::NON_NEGATIVE;
         accel_filter_s => abs.accel_filter_s: "s", "proposed (0.01)", Range::between(0.0, 1.0);
         braking_strength_min => abs.braking_strength_min: "1", "proposed (0.005)", Range::between(0.0, 1.0);
         braking_master_min_mpa => abs.braking_master_min_mpa: "MPa", "proposed (0.05)", Range::NON_NEGATIVE;

@@ -64,7 +64,7 @@ fn stop(v0_kmh: f64, mu: f64, z: f64) -> Stop {
     let dt = trace[1].t_s - trace[0].t_s;
     for x in trace {
         for k in 0..4 {
-            if x.slip[k] >= 0.95 && x.speed_mps > 10.0 / 3.6 {
+            if x.slip[k] >= 0.95 && x.speed_mps > 5.0 / 3.6 {
                 run_s[k] += dt;
                 locked_s = locked_s.max(run_s[k]);
             } else {

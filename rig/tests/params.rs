@@ -84,9 +84,9 @@ fn every_field_documents_unit_source_and_range() {
     }
 }
 
-fn integrated_with(extra: &str) -> Result<rig::scenario::Scenario, String> {
+fn scenario_with(extra: &str) -> Result<rig::scenario::Scenario, String> {
     let path = format!(
-        "{}/../scenarios/integrated.toml",
+        "{}/../scenarios/constant-strength.toml",
         env!("CARGO_MANIFEST_DIR")
     );
     let text = std::fs::read_to_string(&path).expect("scenario file") + extra;
@@ -95,7 +95,7 @@ fn integrated_with(extra: &str) -> Result<rig::scenario::Scenario, String> {
 
 #[test]
 fn the_ecus_calibrations_come_from_the_scenario_file() {
-    let s = integrated_with(
+    let s = scenario_with(
         "\n[params.vcu]\nz_e = 0.75\n\n[params.hcu]\nslip_dump = 0.1\npwm_hz = 60\n\n[params.mcu]\nfront_peak_power_w = 20000\n",
     )
     .expect("parses");
@@ -111,7 +111,7 @@ fn the_ecus_calibrations_come_from_the_scenario_file() {
     );
     // The ECU binaries read the same tables from the same file (--params FILE).
     let path = format!(
-        "{}/../scenarios/integrated.toml",
+        "{}/../scenarios/constant-strength.toml",
         env!("CARGO_MANIFEST_DIR")
     );
     let text = std::fs::read_to_string(path).expect("scenario file")
@@ -130,7 +130,7 @@ fn the_ecus_calibrations_come_from_the_scenario_file() {
 
 #[test]
 fn the_vcus_mass_and_the_hcus_wheel_radius_follow_the_car_unless_set() {
-    let e = integrated_with("\n[params.body]\nmass_kg = 2400\n\n[params.wheel]\nradius_m = 0.33\n")
+    let e = scenario_with("\n[params.body]\nmass_kg = 2400\n\n[params.wheel]\nradius_m = 0.33\n")
         .expect("parses")
         .ecu_params()
         .expect("a car");
@@ -139,7 +139,7 @@ fn the_vcus_mass_and_the_hcus_wheel_radius_follow_the_car_unless_set() {
         (e.hcu.geometry.wheel_radius_m, e.hcu.abs.wheel_radius_m),
         (0.33, 0.33)
     );
-    let e = integrated_with("\n[params.body]\nmass_kg = 2400\n\n[params.vcu]\nmass_kg = 2000\n\n[params.hcu]\nwheel_radius_m = 0.35\n")
+    let e = scenario_with("\n[params.body]\nmass_kg = 2400\n\n[params.vcu]\nmass_kg = 2000\n\n[params.hcu]\nwheel_radius_m = 0.35\n")
         .expect("parses")
         .ecu_params()
         .expect("a car");
@@ -150,7 +150,7 @@ fn the_vcus_mass_and_the_hcus_wheel_radius_follow_the_car_unless_set() {
     assert_eq!(e.hcu.abs.wheel_radius_m, 0.35);
     // The binaries follow the car the same way.
     let path = format!(
-        "{}/../scenarios/integrated.toml",
+        "{}/../scenarios/constant-strength.toml",
         env!("CARGO_MANIFEST_DIR")
     );
     let text =
@@ -165,9 +165,9 @@ fn the_vcus_mass_and_the_hcus_wheel_radius_follow_the_car_unless_set() {
 
 #[test]
 fn ecu_parameter_errors_name_file_line_and_field() {
-    // The integrated scenario's text ends at line 35; the appended tables start at 37.
+    // The appended tables start two lines after the scenario's text.
     let base_lines = std::fs::read_to_string(format!(
-        "{}/../scenarios/integrated.toml",
+        "{}/../scenarios/constant-strength.toml",
         env!("CARGO_MANIFEST_DIR")
     ))
     .expect("scenario file")
@@ -208,7 +208,7 @@ fn ecu_parameter_errors_name_file_line_and_field() {
         ),
     ];
     for (extra, want) in cases {
-        let e = integrated_with(&format!("\n{extra}")).expect_err(extra);
+        let e = scenario_with(&format!("\n{extra}")).expect_err(extra);
         let want = format!("car.toml:{}: {want}", base_lines + 3);
         // The unknown parameter's list of the section's fields is held to its start.
         if want.ends_with(',') {
@@ -218,10 +218,10 @@ fn ecu_parameter_errors_name_file_line_and_field() {
         }
     }
     // Checks across fields name the table, at its line.
-    let e = integrated_with("\n[params.hcu]\nslip_dump = 0.3\n").expect_err("λ1 above λmax");
+    let e = scenario_with("\n[params.hcu]\nslip_dump = 0.3\n").expect_err("λ1 above λmax");
     let at = format!("car.toml:{}: params.hcu: slip_dump", base_lines + 2);
     assert!(e.starts_with(&at), "{e}");
-    let e = integrated_with("\n[params.vcu]\nz_d = 0.8\n").expect_err("z_d above z_e");
+    let e = scenario_with("\n[params.vcu]\nz_d = 0.8\n").expect_err("z_d above z_e");
     let at = format!(
         "car.toml:{}: params.vcu: z_d must be below z_e",
         base_lines + 2
