@@ -15,7 +15,7 @@ for s in variable-strength constant-strength conventional abs integrated \
 done
 # The speed benchmark without recording: the four processes alone (no candump,
 # no run.sh), the integrated scenario on the lockstep clock.
-for n in vcu hcu mcu; do bin/$n --clock lockstep 2> out/bare-$n.stderr & done
+for n in vcu hcu mcu; do bin/$n --clock lockstep --params scenarios/integrated.toml 2> out/bare-$n.stderr & done
 bin/plant --scenario scenarios/integrated.toml --clock lockstep --out out/bare > out/bare.stdout 2> out/bare.stderr
 echo "bare $?" >> out/lockstep.exit
 wait

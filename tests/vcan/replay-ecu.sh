@@ -9,7 +9,8 @@ RT=""; chrt -f 50 true 2>/dev/null && RT="--rt-priority 50"
 N=$(cat in/replays 2>/dev/null || echo 3)
 for k in $(seq 1 "$N"); do
   # A fresh HCU for each replay: its SecOC epoch starts from the log's.
-  bin/hcu $RT 2> out/hcu-$k.stderr &
+  # The recording's calibration: the in-process run took the scenario's [params.hcu].
+  bin/hcu $RT --params scenarios/integrated.toml 2> out/hcu-$k.stderr &
   h=$!
   sleep 0.3
   bin/plant replay in/bus.log --ecu hcu --realtime $RT --out out/replay-$k > out/replay-$k.stdout 2> out/replay-$k.stderr
