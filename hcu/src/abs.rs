@@ -7,10 +7,14 @@
 //! (R·dω/dt > +A) boost → (below +A) hold → (below +a) stepped build →
 //! (R·dω/dt < −a or slip > λmax) dump again. Guards: a hold ends after
 //! `hold_max_s`; a dump restarts if the slip stays above λ1 for
-//! `slip_recheck_s` without the wheel reaching +a. ABS ends below
-//! `exit_speed_kmh` (walking pace by default; the wheels may then lock, as in the
-//! paper, whose 10 km/h the §5 scenario files set), or when the
-//! driver's target falls below the pressure ABS holds.
+//! `slip_recheck_s` without the wheel reaching +a. Below `exit_speed_kmh` (walking
+//! pace by default) the cycle ends: a wheel it acted on holds the pressure it re-applies
+//! after a lock-up (a fraction of the lock-up pressure, never more than the driver's)
+//! until the car is down to `stop_hold_end_kmh`, so no wheel locks in the last metres,
+//! then takes the driver's pressure to hold the car; with `stop_hold_end_kmh` at the
+//! exit speed or above, the wheels take the driver's pressure at the exit speed and may
+//! lock, as in the paper (§5.4, 10 km/h: the §5 scenario files set it). ABS also ends
+//! when the driver's target falls below the pressure ABS holds.
 //!
 //! Control law only: wheel speed, reference speed, pressures and `dt` in,
 //! phase and valve action out.
@@ -60,6 +64,11 @@ pub struct AbsParams {
     /// read to 1 % there, and a wheel locked below it slides at most 0.2 m on μ 0.5;
     /// production ABS ends at 2–5 km/h). §5.4 ends at 10 km/h: the §5 scenario files set it.
     pub exit_speed_kmh: f64,
+    /// Vehicle speed down to which a wheel ABS acted on holds its re-apply pressure after
+    /// the cycle ended at `exit_speed_kmh`, km/h. Proposed (1 km/h: a wheel locked below
+    /// it slides under 2 cm on μ 0.3; the sensors still read slip there to ~3 %). At
+    /// `exit_speed_kmh` or above: no hold, the driver's pressure at the exit speed.
+    pub stop_hold_end_kmh: f64,
     /// Time constant of the wheel-deceleration filter, s. Proposed (the 0.02 rad/s
     /// resolution of the wheel-speed sensors is 1.4 m/s² per 5 ms step unfiltered).
     pub accel_filter_s: f64,
@@ -76,6 +85,12 @@ pub struct AbsParams {
     /// a reference that leads the car is never corrected by a wheel, one that trails it
     /// is, by every wheel that spins back up; on ice 0.5 m/s² is half the car's own).
     pub reference_margin_mps2: f64,
+    /// Without the over-ground speed sensor but with the accelerometer, the reference falls
+    /// at the car's deceleration as the accelerometer reads it plus this, m/s². Proposed
+    /// (0.2: a calibrated MEMS accelerometer's offset, ~0.05 m/s², and the signal's
+    /// 0.01 m/s² steps, with room; the body's pitch under braking makes it read more
+    /// deceleration, not less, so the reference trails the car and a wheel re-anchors it).
+    pub reference_accel_margin_mps2: f64,
     /// The fastest the reference falls without the ground sensor, m/s². Proposed (11:
     /// μ 1.1, the most a tyre gives on dry asphalt).
     pub reference_max_decel_mps2: f64,
@@ -101,11 +116,13 @@ impl Default for AbsParams {
             hold_max_s: 0.08,
             slip_recheck_s: 0.02,
             exit_speed_kmh: 5.0,
+            stop_hold_end_kmh: 1.0,
             accel_filter_s: 0.01,
             wheel_radius_m: 0.36,
             braking_strength_min: 0.005,
             braking_master_min_mpa: 0.05,
             reference_margin_mps2: 0.5,
+            reference_accel_margin_mps2: 0.2,
             reference_max_decel_mps2: 11.0,
             vehicle_mass_kg: 1800.0,
         }
@@ -127,6 +144,9 @@ pub enum Phase {
     Boost,
     /// Building in small steps towards the driver's target.
     StepBuild,
+    /// Below the exit speed: holding the re-apply pressure until the car is down to
+    /// `stop_hold_end_kmh`.
+    StopHold,
 }
 
 /// What ABS does with a wheel's valves this step.
@@ -210,9 +230,14 @@ impl WheelAbs {
         self.phase
     }
 
-    /// True while ABS acts on this wheel.
+    /// True while ABS acts on this wheel (its cycle, or the hold below the exit speed).
     pub fn active(&self) -> bool {
         self.phase != Phase::Off
+    }
+
+    /// True while ABS cycles on this wheel (above the exit speed).
+    pub fn cycling(&self) -> bool {
+        !matches!(self.phase, Phase::Off | Phase::StopHold)
     }
 
     /// Filtered wheel acceleration R·dω/dt, m/s².
@@ -246,17 +271,26 @@ impl WheelAbs {
         Action::Dump
     }
 
+    /// The re-apply pressure after a lock-up, MPa: a fraction of the braking the wheel
+    /// locked with (the pressure then and what the target gained since), never more than
+    /// the target. None before the cycle's first lock-up (or after one at no pressure and
+    /// no motor braking: nothing to re-apply a fraction of).
+    fn reapply_mpa(&self, p: &AbsParams, target_mpa: f64) -> Option<f64> {
+        let handed = self
+            .lock_target_mpa
+            .map_or(0.0, |t| (target_mpa - t).max(0.0));
+        (self.lock_mpa > 0.0 || self.lock_target_mpa.is_some())
+            .then(|| (p.reapply_fraction * (self.lock_mpa + handed)).min(target_mpa))
+    }
+
     /// Build again: at once to a fraction of the braking the wheel locked with (never
     /// below what it has), then in steps towards the driver's target. The braking it
     /// locked with is the pressure then and what the target gained since: a wheel that
     /// the motors locked, their torque handed to the hydraulics when ABS withdrew it,
     /// gets that torque back as pressure at once, not in steps from the little it had.
     fn rebuild(&mut self, p: &AbsParams, pressure_mpa: f64, target_mpa: f64) -> Action {
+        let reapply = self.reapply_mpa(p, target_mpa).unwrap_or(0.0);
         self.go(Phase::StepBuild);
-        let handed = self
-            .lock_target_mpa
-            .map_or(0.0, |t| (target_mpa - t).max(0.0));
-        let reapply = (p.reapply_fraction * (self.lock_mpa + handed)).min(target_mpa);
         self.step_target_mpa = pressure_mpa.max(reapply);
         self.step_timer_s = 0.0;
         Action::Track(self.step_target_mpa)
@@ -282,11 +316,18 @@ impl WheelAbs {
         }
         let (a, slip) = self.observe(p, omega, sample_dt, v_ref);
         self.timer_s += dt;
-        if v_ref * 3.6 < p.exit_speed_kmh || !braking {
+        let kmh = v_ref * 3.6;
+        if !braking
+            || kmh < p.exit_speed_kmh
+                && !self.stop_hold(p, kmh, (pressure_mpa, target_mpa), (a, slip), dt)
+        {
             if self.phase != Phase::Off {
                 self.go(Phase::Off);
             }
             return Action::Normal;
+        }
+        if self.phase == Phase::StopHold {
+            return Action::Track(self.step_target_mpa);
         }
         match self.phase {
             Phase::Off => {
@@ -324,7 +365,40 @@ impl WheelAbs {
             Phase::HoldRecover => self.hold_recover(p, a, slip, pressure_mpa, target_mpa, dt),
             Phase::Boost => self.boost(p, a, target_mpa, dt),
             Phase::StepBuild => self.step_build(p, a, slip, pressure_mpa, target_mpa, dt),
+            Phase::StopHold => Action::Track(self.step_target_mpa),
         }
+    }
+
+    /// Below the exit speed at `kmh`: true while a wheel ABS acted on holds its re-apply
+    /// pressure (`step_target_mpa`), down to `stop_hold_end_kmh`; a wheel that slips past
+    /// λ1 there and still decelerates (the hold too much for the road; not a wheel
+    /// spinning back up from the cycle's last dump) steps its hold down to the re-apply
+    /// fraction of what it has, once a step period.
+    fn stop_hold(
+        &mut self,
+        p: &AbsParams,
+        kmh: f64,
+        (pressure_mpa, target_mpa): (f64, f64),
+        (a, slip): (f64, f64),
+        dt: f64,
+    ) -> bool {
+        if self.phase == Phase::Off || kmh < p.stop_hold_end_kmh {
+            return false;
+        }
+        if self.phase != Phase::StopHold {
+            let hold = self.reapply_mpa(p, target_mpa).unwrap_or(pressure_mpa);
+            self.go(Phase::StopHold);
+            self.step_target_mpa = hold.min(target_mpa);
+            self.step_timer_s = 0.0;
+            return true;
+        }
+        self.step_timer_s += dt;
+        if slip > p.slip_dump && a < 0.0 && self.step_timer_s >= p.step_period_s {
+            self.step_timer_s = 0.0;
+            self.step_target_mpa = p.reapply_fraction * self.step_target_mpa.min(pressure_mpa);
+        }
+        self.step_target_mpa = self.step_target_mpa.min(target_mpa);
+        true
     }
 
     /// The wheel's acceleration at its circumference (from a new speed sample,
@@ -541,9 +615,10 @@ mod tests {
 
     #[test]
     fn ends_below_the_exit_speed() {
-        // The paper's 10 km/h (§5.4), as the §5 scenario files set it.
+        // The paper's 10 km/h (§5.4) and no hold, as the §5 scenario files set it.
         let p = AbsParams {
             exit_speed_kmh: 10.0,
+            stop_hold_end_kmh: 10.0,
             ..AbsParams::default()
         };
         let mut w = WheelAbs {
@@ -554,7 +629,9 @@ mod tests {
             w.step(&p, input(5.0, 0.005, 9.0 / 3.6, 1.0, 5.0, true), 0.005),
             Action::Normal
         );
-        assert_eq!(w.phase(), Phase::Off); // By default it acts down to walking pace: dumping at 9 km/h, over below 5.
+        assert_eq!(w.phase(), Phase::Off);
+        // By default it cycles down to walking pace (dumping at 9 km/h), then holds what it
+        // has (no lock-up in this cycle to re-apply a fraction of) down to 1 km/h.
         let p = AbsParams::default();
         let mut w = WheelAbs {
             phase: Phase::Dump,
@@ -564,9 +641,89 @@ mod tests {
             w.step(&p, input(5.0, 0.005, 9.0 / 3.6, 1.0, 5.0, true), 0.005),
             Action::Normal
         );
-        assert!(w.active());
+        assert!(w.cycling());
         assert_eq!(
             w.step(&p, input(2.0, 0.005, 4.9 / 3.6, 1.0, 5.0, true), 0.005),
+            Action::Track(1.0)
+        );
+        assert_eq!(w.phase(), Phase::StopHold);
+        assert!(w.active() && !w.cycling());
+        assert_eq!(
+            w.step(&p, input(1.0, 0.005, 1.1 / 3.6, 1.0, 5.0, true), 0.005),
+            Action::Track(1.0)
+        );
+        assert_eq!(
+            w.step(&p, input(0.5, 0.005, 0.9 / 3.6, 1.0, 5.0, true), 0.005),
+            Action::Normal
+        );
+        assert_eq!(w.phase(), Phase::Off);
+        // A wheel ABS never acted on takes the driver's pressure below the exit speed.
+        let mut w = WheelAbs::default();
+        assert_eq!(
+            w.step(&p, input(3.0, 0.005, 4.0 / 3.6, 1.0, 5.0, true), 0.005),
+            Action::Normal
+        );
+    }
+
+    /// The hold below the exit speed is the cycle's re-apply pressure: a fraction of the
+    /// lock-up's (6 MPa), never above the driver's target; a wheel that slips past λ1 in
+    /// it anyway steps it down once a step period; the driver letting go ends it.
+    #[test]
+    fn below_the_exit_speed_it_holds_the_reapply_pressure_to_the_stop() {
+        let p = AbsParams::default();
+        let v = 6.0 / 3.6;
+        let rolling = v / p.wheel_radius_m;
+        let mut w = WheelAbs::default();
+        // Locks up at 6 MPa above the exit speed: a dump.
+        assert_eq!(
+            w.step(&p, input(rolling * 0.7, 0.005, v, 6.0, 8.0, true), 0.005),
+            Action::Dump
+        );
+        let hold = p.reapply_fraction * 6.0;
+        let v = 4.0 / 3.6;
+        let rolling = v / p.wheel_radius_m;
+        assert_eq!(
+            w.step(&p, input(rolling * 0.95, 0.005, v, 2.0, 8.0, true), 0.005),
+            Action::Track(hold)
+        );
+        // Never above the target.
+        assert_eq!(
+            w.step(&p, input(rolling * 0.95, 0.005, v, 2.0, 1.5, true), 0.005),
+            Action::Track(1.5)
+        );
+        // Slipping past λ1 and decelerating at 1.5 MPa held: steps down once its step
+        // period has run.
+        let mut stepped = Vec::new();
+        for k in 0..8 {
+            let omega = rolling * 0.7 - 0.05 * f64::from(k);
+            stepped.push(w.step(&p, input(omega, 0.005, v, 1.5, 8.0, true), 0.005));
+        }
+        // Slipping but spinning back up (after the cycle's last dump): once its filtered
+        // acceleration has turned (two samples), no step down.
+        let spin_up = |k: i32| rolling * 0.7 - 0.35 + 0.03 * f64::from(k + 1);
+        let mut held = Action::Normal;
+        for k in 0..2 {
+            held = w.step(&p, input(spin_up(k), 0.005, v, 1.0, 8.0, true), 0.005);
+        }
+        for k in 2..10 {
+            assert_eq!(
+                w.step(&p, input(spin_up(k), 0.005, v, 1.0, 8.0, true), 0.005),
+                held
+            );
+        }
+        let lowest = stepped
+            .iter()
+            .map(|a| match a {
+                Action::Track(x) => *x,
+                other => panic!("{other:?}"),
+            })
+            .fold(f64::INFINITY, f64::min);
+        // 40 ms of slipping: down at least once, not at every 5 ms step.
+        assert!(lowest <= 1.5 * p.reapply_fraction + 1e-12, "{stepped:?}");
+        assert!(lowest > 1.5 * p.reapply_fraction.powi(8), "{stepped:?}");
+        // The driver lets go: off.
+        assert_eq!(
+            w.step(&p, input(rolling, 0.005, v, 1.0, 0.0, false), 0.005),
             Action::Normal
         );
         assert_eq!(w.phase(), Phase::Off);

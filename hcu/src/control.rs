@@ -205,9 +205,11 @@ impl HcuApp {
                 let brakes_mps2 =
                     (gf * (measured[0] + measured[1]) + gr * (measured[2] + measured[3])) * 1e6
                         / self.abs_params.vehicle_mass_kg;
+                let accel = self.rx.inertial.get().map(|i| i.long_accel_mps2);
                 let v_ref = self.reference.step(
                     &self.abs_params,
                     ground,
+                    accel,
                     omega.map(|o| o * r),
                     all_in_abs,
                     brakes_mps2,

@@ -115,6 +115,9 @@ runtime::section! {
         small_pulse_wait_min_s => pressure.small_pulse_wait_min_s: "s", "proposed (0.015)", Range::NON_NEGATIVE;
         pwm_hz => pressure.pwm_hz: "Hz", "Table 2 (90); the DBC carries 10-250", Range::between(10.0, 250.0);
         release_below_mpa => pressure.release_below_mpa: "MPa", "proposed (0.05)", Range::NON_NEGATIVE;
+        // Appended: a calibration's data identifier is its place in this table.
+        reference_accel_margin_mps2 => abs.reference_accel_margin_mps2: "m/s²", "proposed (0.2)", Range::NON_NEGATIVE;
+        stop_hold_end_kmh => abs.stop_hold_end_kmh: "km/h", "proposed (1); at exit_speed_kmh or above, no hold (§5.4)", Range::NON_NEGATIVE;
     }
 }
 

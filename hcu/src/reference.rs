@@ -7,7 +7,12 @@
 //!   slip of 1.6 % at 36 km/h that no wheel has.
 //! - Never below the fastest wheel: a braked wheel does not turn faster than
 //!   the car moves.
-//! - Without the sensor (lost, timed out, never heard), from the wheels and the
+//! - Without the sensor (lost, timed out, never heard), with the inertial sensor's
+//!   longitudinal accelerometer (`SNS_Inertial.LongAccel`) valid: the fastest wheel, but falling
+//!   no faster than the car decelerates as the accelerometer reads it, plus a small
+//!   margin for the sensor's error. The reference then follows the car with every
+//!   wheel in ABS, however long none of them comes back to the car's speed.
+//! - Without either, from the wheels and the
 //!   brakes: the fastest wheel, but falling no faster than the car can be
 //!   decelerating, plus a margin. The car's deceleration is the larger of the
 //!   slope the reference had while it followed the wheels (which steepens only
@@ -67,13 +72,16 @@ impl Reference {
         self.slope_mps2.max(self.brakes_mps2)
     }
 
-    /// One step of `dt` s: the ground sensor's sample if it is valid, the four wheels'
+    /// One step of `dt` s: the ground sensor's sample if it is valid, the accelerometer's
+    /// longitudinal acceleration if it is valid (m/s², negative braking), the four wheels'
     /// circumferential speeds (ω R), m/s, whether ABS acts on all four, and the
     /// deceleration the brakes impose (Σ wheel brake force over the vehicle mass), m/s².
+    #[allow(clippy::too_many_arguments)]
     pub fn step(
         &mut self,
         p: &AbsParams,
         ground: Option<Ground>,
+        accel_mps2: Option<f64>,
         wheels_mps: [f64; 4],
         all_in_abs: bool,
         brakes_mps2: f64,
@@ -99,8 +107,12 @@ impl Reference {
             None => match self.speed_mps {
                 None => fastest,
                 Some(last) => {
-                    let fall = (self.decel_mps2() + p.reference_margin_mps2)
-                        .min(p.reference_max_decel_mps2);
+                    let fall = match accel_mps2.filter(|a| a.is_finite()) {
+                        // The car's own deceleration, measured.
+                        Some(a) => (-a).max(0.0) + p.reference_accel_margin_mps2,
+                        None => self.decel_mps2() + p.reference_margin_mps2,
+                    }
+                    .min(p.reference_max_decel_mps2);
                     let v = fastest.max(last - fall * dt);
                     if !all_in_abs && dt > 0.0 {
                         // Following a wheel that is not in ABS: learn the car's
@@ -136,10 +148,10 @@ mod tests {
             accel_mps2: -8.0,
             age_s: 0.02,
         };
-        let v = r.step(&p, Some(g), [19.0; 4], false, 0.0, DT);
+        let v = r.step(&p, Some(g), None, [19.0; 4], false, 0.0, DT);
         assert!((v - 19.84).abs() < 1e-12, "{v}");
         // Never below the fastest wheel.
-        let v = r.step(&p, Some(g), [19.0, 19.95, 19.0, 19.0], false, 0.0, DT);
+        let v = r.step(&p, Some(g), None, [19.0, 19.95, 19.0, 19.0], false, 0.0, DT);
         assert!((v - 19.95).abs() < 1e-12, "{v}");
     }
 
@@ -154,12 +166,12 @@ mod tests {
             accel_mps2: -1.0,
             age_s: 0.0,
         };
-        r.step(&p, Some(g), [14.9; 4], false, 0.0, DT);
+        r.step(&p, Some(g), None, [14.9; 4], false, 0.0, DT);
         let mut wheel = 14.9;
         let mut v = 0.0;
         for _ in 0..20 {
             wheel -= 60.0 * DT;
-            v = r.step(&p, None, [wheel; 4], false, 0.0, DT);
+            v = r.step(&p, None, None, [wheel; 4], false, 0.0, DT);
         }
         // After 0.1 s the learnt slope has risen by at most 40 m/s³ × 0.1 s: the reference
         // fell by less than (1 + 4 + margin) × 0.1 s, the wheels by 6 m/s.
@@ -174,19 +186,19 @@ mod tests {
     fn with_every_wheel_in_abs_it_falls_at_the_brakes_deceleration() {
         let p = AbsParams::default();
         let mut r = Reference::default();
-        r.step(&p, None, [20.0; 4], false, 0.0, DT);
+        r.step(&p, None, None, [20.0; 4], false, 0.0, DT);
         // Calipers clamping for 6 m/s², the wheels deep in slip.
         let mut v = 20.0;
         for _ in 0..200 {
-            v = r.step(&p, None, [10.0; 4], true, 6.0, DT);
+            v = r.step(&p, None, None, [10.0; 4], true, 6.0, DT);
         }
         assert!((r.decel_mps2() - 6.0).abs() < 1e-6, "{}", r.decel_mps2());
         let before = v;
-        let v = r.step(&p, None, [10.0; 4], true, 6.0, DT);
+        let v = r.step(&p, None, None, [10.0; 4], true, 6.0, DT);
         assert!((before - v - (6.0 + p.reference_margin_mps2) * DT).abs() < 1e-9);
         // A wheel spun back up re-anchors it.
         assert_eq!(
-            r.step(&p, None, [v + 0.05, 0.0, 0.0, 0.0], true, 6.0, DT),
+            r.step(&p, None, None, [v + 0.05, 0.0, 0.0, 0.0], true, 6.0, DT),
             v + 0.05
         );
     }
@@ -200,6 +212,7 @@ mod tests {
             wheel -= 5.0 * DT;
             r.step(
                 &p,
+                None,
                 None,
                 [wheel, wheel - 0.5, wheel - 0.2, wheel - 1.0],
                 false,
@@ -224,6 +237,7 @@ mod tests {
             r.step(
                 &p,
                 Some(bad),
+                Some(f64::NAN),
                 [5.0, f64::NAN, 4.0, 4.0],
                 false,
                 f64::NAN,
@@ -242,17 +256,17 @@ mod tests {
             accel_mps2: -8.0,
             age_s: 0.0,
         };
-        r.step(&p, Some(g), [19.0; 4], false, 0.0, DT);
+        r.step(&p, Some(g), None, [19.0; 4], false, 0.0, DT);
         assert_eq!(r.decel_mps2(), 8.0, "braking at 8 m/s² is a slope of 8");
         // A sample whose acceleration is not a number is not used at all.
         let mut r = Reference::default();
-        r.step(&p, None, [10.0; 4], false, 0.0, DT);
+        r.step(&p, None, None, [10.0; 4], false, 0.0, DT);
         let half = Ground {
             speed_mps: 20.0,
             accel_mps2: f64::NAN,
             age_s: 0.0,
         };
-        let v = r.step(&p, Some(half), [9.9; 4], false, 0.0, DT);
+        let v = r.step(&p, Some(half), None, [9.9; 4], false, 0.0, DT);
         assert!(
             (v - (10.0 - p.reference_margin_mps2 * DT)).abs() < 1e-12,
             "{v}"
@@ -263,25 +277,61 @@ mod tests {
     fn a_brake_reading_that_is_not_a_number_is_skipped_and_a_step_of_no_time_changes_nothing() {
         let p = AbsParams::default();
         let mut r = Reference::default();
-        r.step(&p, None, [20.0; 4], false, 0.0, DT);
-        r.step(&p, None, [10.0; 4], true, f64::NAN, DT);
+        r.step(&p, None, None, [20.0; 4], false, 0.0, DT);
+        r.step(&p, None, None, [10.0; 4], true, f64::NAN, DT);
         for _ in 0..200 {
-            r.step(&p, None, [10.0; 4], true, 6.0, DT);
+            r.step(&p, None, None, [10.0; 4], true, 6.0, DT);
         }
         assert!((r.decel_mps2() - 6.0).abs() < 1e-6, "{}", r.decel_mps2());
         let (v, d) = (r.speed_mps(), r.decel_mps2());
-        r.step(&p, None, [0.0; 4], false, 0.0, 0.0);
+        r.step(&p, None, None, [0.0; 4], false, 0.0, 0.0);
         assert_eq!((r.speed_mps(), r.decel_mps2()), (v, d));
         // The same for the slope learnt from the wheels (the brakes idle).
         let mut r = Reference::default();
         let mut wheel = 20.0;
         for _ in 0..200 {
             wheel -= 5.0 * DT;
-            r.step(&p, None, [wheel; 4], false, 0.0, DT);
+            r.step(&p, None, None, [wheel; 4], false, 0.0, DT);
         }
         let d = r.decel_mps2();
         assert!(d > 4.0, "{d}");
-        r.step(&p, None, [wheel; 4], false, 0.0, 0.0);
+        r.step(&p, None, None, [wheel; 4], false, 0.0, 0.0);
         assert_eq!(r.decel_mps2(), d);
+    }
+
+    /// Without the ground sensor, every wheel in ABS far below the car (none of them a
+    /// reference), the accelerometer reading 0.9 m/s² of braking (ice): the reference falls
+    /// at that plus the margin, 1.1 m/s², not at what the brakes clamp (6 m/s², a wheel
+    /// pressure that on ice the tyres do not transmit) nor at the learnt slope.
+    #[test]
+    fn with_the_accelerometer_it_falls_with_the_car_whatever_the_brakes_clamp() {
+        let p = AbsParams::default();
+        let mut r = Reference::default();
+        r.step(&p, None, Some(0.0), [20.0; 4], false, 0.0, DT);
+        let mut car = 20.0;
+        for _ in 0..400 {
+            car -= 0.9 * DT;
+            r.step(&p, None, Some(-0.9), [car * 0.6; 4], true, 6.0, DT);
+        }
+        let v = r.speed_mps().expect("a reference");
+        let want = 20.0 - 400.0 * DT * (0.9 + p.reference_accel_margin_mps2);
+        assert!((v - want).abs() < 1e-9, "{v} vs {want}");
+        // The same without it: the brakes' 6 m/s², the reference far below the car's
+        // 18.2 m/s.
+        let mut r = Reference::default();
+        r.step(&p, None, None, [20.0; 4], false, 0.0, DT);
+        for _ in 0..400 {
+            r.step(&p, None, None, [7.0; 4], true, 6.0, DT);
+        }
+        assert!(r.speed_mps().expect("a reference") < 10.0);
+        // An accelerometer reading acceleration (a bump, a sensor fault) never lifts the
+        // reference above the last: it falls by the margin alone.
+        let mut r = Reference::default();
+        r.step(&p, None, Some(0.0), [20.0; 4], false, 0.0, DT);
+        let v = r.step(&p, None, Some(3.0), [10.0; 4], true, 0.0, DT);
+        assert!(
+            (v - (20.0 - p.reference_accel_margin_mps2 * DT)).abs() < 1e-9,
+            "{v}"
+        );
     }
 }

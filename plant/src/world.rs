@@ -523,6 +523,8 @@ impl World {
         }
         if self.inertial_tx.due(now) {
             let m = vehicle::SnsInertial {
+                // The accelerometer reads the body's acceleration (a level road: no grade).
+                long_accel_mps2: c.accel_mps2,
                 yaw_rate_radps: c.yaw_rate_radps,
                 lat_accel_mps2: c.lateral_accel_mps2,
                 steer_angle_rad: c.steer_rad,

@@ -289,6 +289,7 @@ impl Node for BenchSensors {
         if self.inertial.due(now) {
             let _ = self.inertial.send(
                 &dbc::vehicle::SnsInertial {
+                    long_accel_mps2: 0.0,
                     yaw_rate_radps: 0.0,
                     lat_accel_mps2: 0.0,
                     steer_angle_rad: 0.0,

@@ -18,8 +18,11 @@ struct Stop {
     ratio: f64,
     /// The same, with the hydraulics' fill delay (and the step's own ramp) taken off.
     ratio_after_fill: f64,
-    /// Longest time a wheel spent at slip ≥ 0.95 above 10 km/h, s.
+    /// Longest time a wheel spent at slip ≥ 0.95 above 5 km/h, s.
     locked_s: f64,
+    /// Longest time a wheel spent at slip ≥ 0.95 between 5 and 1 km/h (the last metres,
+    /// below the ABS's cycle), s.
+    locked_low_s: f64,
     /// Mean deceleration while ABS acted above 10 km/h, over μ g (None: ABS never acted).
     abs_decel: Option<f64>,
     /// The largest wheel slip from 30 ms before ABS first acted to the plant's next 10 ms
@@ -61,6 +64,7 @@ fn stop(v0_kmh: f64, mu: f64, z: f64) -> Stop {
     let after = o.summary.braking_distance_m - at_step.distance_m;
     let mut locked_s: f64 = 0.0;
     let mut run_s = [0.0f64; 4];
+    let (mut locked_low_s, mut low_s) = (0.0f64, [0.0f64; 4]);
     let dt = trace[1].t_s - trace[0].t_s;
     for x in trace {
         for k in 0..4 {
@@ -69,6 +73,13 @@ fn stop(v0_kmh: f64, mu: f64, z: f64) -> Stop {
                 locked_s = locked_s.max(run_s[k]);
             } else {
                 run_s[k] = 0.0;
+            }
+            let low = x.speed_mps <= 5.0 / 3.6 && x.speed_mps > 1.0 / 3.6;
+            if x.slip[k] >= 0.95 && low {
+                low_s[k] += dt;
+                locked_low_s = locked_low_s.max(low_s[k]);
+            } else {
+                low_s[k] = 0.0;
             }
         }
     }
@@ -99,6 +110,7 @@ fn stop(v0_kmh: f64, mu: f64, z: f64) -> Stop {
         ratio: after / limit,
         ratio_after_fill: (after - v * FILL_S) / limit,
         locked_s,
+        locked_low_s,
         abs_decel: (n > 10).then(|| sum / n as f64 / (mu * g)),
     }
 }
@@ -156,12 +168,11 @@ fn run_grid() -> Vec<Stop> {
 }
 
 /// The goal for the stop after the step, × the adhesion limit with road load,
-/// once the fill delay is taken off. Met from 80 km/h up (worst 1.143, μ 0.5).
+/// once the fill delay is taken off. Met from 80 km/h up (worst 1.139, μ 0.5).
 const GOAL: f64 = 1.15;
 /// Below 80 km/h the stop is short beside what a step costs before ABS holds the
-/// wheels: the build from the fill to the lock-up pressure (~0.05 s), the first ABS
-/// cycle, and below 10 km/h (ABS off, §5.4) the locked tyre's lower μ. Measured worst
-/// 1.238 (μ 0.7, 30 km/h), 1.194 at 50 km/h.
+/// wheels: the build from the fill to the lock-up pressure (~0.05 s) and the first ABS
+/// cycle. Measured worst 1.214 (μ 0.2, 30 km/h), 1.187 at 50 km/h.
 const GOAL_BELOW_80: f64 = 1.25;
 /// No stop below this: nothing brakes harder than every tyre at its peak.
 const BEST: f64 = 0.98;
@@ -208,6 +219,16 @@ fn emergency_stops_use_the_road() {
         }
         if s.locked_s > 0.1 {
             bad.push(format!("{what}: a wheel locked {:.2} s", s.locked_s));
+        }
+        // Nor in the last metres, below the ABS's cycle (5 km/h), where it holds the
+        // re-apply pressure down to 1 km/h. Measured: 0.06 s at most (μ 1.0, 50 km/h);
+        // with the driver's pressure at 5 km/h instead, 90 of the 95 stops locked a wheel
+        // for up to 1.18 s.
+        if s.locked_low_s > 0.1 {
+            bad.push(format!(
+                "{what}: a wheel locked {:.2} s below 5 km/h",
+                s.locked_low_s
+            ));
         }
         if let Some(d) = s.abs_decel {
             let goal = if s.v0_kmh >= 50.0 {
@@ -300,16 +321,20 @@ fn emergency_stops_over_roads_and_speeds() {
         .fold(f64::MAX, f64::min);
     let over = stops.iter().filter(|s| s.ratio_after_fill > GOAL).count();
     let locked = stops.iter().map(|s| s.locked_s).fold(0.0, f64::max);
-    println!("summary: {} stops, after the fill worst {worst:.3} mean {mean:.3}, {over} over {GOAL}, lowest ABS decel {worst_abs:.3} μg, longest lock {locked:.2} s", stops.len());
+    let low = stops.iter().map(|s| s.locked_low_s).fold(0.0, f64::max);
+    let low_n = stops.iter().filter(|s| s.locked_low_s > 0.05).count();
+    let worst_all = stops.iter().map(|s| s.ratio).fold(0.0, f64::max);
+    println!("summary: {} stops, worst {worst_all:.3} with the fill, after the fill worst {worst:.3} mean {mean:.3}, {over} over {GOAL}, lowest ABS decel {worst_abs:.3} μg, longest lock {locked:.2} s, below 5 km/h {low:.2} s ({low_n} stops over 0.05 s)", stops.len());
     for s in stops {
         println!(
-            "mu {:.2} v0 {:>5.0} z {:.2}: {:.3} x the limit, {:.3} after the fill, locked {:.2} s, ABS decel {}",
+            "mu {:.2} v0 {:>5.0} z {:.2}: {:.3} x the limit, {:.3} after the fill, locked {:.2} s, below 5 km/h {:.2} s, ABS decel {}",
             s.mu,
             s.v0_kmh,
             s.z,
             s.ratio,
             s.ratio_after_fill,
             s.locked_s,
+            s.locked_low_s,
             s.abs_decel.map_or("-".into(), |d| format!("{d:.3} μg"))
         );
     }
