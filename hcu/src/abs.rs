@@ -665,6 +665,72 @@ mod tests {
         );
     }
 
+    /// The hold's edges: it lasts down to `stop_hold_end_kmh` itself; it steps down only
+    /// past λ1, not at it, and only while the wheel decelerates, not at a steady speed.
+    #[test]
+    fn the_hold_ends_below_its_speed_and_steps_down_only_past_lambda1_decelerating() {
+        // Binary-exact numbers, so that a slip is exactly λ1: R 0.5 m, 1 m/s (3.6 km/h,
+        // below the exit speed), the wheel at 0.3125 m/s: slip 0.6875.
+        let base = AbsParams {
+            wheel_radius_m: 0.5,
+            ..AbsParams::default()
+        };
+        let (v, omega) = (1.0, 0.625);
+        // Locked up above the exit speed (1.5 m/s), then below it at the same wheel
+        // speed: its acceleration stays exactly 0.
+        let held = |p: &AbsParams| {
+            let mut w = WheelAbs::default();
+            assert_eq!(
+                w.step(p, input(omega, 0.005, 1.5 * v, 6.0, 8.0, true), 0.005),
+                Action::Dump
+            );
+            w.step(p, input(omega, 0.005, v, 4.0, 8.0, true), 0.005);
+            assert_eq!(w.phase(), Phase::StopHold);
+            w
+        };
+        let hold = Action::Track(base.reapply_fraction * 6.0);
+        // Slipping past λ1 at a steady wheel speed (a = 0): no step down.
+        let mut w = held(&base);
+        for _ in 0..10 {
+            assert_eq!(
+                w.step(&base, input(omega, 0.005, v, 4.0, 8.0, true), 0.005),
+                hold
+            );
+        }
+        // At λ1 exactly, decelerating (the car and the wheel slower each step, by the same
+        // binary fraction): no step down.
+        let at_lambda1 = AbsParams {
+            slip_dump: 0.6875,
+            ..base
+        };
+        let mut w = held(&at_lambda1);
+        for k in 1..=10 {
+            let s = 1.0 - f64::from(k) / 1024.0;
+            assert_eq!(
+                w.step(
+                    &at_lambda1,
+                    input(omega * s, 0.005, v * s, 4.0, 8.0, true),
+                    0.005
+                ),
+                hold
+            );
+        }
+        // Down to the end speed itself (0.5 m/s): held; below it: the driver's pressure.
+        let end = AbsParams {
+            stop_hold_end_kmh: 0.5 * 3.6,
+            ..base
+        };
+        let mut w = held(&end);
+        assert_eq!(
+            w.step(&end, input(omega, 0.005, 0.5, 4.0, 8.0, true), 0.005),
+            hold
+        );
+        assert_eq!(
+            w.step(&end, input(omega, 0.005, 0.49, 4.0, 8.0, true), 0.005),
+            Action::Normal
+        );
+    }
+
     /// The hold below the exit speed is the cycle's re-apply pressure: a fraction of the
     /// lock-up's (6 MPa), never above the driver's target; a wheel that slips past λ1 in
     /// it anyway steps it down once a step period; the driver letting go ends it.
@@ -718,9 +784,10 @@ mod tests {
                 other => panic!("{other:?}"),
             })
             .fold(f64::INFINITY, f64::min);
-        // 40 ms of slipping: down at least once, not at every 5 ms step.
-        assert!(lowest <= 1.5 * p.reapply_fraction + 1e-12, "{stepped:?}");
-        assert!(lowest > 1.5 * p.reapply_fraction.powi(8), "{stepped:?}");
+        // 40 ms of slipping: down by the re-apply fraction once a step period (20 ms).
+        let f = p.reapply_fraction;
+        assert!((lowest - 1.5 * f * f).abs() < 1e-12, "{stepped:?}");
+        assert_eq!(stepped[3], Action::Track(1.5 * f), "{stepped:?}");
         // The driver lets go: off.
         assert_eq!(
             w.step(&p, input(rolling, 0.005, v, 1.0, 0.0, false), 0.005),
