@@ -230,7 +230,7 @@ fn abs() {
     let (r, trace) = run(&s).expect("runs");
     assert!(r.stopped);
     assert!(r.events.abs_on.is_some() && r.events.abs_off.is_some());
-    // Paper §5.4: 166 m. This ABS stops in 140.7 m, 15.2 % short: it brakes with ≈ 94 %
+    // Paper §5.4: 166 m. This ABS stops in 140.8 m, 15.2 % short: it brakes with ≈ 94 %
     // of the road's adhesion where the paper's 166 m implies ≈ 75 %
     // (README, results). Bounds: not longer than the paper's +10 %, and not
     // shorter than a stop from the ABS onset with every tyre at its peak μ and the largest

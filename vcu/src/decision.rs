@@ -81,8 +81,9 @@ pub struct Decision {
     pub z: f64,
     /// Force split at the tyres, after the shortfall of the motors moved to the hydraulics.
     pub forces: strategy::Distribution,
-    /// Fraction of the regenerative force still allowed (falls to 0 once ABS acts).
-    pub regen_scale: f64,
+    /// Fraction of each axle's regenerative force still allowed (front, rear): falls to 0
+    /// once ABS acts on a wheel of that axle.
+    pub regen_scale: [f64; 2],
     /// A handover from the regenerative mode is under way ([`strategy::Handover`]).
     pub handover: bool,
     /// Brake assist asks for full braking ([`strategy::BrakeAssist`]).
@@ -94,9 +95,9 @@ pub struct Decision {
 pub struct Strategy {
     pub(crate) params: strategy::VcuParams,
     pub(crate) mode: strategy::Mode,
-    pub(crate) regen_scale: f64,
-    /// Time since ABS last acted, s.
-    pub(crate) abs_quiet_s: f64,
+    pub(crate) regen_scale: [f64; 2],
+    /// Time since ABS last acted on each axle (front, rear), s.
+    pub(crate) abs_quiet_s: [f64; 2],
     pub(crate) assist: strategy::BrakeAssist,
     pub(crate) handover: Option<strategy::Handover>,
     pub(crate) decoupled: bool,
@@ -116,8 +117,8 @@ impl Strategy {
         Strategy {
             params,
             mode: strategy::Mode::Conventional(strategy::ConventionalReason::Released),
-            regen_scale: 1.0,
-            abs_quiet_s: 0.0,
+            regen_scale: [1.0; 2],
+            abs_quiet_s: [0.0; 2],
             assist: strategy::BrakeAssist::default(),
             handover: None,
             decoupled: false,
@@ -162,14 +163,12 @@ impl Strategy {
         let z = if assisted { z.max(1.0) } else { z };
         let speed_mps = i.speed.map_or(0.0, |s| s.vehicle_speed_kmh / 3.6);
         let cvt_act = i.transmission.map(|t| t.cvt_ratio_act);
-        let abs_active = i
-            .hcu
-            .is_some_and(|h| h.abs_active == dbc::vehicle::hcu_status::AbsActive::Active);
+        let abs_axles = i.hcu.as_ref().map_or([false; 2], abs_axles);
         self.hcu_check.step(self.sent.as_ref(), i.hcu.as_ref(), dt);
         let mode_inputs = self.mode_inputs(i, z, speed_mps);
         let mode = self.next_mode(&mode_inputs, z, speed_mps);
-        self.update_regen_scale(abs_active, z, mode_inputs.brake_switch, dt);
-        let (front_max, rear_max) = self.regen_limits(i, cvt_act, abs_active);
+        self.update_regen_scale(abs_axles, z, mode_inputs.brake_switch, dt);
+        let (front_max, rear_max) = self.regen_limits(i, cvt_act, abs_axles);
         let p = &self.params;
         let mut d = strategy::distribute(
             p,
@@ -264,26 +263,30 @@ impl Strategy {
         mode
     }
 
-    /// Regeneration is withdrawn once ABS acts; it is allowed again after a release, or
-    /// ramped back in once ABS has been quiet for `regen_resume_s` (a wheel that slipped
-    /// once, on a patch or a jolt, does not cost the rest of the stop's recovery).
-    fn update_regen_scale(&mut self, abs_active: bool, z: f64, brake_switch: bool, dt: f64) {
+    /// Regeneration is withdrawn from an axle once ABS acts on one of its wheels (the other
+    /// axle's motor brakes on); it is allowed again after a release, or ramped back in once
+    /// ABS has been quiet on that axle for `regen_resume_s` (a wheel that slipped once, on a
+    /// patch or a jolt, does not cost the rest of the stop's recovery).
+    fn update_regen_scale(&mut self, abs_axles: [bool; 2], z: f64, brake_switch: bool, dt: f64) {
         let p = &self.params;
-        if abs_active {
-            self.abs_quiet_s = 0.0;
-            self.regen_scale = (self.regen_scale - dt / p.regen_withdraw_s.max(1e-3)).max(0.0);
-        } else if z <= p.z_release && !brake_switch {
-            self.regen_scale = 1.0;
-        } else {
-            self.abs_quiet_s += dt;
-            if self.abs_quiet_s >= p.regen_resume_s {
-                self.regen_scale = (self.regen_scale + dt / p.handover_s.max(1e-3)).min(1.0);
+        for (k, &abs) in abs_axles.iter().enumerate() {
+            let scale = &mut self.regen_scale[k];
+            if abs {
+                self.abs_quiet_s[k] = 0.0;
+                *scale = (*scale - dt / p.regen_withdraw_s.max(1e-3)).max(0.0);
+            } else if z <= p.z_release && !brake_switch {
+                *scale = 1.0;
+            } else {
+                self.abs_quiet_s[k] += dt;
+                if self.abs_quiet_s[k] >= p.regen_resume_s {
+                    *scale = (*scale + dt / p.handover_s.max(1e-3)).min(1.0);
+                }
             }
         }
     }
 
     /// The regenerative force the motors can give at the tyres now (front, rear), N.
-    fn regen_limits(&self, i: &Inputs, cvt_act: Option<f64>, abs_active: bool) -> (f64, f64) {
+    fn regen_limits(&self, i: &Inputs, cvt_act: Option<f64>, abs_axles: [bool; 2]) -> (f64, f64) {
         let p = &self.params;
         let (front_max, rear_max) = match i.regen {
             Some(r) => (
@@ -292,16 +295,20 @@ impl Strategy {
             ),
             None => (0.0, 0.0),
         };
-        let (mut front_max, mut rear_max) =
-            (front_max * self.regen_scale, rear_max * self.regen_scale);
-        if abs_active {
-            // Withdrawn from the force in use, not from the limit: under ABS the motors'
-            // share never grows (on ice a rising demand under a falling limit locked the
-            // wheels on motor torque alone, which the HCU cannot release).
-            let in_use = self.last.map_or((0.0, 0.0), |l| {
-                (l.forces.front_motor_n, l.forces.rear_motor_n)
-            });
+        let (mut front_max, mut rear_max) = (
+            front_max * self.regen_scale[0],
+            rear_max * self.regen_scale[1],
+        );
+        // Withdrawn from the force in use, not from the limit: under ABS an axle's motor
+        // share never grows (on ice a rising demand under a falling limit locked the wheels
+        // on motor torque alone, which the HCU cannot release).
+        let in_use = self.last.map_or((0.0, 0.0), |l| {
+            (l.forces.front_motor_n, l.forces.rear_motor_n)
+        });
+        if abs_axles[0] {
             front_max = front_max.min(in_use.0);
+        }
+        if abs_axles[1] {
             rear_max = rear_max.min(in_use.1);
         }
         (front_max, rear_max)
@@ -405,5 +412,18 @@ pub(crate) fn commands(
                 .unwrap_or_else(cvt_ratio_default),
         }
         .saturating(),
+    }
+}
+
+/// The axles ABS acts on (front, rear), from the HCU's per-wheel flags; an HCU that says
+/// ABS acts without naming a wheel (a unit that fills only `AbsActive`) acts on both.
+fn abs_axles(h: &HcuStatus) -> [bool; 2] {
+    use dbc::vehicle::hcu_status::{AbsActive, AbsActiveFl};
+    let w = h.abs_active_per_wheel().map(|a| a == AbsActiveFl::Active);
+    let axles = [w[0] || w[1], w[2] || w[3]];
+    if h.abs_active == AbsActive::Active && !axles[0] && !axles[1] {
+        [true; 2]
+    } else {
+        axles
     }
 }

@@ -525,28 +525,76 @@ mod tests {
         // ABS acts: within one VCU period the motors' share is gone, never more than in use.
         step(&mut s, inputs(20.0, true), dt);
         let d = s.last().expect("decided");
-        assert_eq!(d.regen_scale, 0.0);
+        assert_eq!(d.regen_scale, [0.0; 2]);
         assert_eq!(d.forces.front_motor_n + d.forces.rear_motor_n, 0.0, "{d:?}");
         // ABS quiet for 0.49 s: still none; then it ramps back over handover_s.
         for _ in 0..49 {
             step(&mut s, inputs(20.0, false), dt);
         }
-        assert_eq!(s.last().expect("decided").regen_scale, 0.0);
+        assert_eq!(s.last().expect("decided").regen_scale, [0.0; 2]);
         for _ in 0..5 {
             step(&mut s, inputs(20.0, false), dt);
         }
         let back = s.last().expect("decided").regen_scale;
-        assert!(back > 0.0 && back < 1.0, "ramping back: {back}");
+        assert!(
+            back[0] > 0.0 && back[0] < 1.0 && back[1] == back[0],
+            "ramping back: {back:?}"
+        );
         for _ in 0..20 {
             step(&mut s, inputs(20.0, false), dt);
         }
         let d = s.last().expect("decided");
-        assert_eq!(d.regen_scale, 1.0);
+        assert_eq!(d.regen_scale, [1.0; 2]);
         assert!(d.forces.rear_motor_n > 1000.0, "{d:?}");
         // ABS again, briefly: quiet resets.
         step(&mut s, inputs(20.0, true), dt);
         step(&mut s, inputs(20.0, false), dt);
-        assert_eq!(s.last().expect("decided").regen_scale, 0.0);
+        assert_eq!(s.last().expect("decided").regen_scale, [0.0; 2]);
+    }
+
+    /// ABS on a front wheel withdraws the front motor only: the rear motor brakes on, its
+    /// share as before; ABS on a rear wheel then withdraws the rear's too.
+    #[test]
+    fn abs_on_one_axle_withdraws_that_axles_motor_only() {
+        use dbc::vehicle::hcu_status::AbsActiveFl;
+        let mut s = Strategy::new(strategy::VcuParams::default());
+        let dt = 0.01;
+        for k in 0..=80 {
+            step(&mut s, inputs(0.25 * k as f64, false), dt);
+        }
+        let before = s.last().expect("decided");
+        assert!(
+            before.forces.front_motor_n > 100.0 && before.forces.rear_motor_n > 1000.0,
+            "{before:?}"
+        );
+        let on = |wheels: [bool; 4]| {
+            let mut i = inputs(20.0, true);
+            if let Some(h) = i.hcu.as_mut() {
+                h.set_abs_active_per_wheel(wheels.map(AbsActiveFl::from_bool));
+            }
+            i
+        };
+        step(&mut s, on([true, false, false, false]), dt);
+        let d = s.last().expect("decided");
+        assert_eq!(d.regen_scale, [0.0, 1.0]);
+        assert_eq!(d.forces.front_motor_n, 0.0, "{d:?}");
+        assert!(
+            (d.forces.rear_motor_n - before.forces.rear_motor_n).abs() < 1e-9,
+            "{d:?} vs {before:?}"
+        );
+        // The rear's share never grows while ABS acts on the front: still what it was.
+        for _ in 0..10 {
+            step(&mut s, on([false, true, false, false]), dt);
+        }
+        let d = s.last().expect("decided");
+        assert!(
+            d.forces.rear_motor_n <= before.forces.rear_motor_n + 1e-9,
+            "{d:?}"
+        );
+        step(&mut s, on([false, false, false, true]), dt);
+        let d = s.last().expect("decided");
+        assert_eq!(d.regen_scale, [0.0, 0.0]);
+        assert_eq!(d.forces.front_motor_n + d.forces.rear_motor_n, 0.0, "{d:?}");
     }
 
     #[test]

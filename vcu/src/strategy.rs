@@ -57,7 +57,8 @@ pub struct VcuParams {
     pub cvt_ratio_range: (f64, f64),
     /// Front motor speed the CVT aims for in regeneration (n in eq. 33), r/min. Proposed (3770, model-notes.md: gives the paper's initial 1.55).
     pub cvt_motor_speed_rpm: f64,
-    /// Time over which regeneration is withdrawn once ABS acts, s, from the force in use
+    /// Time over which an axle's regeneration is withdrawn once ABS acts on one of its
+    /// wheels (`HCU_Status.AbsActiveFL`..`RR`), s, from the force in use
     /// (never more than it). Proposed (0.01 s, one VCU period: the motors' torque on a
     /// slipping axle is a brake the HCU cannot release; model-notes.md, "Calibration
     /// studies").
