@@ -495,3 +495,38 @@ fn a_stall_that_holds_the_units_clock_moves_its_phase_and_the_replay_follows() {
         .unwrap_or(0);
     assert!(worst <= 13, "{}", replay::text(&r));
 }
+
+/// `conformance --diff` pairs a sender's messages at one phase too: the recording against
+/// itself with the HCU's frames 4 ms later (its 5 ms messages nearest a step off, its 10 ms
+/// ones not) agrees, every message paired with the frame of its own instant.
+#[test]
+fn two_logs_pair_a_senders_messages_at_one_phase() {
+    let (_, log) = recorded("integrated");
+    let later: Vec<replay::Timed> = log
+        .iter()
+        .map(|t| {
+            let mut t = *t;
+            if t.message.transmitter == NodeId::Hcu {
+                t.at = t.at + Duration::from_micros(4_000);
+            }
+            t
+        })
+        .collect();
+    let mut later = later;
+    later.sort_by_key(|t| t.at);
+    let d = runtime::compare::diff_logs(&log, &later, &Tolerances::new());
+    assert!(
+        runtime::compare::logs_agree(&d),
+        "{}",
+        runtime::compare::diff_text(&d, "recorded", "HCU 4 ms later")
+    );
+    let front = d
+        .iter()
+        .find(|m| m.compared.message == "HCU_ValveDriveFront")
+        .expect("the front valves");
+    assert!(
+        (front.compared.phase_mean_us - 4_000.0).abs() < 1.0,
+        "{}",
+        front.compared.phase_mean_us
+    );
+}

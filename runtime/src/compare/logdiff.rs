@@ -68,15 +68,36 @@ pub(super) fn range(s: &dbc::SignalInfo, frames: &[&Timed]) -> Option<(f64, f64)
 
 /// Two recordings (`a`, `b`, each from its first frame) compared per message: frames,
 /// periods, jitter, each signal's range, and each signal's first difference.
-pub fn diff_logs(a: &[Timed], b: &[Timed], tolerances: &Tolerances) -> Vec<MessageLogDiff> {
+pub fn diff_logs<'a>(
+    a: &'a [Timed],
+    b: &'a [Timed],
+    tolerances: &Tolerances,
+) -> Vec<MessageLogDiff> {
     let mut out = Vec::new();
+    let of = |log: &'a [Timed], info: &'static MessageInfo| -> Vec<&'a Timed> {
+        log.iter()
+            .filter(|t| std::ptr::eq(t.message, info))
+            .collect()
+    };
+    // Each sender's phase, one for all its messages where its cycles nest (as a replay
+    // pairs a unit's), B's against A's.
+    let mut tracks: Vec<(NodeId, Option<super::realtime::PhaseTrack>)> = Vec::new();
     for &net in Network::ALL {
         for &info in net.info().messages {
-            let fa: Vec<&Timed> = a.iter().filter(|t| std::ptr::eq(t.message, info)).collect();
-            let fb: Vec<&Timed> = b.iter().filter(|t| std::ptr::eq(t.message, info)).collect();
+            let fa = of(a, info);
+            let fb = of(b, info);
             if fa.is_empty() && fb.is_empty() {
                 continue;
             }
+            let node = info.transmitter;
+            if !tracks.iter().any(|(n, _)| *n == node) {
+                let t = super::realtime::unit_phase(node, |m| (of(a, m), of(b, m)));
+                tracks.push((node, t));
+            }
+            let track = tracks
+                .iter()
+                .find(|(n, _)| *n == node)
+                .and_then(|(_, t)| t.as_ref());
             let ranges = info
                 .signals
                 .iter()
@@ -92,7 +113,7 @@ pub fn diff_logs(a: &[Timed], b: &[Timed], tolerances: &Tolerances) -> Vec<Messa
                 network: net.info().name,
                 period_ms: (median_period_ms(&fa), median_period_ms(&fb)),
                 jitter_p99_us: (jitter_p99_us(info, &fa), jitter_p99_us(info, &fb)),
-                compared: compare_message_realtime(info, &fa, &fb, tolerances, None),
+                compared: compare_message_realtime(info, &fa, &fb, tolerances, track),
                 ranges,
             });
         }

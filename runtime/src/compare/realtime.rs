@@ -247,6 +247,43 @@ impl Node for Player {
     }
 }
 
+/// One phase for the whole unit when its cycles nest (the one its steps keep: a 5 ms
+/// message's frame of a step pairs with the recorded frame of the same instant as the
+/// step's 10 ms message's), taken on the lock cycle's messages and followed
+/// ([`PhaseTrack`]); none when they do not nest (each message then takes its own).
+/// `frames` gives a message's (recorded, replayed) frames.
+pub(super) fn unit_phase<'a>(
+    node: NodeId,
+    frames: impl Fn(&'static MessageInfo) -> (Vec<&'a Timed>, Vec<&'a Timed>),
+) -> Option<PhaseTrack> {
+    let (lock, _) = lock_cycles_us(node);
+    let nested = lock > 0
+        && node
+            .tx_messages()
+            .filter(|m| m.is_cyclic())
+            .all(|m| lock % m.cycle_time_us() == 0);
+    nested.then(|| {
+        let lock_messages: Vec<_> = node
+            .tx_messages()
+            .filter(|m| m.is_cyclic() && m.cycle_time_us() == lock)
+            .collect();
+        let jitter = lock_messages
+            .iter()
+            .map(|m| i64::from(m.jitter_p99_max_us))
+            .max()
+            .unwrap_or(0);
+        let mut offsets: Vec<(i64, i64)> = lock_messages
+            .iter()
+            .flat_map(|&info| {
+                let (rec, rep) = frames(info);
+                nearest_offsets(&rec, &rep)
+            })
+            .collect();
+        offsets.sort_unstable();
+        PhaseTrack::follow(&offsets, lock as i64, jitter.max(1))
+    })
+}
+
 /// Compare what a unit sent on a real bus (`replayed`, on the player's clock) with the log,
 /// from `from` on (before it the unit, running before the replay began, takes the
 /// replay's inputs in). A unit keeps its own cycle: per message the replayed frames are
@@ -279,35 +316,7 @@ pub fn compare_realtime(
             .collect();
         (rec, rep)
     };
-    // One phase for the whole unit when its cycles nest (the one its steps keep: a 5 ms
-    // message's frame of a step pairs with the recorded frame of the same instant as the
-    // step's 10 ms message's), taken on the lock cycle's messages; else each message's own.
-    let (lock, _) = lock_cycles_us(node);
-    let nested = lock > 0
-        && node
-            .tx_messages()
-            .filter(|m| m.is_cyclic())
-            .all(|m| lock % m.cycle_time_us() == 0);
-    let track = nested.then(|| {
-        let lock_messages: Vec<_> = node
-            .tx_messages()
-            .filter(|m| m.is_cyclic() && m.cycle_time_us() == lock)
-            .collect();
-        let jitter = lock_messages
-            .iter()
-            .map(|m| i64::from(m.jitter_p99_max_us))
-            .max()
-            .unwrap_or(0);
-        let mut offsets: Vec<(i64, i64)> = lock_messages
-            .iter()
-            .flat_map(|&info| {
-                let (rec, rep) = frames(info);
-                nearest_offsets(&rec, &rep)
-            })
-            .collect();
-        offsets.sort_unstable();
-        PhaseTrack::follow(&offsets, lock as i64, jitter.max(1))
-    });
+    let track = unit_phase(node, frames);
     let mut messages = Vec::new();
     let mut bound = 0;
     for info in node.tx_messages() {
