@@ -507,7 +507,7 @@ fn two_logs_pair_a_senders_messages_at_one_phase() {
         .map(|t| {
             let mut t = *t;
             if t.message.transmitter == NodeId::Hcu {
-                t.at = t.at + Duration::from_micros(4_000);
+                t.at += Duration::from_micros(4_000);
             }
             t
         })
