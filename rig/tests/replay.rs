@@ -243,37 +243,54 @@ fn a_unit_on_its_own_cycle_with_jitter_compares_within_and_a_value_off_does_not(
     assert!((d[0].2 - 2.0).abs() < 0.015, "{}", d[0].2);
 }
 
-/// A real-time replay on virtual time: the player and a unit on its own clock (`ahead_us`
-/// ahead of the player's: it started earlier, at its own phase), each frame reaching the
-/// other `latency_us` after it was sent; the unit, as `canio::rt` runs it, takes what has
-/// reached it before it polls. What the unit sent, as the player received it.
-fn simulated_realtime(
-    player: &mut replay::Player,
-    unit: &mut dyn runtime::Node,
+/// How the simulated bus treats a real-time replay: the unit's clock `ahead_us` ahead of
+/// the player's (it started earlier, at its own phase); each frame's time in flight, µs,
+/// by direction (true: to the unit); the unit's clock held at times, (from, for how long)
+/// on the player's clock, µs, in order (a stall: `canio::rt`'s clock stands still).
+struct Bus<'l> {
     ahead_us: u64,
-    latency_us: u64,
-) {
-    simulated_realtime_with(player, unit, ahead_us, &mut |_| latency_us);
+    latency_us: &'l mut dyn FnMut(bool) -> u64,
+    holds: &'l [(u64, u64)],
 }
 
-fn simulated_realtime_with(
+/// The emulated HCU (the recording's calibration, SecOC) replayed in real time on
+/// virtual time by `player` over `bus`, compared from 0.1 s on.
+fn realtime_hcu(
+    s: &Scenario,
+    log: &[replay::Timed],
     player: &mut replay::Player,
-    unit: &mut dyn runtime::Node,
-    ahead_us: u64,
-    latency_us: &mut dyn FnMut(bool) -> u64,
-) {
-    simulated_realtime_held(player, unit, ahead_us, latency_us, &[]);
+    bus: Bus<'_>,
+) -> replay::Report {
+    let mut unit = replay::ecu(NodeId::Hcu, &params(s), true).expect("the HCU");
+    simulated_realtime(player, unit.as_mut(), bus);
+    let from = runtime::Instant::from_millis(100);
+    replay::compare_realtime(
+        NodeId::Hcu,
+        log,
+        player.received(),
+        &Tolerances::new(),
+        from,
+    )
 }
 
-/// As [`simulated_realtime`], the unit's clock held at times: (from, for how long) on the
-/// player's clock, µs, in order (a stall: `canio::rt`'s clock stands still through it).
-fn simulated_realtime_held(
-    player: &mut replay::Player,
-    unit: &mut dyn runtime::Node,
-    ahead_us: u64,
-    latency_us: &mut dyn FnMut(bool) -> u64,
-    holds: &[(u64, u64)],
-) {
+/// The signals' largest count of differing frames in a report.
+fn worst_frames(r: &replay::Report) -> usize {
+    r.messages
+        .iter()
+        .flat_map(|m| m.signals.iter().map(|d| d.frames))
+        .max()
+        .unwrap_or(0)
+}
+
+/// A real-time replay on virtual time: the player and a unit on its own clock, as `bus`
+/// says; the unit, as `canio::rt` runs it, takes what has reached it before it polls.
+/// What the unit sent, as the player received it.
+fn simulated_realtime(player: &mut replay::Player, unit: &mut dyn runtime::Node, bus: Bus<'_>) {
+    let Bus {
+        ahead_us,
+        latency_us,
+        holds,
+    } = bus;
     use runtime::{Instant, Node, Outbox};
     // In flight: (arrival on the player's clock, to the unit?, network, frame).
     let mut flight: Vec<(u64, bool, dbc::Network, dbc::Frame)> = Vec::new();
@@ -340,19 +357,20 @@ fn simulated_realtime_held(
 #[test]
 fn the_player_locks_to_the_units_phase_and_a_unit_at_any_phase_matches() {
     let (s, log) = recorded("integrated");
-    let from = runtime::Instant::from_millis(100);
     for phase_us in [0u64, 700, 1_700, 2_600, 4_100, 4_900] {
         // The unit's steps land `phase_us` after the player's 5 ms grid.
         let ahead_us = 300_000 + (5_000 - phase_us) % 5_000;
-        let mut unit = replay::ecu(NodeId::Hcu, &params(&s), true).expect("the HCU");
+        let mut steady = |_| 150;
         let mut player = replay::Player::new(NodeId::Hcu, &log);
-        simulated_realtime(&mut player, unit.as_mut(), ahead_us, 150);
-        let r = replay::compare_realtime(
-            NodeId::Hcu,
+        let r = realtime_hcu(
+            &s,
             &log,
-            player.received(),
-            &Tolerances::new(),
-            from,
+            &mut player,
+            Bus {
+                ahead_us,
+                latency_us: &mut steady,
+                holds: &[],
+            },
         );
         let sent = r.messages.iter().map(|m| m.recorded).min().unwrap_or(0);
         assert!(sent > 600, "phase {phase_us} µs: {}", replay::text(&r));
@@ -367,15 +385,16 @@ fn the_player_locks_to_the_units_phase_and_a_unit_at_any_phase_matches() {
             "phase {phase_us} µs: locked at {locked} µs"
         );
 
-        let mut unit = replay::ecu(NodeId::Hcu, &params(&s), true).expect("the HCU");
         let mut player = replay::Player::at_log_times(NodeId::Hcu, &log);
-        simulated_realtime(&mut player, unit.as_mut(), ahead_us, 150);
-        let r = replay::compare_realtime(
-            NodeId::Hcu,
+        let r = realtime_hcu(
+            &s,
             &log,
-            player.received(),
-            &Tolerances::new(),
-            from,
+            &mut player,
+            Bus {
+                ahead_us,
+                latency_us: &mut steady,
+                holds: &[],
+            },
         );
         // Measured: the OutletDuty of the front wheels at 4.51 s, from 0.7 to 2.6 ms.
         if (700..=2_600).contains(&phase_us) {
@@ -399,7 +418,6 @@ fn the_player_locks_to_the_units_phase_and_a_unit_at_any_phase_matches() {
 #[test]
 fn under_the_machines_jitter_a_replay_differs_only_in_a_few_frames() {
     let (s, log) = recorded("integrated");
-    let from = runtime::Instant::from_millis(100);
     let mut seed: u64 = 0x9e37_79b9_7f4a_7c15;
     let mut uniform = move || {
         seed ^= seed << 13;
@@ -411,7 +429,6 @@ fn under_the_machines_jitter_a_replay_differs_only_in_a_few_frames() {
     for k in 0..10u64 {
         let phase_us = (k * 2_357) % 10_000;
         let ahead_us = 300_000 + (10_000 - phase_us) % 10_000;
-        let mut unit = replay::ecu(NodeId::Hcu, &params(&s), true).expect("the HCU");
         let mut player = replay::Player::new(NodeId::Hcu, &log);
         let mut latency = |_| {
             let u = uniform();
@@ -421,14 +438,12 @@ fn under_the_machines_jitter_a_replay_differs_only_in_a_few_frames() {
                 (150.0 + 300.0 * u) as u64
             }
         };
-        simulated_realtime_with(&mut player, unit.as_mut(), ahead_us, &mut latency);
-        let r = replay::compare_realtime(
-            NodeId::Hcu,
-            &log,
-            player.received(),
-            &Tolerances::new(),
-            from,
-        );
+        let bus = Bus {
+            ahead_us,
+            latency_us: &mut latency,
+            holds: &[],
+        };
+        let r = realtime_hcu(&s, &log, &mut player, bus);
         for m in &r.messages {
             assert!(
                 m.replayed * 50 >= m.recorded * 49,
@@ -443,13 +458,7 @@ fn under_the_machines_jitter_a_replay_differs_only_in_a_few_frames() {
                 );
             }
         }
-        worst.push(
-            r.messages
-                .iter()
-                .flat_map(|m| m.signals.iter().map(|d| d.frames))
-                .max()
-                .unwrap_or(0),
-        );
+        worst.push(worst_frames(&r));
     }
     worst.sort_unstable();
     println!("the worst signal's differing frames, per replay: {worst:?}");
@@ -463,37 +472,21 @@ fn under_the_machines_jitter_a_replay_differs_only_in_a_few_frames() {
 #[test]
 fn a_stall_that_holds_the_units_clock_moves_its_phase_and_the_replay_follows() {
     let (s, log) = recorded("integrated");
-    let from = runtime::Instant::from_millis(100);
-    let mut unit = replay::ecu(NodeId::Hcu, &params(&s), true).expect("the HCU");
     let mut player = replay::Player::new(NodeId::Hcu, &log);
     let lead = 40_000;
-    simulated_realtime_held(
-        &mut player,
-        unit.as_mut(),
-        300_000 + 3_300,
-        &mut |_| 150,
-        &[(lead + 300_000, 3_800), (lead + 2_000_000, 4_600)],
-    );
-    let r = replay::compare_realtime(
-        NodeId::Hcu,
-        &log,
-        player.received(),
-        &Tolerances::new(),
-        from,
-    );
+    let bus = Bus {
+        ahead_us: 300_000 + 3_300,
+        latency_us: &mut |_| 150,
+        holds: &[(lead + 300_000, 3_800), (lead + 2_000_000, 4_600)],
+    };
+    let r = realtime_hcu(&s, &log, &mut player, bus);
     println!("{}", replay::text(&r));
     assert_eq!(r.phase_moves.len(), 2, "{}", replay::text(&r));
     for m in &r.messages {
         assert!(m.recorded - m.replayed <= 2, "{}", replay::text(&r));
         assert!(m.first_late_s.is_none(), "{}", replay::text(&r));
     }
-    let worst = r
-        .messages
-        .iter()
-        .flat_map(|m| m.signals.iter().map(|d| d.frames))
-        .max()
-        .unwrap_or(0);
-    assert!(worst <= 13, "{}", replay::text(&r));
+    assert!(worst_frames(&r) <= 13, "{}", replay::text(&r));
 }
 
 /// `conformance --diff` pairs a sender's messages at one phase too: the recording against

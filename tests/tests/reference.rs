@@ -186,8 +186,9 @@ fn abs_goes_on_without_the_over_ground_speed_sensor() {
 /// With the accelerometer the reference holds without the ground sensor: on μ 0.1 and 0.15
 /// with every wheel in ABS (none of them comes back to the car's speed to re-anchor the
 /// reference) it stays within 10 % of the car's speed above the ABS's exit speed, and ABS
-/// ends within 1 km/h of that speed (the wheels and the brakes alone: up to 45 % and
-/// 11 km/h against 10). On every grip it stops as short as with the sensor, within 5 %.
+/// ends within 1 km/h of that speed (the wheels and the brakes alone: up to 45 %, ABS
+/// ending at up to 5.8 km/h against 5). On every grip it stops as short as with the
+/// sensor, within 5 %.
 #[test]
 fn with_the_accelerometer_the_reference_holds_on_ice_without_the_ground_sensor() {
     let mut bad = Vec::new();

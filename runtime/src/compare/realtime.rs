@@ -69,6 +69,16 @@ pub fn lock_cycles_us(node: NodeId) -> (u64, u64) {
     }
 }
 
+/// `x` modulo `cycle`, within (`centre` − cycle/2, `centre` + cycle/2], µs.
+fn near(x: i64, centre: i64, cycle: i64) -> i64 {
+    let y = centre + (x - centre).rem_euclid(cycle);
+    if (y - centre) * 2 > cycle {
+        y - cycle
+    } else {
+        y
+    }
+}
+
 /// The unit's phase as its frames show it: the offset of each frame of a message on the
 /// lock cycle ([`lock_cycles_us`]) from that message's recorded grid, taken within half a
 /// cycle of the first one seen (the comparison pairs the unit's frames at one phase taken
@@ -107,13 +117,7 @@ impl PhaseLock {
             return;
         }
         let x = now.as_micros() as i64 - self.lead_us - recorded_first.as_micros() as i64;
-        let centre = self.first_us.unwrap_or(0);
-        let p = self.cycle_us;
-        // Within (centre − p/2, centre + p/2].
-        let mut y = centre + (x - centre).rem_euclid(p);
-        if (y - centre) * 2 > p {
-            y -= p;
-        }
+        let y = near(x, self.first_us.unwrap_or(0), self.cycle_us);
         if self.first_us.is_none() {
             self.first_us = Some(y);
         }
@@ -386,13 +390,7 @@ impl PhaseTrack {
     /// The track of `offsets` ((replayed time, offset), in time order) on a lock cycle of
     /// `cycle` µs, a move being more than `jitter` µs.
     pub(super) fn follow(offsets: &[(i64, i64)], cycle: i64, jitter: i64) -> PhaseTrack {
-        let near = |o: i64, c: i64| {
-            let mut y = c + (o - c).rem_euclid(cycle);
-            if (y - c) * 2 > cycle {
-                y -= cycle;
-            }
-            y
-        };
+        let near = |o: i64, c: i64| near(o, c, cycle);
         // A frame farther than half a cycle from its nearest recorded one is at the window's
         // edge (its partner outside it).
         let offsets: Vec<(i64, i64)> = offsets
