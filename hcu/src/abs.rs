@@ -183,6 +183,11 @@ pub struct WheelInput {
     /// The VCU brakes regeneratively (`VCU_BrakeCmd.BrakeMode`): the motors brake the
     /// wheels beside the hydraulics, and ABS's entry hands their share to the hydraulics.
     pub regenerating: bool,
+    /// The reference speed is the over-ground sensor's (valid): a wheel recovering after
+    /// a dump need not spin up to the car's speed for the reference to know it. Without
+    /// it the wheels are the reference's only speed (the accelerometer's integral
+    /// drifts by its error), so a recovering wheel is let spin up.
+    pub anchored: bool,
 }
 
 /// One wheel's ABS.
@@ -309,6 +314,7 @@ impl WheelAbs {
             target_mpa,
             braking,
             regenerating,
+            anchored,
         } = w;
         if !(omega.is_finite() && v_ref.is_finite() && dt > 0.0) {
             *self = WheelAbs::default();
@@ -362,7 +368,9 @@ impl WheelAbs {
                     Action::Dump
                 }
             }
-            Phase::HoldRecover => self.hold_recover(p, a, slip, pressure_mpa, target_mpa, dt),
+            Phase::HoldRecover => {
+                self.hold_recover(p, (a, slip), (pressure_mpa, target_mpa), anchored, dt)
+            }
             Phase::Boost => self.boost(p, a, target_mpa, dt),
             Phase::StepBuild => self.step_build(p, a, slip, pressure_mpa, target_mpa, dt),
             Phase::StopHold => Action::Track(self.step_target_mpa),
@@ -433,10 +441,9 @@ impl WheelAbs {
     fn hold_recover(
         &mut self,
         p: &AbsParams,
-        a: f64,
-        slip: f64,
-        pressure_mpa: f64,
-        target_mpa: f64,
+        (a, slip): (f64, f64),
+        (pressure_mpa, target_mpa): (f64, f64),
+        anchored: bool,
         dt: f64,
     ) -> Action {
         if a > p.accel_threshold_mps2 {
@@ -448,8 +455,18 @@ impl WheelAbs {
             self.slip_timer_s = 0.0;
         }
         if a > p.boost_threshold_mps2 {
+            // A wheel that spins up this fast with its slip already back below λ1 has
+            // recovered: boost from the re-apply level (as the build after a hold
+            // does), not from the dump's bottom, so a light wheel that overshoots +A
+            // after every dump is not left building from below the tyre's peak. Not
+            // while the reference needs the wheel back at the car's speed.
+            let from = if slip < p.slip_dump && anchored {
+                self.reapply_mpa(p, target_mpa).unwrap_or(0.0)
+            } else {
+                0.0
+            };
             self.go(Phase::Boost);
-            self.step_target_mpa = pressure_mpa;
+            self.step_target_mpa = pressure_mpa.max(from);
             self.step_timer_s = 0.0;
             Action::Track(self.step_target_mpa)
         } else if self.slip_timer_s > p.slip_recheck_s
@@ -541,6 +558,7 @@ mod tests {
             target_mpa,
             braking,
             regenerating: false,
+            anchored: true,
         }
     }
 

@@ -195,6 +195,7 @@ impl HcuApp {
                         .accepted_at()
                         .map_or(0.0, |at| now.saturating_since(at).as_micros() as f64 * 1e-6),
                 });
+                let anchored = ground.is_some();
                 let r = self.abs_params.wheel_radius_m;
                 let all_in_abs = self.abs.iter().all(abs::WheelAbs::active);
                 // The deceleration the calipers impose: Σ force per pascal × pressure over m.
@@ -244,6 +245,7 @@ impl HcuApp {
                         target_mpa: self.targets_mpa[k],
                         braking,
                         regenerating,
+                        anchored,
                     };
                     actions[k] = self.abs[k].step(&self.abs_params, input, dt);
                     if self.abs[k].active() != was {

@@ -350,13 +350,22 @@ fn simulated_realtime(player: &mut replay::Player, unit: &mut dyn runtime::Node,
 /// The player locks to the unit's phase, so a unit stepping at any phase of its 5 ms
 /// cycle takes each step's inputs as the recorded HCU did: the emulated HCU, replayed on
 /// its recording of the integrated scenario (ABS entry and exit included) at phases across
-/// its cycle with 150 µs from sender to receiver (vcan's order in User-Mode Linux), differs
-/// in nothing. Played at the log's times instead, a unit stepping 0.7-2.6 ms after them
-/// takes an input a step sooner and decides otherwise at the ABS's entry (a front outlet
-/// at 4.51 s): the lock is what makes it match.
+/// its cycle with 150 µs from sender to receiver (vcan's order in User-Mode Linux), gives
+/// the same replay at every phase. What differs from the recording is what the player's
+/// own delay makes, not the phase: it plays each instant's frames 0.5 ms after the unit's
+/// step, so at the next step every input is 0.65 ms younger than the recorded HCU had it
+/// (the in-process bus hands it over at the very instant), and the reference, which
+/// carries SNS_Speed forward over its age, reads 6 mm/s less at 9 m/s². Measured: that
+/// flips the front inlets' pulse for 2 frames at 4.71 s and an outlet's for 1 at 4.83 s
+/// (the HCU's reference without the age term: no difference at all), so the bound is 3
+/// frames of any signal. Played at the log's times instead, a unit stepping 0.7 ms after
+/// them takes an input a step sooner and differs besides (the rear wheels at 5.35 s): the
+/// lock is what makes the phase not matter.
 #[test]
 fn the_player_locks_to_the_units_phase_and_a_unit_at_any_phase_matches() {
     let (s, log) = recorded("integrated");
+    let mut locked_diffs = None;
+    let mut log_times_differ_more = false;
     for phase_us in [0u64, 700, 1_700, 2_600, 4_100, 4_900] {
         // The unit's steps land `phase_us` after the player's 5 ms grid.
         let ahead_us = 300_000 + (5_000 - phase_us) % 5_000;
@@ -375,16 +384,18 @@ fn the_player_locks_to_the_units_phase_and_a_unit_at_any_phase_matches() {
         let sent = r.messages.iter().map(|m| m.recorded).min().unwrap_or(0);
         assert!(sent > 600, "phase {phase_us} µs: {}", replay::text(&r));
         assert!(
-            differing(&r).is_empty(),
+            worst_frames(&r) <= 3,
             "phase {phase_us} µs: {}",
             replay::text(&r)
         );
+        let d = differing(&r);
+        let first = locked_diffs.get_or_insert_with(|| d.clone());
+        assert_eq!(*first, d, "phase {phase_us} µs: {}", replay::text(&r));
         let locked = player.phase_us().expect("locked");
         assert!(
             (locked - (phase_us as i64 + 150)).rem_euclid(5_000) < 50,
             "phase {phase_us} µs: locked at {locked} µs"
         );
-
         let mut player = replay::Player::at_log_times(NodeId::Hcu, &log);
         let r = realtime_hcu(
             &s,
@@ -396,15 +407,12 @@ fn the_player_locks_to_the_units_phase_and_a_unit_at_any_phase_matches() {
                 holds: &[],
             },
         );
-        // Measured: the OutletDuty of the front wheels at 4.51 s, from 0.7 to 2.6 ms.
-        if (700..=2_600).contains(&phase_us) {
-            assert!(
-                !differing(&r).is_empty(),
-                "phase {phase_us} µs at the log's times:\n{}",
-                replay::text(&r)
-            );
-        }
+        log_times_differ_more |= differing(&r).len() > d.len();
     }
+    assert!(
+        log_times_differ_more,
+        "played at the log's times, no phase differed beyond the locked replay"
+    );
 }
 
 /// The same replay with the machine's jitter: each frame 150-450 µs from sender to

@@ -230,7 +230,7 @@ fn abs() {
     let (r, trace) = run(&s).expect("runs");
     assert!(r.stopped);
     assert!(r.events.abs_on.is_some() && r.events.abs_off.is_some());
-    // Paper §5.4: 166 m. This ABS stops in 140.8 m, 15.2 % short: it brakes with ≈ 94 %
+    // Paper §5.4: 166 m. This ABS stops in 137.5 m, 17.2 % short: it brakes with ≈ 97 %
     // of the road's adhesion where the paper's 166 m implies ≈ 75 %
     // (README, results). Bounds: not longer than the paper's +10 %, and not
     // shorter than a stop from the ABS onset with every tyre at its peak μ and the largest
@@ -251,7 +251,7 @@ fn abs() {
         r.braking_distance_m
     );
     // How much of the adhesion the ABS uses, with the road load at its mean over the stop:
-    // 0.936 (README; the paper's 166 m would be 0.75).
+    // 0.966 (README; the paper's 166 m would be 0.75).
     let mean_road = b.gravity_mps2 * b.rolling_resistance
         + 0.5 * b.air_density_kgm3 * b.drag_coefficient * b.frontal_area_m2 * v * v
             / (3.0 * b.mass_kg);
@@ -276,18 +276,25 @@ fn abs() {
             x.speed_mps * 3.6
         );
     }
-    // The target is a mean slip of 0.15–0.25 in ABS; this ABS holds 0.09–0.12: each pressure
-    // step of the stepped build jolts the wheel past −a while its slip is small, and the notes'
-    // rule dumps there. The next test shows why the slip target and the distance target cannot
-    // both hold with this tyre (README, results). Regression bound:
+    // The paper's mean slip in ABS is ≈ 0.2; this ABS holds 0.16 front, 0.14 rear (README,
+    // results): on the notes' tyre the peak is at 0.17 and flat, so both axles brake within
+    // 1 % of the peak there; the next test shows why the paper's slip and its distance cannot
+    // both hold with this tyre. Each axle's mean slip must give at least 98 % of the tyre's
+    // peak (issue 28's "rear slip near the peak": a rear left at 0.11 gives 97 %).
     let (f, rr) = (
         r.abs_slip_mean.front.expect("front"),
         r.abs_slip_mean.rear.expect("rear"),
     );
-    assert!(
-        (0.05..=0.3).contains(&f) && (0.05..=0.3).contains(&rr),
-        "{f} {rr}"
-    );
+    let w = car.wheel;
+    let mu = |s: f64| w.burckhardt_c1 * (1.0 - (-w.burckhardt_c2 * s).exp()) - w.burckhardt_c3 * s;
+    let peak = (1..=1000).map(|k| mu(k as f64 * 1e-3)).fold(0.0, f64::max);
+    for (axle, slip) in [("front", f), ("rear", rr)] {
+        assert!(
+            (0.05..=0.3).contains(&slip) && mu(slip) / peak >= 0.98,
+            "{axle} mean slip {slip:.3}: {:.3} of the tyre's peak",
+            mu(slip) / peak
+        );
+    }
     assert!(r.energy_balance_error.abs() < 0.005);
 }
 
