@@ -675,11 +675,13 @@ def test_the_hcu_binary_replayed_in_real_time_answers_as_it_did_in_process(repla
     it, and inside the ABS that can put one of its cycles a step off the recording's for
     0.1-0.2 s. So each replay must pair 98 % of every message's frames and differ in at most
     5 % of them (in process, the same replay with 1 % of the frames 1-3 ms late: at most
-    3.2 %, rig/tests/replay.rs); the report's verdict is printed. Measured, 10 replays in
-    User-Mode Linux: 5 entirely within, the unit's phase moved in 3 (followed), the worst
-    signal 38 frames of 1393 (2.7 %, one ABS cycle off from 5.02 s); played at the log's
-    own times instead, 0 of 10 were within (the front outlets at the ABS's entry, 4.505 s,
-    in every one)."""
+    3.2 %, rig/tests/replay.rs); the report's verdict is printed. Besides, every input
+    reaches the unit 0.65 ms younger than the recording's HCU had it (the player's settle
+    time and the flight), which the reference's age term turns into 2 frames of the front
+    inlets at 4.71 s (in process the same, at every phase). Measured, 20 replays in
+    User-Mode Linux: none entirely within (that difference, or one like it at 4.26-4.83 s,
+    in each), the unit's phase moved in 5 (followed), the worst signal 7 frames of 1379
+    (0.5 %)."""
     within = []
     for k in range(1, REPLAYS + 1):
         out = replay_ecu / f"replay-{k}"
