@@ -421,8 +421,9 @@ fn the_player_locks_to_the_units_phase_and_a_unit_at_any_phase_matches() {
 /// the recorded HCU had it, and inside the ABS one such step can put the unit's cycle a
 /// step off the recording's for one cycle (0.1-0.2 s): a replay then differs in up to tens
 /// of frames, and the real-time test in User-Mode Linux (tests/py/test_vcan.py) holds 5 %
-/// of a message's. Measured: these ten, the worst signal 0-9 frames of 1393; sixty with
-/// other seeds and 100-500 µs latencies, at most 44 (3.2 %).
+/// of a message's. Measured: these ten, the worst signal 0-17 frames of 1379 (2 in most: the
+/// player's own delay, as at a steady latency); sixty, the same ten and fifty on, at most
+/// 21 (1.5 %).
 #[test]
 fn under_the_machines_jitter_a_replay_differs_only_in_a_few_frames() {
     let (s, log) = recorded("integrated");
@@ -470,7 +471,7 @@ fn under_the_machines_jitter_a_replay_differs_only_in_a_few_frames() {
     }
     worst.sort_unstable();
     println!("the worst signal's differing frames, per replay: {worst:?}");
-    // Most replays: a few frames at most (the median; 1 % of 1393 is 13).
+    // Most replays: a few frames at most (the median; 1 % of 1379 is 13).
     assert!(worst[worst.len() / 2] <= 13, "{worst:?}");
 }
 

@@ -675,7 +675,7 @@ def test_the_hcu_binary_replayed_in_real_time_answers_as_it_did_in_process(repla
     it, and inside the ABS that can put one of its cycles a step off the recording's for
     0.1-0.2 s. So each replay must pair 98 % of every message's frames and differ in at most
     5 % of them (in process, the same replay with 1 % of the frames 1-3 ms late: at most
-    3.2 %, rig/tests/replay.rs); the report's verdict is printed. Besides, every input
+    1.5 %, rig/tests/replay.rs); the report's verdict is printed. Besides, every input
     reaches the unit 0.65 ms younger than the recording's HCU had it (the player's settle
     time and the flight), which the reference's age term turns into 2 frames of the front
     inlets at 4.71 s (in process the same, at every phase). Measured, 20 replays in
