@@ -65,20 +65,46 @@ fn shaded(mut p: Panel, abs: &[(f64, f64)]) -> Panel {
 
 /// The figures of a car run, by file stem.
 pub fn figures(o: &Output, params: &PlantParams, road: &Road) -> Vec<(&'static str, Figure)> {
+    FIGURES
+        .iter()
+        .filter_map(|&stem| Some((stem, figure(stem, o, params, road)?)))
+        .collect()
+}
+
+/// The stems of a car run's figures, in [`figures`]' order.
+pub const FIGURES: [&str; 11] = [
+    "strength_speed_decel",
+    "forces",
+    "cvt_distance",
+    "pressures",
+    "energy_soc",
+    "wheels_slip",
+    "powertrain",
+    "modes",
+    "yaw",
+    "trajectory",
+    "valves",
+];
+
+/// One of a car run's figures by its stem (none for a stem not in [`FIGURES`]): built
+/// alone, so that a renderer holds one figure's curves at a time, not all eleven (each
+/// curve has every sample of the run until it is drawn).
+pub fn figure(stem: &str, o: &Output, params: &PlantParams, road: &Road) -> Option<Figure> {
     let c = Run::new(o, params);
-    vec![
-        ("strength_speed_decel", strength_speed_decel(&c)),
-        ("forces", forces(&c)),
-        ("cvt_distance", cvt_distance(&c)),
-        ("pressures", pressures(&c)),
-        ("energy_soc", energy_soc(&c)),
-        ("wheels_slip", wheels_slip(&c)),
-        ("powertrain", powertrain(&c)),
-        ("modes", modes(o)),
-        ("yaw", yaw(&c)),
-        ("trajectory", trajectory(o, road)),
-        ("valves", valves(&c)),
-    ]
+    Some(match stem {
+        "strength_speed_decel" => strength_speed_decel(&c),
+        "forces" => forces(&c),
+        "cvt_distance" => cvt_distance(&c),
+        "pressures" => pressures(&c),
+        "energy_soc" => energy_soc(&c),
+        "wheels_slip" => wheels_slip(&c),
+        "powertrain" => powertrain(&c),
+        "modes" => modes(o),
+        "yaw" => yaw(&c),
+        "trajectory" => trajectory(o, road),
+        "valves" => valves(&c),
+        _ => return None,
+    })
 }
 
 /// What the figures of a car run share: the run, the car, and when ABS acted.

@@ -98,11 +98,20 @@ pub(crate) fn write_outputs(
         return c;
     }
     if figures {
-        let figs = match &scenario.kind {
-            rig::scenario::Kind::Vehicle { params, road, .. } => {
-                rig::report::figures(output, params, road)
-            }
-            rig::scenario::Kind::Bench(cfg) => rig::report::bench_figures(cfg, &output.bench),
+        let figs: Vec<Maker<'_>> = match &scenario.kind {
+            rig::scenario::Kind::Vehicle { params, road, .. } => rig::report::FIGURES
+                .iter()
+                .map(|&stem| -> Maker<'_> {
+                    (
+                        stem,
+                        Box::new(move || rig::report::figure(stem, output, params, road)),
+                    )
+                })
+                .collect(),
+            rig::scenario::Kind::Bench(cfg) => rig::report::bench_figures(cfg, &output.bench)
+                .into_iter()
+                .map(|(stem, fig)| -> Maker<'_> { (stem, Box::new(move || Some(fig.clone()))) })
+                .collect(),
         };
         for (stem, svg, png) in render_all(figs) {
             let Some(png) = png else {
@@ -120,10 +129,16 @@ pub(crate) fn write_outputs(
     ExitCode::SUCCESS
 }
 
-/// Render figures as SVG and PNG, spread over the machine's cores.
-pub(crate) fn render_all(
-    figs: Vec<(&'static str, rig::plot::Figure)>,
-) -> Vec<(&'static str, String, Option<Vec<u8>>)> {
+/// A figure's stem and how to build it (none: it cannot be built).
+pub(crate) type Maker<'a> = (
+    &'static str,
+    Box<dyn Fn() -> Option<rig::plot::Figure> + Sync + 'a>,
+);
+
+/// Build and render figures as SVG and PNG, spread over the machine's cores: each thread
+/// builds a figure, renders it and drops it before the next, so the figures' curves are
+/// never all in memory at once. A figure that cannot be built or drawn has no PNG.
+pub(crate) fn render_all(figs: Vec<Maker<'_>>) -> Vec<(&'static str, String, Option<Vec<u8>>)> {
     let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
     let next = std::sync::atomic::AtomicUsize::new(0);
     let done = std::sync::Mutex::new(Vec::with_capacity(figs.len()));
@@ -131,15 +146,18 @@ pub(crate) fn render_all(
         for _ in 0..jobs.min(figs.len()) {
             scope.spawn(|| loop {
                 let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                let Some((stem, fig)) = figs.get(i) else {
+                let Some((stem, make)) = figs.get(i) else {
                     break;
                 };
-                let r = (
-                    i,
-                    *stem,
-                    rig::plot::render_svg(fig),
-                    rig::plot::render_png(fig),
-                );
+                let r = match make() {
+                    Some(fig) => (
+                        i,
+                        *stem,
+                        rig::plot::render_svg(&fig),
+                        rig::plot::render_png(&fig),
+                    ),
+                    None => (i, *stem, String::new(), None),
+                };
                 if let Ok(mut d) = done.lock() {
                     d.push(r);
                 }
