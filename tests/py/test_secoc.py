@@ -97,7 +97,12 @@ def test_every_authenticator_and_sync_of_a_run_verifies(run):
                 break
         assert ok, f"{m.name} at {f.timestamp}: no freshness value newer than {latest_fv.get(m.name)} proves it"
         checked[m.name] = checked.get(m.name, 0) + 1
-    # 7.4 s of run: every authenticator hundreds of times, the valve drives' 5 ms one most.
-    assert syncs >= 70
+    # The run's length in its frames' times (the integrated scenario: about 7 s): every
+    # authenticator verified at every one of its periods (the slowest 20 ms, the valve
+    # drives' 5 ms), a sync every 100 ms; 2 % of each spared for the run's first and last.
+    run_s = frames[-1].timestamp - frames[0].timestamp
+    assert run_s > 6.0, run_s
+    assert syncs >= 0.98 * run_s / 0.1, (syncs, run_s)
     assert set(checked) == {m.name for m, _ in auths.values()}
-    assert min(checked.values()) >= 300 and checked["HCU_ValveDriveAuth"] >= 1400, checked
+    assert checked["HCU_ValveDriveAuth"] >= 0.98 * run_s / 0.005, (checked, run_s)
+    assert min(checked.values()) >= 0.98 * run_s / 0.02, (checked, run_s)
