@@ -16,6 +16,7 @@ pub mod bench;
 pub mod conductor;
 pub mod diag_script;
 pub mod faults;
+mod fixed;
 pub mod plot;
 pub mod replay;
 pub mod report;

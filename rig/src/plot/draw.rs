@@ -82,7 +82,15 @@ pub(super) fn to_svg(prims: Vec<Prim>, width: u32, height: u32) -> String {
                 width,
                 dash,
             } => {
-                let d: Vec<String> = pts.iter().map(|(x, y)| format!("{x:.1},{y:.1}")).collect();
+                let mut d = String::with_capacity(pts.len() * 12);
+                for (i, &(x, y)) in pts.iter().enumerate() {
+                    if i > 0 {
+                        d.push(' ');
+                    }
+                    crate::fixed::push_str(&mut d, f64::from(x), 1);
+                    d.push(',');
+                    crate::fixed::push_str(&mut d, f64::from(y), 1);
+                }
                 let dash_attr = if dash.pattern().is_empty() {
                     String::new()
                 } else {
@@ -99,7 +107,7 @@ pub(super) fn to_svg(prims: Vec<Prim>, width: u32, height: u32) -> String {
                     s,
                     r#"<polyline fill="none" stroke="{}" stroke-width="{width}"{dash_attr} points="{}"/>"#,
                     hex(color),
-                    d.join(" ")
+                    d
                 );
             }
             Prim::Text {
@@ -208,11 +216,11 @@ pub(super) fn to_png(prims: Vec<Prim>, width: u32, height: u32) -> Option<Vec<u8
 /// opaque white background, so its premultiplied pixels are its colours and the alpha
 /// channel carries nothing.
 pub(super) fn encode_rgb(pm: &tiny_skia::Pixmap) -> Option<Vec<u8>> {
-    let rgb: Vec<u8> = pm
-        .data()
-        .chunks_exact(4)
-        .flat_map(|p| [p[0], p[1], p[2]])
-        .collect();
+    let data = pm.data();
+    let mut rgb = vec![0u8; data.len() / 4 * 3];
+    for (o, p) in rgb.chunks_exact_mut(3).zip(data.chunks_exact(4)) {
+        o.copy_from_slice(&p[..3]);
+    }
     let mut out = Vec::with_capacity(rgb.len() / 8);
     {
         let mut enc = png::Encoder::new(&mut out, pm.width(), pm.height());
