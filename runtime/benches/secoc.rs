@@ -9,7 +9,7 @@ use runtime::uds::Keys;
 use runtime::{Instant, Node, Outbox, Restbus};
 
 fn bench(c: &mut Criterion) {
-    let key = [0x2B; 16];
+    let key = runtime::uds::security::MacKey::new(&[0x2B; 16]);
     let payload = [0xDD, 0x03, 0, 0, 0, 0, 0, 0];
     let mut fv = Freshness {
         epoch: 0x0001_2345,

@@ -36,7 +36,7 @@ use dbc::{CanMessage, Frame, MessageInfo, Network, NodeId, SecOc, ALL_MESSAGES};
 use crate::health::RxCounters;
 use crate::node::{Node, Outbox};
 use crate::time::{Duration, Instant};
-use crate::uds::security::cmac;
+use crate::uds::security::MacKey;
 use crate::uds::Keys;
 
 /// The sync message (`SecOcRole` Sync).
@@ -88,7 +88,7 @@ pub struct Freshness {
 }
 
 /// The truncated MAC of the authenticated frames' `payloads` (authenticator `data_id`).
-pub fn mac(key: &[u8; 16], data_id: u16, payloads: &[&[u8]], fv: Freshness) -> u32 {
+pub fn mac(key: &MacKey, data_id: u16, payloads: &[&[u8]], fv: Freshness) -> u32 {
     let mut buf = [0u8; 2 + 16 + 6];
     let mut n = 2;
     buf[..2].copy_from_slice(&data_id.to_be_bytes());
@@ -99,16 +99,16 @@ pub fn mac(key: &[u8; 16], data_id: u16, payloads: &[&[u8]], fv: Freshness) -> u
     }
     buf[n..n + 4].copy_from_slice(&fv.epoch.to_be_bytes());
     buf[n + 4..n + 6].copy_from_slice(&fv.counter.to_be_bytes());
-    let full = cmac(key, &buf[..n + 6]);
+    let full = key.mac(&buf[..n + 6]);
     u32::from_be_bytes([full[0], full[1], full[2], full[3]])
 }
 
 /// The truncated MAC of a sync message's `epoch`.
-pub fn sync_mac(key: &[u8; 16], data_id: u16, epoch: u32) -> u32 {
+pub fn sync_mac(key: &MacKey, data_id: u16, epoch: u32) -> u32 {
     let mut buf = [0u8; 6];
     buf[..2].copy_from_slice(&data_id.to_be_bytes());
     buf[2..].copy_from_slice(&epoch.to_be_bytes());
-    let full = cmac(key, &buf);
+    let full = key.mac(&buf);
     u32::from_be_bytes([full[0], full[1], full[2], full[3]])
 }
 
@@ -126,7 +126,7 @@ fn get(info: &MessageInfo, data: &[u8], name: &str) -> u64 {
 /// with freshness `fv`.
 pub fn authenticator(
     auth: &'static MessageInfo,
-    key: &[u8; 16],
+    key: &MacKey,
     payloads: &[&[u8]],
     fv: Freshness,
 ) -> Option<Frame> {
@@ -142,7 +142,7 @@ pub fn authenticator(
 }
 
 /// The sync frame of `epoch`.
-pub fn sync_frame(key: &[u8; 16], epoch: u32) -> Option<Frame> {
+pub fn sync_frame(key: &MacKey, epoch: u32) -> Option<Frame> {
     let m = sync_message();
     let mut d = [0u8; 8];
     put(m, &mut d, "Epoch", u64::from(epoch));
@@ -183,7 +183,7 @@ fn candidates(current: u32, latest: Option<Freshness>, low: u8) -> impl Iterator
 struct Tx {
     auth: &'static MessageInfo,
     members: Vec<&'static MessageInfo>,
-    key: [u8; 16],
+    key: MacKey,
     /// This poll's frames of each member.
     batch: [Option<Frame>; 2],
     /// The epoch its counter counts in, and the counter.
@@ -208,7 +208,7 @@ pub enum Failure {
 struct Rx {
     auth: &'static MessageInfo,
     members: Vec<&'static MessageInfo>,
-    key: [u8; 16],
+    key: MacKey,
     /// Per member, the latest data frames not yet authenticated, newest first: two, so
     /// that a frame slipped in between a data frame and its authenticator does not take
     /// the real one's place.
@@ -228,7 +228,7 @@ struct Rx {
 /// The sync master's state.
 #[derive(Debug)]
 struct Master {
-    key: [u8; 16],
+    key: MacKey,
     base: u32,
     next: Instant,
 }
@@ -241,7 +241,7 @@ pub struct Secured<N> {
     rx: Vec<Rx>,
     master: Option<Master>,
     /// The sync key, for a node that takes the epoch from the bus.
-    sync_key: Option<[u8; 16]>,
+    sync_key: Option<MacKey>,
     epoch: Option<u32>,
     scratch: Outbox,
 }
@@ -255,7 +255,7 @@ impl<N: Node> Secured<N> {
     /// names the first missing one); `epoch_base` is the master's first epoch.
     pub fn new(inner: N, keys: &Keys, epoch_base: u32) -> Result<Secured<N>, String> {
         let key = |m: &MessageInfo| {
-            keys.secoc(m).ok_or_else(|| {
+            keys.secoc(m).map(|k| MacKey::new(&k)).ok_or_else(|| {
                 format!(
                     "the key file has no SecOC key for {} ([secoc] {} = \"32 hex digits\")",
                     m.name, m.name
@@ -406,12 +406,12 @@ impl<N: Node> Secured<N> {
 
     fn take_sync(&mut self, frame: &Frame) {
         let s = sync_message();
-        let Some(key) = self.sync_key else {
+        let Some(key) = &self.sync_key else {
             return;
         };
         let epoch = get(s, frame.data(), "Epoch") as u32;
         let ok = frame.len() == usize::from(s.dlc)
-            && get(s, frame.data(), "Mac") as u32 == sync_mac(&key, data_id(s), epoch)
+            && get(s, frame.data(), "Mac") as u32 == sync_mac(key, data_id(s), epoch)
             && self.epoch.is_none_or(|e| epoch > e);
         if ok {
             if self.epoch.is_none() {
@@ -872,13 +872,17 @@ mod tests {
         assert_eq!(hcu.failures("VCU_BrakeCmd").0, failed + 1);
 
         // A later epoch with a made-up MAC moves nobody's epoch.
-        let mut fake = sync_frame(&[0u8; 16], 1_000).expect("frame");
+        let mut fake = sync_frame(&MacKey::new(&[0u8; 16]), 1_000).expect("frame");
         let epoch = hcu.epoch();
         probe.inject = vec![(t(345), fake)];
         run(&mut [&mut vcu, &mut hcu, &mut probe], &mut bus, 350);
         assert_eq!(hcu.epoch(), epoch);
         // The master's key makes it count.
-        fake = sync_frame(&keys.secoc(sync_message()).expect("key"), 1_000).expect("frame");
+        fake = sync_frame(
+            &MacKey::new(&keys.secoc(sync_message()).expect("key")),
+            1_000,
+        )
+        .expect("frame");
         probe.inject = vec![(t(355), fake)];
         run(&mut [&mut hcu, &mut probe], &mut bus, 360);
         assert_eq!(hcu.epoch(), Some(1_000));
@@ -1112,15 +1116,18 @@ mod tests {
             epoch: 0x0001_2345,
             counter: 7,
         };
-        let key = keys.secoc(auth).expect("key");
+        let key = MacKey::new(&keys.secoc(auth).expect("key"));
         assert_eq!(mac(&key, 0x0301, &[data.data()], fv), 0x21BA_BB6B);
         let a = authenticator(auth, &key, &[data.data()], fv).expect("frame");
         assert_eq!(
             (a.raw_id(), a.data()),
             (0x081, &[0x07, 0x6B, 0xBB, 0xBA, 0x21][..])
         );
-        let sync =
-            sync_frame(&keys.secoc(sync_message()).expect("key"), 0x0001_2345).expect("frame");
+        let sync = sync_frame(
+            &MacKey::new(&keys.secoc(sync_message()).expect("key")),
+            0x0001_2345,
+        )
+        .expect("frame");
         assert_eq!(
             (sync.raw_id(), sync.data()),
             (0x070, &[0x45, 0x23, 0x01, 0x00, 0xED, 0x64, 0x8A, 0x06][..])
@@ -1138,7 +1145,7 @@ mod tests {
             .copied()
             .find(|m| m.name == "HCU_ValveDriveAuth")
             .expect("in the DBC");
-        let key = keys.secoc(auth).expect("key");
+        let key = MacKey::new(&keys.secoc(auth).expect("key"));
         let (f, r): ([u8; 8], [u8; 8]) = ([0, 1, 2, 3, 4, 5, 6, 7], [8, 9, 10, 11, 12, 13, 14, 15]);
         let at = |counter| Freshness {
             epoch: u32::MAX,
@@ -1173,7 +1180,7 @@ mod tests {
 
     #[test]
     fn a_mac_changes_with_every_input() {
-        let key = [7u8; 16];
+        let key = MacKey::new(&[7u8; 16]);
         let fv = Freshness {
             epoch: 5,
             counter: 9,
@@ -1184,6 +1191,6 @@ mod tests {
         assert_ne!(m, mac(&key, 0x301, &[&[1, 2, 3, 5]], fv));
         assert_ne!(m, mac(&key, 0x301, p, Freshness { counter: 10, ..fv }));
         assert_ne!(m, mac(&key, 0x301, p, Freshness { epoch: 6, ..fv }));
-        assert_ne!(m, mac(&[8u8; 16], 0x301, p, fv));
+        assert_ne!(m, mac(&MacKey::new(&[8u8; 16]), 0x301, p, fv));
     }
 }

@@ -9,8 +9,8 @@
 
 use std::collections::BTreeMap;
 
+use aes::cipher::{BlockEncrypt, KeyInit};
 use aes::Aes128;
-use cmac::{Cmac, Mac};
 use dbc::NodeId;
 
 use crate::time::{Duration, Instant};
@@ -25,9 +25,71 @@ pub const DEV_KEYS: &str = include_str!("../../../keys/dev.toml");
 
 /// AES-128-CMAC of `msg` under `key` (RFC 4493).
 pub fn cmac(key: &[u8; 16], msg: &[u8]) -> [u8; 16] {
-    let mut mac = <Cmac<Aes128> as Mac>::new(key.into());
-    mac.update(msg);
-    mac.finalize().into_bytes().into()
+    MacKey::new(key).mac(msg)
+}
+
+/// An AES-128-CMAC key made ready once: the cipher's round keys and the subkeys K1, K2
+/// (RFC 4493 §2.3). SecOC MACs every authenticated frame, sender and receivers, so each
+/// keeps its keys this way; a MAC of 12-24 bytes is then two block encryptions.
+#[derive(Clone)]
+pub struct MacKey {
+    cipher: Aes128,
+    k1: [u8; 16],
+    k2: [u8; 16],
+}
+
+impl core::fmt::Debug for MacKey {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str("MacKey(..)")
+    }
+}
+
+impl MacKey {
+    /// The key's cipher and subkeys.
+    pub fn new(key: &[u8; 16]) -> MacKey {
+        // The subkeys' doubling in GF(2^128).
+        fn dbl(b: [u8; 16]) -> [u8; 16] {
+            let v = u128::from_be_bytes(b);
+            ((v << 1) ^ if v >> 127 == 1 { 0x87 } else { 0 }).to_be_bytes()
+        }
+        let cipher = Aes128::new(key.into());
+        let mut l = [0u8; 16];
+        cipher.encrypt_block((&mut l).into());
+        let k1 = dbl(l);
+        MacKey {
+            cipher,
+            k1,
+            k2: dbl(k1),
+        }
+    }
+
+    /// The CMAC of `msg` (RFC 4493 §2.4: CBC over the blocks, the last completed with K1,
+    /// or padded and completed with K2).
+    pub fn mac(&self, msg: &[u8]) -> [u8; 16] {
+        fn xor(x: &mut [u8; 16], m: &[u8]) {
+            for (a, b) in x.iter_mut().zip(m) {
+                *a ^= b;
+            }
+        }
+        let blocks = msg.len().div_ceil(16).max(1);
+        let mut x = [0u8; 16];
+        for b in msg.chunks_exact(16).take(blocks - 1) {
+            xor(&mut x, b);
+            self.cipher.encrypt_block((&mut x).into());
+        }
+        let last = &msg[16 * (blocks - 1)..];
+        let mut m = [0u8; 16];
+        m[..last.len()].copy_from_slice(last);
+        if last.len() == 16 {
+            xor(&mut m, &self.k1);
+        } else {
+            m[last.len()] = 0x80;
+            xor(&mut m, &self.k2);
+        }
+        xor(&mut x, &m);
+        self.cipher.encrypt_block((&mut x).into());
+        x
+    }
 }
 
 /// The key a tester sends for `seed`.
@@ -240,6 +302,34 @@ mod tests {
             cmac(&key, &[]),
             hex16("bb1d6929e95937287fa37d129b756746").unwrap()
         );
+        // Examples 3 (40 bytes: a padded last block) and 4 (64 bytes: four full blocks).
+        let long: Vec<u8> = [
+            "6bc1bee22e409f96e93d7e117393172a",
+            "ae2d8a571e03ac9c9eb76fac45af8e51",
+            "30c81c46a35ce411e5fbc1191a0a52ef",
+            "f69f2445df4f9b17ad2b417be66c3710",
+        ]
+        .iter()
+        .flat_map(|h| hex16(h).unwrap())
+        .collect();
+        assert_eq!(
+            cmac(&key, &long[..40]),
+            hex16("dfa66747de9ae63030ca32611497c827").unwrap()
+        );
+        assert_eq!(
+            cmac(&key, &long),
+            hex16("51f0bebf7e3b9d92fc49741779363cfe").unwrap()
+        );
+        // Every length from 0 to 64 bytes against RustCrypto's `cmac` (the reference this
+        // replaces; a dev-dependency only).
+        for n in 0..=64 {
+            use cmac::Mac as _;
+            let mut r = <cmac::Cmac<Aes128> as cmac::Mac>::new((&key).into());
+            r.update(&long.iter().cycle().take(n).copied().collect::<Vec<_>>());
+            let want: [u8; 16] = r.finalize().into_bytes().into();
+            let msg: Vec<u8> = long.iter().cycle().take(n).copied().collect();
+            assert_eq!(cmac(&key, &msg), want, "{n} bytes");
+        }
     }
 
     #[test]
