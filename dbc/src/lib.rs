@@ -80,15 +80,10 @@ impl Network {
 
 /// Find a message by network and CAN ID.
 pub fn lookup(network: Network, id: Id) -> Option<&'static MessageInfo> {
-    // The raw identifier and its kind compared directly (every frame of every node asks).
-    let (raw, extended) = match id {
-        Id::Standard(s) => (u32::from(s.as_raw()), false),
-        Id::Extended(e) => (e.as_raw(), true),
-    };
     network
         .info()
         .messages
         .iter()
         .copied()
-        .find(|m| m.id == raw && m.extended == extended)
+        .find(|m| m.has_id(id))
 }

@@ -121,6 +121,16 @@ impl MessageInfo {
         }
     }
 
+    /// True when `id` is this message's identifier (its number and its kind), without
+    /// building an `Id` from the table (every frame of every node asks).
+    #[inline]
+    pub fn has_id(&self, id: Id) -> bool {
+        match id {
+            Id::Standard(s) => !self.extended && u32::from(s.as_raw()) == self.id,
+            Id::Extended(e) => self.extended && e.as_raw() == self.id,
+        }
+    }
+
     /// True for the messages an application sends at its cycle time: neither the lockstep
     /// clock's nor a diagnostic message.
     pub fn is_cyclic(&self) -> bool {

@@ -246,7 +246,7 @@ impl<M: CanMessage> Rx<M> {
 
     /// True when `frame` carries this message's ID (the network is the caller's to check).
     pub fn matches(frame: &Frame) -> bool {
-        frame.id() == M::INFO.can_id()
+        M::INFO.has_id(frame.id())
     }
 
     /// Check and take a frame of this message. A rejected frame is counted,

@@ -247,7 +247,7 @@ pub struct Secured<N> {
 }
 
 fn is(m: &MessageInfo, network: Network, id: dbc::Id) -> bool {
-    m.network == network && m.can_id() == id
+    m.network == network && m.has_id(id)
 }
 
 impl<N: Node> Secured<N> {

@@ -436,7 +436,7 @@ impl Server {
         [self.physical, self.functional]
             .into_iter()
             .flatten()
-            .any(|m| m.network == network && !frame.is_extended() && frame.id() == m.can_id())
+            .any(|m| m.network == network && !frame.is_extended() && m.has_id(frame.id()))
     }
 
     /// True for this ECU's diagnostic request messages (for a driver's kernel filter).
@@ -459,7 +459,7 @@ impl Server {
 
     /// A frame of a diagnostic request (see [`takes`](Server::takes)).
     pub fn on_frame(&mut self, now: Instant, frame: &Frame) {
-        let functional = self.functional.is_some_and(|m| frame.id() == m.can_id());
+        let functional = self.functional.is_some_and(|m| m.has_id(frame.id()));
         if functional {
             // Functional addressing carries single frames only.
             let d = frame.data();
