@@ -80,10 +80,8 @@ impl Network {
 
 /// Find a message by network and CAN ID.
 pub fn lookup(network: Network, id: Id) -> Option<&'static MessageInfo> {
-    network
-        .info()
-        .messages
-        .iter()
-        .copied()
-        .find(|m| m.has_id(id))
+    match id {
+        Id::Standard(s) => network.message(u32::from(s.as_raw()), false),
+        Id::Extended(e) => network.message(e.as_raw(), true),
+    }
 }

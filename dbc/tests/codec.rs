@@ -260,3 +260,45 @@ fn shared_value_tables_wheels_and_saturation() {
     .saturating();
     assert!(nan.encode().is_err());
 }
+
+/// `lookup` finds every message of every network by its identifier, on its own network
+/// only, and nothing at an identifier no message has or of the other kind.
+#[test]
+fn lookup_finds_each_message_by_its_identifier_and_nothing_else() {
+    use dbc::{lookup, ExtendedId, Id, Network, StandardId};
+    for &net in Network::ALL {
+        for &m in net.info().messages {
+            let found = lookup(net, m.can_id()).expect(m.name);
+            assert!(core::ptr::eq(found, m), "{}", m.name);
+            for &other in Network::ALL.iter().filter(|&&n| n != net) {
+                assert!(
+                    lookup(other, m.can_id()).is_none_or(|o| o.network == other),
+                    "{} found on {other:?}",
+                    m.name
+                );
+            }
+            // The same number as the other kind of identifier is another frame.
+            let twin = if m.extended {
+                StandardId::new((m.id & 0x7FF) as u16).map(Id::Standard)
+            } else {
+                ExtendedId::new(m.id).map(Id::Extended)
+            };
+            if let Some(t) = twin {
+                assert!(
+                    lookup(net, t).is_none_or(|o| !core::ptr::eq(o, m)),
+                    "{} by its number as the other kind",
+                    m.name
+                );
+            }
+        }
+        for raw in 0..0x800u16 {
+            let id = Id::Standard(StandardId::new(raw).expect("11 bits"));
+            let by_scan = net.info().messages.iter().find(|m| m.can_id() == id);
+            assert_eq!(
+                lookup(net, id).map(|m| m.name),
+                by_scan.map(|m| m.name),
+                "{raw:#x}"
+            );
+        }
+    }
+}

@@ -59,7 +59,22 @@ pub(crate) fn generate(nets: &[Network]) -> Result<String, fmt::Error> {
             n.name
         )?;
     }
-    writeln!(o, "        }}\n    }}\n}}\n")?;
+    writeln!(o, "        }}\n    }}")?;
+    writeln!(o, "    /// The message of this network with identifier `raw` (29-bit when `extended`): a match\n    /// the compiler turns into a table, as every frame of every node asks.\n    pub fn message(self, raw: u32, extended: bool) -> Option<&'static MessageInfo> {{\n        match (self, extended, raw) {{")?;
+    for n in nets {
+        for m in &n.messages {
+            writeln!(
+                o,
+                "            (Network::{}, {}, 0x{:X}) => Some(&{}::{}::INFO),",
+                camel(&n.name),
+                m.extended,
+                m.id,
+                n.name,
+                snake(&m.name)
+            )?;
+        }
+    }
+    writeln!(o, "            _ => None,\n        }}\n    }}\n}}\n")?;
 
     writeln!(
         o,
