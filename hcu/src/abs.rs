@@ -1085,6 +1085,36 @@ mod tests {
     }
 
     #[test]
+    fn a_recovered_wheel_boosts_from_the_reapply_level_while_the_reference_is_anchored() {
+        let p = exact();
+        // Locked at 8 MPa, now at 4 MPa (`go`'s pressure) and spinning up past +A.
+        let locked = || WheelAbs {
+            lock_mpa: 8.0,
+            ..at(Phase::HoldRecover)
+        };
+        let boost = |slip: f64, anchored: bool| {
+            let mut w = locked();
+            let o = omega(slip);
+            w.last_omega = Some(o - 32.0 / 64.0);
+            let i = WheelInput {
+                anchored,
+                ..input(o, DT, V, 4.0, 10.0, true)
+            };
+            let a = w.step(&p, i, DT);
+            assert_eq!(w.phase(), Phase::Boost, "slip {slip}, anchored {anchored}");
+            a
+        };
+        // Back below λ1: from 0.75 of the lock-up's 8 MPa.
+        assert_eq!(boost(0.1, true), Action::Track(6.0));
+        // At λ1 exactly or past it: from the pressure it has.
+        assert_eq!(boost(0.25, true), Action::Track(4.0));
+        assert_eq!(boost(0.3, true), Action::Track(4.0));
+        // Without the over-ground sensor: from the pressure it has, so that it spins back
+        // up to the car's speed and the reference learns it.
+        assert_eq!(boost(0.1, false), Action::Track(4.0));
+    }
+
+    #[test]
     fn recovering_the_wheel_is_held_dumped_again_boosted_or_rebuilt_by_the_thresholds() {
         let p = exact();
         // +a: exactly +a is not reached; above it, and then below it, rebuilds.
