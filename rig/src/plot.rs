@@ -560,12 +560,19 @@ fn legend(face: &ttf_parser::Face<'_>, prims: &mut Vec<Prim>, panel: &Panel, lx:
 
 /// The figure as an SVG document.
 pub fn render_svg(fig: &Figure) -> String {
-    to_svg(layout(fig), fig.width, fig.height)
+    to_svg(&layout(fig), fig.width, fig.height)
 }
 
 /// The figure as a PNG image.
 pub fn render_png(fig: &Figure) -> Option<Vec<u8>> {
     to_png(layout(fig), fig.width, fig.height)
+}
+
+/// The figure as both, laid out once: [`render_svg`] and [`render_png`] in one.
+pub fn render_both(fig: &Figure) -> (String, Option<Vec<u8>>) {
+    let prims = layout(fig);
+    let svg = to_svg(&prims, fig.width, fig.height);
+    (svg, to_png(prims, fig.width, fig.height))
 }
 
 #[cfg(test)]

@@ -55,10 +55,10 @@ pub(super) fn frame(x: f32, y: f32, w: f32, h: f32) -> Prim {
     }
 }
 
-pub(super) fn hex(c: Rgb) -> String {
+pub(super) fn hex(&c: &Rgb) -> String {
     format!("#{:02x}{:02x}{:02x}", c[0], c[1], c[2])
 }
-pub(super) fn to_svg(prims: Vec<Prim>, width: u32, height: u32) -> String {
+pub(super) fn to_svg(prims: &[Prim], width: u32, height: u32) -> String {
     let mut s = String::new();
     let _ = writeln!(s, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
     let _ = writeln!(
@@ -129,7 +129,7 @@ pub(super) fn to_svg(prims: Vec<Prim>, width: u32, height: u32) -> String {
                     Anchor::Middle => "middle",
                     Anchor::End => "end",
                 };
-                let turn = if rotate {
+                let turn = if *rotate {
                     format!(r#" transform="rotate(-90 {x:.1} {y:.1})""#)
                 } else {
                     String::new()

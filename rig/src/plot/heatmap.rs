@@ -262,7 +262,7 @@ fn colour_scale(
 
 /// The heatmap as an SVG document.
 pub fn render_heatmap_svg(hm: &Heatmap) -> String {
-    to_svg(layout_heatmap(hm), hm.width, hm.height)
+    to_svg(&layout_heatmap(hm), hm.width, hm.height)
 }
 
 /// The heatmap as a PNG image.

@@ -150,12 +150,10 @@ pub(crate) fn render_all(figs: Vec<Maker<'_>>) -> Vec<(&'static str, String, Opt
                     break;
                 };
                 let r = match make() {
-                    Some(fig) => (
-                        i,
-                        *stem,
-                        rig::plot::render_svg(&fig),
-                        rig::plot::render_png(&fig),
-                    ),
+                    Some(fig) => {
+                        let (svg, png) = rig::plot::render_both(&fig);
+                        (i, *stem, svg, png)
+                    }
                     None => (i, *stem, String::new(), None),
                 };
                 if let Ok(mut d) = done.lock() {
