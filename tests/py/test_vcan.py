@@ -192,10 +192,10 @@ def test_four_processes_talk_only_dbc_frames(root, all_nodes):
             assert frames[-1].timestamp - got[-1].timestamp < STALL_S, f"{m.name}: stopped early"
 
 
-# The control targets of the real-time run: the in-process integrated run gives 79.05 m, 0.434 recovered, ABS on at 4.20 s
+# The control targets of the real-time run: the in-process integrated run gives 78.43 m, 0.434 recovered, ABS on at 4.20 s
 # (rig/tests/scenarios.rs); the real-time run must be within 10 % of its distance, recover
 # 0.40-0.54 and switch ABS on at 3.8-4.4 s.
-RT_DISTANCE_M = (79.05 * 0.9, 79.05 * 1.1)
+RT_DISTANCE_M = (78.43 * 0.9, 78.43 * 1.1)
 RT_RECOVERY = (0.40, 0.54)
 RT_ABS_ON_S = (3.8, 4.4)
 
