@@ -12,9 +12,17 @@ d0=$!
 stdbuf -oL isotpdump -u -a -s 7e0 -d 7e8 -t a vcan0 > out/isotpdump.txt 2> out/isotpdump.stderr &
 i0=$!
 sleep 0.3
+# The tester imported and connected before the car starts (on User-Mode Linux's one CPU,
+# under the four real-time processes, Python's imports alone took longer than the stop).
+rm -f go go.ready
+python3 uds_client.py services out/services.json --after go > out/services.stdout 2> out/services.stderr &
+t=$!
+n=0
+while [ ! -e go.ready ] && [ $n -lt 300 ]; do sleep 0.1; n=$((n + 1)); done
 start_car
 sleep 1
-python3 uds_client.py services out/services.json > out/services.stdout 2> out/services.stderr
+touch go
+wait $t
 echo "services exit $?" > out/client.exit
 # The project's own tester: a positive, a negative, and a write after SecurityAccess.
 bin/diag hcu 22F190 > out/diag-vin.txt 2>&1; echo "diag-vin exit $?" > out/diag.exit

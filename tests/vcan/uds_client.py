@@ -9,6 +9,7 @@ cleared and read again; "routine": the HCU's valve and pump test once the car st
 in OUT.json's list: ecu, what, ok (positive), nrc, value. Checked by tests/py/test_diag.py.
 """
 import json
+import os
 import sys
 import time
 
@@ -230,8 +231,19 @@ def routine(bus, results):
 
 def main():
     phase, out = sys.argv[1], sys.argv[2]
+    # Started ahead with --after FILE: imported and connected before the car's real-time
+    # processes take the guest's CPU, it says so in FILE.ready and starts once FILE exists,
+    # as a tester plugged in before the car starts (imports alone take seconds there).
+    go = sys.argv[sys.argv.index("--after") + 1] if "--after" in sys.argv else None
     results = []
     with can.Bus(interface="socketcan", channel="vcan0") as bus:
+        if go:
+            # Only the ECUs' answers meanwhile: the car's traffic queued while it waits would
+            # stand between the tester and its first flow control.
+            bus.set_filters([{"can_id": rx + 8, "can_mask": 0x7FF, "extended": False} for rx in ECUS.values()])
+            open(go + ".ready", "w").close()
+            while not os.path.exists(go):
+                time.sleep(0.01)
         {"services": services, "dtcs": dtcs, "routine": routine}[phase](bus, results)
     with open(out, "w") as f:
         json.dump(results, f, default=str, indent=1)
