@@ -58,29 +58,41 @@ impl HcuApp {
     }
 
     /// The valve and pump test, while it runs, drives the valves itself (coordinated): its
-    /// command this step; it ends with its result, or aborts without valid wheel pressures.
+    /// command this step; it ends with its result, or aborts when the wheel pressures stay
+    /// invalid ([`routine`]'s module documentation).
     fn routine_step(&mut self, now: Instant) -> Option<routine::Command> {
-        match (&mut self.routine, self.rx.wheel_pressure.get()) {
-            (Some(test), Some(p)) => {
-                let c = test.step(now, p.pressure_per_wheel_mpa());
-                if c.is_none() {
-                    self.routine_result = test.result().map(Ok);
-                    self.routine = None;
-                    tracing::info!(node = "HCU", "valve and pump test done");
+        let test = self.routine.as_mut()?;
+        let measured = self
+            .rx
+            .wheel_pressure
+            .get()
+            .map(|p| p.pressure_per_wheel_mpa());
+        match test.step(now, measured) {
+            routine::Step::Drive(c) => return Some(c),
+            routine::Step::Wait => {
+                if test.lost_since() == Some(now) {
+                    tracing::warn!(
+                        node = "HCU",
+                        "valve and pump test: wheel pressures lost, the phase runs again once they are back"
+                    );
                 }
-                c
+                return None;
             }
-            (Some(_), None) => {
-                self.routine = None;
+            routine::Step::Done => {
+                self.routine_result = test.result().map(Ok);
+                tracing::info!(node = "HCU", "valve and pump test done");
+            }
+            routine::Step::Aborted(why) => {
                 self.routine_result = Some(Err(runtime::uds::nrc::GENERAL_REJECT));
                 tracing::warn!(
                     node = "HCU",
+                    ?why,
                     "valve and pump test aborted: no valid wheel pressures"
                 );
-                None
             }
-            (None, _) => None,
         }
+        self.routine = None;
+        None
     }
 
     /// The mode of this step: the safe-state monitor told, the controllers reset on a change.

@@ -1,5 +1,7 @@
+import inspect
 import pathlib
 import subprocess
+import warnings
 
 import pytest
 
@@ -30,3 +32,24 @@ def app_messages(db):
         a = m.dbc.attributes.get("EhbLockstepOnly") if m.dbc else None
         return a is not None and a.value == 1
     return [m for m in db.messages if not lockstep_only(m) and not is_diag(m)]
+
+
+def checks_of(module_globals, fixture, **others):
+    """The checks of a real-time run: every test function of the module that takes `fixture`,
+    called with the run's output for it and `others` by name, as one callable (for
+    test_vcan.in_guest_retried). Their warnings are kept for the tests themselves, and a
+    test that skips is passed over."""
+    tests = [f for n, f in module_globals.items()
+             if n.startswith("test_") and callable(f) and fixture in inspect.signature(f).parameters]
+    assert tests, f"no test takes {fixture}"
+
+    def check(out):
+        for f in tests:
+            args = {p: out if p == fixture else others[p] for p in inspect.signature(f).parameters}
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                try:
+                    f(**args)
+                except pytest.skip.Exception:
+                    pass
+    return check

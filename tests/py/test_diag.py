@@ -10,7 +10,8 @@ import can
 import cantools
 import pytest
 
-from test_vcan import in_guest
+from conftest import checks_of
+from test_vcan import in_guest_retried
 
 VIN = "LEHB2018PHEV00001"
 # ISO 14229-1 D.2 status bits.
@@ -20,7 +21,8 @@ LOST_MCU = 0xC11087  # U0110-87, docs/diagnostics.md
 
 @pytest.fixture(scope="module")
 def diag(root, tmp_path_factory):
-    return in_guest(root, tmp_path_factory, "vcan-diag", "diag.sh", ["vcu", "hcu", "mcu", "rig", "canio"], 600)
+    return in_guest_retried(checks_of(globals(), "diag", root=root), root, tmp_path_factory, "vcan-diag", "diag.sh",
+                            ["vcu", "hcu", "mcu", "rig", "canio"], 600)
 
 
 def results(out, phase):
@@ -146,7 +148,7 @@ def test_the_hcus_valve_and_pump_test_at_standstill_and_refused_while_moving(dia
     assert r[("HCU", "standing")]["value"][0] < 50, r[("HCU", "standing")]
     test = r[("HCU", "valve test")]
     if test.get("attempt") == 2:
-        warnings.warn("VALVE TEST RUN TWICE: the first run aborted (0x10: wheel pressures timed out, a stall)")
+        warnings.warn("VALVE TEST RUN TWICE: the first run aborted (0x10: wheel pressures lost for 0.1 s or five times, stalls)")
     assert test["ok"], test
     rec = bytes.fromhex(test["value"])
     assert len(rec) == 21

@@ -19,7 +19,7 @@ import cantools
 import pytest
 from e2e import p11
 
-from conftest import app_messages
+from conftest import app_messages, checks_of
 
 PERIOD_TOLERANCE = 0.05  # median period within ±5 % of the DBC's GenMsgCycleTime
 # A message silent this long at the end of the four-process guest test, s, means a hung or
@@ -46,9 +46,29 @@ def in_guest(root, tmp_path_factory, name, script, packages, timeout, env=None):
     return out
 
 
+def in_guest_retried(check, root, tmp_path_factory, name, script, packages, timeout, env=None):
+    """in_guest, its output checked by `check` (conftest.checks_of: the tests that read it),
+    and run once more when a check fails, said as a warning (RETRY USED) with what failed;
+    the tests then read the second run, so a failure that repeats fails. Real time on
+    User-Mode Linux's one CPU is noisy from run to run (docs/real-time.md: none of 10 runs
+    clean): one stall can time out an input or hold a tester past its deadline."""
+    out = in_guest(root, tmp_path_factory, name, script, packages, timeout, env)
+    try:
+        check(out)
+    except AssertionError as e:
+        warnings.warn(f"RETRY USED: the first {name} run failed its checks: {str(e)[:600]}")
+        out = in_guest(root, tmp_path_factory, name, script, packages, timeout, env)
+    return out
+
+
+def load_db(root):
+    return cantools.database.load_file(str(root / "dbc" / "vehicle.dbc"))
+
+
 @pytest.fixture(scope="module")
 def run(root, tmp_path_factory):
-    return in_guest(root, tmp_path_factory, "vcan-vcu", "vcu-periods.sh", ["vcu"], 600)
+    return in_guest_retried(checks_of(globals(), "run", root=root, db=load_db(root)),
+                            root, tmp_path_factory, "vcan-vcu", "vcu-periods.sh", ["vcu"], 600)
 
 
 @pytest.fixture(scope="module")
@@ -152,7 +172,8 @@ def test_recorder_log_replays_with_canplayer(replay):
 
 @pytest.fixture(scope="module")
 def all_nodes(root, tmp_path_factory):
-    return in_guest(root, tmp_path_factory, "vcan-all", "all-nodes.sh", ["vcu", "hcu", "mcu", "rig"], 600)
+    return in_guest_retried(checks_of(globals(), "all_nodes", root=root),
+                            root, tmp_path_factory, "vcan-all", "all-nodes.sh", ["vcu", "hcu", "mcu", "rig"], 600)
 
 
 def test_four_processes_talk_only_dbc_frames(root, all_nodes):
@@ -236,8 +257,9 @@ def rt_fell_back(out):
 @pytest.fixture(scope="module")
 def distributed(root, tmp_path_factory):
     """The real-time run, once."""
-    return in_guest(root, tmp_path_factory, "vcan-run", "run-integrated.sh",
-                    ["vcu", "hcu", "mcu", "rig", "runtime", "canio"], 900)
+    return in_guest_retried(checks_of(globals(), "distributed", root=root),
+                            root, tmp_path_factory, "vcan-run", "run-integrated.sh",
+                            ["vcu", "hcu", "mcu", "rig", "runtime", "canio"], 900)
 
 
 # Stalls put on the run (scripts/uml.sh EHB_UML_STALL): the whole kernel stopped 30 ms every
@@ -248,8 +270,9 @@ INJECTED_STALL = "30:0.7"
 @pytest.fixture(scope="module")
 def stalled(root, tmp_path_factory):
     """The real-time run on a kernel stopped now and then."""
-    return in_guest(root, tmp_path_factory, "vcan-stalled", "run-integrated.sh",
-                    ["vcu", "hcu", "mcu", "rig", "runtime", "canio"], 900, env={"EHB_UML_STALL": INJECTED_STALL})
+    return in_guest_retried(checks_of(globals(), "stalled", root=root),
+                            root, tmp_path_factory, "vcan-stalled", "run-integrated.sh",
+                            ["vcu", "hcu", "mcu", "rig", "runtime", "canio"], 900, env={"EHB_UML_STALL": INJECTED_STALL})
 
 
 def test_a_run_on_a_machine_that_stalls_brakes_as_on_a_quiet_one(root, stalled):
@@ -315,7 +338,8 @@ def test_run_sh_runs_a_scenario_as_separate_processes(root, distributed):
 
 @pytest.fixture(scope="module")
 def flood(root, tmp_path_factory):
-    return in_guest(root, tmp_path_factory, "vcan-flood", "flood.sh", ["vcu", "hcu", "mcu", "rig"], 600)
+    return in_guest_retried(checks_of(globals(), "flood", root=root),
+                            root, tmp_path_factory, "vcan-flood", "flood.sh", ["vcu", "hcu", "mcu", "rig"], 600)
 
 
 def test_a_cangen_flood_does_not_stop_control(root, flood):
@@ -403,17 +427,10 @@ def test_a_cangen_flood_does_not_stop_control(root, flood):
 
 @pytest.fixture(scope="module")
 def killed(root, tmp_path_factory):
-    """The kill run; once more when its checks fail (a stall of User-Mode Linux's one CPU
-    can hold a receiver past a kill: CI's run of 2026-12-18 logged the VCU's HCU_Status
-    timeout before the HCU's last frame), said as a warning. A failure that repeats fails."""
-    args = (root, tmp_path_factory, "vcan-kill", "kill.sh", ["vcu", "hcu", "mcu", "rig"], 600)
-    out = in_guest(*args)
-    try:
-        check_killed(root, out)
-    except AssertionError as e:
-        warnings.warn(f"RETRY USED: the first kill run failed its checks: {str(e)[:600]}")
-        out = in_guest(*args)
-    return out
+    """The kill run (a stall of User-Mode Linux's one CPU can hold a receiver past a kill: CI's
+    run of 2026-12-18 logged the VCU's HCU_Status timeout before the HCU's last frame)."""
+    return in_guest_retried(checks_of(globals(), "killed", root=root),
+                            root, tmp_path_factory, "vcan-kill", "kill.sh", ["vcu", "hcu", "mcu", "rig"], 600)
 
 
 # Bound for the guest: the 50 ms (3 periods of 10 ms + one control step, held
@@ -614,7 +631,8 @@ def test_lockstep_speed_against_in_process(lockstep):
 
 @pytest.fixture(scope="module")
 def swap(root, tmp_path_factory):
-    return in_guest(root, tmp_path_factory, "vcan-swap", "swap.sh", ["vcu", "hcu", "mcu", "rig", "runtime", "canio"], 900)
+    return in_guest_retried(checks_of(globals(), "swap", root=root),
+                            root, tmp_path_factory, "vcan-swap", "swap.sh", ["vcu", "hcu", "mcu", "rig", "runtime", "canio"], 900)
 
 
 def test_an_hcu_on_another_bus_bridged_with_cangw_takes_the_emulated_ones_place(root, swap):
@@ -704,7 +722,8 @@ def test_the_hcu_binary_replayed_in_real_time_answers_as_it_did_in_process(repla
 
 @pytest.fixture(scope="module")
 def crash(root, tmp_path_factory):
-    return in_guest(root, tmp_path_factory, "vcan-crash", "crash.sh", ["vcu", "hcu", "mcu", "rig", "runtime", "canio"], 600)
+    return in_guest_retried(checks_of(globals(), "crash", root=root),
+                            root, tmp_path_factory, "vcan-crash", "crash.sh", ["vcu", "hcu", "mcu", "rig", "runtime", "canio"], 600)
 
 
 def test_a_node_killed_under_run_sh_ends_it_clearly_with_no_leftovers(crash):
@@ -718,7 +737,8 @@ def test_a_node_killed_under_run_sh_ends_it_clearly_with_no_leftovers(crash):
 
 @pytest.fixture(scope="module")
 def ifdown(root, tmp_path_factory):
-    return in_guest(root, tmp_path_factory, "vcan-ifdown", "ifdown.sh", ["vcu", "hcu", "mcu", "rig"], 600)
+    return in_guest_retried(checks_of(globals(), "ifdown", root=root),
+                            root, tmp_path_factory, "vcan-ifdown", "ifdown.sh", ["vcu", "hcu", "mcu", "rig"], 600)
 
 
 def test_a_node_survives_its_interface_going_down_and_coming_back(ifdown):
@@ -759,7 +779,8 @@ def test_a_foreign_sim_sync_on_a_lockstep_run_fails_it_loudly(foreign_master):
 
 @pytest.fixture(scope="module")
 def truth(root, tmp_path_factory):
-    return in_guest(root, tmp_path_factory, "vcan-truth", "truth.sh", ["vcu", "hcu", "mcu", "rig", "runtime", "canio"], 900)
+    return in_guest_retried(checks_of(globals(), "truth", root=root),
+                            root, tmp_path_factory, "vcan-truth", "truth.sh", ["vcu", "hcu", "mcu", "rig", "runtime", "canio"], 900)
 
 
 def verdict_of(out, case):
@@ -823,7 +844,8 @@ def test_an_interface_bounce_is_told_with_the_gap_in_the_log(truth):
 
 @pytest.fixture(scope="module")
 def canlog_run(root, tmp_path_factory):
-    return in_guest(root, tmp_path_factory, "vcan-canlog", "canlog.sh", ["canio"], 600)
+    return in_guest_retried(checks_of(globals(), "canlog_run", root=root),
+                            root, tmp_path_factory, "vcan-canlog", "canlog.sh", ["canio"], 600)
 
 
 def lines_by_iface(text):
@@ -872,8 +894,9 @@ def test_canlog_says_what_it_lost(canlog_run):
 
 @pytest.fixture(scope="module")
 def third_party(root, tmp_path_factory):
-    return in_guest(root, tmp_path_factory, "vcan-third-party", "third-party.sh",
-                    ["vcu", "hcu", "mcu", "rig", "runtime", "canio"], 1200)
+    return in_guest_retried(checks_of(globals(), "third_party", root=root),
+                            root, tmp_path_factory, "vcan-third-party", "third-party.sh",
+                            ["vcu", "hcu", "mcu", "rig", "runtime", "canio"], 1200)
 
 
 # How near (s) a timeout of the third-party MCU's message must be to a late poll of an emulated

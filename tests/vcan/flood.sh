@@ -23,6 +23,9 @@ g=$!
 sleep 3
 kill $g
 wait $g 2>/dev/null
+# candump drains its full receive queue first: sent at once, the marker found it full and
+# was dropped (CI, 2026-12-25).
+sleep 0.3
 cansend vcan0 1FFFFFF0#02
 ip -s link show vcan0 > out/vcan0-after.txt
 for pid in $v $h $m $p; do echo "$pid $(rss $pid)"; done > out/rss-after.txt

@@ -219,8 +219,9 @@ def routine(bus, results):
             time.sleep(0.5)
         record(results, "HCU", "standing", lambda: c.read_data_by_identifier_first(0x0203))
         c.change_session(DiagnosticSessionControl.Session.extendedDiagnosticSession)
-        # The test aborts (0x10) when the wheel pressures time out (the HCU's safe state):
-        # a stall of User-Mode Linux's one CPU can do that; a workshop runs it again.
+        # The test aborts (0x10) when the wheel pressures stay lost for 0.1 s or are lost a
+        # fifth time (a shorter loss reruns the phase it cut): stalls of User-Mode Linux's
+        # one CPU can do that; a workshop runs it again.
         for attempt in (1, 2):
             r = record(results, "HCU", "valve test", lambda: c.start_routine(0x0201).service_data.routine_status_record.hex())
             r["attempt"] = attempt

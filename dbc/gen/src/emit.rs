@@ -9,6 +9,18 @@ use crate::names::{camel, esc, f64_lit, field_name, snake, variant};
 
 pub(crate) fn generate(nets: &[Network]) -> Result<String, fmt::Error> {
     let mut o = String::new();
+    node_ids(&mut o, nets)?;
+    networks(&mut o, nets)?;
+    lookups_by_name(&mut o, nets)?;
+    shared_values(&mut o, nets)?;
+    for n in nets {
+        gen_network(&mut o, n)?;
+    }
+    Ok(o)
+}
+
+/// `NodeId`: every node any network's DBC names.
+fn node_ids(o: &mut String, nets: &[Network]) -> fmt::Result {
     let all_nodes: BTreeSet<String> = nets
         .iter()
         .flat_map(|n| n.nodes.iter().map(|(n, _)| n.clone()))
@@ -22,7 +34,6 @@ pub(crate) fn generate(nets: &[Network]) -> Result<String, fmt::Error> {
         }
     }
 
-    // Nodes.
     writeln!(o, "/// Every node that any network's DBC names (`BU_`).")?;
     writeln!(
         o,
@@ -37,8 +48,11 @@ pub(crate) fn generate(nets: &[Network]) -> Result<String, fmt::Error> {
         writeln!(o, "            NodeId::{} => \"{}\",", camel(n), n)?;
     }
     writeln!(o, "        }}\n    }}\n}}\n")?;
+    Ok(())
+}
 
-    // Networks.
+/// `Network`: one per DBC, its description and its messages by identifier.
+fn networks(o: &mut String, nets: &[Network]) -> fmt::Result {
     writeln!(o, "/// The CAN networks, one per DBC file.\n#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]\npub enum Network {{")?;
     for n in nets {
         writeln!(
@@ -75,7 +89,11 @@ pub(crate) fn generate(nets: &[Network]) -> Result<String, fmt::Error> {
         }
     }
     writeln!(o, "            _ => None,\n        }}\n    }}\n}}\n")?;
+    Ok(())
+}
 
+/// `ALL_MESSAGES`, and encoding and decoding by a message's name.
+fn lookups_by_name(o: &mut String, nets: &[Network]) -> fmt::Result {
     writeln!(
         o,
         "/// Every message of every network.\npub static ALL_MESSAGES: &[&MessageInfo] = &["
@@ -109,12 +127,7 @@ pub(crate) fn generate(nets: &[Network]) -> Result<String, fmt::Error> {
         }
     }
     writeln!(o, "        _ => None,\n    }}\n}}\n")?;
-
-    shared_values(&mut o, nets)?;
-    for n in nets {
-        gen_network(&mut o, n)?;
-    }
-    Ok(o)
+    Ok(())
 }
 
 pub(crate) fn gen_network(o: &mut String, n: &Network) -> fmt::Result {
