@@ -3,12 +3,14 @@
 //!
 //! Per wheel, every control step (5 ms):
 //! build → (R·dω/dt < −a) hold → (slip > λ1) dump (or dump at once when the
-//! slip passes λ1 without the sharp deceleration) → (R·dω/dt > −a) hold →
+//! slip passes λ1 without the sharp deceleration) → (R·dω/dt > −a, or the pressure
+//! down to `dump_floor_fraction` of the lock-up's) hold →
 //! (R·dω/dt > +A) boost → (below +A) hold → (below +a) stepped build →
 //! (R·dω/dt < −a or slip > λmax) dump again. Guards: a hold ends after
 //! `hold_max_s`; a dump restarts if the slip stays above λ1 for
 //! `slip_recheck_s` without the wheel reaching +a. Below `exit_speed_kmh` (walking
-//! pace by default) the cycle ends: a wheel it acted on holds the pressure it re-applies
+//! pace by default) the cycle ends: a wheel it acted on in this stop (its cycle still
+//! running, or ended above the exit speed by building back to the target) holds the pressure it re-applies
 //! after a lock-up (a fraction of the lock-up pressure, never more than the driver's)
 //! until the car is down to `stop_hold_end_kmh`, so no wheel locks in the last metres,
 //! then takes the driver's pressure to hold the car; with `stop_hold_end_kmh` at the
@@ -97,6 +99,17 @@ pub struct AbsParams {
     /// Vehicle mass, kg, for the brakes' deceleration in the reference speed. Table 1
     /// (1800).
     pub vehicle_mass_kg: f64,
+    /// A lock-up's first dump ends at this fraction of the pressure the wheel locked at,
+    /// if the wheel's deceleration has not ended it before, 1. Proposed (0.7): the dump
+    /// ends on the deceleration back above −a, but the valve's and the wheel's lag carry
+    /// it on (μ 0.85 from 50 km/h: 7.9 to 4.0 MPa, where the tyre's peak needs about 6);
+    /// on the emergency grid (`rig/tests/emergency.rs`) the lowest mean deceleration under
+    /// ABS from 50 km/h up is 0.898 μ g without the floor, 0.904, 0.909, 0.898, 0.896 μ g
+    /// with 0.6, 0.7, 0.75, 0.8. A wheel that still slips dumps again without it, so a road
+    /// whose grip falls is followed. 0: no floor. Only with the over-ground sensor's
+    /// reference (`WheelInput::anchored`): without it a wheel must spin back up to the
+    /// car's speed after a dump to re-anchor the reference (μ 0.1 with the floor: 21 % off).
+    pub dump_floor_fraction: f64,
 }
 
 impl Default for AbsParams {
@@ -125,6 +138,7 @@ impl Default for AbsParams {
             reference_accel_margin_mps2: 0.2,
             reference_max_decel_mps2: 11.0,
             vehicle_mass_kg: 1800.0,
+            dump_floor_fraction: 0.7,
         }
     }
 }
@@ -209,6 +223,9 @@ pub struct WheelAbs {
     /// since is braking the wheel locked with that the hydraulics did not carry: the
     /// motors' share, handed to the hydraulics as regeneration is withdrawn.
     lock_target_mpa: Option<f64>,
+    /// The first dump of a lock-up ends at this pressure, MPa (`dump_floor_fraction` of
+    /// the lock-up's; 0 for a dump again).
+    dump_floor_mpa: f64,
 }
 
 impl Default for WheelAbs {
@@ -225,6 +242,7 @@ impl Default for WheelAbs {
             last_slip: 0.0,
             lock_mpa: 0.0,
             lock_target_mpa: None,
+            dump_floor_mpa: 0.0,
         }
     }
 }
@@ -258,21 +276,25 @@ impl WheelAbs {
     fn go(&mut self, phase: Phase) {
         self.phase = phase;
         self.timer_s = 0.0;
-        if phase == Phase::Off {
-            self.lock_mpa = 0.0;
-            self.lock_target_mpa = None;
-        }
     }
 
     /// Dump a wheel that is locking up at `pressure_mpa` with the driver's hydraulic
     /// target at `target_mpa`, the motors braking too when `regenerating` (remembered for
-    /// the re-apply).
-    fn lock_up(&mut self, pressure_mpa: f64, target_mpa: f64, regenerating: bool) -> Action {
+    /// the re-apply, and for the hold below the exit speed, until the stop ends), down to
+    /// `floor` times that pressure at most.
+    fn lock_up(
+        &mut self,
+        floor: f64,
+        pressure_mpa: f64,
+        target_mpa: f64,
+        regenerating: bool,
+    ) -> Action {
         self.go(Phase::Dump);
         self.slip_timer_s = 0.0;
         self.reached_accel = false;
         self.lock_mpa = pressure_mpa;
         self.lock_target_mpa = regenerating.then_some(target_mpa);
+        self.dump_floor_mpa = floor * pressure_mpa;
         Action::Dump
     }
 
@@ -323,6 +345,11 @@ impl WheelAbs {
         let (a, slip) = self.observe(p, omega, sample_dt, v_ref);
         self.timer_s += dt;
         let kmh = v_ref * 3.6;
+        if !braking {
+            // The stop is over: the next one starts with no lock-up to remember.
+            self.lock_mpa = 0.0;
+            self.lock_target_mpa = None;
+        }
         if !braking
             || kmh < p.exit_speed_kmh
                 && !self.stop_hold(p, kmh, (pressure_mpa, target_mpa), (a, slip), dt)
@@ -335,6 +362,9 @@ impl WheelAbs {
         if self.phase == Phase::StopHold {
             return Action::Track(self.step_target_mpa);
         }
+        // The dump's floor only while the ground sensor gives the reference: without it a
+        // wheel must spin back up to the car's speed after a dump to re-anchor it.
+        let floor = if anchored { p.dump_floor_fraction } else { 0.0 };
         match self.phase {
             Phase::Off => {
                 // ABS starts on slip: past λ1 it dumps at once; a sharp deceleration (−a)
@@ -342,7 +372,7 @@ impl WheelAbs {
                 // starts the cycle with a hold. Deceleration alone (a pressure step on a
                 // gripping tyre) starts nothing.
                 if slip > p.slip_dump {
-                    return self.lock_up(pressure_mpa, target_mpa, regenerating);
+                    return self.lock_up(floor, pressure_mpa, target_mpa, regenerating);
                 }
                 if a < -p.decel_threshold_mps2 && slip > p.slip_predict {
                     self.go(Phase::HoldDecel);
@@ -352,7 +382,7 @@ impl WheelAbs {
             }
             Phase::HoldDecel => {
                 if slip > p.slip_dump {
-                    self.lock_up(pressure_mpa, target_mpa, regenerating)
+                    self.lock_up(floor, pressure_mpa, target_mpa, regenerating)
                 } else if self.timer_s > p.hold_max_s {
                     // The wheel did not slip: it was a false alarm, build on.
                     self.rebuild(p, pressure_mpa, target_mpa)
@@ -361,7 +391,7 @@ impl WheelAbs {
                 }
             }
             Phase::Dump => {
-                if a > -p.decel_threshold_mps2 {
+                if a > -p.decel_threshold_mps2 || pressure_mpa < self.dump_floor_mpa {
                     self.go(Phase::HoldRecover);
                     Action::Hold
                 } else {
@@ -372,7 +402,9 @@ impl WheelAbs {
                 self.hold_recover(p, (a, slip), (pressure_mpa, target_mpa), anchored, dt)
             }
             Phase::Boost => self.boost(p, a, target_mpa, dt),
-            Phase::StepBuild => self.step_build(p, a, slip, pressure_mpa, target_mpa, dt),
+            Phase::StepBuild => {
+                self.step_build(p, (a, slip), (pressure_mpa, target_mpa), floor, dt)
+            }
             Phase::StopHold => Action::Track(self.step_target_mpa),
         }
     }
@@ -390,11 +422,18 @@ impl WheelAbs {
         (a, slip): (f64, f64),
         dt: f64,
     ) -> bool {
-        if self.phase == Phase::Off || kmh < p.stop_hold_end_kmh {
+        if kmh < p.stop_hold_end_kmh {
             return false;
         }
         if self.phase != Phase::StopHold {
-            let hold = self.reapply_mpa(p, target_mpa).unwrap_or(pressure_mpa);
+            // A wheel whose cycle ended above the exit speed (built back to the target)
+            // holds too: the target may rise again below it, where no cycle catches a
+            // lock-up.
+            let reapply = self.reapply_mpa(p, target_mpa);
+            if self.phase == Phase::Off && reapply.is_none() {
+                return false;
+            }
+            let hold = reapply.unwrap_or(pressure_mpa);
             self.go(Phase::StopHold);
             self.step_target_mpa = hold.min(target_mpa);
             self.step_timer_s = 0.0;
@@ -473,6 +512,7 @@ impl WheelAbs {
             || a < -p.decel_threshold_mps2 && slip > p.slip_dump
         {
             self.go(Phase::Dump);
+            self.dump_floor_mpa = 0.0;
             self.slip_timer_s = 0.0;
             Action::Dump
         } else if (self.reached_accel && a < p.accel_threshold_mps2)
@@ -504,10 +544,9 @@ impl WheelAbs {
     fn step_build(
         &mut self,
         p: &AbsParams,
-        a: f64,
-        slip: f64,
-        pressure_mpa: f64,
-        target_mpa: f64,
+        (a, slip): (f64, f64),
+        (pressure_mpa, target_mpa): (f64, f64),
+        floor: f64,
         dt: f64,
     ) -> Action {
         // −a counts only on a wheel that slips (as at the start of the cycle).
@@ -515,7 +554,7 @@ impl WheelAbs {
         if slip > p.slip_max || decel && (p.step_build_decel_dumps || slip > p.slip_dump) {
             // In the cycle's build the hydraulics carry the wheel's braking: ABS's entry
             // withdrew the motors', and the lock-up is the pressure's alone.
-            return self.lock_up(pressure_mpa, target_mpa, false);
+            return self.lock_up(floor, pressure_mpa, target_mpa, false);
         }
         if decel {
             // The variant: −a alone starts a new cycle with a hold, as the first does.
@@ -945,6 +984,84 @@ mod tests {
         let o = omega(slip);
         w.last_omega = Some(o - a / 64.0);
         w.step(p, input(o, DT, V, 4.0, 10.0, true), DT)
+    }
+
+    /// One step at slip `slip` with acceleration `a`, pressure `pressure_mpa`, target
+    /// 10 MPa, the reference the ground sensor's when `anchored`.
+    fn go_at(
+        w: &mut WheelAbs,
+        p: &AbsParams,
+        (slip, a): (f64, f64),
+        pressure_mpa: f64,
+        anchored: bool,
+    ) -> Action {
+        let o = omega(slip);
+        w.last_omega = Some(o - a / 64.0);
+        let i = WheelInput {
+            anchored,
+            ..input(o, DT, V, pressure_mpa, 10.0, true)
+        };
+        w.step(p, i, DT)
+    }
+
+    #[test]
+    fn a_lock_ups_first_dump_ends_at_its_floor_with_the_ground_sensor_only() {
+        let p = AbsParams {
+            dump_floor_fraction: 0.75,
+            ..exact()
+        };
+        let locking = (0.375, -16.0);
+        for anchored in [true, false] {
+            let mut w = at(Phase::Off);
+            assert_eq!(go_at(&mut w, &p, locking, 4.0, anchored), Action::Dump);
+            assert_eq!(go_at(&mut w, &p, locking, 3.0, anchored), Action::Dump);
+            // Below 3 MPa, 0.75 of the 4 it locked at, the wheel still past −a: held
+            // with the ground sensor; dumped on without it.
+            let want = if anchored { Action::Hold } else { Action::Dump };
+            assert_eq!(
+                go_at(&mut w, &p, locking, 2.875, anchored),
+                want,
+                "{anchored}"
+            );
+        }
+        // Still slipping and decelerating: it dumps again, with no floor.
+        let mut w = at(Phase::Off);
+        go_at(&mut w, &p, locking, 4.0, true);
+        go_at(&mut w, &p, locking, 2.875, true);
+        assert_eq!(w.phase(), Phase::HoldRecover);
+        assert_eq!(go_at(&mut w, &p, locking, 2.875, true), Action::Dump);
+        assert_eq!(go_at(&mut w, &p, locking, 1.0, true), Action::Dump);
+        // The floor at 0 is the dump the deceleration alone ends.
+        let p0 = AbsParams {
+            dump_floor_fraction: 0.0,
+            ..exact()
+        };
+        let mut w = at(Phase::Off);
+        go_at(&mut w, &p0, locking, 4.0, true);
+        assert_eq!(go_at(&mut w, &p0, locking, 0.0, true), Action::Dump);
+    }
+
+    #[test]
+    fn a_wheel_whose_cycle_ended_above_the_exit_speed_holds_below_it_until_the_stop_ends() {
+        let p = exact();
+        let mut w = at(Phase::Off);
+        assert_eq!(go_at(&mut w, &p, (0.375, 0.0), 4.0, true), Action::Dump);
+        // Its cycle ends in the stepped build, back at the driver's target.
+        w.phase = Phase::StepBuild;
+        w.step_target_mpa = 10.0;
+        assert_eq!(go_at(&mut w, &p, (0.0, 0.0), 10.0, true), Action::Normal);
+        assert_eq!(w.phase(), Phase::Off);
+        // Below the exit speed (10 km/h here), the target risen to 6 MPa: held at the
+        // re-apply level, 0.75 of the 4 MPa it locked at.
+        let slow = |w: &mut WheelAbs, braking| {
+            let i = input(2.0 / 0.5, DT, 2.0, 4.0, 6.0, braking);
+            w.step(&p, i, DT)
+        };
+        assert_eq!(slow(&mut w, true), Action::Track(3.0));
+        assert_eq!(w.phase(), Phase::StopHold);
+        // The stop over (off the brake), the next one has no lock-up to hold for.
+        assert_eq!(slow(&mut w, false), Action::Normal);
+        assert_eq!(slow(&mut w, true), Action::Normal);
     }
 
     #[test]

@@ -118,6 +118,7 @@ runtime::section! {
         // Appended: a calibration's data identifier is its place in this table.
         reference_accel_margin_mps2 => abs.reference_accel_margin_mps2: "m/s²", "proposed (0.2)", Range::NON_NEGATIVE;
         stop_hold_end_kmh => abs.stop_hold_end_kmh: "km/h", "proposed (1); at exit_speed_kmh or above, no hold (§5.4)", Range::NON_NEGATIVE;
+        dump_floor_fraction => abs.dump_floor_fraction: "1", "proposed (0.7; 0: no floor)", Range::between(0.0, 1.0);
     }
 }
 

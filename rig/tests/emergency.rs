@@ -168,19 +168,19 @@ fn run_grid() -> Vec<Stop> {
 }
 
 /// The goal for the stop after the step, × the adhesion limit with road load,
-/// once the fill delay is taken off. Met from 80 km/h up (worst 1.139, μ 0.5).
+/// once the fill delay is taken off. Met from 80 km/h up (worst 1.118, μ 0.85).
 const GOAL: f64 = 1.15;
 /// Below 80 km/h the stop is short beside what a step costs before ABS holds the
 /// wheels: the build from the fill to the lock-up pressure (~0.05 s) and the first ABS
-/// cycle. Measured worst 1.214 (μ 0.2, 30 km/h), 1.187 at 50 km/h.
+/// cycle. Measured worst 1.195 (μ 1.0, 30 km/h), 1.154 at 50 km/h.
 const GOAL_BELOW_80: f64 = 1.25;
 /// No stop below this: nothing brakes harder than every tyre at its peak.
 const BEST: f64 = 0.98;
 /// Mean deceleration while ABS acts, over μ g: the goal, from 50 km/h up
-/// (lowest 0.866). At 30 km/h ABS acts for 0.6 s and its first cycle is most of it:
-/// lowest 0.844 (μ 0.7).
-const ABS_DECEL_GOAL: f64 = 0.85;
-const ABS_DECEL_AT_30: f64 = 0.83;
+/// (lowest 0.909). At 30 km/h ABS acts for 0.6 s and its first cycle is most of it:
+/// lowest 0.866 (μ 0.85).
+const ABS_DECEL_GOAL: f64 = 0.9;
+const ABS_DECEL_AT_30: f64 = 0.85;
 
 #[test]
 fn emergency_stops_use_the_road() {

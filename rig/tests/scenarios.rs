@@ -230,7 +230,7 @@ fn abs() {
     let (r, trace) = run(&s).expect("runs");
     assert!(r.stopped);
     assert!(r.events.abs_on.is_some() && r.events.abs_off.is_some());
-    // Paper §5.4: 166 m. This ABS stops in 137.5 m, 17.2 % short: it brakes with ≈ 97 %
+    // Paper §5.4: 166 m. This ABS stops in 137.1 m, 17.4 % short: it brakes with ≈ 97 %
     // of the road's adhesion where the paper's 166 m implies ≈ 75 %
     // (README, results). Bounds: not longer than the paper's +10 %, and not
     // shorter than a stop from the ABS onset with every tyre at its peak μ and the largest
@@ -251,7 +251,7 @@ fn abs() {
         r.braking_distance_m
     );
     // How much of the adhesion the ABS uses, with the road load at its mean over the stop:
-    // 0.966 (README; the paper's 166 m would be 0.75).
+    // 0.969 (README; the paper's 166 m would be 0.75).
     let mean_road = b.gravity_mps2 * b.rolling_resistance
         + 0.5 * b.air_density_kgm3 * b.drag_coefficient * b.frontal_area_m2 * v * v
             / (3.0 * b.mass_kg);
