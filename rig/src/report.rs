@@ -65,9 +65,10 @@ fn shaded(mut p: Panel, abs: &[(f64, f64)]) -> Panel {
 
 /// The figures of a car run, by file stem.
 pub fn figures(o: &Output, params: &PlantParams, road: &Road) -> Vec<(&'static str, Figure)> {
+    let source = Figures::new(o, params, road);
     FIGURES
         .iter()
-        .filter_map(|&stem| Some((stem, figure(stem, o, params, road)?)))
+        .filter_map(|&stem| Some((stem, source.figure(stem)?)))
         .collect()
 }
 
@@ -86,25 +87,50 @@ pub const FIGURES: [&str; 11] = [
     "valves",
 ];
 
-/// One of a car run's figures by its stem (none for a stem not in [`FIGURES`]): built
-/// alone, so that a renderer holds one figure's curves at a time, not all eleven (each
-/// curve has every sample of the run until it is drawn).
-pub fn figure(stem: &str, o: &Output, params: &PlantParams, road: &Road) -> Option<Figure> {
-    let c = Run::new(o, params);
-    Some(match stem {
-        "strength_speed_decel" => strength_speed_decel(&c),
-        "forces" => forces(&c),
-        "cvt_distance" => cvt_distance(&c),
-        "pressures" => pressures(&c),
-        "energy_soc" => energy_soc(&c),
-        "wheels_slip" => wheels_slip(&c),
-        "powertrain" => powertrain(&c),
-        "modes" => modes(o),
-        "yaw" => yaw(&c),
-        "trajectory" => trajectory(o, road),
-        "valves" => valves(&c),
-        _ => return None,
-    })
+/// A car run's figures, built one at a time from what they share (the run, the car, the
+/// road, when ABS acted), so that a renderer holds one figure's curves at a time, not all
+/// eleven (each curve has every sample of the run until it is drawn).
+pub struct Figures<'a> {
+    run: Run<'a>,
+    road: &'a Road,
+}
+
+impl core::fmt::Debug for Figures<'_> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Figures")
+            .field("samples", &self.run.t.len())
+            .field("abs", &self.run.abs)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<'a> Figures<'a> {
+    /// What the figures of run `o` of a car with `params` on `road` share.
+    pub fn new(o: &'a Output, params: &'a PlantParams, road: &'a Road) -> Figures<'a> {
+        Figures {
+            run: Run::new(o, params),
+            road,
+        }
+    }
+
+    /// The figure of this stem (none for a stem not in [`FIGURES`]).
+    pub fn figure(&self, stem: &str) -> Option<Figure> {
+        let c = &self.run;
+        Some(match stem {
+            "strength_speed_decel" => strength_speed_decel(c),
+            "forces" => forces(c),
+            "cvt_distance" => cvt_distance(c),
+            "pressures" => pressures(c),
+            "energy_soc" => energy_soc(c),
+            "wheels_slip" => wheels_slip(c),
+            "powertrain" => powertrain(c),
+            "modes" => modes(c.o),
+            "yaw" => yaw(c),
+            "trajectory" => trajectory(c.o, self.road),
+            "valves" => valves(c),
+            _ => return None,
+        })
+    }
 }
 
 /// What the figures of a car run share: the run, the car, and when ABS acted.

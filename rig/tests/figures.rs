@@ -48,6 +48,9 @@ fn a_car_run_has_the_papers_figures_and_the_missing_ones() {
     for want in common::CAR_FIGURES {
         assert!(stems.contains(&want), "{want} in {stems:?}");
     }
+    // None besides them, made in the order `rig::report::FIGURES` lists (the renderer's).
+    assert_eq!(stems.len(), common::CAR_FIGURES.len(), "{stems:?}");
+    assert_eq!(stems, rig::report::FIGURES, "figures() against FIGURES");
     for (stem, f) in &figs {
         for p in &f.panels {
             // Dimensionless axes say what they are a fraction of, not "(1)".

@@ -98,14 +98,19 @@ pub(crate) fn write_outputs(
         return c;
     }
     if figures {
+        let source = match &scenario.kind {
+            rig::scenario::Kind::Vehicle { params, road, .. } => {
+                Some(rig::report::Figures::new(output, params, road))
+            }
+            rig::scenario::Kind::Bench(_) => None,
+        };
         let figs: Vec<Maker<'_>> = match &scenario.kind {
-            rig::scenario::Kind::Vehicle { params, road, .. } => rig::report::FIGURES
+            rig::scenario::Kind::Vehicle { .. } => source
                 .iter()
-                .map(|&stem| -> Maker<'_> {
-                    (
-                        stem,
-                        Box::new(move || rig::report::figure(stem, output, params, road)),
-                    )
+                .flat_map(|source| {
+                    rig::report::FIGURES.iter().map(move |&stem| -> Maker<'_> {
+                        (stem, Box::new(move || source.figure(stem)))
+                    })
                 })
                 .collect(),
             rig::scenario::Kind::Bench(cfg) => rig::report::bench_figures(cfg, &output.bench)
