@@ -396,7 +396,7 @@ impl Application for HcuApp {
     fn routines() -> &'static [uds::Routine] {
         &[uds::Routine {
             id: routine::ID,
-            what: "valve and pump test, at standstill only (else 0x22): wheel by wheel (FL, FR, RL, RR) the pump and inlet build towards 3 MPa for 0.4 s, the outlet dumps for 0.3 s; the result holds per wheel the pressure after the build and after the dump (2 bytes each, 0.01 MPa) and a verdict (0 passed, 1 no pressure built, 2 not dumped), then the overall verdict (0 passed); about 2.8 s, answered 0x78 meanwhile; a phase the wheel pressures' loss interrupts (the safe state takes the valves meanwhile) runs again from its start, and the test aborts (0x10) when they stay lost for 0.1 s or are lost a fifth time",
+            what: "valve and pump test, at standstill only (else 0x22): wheel by wheel (FL, FR, RL, RR) the pump and inlet build towards 3 MPa for 0.4 s, the outlet dumps for 0.3 s; the result holds per wheel the pressure after the build and after the dump (2 bytes each, 0.01 MPa) and a verdict (0 passed, 1 no pressure built, 2 not dumped), then the overall verdict (0 passed); about 2.8 s, answered 0x78 meanwhile; a phase the wheel pressures' loss interrupts (the safe state takes the valves meanwhile) runs again from its start, and the test aborts (0x10) when they stay lost for 0.1 s or cut one phase a fifth time",
         }]
     }
 

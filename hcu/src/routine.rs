@@ -8,8 +8,8 @@
 //! Without valid wheel pressures the HCU's safe state takes the valves (drivers off: the
 //! inlets open to the master cylinder, so what was built drains); the phase they
 //! interrupted runs again from its start once they are back. The test aborts (0x10) when
-//! they stay away for [`LOST_ABORT_S`], or after [`MAX_INTERRUPTIONS`] interruptions: a
-//! sensor that comes and goes is a fault the workshop is told of, not a reading.
+//! they stay away for [`LOST_ABORT_S`], or after [`MAX_INTERRUPTIONS`] interruptions of one
+//! phase: a sensor that comes and goes is a fault the workshop is told of, not a reading.
 //!
 //! Result record: per wheel (FL, FR, RL, RR) the pressure after the build and after the
 //! dump (two bytes each, 0.01 MPa) and a verdict byte (0x00 passed, 0x01 no pressure built,
@@ -36,7 +36,8 @@ pub const STANDSTILL_KMH: f64 = 0.5;
 /// the sensors' 5 ms periods, well past a scheduling stall of the emulated bus, well short
 /// of the tester's patience).
 pub const LOST_ABORT_S: f64 = 0.1;
-/// The test aborts at this many interruptions by a loss of the wheel pressures (proposed).
+/// The test aborts at this many interruptions of one phase by a loss of the wheel
+/// pressures (proposed: a 0.4 s phase that five tries cannot finish).
 pub const MAX_INTERRUPTIONS: u32 = 5;
 
 /// Why a test ended without a result.
@@ -44,7 +45,7 @@ pub const MAX_INTERRUPTIONS: u32 = 5;
 pub enum Abort {
     /// The wheel pressures stayed invalid for [`LOST_ABORT_S`].
     Lost,
-    /// They were lost [`MAX_INTERRUPTIONS`] times.
+    /// They were lost [`MAX_INTERRUPTIONS`] times in one phase.
     Intermittent,
 }
 
@@ -86,7 +87,7 @@ pub struct ValveTest {
     readings: [(f64, f64); 4],
     /// Since when the wheel pressures are invalid.
     lost_since: Option<Instant>,
-    /// How often they were lost.
+    /// How often they were lost in this phase.
     interruptions: u32,
 }
 
@@ -132,6 +133,7 @@ impl ValveTest {
                 Phase::Build { wheel, since } if secs(since) >= BUILD_S => {
                     self.readings[wheel].0 = measured[wheel];
                     self.phase = Phase::Dump { wheel, since: now };
+                    self.interruptions = 0;
                 }
                 Phase::Dump { wheel, since } if secs(since) >= DUMP_S => {
                     self.readings[wheel].1 = measured[wheel];
@@ -142,6 +144,7 @@ impl ValveTest {
                         wheel: wheel + 1,
                         since: now,
                     };
+                    self.interruptions = 0;
                 }
                 Phase::Build { wheel, .. } => {
                     let mut targets_mpa = [0.0; 4];
@@ -260,6 +263,7 @@ mod tests {
         let (s, t) = run_with_losses(&[(1_000, 5_000)]);
         assert_eq!(s, Step::Aborted(Abort::Lost));
         assert!((t - 1.0 - LOST_ABORT_S).abs() < 0.006, "{t}");
+        // Every 100 ms from 0.2 s: the FL build (0.4 s) never finishes.
         let short: Vec<_> = (0..MAX_INTERRUPTIONS as u64)
             .map(|k| (200 + 100 * k, 210 + 100 * k))
             .collect();
@@ -271,5 +275,14 @@ mod tests {
         );
         let (s, _) = run_with_losses(&short[1..]);
         assert_eq!(s, Step::Done, "one interruption fewer");
+        // As many, one in each of the first phases: each runs again once, no abort.
+        let spread = [
+            (300, 310),
+            (1_000, 1_010),
+            (1_600, 1_610),
+            (2_400, 2_410),
+            (3_000, 3_010),
+        ];
+        assert_eq!(run_with_losses(&spread).0, Step::Done, "one a phase");
     }
 }

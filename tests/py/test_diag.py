@@ -148,15 +148,21 @@ def test_the_hcus_valve_and_pump_test_at_standstill_and_refused_while_moving(dia
     assert r[("HCU", "standing")]["value"][0] < 50, r[("HCU", "standing")]
     test = r[("HCU", "valve test")]
     if test.get("attempt") == 2:
-        warnings.warn("VALVE TEST RUN TWICE: the first run aborted (0x10: wheel pressures lost for 0.1 s or five times, stalls)")
+        warnings.warn("VALVE TEST RUN TWICE: the first run aborted (0x10: wheel pressures lost for 0.1 s or five times in one phase, stalls)")
     assert test["ok"], test
     rec = bytes.fromhex(test["value"])
     assert len(rec) == 21
     for w in range(4):
         built = int.from_bytes(rec[5 * w:5 * w + 2], "big") * 0.01
         dumped = int.from_bytes(rec[5 * w + 2:5 * w + 4], "big") * 0.01
-        # In real time the controller has the same 0.4 s as in process (3.0 MPa there).
-        assert 2.0 <= built <= 3.5 and dumped <= 0.3 and rec[5 * w + 4] == 0, (w, built, dumped)
+        # In real time the controller has the same 0.4 s as in process (3.0 MPa there, and
+        # 2.94-3.05 in most runs in User-Mode Linux), but a valve command late on the bus is
+        # the previous one repeated for another period, and an open inlet raises a rear
+        # caliper by ~5 MPa in 5 ms (hcu::abs::AbsParams::boost_step_mpa's note); nothing at
+        # standstill takes that back: 3.73, 3.88, 4.57 MPa seen (3 of ~16 runs, 2026-12-25).
+        # Bound: the target plus one such pulse, below the 11 MPa of a build that never
+        # closed the inlet (the regulating valve, Table 2). The in-process test holds 3.5.
+        assert 2.0 <= built <= 8.0 and dumped <= 0.3 and rec[5 * w + 4] == 0, (w, built, dumped)
     assert rec[20] == 0
     assert r[("HCU", "valve test result")]["value"] == test["value"]
 

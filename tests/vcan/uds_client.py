@@ -219,7 +219,7 @@ def routine(bus, results):
             time.sleep(0.5)
         record(results, "HCU", "standing", lambda: c.read_data_by_identifier_first(0x0203))
         c.change_session(DiagnosticSessionControl.Session.extendedDiagnosticSession)
-        # The test aborts (0x10) when the wheel pressures stay lost for 0.1 s or are lost a
+        # The test aborts (0x10) when the wheel pressures stay lost for 0.1 s or cut one phase a
         # fifth time (a shorter loss reruns the phase it cut): stalls of User-Mode Linux's
         # one CPU can do that; a workshop runs it again.
         for attempt in (1, 2):
