@@ -29,14 +29,16 @@ PERIOD_TOLERANCE = 0.05  # median period within ±5 % of the DBC's GenMsgCycleTi
 STALL_S = 1.5
 
 
-def in_guest(root, tmp_path_factory, name, script, packages, timeout, env=None):
+def in_guest(root, tmp_path_factory, name, script, packages, timeout, env=None, inputs=None):
     """Build the release binaries of `packages`, run tests/vcan/SCRIPT on vcan (natively or in
-    User-Mode Linux, scripts/vcan-run.sh; `env`: variables added for it), and return the
-    folder it wrote its out/ into (with vcan-run.sh's own messages in vcan-run.stderr).
-    Skips, with vcan-run.sh's one line, where neither can be had (its exit status 77)."""
+    User-Mode Linux, scripts/vcan-run.sh; `env`: variables added for it; `inputs`: a folder
+    it reads), and return the folder it wrote its out/ into (with vcan-run.sh's own messages
+    in vcan-run.stderr). Skips, with vcan-run.sh's one line, where neither can be had (its
+    exit status 77)."""
     out = tmp_path_factory.mktemp(name)
     subprocess.run(["cargo", "build", "--release", "-q", *[a for p in packages for a in ("-p", p)]], cwd=root, check=True)
-    r = subprocess.run([str(root / "scripts" / "vcan-run.sh"), str(root / "tests" / "vcan" / script), str(out)],
+    r = subprocess.run([str(root / "scripts" / "vcan-run.sh"), str(root / "tests" / "vcan" / script), str(out),
+                        *([str(inputs)] if inputs is not None else [])],
                        cwd=root, capture_output=True, text=True, timeout=timeout,
                        env=None if env is None else {**os.environ, **env})
     if r.returncode == 77:
@@ -46,18 +48,18 @@ def in_guest(root, tmp_path_factory, name, script, packages, timeout, env=None):
     return out
 
 
-def in_guest_retried(check, root, tmp_path_factory, name, script, packages, timeout, env=None):
+def in_guest_retried(check, root, tmp_path_factory, name, script, packages, timeout, env=None, inputs=None):
     """in_guest, its output checked by `check` (conftest.checks_of: the tests that read it),
     and run once more when a check fails, said as a warning (RETRY USED) with what failed;
     the tests then read the second run, so a failure that repeats fails. Real time on
     User-Mode Linux's one CPU is noisy from run to run (docs/real-time.md: none of 10 runs
     clean): one stall can time out an input or hold a tester past its deadline."""
-    out = in_guest(root, tmp_path_factory, name, script, packages, timeout, env)
+    out = in_guest(root, tmp_path_factory, name, script, packages, timeout, env, inputs)
     try:
         check(out)
     except AssertionError as e:
         warnings.warn(f"RETRY USED: the first {name} run failed its checks: {str(e)[:600]}")
-        out = in_guest(root, tmp_path_factory, name, script, packages, timeout, env)
+        out = in_guest(root, tmp_path_factory, name, script, packages, timeout, env, inputs)
     return out
 
 
@@ -673,13 +675,8 @@ def replay_ecu(root, tmp_path_factory):
                     "--out", str(src / "run"), "--no-figures"], cwd=root, check=True, capture_output=True)
     (src / "bus.log").write_bytes((src / "run" / "bus.log").read_bytes())
     (src / "replays").write_text(f"{REPLAYS}\n")
-    out = tmp_path_factory.mktemp("replay-ecu-out")
-    r = subprocess.run([str(root / "scripts" / "vcan-run.sh"), str(root / "tests" / "vcan" / "replay-ecu.sh"), str(out), str(src)],
-                       cwd=root, capture_output=True, text=True, timeout=900)
-    if r.returncode == 77:
-        pytest.skip(r.stderr.strip().splitlines()[-1])
-    assert r.returncode == 0, r.stderr + r.stdout
-    return out
+    return in_guest_retried(checks_of(globals(), "replay_ecu"), root, tmp_path_factory, "replay-ecu-out",
+                            "replay-ecu.sh", ["rig", "hcu"], 900, inputs=src)
 
 
 def test_the_hcu_binary_replayed_in_real_time_answers_as_it_did_in_process(replay_ecu):
