@@ -23,7 +23,7 @@ g=$!
 sleep 3
 kill $g
 wait $g 2>/dev/null
-# candump drains its full receive queue first: sent at once, the marker found it full and
+# candump drains its full receive queue first (test_vcan.py: FLOOD_MARKER_PAUSE_S): sent at once, the marker found it full and
 # was dropped (CI, 2026-12-25).
 sleep 0.3
 cansend vcan0 1FFFFFF0#02
