@@ -69,8 +69,8 @@ impl HcuApp {
             .map(|p| p.pressure_per_wheel_mpa());
         match test.step(now, measured) {
             routine::Step::Drive(c) => return Some(c),
-            routine::Step::Wait => {
-                if test.lost_since() == Some(now) {
+            routine::Step::Wait { began } => {
+                if began {
                     tracing::warn!(
                         node = "HCU",
                         "valve and pump test: wheel pressures lost, the phase runs again once they are back"

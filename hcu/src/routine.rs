@@ -54,8 +54,9 @@ pub enum Abort {
 pub enum Step {
     /// Drive the valves and the pump so.
     Drive(Command),
-    /// Wait for the wheel pressures, the valves left to the HCU's safe state.
-    Wait,
+    /// Wait for the wheel pressures, the valves left to the HCU's safe state; `began`: they
+    /// were lost this step (the phase will run again).
+    Wait { began: bool },
     /// The test is over: its result is ready.
     Done,
     /// The test ended without a result.
@@ -118,7 +119,9 @@ impl ValveTest {
             } else if secs(since) >= LOST_ABORT_S {
                 Step::Aborted(Abort::Lost)
             } else {
-                Step::Wait
+                Step::Wait {
+                    began: since == now,
+                }
             };
         };
         if self.lost_since.take().is_some() {
@@ -164,11 +167,6 @@ impl ValveTest {
                 }
             }
         }
-    }
-
-    /// Since when the wheel pressures are lost, while they are.
-    pub fn lost_since(&self) -> Option<Instant> {
-        self.lost_since
     }
 
     /// The result record (see the module's documentation); None before the test ended.
@@ -239,10 +237,10 @@ mod tests {
             let now = Instant::ZERO + runtime::Duration::from_millis(ms);
             let invalid = lost.iter().any(|&(a, b)| (a..b).contains(&ms));
             let s = t.step(now, (!invalid).then_some([3.0, 3.0, 3.0, 3.0]));
-            if !matches!(s, Step::Drive(_) | Step::Wait) {
+            if !matches!(s, Step::Drive(_) | Step::Wait { .. }) {
                 return (s, ms as f64 * 1e-3);
             }
-            assert_eq!(matches!(s, Step::Wait), invalid, "at {ms} ms");
+            assert_eq!(matches!(s, Step::Wait { .. }), invalid, "at {ms} ms");
             ms += 5;
         }
     }

@@ -75,7 +75,7 @@ def run(root, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def db(root):
-    return cantools.database.load_file(str(root / "dbc" / "vehicle.dbc"))
+    return load_db(root)
 
 
 def vcu_messages(db):
@@ -258,7 +258,7 @@ def rt_fell_back(out):
 
 @pytest.fixture(scope="module")
 def distributed(root, tmp_path_factory):
-    """The real-time run, once."""
+    """The real-time run."""
     return in_guest_retried(checks_of(globals(), "distributed", root=root),
                             root, tmp_path_factory, "vcan-run", "run-integrated.sh",
                             ["vcu", "hcu", "mcu", "rig", "runtime", "canio"], 900)
