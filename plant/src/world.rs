@@ -298,6 +298,12 @@ impl World {
         &self.trace
     }
 
+    /// The recorded samples, handed over (the world records no more: its trace is left
+    /// empty, with no capacity).
+    pub fn take_trace(&mut self) -> Vec<WorldSample> {
+        std::mem::take(&mut self.trace)
+    }
+
     /// Simulated time, s.
     pub fn time_s(&self) -> f64 {
         self.t_us as f64 * 1e-6

@@ -214,14 +214,69 @@ pub(super) fn to_png(prims: Vec<Prim>, width: u32, height: u32) -> Option<Vec<u8
 
 /// The pixmap as an 8-bit RGB PNG, compressed for speed. Every figure is drawn on an
 /// opaque white background, so its premultiplied pixels are its colours and the alpha
-/// channel carries nothing.
+/// channel carries nothing. The rows are converted, filtered (`Sub`) and compressed one
+/// at a time, so no RGB copy of the image is held: the bytes are those of the `png`
+/// crate's `write_image_data` with `Compression::Fast` and `FilterType::Sub` (its
+/// `fdeflate` compressor, and a stored stream where that would be smaller), which
+/// the tests compare with.
 pub(super) fn encode_rgb(pm: &tiny_skia::Pixmap) -> Option<Vec<u8>> {
+    use std::io::Cursor;
+    const BPP: usize = 3;
+    let width = pm.width() as usize;
+    let rows = pm.height() as usize;
+    let row_len = width * BPP;
+    // One RGB row, the one before it, and the filtered row with its filter-type byte.
+    let mut line = vec![0u8; row_len];
+    let mut filtered = vec![0u8; row_len + 1];
+    filtered[0] = png::FilterType::Sub as u8;
+    let rgb_row = |y: usize, out: &mut [u8]| {
+        let px = &pm.data()[y * width * 4..(y + 1) * width * 4];
+        for (o, p) in out.chunks_exact_mut(BPP).zip(px.chunks_exact(4)) {
+            o.copy_from_slice(&p[..BPP]);
+        }
+    };
+    let mut z = fdeflate::Compressor::new(Cursor::new(Vec::new())).ok()?;
+    for y in 0..rows {
+        rgb_row(y, &mut line);
+        filtered[1..=BPP].copy_from_slice(&line[..BPP]);
+        for i in BPP..row_len {
+            filtered[1 + i] = line[i].wrapping_sub(line[i - BPP]);
+        }
+        z.write_data(&filtered).ok()?;
+    }
+    let mut idat = z.finish().ok()?.into_inner();
+    if idat.len() > fdeflate::StoredOnlyCompressor::<()>::compressed_size((row_len + 1) * rows) {
+        let mut z = fdeflate::StoredOnlyCompressor::new(Cursor::new(Vec::new())).ok()?;
+        for y in 0..rows {
+            rgb_row(y, &mut line);
+            z.write_data(&[0]).ok()?;
+            z.write_data(&line).ok()?;
+        }
+        idat = z.finish().ok()?.into_inner();
+    }
+    let mut out = Vec::with_capacity(idat.len() + 128);
+    {
+        let mut enc = png::Encoder::new(&mut out, pm.width(), pm.height());
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        enc.set_compression(png::Compression::Fast);
+        enc.set_filter(png::FilterType::Sub);
+        let mut w = enc.write_header().ok()?;
+        w.write_chunk(png::chunk::IDAT, &idat).ok()?;
+        w.finish().ok()?;
+    }
+    Some(out)
+}
+
+/// The `png` crate's own encoding of the same pixmap (what [`encode_rgb`] reproduces).
+#[cfg(test)]
+pub(super) fn encode_rgb_whole(pm: &tiny_skia::Pixmap) -> Option<Vec<u8>> {
     let data = pm.data();
     let mut rgb = vec![0u8; data.len() / 4 * 3];
     for (o, p) in rgb.chunks_exact_mut(3).zip(data.chunks_exact(4)) {
         o.copy_from_slice(&p[..3]);
     }
-    let mut out = Vec::with_capacity(rgb.len() / 8);
+    let mut out = Vec::new();
     {
         let mut enc = png::Encoder::new(&mut out, pm.width(), pm.height());
         enc.set_color(png::ColorType::Rgb);
@@ -233,4 +288,52 @@ pub(super) fn encode_rgb(pm: &tiny_skia::Pixmap) -> Option<Vec<u8>> {
         w.finish().ok()?;
     }
     Some(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A pixmap of `w` x `h` opaque pixels from `f(x, y)`.
+    fn pixmap(w: u32, h: u32, f: impl Fn(u32, u32) -> [u8; 3]) -> tiny_skia::Pixmap {
+        let mut pm = tiny_skia::Pixmap::new(w, h).unwrap();
+        for (i, px) in pm.data_mut().chunks_exact_mut(4).enumerate() {
+            let (x, y) = (i as u32 % w, i as u32 / w);
+            px[..3].copy_from_slice(&f(x, y));
+            px[3] = 255;
+        }
+        pm
+    }
+
+    #[test]
+    fn rows_streamed_encode_to_the_png_crates_bytes() {
+        // A figure-like image (flat white, a few lines: fdeflate's compressed stream),
+        // and noise (where the stored stream is the smaller, so that branch is taken).
+        let figure = pixmap(97, 31, |x, y| {
+            if x % 13 == 0 || y == 7 {
+                [0, 114, 178]
+            } else {
+                [255, 255, 255]
+            }
+        });
+        let mut state = 0x2545_f491_4f6c_dd1d_u64;
+        let noise: Vec<[u8; 3]> = (0..64 * 9)
+            .map(|_| {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                let b = state.to_le_bytes();
+                [b[0], b[1], b[2]]
+            })
+            .collect();
+        let noise = pixmap(64, 9, |x, y| noise[(y * 64 + x) as usize]);
+        for pm in [&figure, &noise] {
+            let ours = encode_rgb(pm).unwrap();
+            assert_eq!(ours, encode_rgb_whole(pm).unwrap());
+            let decoded = png::Decoder::new(ours.as_slice()).read_info().unwrap();
+            assert_eq!(decoded.info().width, pm.width());
+        }
+        let stored = encode_rgb(&noise).unwrap().len();
+        assert!(stored > 64 * 9 * 3, "noise does not compress: {stored} B");
+    }
 }

@@ -122,11 +122,11 @@ const FADE_START_KMH: f64 = 20.0;
 /// The summary of a car scenario from the plant and the ECUs' samples (in-process or over vcan).
 pub fn summarize(s: &Scenario, world: &mut World, ecu: Vec<EcuSample>) -> Output {
     world.record_final();
+    let trace = world.take_trace();
     let params = world.params();
     let initial = world.initial();
     let road = *world.car().road();
     let car = world.car();
-    let trace = world.trace().to_vec();
     let g = params.car.body.gravity_mps2;
     let ke = 0.5 * params.car.body.mass_kg * initial.speed_mps * initial.speed_mps;
     let events = events(&trace, &ecu);
