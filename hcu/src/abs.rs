@@ -100,12 +100,12 @@ pub struct AbsParams {
     /// (1800).
     pub vehicle_mass_kg: f64,
     /// A lock-up's first dump ends at this fraction of the pressure the wheel locked at,
-    /// if the wheel's deceleration has not ended it before, 1. Proposed (0.7): the dump
+    /// if the wheel's deceleration has not ended it before, 1. Proposed (0.75): the dump
     /// ends on the deceleration back above −a, but the valve's and the wheel's lag carry
-    /// it on (μ 0.85 from 50 km/h: 7.9 to 4.0 MPa, where the tyre's peak needs about 6);
+    /// it on (μ 0.85 from 50 km/h: 8.9 to 3.2 MPa, where the tyre's peak needs about 6);
     /// on the emergency grid (`rig/tests/emergency.rs`) the lowest mean deceleration under
-    /// ABS from 50 km/h up is 0.898 μ g without the floor, 0.904, 0.909, 0.898, 0.896 μ g
-    /// with 0.6, 0.7, 0.75, 0.8. A wheel that still slips dumps again without it, so a road
+    /// ABS from 50 km/h up is 0.896, 0.896, 0.903, 0.903 μ g with 0.6, 0.7, 0.75, 0.8, the
+    /// worst stop after the fill 1.184, 1.178, 1.201, 1.184 × the limit. A wheel that still slips dumps again without it, so a road
     /// whose grip falls is followed. 0: no floor. Only with the over-ground sensor's
     /// reference (`WheelInput::anchored`): without it a wheel must spin back up to the
     /// car's speed after a dump to re-anchor the reference (μ 0.1 with the floor: 21 % off).
@@ -138,7 +138,7 @@ impl Default for AbsParams {
             reference_accel_margin_mps2: 0.2,
             reference_max_decel_mps2: 11.0,
             vehicle_mass_kg: 1800.0,
-            dump_floor_fraction: 0.7,
+            dump_floor_fraction: 0.75,
         }
     }
 }

@@ -47,6 +47,12 @@ impl HcuApp {
         }
         let cmd = self.command().copied();
         self.targets_mpa = self.driver_targets(mode, cmd);
+        let prefill = self.prefill_step(dt);
+        if mode == Mode::Coordinated {
+            for t in &mut self.targets_mpa {
+                *t = t.max(prefill);
+            }
+        }
         let actions = self.wheel_actions(now, mode, measured, cmd, dt);
         let any_abs = self.abs.iter().any(abs::WheelAbs::active);
         let mut duty = self.valve_duties(mode, &actions, measured, dt);
@@ -55,6 +61,23 @@ impl HcuApp {
             cmd.is_some_and(|c| c.pump_cmd == dbc::vehicle::vcu_brake_cmd::PumpCmd::On);
         self.drive(mode, &duty, pump_asked, any_abs, &mut front, &mut rear);
         (front, rear)
+    }
+
+    /// The pre-fill of this step ([`prefill`]): the pressure every wheel's target is at
+    /// least, MPa.
+    fn prefill_step(&mut self, dt: f64) -> f64 {
+        let reading = self.rx.pedal.get().map(|m| prefill::PedalReading {
+            travel_mm: m.pedal_travel_mm,
+            pressed: m.brake_switch == dbc::vehicle::sns_pedal::BrakeSwitch::Pressed,
+            cycles: self.rx.pedal.sender_cycles(),
+            cycle_s: SnsPedal::INFO.cycle_time_us() as f64 * 1e-6,
+        });
+        let was = self.prefill.active();
+        let floor = self.prefill.step(&self.prefill_params, reading, dt);
+        if self.prefill.active() && !was {
+            tracing::info!(node = "HCU", mpa = floor, "pre-fill: the pedal moves fast");
+        }
+        floor
     }
 
     /// The valve and pump test, while it runs, drives the valves itself (coordinated): its

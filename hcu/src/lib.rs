@@ -35,6 +35,7 @@ pub mod command;
 mod control;
 mod params;
 pub mod plausibility;
+pub mod prefill;
 pub mod pressure;
 pub mod reference;
 pub mod routine;
@@ -101,6 +102,8 @@ pub struct HcuApp {
     abs: [abs::WheelAbs; 4],
     split_params: split::SplitParams,
     split: split::Split,
+    prefill_params: prefill::PrefillParams,
+    prefill: prefill::Prefill,
     reference: reference::Reference,
     /// When the wheel-speed sample the ABS last used arrived.
     wheel_sample_at: Option<Instant>,
@@ -264,6 +267,8 @@ impl Application for HcuApp {
             abs: [abs::WheelAbs::default(); 4],
             split_params: params.split,
             split: split::Split::default(),
+            prefill_params: params.prefill,
+            prefill: prefill::Prefill::default(),
             reference: reference::Reference::default(),
             wheel_sample_at: None,
             pump_on: false,

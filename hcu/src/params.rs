@@ -66,6 +66,8 @@ pub struct HcuParams {
     pub abs: abs::AbsParams,
     /// How far an axle's wheels may part under ABS (split μ).
     pub split: split::SplitParams,
+    /// The calipers pre-filled on a fast pedal.
+    pub prefill: prefill::PrefillParams,
 }
 
 use runtime::params::Range;
@@ -118,7 +120,10 @@ runtime::section! {
         // Appended: a calibration's data identifier is its place in this table.
         reference_accel_margin_mps2 => abs.reference_accel_margin_mps2: "m/s²", "proposed (0.2)", Range::NON_NEGATIVE;
         stop_hold_end_kmh => abs.stop_hold_end_kmh: "km/h", "proposed (1); at exit_speed_kmh or above, no hold (§5.4)", Range::NON_NEGATIVE;
-        dump_floor_fraction => abs.dump_floor_fraction: "1", "proposed (0.7; 0: no floor)", Range::between(0.0, 1.0);
+        dump_floor_fraction => abs.dump_floor_fraction: "1", "proposed (0.75; 0: no floor)", Range::between(0.0, 1.0);
+        prefill_mpa => prefill.prefill_mpa: "MPa", "proposed (0: off, the split-μ trade; 0.3 fills the calipers' clearance)", Range::between(0.0, 2.0);
+        prefill_rate_mm_per_s => prefill.prefill_rate_mm_per_s: "mm/s", "proposed (100)", Range::POSITIVE;
+        prefill_s => prefill.prefill_s: "s", "proposed (0.3)", Range::between(0.0, 2.0);
     }
 }
 

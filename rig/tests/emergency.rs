@@ -168,17 +168,17 @@ fn run_grid() -> Vec<Stop> {
 }
 
 /// The goal for the stop after the step, × the adhesion limit with road load,
-/// once the fill delay is taken off. Met from 80 km/h up (worst 1.118, μ 0.85).
+/// once the fill delay is taken off. Met from 80 km/h up (worst 1.104, μ 0.85).
 const GOAL: f64 = 1.15;
 /// Below 80 km/h the stop is short beside what a step costs before ABS holds the
 /// wheels: the build from the fill to the lock-up pressure (~0.05 s) and the first ABS
-/// cycle. Measured worst 1.195 (μ 1.0, 30 km/h), 1.154 at 50 km/h.
+/// cycle. Measured worst 1.201 (μ 0.2, 30 km/h), 1.154 at 50 km/h.
 const GOAL_BELOW_80: f64 = 1.25;
 /// No stop below this: nothing brakes harder than every tyre at its peak.
 const BEST: f64 = 0.98;
 /// Mean deceleration while ABS acts, over μ g: the goal, from 50 km/h up
-/// (lowest 0.909). At 30 km/h ABS acts for 0.6 s and its first cycle is most of it:
-/// lowest 0.866 (μ 0.85).
+/// (lowest 0.903). At 30 km/h ABS acts for 0.6 s and its first cycle is most of it:
+/// lowest 0.885 (μ 0.5).
 const ABS_DECEL_GOAL: f64 = 0.9;
 const ABS_DECEL_AT_30: f64 = 0.85;
 
@@ -221,7 +221,7 @@ fn emergency_stops_use_the_road() {
             bad.push(format!("{what}: a wheel locked {:.2} s", s.locked_s));
         }
         // Nor in the last metres, below the ABS's cycle (5 km/h), where it holds the
-        // re-apply pressure down to 1 km/h. Measured: 0.06 s at most (μ 1.0, 50 km/h);
+        // re-apply pressure down to 1 km/h. Measured: 0.08 s at most;
         // with the driver's pressure at 5 km/h instead, 90 of the 95 stops locked a wheel
         // for up to 1.18 s.
         if s.locked_low_s > 0.1 {

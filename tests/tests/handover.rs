@@ -52,8 +52,13 @@ fn wheel_decel_at_the_change(o: &rig::scenario::Output) -> f64 {
 #[test]
 fn emergency_braking_takes_over_from_the_motors_without_a_jolt() {
     // z passes z_E (0.7): the VCU leaves regeneration for the β-line (§2.2). The front
-    // axle then uses 0.8-0.9 of its grip: no lock-up is near.
-    for (mu, z) in [(1.0, 0.75), (0.85, 0.72), (0.9, 0.74)] {
+    // axle then uses about 0.8 of its grip: no lock-up is near. Nearer its grip it is
+    // chance: the front's pressure is built in lumps of the inlet's smallest opening
+    // (0.3-0.45 MPa, each a wheel jolt of about 7 m/s² over 10 ms), and on μ 0.83-0.87
+    // with z 0.71-0.75 some stops see ABS act for a cycle, the handover as calibrated or
+    // stepped over (rig/examples/handover_margin.rs: 30 stops on μ 0.83-1.0, z
+    // 0.71-0.75, ABS in 14 of them).
+    for (mu, z) in [(1.0, 0.75), (0.88, 0.72), (0.9, 0.74)] {
         let o = stop(80.0, mu, z, "");
         assert!(o.summary.stopped);
         assert!(!abs_seen(&o), "μ {mu}: ABS acted: {:?}", o.summary.events);
@@ -62,10 +67,15 @@ fn emergency_braking_takes_over_from_the_motors_without_a_jolt() {
         // overshoot the step.
         let stepped =
             wheel_decel_at_the_change(&stop(80.0, mu, z, "[params.vcu]\nhandover_s = 0\n"));
-        // 20 m/s²: the wheels decelerate at 8-10 m/s² before the change, and the pressure
-        // loop builds in lumps of the inlet's smallest opening (~0.3 MPa front), each a
-        // jolt of a few m/s² over 10 ms. Measured 15.8-16.5 blended, 33-41 stepped.
-        assert!(blended < 20.0, "μ {mu}: {blended:.1} m/s² at the handover");
+        // 25 m/s²: the wheels decelerate at 8-10 m/s² before the change, and two of the
+        // pressure loop's lumps may fall in one 10 ms sample. Which sample they fall in moves
+        // with a few newtons of target (the handover study: blended 14-26 m/s², stepped
+        // 25-44, blended at most 0.64 of stepped): the handover is judged against the step.
+        assert!(blended < 25.0, "μ {mu}: {blended:.1} m/s² at the handover");
+        assert!(
+            blended < 0.7 * stepped,
+            "μ {mu}: blended {blended:.1} m/s², stepped {stepped:.1} m/s²"
+        );
         assert!(
             stepped > 25.0,
             "μ {mu}: the step gives only {stepped:.1} m/s²: this test needs a harder case"

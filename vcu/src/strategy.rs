@@ -497,13 +497,20 @@ impl BrakeAssist {
 /// `handover_s`, the total following the demand throughout; the motors' part never
 /// exceeds what they can give now, the rest goes to the hydraulics at once. So no
 /// axle sees its force jump by the motors' share, which the calipers would overshoot
-/// and an ABS read as a lock-up. A release (`Released`) ends braking at once, and so
+/// and an ABS read as a lock-up. The blend is of the force braking at the change: a
+/// demand above it (a panic stop stepping from a light regenerative application to
+/// full braking) is split the new mode's way at once. Blending the old shares of the
+/// new total would put all of a panic stop on the rear wheels when only the rear motor
+/// was braking before, so the rear locks first while the front builds for the blend's
+/// 0.15 s. A release (`Released`) ends braking at once, and so
 /// does a return to the master cylinder (invalid inputs): the driver's pedal then
 /// brakes the whole demand at once, and motors still braking would add to it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Handover {
     /// Shares of the total force (front motor, rear motor, front and rear hydraulic) at the change.
     from: [f64; 4],
+    /// The total force at the change, N.
+    from_total_n: f64,
     /// Time since the change, s.
     elapsed_s: f64,
 }
@@ -519,6 +526,7 @@ impl Handover {
                 from.front_hydraulic_n / total,
                 from.rear_hydraulic_n / total,
             ],
+            from_total_n: total,
             elapsed_s: 0.0,
         })
     }
@@ -546,7 +554,15 @@ impl Handover {
             1.0
         };
         let total = to.total_n();
-        let mix = |share: f64, new: f64| share * total * (1.0 - k) + new * k;
+        // Up to the force at the change: the old split blended into the new; above it,
+        // the new split.
+        let held = total.min(self.from_total_n);
+        let new_part = if total > 0.0 {
+            (held * k + (total - held)) / total
+        } else {
+            k
+        };
+        let mix = |share: f64, new: f64| share * held * (1.0 - k) + new * new_part;
         let front_motor = mix(self.from[0], to.front_motor_n);
         let rear_motor = mix(self.from[1], to.rear_motor_n);
         let (fm, rm) = (
@@ -903,18 +919,39 @@ mod tests {
         let mut h = Handover::start(&from).expect("motors were braking");
         let dt = 0.01;
         let first = h.step(&p, &to, 1e6, 1e6, dt);
-        // 1/15 of the way: the shares of the old split (0.5, 0.25, 0.25, 0) of the new total.
+        // 1/15 of the way: the 4 kN braking at the change in the old split's shares (0.5,
+        // 0.25, 0.25, 0) blended into the new one; the 6 kN more the demand asks for now in
+        // the new split's (0.7, 0.3) at once.
         let k = dt / p.handover_s;
         assert!(
-            (first.front_motor_n - 5000.0 * (1.0 - k)).abs() < 1e-9,
+            (first.front_motor_n - 2000.0 * (1.0 - k)).abs() < 1e-9,
             "{first:?}"
         );
-        assert!((first.rear_motor_n - 2500.0 * (1.0 - k)).abs() < 1e-9);
-        assert!((first.front_hydraulic_n - (2500.0 * (1.0 - k) + 7000.0 * k)).abs() < 1e-9);
+        assert!((first.rear_motor_n - 1000.0 * (1.0 - k)).abs() < 1e-9);
+        let new_part = 4000.0 * k + 6000.0;
+        assert!(
+            (first.front_hydraulic_n - (1000.0 * (1.0 - k) + 0.7 * new_part)).abs() < 1e-9,
+            "{first:?}"
+        );
+        assert!((first.rear_hydraulic_n - 0.3 * new_part).abs() < 1e-9);
         assert!(
             (first.total_n() - to.total_n()).abs() < 1e-9,
             "the total follows the demand"
         );
+        // No demand at all: nothing, and nothing undefined.
+        let mut h0 = Handover::start(&from).expect("motors");
+        let none = h0.step(&p, &Distribution::default(), 1e6, 1e6, dt);
+        assert_eq!(none, Distribution::default());
+        // A demand that falls below the force at the change: all of it blended.
+        let less = Distribution {
+            front_hydraulic_n: 2100.0,
+            rear_hydraulic_n: 900.0,
+            ..Distribution::default()
+        };
+        let mut h3 = Handover::start(&from).expect("motors");
+        let d = h3.step(&p, &less, 1e6, 1e6, dt);
+        assert!((d.front_motor_n - 1500.0 * (1.0 - k)).abs() < 1e-9, "{d:?}");
+        assert!((d.front_hydraulic_n - (750.0 * (1.0 - k) + 2100.0 * k)).abs() < 1e-9);
         assert!(!h.done(&p));
         // Motors that can give less now: their shortfall goes to their axle's hydraulics.
         let mut h2 = Handover::start(&from).expect("motors");
@@ -1159,6 +1196,29 @@ mod tests {
         let mut h = Handover::start(&rear_only).expect("motor");
         assert_eq!(h.step(&q, &to, 1e6, 1e6, 0.0), to);
         assert!(h.done(&q));
+    }
+
+    #[test]
+    fn a_panic_stop_from_a_light_regenerative_application_is_split_the_new_way() {
+        // The rear motor alone braked 300 N when brake assist asked for 15 kN on the
+        // β-line (11 kN front, 4 kN rear): the front's hydraulics get their share of the
+        // increase at once, and the rear is not given the whole demand while the blend runs.
+        let p = VcuParams::default();
+        let light = Distribution {
+            rear_motor_n: 300.0,
+            ..Distribution::default()
+        };
+        let full = Distribution {
+            front_hydraulic_n: 11000.0,
+            rear_hydraulic_n: 4000.0,
+            ..Distribution::default()
+        };
+        let mut h = Handover::start(&light).expect("the rear motor brakes");
+        let d = h.step(&p, &full, 0.0, 0.0, 0.01);
+        let increase = 15000.0 - 300.0;
+        assert!(d.front_hydraulic_n >= 11000.0 / 15000.0 * increase, "{d:?}");
+        assert!(d.rear_hydraulic_n <= 4000.0 + 300.0, "{d:?}");
+        assert!((d.total_n() - 15000.0).abs() < 1e-9);
     }
 
     #[test]

@@ -1,0 +1,69 @@
+//! The handover's margin (`tests/tests/handover.rs`): 80 km/h stops whose demand ramps
+//! over z_E (0.7) to z over 0.5 s, on μ near z, each with the handover (`handover_s` as
+//! calibrated) and with the motors' share stepped over (`handover_s = 0`): whether ABS
+//! acted, and the largest wheel deceleration around the change, m/s².
+//!
+//!     cargo run --release -p rig --example handover_margin
+use rig::scenario::{run_full, Output, Scenario};
+
+fn stop(mu: f64, z: f64, extra: &str) -> Output {
+    let text = format!(
+        "name = \"handover\"\ndescription = \"ramp\"\n[initial]\nspeed_kmh = 80\nsoc = 0.7\ncvt_ratio = 1.55\n\
+         [road]\nmu = {mu}\n[driver]\nstrength = [[0.0, 0.0], [0.5, 0.0], [1.0, {z}]]\n[run]\nmax_time_s = 60.0\n{extra}"
+    );
+    run_full(&Scenario::parse(&text, "handover.toml").expect("parses")).expect("runs")
+}
+
+/// As the test measures it: R dω/dt between samples, from 50 ms before to 300 ms after
+/// the motors' torque first falls below 0.9 of its largest.
+fn jolt(o: &Output) -> f64 {
+    let motors = |x: &plant::world::WorldSample| x.motor_nm[0].abs() + x.motor_nm[1].abs();
+    let most = o
+        .trace
+        .iter()
+        .filter(|x| x.t_s > 0.9)
+        .map(motors)
+        .fold(0.0, f64::max);
+    let Some(change) = o
+        .trace
+        .iter()
+        .find(|x| x.t_s > 1.0 && motors(x) < 0.9 * most)
+    else {
+        return f64::NAN;
+    };
+    let r = plant::world::PlantParams::paper().car.wheel.radius_m;
+    o.trace
+        .windows(2)
+        .filter(|w| (change.t_s - 0.05..=change.t_s + 0.3).contains(&w[1].t_s))
+        .flat_map(|w| {
+            (0..4).map(move |k| {
+                -(w[1].omega_radps[k] - w[0].omega_radps[k]) * r / (w[1].t_s - w[0].t_s)
+            })
+        })
+        .fold(0.0, f64::max)
+}
+
+fn main() {
+    println!("mu    z     ABS cycles (blended, stepped)  jolt m/s² (blended, stepped)");
+    let (mut abs_n, mut n, mut worst) = (0, 0, 0.0f64);
+    for mu in [0.83, 0.85, 0.87, 0.88, 0.9, 1.0] {
+        for z in [0.71, 0.72, 0.73, 0.74, 0.75] {
+            let (b, s) = (
+                stop(mu, z, ""),
+                stop(mu, z, "[params.vcu]\nhandover_s = 0\n"),
+            );
+            let abs = |o: &Output| o.ecu.iter().filter(|e| !e.abs.is_empty()).count();
+            let (ab, jb, js) = (abs(&b), jolt(&b), jolt(&s));
+            println!(
+                "{mu:.2}  {z:.2}  {ab:4} {:4}                     {jb:5.1} {js:5.1}",
+                abs(&s)
+            );
+            n += 1;
+            abs_n += usize::from(ab > 0);
+            if ab == 0 {
+                worst = worst.max(jb);
+            }
+        }
+    }
+    println!("blended: ABS in {abs_n} of {n}; largest jolt where ABS did not act {worst:.1} m/s²");
+}
