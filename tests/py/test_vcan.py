@@ -282,7 +282,10 @@ def test_a_run_on_a_machine_that_stalls_brakes_as_on_a_quiet_one(root, stalled):
     each node's clock is held over the stall (runtime::stall), so no input times out, no node
     falls back and the car brakes within the in-process run's control targets. Without the
     hold every such run missed them (5 of 5: the plant timed the valve commands out, ABS at
-    1.7 s). The stalls are not hidden: the plant's report has each, the verdict names them."""
+    1.7 s). The stalls are not hidden: the plant's report has each, the verdict names them.
+    With it 7 of 50 runs on the idle machine still timed an input out: two stalls close
+    together, the one CPU running some nodes in the gap and not others (docs/real-time.md),
+    hence the retry; both runs failing is about 1 CI run in 50 on the idle machine."""
     if "in User-Mode Linux" not in (stalled / "vcan-run.stderr").read_text():
         pytest.skip("stalls are put on User-Mode Linux only (EHB_VCAN=uml)")
     print((stalled / "run.stdout").read_text()[-600:])
