@@ -66,8 +66,8 @@ const REST_MM: f64 = 0.5;
 /// The pre-fill over time.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Prefill {
-    /// The last reading: travel, mm, and the sensor's cycles.
-    last: Option<(f64, u64)>,
+    /// The pedal's travel rate, mm/s, on the sensor's clock.
+    rate: runtime::rate::SenderRate,
     /// How long the pre-fill has lasted, s; `None` while not pre-filling.
     active_s: Option<f64>,
     /// A pre-fill has ended in this application (none again until the pedal rests).
@@ -87,13 +87,7 @@ impl Prefill {
             *self = Prefill::default();
             return 0.0;
         };
-        let rate = match self.last {
-            Some((l, c)) if s.cycles > c && s.cycle_s > 0.0 => {
-                (s.travel_mm - l) / ((s.cycles - c) as f64 * s.cycle_s)
-            }
-            _ => 0.0,
-        };
-        self.last = Some((s.travel_mm, s.cycles));
+        let rate = self.rate.update(s.travel_mm, s.cycles, s.cycle_s);
         if !s.pressed && s.travel_mm < REST_MM {
             self.active_s = None;
             self.spent = false;

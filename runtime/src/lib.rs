@@ -33,6 +33,7 @@ pub mod logtime;
 pub mod membus;
 pub mod node;
 pub mod params;
+pub mod rate;
 pub mod receivers;
 pub mod report;
 pub mod restbus;

@@ -108,3 +108,32 @@ pub fn car(s: &rig::scenario::Scenario, soc: Option<f64>) -> (plant::world::Worl
     );
     (world, (*max_time_s * 1000.0) as u64)
 }
+
+/// The largest wheel deceleration (R dω/dt between 10 ms samples) from 50 ms before to
+/// 300 ms after the motors start handing over (their torque first below 0.9 of its largest
+/// after 1 s), m/s²: the jolt of a handover (`tests/tests/handover.rs`).
+pub fn wheel_decel_at_the_change(o: &rig::scenario::Output) -> f64 {
+    let motors = |x: &plant::world::WorldSample| x.motor_nm[0].abs() + x.motor_nm[1].abs();
+    let most = o
+        .trace
+        .iter()
+        .filter(|x| x.t_s > 0.9)
+        .map(motors)
+        .fold(0.0, f64::max);
+    let change = o
+        .trace
+        .iter()
+        .find(|x| x.t_s > 1.0 && motors(x) < 0.9 * most)
+        .expect("the motors hand over")
+        .t_s;
+    let r = plant::world::PlantParams::paper().car.wheel.radius_m;
+    o.trace
+        .windows(2)
+        .filter(|w| (change - 0.05..=change + 0.3).contains(&w[1].t_s))
+        .flat_map(|w| {
+            (0..4).map(move |k| {
+                -(w[1].omega_radps[k] - w[0].omega_radps[k]) * r / (w[1].t_s - w[0].t_s)
+            })
+        })
+        .fold(0.0, f64::max)
+}

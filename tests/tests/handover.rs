@@ -21,34 +21,6 @@ fn abs_seen(o: &rig::scenario::Output) -> bool {
     o.ecu.iter().any(|e| !e.abs.is_empty())
 }
 
-/// The largest wheel deceleration (R dω/dt between 10 ms samples) from 50 ms before to
-/// 300 ms after the motors start handing over, m/s².
-fn wheel_decel_at_the_change(o: &rig::scenario::Output) -> f64 {
-    let motors = |x: &plant::world::WorldSample| x.motor_nm[0].abs() + x.motor_nm[1].abs();
-    let most = o
-        .trace
-        .iter()
-        .filter(|x| x.t_s > 0.9)
-        .map(motors)
-        .fold(0.0, f64::max);
-    let change = o
-        .trace
-        .iter()
-        .find(|x| x.t_s > 1.0 && motors(x) < 0.9 * most)
-        .expect("the motors hand over")
-        .t_s;
-    let r = plant::world::PlantParams::paper().car.wheel.radius_m;
-    o.trace
-        .windows(2)
-        .filter(|w| (change - 0.05..=change + 0.3).contains(&w[1].t_s))
-        .flat_map(|w| {
-            (0..4).map(move |k| {
-                -(w[1].omega_radps[k] - w[0].omega_radps[k]) * r / (w[1].t_s - w[0].t_s)
-            })
-        })
-        .fold(0.0, f64::max)
-}
-
 #[test]
 fn emergency_braking_takes_over_from_the_motors_without_a_jolt() {
     // z passes z_E (0.7): the VCU leaves regeneration for the β-line (§2.2). The front
@@ -56,17 +28,21 @@ fn emergency_braking_takes_over_from_the_motors_without_a_jolt() {
     // chance: the front's pressure is built in lumps of the inlet's smallest opening
     // (0.3-0.45 MPa, each a wheel jolt of about 7 m/s² over 10 ms), and on μ 0.83-0.87
     // with z 0.71-0.75 some stops see ABS act for a cycle, the handover as calibrated or
-    // stepped over (rig/examples/handover_margin.rs: 30 stops on μ 0.83-1.0, z
+    // stepped over (tests/examples/handover_margin.rs: 30 stops on μ 0.83-1.0, z
     // 0.71-0.75, ABS in 14 of them).
     for (mu, z) in [(1.0, 0.75), (0.88, 0.72), (0.9, 0.74)] {
         let o = stop(80.0, mu, z, "");
         assert!(o.summary.stopped);
         assert!(!abs_seen(&o), "μ {mu}: ABS acted: {:?}", o.summary.events);
-        let blended = wheel_decel_at_the_change(&o);
+        let blended = system_tests::wheel_decel_at_the_change(&o);
         // The same stop with the motors' share stepped over (handover_s = 0): the calipers
         // overshoot the step.
-        let stepped =
-            wheel_decel_at_the_change(&stop(80.0, mu, z, "[params.vcu]\nhandover_s = 0\n"));
+        let stepped = system_tests::wheel_decel_at_the_change(&stop(
+            80.0,
+            mu,
+            z,
+            "[params.vcu]\nhandover_s = 0\n",
+        ));
         // 25 m/s²: the wheels decelerate at 8-10 m/s² before the change, and two of the
         // pressure loop's lumps may fall in one 10 ms sample. Which sample they fall in moves
         // with a few newtons of target (the handover study: blended 14-26 m/s², stepped

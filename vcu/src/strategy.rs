@@ -428,8 +428,8 @@ impl Distribution {
 /// eases off by `brake_assist_release_mm` or releases the pedal.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct BrakeAssist {
-    /// The last reading: travel, mm, and the sensor's clock, in its cycles.
-    last: Option<(f64, u64)>,
+    /// The pedal's travel rate, mm/s, on the sensor's clock.
+    rate: runtime::rate::SenderRate,
     /// Time since the pedal left its rest, s.
     pressed_s: f64,
     /// Deepest travel since assist began, mm; `None` while not assisting.
@@ -462,14 +462,8 @@ impl BrakeAssist {
             return false;
         };
         let x = s.travel_mm;
-        let rate = match self.last {
-            Some((l, c)) if s.cycles > c && s.cycle_s > 0.0 => {
-                (x - l) / ((s.cycles - c) as f64 * s.cycle_s)
-            }
-            // No new reading since the last step: no new rate.
-            _ => 0.0,
-        };
-        self.last = Some((x, s.cycles));
+        // No new reading since the last step: no new rate.
+        let rate = self.rate.update(x, s.cycles, s.cycle_s);
         // The pedal at rest: the brake-light switch's 0.2 mm (plant), with a margin.
         self.pressed_s = if x > 0.5 { self.pressed_s + dt } else { 0.0 };
         let early = self.pressed_s <= p.brake_assist_window_s;

@@ -256,16 +256,24 @@ pub(super) fn encode_rgb(pm: &tiny_skia::Pixmap) -> Option<Vec<u8>> {
     }
     let mut out = Vec::with_capacity(idat.len() + 128);
     {
-        let mut enc = png::Encoder::new(&mut out, pm.width(), pm.height());
-        enc.set_color(png::ColorType::Rgb);
-        enc.set_depth(png::BitDepth::Eight);
-        enc.set_compression(png::Compression::Fast);
-        enc.set_filter(png::FilterType::Sub);
-        let mut w = enc.write_header().ok()?;
+        let mut w = rgb_header(&mut out, pm)?;
         w.write_chunk(png::chunk::IDAT, &idat).ok()?;
         w.finish().ok()?;
     }
     Some(out)
+}
+
+/// A PNG writer for `pm` as 8-bit RGB, fast compression, `Sub` filter, its header written.
+fn rgb_header<'a>(
+    out: &'a mut Vec<u8>,
+    pm: &tiny_skia::Pixmap,
+) -> Option<png::Writer<&'a mut Vec<u8>>> {
+    let mut enc = png::Encoder::new(out, pm.width(), pm.height());
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    enc.set_compression(png::Compression::Fast);
+    enc.set_filter(png::FilterType::Sub);
+    enc.write_header().ok()
 }
 
 /// The `png` crate's own encoding of the same pixmap (what [`encode_rgb`] reproduces).
@@ -278,12 +286,7 @@ pub(super) fn encode_rgb_whole(pm: &tiny_skia::Pixmap) -> Option<Vec<u8>> {
     }
     let mut out = Vec::new();
     {
-        let mut enc = png::Encoder::new(&mut out, pm.width(), pm.height());
-        enc.set_color(png::ColorType::Rgb);
-        enc.set_depth(png::BitDepth::Eight);
-        enc.set_compression(png::Compression::Fast);
-        enc.set_filter(png::FilterType::Sub);
-        let mut w = enc.write_header().ok()?;
+        let mut w = rgb_header(&mut out, pm)?;
         w.write_image_data(&rgb).ok()?;
         w.finish().ok()?;
     }

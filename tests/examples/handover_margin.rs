@@ -3,7 +3,7 @@
 //! calibrated) and with the motors' share stepped over (`handover_s = 0`): whether ABS
 //! acted, and the largest wheel deceleration around the change, m/s².
 //!
-//!     cargo run --release -p rig --example handover_margin
+//!     cargo run --release -p system-tests --example handover_margin
 use rig::scenario::{run_full, Output, Scenario};
 
 fn stop(mu: f64, z: f64, extra: &str) -> Output {
@@ -12,35 +12,6 @@ fn stop(mu: f64, z: f64, extra: &str) -> Output {
          [road]\nmu = {mu}\n[driver]\nstrength = [[0.0, 0.0], [0.5, 0.0], [1.0, {z}]]\n[run]\nmax_time_s = 60.0\n{extra}"
     );
     run_full(&Scenario::parse(&text, "handover.toml").expect("parses")).expect("runs")
-}
-
-/// As the test measures it: R dω/dt between samples, from 50 ms before to 300 ms after
-/// the motors' torque first falls below 0.9 of its largest.
-fn jolt(o: &Output) -> f64 {
-    let motors = |x: &plant::world::WorldSample| x.motor_nm[0].abs() + x.motor_nm[1].abs();
-    let most = o
-        .trace
-        .iter()
-        .filter(|x| x.t_s > 0.9)
-        .map(motors)
-        .fold(0.0, f64::max);
-    let Some(change) = o
-        .trace
-        .iter()
-        .find(|x| x.t_s > 1.0 && motors(x) < 0.9 * most)
-    else {
-        return f64::NAN;
-    };
-    let r = plant::world::PlantParams::paper().car.wheel.radius_m;
-    o.trace
-        .windows(2)
-        .filter(|w| (change.t_s - 0.05..=change.t_s + 0.3).contains(&w[1].t_s))
-        .flat_map(|w| {
-            (0..4).map(move |k| {
-                -(w[1].omega_radps[k] - w[0].omega_radps[k]) * r / (w[1].t_s - w[0].t_s)
-            })
-        })
-        .fold(0.0, f64::max)
 }
 
 fn main() {
@@ -53,6 +24,7 @@ fn main() {
                 stop(mu, z, "[params.vcu]\nhandover_s = 0\n"),
             );
             let abs = |o: &Output| o.ecu.iter().filter(|e| !e.abs.is_empty()).count();
+            let jolt = system_tests::wheel_decel_at_the_change;
             let (ab, jb, js) = (abs(&b), jolt(&b), jolt(&s));
             println!(
                 "{mu:.2}  {z:.2}  {ab:4} {:4}                     {jb:5.1} {js:5.1}",
