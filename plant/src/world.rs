@@ -170,6 +170,8 @@ pub struct World {
     trace: Vec<WorldSample>,
     trace_every_us: u64,
     trace_next_us: u64,
+    /// The trace is drained as the run goes ([`World::stream_trace`]).
+    trace_streamed: bool,
     /// The hardware fail-safes after their command had been received: the valves
     /// de-energised (valve drive lost), the inverters off, the CVT holding its ratio.
     failsafe: [runtime::report::Episodes; 3],
@@ -183,6 +185,9 @@ const FAILSAFES: [&str; 3] = [
 ];
 
 const NETWORKS: &[Network] = &[Network::Vehicle, Network::Io];
+
+/// Samples a streamed trace holds between drains ([`World::stream_trace`]): 10 s at 10 ms.
+pub const STREAM_CHUNK: usize = 1024;
 
 impl World {
     /// A plant at `init` on `road` with `driver`, the first frames at `start`.
@@ -240,6 +245,7 @@ impl World {
             trace: Vec::with_capacity(cap),
             trace_every_us,
             trace_next_us: 0,
+            trace_streamed: false,
         }
     }
 
@@ -302,6 +308,22 @@ impl World {
     /// empty, with no capacity).
     pub fn take_trace(&mut self) -> Vec<WorldSample> {
         std::mem::take(&mut self.trace)
+    }
+
+    /// Hold only a few samples from now on, for a caller that takes them as the run goes
+    /// ([`World::drain_trace`], e.g. every 10 ms): the trace's memory no longer grows with
+    /// the run's length (a caller that drains less often than every
+    /// [`STREAM_CHUNK`] samples makes the trace grow, nothing is lost).
+    pub fn stream_trace(&mut self) {
+        self.trace_streamed = true;
+        let mut held = Vec::with_capacity(STREAM_CHUNK.max(self.trace.len()));
+        held.append(&mut self.trace);
+        self.trace = held;
+    }
+
+    /// The samples recorded since the last drain, handed over in order.
+    pub fn drain_trace(&mut self) -> std::vec::Drain<'_, WorldSample> {
+        self.trace.drain(..)
     }
 
     /// Simulated time, s.

@@ -172,6 +172,23 @@ impl Conductor {
         &mut self.world
     }
 
+    /// Fill in the HCU's targets and set-points (read beside the bus) of the ECU samples
+    /// taken at `t_us` since the scenario clock started (the last ones: samples are in
+    /// time order).
+    pub fn fill_targets(&mut self, t_us: u64, target_mpa: [f64; 4], setpoint_mpa: [f64; 4]) {
+        for e in self.ecu.iter_mut().rev() {
+            let us = (e.t_s * 1e6).round() as u64;
+            if us > t_us {
+                continue;
+            }
+            if us < t_us {
+                break;
+            }
+            e.target_mpa = target_mpa;
+            e.setpoint_mpa = setpoint_mpa;
+        }
+    }
+
     /// The ECU samples taken from the bus.
     pub fn take_ecu(&mut self) -> Vec<EcuSample> {
         std::mem::take(&mut self.ecu)

@@ -63,13 +63,84 @@ pub const PALETTE: [Rgb; 7] = [
     [86, 180, 233],
 ];
 
+/// A source of points: called with a function that takes each point in turn.
+type Source<'a> = dyn Fn(&mut dyn FnMut((f64, f64))) + Send + Sync + 'a;
+
+/// The (x, y) points of a curve, held or drawn from their source each time the plot
+/// passes over them (a run's curve read from its samples: never held whole, so that a
+/// long run's figures hold only what their pixels show).
+#[derive(Clone)]
+pub enum Points<'a> {
+    /// Held.
+    Held(Vec<(f64, f64)>),
+    /// Drawn from a source, in the same order on every pass.
+    Source(std::sync::Arc<Source<'a>>),
+}
+
+impl<'a> Points<'a> {
+    /// Points drawn from `source`, which hands each point in turn to the function it is
+    /// given, the same points in the same order each time.
+    pub fn from_source(source: impl Fn(&mut dyn FnMut((f64, f64))) + Send + Sync + 'a) -> Self {
+        Points::Source(std::sync::Arc::new(source))
+    }
+
+    /// Each point in turn.
+    pub fn each(&self, mut f: impl FnMut((f64, f64))) {
+        match self {
+            Points::Held(v) => v.iter().for_each(|&p| f(p)),
+            Points::Source(s) => s(&mut f),
+        }
+    }
+
+    /// The points, held.
+    pub fn to_vec(&self) -> Vec<(f64, f64)> {
+        match self {
+            Points::Held(v) => v.clone(),
+            Points::Source(_) => {
+                let mut v = Vec::new();
+                self.each(|p| v.push(p));
+                v
+            }
+        }
+    }
+}
+
+impl Default for Points<'_> {
+    fn default() -> Self {
+        Points::Held(Vec::new())
+    }
+}
+
+impl From<Vec<(f64, f64)>> for Points<'_> {
+    fn from(v: Vec<(f64, f64)>) -> Self {
+        Points::Held(v)
+    }
+}
+
+impl PartialEq for Points<'_> {
+    fn eq(&self, other: &Self) -> bool {
+        self.to_vec() == other.to_vec()
+    }
+}
+
+impl core::fmt::Debug for Points<'_> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        let mut n = 0usize;
+        self.each(|_| n += 1);
+        match self {
+            Points::Held(_) => write!(f, "Points::Held({n} points)"),
+            Points::Source(_) => write!(f, "Points::Source({n} points)"),
+        }
+    }
+}
+
 /// One curve.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Series {
+pub struct Series<'a> {
     /// Legend text.
     pub label: String,
     /// (x, y) points; a non-finite y breaks the curve.
-    pub points: Vec<(f64, f64)>,
+    pub points: Points<'a>,
     /// Dash pattern.
     pub dash: Dash,
     /// Colour.
@@ -89,50 +160,51 @@ const STYLES: [(Dash, usize, f32); 7] = [
     (Dash::Dotted, 6, 2.8),
 ];
 
-impl Series {
+impl<'a> Series<'a> {
     /// A curve in the `k`-th style of a fixed cycle (solid black, dashed blue, dotted
     /// vermillion, ...).
-    pub fn styled(label: impl Into<String>, points: Vec<(f64, f64)>, k: usize) -> Series {
+    pub fn styled(label: impl Into<String>, points: impl Into<Points<'a>>, k: usize) -> Self {
         let (dash, c, width) = STYLES[k % STYLES.len()];
         Series {
             label: label.into(),
-            points,
+            points: points.into(),
             dash,
             color: PALETTE[c],
             width,
         }
     }
 
-    /// A lane of a timeline: a thick bar at height `lane` wherever `on` holds.
-    pub fn lane(
-        label: impl Into<String>,
-        times: &[f64],
-        on: impl Fn(usize) -> bool,
-        lane: f64,
-        k: usize,
-    ) -> Series {
-        let points = times
-            .iter()
-            .enumerate()
-            .map(|(i, &t)| (t, if on(i) { lane } else { f64::NAN }))
-            .collect();
+    /// A lane of a timeline from its points: a thick bar at each finite y (the lane's
+    /// height), broken where y is not finite.
+    pub fn bar(label: impl Into<String>, points: impl Into<Points<'a>>, k: usize) -> Self {
         Series {
             label: label.into(),
-            points,
+            points: points.into(),
             dash: Dash::Solid,
             color: PALETTE[k % PALETTE.len()],
             width: 7.0,
+        }
+    }
+
+    /// The curve with its points held (none drawn from a source).
+    pub fn into_owned(self) -> Series<'static> {
+        Series {
+            label: self.label,
+            points: Points::Held(self.points.to_vec()),
+            dash: self.dash,
+            color: self.color,
+            width: self.width,
         }
     }
 }
 
 /// One panel: a y axis with its curves.
 #[derive(Clone, Debug, Default, PartialEq)]
-pub struct Panel {
+pub struct Panel<'a> {
     /// Y-axis label with its unit.
     pub y_label: String,
     /// Curves.
-    pub series: Vec<Series>,
+    pub series: Vec<Series<'a>>,
     /// X intervals shaded light grey (e.g. ABS active).
     pub shade: Vec<(f64, f64)>,
     /// Legend text for the shading.
@@ -146,17 +218,41 @@ pub struct Panel {
 
 /// A figure: panels stacked over a shared x axis.
 #[derive(Clone, Debug, Default, PartialEq)]
-pub struct Figure {
+pub struct Figure<'a> {
     /// Title.
     pub title: String,
     /// X-axis label with its unit.
     pub x_label: String,
     /// Panels, top to bottom.
-    pub panels: Vec<Panel>,
+    pub panels: Vec<Panel<'a>>,
     /// Width, px.
     pub width: u32,
     /// Height, px.
     pub height: u32,
+}
+
+impl Figure<'_> {
+    /// The figure with every curve's points held (none drawn from a source).
+    pub fn into_owned(self) -> Figure<'static> {
+        Figure {
+            title: self.title,
+            x_label: self.x_label,
+            panels: self
+                .panels
+                .into_iter()
+                .map(|p| Panel {
+                    y_label: p.y_label,
+                    series: p.series.into_iter().map(Series::into_owned).collect(),
+                    shade: p.shade,
+                    shade_label: p.shade_label,
+                    categories: p.categories,
+                    equal_aspect: p.equal_aspect,
+                })
+                .collect(),
+            width: self.width,
+            height: self.height,
+        }
+    }
 }
 
 /// Round numbers for axis ticks: steps of 1, 2 or 5 × 10^k.
@@ -241,7 +337,7 @@ impl Column {
 /// The polylines of one curve in pixels: broken at non-finite values, and thinned to
 /// what a pixel column can show (its first, lowest, highest and last point, in order).
 fn polylines(
-    points: &[(f64, f64)],
+    points: &Points<'_>,
     fx: impl Fn(f64) -> f32,
     fy: impl Fn(f64) -> f32,
 ) -> Vec<Vec<(f32, f32)>> {
@@ -265,11 +361,13 @@ fn polylines(
     let mut lines = Vec::new();
     let mut cur = Vec::new();
     let mut col: Option<Column> = None;
-    for (i, &(x, y)) in points.iter().enumerate() {
+    let mut i = 0usize;
+    points.each(|(x, y)| {
+        i += 1;
         if !(x.is_finite() && y.is_finite()) {
             close(&mut col, &mut cur);
             finish(&mut cur, &mut lines);
-            continue;
+            return;
         }
         let p = (fx(x), fy(y));
         let c = p.0.floor() as i64;
@@ -280,7 +378,7 @@ fn polylines(
                 col = Some(Column::new(c, i, p));
             }
         }
-    }
+    });
     close(&mut col, &mut cur);
     finish(&mut cur, &mut lines);
     lines
@@ -319,11 +417,12 @@ fn layout(fig: &Figure) -> Vec<Prim> {
     let gap = 18.0;
     let ph = (h - top - bottom - gap * (n - 1.0)) / n;
     let pw = w - left - right;
-    let (mut x0, mut x1) = x_range(fig);
+    let ext = extents(fig);
+    let (mut x0, mut x1) = x_range(&ext);
     let mut map_y = None;
     if let [p] = fig.panels.as_slice() {
         if p.equal_aspect {
-            let ((a, b), (c, d)) = equal_aspect((x0, x1), y_range(p), f64::from(pw / ph));
+            let ((a, b), (c, d)) = equal_aspect((x0, x1), y_range(p, &ext[0]), f64::from(pw / ph));
             (x0, x1) = (a, b);
             map_y = Some((c, d));
         }
@@ -337,7 +436,7 @@ fn layout(fig: &Figure) -> Vec<Prim> {
             h: ph,
             x: (x0, x1),
             xticks: &xticks,
-            y: map_y.unwrap_or_else(|| y_range(panel)),
+            y: map_y.unwrap_or_else(|| y_range(panel, &ext[k])),
         };
         panel_prims(&face, &mut prims, panel, &area, k + 1 == fig.panels.len());
     }
@@ -380,15 +479,46 @@ fn equal_aspect(x: (f64, f64), y: (f64, f64), aspect: f64) -> ((f64, f64), (f64,
     }
 }
 
-/// The time axis over every panel's points (0..1 when there are none).
-fn x_range(fig: &Figure) -> (f64, f64) {
-    let xs = fig
-        .panels
+/// The extremes of a curve's points: its x over every point, its y over the finite ones
+/// (infinite bounds when there are none). One pass over a curve's points for both axes.
+#[derive(Clone, Copy)]
+struct Extent {
+    x: (f64, f64),
+    y: (f64, f64),
+}
+
+impl Extent {
+    fn of(points: &Points<'_>) -> Extent {
+        let mut e = Extent {
+            x: (f64::INFINITY, f64::NEG_INFINITY),
+            y: (f64::INFINITY, f64::NEG_INFINITY),
+        };
+        points.each(|(x, y)| {
+            e.x = (e.x.0.min(x), e.x.1.max(x));
+            if y.is_finite() {
+                e.y = (e.y.0.min(y), e.y.1.max(y));
+            }
+        });
+        e
+    }
+}
+
+/// The extents of each panel's curves, in order.
+fn extents(fig: &Figure) -> Vec<Vec<Extent>> {
+    fig.panels
         .iter()
-        .flat_map(|p| p.series.iter().flat_map(|s| s.points.iter().map(|q| q.0)));
-    let (x0, x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
-        (a.min(x), b.max(x))
-    });
+        .map(|p| p.series.iter().map(|s| Extent::of(&s.points)).collect())
+        .collect()
+}
+
+/// The time axis over every panel's points (0..1 when there are none).
+fn x_range(ext: &[Vec<Extent>]) -> (f64, f64) {
+    let (x0, x1) = ext
+        .iter()
+        .flatten()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), e| {
+            (a.min(e.x.0), b.max(e.x.1))
+        });
     if !(x0.is_finite() && x1.is_finite()) || x1 <= x0 {
         (0.0, 1.0)
     } else {
@@ -397,16 +527,13 @@ fn x_range(fig: &Figure) -> (f64, f64) {
 }
 
 /// A panel's value axis: its points with 5 % room, or its lanes for a timeline.
-fn y_range(panel: &Panel) -> (f64, f64) {
+fn y_range(panel: &Panel, ext: &[Extent]) -> (f64, f64) {
     if panel.categories.is_empty() {
-        let ys = panel
-            .series
+        let (mut y0, mut y1) = ext
             .iter()
-            .flat_map(|s| s.points.iter().map(|q| q.1))
-            .filter(|y| y.is_finite());
-        let (mut y0, mut y1) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
-            (a.min(y), b.max(y))
-        });
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), e| {
+                (a.min(e.y.0), b.max(e.y.1))
+            });
         if !(y0.is_finite() && y1.is_finite()) {
             (y0, y1) = (0.0, 1.0);
         }
@@ -594,7 +721,7 @@ mod tests {
         assert!((x.0 + x.1 - 10.0).abs() < 1e-9, "{x:?}");
     }
 
-    fn fig() -> Figure {
+    fn fig() -> Figure<'static> {
         Figure {
             title: "Test".into(),
             x_label: "time (s)".into(),
@@ -611,6 +738,23 @@ mod tests {
             width: 640,
             height: 360,
         }
+    }
+
+    #[test]
+    fn a_curve_drawn_from_its_source_is_the_curve_held() {
+        let held = fig();
+        let mut from_source = fig();
+        for s in &mut from_source.panels[0].series {
+            let v = s.points.to_vec();
+            s.points = Points::from_source(move |emit| v.iter().for_each(|&p| emit(p)));
+        }
+        assert!(matches!(
+            from_source.panels[0].series[0].points,
+            Points::Source(_)
+        ));
+        assert_eq!(render_svg(&from_source), render_svg(&held));
+        assert_eq!(render_png(&from_source), render_png(&held));
+        assert_eq!(from_source.into_owned(), held);
     }
 
     #[test]
@@ -677,13 +821,13 @@ mod tests {
             (3.0, 1.0),
             (4.0, 0.0),
         ];
-        let lines = polylines(&pts, |x| x as f32 * 100.0, |y| y as f32);
+        let lines = polylines(&pts.to_vec().into(), |x| x as f32 * 100.0, |y| y as f32);
         assert_eq!(lines.len(), 2);
         assert_eq!(lines[0], vec![(0.0, 1.0), (100.0, 2.0)]);
         assert_eq!(lines[1], vec![(300.0, 1.0), (400.0, 0.0)]);
         // A lone point between gaps still shows.
         let lone = polylines(
-            &[(0.0, f64::NAN), (1.0, 3.0), (2.0, f64::NAN)],
+            &vec![(0.0, f64::NAN), (1.0, 3.0), (2.0, f64::NAN)].into(),
             |x| x as f32,
             |y| y as f32,
         );
@@ -703,7 +847,7 @@ mod tests {
                 (i as f64 * 1e-4, y)
             })
             .collect();
-        let lines = polylines(&pts, |x| x as f32, |y| -(y as f32));
+        let lines = polylines(&pts.into(), |x| x as f32, |y| -(y as f32));
         assert_eq!(lines.len(), 1);
         let l = &lines[0];
         assert!(l.len() <= 4, "{l:?}");
@@ -712,7 +856,11 @@ mod tests {
         assert_eq!(l.last().map(|p| p.0), Some(0.0999));
         // Many columns: at most four points per column.
         let wide: Vec<(f64, f64)> = (0..100_000).map(|i| (i as f64, (i as f64).sin())).collect();
-        let l = polylines(&wide, |x| (x / 100_000.0 * 800.0) as f32, |y| y as f32);
+        let l = polylines(
+            &wide.into(),
+            |x| (x / 100_000.0 * 800.0) as f32,
+            |y| y as f32,
+        );
         assert!(l[0].len() <= 4 * 801, "{}", l[0].len());
     }
 

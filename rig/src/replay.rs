@@ -127,13 +127,13 @@ pub fn run(node: &mut dyn Node, log: &[Timed]) -> Vec<Timed> {
 }
 
 /// A figure per differing signal: recorded and replayed over time.
-pub fn figures(r: &Report) -> Vec<(String, crate::plot::Figure)> {
+pub fn figures(r: &Report) -> Vec<(String, crate::plot::Figure<'static>)> {
     use crate::plot::{Figure, Panel, Series};
     let mut out = Vec::new();
     for m in &r.messages {
         for d in &m.signals {
-            let rec = d.series.iter().map(|&(t, x, _)| (t, x)).collect();
-            let rep = d.series.iter().map(|&(t, _, y)| (t, y)).collect();
+            let rec: Vec<(f64, f64)> = d.series.iter().map(|&(t, x, _)| (t, x)).collect();
+            let rep: Vec<(f64, f64)> = d.series.iter().map(|&(t, _, y)| (t, y)).collect();
             out.push((
                 format!("{}.{}", m.message, d.signal),
                 Figure {

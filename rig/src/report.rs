@@ -4,8 +4,8 @@
 //! quantities say what they are a fraction of, forces say where they act.
 
 use crate::bench::BenchConfig;
-use crate::plot::{Figure, Panel, Series};
-use crate::scenario::{EcuSample, Output, HYDRAULIC_ON_MPA, REGEN_ON_NM};
+use crate::plot::{Figure, Panel, Points, Series};
+use crate::scenario::{EcuSample, Output, Samples, HYDRAULIC_ON_MPA, REGEN_ON_NM};
 use plant::hydraulic_node::Sample as BenchSample;
 use plant::vehicle::Road;
 use plant::world::{PlantParams, WorldSample};
@@ -15,7 +15,7 @@ pub const SIZE: (u32, u32) = (960, 640);
 /// Height of a figure with four panels, px.
 pub const TALL: u32 = 860;
 
-fn fig(title: &str, panels: Vec<Panel>) -> Figure {
+fn fig<'a>(title: &str, panels: Vec<Panel<'a>>) -> Figure<'a> {
     let height = if panels.len() >= 4 { TALL } else { SIZE.1 };
     Figure {
         title: title.into(),
@@ -26,7 +26,7 @@ fn fig(title: &str, panels: Vec<Panel>) -> Figure {
     }
 }
 
-fn panel(y_label: &str, series: Vec<Series>) -> Panel {
+fn panel<'a>(y_label: &str, series: Vec<Series<'a>>) -> Panel<'a> {
     Panel {
         y_label: y_label.into(),
         series,
@@ -57,14 +57,18 @@ fn intervals(o: &Output, on: impl Fn(&EcuSample) -> bool) -> Vec<(f64, f64)> {
     v
 }
 
-fn shaded(mut p: Panel, abs: &[(f64, f64)]) -> Panel {
+fn shaded<'a>(mut p: Panel<'a>, abs: &[(f64, f64)]) -> Panel<'a> {
     p.shade = abs.to_vec();
     p.shade_label = Some("ABS acting".into());
     p
 }
 
 /// The figures of a car run, by file stem.
-pub fn figures(o: &Output, params: &PlantParams, road: &Road) -> Vec<(&'static str, Figure)> {
+pub fn figures<'a>(
+    o: &'a Output,
+    params: &'a PlantParams,
+    road: &'a Road,
+) -> Vec<(&'static str, Figure<'a>)> {
     let source = Figures::new(o, params, road);
     FIGURES
         .iter()
@@ -98,7 +102,7 @@ pub struct Figures<'a> {
 impl core::fmt::Debug for Figures<'_> {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         f.debug_struct("Figures")
-            .field("samples", &self.run.t.len())
+            .field("ecu_samples", &self.run.o.ecu.len())
             .field("abs", &self.run.abs)
             .finish_non_exhaustive()
     }
@@ -114,7 +118,7 @@ impl<'a> Figures<'a> {
     }
 
     /// The figure of this stem (none for a stem not in [`FIGURES`]).
-    pub fn figure(&self, stem: &str) -> Option<Figure> {
+    pub fn figure(&self, stem: &str) -> Option<Figure<'a>> {
         let c = &self.run;
         Some(match stem {
             "strength_speed_decel" => strength_speed_decel(c),
@@ -124,7 +128,7 @@ impl<'a> Figures<'a> {
             "energy_soc" => energy_soc(c),
             "wheels_slip" => wheels_slip(c),
             "powertrain" => powertrain(c),
-            "modes" => modes(c.o),
+            "modes" => modes(c),
             "yaw" => yaw(c),
             "trajectory" => trajectory(c.o, self.road),
             "valves" => valves(c),
@@ -136,7 +140,7 @@ impl<'a> Figures<'a> {
 /// What the figures of a car run share: the run, the car, and when ABS acted.
 struct Run<'a> {
     o: &'a Output,
-    t: &'a [WorldSample],
+    t: &'a dyn Samples,
     /// Gravity, m/s².
     g: f64,
     /// The car's weight, N.
@@ -152,7 +156,7 @@ impl<'a> Run<'a> {
         let g = params.car.body.gravity_mps2;
         Run {
             o,
-            t: &o.trace,
+            t: o.samples(),
             g,
             weight: params.car.body.mass_kg * g,
             r: params.car.wheel.radius_m,
@@ -160,19 +164,21 @@ impl<'a> Run<'a> {
         }
     }
 
-    /// A plant quantity over time.
-    fn col(&self, f: &dyn Fn(&WorldSample) -> f64) -> Vec<(f64, f64)> {
-        self.t.iter().map(|x| (x.t_s, f(x))).collect()
+    /// A plant quantity over time, read from the samples each time it is drawn.
+    fn col(&self, f: impl Fn(&WorldSample) -> f64 + Send + Sync + 'a) -> Points<'a> {
+        let t = self.t;
+        Points::from_source(move |emit| t.each(&mut |x| emit((x.t_s, f(x)))))
     }
 
-    /// An ECU quantity over time.
-    fn ecu(&self, f: &dyn Fn(&EcuSample) -> f64) -> Vec<(f64, f64)> {
-        self.o.ecu.iter().map(|x| (x.t_s, f(x))).collect()
+    /// An ECU quantity over time, as [`Run::col`].
+    fn ecu(&self, f: impl Fn(&EcuSample) -> f64 + Send + Sync + 'a) -> Points<'a> {
+        let e = &self.o.ecu[..];
+        Points::from_source(move |emit| e.iter().for_each(|x| emit((x.t_s, f(x)))))
     }
 }
 
 /// The `strength_speed_decel` figure.
-fn strength_speed_decel(c: &Run<'_>) -> Figure {
+fn strength_speed_decel<'a>(c: &Run<'a>) -> Figure<'a> {
     let g = c.g;
     let abs = &c.abs;
     fig(
@@ -182,7 +188,7 @@ fn strength_speed_decel(c: &Run<'_>) -> Figure {
                 "speed (km/h)",
                 vec![Series::styled(
                     "vehicle speed",
-                    c.col(&|x| x.speed_mps * 3.6),
+                    c.col(move |x| x.speed_mps * 3.6),
                     0,
                 )],
             ),
@@ -190,22 +196,22 @@ fn strength_speed_decel(c: &Run<'_>) -> Figure {
                 panel(
                     "deceleration (m/s²)",
                     vec![
-                        Series::styled("deceleration", c.col(&|x| -x.accel_mps2), 0),
-                        Series::styled("target g·z", c.col(&|x| g * x.z_demand), 1),
+                        Series::styled("deceleration", c.col(move |x| -x.accel_mps2), 0),
+                        Series::styled("target g·z", c.col(move |x| g * x.z_demand), 1),
                     ],
                 ),
                 abs,
             ),
             panel(
                 "braking strength z (decel. / g)",
-                vec![Series::styled("z (driver)", c.col(&|x| x.z_demand), 0)],
+                vec![Series::styled("z (driver)", c.col(move |x| x.z_demand), 0)],
             ),
         ],
     )
 }
 
 /// The `forces` figure.
-fn forces(c: &Run<'_>) -> Figure {
+fn forces<'a>(c: &Run<'a>) -> Figure<'a> {
     let weight = c.weight;
     let abs = &c.abs;
     fig(
@@ -214,13 +220,13 @@ fn forces(c: &Run<'_>) -> Figure {
             panel(
                 "braking force (N)",
                 vec![
-                    Series::styled("front motor", c.col(&|x| x.motor_force_n[0]), 1),
-                    Series::styled("rear motor", c.col(&|x| x.motor_force_n[1]), 2),
-                    Series::styled("front hydraulic", c.col(&|x| x.hydraulic_force_n[0]), 3),
-                    Series::styled("rear hydraulic", c.col(&|x| x.hydraulic_force_n[1]), 5),
+                    Series::styled("front motor", c.col(move |x| x.motor_force_n[0]), 1),
+                    Series::styled("rear motor", c.col(move |x| x.motor_force_n[1]), 2),
+                    Series::styled("front hydraulic", c.col(move |x| x.hydraulic_force_n[0]), 3),
+                    Series::styled("rear hydraulic", c.col(move |x| x.hydraulic_force_n[1]), 5),
                     Series::styled(
                         "brakes' total",
-                        c.col(&|x| {
+                        c.col(move |x| {
                             x.motor_force_n[0]
                                 + x.motor_force_n[1]
                                 + x.hydraulic_force_n[0]
@@ -230,10 +236,10 @@ fn forces(c: &Run<'_>) -> Figure {
                     ),
                     Series::styled(
                         "tyre–road total",
-                        c.col(&|x| x.tyre_force_n.iter().sum()),
+                        c.col(move |x| x.tyre_force_n.iter().sum()),
                         6,
                     ),
-                    Series::styled("required G·z", c.col(&|x| weight * x.z_demand), 4),
+                    Series::styled("required G·z", c.col(move |x| weight * x.z_demand), 4),
                 ],
             ),
             abs,
@@ -242,19 +248,19 @@ fn forces(c: &Run<'_>) -> Figure {
 }
 
 /// The `cvt_distance` figure.
-fn cvt_distance(c: &Run<'_>) -> Figure {
+fn cvt_distance<'a>(c: &Run<'a>) -> Figure<'a> {
     fig(
         "CVT ratio and braking distance (paper Fig. 14c, 16c)",
         vec![
             panel(
                 "CVT ratio (input / output speed)",
-                vec![Series::styled("CVT ratio", c.col(&|x| x.cvt_ratio), 0)],
+                vec![Series::styled("CVT ratio", c.col(move |x| x.cvt_ratio), 0)],
             ),
             panel(
                 "distance (m)",
                 vec![Series::styled(
                     "braking distance",
-                    c.col(&|x| x.distance_m),
+                    c.col(move |x| x.distance_m),
                     0,
                 )],
             ),
@@ -263,7 +269,7 @@ fn cvt_distance(c: &Run<'_>) -> Figure {
 }
 
 /// The `pressures` figure.
-fn pressures(c: &Run<'_>) -> Figure {
+fn pressures<'a>(c: &Run<'a>) -> Figure<'a> {
     let o = c.o;
     fig(
         "Wheel-cylinder pressure: actual, driver's target, ABS set-point (paper Fig. 14d, 16d)",
@@ -274,11 +280,11 @@ fn pressures(c: &Run<'_>) -> Figure {
                     panel(
                         &format!("{} (MPa)", SHORT[k]),
                         vec![
-                            Series::styled("actual", c.col(&|x| x.wheel_pa[k] * 1e-6), 0),
-                            Series::styled("driver's target", c.ecu(&|e| e.target_mpa[k]), 1),
+                            Series::styled("actual", c.col(move |x| x.wheel_pa[k] * 1e-6), 0),
+                            Series::styled("driver's target", c.ecu(move |e| e.target_mpa[k]), 1),
                             Series::styled(
                                 "ABS set-point",
-                                c.ecu(&|e| {
+                                c.ecu(move |e| {
                                     if e.abs.has(k) {
                                         e.setpoint_mpa[k]
                                     } else {
@@ -297,7 +303,7 @@ fn pressures(c: &Run<'_>) -> Figure {
 }
 
 /// The `energy_soc` figure.
-fn energy_soc(c: &Run<'_>) -> Figure {
+fn energy_soc<'a>(c: &Run<'a>) -> Figure<'a> {
     fig(
         "Recovered energy and SOC (paper Fig. 15, 17, 22b)",
         vec![
@@ -305,20 +311,20 @@ fn energy_soc(c: &Run<'_>) -> Figure {
                 "recovered energy (kJ)",
                 vec![Series::styled(
                     "into the battery",
-                    c.col(&|x| x.energy_recovered_j / 1e3),
+                    c.col(move |x| x.energy_recovered_j / 1e3),
                     0,
                 )],
             ),
             panel(
                 "state of charge (%)",
-                vec![Series::styled("SOC", c.col(&|x| x.soc * 100.0), 0)],
+                vec![Series::styled("SOC", c.col(move |x| x.soc * 100.0), 0)],
             ),
         ],
     )
 }
 
 /// The `wheels_slip` figure.
-fn wheels_slip(c: &Run<'_>) -> Figure {
+fn wheels_slip<'a>(c: &Run<'a>) -> Figure<'a> {
     let r = c.r;
     let abs = &c.abs;
     fig(
@@ -326,9 +332,13 @@ fn wheels_slip(c: &Run<'_>) -> Figure {
         vec![
             shaded(
                 panel("speed (km/h)", {
-                    let mut v = vec![Series::styled("vehicle", c.col(&|x| x.speed_mps * 3.6), 0)];
+                    let mut v = vec![Series::styled(
+                        "vehicle",
+                        c.col(move |x| x.speed_mps * 3.6),
+                        0,
+                    )];
                     v.extend((0..4).map(|k| {
-                        Series::styled(WHEELS[k], c.col(&|x| x.omega_radps[k] * r * 3.6), k + 1)
+                        Series::styled(WHEELS[k], c.col(move |x| x.omega_radps[k] * r * 3.6), k + 1)
                     }));
                     v
                 }),
@@ -338,7 +348,7 @@ fn wheels_slip(c: &Run<'_>) -> Figure {
                 panel(
                     "slip (speed lost / vehicle speed)",
                     (0..4)
-                        .map(|k| Series::styled(WHEELS[k], c.col(&|x| x.slip[k]), k + 1))
+                        .map(|k| Series::styled(WHEELS[k], c.col(move |x| x.slip[k]), k + 1))
                         .collect(),
                 ),
                 abs,
@@ -348,15 +358,15 @@ fn wheels_slip(c: &Run<'_>) -> Figure {
 }
 
 /// The `powertrain` figure.
-fn powertrain(c: &Run<'_>) -> Figure {
+fn powertrain<'a>(c: &Run<'a>) -> Figure<'a> {
     fig(
         "Motors and battery while braking (paper Fig. 15, 17)",
         vec![
             panel(
                 "motor torque (N·m)",
                 vec![
-                    Series::styled("front motor", c.col(&|x| x.motor_nm[0]), 1),
-                    Series::styled("rear motor", c.col(&|x| x.motor_nm[1]), 2),
+                    Series::styled("front motor", c.col(move |x| x.motor_nm[0]), 1),
+                    Series::styled("rear motor", c.col(move |x| x.motor_nm[1]), 2),
                 ],
             ),
             panel(
@@ -364,12 +374,12 @@ fn powertrain(c: &Run<'_>) -> Figure {
                 vec![
                     Series::styled(
                         "front motor",
-                        c.col(&|x| x.motor_nm[0] * x.motor_speed_radps[0] / 1e3),
+                        c.col(move |x| x.motor_nm[0] * x.motor_speed_radps[0] / 1e3),
                         1,
                     ),
                     Series::styled(
                         "rear motor",
-                        c.col(&|x| x.motor_nm[1] * x.motor_speed_radps[1] / 1e3),
+                        c.col(move |x| x.motor_nm[1] * x.motor_speed_radps[1] / 1e3),
                         2,
                     ),
                 ],
@@ -378,7 +388,7 @@ fn powertrain(c: &Run<'_>) -> Figure {
                 "battery current (A, < 0 charging)",
                 vec![Series::styled(
                     "battery current",
-                    c.col(&|x| x.battery_current_a),
+                    c.col(move |x| x.battery_current_a),
                     0,
                 )],
             ),
@@ -386,7 +396,7 @@ fn powertrain(c: &Run<'_>) -> Figure {
                 "battery power (kW, < 0 charging)",
                 vec![Series::styled(
                     "at the terminals",
-                    c.col(&|x| x.battery_voltage_v * x.battery_current_a / 1e3),
+                    c.col(move |x| x.battery_voltage_v * x.battery_current_a / 1e3),
                     0,
                 )],
             ),
@@ -395,7 +405,7 @@ fn powertrain(c: &Run<'_>) -> Figure {
 }
 
 /// The `yaw` figure.
-fn yaw(c: &Run<'_>) -> Figure {
+fn yaw<'a>(c: &Run<'a>) -> Figure<'a> {
     let abs = &c.abs;
     fig(
         "Steering, yaw and lateral offset",
@@ -404,7 +414,7 @@ fn yaw(c: &Run<'_>) -> Figure {
                 "road-wheel steer (°, + left)",
                 vec![Series::styled(
                     "steer",
-                    c.col(&|x| x.steer_rad.to_degrees()),
+                    c.col(move |x| x.steer_rad.to_degrees()),
                     0,
                 )],
             ),
@@ -413,7 +423,7 @@ fn yaw(c: &Run<'_>) -> Figure {
                     "yaw rate (°/s, + left)",
                     vec![Series::styled(
                         "yaw rate",
-                        c.col(&|x| x.yaw_rate_radps.to_degrees()),
+                        c.col(move |x| x.yaw_rate_radps.to_degrees()),
                         0,
                     )],
                 ),
@@ -423,39 +433,51 @@ fn yaw(c: &Run<'_>) -> Figure {
                 "heading (°, + left)",
                 vec![Series::styled(
                     "heading",
-                    c.col(&|x| x.heading_rad.to_degrees()),
+                    c.col(move |x| x.heading_rad.to_degrees()),
                     0,
                 )],
             ),
             panel(
                 "lateral offset (m, + left)",
-                vec![Series::styled("centre of gravity", c.col(&|x| x.y_m), 0)],
+                vec![Series::styled(
+                    "centre of gravity",
+                    c.col(move |x| x.y_m),
+                    0,
+                )],
             ),
         ],
     )
 }
 
+/// A lane's point: its height where `on`, none elsewhere.
+fn lane(on: bool, level: f64) -> f64 {
+    if on {
+        level
+    } else {
+        f64::NAN
+    }
+}
+
 /// The `valves` figure.
-fn valves(c: &Run<'_>) -> Figure {
-    let t = c.t;
+fn valves<'a>(c: &Run<'a>) -> Figure<'a> {
     fig(
         "Hydraulic unit: valves and pump (paper Fig. 4)",
         vec![
             panel(
                 "inlet valve closed (duty)",
                 (0..4)
-                    .map(|k| Series::styled(SHORT[k], c.col(&|x| x.inlet_duty[k]), k + 1))
+                    .map(|k| Series::styled(SHORT[k], c.col(move |x| x.inlet_duty[k]), k + 1))
                     .collect(),
             ),
             panel(
                 "outlet valve open (duty)",
                 (0..4)
-                    .map(|k| Series::styled(SHORT[k], c.col(&|x| x.outlet_duty[k]), k + 1))
+                    .map(|k| Series::styled(SHORT[k], c.col(move |x| x.outlet_duty[k]), k + 1))
                     .collect(),
             ),
             panel(
                 "pump (r/min)",
-                vec![Series::styled("pump motor", c.col(&|x| x.pump_rpm), 0)],
+                vec![Series::styled("pump motor", c.col(move |x| x.pump_rpm), 0)],
             ),
             Panel {
                 y_label: String::new(),
@@ -467,13 +489,8 @@ fn valves(c: &Run<'_>) -> Figure {
                 .iter()
                 .enumerate()
                 .map(|(k, name)| {
-                    Series::lane(
-                        *name,
-                        &times(t),
-                        |i| t[i].mode_valves[k],
-                        (2 - k) as f64,
-                        k + 1,
-                    )
+                    let level = (2 - k) as f64;
+                    Series::bar(*name, c.col(move |x| lane(x.mode_valves[k], level)), k + 1)
                 })
                 .collect(),
                 categories: vec![
@@ -490,13 +507,15 @@ fn valves(c: &Run<'_>) -> Figure {
 /// The path of the centre of gravity seen from above, the start's direction to the
 /// right, to scale (a metre across as long as a metre along); on a split road the line
 /// where the left wheels' μ meets the right wheels' (the start's line).
-fn trajectory(o: &Output, road: &Road) -> Figure {
-    let t = &o.trace;
-    let path: Vec<(f64, f64)> = t.iter().map(|x| (x.x_m, x.y_m)).collect();
-    // Where the car points, every second: a short line along its heading.
+fn trajectory<'a>(o: &'a Output, road: &Road) -> Figure<'a> {
+    let t = o.samples();
+    let path = Points::from_source(move |emit| t.each(&mut |x| emit((x.x_m, x.y_m))));
+    // Where the car points, every second: a short line along its heading; and how far
+    // along the path runs.
     let mut marks = Vec::new();
     let mut next = 0.0;
-    for x in t {
+    let (mut x0, mut x1) = (0.0f64, 0.0f64);
+    t.each(&mut |x| {
         if x.t_s >= next {
             let (s, c) = x.heading_rad.sin_cos();
             marks.push((x.x_m, x.y_m));
@@ -504,15 +523,13 @@ fn trajectory(o: &Output, road: &Road) -> Figure {
             marks.push((f64::NAN, f64::NAN));
             next += 1.0;
         }
-    }
+        (x0, x1) = (x0.min(x.x_m), x1.max(x.x_m));
+    });
     let mut series = vec![
         Series::styled("centre of gravity", path, 0),
         Series::styled("heading, each 1 s", marks, 2),
     ];
     if let Road::Split { left, right } = *road {
-        let (x0, x1) = t
-            .iter()
-            .fold((0.0f64, 0.0f64), |(a, b), x| (a.min(x.x_m), b.max(x.x_m)));
         series.push(Series::styled(
             format!("μ split (left {left}, right {right})"),
             vec![(x0, 0.0), (x1, 0.0)],
@@ -531,78 +548,56 @@ fn trajectory(o: &Output, road: &Road) -> Figure {
     }
 }
 
-fn times(t: &[WorldSample]) -> Vec<f64> {
-    t.iter().map(|x| x.t_s).collect()
-}
-
 /// Who brakes over time: each motor regenerating, each axle's hydraulics, the HCU's
 /// mode and each wheel's ABS, one lane each.
-fn modes(o: &Output) -> Figure {
+fn modes<'a>(c: &Run<'a>) -> Figure<'a> {
     use dbc::vehicle::hcu_status::HcuMode;
     use dbc::vehicle::vcu_brake_cmd::BrakeModeReason;
-    let t = &o.trace;
-    let tt = times(t);
-    let et: Vec<f64> = o.ecu.iter().map(|e| e.t_s).collect();
     let on_mpa = |x: &WorldSample, a: usize| {
         x.wheel_pa[2 * a].max(x.wheel_pa[2 * a + 1]) * 1e-6 > HYDRAULIC_ON_MPA
     };
     let mut series = vec![
-        Series::lane(
+        Series::bar(
             "front motor regenerating",
-            &tt,
-            |i| t[i].motor_nm[0] < -REGEN_ON_NM,
-            9.0,
+            c.col(|x| lane(x.motor_nm[0] < -REGEN_ON_NM, 9.0)),
             1,
         ),
-        Series::lane(
+        Series::bar(
             "rear motor regenerating",
-            &tt,
-            |i| t[i].motor_nm[1] < -REGEN_ON_NM,
-            8.0,
+            c.col(|x| lane(x.motor_nm[1] < -REGEN_ON_NM, 8.0)),
             2,
         ),
-        Series::lane(
+        Series::bar(
             "front hydraulics pressurised",
-            &tt,
-            |i| on_mpa(&t[i], 0),
-            7.0,
+            c.col(move |x| lane(on_mpa(x, 0), 7.0)),
             3,
         ),
-        Series::lane(
+        Series::bar(
             "rear hydraulics pressurised",
-            &tt,
-            |i| on_mpa(&t[i], 1),
-            6.0,
+            c.col(move |x| lane(on_mpa(x, 1), 6.0)),
             5,
         ),
-        Series::lane(
+        Series::bar(
             "VCU regenerative mode (§2.2)",
-            &et,
-            |i| o.ecu[i].vcu_mode == Some(BrakeModeReason::Regenerative),
-            10.0,
+            c.ecu(|e| lane(e.vcu_mode == Some(BrakeModeReason::Regenerative), 10.0)),
             6,
         ),
-        Series::lane(
+        Series::bar(
             "HCU coordinated (decoupled)",
-            &et,
-            |i| o.ecu[i].hcu_mode == HcuMode::Coordinated,
-            5.0,
+            c.ecu(|e| lane(e.hcu_mode == HcuMode::Coordinated, 5.0)),
             0,
         ),
-        Series::lane(
+        Series::bar(
             "HCU fault (fail-safe)",
-            &et,
-            |i| o.ecu[i].hcu_mode == HcuMode::Fault,
-            4.0,
+            c.ecu(|e| lane(e.hcu_mode == HcuMode::Fault, 4.0)),
             4,
         ),
     ];
     for k in 0..4 {
-        series.push(Series::lane(
+        let level = (3 - k) as f64;
+        series.push(Series::bar(
             format!("ABS {}", SHORT[k]),
-            &et,
-            |i| o.ecu[i].abs.has(k),
-            (3 - k) as f64,
+            c.ecu(move |e| lane(e.abs.has(k), level)),
             2,
         ));
     }
@@ -636,7 +631,10 @@ fn modes(o: &Output) -> Figure {
 
 /// The pressure-tracking bench (paper §3.6, Fig. 11): each wheel's pressure against the
 /// target, and the tracking error.
-pub fn bench_figures(cfg: &BenchConfig, trace: &[BenchSample]) -> Vec<(&'static str, Figure)> {
+pub fn bench_figures(
+    cfg: &BenchConfig,
+    trace: &[BenchSample],
+) -> Vec<(&'static str, Figure<'static>)> {
     let ts = |s: &BenchSample| s.t_us as f64 * 1e-6;
     let target: Vec<(f64, f64)> = trace
         .iter()
@@ -650,7 +648,7 @@ pub fn bench_figures(cfg: &BenchConfig, trace: &[BenchSample]) -> Vec<(&'static 
                 trace
                     .iter()
                     .map(|s| (ts(s), s.wheel_pa[k] * 1e-6))
-                    .collect(),
+                    .collect::<Vec<_>>(),
                 k + 1,
             )
         }));
@@ -676,7 +674,7 @@ pub fn bench_figures(cfg: &BenchConfig, trace: &[BenchSample]) -> Vec<(&'static 
                                         let e = s.wheel_pa[k] * 1e-6 - cfg.target_at(t);
                                         (t, if t >= cfg.lead_s { e } else { f64::NAN })
                                     })
-                                    .collect(),
+                                    .collect::<Vec<_>>(),
                                 k + 1,
                             )
                         })

@@ -411,3 +411,60 @@ fn the_parameter_file_is_the_scenario_format_and_plant_params_lists_it() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `plant run` holds none of the plant's samples (they go to a spill file as the run goes,
+/// and every output is read back from it; its figures draw their curves from it, none
+/// held whole): its summary, time series and figures are the bytes of the library's run
+/// with every sample in memory, and it leaves nothing else in its folder.
+#[test]
+fn the_spilled_run_writes_what_the_run_in_memory_does() {
+    let path = scenario("split-mu");
+    let text = std::fs::read_to_string(&path).expect("scenario");
+    let s = rig::scenario::Scenario::parse(&text, &path).expect("parses");
+    let mem = rig::scenario::run_full(&s).expect("runs");
+    assert!(mem.spill.is_none() && mem.trace.len() > 500);
+    let rig::scenario::Kind::Vehicle { params, road, .. } = &s.kind else {
+        panic!("a car scenario")
+    };
+    let out = tmp("spilled");
+    let r = plant()
+        .args(["-q", "run", &path, "--out"])
+        .arg(&out)
+        .output()
+        .expect("runs");
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let read = |name: &str| std::fs::read(out.join(name)).expect(name);
+    assert_eq!(
+        read("summary.json"),
+        rig::scenario::summary_json(&mem.summary)
+            .expect("json")
+            .into_bytes()
+    );
+    assert_eq!(
+        read("timeseries.csv"),
+        rig::scenario::timeseries_csv(&mem.trace, &mem.ecu, params).into_bytes()
+    );
+    let figs = rig::report::figures(&mem, params, road);
+    assert_eq!(figs.len(), common::CAR_FIGURES.len());
+    for (stem, fig) in figs {
+        let held = fig.into_owned();
+        assert_eq!(
+            read(&format!("{stem}.svg")),
+            rig::plot::render_svg(&held).into_bytes(),
+            "{stem}.svg"
+        );
+        assert_eq!(
+            read(&format!("{stem}.png")),
+            rig::plot::render_png(&held).expect("png"),
+            "{stem}.png"
+        );
+    }
+    let hidden: Vec<String> = std::fs::read_dir(&out)
+        .expect("dir")
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with('.'))
+        .collect();
+    assert!(hidden.is_empty(), "{hidden:?}");
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -12,28 +12,32 @@ fn load(name: &str) -> Scenario {
     Scenario::parse(&text, &path).expect("parses")
 }
 
-fn figures(name: &str) -> (rig::scenario::Output, Vec<(&'static str, Figure)>) {
+/// The run and its figures, their points held (read out of the run's samples).
+fn figures(name: &str) -> (rig::scenario::Output, Vec<(&'static str, Figure<'static>)>) {
     let s = load(name);
     let out = run_full(&s).expect("runs");
     let figs = match &s.kind {
-        Kind::Vehicle { params, road, .. } => rig::report::figures(&out, params, road),
+        Kind::Vehicle { params, road, .. } => rig::report::figures(&out, params, road)
+            .into_iter()
+            .map(|(stem, f)| (stem, f.into_owned()))
+            .collect(),
         Kind::Bench(cfg) => rig::report::bench_figures(cfg, &out.bench),
     };
     (out, figs)
 }
 
-fn get<'a>(figs: &'a [(&str, Figure)], stem: &str) -> &'a Figure {
+fn get<'a>(figs: &'a [(&str, Figure<'static>)], stem: &str) -> &'a Figure<'static> {
     &figs.iter().find(|(s, _)| *s == stem).expect(stem).1
 }
 
-fn labels(f: &Figure) -> Vec<&str> {
+fn labels<'a>(f: &'a Figure<'_>) -> Vec<&'a str> {
     f.panels
         .iter()
         .flat_map(|p| p.series.iter().map(|s| s.label.as_str()))
         .collect()
 }
 
-fn series<'a>(f: &'a Figure, panel: usize, label: &str) -> &'a Series {
+fn series<'a>(f: &'a Figure<'static>, panel: usize, label: &str) -> &'a Series<'static> {
     f.panels[panel]
         .series
         .iter()
@@ -99,6 +103,7 @@ fn the_pressure_figure_shows_the_abs_set_point_during_abs() {
         // dumps to 0 and re-applies below the lock-up pressure.
         let during: Vec<(f64, f64)> = set
             .points
+            .to_vec()
             .iter()
             .copied()
             .filter(|q| q.1.is_finite())
@@ -107,7 +112,12 @@ fn the_pressure_figure_shows_the_abs_set_point_during_abs() {
         assert!(during
             .iter()
             .all(|q| q.0 >= on - 0.011 && q.0 <= off + 0.011));
-        let peak = target.points.iter().map(|t| t.1).fold(0.0, f64::max);
+        let peak = target
+            .points
+            .to_vec()
+            .iter()
+            .map(|t| t.1)
+            .fold(0.0, f64::max);
         let below = during.iter().filter(|s| s.1 < 0.5 * peak).count();
         assert!(
             below > during.len() / 4,
@@ -132,15 +142,16 @@ fn the_force_figure_says_where_each_force_acts() {
     let weight = params.car.body.mass_kg * params.car.body.gravity_mps2;
     let gap = brakes
         .points
+        .to_vec()
         .iter()
-        .zip(&road.points)
+        .zip(&road.points.to_vec())
         .map(|(a, b)| (a.1 - b.1).abs())
         .fold(0.0, f64::max);
     assert!(gap > 0.05 * weight, "{gap} N");
     // The road force is the car's: Σ tyre force = m·(−a) − resistances, within 3 %
     // of the weight (rolling and air resistance at 50 km/h are ≈ 1.5 %).
     let t = &out.trace;
-    for (x, q) in t.iter().zip(&road.points).skip(10) {
+    for (x, q) in t.iter().zip(&road.points.to_vec()).skip(10) {
         let ma = -params.car.body.mass_kg * x.accel_mps2;
         assert!(
             (q.1 - ma).abs() < 0.03 * weight,
@@ -163,6 +174,7 @@ fn the_mode_timeline_follows_the_run() {
             .find(|s| s.label == label)
             .expect(label)
             .points
+            .to_vec()
             .iter()
             .find(|q| q.1.is_finite())
             .map(|q| q.0)
@@ -235,7 +247,7 @@ fn the_trajectory_is_to_scale_and_a_split_road_shows_its_split() {
     );
     let split = series(t, 0, "μ split (left 0.8, right 0.2)");
     let far = out.trace.iter().map(|x| x.x_m).fold(0.0, f64::max);
-    assert_eq!(split.points, vec![(0.0, 0.0), (far, 0.0)]);
+    assert_eq!(split.points.to_vec(), vec![(0.0, 0.0), (far, 0.0)]);
     // A uniform road has no split line.
     let (_, figs) = figures("integrated");
     assert!(!labels(get(&figs, "trajectory"))

@@ -137,9 +137,10 @@ impl World {
         }
     }
 
-    /// Record a sample, within the reserved capacity (no allocation in the step loop).
+    /// Record a sample, within the reserved capacity (no allocation in the step loop;
+    /// a streamed trace grows past it only when not drained in time).
     pub(crate) fn record(&mut self, z: f64) {
-        if self.trace.len() < self.trace.capacity() {
+        if self.trace.len() < self.trace.capacity() || self.trace_streamed {
             let s = self.sample(z);
             self.trace.push(s);
         }

@@ -34,6 +34,8 @@ mod inprocess;
 mod output;
 #[path = "plant/replay.rs"]
 mod replay;
+#[path = "plant/spill.rs"]
+mod spill;
 #[path = "plant/sweep.rs"]
 mod sweep;
 

@@ -50,8 +50,11 @@ fn end_ms_of(max_time_s: f64) -> u64 {
 pub struct Output {
     /// The summary.
     pub summary: Summary,
-    /// The plant's samples (10 ms, and once at the end).
+    /// The plant's samples (10 ms, and once at the end); empty when they went to a
+    /// spill file ([`Output::spill`]).
     pub trace: Vec<plant::world::WorldSample>,
+    /// The plant's samples spilled to a file as the run went ([`CarBuilder::spill`]).
+    pub spill: Option<super::Spilled>,
     /// The ECUs' samples (10 ms).
     pub ecu: Vec<EcuSample>,
     /// A bench run's hydraulic samples (0.5 ms); empty for a car.
@@ -107,9 +110,31 @@ pub fn run_recorded(
     run_full_with(s, |_| {}, Some(sink), None, true)
 }
 
+/// As [`run_recorded`], the plant's samples spilled to `spill` as the run goes (not
+/// held: `plant run`'s way, so that its memory does not grow with the run's length).
+pub fn run_streamed(
+    s: &Scenario,
+    sink: Box<dyn runtime::candump::FrameSink>,
+    spill: Box<dyn super::Spill + Sync>,
+) -> Result<Output, RunError> {
+    let mut car = Car::builder(s).log(sink).spill(spill).build()?;
+    car.run()?;
+    car.finish()
+}
+
 /// As [`run_full`], with `tap` on both networks too (a node that listens: tests, the fault table).
 pub fn run_tapped(s: &Scenario, tap: &mut dyn runtime::Node) -> Result<Output, RunError> {
     run_full_with(s, |_| {}, None, Some(tap), true)
+}
+
+impl Output {
+    /// The plant's samples, wherever they are held.
+    pub fn samples(&self) -> &dyn super::Samples {
+        match &self.spill {
+            Some(f) => &*f.0,
+            None => &self.trace,
+        }
+    }
 }
 
 impl Scenario {
@@ -197,6 +222,7 @@ fn run_full_with(
                 ..Summary::default()
             },
             trace: Vec::new(),
+            spill: None,
             ecu: Vec::new(),
             bench,
             dtcs: Vec::new(),
@@ -224,9 +250,17 @@ pub struct CarBuilder<'t> {
     taps: Vec<&'t mut dyn runtime::Node>,
     soc: Option<f64>,
     faults: Vec<Fault>,
+    spill: Option<Box<dyn super::Spill + Sync>>,
 }
 
 impl<'t> CarBuilder<'t> {
+    /// The plant's samples written to `file` as the run goes, not held (a long run's
+    /// memory then does not grow with its length); the output reads them from there.
+    pub fn spill(mut self, file: Box<dyn super::Spill + Sync>) -> Self {
+        self.spill = Some(file);
+        self
+    }
+
     /// With SecOC (the development keys) or without (every node sends and takes frames
     /// as they are).
     pub fn secoc(mut self, on: bool) -> Self {
@@ -304,7 +338,10 @@ impl<'t> CarBuilder<'t> {
         if let Some(soc) = self.soc {
             initial.soc = soc;
         }
-        let world = car_world(params, &initial, road, driver, *max_time_s);
+        let mut world = car_world(params, &initial, road, driver, *max_time_s);
+        if self.spill.is_some() {
+            world.stream_trace();
+        }
         // The development keys: a scenario run is the bench's own, on virtual time (epoch base 0).
         let keys = runtime::uds::Keys::dev();
         let plant = Secured::new_if(
@@ -329,7 +366,7 @@ impl<'t> CarBuilder<'t> {
             script: crate::diag_script::Script::new(&s.diag),
             taps: self.taps,
             now_ms: 0,
-            targets: Vec::with_capacity((end_ms_of(*max_time_s) / STEP_MS + 1) as usize),
+            spill: self.spill,
         })
     }
 }
@@ -372,8 +409,7 @@ pub struct Car<'t> {
     script: crate::diag_script::Script,
     taps: Vec<&'t mut dyn runtime::Node>,
     now_ms: u64,
-    /// The HCU's targets and set-points per step (µs, MPa), for the figures.
-    targets: Vec<(u64, [f64; 4], [f64; 4])>,
+    spill: Option<Box<dyn super::Spill + Sync>>,
 }
 
 impl<'t> Car<'t> {
@@ -387,6 +423,7 @@ impl<'t> Car<'t> {
             taps: Vec::new(),
             soc: None,
             faults: Vec::new(),
+            spill: None,
         }
     }
 
@@ -413,10 +450,19 @@ impl<'t> Car<'t> {
         if let Some(e) = self.plant.inner().world().error() {
             return Err(RunError::Model(e));
         }
-        // The HCU's targets are not on the bus: read beside it (none while crashed).
-        if let Some(h) = self.hcu() {
-            self.targets
-                .push((self.now_ms * 1000, h.targets_mpa(), h.setpoints_mpa()));
+        if let Some(f) = &mut self.spill {
+            self.plant
+                .inner_mut()
+                .world_mut()
+                .drain_trace()
+                .for_each(|x| f.push(&x));
+        }
+        // The HCU's targets are not on the bus: read beside it (none while crashed), into
+        // the ECU samples of this instant.
+        if let Some((target, setpoint)) = self.hcu().map(|h| (h.targets_mpa(), h.setpoints_mpa())) {
+            self.plant
+                .inner_mut()
+                .fill_targets(self.now_ms * 1000, target, setpoint);
         }
         Ok(())
     }
@@ -493,16 +539,26 @@ impl<'t> Car<'t> {
         let dtcs = stored_dtcs(&[a, b, c], self.now());
         self.bus.finish().map_err(RunError::Bus)?;
         let plant = self.plant.inner_mut();
-        let mut ecu = plant.take_ecu();
-        for e in &mut ecu {
-            let us = (e.t_s * 1e6).round() as u64;
-            if let Ok(k) = self.targets.binary_search_by_key(&us, |(t, _, _)| *t) {
-                e.target_mpa = self.targets[k].1;
-                e.setpoint_mpa = self.targets[k].2;
-            }
-        }
+        let ecu = plant.take_ecu();
         let origin_s = plant.started().map_or(0.0, |t| t.as_micros() as f64 * 1e-6);
-        let mut out = summarize(self.s, plant.world_mut(), ecu);
+        let mut out = match self.spill.take() {
+            Some(mut f) => {
+                let world = plant.world_mut();
+                world.record_final();
+                world.drain_trace().for_each(|x| f.push(&x));
+                f.seal();
+                let summary = super::summary_of(self.s, world, &*f, &ecu);
+                Output {
+                    summary,
+                    trace: Vec::new(),
+                    spill: Some(super::Spilled(std::sync::Arc::from(f))),
+                    ecu,
+                    bench: Vec::new(),
+                    dtcs: Vec::new(),
+                }
+            }
+            None => summarize(self.s, plant.world_mut(), ecu),
+        };
         out.summary.diag = self.script.exchanges(origin_s);
         out.dtcs = dtcs;
         Ok(out)

@@ -27,16 +27,18 @@ pub mod car;
 mod file;
 pub use file::plant_params_of;
 pub mod keys;
+pub mod samples;
+pub use samples::{Samples, Spill, Spilled};
 pub mod summary;
 pub mod timeseries;
 
 pub use car::{
-    ecus_with_faults, in_process_conductor, run, run_full, run_logged, run_recorded, run_tapped,
-    run_unauthenticated, run_with, Car, CarBuilder, Output, RunError,
+    ecus_with_faults, in_process_conductor, run, run_full, run_logged, run_recorded, run_streamed,
+    run_tapped, run_unauthenticated, run_with, Car, CarBuilder, Output, RunError,
 };
 pub use summary::{
-    summarize, summary_json, summary_markdown, table, AbsSlip, BenchSummary, Events, Summary,
-    HYDRAULIC_ON_MPA, REGEN_ON_NM,
+    summarize, summary_json, summary_markdown, summary_of, table, AbsSlip, BenchSummary, Events,
+    Summary, HYDRAULIC_ON_MPA, REGEN_ON_NM,
 };
 pub use timeseries::{
     bench_csv, timeseries_columns, timeseries_csv, write_timeseries, TIMESERIES_PERIOD_S,

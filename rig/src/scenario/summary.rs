@@ -3,9 +3,10 @@
 
 use serde::Serialize;
 
+use super::Samples;
 use super::{Output, Scenario};
 use crate::conductor::EcuSample;
-use plant::world::{World, WorldSample};
+use plant::world::World;
 use runtime::fault::Fault;
 
 /// Times of the events the paper reports, s (None: did not happen).
@@ -123,29 +124,58 @@ const FADE_START_KMH: f64 = 20.0;
 pub fn summarize(s: &Scenario, world: &mut World, ecu: Vec<EcuSample>) -> Output {
     world.record_final();
     let trace = world.take_trace();
+    let summary = summary_of(s, world, &trace, &ecu);
+    Output {
+        summary,
+        trace,
+        ecu,
+        bench: Vec::new(),
+        dtcs: Vec::new(),
+        spill: None,
+    }
+}
+
+/// The summary of a car scenario at its end: the plant `world` (its car and ledger),
+/// the plant's samples `trace` (its final one included) and the ECUs' samples.
+pub fn summary_of(s: &Scenario, world: &World, trace: &dyn Samples, ecu: &[EcuSample]) -> Summary {
     let params = world.params();
     let initial = world.initial();
     let road = *world.car().road();
     let car = world.car();
     let g = params.car.body.gravity_mps2;
     let ke = 0.5 * params.car.body.mass_kg * initial.speed_mps * initial.speed_mps;
-    let events = events(&trace, &ecu);
+    let events = events(trace, ecu);
     // The car stands still at the end: its body at rest (a run to max_time or to the
     // pedal's release goes on after the stop). It stopped when it last came to rest.
     // At rest: below 1 mm/s (a car standing on released brakes creeps at 1e-17 m/s).
     const REST_MPS: f64 = 1e-3;
     let stopped = car.ground_speed_mps() <= REST_MPS;
-    let stop_t = match trace
-        .iter()
-        .rposition(|x| x.speed_mps.hypot(x.lateral_mps) > REST_MPS)
-    {
-        Some(k) if stopped && s.end != crate::conductor::RunEnd::Stopped => {
-            trace.get(k + 1).map_or(world.time_s(), |x| x.t_s)
+    // One pass: the sample after the last one in motion, the extremes, the last heading.
+    let mut moving = false;
+    let mut rest_from = None;
+    let (mut peak_slip, mut max_lateral, mut peak_yaw, mut heading) =
+        (0.0f64, 0.0f64, 0.0f64, None);
+    trace.each(&mut |x| {
+        if moving {
+            rest_from = Some(x.t_s);
         }
+        moving = x.speed_mps.hypot(x.lateral_mps) > REST_MPS;
+        if moving {
+            rest_from = None;
+        }
+        if x.speed_mps * 3.6 > 10.0 {
+            peak_slip = x.slip.iter().copied().fold(peak_slip, f64::max);
+        }
+        max_lateral = max_lateral.max(x.y_m.abs());
+        peak_yaw = peak_yaw.max(x.yaw_rate_radps.abs().to_degrees());
+        heading = Some(x.heading_rad.to_degrees());
+    });
+    let stop_t = match rest_from {
+        Some(t) if stopped && s.end != crate::conductor::RunEnd::Stopped => t,
         _ => world.time_s(),
     };
     let l = car.ledger;
-    let summary = Summary {
+    Summary {
         scenario: s.name.clone(),
         initial_speed_kmh: initial.speed_mps * 3.6,
         braking_distance_m: car.distance_m,
@@ -162,30 +192,16 @@ pub fn summarize(s: &Scenario, world: &mut World, ecu: Vec<EcuSample>) -> Output
         soc_end: car.soc,
         energy_balance_error: l.closure_error(),
         events,
-        abs_slip_mean: abs_slip_mean(&trace, &ecu),
-        max_decel_error_mps2: max_decel_error(&trace, &events, road.min_mu(), stop_t, g),
+        abs_slip_mean: abs_slip_mean(trace, ecu),
+        max_decel_error_mps2: max_decel_error(trace, &events, road.min_mu(), stop_t, g),
         stopped,
-        peak_slip: trace
-            .iter()
-            .filter(|x| x.speed_mps * 3.6 > 10.0)
-            .flat_map(|x| x.slip.iter().copied())
-            .fold(0.0, f64::max),
-        final_heading_deg: trace.last().map_or(0.0, |x| x.heading_rad.to_degrees()),
-        max_lateral_offset_m: trace.iter().map(|x| x.y_m.abs()).fold(0.0, f64::max),
-        peak_yaw_rate_degps: trace
-            .iter()
-            .map(|x| x.yaw_rate_radps.abs().to_degrees())
-            .fold(0.0, f64::max),
+        peak_slip,
+        final_heading_deg: heading.unwrap_or(0.0),
+        max_lateral_offset_m: max_lateral,
+        peak_yaw_rate_degps: peak_yaw,
         bench: None,
         faults: s.faults.iter().map(Fault::describe).collect(),
         diag: Vec::new(),
-    };
-    Output {
-        summary,
-        trace,
-        ecu,
-        bench: Vec::new(),
-        dtcs: Vec::new(),
     }
 }
 
@@ -194,40 +210,61 @@ fn abs_any(e: &EcuSample) -> bool {
 }
 
 /// The paper's events: the first plant sample of each, ABS from the HCU's reports.
-fn events(trace: &[WorldSample], ecu: &[EcuSample]) -> Events {
+fn events(trace: &dyn Samples, ecu: &[EcuSample]) -> Events {
     let abs_on = ecu.iter().find(|e| abs_any(e)).map(|e| e.t_s);
     let abs_off = abs_on.and_then(|on| {
         ecu.iter()
             .find(|e| e.t_s > on && !abs_any(e))
             .map(|e| e.t_s)
     });
-    let first = |f: &dyn Fn(&WorldSample) -> bool| trace.iter().find(|x| f(x)).map(|x| x.t_s);
-    Events {
-        front_motor_on: first(&|x| x.motor_nm[0] < -REGEN_ON_NM),
-        front_hydraulic_on: first(&|x| x.wheel_pa[0].max(x.wheel_pa[1]) * 1e-6 > HYDRAULIC_ON_MPA),
-        rear_hydraulic_on: first(&|x| x.wheel_pa[2].max(x.wheel_pa[3]) * 1e-6 > HYDRAULIC_ON_MPA),
-        regen_fade: first(&|x| {
-            x.speed_mps * 3.6 < FADE_START_KMH
-                && (x.motor_nm[0] < -REGEN_ON_NM || x.motor_nm[1] < -REGEN_ON_NM)
-        }),
+    let mut e = Events {
         abs_on,
         abs_off,
-    }
+        ..Events::default()
+    };
+    let first = |slot: &mut Option<f64>, t: f64, on: bool| {
+        if on && slot.is_none() {
+            *slot = Some(t);
+        }
+    };
+    trace.each(&mut |x| {
+        let t = x.t_s;
+        first(&mut e.front_motor_on, t, x.motor_nm[0] < -REGEN_ON_NM);
+        first(
+            &mut e.front_hydraulic_on,
+            t,
+            x.wheel_pa[0].max(x.wheel_pa[1]) * 1e-6 > HYDRAULIC_ON_MPA,
+        );
+        first(
+            &mut e.rear_hydraulic_on,
+            t,
+            x.wheel_pa[2].max(x.wheel_pa[3]) * 1e-6 > HYDRAULIC_ON_MPA,
+        );
+        first(
+            &mut e.regen_fade,
+            t,
+            x.speed_mps * 3.6 < FADE_START_KMH
+                && (x.motor_nm[0] < -REGEN_ON_NM || x.motor_nm[1] < -REGEN_ON_NM),
+        );
+    });
+    e
 }
 
 /// Each axle's mean slip over the plant samples at which ABS acted (the HCU's last
 /// report at or before each).
-fn abs_slip_mean(trace: &[WorldSample], ecu: &[EcuSample]) -> AbsSlip {
+fn abs_slip_mean(trace: &dyn Samples, ecu: &[EcuSample]) -> AbsSlip {
     let abs_at = |t: f64| {
         let k = ecu.partition_point(|e| e.t_s <= t + 1e-9);
         k > 0 && abs_any(&ecu[k - 1])
     };
     let (mut front, mut rear, mut n) = (0.0, 0.0, 0u64);
-    for x in trace.iter().filter(|x| abs_at(x.t_s)) {
-        front += 0.5 * (x.slip[0] + x.slip[1]);
-        rear += 0.5 * (x.slip[2] + x.slip[3]);
-        n += 1;
-    }
+    trace.each(&mut |x| {
+        if abs_at(x.t_s) {
+            front += 0.5 * (x.slip[0] + x.slip[1]);
+            rear += 0.5 * (x.slip[2] + x.slip[3]);
+            n += 1;
+        }
+    });
     if n == 0 {
         return AbsSlip::default();
     }
@@ -239,7 +276,7 @@ fn abs_slip_mean(trace: &[WorldSample], ecu: &[EcuSample]) -> AbsSlip {
 
 /// The largest |a + g z| outside ABS, the hydraulic fill plateaus, the last 0.3 s and
 /// where the demand passes the road's lowest μ, m/s².
-fn max_decel_error(trace: &[WorldSample], e: &Events, mu_min: f64, stop_t: f64, g: f64) -> f64 {
+fn max_decel_error(trace: &dyn Samples, e: &Events, mu_min: f64, stop_t: f64, g: f64) -> f64 {
     let excluded = |t: f64, z: f64| {
         // A demand beyond the road's adhesion cannot be followed.
         z > mu_min
@@ -251,11 +288,13 @@ fn max_decel_error(trace: &[WorldSample], e: &Events, mu_min: f64, stop_t: f64, 
                 .is_some_and(|on| t >= on && e.abs_off.is_none_or(|off| t <= off))
             || t > stop_t - 0.3
     };
-    trace
-        .iter()
-        .filter(|x| !excluded(x.t_s, x.z_demand) && x.speed_mps > 0.0)
-        .map(|x| (x.accel_mps2 + g * x.z_demand).abs())
-        .fold(0.0, f64::max)
+    let mut worst = 0.0f64;
+    trace.each(&mut |x| {
+        if !excluded(x.t_s, x.z_demand) && x.speed_mps > 0.0 {
+            worst = worst.max((x.accel_mps2 + g * x.z_demand).abs());
+        }
+    });
+    worst
 }
 
 /// One row of the results table: a summary key (with a wheel or axle), its unit and

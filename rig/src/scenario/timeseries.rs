@@ -221,14 +221,14 @@ pub fn timeseries_csv(
 ) -> String {
     let mut v = Vec::new();
     // Writing to memory cannot fail.
-    let _ = write_timeseries(&mut v, trace, ecu, params);
+    let _ = write_timeseries(&mut v, &trace, ecu, params);
     String::from_utf8(v).unwrap_or_default()
 }
 
 /// [`timeseries_csv`], written to `out` row by row.
 pub fn write_timeseries(
     out: &mut dyn std::io::Write,
-    trace: &[WorldSample],
+    trace: &dyn super::Samples,
     ecu: &[EcuSample],
     params: &PlantParams,
 ) -> std::io::Result<()> {
@@ -239,7 +239,11 @@ pub fn write_timeseries(
         .into_bytes();
     line.push(b'\n');
     out.write_all(&line)?;
-    for x in trace {
+    let mut failed = None;
+    trace.each(&mut |x| {
+        if failed.is_some() {
+            return;
+        }
         line.clear();
         // The ECUs' last report at this time (samples are in time order).
         let seen = ecu.partition_point(|e| e.t_s <= x.t_s + 1e-9);
@@ -263,7 +267,9 @@ pub fn write_timeseries(
             }
         }
         line.push(b'\n');
-        out.write_all(&line)?;
-    }
-    Ok(())
+        if let Err(e) = out.write_all(&line) {
+            failed = Some(e);
+        }
+    });
+    failed.map_or(Ok(()), Err)
 }

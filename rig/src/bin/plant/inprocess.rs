@@ -46,7 +46,19 @@ pub(crate) fn run_scenario(
                 return ExitCode::from(1);
             }
         };
-        (rig::scenario::run_recorded(&scenario, sink), Some(log))
+        // The plant's samples go to a file in the output folder as the run goes (it has
+        // no name: nothing is left of it), read back for the summary, CSV and figures.
+        let spill = match spill::TraceFile::create(&out) {
+            Ok(f) => f,
+            Err(e) => {
+                eprintln!("error: cannot write the trace in {}: {e}", out.display());
+                return ExitCode::from(1);
+            }
+        };
+        (
+            rig::scenario::run_streamed(&scenario, sink, Box::new(spill)),
+            Some(log),
+        )
     } else {
         (rig::scenario::run_full(&scenario), None)
     };

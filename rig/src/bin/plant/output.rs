@@ -70,7 +70,7 @@ pub(crate) fn write_outputs(
         let mut w = std::io::BufWriter::with_capacity(1 << 16, f);
         match &scenario.kind {
             rig::scenario::Kind::Vehicle { params, .. } => {
-                rig::scenario::write_timeseries(&mut w, &output.trace, &output.ecu, params)?
+                rig::scenario::write_timeseries(&mut w, output.samples(), &output.ecu, params)?
             }
             rig::scenario::Kind::Bench(cfg) => {
                 w.write_all(rig::scenario::bench_csv(cfg, &output.bench).as_bytes())?
@@ -130,6 +130,13 @@ pub(crate) fn write_outputs(
             }
         }
     }
+    if let Some(e) = output.spill.as_ref().and_then(|f| f.0.error()) {
+        eprintln!(
+            "error: {e}: the summary, timeseries.csv and figures in {} are incomplete",
+            out.display()
+        );
+        return ExitCode::from(1);
+    }
     say!("wrote {} to {}", names.join(", "), out.display());
     ExitCode::SUCCESS
 }
@@ -137,7 +144,7 @@ pub(crate) fn write_outputs(
 /// A figure's stem and how to build it (none: it cannot be built).
 pub(crate) type Maker<'a> = (
     &'static str,
-    Box<dyn Fn() -> Option<rig::plot::Figure> + Sync + 'a>,
+    Box<dyn Fn() -> Option<rig::plot::Figure<'a>> + Sync + 'a>,
 );
 
 /// Build and render figures as SVG and PNG, spread over the machine's cores: each thread
