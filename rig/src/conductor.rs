@@ -189,6 +189,12 @@ impl Conductor {
         }
     }
 
+    /// The ECU samples taken from the bus since the last drain, handed over in order
+    /// (the held ones keep their room for the next).
+    pub fn drain_ecu(&mut self) -> std::vec::Drain<'_, EcuSample> {
+        self.ecu.drain(..)
+    }
+
     /// The ECU samples taken from the bus.
     pub fn take_ecu(&mut self) -> Vec<EcuSample> {
         std::mem::take(&mut self.ecu)

@@ -41,8 +41,9 @@ const SHORT: [&str; 4] = ["FL", "FR", "RL", "RR"];
 fn intervals(o: &Output, on: impl Fn(&EcuSample) -> bool) -> Vec<(f64, f64)> {
     let mut v = Vec::new();
     let mut start = None;
-    for e in &o.ecu {
-        match (on(e), start) {
+    let mut last = None;
+    for e in o.ecu_samples().iter() {
+        match (on(&e), start) {
             (true, None) => start = Some(e.t_s),
             (false, Some(s)) => {
                 v.push((s, e.t_s));
@@ -50,9 +51,10 @@ fn intervals(o: &Output, on: impl Fn(&EcuSample) -> bool) -> Vec<(f64, f64)> {
             }
             _ => {}
         }
+        last = Some(e.t_s);
     }
-    if let (Some(s), Some(last)) = (start, o.ecu.last()) {
-        v.push((s, last.t_s));
+    if let (Some(s), Some(last)) = (start, last) {
+        v.push((s, last));
     }
     v
 }
@@ -102,7 +104,7 @@ pub struct Figures<'a> {
 impl core::fmt::Debug for Figures<'_> {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         f.debug_struct("Figures")
-            .field("ecu_samples", &self.run.o.ecu.len())
+            .field("abs_intervals", &self.run.abs.len())
             .field("abs", &self.run.abs)
             .finish_non_exhaustive()
     }
@@ -172,8 +174,8 @@ impl<'a> Run<'a> {
 
     /// An ECU quantity over time, as [`Run::col`].
     fn ecu(&self, f: impl Fn(&EcuSample) -> f64 + Send + Sync + 'a) -> Points<'a> {
-        let e = &self.o.ecu[..];
-        Points::from_source(move |emit| e.iter().for_each(|x| emit((x.t_s, f(x)))))
+        let e = self.o.ecu_samples();
+        Points::from_source(move |emit| e.iter().for_each(|x| emit((x.t_s, f(&x)))))
     }
 }
 

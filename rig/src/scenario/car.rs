@@ -53,9 +53,10 @@ pub struct Output {
     /// The plant's samples (10 ms, and once at the end); empty when they went to a
     /// spill file ([`Output::spill`]).
     pub trace: Vec<plant::world::WorldSample>,
-    /// The plant's samples spilled to a file as the run went ([`CarBuilder::spill`]).
+    /// The plant's and the ECUs' samples spilled to files as the run went
+    /// ([`CarBuilder::spill`]).
     pub spill: Option<super::Spilled>,
-    /// The ECUs' samples (10 ms).
+    /// The ECUs' samples (10 ms); empty when they went to a spill file.
     pub ecu: Vec<EcuSample>,
     /// A bench run's hydraulic samples (0.5 ms); empty for a car.
     pub bench: Vec<plant::hydraulic_node::Sample>,
@@ -133,6 +134,14 @@ impl Output {
         match &self.spill {
             Some(f) => &*f.0,
             None => &self.trace,
+        }
+    }
+
+    /// The ECUs' samples, wherever they are held.
+    pub fn ecu_samples(&self) -> &dyn super::EcuSamples {
+        match &self.spill {
+            Some(f) => &*f.0,
+            None => &self.ecu,
         }
     }
 }
@@ -254,8 +263,9 @@ pub struct CarBuilder<'t> {
 }
 
 impl<'t> CarBuilder<'t> {
-    /// The plant's samples written to `file` as the run goes, not held (a long run's
-    /// memory then does not grow with its length); the output reads them from there.
+    /// The plant's and the ECUs' samples written to `file` as the run goes, not held (a
+    /// long run's memory then does not grow with its length); the output reads them from
+    /// there.
     pub fn spill(mut self, file: Box<dyn super::Spill + Sync>) -> Self {
         self.spill = Some(file);
         self
@@ -450,19 +460,18 @@ impl<'t> Car<'t> {
         if let Some(e) = self.plant.inner().world().error() {
             return Err(RunError::Model(e));
         }
-        if let Some(f) = &mut self.spill {
-            self.plant
-                .inner_mut()
-                .world_mut()
-                .drain_trace()
-                .for_each(|x| f.push(&x));
-        }
         // The HCU's targets are not on the bus: read beside it (none while crashed), into
         // the ECU samples of this instant.
         if let Some((target, setpoint)) = self.hcu().map(|h| (h.targets_mpa(), h.setpoints_mpa())) {
             self.plant
                 .inner_mut()
                 .fill_targets(self.now_ms * 1000, target, setpoint);
+        }
+        // A spilled run's samples to the spill (the ECUs' with their targets filled in).
+        if let Some(f) = &mut self.spill {
+            let c = self.plant.inner_mut();
+            c.world_mut().drain_trace().for_each(|x| f.push(&x));
+            c.drain_ecu().for_each(|e| f.push_ecu(&e));
         }
         Ok(())
     }
@@ -546,13 +555,14 @@ impl<'t> Car<'t> {
                 let world = plant.world_mut();
                 world.record_final();
                 world.drain_trace().for_each(|x| f.push(&x));
+                ecu.iter().for_each(|e| f.push_ecu(e));
                 f.seal();
-                let summary = super::summary_of(self.s, world, &*f, &ecu);
+                let summary = super::summary_of(self.s, world, &*f, &*f);
                 Output {
                     summary,
                     trace: Vec::new(),
                     spill: Some(super::Spilled(std::sync::Arc::from(f))),
-                    ecu,
+                    ecu: Vec::new(),
                     bench: Vec::new(),
                     dtcs: Vec::new(),
                 }

@@ -28,7 +28,7 @@ mod file;
 pub use file::plant_params_of;
 pub mod keys;
 pub mod samples;
-pub use samples::{Samples, Spill, Spilled};
+pub use samples::{EcuSamples, Samples, Spill, Spilled};
 pub mod summary;
 pub mod timeseries;
 

@@ -3,7 +3,7 @@
 
 use serde::Serialize;
 
-use super::Samples;
+use super::{EcuSamples, Samples};
 use super::{Output, Scenario};
 use crate::conductor::EcuSample;
 use plant::world::World;
@@ -137,7 +137,12 @@ pub fn summarize(s: &Scenario, world: &mut World, ecu: Vec<EcuSample>) -> Output
 
 /// The summary of a car scenario at its end: the plant `world` (its car and ledger),
 /// the plant's samples `trace` (its final one included) and the ECUs' samples.
-pub fn summary_of(s: &Scenario, world: &World, trace: &dyn Samples, ecu: &[EcuSample]) -> Summary {
+pub fn summary_of(
+    s: &Scenario,
+    world: &World,
+    trace: &dyn Samples,
+    ecu: &dyn EcuSamples,
+) -> Summary {
     let params = world.params();
     let initial = world.initial();
     let road = *world.car().road();
@@ -210,13 +215,10 @@ fn abs_any(e: &EcuSample) -> bool {
 }
 
 /// The paper's events: the first plant sample of each, ABS from the HCU's reports.
-fn events(trace: &dyn Samples, ecu: &[EcuSample]) -> Events {
-    let abs_on = ecu.iter().find(|e| abs_any(e)).map(|e| e.t_s);
-    let abs_off = abs_on.and_then(|on| {
-        ecu.iter()
-            .find(|e| e.t_s > on && !abs_any(e))
-            .map(|e| e.t_s)
-    });
+fn events(trace: &dyn Samples, ecu: &dyn EcuSamples) -> Events {
+    let mut it = ecu.iter();
+    let abs_on = it.by_ref().find(abs_any).map(|e| e.t_s);
+    let abs_off = abs_on.and_then(|on| it.find(|e| e.t_s > on && !abs_any(e)).map(|e| e.t_s));
     let mut e = Events {
         abs_on,
         abs_off,
@@ -252,14 +254,10 @@ fn events(trace: &dyn Samples, ecu: &[EcuSample]) -> Events {
 
 /// Each axle's mean slip over the plant samples at which ABS acted (the HCU's last
 /// report at or before each).
-fn abs_slip_mean(trace: &dyn Samples, ecu: &[EcuSample]) -> AbsSlip {
-    let abs_at = |t: f64| {
-        let k = ecu.partition_point(|e| e.t_s <= t + 1e-9);
-        k > 0 && abs_any(&ecu[k - 1])
-    };
+fn abs_slip_mean(trace: &dyn Samples, ecu: &dyn EcuSamples) -> AbsSlip {
     let (mut front, mut rear, mut n) = (0.0, 0.0, 0u64);
-    trace.each(&mut |x| {
-        if abs_at(x.t_s) {
+    super::samples::with_ecu(trace, ecu, &mut |x, e| {
+        if e.is_some_and(abs_any) {
             front += 0.5 * (x.slip[0] + x.slip[1]);
             rear += 0.5 * (x.slip[2] + x.slip[3]);
             n += 1;

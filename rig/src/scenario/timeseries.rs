@@ -221,7 +221,7 @@ pub fn timeseries_csv(
 ) -> String {
     let mut v = Vec::new();
     // Writing to memory cannot fail.
-    let _ = write_timeseries(&mut v, &trace, ecu, params);
+    let _ = write_timeseries(&mut v, &trace, &ecu, params);
     String::from_utf8(v).unwrap_or_default()
 }
 
@@ -229,7 +229,7 @@ pub fn timeseries_csv(
 pub fn write_timeseries(
     out: &mut dyn std::io::Write,
     trace: &dyn super::Samples,
-    ecu: &[EcuSample],
+    ecu: &dyn super::EcuSamples,
     params: &PlantParams,
 ) -> std::io::Result<()> {
     let g = params.car.body.gravity_mps2;
@@ -240,16 +240,15 @@ pub fn write_timeseries(
     line.push(b'\n');
     out.write_all(&line)?;
     let mut failed = None;
-    trace.each(&mut |x| {
+    // Each row with the ECUs' last report at its time.
+    super::samples::with_ecu(trace, ecu, &mut |x, e| {
         if failed.is_some() {
             return;
         }
         line.clear();
-        // The ECUs' last report at this time (samples are in time order).
-        let seen = ecu.partition_point(|e| e.t_s <= x.t_s + 1e-9);
         let row = Row {
             x,
-            e: seen.checked_sub(1).map(|i| &ecu[i]),
+            e,
             g,
             weight_n: params.car.body.mass_kg * g,
         };

@@ -69,9 +69,12 @@ pub(crate) fn write_outputs(
     let streamed = std::fs::File::create(&csv).and_then(|f| {
         let mut w = std::io::BufWriter::with_capacity(1 << 16, f);
         match &scenario.kind {
-            rig::scenario::Kind::Vehicle { params, .. } => {
-                rig::scenario::write_timeseries(&mut w, output.samples(), &output.ecu, params)?
-            }
+            rig::scenario::Kind::Vehicle { params, .. } => rig::scenario::write_timeseries(
+                &mut w,
+                output.samples(),
+                output.ecu_samples(),
+                params,
+            )?,
             rig::scenario::Kind::Bench(cfg) => {
                 w.write_all(rig::scenario::bench_csv(cfg, &output.bench).as_bytes())?
             }
