@@ -11,7 +11,9 @@ Each figure is the median of --runs runs (5 by default), one process per run:
   whole run   simulated seconds / wall seconds of `plant run` from start to exit
               (parse, run, bus.log, timeseries.csv, figures);
   300 s/10 s  a roll-out at 100 km/h with no braking, 10 s and 300 s long;
-  memory      the most resident memory of `plant run` on the 300 s roll-out;
+  memory      the most resident memory of `plant run` on the 300 s roll-out (GNU
+              time's %M where /usr/bin/time is: a child's ru_maxrss as this
+              script's own wait4 reads it starts at the forking Python's ~15 MB);
   plant alone every valve switching at 90 Hz (`examples/profile --pwm`);
   sweep       sweeps/speed-mu.toml (60 runs), --jobs 2 against --jobs 1;
   reference   a fixed f64 workload (`examples/profile --reference`, best of 3 per
@@ -36,16 +38,23 @@ PROFILE = TARGET / "release" / "examples" / "profile"
 SCENARIOS = ["variable-strength", "constant-strength", "conventional", "abs", "integrated"]
 
 
+GNU_TIME = "/usr/bin/time"
+
+
 def run(cmd, env=None):
     """Run cmd; return (wall s, max RSS KiB, stdout+stderr)."""
-    t0 = time.perf_counter()
-    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env)
-    out = p.stdout.read().decode(errors="replace")
-    _, status, usage = os.wait4(p.pid, 0)
-    wall = time.perf_counter() - t0
-    if os.waitstatus_to_exitcode(status) != 0:
-        sys.exit(f"error: {' '.join(map(str, cmd))} failed:\n{out}")
-    return wall, usage.ru_maxrss, out
+    measured = os.access(GNU_TIME, os.X_OK)
+    with tempfile.NamedTemporaryFile("r", suffix=".rss") as rss_file:
+        full = [GNU_TIME, "-f", "%M", "-o", rss_file.name, *cmd] if measured else cmd
+        t0 = time.perf_counter()
+        p = subprocess.Popen(full, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env)
+        out = p.stdout.read().decode(errors="replace")
+        _, status, usage = os.wait4(p.pid, 0)
+        wall = time.perf_counter() - t0
+        if os.waitstatus_to_exitcode(status) != 0:
+            sys.exit(f"error: {' '.join(map(str, cmd))} failed:\n{out}")
+        rss = int(rss_file.read().split()[-1]) if measured else usage.ru_maxrss
+    return wall, rss, out
 
 
 def simulated_s(out_dir):
