@@ -204,17 +204,78 @@ pub struct WheelInput {
     pub anchored: bool,
 }
 
+/// A stepped pressure: its target and the time since its last step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Steps {
+    /// The pressure followed, MPa.
+    target_mpa: f64,
+    /// Time since the last step, s.
+    timer_s: f64,
+}
+
+impl Steps {
+    /// From `target_mpa`, the next step a period away.
+    fn from(target_mpa: f64) -> Steps {
+        Steps {
+            target_mpa,
+            timer_s: 0.0,
+        }
+    }
+}
+
+/// Where a wheel is in the ABS cycle ([`Phase`]), with what that part of the cycle holds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum State {
+    Off,
+    HoldDecel,
+    /// Dumping, down to `floor_mpa` at most (`dump_floor_fraction` of the lock-up's; 0
+    /// for a dump again). `reached_accel`: the wheel passed +a since the lock-up.
+    Dump {
+        floor_mpa: f64,
+        reached_accel: bool,
+    },
+    /// Holding while the wheel recovers; `slip_timer_s`: how long it has slipped past λ1
+    /// without reaching +a.
+    HoldRecover {
+        reached_accel: bool,
+        slip_timer_s: f64,
+    },
+    Boost(Steps),
+    StepBuild(Steps),
+    /// Below the exit speed: the pressure held, stepped down if the wheel still locks.
+    StopHold(Steps),
+}
+
+impl State {
+    fn phase(self) -> Phase {
+        match self {
+            State::Off => Phase::Off,
+            State::HoldDecel => Phase::HoldDecel,
+            State::Dump { .. } => Phase::Dump,
+            State::HoldRecover { .. } => Phase::HoldRecover,
+            State::Boost(_) => Phase::Boost,
+            State::StepBuild(_) => Phase::StepBuild,
+            State::StopHold(_) => Phase::StopHold,
+        }
+    }
+
+    /// The recovery hold after a dump.
+    fn recovering(reached_accel: bool) -> State {
+        State::HoldRecover {
+            reached_accel,
+            slip_timer_s: 0.0,
+        }
+    }
+}
+
 /// One wheel's ABS.
 #[derive(Clone, Copy, Debug)]
 pub struct WheelAbs {
-    phase: Phase,
+    state: State,
+    /// Time in the current phase, s.
     timer_s: f64,
-    slip_timer_s: f64,
     last_omega: Option<f64>,
     accel_mps2: f64,
-    step_target_mpa: f64,
-    step_timer_s: f64,
-    reached_accel: bool,
     last_slip: f64,
     /// The pressure at the last dump's start (where the wheel locked), MPa.
     lock_mpa: f64,
@@ -223,26 +284,18 @@ pub struct WheelAbs {
     /// since is braking the wheel locked with that the hydraulics did not carry: the
     /// motors' share, handed to the hydraulics as regeneration is withdrawn.
     lock_target_mpa: Option<f64>,
-    /// The first dump of a lock-up ends at this pressure, MPa (`dump_floor_fraction` of
-    /// the lock-up's; 0 for a dump again).
-    dump_floor_mpa: f64,
 }
 
 impl Default for WheelAbs {
     fn default() -> Self {
         WheelAbs {
-            phase: Phase::Off,
+            state: State::Off,
             timer_s: 0.0,
-            slip_timer_s: 0.0,
             last_omega: None,
             accel_mps2: 0.0,
-            step_target_mpa: 0.0,
-            step_timer_s: 0.0,
-            reached_accel: false,
             last_slip: 0.0,
             lock_mpa: 0.0,
             lock_target_mpa: None,
-            dump_floor_mpa: 0.0,
         }
     }
 }
@@ -250,17 +303,17 @@ impl Default for WheelAbs {
 impl WheelAbs {
     /// The phase after the last step.
     pub fn phase(&self) -> Phase {
-        self.phase
+        self.state.phase()
     }
 
     /// True while ABS acts on this wheel (its cycle, or the hold below the exit speed).
     pub fn active(&self) -> bool {
-        self.phase != Phase::Off
+        self.state != State::Off
     }
 
     /// True while ABS cycles on this wheel (above the exit speed).
     pub fn cycling(&self) -> bool {
-        !matches!(self.phase, Phase::Off | Phase::StopHold)
+        !matches!(self.state, State::Off | State::StopHold(_))
     }
 
     /// Filtered wheel acceleration R·dω/dt, m/s².
@@ -273,8 +326,8 @@ impl WheelAbs {
         self.last_slip
     }
 
-    fn go(&mut self, phase: Phase) {
-        self.phase = phase;
+    fn go(&mut self, state: State) {
+        self.state = state;
         self.timer_s = 0.0;
     }
 
@@ -289,12 +342,12 @@ impl WheelAbs {
         target_mpa: f64,
         regenerating: bool,
     ) -> Action {
-        self.go(Phase::Dump);
-        self.slip_timer_s = 0.0;
-        self.reached_accel = false;
+        self.go(State::Dump {
+            floor_mpa: floor * pressure_mpa,
+            reached_accel: false,
+        });
         self.lock_mpa = pressure_mpa;
         self.lock_target_mpa = regenerating.then_some(target_mpa);
-        self.dump_floor_mpa = floor * pressure_mpa;
         Action::Dump
     }
 
@@ -317,10 +370,9 @@ impl WheelAbs {
     /// gets that torque back as pressure at once, not in steps from the little it had.
     fn rebuild(&mut self, p: &AbsParams, pressure_mpa: f64, target_mpa: f64) -> Action {
         let reapply = self.reapply_mpa(p, target_mpa).unwrap_or(0.0);
-        self.go(Phase::StepBuild);
-        self.step_target_mpa = pressure_mpa.max(reapply);
-        self.step_timer_s = 0.0;
-        Action::Track(self.step_target_mpa)
+        let target = pressure_mpa.max(reapply);
+        self.go(State::StepBuild(Steps::from(target)));
+        Action::Track(target)
     }
 
     /// One control step of `dt` s on what the wheel reads (`w`).
@@ -354,19 +406,19 @@ impl WheelAbs {
             || kmh < p.exit_speed_kmh
                 && !self.stop_hold(p, kmh, (pressure_mpa, target_mpa), (a, slip), dt)
         {
-            if self.phase != Phase::Off {
-                self.go(Phase::Off);
+            if self.state != State::Off {
+                self.go(State::Off);
             }
             return Action::Normal;
         }
-        if self.phase == Phase::StopHold {
-            return Action::Track(self.step_target_mpa);
+        if let State::StopHold(hold) = self.state {
+            return Action::Track(hold.target_mpa);
         }
         // The dump's floor only while the ground sensor gives the reference: without it a
         // wheel must spin back up to the car's speed after a dump to re-anchor it.
         let floor = if anchored { p.dump_floor_fraction } else { 0.0 };
-        match self.phase {
-            Phase::Off => {
+        match self.state {
+            State::Off => {
                 // ABS starts on slip: past λ1 it dumps at once; a sharp deceleration (−a)
                 // on a wheel that already slips past `slip_predict` predicts the lock-up and
                 // starts the cycle with a hold. Deceleration alone (a pressure step on a
@@ -375,12 +427,12 @@ impl WheelAbs {
                     return self.lock_up(floor, pressure_mpa, target_mpa, regenerating);
                 }
                 if a < -p.decel_threshold_mps2 && slip > p.slip_predict {
-                    self.go(Phase::HoldDecel);
+                    self.go(State::HoldDecel);
                     return Action::Hold;
                 }
                 Action::Normal
             }
-            Phase::HoldDecel => {
+            State::HoldDecel => {
                 if slip > p.slip_dump {
                     self.lock_up(floor, pressure_mpa, target_mpa, regenerating)
                 } else if self.timer_s > p.hold_max_s {
@@ -390,22 +442,33 @@ impl WheelAbs {
                     Action::Hold
                 }
             }
-            Phase::Dump => {
-                if a > -p.decel_threshold_mps2 || pressure_mpa < self.dump_floor_mpa {
-                    self.go(Phase::HoldRecover);
+            State::Dump {
+                floor_mpa,
+                reached_accel,
+            } => {
+                if a > -p.decel_threshold_mps2 || pressure_mpa < floor_mpa {
+                    self.go(State::recovering(reached_accel));
                     Action::Hold
                 } else {
                     Action::Dump
                 }
             }
-            Phase::HoldRecover => {
-                self.hold_recover(p, (a, slip), (pressure_mpa, target_mpa), anchored, dt)
+            State::HoldRecover {
+                reached_accel,
+                slip_timer_s,
+            } => self.hold_recover(
+                p,
+                (a, slip),
+                (pressure_mpa, target_mpa),
+                (reached_accel, slip_timer_s),
+                anchored,
+                dt,
+            ),
+            State::Boost(steps) => self.boost(p, a, target_mpa, steps, dt),
+            State::StepBuild(steps) => {
+                self.step_build(p, (a, slip), (pressure_mpa, target_mpa), steps, floor, dt)
             }
-            Phase::Boost => self.boost(p, a, target_mpa, dt),
-            Phase::StepBuild => {
-                self.step_build(p, (a, slip), (pressure_mpa, target_mpa), floor, dt)
-            }
-            Phase::StopHold => Action::Track(self.step_target_mpa),
+            State::StopHold(hold) => Action::Track(hold.target_mpa),
         }
     }
 
@@ -425,26 +488,25 @@ impl WheelAbs {
         if kmh < p.stop_hold_end_kmh {
             return false;
         }
-        if self.phase != Phase::StopHold {
+        let State::StopHold(mut hold) = self.state else {
             // A wheel whose cycle ended above the exit speed (built back to the target)
             // holds too: the target may rise again below it, where no cycle catches a
             // lock-up.
             let reapply = self.reapply_mpa(p, target_mpa);
-            if self.phase == Phase::Off && reapply.is_none() {
+            if self.state == State::Off && reapply.is_none() {
                 return false;
             }
             let hold = reapply.unwrap_or(pressure_mpa);
-            self.go(Phase::StopHold);
-            self.step_target_mpa = hold.min(target_mpa);
-            self.step_timer_s = 0.0;
+            self.go(State::StopHold(Steps::from(hold.min(target_mpa))));
             return true;
+        };
+        hold.timer_s += dt;
+        if slip > p.slip_dump && a < 0.0 && hold.timer_s >= p.step_period_s {
+            hold.timer_s = 0.0;
+            hold.target_mpa = p.reapply_fraction * hold.target_mpa.min(pressure_mpa);
         }
-        self.step_timer_s += dt;
-        if slip > p.slip_dump && a < 0.0 && self.step_timer_s >= p.step_period_s {
-            self.step_timer_s = 0.0;
-            self.step_target_mpa = p.reapply_fraction * self.step_target_mpa.min(pressure_mpa);
-        }
-        self.step_target_mpa = self.step_target_mpa.min(target_mpa);
+        hold.target_mpa = hold.target_mpa.min(target_mpa);
+        self.state = State::StopHold(hold);
         true
     }
 
@@ -475,24 +537,30 @@ impl WheelAbs {
         (a, slip)
     }
 
-    /// Holding after a dump while the wheel recovers: boost on a strong spin-up,
+    /// Holding after a dump while the wheel recovers (whether it passed +a since the
+    /// lock-up, how long it has slipped past λ1 without): boost on a strong spin-up,
     /// dump again if it keeps slipping, re-apply once it has recovered.
     fn hold_recover(
         &mut self,
         p: &AbsParams,
         (a, slip): (f64, f64),
         (pressure_mpa, target_mpa): (f64, f64),
+        (mut reached_accel, mut slip_timer_s): (bool, f64),
         anchored: bool,
         dt: f64,
     ) -> Action {
         if a > p.accel_threshold_mps2 {
-            self.reached_accel = true;
+            reached_accel = true;
         }
-        if slip > p.slip_dump && !self.reached_accel {
-            self.slip_timer_s += dt;
+        if slip > p.slip_dump && !reached_accel {
+            slip_timer_s += dt;
         } else {
-            self.slip_timer_s = 0.0;
+            slip_timer_s = 0.0;
         }
+        self.state = State::HoldRecover {
+            reached_accel,
+            slip_timer_s,
+        };
         if a > p.boost_threshold_mps2 {
             // A wheel that spins up this fast with its slip already back below λ1 has
             // recovered: boost from the re-apply level (as the build after a hold
@@ -504,18 +572,18 @@ impl WheelAbs {
             } else {
                 0.0
             };
-            self.go(Phase::Boost);
-            self.step_target_mpa = pressure_mpa.max(from);
-            self.step_timer_s = 0.0;
-            Action::Track(self.step_target_mpa)
-        } else if self.slip_timer_s > p.slip_recheck_s
+            let target = pressure_mpa.max(from);
+            self.go(State::Boost(Steps::from(target)));
+            Action::Track(target)
+        } else if slip_timer_s > p.slip_recheck_s
             || a < -p.decel_threshold_mps2 && slip > p.slip_dump
         {
-            self.go(Phase::Dump);
-            self.dump_floor_mpa = 0.0;
-            self.slip_timer_s = 0.0;
+            self.go(State::Dump {
+                floor_mpa: 0.0,
+                reached_accel,
+            });
             Action::Dump
-        } else if (self.reached_accel && a < p.accel_threshold_mps2)
+        } else if (reached_accel && a < p.accel_threshold_mps2)
             || self.timer_s > p.hold_max_s && slip < p.slip_dump
         {
             self.rebuild(p, pressure_mpa, target_mpa)
@@ -525,18 +593,25 @@ impl WheelAbs {
     }
 
     /// A boosted re-apply while the wheel still spins up fast.
-    fn boost(&mut self, p: &AbsParams, a: f64, target_mpa: f64, dt: f64) -> Action {
+    fn boost(
+        &mut self,
+        p: &AbsParams,
+        a: f64,
+        target_mpa: f64,
+        mut steps: Steps,
+        dt: f64,
+    ) -> Action {
         if a < p.boost_threshold_mps2 {
-            self.go(Phase::HoldRecover);
-            self.reached_accel = true;
+            self.go(State::recovering(true));
             Action::Hold
         } else {
-            self.step_timer_s += dt;
-            if self.step_timer_s >= p.step_period_s {
-                self.step_timer_s = 0.0;
-                self.step_target_mpa = (self.step_target_mpa + p.boost_step_mpa).min(target_mpa);
+            steps.timer_s += dt;
+            if steps.timer_s >= p.step_period_s {
+                steps.timer_s = 0.0;
+                steps.target_mpa = (steps.target_mpa + p.boost_step_mpa).min(target_mpa);
             }
-            Action::Track(self.step_target_mpa)
+            self.state = State::Boost(steps);
+            Action::Track(steps.target_mpa)
         }
     }
 
@@ -546,6 +621,7 @@ impl WheelAbs {
         p: &AbsParams,
         (a, slip): (f64, f64),
         (pressure_mpa, target_mpa): (f64, f64),
+        mut steps: Steps,
         floor: f64,
         dt: f64,
     ) -> Action {
@@ -558,26 +634,62 @@ impl WheelAbs {
         }
         if decel {
             // The variant: −a alone starts a new cycle with a hold, as the first does.
-            self.go(Phase::HoldDecel);
+            self.go(State::HoldDecel);
             return Action::Hold;
         }
-        self.step_timer_s += dt;
-        if self.step_timer_s >= p.step_period_s {
-            self.step_timer_s = 0.0;
-            self.step_target_mpa += p.step_mpa;
+        steps.timer_s += dt;
+        if steps.timer_s >= p.step_period_s {
+            steps.timer_s = 0.0;
+            steps.target_mpa += p.step_mpa;
         }
-        if self.step_target_mpa >= target_mpa {
+        if steps.target_mpa >= target_mpa {
             // Back at the driver's pressure without a new lock-up: ABS is done.
-            self.go(Phase::Off);
+            self.go(State::Off);
             return Action::Normal;
         }
-        Action::Track(self.step_target_mpa)
+        self.state = State::StepBuild(steps);
+        Action::Track(steps.target_mpa)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The state of `phase` as the cycle enters it with nothing to go on (no floor, no
+    /// +a reached, steps from 0 MPa).
+    fn in_phase(phase: Phase) -> State {
+        match phase {
+            Phase::Off => State::Off,
+            Phase::HoldDecel => State::HoldDecel,
+            Phase::Dump => State::Dump {
+                floor_mpa: 0.0,
+                reached_accel: false,
+            },
+            Phase::HoldRecover => State::recovering(false),
+            Phase::Boost => State::Boost(Steps::default()),
+            Phase::StepBuild => State::StepBuild(Steps::default()),
+            Phase::StopHold => State::StopHold(Steps::default()),
+        }
+    }
+
+    #[test]
+    fn each_state_is_its_phase() {
+        for phase in [
+            Phase::Off,
+            Phase::HoldDecel,
+            Phase::Dump,
+            Phase::HoldRecover,
+            Phase::Boost,
+            Phase::StepBuild,
+            Phase::StopHold,
+        ] {
+            assert_eq!(at(phase).phase(), phase);
+        }
+        assert!(!at(Phase::Off).active() && !at(Phase::Off).cycling());
+        assert!(at(Phase::StopHold).active() && !at(Phase::StopHold).cycling());
+        assert!(at(Phase::Dump).active() && at(Phase::Dump).cycling());
+    }
 
     /// What the wheel reads: speed, time since the last sample, reference speed,
     /// pressure and target, and whether the driver brakes.
@@ -612,7 +724,7 @@ mod tests {
                 ..AbsParams::default()
             };
             let mut w = WheelAbs {
-                phase: Phase::StepBuild,
+                state: in_phase(Phase::StepBuild),
                 ..WheelAbs::default()
             };
             let (dt, v) = (0.005, 20.0);
@@ -679,7 +791,7 @@ mod tests {
             ..AbsParams::default()
         };
         let mut w = WheelAbs {
-            phase: Phase::Dump,
+            state: in_phase(Phase::Dump),
             ..WheelAbs::default()
         };
         assert_eq!(
@@ -691,7 +803,7 @@ mod tests {
         // has (no lock-up in this cycle to re-apply a fraction of) down to 1 km/h.
         let p = AbsParams::default();
         let mut w = WheelAbs {
-            phase: Phase::Dump,
+            state: in_phase(Phase::Dump),
             ..WheelAbs::default()
         };
         assert_ne!(
@@ -974,7 +1086,7 @@ mod tests {
 
     fn at(phase: Phase) -> WheelAbs {
         WheelAbs {
-            phase,
+            state: in_phase(phase),
             ..WheelAbs::default()
         }
     }
@@ -1047,8 +1159,7 @@ mod tests {
         let mut w = at(Phase::Off);
         assert_eq!(go_at(&mut w, &p, (0.375, 0.0), 4.0, true), Action::Dump);
         // Its cycle ends in the stepped build, back at the driver's target.
-        w.phase = Phase::StepBuild;
-        w.step_target_mpa = 10.0;
+        w.state = State::StepBuild(Steps::from(10.0));
         assert_eq!(go_at(&mut w, &p, (0.0, 0.0), 10.0, true), Action::Normal);
         assert_eq!(w.phase(), Phase::Off);
         // Below the exit speed (10 km/h here), the target risen to 6 MPa: held at the
@@ -1300,8 +1411,7 @@ mod tests {
     fn boost_builds_fast_while_the_wheel_accelerates_past_plus_a_big() {
         let p = exact();
         let mut w = WheelAbs {
-            phase: Phase::Boost,
-            step_target_mpa: 4.0,
+            state: State::Boost(Steps::from(4.0)),
             ..WheelAbs::default()
         };
         assert_eq!(go(&mut w, &p, 0.1, 32.0), Action::Track(4.0));
@@ -1314,11 +1424,16 @@ mod tests {
         assert_eq!(go(&mut w, &p, 0.1, 32.0), Action::Track(5.0));
         assert_eq!(go(&mut w, &p, 0.1, 4.0), Action::Hold);
         assert_eq!(w.phase(), Phase::HoldRecover);
-        assert!(w.reached_accel);
+        assert!(matches!(
+            w.state,
+            State::HoldRecover {
+                reached_accel: true,
+                ..
+            }
+        ));
         // Never past the driver's target.
         let mut w = WheelAbs {
-            phase: Phase::Boost,
-            step_target_mpa: 9.75,
+            state: State::Boost(Steps::from(9.75)),
             ..WheelAbs::default()
         };
         go(&mut w, &p, 0.1, 32.0);
@@ -1329,8 +1444,7 @@ mod tests {
     fn the_stepped_build_climbs_a_step_per_period_and_dumps_by_its_rules() {
         let p = exact();
         let build = || WheelAbs {
-            phase: Phase::StepBuild,
-            step_target_mpa: 2.0,
+            state: State::StepBuild(Steps::from(2.0)),
             ..WheelAbs::default()
         };
         let mut w = build();
@@ -1364,7 +1478,7 @@ mod tests {
     fn bad_samples_reset_the_wheel() {
         let p = exact();
         let dumping = || WheelAbs {
-            phase: Phase::Dump,
+            state: in_phase(Phase::Dump),
             lock_mpa: 4.0,
             ..WheelAbs::default()
         };
