@@ -18,7 +18,9 @@
 //!   leaves the car within 10 % of the fault-free distance.
 
 use dbc::vehicle::{hcu_status, mcu_status, vcu_brake_cmd, vcu_motor_cmd, vcu_status};
-use dbc::vehicle::{HcuStatus, McuRegenAvail, McuStatus, VcuBrakeCmd, VcuMotorCmd, VcuStatus};
+use dbc::vehicle::{
+    HcuStatus, McuRegenAvail, McuStatus, SnsSpeed, VcuBrakeCmd, VcuMotorCmd, VcuStatus,
+};
 use dbc::{CanMessage, Frame, MessageInfo, Network, NodeId};
 use runtime::fault::{Action, Fault};
 use runtime::{Duration, Instant, Node, Outbox};
@@ -188,6 +190,11 @@ pub fn cases() -> Vec<Case> {
             expect: Expect::RideThrough,
         },
     ];
+    v.push(Case {
+        name: "HCU hears no SNS_Speed",
+        fault: fault(Hcu, Some(SnsSpeed::INFO), Unheard, None),
+        expect: Expect::RideThrough,
+    });
     if let Some(signal) = regen_max {
         v.push(Case {
             name: "MCU_RegenAvail front max stuck at 0",
@@ -359,9 +366,11 @@ fn good_crc(cfg: &dbc::e2e::E2eConfig, fr: &Frame) -> bool {
     d == fr.data()
 }
 
-/// Evidence on the bus that the fault acted as scripted; an error says how it did not.
-fn acted(case: &Case, tap: &Tap) -> Result<(), String> {
+/// Evidence on the bus (or, for a message the node did not hear, in its fault memory)
+/// that the fault acted as scripted; an error says how it did not.
+fn acted(case: &Case, run: &Run) -> Result<(), String> {
     let f = case.fault;
+    let tap = &run.tap;
     let after = |m: &'static MessageInfo| -> Vec<(Instant, Frame)> {
         let id = m.can_id();
         tap.frames
@@ -430,6 +439,20 @@ fn acted(case: &Case, tap: &Tap) -> Result<(), String> {
                 Ok(())
             } else {
                 Err(format!("{} not held", signal.name))
+            }
+        }
+        (Action::Unheard, Some(m)) => {
+            // The node lost its input: the lost-communication DTC naming the sender.
+            let dtc = format!(
+                "{} U{:04X}-{:02X}",
+                f.node.name(),
+                runtime::uds::peer_code(m.transmitter),
+                runtime::uds::ftb::MISSING
+            );
+            if run.dtcs.contains(&dtc) {
+                Ok(())
+            } else {
+                Err(format!("no {dtc} among {:?}", run.dtcs))
             }
         }
         (_, None) => Err("a message fault without a message".into()),
@@ -532,7 +555,7 @@ pub fn judge(s: &Scenario, case: &Case, refs: References) -> Result<Row, String>
         }
         Expect::RideThrough => outcome.push_str("; control rides through"),
     }
-    if let Err(e) = acted(case, &o.tap) {
+    if let Err(e) = acted(case, &o) {
         pass = false;
         outcome.push_str(&format!("; THE FAULT DID NOT ACT: {e}"));
     }
@@ -644,11 +667,11 @@ pub fn render(rows: &[Row]) -> String {
 #[cfg(test)]
 mod tests {
     #[test]
-    fn ten_faults_every_action_covered() {
+    fn eleven_faults_every_action_covered() {
         let c = super::cases();
         assert_eq!(
             c.len(),
-            10,
+            11,
             "the stuck-value case needs MCU_RegenAvail.FrontRegenTrqMax"
         );
         let mut names: Vec<&str> = c.iter().map(|c| c.fault.action.name()).collect();
@@ -663,7 +686,8 @@ mod tests {
                 "delay",
                 "drop",
                 "freeze_counter",
-                "stuck"
+                "stuck",
+                "unheard"
             ]
         );
     }

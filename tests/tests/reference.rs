@@ -4,44 +4,20 @@
 //! wheels turning when `SNS_Speed` (and `SNS_Inertial`) no longer reach it.
 
 use dbc::vehicle::{SnsInertial, SnsSpeed};
-use dbc::{CanMessage, Frame, MessageInfo, Network, NodeId};
-use rig::scenario::Scenario;
-use runtime::membus::MemoryBus;
-use runtime::{Instant, Node, Outbox};
-use system_tests::car;
+use dbc::{CanMessage, NodeId};
+use rig::scenario::{Car, Scenario};
+use runtime::fault::{Action, Fault};
+use runtime::Instant;
 
-/// An HCU that hears no `SNS_Speed` from `deaf_from` on (a cut wire, a sensor gone), nor
-/// `SNS_Inertial` (its accelerometer) when `no_accel`.
-struct Deaf {
-    hcu: hcu::Hcu,
-    deaf_from: Instant,
-    no_accel: bool,
-}
-
-impl Node for Deaf {
-    fn id(&self) -> NodeId {
-        self.hcu.id()
-    }
-    fn networks(&self) -> &'static [Network] {
-        self.hcu.networks()
-    }
-    fn handle_frame(&mut self, now: Instant, network: Network, frame: &Frame) {
-        if now >= self.deaf_from
-            && (frame.id() == SnsSpeed::INFO.can_id()
-                || self.no_accel && frame.id() == SnsInertial::INFO.can_id())
-        {
-            return;
-        }
-        self.hcu.handle_frame(now, network, frame);
-    }
-    fn poll(&mut self, now: Instant, out: &mut Outbox) {
-        self.hcu.poll(now, out);
-    }
-    fn poll_at(&self) -> Instant {
-        self.hcu.poll_at()
-    }
-    fn receives(&self, message: &MessageInfo) -> bool {
-        self.hcu.receives(message)
+/// The HCU hears no `message` from `from` on (a cut wire, a sensor gone): a scripted fault.
+fn unheard(message: &'static dbc::MessageInfo, from: Instant) -> Fault {
+    Fault {
+        node: NodeId::Hcu,
+        message: Some(message),
+        action: Action::Unheard,
+        from,
+        until: None,
+        probability: 1.0,
     }
 }
 
@@ -68,31 +44,28 @@ fn stop(mu: f64, z: f64, deaf_from_s: f64, no_accel: bool) -> Run {
          [road]\nmu = {mu}\n[driver]\nstrength = [[0.0, 0.0], [0.5, 0.0], [0.55, {z}]]\n[run]\nmax_time_s = 40.0\n"
     );
     let s = Scenario::parse(&text, "deaf.toml").expect("parses");
-    let (mut world, end_ms) = car(&s, None);
-    let ecus = s.ecu_params().expect("a car");
-    let mut vcu = vcu::Vcu::with_params(Instant::ZERO, ecus.vcu);
-    let mut hcu = Deaf {
-        hcu: hcu::Hcu::with_params(Instant::ZERO, ecus.hcu),
-        deaf_from: Instant::from_millis((deaf_from_s * 1000.0) as u64),
-        no_accel,
-    };
-    let exit_mps = ecus.hcu.abs.exit_speed_kmh / 3.6;
+    let deaf_from = Instant::from_millis((deaf_from_s * 1000.0) as u64);
+    let mut b = Car::builder(&s);
+    if deaf_from_s < 40.0 {
+        b = b.fault(unheard(SnsSpeed::INFO, deaf_from));
+        if no_accel {
+            b = b.fault(unheard(SnsInertial::INFO, deaf_from));
+        }
+    }
+    let mut car = b.build().expect("a car");
+    let exit_mps = s.ecu_params().expect("a car").hcu.abs.exit_speed_kmh / 3.6;
     let (mut all_in_abs_error, mut abs_end_kmh, mut was_active) = (0.0f64, None, false);
-    let mut mcu = mcu::Mcu::with_params(Instant::ZERO, ecus.mcu);
-    let mut bus = MemoryBus::new();
-    let (mut t_ms, mut run_s, mut locked_s, mut abs_seen) = (0, [0.0f64; 4], 0.0f64, false);
+    let (mut run_s, mut locked_s, mut abs_seen) = ([0.0f64; 4], 0.0f64, false);
     let mut locked_from_kmh = 0.0f64;
-    while !world.car().stopped() && t_ms < end_ms {
-        t_ms += 10;
-        let mut nodes: [&mut dyn Node; 4] = [&mut vcu, &mut hcu, &mut mcu, &mut world];
-        bus.run_until(&mut nodes, Instant::from_millis(t_ms))
-            .expect("runs");
-        abs_seen |= hcu.hcu.abs_active();
-        let c = world.car();
+    while !car.finished() {
+        car.step().expect("runs");
+        let hcu = car.hcu().expect("the HCU runs");
+        abs_seen |= hcu.abs_active();
+        let c = car.world().car();
         // ABS's cycle (the hold below the exit speed apart).
-        let active = hcu.hcu.abs_wheels().map(|w| w.cycling());
+        let active = hcu.abs_wheels().map(|w| w.cycling());
         if active.iter().all(|&a| a) && c.speed_mps > exit_mps {
-            if let Some(r) = hcu.hcu.reference_mps() {
+            if let Some(r) = hcu.reference_mps() {
                 all_in_abs_error = all_in_abs_error.max((r - c.speed_mps).abs() / c.speed_mps);
             }
         }
@@ -101,20 +74,6 @@ fn stop(mu: f64, z: f64, deaf_from_s: f64, no_accel: bool) -> Run {
             abs_end_kmh = Some(c.speed_mps * 3.6);
         }
         was_active = any;
-        if std::env::var("EHB_TRACE").is_ok_and(|v| v == format!("{mu}")) {
-            let r = 0.36;
-            eprintln!(
-                "{:.2} v {:.2} ref {:.2} w {:.2} {:.2} {:.2} {:.2} abs {:?}",
-                t_ms as f64 / 1000.0,
-                c.speed_mps,
-                hcu.hcu.reference_mps().unwrap_or(-1.0),
-                c.omega_radps[0] * r,
-                c.omega_radps[1] * r,
-                c.omega_radps[2] * r,
-                c.omega_radps[3] * r,
-                hcu.hcu.abs_wheels().map(|w| w.active() as u8)
-            );
-        }
         for k in 0..4 {
             run_s[k] = if c.slip[k] >= 0.95 && c.speed_mps > 10.0 / 3.6 {
                 run_s[k] + 0.01
@@ -127,9 +86,9 @@ fn stop(mu: f64, z: f64, deaf_from_s: f64, no_accel: bool) -> Run {
             }
         }
     }
-    assert!(world.car().stopped(), "μ {mu}: stopped");
+    assert!(car.world().car().stopped(), "μ {mu}: stopped");
     Run {
-        distance_m: world.car().distance_m,
+        distance_m: car.world().car().distance_m,
         locked_s,
         locked_from_kmh,
         abs_seen,

@@ -55,13 +55,19 @@ pub enum Action {
         /// A fresh node starts this long after the crash, if given.
         restart_after: Option<Duration>,
     },
+    /// The node does not hear the message (one it receives; none: any): its frames on
+    /// the bus do not reach it, as with its input wire cut. The others still hear them.
+    Unheard,
 }
 
 impl PartialEq for Action {
     fn eq(&self, other: &Action) -> bool {
         use Action::*;
         match (self, other) {
-            (Drop, Drop) | (CorruptCrc, CorruptCrc) | (FreezeCounter, FreezeCounter) => true,
+            (Drop, Drop)
+            | (CorruptCrc, CorruptCrc)
+            | (FreezeCounter, FreezeCounter)
+            | (Unheard, Unheard) => true,
             (Delay(a), Delay(b)) => a == b,
             (Stuck { signal: a, raw: x }, Stuck { signal: b, raw: y }) => {
                 a.name == b.name && x == y
@@ -95,6 +101,7 @@ impl Action {
             Action::Stuck { .. } => "stuck",
             Action::Babble { .. } => "babble",
             Action::Crash { .. } => "crash",
+            Action::Unheard => "unheard",
         }
     }
 }
@@ -102,7 +109,7 @@ impl Action {
 /// One scripted fault.
 #[derive(Clone, Copy, Debug)]
 pub struct Fault {
-    /// The node whose output it changes.
+    /// The node whose output it changes (or, unheard, whose input).
     pub node: NodeId,
     /// The message it acts on; `None`: every message of the node (crash: the node).
     pub message: Option<&'static MessageInfo>,
@@ -112,7 +119,7 @@ pub struct Fault {
     pub from: Instant,
     /// Until when; `None`: to the end.
     pub until: Option<Instant>,
-    /// Chance that it acts on a given frame (drop, corrupt_crc), 0..1; 1 otherwise.
+    /// Chance that it acts on a given frame (drop, corrupt_crc, unheard), 0..1; 1 otherwise.
     pub probability: f64,
 }
 
@@ -167,6 +174,8 @@ pub type Factory = Box<dyn FnMut(Instant) -> Box<dyn Node>>;
 pub struct FaultStats {
     /// Frames not sent.
     pub dropped: u64,
+    /// Frames on the bus the node did not hear.
+    pub unheard: u64,
     /// Frames sent late.
     pub delayed: u64,
     /// Frames changed (CRC, counter, signal).
@@ -375,7 +384,7 @@ impl Faulty {
                         changed = true;
                     }
                 }
-                Action::Babble { .. } | Action::Crash { .. } => {}
+                Action::Babble { .. } | Action::Crash { .. } | Action::Unheard => {}
             }
         }
         let Some(frame) = Frame::new(frame.id(), &data[..len]) else {
@@ -434,9 +443,22 @@ impl Node for Faulty {
     }
 
     fn handle_frame(&mut self, now: Instant, network: Network, frame: &Frame) {
-        if !self.dead {
-            self.inner.handle_frame(now, network, frame);
+        if self.dead {
+            return;
         }
+        let info = dbc::lookup(network, frame.id());
+        for i in 0..self.faults.len() {
+            let f = self.faults[i];
+            if matches!(f.action, Action::Unheard)
+                && f.active(now)
+                && f.matches(info)
+                && self.chance(f.probability)
+            {
+                self.stats.unheard += 1;
+                return;
+            }
+        }
+        self.inner.handle_frame(now, network, frame);
     }
 
     fn poll(&mut self, now: Instant, out: &mut Outbox) {
@@ -665,5 +687,78 @@ mod tests {
         assert_eq!(first_new.0, ms(150));
         // A fresh node: its E2E counter starts again.
         assert_eq!(first_new.1.data()[1] & 0x0F, 0);
+    }
+
+    /// An HCU that counts the frames it hears, by identifier.
+    #[derive(Debug, Default)]
+    struct Listener {
+        heard: Vec<(Instant, dbc::Id)>,
+    }
+
+    impl Node for Listener {
+        fn id(&self) -> NodeId {
+            NodeId::Hcu
+        }
+        fn networks(&self) -> &'static [Network] {
+            &[Network::Vehicle]
+        }
+        fn handle_frame(&mut self, now: Instant, _: Network, frame: &Frame) {
+            self.heard.push((now, frame.id()));
+        }
+        fn poll(&mut self, _: Instant, _: &mut Outbox) {}
+        fn poll_at(&self) -> Instant {
+            Instant::from_micros(u64::MAX)
+        }
+        fn as_any(&self) -> Option<&dyn core::any::Any> {
+            Some(self)
+        }
+    }
+
+    #[test]
+    fn unheard_keeps_its_message_from_the_node_in_its_window_only() {
+        use dbc::vehicle::{SnsSpeed, VcuMotorCmd};
+        use dbc::CanMessage as _;
+        let unheard = Fault {
+            node: NodeId::Hcu,
+            message: Some(SnsSpeed::INFO),
+            ..fault(Action::Unheard, 1.0)
+        };
+        let mut n = Faulty::new(Box::new(Listener::default()), None, &[unheard], 7);
+        let (speed, cmd) = (
+            Frame::new(SnsSpeed::INFO.can_id(), &[0; 8]).expect("frame"),
+            Frame::new(VcuMotorCmd::INFO.can_id(), &[0; 8]).expect("frame"),
+        );
+        for t in (0..300).step_by(10) {
+            n.handle_frame(ms(t), Network::Vehicle, &speed);
+            n.handle_frame(ms(t), Network::Vehicle, &cmd);
+        }
+        let l = n
+            .as_any()
+            .and_then(|a| a.downcast_ref::<Listener>())
+            .expect("the listener");
+        let speed_at: Vec<Instant> = l
+            .heard
+            .iter()
+            .filter(|(_, id)| *id == SnsSpeed::INFO.can_id())
+            .map(|(t, _)| *t)
+            .collect();
+        assert!(
+            speed_at.iter().all(|t| *t < ms(100) || *t >= ms(200)),
+            "{speed_at:?}"
+        );
+        assert_eq!(speed_at.len(), 20, "heard before 100 ms and from 200 ms");
+        assert_eq!(l.heard.len() - speed_at.len(), 30, "the others all heard");
+        assert_eq!(n.stats().unheard, 10);
+        // Its output is untouched; with probability 0.5 about half go unheard.
+        let half = Fault {
+            probability: 0.5,
+            ..unheard
+        };
+        let mut n = Faulty::new(Box::new(Listener::default()), None, &[half], 7);
+        for t in 0..1000 {
+            n.handle_frame(ms(100 + t / 10), Network::Vehicle, &speed);
+        }
+        let gone = n.stats().unheard;
+        assert!((400..600).contains(&gone), "{gone} of 1000");
     }
 }

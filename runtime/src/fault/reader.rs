@@ -205,12 +205,23 @@ impl EntryReader<'_, '_> {
             })
     }
 
-    /// The message the entry names, if any: one `node` sends.
-    fn message(&self, node: NodeId) -> Result<Option<&'static MessageInfo>, FaultFileError> {
+    /// The message the entry names, if any: one `node` sends, or (`heard`: an unheard
+    /// fault) one it receives.
+    fn message(
+        &self,
+        node: NodeId,
+        heard: bool,
+    ) -> Result<Option<&'static MessageInfo>, FaultFileError> {
         let Some(m) = &self.t.message else {
             return Ok(None);
         };
-        node.tx_messages()
+        let (verb, list): (&str, Vec<&'static MessageInfo>) = if heard {
+            ("receives", node.rx_messages().collect())
+        } else {
+            ("sends", node.tx_messages().collect())
+        };
+        list.iter()
+            .copied()
             .find(|x| x.name == m.get_ref())
             .map(Some)
             .ok_or_else(|| {
@@ -218,13 +229,10 @@ impl EntryReader<'_, '_> {
                     Some(m),
                     "message",
                     format!(
-                        "{} sends no message {:?}; it sends {}",
+                        "{} {verb} no message {:?}; it {verb} {}",
                         node.name(),
                         m.get_ref(),
-                        node.tx_messages()
-                            .map(|x| x.name)
-                            .collect::<Vec<_>>()
-                            .join(", ")
+                        list.iter().map(|x| x.name).collect::<Vec<_>>().join(", ")
                     ),
                 )
             })
@@ -292,6 +300,10 @@ impl EntryReader<'_, '_> {
                 let n = self.doc.in_range(t.per_tick.as_ref(), &self.path("per_tick"), 1.0, 100.0, 20.0)?;
                 Action::Babble { per_tick: n as u32 }
             }
+            "unheard" => {
+                self.only(name, &["probability"])?;
+                Action::Unheard
+            }
             "crash" => {
                 self.only(name, &["restart_after_s"])?;
                 if message.is_some() {
@@ -307,7 +319,7 @@ impl EntryReader<'_, '_> {
                 return Err(self.err(
                     t.action.as_ref(),
                     "action",
-                    format!("unknown action {other:?}: drop, delay, corrupt_crc, freeze_counter, stuck, babble or crash"),
+                    format!("unknown action {other:?}: drop, delay, corrupt_crc, freeze_counter, stuck, babble, crash or unheard"),
                 ))
             }
         })
@@ -324,7 +336,8 @@ fn entry(doc: &Doc<'_>, i: usize, e: &Spanned<Entry>, end_s: f64) -> Result<Faul
     };
     let t = r.t;
     let node = r.node()?;
-    let message = r.message(node)?;
+    let heard = t.action.as_ref().is_some_and(|a| a.get_ref() == "unheard");
+    let message = r.message(node, heard)?;
     let from = r.tick_time("at_s", &t.at_s, true)?.unwrap_or(Instant::ZERO);
     if from.as_micros() as f64 * 1e-6 >= end_s {
         return Err(r.err(
@@ -366,6 +379,33 @@ fn entry(doc: &Doc<'_>, i: usize, e: &Spanned<Entry>, end_s: f64) -> Result<Faul
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn unheard_names_a_message_the_node_receives() {
+        let ok = "[[fault]]\nnode = \"HCU\"\nmessage = \"SNS_Speed\"\naction = \"unheard\"\nat_s = 1.0\nprobability = 0.5\n";
+        let f = parse(ok, "f.toml").expect("parses").faults[0];
+        assert_eq!((f.node, f.action), (NodeId::Hcu, Action::Unheard));
+        assert_eq!(f.message.map(|m| m.name), Some("SNS_Speed"));
+        assert_eq!(f.probability, 0.5);
+        assert!(
+            f.describe().starts_with("unheard SNS_Speed from 1.000 s"),
+            "{}",
+            f.describe()
+        );
+        // A message it sends is not one it can fail to hear.
+        let sent = ok.replace("SNS_Speed", "HCU_Status");
+        let e = parse(&sent, "f.toml").expect_err("refused").to_string();
+        assert!(
+            e.contains("HCU receives no message \"HCU_Status\"; it receives "),
+            "{e}"
+        );
+        assert!(e.contains("SNS_Speed"), "{e}");
+        // And a drop still names what the node sends.
+        let e = parse(&ok.replace("unheard", "drop"), "f.toml")
+            .expect_err("refused")
+            .to_string();
+        assert!(e.contains("HCU sends no message \"SNS_Speed\""), "{e}");
+    }
 
     #[test]
     fn entries_become_faults_and_a_bad_one_names_its_line_and_field() {
