@@ -125,11 +125,10 @@ impl PartialEq for Points<'_> {
 
 impl core::fmt::Debug for Points<'_> {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        let mut n = 0usize;
-        self.each(|_| n += 1);
         match self {
-            Points::Held(_) => write!(f, "Points::Held({n} points)"),
-            Points::Source(_) => write!(f, "Points::Source({n} points)"),
+            Points::Held(v) => write!(f, "Points::Held({} points)", v.len()),
+            // Not read for a debug line: a source may be a pass over a file.
+            Points::Source(_) => f.write_str("Points::Source(..)"),
         }
     }
 }

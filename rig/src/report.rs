@@ -104,7 +104,6 @@ pub struct Figures<'a> {
 impl core::fmt::Debug for Figures<'_> {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         f.debug_struct("Figures")
-            .field("abs_intervals", &self.run.abs.len())
             .field("abs", &self.run.abs)
             .finish_non_exhaustive()
     }
