@@ -63,8 +63,13 @@ def in_guest_retried(check, root, tmp_path_factory, name, script, packages, time
     return out
 
 
-def load_db(root):
-    return cantools.database.load_file(str(root / "dbc" / "vehicle.dbc"))
+def load_db(root, name="vehicle.dbc"):
+    """A DBC of the project (the vehicle network's by default), as cantools reads it."""
+    return cantools.database.load_file(str(root / "dbc" / name))
+
+
+# Each interface with its network's DBC.
+NETWORKS = [("vcan0", "vehicle.dbc"), ("vcan1", "io.dbc")]
 
 
 @pytest.fixture(scope="module")
@@ -191,8 +196,8 @@ def test_four_processes_talk_only_dbc_frames(root, all_nodes):
     jitter is the conformance report's (README). The medians are printed.
     """
     assert (all_nodes / "all.exit").read_text().split()[-1] == "0", "every process stopped cleanly on SIGINT"
-    for iface, name in [("vcan0", "vehicle.dbc"), ("vcan1", "io.dbc")]:
-        db = cantools.database.load_file(str(root / "dbc" / name))
+    for iface, name in NETWORKS:
+        db = load_db(root, name)
         frames = list(can.CanutilsLogReader(str(all_nodes / f"all-{iface}.log")))
         by_id = {}
         for f in frames:
@@ -328,8 +333,8 @@ def test_run_sh_runs_a_scenario_as_separate_processes(root, distributed):
     # The bus log decodes with cantools, and nothing foreign or missing is on the buses.
     report = (run / "conformance.txt").read_text()
     assert "FOREIGN" not in report and "MISSING" not in report, report
-    for iface, name in [("vcan0", "vehicle.dbc"), ("vcan1", "io.dbc")]:
-        db = cantools.database.load_file(str(root / "dbc" / name))
+    for iface, name in NETWORKS:
+        db = load_db(root, name)
         n = 0
         for f in can.CanutilsLogReader(str(run / "bus.log")):
             if f.channel == iface:
@@ -367,7 +372,7 @@ def test_a_cangen_flood_does_not_stop_control(root, flood):
         # what a leak of a few bytes per frame over the flood would take.
         print(f"pid {pid}: VmRSS {kb} kB before the flood, {after[pid]} kB after")
         assert int(after[pid]) - int(kb) < 2048, f"pid {pid}: {kb} kB -> {after[pid]} kB"
-    db = cantools.database.load_file(str(root / "dbc" / "vehicle.dbc"))
+    db = load_db(root)
     frames = list(can.CanutilsLogReader(str(flood / "flood-vcan0.log")))
     marks = [f.timestamp for f in frames if f.is_extended_id and f.arbitration_id == 0x1FFFFFF0]
     assert len(marks) == 2, f"{len(marks)} marker frames"
@@ -461,7 +466,7 @@ def check_killed(root, killed):
     """The kill run's checks (test_each_ecu_killed_and_restarted_over_vcan)."""
     assert (killed / "alive.txt").read_text().strip() == "4"
     assert (killed / "kill.exit").read_text().split()[-1] == "0", "every process stopped cleanly on SIGINT"
-    db = cantools.database.load_file(str(root / "dbc" / "vehicle.dbc"))
+    db = load_db(root)
     frames = [f for f in can.CanutilsLogReader(str(killed / "kill-vcan0.log"))]
     marks = {f.data[0]: f.timestamp for f in frames if f.is_extended_id and f.arbitration_id == 0x1FFFFFF1}
     assert sorted(marks) == [0x11, 0x12, 0x21, 0x22, 0x31, 0x32], marks
@@ -564,7 +569,7 @@ def test_lockstep_over_vcan_is_the_in_process_run(root, lockstep):
     and the same frames (per message, the same payloads in the same order)."""
     exits = (lockstep / "lockstep.exit").read_text().split("\n")
     assert all(l.split()[-1] == "0" for l in exits if l.strip()), exits
-    vehicle = cantools.database.load_file(str(root / "dbc" / "vehicle.dbc"))
+    vehicle = load_db(root)
     clock_ids = {m.frame_id for m in vehicle.messages
                  if m.dbc and m.dbc.attributes.get("EhbLockstepOnly") and m.dbc.attributes["EhbLockstepOnly"].value == 1}
     assert len(clock_ids) == 4, "SIM_Sync and three acknowledgements"
@@ -664,7 +669,7 @@ def test_an_hcu_on_another_bus_bridged_with_cangw_takes_the_emulated_ones_place(
     # and nothing foreign (the bridge adds no frames).
     report = (run / "conformance.txt").read_text()
     assert "FOREIGN" not in report and "MISSING" not in report, report
-    vehicle = cantools.database.load_file(str(root / "dbc" / "vehicle.dbc"))
+    vehicle = load_db(root)
     hcu_ids = {m.frame_id for m in app_messages(vehicle) if "HCU" in m.senders}
     seen = {f.arbitration_id for f in can.CanutilsLogReader(str(run / "bus.log")) if f.channel == "vcan0"}
     assert hcu_ids <= seen
