@@ -11,7 +11,7 @@ Examples:
   plant --mu 0.15 --speed-kmh 70                      on a slippery road
   plant --params my-car.toml                          [params.SECTION] tables, as in a scenario (plant params lists them)
   plant --restbus                                     only the DBC start values, no physics
-  plant faults                                        the fault table: five scenarios x ten faults
+  plant faults                                        the fault table: five scenarios x eleven faults
   plant --scenario scenarios/abs.toml --clock lockstep   the time master of a lockstep run (scripts/run.sh)
 
 Sends BCU_Status, TCU_Status, SNS_Pedal, SNS_Speed (vehicle network) and HU_WheelPressure,
