@@ -352,7 +352,7 @@ def flood(root, tmp_path_factory):
                             root, tmp_path_factory, "vcan-flood", "flood.sh", ["vcu", "hcu", "mcu", "rig"], 600)
 
 
-# flood.sh's pause between cangen's stop and the second marker, s.
+# flood.sh's pause between cangen's stop and the end marker, s.
 FLOOD_MARKER_PAUSE_S = 0.3
 
 
@@ -374,9 +374,19 @@ def test_a_cangen_flood_does_not_stop_control(root, flood):
         assert int(after[pid]) - int(kb) < 2048, f"pid {pid}: {kb} kB -> {after[pid]} kB"
     db = load_db(root)
     frames = list(can.CanutilsLogReader(str(flood / "flood-vcan0.log")))
-    marks = [f.timestamp for f in frames if f.is_extended_id and f.arbitration_id == 0x1FFFFFF0]
-    assert len(marks) == 2, f"{len(marks)} marker frames"
-    t0, t1 = marks
+    marks = [(f.timestamp, f.data[0]) for f in frames if f.is_extended_id and f.arbitration_id == 0x1FFFFFF0]
+    starts = [t for t, d in marks if d == 1]
+    ends = [(t, d - 2) for t, d in marks if d >= 2]
+    assert len(starts) == 1 and ends, f"marker frames: {marks}"
+    t0 = starts[0]
+    # The first end marker candump kept, dated back to the first one sent by the times
+    # flood.sh wrote down (a queue still full after the pause drops the first; CI,
+    # 2026-12-25, both tries): cangen's stop plus the pause.
+    sent = {int(k) - 2: float(t) for k, t in
+            (l.split() for l in (flood / "end-markers.txt").read_text().splitlines())}
+    t_end, k = ends[0]
+    t1 = t_end - (sent[k] - sent[0])
+    print(f"end marker {k} of {sorted(sent)} kept ({len(ends)} of {len(sent)} logged)")
     during = [f for f in frames if t0 < f.timestamp < t1 and not f.is_extended_id]
     ours = {m.frame_id for m in db.messages}
     junk = sum(1 for f in during if f.arbitration_id not in ours)

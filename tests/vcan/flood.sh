@@ -23,11 +23,20 @@ g=$!
 sleep 3
 kill $g
 wait $g 2>/dev/null
-# candump drains its full receive queue first (test_vcan.py: FLOOD_MARKER_PAUSE_S): sent at once, the marker found it full and
-# was dropped (CI, 2026-12-25).
+# The end marker once candump has drained its full receive queue (test_vcan.py:
+# FLOOD_MARKER_PAUSE_S), then repeated, each repeat carrying its index (02, 03, ...) and
+# its send time written down (out/end-markers.txt, the guest's clock, as candump's
+# timestamps): a queue still full drops the first ones, and the one kept is dated back
+# to the first.
 sleep 0.3
 cansend vcan0 1FFFFFF0#02
+echo "2 $(date +%s.%N)" > out/end-markers.txt
 ip -s link show vcan0 > out/vcan0-after.txt
+for k in 3 4 5 6; do
+  sleep 0.1
+  cansend vcan0 1FFFFFF0#0$k
+  echo "$k $(date +%s.%N)" >> out/end-markers.txt
+done
 for pid in $v $h $m $p; do echo "$pid $(rss $pid)"; done > out/rss-after.txt
 sleep 1
 count_alive out/alive.txt
