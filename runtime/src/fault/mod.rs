@@ -446,6 +446,16 @@ impl Node for Faulty {
         if self.dead {
             return;
         }
+        // Without an unheard fault a frame is handed on with no work of its own (the
+        // real-time loop's invariant: no per-frame work beyond the node's).
+        if !self
+            .faults
+            .iter()
+            .any(|f| matches!(f.action, Action::Unheard))
+        {
+            self.inner.handle_frame(now, network, frame);
+            return;
+        }
         let info = dbc::lookup(network, frame.id());
         for i in 0..self.faults.len() {
             let f = self.faults[i];
