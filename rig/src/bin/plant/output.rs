@@ -46,7 +46,6 @@ pub(crate) fn write_outputs(
     already: Vec<std::path::PathBuf>,
     figures: bool,
 ) -> ExitCode {
-    use std::io::Write as _;
     let summary = &output.summary;
     say_raw(&rig::scenario::table(scenario, summary));
     let json = match rig::scenario::summary_json(summary) {
@@ -64,26 +63,8 @@ pub(crate) fn write_outputs(
         .iter()
         .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
         .collect();
-    // The time series streams to its file.
-    let csv = out.join("timeseries.csv");
-    let streamed = std::fs::File::create(&csv).and_then(|f| {
-        let mut w = std::io::BufWriter::with_capacity(1 << 16, f);
-        match &scenario.kind {
-            rig::scenario::Kind::Vehicle { params, .. } => rig::scenario::write_timeseries(
-                &mut w,
-                output.samples(),
-                output.ecu_samples(),
-                params,
-            )?,
-            rig::scenario::Kind::Bench(cfg) => {
-                w.write_all(rig::scenario::bench_csv(cfg, &output.bench).as_bytes())?
-            }
-        }
-        w.flush()
-    });
-    if let Err(e) = streamed {
-        eprintln!("error: cannot write {}: {e}", csv.display());
-        return ExitCode::from(1);
+    if let Err(c) = write_csv(scenario, output, out) {
+        return c;
     }
     names.push("timeseries.csv".into());
     let mut write = |name: &str, bytes: &[u8]| -> Result<(), ExitCode> {
@@ -142,6 +123,35 @@ pub(crate) fn write_outputs(
     }
     say!("wrote {} to {}", names.join(", "), out.display());
     ExitCode::SUCCESS
+}
+
+/// `timeseries.csv`, streamed to its file (a car's from its samples, a bench's table).
+fn write_csv(
+    scenario: &rig::scenario::Scenario,
+    output: &rig::scenario::Output,
+    out: &std::path::Path,
+) -> Result<(), ExitCode> {
+    use std::io::Write as _;
+    let csv = out.join("timeseries.csv");
+    let streamed = std::fs::File::create(&csv).and_then(|f| {
+        let mut w = std::io::BufWriter::with_capacity(1 << 16, f);
+        match &scenario.kind {
+            rig::scenario::Kind::Vehicle { params, .. } => rig::scenario::write_timeseries(
+                &mut w,
+                output.samples(),
+                output.ecu_samples(),
+                params,
+            )?,
+            rig::scenario::Kind::Bench(cfg) => {
+                w.write_all(rig::scenario::bench_csv(cfg, &output.bench).as_bytes())?
+            }
+        }
+        w.flush()
+    });
+    streamed.map_err(|e| {
+        eprintln!("error: cannot write {}: {e}", csv.display());
+        ExitCode::from(1)
+    })
 }
 
 /// A figure's stem and how to build it (none: it cannot be built).
